@@ -1,0 +1,1 @@
+# Benchmarks print their figures (CSV + a table); they are not tests.

@@ -1,0 +1,109 @@
+// granula::contact — the contact law as small value types: a normal law, an optional normal
+// dashpot and a friction law, combined in ContactLaw<...>::evaluate, which knows nothing of
+// neighbour lists, MPI or I/O (it is tested on two particles). Depends on: core, particles.
+#pragma once
+#include <algorithm>
+#include <cmath>
+
+#include "granula/core/types.hpp"
+#include "granula/particles/material.hpp"
+
+namespace granula::contact {
+
+// ---- normal laws: elastic force magnitude and its stiffness dF/d(delta) ----
+struct LinearSpring {
+  static constexpr const char* name = "linear";
+  static Real force(Real k, Real delta) { return k * delta; }
+  static Real stiffness(Real k, Real /*delta*/) { return k; }
+};
+struct HertzSpring {
+  static constexpr const char* name = "hertz";
+  static Real force(Real k, Real delta) { return k * delta * std::sqrt(delta); }
+  static Real stiffness(Real k, Real delta) { return 1.5 * k * std::sqrt(delta); }
+};
+
+// ---- normal dashpot ----
+struct NoDashpot {
+  static constexpr bool enabled = false;
+};
+/// F_d = -c * (approach speed), c = 2 zeta sqrt(k_eff m_eff): for the linear spring this gives
+/// the restitution exp(-zeta pi / sqrt(1 - zeta^2)). Not clipped: the contact ends when the
+/// overlap returns to zero.
+struct LinearDashpot {
+  static constexpr bool enabled = true;
+};
+
+// ---- friction: Coulomb, mu |F_e|, against the tangential velocity of the contact points ----
+struct NoFriction {
+  static constexpr bool enabled = false;
+  static constexpr const char* name = "none";
+};
+/// The paper's law: direction -v_t/|v_t| exactly (zero when v_t = 0).
+struct ExactFriction {
+  static constexpr bool enabled = true;
+  static constexpr const char* name = "exact";
+  static Real scale(Real vt, Real /*v_eps*/) { return vt > 0 ? 1 / vt : 0; }
+};
+/// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest).
+struct RegularizedFriction {
+  static constexpr bool enabled = true;
+  static constexpr const char* name = "regularized";
+  static Real scale(Real vt, Real v_eps) { return 1 / std::max(vt, v_eps); }
+};
+
+/// Geometry and kinematics of one contact, from i's point of view.
+template <int D>
+struct ContactState {
+  Vec<D> n;       ///< unit normal from i towards j (or towards the wall)
+  Real delta;     ///< overlap > 0
+  Real ri;        ///< lever arm on i (its radius)
+  Real rj;        ///< lever arm on j (its radius; 0 for a wall)
+  Vec<D> vi, vj;  ///< centre velocities (vj: the wall's velocity)
+  Ang<D> wi, wj;  ///< angular velocities (wj = 0 for a wall)
+  Real m_eff;     ///< reduced mass (m_i for a wall)
+};
+
+template <int D>
+struct ContactResult {
+  Vec<D> force;    ///< on i
+  Ang<D> torque;   ///< on i
+  Real elastic;    ///< |F_e|
+};
+
+template <class Normal, class Dashpot, class Friction>
+struct ContactLaw {
+  using normal_law = Normal;
+  using dashpot = Dashpot;
+  using friction = Friction;
+
+  Real v_eps = 1e-6;  ///< regularisation speed (RegularizedFriction)
+
+  template <int D>
+  ContactResult<D> evaluate(const particles::PairParams& p, const ContactState<D>& c) const {
+    ContactResult<D> r;
+    const Real fe = Normal::force(p.k, c.delta);
+    r.elastic = fe;
+    Real fn = -fe;  // along n, on i (repulsive: towards -n)
+    if constexpr (Dashpot::enabled) {
+      const Real approach = (c.vi - c.vj).dot(c.n);  // > 0 when closing
+      const Real cdamp = p.two_zeta * std::sqrt(Normal::stiffness(p.k, c.delta) * c.m_eff);
+      fn -= cdamp * approach;
+    }
+    r.force = fn * c.n;
+    if constexpr (Friction::enabled) {
+      const Vec<D> vA = c.vi + cross<D>(c.wi, Vec<D>(c.ri * c.n));
+      const Vec<D> vB = c.vj + cross<D>(c.wj, Vec<D>(-c.rj * c.n));
+      const Vec<D> vr = vA - vB;
+      const Vec<D> vt = vr - vr.dot(c.n) * c.n;
+      const Real vtn = vt.norm();
+      const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vtn, v_eps));
+      r.force += ff;
+      r.torque = cross<D>(Vec<D>(c.ri * c.n), ff);
+    } else {
+      r.torque.setZero();
+    }
+    return r;
+  }
+};
+
+}  // namespace granula::contact

@@ -1,0 +1,80 @@
+// granula::io — collective parallel HDF5 output of frames, with an XDMF sidecar for ParaView.
+// Every rank writes its own particles into the same datasets (offsets from MPI_Exscan,
+// hyperslabs, collective transfers); ranks with no particles still take part.
+// Depends on: core (and MPI, HDF5).
+#pragma once
+#include <mpi.h>
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "granula/core/types.hpp"
+
+namespace granula::io {
+
+/// One per-particle field of a frame: n_local x components doubles, row-major (particle-major).
+struct FieldRef {
+  std::string name;       ///< dataset name, e.g. "position"
+  int components = 1;     ///< 1 (scalar), 2 or 3
+  const double* data = nullptr;
+};
+
+/// One per-particle integer field (n_local values).
+struct IntFieldRef {
+  std::string name;
+  const std::int64_t* data = nullptr;
+};
+
+struct Frame {
+  double time = 0;
+  long long step = 0;
+  std::size_t n_local = 0;                 ///< particles of this rank
+  std::vector<IntFieldRef> int_fields;     ///< must include "id" first
+  std::vector<FieldRef> fields;            ///< "radius", "position", "velocity", "angular_velocity", ...
+  /// Small arrays identical on every rank (written by rank 0 data, collectively):
+  /// wall offsets, hole counters, energies...
+  std::vector<std::pair<std::string, std::vector<double>>> globals;
+};
+
+class H5Writer {
+ public:
+  /// Creates DIR (if needed) and (truncates) DIR/granula.h5 collectively on comm; stores the
+  /// root attributes "dimension" and "granula_version", and the resolved case text as the
+  /// fixed-length string dataset "/case" (an attribute would be limited to 64 KiB).
+  /// Any failure throws RunError on every rank.
+  H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const std::string& case_text);
+  ~H5Writer();
+  H5Writer(const H5Writer&) = delete;
+  H5Writer& operator=(const H5Writer&) = delete;
+
+  /// Collective: writes group /frames/NNNNNN with attributes time, step, count and one
+  /// dataset per field (global size = sum of n_local; rank r writes rows [offset, offset+n)).
+  /// Rewrites DIR/granula.xdmf (rank 0) so ParaView sees every frame written so far.
+  void write_frame(const Frame& f);
+  /// Collective: writes a dataset at an absolute path (e.g. "/counters/time"), same on all ranks.
+  void write_global(const std::string& path, const std::vector<double>& data, int columns = 1);
+  void flush();
+  void close();
+  int frames() const { return frames_; }
+  const std::string& path() const { return h5_path_; }
+
+ private:
+  void write_xdmf();
+  MPI_Comm comm_;
+  int rank_ = 0;
+  int dim_ = 3;
+  long long file_ = -1;  // hid_t
+  int frames_ = 0;
+  std::string dir_, h5_path_, xdmf_path_;
+  struct FrameInfo {
+    double time;
+    unsigned long long count;
+    std::vector<std::pair<std::string, int>> fields;  // double fields: name, components
+    std::vector<std::string> int_fields;
+  };
+  std::vector<FrameInfo> info_;
+};
+
+}  // namespace granula::io

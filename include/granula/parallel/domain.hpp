@@ -1,0 +1,50 @@
+// granula::parallel — the domain: who owns which particle, ghosts and their refresh, and the
+// few global reductions the run needs. SerialDomain owns everything; the MPI slab domain
+// (parallel/slab_domain.hpp) implements the same interface. The simulation calls it at
+// rebuilds (migrate, build_ghosts) and before every force evaluation (update_ghosts).
+// Depends on: particles, geometry (never contact).
+#pragma once
+#include <memory>
+#include <string>
+
+#include "granula/core/types.hpp"
+#include "granula/particles/store.hpp"
+
+namespace granula::parallel {
+
+template <int D>
+class Domain {
+ public:
+  virtual ~Domain() = default;
+  virtual int rank() const = 0;
+  virtual int size() const = 0;
+  /// Does this rank own a particle whose centre is at x (insertion)?
+  virtual bool owns(const Vec<D>& x) const = 0;
+  /// Send owned particles that left this rank's subdomain to their owners (ghosts dropped).
+  virtual void migrate(particles::Store<D>& s) = 0;
+  /// Append ghosts: copies of the other ranks' particles within `width` of this subdomain.
+  virtual void build_ghosts(particles::Store<D>& s, Real width) = 0;
+  /// Refresh x, v, w of the ghosts from their owners (same lists as the last build).
+  virtual void update_ghosts(particles::Store<D>& s) = 0;
+  /// Optionally move subdomain boundaries to balance work; returns true if they moved.
+  virtual bool balance(const particles::Store<D>& s) { return false; }
+  virtual Real max_all(Real v) const = 0;
+  virtual long long sum_all(long long v) const = 0;
+  virtual std::string describe() const = 0;
+};
+
+template <int D>
+class SerialDomain final : public Domain<D> {
+ public:
+  int rank() const override { return 0; }
+  int size() const override { return 1; }
+  bool owns(const Vec<D>&) const override { return true; }
+  void migrate(particles::Store<D>& s) override { s.truncate_to_owned(); }
+  void build_ghosts(particles::Store<D>&, Real) override {}
+  void update_ghosts(particles::Store<D>&) override {}
+  Real max_all(Real v) const override { return v; }
+  long long sum_all(long long v) const override { return v; }
+  std::string describe() const override { return "serial"; }
+};
+
+}  // namespace granula::parallel

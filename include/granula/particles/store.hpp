@@ -1,0 +1,103 @@
+// granula::particles — the structure-of-arrays particle store. Owned particles occupy
+// [0, n_owned), ghosts follow. The field list (for_each_migrating_field) is written once and
+// used by migration, reordering and removal. Depends on: core.
+#pragma once
+#include <cstddef>
+#include <numeric>
+#include <vector>
+
+#include "granula/core/types.hpp"
+
+namespace granula::particles {
+
+template <int D>
+struct Store {
+  using V = Vec<D>;
+  using A = Ang<D>;
+
+  // State and properties (migrate with the particle).
+  std::vector<Id> id;
+  std::vector<int> material;
+  std::vector<Real> radius;
+  std::vector<Real> inv_mass;
+  std::vector<Real> inv_inertia;
+  AlignedVector<V> x;  ///< position
+  AlignedVector<V> v;  ///< velocity
+  AlignedVector<A> w;  ///< angular velocity
+
+  // Forces and torques of the last evaluation. They travel with the particle because velocity
+  // Verlet starts each step from them; on ghosts they are never read.
+  AlignedVector<V> f;
+  AlignedVector<A> tq;
+
+  // Work arrays of the owned particles (not migrated, not sent to ghosts).
+  AlignedVector<V> x0, v0;  ///< state at t_n (multi-stage integrators)
+  AlignedVector<A> w0;
+  AlignedVector<V> sum_x, sum_v;  ///< RK4 accumulators
+  AlignedVector<A> sum_w;
+  AlignedVector<V> x_build;  ///< positions at the last neighbour-list build
+
+  std::size_t n_owned = 0;
+
+  std::size_t size() const { return id.size(); }
+  std::size_t n_ghost() const { return id.size() - n_owned; }
+
+  /// Calls f(vec) for every field that travels with a particle (migration, ghosts, removal).
+  template <class F>
+  void for_each_migrating_field(F&& fn) {
+    fn(id);
+    fn(material);
+    fn(radius);
+    fn(inv_mass);
+    fn(inv_inertia);
+    fn(x);
+    fn(v);
+    fn(w);
+    fn(f);
+    fn(tq);
+  }
+
+  void push_back(Id i, int mat, Real r, Real im, Real iJ, const V& xx, const V& vv, const A& ww) {
+    id.push_back(i);
+    material.push_back(mat);
+    radius.push_back(r);
+    inv_mass.push_back(im);
+    inv_inertia.push_back(iJ);
+    x.push_back(xx);
+    v.push_back(vv);
+    w.push_back(ww);
+    f.push_back(V::Zero());
+    tq.push_back(A::Zero());
+  }
+
+
+  /// Drop all ghosts (they follow the owned particles).
+  void truncate_to_owned() {
+    for_each_migrating_field([&](auto& vec) { vec.resize(n_owned); });
+  }
+
+  /// Keep owned particles for which keep[i] is true, preserving order. Ghosts are dropped.
+  void compact_owned(const std::vector<char>& keep) {
+    truncate_to_owned();
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < n_owned; ++i) {
+      if (!keep[i]) continue;
+      if (k != i) for_each_migrating_field([&](auto& vec) { vec[k] = vec[i]; });
+      ++k;
+    }
+    n_owned = k;
+    truncate_to_owned();
+  }
+
+  /// Reorder owned particles by perm (new index j holds old index perm[j]). Ghosts dropped.
+  void permute_owned(const std::vector<std::size_t>& perm) {
+    truncate_to_owned();
+    for_each_migrating_field([&](auto& vec) {
+      auto tmp = vec;
+      for (std::size_t j = 0; j < perm.size(); ++j) tmp[j] = vec[perm[j]];
+      vec.swap(tmp);
+    });
+  }
+};
+
+}  // namespace granula::particles

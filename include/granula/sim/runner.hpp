@@ -1,0 +1,38 @@
+// granula::sim — the commands behind the command line: run a case with output and progress,
+// and check a case (resolved parameters, critical step, overlap estimate).
+#pragma once
+#include <mpi.h>
+
+#include <iosfwd>
+#include <string>
+
+#include "granula/io/case_file.hpp"
+
+namespace granula::sim {
+
+struct RunOptions {
+  std::string out_dir = "granula-out";
+  bool out_given = false;   ///< --out was given (else a busy default directory is not reused)
+  bool overwrite = false;   ///< allow writing into an existing output directory
+  double until = -1;        ///< s; <0: the case's duration
+  long long steps = -1;     ///< <0: no limit
+  bool progress = true;
+  bool quiet = false;
+};
+
+struct RunSummary {
+  long long steps = 0;
+  double sim_time = 0;
+  double wall_seconds = 0;
+  long long particles = 0;
+  double max_overlap_over_shell = 0;
+  std::string out_dir;
+};
+
+/// Runs the case; throws InputError / RunError. Collective over comm.
+RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log);
+
+/// Prints the resolved case and the stability verdict; returns true if the step is stable.
+bool check_case(const io::CaseConfig& c, std::ostream& out);
+
+}  // namespace granula::sim

@@ -1,0 +1,112 @@
+// granula::sim — one run: particles, walls, materials, the contact kernel, the integrator
+// and the domain, advanced step by step. Building it from a case file is sim/builder; the
+// time loop with output is sim/runner. Depends on: every module below app.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "granula/contact/force_loop.hpp"
+#include "granula/geometry/wall.hpp"
+#include "granula/integrate/integrators.hpp"
+#include "granula/neighbor/neighbor_list.hpp"
+#include "granula/parallel/domain.hpp"
+#include "granula/particles/material.hpp"
+#include "granula/particles/store.hpp"
+
+namespace granula::sim {
+
+template <int D>
+struct SimOptions {
+  Real dt = 1e-5;
+  integrate::Scheme scheme = integrate::Scheme::RK2;
+  Vec<D> gravity = Vec<D>::Zero();
+  Real skin = -1;            ///< <0: 0.3 x smallest radius... chosen at initialize()
+  Real disk_thickness = 0;   ///< 2D mass: see grain_volume
+  contact::ContactOptions contact;
+  bool reorder = true;       ///< sort particles along the cell grid at rebuilds
+};
+
+template <int D>
+class Simulation final : private integrate::Rhs<D> {
+ public:
+  Simulation(SimOptions<D> opt, std::vector<particles::Material> materials,
+             std::unique_ptr<parallel::Domain<D>> domain = nullptr);
+
+  // ---- set-up ----
+  int add_wall(const geometry::Wall<D>& w);
+  /// Adds a grain with the next global id; it is stored only on the rank that owns x.
+  /// Mass and inertia from the material density. Returns the id.
+  Id add_particle(int material, Real radius, const Vec<D>& x, const Vec<D>& v = Vec<D>::Zero(),
+                  const Ang<D>& w = Ang<D>::Zero());
+  /// Same, with an explicit mass (inertia from the shape factor).
+  Id add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
+                            const Vec<D>& v = Vec<D>::Zero(), const Ang<D>& w = Ang<D>::Zero());
+  /// Finish set-up: contact kernel, pair table, neighbour lists, first forces.
+  void initialize();
+
+  // ---- running ----
+  void step();
+  void run_steps(long long n) { for (long long k = 0; k < n; ++k) step(); }
+
+  Real time() const { return t_; }
+  long long step_count() const { return step_; }
+  Real dt() const { return opt_.dt; }
+  void set_dt(Real dt) { opt_.dt = dt; }
+
+  // ---- state ----
+  particles::Store<D>& store() { return store_; }
+  const particles::Store<D>& store() const { return store_; }
+  std::vector<geometry::Wall<D>>& walls() { return walls_; }
+  const std::vector<geometry::Wall<D>>& walls() const { return walls_; }
+  const std::vector<particles::Material>& materials() const { return materials_; }
+  parallel::Domain<D>& domain() { return *domain_; }
+  const parallel::Domain<D>& domain() const { return *domain_; }
+  const SimOptions<D>& options() const { return opt_; }
+  Real skin() const { return skin_; }
+
+  // ---- diagnostics (global, order-fixed where they are doubles) ----
+  long long global_count() const;
+  long long rebuilds() const { return rebuilds_; }
+  /// Largest delta / r over the contacts of the last force evaluation (all ranks).
+  Real max_overlap_ratio() const;
+  /// Largest delta / (shell r) since the start of the run (all ranks).
+  Real max_overlap_over_shell() const;
+  Real kinetic_energy() const;  ///< local owned particles (translation + rotation)
+  const contact::ForceKernel<D>& kernel() const { return *kernel_; }
+  /// Stiffest contact mode: omega and damping rate gamma (for integrate::analyse).
+  void stiffest_mode(Real& omega, Real& gamma) const;
+
+  /// Remove the owned particles with keep[i] == false (holes, leaving the domain).
+  void remove_owned(const std::vector<char>& keep);
+
+ private:
+  void forces(Real t) override;
+  void rebuild();
+  bool rebuild_due() const;
+
+  SimOptions<D> opt_;
+  std::vector<particles::Material> materials_;
+  particles::PairTable pairs_;
+  std::unique_ptr<parallel::Domain<D>> domain_;
+  std::unique_ptr<contact::ForceKernel<D>> kernel_;
+  integrate::BodyTerms<D> body_;
+  particles::Store<D> store_;
+  neighbor::NeighborList<D> list_;
+  std::vector<geometry::Wall<D>> walls_;
+  std::vector<Vec<D>, Eigen::aligned_allocator<Vec<D>>> wall_offset_build_;
+
+  Real t_ = 0;
+  long long step_ = 0;
+  Id next_id_ = 0;
+  Real skin_ = 0;
+  Real r_max_ = 0;
+  Real t_build_ = 0;
+  long long rebuilds_ = 0;
+  bool initialized_ = false;
+  Real last_overlap_ratio_ = 0;
+  Real max_overlap_shell_ = 0;
+  std::vector<Real> shell_of_material_;
+};
+
+}  // namespace granula::sim

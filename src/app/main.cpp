@@ -1,0 +1,84 @@
+// granula — the command line. Exit codes: 0 success, 2 invalid input (case file, arguments),
+// 1 failure during a run (or, for `check`, an unstable step).
+#include <mpi.h>
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "granula/core/error.hpp"
+#include "granula/io/case_file.hpp"
+#include "granula/sim/runner.hpp"
+
+namespace {
+
+int rank0() {
+  int r = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &r);
+  return r;
+}
+
+granula::io::CaseConfig load(const std::string& path) {
+  if (path.empty()) return granula::io::parse_case_string(granula::io::default_case_text(), "<built-in default>");
+  return granula::io::parse_case_file(path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  MPI_Init(&argc, &argv);
+  int code = 0;
+  {
+    CLI::App app{"granula: discrete-element simulation of granular media (disks and balls with a thin elastic shell)"};
+    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION);
+    app.require_subcommand(1);
+
+    std::string run_case;
+    granula::sim::RunOptions ro;
+    auto* run = app.add_subcommand("run", "run a case (without CASE: the built-in default)");
+    run->add_option("case", run_case, "case file (TOML)");
+    auto* out_opt = run->add_option("--out", ro.out_dir, "output directory (default granula-out/; if it holds files, granula-out-2/, ...)");
+    run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")->check(CLI::NonNegativeNumber);
+    run->add_option("--steps", ro.steps, "stop after N steps")->check(CLI::NonNegativeNumber);
+    run->add_flag("--overwrite", ro.overwrite, "write into an existing output directory");
+    run->add_flag("--quiet", ro.quiet, "print nothing but errors");
+    bool no_progress = false;
+    run->add_flag("--no-progress", no_progress, "no progress line");
+
+    std::string check_path;
+    auto* check = app.add_subcommand("check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
+    check->add_option("case", check_path, "case file (TOML)")->required();
+
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      if (rank0() == 0) code = app.exit(e);
+      else code = e.get_exit_code();
+      if (code != 0) code = 2;
+      MPI_Finalize();
+      return code;
+    }
+    try {
+      if (*run) {
+        ro.out_given = out_opt->count() > 0;
+        ro.progress = !no_progress;
+        const auto cfg = load(run_case);
+        granula::sim::run_case(cfg, ro, MPI_COMM_WORLD, std::cout);
+      } else if (*check) {
+        const auto cfg = load(check_path);
+        const bool stable = granula::sim::check_case(cfg, std::cout);
+        code = stable ? 0 : 1;
+      }
+    } catch (const granula::InputError& e) {
+      if (rank0() == 0) std::cerr << "granula: error: " << e.what() << "\n";
+      code = 2;
+    } catch (const granula::RunError& e) {
+      if (rank0() == 0) std::cerr << "granula: run failed: " << e.what() << "\n";
+      code = 1;
+    } catch (const std::exception& e) {
+      std::cerr << "granula: failed: " << e.what() << "\n";
+      code = 1;
+    }
+  }
+  MPI_Finalize();
+  return code;
+}

@@ -1,0 +1,176 @@
+#include "granula/sim/builder.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "granula/core/error.hpp"
+#include "granula/sim/generators.hpp"
+
+namespace granula::sim {
+
+namespace {
+
+template <int D>
+geometry::Motion<D> to_motion(const io::MotionCfg& m) {
+  if (m.type == "harmonic") return geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
+  if (m.type == "linear") return geometry::Motion<D>::linear(to_vec<D>(m.velocity));
+  return {};
+}
+
+std::string fmt(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
+}  // namespace
+
+template <int D>
+std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
+  using W = geometry::Wall<D>;
+  std::vector<W> out;
+  for (const io::WallCfg& wc : c.walls) {
+    W w;
+    w.name = wc.name;
+    w.material = c.material_index(wc.material, wc.origin, "material");
+    w.motion = to_motion<D>(wc.motion);
+    if (wc.type == "plane" || wc.type == "line") {
+      w.kind = W::Kind::Plane;
+      w.p = to_vec<D>(wc.point);
+      w.normal = to_vec<D>(wc.normal).normalized();
+      out.push_back(w);
+    } else if (wc.type == "segment") {
+      w.kind = W::Kind::Segment;
+      w.p = to_vec<D>(wc.a);
+      w.q = to_vec<D>(wc.b);
+      out.push_back(w);
+    } else if (wc.type == "rectangle") {
+      w.kind = W::Kind::Rectangle;
+      w.p = to_vec<D>(wc.center);
+      w.u = to_vec<D>(wc.u);
+      w.v = to_vec<D>(wc.v);
+      out.push_back(w);
+    } else if (wc.type == "box") {
+      // One inward-facing plane per closed face.
+      const char* axes = "xyz";
+      for (int d = 0; d < D; ++d)
+        for (int side = 0; side < 2; ++side) {
+          const std::string face = std::string(side == 0 ? "-" : "+") + axes[d];
+          bool open = false;
+          for (const auto& f : wc.open) open = open || f == face;
+          if (open) continue;
+          W p = w;
+          p.kind = W::Kind::Plane;
+          p.name = wc.name + face;
+          p.p = to_vec<D>(side == 0 ? wc.min : wc.max);
+          p.normal = Vec<D>::Zero();
+          p.normal(d) = side == 0 ? 1 : -1;
+          out.push_back(p);
+        }
+    } else if (wc.type == "floor") {
+      w.kind = W::Kind::Floor;
+      w.p = to_vec<D>(wc.center);
+      w.u = to_vec<D>(wc.u);
+      if constexpr (D == 3) w.v = to_vec<D>(wc.v);
+      const Real lu = w.u.norm();
+      if (lu == 0) throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".u", "must not be the zero vector");
+      Real lv = 0;
+      if constexpr (D == 3) {
+        lv = w.v.norm();
+        if (lv == 0) throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".v", "must not be the zero vector");
+        if (std::abs(w.u.dot(w.v)) > 1e-9 * lu * lv)
+          throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".v", "must be perpendicular to u");
+      }
+      for (std::size_t h = 0; h < wc.holes.size(); ++h) {
+        const io::HoleCfg& hc = wc.holes[h];
+        geometry::Hole<D> hole;
+        hole.name = "hole_" + std::to_string(h + 1);
+        hole.center = to_vec<D>(hc.center);
+        hole.shape = hc.shape == "circle" ? geometry::Hole<D>::Shape::Circle : geometry::Hole<D>::Shape::Slot;
+        hole.half_u = 0.5 * hc.width;
+        hole.half_v = 0.5 * hc.length;
+        hole.radius = 0.5 * hc.diameter;
+        // The hole must lie in the floor and inside it.
+        const Vec<D> d = hole.center - w.p;
+        Vec<D> nrm = Vec<D>::Zero();
+        Real su = d.dot(w.u) / lu, sv = 0;
+        Real off_plane = 0;
+        if constexpr (D == 2) {
+          off_plane = std::abs(d.dot(Vec<D>(-w.u(1), w.u(0)) / lu));
+        } else {
+          nrm = w.u.cross(w.v).normalized();
+          off_plane = std::abs(d.dot(nrm));
+          sv = d.dot(w.v) / lv;
+        }
+        const auto here = [&](const std::string& k, const std::string& what) {
+          throw InputError(hc.origin.file, hc.origin.line, hc.origin.key + "." + k, what);
+        };
+        if (off_plane > 1e-9 * lu) here("center", "does not lie in the floor's plane");
+        const Real eu = hole.shape == geometry::Hole<D>::Shape::Circle ? hole.radius : hole.half_u;
+        const Real ev = hole.shape == geometry::Hole<D>::Shape::Circle ? hole.radius : hole.half_v;
+        if (std::abs(su) + eu > lu || (D == 3 && std::abs(sv) + ev > lv))
+          here("center", "the hole reaches outside the floor");
+        for (std::size_t o = 0; o < w.holes.size(); ++o) {
+          const auto& g = w.holes[o];
+          const Vec<D> dd = hole.center - g.center;
+          const Real gu = g.shape == geometry::Hole<D>::Shape::Circle ? g.radius : g.half_u;
+          const Real gv = g.shape == geometry::Hole<D>::Shape::Circle ? g.radius : g.half_v;
+          const bool sep_u = std::abs(dd.dot(w.u) / lu) >= eu + gu;
+          bool sep_v = D == 2;
+          if constexpr (D == 3) sep_v = std::abs(dd.dot(w.v) / lv) >= ev + gv;
+          if (!sep_u && !sep_v) here("center", "overlaps hole " + std::to_string(o + 1));
+        }
+        w.holes.push_back(hole);
+      }
+      out.push_back(w);
+    }
+  }
+  return out;
+}
+
+template <int D>
+std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::unique_ptr<parallel::Domain<D>> domain) {
+  SimOptions<D> o;
+  o.dt = c.dt;
+  o.scheme = integrate::parse_scheme(c.integrator);
+  o.gravity = to_vec<D>(c.gravity);
+  o.skin = c.skin;
+  o.disk_thickness = c.disk_thickness;
+  o.contact = c.contact;
+  auto sim = std::make_unique<Simulation<D>>(o, c.materials, std::move(domain));
+  const auto walls = build_walls<D>(c);
+  for (const auto& w : walls) sim->add_wall(w);
+
+  std::vector<GrainSpec> placed;
+  for (std::size_t b = 0; b < c.blocks.size(); ++b) {
+    const io::BlockCfg& blk = c.blocks[b];
+    const int mat = c.material_index(blk.material, blk.origin, "material");
+    const auto grains = generate_block(blk, D, c.seed, static_cast<int>(b), placed);
+    const Real shell = c.materials[mat].shell;
+    for (std::size_t k = 0; k < grains.size(); ++k) {
+      const GrainSpec& g = grains[k];
+      const Vec<D> x = to_vec<D>(g.x);
+      for (const auto& w : walls) {
+        Real delta = 0;
+        if (w.kind == geometry::Wall<D>::Kind::Plane) delta = g.radius - w.plane_distance(x, 0);
+        else delta = g.radius - (w.closest_point(x, 0) - x).norm();
+        if (delta > shell * g.radius * (1 + 1e-9))
+          throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
+                           "grain " + std::to_string(k) + " at (" + fmt(g.x[0]) + ", " + fmt(g.x[1]) +
+                               (D == 3 ? ", " + fmt(g.x[2]) : std::string()) + ") overlaps wall '" + w.name +
+                               "' by " + fmt(delta) + " m, more than its shell (" + fmt(shell * g.radius) + " m)");
+      }
+      Ang<D> w0 = Ang<D>::Zero();
+      for (int a = 0; a < kAngDim<D> && a < static_cast<int>(g.w.size()); ++a) w0(a) = g.w[a];
+      sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
+    }
+  }
+  return sim;
+}
+
+template std::vector<geometry::Wall<2>> build_walls<2>(const io::CaseConfig&);
+template std::vector<geometry::Wall<3>> build_walls<3>(const io::CaseConfig&);
+template std::unique_ptr<Simulation<2>> build_simulation<2>(const io::CaseConfig&, std::unique_ptr<parallel::Domain<2>>);
+template std::unique_ptr<Simulation<3>> build_simulation<3>(const io::CaseConfig&, std::unique_ptr<parallel::Domain<3>>);
+
+}  // namespace granula::sim

@@ -1,0 +1,173 @@
+#include "granula/sim/generators.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include "granula/core/error.hpp"
+#include "granula/sim/random.hpp"
+
+namespace granula::sim {
+
+double sample_radius(const io::SizeCfg& s, std::uint64_t seed, std::uint64_t stream, std::uint64_t k) {
+  if (s.distribution == "mono") return s.radius;
+  if (s.distribution == "uniform") return s.min + uniform01(seed, stream, k, 1) * (s.max - s.min);
+  if (s.distribution == "normal") {
+    if (s.sigma == 0) return s.mean;
+    for (std::uint64_t a = 0;; ++a) {  // truncated normal by rejection (Box-Muller)
+      const double u1 = 1.0 - uniform01(seed, stream, k, 2 + 2 * a);
+      const double u2 = uniform01(seed, stream, k, 3 + 2 * a);
+      const double z = std::sqrt(-2 * std::log(u1)) * std::cos(2 * 3.14159265358979323846 * u2);
+      const double r = s.mean + s.sigma * z;
+      if (r >= s.min && r <= s.max) return r;
+      if (a > 10000) return std::clamp(s.mean, s.min, s.max);
+    }
+  }
+  // discrete: fractions by number
+  const double u = uniform01(seed, stream, k, 1);
+  double acc = 0;
+  for (std::size_t i = 0; i < s.radii.size(); ++i) {
+    acc += s.fractions[i];
+    if (u < acc) return s.radii[i];
+  }
+  return s.radii.back();
+}
+
+double max_radius(const io::SizeCfg& s) {
+  if (s.distribution == "mono") return s.radius;
+  if (s.distribution == "discrete") return *std::max_element(s.radii.begin(), s.radii.end());
+  return s.max;
+}
+double min_radius(const io::SizeCfg& s) {
+  if (s.distribution == "mono") return s.radius;
+  if (s.distribution == "discrete") return *std::min_element(s.radii.begin(), s.radii.end());
+  return s.min;
+}
+
+namespace {
+
+/// Hash grid of placed grains for overlap checks during random insertion.
+class PlacedGrid {
+ public:
+  PlacedGrid(int dim, double h) : dim_(dim), h_(h) {}
+  void insert(const GrainSpec& g, std::size_t idx) { cells_[key(g.x)].push_back(idx); }
+  bool overlaps(const std::vector<GrainSpec>& all, const std::vector<double>& x, double r, double rmax) const {
+    const long long c[3] = {cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0};
+    const int reach = static_cast<int>(std::ceil((r + rmax) / h_));
+    for (int dz = (dim_ == 3 ? -reach : 0); dz <= (dim_ == 3 ? reach : 0); ++dz)
+      for (int dy = -reach; dy <= reach; ++dy)
+        for (int dx = -reach; dx <= reach; ++dx) {
+          auto it = cells_.find(pack(c[0] + dx, c[1] + dy, c[2] + dz));
+          if (it == cells_.end()) continue;
+          for (std::size_t j : it->second) {
+            double d2 = 0;
+            for (int d = 0; d < dim_; ++d) d2 += (all[j].x[d] - x[d]) * (all[j].x[d] - x[d]);
+            const double rs = r + all[j].radius;
+            if (d2 < rs * rs) return true;
+          }
+        }
+    return false;
+  }
+
+ private:
+  long long cell(double v) const { return static_cast<long long>(std::floor(v / h_)); }
+  static long long pack(long long a, long long b, long long c) {
+    return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((c & 0x1fffff) << 42);
+  }
+  long long key(const std::vector<double>& x) const {
+    return pack(cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0);
+  }
+  int dim_;
+  double h_;
+  std::unordered_map<long long, std::vector<std::size_t>> cells_;
+};
+
+}  // namespace
+
+std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
+                                      std::vector<GrainSpec>& placed) {
+  std::vector<GrainSpec> out;
+  const int adim = dim == 2 ? 1 : 3;
+  const std::uint64_t stream = 1000003ULL * static_cast<std::uint64_t>(index + 1);
+  const std::vector<double> v0 = b.velocity.empty() ? std::vector<double>(dim, 0.0) : b.velocity;
+  auto fail = [&](const std::string& key, const std::string& what) {
+    throw InputError(b.origin.file, b.origin.line, b.origin.key + "." + key, what);
+  };
+
+  if (b.generator == "list") {
+    for (std::size_t k = 0; k < b.positions.size(); ++k) {
+      GrainSpec g;
+      g.x = b.positions[k];
+      g.v = b.velocities.empty() ? v0 : b.velocities[k];
+      g.w = b.angular_velocities.empty() ? std::vector<double>(adim, 0.0) : b.angular_velocities[k];
+      g.radius = b.radii.empty() ? b.size.radius : b.radii[k];
+      out.push_back(g);
+    }
+  } else if (b.generator == "lattice") {
+    const double rmax = max_radius(b.size);
+    const double s = b.spacing > 0 ? b.spacing : 2.05 * rmax;
+    if (s < 2 * rmax) fail("spacing", "is smaller than the largest diameter: grains would overlap");
+    // Sites fill the region bottom-up (y slowest), then z, then x.
+    long long n[3] = {1, 1, 1};
+    for (int d = 0; d < dim; ++d) {
+      const double span = b.region_max[d] - b.region_min[d] - 2 * rmax;
+      n[d] = span < 0 ? 0 : static_cast<long long>(std::floor(span / s + 1e-9)) + 1;
+    }
+    const long long capacity = n[0] * n[1] * n[2];
+    if (capacity < b.count)
+      fail("count", "the region holds only " + std::to_string(capacity) + " lattice sites for " +
+                        std::to_string(b.count) + " grains of radius up to " + std::to_string(rmax) + " m");
+    long long k = 0;
+    for (long long iy = 0; iy < n[1] && k < b.count; ++iy)
+      for (long long iz = 0; iz < n[2] && k < b.count; ++iz)
+        for (long long ix = 0; ix < n[0] && k < b.count; ++ix, ++k) {
+          GrainSpec g;
+          g.radius = sample_radius(b.size, seed, stream, static_cast<std::uint64_t>(k));
+          const long long idx[3] = {ix, iy, iz};
+          g.x.resize(dim);
+          // Each grain may move by up to jitter * (its half gap): neighbours never overlap.
+          const double play = 0.5 * (s - 2 * g.radius);
+          for (int d = 0; d < dim; ++d) {
+            const double u = 2 * uniform01(seed, stream, static_cast<std::uint64_t>(k), 100 + d) - 1;
+            g.x[d] = b.region_min[d] + rmax + idx[d] * s + b.jitter * play * u;
+          }
+          g.v = v0;
+          g.w.assign(adim, 0.0);
+          out.push_back(g);
+        }
+  } else {  // random sequential insertion
+    double rmax = max_radius(b.size);
+    for (const auto& p : placed) rmax = std::max(rmax, p.radius);
+    PlacedGrid grid(dim, 2 * rmax);
+    for (std::size_t j = 0; j < placed.size(); ++j) grid.insert(placed[j], j);
+    std::vector<GrainSpec> all = placed;
+    const long long max_attempts = 2000;
+    for (long long k = 0; k < b.count; ++k) {
+      GrainSpec g;
+      g.radius = sample_radius(b.size, seed, stream, static_cast<std::uint64_t>(k));
+      g.x.resize(dim);
+      bool ok = false;
+      for (long long a = 0; a < max_attempts && !ok; ++a) {
+        for (int d = 0; d < dim; ++d) {
+          const double lo = b.region_min[d] + g.radius, hi = b.region_max[d] - g.radius;
+          if (hi < lo) fail("region", "is smaller than a grain of radius " + std::to_string(g.radius) + " m");
+          const std::uint64_t ctr = static_cast<std::uint64_t>(k) * 4096 + static_cast<std::uint64_t>(a);
+          g.x[d] = lo + (hi - lo) * uniform01(seed, stream + 1, ctr, d);
+        }
+        ok = !grid.overlaps(all, g.x, g.radius, rmax);
+      }
+      if (!ok)
+        fail("count", "random insertion placed only " + std::to_string(k) + " of " + std::to_string(b.count) +
+                          " grains without overlap (the region is too small or too full)");
+      g.v = v0;
+      g.w.assign(adim, 0.0);
+      grid.insert(g, all.size());
+      all.push_back(g);
+      out.push_back(g);
+    }
+  }
+  placed.insert(placed.end(), out.begin(), out.end());
+  return out;
+}
+
+}  // namespace granula::sim

@@ -1,0 +1,496 @@
+// granula::io — H5Writer: collective parallel HDF5 frames (MPI-IO driver, collective
+// transfers) and the XDMF 3 sidecar that rank 0 rewrites after every frame.
+#include "granula/io/h5_writer.hpp"
+
+#include <hdf5.h>
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <system_error>
+
+#include "granula/core/error.hpp"
+
+namespace granula::io {
+namespace {
+
+constexpr const char* kH5Name = "granula.h5";
+constexpr const char* kXdmfName = "granula.xdmf";
+
+// ---- errors ------------------------------------------------------------------------------
+
+herr_t collect_error(unsigned /*n*/, const H5E_error2_t* e, void* data) {
+  auto* out = static_cast<std::vector<std::string>*>(data);
+  std::string s = e->func_name ? e->func_name : "?";
+  if (e->desc && *e->desc) s += ": " + std::string(e->desc);
+  out->push_back(std::move(s));
+  return 0;
+}
+
+/// The API-level and the innermost message of the current HDF5 error stack; clears it.
+std::string h5_detail() {
+  std::vector<std::string> msgs;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, collect_error, &msgs);
+  H5Eclear2(H5E_DEFAULT);
+  if (msgs.empty()) return {};
+  std::string s = ": " + msgs.front();
+  if (msgs.size() > 1) s += " (" + msgs.back() + ")";
+  return s;
+}
+
+[[noreturn]] void fail(const std::string& file, const std::string& op) {
+  throw RunError("HDF5 output '" + file + "': " + op + " failed" + h5_detail());
+}
+
+/// Throws RunError naming file and op when an HDF5 call returned a negative value.
+template <class T>
+T check(T rc, const std::string& file, const std::string& op) {
+  if (rc < 0) fail(file, op);
+  return rc;
+}
+
+/// Owns one HDF5 identifier.
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
+  ~Handle() {
+    if (id_ >= 0) closer_(id_);
+  }
+  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle& operator=(Handle&&) = delete;
+  operator hid_t() const { return id_; }
+
+ private:
+  hid_t id_;
+  Closer closer_;
+};
+
+// ---- MPI helpers -------------------------------------------------------------------------
+
+bool all_true(MPI_Comm comm, bool local) {
+  int in = local ? 1 : 0, out = 0;
+  MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_MIN, comm);
+  return out == 1;
+}
+
+/// Broadcasts rank 0's string (an error message, empty when fine).
+std::string bcast_string(MPI_Comm comm, std::string s) {
+  unsigned long long n = s.size();
+  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm);
+  s.resize(n);
+  if (n > 0) MPI_Bcast(s.data(), static_cast<int>(n), MPI_CHAR, 0, comm);
+  return s;
+}
+
+// ---- HDF5 helpers ------------------------------------------------------------------------
+
+Handle collective_dxpl(const std::string& file) {
+  Handle dxpl(check(H5Pcreate(H5P_DATASET_XFER), file, "H5Pcreate(xfer)"), H5Pclose);
+  check(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), file, "H5Pset_dxpl_mpio");
+  return dxpl;
+}
+
+Handle no_fill_dcpl(const std::string& file) {
+  Handle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), file, "H5Pcreate(dcpl)"), H5Pclose);
+  check(H5Pset_fill_time(dcpl, H5D_FILL_TIME_NEVER), file, "H5Pset_fill_time");
+  return dcpl;
+}
+
+void write_attr(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, const void* value,
+                const std::string& file) {
+  const std::string op = std::string("attribute '") + name + "'";
+  Handle space(check(H5Screate(H5S_SCALAR), file, op), H5Sclose);
+  Handle attr(check(H5Acreate2(loc, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT), file, op),
+              H5Aclose);
+  check(H5Awrite(attr, mem_type, value), file, op);
+}
+
+void write_string_attr(hid_t loc, const char* name, const std::string& value,
+                       const std::string& file) {
+  Handle type(check(H5Tcopy(H5T_C_S1), file, "H5Tcopy"), H5Tclose);
+  check(H5Tset_size(type, std::max<std::size_t>(value.size(), 1)), file, "H5Tset_size");
+  check(H5Tset_strpad(type, H5T_STR_NULLPAD), file, "H5Tset_strpad");
+  const std::string padded = value.empty() ? std::string(1, '\0') : value;
+  write_attr(loc, name, type, type, padded.data(), file);
+}
+
+/// Creates a dataset of global shape [total] or [total, comps]; this rank writes rows
+/// [offset, offset + n_local) collectively (n_local == 0: empty selections).
+void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type,
+                const void* data, hsize_t n_local, hsize_t offset, hsize_t total, hsize_t comps,
+                hid_t dxpl, const std::string& file) {
+  const std::string op = "dataset '" + name + "'";
+  const int rank = comps == 1 ? 1 : 2;
+  const std::array<hsize_t, 2> dims{total, comps};
+  Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
+  Handle dcpl = no_fill_dcpl(file);
+  Handle dset(check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl,
+                               H5P_DEFAULT),
+                    file, "create " + op),
+              H5Dclose);
+  if (total == 0) return;  // no storage to write to (same on every rank)
+  const std::array<hsize_t, 2> mdims{std::max<hsize_t>(n_local, 1), comps};
+  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
+  if (n_local == 0) {
+    check(H5Sselect_none(mspace), file, op);
+    check(H5Sselect_none(fspace), file, op);
+  } else {
+    const std::array<hsize_t, 2> start{offset, 0}, count{n_local, comps};
+    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
+          file, op);
+  }
+  static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
+  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file,
+        "write " + op);
+}
+
+/// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
+void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data,
+                     hsize_t cols, bool root, hid_t lcpl, hid_t dxpl, const std::string& file) {
+  const std::string op = "dataset '" + name + "'";
+  const hsize_t rows = data.size() / cols;
+  const int rank = cols == 1 ? 1 : 2;
+  const std::array<hsize_t, 2> dims{rows, cols};
+  Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
+  Handle dcpl = no_fill_dcpl(file);
+  Handle dset(check(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, fspace, lcpl, dcpl, H5P_DEFAULT),
+                    file, "create " + op),
+              H5Dclose);
+  if (rows == 0) return;  // no storage to write to (same on every rank)
+  const std::array<hsize_t, 2> mdims{rows, cols};
+  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
+  if (!root) {
+    check(H5Sselect_none(mspace), file, op);
+    check(H5Sselect_none(fspace), file, op);
+  }
+  check(H5Dwrite(dset, H5T_NATIVE_DOUBLE, mspace, fspace, dxpl, data.data()), file, "write " + op);
+}
+
+/// True when every component of path exists (H5Lexists needs existing parents).
+bool link_exists(hid_t file, const std::string& path, const std::string& fname) {
+  std::size_t pos = path.front() == '/' ? 1 : 0;
+  while (pos <= path.size()) {
+    std::size_t next = path.find('/', pos);
+    if (next == std::string::npos) next = path.size();
+    if (next > pos) {
+      const std::string prefix = path.substr(0, next);
+      if (check(H5Lexists(file, prefix.c_str(), H5P_DEFAULT), fname, "H5Lexists '" + prefix + "'") <= 0)
+        return false;
+    }
+    pos = next + 1;
+  }
+  return true;
+}
+
+// ---- XDMF helpers ------------------------------------------------------------------------
+
+std::string xml_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string shortest(double v) {
+  std::array<char, 32> buf{};
+  auto r = std::to_chars(buf.data(), buf.data() + buf.size(), v);
+  return std::string(buf.data(), r.ptr);
+}
+
+std::string frame_name(int i) {
+  std::array<char, 16> buf{};
+  std::snprintf(buf.data(), buf.size(), "%06d", i);
+  return buf.data();
+}
+
+/// XDMF AttributeType for a field of the given number of components.
+const char* attribute_type(int comps) {
+  switch (comps) {
+    case 1: return "Scalar";
+    case 2:
+    case 3: return "Vector";
+    case 6: return "Tensor6";
+    case 9: return "Tensor";
+    default: return "Matrix";
+  }
+}
+
+}  // namespace
+
+// ---- H5Writer ----------------------------------------------------------------------------
+
+H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
+                   const std::string& case_text)
+    : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
+  MPI_Comm_dup(comm, &comm_);
+  MPI_Comm_rank(comm_, &rank_);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const std::filesystem::path d(dir);
+  h5_path_ = (d / kH5Name).string();
+  xdmf_path_ = (d / kXdmfName).string();
+
+  // The directory: rank 0 creates it, every rank learns the outcome.
+  std::string err;
+  if (rank_ == 0) {
+    std::error_code ec;
+    std::filesystem::create_directories(d, ec);
+    if (ec)
+      err = "cannot create output directory '" + dir + "': " + ec.message();
+    else if (!std::filesystem::is_directory(d, ec))
+      err = "output path '" + dir + "' is not a directory";
+  }
+  err = bcast_string(comm_, err);
+  MPI_Barrier(comm_);
+  if (!err.empty()) {
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+
+  // The file (MPI_File_open is collective; agree on the outcome anyway).
+  hid_t file = -1;
+  err.clear();
+  {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    if (fapl < 0 || H5Pset_fapl_mpio(fapl, comm_, MPI_INFO_NULL) < 0 ||
+        (file = H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)) < 0)
+      err = "HDF5 output '" + h5_path_ + "': cannot create file" + h5_detail();
+  }
+  if (!all_true(comm_, err.empty())) {
+    // A rank that did open the file cannot close it alone (collective); leave it open.
+    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': cannot create file on some rank";
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+  file_ = file;
+
+  try {
+    const int d32 = dimension;
+    write_attr(file, "dimension", H5T_STD_I32LE, H5T_NATIVE_INT, &d32, h5_path_);
+    write_string_attr(file, "granula_version", GRANULA_VERSION, h5_path_);
+
+    // "/case": scalar fixed-length string dataset (no 64 KiB attribute limit); rank 0 writes.
+    Handle type(check(H5Tcopy(H5T_C_S1), h5_path_, "H5Tcopy"), H5Tclose);
+    check(H5Tset_size(type, std::max<std::size_t>(case_text.size(), 1)), h5_path_, "H5Tset_size");
+    check(H5Tset_strpad(type, H5T_STR_NULLPAD), h5_path_, "H5Tset_strpad");
+    Handle fspace(check(H5Screate(H5S_SCALAR), h5_path_, "dataset '/case'"), H5Sclose);
+    Handle mspace(check(H5Screate(H5S_SCALAR), h5_path_, "dataset '/case'"), H5Sclose);
+    Handle dset(check(H5Dcreate2(file, "/case", type, fspace, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                      h5_path_, "create dataset '/case'"),
+                H5Dclose);
+    if (rank_ != 0) {
+      check(H5Sselect_none(fspace), h5_path_, "dataset '/case'");
+      check(H5Sselect_none(mspace), h5_path_, "dataset '/case'");
+    }
+    const std::string padded = case_text.empty() ? std::string(1, '\0') : case_text;
+    Handle dxpl = collective_dxpl(h5_path_);
+    check(H5Dwrite(dset, type, mspace, fspace, dxpl, padded.data()), h5_path_,
+          "write dataset '/case'");
+
+    Handle frames(check(H5Gcreate2(file, "/frames", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                        h5_path_, "create group '/frames'"),
+                  H5Gclose);
+  } catch (...) {
+    try {
+      close();
+    } catch (...) {
+    }
+    throw;
+  }
+}
+
+H5Writer::~H5Writer() {
+  try {
+    close();
+  } catch (...) {
+  }
+}
+
+void H5Writer::write_frame(const Frame& f) {
+  if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': write_frame after close");
+
+  // Every rank must describe the same datasets, or the collective calls would hang.
+  std::string sig;
+  bool local_ok = true;
+  for (const auto& fi : f.int_fields) {
+    sig += "i:" + fi.name + ";";
+    local_ok &= f.n_local == 0 || fi.data != nullptr;
+  }
+  for (const auto& fd : f.fields) {
+    sig += "d:" + fd.name + ":" + std::to_string(fd.components) + ";";
+    local_ok &= fd.components >= 1 && (f.n_local == 0 || fd.data != nullptr);
+  }
+  for (const auto& g : f.globals) sig += "g:" + g.first + ":" + std::to_string(g.second.size()) + ";";
+  const unsigned long long h = std::hash<std::string>{}(sig);
+  unsigned long long hmin = 0, hmax = 0;
+  MPI_Allreduce(&h, &hmin, 1, MPI_UNSIGNED_LONG_LONG, MPI_MIN, comm_);
+  MPI_Allreduce(&h, &hmax, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, comm_);
+  if (!all_true(comm_, local_ok))
+    throw RunError("HDF5 output '" + h5_path_ + "': write_frame: null field data or bad components");
+  if (hmin != hmax)
+    throw RunError("HDF5 output '" + h5_path_ + "': write_frame: ranks disagree on the field list");
+
+  unsigned long long n = f.n_local, offset = 0, total = 0;
+  MPI_Exscan(&n, &offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+  if (rank_ == 0) offset = 0;  // MPI_Exscan leaves rank 0's result undefined
+  MPI_Allreduce(&n, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+
+  const std::string gname = "/frames/" + frame_name(frames_);
+  Handle group(check(H5Gcreate2(file_, gname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
+                     h5_path_, "create group '" + gname + "'"),
+               H5Gclose);
+  const std::int64_t step = f.step;
+  const std::uint64_t count = total;
+  write_attr(group, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &f.time, h5_path_);
+  write_attr(group, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, &step, h5_path_);
+  write_attr(group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &count, h5_path_);
+
+  Handle dxpl = collective_dxpl(h5_path_);
+  FrameInfo info{f.time, total, {}, {}};
+  for (const auto& fi : f.int_fields) {
+    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl,
+               h5_path_);
+    info.int_fields.push_back(fi.name);
+  }
+  for (const auto& fd : f.fields) {
+    write_rows(group, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, n, offset, total,
+               static_cast<hsize_t>(fd.components), dxpl, h5_path_);
+    info.fields.emplace_back(fd.name, fd.components);
+  }
+  for (const auto& g : f.globals)
+    write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, h5_path_);
+
+  // Keep the file readable at frame boundaries (a crash loses at most the current frame).
+  check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+  info_.push_back(std::move(info));
+  ++frames_;
+
+  std::string err;
+  if (rank_ == 0) {
+    try {
+      write_xdmf();
+    } catch (const std::exception& e) {
+      err = e.what();
+      if (err.empty()) err = "XDMF output '" + xdmf_path_ + "' failed";
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) throw RunError(err);
+}
+
+void H5Writer::write_global(const std::string& path, const std::vector<double>& data, int columns) {
+  if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': write_global after close");
+  const bool shape_ok = !path.empty() && path != "/" && columns >= 1 &&
+                        data.size() % static_cast<std::size_t>(columns) == 0;
+  if (!all_true(comm_, shape_ok))
+    throw RunError("HDF5 output '" + h5_path_ + "': write_global '" + path + "': " +
+                   std::to_string(data.size()) + " values do not form rows of " +
+                   std::to_string(columns) + " columns (or the path is empty) on some rank");
+
+  if (link_exists(file_, path, h5_path_)) {
+    Handle obj(check(H5Oopen(file_, path.c_str(), H5P_DEFAULT), h5_path_, "open '" + path + "'"),
+               H5Oclose);
+    if (H5Iget_type(obj) != H5I_DATASET)
+      throw RunError("HDF5 output '" + h5_path_ + "': write_global: '" + path +
+                     "' exists and is not a dataset");
+    check(H5Ldelete(file_, path.c_str(), H5P_DEFAULT), h5_path_, "delete '" + path + "'");
+  }
+  Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), h5_path_, "H5Pcreate(lcpl)"), H5Pclose);
+  check(H5Pset_create_intermediate_group(lcpl, 1), h5_path_, "H5Pset_create_intermediate_group");
+  Handle dxpl = collective_dxpl(h5_path_);
+  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl,
+                  h5_path_);
+}
+
+void H5Writer::flush() {
+  if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': flush after close");
+  check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+}
+
+void H5Writer::close() {
+  int finalized = 0;
+  MPI_Finalized(&finalized);
+  if (finalized) {  // too late for collective calls: nothing can be done
+    file_ = -1;
+    return;
+  }
+  herr_t rc = 0;
+  if (file_ >= 0) {
+    rc = H5Fclose(file_);
+    file_ = -1;
+  }
+  if (comm_ != MPI_COMM_NULL) MPI_Comm_free(&comm_);
+  if (rc < 0) fail(h5_path_, "close");
+}
+
+void H5Writer::write_xdmf() {
+  const std::string tmp = xdmf_path_ + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    if (!out) throw RunError("XDMF output '" + tmp + "': cannot open for writing");
+    out << "<?xml version=\"1.0\" ?>\n"
+           "<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n"
+           "<Xdmf Version=\"3.0\" xmlns:xi=\"http://www.w3.org/2001/XInclude\">\n"
+           "  <Domain>\n"
+           "    <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (std::size_t i = 0; i < info_.size(); ++i) {
+      const FrameInfo& fr = info_[i];
+      const auto pos = std::find_if(fr.fields.begin(), fr.fields.end(),
+                                    [](const auto& p) { return p.first == "position"; });
+      // Frames without particles (or without positions) are left out: a Polyvertex grid of
+      // zero points is not valid XDMF for ParaView. They stay in granula.h5.
+      if (fr.count == 0 || pos == fr.fields.end() || pos->second < 2 || pos->second > 3) continue;
+      const std::string n = std::to_string(fr.count);
+      const std::string ref = std::string(kH5Name) + ":/frames/" + frame_name(static_cast<int>(i)) + "/";
+      auto item = [&](const std::string& name, int comps, bool is_int) {
+        out << "          <DataItem Dimensions=\"" << n;
+        if (comps > 1) out << ' ' << comps;
+        out << "\" NumberType=\"" << (is_int ? "Int" : "Float")
+            << "\" Precision=\"8\" Format=\"HDF\">" << xml_escape(ref + name) << "</DataItem>\n";
+      };
+      out << "      <Grid Name=\"frame_" << frame_name(static_cast<int>(i))
+          << "\" GridType=\"Uniform\">\n"
+          << "        <Time Value=\"" << shortest(fr.time) << "\"/>\n"
+          << "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n
+          << "\" NodesPerElement=\"1\"/>\n"
+          << "        <Geometry GeometryType=\"" << (pos->second == 3 ? "XYZ" : "XY") << "\">\n";
+      item(pos->first, pos->second, false);
+      out << "        </Geometry>\n";
+      for (const auto& name : fr.int_fields) {
+        out << "        <Attribute Name=\"" << xml_escape(name)
+            << "\" AttributeType=\"Scalar\" Center=\"Node\">\n";
+        item(name, 1, true);
+        out << "        </Attribute>\n";
+      }
+      for (const auto& [name, comps] : fr.fields) {
+        if (name == "position") continue;
+        out << "        <Attribute Name=\"" << xml_escape(name) << "\" AttributeType=\""
+            << attribute_type(comps) << "\" Center=\"Node\">\n";
+        item(name, comps, false);
+        out << "        </Attribute>\n";
+      }
+      out << "      </Grid>\n";
+    }
+    out << "    </Grid>\n  </Domain>\n</Xdmf>\n";
+    out.close();
+    if (!out) throw RunError("XDMF output '" + tmp + "': write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, xdmf_path_, ec);
+  if (ec) throw RunError("XDMF output '" + xdmf_path_ + "': rename failed: " + ec.message());
+}
+
+}  // namespace granula::io

@@ -1,0 +1,265 @@
+#include "granula/sim/runner.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <limits>
+#include <sstream>
+
+#include "granula/core/error.hpp"
+#include "granula/integrate/stability.hpp"
+#include "granula/io/h5_writer.hpp"
+#include "granula/sim/builder.hpp"
+
+namespace granula::sim {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
+  std::string dir = o.out_dir;
+  int status = 0;  // 0 ok, 1 exists and refused
+  if (rank == 0) {
+    auto busy = [](const std::string& d) { return fs::exists(d) && !fs::is_empty(d); };
+    if (busy(dir) && !o.overwrite) {
+      if (o.out_given) {
+        status = 1;
+      } else {
+        for (int k = 2; busy(dir); ++k) dir = o.out_dir + "-" + std::to_string(k);
+      }
+    }
+  }
+  MPI_Bcast(&status, 1, MPI_INT, 0, comm);
+  if (status)
+    throw InputError("", 0, "--out", "the output directory '" + o.out_dir +
+                                         "' already holds files; choose another --out or pass --overwrite");
+  int len = static_cast<int>(dir.size());
+  MPI_Bcast(&len, 1, MPI_INT, 0, comm);
+  dir.resize(len);
+  MPI_Bcast(dir.data(), len, MPI_CHAR, 0, comm);
+  return dir;
+}
+
+template <int D>
+io::Frame make_frame(const Simulation<D>& sim) {
+  const auto& s = sim.store();
+  io::Frame f;
+  f.time = sim.time();
+  f.step = sim.step_count();
+  f.n_local = s.n_owned;
+  f.int_fields.push_back({"id", s.id.data()});
+  f.fields.push_back({"radius", 1, s.radius.data()});
+  f.fields.push_back({"position", D, reinterpret_cast<const double*>(s.x.data())});
+  f.fields.push_back({"velocity", D, reinterpret_cast<const double*>(s.v.data())});
+  f.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(s.w.data())});
+  std::vector<double> wall_offsets;
+  for (const auto& w : sim.walls()) {
+    const Vec<D> off = w.motion.offset(sim.time());
+    for (int d = 0; d < D; ++d) wall_offsets.push_back(off(d));
+  }
+  f.globals.emplace_back("wall_offset", wall_offsets);
+  return f;
+}
+
+std::string fmt_time(double s) {
+  std::ostringstream o;
+  if (s >= 3600) o << static_cast<int>(s / 3600) << "h" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 3600) / 60) << "m";
+  else if (s >= 60) o << static_cast<int>(s / 60) << "m" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 60)) << "s";
+  else o << std::fixed << std::setprecision(1) << s << "s";
+  return o.str();
+}
+
+template <int D>
+void check_finite(const Simulation<D>& sim) {
+  const auto& s = sim.store();
+  long long bad = -1;
+  for (std::size_t i = 0; i < s.n_owned; ++i)
+    if (!s.x[i].allFinite() || !s.v[i].allFinite()) {
+      bad = s.id[i];
+      break;
+    }
+  const long long any = sim.domain().sum_all(bad >= 0 ? 1 : 0);
+  if (any) {
+    std::ostringstream o;
+    o << "the integration blew up at step " << sim.step_count() << " (t = " << sim.time() << " s)";
+    if (bad >= 0) o << ": grain " << bad << " has a non-finite position or velocity";
+    o << "; run 'granula check' on the case for a stable step";
+    throw RunError(o.str());
+  }
+}
+
+template <int D>
+RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
+  int rank = 0, size = 1;
+  MPI_Comm_rank(comm, &rank);
+  MPI_Comm_size(comm, &size);
+  std::unique_ptr<parallel::Domain<D>> domain;  // serial unless the MPI domain is available
+  if (size > 1) throw RunError("this build runs on one rank only (the MPI domain is not available yet)");
+  auto sim = build_simulation<D>(c, std::move(domain));
+  sim->initialize();
+
+  RunSummary sum;
+  sum.out_dir = pick_out_dir(o, rank, comm);
+  io::H5Writer writer(comm, sum.out_dir, D, c.text);
+  const double t_end = o.until >= 0 ? o.until : c.duration;
+  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt));
+  const long long n_run = o.steps >= 0 ? std::min(o.steps, n_total) : n_total;
+  const double every = c.output.every;
+  const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
+  sum.particles = sim->global_count();
+  if (rank == 0 && !o.quiet) {
+    log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
+        << sim->walls().size() << " walls, " << c.integrator << " dt=" << c.dt << " s, " << n_run << " steps to t="
+        << n_run * c.dt << " s, contact " << sim->kernel().describe() << "\n"
+        << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf), a frame every " << frame_stride << " steps\n";
+  }
+  writer.write_frame(make_frame(*sim));
+  const bool tty = isatty(STDERR_FILENO);
+  const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0;
+  for (long long k = 0; k < n_run; ++k) {
+    sim->step();
+    const bool frame = (frame_stride > 0 && sim->step_count() % frame_stride == 0) || k + 1 == n_run;
+    if (frame) {
+      check_finite(*sim);
+      writer.write_frame(make_frame(*sim));
+    }
+    if (show) {
+      const auto now = std::chrono::steady_clock::now();
+      const double since = std::chrono::duration<double>(now - last).count();
+      if (since > (tty ? 0.5 : 10.0) || k + 1 == n_run) {
+        last = now;
+        const double el = std::chrono::duration<double>(now - t0).count();
+        const double rate = (k + 1) / std::max(el, 1e-9);
+        std::cerr << (tty ? "\r" : "") << "t = " << std::fixed << std::setprecision(4) << sim->time() << " s  step "
+                  << (k + 1) << "/" << n_run << "  " << std::setprecision(0) << rate << " steps/s  ETA "
+                  << fmt_time((n_run - k - 1) / rate) << "   " << (tty ? "" : "\n") << std::flush;
+        std::cerr.unsetf(std::ios::fixed);
+      }
+    }
+  }
+  if (show && tty) std::cerr << "\n";
+  sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  sum.steps = n_run;
+  sum.sim_time = sim->time();
+  sum.max_overlap_over_shell = sim->max_overlap_over_shell();
+  sum.particles = sim->global_count();
+  writer.close();
+  if (rank == 0 && !o.quiet) {
+    log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("
+        << std::setprecision(4) << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
+        << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
+        << sim->rebuilds() << " neighbour-list builds\n"
+        << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness"
+        << (sum.max_overlap_over_shell > 1 ? "  WARNING: grains overlapped more than their shell (the rigid cores met)" : "")
+        << "\n";
+  }
+  return sum;
+}
+
+template <int D>
+bool check_dim(const io::CaseConfig& c, std::ostream& out) {
+  auto sim = build_simulation<D>(c);
+  sim->initialize();
+  const auto& s = sim->store();
+  Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = rmin, mmax = 0, ymin = rmin, ymax = -rmin;
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    rmin = std::min(rmin, s.radius[i]);
+    rmax = std::max(rmax, s.radius[i]);
+    mmin = std::min(mmin, 1 / s.inv_mass[i]);
+    mmax = std::max(mmax, 1 / s.inv_mass[i]);
+    ymin = std::min(ymin, s.x[i](1));
+    ymax = std::max(ymax, s.x[i](1));
+  }
+  out << std::setprecision(5);
+  out << "case:        " << c.file << "\n"
+      << "dimension:   " << D << "\n"
+      << "integrator:  " << c.integrator << ", dt = " << c.dt << " s, duration = " << c.duration << " s ("
+      << std::llround(c.duration / c.dt) << " steps)\n"
+      << "contact:     " << sim->kernel().describe() << " (friction_v_eps = " << c.contact.v_eps << " m/s)\n"
+      << "gravity:     (";
+  for (std::size_t d = 0; d < c.gravity.size(); ++d) out << (d ? ", " : "") << c.gravity[d];
+  out << ") m/s^2\n";
+  for (const auto& m : c.materials)
+    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness
+        << ", shell " << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta "
+        << m.damping_ratio << "\n";
+  out << "walls:       " << sim->walls().size() << "\n";
+  for (const auto& w : sim->walls()) {
+    out << "             " << w.name;
+    if (!w.holes.empty()) out << " (" << w.holes.size() << " holes)";
+    if (w.motion.moving()) out << ", moving (max speed " << w.motion.max_speed() << " m/s)";
+    out << "\n";
+  }
+  out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
+      << mmax << " kg\n";
+  out << "skin:        " << sim->skin() << " m\n";
+
+  Real omega = 0, gamma = 0;
+  sim->stiffest_mode(omega, gamma);
+  const auto scheme = integrate::parse_scheme(c.integrator);
+  const auto rep = integrate::analyse(scheme, omega, gamma, c.dt);
+  out << "stiffest contact: omega = sqrt(k / m_eff) = " << omega << " rad/s (two lightest grains), damping rate "
+      << gamma << " 1/s, contact time pi/omega = " << rep.contact_time << " s\n";
+  out << "critical step:";
+  for (auto sc : {integrate::Scheme::RK2, integrate::Scheme::Verlet, integrate::Scheme::RK4})
+    out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, omega, gamma) << " s";
+  out << "\n";
+  if (scheme == integrate::Scheme::RK2) {
+    const Real y = omega * c.dt;
+    out << "RK2 energy growth without damping: (w dt)^4/4 = " << y * y * y * y / 4 << " per step\n";
+  }
+  out << "this step:   dt = " << c.dt << " s = " << c.dt / rep.contact_time << " contact times; amplification "
+      << 1 + rep.growth_per_step << " per step, " << 1 + rep.growth_per_contact << " per contact time\n";
+  // Overlap estimates against the shell: the weight of the column above the lowest grain,
+  // and an impact at the characteristic speed (free fall over the bed height, or the walls).
+  Real g = 0;
+  for (double gc : c.gravity) g += gc * gc;
+  g = std::sqrt(g);
+  Real vwall = 0;
+  for (const auto& w : sim->walls()) vwall = std::max(vwall, w.motion.max_speed());
+  Real kmin = std::numeric_limits<Real>::max();
+  for (const auto& m : c.materials) kmin = std::min(kmin, m.stiffness);
+  const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
+  const Real d_static = layers * mmax * g / kmin;
+  const Real v_char = std::max(vwall, std::sqrt(2 * g * std::max<Real>(0, ymax - ymin)));
+  const Real d_dyn = v_char * std::sqrt(0.5 * mmax / kmin);
+  Real smin = 1;
+  for (const auto& m : c.materials) smin = std::min(smin, m.shell);
+  const Real shell = smin * rmin;
+  out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
+      << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn << " m = "
+      << d_dyn / shell << " shells (shell = " << shell << " m)\n";
+  if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+  Real suggest = rep.contact_time / 50;
+  if (rep.dt_critical > 0) suggest = std::min(suggest, 0.5 * rep.dt_critical);
+  out << std::setprecision(5);
+  if (rep.stable) {
+    out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
+    if (c.dt > rep.contact_time / 20) out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
+    out << "\n";
+  } else {
+    out << "verdict:     UNSTABLE: ";
+    if (rep.dt_critical > 0) out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s";
+    else out << integrate::scheme_name(scheme) << " amplifies this undamped contact at any step (add viscosity or damping_ratio)";
+    out << "; suggested dt = " << suggest << " s\n";
+  }
+  return rep.stable;
+}
+
+}  // namespace
+
+RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
+  return c.dimension == 2 ? run_dim<2>(c, o, comm, log) : run_dim<3>(c, o, comm, log);
+}
+
+bool check_case(const io::CaseConfig& c, std::ostream& out) {
+  return c.dimension == 2 ? check_dim<2>(c, out) : check_dim<3>(c, out);
+}
+
+}  // namespace granula::sim

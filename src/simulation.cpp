@@ -1,0 +1,195 @@
+#include "granula/sim/simulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "granula/core/error.hpp"
+
+namespace granula::sim {
+
+template <int D>
+Simulation<D>::Simulation(SimOptions<D> opt, std::vector<particles::Material> materials,
+                          std::unique_ptr<parallel::Domain<D>> domain)
+    : opt_(std::move(opt)), materials_(std::move(materials)), domain_(std::move(domain)) {
+  if (!domain_) domain_ = std::make_unique<parallel::SerialDomain<D>>();
+  if (materials_.empty()) throw InputError("a simulation needs at least one material");
+  if (!(opt_.dt > 0)) throw InputError("the time step must be > 0");
+}
+
+template <int D>
+int Simulation<D>::add_wall(const geometry::Wall<D>& w) {
+  if (walls_.size() >= 65535) throw InputError("too many walls (at most 65535)");
+  if (w.material < 0 || w.material >= static_cast<int>(materials_.size()))
+    throw InputError("wall '" + w.name + "' names a material that does not exist");
+  walls_.push_back(w);
+  return static_cast<int>(walls_.size()) - 1;
+}
+
+template <int D>
+Id Simulation<D>::add_particle(int material, Real radius, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w) {
+  const Real mass = materials_.at(material).density * grain_volume(D, radius, opt_.disk_thickness);
+  return add_particle_with_mass(material, radius, mass, x, v, w);
+}
+
+template <int D>
+Id Simulation<D>::add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
+                                         const Vec<D>& v, const Ang<D>& w) {
+  if (!(radius > 0)) throw InputError("a particle radius must be > 0");
+  if (!(mass > 0)) throw InputError("a particle mass must be > 0");
+  if (material < 0 || material >= static_cast<int>(materials_.size())) throw InputError("unknown material index");
+  const Id id = next_id_++;
+  if (!domain_->owns(x)) return id;
+  // Keep owned particles first: insertion only happens between steps, when ghosts can go.
+  store_.truncate_to_owned();
+  const Real J = inertia_factor(D) * mass * radius * radius;
+  store_.push_back(id, material, radius, 1 / mass, 1 / J, x, v, w);
+  store_.n_owned = store_.size();
+  if (initialized_) rebuild();  // ghosts and lists must see the newcomer
+  return id;
+}
+
+template <int D>
+void Simulation<D>::initialize() {
+  kernel_ = contact::make_force_kernel<D>(opt_.contact);
+  pairs_ = particles::PairTable(materials_);
+  body_.gravity = opt_.gravity;
+  body_.eta.clear();
+  shell_of_material_.clear();
+  for (const auto& m : materials_) {
+    body_.eta.push_back(m.viscosity);
+    shell_of_material_.push_back(m.shell);
+  }
+  body_.rotation = kernel_->rotation();
+  // Global radius bounds (all ranks agree).
+  Real rmin = std::numeric_limits<Real>::max(), rmax = 0;
+  for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    rmin = std::min(rmin, store_.radius[i]);
+    rmax = std::max(rmax, store_.radius[i]);
+  }
+  rmax = domain_->max_all(rmax);
+  rmin = -domain_->max_all(-rmin);
+  if (rmax == 0) rmin = rmax = 0;
+  r_max_ = rmax;
+  skin_ = opt_.skin > 0 ? opt_.skin : std::max(0.3 * rmin, 1e-12);
+  initialized_ = true;
+  rebuild();
+  integrate::prime<D>(opt_.scheme, *this, t_);
+}
+
+template <int D>
+long long Simulation<D>::global_count() const {
+  return domain_->sum_all(static_cast<long long>(store_.n_owned));
+}
+
+template <int D>
+bool Simulation<D>::rebuild_due() const {
+  Real dmax = 0, vmax = 0;
+  for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    dmax = std::max(dmax, (store_.x[i] - store_.x_build[i]).squaredNorm());
+    vmax = std::max(vmax, store_.v[i].squaredNorm());
+  }
+  // Look ahead over the coming step (the midpoint and later stages reuse the lists).
+  const Real dp = domain_->max_all(std::sqrt(dmax) + 2 * opt_.dt * std::sqrt(vmax));
+  Real dw = 0;
+  for (std::size_t w = 0; w < walls_.size(); ++w) {
+    const auto& m = walls_[w].motion;
+    if (!m.moving()) continue;
+    dw = std::max(dw, (m.offset(t_) - wall_offset_build_[w]).norm() + 2 * opt_.dt * m.max_speed());
+  }
+  return 2 * dp >= skin_ || dp + dw >= skin_;
+}
+
+template <int D>
+void Simulation<D>::rebuild() {
+  domain_->migrate(store_);  // also drops ghosts
+  if (opt_.reorder && store_.n_owned > 1) {
+    store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
+  }
+  domain_->build_ghosts(store_, 2 * r_max_ + skin_);
+  list_.build(store_, walls_, t_, skin_);
+  store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
+  wall_offset_build_.resize(walls_.size());
+  for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
+  t_build_ = t_;
+  ++rebuilds_;
+}
+
+template <int D>
+void Simulation<D>::forces(Real t) {
+  domain_->update_ghosts(store_);
+  const contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
+  const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
+  last_overlap_ratio_ = st.max_overlap_ratio;
+}
+
+template <int D>
+void Simulation<D>::step() {
+  if (!initialized_) initialize();
+  if (rebuild_due()) rebuild();
+  integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
+  ++step_;
+  t_ = static_cast<Real>(step_) * opt_.dt;
+  // Largest overlap relative to the shell (the midpoint's or the last stage's contacts).
+  Real smin = 1;
+  for (Real s : shell_of_material_) smin = std::min(smin, s);
+  max_overlap_shell_ = std::max(max_overlap_shell_, last_overlap_ratio_ / smin);
+}
+
+template <int D>
+Real Simulation<D>::max_overlap_ratio() const {
+  return domain_->max_all(last_overlap_ratio_);
+}
+
+template <int D>
+Real Simulation<D>::max_overlap_over_shell() const {
+  return domain_->max_all(max_overlap_shell_);
+}
+
+template <int D>
+Real Simulation<D>::kinetic_energy() const {
+  Real e = 0;
+  for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    e += 0.5 * store_.v[i].squaredNorm() / store_.inv_mass[i];
+    e += 0.5 * store_.w[i].squaredNorm() / store_.inv_inertia[i];
+  }
+  return e;
+}
+
+template <int D>
+void Simulation<D>::stiffest_mode(Real& omega, Real& gamma) const {
+  // The stiffest mode: the largest pair stiffness between the two lightest grains
+  // (m_eff = m_min / 2); its damping = viscosity + dashpot 2 zeta omega.
+  Real mmin = std::numeric_limits<Real>::max();
+  for (std::size_t i = 0; i < store_.n_owned; ++i) mmin = std::min(mmin, 1 / store_.inv_mass[i]);
+  mmin = -domain_->max_all(-mmin);
+  Real kmax = 0, zeta_at = 0, eta_min = std::numeric_limits<Real>::max();
+  for (int a = 0; a < pairs_.size(); ++a)
+    for (int b = 0; b < pairs_.size(); ++b)
+      if (pairs_(a, b).k > kmax) {
+        kmax = pairs_(a, b).k;
+        zeta_at = pairs_(a, b).zeta;
+      }
+  for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
+  if (kernel_ && std::string(kernel_->describe()).rfind("hertz", 0) == 0) {
+    // Hertz: stiffness at the overlap of one shell thickness (the designed limit).
+    Real smin = 1, rmin = r_max_;
+    for (const auto& m : materials_) smin = std::min(smin, m.shell);
+    for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
+    kmax = 1.5 * kmax * std::sqrt(smin * rmin);
+  }
+  const Real meff = mmin / 2;
+  omega = std::sqrt(kmax / meff);
+  gamma = eta_min + 2 * zeta_at * omega;
+}
+
+template <int D>
+void Simulation<D>::remove_owned(const std::vector<char>& keep) {
+  store_.compact_owned(keep);
+  rebuild();
+}
+
+template class Simulation<2>;
+template class Simulation<3>;
+
+}  // namespace granula::sim

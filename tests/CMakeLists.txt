@@ -1,0 +1,31 @@
+# Unit and analytic tests run without MPI ranks beyond one; MPI tests declare their rank count.
+include(GoogleTest)
+
+function(granula_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE granula_lib GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endfunction()
+
+# An MPI test has its own main (tests/mpi_main.cpp) and runs under mpiexec once per rank
+# count given: granula_mpi_test(name 1 2 3).
+function(granula_mpi_test name)
+  add_executable(${name} ${name}.cpp mpi_main.cpp)
+  target_link_libraries(${name} PRIVATE granula_lib GTest::gtest)
+  foreach(nranks IN LISTS ARGN)
+    add_test(NAME ${name}_np${nranks}
+             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${nranks} --oversubscribe
+                     --allow-run-as-root ${MPIEXEC_PREFLAGS} $<TARGET_FILE:${name}> ${MPIEXEC_POSTFLAGS})
+    set_tests_properties(${name}_np${nranks} PROPERTIES LABELS mpi PROCESSORS ${nranks} TIMEOUT 600
+                         ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_btl=self,vader;OMPI_MCA_rmaps_base_oversubscribe=1")
+  endforeach()
+endfunction()
+
+granula_test(test_contact_law)
+granula_test(test_neighbor)
+granula_test(test_impact)
+granula_test(test_rolling)
+granula_test(test_integrators)
+granula_test(test_case_file)
+granula_test(test_cli)
+granula_mpi_test(test_h5_writer 1 2)
