@@ -7,6 +7,7 @@ add_library(granula_lib STATIC
   case_file.cpp
   h5_writer.cpp
   simulation.cpp
+  slab_domain.cpp
   generators.cpp
   builder.cpp
   runner.cpp

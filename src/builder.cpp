@@ -116,7 +116,7 @@ std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
           const Real gu = g.shape == geometry::Hole<D>::Shape::Circle ? g.radius : g.half_u;
           const Real gv = g.shape == geometry::Hole<D>::Shape::Circle ? g.radius : g.half_v;
           const bool sep_u = std::abs(dd.dot(w.u) / lu) >= eu + gu;
-          bool sep_v = D == 2;
+          bool sep_v = false;  // 2D: gaps are intervals along u only
           if constexpr (D == 3) sep_v = std::abs(dd.dot(w.v) / lv) >= ev + gv;
           if (!sep_u && !sep_v) here("center", "overlaps hole " + std::to_string(o + 1));
         }
@@ -141,24 +141,38 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   const auto walls = build_walls<D>(c);
   for (const auto& w : walls) sim->add_wall(w);
 
+  // Every rank generates every grain (counter-based random numbers), then keeps its own.
   std::vector<GrainSpec> placed;
+  std::vector<std::vector<GrainSpec>> blocks;
+  for (std::size_t b = 0; b < c.blocks.size(); ++b)
+    blocks.push_back(generate_block(c.blocks[b], D, c.seed, static_cast<int>(b), placed));
+  AlignedVector<Vec<D>> all;
+  all.reserve(placed.size());
+  for (const auto& g : placed) all.push_back(to_vec<D>(g.x));
+  sim->domain().decompose(all);
+
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const int mat = c.material_index(blk.material, blk.origin, "material");
-    const auto grains = generate_block(blk, D, c.seed, static_cast<int>(b), placed);
+    const auto& grains = blocks[b];
     const Real shell = c.materials[mat].shell;
     for (std::size_t k = 0; k < grains.size(); ++k) {
       const GrainSpec& g = grains[k];
       const Vec<D> x = to_vec<D>(g.x);
+      const std::string grain = "grain " + std::to_string(k) + " at (" + fmt(g.x[0]) + ", " + fmt(g.x[1]) +
+                                (D == 3 ? ", " + fmt(g.x[2]) : std::string()) + ")";
+      for (int d = 0; d < D && !c.domain_min.empty(); ++d)
+        if (g.x[d] < c.domain_min[d] || g.x[d] > c.domain_max[d])
+          throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
+                           grain + " lies outside the domain (simulation.domain_min .. domain_max)");
       for (const auto& w : walls) {
         Real delta = 0;
         if (w.kind == geometry::Wall<D>::Kind::Plane) delta = g.radius - w.plane_distance(x, 0);
         else delta = g.radius - (w.closest_point(x, 0) - x).norm();
         if (delta > shell * g.radius * (1 + 1e-9))
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
-                           "grain " + std::to_string(k) + " at (" + fmt(g.x[0]) + ", " + fmt(g.x[1]) +
-                               (D == 3 ? ", " + fmt(g.x[2]) : std::string()) + ") overlaps wall '" + w.name +
-                               "' by " + fmt(delta) + " m, more than its shell (" + fmt(shell * g.radius) + " m)");
+                           grain + " overlaps wall '" + w.name + "' by " + fmt(delta) +
+                               " m, more than its shell (" + fmt(shell * g.radius) + " m)");
       }
       Ang<D> w0 = Ang<D>::Zero();
       for (int a = 0; a < kAngDim<D> && a < static_cast<int>(g.w.size()); ++a) w0(a) = g.w[a];

@@ -188,7 +188,7 @@ class Reader {
   }
   double check(const std::string& k, double v, double lo, bool inclusive) {
     if (inclusive ? v < lo : v <= lo)
-      fail(k, "must be " + std::string(inclusive ? ">= " : "> ") + std::to_string(lo) + " (got " + fmt(v) + ")");
+      fail(k, "must be " + std::string(inclusive ? ">= " : "> ") + fmt(lo) + " (got " + fmt(v) + ")");
     return v;
   }
   static std::string fmt(double v) {
@@ -208,8 +208,8 @@ class Reader {
     }
     if (dim > 0 && static_cast<int>(out.size()) != dim)
       throw InputError(file_, line_of(n), key(k),
-                       "expected " + std::to_string(dim) + " components (dimension " + std::to_string(dim) +
-                           "), got " + std::to_string(out.size()));
+                       "expected " + std::to_string(dim) + (dim == 1 ? " component" : " components") + ", got " +
+                           std::to_string(out.size()));
     return out;
   }
 
@@ -220,6 +220,33 @@ class Reader {
 };
 
 std::string indexed(const std::string& name, std::size_t i) { return name + "[" + std::to_string(i) + "]"; }
+
+/// Reads an optional material reference; an unknown name is an error at the key's own line.
+std::string read_material(Reader& r, const CaseConfig& c) {
+  const std::string name = r.string("material", "");
+  if (name.empty()) return name;
+  for (const particles::Material& m : c.materials)
+    if (m.name == name) return name;
+  r.fail("material", "no material named '" + name + "'");
+}
+
+/// Reads the half-edge vectors of a rectangle or a 3D floor: non-zero and perpendicular.
+void read_half_edges(Reader& r, WallCfg& w, int dim) {
+  auto nonzero = [&](const char* k, const Vector& x) {
+    double n2 = 0;
+    for (double a : x) n2 += a * a;
+    if (n2 == 0) r.fail(k, "must not be the zero vector");
+    return std::sqrt(n2);
+  };
+  w.u = r.vec("u", dim, true);
+  const double lu = nonzero("u", w.u);
+  if (dim != 3) return;
+  w.v = r.vec("v", dim, true);
+  const double lv = nonzero("v", w.v);
+  double dot = 0;
+  for (int d = 0; d < dim; ++d) dot += w.u[d] * w.v[d];
+  if (std::abs(dot) > 1e-9 * lu * lv) r.fail("v", "must be perpendicular to u");
+}
 
 MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file) {
   MotionCfg m;
@@ -375,11 +402,10 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     Reader r(*walls[i], indexed("wall", i), c.file);
     WallCfg w;
     w.origin = r.origin();
-    w.type = r.choice("type", "", {"plane", "line", "segment", "rectangle", "box", "floor"});
     if (!r.has("type")) r.missing("type");
+    w.type = r.choice("type", "", {"plane", "line", "segment", "rectangle", "box", "floor"});
     w.name = r.string("name", indexed("wall", i));
-    w.material = r.string("material", "");
-    c.material_index(w.material, w.origin, "material");
+    w.material = read_material(r, c);
     if (w.type == "plane" || w.type == "line") {
       if ((w.type == "plane") != (D == 3)) r.fail("type", w.type == "plane" ? "a plane is a 3D wall (use 'line' in 2D)" : "a line is a 2D wall (use 'plane' in 3D)");
       w.point = r.vec("point", D, true);
@@ -395,8 +421,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     } else if (w.type == "rectangle") {
       if (D != 3) r.fail("type", "a rectangle is a 3D wall (use 'segment' in 2D)");
       w.center = r.vec("center", D, true);
-      w.u = r.vec("u", D, true);
-      w.v = r.vec("v", D, true);
+      read_half_edges(r, w, D);
     } else if (w.type == "box") {
       w.min = r.vec("min", D, true);
       w.max = r.vec("max", D, true);
@@ -409,8 +434,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
       }
     } else if (w.type == "floor") {
       w.center = r.vec("center", D, true);
-      w.u = r.vec("u", D, true);
-      if (D == 3) w.v = r.vec("v", D, true);
+      read_half_edges(r, w, D);
       auto holes = r.tables("hole");
       for (std::size_t h = 0; h < holes.size(); ++h) {
         Reader hr(*holes[h], r.key(indexed("hole", h)), c.file);
@@ -440,8 +464,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     BlockCfg b;
     b.origin = r.origin();
     b.generator = r.choice("generator", "list", {"list", "lattice", "random"});
-    b.material = r.string("material", "");
-    c.material_index(b.material, b.origin, "material");
+    b.material = read_material(r, c);
     read_size(r, b, c.file);
     b.velocity = r.vec("velocity", D);
     if (b.generator == "list") {
@@ -458,8 +481,8 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
         r.fail("radii", "needs one radius per position (" + std::to_string(b.positions.size()) + ")");
       for (double x : b.radii)
         if (x <= 0) r.fail("radii", "every radius must be > 0");
-      if (b.radii.empty() && b.size.radius <= 0) r.missing("radius");
       if (b.size.distribution != "mono") r.fail("size", "an explicit list takes 'radius' or 'radii'");
+      if (b.radii.empty() && b.size.radius <= 0) r.missing("radius");
       b.count = static_cast<long long>(b.positions.size());
     } else {
       b.count = r.integer("count", 0, true);
@@ -473,6 +496,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
       for (int d = 0; d < D; ++d)
         if (b.region_max[d] <= b.region_min[d]) rr.fail("max", "must exceed 'min' in every component");
       rr.finish();
+      if (b.generator == "random" && r.has("jitter")) r.fail("jitter", "only applies to the lattice generator");
       b.jitter = r.nonneg("jitter", 0);
       if (b.jitter > 1) r.fail("jitter", "is a fraction of the lattice gap and must be <= 1");
       b.spacing = r.has("spacing") ? r.positive("spacing") : 0;

@@ -450,8 +450,9 @@ void H5Writer::write_xdmf() {
       const FrameInfo& fr = info_[i];
       const auto pos = std::find_if(fr.fields.begin(), fr.fields.end(),
                                     [](const auto& p) { return p.first == "position"; });
-      // Frames without particles (or without positions) are left out: a Polyvertex grid of
-      // zero points is not valid XDMF for ParaView. They stay in granula.h5.
+      // Frames without particles (or positions) are left out, they stay in granula.h5:
+      // ParaView's XDMFReader errors on a zero-point grid. An empty collection is fine for
+      // the Xdmf3 readers (ParaView 5.11).
       if (fr.count == 0 || pos == fr.fields.end() || pos->second < 2 || pos->second > 3) continue;
       const std::string n = std::to_string(fr.count);
       const std::string ref = std::string(kH5Name) + ":/frames/" + frame_name(static_cast<int>(i)) + "/";

@@ -63,6 +63,9 @@ void rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   }
 }
 
+/// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
+/// kick treats it implicitly (trapezoidal): the decay exp(-eta t) is then second order too.
+/// Velocity-dependent contact forces (dashpot, friction) see the half-step velocity.
 template <int D>
 void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
@@ -74,8 +77,9 @@ void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   }
   rhs.forces(t + h);
   for (std::size_t i = 0; i < n; ++i) {
-    s.v[i] += (0.5 * h) * d.dv(i);
-    if (b.rotation) s.w[i] += (0.5 * h) * d.dw(i);
+    const Real damp = 1 / (1 + 0.5 * h * b.eta[s.material[i]]);
+    s.v[i] = (s.v[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
+    if (b.rotation) s.w[i] = (s.w[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
   }
 }
 

@@ -13,6 +13,7 @@
 #include "granula/core/error.hpp"
 #include "granula/integrate/stability.hpp"
 #include "granula/io/h5_writer.hpp"
+#include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 
 namespace granula::sim {
@@ -97,8 +98,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
   MPI_Comm_size(comm, &size);
-  std::unique_ptr<parallel::Domain<D>> domain;  // serial unless the MPI domain is available
-  if (size > 1) throw RunError("this build runs on one rank only (the MPI domain is not available yet)");
+  std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs along x on several
+  if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
   sim->initialize();
 
@@ -200,18 +201,18 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
       << mmax << " kg\n";
   out << "skin:        " << sim->skin() << " m\n";
 
-  Real omega = 0, gamma = 0;
-  sim->stiffest_mode(omega, gamma);
+  const integrate::Mode mode = sim->stiffest_mode();
   const auto scheme = integrate::parse_scheme(c.integrator);
-  const auto rep = integrate::analyse(scheme, omega, gamma, c.dt);
-  out << "stiffest contact: omega = sqrt(k / m_eff) = " << omega << " rad/s (two lightest grains), damping rate "
-      << gamma << " 1/s, contact time pi/omega = " << rep.contact_time << " s\n";
+  const auto rep = integrate::analyse(scheme, mode, c.dt);
+  out << "stiffest contact: omega = sqrt(k / m_eff) = " << mode.omega << " rad/s (two lightest grains), viscosity "
+      << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = "
+      << rep.contact_time << " s\n";
   out << "critical step:";
   for (auto sc : {integrate::Scheme::RK2, integrate::Scheme::Verlet, integrate::Scheme::RK4})
-    out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, omega, gamma) << " s";
+    out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, mode) << " s";
   out << "\n";
   if (scheme == integrate::Scheme::RK2) {
-    const Real y = omega * c.dt;
+    const Real y = mode.omega * c.dt;
     out << "RK2 energy growth without damping: (w dt)^4/4 = " << y * y * y * y / 4 << " per step\n";
   }
   out << "this step:   dt = " << c.dt << " s = " << c.dt / rep.contact_time << " contact times; amplification "

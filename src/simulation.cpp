@@ -102,6 +102,8 @@ bool Simulation<D>::rebuild_due() const {
 
 template <int D>
 void Simulation<D>::rebuild() {
+  store_.truncate_to_owned();
+  domain_->balance(store_);
   domain_->migrate(store_);  // also drops ghosts
   if (opt_.reorder && store_.n_owned > 1) {
     store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
@@ -157,7 +159,7 @@ Real Simulation<D>::kinetic_energy() const {
 }
 
 template <int D>
-void Simulation<D>::stiffest_mode(Real& omega, Real& gamma) const {
+integrate::Mode Simulation<D>::stiffest_mode() const {
   // The stiffest mode: the largest pair stiffness between the two lightest grains
   // (m_eff = m_min / 2); its damping = viscosity + dashpot 2 zeta omega.
   Real mmin = std::numeric_limits<Real>::max();
@@ -178,9 +180,11 @@ void Simulation<D>::stiffest_mode(Real& omega, Real& gamma) const {
     for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
     kmax = 1.5 * kmax * std::sqrt(smin * rmin);
   }
-  const Real meff = mmin / 2;
-  omega = std::sqrt(kmax / meff);
-  gamma = eta_min + 2 * zeta_at * omega;
+  integrate::Mode m;
+  m.omega = std::sqrt(kmax / (mmin / 2));
+  m.eta = eta_min;
+  m.gd = 2 * zeta_at * m.omega;
+  return m;
 }
 
 template <int D>

@@ -6,12 +6,14 @@
 namespace granula::integrate {
 namespace {
 
-// One step of each scheme applied to y = (x, v) for a'' = -w^2 x - g v; returns the 2x2 map.
-Eigen::Matrix2d step_map(Scheme s, Real w, Real g, Real h) {
-  auto acc = [&](Real x, Real v) { return -w * w * x - g * v; };
-  Eigen::Matrix2d M;
-  for (int c = 0; c < 2; ++c) {
-    Real x = c == 0 ? 1 : 0, v = c == 1 ? 1 : 0;
+// The one-step map of each scheme on the test mode. Verlet carries the force of its last
+// evaluation (which saw the half-step velocity), so its state is (x, v, f).
+Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
+  const Real w2 = m.omega * m.omega, eta = m.eta, gd = m.gd;
+  auto acc = [&](Real x, Real v) { return -w2 * x - (gd + eta) * v; };
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  for (int c = 0; c < 3; ++c) {
+    Real x = c == 0 ? 1 : 0, v = c == 1 ? 1 : 0, f = c == 2 ? 1 : 0;
     switch (s) {
       case Scheme::RK2: {
         const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x, v);
@@ -21,12 +23,10 @@ Eigen::Matrix2d step_map(Scheme s, Real w, Real g, Real h) {
         break;
       }
       case Scheme::Verlet: {
-        // As implemented: the force of the last evaluation, the viscous term with the
-        // velocity at hand.
-        const Real a0 = acc(x, v);
-        const Real vh = v + 0.5 * h * a0;
+        const Real vh = v + 0.5 * h * (f - eta * v);
         x = x + h * vh;
-        v = vh + 0.5 * h * acc(x, vh);
+        f = -w2 * x - gd * vh;
+        v = (vh + 0.5 * h * f) / (1 + 0.5 * h * eta);
         break;
       }
       case Scheme::RK4: {
@@ -43,44 +43,48 @@ Eigen::Matrix2d step_map(Scheme s, Real w, Real g, Real h) {
     }
     M(0, c) = x;
     M(1, c) = v;
+    M(2, c) = f;
   }
-  return M;
+  if (s != Scheme::Verlet) M(2, 2) = 0;  // f is not part of their state
+  // Balance the scales (x ~ 1, v ~ w, f ~ w^2) before the eigen solver: S M S^-1.
+  const Eigen::Vector3d sc(1, 1 / m.omega, 1 / w2);
+  return sc.asDiagonal() * M * sc.cwiseInverse().asDiagonal();
 }
 
 }  // namespace
 
-Real amplification(Scheme s, Real w, Real gamma, Real dt) {
-  const Eigen::Matrix2d M = step_map(s, w, gamma, dt);
-  const auto ev = M.eigenvalues();
-  return std::max(std::abs(ev(0)), std::abs(ev(1)));
+Real amplification(Scheme s, const Mode& m, Real dt) {
+  const auto ev = step_map(s, m, dt).eigenvalues();
+  Real r = 0;
+  for (int i = 0; i < 3; ++i) r = std::max(r, std::abs(ev(i)));
+  return r;
 }
 
-Real critical_step(Scheme s, Real w, Real gamma) {
+Real critical_step(Scheme s, const Mode& m) {
+  const Real w = m.omega;
   if (w <= 0) return 0;
   const Real tol = 1e-14;
-  // Largest contiguous stable interval starting at 0: scan upwards, then bisect.
+  // The stable interval that starts at small steps: scan upwards, then bisect its end.
   const Real h0 = 1e-3 / w;
-  if (amplification(s, w, gamma, h0) > 1 + tol) return 0;  // unstable for small steps
+  if (amplification(s, m, h0) > 1 + tol) return 0;
   Real lo = h0, hi = h0;
   while (hi < 100 / w) {
     hi *= 1.05;
-    if (amplification(s, w, gamma, hi) > 1 + tol) break;
+    if (amplification(s, m, hi) > 1 + tol) break;
     lo = hi;
   }
   for (int it = 0; it < 200 && hi - lo > 1e-14 * hi; ++it) {
     const Real mid = 0.5 * (lo + hi);
-    (amplification(s, w, gamma, mid) > 1 + tol ? hi : lo) = mid;
+    (amplification(s, m, mid) > 1 + tol ? hi : lo) = mid;
   }
   return lo;
 }
 
-StabilityReport analyse(Scheme s, Real w, Real gamma, Real dt) {
+StabilityReport analyse(Scheme s, const Mode& m, Real dt) {
   StabilityReport r;
-  r.omega = w;
-  r.gamma = gamma;
-  r.contact_time = w > 0 ? kPi / w : 0;
-  r.dt_critical = critical_step(s, w, gamma);
-  const Real a = amplification(s, w, gamma, dt);
+  r.contact_time = m.omega > 0 ? kPi / m.omega : 0;
+  r.dt_critical = critical_step(s, m);
+  const Real a = amplification(s, m, dt);
   r.growth_per_step = a - 1;
   r.growth_per_contact = dt > 0 ? std::pow(a, r.contact_time / dt) - 1 : 0;
   r.stable = a <= 1 + 1e-14;

@@ -18,6 +18,9 @@ class Domain {
   virtual ~Domain() = default;
   virtual int rank() const = 0;
   virtual int size() const = 0;
+  /// Called once before the first particle is added, with every initial grain position
+  /// (identical on all ranks): choose the initial subdomains.
+  virtual void decompose(const AlignedVector<Vec<D>>& /*all_positions*/) {}
   /// Does this rank own a particle whose centre is at x (insertion)?
   virtual bool owns(const Vec<D>& x) const = 0;
   /// Send owned particles that left this rank's subdomain to their owners (ghosts dropped).
@@ -26,8 +29,9 @@ class Domain {
   virtual void build_ghosts(particles::Store<D>& s, Real width) = 0;
   /// Refresh x, v, w of the ghosts from their owners (same lists as the last build).
   virtual void update_ghosts(particles::Store<D>& s) = 0;
-  /// Optionally move subdomain boundaries to balance work; returns true if they moved.
-  virtual bool balance(const particles::Store<D>& s) { return false; }
+  /// Called at every rebuild before migrate: optionally move subdomain boundaries to
+  /// balance the work; returns true if they moved.
+  virtual bool balance(const particles::Store<D>& /*s*/) { return false; }
   virtual Real max_all(Real v) const = 0;
   virtual long long sum_all(long long v) const = 0;
   virtual std::string describe() const = 0;

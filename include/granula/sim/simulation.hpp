@@ -9,6 +9,7 @@
 #include "granula/contact/force_loop.hpp"
 #include "granula/geometry/wall.hpp"
 #include "granula/integrate/integrators.hpp"
+#include "granula/integrate/stability.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/parallel/domain.hpp"
 #include "granula/particles/material.hpp"
@@ -74,8 +75,9 @@ class Simulation final : private integrate::Rhs<D> {
   Real max_overlap_over_shell() const;
   Real kinetic_energy() const;  ///< local owned particles (translation + rotation)
   const contact::ForceKernel<D>& kernel() const { return *kernel_; }
-  /// Stiffest contact mode: omega and damping rate gamma (for integrate::analyse).
-  void stiffest_mode(Real& omega, Real& gamma) const;
+  /// Stiffest contact mode (for integrate::analyse): the two lightest grains, the largest
+  /// pair stiffness, the smallest viscosity.
+  integrate::Mode stiffest_mode() const;
 
   /// Remove the owned particles with keep[i] == false (holes, leaving the domain).
   void remove_owned(const std::vector<char>& keep);

@@ -1,0 +1,106 @@
+// Normal impacts against analytic values: contact duration pi sqrt(m*/k), peak overlap
+// v sqrt(m*/k), restitution 1 (undamped) and exp(-zeta pi / sqrt(1 - zeta^2)) with a dashpot.
+#include <gtest/gtest.h>
+
+#include "helpers.hpp"
+
+using namespace granula;
+
+namespace {
+
+struct ImpactResult {
+  Real duration = 0, peak = 0, restitution = 0, meff = 0;
+};
+
+/// Two equal grains (or one grain and a wall) approaching at relative speed v.
+template <int D>
+ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2, Real steps_per_contact = 50) {
+  const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5;
+  const Real m = rho * grain_volume(D, r, 0);
+  const Real meff = wall ? m : m / 2;
+  const Real tc = kPi * std::sqrt(meff / k) / std::sqrt(1 - zeta * zeta);
+  auto sim = test::make_sim<D>(test::material(rho, k, 0, 0, zeta), tc / steps_per_contact, scheme);
+  const Real gap = 0.2 * r;
+  Vec<D> x0 = Vec<D>::Zero(), ux = Vec<D>::Zero();
+  ux(1) = 1;  // along y
+  if (wall) {
+    sim->add_wall(test::floor_plane<D>(0));
+    sim->add_particle(0, r, x0 + ux * (r + gap), -v * ux);
+  } else {
+    sim->add_particle(0, r, x0, 0.5 * v * ux);
+    sim->add_particle(0, r, x0 + ux * (2 * r + gap), -0.5 * v * ux);
+  }
+  sim->initialize();
+  auto overlap = [&]() {
+    const auto& s = sim->store();
+    if (wall) return r - s.x[0](1);
+    return 2 * r - (s.x[1] - s.x[0]).norm();
+  };
+  auto rel_speed = [&]() {
+    const auto& s = sim->store();
+    if (wall) return s.v[0](1);
+    // the store may be reordered: use ids
+    const int a = s.id[0] == 0 ? 0 : 1, b = 1 - a;
+    return (s.v[b] - s.v[a]).dot((s.x[b] - s.x[a]).normalized());
+  };
+  ImpactResult res;
+  res.meff = meff;
+  Real t_on = -1, t_off = -1, prev = overlap(), tprev = 0;
+  while (t_off < 0 && sim->time() < 100 * tc) {
+    sim->step();
+    const Real o = overlap(), t = sim->time();
+    if (t_on < 0 && prev <= 0 && o > 0) t_on = test::crossing(tprev, prev, t, o);
+    if (t_on >= 0 && prev > 0 && o <= 0) t_off = test::crossing(tprev, prev, t, o);
+    res.peak = std::max(res.peak, o);
+    prev = o;
+    tprev = t;
+  }
+  sim->run_steps(5);
+  res.duration = t_off - t_on;
+  res.restitution = std::abs(rel_speed()) / v;
+  return res;
+}
+
+template <int D>
+void check_elastic(bool wall) {
+  const auto r = impact<D>(wall, 0);
+  const Real k = 1e5, v = 0.5;
+  const Real tc = kPi * std::sqrt(r.meff / k), dmax = v * std::sqrt(r.meff / k);
+  EXPECT_NEAR(r.duration / tc, 1, 5e-3) << "contact duration";
+  EXPECT_NEAR(r.peak / dmax, 1, 5e-3) << "peak overlap";
+  EXPECT_NEAR(r.restitution, 1, 1e-3) << "restitution";
+}
+
+template <int D>
+void check_damped(bool wall, Real zeta) {
+  const auto r = impact<D>(wall, zeta);
+  const Real e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
+  EXPECT_NEAR(r.restitution / e, 1, 1e-2) << "zeta " << zeta;
+}
+
+}  // namespace
+
+TEST(Impact, BallPairElastic) { check_elastic<3>(false); }
+TEST(Impact, DiskPairElastic) { check_elastic<2>(false); }
+TEST(Impact, BallWallElastic) { check_elastic<3>(true); }
+TEST(Impact, DiskWallElastic) { check_elastic<2>(true); }
+TEST(Impact, BallPairDamped) {
+  check_damped<3>(false, 0.1);
+  check_damped<3>(false, 0.3);
+}
+TEST(Impact, DiskPairDamped) {
+  check_damped<2>(false, 0.1);
+  check_damped<2>(false, 0.3);
+}
+TEST(Impact, BallWallDamped) {
+  check_damped<3>(true, 0.1);
+  check_damped<3>(true, 0.3);
+}
+TEST(Impact, DiskWallDamped) {
+  check_damped<2>(true, 0.1);
+  check_damped<2>(true, 0.3);
+}
+TEST(Impact, VerletElastic) {
+  const auto r = impact<3>(false, 0, integrate::Scheme::Verlet);
+  EXPECT_NEAR(r.restitution, 1, 1e-3);
+}
