@@ -22,16 +22,27 @@ def main(argv):
         print("error: no such file: %s" % args.xdmf, file=sys.stderr)
         return 1
 
-    # Capture VTK error/warning messages: readers report failures there, not by raising.
+    from paraview import simple
     from vtkmodules.vtkCommonCore import vtkOutputWindow, vtkStringOutputWindow
+
+    # Capture VTK error/warning messages while reading: readers report failures there, not by
+    # raising. pvpython also routes print() through the output window, so restore it after.
+    previous = vtkOutputWindow.GetInstance()
     messages = vtkStringOutputWindow()
     vtkOutputWindow.SetInstance(messages)
-
-    from paraview import simple
-
     try:
-        reader = getattr(simple, args.reader)(FileName=[os.path.abspath(args.xdmf)])
-        times = list(reader.TimestepValues) if reader.TimestepValues else []
+        path = os.path.abspath(args.xdmf)
+        if args.reader == "XDMFReader":  # the XDMF 2 reader names its property FileNames
+            reader = simple.XDMFReader(FileNames=[path])
+        else:
+            reader = getattr(simple, args.reader)(FileName=[path])
+        times = reader.TimestepValues  # a list, a single float, or None
+        if times is None:
+            times = []
+        elif isinstance(times, (int, float)):
+            times = [times]
+        else:
+            times = list(times)
         if times:
             reader.UpdatePipeline(time=times[-1])
         else:
@@ -41,9 +52,11 @@ def main(argv):
         arrays = ["%s:%d" % (name, reader.PointData[name].GetNumberOfComponents())
                   for name in reader.PointData.keys()]
     except Exception as exc:  # noqa: BLE001 - any failure means "could not read"
+        vtkOutputWindow.SetInstance(previous)
         print("error: %s could not read %s: %s" % (args.reader, args.xdmf, exc), file=sys.stderr)
         return 1
 
+    vtkOutputWindow.SetInstance(previous)
     log = messages.GetOutput()
     print("points=%d timesteps=%d arrays=[%s]" % (points, len(times), ", ".join(arrays)))
     if "ERROR" in log:

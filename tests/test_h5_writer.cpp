@@ -11,7 +11,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -170,6 +169,12 @@ std::string read_string_attr(hid_t loc, const char* name) {
   return s.substr(0, s.find('\0'));
 }
 
+int occurrences(const std::string& text, const std::string& what) {
+  int n = 0;
+  for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
 std::string slurp(const std::string& path) {
   std::ifstream in(path);
   std::stringstream ss;
@@ -299,10 +304,7 @@ TEST(H5Writer, XdmfListsEveryNonEmptyFrameWithValidPaths) {
     EXPECT_FALSE(std::filesystem::exists(dir + "/granula.xdmf.tmp"));
     EXPECT_NE(xdmf.find("<Xdmf Version=\"3.0\""), std::string::npos);
     EXPECT_NE(xdmf.find("CollectionType=\"Temporal\""), std::string::npos);
-    const std::regex grid_re("GridType=\"Uniform\"");
-    EXPECT_EQ(std::distance(std::sregex_iterator(xdmf.begin(), xdmf.end(), grid_re),
-                            std::sregex_iterator()),
-              2);
+    EXPECT_EQ(occurrences(xdmf, "GridType=\"Uniform\""), 2);
     EXPECT_NE(xdmf.find("<Time Value=\"0.5\"/>"), std::string::npos);
     EXPECT_NE(xdmf.find("<Time Value=\"1.5\"/>"), std::string::npos);
     EXPECT_EQ(xdmf.find("<Time Value=\"2.5\"/>"), std::string::npos);
@@ -318,11 +320,14 @@ TEST(H5Writer, XdmfListsEveryNonEmptyFrameWithValidPaths) {
     std::uint64_t total = 0;
     for (int r = 0; r < size; ++r) total += count_of(r, size);
     // Every DataItem names granula.h5 (relative) and a dataset of the stated dimensions.
-    const std::regex item_re("<DataItem Dimensions=\"([0-9 ]+)\"[^>]*>([^<]*)</DataItem>");
     int items = 0;
-    for (auto it = std::sregex_iterator(xdmf.begin(), xdmf.end(), item_re);
-         it != std::sregex_iterator(); ++it, ++items) {
-      const std::string dims_text = (*it)[1], ref = (*it)[2];
+    const std::string tag = "<DataItem Dimensions=\"";
+    for (std::size_t at = xdmf.find(tag); at != std::string::npos; at = xdmf.find(tag, at + 1)) {
+      ++items;
+      const std::size_t d0 = at + tag.size(), d1 = xdmf.find('"', d0);
+      const std::size_t r0 = xdmf.find('>', d1) + 1, r1 = xdmf.find("</DataItem>", r0);
+      ASSERT_NE(r1, std::string::npos);
+      const std::string dims_text = xdmf.substr(d0, d1 - d0), ref = xdmf.substr(r0, r1 - r0);
       ASSERT_EQ(ref.rfind("granula.h5:/frames/", 0), 0u) << ref;
       const std::string h5path = ref.substr(std::string("granula.h5:").size());
       EXPECT_GT(H5Lexists(file, h5path.c_str(), H5P_DEFAULT), 0) << h5path;
