@@ -5,11 +5,14 @@ add_library(granula_lib STATIC
   integrators.cpp
   stability.cpp
   case_file.cpp
+  case_tray.cpp
   h5_writer.cpp
   simulation.cpp
   slab_domain.cpp
   generators.cpp
+  feeder.cpp
   builder.cpp
+  builder_tray.cpp
   runner.cpp
 )
 add_library(granula::lib ALIAS granula_lib)

@@ -1,7 +1,9 @@
 #include "granula/sim/builder.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <unordered_map>
 
 #include "granula/core/error.hpp"
 #include "granula/sim/generators.hpp"
@@ -21,6 +23,63 @@ std::string fmt(double v) {
   std::ostringstream o;
   o << v;
   return o.str();
+}
+
+std::string position(const std::vector<double>& x) {
+  std::string s = "(";
+  for (std::size_t d = 0; d < x.size(); ++d) s += (d ? ", " : "") + fmt(x[d]);
+  return s + ")";
+}
+
+/// Grains must not overlap each other beyond the shell either (what the run reports as
+/// overlap / (shell * smaller radius)): lattice blocks do not see each other, and a list is
+/// taken as given. A hash grid of cells one largest diameter wide finds the candidates.
+void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector<GrainSpec>>& blocks) {
+  struct Tag {
+    std::size_t block, index;
+    Real shell;
+  };
+  std::vector<const GrainSpec*> g;
+  std::vector<Tag> tag;
+  Real rmax = 0;
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const Real shell = c.materials[c.material_index(c.blocks[b].material, c.blocks[b].origin, "material")].shell;
+    for (std::size_t k = 0; k < blocks[b].size(); ++k) {
+      g.push_back(&blocks[b][k]);
+      tag.push_back(Tag{b, k, shell});
+      rmax = std::max<Real>(rmax, blocks[b][k].radius);
+    }
+  }
+  const Real h = 2 * rmax;
+  const int dim = c.dimension;
+  auto cell = [&](const GrainSpec& s, int d) { return d < dim ? static_cast<long long>(std::floor(s.x[d] / h)) : 0LL; };
+  auto pack = [](long long a, long long b, long long z) { return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((z & 0x1fffff) << 42); };
+  std::unordered_map<long long, std::vector<std::size_t>> grid;
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    const GrainSpec& gi = *g[i];
+    const long long ci[3] = {cell(gi, 0), cell(gi, 1), cell(gi, 2)};
+    for (long long dz = (dim == 3 ? -1 : 0); dz <= (dim == 3 ? 1 : 0); ++dz)
+      for (long long dy = -1; dy <= 1; ++dy)
+        for (long long dx = -1; dx <= 1; ++dx) {
+          const auto it = grid.find(pack(ci[0] + dx, ci[1] + dy, ci[2] + dz));
+          if (it == grid.end()) continue;
+          for (std::size_t j : it->second) {
+            const GrainSpec& gj = *g[j];
+            double d2 = 0;
+            for (int d = 0; d < dim; ++d) d2 += (gi.x[d] - gj.x[d]) * (gi.x[d] - gj.x[d]);
+            const Real delta = gi.radius + gj.radius - std::sqrt(d2);
+            const Real allowed = std::min(tag[i].shell, tag[j].shell) * std::min(gi.radius, gj.radius);
+            if (delta > allowed * (1 + 1e-9)) {
+              const io::Origin& o = c.blocks[tag[i].block].origin;
+              throw InputError(o.file, o.line, o.key,
+                               "grain " + std::to_string(tag[i].index) + " at " + position(gi.x) + " overlaps grain " +
+                                   std::to_string(tag[j].index) + " of " + c.blocks[tag[j].block].origin.key + " at " +
+                                   position(gj.x) + " by " + fmt(delta) + " m, more than the shell (" + fmt(allowed) + " m)");
+            }
+          }
+        }
+    grid[pack(ci[0], ci[1], ci[2])].push_back(i);
+  }
 }
 
 }  // namespace
@@ -125,6 +184,7 @@ std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
       out.push_back(w);
     }
   }
+  append_setup_walls<D>(c, out);
   return out;
 }
 
@@ -145,7 +205,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   std::vector<GrainSpec> placed;
   std::vector<std::vector<GrainSpec>> blocks;
   for (std::size_t b = 0; b < c.blocks.size(); ++b)
-    blocks.push_back(generate_block(c.blocks[b], D, c.seed, static_cast<int>(b), placed));
+    blocks.push_back(generate_block(c.blocks[b], D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
   AlignedVector<Vec<D>> all;
   all.reserve(placed.size());
   for (const auto& g : placed) all.push_back(to_vec<D>(g.x));
@@ -159,8 +219,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
     for (std::size_t k = 0; k < grains.size(); ++k) {
       const GrainSpec& g = grains[k];
       const Vec<D> x = to_vec<D>(g.x);
-      const std::string grain = "grain " + std::to_string(k) + " at (" + fmt(g.x[0]) + ", " + fmt(g.x[1]) +
-                                (D == 3 ? ", " + fmt(g.x[2]) : std::string()) + ")";
+      const std::string grain = "grain " + std::to_string(k) + " at " + position(g.x);
       for (int d = 0; d < D && !c.domain_min.empty(); ++d)
         if (g.x[d] < c.domain_min[d] || g.x[d] > c.domain_max[d])
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
@@ -179,6 +238,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
     }
   }
+  check_grain_overlaps(c, blocks);
+  configure_exits<D>(c, *sim);
   return sim;
 }
 

@@ -1,316 +1,49 @@
 #include "granula/io/case_file.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 
-#define TOML_EXCEPTIONS 1
-#include <toml++/toml.h>
-
+#include "case_tray.hpp"
 #include "granula/core/error.hpp"
+#include "toml_reader.hpp"
 
 namespace granula::io {
 namespace {
 
-int line_of(const toml::node& n) { return static_cast<int>(n.source().begin.line); }
+using detail::indexed;
+using detail::line_of;
+using detail::read_motion;
+using detail::read_size;
+using detail::Reader;
 
-const char* type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    default: return "a date/time";
-  }
-}
-
-/// A strict view of one table: every key read is remembered; finish() rejects the others.
-class Reader {
- public:
-  Reader(const toml::table& t, std::string path, const std::string& file)
-      : t_(t), path_(std::move(path)), file_(file) {}
-
-  std::string key(const std::string& k) const { return path_.empty() ? k : path_ + "." + k; }
-  int line() const { return line_of(t_); }
-  Origin origin() const { return Origin{file_, line(), path_}; }
-  bool has(const std::string& k) const { return t_.contains(k); }
-
-  [[noreturn]] void fail(const std::string& k, const std::string& what) const {
-    const toml::node* n = t_.get(k);
-    throw InputError(file_, n ? line_of(*n) : line(), key(k), what);
-  }
-
-  const toml::node* node(const std::string& k) {
-    used_.insert(k);
-    return t_.get(k);
-  }
-
-  double number(const std::string& k, double def) { return number_impl(k, &def); }
-  double number(const std::string& k) { return number_impl(k, nullptr); }
-  double positive(const std::string& k, double def) { return check(k, number(k, def), 0, false); }
-  double positive(const std::string& k) { return check(k, number(k), 0, false); }
-  double nonneg(const std::string& k, double def) { return check(k, number(k, def), 0, true); }
-
-  long long integer(const std::string& k, long long def, bool required = false) {
-    const toml::node* n = node(k);
-    if (!n) {
-      if (required) missing(k);
-      return def;
-    }
-    if (auto v = n->as_integer()) return v->get();
-    if (auto v = n->as_floating_point()) {
-      const double d = v->get();
-      if (std::floor(d) == d && std::abs(d) < 9e15) return static_cast<long long>(d);
-    }
-    fail(k, std::string("expected an integer, got ") + type_name(*n));
-  }
-
-  std::string string(const std::string& k, const std::string& def, bool required = false) {
-    const toml::node* n = node(k);
-    if (!n) {
-      if (required) missing(k);
-      return def;
-    }
-    if (auto v = n->as_string()) return v->get();
-    fail(k, std::string("expected a string, got ") + type_name(*n));
-  }
-
-  std::string choice(const std::string& k, const std::string& def, std::initializer_list<const char*> ok) {
-    const std::string v = string(k, def);
-    std::string list;
-    for (const char* o : ok) {
-      if (v == o) return v;
-      list += (list.empty() ? "" : " | ") + std::string(o);
-    }
-    fail(k, "'" + v + "' is not one of: " + list);
-  }
-
-  bool boolean(const std::string& k, bool def) {
-    const toml::node* n = node(k);
-    if (!n) return def;
-    if (auto v = n->as_boolean()) return v->get();
-    fail(k, std::string("expected true or false, got ") + type_name(*n));
-  }
-
-  Vector vec(const std::string& k, int dim, bool required = false) {
-    const toml::node* n = node(k);
-    if (!n) {
-      if (required) missing(k);
-      return {};
-    }
-    return to_vec(*n, k, dim);
-  }
-
-  Vector numbers(const std::string& k) {
-    const toml::node* n = node(k);
-    if (!n) return {};
-    return to_vec(*n, k, -1);
-  }
-
-  std::vector<Vector> vec_list(const std::string& k, int dim) {
-    const toml::node* n = node(k);
-    if (!n) return {};
-    const toml::array* a = n->as_array();
-    if (!a) fail(k, std::string("expected an array of ") + std::to_string(dim) + "-vectors, got " + type_name(*n));
-    std::vector<Vector> out;
-    for (const toml::node& e : *a) out.push_back(to_vec(e, k, dim));
-    return out;
-  }
-
-  std::vector<std::string> strings(const std::string& k) {
-    const toml::node* n = node(k);
-    if (!n) return {};
-    const toml::array* a = n->as_array();
-    if (!a) fail(k, std::string("expected an array of strings, got ") + type_name(*n));
-    std::vector<std::string> out;
-    for (const toml::node& e : *a) {
-      auto s = e.as_string();
-      if (!s) throw InputError(file_, line_of(e), key(k), std::string("expected a string, got ") + type_name(e));
-      out.push_back(s->get());
-    }
-    return out;
-  }
-
-  const toml::table* table(const std::string& k) {
-    const toml::node* n = node(k);
-    if (!n) return nullptr;
-    if (auto t = n->as_table()) return t;
-    fail(k, std::string("expected a table, got ") + type_name(*n));
-  }
-
-  /// An array of tables ([[name]]); a single table is accepted as a one-element array.
-  std::vector<const toml::table*> tables(const std::string& k) {
-    const toml::node* n = node(k);
-    std::vector<const toml::table*> out;
-    if (!n) return out;
-    if (auto t = n->as_table()) {
-      out.push_back(t);
-      return out;
-    }
-    const toml::array* a = n->as_array();
-    if (!a) fail(k, std::string("expected an array of tables [[") + k + "]], got " + type_name(*n));
-    for (const toml::node& e : *a) {
-      auto t = e.as_table();
-      if (!t) throw InputError(file_, line_of(e), key(k), std::string("expected a table, got ") + type_name(e));
-      out.push_back(t);
-    }
-    return out;
-  }
-
-  void finish() const {
-    for (auto&& [k, v] : t_) {
-      const std::string name(k.str());
-      if (!used_.count(name))
-        throw InputError(file_, line_of(v), key(name), "unknown key (see cases/all_options.toml for every key)");
-    }
-  }
-
-  [[noreturn]] void missing(const std::string& k) const {
-    throw InputError(file_, line(), key(k), "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]"));
-  }
-
- private:
-  double number_impl(const std::string& k, const double* def) {
-    const toml::node* n = node(k);
-    if (!n) {
-      if (!def) missing(k);
-      return *def;
-    }
-    if (auto v = n->as_floating_point()) {
-      if (!std::isfinite(v->get())) fail(k, "must be a finite number");
-      return v->get();
-    }
-    if (auto v = n->as_integer()) return static_cast<double>(v->get());
-    fail(k, std::string("expected a number, got ") + type_name(*n));
-  }
-  double check(const std::string& k, double v, double lo, bool inclusive) {
-    if (inclusive ? v < lo : v <= lo)
-      fail(k, "must be " + std::string(inclusive ? ">= " : "> ") + fmt(lo) + " (got " + fmt(v) + ")");
-    return v;
-  }
-  static std::string fmt(double v) {
-    std::ostringstream o;
-    o << v;
-    return o.str();
-  }
-  Vector to_vec(const toml::node& n, const std::string& k, int dim) {
-    const toml::array* a = n.as_array();
-    if (!a) throw InputError(file_, line_of(n), key(k), std::string("expected an array of numbers, got ") + type_name(n));
-    Vector out;
-    for (const toml::node& e : *a) {
-      if (auto f = e.as_floating_point()) out.push_back(f->get());
-      else if (auto i = e.as_integer()) out.push_back(static_cast<double>(i->get()));
-      else throw InputError(file_, line_of(e), key(k), std::string("expected a number, got ") + type_name(e));
-      if (!std::isfinite(out.back())) throw InputError(file_, line_of(e), key(k), "must be finite");
-    }
-    if (dim > 0 && static_cast<int>(out.size()) != dim)
-      throw InputError(file_, line_of(n), key(k),
-                       "expected " + std::to_string(dim) + (dim == 1 ? " component" : " components") + ", got " +
-                           std::to_string(out.size()));
-    return out;
-  }
-
-  const toml::table& t_;
-  std::string path_;
-  const std::string& file_;
-  std::set<std::string> used_;
-};
-
-std::string indexed(const std::string& name, std::size_t i) { return name + "[" + std::to_string(i) + "]"; }
-
-/// Reads an optional material reference; an unknown name is an error at the key's own line.
+/// The optional 'material' key: a name defined in [[material]] (default: the first).
 std::string read_material(Reader& r, const CaseConfig& c) {
   const std::string name = r.string("material", "");
   if (name.empty()) return name;
-  for (const particles::Material& m : c.materials)
+  for (const auto& m : c.materials)
     if (m.name == name) return name;
   r.fail("material", "no material named '" + name + "'");
 }
 
-/// Reads the half-edge vectors of a rectangle or a 3D floor: non-zero and perpendicular.
+/// Half-edge vectors of a rectangle or floor: u (and v in 3D), non-zero, v perpendicular to u.
 void read_half_edges(Reader& r, WallCfg& w, int dim) {
-  auto nonzero = [&](const char* k, const Vector& x) {
-    double n2 = 0;
-    for (double a : x) n2 += a * a;
-    if (n2 == 0) r.fail(k, "must not be the zero vector");
-    return std::sqrt(n2);
-  };
   w.u = r.vec("u", dim, true);
-  const double lu = nonzero("u", w.u);
-  if (dim != 3) return;
-  w.v = r.vec("v", dim, true);
-  const double lv = nonzero("v", w.v);
-  double dot = 0;
-  for (int d = 0; d < dim; ++d) dot += w.u[d] * w.v[d];
-  if (std::abs(dot) > 1e-9 * lu * lv) r.fail("v", "must be perpendicular to u");
-}
-
-MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file) {
-  MotionCfg m;
-  const toml::table* t = parent.table(key);
-  if (!t) return m;
-  Reader r(*t, parent.key(key), file);
-  m.type = r.choice("type", "static", {"static", "harmonic", "linear"});
-  if (m.type == "harmonic") {
-    m.axis = r.vec("axis", dim, true);
-    double n2 = 0;
-    for (double a : m.axis) n2 += a * a;
-    if (n2 == 0) r.fail("axis", "must not be the zero vector");
-    m.amplitude = r.nonneg("amplitude", 0);
-    if (!r.has("amplitude")) r.missing("amplitude");
-    m.frequency = r.positive("frequency");
-    m.phase = r.number("phase", 0);
-  } else if (m.type == "linear") {
-    m.velocity = r.vec("velocity", dim, true);
+  auto norm2 = [](const Vector& a) {
+    double n = 0;
+    for (double x : a) n += x * x;
+    return n;
+  };
+  if (norm2(w.u) == 0) r.fail("u", "must not be the zero vector");
+  if (dim == 3) {
+    w.v = r.vec("v", dim, true);
+    if (norm2(w.v) == 0) r.fail("v", "must not be the zero vector");
+    double dot = 0;
+    for (int d = 0; d < dim; ++d) dot += w.u[d] * w.v[d];
+    if (std::abs(dot) > 1e-9 * std::sqrt(norm2(w.u) * norm2(w.v))) r.fail("v", "must be perpendicular to u");
   }
-  r.finish();
-  return m;
-}
-
-void read_size(Reader& b, BlockCfg& blk, const std::string& file) {
-  SizeCfg& s = blk.size;
-  if (b.has("radius")) {
-    s.distribution = "mono";
-    s.radius = b.positive("radius");
-  }
-  const toml::table* t = b.table("size");
-  if (!t) return;
-  if (b.has("radius")) b.fail("size", "give either 'radius' or a [size] table, not both");
-  Reader r(*t, b.key("size"), file);
-  s.distribution = r.choice("distribution", "mono", {"mono", "uniform", "normal", "discrete"});
-  if (s.distribution == "mono") {
-    s.radius = r.positive("radius");
-  } else if (s.distribution == "uniform") {
-    s.min = r.positive("min");
-    s.max = r.positive("max");
-    if (s.max < s.min) r.fail("max", "must be >= min");
-  } else if (s.distribution == "normal") {
-    s.mean = r.positive("mean");
-    s.sigma = r.nonneg("sigma", 0);
-    if (!r.has("sigma")) r.missing("sigma");
-    s.min = r.positive("min", std::max(1e-12, s.mean - 3 * s.sigma));
-    s.max = r.positive("max", s.mean + 3 * s.sigma);
-    if (s.max < s.min) r.fail("max", "must be >= min");
-    if (s.mean < s.min || s.mean > s.max) r.fail("mean", "must lie within [min, max]");
-  } else {
-    s.radii = r.numbers("radii");
-    s.fractions = r.numbers("fractions");
-    if (s.radii.empty()) r.missing("radii");
-    if (s.fractions.size() != s.radii.size())
-      r.fail("fractions", "needs one fraction per radius (" + std::to_string(s.radii.size()) + ")");
-    double sum = 0;
-    for (double x : s.radii)
-      if (x <= 0) r.fail("radii", "every radius must be > 0");
-    for (double f : s.fractions) {
-      if (f < 0) r.fail("fractions", "fractions must be >= 0");
-      sum += f;
-    }
-    if (std::abs(sum - 1) > 1e-9) r.fail("fractions", "fractions must add up to 1 (got " + std::to_string(sum) + ")");
-  }
-  r.finish();
 }
 
 }  // namespace
@@ -465,7 +198,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     b.origin = r.origin();
     b.generator = r.choice("generator", "list", {"list", "lattice", "random"});
     b.material = read_material(r, c);
-    read_size(r, b, c.file);
+    read_size(r, b.size, c.file);
     b.velocity = r.vec("velocity", D);
     if (b.generator == "list") {
       b.positions = r.vec_list("positions", D);
@@ -505,7 +238,8 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     r.finish();
     c.blocks.push_back(b);
   }
-  if (c.blocks.empty()) top.missing("particles");
+  detail::read_setup_sections(top, c);
+  if (c.blocks.empty() && c.feeders.empty()) top.missing("particles");
 
   // [output]
   if (const toml::table* ot = top.table("output")) {
@@ -521,6 +255,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
 CaseConfig parse_case_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, 0, "", "cannot open the case file");
+  if (std::filesystem::is_directory(path)) throw InputError(path, 0, "", "is a directory, not a case file");
   std::ostringstream ss;
   ss << in.rdbuf();
   return parse_case_string(ss.str(), path);

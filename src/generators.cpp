@@ -85,7 +85,7 @@ class PlacedGrid {
 }  // namespace
 
 std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
-                                      std::vector<GrainSpec>& placed) {
+                                      std::vector<GrainSpec>& placed, const Blocked& blocked) {
   std::vector<GrainSpec> out;
   const int adim = dim == 2 ? 1 : 3;
   const std::uint64_t stream = 1000003ULL * static_cast<std::uint64_t>(index + 1);
@@ -154,7 +154,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
           const std::uint64_t ctr = static_cast<std::uint64_t>(k) * 4096 + static_cast<std::uint64_t>(a);
           g.x[d] = lo + (hi - lo) * uniform01(seed, stream + 1, ctr, d);
         }
-        ok = !grid.overlaps(all, g.x, g.radius, rmax);
+        ok = !grid.overlaps(all, g.x, g.radius, rmax) && !(blocked && blocked(g.x, g.radius));
       }
       if (!ok)
         fail("count", "random insertion placed only " + std::to_string(k) + " of " + std::to_string(b.count) +

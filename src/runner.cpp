@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <limits>
@@ -15,6 +16,7 @@
 #include "granula/io/h5_writer.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
+#include "granula/sim/feeder.hpp"
 
 namespace granula::sim {
 namespace {
@@ -93,6 +95,39 @@ void check_finite(const Simulation<D>& sim) {
   }
 }
 
+/// Hole counters over time: DIR/counters.csv (rank 0) and the HDF5 file at the end.
+class CounterLog {
+ public:
+  CounterLog(const std::string& dir, std::size_t holes, bool root) : holes_(holes), root_(root) {
+    if (!root_ || holes_ == 0) return;
+    csv_.open(dir + "/counters.csv");
+    if (!csv_) throw RunError("cannot write " + dir + "/counters.csv");
+    csv_ << "time";
+    for (std::size_t h = 0; h < holes_; ++h) csv_ << ",hole_" << h + 1;
+    csv_ << "\n";
+  }
+  void add(double t, const std::vector<long long>& counts) {
+    if (holes_ == 0) return;
+    times_.push_back(t);
+    for (long long c : counts) table_.push_back(static_cast<double>(c));
+    if (!root_) return;
+    csv_ << std::setprecision(9) << t;
+    for (long long c : counts) csv_ << "," << c;
+    csv_ << "\n" << std::flush;
+  }
+  void write(io::H5Writer& w) const {
+    if (holes_ == 0) return;
+    w.write_global("/counters/time", times_, 1);
+    w.write_global("/counters/counts", table_, static_cast<int>(holes_));
+  }
+
+ private:
+  std::size_t holes_;
+  bool root_;
+  std::ofstream csv_;
+  std::vector<double> times_, table_;
+};
+
 template <int D>
 RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
   int rank = 0, size = 1;
@@ -102,10 +137,16 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
   sim->initialize();
+  std::vector<Feeder<D>> feeders;
+  for (std::size_t f = 0; f < c.feeders.size(); ++f)
+    feeders.emplace_back(c.feeders[f], c.material_index(c.feeders[f].material, c.feeders[f].origin, "material"), c.seed,
+                         static_cast<int>(f));
 
   RunSummary sum;
   sum.out_dir = pick_out_dir(o, rank, comm);
   io::H5Writer writer(comm, sum.out_dir, D, c.text);
+  const std::size_t n_holes = sim->exit_rules().floor >= 0 ? sim->walls()[sim->exit_rules().floor].holes.size() : 0;
+  CounterLog counters(sum.out_dir, n_holes, rank == 0);
   const double t_end = o.until >= 0 ? o.until : c.duration;
   const long long n_total = static_cast<long long>(std::llround(t_end / c.dt));
   const long long n_run = o.steps >= 0 ? std::min(o.steps, n_total) : n_total;
@@ -114,21 +155,37 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   sum.particles = sim->global_count();
   if (rank == 0 && !o.quiet) {
     log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
-        << sim->walls().size() << " walls, " << c.integrator << " dt=" << c.dt << " s, " << n_run << " steps to t="
-        << n_run * c.dt << " s, contact " << sim->kernel().describe() << "\n"
-        << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf), a frame every " << frame_stride << " steps\n";
+        << sim->walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
+        << " dt=" << c.dt << " s, " << n_run << " steps to t=" << n_run * c.dt << " s, contact "
+        << sim->kernel().describe() << ", " << sim->domain().describe() << "\n"
+        << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
+        << "), a frame every " << frame_stride << " steps\n";
   }
-  writer.write_frame(make_frame(*sim));
+  auto frame = [&]() {
+    check_finite(*sim);
+    io::Frame f = make_frame(*sim);
+    const auto counts = sim->hole_counts();
+    counters.add(sim->time(), counts);
+    if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));
+    writer.write_frame(f);
+  };
+  frame();
   const bool tty = isatty(STDERR_FILENO);
   const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
   const auto t0 = std::chrono::steady_clock::now();
   auto last = t0;
+  bool warned = false;
   for (long long k = 0; k < n_run; ++k) {
     sim->step();
-    const bool frame = (frame_stride > 0 && sim->step_count() % frame_stride == 0) || k + 1 == n_run;
-    if (frame) {
-      check_finite(*sim);
-      writer.write_frame(make_frame(*sim));
+    for (auto& f : feeders) f.after_step(*sim);
+    if ((frame_stride > 0 && sim->step_count() % frame_stride == 0) || k + 1 == n_run) {
+      frame();
+      const Real ov = sim->max_overlap_over_shell();
+      if (!warned && ov > 1 && rank == 0 && !o.quiet) {
+        std::cerr << (tty ? "\n" : "") << "granula: warning: at t = " << sim->time() << " s grains overlap by " << ov
+                  << " shell thicknesses: the rigid cores meet (raise the stiffness or lower the load)\n";
+        warned = true;
+      }
     }
     if (show) {
       const auto now = std::chrono::steady_clock::now();
@@ -150,13 +207,25 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   sum.sim_time = sim->time();
   sum.max_overlap_over_shell = sim->max_overlap_over_shell();
   sum.particles = sim->global_count();
+  sum.hole_counts = sim->hole_counts();
+  sum.inserted = sim->inserted();
+  counters.write(writer);
   writer.close();
   if (rank == 0 && !o.quiet) {
     log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("
         << std::setprecision(4) << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
         << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
-        << sim->rebuilds() << " neighbour-list builds\n"
-        << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness"
+        << sim->rebuilds() << " neighbour-list builds\n";
+    if (n_holes) {
+      long long total = 0;
+      log << "counted through the holes:";
+      for (std::size_t h = 0; h < n_holes; ++h) {
+        log << " hole_" << h + 1 << "=" << sum.hole_counts[h];
+        total += sum.hole_counts[h];
+      }
+      log << " (total " << total << "; inserted " << sum.inserted << ", in the domain " << sum.particles << ")\n";
+    }
+    log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness"
         << (sum.max_overlap_over_shell > 1 ? "  WARNING: grains overlapped more than their shell (the rigid cores met)" : "")
         << "\n";
   }

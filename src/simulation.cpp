@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 #include "granula/core/error.hpp"
 
@@ -35,6 +36,22 @@ Id Simulation<D>::add_particle(int material, Real radius, const Vec<D>& x, const
 template <int D>
 Id Simulation<D>::add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
                                          const Vec<D>& v, const Ang<D>& w) {
+  const Id id = insert(material, radius, mass, x, v, w);
+  if (initialized_) rebuild();  // ghosts and lists must see the newcomer
+  return id;
+}
+
+template <int D>
+void Simulation<D>::add_particles(const NewGrainList& grains) {
+  for (const NewGrain& g : grains) {
+    const Real mass = materials_.at(g.material).density * grain_volume(D, g.radius, opt_.disk_thickness);
+    insert(g.material, g.radius, mass, g.x, g.v, Ang<D>::Zero());
+  }
+  if (initialized_ && !grains.empty()) rebuild();
+}
+
+template <int D>
+Id Simulation<D>::insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w) {
   if (!(radius > 0)) throw InputError("a particle radius must be > 0");
   if (!(mass > 0)) throw InputError("a particle mass must be > 0");
   if (material < 0 || material >= static_cast<int>(materials_.size())) throw InputError("unknown material index");
@@ -45,7 +62,10 @@ Id Simulation<D>::add_particle_with_mass(int material, Real radius, Real mass, c
   const Real J = inertia_factor(D) * mass * radius * radius;
   store_.push_back(id, material, radius, 1 / mass, 1 / J, x, v, w);
   store_.n_owned = store_.size();
-  if (initialized_) rebuild();  // ghosts and lists must see the newcomer
+  if (initialized_) {
+    // A newcomer may be larger than any grain so far: the ghost width and skin follow.
+    r_max_ = std::max(r_max_, domain_->max_all(radius));
+  }
   return id;
 }
 
@@ -132,6 +152,7 @@ void Simulation<D>::step() {
   integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
   ++step_;
   t_ = static_cast<Real>(step_) * opt_.dt;
+  if (exits_.floor >= 0 || exits_.box) process_exits();
   // Largest overlap relative to the shell (the midpoint's or the last stage's contacts).
   Real smin = 1;
   for (Real s : shell_of_material_) smin = std::min(smin, s);
@@ -191,6 +212,99 @@ template <int D>
 void Simulation<D>::remove_owned(const std::vector<char>& keep) {
   store_.compact_owned(keep);
   rebuild();
+}
+
+template <int D>
+void Simulation<D>::set_exit_rules(const ExitRules<D>& r) {
+  if (r.floor >= static_cast<int>(walls_.size()) || (r.floor >= 0 && walls_[r.floor].kind != geometry::Wall<D>::Kind::Floor))
+    throw InputError("the exit floor must be a floor wall");
+  exits_ = r;
+  hole_counts_local_.assign(r.floor >= 0 ? walls_[r.floor].holes.size() : 0, 0);
+}
+
+template <int D>
+std::vector<long long> Simulation<D>::hole_counts() const {
+  std::vector<long long> c = hole_counts_local_;
+  domain_->sum_all(c);
+  return c;
+}
+
+template <int D>
+void Simulation<D>::process_exits() {
+  const std::size_t n = store_.n_owned;
+  std::vector<char> keep;
+  long long removed = 0;
+  std::string error;
+  // The floor's frame at this time: origin, unit tangents, upward unit normal.
+  const geometry::Wall<D>* fl = exits_.floor >= 0 ? &walls_[exits_.floor] : nullptr;
+  Vec<D> o = Vec<D>::Zero(), eu = Vec<D>::Zero(), ev = Vec<D>::Zero(), nrm = Vec<D>::Zero();
+  Real lu = 0, lv = 0;
+  if (fl) {
+    o = fl->p + fl->motion.offset(t_);
+    lu = fl->u.norm();
+    eu = fl->u / lu;
+    if constexpr (D == 2) {
+      nrm = Vec<D>(-eu(1), eu(0));
+    } else {
+      lv = fl->v.norm();
+      ev = fl->v / lv;
+      nrm = eu.cross(ev);
+    }
+    if (nrm(1) < 0) nrm = -nrm;
+  }
+  auto describe = [&](std::size_t i) {
+    std::ostringstream m;
+    m << "grain " << store_.id[i] << " at (";
+    for (int d = 0; d < D; ++d) m << (d ? ", " : "") << store_.x[i](d);
+    m << ") m, velocity (";
+    for (int d = 0; d < D; ++d) m << (d ? ", " : "") << store_.v[i](d);
+    m << ") m/s, step " << step_ << ", t = " << t_ << " s";
+    return m.str();
+  };
+  for (std::size_t i = 0; i < n && error.empty(); ++i) {
+    const Vec<D>& x = store_.x[i];
+    if (fl && !(store_.flags[i] & particles::Store<D>::kCounted)) {
+      const Vec<D> rel = x - o;
+      if (rel.dot(nrm) < 0) {  // the centre passed below the floor's plane
+        const Real su = rel.dot(eu), sv = D == 3 ? rel.dot(ev) : 0, tol = store_.radius[i];
+        int hole = -1;
+        for (std::size_t h = 0; h < fl->holes.size() && hole < 0; ++h) {
+          const auto& hl = fl->holes[h];
+          const Vec<D> hc = hl.center - fl->p;
+          const Real hu = hc.dot(eu), hv = D == 3 ? hc.dot(ev) : 0;
+          bool in;
+          if (hl.shape == geometry::Hole<D>::Shape::Circle) in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
+          else in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
+          if (in) hole = static_cast<int>(h);
+        }
+        if (hole < 0) {
+          error = describe(i) + ": passed through the floor '" + fl->name + "' outside its holes (the step is too large or the grains too soft)";
+          break;
+        }
+        ++hole_counts_local_[hole];
+        if (exits_.keep_counted) {
+          store_.flags[i] |= particles::Store<D>::kCounted;
+        } else {
+          if (keep.empty()) keep.assign(n, 1);
+          keep[i] = 0;
+          ++removed;
+          continue;
+        }
+      }
+    }
+    if (exits_.box) {
+      bool out = false;
+      for (int d = 0; d < D; ++d) out = out || x(d) < exits_.lo(d) || x(d) > exits_.hi(d);
+      if (out) error = describe(i) + ": left the domain other than through a hole";
+    }
+  }
+  const long long flags = domain_->sum_all(removed + (error.empty() ? 0 : (1LL << 40)));
+  if (flags >= (1LL << 40)) throw RunError(domain_->first_message(error));
+  removed_local_ += removed;
+  if (flags > 0) {
+    if (keep.empty()) keep.assign(n, 1);
+    remove_owned(keep);
+  }
 }
 
 template class Simulation<2>;

@@ -32,7 +32,10 @@ struct Wall {
     Plane,      ///< 2D line / 3D plane, one-sided: grains live on the +normal side
     Segment,    ///< 2D segment a-b, two-sided, rounded ends
     Rectangle,  ///< 3D rectangle centre +- u +- v, two-sided
-    Floor       ///< a two-sided finite floor with holes (2D: along u; 3D: u and v)
+    Floor,      ///< a two-sided finite floor with holes (2D: along u; 3D: u and v)
+    Triangle,   ///< 3D triangle p, q, r, two-sided
+    Cone        ///< 3D frustum about the vertical (y) axis through p: radius ra at y = p.y,
+                ///< rb at y = p.y + height, two-sided (a conical hopper)
   };
   Kind kind = Kind::Plane;
   std::string name;
@@ -41,6 +44,8 @@ struct Wall {
   Vec<D> normal = Vec<D>::Zero();  ///< plane normal (unit)
   Vec<D> u = Vec<D>::Zero();       ///< rectangle/floor half-edge vector along tangent 1
   Vec<D> v = Vec<D>::Zero();       ///< rectangle/floor half-edge vector along tangent 2 (3D)
+  Vec<D> r = Vec<D>::Zero();       ///< triangle third vertex
+  Real ra = 0, rb = 0, height = 0; ///< cone radii (bottom, top) and height
   std::vector<Hole<D>> holes;      ///< Floor only
   int material = 0;
   Motion<D> motion;
@@ -68,6 +73,12 @@ struct Wall {
       }
       case Kind::Floor:
         return floor_closest(x, p + off);
+      case Kind::Triangle:
+        if constexpr (D == 3) return triangle_closest(x - off, p, q, r) + off;
+        return x;
+      case Kind::Cone:
+        if constexpr (D == 3) return cone_closest(x - off) + off;
+        return x;
     }
     return x;
   }
@@ -89,6 +100,45 @@ struct Wall {
     if (l2 == 0) return Vec<D>::Zero();
     const Real s = std::clamp(d.dot(half) / l2, Real(-1), Real(1));
     return s * half;
+  }
+
+  /// Closest point of triangle abc to x (Ericson, Real-Time Collision Detection, 5.1.5).
+  static Vec<D> triangle_closest(const Vec<D>& x, const Vec<D>& a, const Vec<D>& b, const Vec<D>& c) {
+    const Vec<D> ab = b - a, ac = c - a, ax = x - a;
+    const Real d1 = ab.dot(ax), d2 = ac.dot(ax);
+    if (d1 <= 0 && d2 <= 0) return a;
+    const Vec<D> bx = x - b;
+    const Real d3 = ab.dot(bx), d4 = ac.dot(bx);
+    if (d3 >= 0 && d4 <= d3) return b;
+    const Real vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+    const Vec<D> cx = x - c;
+    const Real d5 = ab.dot(cx), d6 = ac.dot(cx);
+    if (d6 >= 0 && d5 <= d6) return c;
+    const Real vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+    const Real va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    const Real den = 1 / (va + vb + vc);
+    return a + ab * (vb * den) + ac * (vc * den);
+  }
+
+  /// Closest point of the frustum: in the meridian half-plane (rho, y) of x, the closest point
+  /// of the segment (ra, 0) - (rb, height), mapped back.
+  Vec<D> cone_closest(const Vec<D>& x) const {
+    Vec<D> d = x - p;
+    const Real y = d(1);
+    d(1) = 0;
+    const Real rho = d.norm();
+    Vec<D> e = Vec<D>::Zero();
+    if (rho > 0) e = d / rho;
+    else e(0) = 1;
+    const Real sx = rb - ra, sy = height;
+    Real s = ((rho - ra) * sx + y * sy) / (sx * sx + sy * sy);
+    s = std::clamp(s, Real(0), Real(1));
+    Vec<D> out = p + e * (ra + s * sx);
+    out(1) += s * sy;
+    return out;
   }
 
   /// Floor: a finite sheet (centre c, half-edges u[, v]) with holes cut out. The closest

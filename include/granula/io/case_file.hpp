@@ -75,6 +75,65 @@ struct BlockCfg {
   Origin origin;
 };
 
+/// The paper's tray: a floor with holes and side walls (3D: also front and back), all moving
+/// with one motion law. Grains that fall through a hole are counted for it.
+struct TrayHoleCfg {
+  std::string shape = "slot";  ///< 2D: a gap; 3D: slot | circle
+  double x = 0;                ///< centre along the tray from its left end, m
+  double z = -1;               ///< 3D: centre across the tray from its front (default: middle)
+  double width = 0;            ///< along x, m
+  double length = 0;           ///< 3D slot: along z, m (default: 3/4 of the depth)
+  double diameter = 0;         ///< 3D circle, m
+  Origin origin;
+};
+
+struct TrayCfg {
+  Vector origin;          ///< the floor's left (-x, -z) corner at rest
+  double length = 0;      ///< inner length along x, m
+  double height = 0;      ///< side wall height, m
+  double depth = 0;       ///< 3D: inner depth along z, m
+  std::vector<TrayHoleCfg> holes;
+  MotionCfg motion;
+  std::string material;
+  bool keep_counted = false;  ///< keep counted grains below the floor instead of removing them
+  Origin origin_of;
+};
+
+/// A hopper above the tray: 2D two inclined walls and one or more outlets (dividers between
+/// outlets); 3D a pyramid (rectangular outlet) or a cone (round outlet).
+struct HopperOutletCfg {
+  double x = 0;      ///< 2D: outlet centre, m
+  double width = 0;  ///< 2D: outlet width, m
+};
+
+struct HopperCfg {
+  std::string shape;        ///< wedge (2D) | pyramid | cone (3D)
+  double outlet_y = 0;      ///< height of the outlet, m
+  double top_y = 0;         ///< height of the top rim, m
+  double top_min = 0, top_max = 0;  ///< 2D: x extent of the top rim
+  std::vector<HopperOutletCfg> outlets;  ///< 2D
+  double divider_y = -1;    ///< 2D: apex height of the dividers between outlets (default top_y)
+  Vector center;            ///< 3D: (x, z) of the axis
+  Vector top_half, outlet_half;  ///< 3D pyramid: half sizes (x, z) at the top and at the outlet
+  double top_radius = 0, outlet_radius = 0;  ///< 3D cone
+  bool moves_with_tray = false;
+  std::string material;
+  Origin origin;
+};
+
+/// Inserts grains at a rate into a region, without overlaps, deterministically from the seed.
+struct FeederCfg {
+  Vector region_min, region_max;
+  double rate = 0;       ///< grains per second
+  double interval = 0.01;  ///< s between insertion batches
+  double start = 0, stop = 1e300;  ///< s
+  long long total = -1;  ///< at most this many grains (-1: no limit)
+  std::string material;
+  SizeCfg size;
+  Vector velocity;
+  Origin origin;
+};
+
 struct OutputCfg {
   double every = 0.01;  ///< s of simulated time between frames (0: first and last only)
   bool progress = true;
@@ -97,6 +156,9 @@ struct CaseConfig {
   std::vector<Origin> material_origin;
   std::vector<WallCfg> walls;
   std::vector<BlockCfg> blocks;
+  std::vector<TrayCfg> trays;  ///< at most one
+  std::vector<HopperCfg> hoppers;
+  std::vector<FeederCfg> feeders;
   OutputCfg output;
 
   int material_index(const std::string& name, const Origin& where, const std::string& key) const;

@@ -5,7 +5,9 @@
 // Depends on: particles, geometry (never contact).
 #pragma once
 #include <memory>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "granula/core/types.hpp"
 #include "granula/particles/store.hpp"
@@ -34,7 +36,26 @@ class Domain {
   virtual bool balance(const particles::Store<D>& /*s*/) { return false; }
   virtual Real max_all(Real v) const = 0;
   virtual long long sum_all(long long v) const = 0;
+  /// Element-wise integer sums (hole counters).
+  virtual void sum_all(std::vector<long long>& v) const { require_serial("sum_all"); }
+  /// Concatenation of every rank's values in rank order (identical result on all ranks).
+  virtual std::vector<double> gather_all(const std::vector<double>& local) const {
+    require_serial("gather_all");
+    return local;
+  }
+  /// The message of the lowest rank whose message is not empty, on every rank ("" if none):
+  /// one rank's failure becomes every rank's error, never a hang.
+  virtual std::string first_message(const std::string& local) const {
+    require_serial("first_message");
+    return local;
+  }
+
   virtual std::string describe() const = 0;
+
+ protected:
+  void require_serial(const char* what) const {
+    if (size() > 1) throw std::logic_error(std::string("parallel::Domain::") + what + " has no parallel implementation");
+  }
 };
 
 template <int D>

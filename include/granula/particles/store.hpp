@@ -3,6 +3,7 @@
 // used by migration, reordering and removal. Depends on: core.
 #pragma once
 #include <cstddef>
+#include <cstdint>
 #include <numeric>
 #include <vector>
 
@@ -14,6 +15,7 @@ template <int D>
 struct Store {
   using V = Vec<D>;
   using A = Ang<D>;
+  static constexpr std::uint8_t kCounted = 1;
 
   // State and properties (migrate with the particle).
   std::vector<Id> id;
@@ -24,6 +26,7 @@ struct Store {
   AlignedVector<V> x;  ///< position
   AlignedVector<V> v;  ///< velocity
   AlignedVector<A> w;  ///< angular velocity
+  std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted
 
   // Forces and torques of the last evaluation. They travel with the particle because velocity
   // Verlet starts each step from them; on ghosts they are never read.
@@ -53,6 +56,7 @@ struct Store {
     fn(x);
     fn(v);
     fn(w);
+    fn(flags);
     fn(f);
     fn(tq);
   }
@@ -66,6 +70,7 @@ struct Store {
     x.push_back(xx);
     v.push_back(vv);
     w.push_back(ww);
+    flags.push_back(0);
     f.push_back(V::Zero());
     tq.push_back(A::Zero());
   }

@@ -2,6 +2,7 @@
 // sequential insertion without overlaps, with sizes from a distribution; all reproducible
 // from the seed and identical on every rank. Depends on: io (case config), core.
 #pragma once
+#include <functional>
 #include <vector>
 
 #include "granula/io/case_file.hpp"
@@ -19,9 +20,13 @@ double sample_radius(const io::SizeCfg& s, std::uint64_t seed, std::uint64_t str
 double max_radius(const io::SizeCfg& s);
 double min_radius(const io::SizeCfg& s);
 
+/// True where a grain of radius r centred at x would overlap a wall.
+using Blocked = std::function<bool(const std::vector<double>& x, double r)>;
+
 /// The grains of block `index`. `placed` holds grains placed by earlier blocks (random
-/// insertion avoids them); the new grains are appended to it too.
+/// insertion avoids them, and the walls where `blocked` says so); the new grains are
+/// appended to it too.
 std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
-                                      std::vector<GrainSpec>& placed);
+                                      std::vector<GrainSpec>& placed, const Blocked& blocked = nullptr);
 
 }  // namespace granula::sim

@@ -5,6 +5,7 @@
 
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 #include "granula/io/case_file.hpp"
 
@@ -26,6 +27,8 @@ struct RunSummary {
   double wall_seconds = 0;
   long long particles = 0;
   double max_overlap_over_shell = 0;
+  std::vector<long long> hole_counts;  ///< per hole of the tray floor
+  long long inserted = 0;              ///< grains ever inserted (initial + feeders)
   std::string out_dir;
 };
 

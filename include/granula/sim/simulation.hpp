@@ -28,6 +28,16 @@ struct SimOptions {
   bool reorder = true;       ///< sort particles along the cell grid at rebuilds
 };
 
+/// Where grains may leave: through the holes of one floor (counted per hole, then removed
+/// or kept), and nowhere else (leaving the box is an error).
+template <int D>
+struct ExitRules {
+  int floor = -1;             ///< wall index of the floor with holes (-1: none)
+  bool keep_counted = false;  ///< keep counted grains (below the floor) instead of removing them
+  bool box = false;           ///< check the box
+  Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
+};
+
 template <int D>
 class Simulation final : private integrate::Rhs<D> {
  public:
@@ -43,8 +53,18 @@ class Simulation final : private integrate::Rhs<D> {
   /// Same, with an explicit mass (inertia from the shape factor).
   Id add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
                             const Vec<D>& v = Vec<D>::Zero(), const Ang<D>& w = Ang<D>::Zero());
+  /// Adds many grains with one neighbour-list rebuild (all ranks pass the same list).
+  struct NewGrain {
+    int material;
+    Real radius;
+    Vec<D> x, v;
+  };
+  using NewGrainList = std::vector<NewGrain, Eigen::aligned_allocator<NewGrain>>;
+  void add_particles(const NewGrainList& grains);
   /// Finish set-up: contact kernel, pair table, neighbour lists, first forces.
   void initialize();
+  void set_exit_rules(const ExitRules<D>& r);
+  const ExitRules<D>& exit_rules() const { return exits_; }
 
   // ---- running ----
   void step();
@@ -79,13 +99,22 @@ class Simulation final : private integrate::Rhs<D> {
   /// pair stiffness, the smallest viscosity.
   integrate::Mode stiffest_mode() const;
 
-  /// Remove the owned particles with keep[i] == false (holes, leaving the domain).
+  /// Remove the owned particles with keep[i] == false (collective: every rank calls it).
   void remove_owned(const std::vector<char>& keep);
+
+  /// Grains counted per hole of the exit floor (global integer sums; collective).
+  std::vector<long long> hole_counts() const;
+  /// Grains ever inserted (= in the domain + counted and removed): identical on all ranks.
+  long long inserted() const { return next_id_; }
+  /// Grains removed after being counted (global; collective).
+  long long removed() const { return domain_->sum_all(removed_local_); }
 
  private:
   void forces(Real t) override;
   void rebuild();
   bool rebuild_due() const;
+  void process_exits();
+  Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
 
   SimOptions<D> opt_;
   std::vector<particles::Material> materials_;
@@ -109,6 +138,9 @@ class Simulation final : private integrate::Rhs<D> {
   Real last_overlap_ratio_ = 0;
   Real max_overlap_shell_ = 0;
   std::vector<Real> shell_of_material_;
+  ExitRules<D> exits_;
+  std::vector<long long> hole_counts_local_;
+  long long removed_local_ = 0;
 };
 
 }  // namespace granula::sim

@@ -1,0 +1,32 @@
+// granula::sim — the feeder: inserts grains into a region at a given rate, without overlaps,
+// deterministically from the seed and identically on every rank (each rank sees every grain
+// near the region, draws the same candidates, and keeps those it owns).
+#pragma once
+#include <cstdint>
+
+#include "granula/io/case_file.hpp"
+#include "granula/sim/simulation.hpp"
+
+namespace granula::sim {
+
+template <int D>
+class Feeder {
+ public:
+  Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index);
+  /// Called after every step: inserts the grains due in this step's batch (collective).
+  /// Returns the number inserted.
+  long long after_step(Simulation<D>& sim);
+  long long inserted() const { return inserted_; }
+  long long deferred() const { return deferred_; }  ///< candidates that found no free spot yet
+
+ private:
+  io::FeederCfg cfg_;
+  int material_;
+  std::uint64_t seed_, stream_;
+  long long inserted_ = 0;   ///< grains inserted so far
+  long long drawn_ = 0;      ///< candidates drawn so far (counter of the random stream)
+  long long deferred_ = 0;
+  long long batch_ = 0;      ///< next batch index
+};
+
+}  // namespace granula::sim

@@ -1,0 +1,291 @@
+// The case-file schema: the two reference cases (cases/all_options*.toml) parse to what they
+// say and build, and every broken case of tests/bad_cases/ is rejected with an InputError that
+// names the key and the line its first comment line announces.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include "granula/core/error.hpp"
+#include "granula/io/case_file.hpp"
+#include "granula/sim/builder.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using granula::InputError;
+using granula::io::CaseConfig;
+using granula::io::Vector;
+
+const std::string kSource = GRANULA_SOURCE_DIR;
+
+/// Builds the simulation (walls, grains, set-up checks); returns {grains, walls}.
+std::pair<long long, std::size_t> build(const CaseConfig& c) {
+  if (c.dimension == 2) {
+    auto sim = granula::sim::build_simulation<2>(c);
+    return {sim->global_count(), sim->walls().size()};
+  }
+  auto sim = granula::sim::build_simulation<3>(c);
+  return {sim->global_count(), sim->walls().size()};
+}
+
+void expect_vec(const Vector& got, const Vector& want, const char* what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_DOUBLE_EQ(got[i], want[i]) << what << "[" << i << "]";
+}
+
+TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
+  const CaseConfig c = granula::io::parse_case_file(kSource + "/cases/all_options.toml");
+  EXPECT_EQ(c.dimension, 3);
+  EXPECT_DOUBLE_EQ(c.dt, 1.5e-6);
+  EXPECT_DOUBLE_EQ(c.duration, 0.5);
+  EXPECT_EQ(c.integrator, "rk2");
+  EXPECT_EQ(c.seed, 7u);
+  EXPECT_DOUBLE_EQ(c.skin, 0.001);
+  expect_vec(c.gravity, {0.0, -9.81, 0.0}, "gravity");
+  expect_vec(c.domain_min, {-0.1, -0.2, -0.1}, "domain_min");
+  expect_vec(c.domain_max, {0.3, 0.5, 0.3}, "domain_max");
+  EXPECT_DOUBLE_EQ(c.disk_thickness, 0);
+  EXPECT_EQ(c.contact.normal, "linear");
+  EXPECT_EQ(c.contact.friction, "regularized");
+  EXPECT_DOUBLE_EQ(c.contact.v_eps, 1e-4);
+  EXPECT_TRUE(c.contact.dashpot);  // damping_ratio > 0
+
+  ASSERT_EQ(c.materials.size(), 2u);
+  EXPECT_EQ(c.materials[0].name, "glass");
+  EXPECT_DOUBLE_EQ(c.materials[0].density, 2500.0);
+  EXPECT_DOUBLE_EQ(c.materials[0].stiffness, 1.0e5);
+  EXPECT_DOUBLE_EQ(c.materials[0].shell, 0.02);
+  EXPECT_DOUBLE_EQ(c.materials[0].friction, 0.4);
+  EXPECT_DOUBLE_EQ(c.materials[0].viscosity, 0.5);
+  EXPECT_DOUBLE_EQ(c.materials[0].damping_ratio, 0.3);
+  EXPECT_EQ(c.materials[1].name, "steel");
+  EXPECT_DOUBLE_EQ(c.materials[1].density, 7800.0);
+  EXPECT_DOUBLE_EQ(c.materials[1].stiffness, 1.0e6);
+
+  ASSERT_EQ(c.walls.size(), 4u);
+  const auto& box = c.walls[0];
+  EXPECT_EQ(box.type, "box");
+  EXPECT_EQ(box.name, "bin");
+  EXPECT_EQ(box.material, "steel");
+  expect_vec(box.min, {0.0, 0.0, 0.0}, "box.min");
+  expect_vec(box.max, {0.2, 0.3, 0.2}, "box.max");
+  EXPECT_EQ(box.open, (std::vector<std::string>{"+y", "-y"}));
+  EXPECT_EQ(box.motion.type, "static");
+  const auto& plane = c.walls[1];
+  EXPECT_EQ(plane.type, "plane");
+  EXPECT_EQ(plane.name, "catch");
+  EXPECT_EQ(plane.material, "");  // the first material
+  expect_vec(plane.point, {0.0, -0.1, 0.0}, "plane.point");
+  expect_vec(plane.normal, {0.0, 1.0, 0.0}, "plane.normal");
+  const auto& lid = c.walls[2];
+  EXPECT_EQ(lid.type, "rectangle");
+  expect_vec(lid.center, {0.1, 0.36, 0.1}, "lid.center");
+  expect_vec(lid.v, {0.0, 0.0, 0.1}, "lid.v");
+  EXPECT_EQ(lid.motion.type, "linear");
+  expect_vec(lid.motion.velocity, {0.0, 0.01, 0.0}, "lid.motion.velocity");
+  const auto& floor = c.walls[3];
+  EXPECT_EQ(floor.type, "floor");
+  EXPECT_EQ(floor.name, "shaker");
+  expect_vec(floor.u, {0.1, 0.0, 0.0}, "floor.u");
+  ASSERT_EQ(floor.holes.size(), 2u);
+  EXPECT_EQ(floor.holes[0].shape, "slot");
+  expect_vec(floor.holes[0].center, {0.05, 0.0, 0.1}, "hole[0].center");
+  EXPECT_DOUBLE_EQ(floor.holes[0].width, 0.02);
+  EXPECT_DOUBLE_EQ(floor.holes[0].length, 0.05);
+  EXPECT_EQ(floor.holes[1].shape, "circle");
+  EXPECT_DOUBLE_EQ(floor.holes[1].diameter, 0.03);
+  EXPECT_EQ(floor.motion.type, "harmonic");
+  expect_vec(floor.motion.axis, {0.0, 1.0, 0.0}, "floor.motion.axis");
+  EXPECT_DOUBLE_EQ(floor.motion.amplitude, 0.001);
+  EXPECT_DOUBLE_EQ(floor.motion.frequency, 20.0);
+  EXPECT_DOUBLE_EQ(floor.motion.phase, 0.0);
+
+  ASSERT_EQ(c.blocks.size(), 6u);
+  const auto& list = c.blocks[0];
+  EXPECT_EQ(list.generator, "list");
+  EXPECT_EQ(list.material, "glass");
+  EXPECT_EQ(list.count, 3);
+  expect_vec(list.radii, {0.006, 0.005, 0.004}, "list.radii");
+  ASSERT_EQ(list.velocities.size(), 3u);
+  expect_vec(list.velocities[1], {0.0, -0.4, 0.0}, "list.velocities[1]");
+  ASSERT_EQ(list.angular_velocities.size(), 3u);
+  expect_vec(list.angular_velocities[2], {1.0, 0.0, 0.0}, "list.angular_velocities[2]");
+  EXPECT_EQ(c.blocks[1].count, 2);
+  EXPECT_DOUBLE_EQ(c.blocks[1].size.radius, 0.005);
+  expect_vec(c.blocks[1].velocity, {0.0, -0.2, 0.0}, "blocks[1].velocity");
+  const auto& lattice = c.blocks[2];
+  EXPECT_EQ(lattice.generator, "lattice");
+  EXPECT_EQ(lattice.count, 64);
+  expect_vec(lattice.region_min, {0.01, 0.01, 0.01}, "lattice.region.min");
+  expect_vec(lattice.region_max, {0.19, 0.06, 0.19}, "lattice.region.max");
+  EXPECT_DOUBLE_EQ(lattice.spacing, 0.011);
+  EXPECT_DOUBLE_EQ(lattice.jitter, 0.2);
+  EXPECT_EQ(lattice.size.distribution, "uniform");
+  EXPECT_DOUBLE_EQ(lattice.size.min, 0.004);
+  EXPECT_DOUBLE_EQ(lattice.size.max, 0.005);
+  EXPECT_EQ(c.blocks[3].size.distribution, "mono");
+  EXPECT_DOUBLE_EQ(c.blocks[3].size.radius, 0.005);
+  const auto& normal = c.blocks[4];
+  EXPECT_EQ(normal.generator, "random");
+  EXPECT_EQ(normal.count, 50);
+  EXPECT_EQ(normal.size.distribution, "normal");
+  EXPECT_DOUBLE_EQ(normal.size.mean, 0.004);
+  EXPECT_DOUBLE_EQ(normal.size.sigma, 0.0005);
+  EXPECT_DOUBLE_EQ(normal.size.min, 0.003);
+  EXPECT_DOUBLE_EQ(normal.size.max, 0.005);
+  EXPECT_EQ(c.blocks[5].size.distribution, "discrete");
+  expect_vec(c.blocks[5].size.radii, {0.003, 0.005}, "discrete.radii");
+  expect_vec(c.blocks[5].size.fractions, {0.7, 0.3}, "discrete.fractions");
+  EXPECT_DOUBLE_EQ(c.output.every, 0.01);
+  EXPECT_TRUE(c.output.progress);
+
+  const auto [grains, walls] = build(c);
+  EXPECT_EQ(grains, 3 + 2 + 64 + 8 + 50 + 31);
+  EXPECT_EQ(walls, 4u + 1 + 1 + 1);  // the box without +y and -y, plane, rectangle, floor
+}
+
+TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
+  const CaseConfig c = granula::io::parse_case_file(kSource + "/cases/all_options_2d.toml");
+  EXPECT_EQ(c.dimension, 2);
+  EXPECT_DOUBLE_EQ(c.dt, 1.0e-5);
+  EXPECT_EQ(c.integrator, "verlet");
+  EXPECT_EQ(c.seed, 3u);
+  EXPECT_DOUBLE_EQ(c.skin, 0.0005);
+  expect_vec(c.gravity, {0.0, -9.81}, "gravity");
+  EXPECT_DOUBLE_EQ(c.disk_thickness, 0.002);
+  expect_vec(c.domain_max, {0.3, 0.5}, "domain_max");
+  EXPECT_EQ(c.contact.normal, "hertz");
+  EXPECT_EQ(c.contact.friction, "exact");
+  ASSERT_EQ(c.materials.size(), 1u);
+  EXPECT_EQ(c.materials[0].name, "disk");
+  EXPECT_DOUBLE_EQ(c.materials[0].viscosity, 1.0);
+
+  ASSERT_EQ(c.walls.size(), 5u);
+  EXPECT_EQ(c.walls[0].type, "box");
+  EXPECT_EQ(c.walls[0].open, (std::vector<std::string>{"+y", "-y"}));
+  EXPECT_EQ(c.walls[1].type, "line");
+  expect_vec(c.walls[1].point, {0.0, -0.1}, "line.point");
+  expect_vec(c.walls[1].normal, {0.0, 1.0}, "line.normal");
+  EXPECT_EQ(c.walls[2].type, "segment");
+  EXPECT_EQ(c.walls[2].name, "hopper_left");
+  expect_vec(c.walls[2].a, {0.0, 0.2}, "segment.a");
+  expect_vec(c.walls[2].b, {0.08, 0.15}, "segment.b");
+  EXPECT_EQ(c.walls[3].motion.type, "linear");
+  expect_vec(c.walls[3].motion.velocity, {0.0, 0.0}, "segment.motion.velocity");
+  const auto& floor = c.walls[4];
+  EXPECT_EQ(floor.type, "floor");
+  expect_vec(floor.u, {0.1, 0.0}, "floor.u");
+  EXPECT_TRUE(floor.v.empty());
+  ASSERT_EQ(floor.holes.size(), 2u);
+  EXPECT_EQ(floor.holes[0].shape, "slot");  // a 2D hole is a gap
+  expect_vec(floor.holes[1].center, {0.15, 0.0}, "hole[1].center");
+  EXPECT_DOUBLE_EQ(floor.holes[1].width, 0.012);
+  EXPECT_EQ(floor.motion.type, "harmonic");
+  EXPECT_DOUBLE_EQ(floor.motion.amplitude, 0.0005);
+  EXPECT_DOUBLE_EQ(floor.motion.frequency, 15.0);
+  EXPECT_DOUBLE_EQ(floor.motion.phase, 1.5707963);
+
+  ASSERT_EQ(c.blocks.size(), 3u);
+  ASSERT_EQ(c.blocks[0].angular_velocities.size(), 2u);
+  expect_vec(c.blocks[0].angular_velocities[0], {2.0}, "angular_velocities[0]");
+  expect_vec(c.blocks[0].positions[1], {0.06, 0.27}, "positions[1]");
+  EXPECT_EQ(c.blocks[1].generator, "lattice");
+  EXPECT_EQ(c.blocks[1].count, 40);
+  EXPECT_DOUBLE_EQ(c.blocks[1].jitter, 0.3);
+  EXPECT_DOUBLE_EQ(c.blocks[1].spacing, 0.012);
+  EXPECT_EQ(c.blocks[2].generator, "random");
+  EXPECT_EQ(c.blocks[2].count, 46);
+  expect_vec(c.blocks[2].size.fractions, {0.5, 0.5}, "fractions");
+  EXPECT_DOUBLE_EQ(c.output.every, 0.02);
+  EXPECT_FALSE(c.output.progress);
+
+  const auto [grains, walls] = build(c);
+  EXPECT_EQ(grains, 2 + 40 + 46);
+  EXPECT_EQ(walls, 2u + 1 + 2 + 1);  // the box's two side lines, line, two segments, floor
+}
+
+TEST(AllOptions, BuiltInDefaultCaseBuilds) {
+  const CaseConfig c = granula::io::parse_case_string(granula::io::default_case_text(), "<built-in>");
+  EXPECT_EQ(c.dimension, 3);
+  const auto [grains, walls] = build(c);
+  EXPECT_EQ(grains, 2000);
+  EXPECT_EQ(walls, 5u);  // a box open at +y
+}
+
+TEST(CaseFile, UnreadableFilesAreInputErrors) {
+  try {
+    granula::io::parse_case_file(kSource + "/cases/no_such_case.toml");
+    FAIL() << "no error for a missing file";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no_such_case.toml"), std::string::npos) << e.what();
+    EXPECT_EQ(e.line(), 0);
+  }
+  try {
+    granula::io::parse_case_file(kSource + "/cases");
+    FAIL() << "no error for a directory";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("directory"), std::string::npos) << e.what();
+  }
+}
+
+struct Expectation {
+  std::string key;
+  int line = -1;
+};
+
+/// Reads the first line of a bad case: "# expect: key=<key> line=<N>" (the key may be empty).
+Expectation read_expectation(const fs::path& p) {
+  std::ifstream in(p);
+  std::string first;
+  std::getline(in, first);
+  static const std::regex re(R"(^# expect: key=(\S*) line=(\d+)\s*$)");
+  std::smatch m;
+  Expectation e;
+  if (std::regex_match(first, m, re)) {
+    e.key = m[1];
+    e.line = std::stoi(m[2]);
+  }
+  return e;
+}
+
+TEST(BadCases, EveryBrokenCaseIsAnInputErrorAtItsKeyAndLine) {
+  const fs::path dir = fs::path(kSource) / "tests" / "bad_cases";
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir))
+    if (entry.path().extension() == ".toml") files.push_back(entry.path());
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 40u) << "the corpus of broken cases has shrunk";
+
+  for (const fs::path& f : files) {
+    SCOPED_TRACE(f.filename().string());
+    const Expectation want = read_expectation(f);
+    ASSERT_GT(want.line, 0) << "the first line must be '# expect: key=<key> line=<N>'";
+    try {
+      const CaseConfig c = granula::io::parse_case_file(f.string());
+      build(c);
+      ADD_FAILURE() << "accepted a broken case";
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_EQ(e.file(), f.string()) << what;
+      EXPECT_EQ(e.line(), want.line) << what;
+      if (want.key.empty()) {
+        EXPECT_EQ(e.key(), "") << what;  // TOML syntax errors name no key
+        EXPECT_NE(what.find("TOML syntax error"), std::string::npos) << what;
+      } else {
+        EXPECT_NE(e.key().find(want.key), std::string::npos) << "key '" << e.key() << "': " << what;
+        EXPECT_NE(what.find("key '" + e.key() + "'"), std::string::npos) << what;
+      }
+      // The message starts with file:line, as the command line prints it.
+      EXPECT_EQ(what.rfind(f.string() + ":" + std::to_string(want.line) + ": ", 0), 0u) << what;
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "not an InputError: " << e.what();
+    }
+  }
+}
+
+}  // namespace

@@ -1,0 +1,223 @@
+// The command line, end to end: runs the built executable (GRANULA_EXE) as a user would and
+// checks exit codes (0 ok, 2 invalid input, 1 run failure / unstable step), messages and files.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <regex>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kExe = GRANULA_EXE;
+const std::string kSource = GRANULA_SOURCE_DIR;
+
+struct Result {
+  int code = -1;
+  std::string out;  ///< stdout and stderr together
+};
+
+std::string quote(const std::string& s) { return "'" + s + "'"; }
+
+/// Runs `granula ARGS` in directory `cwd` (as root: Open MPI must be told it may).
+Result granula(const std::string& args, const fs::path& cwd) {
+  const std::string cmd = "cd " + quote(cwd.string()) +
+                          " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + quote(kExe) + " " +
+                          args + " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+/// A small 3D case: eight damped balls in a box open at the top.
+std::string tiny_case(const std::string& dt) {
+  return "[simulation]\ndimension = 3\ndt = " + dt +
+         "\nduration = 0.01\n\n"
+         "[[material]]\ndensity = 1000.0\nstiffness = 1e4\ndamping_ratio = 0.3\n\n"
+         "[[wall]]\ntype = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.1, 0.1]\nopen = [\"+y\"]\n\n"
+         "[[particles]]\ngenerator = \"lattice\"\ncount = 8\nradius = 0.01\n"
+         "region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }\n\n"
+         "[output]\nevery = 0.0001\nprogress = false\n";
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    tmp_ = fs::temp_directory_path() / ("granula_test_cli_" + std::to_string(getpid()) + "_" + info->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override { fs::remove_all(tmp_); }
+  fs::path write(const std::string& name, const std::string& text) {
+    const fs::path p = tmp_ / name;
+    std::ofstream(p) << text;
+    return p;
+  }
+  fs::path tmp_;
+};
+
+TEST_F(Cli, VersionPrintsTheVersion) {
+  const Result r = granula("--version", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, std::string("granula ") + GRANULA_VERSION)) << r.out;
+}
+
+TEST_F(Cli, HelpListsTheSubcommands) {
+  const Result r = granula("--help", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(std::regex_search(r.out, std::regex(R"(\n\s*run\s)"))) << r.out;
+  EXPECT_TRUE(std::regex_search(r.out, std::regex(R"(\n\s*check\s)"))) << r.out;
+}
+
+TEST_F(Cli, UnknownOptionsAndMissingSubcommandExit2) {
+  Result r = granula("--frobnicate", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = granula("run --frobnicate", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--frobnicate")) << r.out;
+  r = granula("", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = granula("run --steps -3", tmp_);  // NonNegativeNumber
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(fs::is_empty(tmp_)) << "a refused command wrote files";
+}
+
+TEST_F(Cli, CheckOnAMissingFileNamesIt) {
+  const Result r = granula("check no_such_case.toml", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "no_such_case.toml")) << r.out;
+}
+
+/// The "# expect: key=K line=N" header of a bad case.
+std::pair<std::string, int> expectation(const fs::path& p) {
+  std::ifstream in(p);
+  std::string first;
+  std::getline(in, first);
+  std::smatch m;
+  if (!std::regex_match(first, m, std::regex(R"(^# expect: key=(\S*) line=(\d+)\s*$)"))) return {"", 0};
+  return {m[1], std::stoi(m[2])};
+}
+
+TEST_F(Cli, CheckOnBadCasesNamesFileLineAndKey) {
+  for (const char* name : {"value_dt_negative", "ref_wall_material", "geom_holes_overlap", "unknown_size"}) {
+    SCOPED_TRACE(name);
+    const fs::path f = fs::path(kSource) / "tests" / "bad_cases" / (std::string(name) + ".toml");
+    ASSERT_TRUE(fs::exists(f));
+    const auto [key, line] = expectation(f);
+    ASSERT_GT(line, 0);
+    ASSERT_FALSE(key.empty());
+    const Result r = granula("check " + quote(f.string()), tmp_);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "granula: error: " + f.string() + ":" + std::to_string(line) + ": ")) << r.out;
+    EXPECT_TRUE(contains(r.out, "key '" + key)) << r.out;
+    EXPECT_FALSE(contains(r.out, "verdict:")) << r.out;
+  }
+}
+
+TEST_F(Cli, RunOnABadCaseWritesNothing) {
+  const fs::path f = fs::path(kSource) / "tests" / "bad_cases" / "value_dt_zero.toml";
+  const Result r = granula("run " + quote(f.string()) + " --out " + quote((tmp_ / "o").string()), tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "simulation.dt")) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "o"));
+  EXPECT_FALSE(fs::exists(tmp_ / "granula-out"));
+  // A bad case found only when the case is built (geometry) writes nothing either.
+  const fs::path g = fs::path(kSource) / "tests" / "bad_cases" / "geom_grain_in_wall.toml";
+  const Result r2 = granula("run " + quote(g.string()) + " --out " + quote((tmp_ / "o").string()), tmp_);
+  EXPECT_EQ(r2.code, 2) << r2.out;
+  EXPECT_TRUE(contains(r2.out, "overlaps wall")) << r2.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "o"));
+}
+
+TEST_F(Cli, RunWritesOutputAndRefusesToOverwriteIt) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  const fs::path out = tmp_ / "o";
+  const std::string run = "run " + quote(c.string()) + " --steps 20 --no-progress --out " + quote(out.string());
+  Result r = granula(run, tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "20 steps")) << r.out;
+  ASSERT_TRUE(fs::is_regular_file(out / "granula.h5"));
+  ASSERT_TRUE(fs::is_regular_file(out / "granula.xdmf"));
+  EXPECT_GT(fs::file_size(out / "granula.h5"), 0u);
+  EXPECT_TRUE(contains(slurp(out / "granula.xdmf"), "granula.h5"));
+  const std::string h5 = slurp(out / "granula.h5"), xdmf = slurp(out / "granula.xdmf");
+
+  r = granula(run, tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--overwrite")) << r.out;
+  EXPECT_EQ(slurp(out / "granula.h5"), h5) << "a refused run changed the output";
+  EXPECT_EQ(slurp(out / "granula.xdmf"), xdmf) << "a refused run changed the output";
+
+  r = granula(run + " --overwrite", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::is_regular_file(out / "granula.h5"));
+  EXPECT_TRUE(fs::is_regular_file(out / "granula.xdmf"));
+}
+
+TEST_F(Cli, CheckTellsStableFromUnstableAndSuggestsAStep) {
+  const fs::path ok = write("stable.toml", tiny_case("1e-5"));
+  Result r = granula("check " + quote(ok.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "verdict:     STABLE")) << r.out;
+  EXPECT_FALSE(contains(r.out, "UNSTABLE")) << r.out;
+  EXPECT_TRUE(contains(r.out, "grains:      8")) << r.out;
+  EXPECT_EQ(std::distance(fs::directory_iterator(tmp_), fs::directory_iterator{}), 1) << "check wrote output";
+
+  const fs::path bad = write("unstable.toml", tiny_case("1e-2"));
+  r = granula("check " + quote(bad.string()), tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "UNSTABLE")) << r.out;
+  std::smatch m;
+  const std::regex crit(R"(critical step ([0-9.eE+-]+) s; suggested dt = ([0-9.eE+-]+) s)");
+  ASSERT_TRUE(std::regex_search(r.out, m, crit)) << r.out;
+  const double critical = std::stod(m[1]), suggested = std::stod(m[2]);
+  EXPECT_GT(suggested, 0);
+  EXPECT_LT(suggested, critical);
+  EXPECT_LT(critical, 1e-2);
+  EXPECT_FALSE(fs::exists(tmp_ / "granula-out")) << "check wrote output";
+
+  // The suggested step is stable.
+  const fs::path fixed = write("fixed.toml", tiny_case(m[2]));
+  r = granula("check " + quote(fixed.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "verdict:     STABLE")) << r.out;
+}
+
+TEST_F(Cli, TheReferenceCasesRunAFewSteps) {
+  for (const char* name : {"all_options.toml", "all_options_2d.toml"}) {
+    SCOPED_TRACE(name);
+    const fs::path c = fs::path(kSource) / "cases" / name;
+    const fs::path out = tmp_ / (std::string(name) + ".out");
+    const Result r = granula("run " + quote(c.string()) + " --steps 10 --quiet --out " + quote(out.string()), tmp_);
+    EXPECT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(fs::is_regular_file(out / "granula.h5"));
+    const Result k = granula("check " + quote(c.string()), tmp_);
+    EXPECT_EQ(k.code, 0) << k.out;
+    EXPECT_TRUE(contains(k.out, "verdict:     STABLE")) << k.out;
+  }
+}
+
+}  // namespace
