@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
     std::string check_path;
     auto* check = app.add_subcommand("check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
     check->add_option("case", check_path, "case file (TOML)")->required();
+    double check_dt = 0;
+    check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(CLI::PositiveNumber);
 
     try {
       app.parse(argc, argv);
@@ -64,7 +66,8 @@ int main(int argc, char** argv) {
         const auto cfg = load(run_case);
         granula::sim::run_case(cfg, ro, MPI_COMM_WORLD, std::cout);
       } else if (*check) {
-        const auto cfg = load(check_path);
+        auto cfg = load(check_path);
+        if (check_dt > 0) cfg.dt = check_dt;
         const bool stable = granula::sim::check_case(cfg, std::cout);
         code = stable ? 0 : 1;
       }
