@@ -1,5 +1,12 @@
+# The built-in default case is cases/seed_tray.toml, compiled in.
+set(GRANULA_DEFAULT_CASE_FILE ${PROJECT_SOURCE_DIR}/cases/seed_tray.toml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${GRANULA_DEFAULT_CASE_FILE})
+file(READ ${GRANULA_DEFAULT_CASE_FILE} GRANULA_DEFAULT_CASE)
+configure_file(default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp @ONLY)
+
 # One library for the solver, the command on top. Sources are listed, never globbed.
 add_library(granula_lib STATIC
+  ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
   neighbor_list.cpp
   force_loop.cpp
   integrators.cpp
@@ -14,13 +21,14 @@ add_library(granula_lib STATIC
   builder.cpp
   builder_tray.cpp
   runner.cpp
+  render.cpp
 )
 add_library(granula::lib ALIAS granula_lib)
 target_include_directories(granula_lib PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(granula_lib PUBLIC cxx_std_20)
 target_compile_definitions(granula_lib PUBLIC GRANULA_VERSION="${PROJECT_VERSION}")
 target_link_libraries(granula_lib PUBLIC
-  Eigen3::Eigen MPI::MPI_CXX PkgConfig::GRANULA_HDF5 tomlplusplus::tomlplusplus granula_metis)
+  Eigen3::Eigen MPI::MPI_CXX PkgConfig::GRANULA_HDF5 tomlplusplus::tomlplusplus granula_metis PkgConfig::GRANULA_CAIRO)
 
 add_executable(granula app/main.cpp)
 target_link_libraries(granula PRIVATE granula_lib CLI11::CLI11)

@@ -225,9 +225,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
                            grain + " lies outside the domain (simulation.domain_min .. domain_max)");
       for (const auto& w : walls) {
-        Real delta = 0;
-        if (w.kind == geometry::Wall<D>::Kind::Plane) delta = g.radius - w.plane_distance(x, 0);
-        else delta = g.radius - (w.closest_point(x, 0) - x).norm();
+        const Real delta = g.radius - w.gap(x, 0);
         if (delta > shell * g.radius * (1 + 1e-9))
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
                            grain + " overlaps wall '" + w.name + "' by " + fmt(delta) +

@@ -84,7 +84,8 @@ void tray_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out) {
       const Real ev = hole.shape == geometry::Hole<D>::Shape::Circle ? hole.radius : hole.half_v;
       const Real gv = g.shape == geometry::Hole<D>::Shape::Circle ? g.radius : g.half_v;
       const bool apart_x = std::abs(hole.center(0) - g.center(0)) >= eu + gu;
-      const bool apart_z = D == 2 || std::abs((hole.center - g.center).dot(ez)) >= ev + gv;
+      // 2D holes are intervals along x only: they overlap unless apart along x.
+      const bool apart_z = D == 3 && std::abs((hole.center - g.center).dot(ez)) >= ev + gv;
       if (!apart_x && !apart_z)
         throw InputError(hc.origin.file, hc.origin.line, hc.origin.key + ".x", "overlaps tray.hole[" + std::to_string(k) + "]");
     }
@@ -108,11 +109,57 @@ void tray_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out) {
   }
 }
 
+/// Smallest grain radius the case can produce (blocks and feeders); +inf without grains.
+Real smallest_grain_radius(const io::CaseConfig& c) {
+  Real rmin = std::numeric_limits<Real>::infinity();
+  for (const auto& b : c.blocks) {
+    if (b.generator == "list" && !b.radii.empty()) {
+      for (double r : b.radii) rmin = std::min<Real>(rmin, r);
+    } else {
+      const Real r = min_radius(b.size);
+      if (r > 0) rmin = std::min(rmin, r);
+    }
+  }
+  for (const auto& f : c.feeders) {
+    const Real r = min_radius(f.size);
+    if (r > 0) rmin = std::min(rmin, r);
+  }
+  return rmin;
+}
+
+/// A hopper whose outlet is narrower than the smallest grain's diameter lets nothing through.
+void check_hopper_outlets(const io::CaseConfig& c, std::size_t i) {
+  const io::HopperCfg& h = c.hoppers[i];
+  const Real rmin = smallest_grain_radius(c);
+  if (!std::isfinite(rmin)) return;
+  const Real dmin = 2 * rmin;
+  const std::string why = " is narrower than the smallest grain (diameter " + std::to_string(dmin) + " m): no grain can pass";
+  const std::string base = "hopper[" + std::to_string(i) + "]";
+  if (c.dimension == 2) {
+    for (std::size_t k = 0; k < h.outlets.size(); ++k)
+      if (h.outlets[k].width < dmin)
+        throw InputError(h.outlets[k].origin.file, h.outlets[k].origin.line ? h.outlets[k].origin.line : h.origin.line,
+                         base + ".outlet[" + std::to_string(k) + "].width",
+                         "the outlet width " + std::to_string(h.outlets[k].width) + " m" + why);
+  } else if (h.shape == "cone") {
+    if (2 * h.outlet_radius < dmin)
+      throw InputError(h.origin.file, h.origin.line, base + ".outlet_radius",
+                       "the outlet diameter " + std::to_string(2 * h.outlet_radius) + " m" + why);
+  } else {
+    for (int k = 0; k < 2 && k < static_cast<int>(h.outlet_half.size()); ++k)
+      if (2 * h.outlet_half[k] < dmin)
+        throw InputError(h.origin.file, h.origin.line, base + ".outlet_half",
+                         std::string("the outlet width along ") + (k == 0 ? "x" : "z") + " " +
+                             std::to_string(2 * h.outlet_half[k]) + " m" + why);
+  }
+}
+
 template <int D>
 void hopper_walls(const io::CaseConfig& c, std::size_t i, std::vector<geometry::Wall<D>>& out) {
   using W = geometry::Wall<D>;
   const io::HopperCfg& h = c.hoppers[i];
   const std::string base = "hopper[" + std::to_string(i) + "]";
+  check_hopper_outlets(c, i);
   std::vector<W> ws;
   if constexpr (D == 2) {
     const auto& os = h.outlets;
@@ -249,8 +296,7 @@ Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls) {
   return [&walls](const std::vector<double>& xs, double r) {
     const Vec<D> x = to_vec<D>(xs);
     for (const auto& w : walls) {
-      const Real dist = w.kind == geometry::Wall<D>::Kind::Plane ? w.plane_distance(x, 0) : (w.closest_point(x, 0) - x).norm();
-      if (dist < r) return true;
+      if (w.gap(x, 0) < r) return true;
     }
     return false;
   };

@@ -261,43 +261,4 @@ CaseConfig parse_case_file(const std::string& path) {
   return parse_case_string(ss.str(), path);
 }
 
-const std::string& default_case_text() {
-  static const std::string text = R"(# Built-in default: a small 3D bed of balls settling in a box.
-[simulation]
-dimension = 3
-dt = 2e-5
-duration = 0.5
-integrator = "rk2"
-seed = 1
-
-[contact]
-friction = "regularized"
-
-[[material]]
-name = "grain"
-density = 1200.0
-stiffness = 2.0e4
-friction = 0.5
-viscosity = 1.0
-damping_ratio = 0.3
-
-[[wall]]
-type = "box"
-min = [0.0, 0.0, 0.0]
-max = [0.1, 0.3, 0.1]
-open = ["+y"]
-
-[[particles]]
-generator = "lattice"
-count = 2000
-radius = 0.004
-jitter = 0.2
-region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.3, 0.1] }
-
-[output]
-every = 0.01
-)";
-  return text;
-}
-
 }  // namespace granula::io

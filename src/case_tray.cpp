@@ -84,6 +84,7 @@ void read_hoppers(Reader& top, CaseConfig& c) {
       for (std::size_t k = 0; k < outs.size(); ++k) {
         Reader o(*outs[k], r.key(indexed("outlet", k)), c.file);
         HopperOutletCfg oc;
+        oc.origin = o.origin();
         oc.x = o.number("x");
         oc.width = o.positive("width");
         if (oc.x - oc.width / 2 < h.top_min || oc.x + oc.width / 2 > h.top_max)

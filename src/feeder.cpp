@@ -50,8 +50,7 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
       if (d2 < rs * rs) return false;
     }
     for (const auto& w : sim.walls()) {
-      const Real dist = w.kind == geometry::Wall<D>::Kind::Plane ? w.plane_distance(x, t) : (w.closest_point(x, t) - x).norm();
-      if (dist < r) return false;
+      if (w.gap(x, t) < r) return false;
     }
     return true;
   };

@@ -14,6 +14,37 @@ class ForceLoop final : public ForceKernel<D> {
  public:
   explicit ForceLoop(Law law) : law_(law) {}
 
+  void prepare_pairs(const ForceInput<D>& in) override {
+    if constexpr (Law::dashpot::enabled) {
+      // c = 2 zeta sqrt(k' m_eff) per listed pair, k' the stiffness scale
+      // of the law (the Hertz law multiplies by delta^(1/4) at run time).
+      const auto& s = *in.store;
+      const auto& nl = *in.list;
+      const Real kscale = Law::normal_law::stiffness(1, 1);
+      c_pair_.resize(nl.partners().size());
+      for (std::size_t i = 0; i < s.n_owned; ++i)
+        for (std::uint32_t k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k) {
+          const std::uint32_t j = nl.partners()[k];
+          const auto& p = (*in.pairs)(s.material[i], s.material[j]);
+          c_pair_[k] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+        }
+    }
+  }
+
+  void prepare_walls(const ForceInput<D>& in) override {
+    if constexpr (Law::dashpot::enabled) {
+      const auto& s = *in.store;
+      const auto& nl = *in.list;
+      const Real kscale = Law::normal_law::stiffness(1, 1);
+      c_wall_.resize(nl.wall_ids().size());
+      for (std::size_t i = 0; i < s.n_owned; ++i)
+        for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k) {
+          const auto& p = (*in.pairs)(s.material[i], (*in.walls)[nl.wall_ids()[k]].material);
+          c_wall_[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
+        }
+    }
+  }
+
   ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
                      AlignedVector<Ang<D>>& tq) const override {
     const auto& s = *in.store;
@@ -25,11 +56,15 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
     constexpr bool rot = Law::friction::enabled;
+    constexpr bool damp = Law::dashpot::enabled;
     ForceStats st;
 
     // Wall states at this time, once per evaluation.
-    std::vector<Vec<D>, Eigen::aligned_allocator<Vec<D>>> wvel(walls.size());
-    for (std::size_t w = 0; w < walls.size(); ++w) wvel[w] = walls[w].motion.vel(in.t);
+    wstate_.resize(walls.size());
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      wstate_[w].off = walls[w].motion.offset(in.t);
+      wstate_[w].vel = walls[w].motion.vel(in.t);
+    }
 
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi = Vec<D>::Zero();
@@ -55,7 +90,7 @@ class ForceLoop final : public ForceKernel<D> {
           c.wi = s.w[i];
           c.wj = s.w[j];
         }
-        if constexpr (Law::dashpot::enabled) c.m_eff = 1 / (s.inv_mass[i] + s.inv_mass[j]);
+        if constexpr (damp) c.c_damp = c_pair_[k];
         const auto r = law_.template evaluate<D>(pairs(mi, s.material[j]), c);
         fi += r.force;
         if constexpr (rot) ti += r.torque;
@@ -64,14 +99,15 @@ class ForceLoop final : public ForceKernel<D> {
       }
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
+        const auto& ws = wstate_[wid[k]];
         ContactState<D> c;
         if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-          const Real dist = wall.plane_distance(xi, in.t);
+          const Real dist = wall.plane_distance_at(xi, ws.off);
           if (dist >= ri) continue;
           c.n = -wall.normal;
           c.delta = ri - dist;
         } else {
-          const Vec<D> d = wall.closest_point(xi, in.t) - xi;
+          const Vec<D> d = wall.closest_point_at(xi, ws.off) - xi;
           const Real R2 = d.squaredNorm();
           if (R2 >= ri * ri || R2 == 0) continue;
           const Real R = std::sqrt(R2);
@@ -81,12 +117,12 @@ class ForceLoop final : public ForceKernel<D> {
         c.ri = ri;
         c.rj = 0;
         c.vi = s.v[i];
-        c.vj = wvel[wid[k]];
+        c.vj = ws.vel;
         if constexpr (rot) {
           c.wi = s.w[i];
           c.wj.setZero();
         }
-        if constexpr (Law::dashpot::enabled) c.m_eff = 1 / s.inv_mass[i];
+        if constexpr (damp) c.c_damp = c_wall_[k];
         const auto r = law_.template evaluate<D>(pairs(mi, wall.material), c);
         fi += r.force;
         if constexpr (rot) ti += r.torque;
@@ -107,6 +143,11 @@ class ForceLoop final : public ForceKernel<D> {
 
  private:
   Law law_;
+  std::vector<Real> c_pair_, c_wall_;  ///< dashpot coefficients per list entry
+  struct WallState {
+    Vec<D> off, vel;
+  };
+  mutable std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
 };
 
 template <int D, class N, class Dp>

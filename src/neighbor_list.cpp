@@ -95,8 +95,7 @@ void for_each_neighbor_cell(const CellGrid<D>& g, const Eigen::Matrix<std::int64
 }  // namespace
 
 template <int D>
-void NeighborList<D>::build(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls,
-                            Real t, Real skin) {
+void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin) {
   skin_ = skin;
   const std::size_t n = s.size(), no = s.n_owned;
   Real rmax = 0;
@@ -125,16 +124,18 @@ void NeighborList<D>::build(const particles::Store<D>& s, const std::vector<geom
     off_[i + 1] = static_cast<std::uint32_t>(nbr_.size());
   }
 
+}
+
+template <int D>
+void NeighborList<D>::build_walls(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t,
+                                  Real skin) {
+  const std::size_t no = s.n_owned;
   woff_.assign(no + 1, 0);
   wid_.clear();
   for (std::size_t i = 0; i < no; ++i) {
     for (std::size_t w = 0; w < walls.size(); ++w) {
       const auto& wall = walls[w];
-      const Real reach = s.radius[i] + skin;
-      const bool near = wall.kind == geometry::Wall<D>::Kind::Plane
-                            ? wall.plane_distance(s.x[i], t) < reach
-                            : wall.distance(s.x[i], t) < reach;
-      if (near) wid_.push_back(static_cast<std::uint16_t>(w));
+      if (wall.gap(s.x[i], t) < s.radius[i] + skin) wid_.push_back(static_cast<std::uint16_t>(w));
     }
     woff_[i + 1] = static_cast<std::uint32_t>(wid_.size());
   }

@@ -103,7 +103,7 @@ long long Simulation<D>::global_count() const {
 }
 
 template <int D>
-bool Simulation<D>::rebuild_due() const {
+typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out) const {
   Real dmax = 0, vmax = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
     dmax = std::max(dmax, (store_.x[i] - store_.x_build[i]).squaredNorm());
@@ -111,13 +111,28 @@ bool Simulation<D>::rebuild_due() const {
   }
   // Look ahead over the coming step (the midpoint and later stages reuse the lists).
   const Real dp = domain_->max_all(std::sqrt(dmax) + 2 * opt_.dt * std::sqrt(vmax));
+  dp_out = dp;
+  if (2 * dp >= skin_) return Rebuild::All;
+  // Wall candidates: a grain moved at most dp + dp_at_wall_build_ since the wall lists were
+  // built (the triangle inequality through x_build), the walls moved dw.
   Real dw = 0;
   for (std::size_t w = 0; w < walls_.size(); ++w) {
     const auto& m = walls_[w].motion;
     if (!m.moving()) continue;
     dw = std::max(dw, (m.offset(t_) - wall_offset_build_[w]).norm() + 2 * opt_.dt * m.max_speed());
   }
-  return 2 * dp >= skin_ || dp + dw >= skin_;
+  if (dp + dp_at_wall_build_ + dw >= skin_) return Rebuild::Walls;
+  return Rebuild::None;
+}
+
+template <int D>
+void Simulation<D>::rebuild_walls(Real dp) {
+  list_.build_walls(store_, walls_, t_, skin_);
+  kernel_->prepare_walls(contact::ForceInput<D>{&store_, &list_, &walls_, &pairs_, t_});
+  wall_offset_build_.resize(walls_.size());
+  for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
+  dp_at_wall_build_ = dp;
+  ++wall_rebuilds_;
 }
 
 template <int D>
@@ -129,11 +144,10 @@ void Simulation<D>::rebuild() {
     store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
   }
   domain_->build_ghosts(store_, 2 * r_max_ + skin_);
-  list_.build(store_, walls_, t_, skin_);
+  list_.build(store_, t_, skin_);
   store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
-  wall_offset_build_.resize(walls_.size());
-  for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
-  t_build_ = t_;
+  kernel_->prepare_pairs(contact::ForceInput<D>{&store_, &list_, &walls_, &pairs_, t_});
+  rebuild_walls(0);
   ++rebuilds_;
 }
 
@@ -148,7 +162,12 @@ void Simulation<D>::forces(Real t) {
 template <int D>
 void Simulation<D>::step() {
   if (!initialized_) initialize();
-  if (rebuild_due()) rebuild();
+  Real dp = 0;
+  switch (rebuild_due(dp)) {
+    case Rebuild::All: rebuild(); break;
+    case Rebuild::Walls: rebuild_walls(dp); break;
+    case Rebuild::None: break;
+  }
   integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
   ++step_;
   t_ = static_cast<Real>(step_) * opt_.dt;

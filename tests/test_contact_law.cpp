@@ -26,7 +26,7 @@ ContactState<D> state(Real delta) {
   c.rj = 0.02;
   c.vi = c.vj = Vec<D>::Zero();
   c.wi = c.wj = Ang<D>::Zero();
-  c.m_eff = 0.5;
+  c.c_damp = 0;
   return c;
 }
 }  // namespace
@@ -50,7 +50,8 @@ TEST(ContactLaw, DashpotOpposesApproach) {
   ContactLaw<LinearSpring, LinearDashpot, NoFriction> law;
   auto c = state<3>(1e-4);
   c.vi(0) = 0.1;  // i moves towards j at 0.1 m/s
-  const Real zeta = 0.3, cdamp = 2 * zeta * std::sqrt(1e4 * 0.5);
+  const Real zeta = 0.3, cdamp = 2 * zeta * std::sqrt(1e4 * 0.5);  // m_eff = 0.5 kg
+  c.c_damp = cdamp;
   const auto r = law.evaluate<3>(params(1e4, 0, zeta), c);
   EXPECT_NEAR(r.force(0), -1.0 - cdamp * 0.1, 1e-12);
 }

@@ -21,7 +21,7 @@ void compare(int n, Real rmin, Real rmax, Real skin, unsigned seed, std::size_t 
   }
   s.n_owned = static_cast<std::size_t>(n) / n_owned_frac_div;  // the rest act as ghosts
   neighbor::NeighborList<D> nl;
-  nl.build(s, {}, 0, skin);
+  nl.build(s, 0, skin);
   const auto ref = neighbor::brute_force_pairs(s, skin);
   std::size_t total = 0;
   for (std::size_t i = 0; i < s.n_owned; ++i) {
@@ -49,7 +49,7 @@ TEST(NeighborList, SortedByPartnerId) {
     s.push_back(10 - i, 0, 0.6, 1, 1, Vec<2>(i * 1.0, 0), Vec<2>::Zero(), Ang<2>::Zero());
   s.n_owned = 5;
   neighbor::NeighborList<2> nl;
-  nl.build(s, {}, 0, 0.1);
+  nl.build(s, 0, 0.1);
   // Particle 2 (id 8) touches 1 (id 9) and 3 (id 7): listed as 3 then 1.
   std::vector<std::uint32_t> got(nl.partners().begin() + nl.offsets()[2], nl.partners().begin() + nl.offsets()[3]);
   EXPECT_EQ(got, (std::vector<std::uint32_t>{3, 1}));

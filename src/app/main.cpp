@@ -4,9 +4,11 @@
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <tuple>
 
 #include "granula/core/error.hpp"
 #include "granula/io/case_file.hpp"
+#include "granula/render/render.hpp"
 #include "granula/sim/runner.hpp"
 
 namespace {
@@ -18,7 +20,7 @@ int rank0() {
 }
 
 granula::io::CaseConfig load(const std::string& path) {
-  if (path.empty()) return granula::io::parse_case_string(granula::io::default_case_text(), "<built-in default>");
+  if (path.empty()) return granula::io::parse_case_string(granula::io::default_case_text(), "<built-in seed_tray>");
   return granula::io::parse_case_file(path);
 }
 
@@ -50,6 +52,20 @@ int main(int argc, char** argv) {
     double check_dt = 0;
     check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(CLI::PositiveNumber);
 
+    std::string render_dir, render_size;
+    granula::render::Options rdo;
+    auto* render = app.add_subcommand("render", "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
+    render->add_option("dir", render_dir, "output directory of a run (holding granula.h5)")->required();
+    render->add_option("--every", rdo.every, "draw every K-th frame (default 1)")->check(CLI::PositiveNumber);
+    render->add_option("--color-by", rdo.color_by, "colour field: speed (default), radius, clump, rank");
+    render->add_option("--size", render_size, "image size WIDTHxHEIGHT in pixels (default: fitted to the scene)");
+    render->add_option("--view", rdo.view, "3D: side (x-y, default) or top (x-z)");
+    render->add_flag("--movie", rdo.movie, "also make DIR/granula.mp4 with ffmpeg (libx264)");
+
+    std::string plot_dir;
+    auto* plot = app.add_subcommand("plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
+    plot->add_option("dir", plot_dir, "output directory of a run (holding granula.h5)")->required();
+
     try {
       app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -70,6 +86,11 @@ int main(int argc, char** argv) {
         if (check_dt > 0) cfg.dt = check_dt;
         const bool stable = granula::sim::check_case(cfg, std::cout);
         code = stable ? 0 : 1;
+      } else if (*render && rank0() == 0) {  // serial: the other ranks have nothing to do
+        if (!render_size.empty()) std::tie(rdo.width, rdo.height) = granula::render::parse_size(render_size);
+        granula::render::render_dir(render_dir, rdo, std::cout);
+      } else if (*plot && rank0() == 0) {
+        granula::render::plot_dir(plot_dir, std::cout);
       }
     } catch (const granula::InputError& e) {
       if (rank0() == 0) std::cerr << "granula: error: " << e.what() << "\n";

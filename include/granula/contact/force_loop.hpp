@@ -41,6 +41,10 @@ template <int D>
 class ForceKernel {
  public:
   virtual ~ForceKernel() = default;
+  /// After every build of the pair list / the wall candidates: resolve the per-entry
+  /// constants (dashpot coefficients).
+  virtual void prepare_pairs(const ForceInput<D>& in) = 0;
+  virtual void prepare_walls(const ForceInput<D>& in) = 0;
   /// Contact forces and torques on the owned particles into f, tq (overwritten).
   virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
                              AlignedVector<Ang<D>>& tq) const = 0;

@@ -15,11 +15,15 @@ struct LinearSpring {
   static constexpr const char* name = "linear";
   static Real force(Real k, Real delta) { return k * delta; }
   static Real stiffness(Real k, Real /*delta*/) { return k; }
+  /// Dashpot coefficient from the pair constant 2 zeta sqrt(k m_eff).
+  static Real damping(Real c, Real /*delta*/) { return c; }
 };
 struct HertzSpring {
   static constexpr const char* name = "hertz";
   static Real force(Real k, Real delta) { return k * delta * std::sqrt(delta); }
   static Real stiffness(Real k, Real delta) { return 1.5 * k * std::sqrt(delta); }
+  /// 2 zeta sqrt(1.5 k sqrt(delta) m_eff) = (2 zeta sqrt(1.5 k m_eff)) delta^(1/4).
+  static Real damping(Real c, Real delta) { return c * std::sqrt(std::sqrt(delta)); }
 };
 
 // ---- normal dashpot ----
@@ -60,7 +64,7 @@ struct ContactState {
   Real rj;        ///< lever arm on j (its radius; 0 for a wall)
   Vec<D> vi, vj;  ///< centre velocities (vj: the wall's velocity)
   Ang<D> wi, wj;  ///< angular velocities (wj = 0 for a wall)
-  Real m_eff;     ///< reduced mass (m_i for a wall)
+  Real c_damp;    ///< dashpot: 2 zeta sqrt(k' m_eff), resolved per pair at list builds
 };
 
 template <int D>
@@ -86,8 +90,7 @@ struct ContactLaw {
     Real fn = -fe;  // along n, on i (repulsive: towards -n)
     if constexpr (Dashpot::enabled) {
       const Real approach = (c.vi - c.vj).dot(c.n);  // > 0 when closing
-      const Real cdamp = p.two_zeta * std::sqrt(Normal::stiffness(p.k, c.delta) * c.m_eff);
-      fn -= cdamp * approach;
+      fn -= Normal::damping(c.c_damp, c.delta) * approach;
     }
     r.force = fn * c.n;
     if constexpr (Friction::enabled) {

@@ -50,10 +50,12 @@ struct Wall {
   int material = 0;
   Motion<D> motion;
 
-  /// Closest wall point to centre x at time t, for the two-sided shapes. For Plane it is
-  /// the projection. Returns false if the wall has no point (never for these shapes).
-  Vec<D> closest_point(const Vec<D>& x, Real t) const {
-    const Vec<D> off = motion.offset(t);
+  /// Closest wall point to centre x at time t (for Plane: the projection).
+  Vec<D> closest_point(const Vec<D>& x, Real t) const { return closest_point_at(x, motion.offset(t)); }
+
+  /// The same, with the wall displaced by `off` from its rest position (the contact loop
+  /// evaluates the motion law once per evaluation, not once per contact).
+  Vec<D> closest_point_at(const Vec<D>& x, const Vec<D>& off) const {
     switch (kind) {
       case Kind::Plane: {
         const Vec<D> pp = p + off;
@@ -84,13 +86,13 @@ struct Wall {
   }
 
   /// Signed distance of x from a one-sided Plane (positive on the grains' side).
-  Real plane_distance(const Vec<D>& x, Real t) const {
-    return (x - (p + motion.offset(t))).dot(normal);
-  }
+  Real plane_distance(const Vec<D>& x, Real t) const { return plane_distance_at(x, motion.offset(t)); }
+  Real plane_distance_at(const Vec<D>& x, const Vec<D>& off) const { return (x - (p + off)).dot(normal); }
 
-  /// Rough distance bound for candidate search: |x - closest|.
-  Real distance(const Vec<D>& x, Real t) const {
-    if (kind == Kind::Plane) return std::abs(plane_distance(x, t));
+  /// Distance from x to the wall's surface: a grain of radius r touches it if gap < r.
+  /// Signed for planes (negative behind them), |x - closest point| for the other shapes.
+  Real gap(const Vec<D>& x, Real t) const {
+    if (kind == Kind::Plane) return plane_distance(x, t);
     return (closest_point(x, t) - x).norm();
   }
 

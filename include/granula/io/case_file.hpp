@@ -104,6 +104,7 @@ struct TrayCfg {
 struct HopperOutletCfg {
   double x = 0;      ///< 2D: outlet centre, m
   double width = 0;  ///< 2D: outlet width, m
+  Origin origin;
 };
 
 struct HopperCfg {

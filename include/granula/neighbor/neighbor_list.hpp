@@ -40,9 +40,10 @@ class CellGrid {
 template <int D>
 class NeighborList {
  public:
-  /// Rebuild from the store (owned + ghosts) and the walls at time t.
-  void build(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t,
-             Real skin);
+  /// Rebuild the pair list from the store (owned + ghosts).
+  void build(const particles::Store<D>& s, Real t, Real skin);
+  /// Rebuild the particle-wall candidates (walls within r + skin at time t).
+  void build_walls(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t, Real skin);
 
   // Pair list (CSR over owned particles).
   const std::vector<std::uint32_t>& offsets() const { return off_; }

@@ -89,6 +89,7 @@ class Simulation final : private integrate::Rhs<D> {
   // ---- diagnostics (global, order-fixed where they are doubles) ----
   long long global_count() const;
   long long rebuilds() const { return rebuilds_; }
+  long long wall_rebuilds() const { return wall_rebuilds_; }
   /// Largest delta / r over the contacts of the last force evaluation (all ranks).
   Real max_overlap_ratio() const;
   /// Largest delta / (shell r) since the start of the run (all ranks).
@@ -112,7 +113,9 @@ class Simulation final : private integrate::Rhs<D> {
  private:
   void forces(Real t) override;
   void rebuild();
-  bool rebuild_due() const;
+  enum class Rebuild { None, Walls, All };
+  Rebuild rebuild_due(Real& dp) const;
+  void rebuild_walls(Real dp);
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
 
@@ -132,8 +135,9 @@ class Simulation final : private integrate::Rhs<D> {
   Id next_id_ = 0;
   Real skin_ = 0;
   Real r_max_ = 0;
-  Real t_build_ = 0;
+  Real dp_at_wall_build_ = 0;
   long long rebuilds_ = 0;
+  long long wall_rebuilds_ = 0;
   bool initialized_ = false;
   Real last_overlap_ratio_ = 0;
   Real max_overlap_shell_ = 0;
