@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libopenmpi-dev openmpi-bin libeigen3-dev
-          libhdf5-openmpi-dev libmetis-dev libgtest-dev libtomlplusplus-dev libcli11-dev
+          libhdf5-openmpi-dev libmetis-dev libgtest-dev libtomlplusplus-dev libcli11-dev libcairo2-dev
           python3-h5py python3-numpy python3-matplotlib)
 missing=()
 for p in "${packages[@]}"; do

@@ -193,6 +193,9 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   SimOptions<D> o;
   o.dt = c.dt;
   o.scheme = integrate::parse_scheme(c.integrator);
+  o.error.atol = o.error.rtol = c.tolerance;  // rk2_adaptive only
+  o.dt_min = c.dt_min;
+  o.dt_max = c.dt_max;
   o.gravity = to_vec<D>(c.gravity);
   o.skin = c.skin;
   o.disk_thickness = c.disk_thickness;
@@ -204,8 +207,15 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   // Every rank generates every grain (counter-based random numbers), then keeps its own.
   std::vector<GrainSpec> placed;
   std::vector<std::vector<GrainSpec>> blocks;
-  for (std::size_t b = 0; b < c.blocks.size(); ++b)
+  for (std::size_t b = 0; b < c.blocks.size(); ++b) {
+    const io::BlockCfg& blk = c.blocks[b];
+    const Real shell = c.materials[c.material_index(blk.material, blk.origin, "material")].shell;
+    if (blk.generator == "lattice" && blk.spacing > 0 && blk.spacing < 2 * max_radius(blk.size) * (1 - shell))
+      throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + ".spacing",
+                       "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
+                           fmt(2 * max_radius(blk.size) - blk.spacing) + " m");
     blocks.push_back(generate_block(c.blocks[b], D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
+  }
   AlignedVector<Vec<D>> all;
   all.reserve(placed.size());
   for (const auto& g : placed) all.push_back(to_vec<D>(g.x));

@@ -76,7 +76,16 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
   const int D = c.dimension;
   c.dt = sim.positive("dt");
   c.duration = sim.positive("duration");
-  c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4"});
+  c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
+  if (c.integrator == "rk2_adaptive") {  // dt is then the first step
+    c.tolerance = sim.positive("tolerance", 1e-4);
+    c.dt_min = sim.nonneg("dt_min", 0);
+    c.dt_max = sim.nonneg("dt_max", 0);
+    if (c.dt_max > 0 && c.dt_min > c.dt_max) sim.fail("dt_min", "must not exceed dt_max");
+  } else {
+    for (const char* k : {"tolerance", "dt_min", "dt_max"})
+      if (sim.has(k)) sim.fail(k, "only applies to integrator = \"rk2_adaptive\"");
+  }
   const long long seed = sim.integer("seed", 1);
   if (seed < 0) sim.fail("seed", "must be >= 0");
   c.seed = static_cast<std::uint64_t>(seed);

@@ -58,6 +58,9 @@ class ForceLoop final : public ForceKernel<D> {
     constexpr bool rot = Law::friction::enabled;
     constexpr bool damp = Law::dashpot::enabled;
     ForceStats st;
+    // One material (the common case): the pair parameters are loop constants.
+    const bool single = pairs.size() == 1;
+    const particles::PairParams p0 = pairs(0, 0);
 
     // Wall states at this time, once per evaluation.
     wstate_.resize(walls.size());
@@ -80,7 +83,7 @@ class ForceLoop final : public ForceKernel<D> {
         if (R2 >= rs * rs) continue;
         const Real R = std::sqrt(R2);
         ContactState<D> c;
-        c.n = d / R;
+        c.n = d * (1 / R);
         c.delta = rs - R;
         c.ri = ri;
         c.rj = s.radius[j];
@@ -91,11 +94,10 @@ class ForceLoop final : public ForceKernel<D> {
           c.wj = s.w[j];
         }
         if constexpr (damp) c.c_damp = c_pair_[k];
-        const auto r = law_.template evaluate<D>(pairs(mi, s.material[j]), c);
+        const auto r = law_.template evaluate<D>(single ? p0 : pairs(mi, s.material[j]), c);
         fi += r.force;
         if constexpr (rot) ti += r.torque;
-        st.max_overlap_ratio = std::max(st.max_overlap_ratio, c.delta / std::min(ri, c.rj));
-        ++st.contacts;
+        track_overlap(st, c.delta, std::min(ri, c.rj));
       }
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
@@ -111,7 +113,7 @@ class ForceLoop final : public ForceKernel<D> {
           const Real R2 = d.squaredNorm();
           if (R2 >= ri * ri || R2 == 0) continue;
           const Real R = std::sqrt(R2);
-          c.n = d / R;
+          c.n = d * (1 / R);
           c.delta = ri - R;
         }
         c.ri = ri;
@@ -126,13 +128,18 @@ class ForceLoop final : public ForceKernel<D> {
         const auto r = law_.template evaluate<D>(pairs(mi, wall.material), c);
         fi += r.force;
         if constexpr (rot) ti += r.torque;
-        st.max_overlap_ratio = std::max(st.max_overlap_ratio, c.delta / ri);
-        ++st.contacts;
+        track_overlap(st, c.delta, ri);
       }
       f[i] = fi;
       if constexpr (rot) tq[i] = ti;
     }
     return st;
+  }
+
+  /// Largest overlap / radius, without a division per contact.
+  static void track_overlap(ForceStats& st, Real delta, Real r) {
+    if (delta > st.max_overlap_ratio * r) st.max_overlap_ratio = delta / r;
+    ++st.contacts;
   }
 
   bool rotation() const override { return Law::friction::enabled; }

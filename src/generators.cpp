@@ -106,7 +106,8 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
   } else if (b.generator == "lattice") {
     const double rmax = max_radius(b.size);
     const double s = b.spacing > 0 ? b.spacing : 2.05 * rmax;
-    if (s < 2 * rmax) fail("spacing", "is smaller than the largest diameter: grains would overlap");
+    // A spacing below the diameter makes touching, slightly overlapping neighbours (a dense
+    // bed in contact); the builder limits the overlap to the shell.
     // Sites fill the region bottom-up (y slowest), then z, then x.
     long long n[3] = {1, 1, 1};
     for (int d = 0; d < dim; ++d) {
@@ -126,7 +127,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
           const long long idx[3] = {ix, iy, iz};
           g.x.resize(dim);
           // Each grain may move by up to jitter * (its half gap): neighbours never overlap.
-          const double play = 0.5 * (s - 2 * g.radius);
+          const double play = std::max(0.0, 0.5 * (s - 2 * g.radius));
           for (int d = 0; d < dim; ++d) {
             const double u = 2 * uniform01(seed, stream, static_cast<std::uint64_t>(k), 100 + d) - 1;
             g.x[d] = b.region_min[d] + rmax + idx[d] * s + b.jitter * play * u;

@@ -1,5 +1,9 @@
 #include "granula/integrate/integrators.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 #include "granula/core/error.hpp"
 
 namespace granula::integrate {
@@ -8,17 +12,19 @@ Scheme parse_scheme(const std::string& n) {
   if (n == "rk2" || n == "rk2_midpoint" || n == "midpoint") return Scheme::RK2;
   if (n == "verlet" || n == "velocity_verlet") return Scheme::Verlet;
   if (n == "rk4") return Scheme::RK4;
-  throw InputError("unknown integrator '" + n + "' (rk2 | verlet | rk4)");
+  if (n == "rk2_adaptive") return Scheme::RK2Adaptive;
+  throw InputError("unknown integrator '" + n + "' (rk2 | verlet | rk4 | rk2_adaptive)");
 }
 const char* scheme_name(Scheme s) {
   switch (s) {
     case Scheme::RK2: return "rk2";
     case Scheme::Verlet: return "verlet";
     case Scheme::RK4: return "rk4";
+    case Scheme::RK2Adaptive: return "rk2_adaptive";
   }
   return "?";
 }
-int force_evaluations(Scheme s) { return s == Scheme::RK4 ? 4 : (s == Scheme::RK2 ? 2 : 1); }
+int force_evaluations(Scheme s) { return s == Scheme::RK4 ? 4 : (s == Scheme::Verlet ? 1 : 2); }
 
 namespace {
 
@@ -34,33 +40,66 @@ struct Deriv {
   }
 };
 
+/// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
+/// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
 template <int D>
-void rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h,
+         const ErrorControl* ec = nullptr) {
   const std::size_t n = s.n_owned;
   s.x0.resize(n);
   s.v0.resize(n);
   s.w0.resize(n);
   const Deriv<D> d{s, b};
+  if (ec) {
+    s.sum_v.resize(n);
+    s.sum_w.resize(n);
+  }
   rhs.forces(t);
   for (std::size_t i = 0; i < n; ++i) {
     const Vec<D> a = d.dv(i);
+    if (ec) s.sum_v[i] = a;
     s.x0[i] = s.x[i];
     s.v0[i] = s.v[i];
     s.x[i] = s.x0[i] + (0.5 * h) * s.v0[i];
     s.v[i] = s.v0[i] + (0.5 * h) * a;
     if (b.rotation) {
       const Ang<D> al = d.dw(i);
+      if (ec) s.sum_w[i] = al;
       s.w0[i] = s.w[i];
       s.w[i] = s.w0[i] + (0.5 * h) * al;
     }
   }
   rhs.forces(t + 0.5 * h);
+  Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Vec<D> a = d.dv(i);
+    if (ec) {
+      const Vec<D> ex = h * (s.v[i] - s.v0[i]), ev = h * (a - s.sum_v[i]);
+      for (int c = 0; c < D; ++c) {
+        const Real xn = s.x0[i](c) + h * s.v[i](c), vn = s.v0[i](c) + h * a(c);
+        const Real sx = ec->atol + ec->rtol * std::max(std::abs(s.x0[i](c)), std::abs(xn));
+        const Real sv = ec->atol + ec->rtol * std::max(std::abs(s.v0[i](c)), std::abs(vn));
+        err = std::max({err, std::abs(ex(c)) / sx, std::abs(ev(c)) / sv});
+      }
+    }
     s.x[i] = s.x0[i] + h * s.v[i];
     s.v[i] = s.v0[i] + h * a;
-    if (b.rotation) s.w[i] = s.w0[i] + h * d.dw(i);
+    if (b.rotation) {
+      const Ang<D> al = d.dw(i);
+      if (ec) {
+        const Real r = s.radius[i];
+        const Ang<D> ew = (r * h) * (al - s.sum_w[i]);
+        for (int c = 0; c < kAngDim<D>; ++c) {
+          const Real sw = ec->atol + ec->rtol * r * std::max(std::abs(s.w0[i](c)), std::abs(s.w0[i](c) + h * al(c)));
+          err = std::max(err, std::abs(ew(c)) / sw);
+        }
+      }
+      s.w[i] = s.w0[i] + h * al;
+    }
+    // A non-finite state must never pass as a small error.
+    if (ec && !(s.x[i].allFinite() && s.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
   }
+  return err;
 }
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
@@ -136,7 +175,8 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt) {
   switch (scheme) {
-    case Scheme::RK2: rk2(s, rhs, b, t, dt); break;
+    case Scheme::RK2:
+    case Scheme::RK2Adaptive: rk2(s, rhs, b, t, dt); break;
     case Scheme::Verlet: verlet(s, rhs, b, t, dt); break;
     case Scheme::RK4: rk4(s, rhs, b, t, dt); break;
   }
@@ -147,6 +187,25 @@ void prime(Scheme scheme, Rhs<D>& rhs, Real t) {
   if (scheme == Scheme::Verlet) rhs.forces(t);
 }
 
+template <int D>
+Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt,
+                  const ErrorControl& ec) {
+  return rk2(s, rhs, b, t, dt, &ec);
+}
+
+template <int D>
+void restore(particles::Store<D>& s, const BodyTerms<D>& b) {
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    s.x[i] = s.x0[i];
+    s.v[i] = s.v0[i];
+    if (b.rotation) s.w[i] = s.w0[i];
+  }
+}
+
+template Real rk2_embedded<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, const ErrorControl&);
+template Real rk2_embedded<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, const ErrorControl&);
+template void restore<2>(particles::Store<2>&, const BodyTerms<2>&);
+template void restore<3>(particles::Store<3>&, const BodyTerms<3>&);
 template void step<2>(Scheme, particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real);
 template void step<3>(Scheme, particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real);
 template void prime<2>(Scheme, Rhs<2>&, Real);

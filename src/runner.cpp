@@ -173,12 +173,28 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const bool tty = isatty(STDERR_FILENO);
   const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
   const auto t0 = std::chrono::steady_clock::now();
-  auto last = t0;
+  auto last_shown = t0;
   bool warned = false;
-  for (long long k = 0; k < n_run; ++k) {
+  // rk2_adaptive: steps of varying size until t_end (or --steps), each frame at j * every
+  // exactly: no step crosses the next frame time (Simulation::set_stop_time).
+  const bool adaptive = sim->adaptive();
+  long long next_frame = 1;
+  auto frame_time = [&](long long j) { return every > 0 ? std::min(t_end, static_cast<double>(j) * every) : t_end; };
+  auto more = [&](long long k) {
+    if (!adaptive) return k < n_run;
+    return sim->time() < t_end && (o.steps < 0 || k < o.steps);
+  };
+  for (long long k = 0; more(k); ++k) {
+    if (adaptive) sim->set_stop_time(frame_time(next_frame));
     sim->step();
     for (auto& f : feeders) f.after_step(*sim);
-    if ((frame_stride > 0 && sim->step_count() % frame_stride == 0) || k + 1 == n_run) {
+    bool at_frame = frame_stride > 0 && sim->step_count() % frame_stride == 0, last = k + 1 == n_run;
+    if (adaptive) {
+      at_frame = sim->time() >= frame_time(next_frame);
+      if (at_frame) ++next_frame;
+      last = !more(k + 1);
+    }
+    if (at_frame || last) {
       frame();
       const Real ov = sim->max_overlap_over_shell();
       if (!warned && ov > 1 && rank == 0 && !o.quiet) {
@@ -189,9 +205,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     }
     if (show) {
       const auto now = std::chrono::steady_clock::now();
-      const double since = std::chrono::duration<double>(now - last).count();
+      const double since = std::chrono::duration<double>(now - last_shown).count();
       if (since > (tty ? 0.5 : 10.0) || k + 1 == n_run) {
-        last = now;
+        last_shown = now;
         const double el = std::chrono::duration<double>(now - t0).count();
         const double rate = (k + 1) / std::max(el, 1e-9);
         std::cerr << (tty ? "\r" : "") << "t = " << std::fixed << std::setprecision(4) << sim->time() << " s  step "
@@ -203,7 +219,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   }
   if (show && tty) std::cerr << "\n";
   sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  sum.steps = n_run;
+  sum.steps = adaptive ? sim->step_count() : n_run;
   sum.sim_time = sim->time();
   sum.max_overlap_over_shell = sim->max_overlap_over_shell();
   sum.particles = sim->global_count();

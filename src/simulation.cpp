@@ -103,14 +103,14 @@ long long Simulation<D>::global_count() const {
 }
 
 template <int D>
-typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out) const {
+typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h) const {
   Real dmax = 0, vmax = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
     dmax = std::max(dmax, (store_.x[i] - store_.x_build[i]).squaredNorm());
     vmax = std::max(vmax, store_.v[i].squaredNorm());
   }
   // Look ahead over the coming step (the midpoint and later stages reuse the lists).
-  const Real dp = domain_->max_all(std::sqrt(dmax) + 2 * opt_.dt * std::sqrt(vmax));
+  const Real dp = domain_->max_all(std::sqrt(dmax) + 2 * h * std::sqrt(vmax));
   dp_out = dp;
   if (2 * dp >= skin_) return Rebuild::All;
   // Wall candidates: a grain moved at most dp + dp_at_wall_build_ since the wall lists were
@@ -119,7 +119,7 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out) const {
   for (std::size_t w = 0; w < walls_.size(); ++w) {
     const auto& m = walls_[w].motion;
     if (!m.moving()) continue;
-    dw = std::max(dw, (m.offset(t_) - wall_offset_build_[w]).norm() + 2 * opt_.dt * m.max_speed());
+    dw = std::max(dw, (m.offset(t_) - wall_offset_build_[w]).norm() + 2 * h * m.max_speed());
   }
   if (dp + dp_at_wall_build_ + dw >= skin_) return Rebuild::Walls;
   return Rebuild::None;
@@ -162,20 +162,80 @@ void Simulation<D>::forces(Real t) {
 template <int D>
 void Simulation<D>::step() {
   if (!initialized_) initialize();
-  Real dp = 0;
-  switch (rebuild_due(dp)) {
-    case Rebuild::All: rebuild(); break;
-    case Rebuild::Walls: rebuild_walls(dp); break;
-    case Rebuild::None: break;
+  if (adaptive()) {
+    step_adaptive();
+  } else {
+    Real dp = 0;
+    switch (rebuild_due(dp, opt_.dt)) {
+      case Rebuild::All: rebuild(); break;
+      case Rebuild::Walls: rebuild_walls(dp); break;
+      case Rebuild::None: break;
+    }
+    integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
+    ++step_;
+    last_dt_ = opt_.dt;
+    t_ = static_cast<Real>(step_) * opt_.dt;  // fixed steps: no sum of rounding errors
   }
-  integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
-  ++step_;
-  t_ = static_cast<Real>(step_) * opt_.dt;
   if (exits_.floor >= 0 || exits_.box) process_exits();
   // Largest overlap relative to the shell (the midpoint's or the last stage's contacts).
   Real smin = 1;
   for (Real s : shell_of_material_) smin = std::min(smin, s);
   max_overlap_shell_ = std::max(max_overlap_shell_, last_overlap_ratio_ / smin);
+}
+
+/// Adaptive RK2: the midpoint step with the Euler step it contains as the error estimate
+/// (integrate::rk2_embedded), the global max norm over all ranks (max is exact, so every
+/// rank takes the same step for any rank count), the standard controller
+/// h_new = h min(fmax, max(fmin, safety err^-1/2)) (the estimate is O(h^2)), rejected steps
+/// redone from the saved state with the smaller step. Time is the sum of the steps taken.
+template <int D>
+void Simulation<D>::step_adaptive() {
+  constexpr Real kSafety = 0.9, kFmin = 0.2, kFmax = 2.0;
+  const Real proposed = opt_.dt;
+  Real h = proposed;
+  if (opt_.dt_max > 0) h = std::min(h, opt_.dt_max);
+  // A grain moves at most a quarter of the skin per step relative to any wall, so the list
+  // lookahead (2 h v, rebuild_due) fits in the skin even right after a rebuild; and at most
+  // half a shell thickness, so that a contact the step enters is entered shallowly and the
+  // error estimate sees it on the next step (it cannot see one that starts after its midpoint).
+  Real v2 = 0, rmin = std::numeric_limits<Real>::max();
+  for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    v2 = std::max(v2, store_.v[i].squaredNorm());
+    rmin = std::min(rmin, store_.radius[i] * shell_of_material_[store_.material[i]]);
+  }
+  Real vw = 0;
+  for (const auto& w : walls_) vw = std::max(vw, w.motion.max_speed());
+  const Real vmax = domain_->max_all(std::sqrt(v2)) + vw, travel = std::min(0.25 * skin_, -0.5 * domain_->max_all(-rmin));
+  if (vmax > 0) h = std::min(h, travel / vmax);
+  h = std::max(h, opt_.dt_min);
+  // Land on the stop time exactly (frames); a leftover under 1 % of h is absorbed.
+  bool to_stop = false;
+  if (t_stop_ > t_ && t_ + 1.01 * h >= t_stop_) {
+    h = t_stop_ - t_;
+    to_stop = true;
+  }
+  Real dp = 0;
+  switch (rebuild_due(dp, h)) {  // the largest step this call may take
+    case Rebuild::All: rebuild(); break;
+    case Rebuild::Walls: rebuild_walls(dp); break;
+    case Rebuild::None: break;
+  }
+  Real err = 0;
+  for (;;) {
+    err = domain_->max_all(integrate::rk2_embedded<D>(store_, *this, body_, t_, h, opt_.error));
+    if (err <= 1 || h <= opt_.dt_min) break;  // NaN is never <= 1
+    integrate::restore<D>(store_, body_);
+    ++rejected_;
+    h = std::max(opt_.dt_min, h * (std::isfinite(err) ? std::max(kFmin, kSafety / std::sqrt(err)) : kFmin));
+    to_stop = false;
+  }
+  ++step_;
+  last_dt_ = h;
+  t_ = to_stop ? t_stop_ : t_ + h;
+  Real next = h * (err <= 1 ? (err > 0 ? std::min(kFmax, std::max(kFmin, kSafety / std::sqrt(err))) : kFmax) : kFmin);
+  if (to_stop) next = std::max(next, proposed);  // a step shortened for a frame says nothing
+  if (opt_.dt_max > 0) next = std::min(next, opt_.dt_max);
+  opt_.dt = std::max(next, opt_.dt_min);
 }
 
 template <int D>
@@ -221,10 +281,124 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
     kmax = 1.5 * kmax * std::sqrt(smin * rmin);
   }
   integrate::Mode m;
-  m.omega = std::sqrt(kmax / (mmin / 2));
+  // (a single grain has no partner but walls: m_eff = m)
+  m.omega = std::sqrt(kmax / (global_count() > 1 ? mmin / 2 : mmin));
   m.eta = eta_min;
   m.gd = 2 * zeta_at * m.omega;
+  // Many contacts per grain raise the highest mode above one contact's: a 1D chain reaches
+  // omega^2 = 4 k/m (2 x the pair's 2 k/m), a hexagonal 2D packing 6 k/m, an fcc one 8 k/m.
+  // So the pair rule above is a floor; the scene's own contact network (pairs and walls
+  // closer than a quarter of the smaller radius: touching now or about to) gives the highest
+  // eigenvalue of M^-1/2 K M^-1/2 (normal springs; friction has no spring) by power
+  // iteration, and that mode's damping by the Rayleigh quotient of the dashpots. The larger
+  // estimate wins. Owned particles only (check runs serially; across ranks each rank's
+  // sub-network is a lower bound and the max is taken).
+  const Mode_network net = network_mode();
+  const Real omega_net = domain_->max_all(net.omega);
+  if (omega_net > m.omega) {
+    m.omega = omega_net;
+    m.gd = domain_->max_all(net.omega == omega_net ? net.gd : 0);
+  }
   return m;
+}
+
+template <int D>
+typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
+  Mode_network out;
+  const std::size_t n = store_.n_owned;
+  if (n == 0 || !kernel_) return out;
+  const bool hertz = std::string(kernel_->describe()).rfind("hertz", 0) == 0;
+  Real smin = 1;
+  for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
+  struct Link {
+    std::uint32_t i, j;  // j == i: a wall
+    Vec<D> n;
+    Real k, c;
+  };
+  std::vector<Link, Eigen::aligned_allocator<Link>> links;
+  std::vector<Real> ism(n);
+  for (std::size_t i = 0; i < n; ++i) ism[i] = std::sqrt(store_.inv_mass[i]);
+  auto stiff = [&](const particles::PairParams& pp, Real rmin, Real meff, Link& l) {
+    l.k = hertz ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
+    l.c = pp.two_zeta * std::sqrt(l.k * meff);
+  };
+  const auto& off = list_.offsets();
+  const auto& nb = list_.partners();
+  for (std::size_t i = 0; i < n && off.size() > n; ++i)
+    for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
+      const std::uint32_t j = nb[q];
+      if (j >= n) continue;
+      const Vec<D> d = store_.x[j] - store_.x[i];
+      const Real dist = d.norm(), rmin = std::min(store_.radius[i], store_.radius[j]);
+      if (dist <= 0 || dist - store_.radius[i] - store_.radius[j] > 0.25 * rmin) continue;
+      Link l{static_cast<std::uint32_t>(i), j, d / dist, 0, 0};
+      const Real mi = 1 / store_.inv_mass[i], mj = 1 / store_.inv_mass[j];
+      stiff(pairs_(store_.material[i], store_.material[j]), rmin, mi * mj / (mi + mj), l);
+      links.push_back(l);
+    }
+  const auto& woff = list_.wall_offsets();
+  const auto& wid = list_.wall_ids();
+  for (std::size_t i = 0; i < n && woff.size() > n; ++i)
+    for (std::uint32_t q = woff[i]; q < woff[i + 1]; ++q) {
+      const auto& w = walls_[wid[q]];
+      const Vec<D>& x = store_.x[i];
+      const Real r = store_.radius[i];
+      if (w.gap(x, t_) - r > 0.25 * r) continue;
+      Vec<D> g;  // the wall normal: the gradient of the gap
+      const Real e = 1e-6 * r;
+      for (int c = 0; c < D; ++c) {
+        Vec<D> dx = Vec<D>::Zero();
+        dx(c) = e;
+        g(c) = (w.gap(x + dx, t_) - w.gap(x - dx, t_)) / (2 * e);
+      }
+      if (!(g.norm() > 0)) continue;
+      Link l{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i), g.normalized(), 0, 0};
+      stiff(pairs_(store_.material[i], w.material), r, 1 / store_.inv_mass[i], l);
+      links.push_back(l);
+    }
+  if (links.empty()) return out;
+  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); the list holds each pair from both
+  // sides, so each link adds to its first grain only.
+  using VV = std::vector<Vec<D>, Eigen::aligned_allocator<Vec<D>>>;
+  auto apply = [&](const VV& u, VV& y, bool damping) {
+    for (auto& v : y) v.setZero();
+    for (const Link& l : links) {
+      Real rel = l.n.dot(u[l.i]) * ism[l.i];
+      if (l.j != l.i) rel -= l.n.dot(u[l.j]) * ism[l.j];
+      y[l.i] += ((damping ? l.c : l.k) * rel * ism[l.i]) * l.n;
+    }
+  };
+  VV u(n), y(n);
+  std::uint64_t seed = 0x9E3779B97F4A7C15ULL;  // a fixed pseudo-random start
+  for (auto& v : u)
+    for (int c = 0; c < D; ++c) {
+      seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+      v(c) = static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5;
+    }
+  Real lambda = 0;
+  for (int it = 0; it < 400; ++it) {
+    apply(u, y, false);
+    Real uu = 0, uy = 0, yy = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      uu += u[i].squaredNorm();
+      uy += u[i].dot(y[i]);
+      yy += y[i].squaredNorm();
+    }
+    if (!(yy > 0)) break;
+    lambda = uy / uu;  // Rayleigh quotient: from below, converges to the top eigenvalue
+    const Real sc = 1 / std::sqrt(yy);
+    for (std::size_t i = 0; i < n; ++i) u[i] = y[i] * sc;
+  }
+  if (!(lambda > 0)) return out;
+  apply(u, y, true);
+  Real uu = 0, uc = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    uu += u[i].squaredNorm();
+    uc += u[i].dot(y[i]);
+  }
+  out.omega = std::sqrt(lambda);
+  out.gd = uc / uu;
+  return out;
 }
 
 template <int D>

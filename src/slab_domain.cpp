@@ -302,6 +302,34 @@ long long SlabDomain<D>::sum_all(long long v) const {
 }
 
 template <int D>
+void SlabDomain<D>::sum_all(std::vector<long long>& v) const {
+  if (!v.empty()) MPI_Allreduce(MPI_IN_PLACE, v.data(), static_cast<int>(v.size()), MPI_LONG_LONG, MPI_SUM, comm_);
+}
+
+template <int D>
+std::vector<double> SlabDomain<D>::gather_all(const std::vector<double>& local) const {
+  const int n = static_cast<int>(local.size());
+  std::vector<int> counts(size_), displs(size_, 0);
+  MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, comm_);
+  for (int r = 1; r < size_; ++r) displs[r] = displs[r - 1] + counts[r - 1];
+  std::vector<double> all(static_cast<std::size_t>(displs[size_ - 1]) + counts[size_ - 1]);
+  MPI_Allgatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, comm_);
+  return all;
+}
+
+template <int D>
+std::string SlabDomain<D>::first_message(const std::string& local) const {
+  int mine = local.empty() ? size_ : rank_, first = size_;
+  MPI_Allreduce(&mine, &first, 1, MPI_INT, MPI_MIN, comm_);
+  if (first == size_) return "";
+  int len = static_cast<int>(local.size());
+  MPI_Bcast(&len, 1, MPI_INT, first, comm_);
+  std::string msg = rank_ == first ? local : std::string(static_cast<std::size_t>(len), ' ');
+  MPI_Bcast(msg.data(), len, MPI_CHAR, first, comm_);
+  return msg;
+}
+
+template <int D>
 std::string SlabDomain<D>::describe() const {
   return "slabs along x over " + std::to_string(size_) + " ranks";
 }

@@ -15,7 +15,8 @@ Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
   for (int c = 0; c < 3; ++c) {
     Real x = c == 0 ? 1 : 0, v = c == 1 ? 1 : 0, f = c == 2 ? 1 : 0;
     switch (s) {
-      case Scheme::RK2: {
+      case Scheme::RK2:
+      case Scheme::RK2Adaptive: {  // the same step; the controller is not part of the map
         const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x, v);
         const Real xn = x + h * vm, vn = v + h * acc(xm, vm);
         x = xn;

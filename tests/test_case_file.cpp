@@ -209,12 +209,17 @@ TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
   EXPECT_EQ(walls, 2u + 1 + 2 + 1);  // the box's two side lines, line, two segments, floor
 }
 
-TEST(AllOptions, BuiltInDefaultCaseBuilds) {
+TEST(AllOptions, BuiltInDefaultCaseIsSeedTray) {
+  // The default is cases/seed_tray.toml, compiled in: the same text, and it builds.
+  std::ifstream in(std::string(GRANULA_SOURCE_DIR) + "/cases/seed_tray.toml");
+  std::stringstream file;
+  file << in.rdbuf();
+  EXPECT_EQ(granula::io::default_case_text(), file.str());
   const CaseConfig c = granula::io::parse_case_string(granula::io::default_case_text(), "<built-in>");
-  EXPECT_EQ(c.dimension, 3);
+  EXPECT_EQ(c.dimension, 2);
   const auto [grains, walls] = build(c);
-  EXPECT_EQ(grains, 2000);
-  EXPECT_EQ(walls, 5u);  // a box open at +y
+  EXPECT_EQ(grains, 2400 + 100);
+  EXPECT_EQ(walls, 3u + 2u);  // tray floor and two side walls, the hopper's two walls
 }
 
 TEST(CaseFile, UnreadableFilesAreInputErrors) {

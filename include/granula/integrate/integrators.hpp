@@ -28,9 +28,11 @@ struct BodyTerms {
   bool rotation = true;   ///< integrate angular velocities (false: no torques exist)
 };
 
-enum class Scheme { RK2, Verlet, RK4 };
+/// RK2Adaptive: the RK2 midpoint step with an embedded error estimate and a step-size
+/// controller (sim::Simulation chooses the step; see rk2_embedded).
+enum class Scheme { RK2, Verlet, RK4, RK2Adaptive };
 
-Scheme parse_scheme(const std::string& name);  ///< "rk2" | "verlet" | "rk4"
+Scheme parse_scheme(const std::string& name);  ///< "rk2" | "verlet" | "rk4" | "rk2_adaptive"
 const char* scheme_name(Scheme s);
 int force_evaluations(Scheme s);  ///< per step
 
@@ -39,6 +41,24 @@ int force_evaluations(Scheme s);  ///< per step
 template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t,
           Real dt);
+
+/// Error control of the adaptive RK2: per component |y_rk2 - y_euler| / (atol + rtol |y|) over
+/// positions, velocities and the contact-point speeds r |w| (max norm).
+struct ErrorControl {
+  Real atol = 1e-6;
+  Real rtol = 1e-6;
+};
+
+/// One RK2 midpoint step (as step(Scheme::RK2, ...)) that also returns this rank's scaled
+/// error norm of the Euler step it contains: the RK2 result is kept (local extrapolation).
+/// s.x0, s.v0, s.w0 keep the state at t, so a rejected step is undone by restore().
+template <int D>
+Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t, Real dt,
+                  const ErrorControl& ec);
+
+/// Back to the state saved by the last rk2_embedded (a rejected step).
+template <int D>
+void restore(particles::Store<D>& s, const BodyTerms<D>& body);
 
 /// Verlet needs the forces of the initial state before its first step.
 template <int D>

@@ -68,7 +68,7 @@ struct BlockCfg {
   Vector region_min, region_max;
   SizeCfg size;
   double jitter = 0;     ///< lattice: random displacement as a fraction of the gap
-  double spacing = 0;    ///< lattice: centre distance (default: largest diameter * 1.05)
+  double spacing = 0;    ///< lattice: centre distance (default: largest diameter * 1.025)
   std::vector<Vector> positions, velocities, angular_velocities;  ///< list
   Vector radii;          ///< list: one per position (or size.radius for all)
   Vector velocity;       ///< initial velocity for all (default zero)
@@ -147,6 +147,8 @@ struct CaseConfig {
   double dt = 0;
   double duration = 0;
   std::string integrator = "rk2";
+  double tolerance = 1e-4;    ///< rk2_adaptive: atol = rtol of the error estimate
+  double dt_min = 0, dt_max = 0;  ///< rk2_adaptive: step bounds, s (0: none)
   std::uint64_t seed = 1;
   double skin = -1;       ///< m; <0: automatic
   Vector gravity;         ///< default (0, -9.81[, 0])

@@ -60,6 +60,9 @@ class SlabDomain final : public Domain<D> {
   bool balance(const Store& s) override;
   Real max_all(Real v) const override;
   long long sum_all(long long v) const override;
+  void sum_all(std::vector<long long>& v) const override;
+  std::vector<double> gather_all(const std::vector<double>& local) const override;
+  std::string first_message(const std::string& local) const override;
   std::string describe() const override;
 
   /// The rank whose slab holds x.

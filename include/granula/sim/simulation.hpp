@@ -2,6 +2,7 @@
 // and the domain, advanced step by step. Building it from a case file is sim/builder; the
 // time loop with output is sim/runner. Depends on: every module below app.
 #pragma once
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -26,6 +27,10 @@ struct SimOptions {
   Real disk_thickness = 0;   ///< 2D mass: see grain_volume
   contact::ContactOptions contact;
   bool reorder = true;       ///< sort particles along the cell grid at rebuilds
+  // Adaptive step (scheme RK2Adaptive): dt above is the first step.
+  integrate::ErrorControl error;  ///< tolerances of the embedded estimate
+  Real dt_min = 0;                ///< smallest step (taken even if it fails the tolerance)
+  Real dt_max = 0;                ///< largest step (0: no limit but the neighbour-list skin)
 };
 
 /// Where grains may leave: through the holes of one floor (counted per hole, then removed
@@ -72,8 +77,15 @@ class Simulation final : private integrate::Rhs<D> {
 
   Real time() const { return t_; }
   long long step_count() const { return step_; }
+  /// The step: fixed, or (adaptive) the one proposed for the next step.
   Real dt() const { return opt_.dt; }
   void set_dt(Real dt) { opt_.dt = dt; }
+  // ---- adaptive step (RK2Adaptive; time is then the sum of the steps taken) ----
+  bool adaptive() const { return opt_.scheme == integrate::Scheme::RK2Adaptive; }
+  /// No step crosses t_stop: the last one before it is shortened to end on it exactly.
+  void set_stop_time(Real t_stop) { t_stop_ = t_stop; }
+  Real last_dt() const { return last_dt_; }         ///< the step the last step() took
+  long long rejected_steps() const { return rejected_; }
 
   // ---- state ----
   particles::Store<D>& store() { return store_; }
@@ -98,6 +110,7 @@ class Simulation final : private integrate::Rhs<D> {
   const contact::ForceKernel<D>& kernel() const { return *kernel_; }
   /// Stiffest contact mode (for integrate::analyse): the two lightest grains, the largest
   /// pair stiffness, the smallest viscosity.
+  /// Raised to the highest mode of the scene's contact network where that is stiffer.
   integrate::Mode stiffest_mode() const;
 
   /// Remove the owned particles with keep[i] == false (collective: every rank calls it).
@@ -114,7 +127,12 @@ class Simulation final : private integrate::Rhs<D> {
   void forces(Real t) override;
   void rebuild();
   enum class Rebuild { None, Walls, All };
-  Rebuild rebuild_due(Real& dp) const;
+  Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
+  void step_adaptive();
+  struct Mode_network {
+    Real omega = 0, gd = 0;
+  };
+  Mode_network network_mode() const;  ///< highest mode of the owned contact network
   void rebuild_walls(Real dp);
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
@@ -132,6 +150,9 @@ class Simulation final : private integrate::Rhs<D> {
 
   Real t_ = 0;
   long long step_ = 0;
+  Real t_stop_ = std::numeric_limits<Real>::infinity();
+  Real last_dt_ = 0;
+  long long rejected_ = 0;
   Id next_id_ = 0;
   Real skin_ = 0;
   Real r_max_ = 0;

@@ -1,0 +1,203 @@
+// Scenes and the bisection of the largest stable step on actual simulations (bench/stability
+// and tests/test_stability): a step is stable if the run stays finite and its kinetic
+// energy stays below `factor` times the scene's energy scale over a fixed number of periods.
+#pragma once
+#include <cmath>
+#include <functional>
+#include <memory>
+#include <random>
+#include <string>
+
+#include "granula/sim/simulation.hpp"
+
+namespace granula::bench {
+
+inline particles::Material material(Real density, Real k, Real mu = 0, Real eta = 0, Real zeta = 0) {
+  particles::Material m;
+  m.name = "m";
+  m.density = density;
+  m.stiffness = k;
+  m.friction = mu;
+  m.viscosity = eta;
+  m.damping_ratio = zeta;
+  m.shell = 0.05;
+  return m;
+}
+
+template <int D>
+std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real dt, integrate::Scheme scheme,
+                                             Real g = 0, const std::string& friction = "none", Real v_eps = 1e-4) {
+  sim::SimOptions<D> o;
+  o.dt = dt;
+  o.scheme = scheme;
+  o.gravity = Vec<D>::Zero();
+  o.gravity(1) = -g;
+  o.contact.friction = friction;
+  o.contact.dashpot = m.damping_ratio > 0;
+  o.contact.v_eps = v_eps;
+  return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
+}
+
+template <int D>
+geometry::Wall<D> plane(int axis, Real at, Real sign) {
+  geometry::Wall<D> w;
+  w.kind = geometry::Wall<D>::Kind::Plane;
+  w.name = "plane";
+  w.p = Vec<D>::Zero();
+  w.p(axis) = at;
+  w.normal = Vec<D>::Zero();
+  w.normal(axis) = sign;
+  return w;
+}
+
+/// A scene: builds the simulation for a scheme and step; `period` is its shortest contact
+/// period 2 pi / omega (from the set-up, for the run length), `energy` its kinetic energy scale.
+template <int D>
+struct Scene {
+  std::string name;
+  std::function<std::unique_ptr<sim::Simulation<D>>(integrate::Scheme, Real)> make;
+  Real period = 0;
+  Real energy = 0;
+  Real periods = 30;   ///< run length in periods
+  Real factor = 5;     ///< unstable when the kinetic energy exceeds factor * energy
+  long long max_steps = 2000000;
+};
+
+/// Runs the scene; true if it stayed finite with bounded kinetic energy.
+template <int D>
+bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long* steps_out = nullptr) {
+  auto sim = sc.make(scheme, dt);
+  sim->initialize();
+  const long long n = static_cast<long long>(std::min<double>(static_cast<double>(sc.max_steps), std::ceil(sc.periods * sc.period / dt)));
+  if (steps_out) *steps_out = n;
+  for (long long k = 0; k < n; ++k) {
+    try {
+      sim->step();
+    } catch (const std::exception&) {
+      return false;  // a grain left through a wall: blown up
+    }
+    if ((k & 15) == 15 || k + 1 == n) {
+      const Real e = sim->kinetic_energy();
+      if (!std::isfinite(e) || e > sc.factor * sc.energy) return false;
+    }
+  }
+  return true;
+}
+
+/// Largest stable step by bisection on a log scale between lo (stable) and hi (unstable),
+/// both widened by factors of 2 if needed; relative resolution `rel`.
+template <int D>
+Real bisect_step(const Scene<D>& sc, integrate::Scheme scheme, Real guess, Real rel = 0.005) {
+  Real lo = 0.7 * guess, hi = 1.3 * guess;
+  for (int k = 0; k < 12 && !stable_run(sc, scheme, lo); ++k) {
+    hi = lo;
+    lo *= 0.5;
+  }
+  for (int k = 0; k < 12 && stable_run(sc, scheme, hi); ++k) {
+    lo = hi;
+    hi *= 2;
+  }
+  while (hi / lo > 1 + rel) {
+    const Real mid = std::sqrt(lo * hi);
+    (stable_run(sc, scheme, mid) ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+// ---- the scenes ----
+
+/// One ball on a floor (m_eff = m), displaced from rest by half its static overlap: a single
+/// contact oscillating for the whole run ("the pair": a wall is an infinitely heavy partner).
+inline Scene<3> resting_contact(Real zeta, Real eta = 0) {
+  const Real r = 0.01, k = 1e4, rho = 1000, g = 9.81;
+  const Real m = rho * grain_volume(3, r, 0), w = std::sqrt(k / m);
+  Scene<3> sc;
+  sc.name = zeta > 0 ? "damped pair" : "undamped pair";
+  const Real y_eq = r - m * g / k, a = 0.5 * m * g / k;
+  sc.make = [=](integrate::Scheme s, Real dt) {
+    auto sim = make_sim<3>(material(rho, k, 0, eta, zeta), dt, s, g);
+    sim->add_wall(plane<3>(1, 0, 1));
+    sim->add_particle(0, r, Vec<3>(0, y_eq + a, 0));
+    return sim;
+  };
+  sc.period = 2 * kPi / w;
+  sc.energy = 0.5 * k * a * a;
+  return sc;
+}
+
+/// A 2D hexagonal lattice of n x n disks compressed by 0.5 % of the diameter inside a box,
+/// no gravity, small random velocities: six contacts per grain, all loaded.
+inline Scene<2> dense_bed(int nx, Real zeta) {
+  const Real r = 0.005, k = 1e4, rho = 1000, d = 2 * r * 0.995, v = 1e-3;
+  const Real m = rho * grain_volume(2, r, 0);
+  Scene<2> sc;
+  sc.name = "dense bed";
+  sc.make = [=](integrate::Scheme s, Real dt) {
+    auto sim = make_sim<2>(material(rho, k, 0, 0, zeta), dt, s, 0);
+    const Real dy = d * std::sqrt(3.0) / 2;
+    const Real xmax = (nx - 1) * d + 0.5 * d + 2 * r * 0.995, ymax = (nx - 1) * dy + 2 * r * 0.995;
+    sim->add_wall(plane<2>(0, 0, 1));
+    sim->add_wall(plane<2>(0, xmax, -1));
+    sim->add_wall(plane<2>(1, 0, 1));
+    sim->add_wall(plane<2>(1, ymax, -1));
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<Real> u(-1, 1);
+    for (int j = 0; j < nx; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const Vec<2> x(r * 0.995 + i * d + (j % 2) * 0.5 * d, r * 0.995 + j * dy);
+        sim->add_particle(0, r, x, Vec<2>(v * u(rng), v * u(rng)));
+      }
+    return sim;
+  };
+  sc.period = 2 * kPi / std::sqrt(2 * k / m);
+  // the prestress is not in equilibrium at the walls: its elastic energy is released too
+  sc.energy = 0.5 * m * v * v * nx * nx * (2.0 / 3) + 3 * nx * nx * 0.5 * k * std::pow(2 * r - d, 2);
+  return sc;
+}
+
+/// Radius ratio 10: a row of large disks resting on a floor under gravity, a small disk
+/// (r = R / 10) resting in every valley between two large ones.
+inline Scene<2> polydisperse_bed(int n_big, Real zeta) {
+  const Real R = 0.01, r = R / 10, k = 1e4, rho = 1000, g = 9.81;
+  const Real m = rho * grain_volume(2, r, 0);
+  Scene<2> sc;
+  sc.name = "polydisperse bed (R/r = 10)";
+  const Real M = rho * grain_volume(2, R, 0);
+  sc.make = [=](integrate::Scheme s, Real dt) {
+    auto sim = make_sim<2>(material(rho, k, 0, 0, zeta), dt, s, g);
+    sim->add_wall(plane<2>(1, 0, 1));
+    const Real yb = R - M * g / k * 1.5;  // near rest (the big ones carry the small ones)
+    const Real half = R * 1.0001;         // big ones just apart
+    for (int i = 0; i < n_big; ++i) sim->add_particle(0, R, Vec<2>(i * 2 * half, yb));
+    const Real h = std::sqrt(std::pow(R + r * 0.999, 2) - half * half);
+    for (int i = 0; i + 1 < n_big; ++i)
+      sim->add_particle(0, r, Vec<2>((2 * i + 1) * half, yb + h), Vec<2>(1e-3, 0));
+    return sim;
+  };
+  sc.period = 2 * kPi / std::sqrt(2 * k / m);
+  sc.energy = 0.5 * k * std::pow(0.5 * M * g / k, 2) * n_big + 0.5 * m * 1e-6 * n_big;
+  sc.periods = 60;
+  return sc;
+}
+
+/// A 10 m/s impact of a ball on a floor, stiff grains (k = 1e7 N/m): bounded means the
+/// rebound energy does not exceed the impact energy by more than 20 %.
+inline Scene<3> hard_impact(Real zeta) {
+  const Real r = 0.005, k = 1e7, rho = 7800, v = 10;
+  const Real m = rho * grain_volume(3, r, 0), w = std::sqrt(k / m);
+  Scene<3> sc;
+  sc.name = "10 m/s impact, k = 1e7";
+  sc.make = [=](integrate::Scheme s, Real dt) {
+    auto sim = make_sim<3>(material(rho, k, 0, 0, zeta), dt, s, 0);
+    sim->add_wall(plane<3>(1, 0, 1));
+    sim->add_particle(0, r, Vec<3>(0, r + 2 * v * dt, 0), Vec<3>(0, -v, 0));
+    return sim;
+  };
+  sc.period = 2 * kPi / w;
+  sc.periods = 2;
+  sc.energy = 0.5 * m * v * v;
+  sc.factor = 1.2;
+  return sc;
+}
+
+}  // namespace granula::bench

@@ -1,0 +1,414 @@
+// bench/work_precision: error against an analytic value (or a reference run) vs CPU time for
+// rk2, verlet, rk4 at a sweep of steps and rk2_adaptive at a sweep of tolerances.
+// Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1]
+// Writes bench/results/work_precision.csv (run from the repository root).
+//
+// Analytic references (linear spring k, dashpot ratio zeta, Coulomb mu on the elastic force,
+// friction without a tangential spring; J = kappa m r^2, kappa = 2/5 ball, 1/2 disk):
+//  normal impact, approach speed v, w = sqrt(k/m_eff), wd = w sqrt(1-zeta^2):
+//    contact time pi/wd, restitution exp(-zeta pi/sqrt(1-zeta^2)),
+//    peak overlap (v/wd) exp(-zeta w t*) sin(wd t*), t* = atan(sqrt(1-zeta^2)/zeta)/wd.
+//  sliding to rolling (v0, no spin): final speed v0/(1+kappa) (5/7 ball, 2/3 disk) at
+//    t = kappa v0/((1+kappa) mu g) (2 v0/(7 mu g), v0/(3 mu g)).
+//  oblique impact on a wall, undamped (e = 1), normal speed vn, tangential vt, no spin:
+//    normal impulse 2 m vn; friction impulse mu * (elastic impulse) = 2 mu m vn if the slip
+//    never reaches zero. The slip u = vt + (spin term) falls by (1 + 1/kappa) per unit
+//    tangential velocity lost, so
+//    sliding regime  vt > 2 mu vn (1 + 1/kappa) (= 7 mu vn ball, 6 mu vn disk):
+//      vt' = vt - 2 mu vn, r w' = 2 mu vn / kappa, vn' = vn;
+//    sticking regime (slip reaches zero inside the contact, then stays zero: without a
+//      tangential spring nothing drives it again): vt' = vt/(1+kappa) = 5/7 vt (ball),
+//      r w' = vt', vn' = vn.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "granula/io/case_file.hpp"
+#include "granula/sim/builder.hpp"
+#include "stability_probe.hpp"
+
+using namespace granula;
+using integrate::Scheme;
+
+namespace {
+
+struct Run {
+  Scheme scheme;
+  Real param;  ///< dt (fixed) or tolerance (adaptive)
+  Real dt0;    ///< adaptive: first step
+};
+
+template <int D>
+std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, const Run& r, Real g, const std::string& fr,
+                                         Real v_eps) {
+  sim::SimOptions<D> o;
+  o.dt = r.scheme == Scheme::RK2Adaptive ? r.dt0 : r.param;
+  o.scheme = r.scheme;
+  o.gravity = Vec<D>::Zero();
+  o.gravity(1) = -g;
+  o.contact.friction = fr;
+  o.contact.dashpot = m.damping_ratio > 0;
+  o.contact.v_eps = v_eps;
+  o.error.atol = o.error.rtol = r.param;
+  return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
+}
+
+struct Result {
+  double cpu = 0;
+  long long steps = 0, rejected = 0;
+  Real error = 0;
+  std::string detail;
+};
+
+Real rel(Real a, Real b) { return std::abs(a - b) / std::abs(b); }
+
+// ---- normal impact of a ball on a wall, zeta = 0.2 ----
+Result impact(const Run& run) {
+  const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5, zeta = 0.2;
+  const Real m = rho * grain_volume(3, r, 0), w = std::sqrt(k / m), wd = w * std::sqrt(1 - zeta * zeta);
+  const Real tc = kPi / wd, e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
+  const Real ts = std::atan(std::sqrt(1 - zeta * zeta) / zeta) / wd;
+  const Real dmax = v / wd * std::exp(-zeta * w * ts) * std::sin(wd * ts);
+  auto sim = make<3>(bench::material(rho, k, 0, 0, zeta), run, 0, "none", 1e-4);
+  sim->add_wall(bench::plane<3>(1, 0, 1));
+  sim->add_particle(0, r, Vec<3>(0, r + 0.1 * r, 0), Vec<3>(0, -v, 0));
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  Real t_on = -1, t_off = -1, prev = -0.1 * r, tprev = 0, peak = 0;
+  while (t_off < 0 && sim->time() < 0.1) {
+    sim->step();
+    const Real o = r - sim->store().x[0](1), t = sim->time();
+    if (t_on < 0 && prev <= 0 && o > 0) t_on = t - (t - tprev) * o / (o - prev);
+    if (t_on >= 0 && prev > 0 && o <= 0) t_off = tprev + (t - tprev) * prev / (prev - o);
+    peak = std::max(peak, o);
+    prev = o;
+    tprev = t;
+  }
+  Result res;
+  res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  res.steps = sim->step_count();
+  res.rejected = sim->rejected_steps();
+  const Real et = rel(t_off - t_on, tc), ee = rel(sim->store().v[0](1) / v, e), ep = rel(peak, dmax);
+  res.error = std::max({et, ee, ep});
+  char b[160];
+  std::snprintf(b, sizeof b, "time %.3e restitution %.3e peak %.3e", et, ee, ep);
+  res.detail = b;
+  return res;
+}
+
+// ---- sliding to rolling ----
+template <int D>
+Result rolling(const Run& run) {
+  const Real r = 0.01, k = 1e6, rho = 2500, mu = 0.5, g = 9.81, v0 = 1;
+  const Real m = rho * grain_volume(D, r, 0), kap = inertia_factor(D);
+  const Real t_exact = kap * v0 / ((1 + kap) * mu * g), vf = v0 / (1 + kap);
+  auto sim = make<D>(bench::material(rho, k, mu), run, g, "regularized", 1e-3);
+  sim->add_wall(bench::plane<D>(1, 0, 1));
+  Vec<D> x = Vec<D>::Zero(), v = Vec<D>::Zero();
+  x(1) = r - m * g / k;
+  v(0) = v0;
+  sim->add_particle(0, r, x, v);
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  Real t_roll = -1, sprev = v0, tprev = 0;
+  const Real t_end = 2 * t_exact;
+  while (sim->time() < t_end) {
+    if (sim->adaptive()) sim->set_stop_time(t_end);
+    sim->step();
+    const auto& s = sim->store();
+    const Real slip = s.v[0](0) + r * s.w[0](kAngDim<D> - 1), t = sim->time();
+    if (t_roll < 0 && slip < 0.01 * v0) t_roll = tprev + (t - tprev) * (sprev - 0.01 * v0) / (sprev - slip);
+    sprev = slip;
+    tprev = t;
+  }
+  Result res;
+  res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  res.steps = sim->step_count();
+  res.rejected = sim->rejected_steps();
+  const Real ev = rel(sim->store().v[0](0), vf), et = rel(t_roll, 0.99 * t_exact);
+  res.error = std::max(ev, et);
+  char b[160];
+  std::snprintf(b, sizeof b, "speed %.3e time %.3e", ev, et);
+  res.detail = b;
+  return res;
+}
+
+// ---- oblique impact with friction on a wall (ball), undamped ----
+Result oblique(const Run& run, Real vt) {
+  const Real r = 0.01, k = 1e5, rho = 2500, mu = 0.5, vn = 0.5, kap = 0.4;
+  const bool sliding = vt > 2 * mu * vn * (1 + 1 / kap);
+  const Real vt_exact = sliding ? vt - 2 * mu * vn : vt / (1 + kap);
+  const Real rw_exact = sliding ? 2 * mu * vn / kap : vt_exact;
+  auto sim = make<3>(bench::material(rho, k, mu), run, 0, "regularized", 1e-3);
+  sim->add_wall(bench::plane<3>(1, 0, 1));
+  sim->add_particle(0, r, Vec<3>(0, r + 0.1 * r, 0), Vec<3>(vt, -vn, 0));
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  bool touched = false;
+  while (sim->time() < 0.1) {
+    sim->step();
+    const Real o = r - sim->store().x[0](1);
+    if (o > 0) touched = true;
+    if (touched && o <= 0) break;
+  }
+  Result res;
+  res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  res.steps = sim->step_count();
+  res.rejected = sim->rejected_steps();
+  const auto& s = sim->store();
+  const Real e1 = rel(s.v[0](0), vt_exact), e2 = rel(r * std::abs(s.w[0](2)), rw_exact), e3 = rel(s.v[0](1), vn);
+  res.error = std::max({e1, e2, e3});
+  char b[160];
+  std::snprintf(b, sizeof b, "vt %.3e rw %.3e vn %.3e", e1, e2, e3);
+  res.detail = b;
+  return res;
+}
+
+// ---- a ball dropped on a floor: bounces, then rests (stiffness demand varies in time) ----
+struct Samples {
+  std::vector<Real> y, v;
+};
+Result drop(const Run& run, Samples* out, const Samples* ref) {
+  const Real r = 0.01, k = 1e5, rho = 2500, zeta = 0.3, g = 9.81, h = 0.05;
+  auto sim = make<3>(bench::material(rho, k, 0, 0, zeta), run, g, "none", 1e-4);
+  sim->add_wall(bench::plane<3>(1, 0, 1));
+  sim->add_particle(0, r, Vec<3>(0, r + h, 0));
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  Samples smp;
+  const Real every = 0.01;
+  for (int j = 1; j <= 30; ++j) {
+    const Real tj = j * every;
+    if (sim->adaptive()) {
+      sim->set_stop_time(tj);
+      while (sim->time() < tj) sim->step();
+    } else {
+      while (sim->step_count() < std::llround(tj / sim->dt())) sim->step();
+    }
+    smp.y.push_back(sim->store().x[0](1));
+    smp.v.push_back(sim->store().v[0](1));
+  }
+  Result res;
+  res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  res.steps = sim->step_count();
+  res.rejected = sim->rejected_steps();
+  if (ref) {
+    const Real vs = std::sqrt(2 * g * h);
+    for (std::size_t j = 0; j < smp.y.size(); ++j)
+      res.error = std::max({res.error, std::abs(smp.y[j] - ref->y[j]) / r, std::abs(smp.v[j] - ref->v[j]) / vs});
+  }
+  if (out) *out = smp;
+  return res;
+}
+
+// ---- beds from case files ----
+std::string tray_case(int n, Real duration) {
+  char b[2048];
+  std::snprintf(b, sizeof b, R"([simulation]
+dimension = 2
+dt = 2.0e-5
+duration = %g
+[contact]
+friction = "regularized"
+friction_v_eps = 1.0e-4
+[[material]]
+name = "seed"
+density = 1200.0
+stiffness = 1.0e4
+shell = 0.01
+friction = 0.5
+viscosity = 0.5
+damping_ratio = 0.3
+[tray]
+origin = [0.0, 0.0]
+length = 0.2
+height = 0.4
+material = "seed"
+motion = { type = "harmonic", axis = [1.0, 0.0], amplitude = 0.01, frequency = 9.0 }
+[[tray.hole]]
+x = 0.1
+width = 0.024
+[[particles]]
+generator = "lattice"
+count = %d
+radius = 0.004
+jitter = 0.5
+region = { min = [0.0005, 0.0005], max = [0.1995, 0.35] }
+)", duration, n);
+  return b;
+}
+
+std::string settle_case(int n, Real duration) {
+  char b[2048];
+  std::snprintf(b, sizeof b, R"([simulation]
+dimension = 3
+dt = 2.0e-5
+duration = %g
+[contact]
+friction = "regularized"
+[[material]]
+name = "glass"
+density = 2500.0
+stiffness = 1.0e4
+shell = 0.02
+friction = 0.4
+viscosity = 0.5
+damping_ratio = 0.3
+[[wall]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.4, 0.1]
+open = ["+y"]
+[[particles]]
+generator = "lattice"
+count = %d
+radius = 0.004
+jitter = 0.5
+region = { min = [0.0005, 0.0005, 0.0005], max = [0.0995, 0.39, 0.0995] }
+)", duration, n);
+  return b;
+}
+
+struct BedState {
+  std::map<Id, Vec<3>> x;
+  Real ke = 0, r = 0.004;
+  std::vector<long long> holes;
+};
+
+template <int D>
+Result bed(const std::string& text, const Run& run, Real duration, BedState* out, const BedState* ref) {
+  io::CaseConfig c = io::parse_case_string(text, "bench");
+  c.integrator = integrate::scheme_name(run.scheme);
+  c.dt = run.scheme == Scheme::RK2Adaptive ? run.dt0 : run.param;
+  c.tolerance = run.param;
+  auto sim = sim::build_simulation<D>(c);
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  if (sim->adaptive()) {
+    sim->set_stop_time(duration);
+    while (sim->time() < duration) sim->step();
+  } else {
+    sim->run_steps(std::llround(duration / sim->dt()));
+  }
+  Result res;
+  res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  res.steps = sim->step_count();
+  res.rejected = sim->rejected_steps();
+  BedState st;
+  const auto& s = sim->store();
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    Vec<3> x = Vec<3>::Zero();
+    for (int d = 0; d < D; ++d) x(d) = s.x[i](d);
+    st.x[s.id[i]] = x;
+  }
+  st.ke = sim->kinetic_energy();
+  st.holes = sim->hole_counts();
+  if (ref) {
+    double sum = 0;
+    long long n = 0, missing = 0;
+    for (const auto& [id, x] : st.x) {
+      auto it = ref->x.find(id);
+      if (it == ref->x.end()) { ++missing; continue; }
+      sum += (x - it->second).squaredNorm();
+      ++n;
+    }
+    const Real rms = std::sqrt(sum / std::max<long long>(n, 1)) / st.r;
+    const Real ee = std::abs(st.ke - ref->ke) / std::max(ref->ke, Real(1e-30));
+    long long dh = 0;
+    for (std::size_t h = 0; h < st.holes.size() && h < ref->holes.size(); ++h) dh += std::llabs(st.holes[h] - ref->holes[h]);
+    res.error = rms;
+    char b[200];
+    std::snprintf(b, sizeof b, "rms/r %.3e kinetic %.3e holes_diff %lld unmatched %lld", rms, ee, dh, missing);
+    res.detail = b;
+  }
+  if (out) *out = st;
+  return res;
+}
+
+std::FILE* csv = nullptr;
+void report(const char* scene, const Run& r, const Result& res) {
+  std::printf("%-16s %-13s %10.3e  steps %8lld rej %6lld  cpu %8.3f s  error %10.3e  %s\n", scene,
+              integrate::scheme_name(r.scheme), r.param, res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
+  std::fflush(stdout);
+  std::fprintf(csv, "%s,%s,%.6e,%lld,%lld,%.6e,%.6e,\"%s\"\n", scene, integrate::scheme_name(r.scheme), r.param,
+               res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
+  std::fflush(csv);
+}
+
+template <class F>
+void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contact, const std::vector<Real>& tols) {
+  for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
+    for (int n : per_contact) {
+      const Run r{s, tc / n, 0};
+      report(scene, r, f(r));
+    }
+  for (Real tol : tols) {
+    const Run r{Scheme::RK2Adaptive, tol, tc / 20};
+    report(scene, r, f(r));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int n2d = argc > 1 ? std::atoi(argv[1]) : 500;
+  const Real t2d = argc > 2 ? std::atof(argv[2]) : 0.2;
+  const int n3d = argc > 3 ? std::atoi(argv[3]) : 2000;
+  const Real t3d = argc > 4 ? std::atof(argv[4]) : 0.1;
+  const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
+  csv = std::fopen("bench/results/work_precision.csv", "w");
+  if (!csv) { std::perror("bench/results/work_precision.csv"); return 1; }
+  std::fprintf(csv, "scene,integrator,param,steps,rejected,cpu_s,error,detail\n");
+  const std::vector<int> npc = {10, 20, 40, 80, 160, 320};
+  const std::vector<Real> tols = {1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8};
+  {
+    const Real m = 2500 * grain_volume(3, 0.01, 0), tc = kPi * std::sqrt(m / 1e5);
+    sweep("impact", tc, impact, npc, tols);
+    sweep("oblique_sliding", tc, [](const Run& r) { return oblique(r, 3.0); }, npc, tols);
+    sweep("oblique_sticking", tc, [](const Run& r) { return oblique(r, 0.5); }, npc, tols);
+    const Samples ref = [&] {
+      Samples s;
+      drop(Run{Scheme::RK4, tc / 2000, 0}, &s, nullptr);
+      return s;
+    }();
+    sweep("drop_rest", tc, [&](const Run& r) { return drop(r, nullptr, &ref); }, npc, tols);
+  }
+  {
+    // sliding to rolling: the step is bounded by the friction regularisation, not the contact
+    const Real tr = 1e-3;
+    sweep("rolling_ball", tr, rolling<3>, {4, 8, 16, 32, 64, 128}, tols);
+    sweep("rolling_disk", tr, rolling<2>, {4, 8, 16, 32, 64, 128}, tols);
+  }
+  if (beds) {
+    const std::vector<Real> dts = {4e-5, 2e-5, 1e-5, 5e-6};
+    const std::vector<Real> btols = {1e-4, 1e-5, 1e-6, 1e-7};
+    for (int dim : {2, 3}) {
+      const std::string text = dim == 2 ? tray_case(n2d, t2d) : settle_case(n3d, t3d);
+      const Real T = dim == 2 ? t2d : t3d;
+      const char* name = dim == 2 ? "bed2d_tray" : "bed3d_settle";
+      auto go = [&](const Run& r, BedState* o, const BedState* ref) {
+        return dim == 2 ? bed<2>(text, r, T, o, ref) : bed<3>(text, r, T, o, ref);
+      };
+      BedState ref;
+      const Run rr{Scheme::RK4, dts.back() / 16, 0};
+      const Result rres = go(rr, &ref, nullptr);
+      std::printf("%s reference: rk4 dt %.3e, %lld steps, %.1f s cpu\n", name, rr.param, rres.steps, rres.cpu);
+      for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
+        for (Real dt : dts) {
+          const Run r{s, dt, 0};
+          report(name, r, go(r, nullptr, &ref));
+        }
+      for (Real tol : btols) {
+        const Run r{Scheme::RK2Adaptive, tol, 2e-5};
+        report(name, r, go(r, nullptr, &ref));
+      }
+    }
+  }
+  std::fclose(csv);
+  return 0;
+}

@@ -1,0 +1,423 @@
+// The slab domain reproduces the serial run bit for bit. Rank 0 runs each scene alone with
+// SerialDomain; the world runs it with SlabDomain; the id-sorted states (id, x, v, w, f, tq)
+// gathered on rank 0 must be equal under memcmp. Scenes: a vibrated 2D bed with friction
+// (migration, rebuilds, rebalancing), a settling 3D bed (Verlet), grains flying across
+// several thin slabs between rebuilds, empty ranks, and contacts straddling a boundary.
+// Runs under mpiexec (main in mpi_main.cpp) at 2, 3 and 4 ranks.
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "granula/io/case_file.hpp"
+#include "granula/parallel/slab_domain.hpp"
+#include "granula/sim/builder.hpp"
+
+namespace {
+
+using granula::Real;
+using granula::parallel::SlabDomain;
+using granula::parallel::SlabOptions;
+
+int world_rank() {
+  int r = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &r);
+  return r;
+}
+
+int world_size() {
+  int s = 1;
+  MPI_Comm_size(MPI_COMM_WORLD, &s);
+  return s;
+}
+
+/// One grain's state; unused components stay zero, so memcmp compares exactly the values.
+struct Row {
+  std::int64_t id;
+  double x[3], v[3], w[3], f[3], tq[3];
+};
+
+template <int D>
+std::vector<Row> local_rows(const granula::particles::Store<D>& s) {
+  constexpr int A = granula::kAngDim<D>;
+  std::vector<Row> rows(s.n_owned);
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    Row& r = rows[i];
+    std::memset(&r, 0, sizeof r);
+    r.id = s.id[i];
+    for (int d = 0; d < D; ++d) {
+      r.x[d] = s.x[i](d);
+      r.v[d] = s.v[i](d);
+      r.f[d] = s.f[i](d);
+    }
+    for (int a = 0; a < A; ++a) {
+      r.w[a] = s.w[i](a);
+      r.tq[a] = s.tq[i](a);
+    }
+  }
+  return rows;
+}
+
+void sort_by_id(std::vector<Row>& rows) {
+  std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
+}
+
+/// Every rank's rows on rank 0, sorted by id (empty elsewhere).
+std::vector<Row> gather_rows(const std::vector<Row>& mine) {
+  const int P = world_size();
+  int bytes = static_cast<int>(mine.size() * sizeof(Row));
+  std::vector<int> counts(P), displs(P, 0);
+  MPI_Gather(&bytes, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  for (int r = 1; r < P; ++r) displs[r] = displs[r - 1] + counts[r - 1];
+  std::vector<Row> all(world_rank() == 0 ? static_cast<std::size_t>(displs[P - 1] + counts[P - 1]) / sizeof(Row) : 0);
+  MPI_Gatherv(mine.data(), bytes, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0, MPI_COMM_WORLD);
+  sort_by_id(all);
+  return all;
+}
+
+long long sum_ll(long long v) {
+  long long out = 0;
+  MPI_Allreduce(&v, &out, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+  return out;
+}
+
+long long min_ll(long long v) {
+  long long out = 0;
+  MPI_Allreduce(&v, &out, 1, MPI_LONG_LONG, MPI_MIN, MPI_COMM_WORLD);
+  return out;
+}
+
+/// The reference: the scene alone on this rank with SerialDomain, after `steps` steps.
+template <int D>
+std::vector<Row> run_serial(const std::string& text, long long steps) {
+  const auto cfg = granula::io::parse_case_string(text, "<serial>");
+  auto sim = granula::sim::build_simulation<D>(cfg);
+  sim->initialize();
+  sim->run_steps(steps);
+  auto rows = local_rows(sim->store());
+  sort_by_id(rows);
+  return rows;
+}
+
+/// What the parallel run leaves behind: rows on rank 0 and the world-wide counters.
+struct SlabResult {
+  std::vector<Row> rows;
+  long long global_count = 0;
+  long long migrated = 0, far_migrated = 0, balances = 0, rebuilds = 0;
+  long long min_owned_seen = 0;  ///< smallest owned count of any rank at any step
+  Real max_imbalance = 0;
+};
+
+template <int D>
+SlabResult run_slab(const std::string& text, long long steps, SlabOptions opt = {}) {
+  const auto cfg = granula::io::parse_case_string(text, "<slabs>");
+  auto dom = std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, opt);
+  const SlabDomain<D>* d = dom.get();
+  auto sim = granula::sim::build_simulation<D>(cfg, std::move(dom));
+  sim->initialize();
+  long long min_owned = static_cast<long long>(sim->store().n_owned);
+  for (long long k = 0; k < steps; ++k) {
+    sim->step();
+    min_owned = std::min(min_owned, static_cast<long long>(sim->store().n_owned));
+  }
+  SlabResult r;
+  r.rows = gather_rows(local_rows(sim->store()));
+  r.global_count = sim->global_count();
+  r.migrated = sum_ll(d->stats().migrated);
+  r.far_migrated = sum_ll(d->far_migrations());
+  r.balances = d->stats().balances;
+  r.rebuilds = sim->rebuilds();
+  r.min_owned_seen = min_ll(min_owned);
+  r.max_imbalance = d->max_imbalance();
+  const Real overlap = sim->max_overlap_over_shell();  // collective
+  if (std::getenv("GRANULA_TEST_VERBOSE") && world_rank() == 0)
+    std::cout << "  " << r.global_count << " grains, " << r.rebuilds << " rebuilds, " << r.migrated << " migrated ("
+              << r.far_migrated << " past a neighbour), " << r.balances << " balances, max imbalance "
+              << r.max_imbalance << ", min owned " << r.min_owned_seen << ", ghosts on rank 0 " << d->ghost_count()
+              << ", max overlap/shell " << overlap << "\n";
+  return r;
+}
+
+/// Rank 0: same ids (each exactly once, 0..N-1) and bit-identical states.
+void expect_identical(const std::vector<Row>& serial, const SlabResult& par) {
+  if (world_rank() != 0) return;
+  EXPECT_EQ(par.global_count, static_cast<long long>(serial.size()));
+  ASSERT_EQ(par.rows.size(), serial.size());
+  for (std::size_t k = 0; k < par.rows.size(); ++k) ASSERT_EQ(par.rows[k].id, static_cast<std::int64_t>(k));
+  std::size_t bad = 0;
+  for (std::size_t k = 0; k < serial.size(); ++k) {
+    if (std::memcmp(&serial[k], &par.rows[k], sizeof(Row)) == 0) continue;
+    if (bad++ == 0)
+      ADD_FAILURE() << "grain " << serial[k].id << " differs: x0 " << serial[k].x[0] << " vs " << par.rows[k].x[0]
+                    << ", v0 " << serial[k].v[0] << " vs " << par.rows[k].v[0] << ", f0 " << serial[k].f[0]
+                    << " vs " << par.rows[k].f[0];
+  }
+  EXPECT_EQ(bad, 0u) << "of " << serial.size() << " grains differ from the serial run";
+}
+
+/// Runs the reference on rank 0 (the others wait at the first collective of the slab run).
+/// A failure there is reported, never thrown: the other ranks must still meet rank 0.
+template <int D>
+std::vector<Row> reference(const std::string& text, long long steps) {
+  if (world_rank() != 0) return {};
+  try {
+    return run_serial<D>(text, steps);
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "the serial reference failed: " << e.what();
+    return {};
+  }
+}
+
+// ---- scenes ----
+
+const char* kMaterial = R"(
+[contact]
+friction = "regularized"
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.5
+viscosity = 1.0
+damping_ratio = 0.3
+)";
+
+/// ~600 disks on a floor shaken along x (9 Hz, 1 cm), side walls at x = 0 and 0.2.
+std::string vibrated_bed_2d() {
+  return std::string(R"(
+[simulation]
+dimension = 2
+dt = 1e-5
+duration = 1.0
+integrator = "rk2"
+seed = 3
+)") + kMaterial + R"(
+[[wall]]
+type = "box"
+min = [0.0, -1.0]
+max = [0.2, 0.3]
+open = ["+y", "-y"]
+
+[[wall]]
+type = "line"
+name = "floor"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+motion = { type = "harmonic", axis = [1.0, 0.0], amplitude = 0.01, frequency = 9.0 }
+
+[[particles]]
+generator = "lattice"
+count = 600
+size = { distribution = "uniform", min = 0.0017, max = 0.002 }
+jitter = 0.5
+velocity = [0.0, -0.2]
+region = { min = [0.0001, 0.0001], max = [0.2, 0.1] }
+)";
+}
+
+/// ~1500 balls of mixed sizes thrown down and sideways into a box (velocity Verlet).
+std::string settling_bed_3d() {
+  return std::string(R"(
+[simulation]
+dimension = 3
+dt = 2e-5
+duration = 1.0
+integrator = "verlet"
+seed = 5
+)") + kMaterial + R"(
+[[wall]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.3, 0.1]
+open = ["+y"]
+
+[[particles]]
+generator = "lattice"
+count = 1500
+size = { distribution = "uniform", min = 0.0035, max = 0.004 }
+jitter = 0.5
+velocity = [1.0, -0.5, 0.0]
+region = { min = [0.0001, 0.0001, 0.0001], max = [0.1, 0.3, 0.1] }
+)";
+}
+
+/// 120 disks in 5 columns 2.5 mm apart around x = 0.05; rows fly along +x and -x at
+/// 4-10 m/s (trailing grains faster, so they collide), no gravity, a 20 mm skin: between
+/// rebuilds a grain crosses several of the thin slabs.
+std::string flying_grains_2d() {
+  std::ostringstream pos, vel, ang;
+  for (int row = 0; row < 24; ++row)
+    for (int c = 0; c < 5; ++c) {
+      const bool right = row % 2 == 0;
+      const double speed = right ? 10 - c : 4 + c;
+      pos << (pos.tellp() > 0 ? ", " : "") << "[" << 0.045 + 0.0025 * c << ", " << 0.005 + 0.004 * row << "]";
+      vel << (vel.tellp() > 0 ? ", " : "") << "[" << (right ? speed : -speed) << ", " << 0.1 * (c - 2) << "]";
+      ang << (ang.tellp() > 0 ? ", " : "") << "[" << 50.0 * (row % 3 - 1) << "]";
+    }
+  return std::string(R"(
+[simulation]
+dimension = 2
+dt = 1e-6
+duration = 1.0
+integrator = "rk2"
+gravity = [0.0, 0.0]
+skin = 0.02
+)") + kMaterial + R"(
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+
+[[particles]]
+generator = "list"
+radius = 0.001
+positions = [)" + pos.str() + "]\nvelocities = [" + vel.str() + "]\nangular_velocities = [" + ang.str() + "]\n";
+}
+
+/// 200 disks settling in the left half (x < 0.05) of a 0.1 m wide box.
+std::string half_box_2d() {
+  return std::string(R"(
+[simulation]
+dimension = 2
+dt = 1e-5
+duration = 1.0
+integrator = "rk2"
+seed = 11
+)") + kMaterial + R"(
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.1, 0.3]
+open = ["+y"]
+
+[[particles]]
+generator = "lattice"
+count = 200
+radius = 0.002
+jitter = 0.5
+velocity = [0.3, -0.3]
+region = { min = [0.0001, 0.0001], max = [0.05, 0.3] }
+)";
+}
+
+/// Three overlapping pairs (D = 2 or 3), each straddling x = 0.05, sliding and spinning.
+std::string straddling_pairs(int D) {
+  std::ostringstream pos, vel, ang;
+  auto vec = [&](std::ostringstream& o, double a, double b, double c) {
+    o << (o.tellp() > 0 ? ", " : "") << "[" << a << ", " << b << (D == 3 ? ", " + std::to_string(c) : "") << "]";
+  };
+  for (int k = 0; k < 3; ++k) {
+    const double y = 0.01 + 0.01 * k, gap = 0.001 - 1e-6 * (2 + k);  // overlaps 4, 6, 8 um (< shell)
+    vec(pos, 0.05 - gap, y, 0.02);
+    vec(pos, 0.05 + gap, y + 0.00005 * k, 0.02);
+    vec(vel, 0.1, 0.3 * (k + 1), -0.2);
+    vec(vel, -0.2, -0.1, 0.1 * k);
+    if (D == 3) {
+      vec(ang, 10.0 * k, -5.0, 3.0);
+      vec(ang, 2.0, 7.0 * k, -1.0);
+    } else {
+      ang << (ang.tellp() > 0 ? ", " : "") << "[" << 10.0 * k - 5 << "], [" << 7.0 - k << "]";
+    }
+  }
+  return std::string("[simulation]\ndimension = ") + std::to_string(D) +
+         "\ndt = 1e-6\nduration = 1.0\nintegrator = \"verlet\"\ngravity = [0.0, 0.0" + (D == 3 ? ", 0.0" : "") +
+         "]\n" + kMaterial + "\n[[particles]]\ngenerator = \"list\"\nradius = 0.001\npositions = [" + pos.str() +
+         "]\nvelocities = [" + vel.str() + "]\nangular_velocities = [" + ang.str() + "]\n";
+}
+
+/// P-1 fixed boundaries, balancing off.
+SlabOptions fixed(std::vector<Real> b) {
+  SlabOptions o;
+  o.boundaries = std::move(b);
+  o.balance_every = 0;
+  o.imbalance_threshold = 1e300;
+  return o;
+}
+
+// ---- tests ----
+
+TEST(MpiIdentity, VibratedBed2dMigratesAndRebalances) {
+  const std::string text = vibrated_bed_2d();
+  const long long steps = 2000;
+  const auto serial = reference<2>(text, steps);
+  SlabOptions opt;
+  opt.balance_every = 4;  // several rebalances within the run
+  const SlabResult par = run_slab<2>(text, steps, opt);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0) << "no grain crossed a slab boundary: the scene tests too little";
+  EXPECT_GE(par.rebuilds, 8);
+  EXPECT_GE(par.balances, 2);
+  EXPECT_GE(par.max_imbalance, 1.0);
+}
+
+TEST(MpiIdentity, SettlingBed3dVerlet) {
+  const std::string text = settling_bed_3d();
+  const long long steps = 400;
+  const auto serial = reference<3>(text, steps);
+  const SlabResult par = run_slab<3>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GE(par.rebuilds, 2);
+  EXPECT_GT(par.migrated, 0);
+}
+
+TEST(MpiIdentity, GrainsFlyAcrossSeveralSlabsBetweenRebuilds) {
+  const std::string text = flying_grains_2d();
+  const long long steps = 3000;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_slab<2>(text, steps, fixed({}));
+  expect_identical(serial, par);  // includes: every id 0..119 exactly once
+  EXPECT_EQ(par.global_count, 120);
+  EXPECT_GT(par.migrated, 0);
+  if (world_size() >= 3) {
+    EXPECT_GT(par.far_migrated, 0) << "no grain skipped a slab";
+  }
+}
+
+TEST(MpiIdentity, EmptyRanksStillWork) {
+  // 2 ranks: rank 0's slab is x < 0, left of every grain; 3: rank 1's slab has zero width;
+  // 4: and rank 3 gets the empty right half.
+  const int P = world_size();
+  std::vector<Real> b = P == 2 ? std::vector<Real>{0.0} : std::vector<Real>{0.025, 0.025};
+  for (int r = 3; r < P; ++r) b.push_back(0.06 + 0.01 * (r - 3));
+  const std::string text = half_box_2d();
+  const long long steps = 1000;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_slab<2>(text, steps, fixed(b));
+  expect_identical(serial, par);
+  EXPECT_EQ(par.min_owned_seen, 0) << "no rank was empty";
+  if (P >= 3) {
+    EXPECT_GT(par.migrated, 0);
+  }
+}
+
+template <int D>
+void straddling_contact() {
+  // Boundaries 0.05, 0.0501, ...: the left grains on rank 0, the right ones on rank P-1.
+  std::vector<Real> b;
+  for (int r = 1; r < world_size(); ++r) b.push_back(0.05 + 1e-4 * (r - 1));
+  const std::string text = straddling_pairs(D);
+  // Zero steps: the forces of the first evaluation (Verlet primes them at initialize).
+  const auto serial = reference<D>(text, 0);
+  const SlabResult par = run_slab<D>(text, 0, fixed(b));
+  expect_identical(serial, par);
+  if (world_rank() == 0) {
+    for (const Row& r : serial) EXPECT_NE(r.f[0], 0.0) << "grain " << r.id << " is not in contact";
+  }
+  // One more: a whole step, force evaluation at the new positions included.
+  const auto serial1 = reference<D>(text, 1);
+  expect_identical(serial1, run_slab<D>(text, 1, fixed(b)));
+}
+
+TEST(MpiIdentity, ContactStraddlingABoundary2d) { straddling_contact<2>(); }
+TEST(MpiIdentity, ContactStraddlingABoundary3d) { straddling_contact<3>(); }
+
+}  // namespace
