@@ -124,6 +124,8 @@ def main():
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (default 1)")
     ap.add_argument("--results", default=os.path.join(HERE, "results"))
     ap.add_argument("--keep", help="keep the run directories under this folder")
+    ap.add_argument("--reuse", action="store_true",
+                    help="with --keep: analyse the runs already there (same duration) instead of running them")
     a = ap.parse_args()
     if not os.access(a.exe, os.X_OK):
         raise SystemExit("no granula executable at %s (build it, or pass --exe)" % a.exe)
@@ -139,6 +141,13 @@ def main():
             jobs.append((key, s, case, os.path.join(work, "%s_seed%d" % (key, s))))
     wall = {}
     pending = list(jobs)
+    if a.reuse:
+        if not a.keep:
+            raise SystemExit("--reuse needs --keep DIR")
+        for j in list(pending):
+            if os.path.exists(os.path.join(j[3], "granula.h5")) and os.path.exists(os.path.join(j[3], "counters.csv")):
+                wall[(j[0], j[1])] = float("nan")
+                pending.remove(j)
     running = []
     while pending or running:
         while pending and len(running) < a.jobs:

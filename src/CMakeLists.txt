@@ -15,7 +15,9 @@ add_library(granula_lib STATIC
   case_tray.cpp
   h5_writer.cpp
   simulation.cpp
+  mpi_domain.cpp
   slab_domain.cpp
+  metis_domain.cpp
   generators.cpp
   feeder.cpp
   builder.cpp

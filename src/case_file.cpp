@@ -77,6 +77,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
   c.dt = sim.positive("dt");
   c.duration = sim.positive("duration");
   c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
+  c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});
   if (c.integrator == "rk2_adaptive") {  // dt is then the first step
     c.tolerance = sim.positive("tolerance", 1e-4);
     c.dt_min = sim.nonneg("dt_min", 0);

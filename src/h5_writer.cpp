@@ -8,6 +8,7 @@
 #include <array>
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -312,6 +313,105 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
   }
 }
 
+H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long long keep_through_step)
+    : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
+  MPI_Comm_dup(comm, &comm_);
+  MPI_Comm_rank(comm_, &rank_);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const std::filesystem::path d(dir);
+  h5_path_ = (d / kH5Name).string();
+  xdmf_path_ = (d / kXdmfName).string();
+  hid_t file = -1;
+  std::string err;
+  {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    if (fapl < 0 || H5Pset_fapl_mpio(fapl, comm_, MPI_INFO_NULL) < 0 ||
+        (file = H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
+      err = "HDF5 output '" + h5_path_ + "': cannot reopen it to continue the run" + h5_detail();
+  }
+  if (!all_true(comm_, err.empty())) {
+    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': cannot reopen it on some rank";
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+  file_ = file;
+  try {
+    int total = 0;
+    while (H5Lexists(file_, ("/frames/" + frame_name(total)).c_str(), H5P_DEFAULT) > 0) ++total;
+    for (int i = 0; i < total; ++i) {
+      const std::string gname = "/frames/" + frame_name(i);
+      Handle g(check(H5Gopen2(file_, gname.c_str(), H5P_DEFAULT), h5_path_, "open " + gname), H5Gclose);
+      double time = 0;
+      std::int64_t step = 0;
+      std::uint64_t count = 0;
+      auto read = [&](const char* name, hid_t type, void* v) {
+        Handle a(check(H5Aopen(g, name, H5P_DEFAULT), h5_path_, gname + " attribute " + name), H5Aclose);
+        check(H5Aread(a, type, v), h5_path_, gname + " attribute " + name);
+      };
+      read("time", H5T_NATIVE_DOUBLE, &time);
+      read("step", H5T_NATIVE_INT64, &step);
+      read("count", H5T_NATIVE_UINT64, &count);
+      if (step > keep_through_step) break;
+      FrameInfo fi{time, count, {}, {}};
+      std::string layout = "i:id;d:radius:1;d:position:" + std::to_string(dim_) + ";d:velocity:" +
+                           std::to_string(dim_) + ";d:angular_velocity:" + std::to_string(dim_ == 2 ? 1 : 3) + ";";
+      if (H5Aexists(g, "layout") > 0) {
+        Handle a(check(H5Aopen(g, "layout", H5P_DEFAULT), h5_path_, gname + " layout"), H5Aclose);
+        Handle t(check(H5Aget_type(a), h5_path_, "layout type"), H5Tclose);
+        layout.assign(H5Tget_size(t), '\0');
+        check(H5Aread(a, t, layout.data()), h5_path_, gname + " layout");
+        layout.resize(std::min(layout.size(), layout.find('\0')));
+      }
+      for (std::size_t p = 0; p < layout.size();) {
+        std::size_t e = layout.find(';', p);
+        if (e == std::string::npos) e = layout.size();
+        const std::string item = layout.substr(p, e - p);
+        p = e + 1;
+        if (item.rfind("i:", 0) == 0) fi.int_fields.push_back(item.substr(2));
+        else if (item.rfind("d:", 0) == 0) {
+          const std::size_t c = item.rfind(':');
+          fi.fields.emplace_back(item.substr(2, c - 2), std::atoi(item.c_str() + c + 1));
+        }
+      }
+      info_.push_back(std::move(fi));
+    }
+    frames_ = static_cast<int>(info_.size());
+    for (int i = frames_; i < total; ++i)
+      check(H5Ldelete(file_, ("/frames/" + frame_name(i)).c_str(), H5P_DEFAULT), h5_path_, "delete a later frame");
+    if (H5Lexists(file_, "/counters", H5P_DEFAULT) > 0)
+      check(H5Ldelete(file_, "/counters", H5P_DEFAULT), h5_path_, "delete /counters");
+    check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+  } catch (...) {
+    try {
+      close();
+    } catch (...) {
+    }
+    throw;
+  }
+  err.clear();
+  if (rank_ == 0) {
+    try {
+      write_xdmf();
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) throw RunError(err);
+}
+
+std::vector<double> H5Writer::frame_global(int i, const std::string& name) const {
+  const std::string path = "/frames/" + frame_name(i) + "/" + name;
+  std::vector<double> out;
+  if (file_ < 0 || !link_exists(file_, path, h5_path_)) return out;
+  Handle dset(check(H5Dopen2(file_, path.c_str(), H5P_DEFAULT), h5_path_, "open " + path), H5Dclose);
+  Handle sp(check(H5Dget_space(dset), h5_path_, path), H5Sclose);
+  const hssize_t n = H5Sget_simple_extent_npoints(sp);
+  out.resize(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
+  if (n > 0) check(H5Dread(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), h5_path_, "read " + path);
+  return out;
+}
+
 H5Writer::~H5Writer() {
   try {
     close();
@@ -357,6 +457,7 @@ void H5Writer::write_frame(const Frame& f) {
   write_attr(group, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &f.time, h5_path_);
   write_attr(group, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, &step, h5_path_);
   write_attr(group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &count, h5_path_);
+  write_string_attr(group, "layout", sig, h5_path_);  // the field list, for a restart's reopen
 
   Handle dxpl = collective_dxpl(h5_path_);
   FrameInfo info{f.time, total, {}, {}};

@@ -54,8 +54,10 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
     s.sum_v.resize(n);
     s.sum_w.resize(n);
   }
+  const bool clumps = b.bodies != nullptr;  // members of rigid clumps follow their body
   rhs.forces(t);
   for (std::size_t i = 0; i < n; ++i) {
+    if (clumps && s.clump[i] >= 0) continue;
     const Vec<D> a = d.dv(i);
     if (ec) s.sum_v[i] = a;
     s.x0[i] = s.x[i];
@@ -69,9 +71,11 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
       s.w[i] = s.w0[i] + (0.5 * h) * al;
     }
   }
+  if (clumps) b.bodies->rk2_half(s, b, h);
   rhs.forces(t + 0.5 * h);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
+    if (clumps && s.clump[i] >= 0) continue;
     const Vec<D> a = d.dv(i);
     if (ec) {
       const Vec<D> ex = h * (s.v[i] - s.v0[i]), ev = h * (a - s.sum_v[i]);
@@ -99,6 +103,7 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
     // A non-finite state must never pass as a small error.
     if (ec && !(s.x[i].allFinite() && s.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
   }
+  if (clumps) err = std::max(err, b.bodies->rk2_full(s, b, h, ec));
   return err;
 }
 
@@ -109,13 +114,18 @@ template <int D>
 void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
   const Deriv<D> d{s, b};
+  const bool clumps = b.bodies != nullptr;
   for (std::size_t i = 0; i < n; ++i) {
+    if (clumps && s.clump[i] >= 0) continue;
     s.v[i] += (0.5 * h) * d.dv(i);
     if (b.rotation) s.w[i] += (0.5 * h) * d.dw(i);
     s.x[i] += h * s.v[i];
   }
+  if (clumps) b.bodies->verlet_drift(s, b, h);
   rhs.forces(t + h);
+  if (clumps) b.bodies->verlet_kick(s, b, h);
   for (std::size_t i = 0; i < n; ++i) {
+    if (clumps && s.clump[i] >= 0) continue;
     const Real damp = 1 / (1 + 0.5 * h * b.eta[s.material[i]]);
     s.v[i] = (s.v[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
     if (b.rotation) s.w[i] = (s.w[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
@@ -140,9 +150,12 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   const Real c[4] = {0.5 * h, 0.5 * h, h, 0};
   const Real wgt[4] = {1, 2, 2, 1};
   const Real ts[4] = {t, t + 0.5 * h, t + 0.5 * h, t + h};
+  const bool clumps = b.bodies != nullptr;
   for (int k = 0; k < 4; ++k) {
     rhs.forces(ts[k]);
+    if (clumps) b.bodies->rk4_stage(s, b, k, h);
     for (std::size_t i = 0; i < n; ++i) {
+      if (clumps && s.clump[i] >= 0) continue;
       const Vec<D> kx = s.v[i];
       const Vec<D> kv = d.dv(i);
       if (k == 0) {
@@ -196,10 +209,12 @@ Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Re
 template <int D>
 void restore(particles::Store<D>& s, const BodyTerms<D>& b) {
   for (std::size_t i = 0; i < s.n_owned; ++i) {
+    if (b.bodies && s.clump[i] >= 0) continue;
     s.x[i] = s.x0[i];
     s.v[i] = s.v0[i];
     if (b.rotation) s.w[i] = s.w0[i];
   }
+  if (b.bodies) b.bodies->restore(s);
 }
 
 template Real rk2_embedded<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, const ErrorControl&);

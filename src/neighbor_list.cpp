@@ -111,10 +111,11 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
     tmp.clear();
     const Vec<D> xi = s.x[i];
     const Real ri = s.radius[i];
+    const Id ci = s.clump[i];  // balls of one rigid clump never interact
     for_each_neighbor_cell<D>(grid_, grid_.coords(xi), [&](std::int64_t c) {
       for (std::int64_t k = start[c]; k < start[c + 1]; ++k) {
         const std::uint32_t j = items[k];
-        if (j == i) continue;
+        if (j == i || (ci >= 0 && s.clump[j] == ci)) continue;
         const Real cut = ri + s.radius[j] + skin;
         if ((s.x[j] - xi).squaredNorm() < cut * cut) tmp.push_back(j);
       }
@@ -146,7 +147,7 @@ std::vector<std::vector<std::uint32_t>> brute_force_pairs(const particles::Store
   std::vector<std::vector<std::uint32_t>> out(s.n_owned);
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     for (std::size_t j = 0; j < s.size(); ++j) {
-      if (j == i) continue;
+      if (j == i || (s.clump[i] >= 0 && s.clump[j] == s.clump[i])) continue;
       const Real cut = s.radius[i] + s.radius[j] + skin;
       if ((s.x[j] - s.x[i]).squaredNorm() < cut * cut) out[i].push_back(static_cast<std::uint32_t>(j));
     }

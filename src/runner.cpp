@@ -14,6 +14,7 @@
 #include "granula/core/error.hpp"
 #include "granula/integrate/stability.hpp"
 #include "granula/io/h5_writer.hpp"
+#include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 #include "granula/sim/feeder.hpp"
@@ -133,8 +134,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
   MPI_Comm_size(comm, &size);
-  std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs along x on several
-  if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
+  std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs or METIS on several
+  if (size > 1 && c.decomposition == "metis") domain = std::make_unique<parallel::MetisDomain<D>>(comm);
+  else if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
   sim->initialize();
   std::vector<Feeder<D>> feeders;
@@ -172,6 +174,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   frame();
   const bool tty = isatty(STDERR_FILENO);
   const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
+  const auto* mpi_dom = dynamic_cast<const parallel::MpiDomain<D>*>(&sim->domain());
+  const parallel::DomainStats stats0 = mpi_dom ? mpi_dom->stats() : parallel::DomainStats{};
   const auto t0 = std::chrono::steady_clock::now();
   auto last_shown = t0;
   bool warned = false;
@@ -227,11 +231,33 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   sum.inserted = sim->inserted();
   counters.write(writer);
   writer.close();
+  std::string domain_line;  // several ranks: the loop's halo share, balance and ghost counters
+  if (mpi_dom) {
+    const parallel::DomainStats& st = mpi_dom->stats();
+    const double halo = st.update_seconds + st.build_seconds - stats0.update_seconds - stats0.build_seconds;
+    const double per_update = static_cast<double>(st.updates - stats0.updates) / std::max<long long>(sum.steps, 1);
+    const std::vector<double> all = sim->domain().gather_all(
+        {halo, static_cast<double>(st.ghosts), static_cast<double>(st.update_bytes), st.last_imbalance});
+    double hmax = 0, gsum = 0, gmax = 0, bytes = 0;
+    for (std::size_t r = 0; r < all.size(); r += 4) {
+      hmax = std::max(hmax, all[r]);
+      gsum += all[r + 1];
+      gmax = std::max(gmax, all[r + 1]);
+      bytes += all[r + 2];
+    }
+    std::ostringstream o;
+    o << std::setprecision(4) << "domain: " << sim->domain().describe() << "; " << sum.wall_seconds / std::max<long long>(sum.steps, 1)
+      << " s/step, halo exchange " << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance "
+      << st.last_imbalance << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank "
+      << gsum / size << " (max " << gmax << "), halo " << bytes * per_update << " bytes/step\n";
+    domain_line = o.str();
+  }
   if (rank == 0 && !o.quiet) {
     log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("
         << std::setprecision(4) << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
         << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
         << sim->rebuilds() << " neighbour-list builds\n";
+    log << domain_line;
     if (n_holes) {
       long long total = 0;
       log << "counted through the holes:";

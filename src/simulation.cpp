@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "granula/core/error.hpp"
 
@@ -90,11 +91,56 @@ void Simulation<D>::initialize() {
   rmax = domain_->max_all(rmax);
   rmin = -domain_->max_all(-rmin);
   if (rmax == 0) rmin = rmax = 0;
-  r_max_ = rmax;
-  skin_ = opt_.skin > 0 ? opt_.skin : std::max(0.3 * rmin, 1e-12);
+  if (restored_) {  // the values of the interrupted run (skin_ and r_max_ set by restore)
+    r_max_ = std::max(r_max_, rmax);
+  } else {
+    r_max_ = rmax;
+    skin_ = opt_.skin > 0 ? opt_.skin : std::max(0.3 * rmin, 1e-12);
+  }
   initialized_ = true;
   rebuild();
-  integrate::prime<D>(opt_.scheme, *this, t_);
+  if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
+}
+
+template <int D>
+typename Simulation<D>::RunState Simulation<D>::run_state() const {
+  RunState s;
+  s.t = t_;
+  s.dt = opt_.dt;
+  s.last_dt = last_dt_;
+  s.max_overlap_shell = max_overlap_over_shell();
+  s.skin = skin_;
+  s.r_max = r_max_;
+  s.step = step_;
+  s.rejected = rejected_;
+  s.removed = removed();
+  s.next_id = next_id_;
+  s.hole_counts = hole_counts();
+  return s;
+}
+
+template <int D>
+void Simulation<D>::restore(const RunState& s, particles::Store<D> owned) {
+  if (initialized_) throw std::logic_error("Simulation::restore after initialize()");
+  if (s.hole_counts.size() != hole_counts_local_.size())
+    throw InputError("the checkpoint has " + std::to_string(s.hole_counts.size()) + " hole counters, the case " +
+                     std::to_string(hole_counts_local_.size()));
+  store_ = std::move(owned);
+  store_.n_owned = store_.size();
+  t_ = s.t;
+  opt_.dt = s.dt;
+  last_dt_ = s.last_dt;
+  max_overlap_shell_ = s.max_overlap_shell;
+  skin_ = s.skin;
+  r_max_ = s.r_max;
+  step_ = s.step;
+  rejected_ = s.rejected;
+  next_id_ = s.next_id;
+  // Global counters: rank 0 holds them, the sums are the same.
+  const bool root = domain_->rank() == 0;
+  removed_local_ = root ? s.removed : 0;
+  for (std::size_t h = 0; h < hole_counts_local_.size(); ++h) hole_counts_local_[h] = root ? s.hole_counts[h] : 0;
+  restored_ = true;
 }
 
 template <int D>

@@ -3,86 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <cstring>
-#include <iomanip>
-#include <iostream>
 #include <limits>
-#include <sstream>
 
 #include "granula/core/error.hpp"
 
 namespace granula::parallel {
 namespace {
 
-constexpr int kGhostTag = 7101;
 constexpr Real kInf = std::numeric_limits<Real>::infinity();
-
-template <class Vec>
-using value_of = typename std::decay_t<Vec>::value_type;
-
-/// Raw copies of one value (doubles stay bit-exact; Eigen types are plain arrays of doubles).
-template <class T>
-void put(char*& p, const T& v) {
-  std::memcpy(p, static_cast<const void*>(&v), sizeof(T));
-  p += sizeof(T);
-}
-template <class T>
-void get(const char*& p, T& v) {
-  std::memcpy(static_cast<void*>(&v), p, sizeof(T));
-  p += sizeof(T);
-}
-
-/// Bytes of one particle record: every migrating field, in the store's field order.
-template <int D>
-std::size_t record_bytes() {
-  particles::Store<D> probe;
-  std::size_t n = 0;
-  probe.for_each_migrating_field([&](auto& vec) { n += sizeof(value_of<decltype(vec)>); });
-  return n;
-}
-
-/// Whole records of idx_of[r] for every rank r, grouped by rank; bytes_to[r] their size.
-template <int D>
-std::vector<char> pack_records(particles::Store<D>& s, const std::vector<std::vector<std::uint32_t>>& idx_of,
-                               std::vector<int>& bytes_to) {
-  const std::size_t rec = record_bytes<D>();
-  std::size_t total = 0;
-  for (const auto& l : idx_of) total += l.size();
-  std::vector<char> buf(total * rec);
-  bytes_to.assign(idx_of.size(), 0);
-  char* p = buf.data();
-  for (std::size_t r = 0; r < idx_of.size(); ++r) {
-    for (const std::uint32_t i : idx_of[r])
-      s.for_each_migrating_field([&](auto& vec) { put(p, vec[i]); });
-    bytes_to[r] = static_cast<int>(idx_of[r].size() * rec);
-  }
-  return buf;
-}
-
-/// Appends the records of buf at the end of the store (as they come: source-rank order).
-template <int D>
-void append_records(particles::Store<D>& s, const std::vector<char>& buf) {
-  const std::size_t n = buf.size() / record_bytes<D>(), old = s.size();
-  s.for_each_migrating_field([&](auto& vec) { vec.resize(old + n); });
-  const char* p = buf.data();
-  for (std::size_t k = old; k < old + n; ++k)
-    s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });
-}
-
-/// MPI_Alltoallv of bytes; the counts are exchanged first.
-std::vector<char> alltoallv_bytes(MPI_Comm comm, const std::vector<char>& send, const std::vector<int>& send_bytes) {
-  const int P = static_cast<int>(send_bytes.size());
-  std::vector<int> recv_bytes(P), sdisp(P, 0), rdisp(P, 0);
-  MPI_Alltoall(send_bytes.data(), 1, MPI_INT, recv_bytes.data(), 1, MPI_INT, comm);
-  for (int r = 1; r < P; ++r) {
-    sdisp[r] = sdisp[r - 1] + send_bytes[r - 1];
-    rdisp[r] = rdisp[r - 1] + recv_bytes[r - 1];
-  }
-  std::vector<char> recv(static_cast<std::size_t>(rdisp[P - 1]) + recv_bytes[P - 1]);
-  MPI_Alltoallv(send.data(), send_bytes.data(), sdisp.data(), MPI_BYTE, recv.data(), recv_bytes.data(),
-                rdisp.data(), MPI_BYTE, comm);
-  return recv;
-}
 
 /// Bin of x among `bins` equal bins over [lo, hi] (clamped; NaN goes to bin 0).
 int bin_of(Real x, Real lo, Real hi, int bins) {
@@ -91,17 +19,10 @@ int bin_of(Real x, Real lo, Real hi, int bins) {
   return t >= 0 ? static_cast<int>(t) : 0;
 }
 
-/// Bytes of the x, v, w of one ghost.
-template <int D>
-constexpr std::size_t kStateBytes = 2 * sizeof(Vec<D>) + sizeof(Ang<D>);
-
 }  // namespace
 
 template <int D>
-SlabDomain<D>::SlabDomain(MPI_Comm comm, SlabOptions opt) : opt_(std::move(opt)) {
-  MPI_Comm_dup(comm, &comm_);
-  MPI_Comm_rank(comm_, &rank_);
-  MPI_Comm_size(comm_, &size_);
+SlabDomain<D>::SlabDomain(MPI_Comm comm, SlabOptions opt) : MpiDomain<D>(comm), opt_(std::move(opt)) {
   // Until decompose() is called, rank 0 owns everything (balance() spreads it).
   b_.assign(size_ + 1, kInf);
   b_[0] = -kInf;
@@ -111,18 +32,13 @@ SlabDomain<D>::SlabDomain(MPI_Comm comm, SlabOptions opt) : opt_(std::move(opt))
       throw InputError("SlabDomain: give P-1 = " + std::to_string(size_ - 1) + " ascending boundaries");
     std::copy(opt_.boundaries.begin(), opt_.boundaries.end(), b_.begin() + 1);
   }
-  send_count_.assign(size_, 0);
-  recv_count_.assign(size_, 0);
-  created_ = MPI_Wtime();
 }
 
 template <int D>
 SlabDomain<D>::~SlabDomain() {
   int finalized = 0;
   MPI_Finalized(&finalized);
-  if (finalized) return;
-  if (std::getenv("GRANULA_TIMERS")) print_timers();
-  MPI_Comm_free(&comm_);
+  if (!finalized && std::getenv("GRANULA_TIMERS")) this->print_timers("slabs");
 }
 
 template <int D>
@@ -146,108 +62,22 @@ int SlabDomain<D>::owner_of(Real x) const {
 }
 
 template <int D>
-void SlabDomain<D>::migrate(Store& s) {
-  const double t0 = MPI_Wtime();
-  s.truncate_to_owned();
-  std::vector<std::vector<std::uint32_t>> idx_of(size_);
-  std::vector<char> keep(s.n_owned, 1);
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    const int dest = owner_of(s.x[i](0));
-    if (dest == rank_) continue;
-    idx_of[dest].push_back(static_cast<std::uint32_t>(i));
-    keep[i] = 0;
-    ++stats_.migrated;
-    if (std::abs(dest - rank_) > 1) ++stats_.far_migrated;
-  }
-  std::vector<int> bytes_to;
-  const std::vector<char> out = pack_records(s, idx_of, bytes_to);
-  s.compact_owned(keep);
-  append_records(s, alltoallv_bytes(comm_, out, bytes_to));
-  s.n_owned = s.size();
-  stats_.migrate_seconds += MPI_Wtime() - t0;
-}
-
-template <int D>
-template <class F>
-void SlabDomain<D>::for_each_ghost_target(Real x, Real width, F&& fn) const {
+void SlabDomain<D>::ghost_ranks(const Vec<D>& p, Real width, std::vector<int>& out) const {
   // Inclusive comparisons: a superset of the ranks within `width` never changes a force.
+  const Real x = p(0);
   const int own = owner_of(x);
-  for (int r = own - 1; r >= 0 && x - b_[r + 1] <= width; --r) fn(r);
-  for (int r = own + 1; r < size_ && b_[r] - x <= width; ++r) fn(r);
-}
-
-template <int D>
-void SlabDomain<D>::build_ghosts(Store& s, Real width) {
-  const double t0 = MPI_Wtime();
-  s.truncate_to_owned();
-  std::vector<std::vector<std::uint32_t>> idx_of(size_);
-  for (std::size_t i = 0; i < s.n_owned; ++i)
-    for_each_ghost_target(s.x[i](0), width, [&](int r) { idx_of[r].push_back(static_cast<std::uint32_t>(i)); });
-  std::vector<int> bytes_to;
-  const std::vector<char> out = pack_records(s, idx_of, bytes_to);
-  append_records(s, alltoallv_bytes(comm_, out, bytes_to));
-
-  // Keep the lists for update_ghosts.
-  send_idx_.clear();
-  for (int r = 0; r < size_; ++r) {
-    send_idx_.insert(send_idx_.end(), idx_of[r].begin(), idx_of[r].end());
-    send_count_[r] = static_cast<int>(idx_of[r].size());
-  }
-  MPI_Alltoall(send_count_.data(), 1, MPI_INT, recv_count_.data(), 1, MPI_INT, comm_);
-  stats_.ghosts = s.n_ghost();
-  stats_.update_bytes = send_idx_.size() * kStateBytes<D>;
-  stats_.build_seconds += MPI_Wtime() - t0;
-}
-
-template <int D>
-void SlabDomain<D>::update_ghosts(Store& s) {
-  const double t0 = MPI_Wtime();
-  constexpr std::size_t B = kStateBytes<D>;
-  send_buf_.resize(send_idx_.size() * B);
-  recv_buf_.resize(s.n_ghost() * B);
-  char* p = send_buf_.data();
-  for (const std::uint32_t i : send_idx_) {
-    put(p, s.x[i]);
-    put(p, s.v[i]);
-    put(p, s.w[i]);
-  }
-  req_.clear();
-  std::size_t roff = 0, soff = 0;
-  for (int r = 0; r < size_; ++r) {
-    if (recv_count_[r] == 0) continue;
-    req_.emplace_back();
-    MPI_Irecv(recv_buf_.data() + roff, static_cast<int>(recv_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_, &req_.back());
-    roff += recv_count_[r] * B;
-  }
-  for (int r = 0; r < size_; ++r) {
-    if (send_count_[r] == 0) continue;
-    req_.emplace_back();
-    MPI_Isend(send_buf_.data() + soff, static_cast<int>(send_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_, &req_.back());
-    soff += send_count_[r] * B;
-  }
-  MPI_Waitall(static_cast<int>(req_.size()), req_.data(), MPI_STATUSES_IGNORE);
-  // Ghosts were appended in source-rank order, as the receive buffer is laid out.
-  const char* q = recv_buf_.data();
-  for (std::size_t g = s.n_owned; g < s.size(); ++g) {
-    get(q, s.x[g]);
-    get(q, s.v[g]);
-    get(q, s.w[g]);
-  }
-  ++stats_.updates;
-  stats_.update_seconds += MPI_Wtime() - t0;
+  for (int r = own - 1; r >= 0 && x - b_[r + 1] <= width; --r) out.push_back(r);
+  for (int r = own + 1; r < size_ && b_[r] - x <= width; ++r) out.push_back(r);
 }
 
 template <int D>
 bool SlabDomain<D>::balance(const Store& s) {
   const double t0 = MPI_Wtime();
   ++balance_calls_;
-  long long n = static_cast<long long>(s.n_owned), nmax = 0;
-  MPI_Allreduce(&n, &nmax, 1, MPI_LONG_LONG, MPI_MAX, comm_);
-  const long long total = sum_all(n);
-  if (total == 0) return false;
+  long long total = 0;
   // The same integers on every rank, so the same decision everywhere.
-  const Real imbalance = static_cast<Real>(nmax) * size_ / static_cast<Real>(total);
-  stats_.max_imbalance = std::max(stats_.max_imbalance, imbalance);
+  const Real imbalance = this->measure_imbalance(s, &total);
+  if (total == 0) return false;
   const bool scheduled = opt_.balance_every > 0 && balance_calls_ % opt_.balance_every == 0;
   if (!scheduled && !(imbalance > opt_.imbalance_threshold)) return false;
   const std::vector<Real> nb = balanced_boundaries(s, total);
@@ -266,8 +96,8 @@ std::vector<Real> SlabDomain<D>::balanced_boundaries(const Store& s, long long t
     lo = std::min(lo, s.x[i](0));
     hi = std::max(hi, s.x[i](0));
   }
-  lo = -max_all(-lo);
-  hi = max_all(hi);
+  lo = -this->max_all(-lo);
+  hi = this->max_all(hi);
   if (!(hi > lo) || !std::isfinite(hi - lo)) return {};
   const int bins = std::max(opt_.bins, 1);
   std::vector<long long> count(bins, 0);
@@ -288,63 +118,8 @@ std::vector<Real> SlabDomain<D>::balanced_boundaries(const Store& s, long long t
 }
 
 template <int D>
-Real SlabDomain<D>::max_all(Real v) const {
-  Real out = v;
-  MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_MAX, comm_);
-  return out;
-}
-
-template <int D>
-long long SlabDomain<D>::sum_all(long long v) const {
-  long long out = v;
-  MPI_Allreduce(&v, &out, 1, MPI_LONG_LONG, MPI_SUM, comm_);
-  return out;
-}
-
-template <int D>
-void SlabDomain<D>::sum_all(std::vector<long long>& v) const {
-  if (!v.empty()) MPI_Allreduce(MPI_IN_PLACE, v.data(), static_cast<int>(v.size()), MPI_LONG_LONG, MPI_SUM, comm_);
-}
-
-template <int D>
-std::vector<double> SlabDomain<D>::gather_all(const std::vector<double>& local) const {
-  const int n = static_cast<int>(local.size());
-  std::vector<int> counts(size_), displs(size_, 0);
-  MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, comm_);
-  for (int r = 1; r < size_; ++r) displs[r] = displs[r - 1] + counts[r - 1];
-  std::vector<double> all(static_cast<std::size_t>(displs[size_ - 1]) + counts[size_ - 1]);
-  MPI_Allgatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, comm_);
-  return all;
-}
-
-template <int D>
-std::string SlabDomain<D>::first_message(const std::string& local) const {
-  int mine = local.empty() ? size_ : rank_, first = size_;
-  MPI_Allreduce(&mine, &first, 1, MPI_INT, MPI_MIN, comm_);
-  if (first == size_) return "";
-  int len = static_cast<int>(local.size());
-  MPI_Bcast(&len, 1, MPI_INT, first, comm_);
-  std::string msg = rank_ == first ? local : std::string(static_cast<std::size_t>(len), ' ');
-  MPI_Bcast(msg.data(), len, MPI_CHAR, first, comm_);
-  return msg;
-}
-
-template <int D>
 std::string SlabDomain<D>::describe() const {
   return "slabs along x over " + std::to_string(size_) + " ranks";
-}
-
-template <int D>
-void SlabDomain<D>::print_timers() const {
-  const double life = MPI_Wtime() - created_;
-  std::ostringstream o;
-  o << std::setprecision(4) << "granula timers, rank " << rank_ << "/" << size_ << ": update_ghosts "
-    << stats_.update_seconds << " s in " << stats_.updates << " calls (" << 100 * stats_.update_seconds / life
-    << "% of " << life << " s), build_ghosts " << stats_.build_seconds << " s, migrate+balance "
-    << stats_.migrate_seconds << " s; " << stats_.ghosts << " ghosts, " << stats_.update_bytes
-    << " bytes sent per update, max imbalance " << stats_.max_imbalance << ", " << stats_.balances
-    << " balances, " << stats_.migrated << " migrated (" << stats_.far_migrated << " past a neighbour)\n";
-  std::cerr << o.str() << std::flush;
 }
 
 template class SlabDomain<2>;

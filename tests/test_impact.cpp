@@ -2,6 +2,8 @@
 // v sqrt(m*/k), restitution 1 (undamped) and exp(-zeta pi / sqrt(1 - zeta^2)) with a dashpot.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "helpers.hpp"
 
 using namespace granula;
@@ -66,6 +68,8 @@ void check_elastic(bool wall) {
   const auto r = impact<D>(wall, 0);
   const Real k = 1e5, v = 0.5;
   const Real tc = kPi * std::sqrt(r.meff / k), dmax = v * std::sqrt(r.meff / k);
+  std::printf("[ measured ] %dD %s elastic: duration %+.2e, peak overlap %+.2e, restitution %+.2e (relative errors)\n", D,
+              wall ? "wall" : "pair", r.duration / tc - 1, r.peak / dmax - 1, r.restitution - 1);
   EXPECT_NEAR(r.duration / tc, 1, 5e-3) << "contact duration";
   EXPECT_NEAR(r.peak / dmax, 1, 5e-3) << "peak overlap";
   EXPECT_NEAR(r.restitution, 1, 1e-3) << "restitution";
@@ -75,6 +79,8 @@ template <int D>
 void check_damped(bool wall, Real zeta) {
   const auto r = impact<D>(wall, zeta);
   const Real e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
+  std::printf("[ measured ] %dD %s zeta %.1f: restitution %.5f vs %.5f (%+.2e)\n", D, wall ? "wall" : "pair", zeta,
+              r.restitution, e, r.restitution / e - 1);
   EXPECT_NEAR(r.restitution / e, 1, 1e-2) << "zeta " << zeta;
 }
 

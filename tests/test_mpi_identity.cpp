@@ -3,7 +3,8 @@
 // gathered on rank 0 must be equal under memcmp. Scenes: a vibrated 2D bed with friction
 // (migration, rebuilds, rebalancing), a settling 3D bed (Verlet), grains flying across
 // several thin slabs between rebuilds, empty ranks, and contacts straddling a boundary.
-// Runs under mpiexec (main in mpi_main.cpp) at 2, 3 and 4 ranks.
+// The same scenes also run with MetisDomain (a METIS partition of a cell grid), with
+// frequent repartitions. Runs under mpiexec (main in mpi_main.cpp) at 2, 3 and 4 ranks.
 #include <gtest/gtest.h>
 #include <mpi.h>
 
@@ -18,12 +19,16 @@
 #include <vector>
 
 #include "granula/io/case_file.hpp"
+#include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 
 namespace {
 
 using granula::Real;
+using granula::parallel::MetisDomain;
+using granula::parallel::MetisOptions;
+using granula::parallel::MpiDomain;
 using granula::parallel::SlabDomain;
 using granula::parallel::SlabOptions;
 
@@ -116,11 +121,11 @@ struct SlabResult {
   Real max_imbalance = 0;
 };
 
+/// The scene on the world with this domain (slabs or METIS).
 template <int D>
-SlabResult run_slab(const std::string& text, long long steps, SlabOptions opt = {}) {
-  const auto cfg = granula::io::parse_case_string(text, "<slabs>");
-  auto dom = std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, opt);
-  const SlabDomain<D>* d = dom.get();
+SlabResult run_domain(const std::string& text, long long steps, std::unique_ptr<MpiDomain<D>> dom) {
+  const auto cfg = granula::io::parse_case_string(text, "<parallel>");
+  const MpiDomain<D>* d = dom.get();
   auto sim = granula::sim::build_simulation<D>(cfg, std::move(dom));
   sim->initialize();
   long long min_owned = static_cast<long long>(sim->store().n_owned);
@@ -144,6 +149,16 @@ SlabResult run_slab(const std::string& text, long long steps, SlabOptions opt = 
               << r.max_imbalance << ", min owned " << r.min_owned_seen << ", ghosts on rank 0 " << d->ghost_count()
               << ", max overlap/shell " << overlap << "\n";
   return r;
+}
+
+template <int D>
+SlabResult run_slab(const std::string& text, long long steps, SlabOptions opt = {}) {
+  return run_domain<D>(text, steps, std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, opt));
+}
+
+template <int D>
+SlabResult run_metis(const std::string& text, long long steps, MetisOptions opt = {}) {
+  return run_domain<D>(text, steps, std::make_unique<MetisDomain<D>>(MPI_COMM_WORLD, opt));
 }
 
 /// Rank 0: same ids (each exactly once, 0..N-1) and bit-identical states.
@@ -419,5 +434,64 @@ void straddling_contact() {
 
 TEST(MpiIdentity, ContactStraddlingABoundary2d) { straddling_contact<2>(); }
 TEST(MpiIdentity, ContactStraddlingABoundary3d) { straddling_contact<3>(); }
+
+// ---- the same scenes on a METIS partition ----
+
+/// Repartition at every 3rd rebuild, and whenever max/mean passes 1.02.
+MetisOptions often() {
+  MetisOptions o;
+  o.balance_every = 3;
+  o.imbalance_threshold = 1.02;
+  o.min_interval = 1;
+  return o;
+}
+
+TEST(MpiIdentityMetis, VibratedBed2dMigratesAndRepartitions) {
+  const std::string text = vibrated_bed_2d();
+  const long long steps = 2000;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_metis<2>(text, steps, often());
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0) << "no grain changed rank: the scene tests too little";
+  EXPECT_GE(par.balances, 2);
+  EXPECT_GE(par.max_imbalance, 1.0);
+}
+
+TEST(MpiIdentityMetis, SettlingBed3dVerlet) {
+  const std::string text = settling_bed_3d();
+  const long long steps = 400;
+  const auto serial = reference<3>(text, steps);
+  const SlabResult par = run_metis<3>(text, steps, often());
+  expect_identical(serial, par);
+  EXPECT_GE(par.rebuilds, 2);
+  EXPECT_GT(par.migrated, 0);
+}
+
+TEST(MpiIdentityMetis, GrainsFlyAcrossSubdomainsBetweenRebuilds) {
+  const std::string text = flying_grains_2d();
+  const long long steps = 3000;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_metis<2>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_EQ(par.global_count, 120);
+  EXPECT_GT(par.migrated, 0);
+}
+
+TEST(MpiIdentityMetis, HalfEmptyBox) {
+  const std::string text = half_box_2d();
+  const long long steps = 1000;
+  const auto serial = reference<2>(text, steps);
+  expect_identical(serial, run_metis<2>(text, steps, often()));
+}
+
+template <int D>
+void straddling_metis() {
+  const std::string text = straddling_pairs(D);
+  const auto serial = reference<D>(text, 1);
+  expect_identical(serial, run_metis<D>(text, 1));
+}
+
+TEST(MpiIdentityMetis, ContactPairs2d) { straddling_metis<2>(); }
+TEST(MpiIdentityMetis, ContactPairs3d) { straddling_metis<3>(); }
 
 }  // namespace

@@ -2,6 +2,8 @@
 // 5/7 v0 for a ball and 2/3 v0 for a disk, reached at 2 v0 / (7 mu g) and v0 / (3 mu g).
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "helpers.hpp"
 
 using namespace granula;
@@ -45,6 +47,8 @@ void check(const std::string& friction) {
   // The slip falls linearly to zero at t_exact, so it passes 1 % of v0 at 0.99 t_exact.
   const Real t_1pct = t_exact * (1 - 0.01);
   const Rolling r = slide<D>(friction);
+  std::printf("[ measured ] %s %s: final speed %+.2e, time to roll %+.2e (relative errors)\n", D == 3 ? "ball" : "disk",
+              friction.c_str(), r.v_final / (frac * v0) - 1, r.t_roll / t_1pct - 1);
   EXPECT_NEAR(r.v_final / (frac * v0), 1, 5e-3) << friction;
   EXPECT_NEAR(r.t_roll / t_1pct, 1, 2e-2) << friction;
 }

@@ -20,12 +20,34 @@ class Rhs {
   virtual void forces(Real t) = 0;
 };
 
+template <int D>
+struct BodyTerms;
+struct ErrorControl;
+
+/// Rigid bodies advanced with the balls (clumps::System, particles/clumps.hpp). With one
+/// attached, the integrators skip the balls that belong to a body (Store::clump >= 0) and
+/// call these at the same stage points: each reads the member forces of the evaluation just
+/// done, advances the bodies and sets the members' x, v, w from the new body state.
+template <int D>
+class RigidBodies {
+ public:
+  virtual ~RigidBodies() = default;
+  virtual void rk2_half(particles::Store<D>& s, const BodyTerms<D>& b, Real h) = 0;
+  /// Returns the bodies' scaled error norm of the contained Euler step (0 without ec).
+  virtual Real rk2_full(particles::Store<D>& s, const BodyTerms<D>& b, Real h, const ErrorControl* ec) = 0;
+  virtual void verlet_drift(particles::Store<D>& s, const BodyTerms<D>& b, Real h) = 0;
+  virtual void verlet_kick(particles::Store<D>& s, const BodyTerms<D>& b, Real h) = 0;
+  virtual void rk4_stage(particles::Store<D>& s, const BodyTerms<D>& b, int k, Real h) = 0;
+  virtual void restore(particles::Store<D>& s) = 0;
+};
+
 /// Body terms of the equations of motion: gravity and the artificial viscosity.
 template <int D>
 struct BodyTerms {
   Vec<D> gravity = Vec<D>::Zero();
   std::vector<Real> eta;  ///< viscosity per material
   bool rotation = true;   ///< integrate angular velocities (false: no torques exist)
+  RigidBodies<D>* bodies = nullptr;  ///< rigid clumps (null: none in the scene)
 };
 
 /// RK2Adaptive: the RK2 midpoint step with an embedded error estimate and a step-size

@@ -147,6 +147,7 @@ struct CaseConfig {
   double dt = 0;
   double duration = 0;
   std::string integrator = "rk2";
+  std::string decomposition = "slabs";  ///< on several MPI ranks: slabs | metis
   double tolerance = 1e-4;    ///< rk2_adaptive: atol = rtol of the error estimate
   double dt_min = 0, dt_max = 0;  ///< rk2_adaptive: step bounds, s (0: none)
   std::uint64_t seed = 1;

@@ -45,6 +45,10 @@ class H5Writer {
   /// fixed-length string dataset "/case" (an attribute would be limited to 64 KiB).
   /// Any failure throws RunError on every rank.
   H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const std::string& case_text);
+  /// Continues a run (restart): reopens DIR/granula.h5 collectively, keeps the frames whose
+  /// step is <= keep_through_step, deletes the later ones and /counters (written again at the
+  /// end), and appends new frames after the kept ones. Throws RunError on every rank.
+  H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long long keep_through_step);
   ~H5Writer();
   H5Writer(const H5Writer&) = delete;
   H5Writer& operator=(const H5Writer&) = delete;
@@ -58,6 +62,9 @@ class H5Writer {
   void flush();
   void close();
   int frames() const { return frames_; }
+  double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
+  /// A global array of frame i (e.g. "hole_counts"); empty if the frame has none.
+  std::vector<double> frame_global(int i, const std::string& name) const;
   const std::string& path() const { return h5_path_; }
 
  private:

@@ -27,6 +27,9 @@ struct Store {
   AlignedVector<V> v;  ///< velocity
   AlignedVector<A> w;  ///< angular velocity
   std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted
+  /// Rigid clumps (particles/clumps.hpp): the body id of a member ball (the id of its first
+  /// member; member k has id body + k), -1 for a single ball.
+  std::vector<Id> clump;
 
   // Forces and torques of the last evaluation. They travel with the particle because velocity
   // Verlet starts each step from them; on ghosts they are never read.
@@ -57,6 +60,7 @@ struct Store {
     fn(v);
     fn(w);
     fn(flags);
+    fn(clump);
     fn(f);
     fn(tq);
   }
@@ -71,6 +75,7 @@ struct Store {
     v.push_back(vv);
     w.push_back(ww);
     flags.push_back(0);
+    clump.push_back(-1);
     f.push_back(V::Zero());
     tq.push_back(A::Zero());
   }

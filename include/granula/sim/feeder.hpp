@@ -2,6 +2,7 @@
 // deterministically from the seed and identically on every rank (each rank sees every grain
 // near the region, draws the same candidates, and keeps those it owns).
 #pragma once
+#include <array>
 #include <cstdint>
 
 #include "granula/io/case_file.hpp"
@@ -18,6 +19,14 @@ class Feeder {
   long long after_step(Simulation<D>& sim);
   long long inserted() const { return inserted_; }
   long long deferred() const { return deferred_; }  ///< candidates that found no free spot yet
+  /// Checkpoint / restart: inserted, drawn, deferred, next batch.
+  std::array<long long, 4> state() const { return {inserted_, drawn_, deferred_, batch_}; }
+  void set_state(const std::array<long long, 4>& s) {
+    inserted_ = s[0];
+    drawn_ = s[1];
+    deferred_ = s[2];
+    batch_ = s[3];
+  }
 
  private:
   io::FeederCfg cfg_;

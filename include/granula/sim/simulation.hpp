@@ -123,6 +123,21 @@ class Simulation final : private integrate::Rhs<D> {
   /// Grains removed after being counted (global; collective).
   long long removed() const { return domain_->sum_all(removed_local_); }
 
+  // ---- checkpoint / restart (io/checkpoint) ----
+  /// The run state beyond the grains; counters are global.
+  struct RunState {
+    Real t = 0, dt = 0, last_dt = 0, max_overlap_shell = 0, skin = 0, r_max = 0;
+    long long step = 0, rejected = 0, removed = 0;
+    Id next_id = 0;
+    std::vector<long long> hole_counts;
+  };
+  RunState run_state() const;  ///< collective
+  /// Before initialize(): replaces the grains by `owned` (this rank's) and the run state by s.
+  /// initialize() then keeps the stored forces (Verlet), skin and largest radius.
+  void restore(const RunState& s, particles::Store<D> owned);
+  /// Largest delta / r of the last force evaluation on this rank (no reduction).
+  Real local_overlap_ratio() const { return last_overlap_ratio_; }
+
  private:
   void forces(Real t) override;
   void rebuild();
@@ -160,6 +175,7 @@ class Simulation final : private integrate::Rhs<D> {
   long long rebuilds_ = 0;
   long long wall_rebuilds_ = 0;
   bool initialized_ = false;
+  bool restored_ = false;  ///< restore() ran: initialize() keeps forces, skin, r_max
   Real last_overlap_ratio_ = 0;
   Real max_overlap_shell_ = 0;
   std::vector<Real> shell_of_material_;

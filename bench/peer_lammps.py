@@ -1,0 +1,249 @@
+#!/usr/bin/python3
+"""peer_lammps: granula against LAMMPS (Debian's `lmp`, GRANULAR package) on the same scenes.
+
+3D bed (as bed3d, N = --n, default 10 000): the same lattice, box and dt.
+  LAMMPS: units si, atom_style sphere, read_data of the very positions granula gets,
+  pair_style gran/hooke Kn Kt gamma_n gamma_t xmu dampflag with Kn = k, Kt = 0 (gran/hooke
+  keeps no shear history, Kt is unused), gamma_n = 2 zeta sqrt(k / m_eff), m_eff = m/2 (the
+  LAMMPS normal dashpot is m_eff gamma_n v_n, granula's 2 zeta sqrt(k m_eff) v_n: equal),
+  gamma_t = NULL (gamma_n / 2), xmu = 0.5, dampflag 1; walls: fix wall/gran hooke with
+  gamma_n = 2 zeta sqrt(k / m) (a wall's m_eff = m), xplane, zplane and a floor
+  (yplane 0 NULL); fix nve/sphere (velocity Verlet); comm_modify vel yes; neighbor skin
+  0.3 r (granula's default), bin, every step with check.
+  granula: integrator verlet (one force evaluation per step, as nve/sphere).
+  Not identical: LAMMPS' tangential force is -m_eff gamma_t v_t capped at mu F_n; granula's is
+  -mu F_n v_t / max(|v_t|, v_eps). Both are history-free, one sqrt and a few flops per contact.
+  Timing: LAMMPS 'Loop time' of a `run --steps` after a `run --settle`; granula by the
+  difference of two runs (_bedlib). Both at 1 and 2 MPI ranks (mpirun --oversubscribe).
+
+2D tray (--tray): LAMMPS 2 400 disks d = 8 mm, k = 1e4 N/m, dt = 2e-5 s, rho 1200 (LAMMPS
+  2D: mass of a ball, as granula's disk_thickness = 0), a 0.5 m x 0.8 m box whose walls
+  wiggle in x (amplitude 0.01 m, period 1/9 s), one simulated second, against granula on
+  bench/cases/tray_plain.toml (cases/seed_tray.toml stripped to a plain closed box of the
+  same size and motion: no holes, no hopper, no hopper load) and, for reference, on
+  cases/seed_tray.toml itself (holes + hopper + 100 grains more: not like for like).
+  The tray uses viscosity 0.5 1/s in granula's case; LAMMPS has no such damping here
+  (0 in the stripped case too, to match). granula uses rk2 as the seed tray does, and verlet.
+
+Per-core rate = grain-steps/s / ranks. Writes bench/results/peer_lammps.csv.
+If lmp is missing it says so and exits 0.
+"""
+import argparse
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _bedlib as B  # noqa: E402
+
+MPIRUN = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np"]
+LOOP = re.compile(r"Loop time of ([0-9.e+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+NEIGH = re.compile(r"Neighbor list builds = (\d+)")
+
+
+def lmp_data(bed, path):
+    with open(path, "w") as f:
+        f.write("granula bed3d\n\n%d atoms\n1 atom types\n\n" % bed.n)
+        pad = 2 * max(bed.rad)
+        f.write("%.12g %.12g xlo xhi\n%.12g %.12g ylo yhi\n%.12g %.12g zlo zhi\n\nAtoms # sphere\n\n"
+                % (bed.lo[0] - pad, bed.hi[0] + pad, bed.lo[1] - pad, bed.hi[1] + pad, bed.lo[2] - pad, bed.hi[2] + pad))
+        for i, ((x, y, z), r) in enumerate(zip(bed.pos, bed.rad)):
+            f.write("%d 1 %.12g %.12g %.12g %.12g %.12g\n" % (i + 1, 2 * r, B.RHO, x, y, z))
+
+
+def lmp_bed_input(bed, data, dt, settle, steps, path):
+    r = bed.rad[0]
+    m = B.mass(r)
+    gn_pair = 2 * B.ZETA * math.sqrt(B.K / (m / 2))
+    gn_wall = 2 * B.ZETA * math.sqrt(B.K / m)
+    skin = 0.3 * r
+    wall = "fix %%s all wall/gran hooke %g 0 %.8g NULL %g 1 %%s" % (B.K, gn_wall, B.MU)
+    with open(path, "w") as f:
+        f.write("""units si
+atom_style sphere
+dimension 3
+boundary f f f
+atom_modify map array
+newton off
+comm_modify vel yes
+read_data %s
+pair_style gran/hooke %g 0 %.8g NULL %g 1
+pair_coeff * *
+neighbor %.8g bin
+neigh_modify delay 0 every 1 check yes
+timestep %.9g
+fix g all gravity %g vector 0 -1 0
+fix i all nve/sphere
+%s
+%s
+%s
+thermo %d
+run %d
+run %d
+""" % (data, B.K, gn_pair, B.MU, skin, dt, B.G, wall % ("wx", "xplane %.12g %.12g" % (bed.lo[0], bed.hi[0])),
+            wall % ("wz", "zplane %.12g %.12g" % (bed.lo[2], bed.hi[2])), wall % ("wy", "yplane %.12g NULL" % bed.lo[1]),
+            settle + steps, settle, steps))
+    return path
+
+
+def run_lmp(inp, ranks, cwd):
+    cmd = (MPIRUN + [str(ranks)] if ranks > 1 else []) + ["lmp", "-in", inp, "-log", "none"]
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=3600)
+    text = p.stdout + p.stderr
+    loops = LOOP.findall(text)
+    neigh = NEIGH.findall(text)
+    if p.returncode != 0 or not loops:
+        raise RuntimeError("lmp failed (rc %d): %s\n%s" % (p.returncode, " ".join(cmd), text[-3000:]))
+    t, procs, steps, atoms = loops[-1]
+    return {"seconds": float(t), "steps": int(steps), "atoms": int(atoms), "builds": int(neigh[-1]) if neigh else -1,
+            "rate": int(steps) * int(atoms) / float(t), "text": text}
+
+
+# ---- 2D tray ------------------------------------------------------------------------------
+
+TRAY_L, TRAY_H, TRAY_R, TRAY_RHO, TRAY_K, TRAY_DT = 0.5, 0.8, 0.004, 1200.0, 1.0e4, 2.0e-5
+
+
+def tray_positions(seed=1):
+    """2 400 disks on a lattice in [0.0005, 0.4995] x [0.0005, 0.36], jitter: granula's own
+    generator decides granula's; LAMMPS gets a lattice of the same rows (62 per row,
+    spacing 1.025 d, granula's default), jittered by 0.5 of the half gap."""
+    rng = random.Random(seed)
+    s = 1.025 * 2 * TRAY_R
+    per_row = int((0.4995 - 0.0005) / s)
+    pos = []
+    j = 0
+    while len(pos) < 2400:
+        for i in range(per_row):
+            if len(pos) == 2400:
+                break
+            g = 0.5 * (s - 2 * TRAY_R) / 2
+            pos.append((0.0005 + TRAY_R + i * s + rng.uniform(-g, g), 0.0005 + TRAY_R + j * s + rng.uniform(-g, g)))
+        j += 1
+    return pos
+
+
+import random  # noqa: E402
+
+
+def lmp_tray(tmp, ranks, steps):
+    pos = tray_positions()
+    data = os.path.join(tmp, "tray.data")
+    with open(data, "w") as f:
+        f.write("tray\n\n%d atoms\n1 atom types\n\n%g %g xlo xhi\n%g %g ylo yhi\n-0.005 0.005 zlo zhi\n\nAtoms # sphere\n\n"
+                % (len(pos), -0.05, TRAY_L + 0.05, -0.05, TRAY_H + 0.05))
+        for i, (x, y) in enumerate(pos):
+            f.write("%d 1 %g %g %.12g %.12g 0\n" % (i + 1, 2 * TRAY_R, TRAY_RHO, x, y))
+    m = TRAY_RHO * 4.0 / 3.0 * math.pi * TRAY_R ** 3
+    gn_pair = 2 * 0.3 * math.sqrt(TRAY_K / (m / 2))
+    gn_wall = 2 * 0.3 * math.sqrt(TRAY_K / m)
+    inp = os.path.join(tmp, "tray.in")
+    w = "fix %%s all wall/gran hooke %g 0 %.8g NULL 0.5 1 %%s wiggle x 0.01 0.111111" % (TRAY_K, gn_wall)
+    with open(inp, "w") as f:
+        f.write("""units si
+atom_style sphere
+dimension 2
+boundary f f p
+atom_modify map array
+newton off
+comm_modify vel yes
+read_data %s
+set type 1 mass %.10g
+pair_style gran/hooke %g 0 %.8g NULL 0.5 1
+pair_coeff * *
+neighbor %.8g bin
+neigh_modify delay 0 every 1 check yes
+timestep %g
+fix g all gravity 9.81 vector 0 -1 0
+fix i all nve/sphere disc
+fix e all enforce2d
+%s
+%s
+thermo %d
+run %d
+""" % (data, m, TRAY_K, gn_pair, 0.3 * TRAY_R, TRAY_DT, w % ("wx", "xplane 0 %g" % TRAY_L), w % ("wy", "yplane 0 %g" % TRAY_H),
+            steps, steps))
+    return run_lmp(inp, ranks, tmp)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=10_000, choices=sorted(k for k in B.SIZES if k > 8))
+    ap.add_argument("--settle", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--ranks", type=int, nargs="*", default=[1, 2])
+    ap.add_argument("--no-tray", action="store_true", help="skip the 2D tray")
+    ap.add_argument("--tray-time", type=float, default=1.0, help="simulated seconds of the tray (default 1)")
+    ap.add_argument("--tray-repeats", type=int, default=1, help="repeats of the tray (default 1: 50 000 steps each)")
+    ap.add_argument("--granula", default=None)
+    a = ap.parse_args()
+    if shutil.which("lmp") is None:
+        print("peer_lammps: lmp not found on PATH (Debian package 'lammps'); nothing to compare, stopping.")
+        return 0
+    exe = a.granula or B.default_granula()
+    tmp = tempfile.mkdtemp(prefix="peer-lammps-")
+    print("peer_lammps: %s; granula %s; lmp %s; %s" % (B.stamp(), exe, shutil.which("lmp"), B.machine()))
+
+    bed = B.mono_bed(a.n)
+    dt = B.dt_for(B.D / 2)
+    case = B.granula_case(bed, os.path.join(tmp, "bed.toml"), integrator="verlet", dt=dt)
+    data = os.path.join(tmp, "bed.data")
+    lmp_data(bed, data)
+    inp = lmp_bed_input(bed, data, dt, a.settle, a.steps, os.path.join(tmp, "bed.in"))
+    header = ["scene", "N", "ranks", "code", "grain_steps_per_s_per_core", "spread_min", "spread_max",
+              "nl_builds", "granula_over_lammps"]
+    rows = []
+    for ranks in a.ranks:
+        g, l = [], []
+        for _ in range(a.repeats):  # back to back
+            g.append(B.timed_rate(exe, case, a.n, a.settle, a.steps, ranks))
+            l.append(run_lmp(inp, ranks, tmp))
+        gr = [x["rate"] / ranks for x in g]
+        lr = [x["rate"] / ranks for x in l]
+        # ratio: median of the per-repeat ratios (each measured back to back)
+        ratio = B.median([x / y for x, y in zip(gr, lr)])
+        rows.append(["bed3d", a.n, ranks, "granula-verlet", B.median(gr), min(gr), max(gr),
+                     int(B.median([x["builds"] for x in g])), ratio])
+        rows.append(["bed3d", a.n, ranks, "lammps-gran/hooke", B.median(lr), min(lr), max(lr),
+                     int(B.median([x["builds"] for x in l])), ""])
+        print("  bed3d ranks = %d done" % ranks, file=sys.stderr)
+
+    if not a.no_tray:
+        steps = int(round(a.tray_time / TRAY_DT))
+        plain = os.path.join(B.HERE, "cases", "tray_plain.toml")
+        seed = os.path.join(B.ROOT, "cases", "seed_tray.toml")
+        for ranks in a.ranks:
+            res = {"granula-rk2 tray_plain": [], "granula-verlet tray_plain": [], "granula-rk2 seed_tray": [],
+                   "lammps tray": []}
+            vcase = os.path.join(tmp, "tray_plain_verlet.toml")
+            with open(plain) as f:
+                open(vcase, "w").write(f.read().replace('integrator = "rk2"', 'integrator = "verlet"'))
+            for _ in range(a.tray_repeats):
+                for name, c in (("granula-rk2 tray_plain", plain), ("granula-verlet tray_plain", vcase),
+                                ("granula-rk2 seed_tray", seed)):
+                    r = B.run_granula(exe, c, steps, ranks)  # 'done' line: the loop (plus the final frame)
+                    res[name].append({"rate": steps * r["grains"] / r["seconds"] / ranks, "builds": r["builds"]})
+                x = lmp_tray(tmp, ranks, steps)
+                res["lammps tray"].append({"rate": x["rate"] / ranks, "builds": x["builds"]})
+            lm = [x["rate"] for x in res["lammps tray"]]
+            for name, v in res.items():
+                rates = [x["rate"] for x in v]
+                ratio = "" if name.startswith("lammps") else B.median([p / q for p, q in zip(rates, lm)])
+                rows.append(["tray2d", 2400 if "plain" in name or "lammps" in name else 2500, ranks, name,
+                             B.median(rates), min(rates), max(rates), int(B.median([x["builds"] for x in v])), ratio])
+            print("  tray ranks = %d done" % ranks, file=sys.stderr)
+
+    B.print_table(header, rows)
+    print("granula_over_lammps: median over repeats of (granula / LAMMPS), each pair run back to back;"
+          " per core = total / ranks")
+    print("wrote", B.write_csv("peer_lammps.csv", header + ["date"], [r + [B.stamp()] for r in rows]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
