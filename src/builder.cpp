@@ -12,13 +12,6 @@ namespace granula::sim {
 
 namespace {
 
-template <int D>
-geometry::Motion<D> to_motion(const io::MotionCfg& m) {
-  if (m.type == "harmonic") return geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
-  if (m.type == "linear") return geometry::Motion<D>::linear(to_vec<D>(m.velocity));
-  return {};
-}
-
 std::string fmt(double v) {
   std::ostringstream o;
   o << v;
@@ -201,6 +194,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   o.disk_thickness = c.disk_thickness;
   o.contact = c.contact;
   auto sim = std::make_unique<Simulation<D>>(o, c.materials, std::move(domain));
+  add_clump_templates<D>(c, *sim);
   const auto walls = build_walls<D>(c);
   for (const auto& w : walls) sim->add_wall(w);
 
@@ -214,7 +208,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + ".spacing",
                        "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
                            fmt(2 * max_radius(blk.size) - blk.spacing) + " m");
-    blocks.push_back(generate_block(c.blocks[b], D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
+    // A clump block places the clumps' bounding spheres (builder_clumps.cpp).
+    blocks.push_back(generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
   }
   AlignedVector<Vec<D>> all;
   all.reserve(placed.size());
@@ -225,6 +220,10 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
     const io::BlockCfg& blk = c.blocks[b];
     const int mat = c.material_index(blk.material, blk.origin, "material");
     const auto& grains = blocks[b];
+    if (!blk.clump.empty()) {
+      place_clump_block<D>(c, b, grains, walls, *sim);
+      continue;
+    }
     const Real shell = c.materials[mat].shell;
     for (std::size_t k = 0; k < grains.size(); ++k) {
       const GrainSpec& g = grains[k];

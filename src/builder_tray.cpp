@@ -13,13 +13,6 @@ namespace granula::sim {
 namespace {
 
 template <int D>
-geometry::Motion<D> motion_of(const io::MotionCfg& m) {
-  if (m.type == "harmonic") return geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
-  if (m.type == "linear") return geometry::Motion<D>::linear(to_vec<D>(m.velocity));
-  return {};
-}
-
-template <int D>
 geometry::Wall<D> segment(const std::string& name, const Vec<D>& a, const Vec<D>& b) {
   geometry::Wall<D> w;
   w.kind = geometry::Wall<D>::Kind::Segment;
@@ -104,7 +97,7 @@ void tray_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out) {
   const int mat = c.material_index(t.material, t.origin_of, "material");
   for (W& w : ws) {
     w.material = mat;
-    w.motion = motion_of<D>(t.motion);
+    w.motion = to_motion<D>(t.motion);
     out.push_back(w);
   }
 }
@@ -200,7 +193,7 @@ void hopper_walls(const io::CaseConfig& c, std::size_t i, std::vector<geometry::
   const int mat = c.material_index(h.material, h.origin, "material");
   for (W& w : ws) {
     w.material = mat;
-    if (h.moves_with_tray) w.motion = motion_of<D>(c.trays.front().motion);
+    if (h.moves_with_tray) w.motion = to_motion<D>(c.trays.front().motion);
     out.push_back(w);
   }
 }

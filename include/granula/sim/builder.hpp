@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "granula/io/case_file.hpp"
+#include "granula/sim/generators.hpp"
 #include "granula/sim/simulation.hpp"
 
 namespace granula::sim {
@@ -32,11 +33,28 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim);
 template <int D>
 std::function<bool(const std::vector<double>&, double)> wall_blocker(const std::vector<geometry::Wall<D>>& walls);
 
+/// Rigid clumps (builder_clumps.cpp): the [[clump]] templates, added to sim in case order;
+/// the block whose sites are the clumps' bounding spheres (other blocks: unchanged); the
+/// clumps (random orientations) and single balls of a clump block at its sites.
+template <int D>
+void add_clump_templates(const io::CaseConfig& c, Simulation<D>& sim);
+io::BlockCfg clump_sites(const io::CaseConfig& c, const io::BlockCfg& b);
+template <int D>
+void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::vector<GrainSpec>& sites,
+                       const std::vector<geometry::Wall<D>>& walls, Simulation<D>& sim);
+
 template <int D>
 inline Vec<D> to_vec(const io::Vector& v) {
   Vec<D> out = Vec<D>::Zero();
   for (int d = 0; d < D && d < static_cast<int>(v.size()); ++d) out(d) = v[d];
   return out;
+}
+
+template <int D>
+inline geometry::Motion<D> to_motion(const io::MotionCfg& m) {
+  if (m.type == "harmonic") return geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
+  if (m.type == "linear") return geometry::Motion<D>::linear(to_vec<D>(m.velocity));
+  return {};
 }
 
 }  // namespace granula::sim
