@@ -3,3 +3,6 @@ add_executable(work_precision work_precision.cpp)
 target_link_libraries(work_precision PRIVATE granula_lib)
 add_executable(stability stability.cpp)
 target_link_libraries(stability PRIVATE granula_lib)
+# Output throughput through io::H5Writer (bench/output_bench.py runs it next to dd).
+add_executable(output_bench output_bench.cpp)
+target_link_libraries(output_bench PRIVATE granula_lib)

@@ -14,15 +14,20 @@ add_library(granula_lib STATIC
   case_file.cpp
   case_tray.cpp
   h5_writer.cpp
+  checkpoint.cpp
   simulation.cpp
   mpi_domain.cpp
   slab_domain.cpp
+  clumps.cpp
+  case_clumps.cpp
+  builder_clumps.cpp
   metis_domain.cpp
   generators.cpp
   feeder.cpp
   builder.cpp
   builder_tray.cpp
   runner.cpp
+  run_control.cpp
   render.cpp
 )
 add_library(granula::lib ALIAS granula_lib)

@@ -6,6 +6,7 @@
 #include <set>
 #include <sstream>
 
+#include "case_clumps.hpp"
 #include "case_tray.hpp"
 #include "granula/core/error.hpp"
 #include "toml_reader.hpp"
@@ -97,6 +98,9 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     c.gravity[1] = -9.81;
   }
   c.disk_thickness = sim.nonneg("disk_thickness", 0);
+  c.max_overlap = sim.positive("max_overlap", 0.5);
+  if (c.max_overlap > 2) sim.fail("max_overlap", "is a fraction of the radius and must be <= 2");
+  c.max_speed = sim.nonneg("max_speed", 0);
   if (D == 3 && sim.has("disk_thickness")) sim.fail("disk_thickness", "only applies to 2D cases");
   c.domain_min = sim.vec("domain_min", D);
   c.domain_max = sim.vec("domain_max", D);
@@ -200,6 +204,8 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     c.walls.push_back(w);
   }
 
+  detail::read_clumps(top, c);
+
   // [[particles]]
   auto blocks = top.tables("particles");
   for (std::size_t i = 0; i < blocks.size(); ++i) {
@@ -210,6 +216,17 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     b.material = read_material(r, c);
     read_size(r, b.size, c.file);
     b.velocity = r.vec("velocity", D);
+    b.clump = r.string("clump", "");
+    if (!b.clump.empty()) {
+      bool known = false;
+      for (const auto& cl : c.clumps) known = known || cl.name == b.clump;
+      if (!known) r.fail("clump", "no [[clump]] named '" + b.clump + "'");
+      if (b.generator == "list") r.fail("clump", "clumps are placed by the lattice and random generators");
+      b.clump_fraction = r.nonneg("clump_fraction", 1);
+      if (b.clump_fraction > 1) r.fail("clump_fraction", "is a fraction and must be <= 1");
+    } else if (r.has("clump_fraction")) {
+      r.fail("clump_fraction", "only applies with 'clump'");
+    }
     if (b.generator == "list") {
       b.positions = r.vec_list("positions", D);
       if (b.positions.empty()) r.missing("positions");
@@ -230,7 +247,8 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     } else {
       b.count = r.integer("count", 0, true);
       if (b.count <= 0) r.fail("count", "must be > 0");
-      if (b.size.distribution == "mono" && b.size.radius <= 0) r.missing("radius");
+      const bool balls = b.clump.empty() || b.clump_fraction < 1;
+      if (balls && b.size.distribution == "mono" && b.size.radius <= 0) r.missing("radius");
       const toml::table* reg = r.table("region");
       if (!reg) r.missing("region");
       Reader rr(*reg, r.key("region"), c.file);
@@ -256,6 +274,13 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     Reader r(*ot, "output", c.file);
     c.output.every = r.nonneg("every", 0.01);
     c.output.progress = r.boolean("progress", true);
+    r.finish();
+  }
+  // [checkpoint]
+  if (const toml::table* kt = top.table("checkpoint")) {
+    Reader r(*kt, "checkpoint", c.file);
+    c.checkpoint.every = r.nonneg("every", 0);
+    c.checkpoint.wall_every = r.nonneg("wall_every", 0);
     r.finish();
   }
   top.finish();

@@ -360,7 +360,7 @@ CheckpointState read_checkpoint_state(MPI_Comm comm, const std::string& path) {
   try {
     std::error_code ec;
     if (!fs::exists(path, ec)) throw H5Fail{"no such file"};
-    if (H5Fis_accessible(path.c_str(), H5P_DEFAULT) <= 0) throw H5Fail{"not an HDF5 file, or cut short" + h5_error()};
+    if (H5Fis_hdf5(path.c_str()) <= 0) throw H5Fail{"not an HDF5 file, or cut short" + h5_error()};
     Handle f(ok(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open"), H5Fclose);
     if (!attr_exists(f, "granula_checkpoint")) throw H5Fail{"not a granula checkpoint"};
     if (!attr_exists(f, "complete") || attr_read<int>(f, "complete") != 1)

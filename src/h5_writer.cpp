@@ -434,6 +434,17 @@ void H5Writer::write_frame(const Frame& f) {
     local_ok &= fd.components >= 1 && (f.n_local == 0 || fd.data != nullptr);
   }
   for (const auto& g : f.globals) sig += "g:" + g.first + ":" + std::to_string(g.second.size()) + ";";
+  for (const auto& sub : f.groups) {
+    sig += "G:" + sub.name + ";";
+    for (const auto& fi : sub.int_fields) {
+      sig += "Gi:" + fi.name + ";";
+      local_ok &= sub.n_local == 0 || fi.data != nullptr;
+    }
+    for (const auto& fd : sub.fields) {
+      sig += "Gd:" + fd.name + ":" + std::to_string(fd.components) + ";";
+      local_ok &= fd.components >= 1 && (sub.n_local == 0 || fd.data != nullptr);
+    }
+  }
   const unsigned long long h = std::hash<std::string>{}(sig);
   unsigned long long hmin = 0, hmax = 0;
   MPI_Allreduce(&h, &hmin, 1, MPI_UNSIGNED_LONG_LONG, MPI_MIN, comm_);
@@ -473,6 +484,23 @@ void H5Writer::write_frame(const Frame& f) {
   }
   for (const auto& g : f.globals)
     write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, h5_path_);
+  for (const auto& sub : f.groups) {
+    unsigned long long sn = sub.n_local, soff = 0, stot = 0;
+    MPI_Exscan(&sn, &soff, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+    if (rank_ == 0) soff = 0;
+    MPI_Allreduce(&sn, &stot, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+    const std::string sname = gname + "/" + sub.name;
+    Handle sg(check(H5Gcreate2(file_, sname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
+                    "create group '" + sname + "'"),
+              H5Gclose);
+    const std::uint64_t scount = stot;
+    write_attr(sg, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &scount, h5_path_);
+    for (const auto& fi : sub.int_fields)
+      write_rows(sg, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, sn, soff, stot, 1, dxpl, h5_path_);
+    for (const auto& fd : sub.fields)
+      write_rows(sg, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, sn, soff, stot,
+                 static_cast<hsize_t>(fd.components), dxpl, h5_path_);
+  }
 
   // Keep the file readable at frame boundaries (a crash loses at most the current frame).
   check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");

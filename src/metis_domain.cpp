@@ -222,7 +222,7 @@ void MetisDomain<D>::decompose(const AlignedVector<Vec<D>>& all) {
   if (!provisional_) edge = opt_.cell_edge;
   prev_owner_.clear();
   make_grid(lo, hi, edge);
-  std::vector<long long> counts(cell_total(n_), 0);
+  std::vector<long long> counts(cell_total<D>(n_), 0);
   for (const auto& x : all) ++counts[cell_index(cell_coords(x))];
   partition(counts);
 }
@@ -246,7 +246,7 @@ void MetisDomain<D>::repartition(const Store& s) {
   const std::array<int, D> old_n = n_;
   const Real old_h = h_;
   make_grid(lo, hi, edge);
-  prev_owner_.assign(owner_.empty() ? 0 : cell_total(n_), 0);
+  prev_owner_.assign(owner_.empty() ? 0 : cell_total<D>(n_), 0);
   for (std::size_t k = 0; k < prev_owner_.size(); ++k) {
     Vec<D> centre;
     std::size_t rest = k;
@@ -256,7 +256,7 @@ void MetisDomain<D>::repartition(const Store& s) {
     }
     prev_owner_[k] = owner_[index_in<D>(coords_in<D>(centre, old_lo, old_n, old_h), old_n)];
   }
-  std::vector<long long> counts(cell_total(n_), 0);
+  std::vector<long long> counts(cell_total<D>(n_), 0);
   for (std::size_t i = 0; i < s.n_owned; ++i) ++counts[cell_index(cell_coords(s.x[i]))];
   MPI_Allreduce(MPI_IN_PLACE, counts.data(), static_cast<int>(counts.size()), MPI_LONG_LONG, MPI_SUM, comm_);
   provisional_ = false;

@@ -133,7 +133,12 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     targets_.clear();
     ghost_ranks(s.x[i], width, targets_);
-    for (const int r : targets_) idx_of[r].push_back(static_cast<std::uint32_t>(i));
+    // A member of a rigid clump is owned where its body's centre of mass is, which may not
+    // be the owner of its own position: that rank needs it too, and this one does not.
+    const int own = owner_rank(s.x[i]);
+    if (own != rank_) targets_.push_back(own);
+    for (const int r : targets_)
+      if (r != rank_) idx_of[r].push_back(static_cast<std::uint32_t>(i));
   }
   std::vector<int> bytes_to;
   const std::vector<char> out = pack_records(s, idx_of, bytes_to);

@@ -18,6 +18,7 @@
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 #include "granula/sim/feeder.hpp"
+#include "granula/sim/run_control.hpp"
 
 namespace granula::sim {
 namespace {
@@ -39,8 +40,8 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
   }
   MPI_Bcast(&status, 1, MPI_INT, 0, comm);
   if (status)
-    throw InputError("", 0, "--out", "the output directory '" + o.out_dir +
-                                         "' already holds files; choose another --out or pass --overwrite");
+    throw InputError("--out: the output directory '" + o.out_dir +
+                     "' already holds files; choose another --out or pass --overwrite");
   int len = static_cast<int>(dir.size());
   MPI_Bcast(&len, 1, MPI_INT, 0, comm);
   dir.resize(len);
@@ -56,10 +57,22 @@ io::Frame make_frame(const Simulation<D>& sim) {
   f.step = sim.step_count();
   f.n_local = s.n_owned;
   f.int_fields.push_back({"id", s.id.data()});
+  f.int_storage.emplace_back(s.n_owned, sim.domain().rank());  // for `granula render --color-by rank`
+  f.int_fields.push_back({"rank", f.int_storage.back().data()});
   f.fields.push_back({"radius", 1, s.radius.data()});
   f.fields.push_back({"position", D, reinterpret_cast<const double*>(s.x.data())});
   f.fields.push_back({"velocity", D, reinterpret_cast<const double*>(s.v.data())});
   f.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(s.w.data())});
+  if (const auto* c = sim.clumps()) {  // rigid clumps: the body of each ball, and the bodies
+    f.int_fields.push_back({"clump", s.clump.data()});
+    const auto& b = c->bodies;
+    io::FrameGroup g{"bodies", b.size(), {{"id", b.id.data()}}, {}};
+    g.fields.push_back({"position", D, reinterpret_cast<const double*>(b.x.data())});
+    g.fields.push_back({"orientation", D == 2 ? 1 : 4, reinterpret_cast<const double*>(b.q.data())});
+    g.fields.push_back({"velocity", D, reinterpret_cast<const double*>(b.v.data())});
+    g.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(b.w.data())});
+    f.groups.push_back(std::move(g));
+  }
   std::vector<double> wall_offsets;
   for (const auto& w : sim.walls()) {
     const Vec<D> off = w.motion.offset(sim.time());
@@ -138,20 +151,44 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (size > 1 && c.decomposition == "metis") domain = std::make_unique<parallel::MetisDomain<D>>(comm);
   else if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
+  // --restart: the grains and the run state of the checkpoint (its case built the walls).
+  const bool restart = !o.restart.empty();
+  io::CheckpointState ck;
+  if (restart) {
+    ck = io::read_checkpoint_state(comm, o.restart);
+    restore_simulation<D>(*sim, ck, o.restart, comm);
+  }
   sim->initialize();
   std::vector<Feeder<D>> feeders;
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
     feeders.emplace_back(c.feeders[f], c.material_index(c.feeders[f].material, c.feeders[f].origin, "material"), c.seed,
                          static_cast<int>(f));
+  if (restart) {
+    if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
+    for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
+  }
+  BlowupGuard<D> guard(c, *sim);
+  StopSignals signals;
 
   RunSummary sum;
-  sum.out_dir = pick_out_dir(o, rank, comm);
-  io::H5Writer writer(comm, sum.out_dir, D, c.text);
+  // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
+  // checkpoint's step (later ones are deleted) and new frames follow.
+  const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");
+  if (restart) sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
+  else sum.out_dir = pick_out_dir(o, rank, comm);
+  std::unique_ptr<io::H5Writer> writer_own = append
+      ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
+      : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text);
+  io::H5Writer& writer = *writer_own;
   const std::size_t n_holes = sim->exit_rules().floor >= 0 ? sim->walls()[sim->exit_rules().floor].holes.size() : 0;
   CounterLog counters(sum.out_dir, n_holes, rank == 0);
+  for (int i = 0; append && n_holes && i < writer.frames(); ++i) {  // the kept frames' counters
+    const auto h = writer.frame_global(i, "hole_counts");
+    counters.add(writer.frame_time(i), std::vector<long long>(h.begin(), h.end()));
+  }
   const double t_end = o.until >= 0 ? o.until : c.duration;
-  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt));
-  const long long n_run = o.steps >= 0 ? std::min(o.steps, n_total) : n_total;
+  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt)) - sim->step_count();
+  const long long n_run = std::max(0LL, o.steps >= 0 ? std::min(o.steps, n_total) : n_total);
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
@@ -161,7 +198,12 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << " dt=" << c.dt << " s, " << n_run << " steps to t=" << n_run * c.dt << " s, contact "
         << sim->kernel().describe() << ", " << sim->domain().describe() << "\n"
         << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
-        << "), a frame every " << frame_stride << " steps\n";
+        << "), a frame every " << frame_stride << " steps\n"
+        << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
+        << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
+        << (c.checkpoint.every > 0 ? std::to_string(c.checkpoint.every) + " s" : "")
+        << (c.checkpoint.wall_every > 0 ? " " + std::to_string(c.checkpoint.wall_every) + " s wall-clock" : "")
+        << " to " << sum.out_dir << "/checkpoint.h5\n";
   }
   auto frame = [&]() {
     check_finite(*sim);
@@ -171,7 +213,36 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));
     writer.write_frame(f);
   };
-  frame();
+  if (!append) frame();
+  const long long step0 = sim->step_count();
+  // Checkpoints: every c.checkpoint.every s of simulated time (fixed steps: a step stride),
+  // every wall_every s of wall-clock time (rank 0's clock, agreed in the step's reduction),
+  // at the end when either is set, and after a stop signal.
+  const double ck_every = c.checkpoint.every;
+  const long long ck_stride = ck_every > 0 ? std::max(1LL, static_cast<long long>(std::llround(ck_every / c.dt))) : 0;
+  double ck_next_t = ck_every > 0 ? (std::floor(sim->time() / ck_every) + 1) * ck_every : 0;
+  auto ck_wall = std::chrono::steady_clock::now();
+  long long ck_last_step = -1;
+  auto checkpoint = [&]() {
+    ck_last_step = sim->step_count();
+    io::write_checkpoint<D>(comm, sum.out_dir, checkpoint_state<D>(c, *sim, feeders), sim->store());
+    sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
+    ++sum.checkpoints;
+    ck_wall = std::chrono::steady_clock::now();
+  };
+  // A blow-up (collective): the diagnosis, a last frame for inspection, exit code 1.
+  auto blow_up = [&](const std::string& extra) {
+    std::string msg = guard.diagnose(*sim) + extra;
+    try {
+      io::Frame f = make_frame(*sim);
+      writer.write_frame(f);
+      writer.flush();
+      msg += "; the last frame (" + std::to_string(writer.frames() - 1) + ") is in " + writer.path();
+    } catch (const std::exception& e) {
+      msg += std::string("; the last frame could not be written: ") + e.what();
+    }
+    throw RunError(msg);
+  };
   const bool tty = isatty(STDERR_FILENO);
   const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
   const auto* mpi_dom = dynamic_cast<const parallel::MpiDomain<D>*>(&sim->domain());
@@ -183,6 +254,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   // exactly: no step crosses the next frame time (Simulation::set_stop_time).
   const bool adaptive = sim->adaptive();
   long long next_frame = 1;
+  while (restart && every > 0 && static_cast<double>(next_frame) * every <= sim->time()) ++next_frame;
   auto frame_time = [&](long long j) { return every > 0 ? std::min(t_end, static_cast<double>(j) * every) : t_end; };
   auto more = [&](long long k) {
     if (!adaptive) return k < n_run;
@@ -190,8 +262,31 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   };
   for (long long k = 0; more(k); ++k) {
     if (adaptive) sim->set_stop_time(frame_time(next_frame));
-    sim->step();
+    try {
+      sim->step();
+    } catch (const RunError& e) {
+      // Thrown on every rank (the exit rules agree first): a grain through the floor or out
+      // of the box is most often a blow-up; say so when the guard sees one.
+      if (guard.check(*sim, comm, 0) & kBlowup) blow_up(std::string(" (then: ") + e.what() + ")");
+      throw;
+    }
     for (auto& f : feeders) f.after_step(*sim);
+    int request = StopSignals::raised() ? kStopRequested : 0;
+    if (rank == 0 && c.checkpoint.wall_every > 0 &&
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - ck_wall).count() >= c.checkpoint.wall_every)
+      request |= kWallCheckpoint;
+    request = guard.check(*sim, comm, request);  // one reduction per step
+    if (request & kBlowup) blow_up("");
+    if (request & kStopRequested) {
+      checkpoint();
+      sum.interrupted = true;
+      if (rank == 0 && !o.quiet)
+        log << (tty ? "\n" : "") << "stopped by a signal at step " << sim->step_count() << " (t = " << sim->time()
+            << " s); continue with: granula run --restart " << sum.checkpoint << "\n";
+      break;
+    }
+    const bool ck_due = (request & kWallCheckpoint) || (ck_stride > 0 && !adaptive && sim->step_count() % ck_stride == 0) ||
+                        (ck_every > 0 && adaptive && sim->time() >= ck_next_t);
     bool at_frame = frame_stride > 0 && sim->step_count() % frame_stride == 0, last = k + 1 == n_run;
     if (adaptive) {
       at_frame = sim->time() >= frame_time(next_frame);
@@ -206,6 +301,10 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                   << " shell thicknesses: the rigid cores meet (raise the stiffness or lower the load)\n";
         warned = true;
       }
+    }
+    if (ck_due) {
+      checkpoint();
+      if (ck_every > 0) ck_next_t = (std::floor(sim->time() / ck_every) + 1) * ck_every;
     }
     if (show) {
       const auto now = std::chrono::steady_clock::now();
@@ -223,12 +322,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   }
   if (show && tty) std::cerr << "\n";
   sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  sum.steps = adaptive ? sim->step_count() : n_run;
+  sum.steps = sim->step_count() - step0;
   sum.sim_time = sim->time();
   sum.max_overlap_over_shell = sim->max_overlap_over_shell();
   sum.particles = sim->global_count();
   sum.hole_counts = sim->hole_counts();
   sum.inserted = sim->inserted();
+  if (!sum.interrupted && c.checkpoint.enabled() && ck_last_step != sim->step_count()) checkpoint();
   counters.write(writer);
   writer.close();
   std::string domain_line;  // several ranks: the loop's halo share, balance and ghost counters

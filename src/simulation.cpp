@@ -52,21 +52,49 @@ void Simulation<D>::add_particles(const NewGrainList& grains) {
 }
 
 template <int D>
+int Simulation<D>::add_clump_template(clumps::Template<D> t) {
+  if (t.material < 0 || t.material >= static_cast<int>(materials_.size()))
+    throw InputError("clump '" + t.name + "' names a material that does not exist");
+  if (!clumps_) clumps_ = std::make_unique<clumps::System<D>>();
+  if (initialized_) body_.bodies = clumps_.get();
+  return clumps_->add_template(std::move(t));
+}
+
+template <int D>
+Id Simulation<D>::add_clump(int tmpl, const Vec<D>& x, const clumps::Ori<D>& q, const Vec<D>& v, const Ang<D>& w) {
+  if (!clumps_ || tmpl < 0 || tmpl >= static_cast<int>(clumps_->templates.size()))
+    throw InputError("unknown clump template " + std::to_string(tmpl));
+  const auto& t = clumps_->templates[tmpl];
+  const Id id = next_id_;
+  next_id_ += static_cast<Id>(t.size());
+  if (domain_->owns(x)) {  // the body and all its members live where the centre of mass is
+    store_.truncate_to_owned();
+    clumps_->add(store_, id, tmpl, x, q, v, w);
+    store_.n_owned = store_.size();
+  }
+  if (initialized_) {
+    for (Real r : t.radius) r_max_ = std::max(r_max_, r);  // the template is on every rank
+    rebuild();
+  }
+  return id;
+}
+
+template <int D>
 Id Simulation<D>::insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w) {
   if (!(radius > 0)) throw InputError("a particle radius must be > 0");
   if (!(mass > 0)) throw InputError("a particle mass must be > 0");
   if (material < 0 || material >= static_cast<int>(materials_.size())) throw InputError("unknown material index");
   const Id id = next_id_++;
+  // A newcomer may be larger than any grain so far: the ghost width and skin follow. Every
+  // rank inserts the same grains, so this needs no reduction (a max_all here, on the owner
+  // only, mismatched the collectives of the ranks: feeders hung at several ranks).
+  if (initialized_) r_max_ = std::max(r_max_, radius);
   if (!domain_->owns(x)) return id;
   // Keep owned particles first: insertion only happens between steps, when ghosts can go.
   store_.truncate_to_owned();
   const Real J = inertia_factor(D) * mass * radius * radius;
   store_.push_back(id, material, radius, 1 / mass, 1 / J, x, v, w);
   store_.n_owned = store_.size();
-  if (initialized_) {
-    // A newcomer may be larger than any grain so far: the ghost width and skin follow.
-    r_max_ = std::max(r_max_, domain_->max_all(radius));
-  }
   return id;
 }
 
@@ -82,6 +110,7 @@ void Simulation<D>::initialize() {
     shell_of_material_.push_back(m.shell);
   }
   body_.rotation = kernel_->rotation();
+  body_.bodies = clumps_.get();
   // Global radius bounds (all ranks agree).
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
@@ -184,12 +213,16 @@ void Simulation<D>::rebuild_walls(Real dp) {
 template <int D>
 void Simulation<D>::rebuild() {
   store_.truncate_to_owned();
+  if (clumps_) clumps_->pin_members(store_);  // members migrate to their body's owner
   domain_->balance(store_);
   domain_->migrate(store_);  // also drops ghosts
+  if (clumps_) clumps_->migrate(*domain_);
   if (opt_.reorder && store_.n_owned > 1) {
     store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
   }
-  domain_->build_ghosts(store_, 2 * r_max_ + skin_);
+  if (clumps_) clumps_->attach(store_);  // member map; members back at their places
+  // A member may sit max_bound() away from its owner's subdomain: widen the ghosts by that.
+  domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
   store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
   kernel_->prepare_pairs(contact::ForceInput<D>{&store_, &list_, &walls_, &pairs_, t_});
@@ -298,9 +331,11 @@ template <int D>
 Real Simulation<D>::kinetic_energy() const {
   Real e = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    if (clumps_ && store_.clump[i] >= 0) continue;  // counted with its body
     e += 0.5 * store_.v[i].squaredNorm() / store_.inv_mass[i];
     e += 0.5 * store_.w[i].squaredNorm() / store_.inv_inertia[i];
   }
+  if (clumps_) e += clumps_->kinetic_energy();
   return e;
 }
 
@@ -500,22 +535,28 @@ void Simulation<D>::process_exits() {
     m << ") m/s, step " << step_ << ", t = " << t_ << " s";
     return m.str();
   };
+  // The hole a point below the floor (rel from the floor's origin) passed through, -1: none.
+  auto hole_of = [&](const Vec<D>& rel, Real tol) {
+    const Real su = rel.dot(eu), sv = D == 3 ? rel.dot(ev) : 0;
+    int hole = -1;
+    for (std::size_t h = 0; h < fl->holes.size() && hole < 0; ++h) {
+      const auto& hl = fl->holes[h];
+      const Vec<D> hc = hl.center - fl->p;
+      const Real hu = hc.dot(eu), hv = D == 3 ? hc.dot(ev) : 0;
+      bool in;
+      if (hl.shape == geometry::Hole<D>::Shape::Circle) in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
+      else in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
+      if (in) hole = static_cast<int>(h);
+    }
+    return hole;
+  };
   for (std::size_t i = 0; i < n && error.empty(); ++i) {
     const Vec<D>& x = store_.x[i];
-    if (fl && !(store_.flags[i] & particles::Store<D>::kCounted)) {
+    // (members of clumps: their body is counted below, once)
+    if (fl && !(store_.flags[i] & particles::Store<D>::kCounted) && store_.clump[i] < 0) {
       const Vec<D> rel = x - o;
       if (rel.dot(nrm) < 0) {  // the centre passed below the floor's plane
-        const Real su = rel.dot(eu), sv = D == 3 ? rel.dot(ev) : 0, tol = store_.radius[i];
-        int hole = -1;
-        for (std::size_t h = 0; h < fl->holes.size() && hole < 0; ++h) {
-          const auto& hl = fl->holes[h];
-          const Vec<D> hc = hl.center - fl->p;
-          const Real hu = hc.dot(eu), hv = D == 3 ? hc.dot(ev) : 0;
-          bool in;
-          if (hl.shape == geometry::Hole<D>::Shape::Circle) in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
-          else in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
-          if (in) hole = static_cast<int>(h);
-        }
+        const int hole = hole_of(rel, store_.radius[i]);
         if (hole < 0) {
           error = describe(i) + ": passed through the floor '" + fl->name + "' outside its holes (the step is too large or the grains too soft)";
           break;
@@ -536,6 +577,40 @@ void Simulation<D>::process_exits() {
       for (int d = 0; d < D; ++d) out = out || x(d) < exits_.lo(d) || x(d) > exits_.hi(d);
       if (out) error = describe(i) + ": left the domain other than through a hole";
     }
+  }
+  if (clumps_ && fl && error.empty()) {
+    // A clump is counted once, when its centre of mass passes below the floor (in a hole
+    // widened by its bounding radius), and removed with all its members.
+    auto& B = clumps_->bodies;
+    std::vector<char> keep_body(B.size(), 1);
+    bool gone = false;
+    for (std::size_t b = 0; b < B.size(); ++b) {
+      if (B.flags[b] & particles::Store<D>::kCounted) continue;
+      const Vec<D> rel = B.x[b] - o;
+      if (rel.dot(nrm) >= 0) continue;
+      const int hole = hole_of(rel, clumps_->templates[B.tmpl[b]].extent);
+      if (hole < 0) {
+        std::ostringstream m;
+        m << "clump " << B.id[b] << " (centre of mass at (";
+        for (int d = 0; d < D; ++d) m << (d ? ", " : "") << B.x[b](d);
+        m << ") m, step " << step_ << ", t = " << t_ << " s): passed through the floor '" << fl->name
+          << "' outside its holes (the step is too large or the grains too soft)";
+        error = m.str();
+        break;
+      }
+      ++hole_counts_local_[hole];
+      B.flags[b] |= particles::Store<D>::kCounted;
+      for (std::uint32_t k = B.ms[b]; k < B.ms[b + 1]; ++k) {
+        const std::uint32_t i = B.mi[k];
+        store_.flags[i] |= particles::Store<D>::kCounted;
+        if (exits_.keep_counted) continue;
+        if (keep.empty()) keep.assign(n, 1);
+        keep[i] = 0;
+        ++removed;
+      }
+      if (!exits_.keep_counted) keep_body[b] = 0, gone = true;
+    }
+    if (gone) clumps_->remove(keep_body);
   }
   const long long flags = domain_->sum_all(removed + (error.empty() ? 0 : (1LL << 40)));
   if (flags >= (1LL << 40)) throw RunError(domain_->first_message(error));

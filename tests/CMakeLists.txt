@@ -45,3 +45,12 @@ set_tests_properties(paraview_view PROPERTIES SKIP_RETURN_CODE 77 LABELS paravie
                      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
 granula_test(test_stability)
 granula_test(test_adaptive)
+granula_test(test_clumps)
+# Checkpoint / restart: bit identity across rank counts (sub-communicators of 2 and 3 ranks),
+# and end to end (signals, kills, cut-short files, the blow-up guard, output safety).
+granula_mpi_test(test_checkpoint 2 3)
+granula_test(test_restart_cli)
+add_dependencies(test_restart_cli granula)
+target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
+granula_mpi_test(test_clumps_mpi 2 3 4)

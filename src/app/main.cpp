@@ -2,12 +2,16 @@
 // 1 failure during a run (or, for `check`, an unstable step).
 #include <mpi.h>
 
+#include <hdf5.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <iostream>
 #include <tuple>
 
 #include "granula/core/error.hpp"
 #include "granula/io/case_file.hpp"
+#include "granula/io/checkpoint.hpp"
 #include "granula/render/render.hpp"
 #include "granula/sim/runner.hpp"
 
@@ -22,6 +26,12 @@ int rank0() {
 granula::io::CaseConfig load(const std::string& path) {
   if (path.empty()) return granula::io::parse_case_string(granula::io::default_case_text(), "<built-in seed_tray>");
   return granula::io::parse_case_file(path);
+}
+
+/// The case stored in a checkpoint (parsed again: the same walls, materials and rules).
+granula::io::CaseConfig load_checkpoint_case(const std::string& path) {
+  const auto st = granula::io::read_checkpoint_state(MPI_COMM_WORLD, path);
+  return granula::io::parse_case_string(st.case_text, st.case_file);
 }
 
 }  // namespace
@@ -42,6 +52,10 @@ int main(int argc, char** argv) {
     run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")->check(CLI::NonNegativeNumber);
     run->add_option("--steps", ro.steps, "stop after N steps")->check(CLI::NonNegativeNumber);
     run->add_flag("--overwrite", ro.overwrite, "write into an existing output directory");
+    run->add_option("--restart", ro.restart,
+                    "continue from a checkpoint (DIR/checkpoint.h5; its case and directory are used, frames after it "
+                    "are replaced); with --until T: run to T")
+        ->excludes(out_opt);
     run->add_flag("--quiet", ro.quiet, "print nothing but errors");
     bool no_progress = false;
     run->add_flag("--no-progress", no_progress, "no progress line");
@@ -79,7 +93,9 @@ int main(int argc, char** argv) {
       if (*run) {
         ro.out_given = out_opt->count() > 0;
         ro.progress = !no_progress;
-        const auto cfg = load(run_case);
+        if (!ro.restart.empty() && !run_case.empty())
+          throw granula::InputError("", 0, "--restart", "takes the case from the checkpoint: give no case file");
+        const auto cfg = ro.restart.empty() ? load(run_case) : load_checkpoint_case(ro.restart);
         granula::sim::run_case(cfg, ro, MPI_COMM_WORLD, std::cout);
       } else if (*check) {
         auto cfg = load(check_path);
@@ -102,6 +118,13 @@ int main(int argc, char** argv) {
       std::cerr << "granula: failed: " << e.what() << "\n";
       code = 1;
     }
+  }
+  // A file whose close failed (a full disk) is still open inside HDF5, whose clean-up at
+  // MPI_Finalize would then crash: leave without it (every rank got the same error).
+  if (code != 0 && H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_FILE) > 0) {
+    std::cout.flush();
+    std::cerr.flush();
+    _exit(code);
   }
   MPI_Finalize();
   return code;

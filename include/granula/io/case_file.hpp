@@ -72,6 +72,21 @@ struct BlockCfg {
   std::vector<Vector> positions, velocities, angular_velocities;  ///< list
   Vector radii;          ///< list: one per position (or size.radius for all)
   Vector velocity;       ///< initial velocity for all (default zero)
+  std::string clump;     ///< lattice / random: place clumps of this [[clump]] template
+  double clump_fraction = 1;  ///< share of the sites that get a clump (the rest: single balls)
+  Origin origin;
+};
+
+/// A rigid clump template ([[clump]], particles/clumps.hpp): members as offsets and radii
+/// (from 'members', or the shortcuts 'dipole' and 'chain'), in the clump's own frame.
+struct ClumpCfg {
+  std::string name;
+  std::string material;
+  std::vector<Vector> offsets;
+  Vector radii;
+  double mass = 0;         ///< explicit mass, kg (0: from the volume and the density)
+  Vector inertia;          ///< explicit principal moments, kg m^2 (2D: one, 3D: three)
+  double tolerance = 1e-4; ///< relative tolerance of the volume integral (overlapping members)
   Origin origin;
 };
 
@@ -140,6 +155,12 @@ struct OutputCfg {
   bool progress = true;
 };
 
+struct CheckpointCfg {
+  double every = 0;       ///< s of simulated time between checkpoints (0: none on schedule)
+  double wall_every = 0;  ///< s of wall-clock time between checkpoints (0: none)
+  bool enabled() const { return every > 0 || wall_every > 0; }
+};
+
 struct CaseConfig {
   std::string file;  ///< path (or "<built-in>")
   std::string text;  ///< the TOML text as read
@@ -159,11 +180,15 @@ struct CaseConfig {
   std::vector<particles::Material> materials;
   std::vector<Origin> material_origin;
   std::vector<WallCfg> walls;
+  std::vector<ClumpCfg> clumps;
   std::vector<BlockCfg> blocks;
   std::vector<TrayCfg> trays;  ///< at most one
   std::vector<HopperCfg> hoppers;
   std::vector<FeederCfg> feeders;
   OutputCfg output;
+  CheckpointCfg checkpoint;
+  double max_overlap = 0.5;  ///< blow-up guard: overlap / smaller radius that stops the run
+  double max_speed = 0;      ///< blow-up guard: m/s (0: derived from the case)
 
   int material_index(const std::string& name, const Origin& where, const std::string& key) const;
 };

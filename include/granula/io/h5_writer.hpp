@@ -27,15 +27,28 @@ struct IntFieldRef {
   const std::int64_t* data = nullptr;
 };
 
+/// Per-item datasets of another kind of item in a frame, with its own count, written as the
+/// sub-group /frames/NNNNNN/<name> (e.g. "bodies": the rigid clumps).
+struct FrameGroup {
+  std::string name;
+  std::size_t n_local = 0;
+  std::vector<IntFieldRef> int_fields;
+  std::vector<FieldRef> fields;
+};
+
 struct Frame {
   double time = 0;
   long long step = 0;
   std::size_t n_local = 0;                 ///< particles of this rank
   std::vector<IntFieldRef> int_fields;     ///< must include "id" first
+  /// Storage for integer fields made only for this frame (e.g. the owning rank); a moved
+  /// Frame keeps the buffers, so int_fields may point into them.
+  std::vector<std::vector<std::int64_t>> int_storage;
   std::vector<FieldRef> fields;            ///< "radius", "position", "velocity", "angular_velocity", ...
   /// Small arrays identical on every rank (written by rank 0 data, collectively):
   /// wall offsets, hole counters, energies...
   std::vector<std::pair<std::string, std::vector<double>>> globals;
+  std::vector<FrameGroup> groups;          ///< sub-groups (none in most runs)
 };
 
 class H5Writer {

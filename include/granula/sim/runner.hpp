@@ -19,6 +19,7 @@ struct RunOptions {
   long long steps = -1;     ///< <0: no limit
   bool progress = true;
   bool quiet = false;
+  std::string restart;      ///< continue from this checkpoint (its directory receives the output)
 };
 
 struct RunSummary {
@@ -30,6 +31,9 @@ struct RunSummary {
   std::vector<long long> hole_counts;  ///< per hole of the tray floor
   long long inserted = 0;              ///< grains ever inserted (initial + feeders)
   std::string out_dir;
+  bool interrupted = false;   ///< stopped by SIGTERM / SIGINT (after writing a checkpoint)
+  std::string checkpoint;     ///< the last checkpoint written ("" if none)
+  long long checkpoints = 0;  ///< checkpoints written
 };
 
 /// Runs the case; throws InputError / RunError. Collective over comm.

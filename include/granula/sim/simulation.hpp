@@ -13,6 +13,7 @@
 #include "granula/integrate/stability.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/parallel/domain.hpp"
+#include "granula/particles/clumps.hpp"
 #include "granula/particles/material.hpp"
 #include "granula/particles/store.hpp"
 
@@ -66,6 +67,14 @@ class Simulation final : private integrate::Rhs<D> {
   };
   using NewGrainList = std::vector<NewGrain, Eigen::aligned_allocator<NewGrain>>;
   void add_particles(const NewGrainList& grains);
+  /// Rigid clumps (particles/clumps.hpp): a template (same on every rank), then bodies; a
+  /// body takes the ids id .. id + members - 1 (id is returned) and lives on the rank that
+  /// owns its centre of mass x. Orientation: clumps::Ori (2D angle, 3D unit quaternion).
+  int add_clump_template(clumps::Template<D> t);
+  Id add_clump(int tmpl, const Vec<D>& x, const clumps::Ori<D>& q, const Vec<D>& v = Vec<D>::Zero(),
+               const Ang<D>& w = Ang<D>::Zero());
+  /// The clump system (null: no clump template in this run).
+  const clumps::System<D>* clumps() const { return clumps_.get(); }
   /// Finish set-up: contact kernel, pair table, neighbour lists, first forces.
   void initialize();
   void set_exit_rules(const ExitRules<D>& r);
@@ -182,6 +191,7 @@ class Simulation final : private integrate::Rhs<D> {
   ExitRules<D> exits_;
   std::vector<long long> hole_counts_local_;
   long long removed_local_ = 0;
+  std::unique_ptr<clumps::System<D>> clumps_;
 };
 
 }  // namespace granula::sim

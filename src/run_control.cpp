@@ -1,0 +1,282 @@
+// granula::sim — stop signals, the blow-up guard, and Simulation <-> checkpoint.
+#include "granula/sim/run_control.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <csignal>
+#include <cstdlib>
+#include <iomanip>
+#include <limits>
+#include <numeric>
+#include <sstream>
+
+#include "granula/core/error.hpp"
+#include "granula/integrate/stability.hpp"
+#include "granula/sim/builder.hpp"
+#include "granula/sim/generators.hpp"
+
+namespace granula::sim {
+namespace {
+
+volatile std::sig_atomic_t g_signal = 0;
+
+extern "C" void on_stop_signal(int sig) { g_signal = sig; }
+
+struct sigaction g_old_term, g_old_int;
+
+template <int D>
+std::string vec_str(const Vec<D>& v) {
+  std::ostringstream o;
+  o << std::setprecision(6) << "(";
+  for (int d = 0; d < D; ++d) o << (d ? ", " : "") << v(d);
+  return o.str() + ")";
+}
+
+}  // namespace
+
+StopSignals::StopSignals() {
+  g_signal = 0;
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  sigaction(SIGTERM, &sa, &g_old_term);
+  sigaction(SIGINT, &sa, &g_old_int);
+}
+
+StopSignals::~StopSignals() {
+  sigaction(SIGTERM, &g_old_term, nullptr);
+  sigaction(SIGINT, &g_old_int, nullptr);
+}
+
+bool StopSignals::raised() { return g_signal != 0; }
+int StopSignals::which() { return g_signal; }
+
+// ---- the blow-up guard -------------------------------------------------------------------
+
+template <int D>
+BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
+  max_overlap_ = c.max_overlap;
+  const auto scheme = integrate::parse_scheme(c.integrator);
+  const auto mode = sim.stiffest_mode();  // collective
+  critical_ = integrate::critical_step(scheme == integrate::Scheme::RK2Adaptive ? integrate::Scheme::RK2 : scheme, mode);
+  scheme_ = integrate::scheme_name(scheme);
+  if (const char* e = std::getenv("GRANULA_TEST_INJECT_NAN")) inject_nan_at_ = std::atoll(e);
+
+  const auto& s = sim.store();
+  const auto& dom = sim.domain();
+  Real vwall = 0;
+  for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
+  Real g = 0;
+  for (double x : c.gravity) g += x * x;
+  g = std::sqrt(g);
+  // The domain's extent: the exit box, else the grains and the feeder regions.
+  Vec<D> lo = Vec<D>::Constant(std::numeric_limits<Real>::max()), hi = -lo;
+  Real v0 = 0, shell_r = 0, rmax = 0;
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    lo = lo.cwiseMin(s.x[i]);
+    hi = hi.cwiseMax(s.x[i]);
+    v0 = std::max(v0, s.v[i].norm());
+    rmax = std::max(rmax, s.radius[i]);
+    shell_r = std::max(shell_r, s.radius[i] * sim.materials()[s.material[i]].shell);
+  }
+  for (const auto& f : c.feeders) {
+    for (int d = 0; d < D && d < static_cast<int>(f.region_min.size()); ++d) {
+      lo(d) = std::min<Real>(lo(d), f.region_min[d]);
+      hi(d) = std::max<Real>(hi(d), f.region_max[d]);
+    }
+    Real vf = 0;
+    for (double x : f.velocity) vf += x * x;
+    v0 = std::max<Real>(v0, std::sqrt(vf));
+    shell_r = std::max<Real>(shell_r, 0.02 * max_radius(f.size));
+  }
+  // Per axis: the exit box where it is finite (a tray's box is open upwards), else the
+  // extent of the grains and feeder regions.
+  Real H = 0;
+  const auto& ex = sim.exit_rules();
+  for (int d = 0; d < D; ++d) {
+    const Real box = ex.box ? ex.hi(d) - ex.lo(d) : std::numeric_limits<Real>::infinity();
+    const Real grains = dom.max_all(hi(d)) + dom.max_all(-lo(d));
+    const Real e = box < 1e30 ? box : grains;  // (an open side is +-inf or +-max)
+    if (std::isfinite(e)) H = std::max(H, e);
+  }
+  v0 = dom.max_all(v0);
+  shell_r = dom.max_all(shell_r);
+  const Real v_shell = shell_r * mode.omega;
+  const Real v_char = std::max({vwall, std::sqrt(2 * g * std::max<Real>(H, 0)), v0, v_shell});
+  vmax_ = c.max_speed > 0 ? c.max_speed : 10 * v_char;
+  if (!(vmax_ > 0) || !std::isfinite(vmax_)) vmax_ = std::numeric_limits<Real>::infinity();
+}
+
+template <int D>
+int BlowupGuard<D>::check(Simulation<D>& sim, MPI_Comm comm, int local_flags) {
+  auto& s = sim.store();
+  if (inject_nan_at_ >= 0 && sim.step_count() == inject_nan_at_) {  // test hook
+    for (std::size_t i = 0; i < s.n_owned; ++i)
+      if (s.id[i] == 0) s.v[i](0) = std::numeric_limits<Real>::quiet_NaN();
+  }
+  why_ = 0;
+  bad_ = -1;
+  const Real v2max = vmax_ * vmax_;
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    if (!s.x[i].allFinite() || !s.v[i].allFinite() || !s.w[i].allFinite()) {
+      why_ = 1;
+      bad_ = static_cast<long long>(i);
+      break;
+    }
+    if (s.v[i].squaredNorm() > v2max) {
+      why_ = 2;
+      bad_ = static_cast<long long>(i);
+      break;
+    }
+  }
+  const Real ov = sim.local_overlap_ratio();
+  if (!why_ && (ov > max_overlap_ || std::isnan(ov))) why_ = 3;
+  int in = local_flags | (why_ ? kBlowup : 0), out = 0;
+  MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_BOR, comm);
+  return out;
+}
+
+template <int D>
+std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
+  const auto& s = sim.store();
+  const Real t = sim.time();
+  std::string local;
+  long long i = bad_;
+  std::string what;
+  if (why_ == 3) {
+    // The deepest overlap of this rank's owned grains (pairs by a sweep along x, walls).
+    std::vector<std::size_t> order(s.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return s.x[a](0) < s.x[b](0); });
+    Real rmax = 0;
+    for (std::size_t k = 0; k < s.size(); ++k) rmax = std::max(rmax, s.radius[k]);
+    Real best = -1;
+    for (std::size_t a = 0; a < order.size(); ++a)
+      for (std::size_t b = a + 1; b < order.size() && s.x[order[b]](0) - s.x[order[a]](0) < 2 * rmax; ++b) {
+        const std::size_t p = order[a], q = order[b];
+        if (p >= s.n_owned && q >= s.n_owned) continue;
+        const Real rmin = std::min(s.radius[p], s.radius[q]);
+        const Real ratio = (s.radius[p] + s.radius[q] - (s.x[p] - s.x[q]).norm()) / rmin;
+        if (ratio > best) {
+          best = ratio;
+          i = static_cast<long long>(p < s.n_owned ? p : q);
+        }
+      }
+    for (std::size_t k = 0; k < s.n_owned; ++k)
+      for (const auto& w : sim.walls()) {
+        const Real ratio = (s.radius[k] - w.gap(s.x[k], t)) / s.radius[k];
+        if (ratio > best) {
+          best = ratio;
+          i = static_cast<long long>(k);
+        }
+      }
+    std::ostringstream o;
+    o << "an overlap of " << sim.local_overlap_ratio() << " x the radius in the last force evaluation (max_overlap = "
+      << max_overlap_ << ")";
+    what = o.str();
+  } else if (why_ == 2) {
+    std::ostringstream o;
+    o << "a speed of " << s.v[i].norm() << " m/s (max_speed = " << vmax_ << " m/s)";
+    what = o.str();
+  } else if (why_ == 1) {
+    what = "a non-finite position or velocity";
+  }
+  if (why_) {
+    std::ostringstream o;
+    o << std::setprecision(6);
+    if (i >= 0 && static_cast<std::size_t>(i) < s.n_owned) {
+      const std::size_t g = static_cast<std::size_t>(i);
+      o << "grain " << s.id[g] << " at " << vec_str<D>(s.x[g]) << " m, velocity " << vec_str<D>(s.v[g]) << " m/s, radius "
+        << s.radius[g] << " m: " << what << "; its contacts:";
+      int shown = 0;
+      for (std::size_t j = 0; j < s.size() && shown < 8; ++j) {
+        if (j == g) continue;
+        const Real delta = s.radius[g] + s.radius[j] - (s.x[g] - s.x[j]).norm();
+        if (!(delta > 0)) continue;
+        o << " grain " << s.id[j] << " (overlap " << delta / std::min(s.radius[g], s.radius[j]) << " r)";
+        ++shown;
+      }
+      for (const auto& w : sim.walls()) {
+        const Real delta = s.radius[g] - w.gap(s.x[g], t);
+        if (!(delta > 0)) continue;
+        o << " wall '" << w.name << "' (overlap " << delta / s.radius[g] << " r)";
+        ++shown;
+      }
+      if (shown == 0) o << " none";
+    } else {
+      o << what;
+    }
+    local = o.str();
+  }
+  const std::string first = sim.domain().first_message(local);
+  std::ostringstream m;
+  m << std::setprecision(6) << "the integration blew up at step " << sim.step_count() << " (t = " << t << " s, dt = "
+    << (sim.adaptive() ? sim.last_dt() : sim.dt()) << " s): " << first << ". ";
+  if (critical_ > 0)
+    m << "The stable step for " << scheme_ << " is " << critical_ << " s (`granula check` on the case)";
+  else
+    m << "Run `granula check` on the case for a stable step";
+  return m.str();
+}
+
+// ---- checkpoints -----------------------------------------------------------------------------
+
+template <int D>
+io::CheckpointState checkpoint_state(const io::CaseConfig& c, const Simulation<D>& sim,
+                                     const std::vector<Feeder<D>>& feeders) {
+  const auto rs = sim.run_state();  // collective
+  io::CheckpointState st;
+  st.dimension = D;
+  st.case_file = c.file;
+  st.case_text = c.text;
+  st.t = rs.t;
+  st.dt = rs.dt;
+  st.last_dt = rs.last_dt;
+  st.max_overlap_shell = rs.max_overlap_shell;
+  st.skin = rs.skin;
+  st.r_max = rs.r_max;
+  st.step = rs.step;
+  st.rejected = rs.rejected;
+  st.removed = rs.removed;
+  st.next_id = rs.next_id;
+  st.hole_counts = rs.hole_counts;
+  for (const auto& f : feeders) st.feeders.push_back(f.state());
+  return st;
+}
+
+template <int D>
+void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const std::string& path, MPI_Comm comm) {
+  if (st.dimension != D) throw InputError("checkpoint '" + path + "': dimension mismatch");
+  particles::Store<D> all;
+  io::read_checkpoint_grains<D>(comm, path, all);
+  if (static_cast<long long>(all.size()) != st.grains)
+    throw InputError("checkpoint '" + path + "' is damaged: it lists " + std::to_string(st.grains) + " grains and holds " +
+                     std::to_string(all.size()));
+  sim.domain().decompose(all.x);
+  std::vector<char> keep(all.size());
+  for (std::size_t i = 0; i < all.size(); ++i) keep[i] = sim.domain().owns(all.x[i]) ? 1 : 0;
+  all.compact_owned(keep);
+  typename Simulation<D>::RunState rs;
+  rs.t = st.t;
+  rs.dt = st.dt;
+  rs.last_dt = st.last_dt;
+  rs.max_overlap_shell = st.max_overlap_shell;
+  rs.skin = st.skin;
+  rs.r_max = st.r_max;
+  rs.step = st.step;
+  rs.rejected = st.rejected;
+  rs.removed = st.removed;
+  rs.next_id = st.next_id;
+  rs.hole_counts = st.hole_counts;
+  sim.restore(rs, std::move(all));
+}
+
+template class BlowupGuard<2>;
+template class BlowupGuard<3>;
+template io::CheckpointState checkpoint_state<2>(const io::CaseConfig&, const Simulation<2>&, const std::vector<Feeder<2>>&);
+template io::CheckpointState checkpoint_state<3>(const io::CaseConfig&, const Simulation<3>&, const std::vector<Feeder<3>>&);
+template void restore_simulation<2>(Simulation<2>&, const io::CheckpointState&, const std::string&, MPI_Comm);
+template void restore_simulation<3>(Simulation<3>&, const io::CheckpointState&, const std::string&, MPI_Comm);
+
+}  // namespace granula::sim

@@ -1,0 +1,128 @@
+// Checkpoint / restart: a run stopped half way and continued from its checkpoint, on another
+// rank count, ends bit-identical to the uninterrupted run: every grain field (by id), time,
+// step, ids, hole counters, removed counts, feeder states; the same frames (id-sorted
+// positions and velocities) and the same counters.csv. A small 2D tray whose bed drains
+// through two holes, with a feeder. Runs under mpiexec at 2 and 3 ranks; sub-communicators
+// give the rank counts before and after (1->P, P->1, 2->3, 3->2, P->P).
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "checkpoint_compare.hpp"
+#include "granula/io/case_file.hpp"
+#include "granula/sim/runner.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+int world_rank() {
+  int r = 0;
+  MPI_Comm_rank(MPI_COMM_WORLD, &r);
+  return r;
+}
+int world_size() {
+  int s = 1;
+  MPI_Comm_size(MPI_COMM_WORLD, &s);
+  return s;
+}
+
+std::string shared_tmp_dir(const std::string& tag) {
+  std::string d;
+  if (world_rank() == 0) {
+    d = (fs::temp_directory_path() / ("granula_ckpt_" + tag + "_" + std::to_string(::getpid()))).string();
+    fs::remove_all(d);
+    fs::create_directories(d);
+  }
+  int n = static_cast<int>(d.size());
+  MPI_Bcast(&n, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  d.resize(n);
+  MPI_Bcast(d.data(), n, MPI_CHAR, 0, MPI_COMM_WORLD);
+  return d;
+}
+
+/// Runs on the first `ranks` ranks of the world (the others wait).
+void run_on(int ranks, const granula::io::CaseConfig& c, granula::sim::RunOptions o) {
+  MPI_Comm sub;
+  MPI_Comm_split(MPI_COMM_WORLD, world_rank() < ranks ? 0 : MPI_UNDEFINED, world_rank(), &sub);
+  if (sub != MPI_COMM_NULL) {
+    o.quiet = true;
+    o.progress = false;
+    granula::sim::run_case(c, o, sub, std::cout);
+    MPI_Comm_free(&sub);
+  }
+  MPI_Barrier(MPI_COMM_WORLD);
+}
+
+granula::sim::RunOptions out_to(const std::string& dir, double until) {
+  granula::sim::RunOptions o;
+  o.out_dir = dir;
+  o.out_given = true;
+  o.until = until;
+  return o;
+}
+
+void check_restarts(const std::string& text, const std::string& tag) {
+  const int P = world_size();
+  const auto c = granula::io::parse_case_string(text, "<" + tag + ">");
+  const std::string base = shared_tmp_dir(tag);
+  const double T = c.duration, T1 = 0.02;  // T1: a frame time and a checkpoint time
+  run_on(P, c, out_to(base + "/ref", T));
+  std::vector<std::pair<int, int>> pairs = {{1, P}, {P, 1}, {P, P}};
+  if (P == 3) pairs.insert(pairs.end(), {{2, 3}, {3, 2}});
+  for (const auto& [a, b] : pairs) {
+    SCOPED_TRACE(std::to_string(a) + " -> " + std::to_string(b) + " ranks");
+    const std::string dir = base + "/r" + std::to_string(a) + "_" + std::to_string(b);
+    run_on(a, c, out_to(dir, T1));
+    auto o = out_to("", T);
+    o.out_given = false;
+    o.restart = dir + "/checkpoint.h5";
+    run_on(b, c, o);
+    if (world_rank() == 0) {
+      EXPECT_EQ(granula_test::compare_checkpoints(dir + "/checkpoint.h5", base + "/ref/checkpoint.h5"), "");
+      EXPECT_EQ(granula_test::compare_frames(dir + "/granula.h5", base + "/ref/granula.h5"), "");
+      EXPECT_EQ(granula_test::slurp_file(dir + "/counters.csv"), granula_test::slurp_file(base + "/ref/counters.csv"));
+      EXPECT_TRUE(fs::exists(dir + "/checkpoint.prev.h5"));
+    }
+  }
+  if (world_rank() == 0 && !::testing::Test::HasFailure()) fs::remove_all(base);
+}
+
+TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsRk2) {
+  // checkpoints every 0.01 s and at the end
+  check_restarts(granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n"), "rk2");
+}
+
+TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsVerlet) {
+  // velocity Verlet starts each step from the stored forces
+  std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
+  text.replace(text.find("\"rk2\""), 5, "\"verlet\"");
+  check_restarts(text, "verlet");
+}
+
+TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsAdaptive) {
+  std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
+  text.replace(text.find("\"rk2\""), 5, "\"rk2_adaptive\"\ntolerance = 0.01");  // (coarse: a short test)
+  check_restarts(text, "adaptive");
+}
+
+TEST(Checkpoint, HoleCountersAndRemovalsAreExercised) {
+  // The scene must really drain and feed, or the identity above says little.
+  const auto c = granula::io::parse_case_string(granula_test::small_tray_case(), "<drain>");
+  const std::string base = shared_tmp_dir("drain");
+  granula::sim::RunOptions o = out_to(base + "/out", c.duration);
+  o.quiet = true;
+  o.progress = false;
+  const auto sum = granula::sim::run_case(c, o, MPI_COMM_WORLD, std::cout);
+  long long counted = 0;
+  for (long long h : sum.hole_counts) counted += h;
+  EXPECT_GT(counted, 0);
+  EXPECT_GT(sum.inserted, 60);
+  if (world_rank() == 0) fs::remove_all(base);
+}
+
+}  // namespace

@@ -1,0 +1,264 @@
+// Checkpoints, restarts, the blow-up guard and output safety, end to end: the real executable
+// (GRANULA_EXE) in child processes, at 1 rank and (through MPIEXEC) at 2 ranks.
+//  - SIGTERM ends a run after the current step with a checkpoint and exit code 0; the restart
+//    ends where the uninterrupted run ends, bit for bit.
+//  - SIGKILL in the middle of a checkpoint write (test hook GRANULA_TEST_KILL_IN_CHECKPOINT)
+//    leaves the previous checkpoint intact; the restart from it is bit-identical.
+//  - A checkpoint cut short is refused (exit 2) with a message naming checkpoint.prev.h5,
+//    from which the restart works.
+//  - An injected NaN (GRANULA_TEST_INJECT_NAN) and a too-large step stop the run at once
+//    with exit code 1, naming the grain, the step and the stable step.
+//  - Unwritable output paths and a full disk (/dev/full) are clear errors.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <string>
+#include <thread>
+
+#include "checkpoint_compare.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kExe = GRANULA_EXE;
+const std::string kMpiexec = GRANULA_MPIEXEC;
+
+struct Result {
+  int code = -1;
+  std::string out;
+};
+
+std::string quote(const std::string& s) { return "'" + s + "'"; }
+bool contains(const std::string& s, const std::string& p) { return s.find(p) != std::string::npos; }
+
+const char* kEnv =
+    "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_btl=self,vader "
+    "OMPI_MCA_rmaps_base_oversubscribe=1 ";
+
+/// `granula ARGS` (ranks > 1: under mpiexec) in cwd with extra environment; stdout+stderr.
+Result granula(const std::string& args, const fs::path& cwd, int ranks = 1, const std::string& env = "",
+               const std::string& prefix = "") {
+  std::string launcher = quote(kExe);
+  if (ranks > 1) launcher = quote(kMpiexec) + " -n " + std::to_string(ranks) + " --oversubscribe " + launcher;
+  const std::string cmd = "cd " + quote(cwd.string()) + " && " + prefix + std::string(kEnv) + env + " " + launcher +
+                          " " + args + " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : (WIFSIGNALED(st) ? 128 + WTERMSIG(st) : -1);
+  return r;
+}
+
+class Restart : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    tmp_ = fs::temp_directory_path() / ("granula_restart_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(tmp_);
+  }
+  fs::path write_case(const std::string& name, const std::string& text) {
+    const fs::path p = tmp_ / name;
+    std::ofstream(p) << text;
+    return p;
+  }
+  fs::path tmp_;
+};
+
+std::string with_checkpoints(const std::string& every) {
+  return granula_test::small_tray_case("\n[checkpoint]\nevery = " + every + "\n");
+}
+
+TEST_F(Restart, KillDuringACheckpointWriteRestartsFromThePreviousOne) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.005"));
+  Result ref = granula("run " + quote(c.string()) + " --out ref --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  // Killed (SIGKILL, by itself) inside the third checkpoint write, after the grains.
+  Result k = granula("run " + quote(c.string()) + " --out run --quiet", tmp_, 1, "GRANULA_TEST_KILL_IN_CHECKPOINT=3");
+  ASSERT_EQ(k.code, 128 + SIGKILL) << k.out;
+  EXPECT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.h5.tmp"));
+  EXPECT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.prev.h5"));
+  Result r = granula("run --restart run/checkpoint.h5 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(granula_test::compare_checkpoints((tmp_ / "run/checkpoint.h5").string(), (tmp_ / "ref/checkpoint.h5").string()), "");
+  EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+  EXPECT_EQ(granula_test::slurp_file(tmp_ / "run/counters.csv"), granula_test::slurp_file(tmp_ / "ref/counters.csv"));
+}
+
+TEST_F(Restart, KillAtARandomMomentLeavesARestartableCheckpoint) {
+  // Checkpoints at every 10th step; killed from outside at some moment of the run.
+  std::string text = with_checkpoints("0.0002");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 0.2");
+  const fs::path c = write_case("tray.toml", text);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+    ::chdir(tmp_.c_str());
+    std::freopen("/dev/null", "w", stdout);
+    execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", "run", "--quiet", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  for (int i = 0; i < 200 && !fs::exists(tmp_ / "run" / "checkpoint.prev.h5"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::this_thread::sleep_for(std::chrono::milliseconds(137));
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st)) << "the run ended before the kill";
+  Result r = granula("run --restart run/checkpoint.h5 --until 0.01 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  const fs::path c = write_case("tray.toml", text);
+  const fs::path log = tmp_ / "run.log";
+  const pid_t pid = fork();
+  if (pid == 0) {
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+    ::chdir(tmp_.c_str());
+    std::freopen(log.c_str(), "w", stdout);
+    execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", "run", "--no-progress", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  // Wait for a few frames, then ask it to stop.
+  for (int i = 0; i < 400 && !fs::exists(tmp_ / "run" / "granula.xdmf"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  kill(pid, SIGTERM);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFEXITED(st)) << "killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  EXPECT_EQ(WEXITSTATUS(st), 0);
+  const std::string out = granula_test::slurp_file(log);
+  EXPECT_TRUE(contains(out, "stopped by a signal at step")) << out;
+  ASSERT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.h5")) << out;
+  // Continue to t = 0.1 (2 ranks), and compare with a straight run to 0.1.
+  const std::smatch m = [&] {
+    std::smatch mm;
+    static const std::regex re("at step ([0-9]+) \\(t = ([0-9.e+-]+) s\\)");
+    std::regex_search(out, mm, re);
+    return mm;
+  }();
+  ASSERT_FALSE(m.empty()) << out;
+  const double t_stop = std::stod(m[2].str());
+  const double t_end = t_stop + 0.02;
+  std::ostringstream until;
+  until << std::setprecision(17) << 0.005 * std::ceil(t_end / 0.005);
+  Result r = granula("run --restart run/checkpoint.h5 --until " + until.str() + " --quiet", tmp_, 2);
+  ASSERT_EQ(r.code, 0) << r.out;
+  // The reference writes a checkpoint at its end too (any [checkpoint] every does).
+  const fs::path c2 = write_case("tray_ck.toml", text + "\n[checkpoint]\nevery = 100.0\n");
+  Result ref = granula("run " + quote(c2.string()) + " --out ref --until " + until.str() + " --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  (void)r;
+  EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+}
+
+TEST_F(Restart, ACheckpointCutShortNamesThePreviousOne) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  Result ref = granula("run " + quote(c.string()) + " --out run --until 0.02 --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  const fs::path ck = tmp_ / "run" / "checkpoint.h5";
+  ASSERT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.prev.h5"));
+  fs::resize_file(ck, fs::file_size(ck) / 2);
+  Result r = granula("run --restart run/checkpoint.h5 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "damaged or incomplete")) << r.out;
+  EXPECT_TRUE(contains(r.out, "checkpoint.prev.h5")) << r.out;
+  r = granula("run --restart run/checkpoint.prev.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, AnInjectedNaNStopsTheRunAtThatStep) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    const std::string out = "nan" + std::to_string(ranks);
+    Result r = granula("run " + quote(c.string()) + " --out " + out + " --quiet", tmp_, ranks, "GRANULA_TEST_INJECT_NAN=37");
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_TRUE(contains(r.out, "blew up at step 37 ")) << r.out;
+    EXPECT_TRUE(contains(r.out, "grain 0 at")) << r.out;
+    EXPECT_TRUE(contains(r.out, "non-finite")) << r.out;
+    EXPECT_TRUE(contains(r.out, "granula check")) << r.out;
+    EXPECT_TRUE(contains(r.out, "the last frame")) << r.out;
+  }
+}
+
+TEST_F(Restart, ATooLargeStepStopsTheRunWithTheStableStep) {
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("dt = 2.0e-5"), 11, "dt = 3.0e-3");
+  const fs::path c = write_case("tray.toml", text);
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    Result r = granula("run " + quote(c.string()) + " --out big" + std::to_string(ranks) + " --quiet", tmp_, ranks);
+    EXPECT_EQ(r.code, 1) << r.out;
+    EXPECT_TRUE(contains(r.out, "blew up at step")) << r.out;
+    EXPECT_TRUE(contains(r.out, "The stable step for rk2 is")) << r.out;
+  }
+}
+
+TEST_F(Restart, OutputDirectoriesAreNeverSilentlyReused) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
+  Result r = granula("run " + quote(c.string()) + " --steps 5 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = granula("run " + quote(c.string()) + " --steps 5 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(tmp_ / "granula-out" / "granula.h5"));
+  EXPECT_TRUE(fs::exists(tmp_ / "granula-out-2" / "granula.h5"));
+  r = granula("run " + quote(c.string()) + " --steps 5 --quiet --out granula-out", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "already holds files")) << r.out;
+}
+
+TEST_F(Restart, AnUnwritableOutputPathIsAClearError) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
+  std::ofstream(tmp_ / "a_file") << "x";
+  Result r = granula("run " + quote(c.string()) + " --steps 5 --quiet --out a_file/sub", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "cannot create output directory 'a_file/sub'")) << r.out;
+  r = granula("run " + quote(c.string()) + " --steps 5 --quiet --out /proc/granula-out", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "/proc/granula-out")) << r.out;
+}
+
+TEST_F(Restart, AFullDiskIsAClearError) {
+  // A full disk, simulated with /dev/full (every write fails with ENOSPC): granula.h5, and in
+  // a second run the checkpoint's temporary file, are links to it.
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  fs::create_directories(tmp_ / "full");
+  fs::create_symlink("/dev/full", tmp_ / "full" / "granula.h5");
+  Result r = granula("run " + quote(c.string()) + " --out full --overwrite --quiet", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula: run failed: HDF5 output 'full/granula.h5'")) << r.out;
+  fs::create_directories(tmp_ / "full2");
+  fs::create_symlink("/dev/full", tmp_ / "full2" / "checkpoint.h5.tmp");
+  r = granula("run " + quote(c.string()) + " --out full2 --overwrite --quiet", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula: run failed: checkpoint 'full2/checkpoint.h5.tmp'")) << r.out;
+}
+
+}  // namespace
