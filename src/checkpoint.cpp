@@ -241,10 +241,72 @@ std::string prev_hint(const std::string& path) {
   return "";
 }
 
+
+/// A table group: one [rows, comps] dataset per field (field_00, ...; each with its type tag),
+/// this rank's n rows after those of the lower ranks (collective).
+template <class ForEach>
+void write_table(hid_t file, const char* group, std::size_t n_local, MPI_Comm comm, hid_t dxpl, ForEach&& for_each) {
+  int rank = 0;
+  MPI_Comm_rank(comm, &rank);
+  unsigned long long n = n_local, offset = 0, total = 0;
+  MPI_Exscan(&n, &offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
+  if (rank == 0) offset = 0;
+  MPI_Allreduce(&n, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
+  Handle gg(ok(H5Gcreate2(file, group, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), std::string("create ") + group),
+            H5Gclose);
+  int k = 0;
+  for_each([&](auto& vec) {
+    using T = typename std::decay_t<decltype(vec)>::value_type;
+    using E = Elem<T>;
+    static_assert(sizeof(T) == sizeof(typename E::S) * E::n, "checkpoint: a padded field");
+    const std::string name = field_name(k++);
+    rows_dataset(gg, name, native<typename E::S>(), vec.data(), n, offset, total, E::n, dxpl);
+    Handle d(ok(H5Dopen2(gg, name.c_str(), H5P_DEFAULT), name), H5Dclose);
+    attr_string(d, "type", type_tag<typename E::S>());
+  });
+  const long long nfields = k;
+  attr_write(gg, "fields", H5T_NATIVE_LLONG, &nfields);
+}
+
+/// Reads every row of a table group written by write_table into the fields (resized);
+/// returns the row count. The field list must match (count, types, components).
+template <class ForEach>
+std::size_t read_table(hid_t file, const std::string& group, ForEach&& for_each) {
+  Handle gg(ok(H5Gopen2(file, group.c_str(), H5P_DEFAULT), "group " + group), H5Gclose);
+  const long long nfields = attr_read<std::int64_t>(gg, "fields");
+  int k = 0;
+  long long rows = -1;
+  for_each([&](auto&) { ++k; });
+  if (nfields != k)
+    throw H5Fail{group + " stores " + std::to_string(nfields) + " fields per row, this build has " + std::to_string(k) +
+                 " (written by another granula version)"};
+  k = 0;
+  for_each([&](auto& vec) {
+    using T = typename std::decay_t<decltype(vec)>::value_type;
+    using E = Elem<T>;
+    const std::string name = group + "/" + field_name(k++);
+    Handle d(ok(H5Dopen2(file, name.c_str(), H5P_DEFAULT), "dataset " + name), H5Dclose);
+    if (attr_read_string(d, "type") != type_tag<typename E::S>())
+      throw H5Fail{name + " has type " + attr_read_string(d, "type") + ", this build " + type_tag<typename E::S>()};
+    Handle sp(ok(H5Dget_space(d), name), H5Sclose);
+    hsize_t dims[2] = {0, 0};
+    if (H5Sget_simple_extent_ndims(sp) != 2) throw H5Fail{name + " is not a table"};
+    ok(H5Sget_simple_extent_dims(sp, dims, nullptr), name);
+    if (dims[1] != static_cast<hsize_t>(E::n))
+      throw H5Fail{name + " has " + std::to_string(dims[1]) + " components, this build " + std::to_string(E::n)};
+    if (rows < 0) rows = static_cast<long long>(dims[0]);
+    if (static_cast<long long>(dims[0]) != rows) throw H5Fail{name + ": row count differs"};
+    vec.resize(dims[0]);
+    if (dims[0] > 0) ok(H5Dread(d, native<typename E::S>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, vec.data()), "read " + name);
+  });
+  return rows < 0 ? 0 : static_cast<std::size_t>(rows);
+}
+
 }  // namespace
 
 template <int D>
-void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s) {
+void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s,
+                      clumps::Bodies<D>* bodies) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
@@ -254,9 +316,7 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
   const std::string prev = (fs::path(dir) / kCheckpointPrevName).string();
   const bool kill_now = kill_hook_countdown() == 0;
 
-  unsigned long long n = s.n_owned, offset = 0, total = 0;
-  MPI_Exscan(&n, &offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
-  if (rank == 0) offset = 0;
+  unsigned long long n = s.n_owned, total = 0;
   MPI_Allreduce(&n, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm);
   st.ranks = size;
   st.version = GRANULA_VERSION;
@@ -303,19 +363,8 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
     if (nh) attr_write(sg, "hole_counts", H5T_NATIVE_LLONG, st.hole_counts.data(), static_cast<hsize_t>(nh));
     if (nf) attr_write(sg, "feeder_state", H5T_NATIVE_LLONG, st.feeders.data(), static_cast<hsize_t>(4 * nf));
 
-    Handle gg(ok(H5Gcreate2(file, "/grains", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), "create /grains"), H5Gclose);
-    int k = 0;
-    s.for_each_migrating_field([&](auto& vec) {
-      using T = typename std::decay_t<decltype(vec)>::value_type;
-      using E = Elem<T>;
-      static_assert(sizeof(T) == sizeof(typename E::S) * E::n, "checkpoint: a padded Store field");
-      const std::string name = field_name(k++);
-      rows_dataset(gg, name, native<typename E::S>(), vec.data(), n, offset, total, E::n, dxpl);
-      Handle d(ok(H5Dopen2(gg, name.c_str(), H5P_DEFAULT), name), H5Dclose);
-      attr_string(d, "type", type_tag<typename E::S>());
-    });
-    const long long nfields = k;
-    attr_write(gg, "fields", H5T_NATIVE_LLONG, &nfields);
+    write_table(file, "/grains", s.n_owned, comm, dxpl, [&](auto&& fn) { s.for_each_migrating_field(fn); });
+    if (bodies) write_table(file, "/bodies", bodies->size(), comm, dxpl, [&](auto&& fn) { bodies->for_each_field(fn); });
     ok(H5Fflush(file, H5F_SCOPE_GLOBAL), "H5Fflush");
     if (kill_now && rank == 0) std::raise(SIGKILL);  // test hook: a crash in mid-write
     const int complete = 1;
@@ -410,35 +459,7 @@ void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::S
   all = particles::Store<D>{};
   try {
     Handle f(ok(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open"), H5Fclose);
-    Handle gg(ok(H5Gopen2(f, "/grains", H5P_DEFAULT), "group /grains"), H5Gclose);
-    const long long nfields = attr_read<std::int64_t>(gg, "fields");
-    int k = 0;
-    long long rows = -1;
-    all.for_each_migrating_field([&](auto&) { ++k; });
-    if (nfields != k)
-      throw H5Fail{"it stores " + std::to_string(nfields) + " fields per grain, this build has " + std::to_string(k) +
-                   " (written by another granula version)"};
-    k = 0;
-    all.for_each_migrating_field([&](auto& vec) {
-      using T = typename std::decay_t<decltype(vec)>::value_type;
-      using E = Elem<T>;
-      const std::string name = field_name(k++);
-      Handle d(ok(H5Dopen2(gg, name.c_str(), H5P_DEFAULT), "dataset /grains/" + name), H5Dclose);
-      if (attr_read_string(d, "type") != type_tag<typename E::S>())
-        throw H5Fail{"/grains/" + name + " has type " + attr_read_string(d, "type") + ", this build " +
-                     type_tag<typename E::S>()};
-      Handle sp(ok(H5Dget_space(d), name), H5Sclose);
-      hsize_t dims[2] = {0, 0};
-      if (H5Sget_simple_extent_ndims(sp) != 2) throw H5Fail{"/grains/" + name + " is not a table"};
-      ok(H5Sget_simple_extent_dims(sp, dims, nullptr), name);
-      if (dims[1] != static_cast<hsize_t>(E::n))
-        throw H5Fail{"/grains/" + name + " has " + std::to_string(dims[1]) + " components, this build " +
-                     std::to_string(E::n)};
-      if (rows < 0) rows = static_cast<long long>(dims[0]);
-      if (static_cast<long long>(dims[0]) != rows) throw H5Fail{"/grains/" + name + ": row count differs"};
-      vec.resize(dims[0]);
-      if (dims[0] > 0) ok(H5Dread(d, native<typename E::S>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, vec.data()), "read " + name);
-    });
+    read_table(f, "/grains", [&](auto&& fn) { all.for_each_migrating_field(fn); });
     all.n_owned = all.size();
   } catch (const H5Fail& e) {
     err = "checkpoint '" + path + "' is damaged or does not fit this build: " + e.what + prev_hint(path);
@@ -447,8 +468,30 @@ void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::S
   if (!err.empty()) throw InputError(err);
 }
 
-template void write_checkpoint<2>(MPI_Comm, const std::string&, CheckpointState, particles::Store<2>&);
-template void write_checkpoint<3>(MPI_Comm, const std::string&, CheckpointState, particles::Store<3>&);
+
+template <int D>
+void read_checkpoint_bodies(MPI_Comm comm, const std::string& path, clumps::Bodies<D>& all) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  std::string err;
+  all = clumps::Bodies<D>{};
+  try {
+    Handle f(ok(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open"), H5Fclose);
+    if (ok(H5Lexists(f, "/bodies", H5P_DEFAULT), "/bodies") <= 0)
+      throw H5Fail{"it holds no clump bodies and the case has clumps (written by another case?)"};
+    read_table(f, "/bodies", [&](auto&& fn) { all.for_each_field(fn); });
+  } catch (const H5Fail& e) {
+    err = "checkpoint '" + path + "' is damaged or does not fit this build: " + e.what + prev_hint(path);
+  }
+  err = first_error(comm, err);
+  if (!err.empty()) throw InputError(err);
+}
+
+template void write_checkpoint<2>(MPI_Comm, const std::string&, CheckpointState, particles::Store<2>&,
+                                  clumps::Bodies<2>*);
+template void write_checkpoint<3>(MPI_Comm, const std::string&, CheckpointState, particles::Store<3>&,
+                                  clumps::Bodies<3>*);
+template void read_checkpoint_bodies<2>(MPI_Comm, const std::string&, clumps::Bodies<2>&);
+template void read_checkpoint_bodies<3>(MPI_Comm, const std::string&, clumps::Bodies<3>&);
 template void read_checkpoint_grains<2>(MPI_Comm, const std::string&, particles::Store<2>&);
 template void read_checkpoint_grains<3>(MPI_Comm, const std::string&, particles::Store<3>&);
 

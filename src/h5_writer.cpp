@@ -351,7 +351,9 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
       read("time", H5T_NATIVE_DOUBLE, &time);
       read("step", H5T_NATIVE_INT64, &step);
       read("count", H5T_NATIVE_UINT64, &count);
-      if (step > keep_through_step) break;
+      int off_grid = 0;
+      if (H5Aexists(g, "off_grid") > 0) read("off_grid", H5T_NATIVE_INT, &off_grid);
+      if (step > keep_through_step || (step == keep_through_step && off_grid)) break;
       FrameInfo fi{time, count, {}, {}};
       std::string layout = "i:id;d:radius:1;d:position:" + std::to_string(dim_) + ";d:velocity:" +
                            std::to_string(dim_) + ";d:angular_velocity:" + std::to_string(dim_ == 2 ? 1 : 3) + ";";
@@ -469,6 +471,10 @@ void H5Writer::write_frame(const Frame& f) {
   write_attr(group, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, &step, h5_path_);
   write_attr(group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &count, h5_path_);
   write_string_attr(group, "layout", sig, h5_path_);  // the field list, for a restart's reopen
+  if (f.off_grid) {
+    const int one = 1;
+    write_attr(group, "off_grid", H5T_STD_I32LE, H5T_NATIVE_INT, &one, h5_path_);
+  }
 
   Handle dxpl = collective_dxpl(h5_path_);
   FrameInfo info{f.time, total, {}, {}};

@@ -9,6 +9,7 @@
 #include <limits>
 #include <numeric>
 #include <sstream>
+#include <unordered_map>
 
 #include "granula/core/error.hpp"
 #include "granula/integrate/stability.hpp"
@@ -253,10 +254,36 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
   if (static_cast<long long>(all.size()) != st.grains)
     throw InputError("checkpoint '" + path + "' is damaged: it lists " + std::to_string(st.grains) + " grains and holds " +
                      std::to_string(all.size()));
-  sim.domain().decompose(all.x);
+  // Clumps: a body belongs to the rank owning its centre of mass, its members go with it.
+  clumps::Bodies<D> bodies;
+  const bool has_clumps = sim.clumps() != nullptr;
+  if (has_clumps) io::read_checkpoint_bodies<D>(comm, path, bodies);
+  AlignedVector<Vec<D>> where(all.x.begin(), all.x.end());  // where each grain is owned
+  std::unordered_map<Id, std::size_t> body_at;
+  for (std::size_t b = 0; b < bodies.size(); ++b) body_at.emplace(bodies.id[b], b);
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (all.clump[i] < 0) continue;
+    const auto it = body_at.find(all.clump[i]);
+    if (it == body_at.end())
+      throw InputError("checkpoint '" + path + "' is damaged: grain " + std::to_string(all.id[i]) + " belongs to clump " +
+                       std::to_string(all.clump[i]) + ", which it does not hold");
+    where[i] = bodies.x[it->second];
+  }
+  sim.domain().decompose(where);
   std::vector<char> keep(all.size());
-  for (std::size_t i = 0; i < all.size(); ++i) keep[i] = sim.domain().owns(all.x[i]) ? 1 : 0;
+  for (std::size_t i = 0; i < all.size(); ++i) keep[i] = sim.domain().owns(where[i]) ? 1 : 0;
   all.compact_owned(keep);
+  if (has_clumps) {
+    std::vector<char> keep_body(bodies.size());
+    for (std::size_t b = 0; b < bodies.size(); ++b) keep_body[b] = sim.domain().owns(bodies.x[b]) ? 1 : 0;
+    std::size_t k = 0;
+    bodies.for_each_field([&](auto& vec) {
+      k = 0;
+      for (std::size_t b = 0; b < keep_body.size(); ++b)
+        if (keep_body[b]) vec[k++] = vec[b];
+      vec.resize(k);
+    });
+  }
   typename Simulation<D>::RunState rs;
   rs.t = st.t;
   rs.dt = st.dt;
@@ -269,7 +296,7 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
   rs.removed = st.removed;
   rs.next_id = st.next_id;
   rs.hole_counts = st.hole_counts;
-  sim.restore(rs, std::move(all));
+  sim.restore(rs, std::move(all), has_clumps ? &bodies : nullptr);
 }
 
 template class BlowupGuard<2>;

@@ -205,15 +205,16 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << (c.checkpoint.wall_every > 0 ? " " + std::to_string(c.checkpoint.wall_every) + " s wall-clock" : "")
         << " to " << sum.out_dir << "/checkpoint.h5\n";
   }
-  auto frame = [&]() {
+  auto frame = [&](bool on_grid) {
     check_finite(*sim);
     io::Frame f = make_frame(*sim);
+    f.off_grid = !on_grid;
     const auto counts = sim->hole_counts();
     counters.add(sim->time(), counts);
     if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));
     writer.write_frame(f);
   };
-  if (!append) frame();
+  if (!append) frame(true);
   const long long step0 = sim->step_count();
   // Checkpoints: every c.checkpoint.every s of simulated time (fixed steps: a step stride),
   // every wall_every s of wall-clock time (rank 0's clock, agreed in the step's reduction),
@@ -225,7 +226,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   long long ck_last_step = -1;
   auto checkpoint = [&]() {
     ck_last_step = sim->step_count();
-    io::write_checkpoint<D>(comm, sum.out_dir, checkpoint_state<D>(c, *sim, feeders), sim->store());
+    io::write_checkpoint<D>(comm, sum.out_dir, checkpoint_state<D>(c, *sim, feeders), sim->store(), sim->clump_bodies());
     sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
     ++sum.checkpoints;
     ck_wall = std::chrono::steady_clock::now();
@@ -294,7 +295,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       last = !more(k + 1);
     }
     if (at_frame || last) {
-      frame();
+      frame(at_frame);
       const Real ov = sim->max_overlap_over_shell();
       if (!warned && ov > 1 && rank == 0 && !o.quiet) {
         std::cerr << (tty ? "\n" : "") << "granula: warning: at t = " << sim->time() << " s grains overlap by " << ov

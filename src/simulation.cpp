@@ -149,8 +149,11 @@ typename Simulation<D>::RunState Simulation<D>::run_state() const {
 }
 
 template <int D>
-void Simulation<D>::restore(const RunState& s, particles::Store<D> owned) {
+void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps::Bodies<D>* bodies) {
   if (initialized_) throw std::logic_error("Simulation::restore after initialize()");
+  if (static_cast<bool>(bodies) != static_cast<bool>(clumps_))
+    throw std::logic_error("Simulation::restore: clump bodies given for a case without clumps, or missing");
+  if (bodies) clumps_->bodies = std::move(*bodies);
   if (s.hole_counts.size() != hole_counts_local_.size())
     throw InputError("the checkpoint has " + std::to_string(s.hole_counts.size()) + " hole counters, the case " +
                      std::to_string(hole_counts_local_.size()));

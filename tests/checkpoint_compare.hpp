@@ -76,7 +76,8 @@ inline std::string attr_bytes(hid_t loc, const char* name) {
   return s;
 }
 
-/// Two checkpoints: the same grains (all fields, bitwise, by id) and the same state.
+/// Two checkpoints: the same grains and clump bodies (all fields, bitwise, by id) and the same
+/// state.
 inline std::string compare_checkpoints(const std::string& pa, const std::string& pb) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   hid_t fa = H5Fopen(pa.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), fb = H5Fopen(pb.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
@@ -90,15 +91,23 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
     H5Gclose(sa);
     H5Gclose(sb);
   }
-  if (diff.empty()) {
-    const Table ia = read_table(fa, "/grains/field_00"), ib = read_table(fb, "/grains/field_00");
+  // Every table (grains; clump bodies where the case has them), rows sorted by id (field_00).
+  for (const std::string group : {"/grains", "/bodies"}) {
+    if (!diff.empty()) break;
+    const bool in_a = H5Lexists(fa, group.c_str(), H5P_DEFAULT) > 0, in_b = H5Lexists(fb, group.c_str(), H5P_DEFAULT) > 0;
+    if (in_a != in_b) diff = group + " only in " + (in_a ? pa : pb);
+    if (!in_a || !in_b) {
+      if (group == "/grains" && diff.empty()) diff = "no grains in " + pa;
+      continue;
+    }
+    const Table ia = read_table(fa, group + "/field_00"), ib = read_table(fb, group + "/field_00");
     const auto oa = order_by(ia), ob = order_by(ib);
     for (int k = 0; diff.empty(); ++k) {
-      char name[32];
-      std::snprintf(name, sizeof name, "/grains/field_%02d", k);
+      char name[48];
+      std::snprintf(name, sizeof name, "%s/field_%02d", group.c_str(), k);
       if (H5Lexists(fa, name, H5P_DEFAULT) <= 0) {
         if (H5Lexists(fb, name, H5P_DEFAULT) > 0) diff = std::string(name) + " only in " + pb;
-        if (k == 0) diff = "no grains in " + pa;
+        if (k == 0) diff = "no rows in " + group + " of " + pa;
         break;
       }
       diff = compare_sorted(read_table(fa, name), oa, read_table(fb, name), ob, name);

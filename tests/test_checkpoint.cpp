@@ -66,14 +66,16 @@ granula::sim::RunOptions out_to(const std::string& dir, double until) {
   return o;
 }
 
-void check_restarts(const std::string& text, const std::string& tag) {
+/// T1: where the first run stops (by default a frame time and a checkpoint time).
+void check_restarts(const std::string& text, const std::string& tag, double T1 = 0.02, bool all_pairs = true) {
   const int P = world_size();
   const auto c = granula::io::parse_case_string(text, "<" + tag + ">");
   const std::string base = shared_tmp_dir(tag);
-  const double T = c.duration, T1 = 0.02;  // T1: a frame time and a checkpoint time
+  const double T = c.duration;
   run_on(P, c, out_to(base + "/ref", T));
-  std::vector<std::pair<int, int>> pairs = {{1, P}, {P, 1}, {P, P}};
-  if (P == 3) pairs.insert(pairs.end(), {{2, 3}, {3, 2}});
+  std::vector<std::pair<int, int>> pairs = {{1, P}};
+  if (all_pairs) pairs.insert(pairs.end(), {{P, 1}, {P, P}});
+  if (all_pairs && P == 3) pairs.insert(pairs.end(), {{2, 3}, {3, 2}});
   for (const auto& [a, b] : pairs) {
     SCOPED_TRACE(std::to_string(a) + " -> " + std::to_string(b) + " ranks");
     const std::string dir = base + "/r" + std::to_string(a) + "_" + std::to_string(b);
@@ -97,6 +99,12 @@ TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsRk2) {
   check_restarts(granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n"), "rk2");
 }
 
+TEST(Checkpoint, RestartAfterAnEndOffTheOutputGridKeepsTheFrameSeries) {
+  // --until 0.0123 s: a frame there (off the 0.005 s grid) and a checkpoint; the restart drops
+  // that frame, so frames and counters.csv equal the uninterrupted run's.
+  check_restarts(granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n"), "offgrid", 0.0123, false);
+}
+
 TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsVerlet) {
   // velocity Verlet starts each step from the stored forces
   std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
@@ -108,6 +116,41 @@ TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsAdaptive) {
   std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
   text.replace(text.find("\"rk2\""), 5, "\"rk2_adaptive\"\ntolerance = 0.01");  // (coarse: a short test)
   check_restarts(text, "adaptive");
+}
+
+/// The small tray's bed as rigid dipoles (the feeder still drops single balls): bodies and
+/// members are checkpointed, redistributed by body centre, and drain through the holes.
+std::string dipole_tray_case(const std::string& integrator) {
+  std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
+  const std::string block = "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\ncount = 60\nradius = 0.002\n";
+  const auto at = text.find(block);
+  EXPECT_NE(at, std::string::npos);
+  text.replace(at, block.size(),
+               "[[clump]]\nname = \"dip\"\nmaterial = \"seed\"\ndipole = { radii = [0.002, 0.0016], distance = 0.003 }\n\n"
+               "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\nclump = \"dip\"\ncount = 30\n");
+  text.replace(text.find("\"rk2\""), 5, "\"" + integrator + "\"");
+  return text;
+}
+
+TEST(Checkpoint, RestartWithClumpsIsBitIdenticalAcrossRankCountsRk2) { check_restarts(dipole_tray_case("rk2"), "clumps_rk2"); }
+
+TEST(Checkpoint, RestartWithClumpsIsBitIdenticalAcrossRankCountsVerlet) {
+  check_restarts(dipole_tray_case("verlet"), "clumps_verlet");
+}
+
+TEST(Checkpoint, DipolesDrainThroughTheHoles) {
+  // The clump scene must drain too (a body is counted once, when its centre passes a hole).
+  const auto c = granula::io::parse_case_string(dipole_tray_case("rk2"), "<dipole drain>");
+  const std::string base = shared_tmp_dir("dipdrain");
+  granula::sim::RunOptions o = out_to(base + "/out", c.duration);
+  o.quiet = true;
+  o.progress = false;
+  const auto sum = granula::sim::run_case(c, o, MPI_COMM_WORLD, std::cout);
+  long long counted = 0;
+  for (long long h : sum.hole_counts) counted += h;
+  std::printf("[ measured ] dipole tray: %lld bodies counted through the holes of %lld grains inserted\n", counted, sum.inserted);
+  EXPECT_GT(counted, 0);
+  if (world_rank() == 0) fs::remove_all(base);
 }
 
 TEST(Checkpoint, HoleCountersAndRemovalsAreExercised) {

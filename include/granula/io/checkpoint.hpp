@@ -1,7 +1,8 @@
 // granula::io — checkpoints: every migrating field of every grain (particles::Store's
 // for_each_migrating_field, so a new field is checkpointed without touching this file), the
-// run state (time, step, ids, counters, feeders), the case text and the rank count that
-// wrote it, in one HDF5 file.
+// run state (time, step, ids, counters, feeders), the clump bodies when there are any (every
+// field of clumps::Bodies::for_each_field, group /bodies), the case text and the rank count
+// that wrote it, in one HDF5 file.
 //
 // Writing is collective (MPI-IO, each rank its own rows, in no particular order) into
 // DIR/checkpoint.h5.tmp; the file is flushed, marked complete (root attribute "complete"),
@@ -20,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "granula/particles/clumps.hpp"
 #include "granula/particles/store.hpp"
 
 namespace granula::io {
@@ -46,7 +48,8 @@ constexpr const char* kCheckpointPrevName = "checkpoint.prev.h5";
 /// checkpoint is then untouched). Test hook: with GRANULA_TEST_KILL_IN_CHECKPOINT=N in the
 /// environment, rank 0 raises SIGKILL in the middle of the N-th write of this process.
 template <int D>
-void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s);
+void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s,
+                      clumps::Bodies<D>* bodies = nullptr);
 
 /// Reads the state of a checkpoint (every rank, independently; collective only to agree on
 /// the outcome). A missing, damaged or incomplete file throws InputError on every rank,
@@ -57,5 +60,10 @@ CheckpointState read_checkpoint_state(MPI_Comm comm, const std::string& path);
 /// The field list must match this build's Store (count, types, components).
 template <int D>
 void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::Store<D>& all);
+
+/// Every clump body of the checkpoint (group /bodies: every field of clumps::Bodies), in file
+/// order. A checkpoint without bodies is an InputError (the case has clumps, it has none).
+template <int D>
+void read_checkpoint_bodies(MPI_Comm comm, const std::string& path, clumps::Bodies<D>& all);
 
 }  // namespace granula::io

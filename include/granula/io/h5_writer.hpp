@@ -39,6 +39,10 @@ struct FrameGroup {
 struct Frame {
   double time = 0;
   long long step = 0;
+  /// Written only because the run ended off the output grid (--until, --steps): a restart
+  /// from the checkpoint at this step drops it, so the continued series has the frames of an
+  /// uninterrupted run (attribute "off_grid" = 1).
+  bool off_grid = false;
   std::size_t n_local = 0;                 ///< particles of this rank
   std::vector<IntFieldRef> int_fields;     ///< must include "id" first
   /// Storage for integer fields made only for this frame (e.g. the owning rank); a moved
@@ -59,7 +63,8 @@ class H5Writer {
   /// Any failure throws RunError on every rank.
   H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const std::string& case_text);
   /// Continues a run (restart): reopens DIR/granula.h5 collectively, keeps the frames whose
-  /// step is <= keep_through_step, deletes the later ones and /counters (written again at the
+  /// step is <= keep_through_step (but not an off-grid end frame at that step), deletes the
+  /// later ones and /counters (written again at the
   /// end), and appends new frames after the kept ones. Throws RunError on every rank.
   H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long long keep_through_step);
   ~H5Writer();

@@ -75,6 +75,8 @@ class Simulation final : private integrate::Rhs<D> {
                const Ang<D>& w = Ang<D>::Zero());
   /// The clump system (null: no clump template in this run).
   const clumps::System<D>* clumps() const { return clumps_.get(); }
+  /// This rank's clump bodies (checkpoints), or nullptr for a case without clumps.
+  clumps::Bodies<D>* clump_bodies() { return clumps_ ? &clumps_->bodies : nullptr; }
   /// Finish set-up: contact kernel, pair table, neighbour lists, first forces.
   void initialize();
   void set_exit_rules(const ExitRules<D>& r);
@@ -142,8 +144,10 @@ class Simulation final : private integrate::Rhs<D> {
   };
   RunState run_state() const;  ///< collective
   /// Before initialize(): replaces the grains by `owned` (this rank's) and the run state by s.
-  /// initialize() then keeps the stored forces (Verlet), skin and largest radius.
-  void restore(const RunState& s, particles::Store<D> owned);
+  /// initialize() then keeps the stored forces (Verlet), skin and largest radius. A case with
+  /// clumps passes this rank's bodies (those whose members are in `owned`); they replace the
+  /// bodies the builder placed.
+  void restore(const RunState& s, particles::Store<D> owned, clumps::Bodies<D>* bodies = nullptr);
   /// Largest delta / r of the last force evaluation on this rank (no reduction).
   Real local_overlap_ratio() const { return last_overlap_ratio_; }
 
