@@ -34,10 +34,11 @@ def clump_case(n, path, integrator, dt):
     pts = [tuple(p[k] - c[k] for k in range(3)) for p in pts]
     rb_d, rb_t = B.D, math.sqrt(sum(x * x for x in pts[0])) + R  # bounding radii
     side = 0.1
-    per_layer_d = (side / (2 * rb_d)) ** 2
-    per_layer_t = (side / (2 * rb_t)) ** 2
-    yd = 2 * rb_d * (math.ceil(nd / per_layer_d) + 2)
-    yt = 2 * rb_t * (math.ceil(nt / per_layer_t) + 2)
+    sd, st = 1.025 * 2 * rb_d, 1.025 * 2 * rb_t  # the lattice generator's default spacing
+    per_layer_d = math.floor(side / sd) ** 2
+    per_layer_t = math.floor(side / st) ** 2
+    yd = sd * (math.ceil(nd / per_layer_d) + 2)
+    yt = st * (math.ceil(nt / per_layer_t) + 2)
     lo, hi = (0.0, 0.0, 0.0), (side, yd + yt + 0.01, side)
     with open(path, "w") as f:
         f.write("[simulation]\ndimension = 3\ndt = %.9g\nduration = 1.0\nintegrator = \"%s\"\nseed = 5\n"

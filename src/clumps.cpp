@@ -573,11 +573,18 @@ void System<D>::verlet_drift(particles::Store<D>& s, const integrate::BodyTerms<
       const int axis[5] = {0, 1, 2, 1, 0};
       const Real frac[5] = {0.5, 0.5, 1, 0.5, 0.5};
       for (int k = 0; k < 5; ++k) {
-        const int a = axis[k];
-        const Real phi = frac[k] * h * Lb(a) / tp.inertia(a);
-        const Eigen::Quaterniond qa(Eigen::AngleAxisd(phi, Eigen::Vector3d::Unit(a)));
+        // A rotation by phi about body axis a: q <- q (cos phi/2, sin phi/2 e_a), and the
+        // body-frame L turns back by phi in the plane of the other two axes (b, c).
+        const int a = axis[k], b1 = (a + 1) % 3, c1 = (a + 2) % 3;
+        const Real half = 0.5 * frac[k] * h * Lb(a) / tp.inertia(a);
+        const Real sh = std::sin(half), ch = std::cos(half);
+        Eigen::Quaterniond qa(ch, 0, 0, 0);
+        qa.vec()(a) = sh;
         q = q * qa;
-        Lb = qa.toRotationMatrix().transpose() * Lb;
+        const Real c = 1 - 2 * sh * sh, s = 2 * sh * ch;  // cos phi, sin phi
+        const Real lb = Lb(b1), lc = Lb(c1);
+        Lb(b1) = c * lb + s * lc;
+        Lb(c1) = c * lc - s * lb;
       }
       q.normalize();
       bodies.q[b] << q.w(), q.x(), q.y(), q.z();

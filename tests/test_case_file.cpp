@@ -24,18 +24,69 @@ using granula::io::Vector;
 const std::string kSource = GRANULA_SOURCE_DIR;
 
 /// Builds the simulation (walls, grains, set-up checks); returns {grains, walls}.
-std::pair<long long, std::size_t> build(const CaseConfig& c) {
-  if (c.dimension == 2) {
-    auto sim = granula::sim::build_simulation<2>(c);
-    return {sim->global_count(), sim->walls().size()};
-  }
-  auto sim = granula::sim::build_simulation<3>(c);
-  return {sim->global_count(), sim->walls().size()};
-}
-
 void expect_vec(const Vector& got, const Vector& want, const char* what) {
   ASSERT_EQ(got.size(), want.size()) << what;
   for (std::size_t i = 0; i < want.size(); ++i) EXPECT_DOUBLE_EQ(got[i], want[i]) << what << "[" << i << "]";
+}
+
+struct Built {
+  long long grains;
+  std::size_t walls;
+  std::size_t bodies;  ///< rigid clumps
+  std::vector<double> template_mass;
+};
+
+template <int D>
+Built build_dim(const CaseConfig& c) {
+  auto sim = granula::sim::build_simulation<D>(c);
+  Built b{sim->global_count(), sim->walls().size(), 0, {}};
+  if (const auto* cl = sim->clumps()) {
+    b.bodies = cl->bodies.size();
+    for (const auto& t : cl->templates) b.template_mass.push_back(t.mass);
+  }
+  return b;
+}
+
+Built build(const CaseConfig& c) { return c.dimension == 2 ? build_dim<2>(c) : build_dim<3>(c); }
+
+/// The clump part of both references: templates "tri" (members), "dip" (dipole, explicit mass
+/// and inertia), "rod" (chain); a random block of dipoles mixed with balls (fraction 0.5, 6
+/// sites), a lattice block of 4 "tri", a random block of 3 "rod".
+void expect_reference_clumps(const CaseConfig& c, int D, std::size_t first_block) {
+  ASSERT_EQ(c.clumps.size(), 3u);
+  const auto& tri = c.clumps[0];
+  EXPECT_EQ(tri.name, "tri");
+  ASSERT_EQ(tri.offsets.size(), 3u);
+  expect_vec(tri.offsets[1], D == 3 ? Vector{0.006, 0.0, 0.0} : Vector{0.006, 0.0}, "tri.offsets[1]");
+  expect_vec(tri.radii, {0.004, 0.0035, 0.003}, "tri.radii");
+  EXPECT_DOUBLE_EQ(tri.tolerance, 1e-4);
+  const auto& dip = c.clumps[1];
+  EXPECT_EQ(dip.name, "dip");
+  expect_vec(dip.radii, {0.004, 0.003}, "dip.radii");
+  expect_vec(dip.offsets[0], D == 3 ? Vector{-0.003, 0.0, 0.0} : Vector{-0.003, 0.0}, "dip.offsets[0]");
+  EXPECT_DOUBLE_EQ(dip.mass, 0.0004);
+  expect_vec(dip.inertia, D == 3 ? Vector{2e-9, 6e-9, 6e-9} : Vector{6e-9}, "dip.inertia");
+  const auto& rod = c.clumps[2];
+  ASSERT_EQ(rod.radii.size(), 3u);
+  expect_vec(rod.offsets[0], D == 3 ? Vector{-0.005, 0.0, 0.0} : Vector{-0.005, 0.0}, "rod.offsets[0]");
+  ASSERT_EQ(c.blocks.size(), first_block + 3);
+  EXPECT_EQ(c.blocks[first_block].clump, "dip");
+  EXPECT_DOUBLE_EQ(c.blocks[first_block].clump_fraction, 0.5);
+  EXPECT_EQ(c.blocks[first_block].count, 6);
+  EXPECT_EQ(c.blocks[first_block + 1].clump, "tri");
+  EXPECT_DOUBLE_EQ(c.blocks[first_block + 1].clump_fraction, 1.0);
+  EXPECT_EQ(c.blocks[first_block + 2].clump, "rod");
+}
+
+/// Grains of the clump blocks: 4 tri x 3 + 3 rod x 3 members, and the 6 sites of the mixed
+/// block, each a dipole (2 members) or a ball: 6 + dipoles.
+void expect_reference_clump_counts(const Built& b, long long ball_grains) {
+  ASSERT_GE(b.bodies, 7u);
+  const long long dipoles = static_cast<long long>(b.bodies) - 7;
+  EXPECT_LE(dipoles, 6);
+  EXPECT_EQ(b.grains, ball_grains + 12 + 9 + 6 + dipoles);
+  ASSERT_EQ(b.template_mass.size(), 3u);
+  EXPECT_DOUBLE_EQ(b.template_mass[1], 0.0004);  // given explicitly
 }
 
 TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
@@ -105,7 +156,7 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(floor.motion.frequency, 20.0);
   EXPECT_DOUBLE_EQ(floor.motion.phase, 0.0);
 
-  ASSERT_EQ(c.blocks.size(), 6u);
+  expect_reference_clumps(c, 3, 6);
   const auto& list = c.blocks[0];
   EXPECT_EQ(list.generator, "list");
   EXPECT_EQ(list.material, "glass");
@@ -144,9 +195,9 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(c.output.every, 0.01);
   EXPECT_TRUE(c.output.progress);
 
-  const auto [grains, walls] = build(c);
-  EXPECT_EQ(grains, 3 + 2 + 64 + 8 + 50 + 31);
-  EXPECT_EQ(walls, 4u + 1 + 1 + 1);  // the box without +y and -y, plane, rectangle, floor
+  const Built b = build(c);
+  expect_reference_clump_counts(b, 3 + 2 + 64 + 8 + 50 + 31);
+  EXPECT_EQ(b.walls, 4u + 1 + 1 + 1);  // the box without +y and -y, plane, rectangle, floor
 }
 
 TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
@@ -190,7 +241,7 @@ TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(floor.motion.frequency, 15.0);
   EXPECT_DOUBLE_EQ(floor.motion.phase, 1.5707963);
 
-  ASSERT_EQ(c.blocks.size(), 3u);
+  expect_reference_clumps(c, 2, 3);
   ASSERT_EQ(c.blocks[0].angular_velocities.size(), 2u);
   expect_vec(c.blocks[0].angular_velocities[0], {2.0}, "angular_velocities[0]");
   expect_vec(c.blocks[0].positions[1], {0.06, 0.27}, "positions[1]");
@@ -204,9 +255,9 @@ TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(c.output.every, 0.02);
   EXPECT_FALSE(c.output.progress);
 
-  const auto [grains, walls] = build(c);
-  EXPECT_EQ(grains, 2 + 40 + 46);
-  EXPECT_EQ(walls, 2u + 1 + 2 + 1);  // the box's two side lines, line, two segments, floor
+  const Built b = build(c);
+  expect_reference_clump_counts(b, 2 + 40 + 46);
+  EXPECT_EQ(b.walls, 2u + 1 + 2 + 1);  // the box's two side lines, line, two segments, floor
 }
 
 TEST(AllOptions, BuiltInDefaultCaseIsSeedTray) {
@@ -217,9 +268,9 @@ TEST(AllOptions, BuiltInDefaultCaseIsSeedTray) {
   EXPECT_EQ(granula::io::default_case_text(), file.str());
   const CaseConfig c = granula::io::parse_case_string(granula::io::default_case_text(), "<built-in>");
   EXPECT_EQ(c.dimension, 2);
-  const auto [grains, walls] = build(c);
-  EXPECT_EQ(grains, 2400 + 100);
-  EXPECT_EQ(walls, 3u + 2u);  // tray floor and two side walls, the hopper's two walls
+  const Built b = build(c);
+  EXPECT_EQ(b.grains, 2400 + 100);
+  EXPECT_EQ(b.walls, 3u + 2u);  // tray floor and two side walls, the hopper's two walls
 }
 
 TEST(CaseFile, UnreadableFilesAreInputErrors) {
