@@ -555,6 +555,22 @@ Real System<D>::rk2_full(particles::Store<D>& s, const integrate::BodyTerms<D>& 
   return err;
 }
 
+namespace {
+/// sin and cos of a rotation sub-step's half angle: the Taylor series to x^7 / x^8 (truncation
+/// below 2.5e-17 relative for |x| <= 2e-3, i.e. at the rounding level) where the angle is as
+/// small as it is in a stable step, libm beyond.
+inline void small_sincos(Real x, Real& s, Real& c) {
+  if (std::abs(x) <= 2e-3) {
+    const Real x2 = x * x;
+    s = x * (1 - x2 / 6 * (1 - x2 / 20 * (1 - x2 / 42)));
+    c = 1 - x2 / 2 * (1 - x2 / 12 * (1 - x2 / 30 * (1 - x2 / 56)));
+  } else {
+    s = std::sin(x);
+    c = std::cos(x);
+  }
+}
+}  // namespace
+
 template <int D>
 void System<D>::verlet_drift(particles::Store<D>& s, const integrate::BodyTerms<D>& t, Real h) {
   gather(s, t.rotation);  // the forces of the last evaluation (they travel with the members)
@@ -572,12 +588,15 @@ void System<D>::verlet_drift(particles::Store<D>& s, const integrate::BodyTerms<
       Eigen::Vector3d Lb = q.toRotationMatrix().transpose() * bodies.L[b];
       const int axis[5] = {0, 1, 2, 1, 0};
       const Real frac[5] = {0.5, 0.5, 1, 0.5, 0.5};
+      // 0.5 frac h / I per axis, off the sub-rotations' dependency chain.
+      const Eigen::Vector3d half_h_inv_I = (0.5 * h) * tp.inertia.cwiseInverse();
       for (int k = 0; k < 5; ++k) {
         // A rotation by phi about body axis a: q <- q (cos phi/2, sin phi/2 e_a), and the
         // body-frame L turns back by phi in the plane of the other two axes (b, c).
         const int a = axis[k], b1 = (a + 1) % 3, c1 = (a + 2) % 3;
-        const Real half = 0.5 * frac[k] * h * Lb(a) / tp.inertia(a);
-        const Real sh = std::sin(half), ch = std::cos(half);
+        const Real half = frac[k] * half_h_inv_I(a) * Lb(a);
+        Real sh, ch;
+        small_sincos(half, sh, ch);
         Eigen::Quaterniond qa(ch, 0, 0, 0);
         qa.vec()(a) = sh;
         q = q * qa;
