@@ -115,6 +115,7 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     c.contact.normal = r.choice("normal", "linear", {"linear", "hertz"});
     c.contact.friction = r.choice("friction", "regularized", {"none", "exact", "regularized"});
     c.contact.v_eps = r.positive("friction_v_eps", 1e-4);
+    c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     r.finish();
   } else {
     c.contact.v_eps = 1e-4;

@@ -69,6 +69,12 @@ class ForceLoop final : public ForceKernel<D> {
       wstate_[w].vel = walls[w].motion.vel(in.t);
     }
 
+    // Onset / exit inside the window: a gap closes by at most 2 vmax hw over half the window
+    // (inflated against rounding, so the exact test below alone decides).
+    const bool resolve = damp && in.window > 0;  // only the dashpot jumps at the onset
+    const Real hw = 0.5 * in.window;
+    const Real reach = resolve ? 2 * (1 + 1e-6) * in.vmax * hw : 0;
+
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi = Vec<D>::Zero();
       Ang<D> ti = Ang<D>::Zero();
@@ -80,7 +86,7 @@ class ForceLoop final : public ForceKernel<D> {
         const Vec<D> d = s.x[j] - xi;
         const Real rs = ri + s.radius[j];
         const Real R2 = d.squaredNorm();
-        if (R2 >= rs * rs) continue;
+        if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
         const Real R = std::sqrt(R2);
         ContactState<D> c;
         c.n = d * (1 / R);
@@ -89,6 +95,11 @@ class ForceLoop final : public ForceKernel<D> {
         c.rj = s.radius[j];
         c.vi = s.v[i];
         c.vj = s.v[j];
+        c.delta_d = c.delta;
+        if (resolve) {
+          const Real rate = (c.vi - c.vj).dot(c.n);
+          if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+        }
         if constexpr (rot) {
           c.wi = s.w[i];
           c.wj = s.w[j];
@@ -102,16 +113,18 @@ class ForceLoop final : public ForceKernel<D> {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
+        const Real reach_w = resolve ? (1 + 1e-6) * (in.vmax + ws.vel.norm()) * hw : 0;
+        const Real lim = ri + reach_w;
         ContactState<D> c;
         if (wall.kind == geometry::Wall<D>::Kind::Plane) {
           const Real dist = wall.plane_distance_at(xi, ws.off);
-          if (dist >= ri) continue;
+          if (dist >= lim) continue;
           c.n = -wall.normal;
           c.delta = ri - dist;
         } else {
           const Vec<D> d = wall.closest_point_at(xi, ws.off) - xi;
           const Real R2 = d.squaredNorm();
-          if (R2 >= ri * ri || R2 == 0) continue;
+          if (R2 >= lim * lim || R2 == 0) continue;
           const Real R = std::sqrt(R2);
           c.n = d * (1 / R);
           c.delta = ri - R;
@@ -120,6 +133,13 @@ class ForceLoop final : public ForceKernel<D> {
         c.rj = 0;
         c.vi = s.v[i];
         c.vj = ws.vel;
+        c.delta_d = c.delta;
+        if (resolve) {
+          const Real rate = (c.vi - c.vj).dot(c.n);
+          if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+        } else if (!(c.delta > 0)) {
+          continue;
+        }
         if constexpr (rot) {
           c.wi = s.w[i];
           c.wj.setZero();

@@ -72,7 +72,7 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
     }
   }
   if (clumps) b.bodies->rk2_half(s, b, h);
-  rhs.forces(t + 0.5 * h);
+  rhs.forces(t + 0.5 * h, h);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (clumps && s.clump[i] >= 0) continue;
@@ -109,26 +109,37 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
 /// kick treats it implicitly (trapezoidal): the decay exp(-eta t) is then second order too.
-/// Velocity-dependent contact forces (dashpot, friction) see the half-step velocity.
+/// Velocity-dependent contact forces (dashpot, friction) see the velocity predicted at the
+/// new time, v_{n+1/2} + (h/2) a_n (second order; the half-step velocity alone, as most DEM
+/// codes use, lags by h/2 and makes the dashpot's restitution first order). Members of
+/// rigid clumps see their body's half-step velocity.
 template <int D>
 void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
+  s.v0.resize(n);
+  if (b.rotation) s.w0.resize(n);
   const Deriv<D> d{s, b};
   const bool clumps = b.bodies != nullptr;
   for (std::size_t i = 0; i < n; ++i) {
     if (clumps && s.clump[i] >= 0) continue;
-    s.v[i] += (0.5 * h) * d.dv(i);
-    if (b.rotation) s.w[i] += (0.5 * h) * d.dw(i);
-    s.x[i] += h * s.v[i];
+    const Vec<D> a = (0.5 * h) * d.dv(i);
+    s.v0[i] = s.v[i] + a;  // v_{n+1/2}
+    s.v[i] = s.v0[i] + a;  // predicted v_{n+1}, for the forces only
+    if (b.rotation) {
+      const Ang<D> al = (0.5 * h) * d.dw(i);
+      s.w0[i] = s.w[i] + al;
+      s.w[i] = s.w0[i] + al;
+    }
+    s.x[i] += h * s.v0[i];
   }
   if (clumps) b.bodies->verlet_drift(s, b, h);
-  rhs.forces(t + h);
+  rhs.forces(t + h, h);
   if (clumps) b.bodies->verlet_kick(s, b, h);
   for (std::size_t i = 0; i < n; ++i) {
     if (clumps && s.clump[i] >= 0) continue;
     const Real damp = 1 / (1 + 0.5 * h * b.eta[s.material[i]]);
-    s.v[i] = (s.v[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
-    if (b.rotation) s.w[i] = (s.w[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
+    s.v[i] = (s.v0[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
+    if (b.rotation) s.w[i] = (s.w0[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
   }
 }
 

@@ -234,9 +234,17 @@ void Simulation<D>::rebuild() {
 }
 
 template <int D>
-void Simulation<D>::forces(Real t) {
+void Simulation<D>::forces(Real t, Real window) {
   domain_->update_ghosts(store_);
-  const contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
+  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
+  if (window > 0 && opt_.contact.resolve_onset) {
+    // The largest speed of this rank's owned and ghost grains bounds every relative speed it
+    // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
+    Real v2 = 0;
+    for (std::size_t i = 0; i < store_.size(); ++i) v2 = std::max(v2, store_.v[i].squaredNorm());
+    in.window = window;
+    in.vmax = std::sqrt(v2);
+  }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
   last_overlap_ratio_ = st.max_overlap_ratio;
 }

@@ -22,6 +22,7 @@ ContactState<D> state(Real delta) {
   c.n = Vec<D>::Zero();
   c.n(0) = 1;
   c.delta = delta;
+  c.delta_d = delta;
   c.ri = 0.01;
   c.rj = 0.02;
   c.vi = c.vj = Vec<D>::Zero();

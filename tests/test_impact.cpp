@@ -16,13 +16,15 @@ struct ImpactResult {
 
 /// Two equal grains (or one grain and a wall) approaching at relative speed v.
 template <int D>
-ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2, Real steps_per_contact = 50) {
+ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2, Real steps_per_contact = 50,
+                    Real phase = 0, bool resolve = true) {
   const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5;
   const Real m = rho * grain_volume(D, r, 0);
   const Real meff = wall ? m : m / 2;
   const Real tc = kPi * std::sqrt(meff / k) / std::sqrt(1 - zeta * zeta);
-  auto sim = test::make_sim<D>(test::material(rho, k, 0, 0, zeta), tc / steps_per_contact, scheme);
-  const Real gap = 0.2 * r;
+  const Real dt = tc / steps_per_contact;
+  auto sim = test::make_sim<D>(test::material(rho, k, 0, 0, zeta), dt, scheme, "none", 0, 1e-4, resolve);
+  const Real gap = 0.2 * r + phase * v * dt;  // phase in [0, 1): where in a step the contact starts
   Vec<D> x0 = Vec<D>::Zero(), ux = Vec<D>::Zero();
   ux(1) = 1;  // along y
   if (wall) {
@@ -84,7 +86,69 @@ void check_damped(bool wall, Real zeta) {
   EXPECT_NEAR(r.restitution / e, 1, 1e-2) << "zeta " << zeta;
 }
 
+/// Restitution over `phases` onset phases (the contact starting at every fraction of a step):
+/// the largest relative error against exp(-zeta pi / sqrt(1 - zeta^2)).
+struct PhaseErrors {
+  Real worst = 0;   ///< largest |error| (signed)
+  Real spread = 0;  ///< max - min over the phases: the onset's share
+};
+
+template <int D>
+PhaseErrors restitution_over_phases(bool wall, Real zeta, integrate::Scheme scheme, bool resolve, int phases = 16,
+                                    Real spc = 50) {
+  const Real e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
+  PhaseErrors r;
+  Real lo = 1e300, hi = -1e300;
+  for (int p = 0; p < phases; ++p) {
+    const Real err = impact<D>(wall, zeta, scheme, spc, static_cast<Real>(p) / phases, resolve).restitution / e - 1;
+    if (std::abs(err) > std::abs(r.worst)) r.worst = err;
+    lo = std::min(lo, err);
+    hi = std::max(hi, err);
+  }
+  r.spread = hi - lo;
+  return r;
+}
+template <int D>
+Real worst_restitution(bool wall, Real zeta, integrate::Scheme scheme, bool resolve, int phases = 16, Real spc = 50) {
+  return restitution_over_phases<D>(wall, zeta, scheme, resolve, phases, spc).worst;
+}
+
 }  // namespace
+
+TEST(Impact, DampedRestitutionOverAllOnsetPhases) {
+  // Issue 7 item 5: with the onset and exit resolved inside the step, the restitution of a
+  // dashpot pair at 50 steps per contact hardly depends on where in the step the contact
+  // starts (spread over 16 phases below 5e-4; plain sampling: up to 7e-2). What remains is
+  // the integrator's own second-order error on the damped oscillation, nearly the same for
+  // every phase: RK2 -3.5e-4 (zeta 0.1) to -1.9e-3 (zeta 0.5), Verlet about 2.5x RK2's.
+  for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet})
+    for (const bool wall : {false, true})
+      for (const Real zeta : {0.1, 0.2, 0.3, 0.5}) {
+        const auto res = restitution_over_phases<3>(wall, zeta, scheme, true);
+        const auto smp = restitution_over_phases<3>(wall, zeta, scheme, false);
+        std::printf("[ measured ] %-6s %-9s zeta %.1f, 16 onset phases: restitution error resolved worst %+.2e spread "
+                    "%.1e | sampled worst %+.2e spread %.1e\n",
+                    scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta,
+                    res.worst, res.spread, smp.worst, smp.spread);
+        const bool rk2 = scheme == integrate::Scheme::RK2;
+        EXPECT_LT(res.spread, 5e-4) << "zeta " << zeta << (wall ? " wall" : " pair");
+        EXPECT_LT(std::abs(res.worst), rk2 ? 2e-3 : 5e-3) << "zeta " << zeta;
+      }
+}
+
+TEST(Impact, ResolvedOnsetRestoresSecondOrder) {
+  // The worst restitution error over onset phases, at 25, 50 and 100 steps per contact: the
+  // observed order of the resolved scheme (RK2, zeta 0.3, ball pair).
+  Real prev = 0;
+  for (const Real spc : {25.0, 50.0, 100.0}) {
+    const Real err = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc));
+    const Real smp = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, false, 16, spc));
+    std::printf("[ measured ] rk2 pair zeta 0.3, %3.0f steps/contact: worst error resolved %.3e, sampled %.3e%s\n", spc, err,
+                smp, prev > 0 ? (" (resolved order " + std::to_string(std::log2(prev / err)) + ")").c_str() : "");
+    if (prev > 0) EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
+    prev = err;
+  }
+}
 
 TEST(Impact, BallPairElastic) { check_elastic<3>(false); }
 TEST(Impact, DiskPairElastic) { check_elastic<2>(false); }

@@ -19,6 +19,11 @@ struct ContactOptions {
   std::string normal = "linear";        ///< linear | hertz
   std::string friction = "regularized"; ///< none | exact | regularized
   bool dashpot = false;                 ///< any material has damping_ratio > 0
+  /// Contact onset and exit inside the step ([contact] onset = "resolve"): the force of a
+  /// contact that starts or ends inside the integrator's window counts only over the part in
+  /// contact (overlap linear in time across the window). false: forces sampled at the stage
+  /// points only ("sample").
+  bool resolve_onset = true;
   Real v_eps = 1e-6;                    ///< m/s, regularisation speed
 };
 
@@ -35,6 +40,10 @@ struct ForceInput {
   const std::vector<geometry::Wall<D>>* walls;
   const particles::PairTable* pairs;
   Real t;  ///< time of the evaluation (wall positions and velocities)
+  /// > 0: the forces act over [t - window/2, t + window/2] (Rhs::forces); contacts that start
+  /// or end inside it are integrated over their part in contact. 0: sampled at t.
+  Real window = 0;
+  Real vmax = 0;  ///< with window: a bound on the speed of every grain the loop reads
 };
 
 template <int D>

@@ -65,7 +65,30 @@ struct ContactState {
   Vec<D> vi, vj;  ///< centre velocities (vj: the wall's velocity)
   Ang<D> wi, wj;  ///< angular velocities (wj = 0 for a wall)
   Real c_damp;    ///< dashpot: 2 zeta sqrt(k' m_eff), resolved per pair at list builds
+  /// Dashpot over part of the window (onset / exit inside the step, active_part): its force
+  /// is phi * c(delta_d) * approach. phi = 1, delta_d = delta: sampled.
+  Real phi = 1;
+  Real delta_d = 0;
 };
+
+/// Contact onset and exit inside a window [-hw, hw] around the sample time: with the overlap
+/// linear in time, delta(s) = delta + rate s, the part in contact is [a, b]. Returns false
+/// if there is none; else phi = (b - a) / 2hw, the fraction of the window in contact, and
+/// delta_c = delta((a + b) / 2), the overlap at its centre. The dashpot force, which jumps
+/// where the overlap crosses zero, then averages to phi * c * rate over the window (exactly,
+/// for the linear law); a window entirely in contact gives phi = 1 and delta_c = delta
+/// exactly (plain sampling). The spring force is continuous there (its sampling error is
+/// already second order) and stays sampled.
+inline bool active_part(Real delta, Real rate, Real hw, Real& phi, Real& delta_c) {
+  Real a = -hw, b = hw;
+  if (rate > 0) a = std::max(a, -delta / rate);
+  else if (rate < 0) b = std::min(b, -delta / rate);
+  else if (!(delta > 0)) return false;
+  if (!(b > a)) return false;
+  phi = (b - a) / (2 * hw);
+  delta_c = delta + rate * (0.5 * (a + b));
+  return true;
+}
 
 template <int D>
 struct ContactResult {
@@ -85,12 +108,13 @@ struct ContactLaw {
   template <int D>
   ContactResult<D> evaluate(const particles::PairParams& p, const ContactState<D>& c) const {
     ContactResult<D> r;
-    const Real fe = Normal::force(p.k, c.delta);
+    // delta <= 0 only for a dashpot that acts over part of the window (ContactState::phi).
+    const Real fe = c.delta > 0 ? Normal::force(p.k, c.delta) : 0;
     r.elastic = fe;
     Real fn = -fe;  // along n, on i (repulsive: towards -n)
     if constexpr (Dashpot::enabled) {
       const Real approach = (c.vi - c.vj).dot(c.n);  // > 0 when closing
-      fn -= Normal::damping(c.c_damp, c.delta) * approach;
+      fn -= c.phi * Normal::damping(c.c_damp, c.delta_d) * approach;
     }
     r.force = fn * c.n;
     if constexpr (Friction::enabled) {

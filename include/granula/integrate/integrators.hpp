@@ -17,7 +17,10 @@ class Rhs {
  public:
   virtual ~Rhs() = default;
   /// Forces and torques on the owned particles at time t from the store's current state.
-  virtual void forces(Real t) = 0;
+  /// window > 0: the integrator applies these forces over [t - window/2, t + window/2] (the
+  /// RK2 midpoint stage, Verlet's two half kicks), so a contact that starts or ends inside it
+  /// may count only over its part in contact (ContactOptions::resolve_onset).
+  virtual void forces(Real t, Real window = 0) = 0;
 };
 
 template <int D>

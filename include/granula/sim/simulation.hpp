@@ -152,7 +152,7 @@ class Simulation final : private integrate::Rhs<D> {
   Real local_overlap_ratio() const { return last_overlap_ratio_; }
 
  private:
-  void forces(Real t) override;
+  void forces(Real t, Real window = 0) override;
   void rebuild();
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
