@@ -41,6 +41,7 @@ struct Run {
   Scheme scheme;
   Real param;  ///< dt (fixed) or tolerance (adaptive)
   Real dt0;    ///< adaptive: first step
+  bool sampled = false;  ///< [contact] onset = "sample" (forces at the stage points only)
 };
 
 template <int D>
@@ -54,6 +55,7 @@ std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, const Run
   o.contact.friction = fr;
   o.contact.dashpot = m.damping_ratio > 0;
   o.contact.v_eps = v_eps;
+  o.contact.resolve_onset = !r.sampled;
   o.error.atol = o.error.rtol = r.param;
   return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
 }
@@ -332,19 +334,30 @@ Result bed(const std::string& text, const Run& run, Real duration, BedState* out
 
 std::FILE* csv = nullptr;
 void report(const char* scene, const Run& r, const Result& res) {
-  std::printf("%-16s %-13s %10.3e  steps %8lld rej %6lld  cpu %8.3f s  error %10.3e  %s\n", scene,
-              integrate::scheme_name(r.scheme), r.param, res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
+  const std::string name = std::string(integrate::scheme_name(r.scheme)) + (r.sampled ? "_sampled" : "");
+  std::printf("%-16s %-14s %10.3e  steps %8lld rej %6lld  cpu %8.3f s  error %10.3e  %s\n", scene, name.c_str(),
+              r.param, res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
   std::fflush(stdout);
-  std::fprintf(csv, "%s,%s,%.6e,%lld,%lld,%.6e,%.6e,\"%s\"\n", scene, integrate::scheme_name(r.scheme), r.param,
-               res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
+  std::fprintf(csv, "%s,%s,%.6e,%lld,%lld,%.6e,%.6e,\"%s\"\n", scene, name.c_str(), r.param, res.steps, res.rejected,
+               res.cpu, res.error, res.detail.c_str());
   std::fflush(csv);
 }
 
+/// sampled: also RK2 and Verlet with onset = "sample" (scenes with a dashpot, where the
+/// onset inside the step matters).
 template <class F>
-void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contact, const std::vector<Real>& tols) {
+void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contact, const std::vector<Real>& tols,
+           bool sampled = false) {
   for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
     for (int n : per_contact) {
       const Run r{s, tc / n, 0};
+      report(scene, r, f(r));
+    }
+  for (Scheme s : {Scheme::RK2, Scheme::Verlet})
+    for (int n : per_contact) {
+      if (!sampled) break;
+      Run r{s, tc / n, 0};
+      r.sampled = true;
       report(scene, r, f(r));
     }
   for (Real tol : tols) {
@@ -368,7 +381,7 @@ int main(int argc, char** argv) {
   const std::vector<Real> tols = {1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8};
   {
     const Real m = 2500 * grain_volume(3, 0.01, 0), tc = kPi * std::sqrt(m / 1e5);
-    sweep("impact", tc, impact, npc, tols);
+    sweep("impact", tc, impact, npc, tols, true);
     sweep("oblique_sliding", tc, [](const Run& r) { return oblique(r, 3.0); }, npc, tols);
     sweep("oblique_sticking", tc, [](const Run& r) { return oblique(r, 0.5); }, npc, tols);
     const Samples ref = [&] {

@@ -14,20 +14,69 @@ class ForceLoop final : public ForceKernel<D> {
  public:
   explicit ForceLoop(Law law) : law_(law) {}
 
+  /// The half list: each pair once. A pair of two owned grains is evaluated from the side of
+  /// the smaller id, a pair with a ghost from the owned side; every full-list entry of a
+  /// grain (in partner-id order) maps to its half entry (kMirror: evaluated from the partner's
+  /// side, force negated, the partner's torque_j). The contact law is antisymmetric bit for
+  /// bit (ContactResult), so each grain's force, summed over its full entries in partner-id
+  /// order, is the same whichever rank holds which grain.
   void prepare_pairs(const ForceInput<D>& in) override {
-    if constexpr (Law::dashpot::enabled) {
-      // c = 2 zeta sqrt(k' m_eff) per listed pair, k' the stiffness scale
-      // of the law (the Hertz law multiplies by delta^(1/4) at run time).
-      const auto& s = *in.store;
-      const auto& nl = *in.list;
-      const Real kscale = Law::normal_law::stiffness(1, 1);
-      c_pair_.resize(nl.partners().size());
-      for (std::size_t i = 0; i < s.n_owned; ++i)
-        for (std::uint32_t k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k) {
-          const std::uint32_t j = nl.partners()[k];
-          const auto& p = (*in.pairs)(s.material[i], s.material[j]);
-          c_pair_[k] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+    const auto& s = *in.store;
+    const auto& nl = *in.list;
+    const auto& off = nl.offsets();
+    const auto& nbr = nl.partners();
+    const std::size_t n = s.n_owned;
+    if constexpr (!kHalf) {
+      if constexpr (Law::dashpot::enabled) {  // per full-list entry
+        const Real kscale = Law::normal_law::stiffness(1, 1);
+        c_pair_.resize(nbr.size());
+        for (std::size_t i = 0; i < n; ++i)
+          for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+            const std::uint32_t j = nbr[k];
+            const auto& p = (*in.pairs)(s.material[i], s.material[j]);
+            c_pair_[k] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+          }
+      }
+      return;
+    }
+    hi_.clear();
+    hj_.clear();
+    f2h_.assign(nbr.size(), 0);
+    auto own = [&](std::size_t i, std::uint32_t j) { return j >= n || s.id[i] < s.id[j]; };
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const std::uint32_t j = nbr[k];
+        if (!own(i, j)) continue;
+        f2h_[k] = static_cast<std::uint32_t>(hi_.size());
+        hi_.push_back(static_cast<std::uint32_t>(i));
+        hj_.push_back(j);
+      }
+    if (hi_.size() >= kMirror) throw RunError("contact loop: more than 2^31 pairs on one rank");
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+        const std::uint32_t j = nbr[k];
+        if (own(i, j)) continue;
+        // j (owned, smaller id) lists i: find the entry by id in j's id-sorted partners.
+        const Id want = s.id[i];
+        std::uint32_t lo = off[j], hi = off[j + 1];
+        while (lo < hi) {
+          const std::uint32_t mid = lo + (hi - lo) / 2;
+          if (s.id[nbr[mid]] < want) lo = mid + 1;
+          else hi = mid;
         }
+        if (lo == off[j + 1] || nbr[lo] != i) throw std::logic_error("contact loop: the pair list is not symmetric");
+        f2h_[k] = f2h_[lo] | kMirror;
+      }
+    if constexpr (Law::dashpot::enabled) {
+      // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
+      // Hertz law multiplies by delta^(1/4) at run time).
+      const Real kscale = Law::normal_law::stiffness(1, 1);
+      c_pair_.resize(hi_.size());
+      for (std::size_t h = 0; h < hi_.size(); ++h) {
+        const std::uint32_t i = hi_[h], j = hj_[h];
+        const auto& p = (*in.pairs)(s.material[i], s.material[j]);
+        c_pair_[h] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+      }
     }
   }
 
@@ -52,7 +101,7 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& walls = *in.walls;
     const auto& pairs = *in.pairs;
     const auto& off = nl.offsets();
-    const auto& nbr = nl.partners();
+      const auto& nbr = nl.partners();
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
     constexpr bool rot = Law::friction::enabled;
@@ -75,6 +124,51 @@ class ForceLoop final : public ForceKernel<D> {
     const Real hw = 0.5 * in.window;
     const Real reach = resolve ? 2 * (1 + 1e-6) * in.vmax * hw : 0;
 
+    // Pass 1 (3D): every pair once (half list), contacts into the slots pf_ / pti_ / ptj_.
+    const std::size_t nh = kHalf ? hi_.size() : 0;
+    slot_.resize(nh);
+    std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely) by doubling
+    const std::size_t n_owned = s.n_owned;
+    for (std::size_t h = 0; h < nh; ++h) {
+      slot_[h] = kNone;
+      const std::uint32_t i = hi_[h], j = hj_[h];
+      const Vec<D> d = s.x[j] - s.x[i];
+      const Real ri = s.radius[i], rj = s.radius[j];
+      const Real rs = ri + rj;
+      const Real R2 = d.squaredNorm();
+      if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
+      const Real R = std::sqrt(R2);
+      ContactState<D> c;
+      c.n = d * (1 / R);
+      c.delta = rs - R;
+      c.ri = ri;
+      c.rj = rj;
+      c.vi = s.v[i];
+      c.vj = s.v[j];
+      c.delta_d = c.delta;
+      if (resolve) {
+        const Real rate = (c.vi - c.vj).dot(c.n);
+        if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+      }
+      if constexpr (rot) {
+        c.wi = s.w[i];
+        c.wj = s.w[j];
+      }
+      if constexpr (damp) c.c_damp = c_pair_[h];
+      const auto r = law_.template evaluate<D>(single ? p0 : pairs(s.material[i], s.material[j]), c);
+      if (nc == pf_.size()) grow_slots(2 * static_cast<std::size_t>(nc) + 1024);
+      slot_[h] = nc;
+      pf_[nc] = r.force;
+      if constexpr (rot) {
+        pti_[nc] = r.torque;
+        ptj_[nc] = r.torque_j;
+      }
+      ++nc;
+      track_overlap(st, c.delta, std::min(ri, rj));
+      if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+    }
+
+    // Pass 2: each owned grain sums its pairs in partner-id order, then its walls.
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi = Vec<D>::Zero();
       Ang<D> ti = Ang<D>::Zero();
@@ -82,33 +176,46 @@ class ForceLoop final : public ForceKernel<D> {
       const Real ri = s.radius[i];
       const int mi = s.material[i];
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        const std::uint32_t j = nbr[k];
-        const Vec<D> d = s.x[j] - xi;
-        const Real rs = ri + s.radius[j];
-        const Real R2 = d.squaredNorm();
-        if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
-        const Real R = std::sqrt(R2);
-        ContactState<D> c;
-        c.n = d * (1 / R);
-        c.delta = rs - R;
-        c.ri = ri;
-        c.rj = s.radius[j];
-        c.vi = s.v[i];
-        c.vj = s.v[j];
-        c.delta_d = c.delta;
-        if (resolve) {
-          const Real rate = (c.vi - c.vj).dot(c.n);
-          if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+        if constexpr (kHalf) {
+          const std::uint32_t e = f2h_[k];
+          const std::uint32_t sl = slot_[e & ~kMirror];
+          if (sl == kNone) continue;
+          if (e & kMirror) {
+            fi -= pf_[sl];
+            if constexpr (rot) ti += ptj_[sl];
+          } else {
+            fi += pf_[sl];
+            if constexpr (rot) ti += pti_[sl];
+          }
+        } else {  // 2D: the full list, each pair from both sides
+          const std::uint32_t j = nbr[k];
+          const Vec<D> d = s.x[j] - xi;
+          const Real rs = ri + s.radius[j];
+          const Real R2 = d.squaredNorm();
+          if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
+          const Real R = std::sqrt(R2);
+          ContactState<D> c;
+          c.n = d * (1 / R);
+          c.delta = rs - R;
+          c.ri = ri;
+          c.rj = s.radius[j];
+          c.vi = s.v[i];
+          c.vj = s.v[j];
+          c.delta_d = c.delta;
+          if (resolve) {
+            const Real rate = (c.vi - c.vj).dot(c.n);
+            if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+          }
+          if constexpr (rot) {
+            c.wi = s.w[i];
+            c.wj = s.w[j];
+          }
+          if constexpr (damp) c.c_damp = c_pair_[k];
+          const auto r = law_.template evaluate<D>(single ? p0 : pairs(mi, s.material[j]), c);
+          fi += r.force;
+          if constexpr (rot) ti += r.torque;
+          track_overlap(st, c.delta, std::min(ri, c.rj));
         }
-        if constexpr (rot) {
-          c.wi = s.w[i];
-          c.wj = s.w[j];
-        }
-        if constexpr (damp) c.c_damp = c_pair_[k];
-        const auto r = law_.template evaluate<D>(single ? p0 : pairs(mi, s.material[j]), c);
-        fi += r.force;
-        if constexpr (rot) ti += r.torque;
-        track_overlap(st, c.delta, std::min(ri, c.rj));
       }
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
@@ -156,6 +263,14 @@ class ForceLoop final : public ForceKernel<D> {
     return st;
   }
 
+  void grow_slots(std::size_t n) const {
+    pf_.resize(n);
+    if constexpr (Law::friction::enabled) {
+      pti_.resize(n);
+      ptj_.resize(n);
+    }
+  }
+
   /// Largest overlap / radius, without a division per contact.
   static void track_overlap(ForceStats& st, Real delta, Real r) {
     if (delta > st.max_overlap_ratio * r) st.max_overlap_ratio = delta / r;
@@ -170,18 +285,35 @@ class ForceLoop final : public ForceKernel<D> {
 
  private:
   Law law_;
-  std::vector<Real> c_pair_, c_wall_;  ///< dashpot coefficients per list entry
+  /// The half list pays in 3D (the pair math, with the friction's square root and division,
+  /// outweighs the second pass); in 2D the full list is faster (measured on the seed tray).
+  static constexpr bool kHalf = D == 3;
+  static constexpr std::uint32_t kMirror = 0x80000000u, kNone = 0xffffffffu;
+  std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
+  std::vector<std::uint32_t> f2h_;      ///< full-list entry -> half entry (| kMirror: from the partner's side)
+  std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
+  // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
+  mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
+  mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact
+  mutable AlignedVector<Ang<D>> pti_, ptj_;  ///< torques on hi_ and hj_ per contact
   struct WallState {
     Vec<D> off, vel;
   };
   mutable std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
 };
 
+template <int D, class N, class Dp, class F>
+std::unique_ptr<ForceKernel<D>> make_loop(const ContactOptions& o) {
+  ContactLaw<N, Dp, F> law;
+  law.set_v_eps(o.v_eps);
+  return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, F>>>(law);
+}
+
 template <int D, class N, class Dp>
 std::unique_ptr<ForceKernel<D>> pick_friction(const ContactOptions& o) {
-  if (o.friction == "none") return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, NoFriction>>>(ContactLaw<N, Dp, NoFriction>{o.v_eps});
-  if (o.friction == "exact") return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, ExactFriction>>>(ContactLaw<N, Dp, ExactFriction>{o.v_eps});
-  if (o.friction == "regularized") return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, RegularizedFriction>>>(ContactLaw<N, Dp, RegularizedFriction>{o.v_eps});
+  if (o.friction == "none") return make_loop<D, N, Dp, NoFriction>(o);
+  if (o.friction == "exact") return make_loop<D, N, Dp, ExactFriction>(o);
+  if (o.friction == "regularized") return make_loop<D, N, Dp, RegularizedFriction>(o);
   throw InputError("unknown friction law '" + o.friction + "' (none | exact | regularized)");
 }
 

@@ -82,7 +82,7 @@ TEST(ContactLaw, FrictionIn2DUsesTheScalarSpin) {
 
 TEST(ContactLaw, RegularizedFrictionIsLinearBelowVeps) {
   ContactLaw<LinearSpring, NoDashpot, RegularizedFriction> law;
-  law.v_eps = 1e-2;
+  law.set_v_eps(1e-2);
   auto c = state<3>(1e-4);
   c.vi(1) = 1e-3;  // a tenth of v_eps
   const auto r = law.evaluate<3>(params(1e4, 0.5), c);

@@ -47,12 +47,18 @@ struct ExactFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "exact";
   static Real scale(Real vt, Real /*v_eps*/) { return vt > 0 ? 1 / vt : 0; }
+  /// 2D: the signed slip s along the tangent; s / |s| (0 at 0).
+  static Real ratio(Real s, Real /*inv_v_eps*/) { return s > 0 ? 1 : (s < 0 ? -1 : 0); }
 };
 /// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest).
 struct RegularizedFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "regularized";
   static Real scale(Real vt, Real v_eps) { return 1 / std::max(vt, v_eps); }
+  /// 2D: s / max(|s|, v_eps) without a division or a square root.
+  static Real ratio(Real s, Real inv_v_eps) {
+    return std::min(std::max(s * inv_v_eps, Real(-1)), Real(1));  // minsd/maxsd, no branch
+  }
 };
 
 /// Geometry and kinematics of one contact, from i's point of view.
@@ -92,9 +98,10 @@ inline bool active_part(Real delta, Real rate, Real hw, Real& phi, Real& delta_c
 
 template <int D>
 struct ContactResult {
-  Vec<D> force;    ///< on i
-  Ang<D> torque;   ///< on i
-  Real elastic;    ///< |F_e|
+  Vec<D> force;     ///< on i (on j: exactly -force)
+  Ang<D> torque;    ///< on i
+  Ang<D> torque_j;  ///< on j: bit for bit what evaluating the pair from j's side gives
+  Real elastic;     ///< |F_e|
 };
 
 template <class Normal, class Dashpot, class Friction>
@@ -103,10 +110,16 @@ struct ContactLaw {
   using dashpot = Dashpot;
   using friction = Friction;
 
-  Real v_eps = 1e-6;  ///< regularisation speed (RegularizedFriction)
+  Real v_eps = 1e-6;      ///< regularisation speed (RegularizedFriction); set with set_v_eps
+  Real inv_v_eps = 1e6;   ///< 1 / v_eps
+  void set_v_eps(Real e) {
+    v_eps = e;
+    inv_v_eps = 1 / e;
+  }
 
   template <int D>
-  ContactResult<D> evaluate(const particles::PairParams& p, const ContactState<D>& c) const {
+  [[gnu::always_inline]] inline ContactResult<D> evaluate(const particles::PairParams& p,
+                                                          const ContactState<D>& c) const {
     ContactResult<D> r;
     // delta <= 0 only for a dashpot that acts over part of the window (ContactState::phi).
     const Real fe = c.delta > 0 ? Normal::force(p.k, c.delta) : 0;
@@ -121,13 +134,22 @@ struct ContactLaw {
       const Vec<D> vA = c.vi + cross<D>(c.wi, Vec<D>(c.ri * c.n));
       const Vec<D> vB = c.vj + cross<D>(c.wj, Vec<D>(-c.rj * c.n));
       const Vec<D> vr = vA - vB;
-      const Vec<D> vt = vr - vr.dot(c.n) * c.n;
-      const Real vtn = vt.norm();
-      const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vtn, v_eps));
+      Vec<D> ff;
+      if constexpr (D == 2) {
+        // One tangent: vt = (vr . t) t, |vt| = |vr . t| (no square root, no division).
+        const Vec<D> t(-c.n(1), c.n(0));
+        ff = t * (-p.mu * fe * Friction::ratio(vr.dot(t), inv_v_eps));
+      } else {
+        const Vec<D> vt = vr - vr.dot(c.n) * c.n;
+        ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
+      }
       r.force += ff;
       r.torque = cross<D>(Vec<D>(c.ri * c.n), ff);
+      // From j's side: cross(rj * (-n), -ff), the same bits as cross(rj * n, ff).
+      r.torque_j = cross<D>(Vec<D>(c.rj * c.n), ff);
     } else {
       r.torque.setZero();
+      r.torque_j.setZero();
     }
     return r;
   }
