@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "granula/io/case_file.hpp"
+#include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 
@@ -101,10 +102,14 @@ std::uint64_t hash_rows(std::vector<Row> rows) {
 }
 
 template <int D>
-Outcome run(const std::string& text, long long steps, bool parallel) {
+Outcome run(const std::string& text, long long steps, bool parallel, bool metis = false) {
   const io::CaseConfig c = io::parse_case_string(text, "clumps_mpi");
   std::unique_ptr<parallel::Domain<D>> dom;
-  if (parallel) {
+  if (parallel && metis) {
+    parallel::MetisOptions mo;
+    mo.balance_every = 10;  // repartition often: bodies change owner across METIS cells
+    dom = std::make_unique<parallel::MetisDomain<D>>(MPI_COMM_WORLD, mo);
+  } else if (parallel) {
     parallel::SlabOptions so;
     so.balance_every = 10;
     dom = std::make_unique<parallel::SlabDomain<D>>(MPI_COMM_WORLD, so);
@@ -162,11 +167,11 @@ Outcome run(const std::string& text, long long steps, bool parallel) {
 }
 
 template <int D>
-void check(const std::string& text, long long steps, const char* what) {
+void check(const std::string& text, long long steps, const char* what, bool metis = false) {
   if (const char* e = std::getenv("CLUMP_STEPS")) steps = std::atoll(e);
   Outcome ref;
   if (world_rank() == 0) ref = run<D>(text, steps, false);
-  const Outcome par = run<D>(text, steps, true);
+  const Outcome par = run<D>(text, steps, true, metis);
   if (world_rank() != 0) return;
   for (std::size_t k = 0; k < ref.hashes.size(); ++k)
     if (ref.hashes[k] != par.hashes[k]) {
@@ -285,4 +290,7 @@ velocity = [-2, -1]
 }  // namespace
 
 TEST(ClumpsMpi, Bed3DRk2) { check<3>(kBed3d, 3000, "3D bed of dipoles and 4-ball clumps (RK2)"); }
+TEST(ClumpsMpi, Bed3DRk2Metis) {
+  check<3>(kBed3d, 3000, "3D bed of dipoles and 4-ball clumps (RK2, METIS)", true);
+}
 TEST(ClumpsMpi, Tray2DVerlet) { check<2>(kTray2d, 3000, "2D box of dipoles and chains (Verlet)"); }
