@@ -92,10 +92,19 @@ std::string bcast_string(MPI_Comm comm, std::string s) {
 
 // ---- HDF5 helpers ------------------------------------------------------------------------
 
-Handle collective_dxpl(const std::string& file) {
+/// Collective MPI-IO transfers; a one-rank run writes through the POSIX driver (serial).
+Handle collective_dxpl(const std::string& file, bool serial) {
   Handle dxpl(check(H5Pcreate(H5P_DATASET_XFER), file, "H5Pcreate(xfer)"), H5Pclose);
-  check(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), file, "H5Pset_dxpl_mpio");
+  if (!serial) check(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), file, "H5Pset_dxpl_mpio");
   return dxpl;
+}
+
+/// The file driver: MPI-IO on several ranks; on one rank the POSIX (sec2) driver, which
+/// skips the MPI-IO layer (measured: 56 % of dd through MPI-IO at 1 rank).
+herr_t set_driver(hid_t fapl, MPI_Comm comm) {
+  int size = 1;
+  MPI_Comm_size(comm, &size);
+  return size == 1 ? H5Pset_fapl_sec2(fapl) : H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL);
 }
 
 Handle no_fill_dcpl(const std::string& file) {
@@ -239,6 +248,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
     : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
   MPI_Comm_dup(comm, &comm_);
   MPI_Comm_rank(comm_, &rank_);
+  MPI_Comm_size(comm_, &size_);
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::filesystem::path d(dir);
   h5_path_ = (d / kH5Name).string();
@@ -266,7 +276,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
   err.clear();
   {
     Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || H5Pset_fapl_mpio(fapl, comm_, MPI_INFO_NULL) < 0 ||
+    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
         (file = H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)) < 0)
       err = "HDF5 output '" + h5_path_ + "': cannot create file" + h5_detail();
   }
@@ -297,7 +307,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
       check(H5Sselect_none(mspace), h5_path_, "dataset '/case'");
     }
     const std::string padded = case_text.empty() ? std::string(1, '\0') : case_text;
-    Handle dxpl = collective_dxpl(h5_path_);
+    Handle dxpl = collective_dxpl(h5_path_, serial());
     check(H5Dwrite(dset, type, mspace, fspace, dxpl, padded.data()), h5_path_,
           "write dataset '/case'");
 
@@ -317,6 +327,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
     : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
   MPI_Comm_dup(comm, &comm_);
   MPI_Comm_rank(comm_, &rank_);
+  MPI_Comm_size(comm_, &size_);
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::filesystem::path d(dir);
   h5_path_ = (d / kH5Name).string();
@@ -325,7 +336,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
   std::string err;
   {
     Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || H5Pset_fapl_mpio(fapl, comm_, MPI_INFO_NULL) < 0 ||
+    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
         (file = H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
       err = "HDF5 output '" + h5_path_ + "': cannot reopen it to continue the run" + h5_detail();
   }
@@ -476,7 +487,7 @@ void H5Writer::write_frame(const Frame& f) {
     write_attr(group, "off_grid", H5T_STD_I32LE, H5T_NATIVE_INT, &one, h5_path_);
   }
 
-  Handle dxpl = collective_dxpl(h5_path_);
+  Handle dxpl = collective_dxpl(h5_path_, serial());
   FrameInfo info{f.time, total, {}, {}};
   for (const auto& fi : f.int_fields) {
     write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl,
@@ -545,7 +556,7 @@ void H5Writer::write_global(const std::string& path, const std::vector<double>& 
   }
   Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), h5_path_, "H5Pcreate(lcpl)"), H5Pclose);
   check(H5Pset_create_intermediate_group(lcpl, 1), h5_path_, "H5Pset_create_intermediate_group");
-  Handle dxpl = collective_dxpl(h5_path_);
+  Handle dxpl = collective_dxpl(h5_path_, serial());
   write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl,
                   h5_path_);
 }

@@ -80,6 +80,7 @@ class H5Writer {
   void flush();
   void close();
   int frames() const { return frames_; }
+  bool serial() const { return size_ == 1; }  ///< one rank: POSIX driver, no MPI-IO
   double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
   /// A global array of frame i (e.g. "hole_counts"); empty if the frame has none.
   std::vector<double> frame_global(int i, const std::string& name) const;
@@ -88,7 +89,7 @@ class H5Writer {
  private:
   void write_xdmf();
   MPI_Comm comm_;
-  int rank_ = 0;
+  int rank_ = 0, size_ = 1;
   int dim_ = 3;
   long long file_ = -1;  // hid_t
   int frames_ = 0;
