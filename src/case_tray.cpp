@@ -121,6 +121,9 @@ void read_feeders(Reader& top, CaseConfig& c) {
   auto fs = top.tables("feeder");
   for (std::size_t i = 0; i < fs.size(); ++i) {
     Reader r(*fs[i], indexed("feeder", i), c.file);
+    if (r.has("clump"))
+      r.fail("clump", "a feeder inserts single balls; place clumps with a [[particles]] block (generator "
+                      "\"lattice\" or \"random\", clump = ...), e.g. in the hopper's region");
     FeederCfg f;
     f.origin = r.origin();
     f.material = r.string("material", "");
