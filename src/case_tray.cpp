@@ -2,6 +2,7 @@
 #include "case_tray.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace granula::io::detail {
 
@@ -121,15 +122,29 @@ void read_feeders(Reader& top, CaseConfig& c) {
   auto fs = top.tables("feeder");
   for (std::size_t i = 0; i < fs.size(); ++i) {
     Reader r(*fs[i], indexed("feeder", i), c.file);
-    if (r.has("clump"))
-      r.fail("clump", "a feeder inserts single balls; place clumps with a [[particles]] block (generator "
-                      "\"lattice\" or \"random\", clump = ...), e.g. in the hopper's region");
     FeederCfg f;
     f.origin = r.origin();
     f.material = r.string("material", "");
     c.material_index(f.material, f.origin, "material");
-    read_size(r, f.size, c.file);
-    if (f.size.distribution == "mono" && f.size.radius <= 0) r.missing("radius");
+    f.clump = r.string("clump", "");
+    double clump_extent = 0;  // the clump's bounding radius
+    if (!f.clump.empty()) {
+      const ClumpCfg* k = nullptr;
+      for (const auto& cl : c.clumps)
+        if (cl.name == f.clump) k = &cl;
+      if (!k) r.fail("clump", "no [[clump]] named '" + f.clump + "'");
+      if (r.has("radius") || r.has("size")) r.fail(r.has("radius") ? "radius" : "size", "a feeder of clumps takes no size");
+      for (std::size_t m = 0; m < k->radii.size(); ++m) {
+        double o2 = 0;
+        for (double x : k->offsets[m]) o2 += x * x;  // offsets about the template's origin: a bound
+        clump_extent = std::max(clump_extent, std::sqrt(o2) + k->radii[m]);
+      }
+      f.size.distribution = "mono";
+      f.size.radius = clump_extent;  // (only bounds the region check; the feeder uses the template)
+    } else {
+      read_size(r, f.size, c.file);
+      if (f.size.distribution == "mono" && f.size.radius <= 0) r.missing("radius");
+    }
     f.rate = r.positive("rate");
     f.interval = r.positive("interval", 0.01);
     f.start = r.nonneg("start", 0);

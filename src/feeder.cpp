@@ -10,8 +10,9 @@
 namespace granula::sim {
 
 template <int D>
-Feeder<D>::Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index)
-    : cfg_(cfg), material_(material), seed_(seed), stream_(0xfeed0000ULL + static_cast<std::uint64_t>(index)) {}
+Feeder<D>::Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index, int tmpl)
+    : cfg_(cfg), material_(material), tmpl_(tmpl), seed_(seed),
+      stream_(0xfeed0000ULL + static_cast<std::uint64_t>(index)) {}
 
 template <int D>
 long long Feeder<D>::after_step(Simulation<D>& sim) {
@@ -27,7 +28,13 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
   if (due <= 0) return 0;
 
   // Every grain near the region, from every rank: (x..., r) records.
-  const Real rmax_new = max_radius(cfg_.size);
+  const clumps::Template<D>* tp = nullptr;
+  if (tmpl_ >= 0) {
+    if (!sim.clumps() || tmpl_ >= static_cast<int>(sim.clumps()->templates.size()))
+      throw std::logic_error("feeder: unknown clump template");
+    tp = &sim.clumps()->templates[tmpl_];
+  }
+  const Real rmax_new = tp ? tp->extent : max_radius(cfg_.size);
   Vec<D> lo = to_vec<D>(cfg_.region_min), hi = to_vec<D>(cfg_.region_max);
   const auto& s = sim.store();
   Real reach = rmax_new;
@@ -56,27 +63,51 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
   };
 
   typename Simulation<D>::NewGrainList batch;
+  struct NewClump {
+    Vec<D> x;
+    clumps::Ori<D> q;
+  };
+  std::vector<NewClump, Eigen::aligned_allocator<NewClump>> clumps_due;
   Vec<D> v0 = Vec<D>::Zero();
   for (int d = 0; d < D && d < static_cast<int>(cfg_.velocity.size()); ++d) v0(d) = cfg_.velocity[d];
   const int attempts = 200;
   for (long long k = 0; k < due; ++k) {
     const std::uint64_t ctr = static_cast<std::uint64_t>(drawn_++);
-    const Real r = sample_radius(cfg_.size, seed_, stream_, ctr);
+    const Real r = tp ? tp->extent : sample_radius(cfg_.size, seed_, stream_, ctr);
     bool placed = false;
     for (int a = 0; a < attempts && !placed; ++a) {
       Vec<D> x;
       for (int d = 0; d < D; ++d)
         x(d) = lo(d) + r + (hi(d) - lo(d) - 2 * r) * uniform01(seed_, stream_ + 1, ctr * 1024 + static_cast<std::uint64_t>(a), d);
       if (!free_at(x, r)) continue;
-      batch.push_back({material_, r, x, v0});
+      if (tp) {  // a random orientation, from the same counters on every rank
+        clumps::Ori<D> q;
+        const std::uint64_t oc = ctr * 1024 + static_cast<std::uint64_t>(a);
+        if constexpr (D == 2) {
+          q(0) = 2 * kPi * uniform01(seed_, stream_ + 2, oc, 0);
+        } else {  // uniform on SO(3) (Shoemake)
+          const Real u1 = uniform01(seed_, stream_ + 2, oc, 0), u2 = uniform01(seed_, stream_ + 2, oc, 1),
+                     u3 = uniform01(seed_, stream_ + 2, oc, 2);
+          q << std::sqrt(1 - u1) * std::sin(2 * kPi * u2), std::sqrt(1 - u1) * std::cos(2 * kPi * u2),
+              std::sqrt(u1) * std::sin(2 * kPi * u3), std::sqrt(u1) * std::cos(2 * kPi * u3);
+        }
+        clumps_due.push_back({x, q});
+      } else {
+        batch.push_back({material_, r, x, v0});
+      }
       for (int d = 0; d < D; ++d) near.push_back(x(d));
       near.push_back(r);
       placed = true;
     }
     if (!placed) ++deferred_;
   }
-  inserted_ += static_cast<long long>(batch.size());
   // Grains that found no spot are retried in the next batch (the rate is a target).
+  if (tp) {
+    for (const auto& nc : clumps_due) sim.add_clump(tmpl_, nc.x, nc.q, v0);  // collective, same order everywhere
+    inserted_ += static_cast<long long>(clumps_due.size());
+    return static_cast<long long>(clumps_due.size());
+  }
+  inserted_ += static_cast<long long>(batch.size());
   sim.add_particles(batch);
   return static_cast<long long>(batch.size());
 }

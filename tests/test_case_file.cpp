@@ -195,6 +195,13 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(c.output.every, 0.01);
   EXPECT_TRUE(c.output.progress);
 
+  ASSERT_EQ(c.feeders.size(), 1u);
+  EXPECT_DOUBLE_EQ(c.feeders[0].size.radius, 0.003);
+  EXPECT_TRUE(c.feeders[0].clump.empty());
+  EXPECT_DOUBLE_EQ(c.feeders[0].rate, 200.0);
+  EXPECT_DOUBLE_EQ(c.feeders[0].stop, 0.5);
+  EXPECT_EQ(c.feeders[0].total, 50);
+  expect_vec(c.feeders[0].velocity, {0.0, -0.5, 0.0}, "feeder.velocity");
   const Built b = build(c);
   expect_reference_clump_counts(b, 3 + 2 + 64 + 8 + 50 + 31);
   EXPECT_EQ(b.walls, 4u + 1 + 1 + 1);  // the box without +y and -y, plane, rectangle, floor
@@ -255,6 +262,12 @@ TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
   EXPECT_DOUBLE_EQ(c.output.every, 0.02);
   EXPECT_FALSE(c.output.progress);
 
+  ASSERT_EQ(c.feeders.size(), 1u);
+  EXPECT_EQ(c.feeders[0].clump, "dip");
+  EXPECT_EQ(c.clump_index(c.feeders[0].clump), 1);
+  EXPECT_DOUBLE_EQ(c.feeders[0].interval, 0.02);
+  EXPECT_DOUBLE_EQ(c.feeders[0].start, 0.05);
+  EXPECT_EQ(c.feeders[0].total, 10);
   const Built b = build(c);
   expect_reference_clump_counts(b, 2 + 40 + 46);
   EXPECT_EQ(b.walls, 2u + 1 + 2 + 1);  // the box's two side lines, line, two segments, floor

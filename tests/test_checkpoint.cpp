@@ -118,8 +118,9 @@ TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsAdaptive) {
   check_restarts(text, "adaptive");
 }
 
-/// The small tray's bed as rigid dipoles (the feeder still drops single balls): bodies and
-/// members are checkpointed, redistributed by body centre, and drain through the holes.
+/// The small tray's bed and its feeder as rigid dipoles: bodies and members are
+/// checkpointed, redistributed by body centre, fed at random orientations, and drain through
+/// the holes.
 std::string dipole_tray_case(const std::string& integrator) {
   std::string text = granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n");
   const std::string block = "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\ncount = 60\nradius = 0.002\n";
@@ -128,6 +129,11 @@ std::string dipole_tray_case(const std::string& integrator) {
   text.replace(at, block.size(),
                "[[clump]]\nname = \"dip\"\nmaterial = \"seed\"\ndipole = { radii = [0.002, 0.0016], distance = 0.003 }\n\n"
                "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\nclump = \"dip\"\ncount = 30\n");
+  // ... and the feeder drops dipoles too (random orientations, bodies counted by the feeder).
+  const std::string feed = "[[feeder]]\nmaterial = \"seed\"\nradius = 0.002\n";
+  const auto f = text.find(feed);
+  EXPECT_NE(f, std::string::npos);
+  text.replace(f, feed.size(), "[[feeder]]\nmaterial = \"seed\"\nclump = \"dip\"\n");
   text.replace(text.find("\"rk2\""), 5, "\"" + integrator + "\"");
   return text;
 }
@@ -148,8 +154,10 @@ TEST(Checkpoint, DipolesDrainThroughTheHoles) {
   const auto sum = granula::sim::run_case(c, o, MPI_COMM_WORLD, std::cout);
   long long counted = 0;
   for (long long h : sum.hole_counts) counted += h;
-  std::printf("[ measured ] dipole tray: %lld bodies counted through the holes of %lld grains inserted\n", counted, sum.inserted);
+  std::printf("[ measured ] dipole tray: %lld bodies counted through the holes; %lld ids used (30 + 20 fed dipoles = 100 balls)\n",
+              counted, sum.inserted);
   EXPECT_GT(counted, 0);
+  EXPECT_EQ(sum.inserted, 2 * (30 + 20));  // the feeder's 20 dipoles all found a place
   if (world_rank() == 0) fs::remove_all(base);
 }
 

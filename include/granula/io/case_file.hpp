@@ -146,6 +146,7 @@ struct FeederCfg {
   long long total = -1;  ///< at most this many grains (-1: no limit)
   std::string material;
   SizeCfg size;
+  std::string clump;     ///< a [[clump]] name: the feeder inserts these clumps (random orientations)
   Vector velocity;
   Origin origin;
 };
@@ -191,6 +192,12 @@ struct CaseConfig {
   double max_speed = 0;      ///< blow-up guard: m/s (0: derived from the case)
 
   int material_index(const std::string& name, const Origin& where, const std::string& key) const;
+  /// Index of the [[clump]] named `name` (= its template index in the run), -1 for "".
+  int clump_index(const std::string& name) const {
+    for (std::size_t k = 0; k < clumps.size(); ++k)
+      if (clumps[k].name == name) return static_cast<int>(k);
+    return -1;
+  }
 };
 
 CaseConfig parse_case_file(const std::string& path);

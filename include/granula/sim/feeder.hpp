@@ -13,7 +13,9 @@ namespace granula::sim {
 template <int D>
 class Feeder {
  public:
-  Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index);
+  /// tmpl >= 0: inserts clumps of that template (random orientations, placed by their
+  /// bounding sphere) instead of balls.
+  Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index, int tmpl = -1);
   /// Called after every step: inserts the grains due in this step's batch (collective).
   /// Returns the number inserted.
   long long after_step(Simulation<D>& sim);
@@ -31,6 +33,7 @@ class Feeder {
  private:
   io::FeederCfg cfg_;
   int material_;
+  int tmpl_;
   std::uint64_t seed_, stream_;
   long long inserted_ = 0;   ///< grains inserted so far
   long long drawn_ = 0;      ///< candidates drawn so far (counter of the random stream)
