@@ -132,28 +132,9 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t h = 0; h < nh; ++h) {
       slot_[h] = kNone;
       const std::uint32_t i = hi_[h], j = hj_[h];
-      const Vec<D> d = s.x[j] - s.x[i];
       const Real ri = s.radius[i], rj = s.radius[j];
-      const Real rs = ri + rj;
-      const Real R2 = d.squaredNorm();
-      if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
-      const Real R = std::sqrt(R2);
       ContactState<D> c;
-      c.n = d * (1 / R);
-      c.delta = rs - R;
-      c.ri = ri;
-      c.rj = rj;
-      c.vi = s.v[i];
-      c.vj = s.v[j];
-      c.delta_d = c.delta;
-      if (resolve) {
-        const Real rate = (c.vi - c.vj).dot(c.n);
-        if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
-      }
-      if constexpr (rot) {
-        c.wi = s.w[i];
-        c.wj = s.w[j];
-      }
+      if (!pair_state(s, i, j, s.x[i], ri, resolve, hw, reach, c)) continue;
       if constexpr (damp) c.c_damp = c_pair_[h];
       const auto r = law_.template evaluate<D>(single ? p0 : pairs(s.material[i], s.material[j]), c);
       if (nc == pf_.size()) grow_slots(2 * static_cast<std::size_t>(nc) + 1024);
@@ -189,27 +170,8 @@ class ForceLoop final : public ForceKernel<D> {
           }
         } else {  // 2D: the full list, each pair from both sides
           const std::uint32_t j = nbr[k];
-          const Vec<D> d = s.x[j] - xi;
-          const Real rs = ri + s.radius[j];
-          const Real R2 = d.squaredNorm();
-          if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) continue;
-          const Real R = std::sqrt(R2);
           ContactState<D> c;
-          c.n = d * (1 / R);
-          c.delta = rs - R;
-          c.ri = ri;
-          c.rj = s.radius[j];
-          c.vi = s.v[i];
-          c.vj = s.v[j];
-          c.delta_d = c.delta;
-          if (resolve) {
-            const Real rate = (c.vi - c.vj).dot(c.n);
-            if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
-          }
-          if constexpr (rot) {
-            c.wi = s.w[i];
-            c.wj = s.w[j];
-          }
+          if (!pair_state(s, static_cast<std::uint32_t>(i), j, xi, ri, resolve, hw, reach, c)) continue;
           if constexpr (damp) c.c_damp = c_pair_[k];
           const auto r = law_.template evaluate<D>(single ? p0 : pairs(mi, s.material[j]), c);
           fi += r.force;
@@ -261,6 +223,36 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i] = ti;
     }
     return st;
+  }
+
+  /// The geometry and kinematics of the pair (i, j) seen from i, if it is in contact or (with
+  /// resolve) its dashpot acts over part of the window [-hw, hw]; false otherwise. reach:
+  /// the most the gap can close over half the window (a pre-test on the squared distance).
+  [[gnu::always_inline]] static bool pair_state(const particles::Store<D>& s, std::uint32_t i, std::uint32_t j,
+                                                const Vec<D>& xi, Real ri, bool resolve, Real hw, Real reach,
+                                                ContactState<D>& c) {
+    const Vec<D> d = s.x[j] - xi;
+    const Real rj = s.radius[j];
+    const Real rs = ri + rj;
+    const Real R2 = d.squaredNorm();
+    if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) return false;
+    const Real R = std::sqrt(R2);
+    c.n = d * (1 / R);
+    c.delta = rs - R;
+    c.ri = ri;
+    c.rj = rj;
+    c.vi = s.v[i];
+    c.vj = s.v[j];
+    c.delta_d = c.delta;
+    if (resolve) {
+      const Real rate = (c.vi - c.vj).dot(c.n);
+      if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) return false;
+    }
+    if constexpr (Law::friction::enabled) {
+      c.wi = s.w[i];
+      c.wj = s.w[j];
+    }
+    return true;
   }
 
   void grow_slots(std::size_t n) const {
