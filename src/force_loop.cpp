@@ -101,7 +101,7 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& walls = *in.walls;
     const auto& pairs = *in.pairs;
     const auto& off = nl.offsets();
-      const auto& nbr = nl.partners();
+    const auto& nbr = nl.partners();
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
     constexpr bool rot = Law::friction::enabled;
