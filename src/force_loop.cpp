@@ -112,17 +112,18 @@ class ForceLoop final : public ForceKernel<D> {
     const particles::PairParams p0 = pairs(0, 0);
 
     // Wall states at this time, once per evaluation.
-    wstate_.resize(walls.size());
-    for (std::size_t w = 0; w < walls.size(); ++w) {
-      wstate_[w].off = walls[w].motion.offset(in.t);
-      wstate_[w].vel = walls[w].motion.vel(in.t);
-    }
-
     // Onset / exit inside the window: a gap closes by at most 2 vmax hw over half the window
     // (inflated against rounding, so the exact test below alone decides).
     const bool resolve = damp && in.window > 0;  // only the dashpot jumps at the onset
     const Real hw = 0.5 * in.window;
     const Real reach = resolve ? 2 * (1 + 1e-6) * in.vmax * hw : 0;
+
+    wstate_.resize(walls.size());
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      wstate_[w].off = walls[w].motion.offset(in.t);
+      wstate_[w].vel = walls[w].motion.vel(in.t);
+      wstate_[w].reach = resolve ? (1 + 1e-6) * (in.vmax + wstate_[w].vel.norm()) * hw : 0;
+    }
 
     // Pass 1 (3D): every pair once (half list), contacts into the slots pf_ / pti_ / ptj_.
     const std::size_t nh = kHalf ? hi_.size() : 0;
@@ -182,8 +183,7 @@ class ForceLoop final : public ForceKernel<D> {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
-        const Real reach_w = resolve ? (1 + 1e-6) * (in.vmax + ws.vel.norm()) * hw : 0;
-        const Real lim = ri + reach_w;
+        const Real lim = ri + ws.reach;
         ContactState<D> c;
         if (wall.kind == geometry::Wall<D>::Kind::Plane) {
           const Real dist = wall.plane_distance_at(xi, ws.off);
@@ -290,6 +290,7 @@ class ForceLoop final : public ForceKernel<D> {
   mutable AlignedVector<Ang<D>> pti_, ptj_;  ///< torques on hi_ and hj_ per contact
   struct WallState {
     Vec<D> off, vel;
+    Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
   };
   mutable std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
 };
