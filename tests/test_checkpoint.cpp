@@ -12,6 +12,7 @@
 #include <utility>
 #include <vector>
 
+#include "mpi_test_util.hpp"
 #include "checkpoint_compare.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/sim/runner.hpp"
@@ -20,16 +21,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int world_rank() {
-  int r = 0;
-  MPI_Comm_rank(MPI_COMM_WORLD, &r);
-  return r;
-}
-int world_size() {
-  int s = 1;
-  MPI_Comm_size(MPI_COMM_WORLD, &s);
-  return s;
-}
+using granula_test::world_rank;
+using granula_test::world_size;
 
 std::string shared_tmp_dir(const std::string& tag) {
   std::string d;

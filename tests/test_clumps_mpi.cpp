@@ -14,6 +14,7 @@
 #include <map>
 #include <vector>
 
+#include "mpi_test_util.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
@@ -23,16 +24,8 @@ using namespace granula;
 
 namespace {
 
-int world_rank() {
-  int r = 0;
-  MPI_Comm_rank(MPI_COMM_WORLD, &r);
-  return r;
-}
-int world_size() {
-  int s = 1;
-  MPI_Comm_size(MPI_COMM_WORLD, &s);
-  return s;
-}
+using granula_test::world_rank;
+using granula_test::world_size;
 
 struct BallRow {
   std::int64_t id, clump;
@@ -72,18 +65,7 @@ std::vector<BodyRow> body_rows(const clumps::Bodies<D>& b) {
 }
 
 /// Rows of every rank on rank 0, sorted by id.
-template <class Row>
-std::vector<Row> gather(const std::vector<Row>& mine) {
-  const int P = world_size();
-  int n = static_cast<int>(mine.size() * sizeof(Row));
-  std::vector<int> counts(P), displs(P, 0);
-  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
-  for (int r = 1; r < P; ++r) displs[r] = displs[r - 1] + counts[r - 1];
-  std::vector<Row> all(world_rank() == 0 ? (displs[P - 1] + counts[P - 1]) / sizeof(Row) : 0);
-  MPI_Gatherv(mine.data(), n, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0, MPI_COMM_WORLD);
-  std::sort(all.begin(), all.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
-  return all;
-}
+using granula_test::gather_by_id;
 
 struct Outcome {
   std::vector<BallRow> balls;
@@ -122,7 +104,7 @@ Outcome run(const std::string& text, long long steps, bool parallel, bool metis 
     sim->step();
     if (std::getenv("CLUMP_HASH")) {
       auto rows = ball_rows(sim->store());
-      if (parallel) rows = gather(rows);
+      if (parallel) rows = gather_by_id(rows);
       out.hashes.push_back(hash_rows(rows));
     }
     if (parallel && k % 50 == 0) {
@@ -132,7 +114,7 @@ Outcome run(const std::string& text, long long steps, bool parallel, bool metis 
       for (std::size_t i = 0; i < b.size(); ++i) ids[i].id = b.id[i], ids[i].x[0] = world_rank();
       for (std::size_t i = 0; i < s.n_owned; ++i)
         if (s.clump[i] >= 0 && !sim->domain().owns(s.x[i])) ++out.straddling;
-      for (const BodyRow& r : gather(ids)) {
+      for (const BodyRow& r : gather_by_id(ids)) {
         const int now = static_cast<int>(r.x[0]);
         auto it = owner.find(r.id);
         if (it != owner.end() && it->second != now) ++out.owner_changes;
@@ -156,8 +138,8 @@ Outcome run(const std::string& text, long long steps, bool parallel, bool metis 
   out.balls = ball_rows(sim->store());
   out.bodies = body_rows(sim->clumps()->bodies);
   if (parallel) {
-    out.balls = gather(out.balls);
-    out.bodies = gather(out.bodies);
+    out.balls = gather_by_id(out.balls);
+    out.bodies = gather_by_id(out.bodies);
     out.straddling = sim->domain().sum_all(out.straddling);
   } else {
     std::sort(out.balls.begin(), out.balls.end(), [](const BallRow& a, const BallRow& b) { return a.id < b.id; });

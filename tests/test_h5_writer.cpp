@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "mpi_test_util.hpp"
 #include "granula/core/error.hpp"
 #include "granula/io/h5_writer.hpp"
 
@@ -25,17 +26,8 @@ using granula::io::Frame;
 using granula::io::H5Writer;
 using granula::io::IntFieldRef;
 
-int comm_rank() {
-  int r = 0;
-  MPI_Comm_rank(MPI_COMM_WORLD, &r);
-  return r;
-}
-
-int comm_size() {
-  int s = 1;
-  MPI_Comm_size(MPI_COMM_WORLD, &s);
-  return s;
-}
+int comm_rank() { return granula_test::world_rank(); }
+int comm_size() { return granula_test::world_size(); }
 
 /// A fresh directory name under /tmp, created by rank 0 and shared by every rank.
 std::string shared_temp_dir(const std::string& tag) {

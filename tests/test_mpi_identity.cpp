@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "mpi_test_util.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
@@ -32,17 +33,8 @@ using granula::parallel::MpiDomain;
 using granula::parallel::SlabDomain;
 using granula::parallel::SlabOptions;
 
-int world_rank() {
-  int r = 0;
-  MPI_Comm_rank(MPI_COMM_WORLD, &r);
-  return r;
-}
-
-int world_size() {
-  int s = 1;
-  MPI_Comm_size(MPI_COMM_WORLD, &s);
-  return s;
-}
+using granula_test::world_rank;
+using granula_test::world_size;
 
 /// One grain's state; unused components stay zero, so memcmp compares exactly the values.
 struct Row {
@@ -75,18 +67,6 @@ void sort_by_id(std::vector<Row>& rows) {
   std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
 }
 
-/// Every rank's rows on rank 0, sorted by id (empty elsewhere).
-std::vector<Row> gather_rows(const std::vector<Row>& mine) {
-  const int P = world_size();
-  int bytes = static_cast<int>(mine.size() * sizeof(Row));
-  std::vector<int> counts(P), displs(P, 0);
-  MPI_Gather(&bytes, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
-  for (int r = 1; r < P; ++r) displs[r] = displs[r - 1] + counts[r - 1];
-  std::vector<Row> all(world_rank() == 0 ? static_cast<std::size_t>(displs[P - 1] + counts[P - 1]) / sizeof(Row) : 0);
-  MPI_Gatherv(mine.data(), bytes, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE, 0, MPI_COMM_WORLD);
-  sort_by_id(all);
-  return all;
-}
 
 long long sum_ll(long long v) {
   long long out = 0;
@@ -134,7 +114,7 @@ SlabResult run_domain(const std::string& text, long long steps, std::unique_ptr<
     min_owned = std::min(min_owned, static_cast<long long>(sim->store().n_owned));
   }
   SlabResult r;
-  r.rows = gather_rows(local_rows(sim->store()));
+  r.rows = granula_test::gather_by_id(local_rows(sim->store()));
   r.global_count = sim->global_count();
   r.migrated = sum_ll(d->stats().migrated);
   r.far_migrated = sum_ll(d->far_migrations());
