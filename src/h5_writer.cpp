@@ -243,6 +243,28 @@ const char* attribute_type(int comps) {
 
 // ---- H5Writer ----------------------------------------------------------------------------
 
+void H5Writer::open_file(bool create) {
+  // MPI_File_open is collective; agree on the outcome anyway.
+  const std::string what = create ? "create file" : "reopen it to continue the run";
+  const std::string what_some = create ? "create file" : "reopen it";
+  hid_t file = -1;
+  std::string err;
+  {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
+        (file = create ? H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)
+                       : H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
+      err = "HDF5 output '" + h5_path_ + "': cannot " + what + h5_detail();
+  }
+  if (!all_true(comm_, err.empty())) {
+    // A rank that did open the file cannot close it alone (collective); leave it open.
+    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': cannot " + what_some + " on some rank";
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+  file_ = file;
+}
+
 H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
                    const std::string& case_text)
     : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
@@ -271,22 +293,8 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
     throw RunError(err);
   }
 
-  // The file (MPI_File_open is collective; agree on the outcome anyway).
-  hid_t file = -1;
-  err.clear();
-  {
-    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
-        (file = H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)) < 0)
-      err = "HDF5 output '" + h5_path_ + "': cannot create file" + h5_detail();
-  }
-  if (!all_true(comm_, err.empty())) {
-    // A rank that did open the file cannot close it alone (collective); leave it open.
-    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': cannot create file on some rank";
-    MPI_Comm_free(&comm_);
-    throw RunError(err);
-  }
-  file_ = file;
+  open_file(true);
+  const hid_t file = file_;
 
   try {
     const int d32 = dimension;
@@ -332,20 +340,8 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
   const std::filesystem::path d(dir);
   h5_path_ = (d / kH5Name).string();
   xdmf_path_ = (d / kXdmfName).string();
-  hid_t file = -1;
+  open_file(false);
   std::string err;
-  {
-    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
-        (file = H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
-      err = "HDF5 output '" + h5_path_ + "': cannot reopen it to continue the run" + h5_detail();
-  }
-  if (!all_true(comm_, err.empty())) {
-    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': cannot reopen it on some rank";
-    MPI_Comm_free(&comm_);
-    throw RunError(err);
-  }
-  file_ = file;
   try {
     int total = 0;
     while (H5Lexists(file_, ("/frames/" + frame_name(total)).c_str(), H5P_DEFAULT) > 0) ++total;

@@ -81,6 +81,13 @@ class H5Writer {
   void close();
   int frames() const { return frames_; }
   bool serial() const { return size_ == 1; }  ///< one rank: POSIX driver, no MPI-IO
+
+ private:
+  /// Creates (truncates) or reopens h5_path_ on every rank into file_; throws RunError on
+  /// every rank (freeing comm_) if any rank failed.
+  void open_file(bool create);
+
+ public:
   double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
   /// A global array of frame i (e.g. "hole_counts"); empty if the frame has none.
   std::vector<double> frame_global(int i, const std::string& name) const;
