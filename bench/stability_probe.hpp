@@ -8,34 +8,23 @@
 #include <random>
 #include <string>
 
+#include "../tests/helpers.hpp"
 #include "granula/sim/simulation.hpp"
 
 namespace granula::bench {
 
+/// tests/helpers.hpp's material, with a thicker shell (0.05 r: the stress scenes overlap more).
 inline particles::Material material(Real density, Real k, Real mu = 0, Real eta = 0, Real zeta = 0) {
-  particles::Material m;
-  m.name = "m";
-  m.density = density;
-  m.stiffness = k;
-  m.friction = mu;
-  m.viscosity = eta;
-  m.damping_ratio = zeta;
+  particles::Material m = test::material(density, k, mu, eta, zeta);
   m.shell = 0.05;
   return m;
 }
 
+/// tests/helpers.hpp's make_sim, gravity before the friction law.
 template <int D>
 std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real dt, integrate::Scheme scheme,
                                              Real g = 0, const std::string& friction = "none", Real v_eps = 1e-4) {
-  sim::SimOptions<D> o;
-  o.dt = dt;
-  o.scheme = scheme;
-  o.gravity = Vec<D>::Zero();
-  o.gravity(1) = -g;
-  o.contact.friction = friction;
-  o.contact.dashpot = m.damping_ratio > 0;
-  o.contact.v_eps = v_eps;
-  return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
+  return test::make_sim<D>(m, dt, scheme, friction, g, v_eps);
 }
 
 template <int D>
