@@ -26,19 +26,6 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& off = nl.offsets();
     const auto& nbr = nl.partners();
     const std::size_t n = s.n_owned;
-    if constexpr (!kHalf) {
-      if constexpr (Law::dashpot::enabled) {  // per full-list entry
-        const Real kscale = Law::normal_law::stiffness(1, 1);
-        c_pair_.resize(nbr.size());
-        for (std::size_t i = 0; i < n; ++i)
-          for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-            const std::uint32_t j = nbr[k];
-            const auto& p = (*in.pairs)(s.material[i], s.material[j]);
-            c_pair_[k] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
-          }
-      }
-      return;
-    }
     hi_.clear();
     hj_.clear();
     f2h_.assign(nbr.size(), 0);
@@ -101,7 +88,6 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& walls = *in.walls;
     const auto& pairs = *in.pairs;
     const auto& off = nl.offsets();
-    const auto& nbr = nl.partners();
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
     constexpr bool rot = Law::friction::enabled;
@@ -125,8 +111,8 @@ class ForceLoop final : public ForceKernel<D> {
       wstate_[w].reach = resolve ? (1 + 1e-6) * (in.vmax + wstate_[w].vel.norm()) * hw : 0;
     }
 
-    // Pass 1 (3D): every pair once (half list), contacts into the slots pf_ / pti_ / ptj_.
-    const std::size_t nh = kHalf ? hi_.size() : 0;
+    // Pass 1: every pair once (half list), contacts into the slots pf_ / pti_ / ptj_.
+    const std::size_t nh = hi_.size();
     slot_.resize(nh);
     std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely) by doubling
     const std::size_t n_owned = s.n_owned;
@@ -158,26 +144,15 @@ class ForceLoop final : public ForceKernel<D> {
       const Real ri = s.radius[i];
       const int mi = s.material[i];
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        if constexpr (kHalf) {
-          const std::uint32_t e = f2h_[k];
-          const std::uint32_t sl = slot_[e & ~kMirror];
-          if (sl == kNone) continue;
-          if (e & kMirror) {
-            fi -= pf_[sl];
-            if constexpr (rot) ti += ptj_[sl];
-          } else {
-            fi += pf_[sl];
-            if constexpr (rot) ti += pti_[sl];
-          }
-        } else {  // 2D: the full list, each pair from both sides
-          const std::uint32_t j = nbr[k];
-          ContactState<D> c;
-          if (!pair_state(s, static_cast<std::uint32_t>(i), j, xi, ri, resolve, hw, reach, c)) continue;
-          if constexpr (damp) c.c_damp = c_pair_[k];
-          const auto r = law_.template evaluate<D>(single ? p0 : pairs(mi, s.material[j]), c);
-          fi += r.force;
-          if constexpr (rot) ti += r.torque;
-          track_overlap(st, c.delta, std::min(ri, c.rj));
+        const std::uint32_t e = f2h_[k];
+        const std::uint32_t sl = slot_[e & ~kMirror];
+        if (sl == kNone) continue;
+        if (e & kMirror) {
+          fi -= pf_[sl];
+          if constexpr (rot) ti += ptj_[sl];
+        } else {
+          fi += pf_[sl];
+          if constexpr (rot) ti += pti_[sl];
         }
       }
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
@@ -277,9 +252,6 @@ class ForceLoop final : public ForceKernel<D> {
 
  private:
   Law law_;
-  /// The half list pays in 3D (the pair math, with the friction's square root and division,
-  /// outweighs the second pass); in 2D the full list is faster (measured on the seed tray).
-  static constexpr bool kHalf = D == 3;
   static constexpr std::uint32_t kMirror = 0x80000000u, kNone = 0xffffffffu;
   std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
   std::vector<std::uint32_t> f2h_;      ///< full-list entry -> half entry (| kMirror: from the partner's side)
