@@ -145,7 +145,9 @@ TEST(Impact, ResolvedOnsetRestoresSecondOrder) {
     const Real smp = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, false, 16, spc));
     std::printf("[ measured ] rk2 pair zeta 0.3, %3.0f steps/contact: worst error resolved %.3e, sampled %.3e%s\n", spc, err,
                 smp, prev > 0 ? (" (resolved order " + std::to_string(std::log2(prev / err)) + ")").c_str() : "");
-    if (prev > 0) EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
+    if (prev > 0) {
+      EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
+    }
     prev = err;
   }
 }

@@ -120,12 +120,20 @@ struct ContactLaw {
       fn -= c.phi * Normal::damping(c.c_damp, c.delta_d) * approach;
     }
     r.force = fn * c.n;
-    if constexpr (Friction::enabled) {
+    if constexpr (Friction::enabled && D == 2) {
+      // In 2D the tangent is t = (-n_y, n_x) and the slip one number, s = v_r . t =
+      // (v_i - v_j) . t + (w_i r_i + w_j r_j): no square root. Seen from j (n -> -n, t -> -t)
+      // s is the same bits (the angular sum is commutative), so the force is exactly -ff.
+      const Vec<D> t(-c.n(1), c.n(0));
+      const Real slip = (c.vi - c.vj).dot(t) + (c.wi(0) * c.ri + c.wj(0) * c.rj);
+      const Real ft = -p.mu * fe * slip * Friction::scale(std::abs(slip), v_eps);
+      r.force += ft * t;
+      r.torque(0) = c.ri * ft;
+      r.torque_j(0) = c.rj * ft;
+    } else if constexpr (Friction::enabled) {
       const Vec<D> vA = c.vi + cross<D>(c.wi, Vec<D>(c.ri * c.n));
       const Vec<D> vB = c.vj + cross<D>(c.wj, Vec<D>(-c.rj * c.n));
       const Vec<D> vr = vA - vB;
-      // (A 2D variant through the one tangent, without the square root and the division, ran
-      // 1.6x slower on the seed tray, measured; not kept.)
       const Vec<D> vt = vr - vr.dot(c.n) * c.n;
       const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
       r.force += ff;
