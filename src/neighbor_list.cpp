@@ -133,10 +133,11 @@ void NeighborList<D>::build_walls(const particles::Store<D>& s, const std::vecto
   const std::size_t no = s.n_owned;
   woff_.assign(no + 1, 0);
   wid_.clear();
+  wall_at_.resize(walls.size());
+  for (std::size_t w = 0; w < walls.size(); ++w) wall_at_[w] = walls[w].motion.offset(t);
   for (std::size_t i = 0; i < no; ++i) {
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      const auto& wall = walls[w];
-      if (wall.gap(s.x[i], t) < s.radius[i] + skin) wid_.push_back(static_cast<std::uint16_t>(w));
+      if (walls[w].gap_at(s.x[i], wall_at_[w]) < s.radius[i] + skin) wid_.push_back(static_cast<std::uint16_t>(w));
     }
     woff_[i + 1] = static_cast<std::uint32_t>(wid_.size());
   }

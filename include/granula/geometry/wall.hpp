@@ -91,9 +91,11 @@ struct Wall {
 
   /// Distance from x to the wall's surface: a grain of radius r touches it if gap < r.
   /// Signed for planes (negative behind them), |x - closest point| for the other shapes.
-  Real gap(const Vec<D>& x, Real t) const {
-    if (kind == Kind::Plane) return plane_distance(x, t);
-    return (closest_point(x, t) - x).norm();
+  Real gap(const Vec<D>& x, Real t) const { return gap_at(x, motion.offset(t)); }
+  /// gap() with the wall displaced by off (= motion.offset(t), computed once for many grains).
+  Real gap_at(const Vec<D>& x, const Vec<D>& off) const {
+    if (kind == Kind::Plane) return plane_distance_at(x, off);
+    return (closest_point_at(x, off) - x).norm();
   }
 
  private:

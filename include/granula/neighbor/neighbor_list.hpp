@@ -60,6 +60,7 @@ class NeighborList {
   CellGrid<D> grid_;
   std::vector<std::uint32_t> off_, nbr_, woff_;
   std::vector<std::uint16_t> wid_;
+  AlignedVector<Vec<D>> wall_at_;  ///< build_walls: each wall's offset at the build time
   Real skin_ = 0;
 };
 
