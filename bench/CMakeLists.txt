@@ -6,3 +6,6 @@ target_link_libraries(stability PRIVATE granula_lib)
 # Output throughput through io::H5Writer (bench/output_bench.py runs it next to dd).
 add_executable(output_bench output_bench.cpp)
 target_link_libraries(output_bench PRIVATE granula_lib)
+# Roofline of the contact loop: stream / flop probes and the loop's counts (issue 8).
+add_executable(roofline roofline.cpp)
+target_link_libraries(roofline PRIVATE granula_lib)
