@@ -52,7 +52,8 @@ struct Scene {
   long long max_steps = 2000000;
 };
 
-/// Runs the scene; true if it stayed finite with bounded kinetic energy.
+/// Runs the scene; true if it stayed finite with bounded kinetic energy (checked after every
+/// step).
 template <int D>
 bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long* steps_out = nullptr) {
   auto sim = sc.make(scheme, dt);
@@ -65,7 +66,7 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
     } catch (const std::exception&) {
       return false;  // a grain left through a wall: blown up
     }
-    if ((k & 15) == 15 || k + 1 == n) {
+    {  // every step: at 2-3 steps per period a sparser sample can miss every peak
       const Real e = sim->kinetic_energy();
       if (!std::isfinite(e) || e > sc.factor * sc.energy) return false;
     }
@@ -111,6 +112,12 @@ inline Scene<3> resting_contact(Real zeta, Real eta = 0) {
   };
   sc.period = 2 * kPi / w;
   sc.energy = 0.5 * k * a * a;
+  // Beyond the bound the amplitude grows until the ball leaves the floor; bouncing then
+  // saturates the growth at an oscillation energy of at least 0.5 k (2a)^2 = 4 x the initial
+  // one, which the default factor of 5 let pass (RK4 looked stable up to 1.09 x its bound).
+  // Stable runs stay below 3 x (measured: Verlet's transient near its damped bound exceeds
+  // 2 x and made it fail at 0.945 x its bound with a factor of 2), so 3 separates the two.
+  sc.factor = 3;
   return sc;
 }
 

@@ -4,6 +4,8 @@
 // contact's; a dense bed's network mode is stiffer than one contact's.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include "../bench/stability_probe.hpp"
 
 using namespace granula;
@@ -20,16 +22,17 @@ void check_pair(Real zeta, Scheme s) {
   const Real theory = integrate::critical_step(s, m);
   ASSERT_GT(theory, 0);
   const Real found = bench::bisect_step(sc, s, theory, 0.01);
+  std::printf("[ measured ] %s zeta %.1f: bisection %.4e s, theory %.4e s, ratio %.4f\n", integrate::scheme_name(s), zeta,
+              found, theory, found / theory);
   EXPECT_NEAR(found / theory, 1, 0.05) << integrate::scheme_name(s) << " zeta " << zeta;
 }
 }  // namespace
 
 TEST(StabilityRuns, UndampedPairVerlet) { check_pair(0, Scheme::Verlet); }
-// RK4: the runs stay bounded up to 1.06-1.09 x theory (open; see bench/README.md).
-TEST(StabilityRuns, DISABLED_UndampedPairRk4) { check_pair(0, Scheme::RK4); }
+TEST(StabilityRuns, UndampedPairRk4) { check_pair(0, Scheme::RK4); }
 TEST(StabilityRuns, DampedPairRk2) { check_pair(0.2, Scheme::RK2); }
 TEST(StabilityRuns, DampedPairVerlet) { check_pair(0.2, Scheme::Verlet); }
-TEST(StabilityRuns, DISABLED_DampedPairRk4) { check_pair(0.2, Scheme::RK4); }
+TEST(StabilityRuns, DampedPairRk4) { check_pair(0.2, Scheme::RK4); }
 
 TEST(StabilityRuns, DenseBedModeIsStifferThanOneContact) {
   const auto sc = bench::dense_bed(6, 0);
