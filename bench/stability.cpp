@@ -1,10 +1,12 @@
 // bench/stability: the largest stable step of each integrator by bisection on actual runs
 // (bench/stability_probe.hpp) against the linear theory integrate::critical_step on the
 // scene's own stiffest mode (Simulation::stiffest_mode, what `granula check` prints).
-// Usage: stability [long_steps]   (default 100000 steps for the long damped-bed run)
+// Usage: stability [long_steps] [only]   (default 100000 steps for the long damped-bed run;
+// only: run the scenes whose name contains this, and no long run)
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <string>
 
 #include "stability_probe.hpp"
 
@@ -13,8 +15,11 @@ using integrate::Scheme;
 
 namespace {
 
+const char* g_only = nullptr;
+
 template <int D>
 void row(const bench::Scene<D>& sc) {
+  if (g_only && sc.name.find(g_only) == std::string::npos) return;
   auto sim = sc.make(Scheme::RK2, 1e-9);
   sim->initialize();
   const integrate::Mode m = sim->stiffest_mode();
@@ -41,6 +46,7 @@ void row(const bench::Scene<D>& sc) {
 
 int main(int argc, char** argv) {
   const long long long_steps = argc > 1 ? std::atoll(argv[1]) : 100000;
+  if (argc > 2) g_only = argv[2];
   if (std::FILE* f = std::fopen("bench/results/stability.csv", "w")) {
     std::fprintf(f, "scene,integrator,omega,gd,theory_dt,bisection_dt\n");
     std::fclose(f);
@@ -51,6 +57,7 @@ int main(int argc, char** argv) {
   row(bench::dense_bed(10, 0.2));
   row(bench::polydisperse_bed(8, 0));
   row(bench::hard_impact(0));
+  if (g_only) return 0;
   // Long run: the damped dense bed at 0.95 x its bisection step for long_steps steps.
   for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4}) {
     auto sc = bench::dense_bed(10, 0.2);

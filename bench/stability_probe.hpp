@@ -50,6 +50,9 @@ struct Scene {
   Real periods = 30;   ///< run length in periods
   Real factor = 5;     ///< unstable when the kinetic energy exceeds factor * energy
   long long max_steps = 2000000;
+  /// ... and at least this many steps: near the bound an unstable mode grows by a small
+  /// factor per step, and at 2-5 steps per period a run of 30 periods is too short to see it.
+  long long min_steps = 0;
 };
 
 /// Runs the scene; true if it stayed finite with bounded kinetic energy (checked after every
@@ -58,7 +61,9 @@ template <int D>
 bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long* steps_out = nullptr) {
   auto sim = sc.make(scheme, dt);
   sim->initialize();
-  const long long n = static_cast<long long>(std::min<double>(static_cast<double>(sc.max_steps), std::ceil(sc.periods * sc.period / dt)));
+  const long long n = static_cast<long long>(std::min<double>(
+      static_cast<double>(sc.max_steps),
+      std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
   if (steps_out) *steps_out = n;
   for (long long k = 0; k < n; ++k) {
     try {
@@ -148,11 +153,18 @@ inline Scene<2> dense_bed(int nx, Real zeta) {
   sc.period = 2 * kPi / std::sqrt(2 * k / m);
   // the prestress is not in equilibrium at the walls: its elastic energy is released too
   sc.energy = 0.5 * m * v * v * nx * nx * (2.0 / 3) + 3 * nx * nx * 0.5 * k * std::pow(2 * r - d, 2);
+  // Damped: at least 20 000 steps (a slowly growing network mode needs them to show). Not
+  // undamped: there contacts opening and closing inside the steps heat the bed slowly at any
+  // step (the integrators conserve energy only for smooth forces), and a long run measures
+  // that heating instead (Verlet then "fails" at 0.57 x its bound).
+  if (zeta > 0) sc.min_steps = 20000;
   return sc;
 }
 
-/// Radius ratio 10: a row of large disks resting on a floor under gravity, a small disk
-/// (r = R / 10) resting in every valley between two large ones.
+/// Radius ratio 10: a row of large disks resting on a floor under gravity, held together by
+/// two side walls (without them the small disks wedge the large ones apart, roll out of the
+/// valleys and the stiff mode is never loaded), a small disk (r = R / 10) resting in every
+/// valley between two large ones, on both, with a small sideways velocity.
 inline Scene<2> polydisperse_bed(int n_big, Real zeta) {
   const Real R = 0.01, r = R / 10, k = 1e4, rho = 1000, g = 9.81;
   const Real m = rho * grain_volume(2, r, 0);
@@ -162,8 +174,11 @@ inline Scene<2> polydisperse_bed(int n_big, Real zeta) {
   sc.make = [=](integrate::Scheme s, Real dt) {
     auto sim = make_sim<2>(material(rho, k, 0, 0, zeta), dt, s, g);
     sim->add_wall(plane<2>(1, 0, 1));
+    const Real half = R;                   // large ones touching
+    const Real squeeze = 1e-4 * R;         // the side walls press the row by this
+    sim->add_wall(plane<2>(0, -R + squeeze, 1));
+    sim->add_wall(plane<2>(0, (n_big - 1) * 2 * half + R - squeeze, -1));
     const Real yb = R - M * g / k * 1.5;  // near rest (the big ones carry the small ones)
-    const Real half = R * 1.0001;         // big ones just apart
     for (int i = 0; i < n_big; ++i) sim->add_particle(0, R, Vec<2>(i * 2 * half, yb));
     const Real h = std::sqrt(std::pow(R + r * 0.999, 2) - half * half);
     for (int i = 0; i + 1 < n_big; ++i)
@@ -173,6 +188,7 @@ inline Scene<2> polydisperse_bed(int n_big, Real zeta) {
   sc.period = 2 * kPi / std::sqrt(2 * k / m);
   sc.energy = 0.5 * k * std::pow(0.5 * M * g / k, 2) * n_big + 0.5 * m * 1e-6 * n_big;
   sc.periods = 60;
+  sc.min_steps = 20000;
   return sc;
 }
 

@@ -79,7 +79,7 @@ struct ContactState {
 /// for the linear law); a window entirely in contact gives phi = 1 and delta_c = delta
 /// exactly (plain sampling). The spring force is continuous there (its sampling error is
 /// already second order) and stays sampled.
-inline bool active_part(Real delta, Real rate, Real hw, Real& phi, Real& delta_c) {
+[[gnu::always_inline]] inline bool active_part(Real delta, Real rate, Real hw, Real& phi, Real& delta_c) {
   Real a = -hw, b = hw;
   if (rate > 0) a = std::max(a, -delta / rate);
   else if (rate < 0) b = std::min(b, -delta / rate);
