@@ -357,7 +357,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("
         << std::setprecision(4) << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
         << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
-        << sim->rebuilds() << " neighbour-list builds\n";
+        << sim->rebuilds() << " neighbour-list builds, skin " << sim->skin() << " m"
+        << (sim->auto_skin() ? " (automatic)" : "") << "\n";
     log << domain_line;
     if (n_holes) {
       long long total = 0;
@@ -411,7 +412,11 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   }
   out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
       << mmax << " kg\n";
-  out << "skin:        " << sim->skin() << " m\n";
+  out << "skin:        " << sim->skin() << " m"
+      << (sim->auto_skin() ? " to start; automatic: x 1.25 while the lists last < 100 force evaluations, / 1.25 "
+                             "above 300, within 0.1 .. 1 x the smallest radius (set [simulation] skin to fix it)"
+                           : "")
+      << "\n";
 
   const integrate::Mode mode = sim->stiffest_mode();
   const auto scheme = integrate::parse_scheme(c.integrator);

@@ -126,6 +126,11 @@ void Simulation<D>::initialize() {
     r_max_ = rmax;
     skin_ = opt_.skin > 0 ? opt_.skin : std::max(0.3 * rmin, 1e-12);
   }
+  // The adaptive step takes the skin into its step limit, so there the skin stays put.
+  auto_skin_ = !(opt_.skin > 0) && !adaptive() && rmin > 0;
+  skin_lo_ = 0.1 * rmin;
+  skin_hi_ = rmin;
+  last_rebuild_step_ = -1;
   initialized_ = true;
   rebuild();
   if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
@@ -214,7 +219,17 @@ void Simulation<D>::rebuild_walls(Real dp) {
 }
 
 template <int D>
+void Simulation<D>::tune_skin() {
+  if (!auto_skin_ || last_rebuild_step_ < 0) return;
+  constexpr long long kGrowBelow = 100, kShrinkAbove = 300;  // force evaluations per list
+  const long long evals = (step_ - last_rebuild_step_) * integrate::force_evaluations(opt_.scheme);
+  if (evals < kGrowBelow) skin_ = std::min(1.25 * skin_, skin_hi_);
+  else if (evals > kShrinkAbove) skin_ = std::max(skin_ / 1.25, skin_lo_);
+}
+
+template <int D>
 void Simulation<D>::rebuild() {
+  last_rebuild_step_ = step_;
   store_.truncate_to_owned();
   if (clumps_) clumps_->pin_members(store_);  // members migrate to their body's owner
   domain_->balance(store_);
@@ -257,7 +272,10 @@ void Simulation<D>::step() {
   } else {
     Real dp = 0;
     switch (rebuild_due(dp, opt_.dt)) {
-      case Rebuild::All: rebuild(); break;
+      case Rebuild::All:
+        tune_skin();
+        rebuild();
+        break;
       case Rebuild::Walls: rebuild_walls(dp); break;
       case Rebuild::None: break;
     }

@@ -85,7 +85,10 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
   if (fa < 0 || fb < 0) diff = "cannot open " + (fa < 0 ? pa : pb);
   if (diff.empty()) {
     hid_t sa = H5Gopen2(fa, "/state", H5P_DEFAULT), sb = H5Gopen2(fb, "/state", H5P_DEFAULT);
-    for (const char* k : {"time", "dt", "last_dt", "max_overlap_shell", "skin", "r_max", "step", "rejected", "removed",
+    // Not the skin: the automatic skin follows the rebuild intervals, and a restart rebuilds
+    // at its first step where the uninterrupted run did not; the results never depend on the
+    // skin (SeedTray.TheSkinNeverChangesTheResult), so it is a cost, not a state.
+    for (const char* k : {"time", "dt", "last_dt", "max_overlap_shell", "r_max", "step", "rejected", "removed",
                           "next_id", "grains", "hole_counts", "feeder_state"})
       if (diff.empty() && attr_bytes(sa, k) != attr_bytes(sb, k)) diff = std::string("state '") + k + "' differs";
     H5Gclose(sa);

@@ -7,6 +7,8 @@
 // naming the key and the line.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -544,15 +546,38 @@ bool same_bits(const State& a, const State& b) {
          std::memcmp(a.data.data(), b.data.data(), a.data.size() * sizeof(double)) == 0;
 }
 
-State run_seed(std::uint64_t seed, long long steps) {
+State run_seed(std::uint64_t seed, long long steps, Real skin = -1, Real* skin_out = nullptr,
+               long long* rebuilds = nullptr) {
   io::CaseConfig c = seed_tray(seed);
+  c.skin = skin;
   c.feeders.push_back(hopper_feeder(300, true));
   TrayRun run = build_tray(c);
   for (long long k = 0; k < steps; ++k) {
     run.sim->step();
     for (auto& f : run.feeders) f.after_step(*run.sim);
   }
+  if (skin_out) *skin_out = run.sim->skin();
+  if (rebuilds) *rebuilds = run.sim->rebuilds();
   return sorted_state(*run.sim);
+}
+
+TEST(SeedTray, TheSkinNeverChangesTheResult) {
+  // The pair sums run over the contacts in partner-id order whatever else the list holds, so
+  // a fixed 0.5 mm or 4 mm skin and the automatic one (which grows here: the lists of the
+  // shaken, draining tray last fewer than 100 evaluations) give the same bits; only the
+  // number of rebuilds differs.
+  Real s_auto = 0;
+  long long b_small = 0, b_big = 0, b_auto = 0;
+  const State small = run_seed(1, 1500, 0.0005, nullptr, &b_small);
+  const State big = run_seed(1, 1500, 0.004, nullptr, &b_big);
+  const State automatic = run_seed(1, 1500, -1, &s_auto, &b_auto);
+  std::printf("[ measured ] rebuilds over 1 500 steps: skin 0.5 mm %lld, 4 mm %lld, automatic %lld (ends at %.3g mm)\n",
+              b_small, b_big, b_auto, 1e3 * s_auto);
+  EXPECT_TRUE(same_bits(small, big));
+  EXPECT_TRUE(same_bits(small, automatic));
+  EXPECT_GT(b_small, 2 * b_big);
+  EXPECT_GT(s_auto, 0.3 * 0.004 * 1.2) << "the automatic skin grows on this scene";
+  EXPECT_LE(s_auto, 0.004 * (1 + 1e-12)) << "at most the smallest radius";
 }
 
 TEST(SeedTray, SameSeedSameRunBitForBit) {

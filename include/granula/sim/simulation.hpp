@@ -24,7 +24,10 @@ struct SimOptions {
   Real dt = 1e-5;
   integrate::Scheme scheme = integrate::Scheme::RK2;
   Vec<D> gravity = Vec<D>::Zero();
-  Real skin = -1;            ///< <0: 0.3 x smallest radius... chosen at initialize()
+  /// > 0: fixed. <= 0: automatic: starts at 0.3 x the smallest radius and follows the rebuild
+  /// interval (Simulation::tune_skin). The skin never changes the results (the contact sums
+  /// run over the contacts, in partner-id order, whatever the list holds), only the cost.
+  Real skin = -1;
   Real disk_thickness = 0;   ///< 2D mass: see grain_volume
   contact::ContactOptions contact;
   bool reorder = true;       ///< sort particles along the cell grid at rebuilds
@@ -108,6 +111,7 @@ class Simulation final : private integrate::Rhs<D> {
   const parallel::Domain<D>& domain() const { return *domain_; }
   const SimOptions<D>& options() const { return opt_; }
   Real skin() const { return skin_; }
+  bool auto_skin() const { return auto_skin_; }  ///< after initialize()
 
   // ---- diagnostics (global, order-fixed where they are doubles) ----
   long long global_count() const;
@@ -154,6 +158,10 @@ class Simulation final : private integrate::Rhs<D> {
  private:
   void forces(Real t, Real window = 0) override;
   void rebuild();
+  /// Automatic skin, before a rebuild the displacements made due: 1.25 x larger if the lists
+  /// lasted fewer than 100 force evaluations, 1.25 x smaller if more than 300 (deterministic,
+  /// from a global step count: the same on every rank).
+  void tune_skin();
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
   void step_adaptive();
@@ -183,6 +191,9 @@ class Simulation final : private integrate::Rhs<D> {
   long long rejected_ = 0;
   Id next_id_ = 0;
   Real skin_ = 0;
+  bool auto_skin_ = false;             ///< the skin follows the rebuild interval
+  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (0.1 and 1 x the smallest radius)
+  long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
   long long rebuilds_ = 0;
