@@ -434,10 +434,13 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   };
   const auto& off = list_.offsets();
   const auto& nb = list_.partners();
+  // Each pair once (i < j; the list holds it from both sides) and each wall candidate: an
+  // exact reservation, so the set-up's peak memory is not the vector's doubling.
+  links.reserve((off.size() > n ? off[n] / 2 : 0) + list_.wall_ids().size());
   for (std::size_t i = 0; i < n && off.size() > n; ++i)
     for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
       const std::uint32_t j = nb[q];
-      if (j >= n) continue;
+      if (j >= n || j <= i) continue;
       const Vec<D> d = store_.x[j] - store_.x[i];
       const Real dist = d.norm(), rmin = std::min(store_.radius[i], store_.radius[j]);
       if (dist <= 0 || dist - store_.radius[i] - store_.radius[j] > 0.25 * rmin) continue;
@@ -467,15 +470,16 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
       links.push_back(l);
     }
   if (links.empty()) return out;
-  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); the list holds each pair from both
-  // sides, so each link adds to its first grain only.
+  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair link adds to both grains.
   using VV = std::vector<Vec<D>, Eigen::aligned_allocator<Vec<D>>>;
   auto apply = [&](const VV& u, VV& y, bool damping) {
     for (auto& v : y) v.setZero();
     for (const Link& l : links) {
       Real rel = l.n.dot(u[l.i]) * ism[l.i];
       if (l.j != l.i) rel -= l.n.dot(u[l.j]) * ism[l.j];
-      y[l.i] += ((damping ? l.c : l.k) * rel * ism[l.i]) * l.n;
+      const Real kr = (damping ? l.c : l.k) * rel;
+      y[l.i] += (kr * ism[l.i]) * l.n;
+      if (l.j != l.i) y[l.j] -= (kr * ism[l.j]) * l.n;
     }
   };
   VV u(n), y(n);
