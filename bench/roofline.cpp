@@ -15,22 +15,22 @@
 //       ForceLoop<3>::compute and ContactLaw::evaluate, per
 //         candidate pair (half list)      10: d = x_j - x_i (3), |d|^2 (5), r_i + r_j, its square
 //         candidate outside the contact    2: the onset reach test (r_s + reach)^2
-//         pair contact                   118: sqrt, 1/R, n (3), delta; the approach rate (8),
+//         pair contact                   106: sqrt, 1/R, n (3), delta; the approach rate (8),
 //                                             the onset test (2); spring (1), dashpot (3),
 //                                             normal force (3); friction: the two contact-point
 //                                             velocities (2 x 15), v_r (3), v_t (11), |v_t| (6),
 //                                             the scale (2), -mu F_e scale (3), the force (3),
-//                                             added (3), torque on i (9) and on j (12); overlap
+//                                             added (3), the moment n x F_t (9); overlap
 //                                             statistic (2)
-//         full-list entry in contact       6: the force and torque added in pass 2
+//         full-list entry in contact       9: the force added (3), r x moment added (6)
 //         wall candidate                   9: the plane distance (8) and the test
 //         wall contact                   100: as a pair contact, one velocity with no spin
 //     - bytes: every array the loop streams, read or written once per evaluation (a lower
 //       bound: gathers of x, v, w of partners are assumed to hit the cache, as the grains are
 //       sorted along the cell grid): per grain x, v, w, radius, material (84 read), f, tq (48
 //       written), the list offsets (8); per half entry i, j, slot, dashpot coefficient (20);
-//       per full entry its half index and the slot it reads (8); per contact the force and two
-//       torques written and read (144); per wall candidate its id and coefficient (10).
+//       per full entry its half index and the slot it reads (8); per contact the force and the
+//       moment written and read (96); per wall candidate its id and coefficient (10).
 // Prints the probes, the counts, the loop's GFLOP/s and GB/s, its arithmetic intensity and
 // the fractions of both roofs, and writes bench/results/roofline.csv (one row per quantity)
 // for bench/plot_roofline.py.
@@ -219,9 +219,9 @@ int main(int argc, char** argv) {
     for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k)
       if (sim->walls()[nl.wall_ids()[k]].gap(s.x[i], sim->time()) < s.radius[i]) ++wcontacts;
   }
-  const double flops = 10.0 * half + 2.0 * (half - contacts) + 118.0 * contacts + 6.0 * 2 * contacts +
+  const double flops = 10.0 * half + 2.0 * (half - contacts) + 106.0 * contacts + 9.0 * 2 * contacts +
                        9.0 * wcand + 100.0 * wcontacts;
-  const double bytes = (84.0 + 48 + 8) * grains + 20.0 * half + 8.0 * full + 144.0 * contacts + 10.0 * wcand;
+  const double bytes = (84.0 + 48 + 8) * grains + 20.0 * half + 8.0 * full + 96.0 * contacts + 10.0 * wcand;
 
   // The contact loop alone (ForceKernel::compute) on that list, with the window Verlet gives
   // it (dt: the onset resolution is on).

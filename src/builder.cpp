@@ -18,7 +18,7 @@ std::string fmt(double v) {
   return o.str();
 }
 
-std::string position(const std::vector<double>& x) {
+std::string position(const Coords& x) {
   std::string s = "(";
   for (std::size_t d = 0; d < x.size(); ++d) s += (d ? ", " : "") + fmt(x[d]);
   return s + ")";

@@ -286,7 +286,7 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim) {
 
 template <int D>
 Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls) {
-  return [&walls](const std::vector<double>& xs, double r) {
+  return [&walls](const Coords& xs, double r) {
     const Vec<D> x = to_vec<D>(xs);
     for (const auto& w : walls) {
       if (w.gap(x, 0) < r) return true;

@@ -17,9 +17,9 @@ class ForceLoop final : public ForceKernel<D> {
   /// The half list: each pair once. A pair of two owned grains is evaluated from the side of
   /// the smaller id, a pair with a ghost from the owned side; every full-list entry of a
   /// grain (in partner-id order) maps to its half entry (kMirror: evaluated from the partner's
-  /// side, force negated, the partner's torque_j). The contact law is antisymmetric bit for
-  /// bit (ContactResult), so each grain's force, summed over its full entries in partner-id
-  /// order, is the same whichever rank holds which grain.
+  /// side, force negated; a torque is always the own radius x the pair's moment). The law
+  /// is antisymmetric bit for bit (ContactResult), so each grain's force, summed over its full
+  /// entries in partner-id order, is the same whichever rank holds which grain.
   void prepare_pairs(const ForceInput<D>& in) override {
     const auto& s = *in.store;
     const auto& nl = *in.list;
@@ -111,7 +111,7 @@ class ForceLoop final : public ForceKernel<D> {
       wstate_[w].reach = resolve ? (1 + 1e-6) * (in.vmax + wstate_[w].vel.norm()) * hw : 0;
     }
 
-    // Pass 1: every pair once (half list), contacts into the slots pf_ / pti_ / ptj_.
+    // Pass 1: every pair once (half list), contacts into the slots pf_ (force) / pm_ (moment).
     const std::size_t nh = hi_.size();
     slot_.resize(nh);
     std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely) by doubling
@@ -127,10 +127,7 @@ class ForceLoop final : public ForceKernel<D> {
       if (nc == pf_.size()) grow_slots(2 * static_cast<std::size_t>(nc) + 1024);
       slot_[h] = nc;
       pf_[nc] = r.force;
-      if constexpr (rot) {
-        pti_[nc] = r.torque;
-        ptj_[nc] = r.torque_j;
-      }
+      if constexpr (rot) pm_[nc] = r.moment;
       ++nc;
       track_overlap(st, c.delta, std::min(ri, rj));
       if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
@@ -147,13 +144,9 @@ class ForceLoop final : public ForceKernel<D> {
         const std::uint32_t e = f2h_[k];
         const std::uint32_t sl = slot_[e & ~kMirror];
         if (sl == kNone) continue;
-        if (e & kMirror) {
-          fi -= pf_[sl];
-          if constexpr (rot) ti += ptj_[sl];
-        } else {
-          fi += pf_[sl];
-          if constexpr (rot) ti += pti_[sl];
-        }
+        if (e & kMirror) fi -= pf_[sl];
+        else fi += pf_[sl];
+        if constexpr (rot) ti += ri * pm_[sl];  // torque = own radius x moment, either side
       }
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
@@ -232,10 +225,7 @@ class ForceLoop final : public ForceKernel<D> {
 
   void grow_slots(std::size_t n) const {
     pf_.resize(n);
-    if constexpr (Law::friction::enabled) {
-      pti_.resize(n);
-      ptj_.resize(n);
-    }
+    if constexpr (Law::friction::enabled) pm_.resize(n);
   }
 
   /// Largest overlap / radius, without a division per contact.
@@ -259,7 +249,7 @@ class ForceLoop final : public ForceKernel<D> {
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
   mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact
-  mutable AlignedVector<Ang<D>> pti_, ptj_;  ///< torques on hi_ and hj_ per contact
+  mutable AlignedVector<Ang<D>> pm_;         ///< moment (torque per unit lever arm) per contact
   struct WallState {
     Vec<D> off, vel;
     Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window

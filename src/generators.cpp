@@ -51,7 +51,7 @@ class PlacedGrid {
  public:
   PlacedGrid(int dim, double h) : dim_(dim), h_(h) {}
   void insert(const GrainSpec& g, std::size_t idx) { cells_[key(g.x)].push_back(idx); }
-  bool overlaps(const std::vector<GrainSpec>& all, const std::vector<double>& x, double r, double rmax) const {
+  bool overlaps(const std::vector<GrainSpec>& all, const Coords& x, double r, double rmax) const {
     const long long c[3] = {cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0};
     const int reach = static_cast<int>(std::ceil((r + rmax) / h_));
     for (int dz = (dim_ == 3 ? -reach : 0); dz <= (dim_ == 3 ? reach : 0); ++dz)
@@ -74,7 +74,7 @@ class PlacedGrid {
   static long long pack(long long a, long long b, long long c) {
     return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((c & 0x1fffff) << 42);
   }
-  long long key(const std::vector<double>& x) const {
+  long long key(const Coords& x) const {
     return pack(cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0);
   }
   int dim_;

@@ -93,8 +93,11 @@ struct ContactState {
 template <int D>
 struct ContactResult {
   Vec<D> force;     ///< on i (on j: exactly -force)
-  Ang<D> torque;    ///< on i
-  Ang<D> torque_j;  ///< on j: bit for bit what evaluating the pair from j's side gives
+  Ang<D> torque;    ///< on i: r_i * moment
+  Ang<D> torque_j;  ///< on j: r_j * moment, bit for bit what evaluating the pair from j's side gives
+  /// The torque per unit lever arm, n x F_t (2D: the tangential force): the same bits from
+  /// either side, so a pair stores it once and each grain multiplies by its own radius.
+  Ang<D> moment;
   Real elastic;     ///< |F_e|
 };
 
@@ -128,6 +131,7 @@ struct ContactLaw {
       const Real slip = (c.vi - c.vj).dot(t) + (c.wi(0) * c.ri + c.wj(0) * c.rj);
       const Real ft = -p.mu * fe * slip * Friction::scale(std::abs(slip), v_eps);
       r.force += ft * t;
+      r.moment(0) = ft;
       r.torque(0) = c.ri * ft;
       r.torque_j(0) = c.rj * ft;
     } else if constexpr (Friction::enabled) {
@@ -137,10 +141,12 @@ struct ContactLaw {
       const Vec<D> vt = vr - vr.dot(c.n) * c.n;
       const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
       r.force += ff;
-      r.torque = cross<D>(Vec<D>(c.ri * c.n), ff);
-      // From j's side: cross(rj * (-n), -ff), the same bits as cross(rj * n, ff).
-      r.torque_j = cross<D>(Vec<D>(c.rj * c.n), ff);
+      // From j's side n and ff are negated: cross(-n, -ff) has the same bits as cross(n, ff).
+      r.moment = cross<D>(c.n, ff);
+      r.torque = c.ri * r.moment;
+      r.torque_j = c.rj * r.moment;
     } else {
+      r.moment.setZero();
       r.torque.setZero();
       r.torque_j.setZero();
     }

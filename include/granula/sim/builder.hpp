@@ -31,7 +31,7 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim);
 
 /// "Would a grain here overlap a wall (at rest)?" for random insertion.
 template <int D>
-std::function<bool(const std::vector<double>&, double)> wall_blocker(const std::vector<geometry::Wall<D>>& walls);
+Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls);
 
 /// Rigid clumps (builder_clumps.cpp): the [[clump]] templates, added to sim in case order;
 /// the block whose sites are the clumps' bounding spheres (other blocks: unchanged); the
@@ -43,8 +43,8 @@ template <int D>
 void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::vector<GrainSpec>& sites,
                        const std::vector<geometry::Wall<D>>& walls, Simulation<D>& sim);
 
-template <int D>
-inline Vec<D> to_vec(const io::Vector& v) {
+template <int D, class V>
+inline Vec<D> to_vec(const V& v) {  // io::Vector or Coords
   Vec<D> out = Vec<D>::Zero();
   for (int d = 0; d < D && d < static_cast<int>(v.size()); ++d) out(d) = v[d];
   return out;

@@ -2,15 +2,46 @@
 // sequential insertion without overlaps, with sizes from a distribution; all reproducible
 // from the seed and identical on every rank. Depends on: io (case config), core.
 #pragma once
+#include <algorithm>
+#include <array>
 #include <functional>
+#include <stdexcept>
 #include <vector>
 
 #include "granula/io/case_file.hpp"
 
 namespace granula::sim {
 
+/// Up to 3 components held inline: a grain spec costs no heap (a set-up of a million grains
+/// holds several lists of them at once, and three small vectors each doubled its peak).
+struct Coords {
+  std::array<double, 3> c{};
+  std::size_t n = 0;
+  Coords() = default;
+  Coords(const std::vector<double>& v) { assign(v); }  // NOLINT: implicit, from the case file
+  Coords& operator=(const std::vector<double>& v) {
+    assign(v);
+    return *this;
+  }
+  void assign(const std::vector<double>& v) {
+    if (v.size() > c.size()) throw std::logic_error("Coords: more than 3 components");
+    n = v.size();
+    c.fill(0);
+    std::copy(v.begin(), v.end(), c.begin());
+  }
+  void assign(std::size_t k, double value) {
+    n = std::min(k, c.size());
+    c.fill(0);
+    std::fill_n(c.begin(), n, value);
+  }
+  void resize(std::size_t k) { n = std::min(k, c.size()); }
+  std::size_t size() const { return n; }
+  double& operator[](std::size_t i) { return c[i]; }
+  double operator[](std::size_t i) const { return c[i]; }
+};
+
 struct GrainSpec {
-  std::vector<double> x, v, w;  ///< D, D and 1 or 3 components
+  Coords x, v, w;  ///< D, D and 1 or 3 components
   double radius = 0;
 };
 
@@ -21,7 +52,7 @@ double max_radius(const io::SizeCfg& s);
 double min_radius(const io::SizeCfg& s);
 
 /// True where a grain of radius r centred at x would overlap a wall.
-using Blocked = std::function<bool(const std::vector<double>& x, double r)>;
+using Blocked = std::function<bool(const Coords& x, double r)>;
 
 /// The grains of block `index`. `placed` holds grains placed by earlier blocks (random
 /// insertion avoids them, and the walls where `blocked` says so); the new grains are
