@@ -2,7 +2,7 @@
 // (bench/stability_probe.hpp) against the linear theory integrate::critical_step on the
 // scene's own stiffest mode (Simulation::stiffest_mode, what `granula check` prints).
 // Usage: stability [long_steps] [only]   (default 100000 steps for the long damped-bed run;
-// only: run the scenes whose name contains this, and no long run)
+// only: run the scenes whose name contains this, no long run, no CSV)
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -32,7 +32,7 @@ void row(const bench::Scene<D>& sc) {
     std::printf("%-30s %-7s omega %10.4g gd %9.4g  theory %11.4e  bisection %11.4e  ratio %7.4f  (%.1f s)\n",
                 sc.name.c_str(), integrate::scheme_name(s), m.omega, m.gd, theory, found,
                 theory > 0 ? found / theory : 0.0, cpu);
-    std::FILE* f = std::fopen("bench/results/stability.csv", "a");
+    std::FILE* f = g_only ? nullptr : std::fopen("bench/results/stability.csv", "a");  // only: no CSV
     if (f) {
       std::fprintf(f, "%s,%s,%.6g,%.6g,%.6e,%.6e\n", sc.name.c_str(), integrate::scheme_name(s), m.omega, m.gd,
                    theory, found);
@@ -47,7 +47,7 @@ void row(const bench::Scene<D>& sc) {
 int main(int argc, char** argv) {
   const long long long_steps = argc > 1 ? std::atoll(argv[1]) : 100000;
   if (argc > 2) g_only = argv[2];
-  if (std::FILE* f = std::fopen("bench/results/stability.csv", "w")) {
+  if (std::FILE* f = g_only ? nullptr : std::fopen("bench/results/stability.csv", "w")) {
     std::fprintf(f, "scene,integrator,omega,gd,theory_dt,bisection_dt\n");
     std::fclose(f);
   }
