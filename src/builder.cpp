@@ -215,6 +215,13 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   all.reserve(placed.size());
   for (const auto& g : placed) all.push_back(to_vec<D>(g.x));
   sim->domain().decompose(all);
+  {
+    std::size_t mine = 0;
+    for (const auto& x : all) mine += sim->domain().owns(x) ? 1 : 0;
+    sim->store().reserve(mine);
+  }
+  // Validate the placement first: its hash grid is freed before the particles are added.
+  check_grain_overlaps(c, blocks);
 
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
@@ -245,7 +252,6 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
     }
   }
-  check_grain_overlaps(c, blocks);
   configure_exits<D>(c, *sim);
   return sim;
 }

@@ -95,6 +95,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
   };
 
   if (b.generator == "list") {
+    out.reserve(b.positions.size());
     for (std::size_t k = 0; k < b.positions.size(); ++k) {
       GrainSpec g;
       g.x = b.positions[k];
@@ -118,6 +119,8 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
     if (capacity < b.count)
       fail("count", "the region holds only " + std::to_string(capacity) + " lattice sites for " +
                         std::to_string(b.count) + " grains of radius up to " + std::to_string(rmax) + " m");
+    // count <= capacity (checked); capped so that an absurd count fails where it runs out, not here
+    out.reserve(static_cast<std::size_t>(std::clamp<long long>(b.count, 0, 1LL << 26)));
     long long k = 0;
     for (long long iy = 0; iy < n[1] && k < b.count; ++iy)
       for (long long iz = 0; iz < n[2] && k < b.count; ++iz)
@@ -167,6 +170,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
       out.push_back(g);
     }
   }
+  placed.reserve(placed.size() + out.size());
   placed.insert(placed.end(), out.begin(), out.end());
   return out;
 }

@@ -420,17 +420,20 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   const bool hertz = std::string(kernel_->describe()).rfind("hertz", 0) == 0;
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
+  // Single precision inside a link (an estimate of the top eigenvalue needs no more): 28
+  // bytes a link instead of 48, the set-up's peak memory on large beds.
   struct Link {
     std::uint32_t i, j;  // j == i: a wall
-    Vec<D> n;
-    Real k, c;
+    Eigen::Matrix<float, D, 1> n;
+    float k, c;
   };
-  std::vector<Link, Eigen::aligned_allocator<Link>> links;
+  std::vector<Link> links;
   std::vector<Real> ism(n);
   for (std::size_t i = 0; i < n; ++i) ism[i] = std::sqrt(store_.inv_mass[i]);
   auto stiff = [&](const particles::PairParams& pp, Real rmin, Real meff, Link& l) {
-    l.k = hertz ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
-    l.c = pp.two_zeta * std::sqrt(l.k * meff);
+    const Real k = hertz ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
+    l.k = static_cast<float>(k);
+    l.c = static_cast<float>(pp.two_zeta * std::sqrt(k * meff));
   };
   const auto& off = list_.offsets();
   const auto& nb = list_.partners();
@@ -444,7 +447,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
       const Vec<D> d = store_.x[j] - store_.x[i];
       const Real dist = d.norm(), rmin = std::min(store_.radius[i], store_.radius[j]);
       if (dist <= 0 || dist - store_.radius[i] - store_.radius[j] > 0.25 * rmin) continue;
-      Link l{static_cast<std::uint32_t>(i), j, d / dist, 0, 0};
+      Link l{static_cast<std::uint32_t>(i), j, (d / dist).template cast<float>(), 0, 0};
       const Real mi = 1 / store_.inv_mass[i], mj = 1 / store_.inv_mass[j];
       stiff(pairs_(store_.material[i], store_.material[j]), rmin, mi * mj / (mi + mj), l);
       links.push_back(l);
@@ -465,7 +468,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
         g(c) = (w.gap(x + dx, t_) - w.gap(x - dx, t_)) / (2 * e);
       }
       if (!(g.norm() > 0)) continue;
-      Link l{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i), g.normalized(), 0, 0};
+      Link l{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i), g.normalized().template cast<float>(), 0, 0};
       stiff(pairs_(store_.material[i], w.material), r, 1 / store_.inv_mass[i], l);
       links.push_back(l);
     }
@@ -475,11 +478,12 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   auto apply = [&](const VV& u, VV& y, bool damping) {
     for (auto& v : y) v.setZero();
     for (const Link& l : links) {
-      Real rel = l.n.dot(u[l.i]) * ism[l.i];
-      if (l.j != l.i) rel -= l.n.dot(u[l.j]) * ism[l.j];
-      const Real kr = (damping ? l.c : l.k) * rel;
-      y[l.i] += (kr * ism[l.i]) * l.n;
-      if (l.j != l.i) y[l.j] -= (kr * ism[l.j]) * l.n;
+      const Vec<D> nl = l.n.template cast<Real>();
+      Real rel = nl.dot(u[l.i]) * ism[l.i];
+      if (l.j != l.i) rel -= nl.dot(u[l.j]) * ism[l.j];
+      const Real kr = static_cast<Real>(damping ? l.c : l.k) * rel;
+      y[l.i] += (kr * ism[l.i]) * nl;
+      if (l.j != l.i) y[l.j] -= (kr * ism[l.j]) * nl;
     }
   };
   VV u(n), y(n);

@@ -65,6 +65,12 @@ struct Store {
     fn(tq);
   }
 
+  /// Room for n particles in every field (a set-up that knows its count avoids the
+  /// vectors' doubling, which set the peak memory of large beds).
+  void reserve(std::size_t n) {
+    for_each_migrating_field([&](auto& vec) { vec.reserve(n); });
+  }
+
   void push_back(Id i, int mat, Real r, Real im, Real iJ, const V& xx, const V& vv, const A& ww) {
     id.push_back(i);
     material.push_back(mat);
