@@ -15,10 +15,10 @@
 //       ForceLoop<3>::compute and ContactLaw::evaluate, per
 //         candidate pair (half list)      10: d = x_j - x_i (3), |d|^2 (5), r_i + r_j, its square
 //         candidate outside the contact    2: the onset reach test (r_s + reach)^2
-//         pair contact                   106: sqrt, 1/R, n (3), delta; the approach rate (8),
+//         pair contact                    97: sqrt, 1/R, n (3), delta; the approach rate (8),
 //                                             the onset test (2); spring (1), dashpot (3),
-//                                             normal force (3); friction: the two contact-point
-//                                             velocities (2 x 15), v_r (3), v_t (11), |v_t| (6),
+//                                             normal force (3); friction: the spin sum
+//                                             r_i w_i + r_j w_j (9), v_r (15), v_t (11), |v_t| (6),
 //                                             the scale (2), -mu F_e scale (3), the force (3),
 //                                             added (3), the moment n x F_t (9); overlap
 //                                             statistic (2)
@@ -219,7 +219,7 @@ int main(int argc, char** argv) {
     for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k)
       if (sim->walls()[nl.wall_ids()[k]].gap(s.x[i], sim->time()) < s.radius[i]) ++wcontacts;
   }
-  const double flops = 10.0 * half + 2.0 * (half - contacts) + 106.0 * contacts + 9.0 * 2 * contacts +
+  const double flops = 10.0 * half + 2.0 * (half - contacts) + 97.0 * contacts + 9.0 * 2 * contacts +
                        9.0 * wcand + 100.0 * wcontacts;
   const double bytes = (84.0 + 48 + 8) * grains + 20.0 * half + 8.0 * full + 96.0 * contacts + 10.0 * wcand;
 

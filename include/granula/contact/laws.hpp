@@ -135,9 +135,11 @@ struct ContactLaw {
       r.torque(0) = c.ri * ft;
       r.torque_j(0) = c.rj * ft;
     } else if constexpr (Friction::enabled) {
-      const Vec<D> vA = c.vi + cross<D>(c.wi, Vec<D>(c.ri * c.n));
-      const Vec<D> vB = c.vj + cross<D>(c.wj, Vec<D>(-c.rj * c.n));
-      const Vec<D> vr = vA - vB;
+      // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n:
+      // one cross product; from j's side the spin sum is the same bits and n, v_i - v_j are
+      // negated, so v_r is exactly -v_r.
+      const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
+      const Vec<D> vr = (c.vi - c.vj) + cross<D>(spin, c.n);
       const Vec<D> vt = vr - vr.dot(c.n) * c.n;
       const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
       r.force += ff;
