@@ -414,7 +414,7 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
       << mmax << " kg\n";
   out << "skin:        " << sim->skin() << " m"
       << (sim->auto_skin() ? " to start; automatic: x 1.25 while the lists last < 100 force evaluations, / 1.25 "
-                             "above 300, within 0.1 .. 1 x the smallest radius (set [simulation] skin to fix it)"
+                             "above 300, within 0.3 .. 1 x the smallest radius (set [simulation] skin to fix it)"
                            : "")
       << "\n";
 

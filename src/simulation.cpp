@@ -128,7 +128,10 @@ void Simulation<D>::initialize() {
   }
   // The adaptive step takes the skin into its step limit, so there the skin stays put.
   auto_skin_ = !(opt_.skin > 0) && !adaptive() && rmin > 0;
-  skin_lo_ = 0.1 * rmin;
+  // Never below the fixed default (0.3 r_min): a step right after a rebuild is taken on the
+  // fresh lists without a second look, so a thinner skin would only widen the speed above
+  // which a grain could close a gap within one step unseen.
+  skin_lo_ = 0.3 * rmin;
   skin_hi_ = rmin;
   last_rebuild_step_ = -1;
   initialized_ = true;

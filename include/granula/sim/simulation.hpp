@@ -192,7 +192,7 @@ class Simulation final : private integrate::Rhs<D> {
   Id next_id_ = 0;
   Real skin_ = 0;
   bool auto_skin_ = false;             ///< the skin follows the rebuild interval
-  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (0.1 and 1 x the smallest radius)
+  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (0.3 and 1 x the smallest radius)
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
