@@ -121,7 +121,7 @@ class ForceLoop final : public ForceKernel<D> {
       const std::uint32_t i = hi_[h], j = hj_[h];
       const Real ri = s.radius[i], rj = s.radius[j];
       ContactState<D> c;
-      if (!pair_state(s, i, j, s.x[i], ri, resolve, hw, reach, c)) continue;
+      if (!pair_state(s, i, j, ri, resolve, hw, reach, c)) continue;
       if constexpr (damp) c.c_damp = c_pair_[h];
       const auto r = law_.template evaluate<D>(single ? p0 : pairs(s.material[i], s.material[j]), c);
       if (nc == pf_.size()) grow_slots(2 * static_cast<std::size_t>(nc) + 1024);
@@ -171,12 +171,7 @@ class ForceLoop final : public ForceKernel<D> {
         c.vi = s.v[i];
         c.vj = ws.vel;
         c.delta_d = c.delta;
-        if (resolve) {
-          const Real rate = (c.vi - c.vj).dot(c.n);
-          if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
-        } else if (!(c.delta > 0)) {
-          continue;
-        }
+        if (!acts_in_window(c, resolve, hw)) continue;
         if constexpr (rot) {
           c.wi = s.w[i];
           c.wj.setZero();
@@ -197,9 +192,8 @@ class ForceLoop final : public ForceKernel<D> {
   /// resolve) its dashpot acts over part of the window [-hw, hw]; false otherwise. reach:
   /// the most the gap can close over half the window (a pre-test on the squared distance).
   [[gnu::always_inline]] static bool pair_state(const particles::Store<D>& s, std::uint32_t i, std::uint32_t j,
-                                                const Vec<D>& xi, Real ri, bool resolve, Real hw, Real reach,
-                                                ContactState<D>& c) {
-    const Vec<D> d = s.x[j] - xi;
+                                                Real ri, bool resolve, Real hw, Real reach, ContactState<D>& c) {
+    const Vec<D> d = s.x[j] - s.x[i];
     const Real rj = s.radius[j];
     const Real rs = ri + rj;
     const Real R2 = d.squaredNorm();
@@ -212,15 +206,21 @@ class ForceLoop final : public ForceKernel<D> {
     c.vi = s.v[i];
     c.vj = s.v[j];
     c.delta_d = c.delta;
-    if (resolve) {
-      const Real rate = (c.vi - c.vj).dot(c.n);
-      if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) return false;
-    }
+    if (!acts_in_window(c, resolve, hw)) return false;
     if constexpr (Law::friction::enabled) {
       c.wi = s.w[i];
       c.wj = s.w[j];
     }
     return true;
+  }
+
+  /// Pairs and walls alike: with the window (resolve), does the dashpot act over part of it
+  /// (then c.phi and c.delta_d say how much; a window wholly in contact keeps phi = 1)?
+  /// Without it, is the contact closed?
+  [[gnu::always_inline]] static bool acts_in_window(ContactState<D>& c, bool resolve, Real hw) {
+    if (!resolve) return c.delta > 0;
+    const Real rate = (c.vi - c.vj).dot(c.n);
+    return !(c.delta - std::abs(rate) * hw < 0) || active_part(c.delta, rate, hw, c.phi, c.delta_d);
   }
 
   void grow_slots(std::size_t n) const {

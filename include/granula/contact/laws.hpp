@@ -94,9 +94,9 @@ template <int D>
 struct ContactResult {
   Vec<D> force;     ///< on i (on j: exactly -force)
   Ang<D> torque;    ///< on i: r_i * moment
-  Ang<D> torque_j;  ///< on j: r_j * moment, bit for bit what evaluating the pair from j's side gives
   /// The torque per unit lever arm, n x F_t (2D: the tangential force): the same bits from
-  /// either side, so a pair stores it once and each grain multiplies by its own radius.
+  /// either side, so a pair stores it once and each grain multiplies by its own radius (the
+  /// torque on j is r_j * moment, bit for bit what evaluating the pair from j's side gives).
   Ang<D> moment;
   Real elastic;     ///< |F_e|
 };
@@ -133,7 +133,6 @@ struct ContactLaw {
       r.force += ft * t;
       r.moment(0) = ft;
       r.torque(0) = c.ri * ft;
-      r.torque_j(0) = c.rj * ft;
     } else if constexpr (Friction::enabled) {
       // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n:
       // one cross product; from j's side the spin sum is the same bits and n, v_i - v_j are
@@ -146,11 +145,9 @@ struct ContactLaw {
       // From j's side n and ff are negated: cross(-n, -ff) has the same bits as cross(n, ff).
       r.moment = cross<D>(c.n, ff);
       r.torque = c.ri * r.moment;
-      r.torque_j = c.rj * r.moment;
     } else {
       r.moment.setZero();
       r.torque.setZero();
-      r.torque_j.setZero();
     }
     return r;
   }
