@@ -86,32 +86,27 @@ double flops_probe(Body body, int chains = kChains) {
   return 2.0 * chains * static_cast<double>(kIters) / best / 1e9;
 }
 
-/// 24 chains: 12 SSE2 registers, with room for the two constants (32 would spill).
-constexpr int kSse2Chains = 24;
-double chains_baseline() {
-  double x[kSse2Chains];
-  for (int k = 0; k < kSse2Chains; ++k) x[k] = 1.0 + k * 1e-9;
+/// N independent chains of x = x m + c, summed at the end.
+template <int N>
+[[gnu::always_inline]] inline double chains() {
+  double x[N];
+  for (int k = 0; k < N; ++k) x[k] = 1.0 + k * 1e-9;
   const double m = 0.999999999, c = 1e-12;
   for (long it = 0; it < kIters; ++it)
-    for (int k = 0; k < kSse2Chains; ++k) x[k] = x[k] * m + c;
+    for (int k = 0; k < N; ++k) x[k] = x[k] * m + c;
   double s = 0;
-  for (int k = 0; k < kSse2Chains; ++k) s += x[k];
+  for (int k = 0; k < N; ++k) s += x[k];
   return s;
 }
+
+/// 24 chains: 12 SSE2 registers, with room for the two constants (32 would spill).
+constexpr int kSse2Chains = 24;
+double chains_baseline() { return chains<kSse2Chains>(); }
 
 /// The same, one double per instruction (the contact loop's code is mostly scalar): 12
 /// chains, so that they stay in the 16 registers.
 constexpr int kScalarChains = 12;
-__attribute__((optimize("no-tree-vectorize"))) double chains_scalar() {
-  double x[kScalarChains];
-  for (int k = 0; k < kScalarChains; ++k) x[k] = 1.0 + k * 1e-9;
-  const double m = 0.999999999, c = 1e-12;
-  for (long it = 0; it < kIters; ++it)
-    for (int k = 0; k < kScalarChains; ++k) x[k] = x[k] * m + c;
-  double s = 0;
-  for (int k = 0; k < kScalarChains; ++k) s += x[k];
-  return s;
-}
+__attribute__((optimize("no-tree-vectorize"))) double chains_scalar() { return chains<kScalarChains>(); }
 
 /// Square roots and divisions per second (8 independent chains x = 1 / (sqrt(x) + c): the
 /// throughput of the unit that serves the contact loop's 2 square roots and 2 divisions).
