@@ -20,7 +20,9 @@ endif()
 
 # Results must not depend on contraction choices or on fast-math: bit-identity across
 # rank counts relies on every rank evaluating the same expression the same way.
-add_compile_options(-ffp-contract=off -fno-fast-math -Wall -Wextra -Wno-unused-parameter)
+# -fno-math-errno only stops sqrt from setting errno (its results are the same), which lets the
+# compiler vectorise the contact block (pair_block.hpp).
+add_compile_options(-ffp-contract=off -fno-fast-math -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
 # GCC 12 reports false -Wrestrict positives inside std::string concatenation.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   add_compile_options(-Wno-restrict)

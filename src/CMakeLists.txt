@@ -31,6 +31,12 @@ add_library(granula_lib STATIC
   render.cpp
 )
 add_library(granula::lib ALIAS granula_lib)
+# The contact block (include/granula/contact/pair_block.hpp) computes both sides of each
+# condition and selects; without -fno-trapping-math GCC moves a division or product back under
+# its condition and then cannot vectorise the loop. The flag changes no value (IEEE results
+# are the same; only the floating-point exception flags are no longer kept), and
+# tests/test_force_loop.cpp checks the block bit for bit against the scalar contact law.
+set_source_files_properties(force_loop.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 target_include_directories(granula_lib PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_features(granula_lib PUBLIC cxx_std_20)
 target_compile_definitions(granula_lib PUBLIC GRANULA_VERSION="${PROJECT_VERSION}")

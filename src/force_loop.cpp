@@ -3,7 +3,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 
+#include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
 
 namespace granula::contact {
@@ -111,27 +114,93 @@ class ForceLoop final : public ForceKernel<D> {
       wstate_[w].reach = resolve ? (1 + 1e-6) * (in.vmax + wstate_[w].vel.norm()) * hw : 0;
     }
 
-    // Pass 1: every pair once (half list), contacts into the slots pf_ (force) / pm_ (moment).
+    // Pass 1: every pair once (half list). Candidates (closed, or within the onset reach) are
+    // gathered into blocks (pair_block.hpp), evaluated a block at a time, their contacts put
+    // into the slots pf_ (force) / pm_ (moment).
     const std::size_t nh = hi_.size();
     slot_.resize(nh);
     std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely) by doubling
     const std::size_t n_owned = s.n_owned;
-    for (std::size_t h = 0; h < nh; ++h) {
-      slot_[h] = kNone;
-      const std::uint32_t i = hi_[h], j = hj_[h];
-      const Real ri = s.radius[i], rj = s.radius[j];
-      ContactState<D> c;
-      if (!pair_state(s, i, j, ri, resolve, hw, reach, c)) continue;
-      if constexpr (damp) c.c_damp = c_pair_[h];
-      const auto r = law_.template evaluate<D>(single ? p0 : pairs(s.material[i], s.material[j]), c);
-      if (nc == pf_.size()) grow_slots(2 * static_cast<std::size_t>(nc) + 1024);
-      slot_[h] = nc;
-      pf_[nc] = r.force;
-      if constexpr (rot) pm_[nc] = r.moment;
-      ++nc;
-      track_overlap(st, c.delta, std::min(ri, rj));
-      if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+    const auto eval = block_fn(resolve);
+    PairBlock<D>& b = block_;
+    // Raw pointers: the block's stores may not alias the grains' arrays.
+    const Vec<D>* __restrict X = s.x.data();
+    const Vec<D>* __restrict V = s.v.data();
+    const Ang<D>* __restrict W = s.w.data();
+    const Real* __restrict rad = s.radius.data();
+    const int* __restrict mat = s.material.data();
+    const std::uint32_t* __restrict HI = hi_.data();
+    const std::uint32_t* __restrict HJ = hj_.data();
+    const Real* __restrict CP = c_pair_.data();
+    std::uint32_t* __restrict SL = slot_.data();
+    int m = 0;
+    auto flush = [&] {
+      eval(law_, b, m, hw);
+      if (nc + static_cast<std::size_t>(m) > pf_.size()) grow_slots(2 * (static_cast<std::size_t>(nc) + m) + 1024);
+      Vec<D>* __restrict PF = pf_.data();
+      Ang<D>* __restrict PM = pm_.data();
+      for (int q = 0; q < m; ++q) {
+        const std::uint32_t h = b.h[q];
+        if (b.act[q] == 0) continue;  // SL[h] stays kNone
+        SL[h] = nc;
+        for (int c = 0; c < D; ++c) PF[nc](c) = b.f[c][q];
+        if constexpr (rot)
+          for (int c = 0; c < kAngDim<D>; ++c) PM[nc](c) = b.m[c][q];
+        ++nc;
+        track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
+        if (HJ[h] < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+      }
+      m = 0;
+    };
+    // The candidate test without a branch (it is taken or not at random): a chunk of half
+    // entries is compacted into cand[] first, then the candidates are gathered.
+    constexpr std::size_t kChunk = 256;
+    std::uint32_t cand[kChunk];
+    Real cand_r2[kChunk];
+    for (std::size_t h0 = 0; h0 < nh; h0 += kChunk) {
+      const std::size_t h1 = std::min(nh, h0 + kChunk);
+      std::size_t nb = 0;
+      for (std::size_t h = h0; h < h1; ++h) {
+        const std::uint32_t i = HI[h], j = HJ[h];
+        const Vec<D> d = X[j] - X[i];
+        const Real rs = rad[i] + rad[j];
+        const Real R2 = d.squaredNorm();
+        const Real lim = rs + reach;
+        const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
+        SL[h] = kNone;
+        cand[nb] = static_cast<std::uint32_t>(h);
+        cand_r2[nb] = R2;
+        nb += !skip;
+      }
+      for (std::size_t q = 0; q < nb; ++q) {
+        const std::uint32_t h = cand[q];
+        const std::uint32_t i = HI[h], j = HJ[h];
+        b.h[m] = h;
+        b.r2[m] = cand_r2[q];
+        b.ri[m] = rad[i];
+        b.rj[m] = rad[j];
+        for (int c = 0; c < D; ++c) {
+          b.d[c][m] = X[j](c) - X[i](c);
+          b.dv[c][m] = V[i](c) - V[j](c);
+        }
+        if constexpr (rot)
+          for (int c = 0; c < kAngDim<D>; ++c) {
+            b.wi[c][m] = W[i](c);
+            b.wj[c][m] = W[j](c);
+          }
+        if (single) {
+          b.k[m] = p0.k;
+          b.mu[m] = p0.mu;
+        } else {
+          const particles::PairParams& p = pairs(mat[i], mat[j]);
+          b.k[m] = p.k;
+          b.mu[m] = p.mu;
+        }
+        if constexpr (damp) b.cd[m] = CP[h];
+        if (++m == PairBlock<D>::kSize) flush();
+      }
     }
+    if (m > 0) flush();
 
     // Pass 2: each owned grain sums its pairs in partner-id order, then its walls.
     for (std::size_t i = 0; i < s.n_owned; ++i) {
@@ -188,32 +257,6 @@ class ForceLoop final : public ForceKernel<D> {
     return st;
   }
 
-  /// The geometry and kinematics of the pair (i, j) seen from i, if it is in contact or (with
-  /// resolve) its dashpot acts over part of the window [-hw, hw]; false otherwise. reach:
-  /// the most the gap can close over half the window (a pre-test on the squared distance).
-  [[gnu::always_inline]] static bool pair_state(const particles::Store<D>& s, std::uint32_t i, std::uint32_t j,
-                                                Real ri, bool resolve, Real hw, Real reach, ContactState<D>& c) {
-    const Vec<D> d = s.x[j] - s.x[i];
-    const Real rj = s.radius[j];
-    const Real rs = ri + rj;
-    const Real R2 = d.squaredNorm();
-    if (R2 >= rs * rs && (!resolve || R2 >= (rs + reach) * (rs + reach))) return false;
-    const Real R = std::sqrt(R2);
-    c.n = d * (1 / R);
-    c.delta = rs - R;
-    c.ri = ri;
-    c.rj = rj;
-    c.vi = s.v[i];
-    c.vj = s.v[j];
-    c.delta_d = c.delta;
-    if (!acts_in_window(c, resolve, hw)) return false;
-    if constexpr (Law::friction::enabled) {
-      c.wi = s.w[i];
-      c.wj = s.w[j];
-    }
-    return true;
-  }
-
   /// Pairs and walls alike: with the window (resolve), does the dashpot act over part of it
   /// (then c.phi and c.delta_d say how much; a window wholly in contact keeps phi = 1)?
   /// Without it, is the contact closed?
@@ -221,6 +264,20 @@ class ForceLoop final : public ForceKernel<D> {
     if (!resolve) return c.delta > 0;
     const Real rate = (c.vi - c.vj).dot(c.n);
     return !(c.delta - std::abs(rate) * hw < 0) || active_part(c.delta, rate, hw, c.phi, c.delta_d);
+  }
+
+  using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
+  static BlockFn block_fn(bool resolve) {
+    if (simd_isa() == SimdIsa::Avx2) return resolve ? &block_avx2<true> : &block_avx2<false>;
+    return resolve ? &block_base<true> : &block_base<false>;
+  }
+  template <bool R>
+  static void block_base(const Law& law, PairBlock<D>& b, int n, Real hw) {
+    pair_block_math<D, Law, R>(law, b, n, hw);
+  }
+  template <bool R>
+  [[gnu::target("avx2")]] static void block_avx2(const Law& law, PairBlock<D>& b, int n, Real hw) {
+    pair_block_math<D, Law, R>(law, b, n, hw);
   }
 
   void grow_slots(std::size_t n) const {
@@ -237,7 +294,7 @@ class ForceLoop final : public ForceKernel<D> {
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {
     return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") +
-           ", friction " + Law::friction::name;
+           ", friction " + Law::friction::name + " (pair block: " + simd_isa_name(simd_isa()) + ")";
   }
 
  private:
@@ -250,6 +307,7 @@ class ForceLoop final : public ForceKernel<D> {
   mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
   mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact
   mutable AlignedVector<Ang<D>> pm_;         ///< moment (torque per unit lever arm) per contact
+  mutable PairBlock<D> block_;               ///< pass 1's gathered candidates
   struct WallState {
     Vec<D> off, vel;
     Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
@@ -278,7 +336,19 @@ std::unique_ptr<ForceKernel<D>> pick_dashpot(const ContactOptions& o) {
   return pick_friction<D, N, NoDashpot>(o);
 }
 
+SimdIsa initial_isa() {
+  const char* e = std::getenv("GRANULA_SIMD");
+  if (e != nullptr && std::string(e) == "sse2") return SimdIsa::Baseline;
+  return cpu_has_avx2() ? SimdIsa::Avx2 : SimdIsa::Baseline;
+}
+SimdIsa g_isa = initial_isa();
+
 }  // namespace
+
+bool cpu_has_avx2() { return __builtin_cpu_supports("avx2"); }
+SimdIsa simd_isa() { return g_isa; }
+void set_simd_isa(SimdIsa isa) { g_isa = (isa == SimdIsa::Avx2 && !cpu_has_avx2()) ? SimdIsa::Baseline : isa; }
+const char* simd_isa_name(SimdIsa isa) { return isa == SimdIsa::Avx2 ? "avx2" : "sse2"; }
 
 template <int D>
 std::unique_ptr<ForceKernel<D>> make_force_kernel(const ContactOptions& o) {

@@ -23,6 +23,7 @@ endfunction()
 
 granula_test(test_contact_law)
 granula_test(test_neighbor)
+granula_test(test_force_loop)
 granula_test(test_impact)
 granula_test(test_rolling)
 granula_test(test_integrators)

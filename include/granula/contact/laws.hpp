@@ -46,7 +46,10 @@ struct NoFriction {
 struct ExactFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "exact";
-  static Real scale(Real vt, Real /*v_eps*/) { return vt > 0 ? 1 / vt : 0; }
+  static Real scale(Real vt, Real /*v_eps*/) {
+    const Real inv = 1 / vt;  // computed either way, then selected: no branch (pair_block.hpp)
+    return vt > 0 ? inv : 0;
+  }
 };
 /// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest).
 struct RegularizedFriction {

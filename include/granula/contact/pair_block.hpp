@@ -1,0 +1,126 @@
+// granula::contact — the pair contact law over a block of candidate pairs in
+// structure-of-arrays form, so that the compiler evaluates several contacts per instruction
+// (4 doubles with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
+// pair's geometry and kinematics into a PairBlock, evaluates the block, and scatters the
+// contacts' forces and moments into its slots.
+//
+// Bit for bit the same as ContactLaw::evaluate on the ContactState that the scalar path builds
+// (pair_state + acts_in_window): the same operations in the same order (Eigen sums a
+// 3-vector's dot product left to right, ((a0 b0 + a1 b1) + a2 b2)), branches replaced by
+// selects of values computed on both sides. IEEE addition, multiplication, division and square
+// root are correctly rounded in every instruction set, and the project builds without
+// contraction (-ffp-contract=off), so the SSE2 and the AVX2 builds of this code agree bit for
+// bit: ranks on different nodes may take either. tests/test_force_loop.cpp checks both
+// against the scalar law. Depends on: core, contact/laws.
+#pragma once
+#include <cmath>
+#include <cstdint>
+
+#include "granula/contact/laws.hpp"
+#include "granula/core/types.hpp"
+
+namespace granula::contact {
+
+template <int D>
+struct PairBlock {
+  static constexpr int kSize = 64;
+  static constexpr int A = kAngDim<D>;
+  // In, per candidate pair (i, j), seen from i.
+  alignas(64) Real d[D][kSize];   ///< x_j - x_i
+  alignas(64) Real dv[D][kSize];  ///< v_i - v_j
+  alignas(64) Real wi[A][kSize];
+  alignas(64) Real wj[A][kSize];
+  alignas(64) Real r2[kSize];  ///< |d|^2
+  alignas(64) Real ri[kSize];
+  alignas(64) Real rj[kSize];
+  alignas(64) Real k[kSize];
+  alignas(64) Real mu[kSize];
+  alignas(64) Real cd[kSize];  ///< dashpot coefficient (ForceLoop::c_pair_)
+  std::uint32_t h[kSize];      ///< half-list entry
+  // Out.
+  alignas(64) Real f[D][kSize];  ///< force on i
+  alignas(64) Real m[A][kSize];  ///< moment n x F_t (2D: F_t)
+  alignas(64) Real delta[kSize];
+  alignas(64) Real act[kSize];   ///< 1: in contact, or its dashpot acts over part of the window
+};
+
+/// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
+template <int D, class Law, bool Resolve>
+[[gnu::always_inline]] inline void pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw) {
+  using Normal = typename Law::normal_law;
+  constexpr bool damp = Law::dashpot::enabled;
+  constexpr bool fric = Law::friction::enabled;
+  const Real v_eps = law.v_eps;
+  const Real two_hw = 2 * hw;
+  for (int q = 0; q < n; ++q) {
+    const Real R = std::sqrt(b.r2[q]);
+    const Real inv = 1 / R;
+    Real nn[D];
+    for (int c = 0; c < D; ++c) nn[c] = b.d[c][q] * inv;
+    const Real delta = (b.ri[q] + b.rj[q]) - R;
+    Real rate = b.dv[0][q] * nn[0] + b.dv[1][q] * nn[1];
+    if constexpr (D == 3) rate = rate + b.dv[2][q] * nn[2];
+    Real phi = 1, delta_d = delta;
+    bool act;
+    if constexpr (Resolve) {
+      // acts_in_window / active_part without branches: both sides computed, then selected.
+      const bool full = !(delta - std::abs(rate) * hw < 0);
+      const Real qt = -delta / rate;
+      const Real a = rate > 0 ? (-hw < qt ? qt : -hw) : -hw;  // std::max(-hw, qt)
+      const Real e = rate < 0 ? (qt < hw ? qt : hw) : hw;     // std::min(hw, qt)
+      const bool part = ((rate != 0) | (delta > 0)) & (e > a);
+      const Real phi_p = (e - a) / two_hw;
+      const Real dc = delta + rate * (0.5 * (a + e));
+      act = full | part;
+      phi = full ? Real(1) : phi_p;
+      delta_d = full ? delta : dc;
+    } else {
+      act = delta > 0;
+    }
+    // Every value is computed on both sides of a condition, then selected (no branch).
+    const Real fe_any = Normal::force(b.k[q], delta);
+    const Real fe = delta > 0 ? fe_any : Real(0);
+    Real fn = -fe;
+    if constexpr (damp) fn -= phi * Normal::damping(b.cd[q], delta_d) * rate;
+    Real f[D];
+    for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
+    if constexpr (fric && D == 2) {
+      const Real t0 = -nn[1], t1 = nn[0];
+      const Real slip = (b.dv[0][q] * t0 + b.dv[1][q] * t1) + (b.wi[0][q] * b.ri[q] + b.wj[0][q] * b.rj[q]);
+      const Real ft = -b.mu[q] * fe * slip * Law::friction::scale(std::abs(slip), v_eps);
+      f[0] = f[0] + ft * t0;
+      f[1] = f[1] + ft * t1;
+      b.m[0][q] = ft;
+    } else if constexpr (fric) {
+      Real sp[3], vr[3];
+      for (int c = 0; c < 3; ++c) sp[c] = b.ri[q] * b.wi[c][q] + b.rj[q] * b.wj[c][q];
+      vr[0] = b.dv[0][q] + (sp[1] * nn[2] - sp[2] * nn[1]);
+      vr[1] = b.dv[1][q] + (sp[2] * nn[0] - sp[0] * nn[2]);
+      vr[2] = b.dv[2][q] + (sp[0] * nn[1] - sp[1] * nn[0]);
+      const Real vn = (vr[0] * nn[0] + vr[1] * nn[1]) + vr[2] * nn[2];
+      Real vt[3];
+      for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vn * nn[c];
+      const Real vtn = std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
+      const Real s = -b.mu[q] * fe * Law::friction::scale(vtn, v_eps);
+      Real ff[3];
+      for (int c = 0; c < 3; ++c) ff[c] = vt[c] * s;
+      for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
+      b.m[0][q] = nn[1] * ff[2] - nn[2] * ff[1];
+      b.m[1][q] = nn[2] * ff[0] - nn[0] * ff[2];
+      b.m[2][q] = nn[0] * ff[1] - nn[1] * ff[0];
+    }
+    for (int c = 0; c < D; ++c) b.f[c][q] = f[c];
+    b.delta[q] = delta;
+    b.act[q] = act ? Real(1) : Real(0);
+  }
+}
+
+/// The instruction sets the block is built for; the contact loop picks the widest the CPU
+/// runs, once (GRANULA_SIMD=sse2 forces the baseline).
+enum class SimdIsa { Baseline, Avx2 };
+SimdIsa simd_isa();
+void set_simd_isa(SimdIsa isa);  ///< tests and benchmarks: force one (Avx2 only where supported)
+bool cpu_has_avx2();
+const char* simd_isa_name(SimdIsa isa);
+
+}  // namespace granula::contact

@@ -1,0 +1,181 @@
+// The contact loop (ForceKernel::compute: the half list, the vectorised pair block of
+// pair_block.hpp, the partner-id ordered sums) against the contact law evaluated pair by pair
+// from each grain's own side (ContactLaw::evaluate on a ContactState built here), bit for
+// bit, for every law the loop is built for, with and without onset resolution, one and two
+// materials, owned grains and ghosts, and each instruction set the block is compiled for.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+
+#include "granula/contact/force_loop.hpp"
+#include "granula/contact/pair_block.hpp"
+
+using namespace granula;
+using namespace granula::contact;
+
+namespace {
+
+template <int D>
+struct Scene {
+  particles::Store<D> s;
+  neighbor::NeighborList<D> nl;
+  std::vector<particles::Material> mats;
+  particles::PairTable pairs;
+  std::vector<geometry::Wall<D>> walls;
+  Real vmax = 0;
+};
+
+/// A dense random packing (many overlaps, some closing, some opening), random spins.
+template <int D>
+Scene<D> make_scene(int n, int n_mats, unsigned seed) {
+  Scene<D> sc;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<Real> u(0, 1);
+  const Real side = D == 2 ? 0.05 : 0.012;
+  for (int i = 0; i < n; ++i) {
+    Vec<D> x, v;
+    Ang<D> w;
+    for (int d = 0; d < D; ++d) {
+      x(d) = side * u(rng);
+      v(d) = 0.2 * (u(rng) - 0.5);
+    }
+    for (int d = 0; d < kAngDim<D>; ++d) w(d) = 200 * (u(rng) - 0.5);
+    if (i % 17 == 0) v.setZero();  // some grains at rest: zero slip and approach rates occur
+    const Real r = 0.0008 + 0.0008 * u(rng);
+    const int mat = n_mats > 1 ? i % n_mats : 0;
+    sc.s.push_back(1000 + (i * 7919) % n, mat, r, 1 / (0.001 + 0.002 * u(rng)), 1 / (1e-9 * (1 + u(rng))), x, v, w);
+    sc.vmax = std::max(sc.vmax, v.norm());
+  }
+  sc.s.n_owned = static_cast<std::size_t>(n) * 2 / 3;  // the rest act as ghosts
+  sc.nl.build(sc.s, 0, 0.0004);
+  sc.nl.build_walls(sc.s, sc.walls, 0, 0.0004);  // none: the loop's pass 2 is about pairs here
+  for (int k = 0; k < n_mats; ++k) {
+    particles::Material m;
+    m.stiffness = 1e4 * (1 + k);
+    m.friction = 0.3 + 0.2 * k;
+    m.damping_ratio = 0.2 + 0.1 * k;
+    sc.mats.push_back(m);
+  }
+  sc.pairs = particles::PairTable(sc.mats);
+  return sc;
+}
+
+/// The reference: grain i's force and torque, summed over its full-list partners in order,
+/// each pair evaluated from i's side by the law itself.
+template <int D, class Law>
+void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq,
+               std::size_t& contacts, Real& max_ratio, std::size_t& partial) {
+  const auto& s = sc.s;
+  const Real hw = 0.5 * window;
+  const bool resolve = Law::dashpot::enabled && window > 0;
+  const Real kscale = Law::normal_law::stiffness(1, 1);
+  f.assign(s.n_owned, Vec<D>::Zero());
+  tq.assign(s.n_owned, Ang<D>::Zero());
+  contacts = 0;
+  max_ratio = 0;
+  partial = 0;
+  for (std::size_t i = 0; i < s.n_owned; ++i)
+    for (std::uint32_t k = sc.nl.offsets()[i]; k < sc.nl.offsets()[i + 1]; ++k) {
+      const std::uint32_t j = sc.nl.partners()[k];
+      const Vec<D> d = s.x[j] - s.x[i];
+      const Real R = std::sqrt(d.squaredNorm());
+      ContactState<D> c;
+      c.n = d * (1 / R);
+      c.delta = (s.radius[i] + s.radius[j]) - R;
+      c.ri = s.radius[i];
+      c.rj = s.radius[j];
+      c.vi = s.v[i];
+      c.vj = s.v[j];
+      c.wi = s.w[i];
+      c.wj = s.w[j];
+      c.delta_d = c.delta;
+      // No distance pre-test: vmax bounds every speed, so the loop's reach test only skips
+      // pairs for which this exact test fails.
+      if (!resolve) {
+        if (!(c.delta > 0)) continue;
+      } else {
+        const Real rate = (c.vi - c.vj).dot(c.n);
+        if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+      }
+      const auto& p = sc.pairs(s.material[i], s.material[j]);
+      c.c_damp = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+      const auto r = law.template evaluate<D>(p, c);
+      f[i] += r.force;
+      if constexpr (Law::friction::enabled) tq[i] += c.ri * r.moment;
+      ++contacts;
+      if (c.phi < 1) ++partial;
+      max_ratio = std::max(max_ratio, c.delta / std::min(c.ri, c.rj));
+    }
+}
+
+template <class T>
+bool same_bits(const T& a, const T& b) {
+  return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+template <int D, class N, class Dp, class F>
+void check_law(const Scene<D>& sc, const std::string& normal, const std::string& friction, bool dashpot) {
+  ContactOptions o;
+  o.normal = normal;
+  o.friction = friction;
+  o.dashpot = dashpot;
+  o.v_eps = 1e-3;  // wide enough that some slips fall below it
+  ContactLaw<N, Dp, F> law;
+  law.set_v_eps(o.v_eps);
+  for (const Real window : {0.0, 2e-4}) {
+    AlignedVector<Vec<D>> fr;
+    AlignedVector<Ang<D>> tr;
+    std::size_t nref = 0;
+    Real ratio = 0;
+    std::size_t partial = 0;
+    reference<D>(sc, law, window, fr, tr, nref, ratio, partial);
+    ASSERT_GT(nref, sc.s.n_owned) << "the scene must have many contacts";
+    if (Dp::enabled && window > 0) {
+      ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
+    }
+    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2}) {
+      if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) continue;
+      set_simd_isa(isa);
+      auto kernel = make_force_kernel<D>(o);
+      ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
+      kernel->prepare_pairs(in);
+      kernel->prepare_walls(in);
+      AlignedVector<Vec<D>> f(sc.s.n_owned);
+      AlignedVector<Ang<D>> tq(sc.s.n_owned);
+      const ForceStats st = kernel->compute(in, f, tq);
+      const std::string what = kernel->describe() + ", " + simd_isa_name(isa) + ", window " + std::to_string(window);
+      std::size_t bad = 0;
+      for (std::size_t i = 0; i < sc.s.n_owned; ++i) {
+        if (!same_bits(f[i], fr[i])) ++bad;
+        if (F::enabled && !same_bits(tq[i], tr[i])) ++bad;
+      }
+      EXPECT_EQ(bad, 0u) << what;
+      // Counted as a full list would: a pair of owned grains twice, a pair with a ghost once.
+      EXPECT_EQ(st.contacts, nref) << what;
+      EXPECT_DOUBLE_EQ(st.max_overlap_ratio, ratio) << what;
+    }
+  }
+  set_simd_isa(cpu_has_avx2() ? SimdIsa::Avx2 : SimdIsa::Baseline);
+}
+
+}  // namespace
+
+template <int D>
+void check_all(int n_mats, unsigned seed) {
+  const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed);
+  check_law<D, LinearSpring, NoDashpot, NoFriction>(sc, "linear", "none", false);
+  check_law<D, LinearSpring, NoDashpot, RegularizedFriction>(sc, "linear", "regularized", false);
+  check_law<D, LinearSpring, LinearDashpot, NoFriction>(sc, "linear", "none", true);
+  check_law<D, LinearSpring, LinearDashpot, ExactFriction>(sc, "linear", "exact", true);
+  check_law<D, LinearSpring, LinearDashpot, RegularizedFriction>(sc, "linear", "regularized", true);
+  check_law<D, HertzSpring, NoDashpot, ExactFriction>(sc, "hertz", "exact", false);
+  check_law<D, HertzSpring, LinearDashpot, RegularizedFriction>(sc, "hertz", "regularized", true);
+}
+
+TEST(ForceLoop, BlockMatchesTheLawPairByPair2D) { check_all<2>(1, 3); }
+TEST(ForceLoop, BlockMatchesTheLawPairByPair3D) { check_all<3>(1, 4); }
+TEST(ForceLoop, BlockMatchesTheLawPairByPairTwoMaterials) {
+  check_all<2>(2, 5);
+  check_all<3>(2, 6);
+}
