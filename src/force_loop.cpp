@@ -33,6 +33,11 @@ class ForceLoop final : public ForceKernel<D> {
     hj_.clear();
     f2h_.assign(nbr.size(), 0);
     auto own = [&](std::size_t i, std::uint32_t j) { return j >= n || s.id[i] < s.id[j]; };
+    std::size_t n_half = 0;  // an exact reservation: push_back's doubling set large beds' peak
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) n_half += own(i, nbr[k]);
+    hi_.reserve(n_half);
+    hj_.reserve(n_half);
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
         const std::uint32_t j = nbr[k];
@@ -119,7 +124,7 @@ class ForceLoop final : public ForceKernel<D> {
     // into the slots pf_ (force) / pm_ (moment).
     const std::size_t nh = hi_.size();
     slot_.resize(nh);
-    std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely) by doubling
+    std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely)
     const std::size_t n_owned = s.n_owned;
     const auto eval = block_fn(resolve);
     PairBlock<D>& b = block_;
@@ -136,7 +141,8 @@ class ForceLoop final : public ForceKernel<D> {
     int m = 0;
     auto flush = [&] {
       eval(law_, b, m, hw);
-      if (nc + static_cast<std::size_t>(m) > pf_.size()) grow_slots(2 * (static_cast<std::size_t>(nc) + m) + 1024);
+      const std::size_t need = static_cast<std::size_t>(nc) + m;
+      if (need > pf_.size()) grow_slots(need + need / 4 + 1024);  // by 1.25: the slots are a large part of a bed's memory
       Vec<D>* __restrict PF = pf_.data();
       Ang<D>* __restrict PM = pm_.data();
       for (int q = 0; q < m; ++q) {
@@ -281,8 +287,12 @@ class ForceLoop final : public ForceKernel<D> {
   }
 
   void grow_slots(std::size_t n) const {
+    pf_.reserve(n);  // exactly n (resize alone would at least double the capacity)
     pf_.resize(n);
-    if constexpr (Law::friction::enabled) pm_.resize(n);
+    if constexpr (Law::friction::enabled) {
+      pm_.reserve(n);
+      pm_.resize(n);
+    }
   }
 
   /// Largest overlap / radius, without a division per contact.

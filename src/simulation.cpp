@@ -423,8 +423,9 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   const bool hertz = std::string(kernel_->describe()).rfind("hertz", 0) == 0;
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
-  // Single precision inside a link (an estimate of the top eigenvalue needs no more): 28
-  // bytes a link instead of 48, the set-up's peak memory on large beds.
+  // Single precision inside a link and in the iterated vectors (an estimate of the top
+  // eigenvalue needs no more; the sums are in double): 28 bytes a link instead of 48 and
+  // 2 x 4 D bytes a grain instead of 2 x 8 D, the set-up's peak memory on large beds.
   struct Link {
     std::uint32_t i, j;  // j == i: a wall
     Eigen::Matrix<float, D, 1> n;
@@ -477,16 +478,17 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
     }
   if (links.empty()) return out;
   // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair link adds to both grains.
-  using VV = std::vector<Vec<D>, Eigen::aligned_allocator<Vec<D>>>;
+  using VF = Eigen::Matrix<float, D, 1>;
+  using VV = std::vector<VF, Eigen::aligned_allocator<VF>>;
   auto apply = [&](const VV& u, VV& y, bool damping) {
     for (auto& v : y) v.setZero();
     for (const Link& l : links) {
       const Vec<D> nl = l.n.template cast<Real>();
-      Real rel = nl.dot(u[l.i]) * ism[l.i];
-      if (l.j != l.i) rel -= nl.dot(u[l.j]) * ism[l.j];
+      Real rel = nl.dot(u[l.i].template cast<Real>()) * ism[l.i];
+      if (l.j != l.i) rel -= nl.dot(u[l.j].template cast<Real>()) * ism[l.j];
       const Real kr = static_cast<Real>(damping ? l.c : l.k) * rel;
-      y[l.i] += (kr * ism[l.i]) * nl;
-      if (l.j != l.i) y[l.j] -= (kr * ism[l.j]) * nl;
+      y[l.i] += ((kr * ism[l.i]) * nl).template cast<float>();
+      if (l.j != l.i) y[l.j] -= ((kr * ism[l.j]) * nl).template cast<float>();
     }
   };
   VV u(n), y(n);
@@ -494,28 +496,30 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   for (auto& v : u)
     for (int c = 0; c < D; ++c) {
       seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
-      v(c) = static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5;
+      v(c) = static_cast<float>(static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5);
     }
   Real lambda = 0;
   for (int it = 0; it < 400; ++it) {
     apply(u, y, false);
     Real uu = 0, uy = 0, yy = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      uu += u[i].squaredNorm();
-      uy += u[i].dot(y[i]);
-      yy += y[i].squaredNorm();
+      const Vec<D> ui = u[i].template cast<Real>(), yi = y[i].template cast<Real>();
+      uu += ui.squaredNorm();
+      uy += ui.dot(yi);
+      yy += yi.squaredNorm();
     }
     if (!(yy > 0)) break;
     lambda = uy / uu;  // Rayleigh quotient: from below, converges to the top eigenvalue
     const Real sc = 1 / std::sqrt(yy);
-    for (std::size_t i = 0; i < n; ++i) u[i] = y[i] * sc;
+    for (std::size_t i = 0; i < n; ++i) u[i] = (y[i].template cast<Real>() * sc).template cast<float>();
   }
   if (!(lambda > 0)) return out;
   apply(u, y, true);
   Real uu = 0, uc = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    uu += u[i].squaredNorm();
-    uc += u[i].dot(y[i]);
+    const Vec<D> ui = u[i].template cast<Real>();
+    uu += ui.squaredNorm();
+    uc += ui.dot(y[i].template cast<Real>());
   }
   out.omega = std::sqrt(lambda);
   out.gd = uc / uu;
