@@ -53,6 +53,13 @@ struct Scene {
   /// ... and at least this many steps: near the bound an unstable mode grows by a small
   /// factor per step, and at 2-5 steps per period a run of 30 periods is too short to see it.
   long long min_steps = 0;
+  /// > 0: also unstable when the total mechanical energy (kinetic + elastic, no gravity in
+  /// such a scene) exceeds this factor x its initial value. A prestressed bed holds nearly
+  /// all of its energy in the contacts, and an unstable network mode saturates once it has
+  /// opened contacts (the pairs alone are stable at that step): its kinetic energy then stays
+  /// near the energy scale while the total energy has grown several-fold (RK4 at 1.2 x its
+  /// bound: 5.9 x the initial total, kinetic 2.5 x the scale; bench/README.md).
+  Real total_factor = 0;
 };
 
 /// Runs the scene; true if it stayed finite with bounded kinetic energy (checked after every
@@ -65,6 +72,7 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
       static_cast<double>(sc.max_steps),
       std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
   if (steps_out) *steps_out = n;
+  const Real e0 = sc.total_factor > 0 ? sim->kinetic_energy() + sim->elastic_energy() : 0;
   for (long long k = 0; k < n; ++k) {
     try {
       sim->step();
@@ -74,6 +82,7 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
     {  // every step: at 2-3 steps per period a sparser sample can miss every peak
       const Real e = sim->kinetic_energy();
       if (!std::isfinite(e) || e > sc.factor * sc.energy) return false;
+      if (sc.total_factor > 0 && e + sim->elastic_energy() > sc.total_factor * e0) return false;
     }
   }
   return true;
@@ -158,6 +167,7 @@ inline Scene<2> dense_bed(int nx, Real zeta) {
   // step (the integrators conserve energy only for smooth forces), and a long run measures
   // that heating instead (Verlet then "fails" at 0.57 x its bound).
   if (zeta > 0) sc.min_steps = 20000;
+  sc.total_factor = 1.5;
   return sc;
 }
 

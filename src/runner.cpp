@@ -421,7 +421,8 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   const integrate::Mode mode = sim->stiffest_mode();
   const auto scheme = integrate::parse_scheme(c.integrator);
   const auto rep = integrate::analyse(scheme, mode, c.dt);
-  out << "stiffest contact: omega = sqrt(k / m_eff) = " << mode.omega << " rad/s (two lightest grains), viscosity "
+  out << "stiffest mode: omega = " << mode.omega
+      << " rad/s (the larger of the two lightest grains' sqrt(k / m_eff) and the contact network's highest mode), viscosity "
       << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = "
       << rep.contact_time << " s\n";
   out << "critical step:";

@@ -372,6 +372,33 @@ Real Simulation<D>::kinetic_energy() const {
 }
 
 template <int D>
+Real Simulation<D>::elastic_energy() const {
+  const bool hertz = kernel_ && std::string(kernel_->describe()).rfind("hertz", 0) == 0;
+  auto spring = [&](Real k, Real delta) { return hertz ? 0.4 * k * delta * delta * std::sqrt(delta) : 0.5 * k * delta * delta; };
+  const auto& s = store_;
+  const std::size_t n = s.n_owned;
+  const auto& off = list_.offsets();
+  const auto& nb = list_.partners();
+  const auto& woff = list_.wall_offsets();
+  const auto& wid = list_.wall_ids();
+  Real e = 0;
+  for (std::size_t i = 0; i < n && off.size() > n; ++i)
+    for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
+      const std::uint32_t j = nb[q];
+      if (j < n && j < i) continue;  // each owned pair once
+      const Real delta = s.radius[i] + s.radius[j] - (s.x[j] - s.x[i]).norm();
+      if (delta > 0) e += (j < n ? 1.0 : 0.5) * spring(pairs_(s.material[i], s.material[j]).k, delta);
+    }
+  for (std::size_t i = 0; i < n && woff.size() > n; ++i)
+    for (std::uint32_t q = woff[i]; q < woff[i + 1]; ++q) {
+      const auto& w = walls_[wid[q]];
+      const Real delta = s.radius[i] - w.gap(s.x[i], t_);
+      if (delta > 0) e += spring(pairs_(s.material[i], w.material).k, delta);
+    }
+  return e;
+}
+
+template <int D>
 integrate::Mode Simulation<D>::stiffest_mode() const {
   // The stiffest mode: the largest pair stiffness between the two lightest grains
   // (m_eff = m_min / 2); its damping = viscosity + dashpot 2 zeta omega.

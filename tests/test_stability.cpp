@@ -44,3 +44,34 @@ TEST(StabilityRuns, DenseBedModeIsStifferThanOneContact) {
   EXPECT_GT(ratio, 1.4);
   EXPECT_LT(ratio, std::sqrt(3.0) * 1.001);
 }
+
+// The elastic energy the dense-bed criterion uses: its value on a known configuration, and
+// kinetic + elastic energy conserved by an undamped, frictionless collision (small steps).
+TEST(ElasticEnergy, TwoOverlappingBallsAndAWall) {
+  const Real r = 0.01, k = 1e4, d1 = 1e-4, d2 = 3e-5;
+  auto sim = bench::make_sim<3>(bench::material(1000, k), 1e-6, Scheme::Verlet);
+  sim->add_wall(bench::plane<3>(1, 0, 1));
+  sim->add_particle(0, r, Vec<3>(0, r - d2, 0));
+  sim->add_particle(0, r, Vec<3>(2 * r - d1, r - d2, 0));
+  sim->initialize();
+  EXPECT_NEAR(sim->elastic_energy(), 0.5 * k * (d1 * d1 + 2 * d2 * d2), 1e-12 * 0.5 * k * d1 * d1);
+}
+
+TEST(ElasticEnergy, KineticPlusElasticConservedInAnUndampedCollision) {
+  const Real r = 0.01, k = 1e4, v = 0.5, m = 1000 * grain_volume(3, r, 0);
+  const Real tc = kPi / std::sqrt(k / (m / 2));
+  auto sim = bench::make_sim<3>(bench::material(1000, k), tc / 400, Scheme::Verlet);
+  sim->add_particle(0, r, Vec<3>(0, 0, 0), Vec<3>(v, 0, 0));
+  sim->add_particle(0, r, Vec<3>(2 * r + 1e-6, 0, 0), Vec<3>(-v, 0, 0));
+  sim->initialize();
+  const Real e0 = sim->kinetic_energy() + sim->elastic_energy();
+  Real dev = 0, pe_max = 0;
+  for (int s = 0; s < 500; ++s) {
+    sim->step();
+    const Real pe = sim->elastic_energy();
+    pe_max = std::max(pe_max, pe);
+    dev = std::max(dev, std::abs(sim->kinetic_energy() + pe - e0) / e0);
+  }
+  EXPECT_GT(pe_max, 0.9 * e0) << "at the turning point nearly all of the energy is elastic";
+  EXPECT_LT(dev, 1e-4) << "Verlet at 400 steps per contact: energy error O((w dt)^2)";
+}

@@ -122,6 +122,10 @@ class Simulation final : private integrate::Rhs<D> {
   /// Largest delta / (shell r) since the start of the run (all ranks).
   Real max_overlap_over_shell() const;
   Real kinetic_energy() const;  ///< local owned particles (translation + rotation)
+  /// Elastic energy stored in the contacts of the local owned particles at their current
+  /// positions (linear 0.5 k delta^2, Hertz 0.4 k delta^2.5): pairs of owned grains once, a
+  /// pair with a ghost half, walls whole. From the current lists (valid between rebuilds).
+  Real elastic_energy() const;
   const contact::ForceKernel<D>& kernel() const { return *kernel_; }
   /// Stiffest contact mode (for integrate::analyse): the two lightest grains, the largest
   /// pair stiffness, the smallest viscosity.
