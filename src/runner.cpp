@@ -455,6 +455,22 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
       << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn << " m = "
       << d_dyn / shell << " shells (shell = " << shell << " m)\n";
   if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+  // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
+  // the slip moves the centre and spins the grain (1/m + r^2/J = (1 + 1/c)/m, J = c m r^2), and
+  // at the bottom of the bed F_n is about the weight of the layers above (issue 7: what limits
+  // rk2_adaptive on the tray; the fixed steps are far above it there).
+  Real mu = 0;
+  for (const auto& m : c.materials) mu = std::max<Real>(mu, m.friction);
+  if (c.contact.friction == "regularized" && mu > 0 && g > 0 && c.contact.v_eps > 0) {
+    const Real rate = mu * layers * g * (1 + 1 / inertia_factor(D)) / c.contact.v_eps;
+    out << "friction:    below friction_v_eps = " << c.contact.v_eps
+        << " m/s a sticking contact's slip decays at mu F_n (1 + m r^2 / J) / (m v_eps) ~ " << rate
+        << " 1/s at the bottom (the weight of " << layers << " layers): steps above ~2 / rate = " << 2 / rate
+        << " s let sticking contacts chatter (bounded by mu F_n; stable)";
+    if (scheme == integrate::Scheme::RK2Adaptive)
+      out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows larger ones)";
+    out << "\n";
+  }
   Real suggest = rep.contact_time / 50;
   if (rep.dt_critical > 0) suggest = std::min(suggest, 0.5 * rep.dt_critical);
   out << std::setprecision(5);
