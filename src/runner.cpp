@@ -412,11 +412,13 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   }
   out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
       << mmax << " kg\n";
-  out << "skin:        " << sim->skin() << " m"
-      << (sim->auto_skin() ? " to start; automatic: x 1.25 while the lists last < 100 force evaluations, / 1.25 "
-                             "above 300, within 0.3 .. 1 x the smallest radius (set [simulation] skin to fix it)"
-                           : "")
-      << "\n";
+  out << "skin:        " << sim->skin() << " m";
+  using Sim = Simulation<D>;
+  if (sim->auto_skin())
+    out << " to start; automatic: x " << Sim::kSkinStep << " while the lists last < " << Sim::kSkinGrowBelow
+        << " force evaluations, / " << Sim::kSkinStep << " above " << Sim::kSkinShrinkAbove << ", within "
+        << Sim::kSkinMin << " .. " << Sim::kSkinMax << " x the smallest radius (set [simulation] skin to fix it)";
+  out << "\n";
 
   const integrate::Mode mode = sim->stiffest_mode();
   const auto scheme = integrate::parse_scheme(c.integrator);

@@ -124,15 +124,15 @@ void Simulation<D>::initialize() {
     r_max_ = std::max(r_max_, rmax);
   } else {
     r_max_ = rmax;
-    skin_ = opt_.skin > 0 ? opt_.skin : std::max(0.3 * rmin, 1e-12);
+    skin_ = opt_.skin > 0 ? opt_.skin : std::max(kSkinMin * rmin, 1e-12);
   }
   // The adaptive step takes the skin into its step limit, so there the skin stays put.
   auto_skin_ = !(opt_.skin > 0) && !adaptive() && rmin > 0;
   // Never below the fixed default (0.3 r_min): a step right after a rebuild is taken on the
   // fresh lists without a second look, so a thinner skin would only widen the speed above
   // which a grain could close a gap within one step unseen.
-  skin_lo_ = 0.3 * rmin;
-  skin_hi_ = rmin;
+  skin_lo_ = kSkinMin * rmin;
+  skin_hi_ = kSkinMax * rmin;
   last_rebuild_step_ = -1;
   initialized_ = true;
   rebuild();
@@ -224,10 +224,9 @@ void Simulation<D>::rebuild_walls(Real dp) {
 template <int D>
 void Simulation<D>::tune_skin() {
   if (!auto_skin_ || last_rebuild_step_ < 0) return;
-  constexpr long long kGrowBelow = 100, kShrinkAbove = 300;  // force evaluations per list
   const long long evals = (step_ - last_rebuild_step_) * integrate::force_evaluations(opt_.scheme);
-  if (evals < kGrowBelow) skin_ = std::min(1.25 * skin_, skin_hi_);
-  else if (evals > kShrinkAbove) skin_ = std::max(skin_ / 1.25, skin_lo_);
+  if (evals < kSkinGrowBelow) skin_ = std::min(kSkinStep * skin_, skin_hi_);
+  else if (evals > kSkinShrinkAbove) skin_ = std::max(skin_ / kSkinStep, skin_lo_);
 }
 
 template <int D>
@@ -373,8 +372,8 @@ Real Simulation<D>::kinetic_energy() const {
 
 template <int D>
 Real Simulation<D>::elastic_energy() const {
-  const bool hertz = kernel_ && std::string(kernel_->describe()).rfind("hertz", 0) == 0;
-  auto spring = [&](Real k, Real delta) { return hertz ? 0.4 * k * delta * delta * std::sqrt(delta) : 0.5 * k * delta * delta; };
+  const bool h = hertz();
+  auto spring = [&](Real k, Real delta) { return h ? contact::HertzSpring::energy(k, delta) : contact::LinearSpring::energy(k, delta); };
   const auto& s = store_;
   const std::size_t n = s.n_owned;
   const auto& off = list_.offsets();
@@ -413,7 +412,7 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
         zeta_at = pairs_(a, b).zeta;
       }
   for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
-  if (kernel_ && std::string(kernel_->describe()).rfind("hertz", 0) == 0) {
+  if (kernel_ && hertz()) {
     // Hertz: stiffness at the overlap of one shell thickness (the designed limit).
     Real smin = 1, rmin = r_max_;
     for (const auto& m : materials_) smin = std::min(smin, m.shell);
@@ -447,7 +446,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   Mode_network out;
   const std::size_t n = store_.n_owned;
   if (n == 0 || !kernel_) return out;
-  const bool hertz = std::string(kernel_->describe()).rfind("hertz", 0) == 0;
+  const bool hertz_law = hertz();
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
   // Single precision inside a link and in the iterated vectors (an estimate of the top
@@ -462,7 +461,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   std::vector<Real> ism(n);
   for (std::size_t i = 0; i < n; ++i) ism[i] = std::sqrt(store_.inv_mass[i]);
   auto stiff = [&](const particles::PairParams& pp, Real rmin, Real meff, Link& l) {
-    const Real k = hertz ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
+    const Real k = hertz_law ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
     l.k = static_cast<float>(k);
     l.c = static_cast<float>(pp.two_zeta * std::sqrt(k * meff));
   };

@@ -15,6 +15,7 @@ struct LinearSpring {
   static constexpr const char* name = "linear";
   static Real force(Real k, Real delta) { return k * delta; }
   static Real stiffness(Real k, Real /*delta*/) { return k; }
+  static Real energy(Real k, Real delta) { return 0.5 * k * delta * delta; }  ///< stored: the integral of force
   /// Dashpot coefficient from the pair constant 2 zeta sqrt(k m_eff).
   static Real damping(Real c, Real /*delta*/) { return c; }
 };
@@ -22,6 +23,7 @@ struct HertzSpring {
   static constexpr const char* name = "hertz";
   static Real force(Real k, Real delta) { return k * delta * std::sqrt(delta); }
   static Real stiffness(Real k, Real delta) { return 1.5 * k * std::sqrt(delta); }
+  static Real energy(Real k, Real delta) { return 0.4 * k * delta * delta * std::sqrt(delta); }
   /// 2 zeta sqrt(1.5 k sqrt(delta) m_eff) = (2 zeta sqrt(1.5 k m_eff)) delta^(1/4).
   static Real damping(Real c, Real delta) { return c * std::sqrt(std::sqrt(delta)); }
 };

@@ -112,6 +112,11 @@ class Simulation final : private integrate::Rhs<D> {
   const SimOptions<D>& options() const { return opt_; }
   Real skin() const { return skin_; }
   bool auto_skin() const { return auto_skin_; }  ///< after initialize()
+  /// The automatic skin's rule (tune_skin): x kSkinStep while the lists last fewer than
+  /// kSkinGrowBelow force evaluations, / kSkinStep above kSkinShrinkAbove, within
+  /// [kSkinMin, kSkinMax] x the smallest radius; it starts at kSkinMin (the fixed default).
+  static constexpr Real kSkinStep = 1.25, kSkinMin = 0.3, kSkinMax = 1;
+  static constexpr long long kSkinGrowBelow = 100, kSkinShrinkAbove = 300;
 
   // ---- diagnostics (global, order-fixed where they are doubles) ----
   long long global_count() const;
@@ -162,9 +167,8 @@ class Simulation final : private integrate::Rhs<D> {
  private:
   void forces(Real t, Real window = 0) override;
   void rebuild();
-  /// Automatic skin, before a rebuild the displacements made due: 1.25 x larger if the lists
-  /// lasted fewer than 100 force evaluations, 1.25 x smaller if more than 300 (deterministic,
-  /// from a global step count: the same on every rank).
+  /// Automatic skin (kSkin* above), before a rebuild the displacements made due
+  /// (deterministic, from a global step count: the same on every rank).
   void tune_skin();
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
@@ -173,6 +177,7 @@ class Simulation final : private integrate::Rhs<D> {
     Real omega = 0, gd = 0;
   };
   Mode_network network_mode() const;  ///< highest mode of the owned contact network
+  bool hertz() const { return opt_.contact.normal == "hertz"; }  ///< the normal law in use
   void rebuild_walls(Real dp);
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
@@ -196,7 +201,7 @@ class Simulation final : private integrate::Rhs<D> {
   Id next_id_ = 0;
   Real skin_ = 0;
   bool auto_skin_ = false;             ///< the skin follows the rebuild interval
-  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (0.3 and 1 x the smallest radius)
+  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (kSkinMin and kSkinMax x the smallest radius)
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
