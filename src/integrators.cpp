@@ -1,7 +1,6 @@
 #include "granula/integrate/integrators.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <limits>
 
@@ -136,16 +135,14 @@ void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   if (clumps) b.bodies->verlet_drift(s, b, h);
   rhs.forces(t + h, h);
   if (clumps) b.bodies->verlet_kick(s, b, h);
-  // The implicit damping factor per material (the same bits as per grain, one division each).
-  constexpr std::size_t kTable = 16;
-  std::array<Real, kTable> damp_of{};
-  const bool table = b.eta.size() <= kTable;
-  if (table)
-    for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
+  // The implicit damping factor per material (the same bits as per grain, one division
+  // each); the scratch keeps its capacity, so no step after the first allocates.
+  static thread_local std::vector<Real> damp_of;
+  damp_of.resize(b.eta.size());
+  for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
   for (std::size_t i = 0; i < n; ++i) {
     if (clumps && s.clump[i] >= 0) continue;
-    const int m = s.material[i];
-    const Real damp = table ? damp_of[m] : 1 / (1 + 0.5 * h * b.eta[m]);
+    const Real damp = damp_of[s.material[i]];
     s.v[i] = (s.v0[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
     if (b.rotation) s.w[i] = (s.w0[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
   }
