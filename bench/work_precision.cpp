@@ -42,6 +42,7 @@ struct Run {
   Real param;  ///< dt (fixed) or tolerance (adaptive)
   Real dt0;    ///< adaptive: first step
   bool sampled = false;  ///< [contact] onset = "sample" (forces at the stage points only)
+  bool matched = false;  ///< [contact] match_step = true (spring and dashpot matched to the step)
 };
 
 template <int D>
@@ -56,6 +57,7 @@ std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, const Run
   o.contact.dashpot = m.damping_ratio > 0;
   o.contact.v_eps = v_eps;
   o.contact.resolve_onset = !r.sampled;
+  o.contact.match_step = r.matched;
   o.error.atol = o.error.rtol = r.param;
   return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
 }
@@ -334,7 +336,8 @@ Result bed(const std::string& text, const Run& run, Real duration, BedState* out
 
 std::FILE* csv = nullptr;
 void report(const char* scene, const Run& r, const Result& res) {
-  const std::string name = std::string(integrate::scheme_name(r.scheme)) + (r.sampled ? "_sampled" : "");
+  const std::string name =
+      std::string(integrate::scheme_name(r.scheme)) + (r.sampled ? "_sampled" : "") + (r.matched ? "_matched" : "");
   std::printf("%-16s %-14s %10.3e  steps %8lld rej %6lld  cpu %8.3f s  error %10.3e  %s\n", scene, name.c_str(),
               r.param, res.steps, res.rejected, res.cpu, res.error, res.detail.c_str());
   std::fflush(stdout);
@@ -344,7 +347,7 @@ void report(const char* scene, const Run& r, const Result& res) {
 }
 
 /// sampled: also RK2 and Verlet with onset = "sample" (scenes with a dashpot, where the
-/// onset inside the step matters).
+/// onset inside the step matters) and with match_step = true.
 template <class F>
 void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contact, const std::vector<Real>& tols,
            bool sampled = false) {
@@ -353,13 +356,15 @@ void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contac
       const Run r{s, tc / n, 0};
       report(scene, r, f(r));
     }
-  for (Scheme s : {Scheme::RK2, Scheme::Verlet})
-    for (int n : per_contact) {
-      if (!sampled) break;
-      Run r{s, tc / n, 0};
-      r.sampled = true;
-      report(scene, r, f(r));
-    }
+  for (const bool matched : {false, true})
+    for (Scheme s : {Scheme::RK2, Scheme::Verlet})
+      for (int n : per_contact) {
+        if (!sampled) break;
+        Run r{s, tc / n, 0};
+        r.sampled = !matched;
+        r.matched = matched;
+        report(scene, r, f(r));
+      }
   for (Real tol : tols) {
     const Run r{Scheme::RK2Adaptive, tol, tc / 20};
     report(scene, r, f(r));

@@ -116,6 +116,11 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
     c.contact.friction = r.choice("friction", "regularized", {"none", "exact", "regularized"});
     c.contact.v_eps = r.positive("friction_v_eps", 1e-4);
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
+    c.contact.match_step = r.boolean("match_step", false);
+    if (c.contact.match_step && c.contact.normal != "linear")
+      r.fail("match_step", "needs normal = \"linear\" (a Hertz contact has no fixed frequency)");
+    if (c.contact.match_step && c.integrator != "rk2" && c.integrator != "verlet")
+      r.fail("match_step", "needs integrator = \"rk2\" or \"verlet\" (a fixed step the contact is matched to)");
     r.finish();
   } else {
     c.contact.v_eps = 1e-4;

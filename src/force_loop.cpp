@@ -67,12 +67,31 @@ class ForceLoop final : public ForceKernel<D> {
       // Hertz law multiplies by delta^(1/4) at run time).
       const Real kscale = Law::normal_law::stiffness(1, 1);
       c_pair_.resize(hi_.size());
+      if (in.match) k_pair_.resize(hi_.size());
       for (std::size_t h = 0; h < hi_.size(); ++h) {
         const std::uint32_t i = hi_[h], j = hj_[h];
         const auto& p = (*in.pairs)(s.material[i], s.material[j]);
-        c_pair_[h] = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
+        const Real im = s.inv_mass[i] + s.inv_mass[j];
+        if (in.match) {
+          matched(*in.match, s.material[i], s.material[j], p.k, im, k_pair_[h], c_pair_[h]);
+        } else {
+          c_pair_[h] = p.two_zeta * std::sqrt(kscale * p.k / im);
+        }
       }
     }
+  }
+
+  static particles::PairParams matched(particles::PairParams p, Real k) {
+    p.k = k;
+    return p;
+  }
+
+  /// Step matching: k' and c' of a contact with inverse effective mass im.
+  static void matched(const StepMatch& sm, int a, int b, Real k, Real im, Real& kk, Real& c) {
+    Real kf, g;
+    sm.factors(a, b, sm.dt * std::sqrt(k * im), kf, g);
+    kk = kf * k;
+    c = g * std::sqrt(k / im);
   }
 
   void prepare_walls(const ForceInput<D>& in) override {
@@ -81,10 +100,13 @@ class ForceLoop final : public ForceKernel<D> {
       const auto& nl = *in.list;
       const Real kscale = Law::normal_law::stiffness(1, 1);
       c_wall_.resize(nl.wall_ids().size());
+      if (in.match) k_wall_.resize(nl.wall_ids().size());
       for (std::size_t i = 0; i < s.n_owned; ++i)
         for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k) {
-          const auto& p = (*in.pairs)(s.material[i], (*in.walls)[nl.wall_ids()[k]].material);
-          c_wall_[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
+          const int wm = (*in.walls)[nl.wall_ids()[k]].material;
+          const auto& p = (*in.pairs)(s.material[i], wm);
+          if (in.match) matched(*in.match, s.material[i], wm, p.k, s.inv_mass[i], k_wall_[k], c_wall_[k]);
+          else c_wall_[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
         }
     }
   }
@@ -137,9 +159,12 @@ class ForceLoop final : public ForceKernel<D> {
     const std::uint32_t* __restrict HI = hi_.data();
     const std::uint32_t* __restrict HJ = hj_.data();
     const Real* __restrict CP = c_pair_.data();
+    const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
     std::uint32_t* __restrict SL = slot_.data();
     int m = 0;
     auto flush = [&] {
+      if (KP) [[unlikely]]  // step matching: each pair's own stiffness
+        for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       eval(law_, b, m, hw);
       const std::size_t need = static_cast<std::size_t>(nc) + m;
       if (need > pf_.size()) grow_slots(need + need / 4 + 1024);  // by 1.25: the slots are a large part of a bed's memory
@@ -252,7 +277,8 @@ class ForceLoop final : public ForceKernel<D> {
           c.wj.setZero();
         }
         if constexpr (damp) c.c_damp = c_wall_[k];
-        const auto r = law_.template evaluate<D>(pairs(mi, wall.material), c);
+        const particles::PairParams& pw = pairs(mi, wall.material);
+        const auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(matched(pw, k_wall_[k]), c);
         fi += r.force;
         if constexpr (rot) ti += r.torque;
         track_overlap(st, c.delta, ri);
@@ -313,6 +339,7 @@ class ForceLoop final : public ForceKernel<D> {
   std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
   std::vector<std::uint32_t> f2h_;      ///< full-list entry -> half entry (| kMirror: from the partner's side)
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
+  std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
   mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact

@@ -403,6 +403,15 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
     out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness
         << ", shell " << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta "
         << m.damping_ratio << "\n";
+  if (c.contact.match_step && !c.materials.empty() && mmin > 0) {
+    // The factors of the first material's lightest pair (each pair gets its own).
+    const Real k = c.materials[0].stiffness, sm = c.dt * std::sqrt(k / (0.5 * mmin));
+    Real kf = 1, g = 0;
+    sim->step_match().factors(0, 0, sm, kf, g);
+    out << "match_step:  spring and dashpot matched to the step (exact on an isolated contact); "
+        << c.materials[0].name << "'s lightest pair at dt omega = " << sm << ": k' = " << kf << " k, c' = " << g
+        << " sqrt(k m_eff) (2 zeta = " << 2 * c.materials[0].damping_ratio << ")\n";
+  }
   out << "walls:       " << sim->walls().size() << "\n";
   for (const auto& w : sim->walls()) {
     out << "             " << w.name;

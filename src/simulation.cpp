@@ -100,8 +100,17 @@ Id Simulation<D>::insert(int material, Real radius, Real mass, const Vec<D>& x, 
 
 template <int D>
 void Simulation<D>::initialize() {
+  if (opt_.contact.match_step) {
+    if (opt_.contact.normal != "linear")
+      throw InputError("match_step needs the linear normal law (a Hertz contact has no fixed frequency)");
+    if (opt_.scheme != integrate::Scheme::RK2 && opt_.scheme != integrate::Scheme::Verlet)
+      throw InputError("match_step needs a fixed step with rk2 or verlet (rk4 would need a negative dashpot, "
+                       "rk2_adaptive changes its step)");
+    opt_.contact.dashpot = true;  // the matched dashpot is > 0 even for zeta = 0 (RK2)
+  }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
   pairs_ = particles::PairTable(materials_);
+  if (opt_.contact.match_step) build_step_match();
   body_.gravity = opt_.gravity;
   body_.eta.clear();
   shell_of_material_.clear();
@@ -212,9 +221,41 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
 }
 
 template <int D>
+void Simulation<D>::build_step_match() {
+  // Nodes every 1/512 in s = dt omega up to s = 2 (1.6 steps per contact), each solved from
+  // the previous one (the branch that starts at the true k, c for s -> 0); the table ends at
+  // the first node without a solution.
+  auto& sm = match_;
+  sm.dt = opt_.dt;
+  sm.ds = 1.0 / 512;
+  sm.nodes = 1025;
+  sm.n_mat = pairs_.size();
+  const std::size_t n = static_cast<std::size_t>(sm.n_mat) * sm.n_mat * sm.nodes;
+  sm.kf.assign(n, 1);
+  sm.g.assign(n, 0);
+  for (int a = 0; a < sm.n_mat; ++a)
+    for (int b = 0; b < sm.n_mat; ++b) {
+      const Real zeta = pairs_(a, b).zeta;
+      Real* kf = &sm.kf[(static_cast<std::size_t>(a) * sm.n_mat + b) * sm.nodes];
+      Real* g = &sm.g[(static_cast<std::size_t>(a) * sm.n_mat + b) * sm.nodes];
+      kf[0] = 1;
+      g[0] = 2 * zeta;
+      bool ok = true;
+      for (int i = 1; i < sm.nodes; ++i) {
+        Real k = kf[i - 1], gg = g[i - 1];
+        if (ok) ok = integrate::match_step(opt_.scheme, i * sm.ds, zeta, k, gg);
+        kf[i] = ok ? k : kf[i - 1];
+        g[i] = ok ? gg : g[i - 1];
+      }
+    }
+}
+
+template <int D>
 void Simulation<D>::rebuild_walls(Real dp) {
   list_.build_walls(store_, walls_, t_, skin_);
-  kernel_->prepare_walls(contact::ForceInput<D>{&store_, &list_, &walls_, &pairs_, t_});
+  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
+  if (opt_.contact.match_step) in.match = &match_;
+  kernel_->prepare_walls(in);
   wall_offset_build_.resize(walls_.size());
   for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
   dp_at_wall_build_ = dp;
@@ -245,7 +286,9 @@ void Simulation<D>::rebuild() {
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
   store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
-  kernel_->prepare_pairs(contact::ForceInput<D>{&store_, &list_, &walls_, &pairs_, t_});
+  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
+  if (opt_.contact.match_step) in.match = &match_;
+  kernel_->prepare_pairs(in);
   rebuild_walls(0);
   ++rebuilds_;
 }

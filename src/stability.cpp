@@ -6,9 +6,11 @@
 namespace granula::integrate {
 namespace {
 
-// The one-step map of each scheme on the test mode. Verlet carries the force of its last
-// evaluation (which saw the half-step velocity), so its state is (x, v, f).
-Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
+// The one-step map of each scheme on the test mode, unscaled. Verlet carries the force of its
+// last evaluation, so its state is (x, v, f); `predicted`: its dashpot sees the velocity
+// predicted at the new time, v_{n+1/2} + (h/2) f_n, as integrators.cpp gives it, else the
+// half-step velocity (the stability estimate's map; bench/README.md, stability).
+Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h, bool predicted) {
   const Real w2 = m.omega * m.omega, eta = m.eta, gd = m.gd;
   auto acc = [&](Real x, Real v) { return -w2 * x - (gd + eta) * v; };
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
@@ -26,7 +28,7 @@ Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
       case Scheme::Verlet: {
         const Real vh = v + 0.5 * h * (f - eta * v);
         x = x + h * vh;
-        f = -w2 * x - gd * vh;
+        f = -w2 * x - gd * (predicted ? vh + 0.5 * h * f : vh);
         v = (vh + 0.5 * h * f) / (1 + 0.5 * h * eta);
         break;
       }
@@ -47,15 +49,65 @@ Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
     M(2, c) = f;
   }
   if (s != Scheme::Verlet) M(2, 2) = 0;  // f is not part of their state
+  return M;
+}
+
+Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h, bool predicted) {
   // Balance the scales (x ~ 1, v ~ w, f ~ w^2) before the eigen solver: S M S^-1.
+  const Real w2 = m.omega * m.omega;
   const Eigen::Vector3d sc(1, 1 / m.omega, 1 / w2);
-  return sc.asDiagonal() * M * sc.cwiseInverse().asDiagonal();
+  return sc.asDiagonal() * raw_map(s, m, h, predicted) * sc.cwiseInverse().asDiagonal();
+}
+
+// Step matching: the residual of (k', c') = (kf k, g sqrt(k m)) against the exact one-step
+// eigenvalues. With omega = 1 and h = s the map M has the characteristic polynomial
+// mu^3 - t mu^2 + c1 mu - d; the exact pair exp(s lambda+-) are the roots of
+// mu^2 - T mu + P. M has them when the quadratic divides the cubic: the cubic is
+// (mu^2 - T mu + P)(mu - r) with r = t - T, so c1 = P + T r and d = P r (RK2 and RK4 have
+// no third state: r = 0, t = T, c1 = P).
+Eigen::Vector2d match_residual(Scheme s, Real h, Real kf, Real g, Real T, Real P) {
+  Mode m;
+  m.omega = std::sqrt(kf);
+  m.gd = g;
+  const Eigen::Matrix3d M = raw_map(s, m, h, true);
+  const Real t = M.trace();
+  const Real c1 = (M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0)) + (M(0, 0) * M(2, 2) - M(0, 2) * M(2, 0)) +
+                  (M(1, 1) * M(2, 2) - M(1, 2) * M(2, 1));
+  const Real d = M.determinant();
+  const Real r = t - T;
+  // Both lines scaled by 1 / s^2: the residuals are O(s^3) and the unknowns enter at O(s^2).
+  return Eigen::Vector2d(c1 - P - T * r, d - P * r) / (h * h);
 }
 
 }  // namespace
 
-Real amplification(Scheme s, const Mode& m, Real dt) {
-  const auto ev = step_map(s, m, dt).eigenvalues();
+bool match_step(Scheme s, Real h, Real zeta, Real& kf, Real& g) {
+  if (!(h > 0) || !(zeta >= 0)) return false;
+  // The exact pair exp(h lambda+-), lambda = -zeta +- sqrt(zeta^2 - 1) (omega = 1).
+  Real T, P = std::exp(-2 * zeta * h);
+  if (zeta < 1) T = 2 * std::exp(-zeta * h) * std::cos(h * std::sqrt(1 - zeta * zeta));
+  else T = 2 * std::exp(-zeta * h) * std::cosh(h * std::sqrt(zeta * zeta - 1));
+  for (int it = 0; it < 50; ++it) {
+    const Eigen::Vector2d F = match_residual(s, h, kf, g, T, P);
+    if (!F.allFinite()) return false;
+    const Real e = 1e-7;
+    Eigen::Matrix2d J;
+    J.col(0) = (match_residual(s, h, kf + e, g, T, P) - F) / e;
+    J.col(1) = (match_residual(s, h, kf, g + e, T, P) - F) / e;
+    const Eigen::Vector2d dx = J.fullPivLu().solve(-F);
+    if (!dx.allFinite()) return false;
+    kf += dx(0);
+    g += dx(1);
+    if (dx.cwiseAbs().maxCoeff() < 1e-15) break;
+  }
+  const Eigen::Vector2d F = match_residual(s, h, kf, g, T, P);
+  if (!(F.allFinite() && F.cwiseAbs().maxCoeff() < 1e-9 && kf > 0 && g > -1e-12)) return false;
+  g = std::max<Real>(g, 0);  // Verlet without a dashpot: g = 0 up to rounding
+  return true;
+}
+
+Real amplification(Scheme s, const Mode& m, Real dt, bool predicted) {
+  const auto ev = step_map(s, m, dt, predicted).eigenvalues();
   Real r = 0;
   for (int i = 0; i < 3; ++i) r = std::max(r, std::abs(ev(i)));
   return r;

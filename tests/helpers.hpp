@@ -21,7 +21,8 @@ inline particles::Material material(Real density, Real k, Real mu = 0, Real eta 
 template <int D>
 std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real dt, integrate::Scheme scheme,
                                              const std::string& friction = "none", Real g = 0,
-                                             Real v_eps = 1e-4, bool resolve_onset = true) {
+                                             Real v_eps = 1e-4, bool resolve_onset = true,
+                                             bool match_step = false) {
   sim::SimOptions<D> o;
   o.dt = dt;
   o.scheme = scheme;
@@ -31,6 +32,7 @@ std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real 
   o.contact.dashpot = m.damping_ratio > 0;
   o.contact.v_eps = v_eps;
   o.contact.resolve_onset = resolve_onset;
+  o.contact.match_step = match_step;
   return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
 }
 

@@ -105,6 +105,7 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   EXPECT_EQ(c.contact.friction, "regularized");
   EXPECT_DOUBLE_EQ(c.contact.v_eps, 1e-4);
   EXPECT_TRUE(c.contact.dashpot);  // damping_ratio > 0
+  EXPECT_TRUE(c.contact.match_step);
 
   ASSERT_EQ(c.materials.size(), 2u);
   EXPECT_EQ(c.materials[0].name, "glass");
@@ -219,6 +220,8 @@ TEST(AllOptions, TwoDimensionalReferenceParsesToWhatItSays) {
   expect_vec(c.domain_max, {0.3, 0.5}, "domain_max");
   EXPECT_EQ(c.contact.normal, "hertz");
   EXPECT_EQ(c.contact.friction, "exact");
+  EXPECT_FALSE(c.contact.resolve_onset);
+  EXPECT_FALSE(c.contact.match_step);
   ASSERT_EQ(c.materials.size(), 1u);
   EXPECT_EQ(c.materials[0].name, "disk");
   EXPECT_DOUBLE_EQ(c.materials[0].viscosity, 1.0);

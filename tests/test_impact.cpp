@@ -17,13 +17,13 @@ struct ImpactResult {
 /// Two equal grains (or one grain and a wall) approaching at relative speed v.
 template <int D>
 ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2, Real steps_per_contact = 50,
-                    Real phase = 0, bool resolve = true) {
+                    Real phase = 0, bool resolve = true, bool match = false) {
   const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5;
   const Real m = rho * grain_volume(D, r, 0);
   const Real meff = wall ? m : m / 2;
   const Real tc = kPi * std::sqrt(meff / k) / std::sqrt(1 - zeta * zeta);
   const Real dt = tc / steps_per_contact;
-  auto sim = test::make_sim<D>(test::material(rho, k, 0, 0, zeta), dt, scheme, "none", 0, 1e-4, resolve);
+  auto sim = test::make_sim<D>(test::material(rho, k, 0, 0, zeta), dt, scheme, "none", 0, 1e-4, resolve, match);
   const Real gap = 0.2 * r + phase * v * dt;  // phase in [0, 1): where in a step the contact starts
   Vec<D> x0 = Vec<D>::Zero(), ux = Vec<D>::Zero();
   ux(1) = 1;  // along y
@@ -95,12 +95,12 @@ struct PhaseErrors {
 
 template <int D>
 PhaseErrors restitution_over_phases(bool wall, Real zeta, integrate::Scheme scheme, bool resolve, int phases = 16,
-                                    Real spc = 50) {
+                                    Real spc = 50, bool match = false) {
   const Real e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
   PhaseErrors r;
   Real lo = 1e300, hi = -1e300;
   for (int p = 0; p < phases; ++p) {
-    const Real err = impact<D>(wall, zeta, scheme, spc, static_cast<Real>(p) / phases, resolve).restitution / e - 1;
+    const Real err = impact<D>(wall, zeta, scheme, spc, static_cast<Real>(p) / phases, resolve, match).restitution / e - 1;
     if (std::abs(err) > std::abs(r.worst)) r.worst = err;
     lo = std::min(lo, err);
     hi = std::max(hi, err);
@@ -145,6 +145,43 @@ TEST(Impact, ResolvedOnsetRestoresSecondOrder) {
     const Real smp = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, false, 16, spc));
     std::printf("[ measured ] rk2 pair zeta 0.3, %3.0f steps/contact: worst error resolved %.3e, sampled %.3e%s\n", spc, err,
                 smp, prev > 0 ? (" (resolved order " + std::to_string(std::log2(prev / err)) + ")").c_str() : "");
+    if (prev > 0) {
+      EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
+    }
+    prev = err;
+  }
+}
+
+TEST(Impact, StepMatchedRestitution) {
+  // [contact] match_step: the spring and dashpot adjusted so that the integrator's step is
+  // exact on an isolated linear contact (integrate::match_step). The bulk of the contact then
+  // adds no error; what remains is the onset and exit inside their steps, where the dashpot
+  // decelerates the approach within the partial window (the window takes the overlap linear
+  // in time): O(zeta^2 (h w)^2), the same for every onset phase. Measured at 50 steps per
+  // contact over 16 phases (worst, pair / wall alike): rk2 zeta 0 -3.7e-6, 0.1 +6.3e-5,
+  // 0.2 +2.1e-4, 0.3 +4.7e-4, 0.4 ~9e-4, 0.5 +1.5e-3 (unmatched -1.5e-4 .. -1.9e-3);
+  // verlet 0: 2e-9, 0.1 -3.4e-5, 0.2 -1.5e-4, 0.3 -3.7e-4, 0.5 -1.3e-3 (unmatched up to -4.9e-3).
+  for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet})
+    for (const bool wall : {false, true})
+      for (const Real zeta : {0.0, 0.1, 0.2, 0.3, 0.4, 0.5}) {
+        const auto res = restitution_over_phases<3>(wall, zeta, scheme, true, 16, 50, true);
+        const auto un = restitution_over_phases<3>(wall, zeta, scheme, true, 16, 50, false);
+        const bool rk2 = scheme == integrate::Scheme::RK2;
+        std::printf("[ measured ] %-6s %-9s zeta %.1f, 50 steps/contact, 16 phases: restitution error matched worst "
+                    "%+.2e spread %.1e | unmatched worst %+.2e\n",
+                    rk2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, un.worst);
+        const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : (zeta <= 0.4 ? 1e-3 : 2e-3);
+        EXPECT_LT(std::abs(res.worst), tol) << "zeta " << zeta << (wall ? " wall" : " pair");
+        EXPECT_LT(std::abs(res.worst), std::abs(un.worst)) << "zeta " << zeta;
+      }
+}
+
+TEST(Impact, StepMatchedOrder) {
+  // The matched scheme stays second order on the impact (the factors are 1 + O(h^2)).
+  Real prev = 0;
+  for (const Real spc : {25.0, 50.0, 100.0}) {
+    const Real err = std::abs(restitution_over_phases<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc, true).worst);
+    std::printf("[ measured ] rk2 matched pair zeta 0.3, %3.0f steps/contact: worst error %.3e\n", spc, err);
     if (prev > 0) {
       EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
     }

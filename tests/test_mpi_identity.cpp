@@ -364,6 +364,19 @@ TEST(MpiIdentity, SettlingBed3dVerlet) {
   EXPECT_GT(par.migrated, 0);
 }
 
+TEST(MpiIdentity, SettlingBed3dStepMatched) {
+  // [contact] match_step: the matched stiffness and dashpot of every pair and wall contact are
+  // resolved from the pair's masses at each list build, on whichever rank holds it.
+  std::string text = settling_bed_3d();
+  const std::string key = "[contact]\n";
+  text.replace(text.find(key), key.size(), key + "match_step = true\n");
+  const long long steps = 400;
+  const auto serial = reference<3>(text, steps);
+  const SlabResult par = run_slab<3>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+
 TEST(MpiIdentity, GrainsFlyAcrossSeveralSlabsBetweenRebuilds) {
   const std::string text = flying_grains_2d();
   const long long steps = 3000;

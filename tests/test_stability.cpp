@@ -4,6 +4,7 @@
 // contact's; a dense bed's network mode is stiffer than one contact's.
 #include <gtest/gtest.h>
 
+#include <complex>
 #include <cstdio>
 
 #include "../bench/stability_probe.hpp"
@@ -74,4 +75,36 @@ TEST(ElasticEnergy, KineticPlusElasticConservedInAnUndampedCollision) {
   }
   EXPECT_GT(pe_max, 0.9 * e0) << "at the turning point nearly all of the energy is elastic";
   EXPECT_LT(dev, 1e-4) << "Verlet at 400 steps per contact: energy error O((w dt)^2)";
+}
+
+TEST(StepMatch, Rk2AgainstClosedForm) {
+  // RK2's one-step factor is R(z) = 1 + z + z^2 / 2, so the matched mode z' solves
+  // R(z') = exp(z): z' = -1 + sqrt(2 exp(z) - 1), k' / k = |z'|^2 / s^2 and
+  // c' / sqrt(k m) = -2 Re z' / s (omega = 1, s = dt omega). match_step finds it by Newton on
+  // the map's characteristic polynomial; the two must agree.
+  for (const Real zeta : {0.0, 0.1, 0.3, 0.5, 0.9})
+    for (const Real s : {0.01, 0.0726, 0.3, 0.6}) {
+      const std::complex<Real> z = s * std::complex<Real>(-zeta, std::sqrt(1 - zeta * zeta));
+      const std::complex<Real> zp = -1.0 + std::sqrt(2.0 * std::exp(z) - 1.0);
+      Real kf = 1, g = 2 * zeta;
+      ASSERT_TRUE(integrate::match_step(integrate::Scheme::RK2, s, zeta, kf, g)) << zeta << " " << s;
+      EXPECT_NEAR(kf, std::norm(zp) / (s * s), 1e-9) << "zeta " << zeta << " s " << s;
+      EXPECT_NEAR(g, -2 * zp.real() / s, 1e-9) << "zeta " << zeta << " s " << s;
+    }
+}
+
+TEST(StepMatch, MatchedVerletMapHasTheExactEigenvalues) {
+  // Verlet's map carries the force (a 3 x 3 map): the matched parameters give it the exact
+  // pair exp(s lambda+-) among its eigenvalues, the third one (the stored force's) small.
+  for (const Real zeta : {0.0, 0.2, 0.5})
+    for (const Real s : {0.05, 0.2}) {
+      Real kf = 1, g = 2 * zeta;
+      ASSERT_TRUE(integrate::match_step(integrate::Scheme::Verlet, s, zeta, kf, g));
+      integrate::Mode m;
+      m.omega = std::sqrt(kf);
+      m.gd = g;
+      // The spectral radius of the matched map is the exact decay per step.
+      EXPECT_NEAR(integrate::amplification(integrate::Scheme::Verlet, m, s, true), std::exp(-zeta * s), 1e-12)
+          << "zeta " << zeta << " s " << s;
+    }
 }

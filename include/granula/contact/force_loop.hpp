@@ -2,6 +2,7 @@
 // One virtual call per force evaluation (ForceKernel::compute), none per contact.
 // Depends on: neighbor, particles, geometry.
 #pragma once
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
@@ -24,7 +25,32 @@ struct ContactOptions {
   /// contact (overlap linear in time across the window). false: forces sampled at the stage
   /// points only ("sample").
   bool resolve_onset = true;
+  /// [contact] match_step: the linear spring and dashpot of each contact adjusted to the
+  /// integrator's step (StepMatch), so that an isolated contact is integrated exactly.
+  bool match_step = false;
   Real v_eps = 1e-6;                    ///< m/s, regularisation speed
+};
+
+/// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =
+/// sqrt(k / m_eff), that make the integrator's one-step map of an isolated linear contact the
+/// exact one (integrate::match_step): the contact uses k' = kf(s) k and the dashpot
+/// c' = g(s) sqrt(k m_eff) (g = 2 zeta + O(s^2)). Resolved per pair and wall candidate at the
+/// list builds (the grains' masses are fixed), linearly interpolated between the nodes;
+/// beyond the last node (s > s_max: under pi / s_max steps per contact) its factors.
+struct StepMatch {
+  Real dt = 0;
+  Real ds = 0;  ///< node spacing in s
+  int nodes = 0;
+  int n_mat = 0;
+  std::vector<Real> kf, g;  ///< [(a n_mat + b) nodes + node]
+  void factors(int a, int b, Real s, Real& kfac, Real& gfac) const {
+    const std::size_t base = (static_cast<std::size_t>(a) * n_mat + b) * nodes;
+    const Real u = s / ds;
+    const int i = u < nodes - 1 ? static_cast<int>(u) : nodes - 2;
+    const Real f = std::min<Real>(u - i, 1);
+    kfac = kf[base + i] + f * (kf[base + i + 1] - kf[base + i]);
+    gfac = g[base + i] + f * (g[base + i + 1] - g[base + i]);
+  }
 };
 
 /// Per-evaluation statistics (cheap: a max and a count).
@@ -44,6 +70,7 @@ struct ForceInput {
   /// or end inside it are integrated over their part in contact. 0: sampled at t.
   Real window = 0;
   Real vmax = 0;  ///< with window: a bound on the speed of every grain the loop reads
+  const StepMatch* match = nullptr;  ///< prepare_pairs / prepare_walls: step matching (or none)
 };
 
 template <int D>

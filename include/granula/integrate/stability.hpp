@@ -16,8 +16,11 @@ struct Mode {
   Real gd = 0;     ///< dashpot rate 2 zeta omega, 1/s
 };
 
-/// Spectral radius of one step of `scheme` on the mode with step dt.
-Real amplification(Scheme scheme, const Mode& m, Real dt);
+/// Spectral radius of one step of `scheme` on the mode with step dt. predicted: Verlet's
+/// dashpot sees the velocity predicted at the new time, as integrators.cpp gives it (the step
+/// matching's map); false: the half-step velocity (the map the stability estimate uses, which
+/// agrees better with the bisection runs: bench/README.md).
+Real amplification(Scheme scheme, const Mode& m, Real dt, bool predicted = false);
 
 struct StabilityReport {
   Real contact_time = 0;        ///< pi / omega (undamped half period), s
@@ -32,5 +35,15 @@ struct StabilityReport {
 Real critical_step(Scheme scheme, const Mode& m);
 
 StabilityReport analyse(Scheme scheme, const Mode& m, Real dt);
+
+/// Step matching ([contact] match_step): the spring and dashpot (k', c') = (kf k,
+/// g sqrt(k m)) whose one-step map under `scheme` has exactly the eigenvalues
+/// exp(h lambda+-) of the true contact x'' = -w^2 x - 2 zeta w x', with h = dt w (w = 1 in
+/// these units). Then the scheme reproduces an isolated linear contact at its step points
+/// (restitution and contact duration exact at any step); kf, g = 1 + O(h^2), 2 zeta + O(h^2),
+/// so the scheme keeps its order. kf, g: in, the start (the previous node's solution or
+/// 1, 2 zeta); out, the solution. Returns false where no solution is found (no real
+/// parameters give those eigenvalues, as for RK4 beyond its stable steps).
+bool match_step(Scheme scheme, Real h, Real zeta, Real& kf, Real& g);
 
 }  // namespace granula::integrate

@@ -185,6 +185,12 @@ class Simulation final : private integrate::Rhs<D> {
   SimOptions<D> opt_;
   std::vector<particles::Material> materials_;
   particles::PairTable pairs_;
+  contact::StepMatch match_;  ///< [contact] match_step: the factor table (build_step_match)
+ public:
+  const contact::StepMatch& step_match() const { return match_; }
+
+ private:
+  void build_step_match();
   std::unique_ptr<parallel::Domain<D>> domain_;
   std::unique_ptr<contact::ForceKernel<D>> kernel_;
   integrate::BodyTerms<D> body_;
