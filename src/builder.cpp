@@ -211,17 +211,23 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
     // A clump block places the clumps' bounding spheres (builder_clumps.cpp).
     blocks.push_back(generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
   }
-  AlignedVector<Vec<D>> all;
-  all.reserve(placed.size());
-  for (const auto& g : placed) all.push_back(to_vec<D>(g.x));
-  sim->domain().decompose(all);
+  // placed holds every grain a second time (the random insertion's view of the grains so
+  // far): no longer needed. The set-up's peak memory on large beds is here.
+  std::vector<GrainSpec>().swap(placed);
+  std::size_t mine = 0;
   {
-    std::size_t mine = 0;
+    AlignedVector<Vec<D>> all;
+    std::size_t n = 0;
+    for (const auto& blk : blocks) n += blk.size();
+    all.reserve(n);
+    for (const auto& blk : blocks)
+      for (const auto& g : blk) all.push_back(to_vec<D>(g.x));
+    sim->domain().decompose(all);
     for (const auto& x : all) mine += sim->domain().owns(x) ? 1 : 0;
-    sim->store().reserve(mine);
   }
   // Validate the placement first: its hash grid is freed before the particles are added.
   check_grain_overlaps(c, blocks);
+  sim->store().reserve(mine);
 
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];

@@ -56,13 +56,24 @@ int CaseConfig::material_index(const std::string& name, const Origin& where, con
   throw InputError(where.file, where.line, where.key + "." + key, "no material named '" + name + "'");
 }
 
+namespace {
+CaseConfig parse_case_text(std::string&& text, const std::string& file);
+}  // namespace
+
 CaseConfig parse_case_string(const std::string& text, const std::string& file) {
+  return parse_case_text(std::string(text), file);
+}
+
+namespace {
+/// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
+/// text is a good part of the set-up's peak memory.
+CaseConfig parse_case_text(std::string&& text, const std::string& file) {
   CaseConfig c;
   c.file = file;
-  c.text = text;
+  c.text = std::move(text);
   toml::table root;
   try {
-    root = toml::parse(text, file);
+    root = toml::parse(c.text, file);
   } catch (const toml::parse_error& e) {
     throw InputError(file, static_cast<int>(e.source().begin.line), "", std::string("TOML syntax error: ") + std::string(e.description()));
   }
@@ -292,14 +303,27 @@ CaseConfig parse_case_string(const std::string& text, const std::string& file) {
   top.finish();
   return c;
 }
+}  // namespace
 
 CaseConfig parse_case_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, 0, "", "cannot open the case file");
   if (std::filesystem::is_directory(path)) throw InputError(path, 0, "", "is a directory, not a case file");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_case_string(ss.str(), path);
+  std::string text;  // read straight into one string (no stream buffer and copy beside it)
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(0, std::ios::beg);
+  if (size >= 0) {
+    text.resize(static_cast<std::size_t>(size));
+    in.read(text.data(), size);
+    if (!in) throw InputError(path, 0, "", "cannot read the case file");
+  } else {  // not seekable (a pipe, <(...)): through a stream
+    in.clear();
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    text = std::move(ss).str();
+  }
+  return parse_case_text(std::move(text), path);
 }
 
 }  // namespace granula::io

@@ -47,6 +47,7 @@ class ForceLoop final : public ForceKernel<D> {
         hj_.push_back(j);
       }
     if (hi_.size() >= kMirror) throw RunError("contact loop: more than 2^31 pairs on one rank");
+    size_slots(s);
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
         const std::uint32_t j = nbr[k];
@@ -146,6 +147,7 @@ class ForceLoop final : public ForceKernel<D> {
     // into the slots pf_ (force) / pm_ (moment).
     const std::size_t nh = hi_.size();
     slot_.resize(nh);
+    size_slots(s);
     std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely)
     const std::size_t n_owned = s.n_owned;
     const auto eval = block_fn(resolve);
@@ -327,6 +329,32 @@ class ForceLoop final : public ForceKernel<D> {
     ++st.contacts;
   }
 
+  /// With no slots yet (the first build, or after release_scratch): sizes them once, for the
+  /// count before the release or the contacts now closed plus 1/32, instead of growing
+  /// them through the evaluation (each growth holds the old and the new array at once: the
+  /// set-up's peak memory on large beds).
+  void size_slots(const particles::Store<D>& s) const {
+    if (!pf_.empty()) return;
+    std::size_t want = slots_hint_;
+    if (want == 0) {
+      std::size_t closed = 0;
+      for (std::size_t h = 0; h < hi_.size(); ++h) {
+        const std::uint32_t i = hi_[h], j = hj_[h];
+        const Real rs = s.radius[i] + s.radius[j];
+        closed += (s.x[j] - s.x[i]).squaredNorm() < rs * rs;
+      }
+      want = closed + closed / 32 + 1024;
+    }
+    slots_hint_ = 0;
+    grow_slots(want);
+  }
+
+  void release_scratch() const override {
+    slots_hint_ = pf_.size();
+    AlignedVector<Vec<D>>().swap(pf_);
+    AlignedVector<Ang<D>>().swap(pm_);
+  }
+
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {
     return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") +
@@ -345,6 +373,7 @@ class ForceLoop final : public ForceKernel<D> {
   mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact
   mutable AlignedVector<Ang<D>> pm_;         ///< moment (torque per unit lever arm) per contact
   mutable PairBlock<D> block_;               ///< pass 1's gathered candidates
+  mutable std::size_t slots_hint_ = 0;       ///< the slot count before release_scratch
   struct WallState {
     Vec<D> off, vel;
     Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window

@@ -143,7 +143,8 @@ class CounterLog {
 };
 
 template <int D>
-RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
+RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log,
+                   io::CaseConfig* consumed = nullptr) {
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
   MPI_Comm_size(comm, &size);
@@ -151,6 +152,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (size > 1 && c.decomposition == "metis") domain = std::make_unique<parallel::MetisDomain<D>>(comm);
   else if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
+  if (consumed)  // the same object as c: its grains are in the store now
+    for (auto& b : consumed->blocks) {
+      std::vector<io::Vector>().swap(b.positions);
+      std::vector<io::Vector>().swap(b.velocities);
+      std::vector<io::Vector>().swap(b.angular_velocities);
+      io::Vector().swap(b.radii);
+    }
   // --restart: the grains and the run state of the checkpoint (its case built the walls).
   const bool restart = !o.restart.empty();
   io::CheckpointState ck;
@@ -502,6 +510,10 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
 
 RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
   return c.dimension == 2 ? run_dim<2>(c, o, comm, log) : run_dim<3>(c, o, comm, log);
+}
+
+RunSummary run_case(io::CaseConfig&& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
+  return c.dimension == 2 ? run_dim<2>(c, o, comm, log, &c) : run_dim<3>(c, o, comm, log, &c);
 }
 
 bool check_case(const io::CaseConfig& c, std::ostream& out) {

@@ -95,8 +95,8 @@ int main(int argc, char** argv) {
         ro.progress = !no_progress;
         if (!ro.restart.empty() && !run_case.empty())
           throw granula::InputError("", 0, "--restart", "takes the case from the checkpoint: give no case file");
-        const auto cfg = ro.restart.empty() ? load(run_case) : load_checkpoint_case(ro.restart);
-        granula::sim::run_case(cfg, ro, MPI_COMM_WORLD, std::cout);
+        auto cfg = ro.restart.empty() ? load(run_case) : load_checkpoint_case(ro.restart);
+        granula::sim::run_case(std::move(cfg), ro, MPI_COMM_WORLD, std::cout);
       } else if (*check) {
         auto cfg = load(check_path);
         if (check_dt > 0) cfg.dt = check_dt;

@@ -38,6 +38,10 @@ struct RunSummary {
 
 /// Runs the case; throws InputError / RunError. Collective over comm.
 RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log);
+/// The same, consuming c: the per-grain lists of its [[particles]] blocks (positions,
+/// velocities, radii) are released once the grains are built, so a large listed bed is not
+/// held twice through the run.
+RunSummary run_case(io::CaseConfig&& c, const RunOptions& o, MPI_Comm comm, std::ostream& log);
 
 /// Prints the resolved case and the stability verdict; returns true if the step is stable.
 bool check_case(const io::CaseConfig& c, std::ostream& out);
