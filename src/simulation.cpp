@@ -1,5 +1,6 @@
 #include "granula/sim/simulation.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -564,36 +565,94 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
       if (l.j != l.i) y[l.j] -= ((kr * ism[l.j]) * nl).template cast<float>();
     }
   };
-  VV u(n), y(n);
-  std::uint64_t seed = 0x9E3779B97F4A7C15ULL;  // a fixed pseudo-random start
-  for (auto& v : u)
-    for (int c = 0; c < D; ++c) {
-      seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
-      v(c) = static_cast<float>(static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5);
-    }
+  // Lanczos from a fixed pseudo-random start: the largest Ritz value of the tridiagonal T_k
+  // converges to the top eigenvalue from below, in far fewer products with A than the power
+  // iteration (which crawls where the top of the spectrum is dense, as in a large packing).
+  // No reorthogonalisation (only the largest Ritz value is wanted, and a lost orthogonality
+  // only repeats it). The Ritz vector, for the mode's damping, from a second pass that
+  // regenerates the same Lanczos vectors. Vectors in single precision, sums in double.
+  auto start = [&](VV& v) {
+    std::uint64_t seed = 0x9E3779B97F4A7C15ULL;
+    Real nn = 0;
+    for (auto& e : v)
+      for (int c = 0; c < D; ++c) {
+        seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+        e(c) = static_cast<float>(static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5);
+        nn += static_cast<Real>(e(c)) * e(c);
+      }
+    const Real sc = 1 / std::sqrt(nn);
+    for (auto& e : v) e = (e.template cast<Real>() * sc).template cast<float>();
+  };
+  auto dot = [&](const VV& p, const VV& q) {
+    Real s = 0;
+    for (std::size_t i = 0; i < n; ++i) s += p[i].template cast<Real>().dot(q[i].template cast<Real>());
+    return s;
+  };
+  constexpr int kMax = 150;
+  std::vector<Real> alpha, beta;  // T_k: diagonal alpha, off-diagonal beta
+  VV v(n), vprev(n), w(n);
+  auto top_ritz = [&](int k, Eigen::VectorXd* vec) {
+    const Eigen::VectorXd diag = Eigen::Map<const Eigen::VectorXd>(alpha.data(), k);
+    const Eigen::VectorXd sub = Eigen::Map<const Eigen::VectorXd>(beta.data(), std::max(k - 1, 0));
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
+    es.computeFromTridiagonal(diag, sub, vec ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+    if (vec) *vec = es.eigenvectors().col(k - 1);
+    return es.eigenvalues()(k - 1);
+  };
+  // One Lanczos pass. First pass (no ritz): builds T and stops once its top Ritz value
+  // settles (1e-4 relative over 10 steps: 5e-5 in the frequency) or at kMax; with ritz, regenerates the same vectors
+  // and accumulates sum_j ritz[j] v_j into acc. Returns the steps taken.
   Real lambda = 0;
-  for (int it = 0; it < 400; ++it) {
-    apply(u, y, false);
-    Real uu = 0, uy = 0, yy = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec<D> ui = u[i].template cast<Real>(), yi = y[i].template cast<Real>();
-      uu += ui.squaredNorm();
-      uy += ui.dot(yi);
-      yy += yi.squaredNorm();
+  auto lanczos = [&](int steps, const std::vector<Real>* ritz, VV* acc) {
+    Real last = -1;
+    start(v);
+    for (auto& e : vprev) e.setZero();
+    if (acc)
+      for (auto& e : *acc) e.setZero();
+    Real b_prev = 0;
+    for (int j = 0; j < steps; ++j) {
+      if (acc)
+        for (std::size_t i = 0; i < n; ++i)
+          (*acc)[i] = ((*acc)[i].template cast<Real>() + (*ritz)[j] * v[i].template cast<Real>()).template cast<float>();
+      apply(v, w, false);
+      const Real a = dot(w, v);
+      for (std::size_t i = 0; i < n; ++i)
+        w[i] = (w[i].template cast<Real>() - a * v[i].template cast<Real>() - b_prev * vprev[i].template cast<Real>())
+                   .template cast<float>();
+      const Real b = std::sqrt(dot(w, w));
+      if (!ritz) {
+        alpha.push_back(a);
+        beta.push_back(b);
+        if ((j + 1) % 10 == 0 || j + 1 == steps || !(b > 1e-12 * std::abs(a))) {
+          lambda = top_ritz(j + 1, nullptr);
+          if (std::abs(lambda - last) <= 1e-4 * lambda) return j + 1;
+          last = lambda;
+        }
+      }
+      if (!(b > 1e-12 * std::abs(a)) || j + 1 == steps) return j + 1;  // an invariant subspace, or done
+      std::swap(vprev, v);
+      for (std::size_t i = 0; i < n; ++i) v[i] = (w[i].template cast<Real>() / b).template cast<float>();
+      b_prev = b;
     }
-    if (!(yy > 0)) break;
-    lambda = uy / uu;  // Rayleigh quotient: from below, converges to the top eigenvalue
-    const Real sc = 1 / std::sqrt(yy);
-    for (std::size_t i = 0; i < n; ++i) u[i] = (y[i].template cast<Real>() * sc).template cast<float>();
-  }
+    return steps;
+  };
+  const int k = lanczos(kMax, nullptr, nullptr);
+  lambda = top_ritz(k, nullptr);
   if (!(lambda > 0)) return out;
-  apply(u, y, true);
-  Real uu = 0, uc = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec<D> ui = u[i].template cast<Real>();
-    uu += ui.squaredNorm();
-    uc += ui.dot(y[i].template cast<Real>());
-  }
+  Eigen::VectorXd y;
+  top_ritz(k, &y);
+  std::vector<Real> ritz(y.data(), y.data() + k);
+  VV u(n);
+  lanczos(k, &ritz, &u);
+  // The Rayleigh quotient of the Ritz vector, not the Ritz value: in single precision a
+  // Lanczos run past an invariant subspace (a single contact) overshoots the top eigenvalue
+  // by ~1e-6, the quotient of an actual vector cannot.
+  const Real uu = dot(u, u);
+  apply(u, w, false);
+  lambda = dot(u, w) / uu;
+  if (!(lambda > 0)) return out;
+  apply(u, w, true);
+  const Real uc = dot(u, w);
   out.omega = std::sqrt(lambda);
   out.gd = uc / uu;
   return out;
