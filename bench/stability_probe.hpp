@@ -60,6 +60,11 @@ struct Scene {
   /// near the energy scale while the total energy has grown several-fold (RK4 at 1.2 x its
   /// bound: 5.9 x the initial total, kinetic 2.5 x the scale; bench/README.md).
   Real total_factor = 0;
+  /// Damped scenes: also unstable when the kinetic energy's peak over the last tenth of the
+  /// run exceeds its peak over the first tenth. A stable damped scene decays; an unstable
+  /// mode grows from its share of the start, and this sees it while it is still small (the
+  /// energy bounds above only where contacts have opened and the growth saturates).
+  bool growth = false;
 };
 
 /// Runs the scene; true if it stayed finite with bounded kinetic energy (checked after every
@@ -73,6 +78,7 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
       std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
   if (steps_out) *steps_out = n;
   const Real e0 = sc.total_factor > 0 ? sim->kinetic_energy() + sim->elastic_energy() : 0;
+  Real early = 0, late = 0;
   for (long long k = 0; k < n; ++k) {
     try {
       sim->step();
@@ -83,9 +89,11 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
       const Real e = sim->kinetic_energy();
       if (!std::isfinite(e) || e > sc.factor * sc.energy) return false;
       if (sc.total_factor > 0 && e + sim->elastic_energy() > sc.total_factor * e0) return false;
+      if (k < n / 10) early = std::max(early, e);
+      if (k >= n - n / 10) late = std::max(late, e);
     }
   }
-  return true;
+  return !(sc.growth && late > early);
 }
 
 /// Largest stable step by bisection on a log scale between lo (stable) and hi (unstable),
@@ -110,14 +118,15 @@ Real bisect_step(const Scene<D>& sc, integrate::Scheme scheme, Real guess, Real 
 
 // ---- the scenes ----
 
-/// One ball on a floor (m_eff = m), displaced from rest by half its static overlap: a single
-/// contact oscillating for the whole run ("the pair": a wall is an infinitely heavy partner).
+/// One ball on a floor (m_eff = m), displaced from rest by 1e-3 of its static overlap: a single
+/// contact oscillating for the whole run ("the pair": a wall is an infinitely heavy partner),
+/// small enough to stay closed, so the run sees the linear map the theory analyses.
 inline Scene<3> resting_contact(Real zeta, Real eta = 0) {
   const Real r = 0.01, k = 1e4, rho = 1000, g = 9.81;
   const Real m = rho * grain_volume(3, r, 0), w = std::sqrt(k / m);
   Scene<3> sc;
   sc.name = zeta > 0 ? "damped pair" : "undamped pair";
-  const Real y_eq = r - m * g / k, a = 0.5 * m * g / k;
+  const Real y_eq = r - m * g / k, a = 1e-3 * m * g / k;
   sc.make = [=](integrate::Scheme s, Real dt) {
     auto sim = make_sim<3>(material(rho, k, 0, eta, zeta), dt, s, g);
     sim->add_wall(plane<3>(1, 0, 1));
@@ -126,12 +135,14 @@ inline Scene<3> resting_contact(Real zeta, Real eta = 0) {
   };
   sc.period = 2 * kPi / w;
   sc.energy = 0.5 * k * a * a;
-  // Beyond the bound the amplitude grows until the ball leaves the floor; bouncing then
-  // saturates the growth at an oscillation energy of at least 0.5 k (2a)^2 = 4 x the initial
-  // one, which the default factor of 5 let pass (RK4 looked stable up to 1.09 x its bound).
-  // Stable runs stay below 3 x (measured: Verlet's transient near its damped bound exceeds
-  // 2 x and made it fail at 0.945 x its bound with a factor of 2), so 3 separates the two.
-  sc.factor = 3;
+  // Beyond the bound the amplitude grows; a ball displaced by half its static overlap (the
+  // earlier set-up) soon left the floor, and bouncing saturated the growth: with a dashpot
+  // those runs passed as stable up to 1.08-1.32 x the linear bound (Verlet, zeta 0.1-0.4).
+  // From 1e-3 of it the amplitude must grow 1000 x before the contact opens, and an energy
+  // of 100 x the initial one (amplitude 10 x) marks the growth while the map is still linear.
+  // Stable runs' transients stay below 3 x.
+  sc.factor = 100;
+  sc.periods = 200;
   return sc;
 }
 
@@ -168,6 +179,7 @@ inline Scene<2> dense_bed(int nx, Real zeta) {
   // that heating instead (Verlet then "fails" at 0.57 x its bound).
   if (zeta > 0) sc.min_steps = 20000;
   sc.total_factor = 1.5;
+  sc.growth = zeta > 0;
   return sc;
 }
 

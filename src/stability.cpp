@@ -7,10 +7,9 @@ namespace granula::integrate {
 namespace {
 
 // The one-step map of each scheme on the test mode, unscaled. Verlet carries the force of its
-// last evaluation, so its state is (x, v, f); `predicted`: its dashpot sees the velocity
-// predicted at the new time, v_{n+1/2} + (h/2) f_n, as integrators.cpp gives it, else the
-// half-step velocity (the stability estimate's map; bench/README.md, stability).
-Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h, bool predicted) {
+// last evaluation, so its state is (x, v, f); its dashpot sees the velocity predicted at the
+// new time, v_{n+1/2} + (h/2) f_n, as integrators.cpp gives it.
+Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h) {
   const Real w2 = m.omega * m.omega, eta = m.eta, gd = m.gd;
   auto acc = [&](Real x, Real v) { return -w2 * x - (gd + eta) * v; };
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
@@ -28,7 +27,7 @@ Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h, bool predicted) {
       case Scheme::Verlet: {
         const Real vh = v + 0.5 * h * (f - eta * v);
         x = x + h * vh;
-        f = -w2 * x - gd * (predicted ? vh + 0.5 * h * f : vh);
+        f = -w2 * x - gd * (vh + 0.5 * h * f);
         v = (vh + 0.5 * h * f) / (1 + 0.5 * h * eta);
         break;
       }
@@ -52,11 +51,11 @@ Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h, bool predicted) {
   return M;
 }
 
-Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h, bool predicted) {
+Eigen::Matrix3d step_map(Scheme s, const Mode& m, Real h) {
   // Balance the scales (x ~ 1, v ~ w, f ~ w^2) before the eigen solver: S M S^-1.
   const Real w2 = m.omega * m.omega;
   const Eigen::Vector3d sc(1, 1 / m.omega, 1 / w2);
-  return sc.asDiagonal() * raw_map(s, m, h, predicted) * sc.cwiseInverse().asDiagonal();
+  return sc.asDiagonal() * raw_map(s, m, h) * sc.cwiseInverse().asDiagonal();
 }
 
 // Step matching: the residual of (k', c') = (kf k, g sqrt(k m)) against the exact one-step
@@ -69,7 +68,7 @@ Eigen::Vector2d match_residual(Scheme s, Real h, Real kf, Real g, Real T, Real P
   Mode m;
   m.omega = std::sqrt(kf);
   m.gd = g;
-  const Eigen::Matrix3d M = raw_map(s, m, h, true);
+  const Eigen::Matrix3d M = raw_map(s, m, h);
   const Real t = M.trace();
   const Real c1 = (M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0)) + (M(0, 0) * M(2, 2) - M(0, 2) * M(2, 0)) +
                   (M(1, 1) * M(2, 2) - M(1, 2) * M(2, 1));
@@ -106,8 +105,8 @@ bool match_step(Scheme s, Real h, Real zeta, Real& kf, Real& g) {
   return true;
 }
 
-Real amplification(Scheme s, const Mode& m, Real dt, bool predicted) {
-  const auto ev = step_map(s, m, dt, predicted).eigenvalues();
+Real amplification(Scheme s, const Mode& m, Real dt) {
+  const auto ev = step_map(s, m, dt).eigenvalues();
   Real r = 0;
   for (int i = 0; i < 3; ++i) r = std::max(r, std::abs(ev(i)));
   return r;

@@ -104,7 +104,8 @@ TEST(StepMatch, MatchedVerletMapHasTheExactEigenvalues) {
       m.omega = std::sqrt(kf);
       m.gd = g;
       // The spectral radius of the matched map is the exact decay per step.
-      EXPECT_NEAR(integrate::amplification(integrate::Scheme::Verlet, m, s, true), std::exp(-zeta * s), 1e-12)
+      EXPECT_NEAR(integrate::amplification(integrate::Scheme::Verlet, m, s), std::exp(-zeta * s), 1e-12)
           << "zeta " << zeta << " s " << s;
     }
 }
+

@@ -16,11 +16,8 @@ struct Mode {
   Real gd = 0;     ///< dashpot rate 2 zeta omega, 1/s
 };
 
-/// Spectral radius of one step of `scheme` on the mode with step dt. predicted: Verlet's
-/// dashpot sees the velocity predicted at the new time, as integrators.cpp gives it (the step
-/// matching's map); false: the half-step velocity (the map the stability estimate uses, which
-/// agrees better with the bisection runs: bench/README.md).
-Real amplification(Scheme scheme, const Mode& m, Real dt, bool predicted = false);
+/// Spectral radius of one step of `scheme` on the mode with step dt.
+Real amplification(Scheme scheme, const Mode& m, Real dt);
 
 struct StabilityReport {
   Real contact_time = 0;        ///< pi / omega (undamped half period), s
