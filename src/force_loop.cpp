@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <string>
+#include <type_traits>
 
 #include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
@@ -133,13 +134,21 @@ class ForceLoop final : public ForceKernel<D> {
     // (inflated against rounding, so the exact test below alone decides).
     const bool resolve = damp && in.window > 0;  // only the dashpot jumps at the onset
     const Real hw = 0.5 * in.window;
-    const Real reach = resolve ? 2 * (1 + 1e-6) * in.vmax * hw : 0;
+    const Vec<D>* __restrict X0 = resolve ? in.x0 : nullptr;  // exact onset impulse (ForceInput::x0)
+    // With X0 the contacts at either end of the step count: a grain is within
+    // hw vmax0 of its start and 2 hw vmax + hw vmax0 of its end (x0 + h v = x + h v - hw v0).
+    const Real move = X0 ? 2 * hw * in.vmax + hw * in.vmax0 : in.vmax * hw;
+    const Real reach = resolve ? 2 * (1 + 1e-6) * move : 0;
 
     wstate_.resize(walls.size());
     for (std::size_t w = 0; w < walls.size(); ++w) {
       wstate_[w].off = walls[w].motion.offset(in.t);
       wstate_[w].vel = walls[w].motion.vel(in.t);
-      wstate_[w].reach = resolve ? (1 + 1e-6) * (in.vmax + wstate_[w].vel.norm()) * hw : 0;
+      wstate_[w].reach = resolve ? (1 + 1e-6) * (move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
+      if (X0) {
+        wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
+        wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
+      }
     }
 
     // Pass 1: every pair once (half list). Candidates (closed, or within the onset reach) are
@@ -150,7 +159,7 @@ class ForceLoop final : public ForceKernel<D> {
     size_slots(s);
     std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely)
     const std::size_t n_owned = s.n_owned;
-    const auto eval = block_fn(resolve);
+    const auto eval = block_fn(resolve, in.x0 != nullptr);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
     const Vec<D>* __restrict X = s.x.data();
@@ -168,6 +177,7 @@ class ForceLoop final : public ForceKernel<D> {
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       eval(law_, b, m, hw);
+      if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
       const std::size_t need = static_cast<std::size_t>(nc) + m;
       if (need > pf_.size()) grow_slots(need + need / 4 + 1024);  // by 1.25: the slots are a large part of a bed's memory
       Vec<D>* __restrict PF = pf_.data();
@@ -235,7 +245,10 @@ class ForceLoop final : public ForceKernel<D> {
     }
     if (m > 0) flush();
 
-    // Pass 2: each owned grain sums its pairs in partner-id order, then its walls.
+    // Pass 2: each owned grain sums its pairs in partner-id order, then its walls. Built
+    // twice, with and without the exact onset impulse (X0), so that a run without it pays nothing.
+    auto pass2 = [&](auto exact_tag) {
+    constexpr bool kExact = decltype(exact_tag)::value;
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi = Vec<D>::Zero();
       Ang<D> ti = Ang<D>::Zero();
@@ -273,14 +286,37 @@ class ForceLoop final : public ForceKernel<D> {
         c.vi = s.v[i];
         c.vj = ws.vel;
         c.delta_d = c.delta;
-        if (!acts_in_window(c, resolve, hw)) continue;
+        const bool acting = acts_in_window(c, resolve, hw);
+        // ForceInput::x0 (as exact_onset): the overlaps at the step's two ends, as it will
+        // produce them.
+        Real da = 0, db = 0;
+        if constexpr (kExact) {
+          da = ri - wall_gap(wall, X0[i], ws.off0);
+          db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
+        }
+        if (!acting) {
+          if (!kExact || !(da > 0 || db > 0)) continue;
+          // In contact at one end of the step although the linear test from the midpoint
+          // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
+          if constexpr (damp) fi -= (c_wall_[k] * (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / (2 * hw)) * c.n;
+          continue;
+        }
         if constexpr (rot) {
           c.wi = s.w[i];
           c.wj.setZero();
         }
         if constexpr (damp) c.c_damp = c_wall_[k];
+        const bool part_window = kExact && c.delta - std::abs((c.vi - c.vj).dot(c.n)) * hw < 0;
         const particles::PairParams& pw = pairs(mi, wall.material);
-        const auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(matched(pw, k_wall_[k]), c);
+        auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(matched(pw, k_wall_[k]), c);
+        if constexpr (damp) {
+          if (kExact && (part_window || !(da > 0) || !(db > 0))) {
+            // The dashpot's exact impulse from the overlaps at the step's two ends.
+            const Real approach = (c.vi - c.vj).dot(c.n);
+            const Real dd = (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / (2 * hw);
+            r.force -= (c.c_damp * (dd - c.phi * approach)) * c.n;
+          }
+        }
         fi += r.force;
         if constexpr (rot) ti += r.torque;
         track_overlap(st, c.delta, ri);
@@ -288,7 +324,57 @@ class ForceLoop final : public ForceKernel<D> {
       f[i] = fi;
       if constexpr (rot) tq[i] = ti;
     }
+    };
+    if (X0) pass2(std::true_type{});
+    else pass2(std::false_type{});
     return st;
+  }
+
+  /// Distance from x to the wall displaced by off (its gap).
+  static Real wall_gap(const geometry::Wall<D>& w, const Vec<D>& x, const Vec<D>& off) {
+    if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_at(x, off);
+    return (w.closest_point_at(x, off) - x).norm();
+  }
+
+  /// ForceInput::x0: the lanes whose window is only partly in contact take the dashpot's
+  /// impulse from their overlaps at the step's start (x0) and end (x0 + h v, as the midpoint
+  /// step moves them): the block's phi * c * rate is replaced by c (delta+_end - delta+_start) / h
+  /// along the normal. Only the linear law's constant coefficient (step matching).
+  /// The same bits from either side of the pair (n and the velocity difference change sign,
+  /// the overlaps and the rate do not), so the pair's force stays antisymmetric.
+  static void exact_onset(PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ, const Vec<D>* V,
+                          const Vec<D>* X0, Real h) {
+    for (int q = 0; q < m; ++q) {
+      const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
+      const Real rs = b.ri[q] + b.rj[q];
+      const Real da = rs - (X0[j] - X0[i]).norm();
+      const Real db = rs - ((X0[j] + h * V[j]) - (X0[i] + h * V[i])).norm();
+      // In contact at both ends of the step and over the whole window by the block's linear
+      // test: the step is a bulk step (the matched map), left as it is. Else the contact
+      // starts or ends inside the step, whatever the linear test said.
+      if (b.act[q] != 0 && b.part[q] == 0 && da > 0 && db > 0) continue;
+      if (b.act[q] == 0 && !(da > 0 || db > 0)) continue;
+      // n and the rate as the block forms them (pair_block_math).
+      const Real inv = 1 / std::sqrt(b.r2[q]);
+      Vec<D> n;
+      for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
+      Real rate = b.dv[0][q] * n(0) + b.dv[1][q] * n(1);
+      if constexpr (D == 3) rate = rate + b.dv[2][q] * n(2);
+      const Real dd = (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / h;
+      if (b.act[q] == 0) {
+        // In contact at one end of the step although the block's linear test from the
+        // midpoint misses it (the overlap is <= 0 there: no spring, no friction): only the
+        // dashpot's impulse, in a slot of its own.
+        const Real fn = -b.cd[q] * dd;
+        for (int c = 0; c < D; ++c) b.f[c][q] = fn * n(c);
+        for (int c = 0; c < PairBlock<D>::A; ++c) b.m[c][q] = 0;
+        b.act[q] = 1;
+        continue;
+      }
+      const Real phi = b.phi[q];
+      const Real corr = -b.cd[q] * (dd - phi * rate);  // along n, on i
+      for (int c = 0; c < D; ++c) b.f[c][q] += corr * n(c);
+    }
   }
 
   /// Pairs and walls alike: with the window (resolve), does the dashpot act over part of it
@@ -301,17 +387,18 @@ class ForceLoop final : public ForceKernel<D> {
   }
 
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
-  static BlockFn block_fn(bool resolve) {
-    if (simd_isa() == SimdIsa::Avx2) return resolve ? &block_avx2<true> : &block_avx2<false>;
-    return resolve ? &block_base<true> : &block_base<false>;
+  static BlockFn block_fn(bool resolve, bool part) {
+    if (simd_isa() == SimdIsa::Avx2)
+      return resolve ? (part ? &block_avx2<true, true> : &block_avx2<true, false>) : &block_avx2<false, false>;
+    return resolve ? (part ? &block_base<true, true> : &block_base<true, false>) : &block_base<false, false>;
   }
-  template <bool R>
+  template <bool R, bool P>
   static void block_base(const Law& law, PairBlock<D>& b, int n, Real hw) {
-    pair_block_math<D, Law, R>(law, b, n, hw);
+    pair_block_math<D, Law, R, P>(law, b, n, hw);
   }
-  template <bool R>
+  template <bool R, bool P>
   [[gnu::target("avx2")]] static void block_avx2(const Law& law, PairBlock<D>& b, int n, Real hw) {
-    pair_block_math<D, Law, R>(law, b, n, hw);
+    pair_block_math<D, Law, R, P>(law, b, n, hw);
   }
 
   void grow_slots(std::size_t n) const {
@@ -376,6 +463,7 @@ class ForceLoop final : public ForceKernel<D> {
   mutable std::size_t slots_hint_ = 0;       ///< the slot count before release_scratch
   struct WallState {
     Vec<D> off, vel;
+    Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end
     Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
   };
   mutable std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;

@@ -46,7 +46,7 @@ template <int D>
 Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h,
          const ErrorControl* ec = nullptr) {
   const std::size_t n = s.n_owned;
-  s.x0.resize(n);
+  s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
   s.v0.resize(n);
   s.w0.resize(n);
   const Deriv<D> d{s, b};
@@ -72,6 +72,7 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
     }
   }
   if (clumps) b.bodies->rk2_half(s, b, h);
+  for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t, as their owners' x0
   rhs.forces(t + 0.5 * h, h);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {

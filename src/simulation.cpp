@@ -305,6 +305,13 @@ void Simulation<D>::forces(Real t, Real window) {
     for (std::size_t i = 0; i < store_.size(); ++i) v2 = std::max(v2, store_.v[i].squaredNorm());
     in.window = window;
     in.vmax = std::sqrt(v2);
+    // Step matching with RK2: its midpoint stage (the one with a window) starts from x0.
+    if (opt_.contact.match_step && opt_.scheme == integrate::Scheme::RK2 && store_.x0.size() >= store_.size()) {
+      in.x0 = store_.x0.data();
+      Real d2 = 0;
+      for (std::size_t i = 0; i < store_.size(); ++i) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
+      in.vmax0 = std::sqrt(d2) / (0.5 * window);
+    }
   }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
   last_overlap_ratio_ = st.max_overlap_ratio;

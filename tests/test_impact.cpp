@@ -155,12 +155,14 @@ TEST(Impact, ResolvedOnsetRestoresSecondOrder) {
 TEST(Impact, StepMatchedRestitution) {
   // [contact] match_step: the spring and dashpot adjusted so that the integrator's step is
   // exact on an isolated linear contact (integrate::match_step). The bulk of the contact then
-  // adds no error; what remains is the onset and exit inside their steps, where the dashpot
-  // decelerates the approach within the partial window (the window takes the overlap linear
-  // in time): O(zeta^2 (h w)^2), the same for every onset phase. Measured at 50 steps per
-  // contact over 16 phases (worst, pair / wall alike): rk2 zeta 0 -3.7e-6, 0.1 +6.3e-5,
-  // 0.2 +2.1e-4, 0.3 +4.7e-4, 0.4 ~9e-4, 0.5 +1.5e-3 (unmatched -1.5e-4 .. -1.9e-3);
-  // verlet 0: 2e-9, 0.1 -3.4e-5, 0.2 -1.5e-4, 0.3 -3.7e-4, 0.5 -1.3e-3 (unmatched up to -4.9e-3).
+  // adds no error; with RK2 the steps in which it starts or ends take the dashpot's impulse
+  // exactly from the overlaps at their two ends (ForceInput::x0), so what remains is third
+  // order. Verlet keeps the windowed dashpot there, which misses the dashpot's own
+  // deceleration inside the partial window: O(zeta^2 (h w)^2), the same for every onset phase.
+  // Measured at 50 steps per contact over 16 phases (worst of pair and wall): rk2 zeta 0
+  // -3.8e-6, 0.1 +2.5e-5, 0.2 +5.3e-5, 0.3 +8.5e-5, 0.4 +1.25e-4, 0.5 +2.0e-4 (unmatched
+  // -1.5e-4 .. -1.9e-3); verlet 0: 2e-9, 0.1 -3.4e-5, 0.2 -1.5e-4, 0.3 -3.7e-4, 0.4 -7.4e-4,
+  // 0.5 -1.3e-3 (unmatched up to -4.9e-3).
   for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet})
     for (const bool wall : {false, true})
       for (const Real zeta : {0.0, 0.1, 0.2, 0.3, 0.4, 0.5}) {
@@ -170,14 +172,15 @@ TEST(Impact, StepMatchedRestitution) {
         std::printf("[ measured ] %-6s %-9s zeta %.1f, 50 steps/contact, 16 phases: restitution error matched worst "
                     "%+.2e spread %.1e | unmatched worst %+.2e\n",
                     rk2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, un.worst);
-        const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : (zeta <= 0.4 ? 1e-3 : 2e-3);
+        const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : (rk2 ? 3e-4 : (zeta <= 0.4 ? 1e-3 : 2e-3));
         EXPECT_LT(std::abs(res.worst), tol) << "zeta " << zeta << (wall ? " wall" : " pair");
         EXPECT_LT(std::abs(res.worst), std::abs(un.worst)) << "zeta " << zeta;
       }
 }
 
 TEST(Impact, StepMatchedOrder) {
-  // The matched scheme stays second order on the impact (the factors are 1 + O(h^2)).
+  // The matched scheme stays (at least) second order on the impact (the factors are
+  // 1 + O(h^2)); with RK2's exact onset impulse it is third: 6.9e-4, 8.5e-5, 1.0e-5.
   Real prev = 0;
   for (const Real spc : {25.0, 50.0, 100.0}) {
     const Real err = std::abs(restitution_over_phases<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc, true).worst);

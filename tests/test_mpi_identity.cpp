@@ -377,6 +377,19 @@ TEST(MpiIdentity, SettlingBed3dStepMatched) {
   EXPECT_GT(par.migrated, 0);
 }
 
+TEST(MpiIdentity, VibratedBed2dStepMatchedRk2) {
+  // With RK2 the matched contacts that start or end inside a step read the grains' positions
+  // at the step's start, ghosts included (rk2 keeps the ghosts' stage-1 positions).
+  std::string text = vibrated_bed_2d();
+  const std::string key = "[contact]\n";
+  text.replace(text.find(key), key.size(), key + "match_step = true\n");
+  const long long steps = 600;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_slab<2>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+
 TEST(MpiIdentity, GrainsFlyAcrossSeveralSlabsBetweenRebuilds) {
   const std::string text = flying_grains_2d();
   const long long steps = 3000;

@@ -71,6 +71,13 @@ struct ForceInput {
   Real window = 0;
   Real vmax = 0;  ///< with window: a bound on the speed of every grain the loop reads
   const StepMatch* match = nullptr;  ///< prepare_pairs / prepare_walls: step matching (or none)
+  /// With window (the RK2 midpoint stage under step matching): every grain's position at the
+  /// step's start (owned and ghosts). A contact that starts or ends inside the step then takes
+  /// the dashpot's impulse exactly, c (delta+(x0 + window v) - delta+(x0)), from its overlaps
+  /// at the step's two ends as the step will produce them, instead of over its part of the
+  /// window at the sampled rate (which misses the dashpot's own deceleration inside it).
+  const Vec<D>* x0 = nullptr;
+  Real vmax0 = 0;  ///< with x0: a bound on |x - x0| / (window / 2) of every grain the loop reads
 };
 
 template <int D>

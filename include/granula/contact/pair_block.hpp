@@ -42,10 +42,13 @@ struct PairBlock {
   alignas(64) Real m[A][kSize];  ///< moment n x F_t (2D: F_t)
   alignas(64) Real delta[kSize];
   alignas(64) Real act[kSize];   ///< 1: in contact, or its dashpot acts over part of the window
+  alignas(64) Real part[kSize];  ///< Part: 1 where the window is only partly in contact
+  alignas(64) Real phi[kSize];   ///< Part: the dashpot's share of the window
 };
 
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
-template <int D, class Law, bool Resolve>
+/// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
+template <int D, class Law, bool Resolve, bool Part = false>
 [[gnu::always_inline]] inline void pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw) {
   using Normal = typename Law::normal_law;
   constexpr bool damp = Law::dashpot::enabled;
@@ -74,6 +77,10 @@ template <int D, class Law, bool Resolve>
       act = full | part;
       phi = full ? Real(1) : phi_p;
       delta_d = full ? delta : dc;
+      if constexpr (Part) {
+        b.part[q] = full ? Real(0) : Real(1);
+        b.phi[q] = phi;
+      }
     } else {
       act = delta > 0;
     }
