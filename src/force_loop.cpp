@@ -68,6 +68,16 @@ class ForceLoop final : public ForceKernel<D> {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
       // Hertz law multiplies by delta^(1/4) at run time).
       const Real kscale = Law::normal_law::stiffness(1, 1);
+      // One material and one mass (a monodisperse bed, owned and ghosts alike): every pair has
+      // the same coefficient, the same bits as per pair; no array (8 bytes a half entry).
+      bool uniform = in.pairs->size() == 1 && !in.match && s.size() > 0;
+      for (std::size_t i = 1; i < s.size() && uniform; ++i) uniform = s.inv_mass[i] == s.inv_mass[0];
+      if (uniform) {
+        const auto& p = (*in.pairs)(0, 0);
+        c_one_ = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[0] + s.inv_mass[0]));
+        std::vector<Real>().swap(c_pair_);
+        return;
+      }
       c_pair_.resize(hi_.size());
       if (in.match) k_pair_.resize(hi_.size());
       for (std::size_t h = 0; h < hi_.size(); ++h) {
@@ -169,13 +179,19 @@ class ForceLoop final : public ForceKernel<D> {
     const int* __restrict mat = s.material.data();
     const std::uint32_t* __restrict HI = hi_.data();
     const std::uint32_t* __restrict HJ = hj_.data();
-    const Real* __restrict CP = c_pair_.data();
+    const Real* __restrict CP = c_pair_.empty() ? nullptr : c_pair_.data();  // null: c_one_ for all
     const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
     std::uint32_t* __restrict SL = slot_.data();
     int m = 0;
     auto flush = [&] {
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
+      if constexpr (damp) {
+        if (CP)
+          for (int q = 0; q < m; ++q) b.cd[q] = CP[b.h[q]];
+        else
+          for (int q = 0; q < m; ++q) b.cd[q] = c_one_;
+      }
       eval(law_, b, m, hw);
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
       const std::size_t need = static_cast<std::size_t>(nc) + m;
@@ -239,7 +255,6 @@ class ForceLoop final : public ForceKernel<D> {
           b.k[m] = p.k;
           b.mu[m] = p.mu;
         }
-        if constexpr (damp) b.cd[m] = CP[h];
         if (++m == PairBlock<D>::kSize) flush();
       }
     }
@@ -454,6 +469,7 @@ class ForceLoop final : public ForceKernel<D> {
   std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
   std::vector<std::uint32_t> f2h_;      ///< full-list entry -> half entry (| kMirror: from the partner's side)
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
+  Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
