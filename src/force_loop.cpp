@@ -183,14 +183,16 @@ class ForceLoop final : public ForceKernel<D> {
     const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
     std::uint32_t* __restrict SL = slot_.data();
     int m = 0;
+    if constexpr (damp) {
+      if (!CP)  // one coefficient: the block's lanes hold it for the whole evaluation
+        for (int q = 0; q < PairBlock<D>::kSize; ++q) b.cd[q] = c_one_;
+    }
     auto flush = [&] {
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       if constexpr (damp) {
         if (CP)
           for (int q = 0; q < m; ++q) b.cd[q] = CP[b.h[q]];
-        else
-          for (int q = 0; q < m; ++q) b.cd[q] = c_one_;
       }
       eval(law_, b, m, hw);
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
@@ -262,7 +264,7 @@ class ForceLoop final : public ForceKernel<D> {
 
     // Pass 2: each owned grain sums its pairs in partner-id order, then its walls. Built
     // twice, with and without the exact onset impulse (X0), so that a run without it pays nothing.
-    auto pass2 = [&](auto exact_tag) {
+    auto pass2 = [&](auto exact_tag) __attribute__((always_inline)) {
     constexpr bool kExact = decltype(exact_tag)::value;
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi = Vec<D>::Zero();
