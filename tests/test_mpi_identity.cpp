@@ -364,31 +364,23 @@ TEST(MpiIdentity, SettlingBed3dVerlet) {
   EXPECT_GT(par.migrated, 0);
 }
 
-TEST(MpiIdentity, SettlingBed3dStepMatched) {
-  // [contact] match_step: the matched stiffness and dashpot of every pair and wall contact are
-  // resolved from the pair's masses at each list build, on whichever rank holds it.
-  std::string text = settling_bed_3d();
+/// The scene with [contact] match_step = true, 1 rank against the slabs.
+template <int D>
+void step_matched_identity(std::string text, long long steps) {
   const std::string key = "[contact]\n";
   text.replace(text.find(key), key.size(), key + "match_step = true\n");
-  const long long steps = 400;
-  const auto serial = reference<3>(text, steps);
-  const SlabResult par = run_slab<3>(text, steps);
+  const auto serial = reference<D>(text, steps);
+  const SlabResult par = run_slab<D>(text, steps);
   expect_identical(serial, par);
   EXPECT_GT(par.migrated, 0);
 }
 
-TEST(MpiIdentity, VibratedBed2dStepMatchedRk2) {
-  // With RK2 the matched contacts that start or end inside a step read the grains' positions
-  // at the step's start, ghosts included (rk2 keeps the ghosts' stage-1 positions).
-  std::string text = vibrated_bed_2d();
-  const std::string key = "[contact]\n";
-  text.replace(text.find(key), key.size(), key + "match_step = true\n");
-  const long long steps = 600;
-  const auto serial = reference<2>(text, steps);
-  const SlabResult par = run_slab<2>(text, steps);
-  expect_identical(serial, par);
-  EXPECT_GT(par.migrated, 0);
-}
+// [contact] match_step: the matched stiffness and dashpot of every pair and wall contact are
+// resolved from the pair's masses at each list build, on whichever rank holds it (Verlet);
+// with RK2 the contacts that start or end inside a step also read the grains' positions at
+// the step's start, ghosts included (rk2 keeps the ghosts' stage-1 positions).
+TEST(MpiIdentity, SettlingBed3dStepMatched) { step_matched_identity<3>(settling_bed_3d(), 400); }
+TEST(MpiIdentity, VibratedBed2dStepMatchedRk2) { step_matched_identity<2>(vibrated_bed_2d(), 600); }
 
 TEST(MpiIdentity, GrainsFlyAcrossSeveralSlabsBetweenRebuilds) {
   const std::string text = flying_grains_2d();
