@@ -71,8 +71,12 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
       s.w[i] = s.w0[i] + (0.5 * h) * al;
     }
   }
+  // Clump members (moved by their bodies) and ghosts: their positions at t as well.
+  if (clumps)
+    for (std::size_t i = 0; i < n; ++i)
+      if (s.clump[i] >= 0) s.x0[i] = s.x[i];
   if (clumps) b.bodies->rk2_half(s, b, h);
-  for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t, as their owners' x0
+  for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];
   rhs.forces(t + 0.5 * h, h);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {

@@ -206,6 +206,23 @@ TEST_F(Cli, CheckTellsStableFromUnstableAndSuggestsAStep) {
   EXPECT_TRUE(contains(r.out, "verdict:     STABLE")) << r.out;
 }
 
+TEST_F(Cli, StepMatchedDipolesStayBounded) {
+  // match_step with RK2 reads every grain's position at the step's start; rigid-clump members
+  // (moved by their bodies) once kept a stale one there, and the dipole tray blew up at step
+  // 114 of this run.
+  std::ifstream in(fs::path(kSource) / "cases" / "seed_tray_dipoles.toml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::string key = "[contact]\n";
+  ASSERT_NE(text.find(key), std::string::npos);
+  text.replace(text.find(key), key.size(), key + "match_step = true\n");
+  const fs::path c = write("dipoles_matched.toml", text);
+  const Result r = granula("run " + quote(c.string()) + " --steps 400 --quiet --out " + quote((tmp_ / "out").string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(contains(r.out, "blew up")) << r.out;
+}
+
 TEST_F(Cli, TheReferenceCasesRunAFewSteps) {
   for (const char* name : {"all_options.toml", "all_options_2d.toml"}) {
     SCOPED_TRACE(name);
