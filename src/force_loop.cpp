@@ -364,13 +364,15 @@ class ForceLoop final : public ForceKernel<D> {
     for (int q = 0; q < m; ++q) {
       const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
       const Real rs = b.ri[q] + b.rj[q];
-      const Real da = rs - (X0[j] - X0[i]).norm();
-      const Real db = rs - ((X0[j] + h * V[j]) - (X0[i] + h * V[i])).norm();
+      const Vec<D> d0 = X0[j] - X0[i], d1 = (X0[j] + h * V[j]) - (X0[i] + h * V[i]);
       // In contact at both ends of the step and over the whole window by the block's linear
       // test: the step is a bulk step (the matched map), left as it is. Else the contact
-      // starts or ends inside the step, whatever the linear test said.
-      if (b.act[q] != 0 && b.part[q] == 0 && da > 0 && db > 0) continue;
-      if (b.act[q] == 0 && !(da > 0 || db > 0)) continue;
+      // starts or ends inside the step, whatever the linear test said. (Squared distances
+      // first: most lanes are bulk steps, and the square roots are only for the others.)
+      const Real q0 = d0.squaredNorm(), q1 = d1.squaredNorm(), rs2 = rs * rs;
+      if (b.act[q] != 0 && b.part[q] == 0 && q0 < rs2 && q1 < rs2) continue;
+      if (b.act[q] == 0 && !(q0 < rs2 || q1 < rs2)) continue;
+      const Real da = rs - std::sqrt(q0), db = rs - std::sqrt(q1);
       // n and the rate as the block forms them (pair_block_math).
       const Real inv = 1 / std::sqrt(b.r2[q]);
       Vec<D> n;
