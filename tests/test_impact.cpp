@@ -216,3 +216,28 @@ TEST(Impact, VerletElastic) {
   const auto r = impact<3>(false, 0, integrate::Scheme::Verlet);
   EXPECT_NEAR(r.restitution, 1, 1e-3);
 }
+
+TEST(Impact, StepMatchedFollowsSetDt) {
+  // The contacts are matched to the step: a new step (Simulation::set_dt) re-matches them, so a
+  // run set up at one step and switched to another is the run set up at the second.
+  const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5, zeta = 0.4;
+  const Real m = rho * grain_volume(3, r, 0);
+  const Real tc = kPi * std::sqrt(m / 2 / k) / std::sqrt(1 - zeta * zeta);
+  auto run = [&](Real dt_setup, Real dt_run) {
+    auto sim = test::make_sim<3>(test::material(rho, k, 0, 0, zeta), dt_setup, integrate::Scheme::RK2, "none", 0, 1e-4,
+                                 true, true);
+    Vec<3> ux = Vec<3>::Zero();
+    ux(1) = 1;
+    sim->add_particle(0, r, Vec<3>::Zero(), 0.5 * v * ux);
+    sim->add_particle(0, r, ux * (2.2 * r), -0.5 * v * ux);
+    sim->initialize();
+    sim->set_dt(dt_run);
+    sim->run_steps(static_cast<long long>((0.2 * r / v + 3 * tc) / dt_run));  // closing the gap, then the contact
+    const auto& s = sim->store();
+    return std::abs(s.v[0](1) - s.v[1](1));
+  };
+  const Real direct = run(tc / 50, tc / 50), switched = run(tc / 13, tc / 50);
+  const Real e = std::exp(-zeta * kPi / std::sqrt(1 - zeta * zeta));
+  EXPECT_EQ(switched, direct);
+  EXPECT_NEAR(direct / v / e, 1, 3e-4);
+}

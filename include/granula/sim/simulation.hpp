@@ -93,7 +93,13 @@ class Simulation final : private integrate::Rhs<D> {
   long long step_count() const { return step_; }
   /// The step: fixed, or (adaptive) the one proposed for the next step.
   Real dt() const { return opt_.dt; }
-  void set_dt(Real dt) { opt_.dt = dt; }
+  void set_dt(Real dt) {
+    opt_.dt = dt;
+    if (initialized_ && opt_.contact.match_step) {  // the contacts are matched to the step
+      build_step_match();
+      rebuild();
+    }
+  }
   // ---- adaptive step (RK2Adaptive; time is then the sum of the steps taken) ----
   bool adaptive() const { return opt_.scheme == integrate::Scheme::RK2Adaptive; }
   /// No step crosses t_stop: the last one before it is shortened to end on it exactly.
