@@ -48,7 +48,6 @@ class ForceLoop final : public ForceKernel<D> {
         hj_.push_back(j);
       }
     if (hi_.size() >= kMirror) throw RunError("contact loop: more than 2^31 pairs on one rank");
-    size_slots(s);
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
         const std::uint32_t j = nbr[k];
@@ -93,7 +92,7 @@ class ForceLoop final : public ForceKernel<D> {
     }
   }
 
-  static particles::PairParams matched(particles::PairParams p, Real k) {
+  static particles::PairParams with_k(particles::PairParams p, Real k) {
     p.k = k;
     return p;
   }
@@ -306,16 +305,19 @@ class ForceLoop final : public ForceKernel<D> {
         const bool acting = acts_in_window(c, resolve, hw);
         // ForceInput::x0 (as exact_onset): the overlaps at the step's two ends, as it will
         // produce them.
-        Real da = 0, db = 0;
+        Real da = 0, db = 0, approach = 0;
+        bool onset = false;
         if constexpr (kExact) {
           da = ri - wall_gap(wall, X0[i], ws.off0);
           db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
+          approach = (c.vi - c.vj).dot(c.n);
+          onset = onset_step(acting, c.delta - std::abs(approach) * hw < 0, da > 0, db > 0);
         }
         if (!acting) {
-          if (!kExact || !(da > 0 || db > 0)) continue;
           // In contact at one end of the step although the linear test from the midpoint
           // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
-          if constexpr (damp) fi -= (c_wall_[k] * (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / (2 * hw)) * c.n;
+          if constexpr (damp)
+            if (onset) fi += onset_dfn(c_wall_[k], da, db, 2 * hw, 0) * c.n;
           continue;
         }
         if constexpr (rot) {
@@ -323,17 +325,10 @@ class ForceLoop final : public ForceKernel<D> {
           c.wj.setZero();
         }
         if constexpr (damp) c.c_damp = c_wall_[k];
-        const bool part_window = kExact && c.delta - std::abs((c.vi - c.vj).dot(c.n)) * hw < 0;
         const particles::PairParams& pw = pairs(mi, wall.material);
-        auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(matched(pw, k_wall_[k]), c);
-        if constexpr (damp) {
-          if (kExact && (part_window || !(da > 0) || !(db > 0))) {
-            // The dashpot's exact impulse from the overlaps at the step's two ends.
-            const Real approach = (c.vi - c.vj).dot(c.n);
-            const Real dd = (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / (2 * hw);
-            r.force -= (c.c_damp * (dd - c.phi * approach)) * c.n;
-          }
-        }
+        auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(with_k(pw, k_wall_[k]), c);
+        if constexpr (damp)
+          if (onset) r.force += onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
         fi += r.force;
         if constexpr (rot) ti += r.torque;
         track_overlap(st, c.delta, ri);
@@ -353,6 +348,20 @@ class ForceLoop final : public ForceKernel<D> {
     return (w.closest_point_at(x, off) - x).norm();
   }
 
+  /// ForceInput::x0, pairs and walls alike: is this an onset or exit step (not a bulk step of
+  /// the matched map)? Acting by the linear window test over only part of the window
+  /// (partial), or out of contact at an end of the step (in0, in1: in contact at its start /
+  /// end as the step produces them); or not acting but in contact at an end.
+  static bool onset_step(bool acting, bool partial, bool in0, bool in1) {
+    return acting ? (partial || !in0 || !in1) : (in0 || in1);
+  }
+  /// ... and the normal force on i (along n) that turns the window's dashpot term
+  /// (c * windowed: phi * rate, 0 where it did not act) into the exact impulse
+  /// c (delta+_end - delta+_start) / h.
+  static Real onset_dfn(Real c, Real da, Real db, Real h, Real windowed) {
+    return -c * ((std::max<Real>(db, 0) - std::max<Real>(da, 0)) / h - windowed);
+  }
+
   /// ForceInput::x0: the lanes whose window is only partly in contact take the dashpot's
   /// impulse from their overlaps at the step's start (x0) and end (x0 + h v, as the midpoint
   /// step moves them): the block's phi * c * rate is replaced by c (delta+_end - delta+_start) / h
@@ -370,8 +379,8 @@ class ForceLoop final : public ForceKernel<D> {
       // starts or ends inside the step, whatever the linear test said. (Squared distances
       // first: most lanes are bulk steps, and the square roots are only for the others.)
       const Real q0 = d0.squaredNorm(), q1 = d1.squaredNorm(), rs2 = rs * rs;
-      if (b.act[q] != 0 && b.part[q] == 0 && q0 < rs2 && q1 < rs2) continue;
-      if (b.act[q] == 0 && !(q0 < rs2 || q1 < rs2)) continue;
+      const bool acting = b.act[q] != 0;
+      if (!onset_step(acting, b.part[q] != 0, q0 < rs2, q1 < rs2)) continue;
       const Real da = rs - std::sqrt(q0), db = rs - std::sqrt(q1);
       // n and the rate as the block forms them (pair_block_math).
       const Real inv = 1 / std::sqrt(b.r2[q]);
@@ -379,19 +388,17 @@ class ForceLoop final : public ForceKernel<D> {
       for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
       Real rate = b.dv[0][q] * n(0) + b.dv[1][q] * n(1);
       if constexpr (D == 3) rate = rate + b.dv[2][q] * n(2);
-      const Real dd = (std::max<Real>(db, 0) - std::max<Real>(da, 0)) / h;
-      if (b.act[q] == 0) {
+      if (!acting) {
         // In contact at one end of the step although the block's linear test from the
         // midpoint misses it (the overlap is <= 0 there: no spring, no friction): only the
         // dashpot's impulse, in a slot of its own.
-        const Real fn = -b.cd[q] * dd;
+        const Real fn = onset_dfn(b.cd[q], da, db, h, 0);
         for (int c = 0; c < D; ++c) b.f[c][q] = fn * n(c);
         for (int c = 0; c < PairBlock<D>::A; ++c) b.m[c][q] = 0;
         b.act[q] = 1;
         continue;
       }
-      const Real phi = b.phi[q];
-      const Real corr = -b.cd[q] * (dd - phi * rate);  // along n, on i
+      const Real corr = onset_dfn(b.cd[q], da, db, h, b.phi[q] * rate);  // along n, on i
       for (int c = 0; c < D; ++c) b.f[c][q] += corr * n(c);
     }
   }
