@@ -57,14 +57,6 @@ int CaseConfig::material_index(const std::string& name, const Origin& where, con
 }
 
 namespace {
-CaseConfig parse_case_text(std::string&& text, const std::string& file);
-}  // namespace
-
-CaseConfig parse_case_string(const std::string& text, const std::string& file) {
-  return parse_case_text(std::string(text), file);
-}
-
-namespace {
 /// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
 /// text is a good part of the set-up's peak memory.
 CaseConfig parse_case_text(std::string&& text, const std::string& file) {
@@ -304,6 +296,10 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
   return c;
 }
 }  // namespace
+
+CaseConfig parse_case_string(const std::string& text, const std::string& file) {
+  return parse_case_text(std::string(text), file);
+}
 
 CaseConfig parse_case_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

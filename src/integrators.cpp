@@ -57,10 +57,10 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   const bool clumps = b.bodies != nullptr;  // members of rigid clumps follow their body
   rhs.forces(t);
   for (std::size_t i = 0; i < n; ++i) {
+    s.x0[i] = s.x[i];  // clump members too: their positions at t (Rhs::forces, step matching)
     if (clumps && s.clump[i] >= 0) continue;
     const Vec<D> a = d.dv(i);
     if (ec) s.sum_v[i] = a;
-    s.x0[i] = s.x[i];
     s.v0[i] = s.v[i];
     s.x[i] = s.x0[i] + (0.5 * h) * s.v0[i];
     s.v[i] = s.v0[i] + (0.5 * h) * a;
@@ -71,12 +71,8 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
       s.w[i] = s.w0[i] + (0.5 * h) * al;
     }
   }
-  // Clump members (moved by their bodies) and ghosts: their positions at t as well.
-  if (clumps)
-    for (std::size_t i = 0; i < n; ++i)
-      if (s.clump[i] >= 0) s.x0[i] = s.x[i];
   if (clumps) b.bodies->rk2_half(s, b, h);
-  for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];
+  for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
   rhs.forces(t + 0.5 * h, h);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {

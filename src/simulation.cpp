@@ -252,11 +252,16 @@ void Simulation<D>::build_step_match() {
 }
 
 template <int D>
-void Simulation<D>::rebuild_walls(Real dp) {
-  list_.build_walls(store_, walls_, t_, skin_);
+contact::ForceInput<D> Simulation<D>::build_input() const {
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
   if (opt_.contact.match_step) in.match = &match_;
-  kernel_->prepare_walls(in);
+  return in;
+}
+
+template <int D>
+void Simulation<D>::rebuild_walls(Real dp) {
+  list_.build_walls(store_, walls_, t_, skin_);
+  kernel_->prepare_walls(build_input());
   wall_offset_build_.resize(walls_.size());
   for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
   dp_at_wall_build_ = dp;
@@ -287,9 +292,7 @@ void Simulation<D>::rebuild() {
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
   store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
-  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
-  if (opt_.contact.match_step) in.match = &match_;
-  kernel_->prepare_pairs(in);
+  kernel_->prepare_pairs(build_input());
   rebuild_walls(0);
   ++rebuilds_;
 }
@@ -301,15 +304,19 @@ void Simulation<D>::forces(Real t, Real window) {
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
-    Real v2 = 0;
-    for (std::size_t i = 0; i < store_.size(); ++i) v2 = std::max(v2, store_.v[i].squaredNorm());
+    // Step matching with RK2: its midpoint stage (the one with a window) starts from x0, and
+    // the same pass bounds the grains' moves since then.
+    const bool from_x0 =
+        opt_.contact.match_step && opt_.scheme == integrate::Scheme::RK2 && store_.x0.size() >= store_.size();
+    Real v2 = 0, d2 = 0;
+    for (std::size_t i = 0; i < store_.size(); ++i) {
+      v2 = std::max(v2, store_.v[i].squaredNorm());
+      if (from_x0) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
+    }
     in.window = window;
     in.vmax = std::sqrt(v2);
-    // Step matching with RK2: its midpoint stage (the one with a window) starts from x0.
-    if (opt_.contact.match_step && opt_.scheme == integrate::Scheme::RK2 && store_.x0.size() >= store_.size()) {
+    if (from_x0) {
       in.x0 = store_.x0.data();
-      Real d2 = 0;
-      for (std::size_t i = 0; i < store_.size(); ++i) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
       in.vmax0 = std::sqrt(d2) / (0.5 * window);
     }
   }

@@ -197,6 +197,7 @@ class Simulation final : private integrate::Rhs<D> {
 
  private:
   void build_step_match();
+  contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
   std::unique_ptr<parallel::Domain<D>> domain_;
   std::unique_ptr<contact::ForceKernel<D>> kernel_;
   integrate::BodyTerms<D> body_;
