@@ -93,6 +93,8 @@ class Simulation final : private integrate::Rhs<D> {
   long long step_count() const { return step_; }
   /// The step: fixed, or (adaptive) the one proposed for the next step.
   Real dt() const { return opt_.dt; }
+  /// [contact] match_step: the factors the contacts are matched with (granula check prints them).
+  const contact::StepMatch& step_match() const { return match_; }
   void set_dt(Real dt) {
     opt_.dt = dt;
     if (initialized_ && opt_.contact.match_step) {  // the contacts are matched to the step
@@ -192,10 +194,6 @@ class Simulation final : private integrate::Rhs<D> {
   std::vector<particles::Material> materials_;
   particles::PairTable pairs_;
   contact::StepMatch match_;  ///< [contact] match_step: the factor table (build_step_match)
- public:
-  const contact::StepMatch& step_match() const { return match_; }
-
- private:
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
   std::unique_ptr<parallel::Domain<D>> domain_;
