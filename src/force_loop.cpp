@@ -7,6 +7,7 @@
 #include <string>
 #include <type_traits>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
 
@@ -19,11 +20,10 @@ class ForceLoop final : public ForceKernel<D> {
   explicit ForceLoop(Law law) : law_(law) {}
 
   /// The half list: each pair once. A pair of two owned grains is evaluated from the side of
-  /// the smaller id, a pair with a ghost from the owned side; every full-list entry of a
-  /// grain (in partner-id order) maps to its half entry (kMirror: evaluated from the partner's
-  /// side, force negated; a torque is always the own radius x the pair's moment). The law
-  /// is antisymmetric bit for bit (ContactResult), so each grain's force, summed over its full
-  /// entries in partner-id order, is the same whichever rank holds which grain.
+  /// the smaller id, a pair with a ghost from the owned side; the force goes to both grains
+  /// (-F on the partner; a torque is always the own radius x the pair's moment). The law is
+  /// antisymmetric bit for bit (ContactResult) and the sums are order-free (fixed_sum.hpp),
+  /// so each grain's force is the same whichever rank holds which grain.
   void prepare_pairs(const ForceInput<D>& in) override {
     const auto& s = *in.store;
     const auto& nl = *in.list;
@@ -32,7 +32,6 @@ class ForceLoop final : public ForceKernel<D> {
     const std::size_t n = s.n_owned;
     hi_.clear();
     hj_.clear();
-    f2h_.assign(nbr.size(), 0);
     auto own = [&](std::size_t i, std::uint32_t j) { return j >= n || s.id[i] < s.id[j]; };
     std::size_t n_half = 0;  // an exact reservation: push_back's doubling set large beds' peak
     for (std::size_t i = 0; i < n; ++i)
@@ -43,25 +42,8 @@ class ForceLoop final : public ForceKernel<D> {
       for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
         const std::uint32_t j = nbr[k];
         if (!own(i, j)) continue;
-        f2h_[k] = static_cast<std::uint32_t>(hi_.size());
         hi_.push_back(static_cast<std::uint32_t>(i));
         hj_.push_back(j);
-      }
-    if (hi_.size() >= kMirror) throw RunError("contact loop: more than 2^31 pairs on one rank");
-    for (std::size_t i = 0; i < n; ++i)
-      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        const std::uint32_t j = nbr[k];
-        if (own(i, j)) continue;
-        // j (owned, smaller id) lists i: find the entry by id in j's id-sorted partners.
-        const Id want = s.id[i];
-        std::uint32_t lo = off[j], hi = off[j + 1];
-        while (lo < hi) {
-          const std::uint32_t mid = lo + (hi - lo) / 2;
-          if (s.id[nbr[mid]] < want) lo = mid + 1;
-          else hi = mid;
-        }
-        if (lo == off[j + 1] || nbr[lo] != i) throw std::logic_error("contact loop: the pair list is not symmetric");
-        f2h_[k] = f2h_[lo] | kMirror;
       }
     if constexpr (Law::dashpot::enabled) {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
@@ -128,7 +110,6 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& nl = *in.list;
     const auto& walls = *in.walls;
     const auto& pairs = *in.pairs;
-    const auto& off = nl.offsets();
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
     constexpr bool rot = Law::friction::enabled;
@@ -161,13 +142,15 @@ class ForceLoop final : public ForceKernel<D> {
     }
 
     // Pass 1: every pair once (half list). Candidates (closed, or within the onset reach) are
-    // gathered into blocks (pair_block.hpp), evaluated a block at a time, their contacts put
-    // into the slots pf_ (force) / pm_ (moment).
+    // gathered into blocks (pair_block.hpp), evaluated a block at a time, and each contact's
+    // force and moment added at once to both of its grains' order-free sums (fixed_sum.hpp;
+    // a ghost's sums are not read).
     const std::size_t nh = hi_.size();
-    slot_.resize(nh);
-    size_slots(s);
-    std::uint32_t nc = 0;  // contacts so far; the slot arrays grow (rarely)
     const std::size_t n_owned = s.n_owned;
+    const Real unit = force_unit(in), to_units = 1 / unit;  // (powers of two)
+    acc_.assign(s.size(), Acc{});
+    Acc* __restrict AC = acc_.data();
+    bad_.clear();
     const auto eval = block_fn(resolve, in.x0 != nullptr);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
@@ -180,7 +163,6 @@ class ForceLoop final : public ForceKernel<D> {
     const std::uint32_t* __restrict HJ = hj_.data();
     const Real* __restrict CP = c_pair_.empty() ? nullptr : c_pair_.data();  // null: c_one_ for all
     const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
-    std::uint32_t* __restrict SL = slot_.data();
     int m = 0;
     if constexpr (damp) {
       if (!CP)  // one coefficient: the block's lanes hold it for the whole evaluation
@@ -195,18 +177,24 @@ class ForceLoop final : public ForceKernel<D> {
       }
       eval(law_, b, m, hw);
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
-      const std::size_t need = static_cast<std::size_t>(nc) + m;
-      if (need > pf_.size()) grow_slots(need + need / 4 + 1024);  // by 1.25: the slots are a large part of a bed's memory
-      Vec<D>* __restrict PF = pf_.data();
-      Ang<D>* __restrict PM = pm_.data();
+      // The terms in units, rounded (FixedSum), lanes side by side; a lane out of range (or
+      // not finite: a blow-up) is found and its grains' forces made NaN below.
+      if (!round_terms(b, m, to_units)) [[unlikely]]
+        flag_out_of_range(b, m, HI, HJ, n_owned, to_units);
+      const auto& qf = b.qf;
       for (int q = 0; q < m; ++q) {
         const std::uint32_t h = b.h[q];
-        if (b.act[q] == 0) continue;  // SL[h] stays kNone
-        SL[h] = nc;
-        for (int c = 0; c < D; ++c) PF[nc](c) = b.f[c][q];
-        if constexpr (rot)
-          for (int c = 0; c < kAngDim<D>; ++c) PM[nc](c) = b.m[c][q];
-        ++nc;
+        if (b.act[q] == 0) continue;
+        Acc& ai = AC[HI[h]];
+        Acc& aj = AC[HJ[h]];
+        for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
+          ai.s[c] += qf[c][q];
+          aj.s[c] -= qf[c][q];
+        }
+        for (int c = D; c < kTerms; ++c) {  // the moment: the same on both (torque = own radius x it)
+          ai.s[c] += qf[c][q];
+          aj.s[c] += qf[c][q];
+        }
         track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
         if (HJ[h] < n_owned) ++st.contacts;  // counted from both sides, as a full list would
       }
@@ -227,7 +215,6 @@ class ForceLoop final : public ForceKernel<D> {
         const Real R2 = d.squaredNorm();
         const Real lim = rs + reach;
         const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
-        SL[h] = kNone;
         cand[nb] = static_cast<std::uint32_t>(h);
         cand_r2[nb] = R2;
         nb += !skip;
@@ -261,24 +248,20 @@ class ForceLoop final : public ForceKernel<D> {
     }
     if (m > 0) flush();
 
-    // Pass 2: each owned grain sums its pairs in partner-id order, then its walls. Built
-    // twice, with and without the exact onset impulse (X0), so that a run without it pays nothing.
+    // Pass 2: each owned grain's pair sums, then its walls in list order. Built twice, with
+    // and without the exact onset impulse (X0), so that a run without it pays nothing.
     auto pass2 = [&](auto exact_tag) __attribute__((always_inline)) {
     constexpr bool kExact = decltype(exact_tag)::value;
     for (std::size_t i = 0; i < s.n_owned; ++i) {
-      Vec<D> fi = Vec<D>::Zero();
+      Vec<D> fi;
       Ang<D> ti = Ang<D>::Zero();
       const Vec<D> xi = s.x[i];
       const Real ri = s.radius[i];
       const int mi = s.material[i];
-      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        const std::uint32_t e = f2h_[k];
-        const std::uint32_t sl = slot_[e & ~kMirror];
-        if (sl == kNone) continue;
-        if (e & kMirror) fi -= pf_[sl];
-        else fi += pf_[sl];
-        if constexpr (rot) ti += ri * pm_[sl];  // torque = own radius x moment, either side
-      }
+      const Acc& a = AC[i];
+      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(a.s[c], unit);
+      if constexpr (rot)
+        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(a.s[D + c], unit);
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
@@ -339,6 +322,10 @@ class ForceLoop final : public ForceKernel<D> {
     };
     if (X0) pass2(std::true_type{});
     else pass2(std::false_type{});
+    for (std::uint32_t i : bad_) {
+      f[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
+      if constexpr (rot) tq[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
+    }
     return st;
   }
 
@@ -391,7 +378,7 @@ class ForceLoop final : public ForceKernel<D> {
       if (!acting) {
         // In contact at one end of the step although the block's linear test from the
         // midpoint misses it (the overlap is <= 0 there: no spring, no friction): only the
-        // dashpot's impulse, in a slot of its own.
+        // dashpot's impulse, as a lane of its own.
         const Real fn = onset_dfn(b.cd[q], da, db, h, 0);
         for (int c = 0; c < D; ++c) b.f[c][q] = fn * n(c);
         for (int c = 0; c < PairBlock<D>::A; ++c) b.m[c][q] = 0;
@@ -412,6 +399,15 @@ class ForceLoop final : public ForceKernel<D> {
     return !(c.delta - std::abs(rate) * hw < 0) || active_part(c.delta, rate, hw, c.phi, c.delta_d);
   }
 
+  /// round_block for this law's terms, in the instruction set of the pair block.
+  static bool round_terms(PairBlock<D>& b, int n, Real to_units) {
+    if (simd_isa() == SimdIsa::Avx2) return round_avx2(b, n, to_units);
+    return round_block<D>(b, n, kTerms - D, to_units);
+  }
+  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units) {
+    return round_block<D>(b, n, kTerms - D, to_units);
+  }
+
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
   static BlockFn block_fn(bool resolve, bool part) {
     if (simd_isa() == SimdIsa::Avx2)
@@ -427,45 +423,40 @@ class ForceLoop final : public ForceKernel<D> {
     pair_block_math<D, Law, R, P>(law, b, n, hw);
   }
 
-  void grow_slots(std::size_t n) const {
-    pf_.reserve(n);  // exactly n (resize alone would at least double the capacity)
-    pf_.resize(n);
-    if constexpr (Law::friction::enabled) {
-      pm_.reserve(n);
-      pm_.resize(n);
-    }
-  }
-
   /// Largest overlap / radius, without a division per contact.
   static void track_overlap(ForceStats& st, Real delta, Real r) {
     if (delta > st.max_overlap_ratio * r) st.max_overlap_ratio = delta / r;
     ++st.contacts;
   }
 
-  /// With no slots yet (the first build, or after release_scratch): sizes them once, for the
-  /// count before the release or the contacts now closed plus 1/32, instead of growing
-  /// them through the evaluation (each growth holds the old and the new array at once: the
-  /// set-up's peak memory on large beds).
-  void size_slots(const particles::Store<D>& s) const {
-    if (!pf_.empty()) return;
-    std::size_t want = slots_hint_;
-    if (want == 0) {
-      std::size_t closed = 0;
-      for (std::size_t h = 0; h < hi_.size(); ++h) {
-        const std::uint32_t i = hi_[h], j = hj_[h];
-        const Real rs = s.radius[i] + s.radius[j];
-        closed += (s.x[j] - s.x[i]).squaredNorm() < rs * rs;
-      }
-      want = closed + closed / 32 + 1024;
-    }
-    slots_hint_ = 0;
-    grow_slots(want);
+  void release_scratch() const override { std::vector<Acc>().swap(acc_); }
+
+  /// The fixed-point unit (FixedSum): 2^-47 of the force at a full-radius overlap of the
+  /// stiffest pair and the largest grain. From the pair table and the run's largest radius
+  /// (ForceInput::r_max, the same on every rank), so every rank rounds to the same unit.
+  static Real force_unit(const ForceInput<D>& in) {
+    Real kmax = 0;
+    for (int a = 0; a < in.pairs->size(); ++a)
+      for (int b = 0; b < in.pairs->size(); ++b) kmax = std::max(kmax, (*in.pairs)(a, b).k);
+    Real r = in.r_max;
+    if (!(r > 0))  // (a serial caller that did not set it)
+      for (std::size_t i = 0; i < in.store->size(); ++i) r = std::max(r, in.store->radius[i]);
+    return FixedSum::unit_for(Law::normal_law::force(kmax, r));
   }
 
-  void release_scratch() const override {
-    slots_hint_ = pf_.size();
-    AlignedVector<Vec<D>>().swap(pf_);
-    AlignedVector<Ang<D>>().swap(pm_);
+  /// Some lane's term was out of FixedSum's range or not finite (a blow-up): its owned grains
+  /// get NaN forces (the blow-up guard reports them).
+  void flag_out_of_range(const PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ,
+                         std::size_t n_owned, Real to_units) const {
+    for (int q = 0; q < m; ++q) {
+      bool ok = true;
+      if (b.act[q] == 0) continue;
+      for (int c = 0; c < D; ++c) ok &= std::abs(b.f[c][q] * to_units) < FixedSum::kLimit;
+      for (int c = 0; c < kTerms - D; ++c) ok &= std::abs(b.m[c][q] * to_units) < FixedSum::kLimit;
+      if (ok) continue;
+      bad_.push_back(HI[b.h[q]]);
+      if (HJ[b.h[q]] < n_owned) bad_.push_back(HJ[b.h[q]]);
+    }
   }
 
   bool rotation() const override { return Law::friction::enabled; }
@@ -476,18 +467,19 @@ class ForceLoop final : public ForceKernel<D> {
 
  private:
   Law law_;
-  static constexpr std::uint32_t kMirror = 0x80000000u, kNone = 0xffffffffu;
+  /// Terms a contact adds to a grain: the force, and with friction the moment.
+  static constexpr int kTerms = D + (Law::friction::enabled ? kAngDim<D> : 0);
+  struct Acc {  ///< a grain's order-free sums (FixedSum): force, then moment
+    std::uint64_t s[kTerms];
+  };
   std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
-  std::vector<std::uint32_t> f2h_;      ///< full-list entry -> half entry (| kMirror: from the partner's side)
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
   Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
-  mutable std::vector<std::uint32_t> slot_;  ///< half entry -> contact slot, or kNone
-  mutable AlignedVector<Vec<D>> pf_;         ///< force on hi_ per contact
-  mutable AlignedVector<Ang<D>> pm_;         ///< moment (torque per unit lever arm) per contact
-  mutable PairBlock<D> block_;               ///< pass 1's gathered candidates
-  mutable std::size_t slots_hint_ = 0;       ///< the slot count before release_scratch
+  mutable std::vector<Acc> acc_;              ///< per grain (owned and ghosts): the pair sums
+  mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
+  mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
   struct WallState {
     Vec<D> off, vel;
     Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end

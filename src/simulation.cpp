@@ -301,6 +301,7 @@ template <int D>
 void Simulation<D>::forces(Real t, Real window) {
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
+  in.r_max = r_max_;
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).

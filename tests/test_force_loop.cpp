@@ -1,13 +1,17 @@
 // The contact loop (ForceKernel::compute: the half list, the vectorised pair block of
-// pair_block.hpp, the partner-id ordered sums) against the contact law evaluated pair by pair
-// from each grain's own side (ContactLaw::evaluate on a ContactState built here), bit for
-// bit, for every law the loop is built for, with and without onset resolution, one and two
-// materials, owned grains and ghosts, and each instruction set the block is compiled for.
+// pair_block.hpp, the order-free sums of fixed_sum.hpp) against the contact law evaluated pair
+// by pair from each grain's own side (ContactLaw::evaluate on a ContactState built here),
+// summed in the opposite order of the grain's list: bit for bit, for every law the loop is
+// built for, with and without onset resolution, one and two materials, owned grains and
+// ghosts, and each instruction set the block is compiled for. And the fixed-point sums
+// against plain double sums of the same terms: within a few units of the last place.
+// Plus FixedSum itself: exact, symmetric, order-free.
 #include <gtest/gtest.h>
 
 #include <cstring>
 #include <random>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/pair_block.hpp"
 
@@ -61,10 +65,13 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed) {
   return sc;
 }
 
-/// The reference: grain i's force and torque, summed over its full-list partners in order,
-/// each pair evaluated from i's side by the law itself.
+/// The reference: grain i's force and torque, summed over its full-list partners from the
+/// last to the first, each pair evaluated from i's side by the law itself; in f, tq through
+/// FixedSum (the loop's unit: the stiffest pair at the largest radius), in fd, td as plain
+/// doubles, and in fa the sum of the terms' magnitudes (the plain sum's error scale).
 template <int D, class Law>
 void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq,
+               AlignedVector<Vec<D>>& fd, AlignedVector<Ang<D>>& td, std::vector<Real>& fa,
                std::size_t& contacts, Real& max_ratio, std::size_t& partial) {
   const auto& s = sc.s;
   const Real hw = 0.5 * window;
@@ -72,11 +79,22 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
   const Real kscale = Law::normal_law::stiffness(1, 1);
   f.assign(s.n_owned, Vec<D>::Zero());
   tq.assign(s.n_owned, Ang<D>::Zero());
+  fd.assign(s.n_owned, Vec<D>::Zero());
+  td.assign(s.n_owned, Ang<D>::Zero());
+  fa.assign(s.n_owned, 0);
   contacts = 0;
   max_ratio = 0;
   partial = 0;
-  for (std::size_t i = 0; i < s.n_owned; ++i)
-    for (std::uint32_t k = sc.nl.offsets()[i]; k < sc.nl.offsets()[i + 1]; ++k) {
+  Real kmax = 0, rmax = 0;
+  for (int a = 0; a < sc.pairs.size(); ++a)
+    for (int b = 0; b < sc.pairs.size(); ++b) kmax = std::max(kmax, sc.pairs(a, b).k);
+  for (std::size_t i = 0; i < s.size(); ++i) rmax = std::max(rmax, s.radius[i]);
+  const Real unit = FixedSum::unit_for(Law::normal_law::force(kmax, rmax));
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    constexpr int A = kAngDim<D>;
+    std::uint64_t sum[D + A] = {};
+    auto add = [&](int c, Real y) { sum[c] += FixedSum::round(y / unit); };
+    for (std::uint32_t k = sc.nl.offsets()[i + 1]; k-- > sc.nl.offsets()[i];) {
       const std::uint32_t j = sc.nl.partners()[k];
       const Vec<D> d = s.x[j] - s.x[i];
       const Real R = std::sqrt(d.squaredNorm());
@@ -101,12 +119,21 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
       const auto& p = sc.pairs(s.material[i], s.material[j]);
       c.c_damp = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[i] + s.inv_mass[j]));
       const auto r = law.template evaluate<D>(p, c);
-      f[i] += r.force;
-      if constexpr (Law::friction::enabled) tq[i] += c.ri * r.moment;
+      fd[i] += r.force;
+      fa[i] += r.force.norm();
+      for (int q = 0; q < D; ++q) add(q, r.force(q));
+      if constexpr (Law::friction::enabled) {
+        td[i] += c.ri * r.moment;
+        for (int q = 0; q < A; ++q) add(D + q, r.moment(q));
+      }
       ++contacts;
       if (c.phi < 1) ++partial;
       max_ratio = std::max(max_ratio, c.delta / std::min(c.ri, c.rj));
     }
+    for (int q = 0; q < D; ++q) f[i](q) = FixedSum::value(sum[q], unit);
+    if constexpr (Law::friction::enabled)
+      for (int q = 0; q < A; ++q) tq[i](q) = s.radius[i] * FixedSum::value(sum[D + q], unit);
+  }
 }
 
 template <class T>
@@ -124,12 +151,29 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
   ContactLaw<N, Dp, F> law;
   law.set_v_eps(o.v_eps);
   for (const Real window : {0.0, 2e-4}) {
-    AlignedVector<Vec<D>> fr;
-    AlignedVector<Ang<D>> tr;
+    AlignedVector<Vec<D>> fr, fd;
+    AlignedVector<Ang<D>> tr, td;
+    std::vector<Real> fa;
     std::size_t nref = 0;
     Real ratio = 0;
     std::size_t partial = 0;
-    reference<D>(sc, law, window, fr, tr, nref, ratio, partial);
+    reference<D>(sc, law, window, fr, tr, fd, td, fa, nref, ratio, partial);
+    // The fixed-point sum against the plain one: each term rounded to the unit (2^-47 of the
+    // reference force, the stiffest pair at the largest radius, ~8 N here), half a unit per term
+    // at most, so within n/2 units; and far below the forces (relative to the sum of |term|).
+    Real worst = 0, worst_rel = 0;
+    Real kmax = 0, rmax = 0;
+    for (int a = 0; a < sc.pairs.size(); ++a)
+      for (int b = 0; b < sc.pairs.size(); ++b) kmax = std::max(kmax, sc.pairs(a, b).k);
+    for (std::size_t i = 0; i < sc.s.size(); ++i) rmax = std::max(rmax, sc.s.radius[i]);
+    const Real unit = FixedSum::unit_for(N::force(kmax, rmax));
+    for (std::size_t i = 0; i < sc.s.n_owned; ++i) {
+      const std::size_t terms = sc.nl.offsets()[i + 1] - sc.nl.offsets()[i];
+      worst = std::max(worst, (fr[i] - fd[i]).norm() / (std::sqrt(Real(D)) * (0.5 * terms + 1) * unit));
+      if (fa[i] > 0) worst_rel = std::max(worst_rel, (fr[i] - fd[i]).norm() / fa[i]);
+    }
+    EXPECT_LE(worst, 1.0);
+    EXPECT_LT(worst_rel, 1e-11);
     ASSERT_GT(nref, sc.s.n_owned) << "the scene must have many contacts";
     if (Dp::enabled && window > 0) {
       ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
@@ -178,4 +222,43 @@ TEST(ForceLoop, BlockMatchesTheLawPairByPair3D) { check_all<3>(1, 4); }
 TEST(ForceLoop, BlockMatchesTheLawPairByPairTwoMaterials) {
   check_all<2>(2, 5);
   check_all<3>(2, 6);
+}
+
+// FixedSum: a sum of many terms of mixed signs and magnitudes (1e-12 .. 10 of the reference)
+// against the exact sum in integers of the terms rounded to the unit; the same bits in any
+// order; a term and its negative cancel exactly; the bound.
+TEST(FixedSum, ExactSymmetricOrderFree) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  const Real fref = 37.5;
+  const Real unit = FixedSum::unit_for(fref);
+  EXPECT_LT(fref, std::ldexp(unit, FixedSum::kUnitBits));
+  EXPECT_GE(fref, std::ldexp(unit, FixedSum::kUnitBits - 1));
+  EXPECT_GE(FixedSum::kLimit * unit, 16 * fref);
+  std::vector<Real> terms;
+  for (int k = 0; k < 5000; ++k) terms.push_back(fref * u(rng) * std::pow(10.0, -12 + 13 * std::abs(u(rng))));
+  std::int64_t exact = 0;
+  std::uint64_t sum = 0;
+  for (Real t : terms) {
+    exact += static_cast<std::int64_t>(std::nearbyint(t / unit));  // ties to even, as round
+    const std::uint64_t r = FixedSum::round(t / unit);
+    sum += r;
+    EXPECT_EQ(r + FixedSum::round(-t / unit), 0u);
+  }
+  const Real v = FixedSum::value(sum, unit);
+  EXPECT_EQ(v, static_cast<Real>(exact) * unit);
+  std::shuffle(terms.begin(), terms.end(), rng);
+  std::uint64_t sum2 = 0;
+  for (Real t : terms) sum2 += FixedSum::round(t / unit);
+  EXPECT_EQ(FixedSum::value(sum2, unit), v);
+  // A large term that nearly cancels: the small one survives (a double sum would lose it),
+  // to the unit's resolution.
+  std::uint64_t s3 = 0;
+  for (Real t : {10 * fref, 1e-9 * fref, -10 * fref}) s3 += FixedSum::round(t / unit);
+  EXPECT_NEAR(FixedSum::value(s3, unit), 1e-9 * fref, unit);
+  // Ties go to even, both signs.
+  EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(2.5)), 2);
+  EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(-2.5)), -2);
+  EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(3.5)), 4);
+  EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(-0x1p51 + 1)), -(std::int64_t(1) << 51) + 1);
 }

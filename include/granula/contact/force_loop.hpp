@@ -78,6 +78,9 @@ struct ForceInput {
   /// window at the sampled rate (which misses the dashpot's own deceleration inside it).
   const Vec<D>* x0 = nullptr;
   Real vmax0 = 0;  ///< with x0: a bound on |x - x0| / (window / 2) of every grain the loop reads
+  /// The run's largest grain radius, the same on every rank (the fixed-point unit of the
+  /// force sums, fixed_sum.hpp); 0: this store's.
+  Real r_max = 0;
 };
 
 template <int D>

@@ -1,7 +1,7 @@
 // granula::contact — the pair contact law over a block of candidate pairs in
 // structure-of-arrays form, so that the compiler evaluates several contacts per instruction
 // (4 doubles with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
-// pair's geometry and kinematics into a PairBlock, evaluates the block, and scatters the
+// pair's geometry and kinematics into a PairBlock, evaluates the block, and adds the
 // contacts' forces and moments into its slots.
 //
 // Bit for bit the same as ContactLaw::evaluate on the ContactState that the scalar path builds
@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/laws.hpp"
 #include "granula/core/types.hpp"
 
@@ -44,7 +45,36 @@ struct PairBlock {
   alignas(64) Real act[kSize];   ///< 1: in contact, or its dashpot acts over part of the window
   alignas(64) Real part[kSize];  ///< Part: 1 where the window is only partly in contact
   alignas(64) Real phi[kSize];   ///< Part: the dashpot's share of the window
+  // The contact loop's order-free sums (fixed_sum.hpp): each acting lane's force (D terms)
+  // and moment (A terms) in units, rounded; 0 for a lane not acting.
+  alignas(64) std::uint64_t qf[D + A][kSize];
 };
+
+/// One term of lanes [0, n) in units of 1 / to_units, rounded (FixedSum) into out. False:
+/// some acting lane's term is out of FixedSum's range or not finite (a blow-up).
+[[gnu::always_inline]] inline bool round_lanes(const Real* __restrict src, const Real* __restrict act, int n,
+                                               Real to_units, std::uint64_t* __restrict out) {
+  std::int64_t bad = 0;
+  for (int q = 0; q < n; ++q) {
+    // Unconditional arithmetic, then an integer select (a lane not acting may hold anything):
+    // the loop vectorises.
+    const Real y = src[q] * to_units;
+    const bool on = act[q] != 0;
+    bad += on & !(std::abs(y) < FixedSum::kLimit);
+    const std::uint64_t r = FixedSum::round(y);
+    out[q] = on ? r : 0;
+  }
+  return bad == 0;
+}
+
+/// The force and the first `moments` moment components of lanes [0, n), rounded into qf.
+template <int D>
+[[gnu::always_inline]] inline bool round_block(PairBlock<D>& b, int n, int moments, Real to_units) {
+  bool ok = true;
+  for (int c = 0; c < D; ++c) ok &= round_lanes(b.f[c], b.act, n, to_units, b.qf[c]);
+  for (int c = 0; c < moments; ++c) ok &= round_lanes(b.m[c], b.act, n, to_units, b.qf[D + c]);
+  return ok;
+}
 
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
 /// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
