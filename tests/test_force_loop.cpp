@@ -262,3 +262,41 @@ TEST(FixedSum, ExactSymmetricOrderFree) {
   EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(3.5)), 4);
   EXPECT_EQ(static_cast<std::int64_t>(FixedSum::round(-0x1p51 + 1)), -(std::int64_t(1) << 51) + 1);
 }
+
+// A term out of FixedSum's range (a dashpot force beyond 16 reference forces: an approach far
+// faster than any unbroken run reaches) or not finite: that pair's grains get NaN forces (the
+// blow-up guard's signal), a grain elsewhere keeps its finite force.
+TEST(FixedSum, OutOfRangeTermsMakeNaN) {
+  for (const Real speed : {1e9, std::numeric_limits<Real>::quiet_NaN()}) {
+    Scene<3> sc;
+    const Real r = 0.001;
+    const Vec<3> w = Vec<3>::Zero();
+    // Pair A (0, 1) overlapping, closing at `speed`; pair B (2, 3) overlapping, at rest.
+    sc.s.push_back(0, 0, r, 1000, 1e9, Vec<3>(0, 0, 0), Vec<3>(speed, 0, 0), w);
+    sc.s.push_back(1, 0, r, 1000, 1e9, Vec<3>(1.9 * r, 0, 0), Vec<3>(0, 0, 0), w);
+    sc.s.push_back(2, 0, r, 1000, 1e9, Vec<3>(0, 0.01, 0), Vec<3>(0, 0, 0), w);
+    sc.s.push_back(3, 0, r, 1000, 1e9, Vec<3>(1.9 * r, 0.01, 0), Vec<3>(0, 0, 0), w);
+    sc.s.n_owned = 4;
+    sc.nl.build(sc.s, 0, 0.0004);
+    sc.nl.build_walls(sc.s, sc.walls, 0, 0.0004);
+    particles::Material m;
+    m.stiffness = 1e4;
+    m.damping_ratio = 0.3;
+    sc.mats.push_back(m);
+    sc.pairs = particles::PairTable(sc.mats);
+    ContactOptions o;
+    o.dashpot = true;
+    auto kernel = make_force_kernel<3>(o);
+    ForceInput<3> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0};
+    kernel->prepare_pairs(in);
+    kernel->prepare_walls(in);
+    AlignedVector<Vec<3>> f(4);
+    AlignedVector<Ang<3>> tq(4);
+    kernel->compute(in, f, tq);
+    EXPECT_TRUE(std::isnan(f[0](0))) << speed;
+    EXPECT_TRUE(std::isnan(f[1](0))) << speed;
+    // Pair B: the spring only, k * 0.1 r, equal and opposite.
+    EXPECT_DOUBLE_EQ(f[2](0), -1e4 * 0.1 * r);
+    EXPECT_DOUBLE_EQ(f[3](0), 1e4 * 0.1 * r);
+  }
+}
