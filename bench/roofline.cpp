@@ -22,15 +22,17 @@
 //                                             the scale (2), -mu F_e scale (3), the force (3),
 //                                             added (3), the moment n x F_t (9); overlap
 //                                             statistic (2)
-//         full-list entry in contact       9: the force added (3), r x moment added (6)
+//         pair contact, its terms          6: force and moment in units (the rounding and the
+//                                             fixed-point sums are integer operations)
+//         grain                            9: the sums to doubles (6), r x moment (3)
 //         wall candidate                   9: the plane distance (8) and the test
 //         wall contact                   100: as a pair contact, one velocity with no spin
 //     - bytes: every array the loop streams, read or written once per evaluation (a lower
-//       bound: gathers of x, v, w of partners are assumed to hit the cache, as the grains are
-//       sorted along the cell grid): per grain x, v, w, radius, material (84 read), f, tq (48
-//       written), the list offsets (8); per half entry i, j, slot, dashpot coefficient (20);
-//       per full entry its half index and the slot it reads (8); per contact the force and the
-//       moment written and read (96); per wall candidate its id and coefficient (10).
+//       bound: gathers of x, v, w of partners and the fixed-point sums of both grains of a
+//       contact are assumed to hit the cache, as the grains are sorted along the cell grid):
+//       per grain x, v, w, radius, material (84 read), f, tq (48 written), its fixed-point sums
+//       zeroed and read (96), the list offsets (8); per half entry i, j (8; the bed is
+//       monodisperse: one dashpot coefficient); per wall candidate its id and coefficient (10).
 // Prints the probes, the counts, the loop's GFLOP/s and GB/s, its arithmetic intensity and
 // the fractions of both roofs, and writes bench/results/roofline.csv (one row per quantity)
 // for bench/plot_roofline.py.
@@ -203,20 +205,20 @@ int main(int argc, char** argv) {
   neighbor::NeighborList<3> nl;
   nl.build(s, sim->time(), sim->skin());
   nl.build_walls(s, sim->walls(), sim->time(), sim->skin());
-  const std::size_t grains = s.n_owned, full = nl.pair_count(), half = full / 2, wcand = nl.wall_ids().size();
+  const std::size_t grains = s.n_owned, half = nl.pair_count(), wcand = nl.wall_ids().size();
   std::size_t contacts = 0, wcontacts = 0;
   for (std::size_t i = 0; i < grains; ++i) {
     for (std::uint32_t k = nl.offsets()[i]; k < nl.offsets()[i + 1]; ++k) {
       const std::uint32_t j = nl.partners()[k];
       const Real rs = s.radius[i] + s.radius[j];
-      if (j > i && (s.x[j] - s.x[i]).squaredNorm() < rs * rs) ++contacts;
+      if ((s.x[j] - s.x[i]).squaredNorm() < rs * rs) ++contacts;
     }
     for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k)
       if (sim->walls()[nl.wall_ids()[k]].gap(s.x[i], sim->time()) < s.radius[i]) ++wcontacts;
   }
-  const double flops = 10.0 * half + 2.0 * (half - contacts) + 97.0 * contacts + 9.0 * 2 * contacts +
+  const double flops = 10.0 * half + 2.0 * (half - contacts) + 97.0 * contacts + 6.0 * contacts + 9.0 * grains +
                        9.0 * wcand + 100.0 * wcontacts;
-  const double bytes = (84.0 + 48 + 8) * grains + 20.0 * half + 8.0 * full + 96.0 * contacts + 10.0 * wcand;
+  const double bytes = (84.0 + 48 + 96 + 8) * grains + 8.0 * half + 10.0 * wcand;
 
   // The contact loop alone (ForceKernel::compute) on that list, with the window Verlet gives
   // it (dt: the onset resolution is on).

@@ -28,23 +28,14 @@ class ForceLoop final : public ForceKernel<D> {
     const auto& s = *in.store;
     const auto& nl = *in.list;
     const auto& off = nl.offsets();
-    const auto& nbr = nl.partners();
     const std::size_t n = s.n_owned;
-    hi_.clear();
-    hj_.clear();
-    auto own = [&](std::size_t i, std::uint32_t j) { return j >= n || s.id[i] < s.id[j]; };
-    std::size_t n_half = 0;  // an exact reservation: push_back's doubling set large beds' peak
+    // The list is the half list (neighbor_list.hpp): entry h is the pair (hi_[h], partners[h]).
+    if (hi_.size() != off[n]) {
+      std::vector<std::uint32_t>().swap(hi_);  // an exact size: a doubling vector's spare capacity would be a large bed's peak
+      hi_.resize(off[n]);
+    }
     for (std::size_t i = 0; i < n; ++i)
-      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) n_half += own(i, nbr[k]);
-    hi_.reserve(n_half);
-    hj_.reserve(n_half);
-    for (std::size_t i = 0; i < n; ++i)
-      for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
-        const std::uint32_t j = nbr[k];
-        if (!own(i, j)) continue;
-        hi_.push_back(static_cast<std::uint32_t>(i));
-        hj_.push_back(j);
-      }
+      std::fill(hi_.begin() + off[i], hi_.begin() + off[i + 1], static_cast<std::uint32_t>(i));
     if constexpr (Law::dashpot::enabled) {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
       // Hertz law multiplies by delta^(1/4) at run time).
@@ -62,7 +53,7 @@ class ForceLoop final : public ForceKernel<D> {
       c_pair_.resize(hi_.size());
       if (in.match) k_pair_.resize(hi_.size());
       for (std::size_t h = 0; h < hi_.size(); ++h) {
-        const std::uint32_t i = hi_[h], j = hj_[h];
+        const std::uint32_t i = hi_[h], j = nl.partners()[h];
         const auto& p = (*in.pairs)(s.material[i], s.material[j]);
         const Real im = s.inv_mass[i] + s.inv_mass[j];
         if (in.match) {
@@ -160,7 +151,7 @@ class ForceLoop final : public ForceKernel<D> {
     const Real* __restrict rad = s.radius.data();
     const int* __restrict mat = s.material.data();
     const std::uint32_t* __restrict HI = hi_.data();
-    const std::uint32_t* __restrict HJ = hj_.data();
+    const std::uint32_t* __restrict HJ = nl.partners().data();
     const Real* __restrict CP = c_pair_.empty() ? nullptr : c_pair_.data();  // null: c_one_ for all
     const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
     int m = 0;
@@ -472,7 +463,7 @@ class ForceLoop final : public ForceKernel<D> {
   struct Acc {  ///< a grain's order-free sums (FixedSum): force, then moment
     std::uint64_t s[kTerms];
   };
-  std::vector<std::uint32_t> hi_, hj_;  ///< half list: the pair (hi_[h], hj_[h]), evaluated from hi_'s side
+  std::vector<std::uint32_t> hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
   Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)

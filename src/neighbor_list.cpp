@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "granula/core/error.hpp"
+
 namespace granula::neighbor {
 
 template <int D>
@@ -105,23 +107,34 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
   const auto& items = grid_.items();
 
   off_.assign(no + 1, 0);
-  nbr_.clear();
-  std::vector<std::uint32_t> tmp;
-  for (std::size_t i = 0; i < no; ++i) {
-    tmp.clear();
+  auto scan = [&](std::size_t i, auto&& take) {
     const Vec<D> xi = s.x[i];
     const Real ri = s.radius[i];
     const Id ci = s.clump[i];  // balls of one rigid clump never interact
+    const Id idi = s.id[i];
     for_each_neighbor_cell<D>(grid_, grid_.coords(xi), [&](std::int64_t c) {
       for (std::int64_t k = start[c]; k < start[c + 1]; ++k) {
         const std::uint32_t j = items[k];
-        if (j == i || (ci >= 0 && s.clump[j] == ci)) continue;
+        if (j == i || (j < no && !(idi < s.id[j])) || (ci >= 0 && s.clump[j] == ci)) continue;
         const Real cut = ri + s.radius[j] + skin;
-        if ((s.x[j] - xi).squaredNorm() < cut * cut) tmp.push_back(j);
+        if ((s.x[j] - xi).squaredNorm() < cut * cut) take(j);
       }
     });
-    std::sort(tmp.begin(), tmp.end(), [&](std::uint32_t a, std::uint32_t b) { return s.id[a] < s.id[b]; });
-    nbr_.insert(nbr_.end(), tmp.begin(), tmp.end());
+  };
+  if (nbr_.capacity() == 0) {
+    // The first build: counted first, so that the list is reserved exactly (a doubling
+    // vector's spare capacity would be a large bed's set-up peak). Later builds keep the
+    // capacity and grow it only if the list grew.
+    std::size_t total = 0;
+    for (std::size_t i = 0; i < no; ++i) scan(i, [&](std::uint32_t) { ++total; });
+    nbr_.reserve(total);
+  }
+  nbr_.clear();
+  for (std::size_t i = 0; i < no; ++i) {
+    const std::size_t first = nbr_.size();
+    scan(i, [&](std::uint32_t j) { nbr_.push_back(j); });
+    std::sort(nbr_.begin() + static_cast<long>(first), nbr_.end());  // by index: the gathers walk memory forward
+    if (nbr_.size() >= 0xffffffffULL) throw RunError("neighbour list: more than 2^32 - 1 pairs on one rank");
     off_[i + 1] = static_cast<std::uint32_t>(nbr_.size());
   }
 

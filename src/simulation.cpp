@@ -442,8 +442,7 @@ Real Simulation<D>::elastic_energy() const {
   Real e = 0;
   for (std::size_t i = 0; i < n && off.size() > n; ++i)
     for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
-      const std::uint32_t j = nb[q];
-      if (j < n && j < i) continue;  // each owned pair once
+      const std::uint32_t j = nb[q];  // each pair once (the half list)
       const Real delta = s.radius[i] + s.radius[j] - (s.x[j] - s.x[i]).norm();
       if (delta > 0) e += (j < n ? 1.0 : 0.5) * spring(pairs_(s.material[i], s.material[j]).k, delta);
     }
@@ -530,13 +529,13 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   };
   const auto& off = list_.offsets();
   const auto& nb = list_.partners();
-  // Each pair once (i < j; the list holds it from both sides) and each wall candidate: an
+  // Each pair of owned grains (the half list holds it once) and each wall candidate: an
   // exact reservation, so the set-up's peak memory is not the vector's doubling.
-  links.reserve((off.size() > n ? off[n] / 2 : 0) + list_.wall_ids().size());
+  links.reserve((off.size() > n ? off[n] : 0) + list_.wall_ids().size());
   for (std::size_t i = 0; i < n && off.size() > n; ++i)
     for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
       const std::uint32_t j = nb[q];
-      if (j >= n || j <= i) continue;
+      if (j >= n) continue;
       const Vec<D> d = store_.x[j] - store_.x[i];
       const Real dist = d.norm(), rmin = std::min(store_.radius[i], store_.radius[j]);
       if (dist <= 0 || dist - store_.radius[i] - store_.radius[j] > 0.25 * rmin) continue;

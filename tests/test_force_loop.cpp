@@ -28,6 +28,7 @@ struct Scene {
   particles::PairTable pairs;
   std::vector<geometry::Wall<D>> walls;
   Real vmax = 0;
+  std::vector<std::vector<std::uint32_t>> full;  ///< every partner of each owned grain (brute force)
 };
 
 /// A dense random packing (many overlaps, some closing, some opening), random spins.
@@ -54,6 +55,7 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed) {
   sc.s.n_owned = static_cast<std::size_t>(n) * 2 / 3;  // the rest act as ghosts
   sc.nl.build(sc.s, 0, 0.0004);
   sc.nl.build_walls(sc.s, sc.walls, 0, 0.0004);  // none: the loop's pass 2 is about pairs here
+  sc.full = neighbor::brute_force_pairs(sc.s, 0.0004);
   for (int k = 0; k < n_mats; ++k) {
     particles::Material m;
     m.stiffness = 1e4 * (1 + k);
@@ -94,8 +96,8 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
     constexpr int A = kAngDim<D>;
     std::uint64_t sum[D + A] = {};
     auto add = [&](int c, Real y) { sum[c] += FixedSum::round(y / unit); };
-    for (std::uint32_t k = sc.nl.offsets()[i + 1]; k-- > sc.nl.offsets()[i];) {
-      const std::uint32_t j = sc.nl.partners()[k];
+    for (std::size_t k = sc.full[i].size(); k-- > 0;) {
+      const std::uint32_t j = sc.full[i][k];
       const Vec<D> d = s.x[j] - s.x[i];
       const Real R = std::sqrt(d.squaredNorm());
       ContactState<D> c;
@@ -168,7 +170,7 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
     for (std::size_t i = 0; i < sc.s.size(); ++i) rmax = std::max(rmax, sc.s.radius[i]);
     const Real unit = FixedSum::unit_for(N::force(kmax, rmax));
     for (std::size_t i = 0; i < sc.s.n_owned; ++i) {
-      const std::size_t terms = sc.nl.offsets()[i + 1] - sc.nl.offsets()[i];
+      const std::size_t terms = sc.full[i].size();
       worst = std::max(worst, (fr[i] - fd[i]).norm() / (std::sqrt(Real(D)) * (0.5 * terms + 1) * unit));
       if (fa[i] > 0) worst_rel = std::max(worst_rel, (fr[i] - fd[i]).norm() / fa[i]);
     }

@@ -1,7 +1,8 @@
-// granula::neighbor — cell grid and Verlet lists with a skin. A full list ("newton off"):
-// each owned particle lists every owned or ghost partner within r_i + r_j + skin, sorted by
-// partner id, so each particle's force is summed in the same order on any rank count.
-// Particle-wall candidates are listed the same way. Depends on: particles, geometry.
+// granula::neighbor — cell grid and Verlet lists with a skin. A half list: every pair within
+// r_i + r_j + skin once, a pair of two owned particles under the one with the smaller id, a
+// pair with a ghost under the owned one (so the pair is listed, and evaluated, from the same
+// side whichever rank holds which; the force sums are order-free, contact/fixed_sum.hpp).
+// Particle-wall candidates per owned particle. Depends on: particles, geometry.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -41,11 +42,16 @@ template <int D>
 class NeighborList {
  public:
   /// Rebuild the pair list from the store (owned + ghosts).
+  /// Is the pair (i owned, j) listed under i (rather than under j, or, for a ghost j, by
+  /// the rank that owns j)?
+  static bool listed_under(const particles::Store<D>& s, std::size_t i, std::uint32_t j) {
+    return j >= s.n_owned || s.id[i] < s.id[j];
+  }
   void build(const particles::Store<D>& s, Real t, Real skin);
   /// Rebuild the particle-wall candidates (walls within r + skin at time t).
   void build_walls(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t, Real skin);
 
-  // Pair list (CSR over owned particles).
+  // Pair list (CSR over owned particles; each pair once, see above).
   const std::vector<std::uint32_t>& offsets() const { return off_; }
   const std::vector<std::uint32_t>& partners() const { return nbr_; }
   // Wall candidates (CSR over owned particles).
@@ -64,7 +70,8 @@ class NeighborList {
   Real skin_ = 0;
 };
 
-/// Brute-force O(N^2) reference (tests): every (i owned, j) pair within r_i + r_j + skin.
+/// Brute-force O(N^2) reference (tests): every (i owned, j) pair within r_i + r_j + skin
+/// (both sides of a pair of owned particles), sorted by partner id.
 template <int D>
 std::vector<std::vector<std::uint32_t>> brute_force_pairs(const particles::Store<D>& s, Real skin);
 
