@@ -139,8 +139,16 @@ class ForceLoop final : public ForceKernel<D> {
     const std::size_t nh = hi_.size();
     const std::size_t n_owned = s.n_owned;
     const Real unit = force_unit(in), to_units = 1 / unit;  // (powers of two)
-    acc_.assign(s.size(), Acc{});
-    Acc* __restrict AC = acc_.data();
+    // The sums live in f and tq themselves (owned and ghosts; a ghost's are not read and end
+    // zero): D and A 64-bit integers in the place of D and A doubles, turned into the doubles
+    // in pass 2, grain by grain.
+    if (f.size() < s.size()) f.resize(s.size());
+    if (rot && tq.size() < s.size()) tq.resize(s.size());
+    std::fill(f.begin(), f.begin() + static_cast<long>(s.size()), Vec<D>::Zero());  // (0.0: all bits zero)
+    if constexpr (rot) std::fill(tq.begin(), tq.begin() + static_cast<long>(s.size()), Ang<D>::Zero());
+    static_assert(sizeof(Vec<D>) == D * sizeof(Sum) && sizeof(Ang<D>) == kAngDim<D> * sizeof(Sum));
+    Sum* __restrict FS = reinterpret_cast<Sum*>(f.data());
+    Sum* __restrict TS = rot ? reinterpret_cast<Sum*>(tq.data()) : nullptr;
     bad_.clear();
     const auto eval = block_fn(resolve, in.x0 != nullptr);
     PairBlock<D>& b = block_;
@@ -176,15 +184,19 @@ class ForceLoop final : public ForceKernel<D> {
       for (int q = 0; q < m; ++q) {
         const std::uint32_t h = b.h[q];
         if (b.act[q] == 0) continue;
-        Acc& ai = AC[HI[h]];
-        Acc& aj = AC[HJ[h]];
+        Sum* __restrict fi = FS + std::size_t{D} * HI[h];
+        Sum* __restrict fj = FS + std::size_t{D} * HJ[h];
         for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
-          ai.s[c] += qf[c][q];
-          aj.s[c] -= qf[c][q];
+          fi[c] += qf[c][q];
+          fj[c] -= qf[c][q];
         }
-        for (int c = D; c < kTerms; ++c) {  // the moment: the same on both (torque = own radius x it)
-          ai.s[c] += qf[c][q];
-          aj.s[c] += qf[c][q];
+        if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
+          Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * HI[h];
+          Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * HJ[h];
+          for (int c = 0; c < kAngDim<D>; ++c) {
+            ti[c] += qf[D + c][q];
+            tj[c] += qf[D + c][q];
+          }
         }
         track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
         if (HJ[h] < n_owned) ++st.contacts;  // counted from both sides, as a full list would
@@ -249,10 +261,9 @@ class ForceLoop final : public ForceKernel<D> {
       const Vec<D> xi = s.x[i];
       const Real ri = s.radius[i];
       const int mi = s.material[i];
-      const Acc& a = AC[i];
-      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(a.s[c], unit);
+      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], unit);
       if constexpr (rot)
-        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(a.s[D + c], unit);
+        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], unit);
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
@@ -313,6 +324,10 @@ class ForceLoop final : public ForceKernel<D> {
     };
     if (X0) pass2(std::true_type{});
     else pass2(std::false_type{});
+    for (std::size_t i = s.n_owned; i < s.size(); ++i) {  // the ghosts' sums
+      f[i].setZero();
+      if constexpr (rot) tq[i].setZero();
+    }
     for (std::uint32_t i : bad_) {
       f[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
       if constexpr (rot) tq[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
@@ -420,7 +435,6 @@ class ForceLoop final : public ForceKernel<D> {
     ++st.contacts;
   }
 
-  void release_scratch() const override { std::vector<Acc>().swap(acc_); }
 
   /// The fixed-point unit (FixedSum): 2^-47 of the force at a full-radius overlap of the
   /// stiffest pair and the largest grain. From the pair table and the run's largest radius
@@ -460,15 +474,13 @@ class ForceLoop final : public ForceKernel<D> {
   Law law_;
   /// Terms a contact adds to a grain: the force, and with friction the moment.
   static constexpr int kTerms = D + (Law::friction::enabled ? kAngDim<D> : 0);
-  struct Acc {  ///< a grain's order-free sums (FixedSum): force, then moment
-    std::uint64_t s[kTerms];
-  };
+  /// A fixed-point sum (FixedSum) kept in the place of a double of f or tq.
+  using Sum = std::uint64_t __attribute__((may_alias));
   std::vector<std::uint32_t> hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
   Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
-  mutable std::vector<Acc> acc_;              ///< per grain (owned and ghosts): the pair sums
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
   mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
   struct WallState {

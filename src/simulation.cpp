@@ -490,10 +490,6 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
   // iteration, and that mode's damping by the Rayleigh quotient of the dashpots. The larger
   // estimate wins. Owned particles only (check runs serially; across ranks each rank's
   // sub-network is a lower bound and the max is taken).
-  // The estimate's links need memory while the contact loop's per-contact forces of the last
-  // evaluation are no longer needed: freeing those first (the next evaluation regrows them)
-  // keeps the two out of each other's peak (large beds with Verlet, which evaluates at set-up).
-  if (kernel_) kernel_->release_scratch();
   const Mode_network net = network_mode();
   const Real omega_net = domain_->max_all(net.omega);
   if (omega_net > m.omega) {

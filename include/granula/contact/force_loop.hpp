@@ -91,12 +91,10 @@ class ForceKernel {
   /// constants (dashpot coefficients).
   virtual void prepare_pairs(const ForceInput<D>& in) = 0;
   virtual void prepare_walls(const ForceInput<D>& in) = 0;
-  /// Contact forces and torques on the owned particles into f, tq (overwritten).
+  /// Contact forces and torques on the owned particles into f, tq (overwritten; grown to the
+  /// store's size if smaller: the loop sums in them, ghosts included, whose entries end zero).
   virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
                              AlignedVector<Ang<D>>& tq) const = 0;
-  /// Frees the per-evaluation contact storage (regrown by the next compute): for a set-up
-  /// step that needs memory of its own between two evaluations (Simulation::stiffest_mode).
-  virtual void release_scratch() const = 0;
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;
 };
