@@ -78,9 +78,12 @@ def machine():
 class Bed:
     """Positions, radii and the box of a bed. box = (lo, hi) 3-vectors."""
 
-    def __init__(self, pos, rad, lo, hi, contacts_per_grain):
+    def __init__(self, pos, rad, lo, hi, contacts_per_grain, lattice=None):
         self.pos, self.rad, self.lo, self.hi = pos, rad, lo, hi
         self.contacts_per_grain = contacts_per_grain
+        # The same positions as granula's lattice generator places them (region, spacing per
+        # axis, radius), or None: the case lists them.
+        self.lattice = lattice
 
     @property
     def n(self):
@@ -100,7 +103,15 @@ def mono_bed(n):
     # contacts per grain, walls counted: interior 6
     pairs = (nx - 1) * ny * nz + nx * (ny - 1) * nz + nx * ny * (nz - 1)
     walls = 2 * ny * nz + 2 * nx * ny + nx * nz
-    return Bed(pos, [r] * len(pos), lo, hi, (2 * pairs + walls) / len(pos))
+    # granula's lattice generator: site = region_min + r + index * spacing, y slowest, then z,
+    # then x (the order of pos), as many per axis as fit: the region ends half a spacing
+    # past the last site.
+    rmin = (x0 - r, y0 - r, x0 - r)
+    sp = (sx, sy, sx)
+    counts = (nx, ny, nz)
+    lattice = dict(region_min=rmin, spacing=sp, radius=r, count=len(pos),
+                   region_max=tuple(rmin[d] + 2 * r + (counts[d] - 0.5) * sp[d] for d in range(3)))
+    return Bed(pos, [r] * len(pos), lo, hi, (2 * pairs + walls) / len(pos), lattice)
 
 
 def poly_bed(n, r_lo, r_hi, seed=1):
@@ -161,8 +172,11 @@ def poly_bed(n, r_lo, r_hi, seed=1):
 # ---- granula cases ------------------------------------------------------------------------
 
 def granula_case(bed, path, integrator="verlet", dt=None, friction=True, damping=True, walls="box",
-                 duration=1.0):
-    """walls: 'box' (open top), 'floor' (a plane y = 0 only) or 'none' (free fall)."""
+                 duration=1.0, listed=False):
+    """walls: 'box' (open top), 'floor' (a plane y = 0 only) or 'none' (free fall).
+    A lattice bed (mono_bed) is written as granula's lattice generator unless listed: an
+    explicit list of a million positions costs the TOML parser ~280 bytes a grain at set-up
+    (its document tree), more than the run itself, and would be the figure bed3d measures."""
     if dt is None:
         dt = dt_for(min(bed.rad))
     with open(path, "w") as f:
@@ -177,6 +191,14 @@ def granula_case(bed, path, integrator="verlet", dt=None, friction=True, damping
                     "open = [\"+y\"]\n\n" % (bed.lo + bed.hi))
         elif walls == "floor":
             f.write("[[wall]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n")
+        if bed.lattice is not None and not listed:
+            la = bed.lattice
+            f.write("[[particles]]\ngenerator = \"lattice\"\ncount = %d\nradius = %.17g\n" % (la["count"], la["radius"]))
+            f.write("spacing = [%.17g, %.17g, %.17g]\n" % la["spacing"])
+            f.write("region = { min = [%.17g, %.17g, %.17g], max = [%.17g, %.17g, %.17g] }\n"
+                    % (la["region_min"] + la["region_max"]))
+            f.write("\n[output]\nevery = 0.0\nprogress = false\n")
+            return path
         f.write("[[particles]]\ngenerator = \"list\"\n")
         mono = len(set(bed.rad)) == 1
         if mono:

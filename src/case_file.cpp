@@ -269,8 +269,14 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
       if (b.generator == "random" && r.has("jitter")) r.fail("jitter", "only applies to the lattice generator");
       b.jitter = r.nonneg("jitter", 0);
       if (b.jitter > 1) r.fail("jitter", "is a fraction of the lattice gap and must be <= 1");
-      b.spacing = r.has("spacing") ? r.positive("spacing") : 0;
       if (b.generator == "random" && r.has("spacing")) r.fail("spacing", "only applies to the lattice generator");
+      if (r.has("spacing") && r.node("spacing")->is_array()) {  // one per axis
+        b.spacings = r.vec("spacing", D);
+        for (double x : b.spacings)
+          if (!(x > 0)) r.fail("spacing", "every component must be > 0");
+      } else {
+        b.spacing = r.has("spacing") ? r.positive("spacing") : 0;
+      }
     }
     r.finish();
     c.blocks.push_back(b);

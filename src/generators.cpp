@@ -106,14 +106,16 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
     }
   } else if (b.generator == "lattice") {
     const double rmax = max_radius(b.size);
-    const double s = b.spacing > 0 ? b.spacing : 2.05 * rmax;
+    double s[3];
+    for (int d = 0; d < 3; ++d)
+      s[d] = d < static_cast<int>(b.spacings.size()) ? b.spacings[d] : b.spacing > 0 ? b.spacing : 2.05 * rmax;
     // A spacing below the diameter makes touching, slightly overlapping neighbours (a dense
     // bed in contact); the builder limits the overlap to the shell.
     // Sites fill the region bottom-up (y slowest), then z, then x.
     long long n[3] = {1, 1, 1};
     for (int d = 0; d < dim; ++d) {
       const double span = b.region_max[d] - b.region_min[d] - 2 * rmax;
-      n[d] = span < 0 ? 0 : static_cast<long long>(std::floor(span / s + 1e-9)) + 1;
+      n[d] = span < 0 ? 0 : static_cast<long long>(std::floor(span / s[d] + 1e-9)) + 1;
     }
     const long long capacity = n[0] * n[1] * n[2];
     if (capacity < b.count)
@@ -130,10 +132,10 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
           const long long idx[3] = {ix, iy, iz};
           g.x.resize(dim);
           // Each grain may move by up to jitter * (its half gap): neighbours never overlap.
-          const double play = std::max(0.0, 0.5 * (s - 2 * g.radius));
           for (int d = 0; d < dim; ++d) {
+            const double play = std::max(0.0, 0.5 * (s[d] - 2 * g.radius));
             const double u = 2 * uniform01(seed, stream, static_cast<std::uint64_t>(k), 100 + d) - 1;
-            g.x[d] = b.region_min[d] + rmax + idx[d] * s + b.jitter * play * u;
+            g.x[d] = b.region_min[d] + rmax + idx[d] * s[d] + b.jitter * play * u;
           }
           g.v = v0;
           g.w.assign(adim, 0.0);

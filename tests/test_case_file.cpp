@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <set>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "granula/core/error.hpp"
@@ -361,3 +364,43 @@ TEST(BadCases, EveryBrokenCaseIsAnInputErrorAtItsKeyAndLine) {
 }
 
 }  // namespace
+
+// A lattice with one spacing per axis: the sites fill the region bottom-up (y, then z, then
+// x) at region_min + r_max + index * spacing[axis] (the generator's rule), as many per axis as fit.
+TEST(CaseFile, LatticeSpacingPerAxis) {
+  const CaseConfig c = granula::io::parse_case_string(R"(
+[simulation]
+dimension = 3
+dt = 1e-5
+duration = 0.1
+[[material]]
+name = "glass"
+density = 1000.0
+stiffness = 1e4
+[[particles]]
+generator = "lattice"
+count = 24
+radius = 0.01
+spacing = [0.03, 0.0199, 0.025]
+region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.08, 0.046] }
+)", "lattice_axes");
+  ASSERT_EQ(c.blocks.size(), 1u);
+  expect_vec(c.blocks[0].spacings, {0.03, 0.0199, 0.025}, "spacings");
+  auto sim = granula::sim::build_simulation<3>(c);
+  const auto& s = sim->store();
+  // 3 sites along x (a span of 0.08 / 0.03), 4 along y (0.06 / 0.0199; a spacing just below
+  // the diameter: touching layers), 2 along z (0.026 / 0.025): 24, all filled.
+  ASSERT_EQ(s.n_owned, 24u);
+  std::set<std::tuple<long, long, long>> sites;
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    const double ix = (s.x[i](0) - 0.01) / 0.03, iy = (s.x[i](1) - 0.01) / 0.0199, iz = (s.x[i](2) - 0.01) / 0.025;
+    EXPECT_NEAR(ix, std::round(ix), 1e-9);
+    EXPECT_NEAR(iy, std::round(iy), 1e-9);
+    EXPECT_NEAR(iz, std::round(iz), 1e-9);
+    sites.insert({std::lround(ix), std::lround(iy), std::lround(iz)});
+    EXPECT_LE(std::lround(ix), 2);
+    EXPECT_LE(std::lround(iz), 1);
+    EXPECT_LE(std::lround(iy), 3);
+  }
+  EXPECT_EQ(sites.size(), 24u);
+}

@@ -69,6 +69,7 @@ struct BlockCfg {
   SizeCfg size;
   double jitter = 0;     ///< lattice: random displacement as a fraction of the gap
   double spacing = 0;    ///< lattice: centre distance (default: largest diameter * 1.025)
+  std::vector<double> spacings;  ///< lattice: one centre distance per axis instead (or empty)
   std::vector<Vector> positions, velocities, angular_velocities;  ///< list
   Vector radii;          ///< list: one per position (or size.radius for all)
   Vector velocity;       ///< initial velocity for all (default zero)
