@@ -507,46 +507,60 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   const bool hertz_law = hertz();
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
-  // Single precision inside a link and in the iterated vectors (an estimate of the top
-  // eigenvalue needs no more; the sums are in double): 28 bytes a link instead of 48 and
-  // 2 x 4 D bytes a grain instead of 2 x 8 D, the set-up's peak memory on large beds.
-  struct Link {
-    std::uint32_t i, j;  // j == i: a wall
+  // The network: the pairs of owned grains closer than a quarter of the smaller radius
+  // (touching now or about to), read from the half list at every product (nothing stored: at
+  // the set-up of a large bed the run's arrays are all there, and a stored network would
+  // add to them), and the wall candidates as close, stored (few: the grains at a wall; their
+  // normal is the gap's gradient, costly to redo). Single precision in the iterated vectors
+  // and the wall links (an estimate of the top eigenvalue needs no more; the sums are in double).
+  const auto& off = list_.offsets();
+  const auto& nb = list_.partners();
+  const auto& X = store_.x;
+  const auto& rad = store_.radius;
+  const auto& im = store_.inv_mass;
+  struct KC {
+    Real k, c;
+  };
+  auto law_kc = [&](const particles::PairParams& pp, Real rmin, Real meff) {
+    const Real k = hertz_law ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
+    return KC{k, pp.two_zeta * std::sqrt(k * meff)};
+  };
+  auto pair_kc = [&](std::size_t i, std::uint32_t j) {
+    const Real mi = 1 / im[i], mj = 1 / im[j];
+    return law_kc(pairs_(store_.material[i], store_.material[j]), std::min(rad[i], rad[j]), mi * mj / (mi + mj));
+  };
+  // One material and one mass: every pair link has the same k and c (computed once).
+  bool uniform = pairs_.size() == 1;
+  for (std::size_t i = 1; i < n && uniform; ++i) uniform = im[i] == im[0] && rad[i] == rad[0];
+  const KC kc_one = uniform ? pair_kc(0, 0) : KC{0, 0};
+  // For each linked pair (i, j), fn(i, j, n, k, c): n the unit vector from i to j.
+  bool any_pair = false;
+  auto for_each_pair = [&](auto&& fn) {
+    for (std::size_t i = 0; i < n && off.size() > n; ++i)
+      for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
+        const std::uint32_t j = nb[q];
+        if (j >= n) continue;
+        const Vec<D> d = X[j] - X[i];
+        const Real dist = d.norm(), rmin = std::min(rad[i], rad[j]);
+        if (dist <= 0 || dist - rad[i] - rad[j] > 0.25 * rmin) continue;
+        const KC kc = uniform ? kc_one : pair_kc(i, j);
+        fn(i, j, Vec<D>(d / dist), kc);
+      }
+  };
+  for_each_pair([&](std::size_t, std::uint32_t, const Vec<D>&, const KC&) { any_pair = true; });
+  struct WallLink {
+    std::uint32_t i;
     Eigen::Matrix<float, D, 1> n;
     float k, c;
   };
-  std::vector<Link> links;
-  std::vector<Real> ism(n);
-  for (std::size_t i = 0; i < n; ++i) ism[i] = std::sqrt(store_.inv_mass[i]);
-  auto stiff = [&](const particles::PairParams& pp, Real rmin, Real meff, Link& l) {
-    const Real k = hertz_law ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
-    l.k = static_cast<float>(k);
-    l.c = static_cast<float>(pp.two_zeta * std::sqrt(k * meff));
-  };
-  const auto& off = list_.offsets();
-  const auto& nb = list_.partners();
-  // Each pair of owned grains (the half list holds it once) and each wall candidate: an
-  // exact reservation, so the set-up's peak memory is not the vector's doubling.
-  links.reserve((off.size() > n ? off[n] : 0) + list_.wall_ids().size());
-  for (std::size_t i = 0; i < n && off.size() > n; ++i)
-    for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
-      const std::uint32_t j = nb[q];
-      if (j >= n) continue;
-      const Vec<D> d = store_.x[j] - store_.x[i];
-      const Real dist = d.norm(), rmin = std::min(store_.radius[i], store_.radius[j]);
-      if (dist <= 0 || dist - store_.radius[i] - store_.radius[j] > 0.25 * rmin) continue;
-      Link l{static_cast<std::uint32_t>(i), j, (d / dist).template cast<float>(), 0, 0};
-      const Real mi = 1 / store_.inv_mass[i], mj = 1 / store_.inv_mass[j];
-      stiff(pairs_(store_.material[i], store_.material[j]), rmin, mi * mj / (mi + mj), l);
-      links.push_back(l);
-    }
+  std::vector<WallLink> wlinks;
   const auto& woff = list_.wall_offsets();
   const auto& wid = list_.wall_ids();
   for (std::size_t i = 0; i < n && woff.size() > n; ++i)
     for (std::uint32_t q = woff[i]; q < woff[i + 1]; ++q) {
       const auto& w = walls_[wid[q]];
-      const Vec<D>& x = store_.x[i];
-      const Real r = store_.radius[i];
+      const Vec<D>& x = X[i];
+      const Real r = rad[i];
       if (w.gap(x, t_) - r > 0.25 * r) continue;
       Vec<D> g;  // the wall normal: the gradient of the gap
       const Real e = 1e-6 * r;
@@ -556,23 +570,28 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
         g(c) = (w.gap(x + dx, t_) - w.gap(x - dx, t_)) / (2 * e);
       }
       if (!(g.norm() > 0)) continue;
-      Link l{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i), g.normalized().template cast<float>(), 0, 0};
-      stiff(pairs_(store_.material[i], w.material), r, 1 / store_.inv_mass[i], l);
-      links.push_back(l);
+      const KC kc = law_kc(pairs_(store_.material[i], w.material), r, 1 / im[i]);
+      wlinks.push_back({static_cast<std::uint32_t>(i), g.normalized().template cast<float>(), static_cast<float>(kc.k),
+                        static_cast<float>(kc.c)});
     }
-  if (links.empty()) return out;
-  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair link adds to both grains.
+  if (!any_pair && wlinks.empty()) return out;
+  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair adds to both grains.
   using VF = Eigen::Matrix<float, D, 1>;
   using VV = std::vector<VF, Eigen::aligned_allocator<VF>>;
   auto apply = [&](const VV& u, VV& y, bool damping) {
     for (auto& v : y) v.setZero();
-    for (const Link& l : links) {
+    for_each_pair([&](std::size_t i, std::uint32_t j, const Vec<D>& nl, const KC& kc) {
+      const Real si = std::sqrt(im[i]), sj = std::sqrt(im[j]);
+      const Real rel = nl.dot(u[i].template cast<Real>()) * si - nl.dot(u[j].template cast<Real>()) * sj;
+      const Real kr = (damping ? kc.c : kc.k) * rel;
+      y[i] += ((kr * si) * nl).template cast<float>();
+      y[j] -= ((kr * sj) * nl).template cast<float>();
+    });
+    for (const WallLink& l : wlinks) {
       const Vec<D> nl = l.n.template cast<Real>();
-      Real rel = nl.dot(u[l.i].template cast<Real>()) * ism[l.i];
-      if (l.j != l.i) rel -= nl.dot(u[l.j].template cast<Real>()) * ism[l.j];
-      const Real kr = static_cast<Real>(damping ? l.c : l.k) * rel;
-      y[l.i] += ((kr * ism[l.i]) * nl).template cast<float>();
-      if (l.j != l.i) y[l.j] -= ((kr * ism[l.j]) * nl).template cast<float>();
+      const Real si = std::sqrt(im[l.i]);
+      const Real kr = static_cast<Real>(damping ? l.c : l.k) * nl.dot(u[l.i].template cast<Real>()) * si;
+      y[l.i] += ((kr * si) * nl).template cast<float>();
     }
   };
   // Lanczos from a fixed pseudo-random start: the largest Ritz value of the tridiagonal T_k
