@@ -102,9 +102,12 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
   const std::size_t n = s.size(), no = s.n_owned;
   Real rmax = 0;
   for (std::size_t i = 0; i < n; ++i) rmax = std::max(rmax, s.radius[i]);
-  grid_.build(s.x, n, 2 * rmax + skin);
-  const auto& start = grid_.start();
-  const auto& items = grid_.items();
+  // The grid lives only while the list is built (its cells and items: ~9 bytes a grain of a
+  // dense bed, more where it is sparse).
+  CellGrid<D> grid;
+  grid.build(s.x, n, 2 * rmax + skin);
+  const auto& start = grid.start();
+  const auto& items = grid.items();
 
   off_.assign(no + 1, 0);
   auto scan = [&](std::size_t i, auto&& take) {
@@ -112,7 +115,7 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
     const Real ri = s.radius[i];
     const Id ci = s.clump[i];  // balls of one rigid clump never interact
     const Id idi = s.id[i];
-    for_each_neighbor_cell<D>(grid_, grid_.coords(xi), [&](std::int64_t c) {
+    for_each_neighbor_cell<D>(grid, grid.coords(xi), [&](std::int64_t c) {
       for (std::int64_t k = start[c]; k < start[c + 1]; ++k) {
         const std::uint32_t j = items[k];
         if (j == i || (j < no && !(idi < s.id[j])) || (ci >= 0 && s.clump[j] == ci)) continue;

@@ -60,10 +60,8 @@ class NeighborList {
 
   std::size_t pair_count() const { return nbr_.size(); }
   Real skin() const { return skin_; }
-  const CellGrid<D>& grid() const { return grid_; }
 
  private:
-  CellGrid<D> grid_;
   std::vector<std::uint32_t> off_, nbr_, woff_;
   std::vector<std::uint16_t> wid_;
   AlignedVector<Vec<D>> wall_at_;  ///< build_walls: each wall's offset at the build time
