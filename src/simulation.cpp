@@ -202,11 +202,12 @@ template <int D>
 typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h) const {
   Real dmax = 0, vmax = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
-    dmax = std::max(dmax, (store_.x[i] - store_.x_build[i]).squaredNorm());
+    dmax = std::max(dmax, (store_.x[i] - store_.x_build[i].template cast<Real>()).squaredNorm());
     vmax = std::max(vmax, store_.v[i].squaredNorm());
   }
-  // Look ahead over the coming step (the midpoint and later stages reuse the lists).
-  const Real dp = domain_->max_all(std::sqrt(dmax) + 2 * h * std::sqrt(vmax));
+  // Look ahead over the coming step (the midpoint and later stages reuse the lists); plus
+  // x_build's rounding to single precision.
+  const Real dp = domain_->max_all(std::sqrt(dmax) + x_build_err_ + 2 * h * std::sqrt(vmax));
   dp_out = dp;
   if (2 * dp >= skin_) return Rebuild::All;
   // Wall candidates: a grain moved at most dp + dp_at_wall_build_ since the wall lists were
@@ -291,7 +292,12 @@ void Simulation<D>::rebuild() {
   // A member may sit max_bound() away from its owner's subdomain: widen the ghosts by that.
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
-  store_.x_build.assign(store_.x.begin(), store_.x.begin() + static_cast<long>(store_.n_owned));
+  store_.x_build.resize(store_.n_owned);
+  x_build_err_ = 0;
+  for (std::size_t i = 0; i < store_.n_owned; ++i) {
+    store_.x_build[i] = store_.x[i].template cast<float>();
+    x_build_err_ = std::max(x_build_err_, 1.001 * (store_.x[i] - store_.x_build[i].template cast<Real>()).norm());
+  }
   kernel_->prepare_pairs(build_input());
   rebuild_walls(0);
   ++rebuilds_;

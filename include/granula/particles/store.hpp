@@ -41,7 +41,9 @@ struct Store {
   AlignedVector<A> w0;
   AlignedVector<V> sum_x, sum_v;  ///< RK4 accumulators
   AlignedVector<A> sum_w;
-  AlignedVector<V> x_build;  ///< positions at the last neighbour-list build
+  /// Positions at the last neighbour-list build, in single precision (12 instead of 24
+  /// bytes a ball: they only bound the displacement since, Simulation::rebuild_due).
+  std::vector<Eigen::Matrix<float, V::RowsAtCompileTime, 1>> x_build;
 
   std::size_t n_owned = 0;
 

@@ -216,6 +216,7 @@ class Simulation final : private integrate::Rhs<D> {
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
+  Real x_build_err_ = 0;  ///< the largest distance from a grain to its x_build (single precision) at the build
   long long rebuilds_ = 0;
   long long wall_rebuilds_ = 0;
   bool initialized_ = false;
