@@ -182,24 +182,29 @@ class ForceLoop final : public ForceKernel<D> {
         flag_out_of_range(b, m, HI, HJ, n_owned, to_units);
       const auto& qf = b.qf;
       for (int q = 0; q < m; ++q) {
-        const std::uint32_t h = b.h[q];
         if (b.act[q] == 0) continue;
-        Sum* __restrict fi = FS + std::size_t{D} * HI[h];
-        Sum* __restrict fj = FS + std::size_t{D} * HJ[h];
+        const std::uint32_t h = b.h[q];
+        const std::uint32_t i = HI[h], j = HJ[h];
+        track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
+        if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+        // Every load before the first store: the sums' pointers may alias anything (Sum), so a
+        // load after a store would be redone.
+        std::uint64_t t[kTerms];
+        for (int c = 0; c < kTerms; ++c) t[c] = qf[c][q];
+        Sum* __restrict fi = FS + std::size_t{D} * i;
+        Sum* __restrict fj = FS + std::size_t{D} * j;
         for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
-          fi[c] += qf[c][q];
-          fj[c] -= qf[c][q];
+          fi[c] += t[c];
+          fj[c] -= t[c];
         }
         if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
-          Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * HI[h];
-          Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * HJ[h];
+          Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * i;
+          Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * j;
           for (int c = 0; c < kAngDim<D>; ++c) {
-            ti[c] += qf[D + c][q];
-            tj[c] += qf[D + c][q];
+            ti[c] += t[D + c];
+            tj[c] += t[D + c];
           }
         }
-        track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
-        if (HJ[h] < n_owned) ++st.contacts;  // counted from both sides, as a full list would
       }
       m = 0;
     };
