@@ -232,6 +232,13 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   check_grain_overlaps(c, blocks);
   sim->store().reserve(mine);
 
+  // The materials grains can have (the fixed-point unit comes from their pairs, not a wall's).
+  std::vector<char> grain_mat(c.materials.size(), 0);
+  for (const auto& blk : c.blocks) grain_mat[c.material_index(blk.material, blk.origin, "material")] = 1;
+  for (const auto& f : c.feeders) grain_mat[c.material_index(f.material, f.origin, "material")] = 1;
+  for (const auto& k : c.clumps) grain_mat[c.material_index(k.material, k.origin, "material")] = 1;
+  sim->set_grain_materials(grain_mat);
+
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const int mat = c.material_index(blk.material, blk.origin, "material");

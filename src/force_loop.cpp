@@ -442,9 +442,12 @@ class ForceLoop final : public ForceKernel<D> {
 
 
   /// The fixed-point unit (FixedSum): 2^-47 of the force at a full-radius overlap of the
-  /// stiffest pair and the largest grain. From the pair table and the run's largest radius
-  /// (ForceInput::r_max, the same on every rank), so every rank rounds to the same unit.
+  /// stiffest pair and the largest grain: ForceInput::force_ref (Simulation: the pairs of the
+  /// materials grains can have, so that a stiff wall material does not coarsen the unit), else
+  /// the whole pair table at the run's largest radius (ForceInput::r_max); the same on every
+  /// rank, so every rank rounds to the same unit.
   static Real force_unit(const ForceInput<D>& in) {
+    if (in.force_ref > 0) return FixedSum::unit_for(in.force_ref);
     Real kmax = 0;
     for (int a = 0; a < in.pairs->size(); ++a)
       for (int b = 0; b < in.pairs->size(); ++b) kmax = std::max(kmax, (*in.pairs)(a, b).k);

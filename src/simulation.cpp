@@ -308,6 +308,7 @@ void Simulation<D>::forces(Real t, Real window) {
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.r_max = r_max_;
+  in.force_ref = force_reference();
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
@@ -329,6 +330,16 @@ void Simulation<D>::forces(Real t, Real window) {
   }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
   last_overlap_ratio_ = st.max_overlap_ratio;
+}
+
+template <int D>
+Real Simulation<D>::force_reference() const {
+  Real kmax = 0;
+  auto grain = [&](int a) { return grain_mat_.empty() || (a < static_cast<int>(grain_mat_.size()) && grain_mat_[a]); };
+  for (int a = 0; a < pairs_.size(); ++a)
+    for (int b = 0; b < pairs_.size(); ++b)
+      if (grain(a) && grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
+  return hertz() ? contact::HertzSpring::force(kmax, r_max_) : contact::LinearSpring::force(kmax, r_max_);
 }
 
 template <int D>

@@ -404,3 +404,36 @@ region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.08, 0.046] }
   }
   EXPECT_EQ(sites.size(), 24u);
 }
+
+// The fixed-point unit's reference force comes from the grains' materials, not from a much
+// stiffer wall material (which would coarsen every grain-grain sum): k_glass * r_max.
+TEST(CaseFile, ForceReferenceFromGrainMaterials) {
+  const CaseConfig c = granula::io::parse_case_string(R"(
+[simulation]
+dimension = 3
+dt = 1e-6
+duration = 0.1
+[[material]]
+name = "glass"
+density = 2500.0
+stiffness = 1e4
+[[material]]
+name = "steel"
+density = 7800.0
+stiffness = 1e10
+[[wall]]
+type = "plane"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+material = "steel"
+[[particles]]
+generator = "lattice"
+count = 8
+radius = 0.002
+material = "glass"
+region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }
+)", "force_ref");
+  auto sim = granula::sim::build_simulation<3>(c);
+  sim->initialize();
+  EXPECT_DOUBLE_EQ(sim->force_reference(), 1e4 * 0.002);
+}

@@ -81,6 +81,9 @@ struct ForceInput {
   /// The run's largest grain radius, the same on every rank (the fixed-point unit of the
   /// force sums, fixed_sum.hpp); 0: this store's.
   Real r_max = 0;
+  /// The reference force of the fixed-point sums (Simulation::force_reference); 0: from the
+  /// whole pair table at r_max.
+  Real force_ref = 0;
 };
 
 template <int D>

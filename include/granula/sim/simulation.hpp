@@ -83,6 +83,13 @@ class Simulation final : private integrate::Rhs<D> {
   /// Finish set-up: contact kernel, pair table, neighbour lists, first forces.
   void initialize();
   void set_exit_rules(const ExitRules<D>& r);
+  /// The materials grains can have (the case's blocks, clumps and feeders; the same on every
+  /// rank): the fixed-point unit of the force sums comes from their pairs only, not from a
+  /// stiffer wall material (contact/fixed_sum.hpp). Empty: every material.
+  void set_grain_materials(std::vector<char> m) { grain_mat_ = std::move(m); }
+  /// The reference force of the fixed-point sums: the stiffest pair of grain materials at an
+  /// overlap of the largest radius.
+  Real force_reference() const;
   const ExitRules<D>& exit_rules() const { return exits_; }
 
   // ---- running ----
@@ -216,7 +223,8 @@ class Simulation final : private integrate::Rhs<D> {
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
-  Real x_build_err_ = 0;  ///< the largest distance from a grain to its x_build (single precision) at the build
+  Real x_build_err_ = 0;
+  std::vector<char> grain_mat_;  ///< set_grain_materials  ///< the largest distance from a grain to its x_build (single precision) at the build
   long long rebuilds_ = 0;
   long long wall_rebuilds_ = 0;
   bool initialized_ = false;
