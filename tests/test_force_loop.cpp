@@ -67,7 +67,7 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed) {
   return sc;
 }
 
-/// The reference: grain i's force and torque, summed over its full-list partners from the
+/// The reference: grain i's force and torque, summed over all its partners (brute force) from the
 /// last to the first, each pair evaluated from i's side by the law itself; in f, tq through
 /// FixedSum (the loop's unit: the stiffest pair at the largest radius), in fd, td as plain
 /// doubles, and in fa the sum of the terms' magnitudes (the plain sum's error scale).

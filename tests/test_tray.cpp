@@ -562,7 +562,7 @@ State run_seed(std::uint64_t seed, long long steps, Real skin = -1, Real* skin_o
 }
 
 TEST(SeedTray, TheSkinNeverChangesTheResult) {
-  // The pair sums run over the contacts in partner-id order whatever else the list holds, so
+  // The pair sums are order-free over the contacts whatever else the list holds, so
   // a fixed 0.5 mm or 4 mm skin and the automatic one (which grows here: the lists of the
   // shaken, draining tray last fewer than 100 evaluations) give the same bits; only the
   // number of rebuilds differs.

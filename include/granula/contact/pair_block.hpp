@@ -2,7 +2,7 @@
 // structure-of-arrays form, so that the compiler evaluates several contacts per instruction
 // (4 doubles with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
 // pair's geometry and kinematics into a PairBlock, evaluates the block, and adds the
-// contacts' forces and moments into its slots.
+// contacts' forces and moments to both grains' order-free sums (fixed_sum.hpp).
 //
 // Bit for bit the same as ContactLaw::evaluate on the ContactState that the scalar path builds
 // (pair_state + acts_in_window): the same operations in the same order (Eigen sums a

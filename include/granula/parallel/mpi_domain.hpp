@@ -4,8 +4,9 @@
 // refresh (non-blocking point-to-point x, v, w of the same grains to the same places).
 // A concrete domain only says who owns a point and which other ranks need a grain as a
 // ghost: SlabDomain (slabs along x) and MetisDomain (a METIS partition of a cell grid) are
-// two such maps. Ghosts are bit copies and are stored in source-rank order, so forces
-// (summed in partner-id order) do not depend on the rank count or on the decomposition.
+// two such maps. Ghosts are bit copies and are stored in source-rank order, and forces are
+// order-free fixed-point sums (contact/fixed_sum.hpp), so they do not depend on the rank count
+// or on the decomposition.
 // Depends on: particles, domain (and MPI).
 #pragma once
 #include <mpi.h>

@@ -26,7 +26,7 @@ struct SimOptions {
   Vec<D> gravity = Vec<D>::Zero();
   /// > 0: fixed. <= 0: automatic: starts at 0.3 x the smallest radius and follows the rebuild
   /// interval (Simulation::tune_skin). The skin never changes the results (the contact sums
-  /// run over the contacts, in partner-id order, whatever the list holds), only the cost.
+  /// are order-free over the contacts, whatever else the list holds), only the cost.
   Real skin = -1;
   Real disk_thickness = 0;   ///< 2D mass: see grain_volume
   contact::ContactOptions contact;
