@@ -139,6 +139,10 @@ class ForceLoop final : public ForceKernel<D> {
     const std::size_t nh = hi_.size();
     const std::size_t n_owned = s.n_owned;
     const Real unit = force_unit(in), to_units = 1 / unit;  // (powers of two)
+    // Materials with units of their own (ForceInput::force_ref_mat): each grain's terms in its
+    // material's unit (two roundings a pair where the two differ).
+    const bool two = set_material_units(in, unit);
+    const Real* __restrict TU = two ? to_units_mat_.data() : nullptr;
     // The sums live in f and tq themselves (owned and ghosts; a ghost's are not read and end
     // zero): D and A 64-bit integers in the place of D and A doubles, turned into the doubles
     // in pass 2, grain by grain.
@@ -178,9 +182,10 @@ class ForceLoop final : public ForceKernel<D> {
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
       // The terms in units, rounded (FixedSum), lanes side by side; a lane out of range (or
       // not finite: a blow-up) is found and its grains' forces made NaN below.
-      if (!round_terms(b, m, to_units)) [[unlikely]]
-        flag_out_of_range(b, m, HI, HJ, n_owned, to_units);
+      if (!(two ? round_terms_two(b, m) : round_terms(b, m, to_units))) [[unlikely]]
+        flag_out_of_range(b, m, HI, HJ, n_owned, two, to_units);
       const auto& qf = b.qf;
+      const auto& qg = two ? b.qg : b.qf;  // j's terms
       for (int q = 0; q < m; ++q) {
         if (b.act[q] == 0) continue;
         const std::uint32_t h = b.h[q];
@@ -189,20 +194,21 @@ class ForceLoop final : public ForceKernel<D> {
         if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
         // Every load before the first store: the sums' pointers may alias anything (Sum), so a
         // load after a store would be redone.
-        std::uint64_t t[kTerms];
+        std::uint64_t t[kTerms], g[kTerms];
         for (int c = 0; c < kTerms; ++c) t[c] = qf[c][q];
+        for (int c = 0; c < kTerms; ++c) g[c] = qg[c][q];
         Sum* __restrict fi = FS + std::size_t{D} * i;
         Sum* __restrict fj = FS + std::size_t{D} * j;
         for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
           fi[c] += t[c];
-          fj[c] -= t[c];
+          fj[c] -= g[c];
         }
         if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
           Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * i;
           Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * j;
           for (int c = 0; c < kAngDim<D>; ++c) {
             ti[c] += t[D + c];
-            tj[c] += t[D + c];
+            tj[c] += g[D + c];
           }
         }
       }
@@ -243,6 +249,10 @@ class ForceLoop final : public ForceKernel<D> {
             b.wi[c][m] = W[i](c);
             b.wj[c][m] = W[j](c);
           }
+        if (TU) {
+          b.ui[m] = TU[mat[i]];
+          b.uj[m] = TU[mat[j]];
+        }
         if (single) {
           b.k[m] = p0.k;
           b.mu[m] = p0.mu;
@@ -266,9 +276,10 @@ class ForceLoop final : public ForceKernel<D> {
       const Vec<D> xi = s.x[i];
       const Real ri = s.radius[i];
       const int mi = s.material[i];
-      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], unit);
+      const Real ui = two ? unit_mat_[mi] : unit;
+      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
       if constexpr (rot)
-        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], unit);
+        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
@@ -418,6 +429,28 @@ class ForceLoop final : public ForceKernel<D> {
   [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units) {
     return round_block<D>(b, n, kTerms - D, to_units);
   }
+  static bool round_terms_two(PairBlock<D>& b, int n) {
+    if (simd_isa() == SimdIsa::Avx2) return round_two_avx2(b, n);
+    return round_block_two<D>(b, n, kTerms - D);
+  }
+  [[gnu::target("avx2")]] static bool round_two_avx2(PairBlock<D>& b, int n) { return round_block_two<D>(b, n, kTerms - D); }
+
+  /// ForceInput::force_ref_mat: each material's unit (unit_mat_, to_units_mat_). False (one
+  /// unit for all, `unit`) where it is absent or every material's unit is the same.
+  bool set_material_units(const ForceInput<D>& in, Real unit) const {
+    if (!in.force_ref_mat || in.force_ref_mat->size() < static_cast<std::size_t>(in.pairs->size())) return false;
+    const std::size_t nm = static_cast<std::size_t>(in.pairs->size());
+    unit_mat_.resize(nm);
+    to_units_mat_.resize(nm);
+    bool differ = false;
+    for (std::size_t a = 0; a < nm; ++a) {
+      const Real ref = (*in.force_ref_mat)[a];
+      unit_mat_[a] = ref > 0 ? FixedSum::unit_for(ref) : unit;  // (0: a material no grain has)
+      to_units_mat_[a] = 1 / unit_mat_[a];
+      differ |= unit_mat_[a] != unit;
+    }
+    return differ;
+  }
 
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
   static BlockFn block_fn(bool resolve, bool part) {
@@ -460,12 +493,13 @@ class ForceLoop final : public ForceKernel<D> {
   /// Some lane's term was out of FixedSum's range or not finite (a blow-up): its owned grains
   /// get NaN forces (the blow-up guard reports them).
   void flag_out_of_range(const PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ,
-                         std::size_t n_owned, Real to_units) const {
+                         std::size_t n_owned, bool two, Real to_units) const {
     for (int q = 0; q < m; ++q) {
       bool ok = true;
       if (b.act[q] == 0) continue;
-      for (int c = 0; c < D; ++c) ok &= std::abs(b.f[c][q] * to_units) < FixedSum::kLimit;
-      for (int c = 0; c < kTerms - D; ++c) ok &= std::abs(b.m[c][q] * to_units) < FixedSum::kLimit;
+      const Real su = two ? std::max(b.ui[q], b.uj[q]) : to_units;
+      for (int c = 0; c < D; ++c) ok &= std::abs(b.f[c][q] * su) < FixedSum::kLimit;
+      for (int c = 0; c < kTerms - D; ++c) ok &= std::abs(b.m[c][q] * su) < FixedSum::kLimit;
       if (ok) continue;
       bad_.push_back(HI[b.h[q]]);
       if (HJ[b.h[q]] < n_owned) bad_.push_back(HJ[b.h[q]]);
@@ -491,6 +525,7 @@ class ForceLoop final : public ForceKernel<D> {
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
   mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
+  mutable std::vector<Real> unit_mat_, to_units_mat_;  ///< set_material_units
   struct WallState {
     Vec<D> off, vel;
     Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end

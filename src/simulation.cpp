@@ -309,6 +309,9 @@ void Simulation<D>::forces(Real t, Real window) {
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.r_max = r_max_;
   in.force_ref = force_reference();
+  force_ref_mat_.resize(static_cast<std::size_t>(pairs_.size()));
+  for (int a = 0; a < pairs_.size(); ++a) force_ref_mat_[static_cast<std::size_t>(a)] = force_reference(a);
+  in.force_ref_mat = &force_ref_mat_;
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
@@ -334,11 +337,18 @@ void Simulation<D>::forces(Real t, Real window) {
 
 template <int D>
 Real Simulation<D>::force_reference() const {
+  Real f = 0;
+  for (int a = 0; a < pairs_.size(); ++a) f = std::max(f, force_reference(a));
+  return f;
+}
+
+template <int D>
+Real Simulation<D>::force_reference(int a) const {
+  auto grain = [&](int m) { return grain_mat_.empty() || (m < static_cast<int>(grain_mat_.size()) && grain_mat_[m]); };
+  if (!grain(a)) return 0;  // (force_reference() skips it; ForceLoop falls back to the maximum)
   Real kmax = 0;
-  auto grain = [&](int a) { return grain_mat_.empty() || (a < static_cast<int>(grain_mat_.size()) && grain_mat_[a]); };
-  for (int a = 0; a < pairs_.size(); ++a)
-    for (int b = 0; b < pairs_.size(); ++b)
-      if (grain(a) && grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
+  for (int b = 0; b < pairs_.size(); ++b)
+    if (grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
   return hertz() ? contact::HertzSpring::force(kmax, r_max_) : contact::LinearSpring::force(kmax, r_max_);
 }
 

@@ -29,11 +29,24 @@ struct Scene {
   std::vector<geometry::Wall<D>> walls;
   Real vmax = 0;
   std::vector<std::vector<std::uint32_t>> full;  ///< every partner of each owned grain (brute force)
+  /// Materials far apart in stiffness: each material's reference force (the loop's per-material
+  /// units, ForceInput::force_ref_mat); empty: one unit for all.
+  std::vector<Real> ref_mat;
+  /// The unit of grain i's sums (the loop's rule).
+  template <class N>
+  Real unit_of(std::size_t i) const {
+    if (!ref_mat.empty()) return FixedSum::unit_for(ref_mat[s.material[i]]);
+    Real kmax = 0, rmax = 0;
+    for (int a = 0; a < pairs.size(); ++a)
+      for (int b = 0; b < pairs.size(); ++b) kmax = std::max(kmax, pairs(a, b).k);
+    for (std::size_t g = 0; g < s.size(); ++g) rmax = std::max(rmax, s.radius[g]);
+    return FixedSum::unit_for(N::force(kmax, rmax));
+  }
 };
 
 /// A dense random packing (many overlaps, some closing, some opening), random spins.
 template <int D>
-Scene<D> make_scene(int n, int n_mats, unsigned seed) {
+Scene<D> make_scene(int n, int n_mats, unsigned seed, Real kratio = 0) {
   Scene<D> sc;
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<Real> u(0, 1);
@@ -58,12 +71,21 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed) {
   sc.full = neighbor::brute_force_pairs(sc.s, 0.0004);
   for (int k = 0; k < n_mats; ++k) {
     particles::Material m;
-    m.stiffness = 1e4 * (1 + k);
+    m.stiffness = kratio > 0 ? 1e4 * std::pow(kratio, k) : 1e4 * (1 + k);
     m.friction = 0.3 + 0.2 * k;
     m.damping_ratio = 0.2 + 0.1 * k;
     sc.mats.push_back(m);
   }
   sc.pairs = particles::PairTable(sc.mats);
+  if (kratio > 0) {  // (the linear law's reference: k r_max; the Hertz law's differs, below)
+    Real rmax = 0;
+    for (std::size_t g = 0; g < sc.s.size(); ++g) rmax = std::max(rmax, sc.s.radius[g]);
+    for (int a = 0; a < n_mats; ++a) {
+      Real kmax = 0;
+      for (int b = 0; b < n_mats; ++b) kmax = std::max(kmax, sc.pairs(a, b).k);
+      sc.ref_mat.push_back(kmax * rmax);
+    }
+  }
   return sc;
 }
 
@@ -87,12 +109,8 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
   contacts = 0;
   max_ratio = 0;
   partial = 0;
-  Real kmax = 0, rmax = 0;
-  for (int a = 0; a < sc.pairs.size(); ++a)
-    for (int b = 0; b < sc.pairs.size(); ++b) kmax = std::max(kmax, sc.pairs(a, b).k);
-  for (std::size_t i = 0; i < s.size(); ++i) rmax = std::max(rmax, s.radius[i]);
-  const Real unit = FixedSum::unit_for(Law::normal_law::force(kmax, rmax));
   for (std::size_t i = 0; i < s.n_owned; ++i) {
+    const Real unit = sc.template unit_of<typename Law::normal_law>(i);
     constexpr int A = kAngDim<D>;
     std::uint64_t sum[D + A] = {};
     auto add = [&](int c, Real y) { sum[c] += FixedSum::round(y / unit); };
@@ -164,18 +182,18 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
     // reference force, the stiffest pair at the largest radius, ~8 N here), half a unit per term
     // at most, so within n/2 units; and far below the forces (relative to the sum of |term|).
     Real worst = 0, worst_rel = 0;
-    Real kmax = 0, rmax = 0;
-    for (int a = 0; a < sc.pairs.size(); ++a)
-      for (int b = 0; b < sc.pairs.size(); ++b) kmax = std::max(kmax, sc.pairs(a, b).k);
-    for (std::size_t i = 0; i < sc.s.size(); ++i) rmax = std::max(rmax, sc.s.radius[i]);
-    const Real unit = FixedSum::unit_for(N::force(kmax, rmax));
     for (std::size_t i = 0; i < sc.s.n_owned; ++i) {
+      const Real unit = sc.template unit_of<N>(i);
       const std::size_t terms = sc.full[i].size();
       worst = std::max(worst, (fr[i] - fd[i]).norm() / (std::sqrt(Real(D)) * (0.5 * terms + 1) * unit));
       if (fa[i] > 0) worst_rel = std::max(worst_rel, (fr[i] - fd[i]).norm() / fa[i]);
     }
     EXPECT_LE(worst, 1.0);
-    EXPECT_LT(worst_rel, 1e-11);
+    // Relative to the forces, on the one-unit scenes: 1e-11. Not on the far-apart scene: its
+    // stiff material (k = 1e8) has grains whose contacts are all light (barely overlapping),
+    // and half a unit of theirs is up to 5e-10 of such a force; the promise is the bound in
+    // units above (7e-15 of the material's reference force a term).
+    if (sc.ref_mat.empty()) EXPECT_LT(worst_rel, 1e-11);
     ASSERT_GT(nref, sc.s.n_owned) << "the scene must have many contacts";
     if (Dp::enabled && window > 0) {
       ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
@@ -185,6 +203,10 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       set_simd_isa(isa);
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
+      if (!sc.ref_mat.empty()) {
+        in.force_ref = *std::max_element(sc.ref_mat.begin(), sc.ref_mat.end());
+        in.force_ref_mat = &sc.ref_mat;
+      }
       kernel->prepare_pairs(in);
       kernel->prepare_walls(in);
       AlignedVector<Vec<D>> f(sc.s.n_owned);
@@ -208,8 +230,8 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
 }  // namespace
 
 template <int D>
-void check_all(int n_mats, unsigned seed) {
-  const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed);
+void check_all(int n_mats, unsigned seed, Real kratio = 0) {
+  const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed, kratio);
   check_law<D, LinearSpring, NoDashpot, NoFriction>(sc, "linear", "none", false);
   check_law<D, LinearSpring, NoDashpot, RegularizedFriction>(sc, "linear", "regularized", false);
   check_law<D, LinearSpring, LinearDashpot, NoFriction>(sc, "linear", "none", true);
@@ -221,6 +243,12 @@ void check_all(int n_mats, unsigned seed) {
 
 TEST(ForceLoop, BlockMatchesTheLawPairByPair2D) { check_all<2>(1, 3); }
 TEST(ForceLoop, BlockMatchesTheLawPairByPair3D) { check_all<3>(1, 4); }
+// Two materials 1e4 apart in stiffness: each grain's sums in its own material's unit (the
+// loop's two roundings a pair), bit for bit against the reference summed that way.
+TEST(ForceLoop, BlockMatchesTheLawPairByPairFarApartMaterials) {
+  check_all<2>(2, 7, 1e4);
+  check_all<3>(2, 8, 1e4);
+}
 TEST(ForceLoop, BlockMatchesTheLawPairByPairTwoMaterials) {
   check_all<2>(2, 5);
   check_all<3>(2, 6);

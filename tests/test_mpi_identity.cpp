@@ -375,6 +375,33 @@ void step_matched_identity(std::string text, long long steps) {
   EXPECT_GT(par.migrated, 0);
 }
 
+// Two materials 10 apart in stiffness (hard disks dropped onto the shaken bed; their units
+// 2^2 apart): each grain's fixed-point sums are in its own material's unit, a pair's two
+// grains rounded apart (contact/fixed_sum.hpp); still the same bits on any rank count.
+TEST(MpiIdentity, VibratedBed2dTwoUnits) {
+  std::string text = vibrated_bed_2d() + R"(
+[[material]]
+name = "hard"
+density = 2500.0
+stiffness = 1.0e5
+friction = 0.3
+damping_ratio = 0.2
+
+[[particles]]
+generator = "lattice"
+count = 40
+radius = 0.002
+material = "hard"
+velocity = [0.0, -0.5]
+region = { min = [0.01, 0.057], max = [0.19, 0.066] }
+)";
+  const long long steps = 2000;
+  const auto serial = reference<2>(text, steps);
+  const SlabResult par = run_slab<2>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+
 // [contact] match_step: the matched stiffness and dashpot of every pair and wall contact are
 // resolved from the pair's masses at each list build, on whichever rank holds it (Verlet);
 // with RK2 the contacts that start or end inside a step also read the grains' positions at

@@ -8,7 +8,9 @@
 //
 // The unit is a power of two, 2^-47 of the reference force F_ref, the force of the stiffest
 // pair of grain materials (walls are summed apart) at an overlap of the largest radius
-// (ForceLoop::force_unit): 7e-15 F_ref, or 7e-13 of a
+// (ForceLoop::force_unit); where materials differ enough in stiffness for their units to
+// differ, each grain's sums are in its own material's unit (F_ref of the stiffest pair that
+// material is part of), and a pair's force is rounded once for each grain: 7e-15 F_ref, or 7e-13 of a
 // contact force at a shell-thick overlap (1 % of the radius), far below every discretisation
 // error of the scheme (and the same on every rank: from the pair table and the run's largest
 // radius). A term must be below 2^51 units (16 F_ref: an overlap of 16 radii, or a dashpot

@@ -84,6 +84,10 @@ struct ForceInput {
   /// The reference force of the fixed-point sums (Simulation::force_reference); 0: from the
   /// whole pair table at r_max.
   Real force_ref = 0;
+  /// With force_ref: per material, the reference force of its grains (the stiffest pair it is
+  /// part of), so that each grain's sums are in a unit fit for its own contacts (a soft
+  /// material beside a far stiffer one); null: force_ref for all.
+  const std::vector<Real>* force_ref_mat = nullptr;
 };
 
 template <int D>

@@ -48,6 +48,11 @@ struct PairBlock {
   // The contact loop's order-free sums (fixed_sum.hpp): each acting lane's force (D terms)
   // and moment (A terms) in units, rounded; 0 for a lane not acting.
   alignas(64) std::uint64_t qf[D + A][kSize];
+  // Grains of materials with different units (ForceInput::force_ref_mat): each lane's terms
+  // for j in j's unit (qf: i's), and both grains' scales (1 / unit).
+  alignas(64) std::uint64_t qg[D + A][kSize];
+  alignas(64) Real ui[kSize];
+  alignas(64) Real uj[kSize];
 };
 
 /// One term of lanes [0, n) in units of 1 / to_units, rounded (FixedSum) into out. False:
@@ -65,6 +70,35 @@ struct PairBlock {
     out[q] = on ? r : 0;
   }
   return bad == 0;
+}
+
+/// round_lanes with a scale per lane.
+[[gnu::always_inline]] inline bool round_lanes_scaled(const Real* __restrict src, const Real* __restrict act, int n,
+                                                      const Real* __restrict to_units, std::uint64_t* __restrict out) {
+  std::int64_t bad = 0;
+  for (int q = 0; q < n; ++q) {
+    const Real y = src[q] * to_units[q];
+    const bool on = act[q] != 0;
+    bad += on & !(std::abs(y) < FixedSum::kLimit);
+    const std::uint64_t r = FixedSum::round(y);
+    out[q] = on ? r : 0;
+  }
+  return bad == 0;
+}
+
+/// Per-material units: the terms of lanes [0, n) in i's unit into qf, in j's into qg.
+template <int D>
+[[gnu::always_inline]] inline bool round_block_two(PairBlock<D>& b, int n, int moments) {
+  bool ok = true;
+  for (int c = 0; c < D; ++c) {
+    ok &= round_lanes_scaled(b.f[c], b.act, n, b.ui, b.qf[c]);
+    ok &= round_lanes_scaled(b.f[c], b.act, n, b.uj, b.qg[c]);
+  }
+  for (int c = 0; c < moments; ++c) {
+    ok &= round_lanes_scaled(b.m[c], b.act, n, b.ui, b.qf[D + c]);
+    ok &= round_lanes_scaled(b.m[c], b.act, n, b.uj, b.qg[D + c]);
+  }
+  return ok;
 }
 
 /// The force and the first `moments` moment components of lanes [0, n), rounded into qf.

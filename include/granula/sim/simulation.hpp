@@ -88,8 +88,10 @@ class Simulation final : private integrate::Rhs<D> {
   /// stiffer wall material (contact/fixed_sum.hpp). Empty: every material.
   void set_grain_materials(std::vector<char> m) { grain_mat_ = std::move(m); }
   /// The reference force of the fixed-point sums: the stiffest pair of grain materials at an
-  /// overlap of the largest radius.
+  /// overlap of the largest radius; of material a's grains: the stiffest pair with a grain
+  /// material that a is part of (force_reference() for a material no grain has).
   Real force_reference() const;
+  Real force_reference(int a) const;
   const ExitRules<D>& exit_rules() const { return exits_; }
 
   // ---- running ----
@@ -224,7 +226,8 @@ class Simulation final : private integrate::Rhs<D> {
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
   Real x_build_err_ = 0;
-  std::vector<char> grain_mat_;  ///< set_grain_materials  ///< the largest distance from a grain to its x_build (single precision) at the build
+  std::vector<char> grain_mat_;  ///< set_grain_materials
+  std::vector<Real> force_ref_mat_;  ///< force_reference(a) for each material, at each evaluation  ///< the largest distance from a grain to its x_build (single precision) at the build
   long long rebuilds_ = 0;
   long long wall_rebuilds_ = 0;
   bool initialized_ = false;
