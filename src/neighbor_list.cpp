@@ -114,11 +114,10 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
     const Vec<D> xi = s.x[i];
     const Real ri = s.radius[i];
     const Id ci = s.clump[i];  // balls of one rigid clump never interact
-    const Id idi = s.id[i];
     for_each_neighbor_cell<D>(grid, grid.coords(xi), [&](std::int64_t c) {
       for (std::int64_t k = start[c]; k < start[c + 1]; ++k) {
         const std::uint32_t j = items[k];
-        if (j == i || (j < no && !(idi < s.id[j])) || (ci >= 0 && s.clump[j] == ci)) continue;
+        if (j == i || !listed_under(s, i, j) || (ci >= 0 && s.clump[j] == ci)) continue;
         const Real cut = ri + s.radius[j] + skin;
         if ((s.x[j] - xi).squaredNorm() < cut * cut) take(j);
       }

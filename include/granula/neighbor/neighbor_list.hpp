@@ -42,12 +42,12 @@ template <int D>
 class NeighborList {
  public:
   /// Rebuild the pair list from the store (owned + ghosts).
+  void build(const particles::Store<D>& s, Real t, Real skin);
   /// Is the pair (i owned, j) listed under i (rather than under j, or, for a ghost j, by
   /// the rank that owns j)?
   static bool listed_under(const particles::Store<D>& s, std::size_t i, std::uint32_t j) {
     return j >= s.n_owned || s.id[i] < s.id[j];
   }
-  void build(const particles::Store<D>& s, Real t, Real skin);
   /// Rebuild the particle-wall candidates (walls within r + skin at time t).
   void build_walls(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t, Real skin);
 
