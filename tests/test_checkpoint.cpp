@@ -67,8 +67,15 @@ void check_restarts(const std::string& text, const std::string& tag, double T1 =
   const double T = c.duration;
   run_on(P, c, out_to(base + "/ref", T));
   std::vector<std::pair<int, int>> pairs = {{1, P}};
-  if (all_pairs) pairs.insert(pairs.end(), {{P, 1}, {P, P}});
-  if (all_pairs && P == 3) pairs.insert(pairs.end(), {{2, 3}, {3, 2}});
+  // (push_back, not insert of a braced list: GCC 12's -Warray-bounds misreads that one)
+  if (all_pairs) {
+    pairs.emplace_back(P, 1);
+    pairs.emplace_back(P, P);
+  }
+  if (all_pairs && P == 3) {
+    pairs.emplace_back(2, 3);
+    pairs.emplace_back(3, 2);
+  }
   for (const auto& [a, b] : pairs) {
     SCOPED_TRACE(std::to_string(a) + " -> " + std::to_string(b) + " ranks");
     const std::string dir = base + "/r" + std::to_string(a) + "_" + std::to_string(b);

@@ -193,7 +193,9 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
     // stiff material (k = 1e8) has grains whose contacts are all light (barely overlapping),
     // and half a unit of theirs is up to 5e-10 of such a force; the promise is the bound in
     // units above (7e-15 of the material's reference force a term).
-    if (sc.ref_mat.empty()) EXPECT_LT(worst_rel, 1e-11);
+    if (sc.ref_mat.empty()) {
+      EXPECT_LT(worst_rel, 1e-11);
+    }
     ASSERT_GT(nref, sc.s.n_owned) << "the scene must have many contacts";
     if (Dp::enabled && window > 0) {
       ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
