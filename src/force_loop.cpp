@@ -36,6 +36,7 @@ class ForceLoop final : public ForceKernel<D> {
     }
     for (std::size_t i = 0; i < n; ++i)
       std::fill(hi_.begin() + off[i], hi_.begin() + off[i + 1], static_cast<std::uint32_t>(i));
+    resolve_units(in);
     if constexpr (Law::dashpot::enabled) {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
       // Hertz law multiplies by delta^(1/4) at run time).
@@ -138,10 +139,10 @@ class ForceLoop final : public ForceKernel<D> {
     // a ghost's sums are not read).
     const std::size_t nh = hi_.size();
     const std::size_t n_owned = s.n_owned;
-    const Real unit = force_unit(in), to_units = 1 / unit;  // (powers of two)
-    // Materials with units of their own (ForceInput::force_ref_mat): each grain's terms in its
-    // material's unit (two roundings a pair where the two differ).
-    const bool two = set_material_units(in, unit);
+    // The fixed-point units (resolve_units, at the list build). Materials with units of their
+    // own: each grain's terms in its material's unit (two roundings a pair).
+    const Real to_units = 1 / unit_;  // (powers of two)
+    const bool two = two_;
     const Real* __restrict TU = two ? to_units_mat_.data() : nullptr;
     // The sums live in f and tq themselves (owned and ghosts; a ghost's are not read and end
     // zero): D and A 64-bit integers in the place of D and A doubles, turned into the doubles
@@ -182,36 +183,41 @@ class ForceLoop final : public ForceKernel<D> {
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
       // The terms in units, rounded (FixedSum), lanes side by side; a lane out of range (or
       // not finite: a blow-up) is found and its grains' forces made NaN below.
-      if (!(two ? round_terms_two(b, m) : round_terms(b, m, to_units))) [[unlikely]]
+      if (!round_terms(b, m, to_units, two)) [[unlikely]]
         flag_out_of_range(b, m, HI, HJ, n_owned, two, to_units);
-      const auto& qf = b.qf;
-      const auto& qg = two ? b.qg : b.qf;  // j's terms
-      for (int q = 0; q < m; ++q) {
-        if (b.act[q] == 0) continue;
-        const std::uint32_t h = b.h[q];
-        const std::uint32_t i = HI[h], j = HJ[h];
-        track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
-        if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
-        // Every load before the first store: the sums' pointers may alias anything (Sum), so a
-        // load after a store would be redone.
-        std::uint64_t t[kTerms], g[kTerms];
-        for (int c = 0; c < kTerms; ++c) t[c] = qf[c][q];
-        for (int c = 0; c < kTerms; ++c) g[c] = qg[c][q];
-        Sum* __restrict fi = FS + std::size_t{D} * i;
-        Sum* __restrict fj = FS + std::size_t{D} * j;
-        for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
-          fi[c] += t[c];
-          fj[c] -= g[c];
-        }
-        if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
-          Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * i;
-          Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * j;
-          for (int c = 0; c < kAngDim<D>; ++c) {
-            ti[c] += t[D + c];
-            tj[c] += g[D + c];
+      // The scatter, built twice: with one unit a grain's terms are the pair's (qf), with two
+      // j's are in qg (a branch per block, not per lane).
+      auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
+        constexpr bool kTwo = decltype(two_tag)::value;
+        for (int q = 0; q < m; ++q) {
+          if (b.act[q] == 0) continue;
+          const std::uint32_t h = b.h[q];
+          const std::uint32_t i = HI[h], j = HJ[h];
+          track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
+          if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+          // Every load before the first store: the sums' pointers may alias anything (Sum), so
+          // a load after a store would be redone.
+          std::uint64_t t[kTerms], g[kTerms];
+          for (int c = 0; c < kTerms; ++c) t[c] = b.qf[c][q];
+          for (int c = 0; c < kTerms; ++c) g[c] = kTwo ? b.qg[c][q] : t[c];  // j's terms
+          Sum* __restrict fi = FS + std::size_t{D} * i;
+          Sum* __restrict fj = FS + std::size_t{D} * j;
+          for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
+            fi[c] += t[c];
+            fj[c] -= g[c];
+          }
+          if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
+            Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * i;
+            Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * j;
+            for (int c = 0; c < kAngDim<D>; ++c) {
+              ti[c] += t[D + c];
+              tj[c] += g[D + c];
+            }
           }
         }
-      }
+      };
+      if (two) scatter(std::true_type{});
+      else scatter(std::false_type{});
       m = 0;
     };
     // The candidate test without a branch (it is taken or not at random): a chunk of half
@@ -276,7 +282,7 @@ class ForceLoop final : public ForceKernel<D> {
       const Vec<D> xi = s.x[i];
       const Real ri = s.radius[i];
       const int mi = s.material[i];
-      const Real ui = two ? unit_mat_[mi] : unit;
+      const Real ui = unit_mat_[mi];
       for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
       if constexpr (rot)
         for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
@@ -421,35 +427,51 @@ class ForceLoop final : public ForceKernel<D> {
     return !(c.delta - std::abs(rate) * hw < 0) || active_part(c.delta, rate, hw, c.phi, c.delta_d);
   }
 
-  /// round_block for this law's terms, in the instruction set of the pair block.
-  static bool round_terms(PairBlock<D>& b, int n, Real to_units) {
-    if (simd_isa() == SimdIsa::Avx2) return round_avx2(b, n, to_units);
-    return round_block<D>(b, n, kTerms - D, to_units);
+  /// The block's terms rounded (round_block), in the instruction set of the pair block: in
+  /// one unit into qf, or (two) in i's unit into qf and in j's into qg.
+  static bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two) {
+    if (simd_isa() == SimdIsa::Avx2) return round_avx2(b, n, to_units, two);
+    return round_all(b, n, to_units, two);
   }
-  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units) {
-    return round_block<D>(b, n, kTerms - D, to_units);
+  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units, bool two) {
+    return round_all(b, n, to_units, two);
   }
-  static bool round_terms_two(PairBlock<D>& b, int n) {
-    if (simd_isa() == SimdIsa::Avx2) return round_two_avx2(b, n);
-    return round_block_two<D>(b, n, kTerms - D);
+  [[gnu::always_inline]] static bool round_all(PairBlock<D>& b, int n, Real to_units, bool two) {
+    constexpr int kMoments = kTerms - D;
+    if (!two) return round_block<D>(b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
+    const Real* ui = b.ui;
+    const Real* uj = b.uj;
+    const bool ok_i = round_block<D>(b, n, kMoments, [ui](int q) { return ui[q]; }, b.qf);
+    return round_block<D>(b, n, kMoments, [uj](int q) { return uj[q]; }, b.qg) & ok_i;
   }
-  [[gnu::target("avx2")]] static bool round_two_avx2(PairBlock<D>& b, int n) { return round_block_two<D>(b, n, kTerms - D); }
 
-  /// ForceInput::force_ref_mat: each material's unit (unit_mat_, to_units_mat_). False (one
-  /// unit for all, `unit`) where it is absent or every material's unit is the same.
-  bool set_material_units(const ForceInput<D>& in, Real unit) const {
-    if (!in.force_ref_mat || in.force_ref_mat->size() < static_cast<std::size_t>(in.pairs->size())) return false;
+  /// The fixed-point units (FixedSum), at each list build: 2^-47 of the reference force, from
+  /// ForceInput::force_ref_mat (Simulation::force_reference(a): the pairs of the materials grains
+  /// can have, the same on every rank) or, for a caller without it, the whole pair table at
+  /// this store's largest radius. unit_ (the largest reference) and each material's; two_
+  /// where some material's unit differs from unit_ (0: a material no grain has, unit_).
+  void resolve_units(const ForceInput<D>& in) {
     const std::size_t nm = static_cast<std::size_t>(in.pairs->size());
-    unit_mat_.resize(nm);
-    to_units_mat_.resize(nm);
-    bool differ = false;
-    for (std::size_t a = 0; a < nm; ++a) {
-      const Real ref = (*in.force_ref_mat)[a];
-      unit_mat_[a] = ref > 0 ? FixedSum::unit_for(ref) : unit;  // (0: a material no grain has)
-      to_units_mat_[a] = 1 / unit_mat_[a];
-      differ |= unit_mat_[a] != unit;
+    const std::vector<Real>* ref = in.force_ref_mat && in.force_ref_mat->size() >= nm ? in.force_ref_mat : nullptr;
+    Real fref = 0;
+    if (ref) {
+      for (std::size_t a = 0; a < nm; ++a) fref = std::max(fref, (*ref)[a]);
+    } else {
+      Real kmax = 0, r = 0;
+      for (std::size_t a = 0; a < nm; ++a)
+        for (std::size_t b = 0; b < nm; ++b) kmax = std::max(kmax, (*in.pairs)(static_cast<int>(a), static_cast<int>(b)).k);
+      for (std::size_t i = 0; i < in.store->size(); ++i) r = std::max(r, in.store->radius[i]);
+      fref = Law::normal_law::force(kmax, r);
     }
-    return differ;
+    unit_ = FixedSum::unit_for(fref);
+    unit_mat_.assign(nm, unit_);
+    two_ = false;
+    for (std::size_t a = 0; ref && a < nm; ++a) {
+      if ((*ref)[a] > 0) unit_mat_[a] = FixedSum::unit_for((*ref)[a]);
+      two_ |= unit_mat_[a] != unit_;
+    }
+    to_units_mat_.resize(nm);
+    for (std::size_t a = 0; a < nm; ++a) to_units_mat_[a] = 1 / unit_mat_[a];
   }
 
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
@@ -473,22 +495,6 @@ class ForceLoop final : public ForceKernel<D> {
     ++st.contacts;
   }
 
-
-  /// The fixed-point unit (FixedSum): 2^-47 of the force at a full-radius overlap of the
-  /// stiffest pair and the largest grain: ForceInput::force_ref (Simulation: the pairs of the
-  /// materials grains can have, so that a stiff wall material does not coarsen the unit), else
-  /// the whole pair table at the run's largest radius (ForceInput::r_max); the same on every
-  /// rank, so every rank rounds to the same unit.
-  static Real force_unit(const ForceInput<D>& in) {
-    if (in.force_ref > 0) return FixedSum::unit_for(in.force_ref);
-    Real kmax = 0;
-    for (int a = 0; a < in.pairs->size(); ++a)
-      for (int b = 0; b < in.pairs->size(); ++b) kmax = std::max(kmax, (*in.pairs)(a, b).k);
-    Real r = in.r_max;
-    if (!(r > 0))  // (a serial caller that did not set it)
-      for (std::size_t i = 0; i < in.store->size(); ++i) r = std::max(r, in.store->radius[i]);
-    return FixedSum::unit_for(Law::normal_law::force(kmax, r));
-  }
 
   /// Some lane's term was out of FixedSum's range or not finite (a blow-up): its owned grains
   /// get NaN forces (the blow-up guard reports them).
@@ -525,7 +531,9 @@ class ForceLoop final : public ForceKernel<D> {
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
   mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
-  mutable std::vector<Real> unit_mat_, to_units_mat_;  ///< set_material_units
+  Real unit_ = 1;                             ///< resolve_units
+  bool two_ = false;
+  std::vector<Real> unit_mat_, to_units_mat_;
   struct WallState {
     Vec<D> off, vel;
     Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end

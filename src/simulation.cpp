@@ -298,7 +298,12 @@ void Simulation<D>::rebuild() {
     store_.x_build[i] = store_.x[i].template cast<float>();
     x_build_err_ = std::max(x_build_err_, 1.001 * (store_.x[i] - store_.x_build[i].template cast<Real>()).norm());
   }
-  kernel_->prepare_pairs(build_input());
+  // The fixed-point units follow r_max_ (it grows only with an insertion, which rebuilds).
+  force_ref_mat_.resize(static_cast<std::size_t>(pairs_.size()));
+  for (int a = 0; a < pairs_.size(); ++a) force_ref_mat_[static_cast<std::size_t>(a)] = force_reference(a);
+  contact::ForceInput<D> in = build_input();
+  in.force_ref_mat = &force_ref_mat_;
+  kernel_->prepare_pairs(in);
   rebuild_walls(0);
   ++rebuilds_;
 }
@@ -307,11 +312,6 @@ template <int D>
 void Simulation<D>::forces(Real t, Real window) {
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
-  in.r_max = r_max_;
-  in.force_ref = force_reference();
-  force_ref_mat_.resize(static_cast<std::size_t>(pairs_.size()));
-  for (int a = 0; a < pairs_.size(); ++a) force_ref_mat_[static_cast<std::size_t>(a)] = force_reference(a);
-  in.force_ref_mat = &force_ref_mat_;
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
@@ -345,7 +345,7 @@ Real Simulation<D>::force_reference() const {
 template <int D>
 Real Simulation<D>::force_reference(int a) const {
   auto grain = [&](int m) { return grain_mat_.empty() || (m < static_cast<int>(grain_mat_.size()) && grain_mat_[m]); };
-  if (!grain(a)) return 0;  // (force_reference() skips it; ForceLoop falls back to the maximum)
+  if (!grain(a)) return 0;
   Real kmax = 0;
   for (int b = 0; b < pairs_.size(); ++b)
     if (grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
@@ -561,7 +561,6 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   for (std::size_t i = 1; i < n && uniform; ++i) uniform = im[i] == im[0] && rad[i] == rad[0];
   const KC kc_one = uniform ? pair_kc(0, 0) : KC{0, 0};
   // For each linked pair (i, j), fn(i, j, n, k, c): n the unit vector from i to j.
-  bool any_pair = false;
   auto for_each_pair = [&](auto&& fn) {
     for (std::size_t i = 0; i < n && off.size() > n; ++i)
       for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
@@ -574,7 +573,6 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
         fn(i, j, Vec<D>(d / dist), kc);
       }
   };
-  for_each_pair([&](std::size_t, std::uint32_t, const Vec<D>&, const KC&) { any_pair = true; });
   struct WallLink {
     std::uint32_t i;
     Eigen::Matrix<float, D, 1> n;
@@ -601,7 +599,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
       wlinks.push_back({static_cast<std::uint32_t>(i), g.normalized().template cast<float>(), static_cast<float>(kc.k),
                         static_cast<float>(kc.c)});
     }
-  if (!any_pair && wlinks.empty()) return out;
+  // (An empty network: the first Lanczos product is zero, lambda 0, and the estimate stays out.)
   // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair adds to both grains.
   using VF = Eigen::Matrix<float, D, 1>;
   using VV = std::vector<VF, Eigen::aligned_allocator<VF>>;

@@ -205,10 +205,7 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       set_simd_isa(isa);
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
-      if (!sc.ref_mat.empty()) {
-        in.force_ref = *std::max_element(sc.ref_mat.begin(), sc.ref_mat.end());
-        in.force_ref_mat = &sc.ref_mat;
-      }
+      if (!sc.ref_mat.empty()) in.force_ref_mat = &sc.ref_mat;
       kernel->prepare_pairs(in);
       kernel->prepare_walls(in);
       AlignedVector<Vec<D>> f(sc.s.n_owned);

@@ -78,15 +78,10 @@ struct ForceInput {
   /// window at the sampled rate (which misses the dashpot's own deceleration inside it).
   const Vec<D>* x0 = nullptr;
   Real vmax0 = 0;  ///< with x0: a bound on |x - x0| / (window / 2) of every grain the loop reads
-  /// The run's largest grain radius, the same on every rank (the fixed-point unit of the
-  /// force sums, fixed_sum.hpp); 0: this store's.
-  Real r_max = 0;
-  /// The reference force of the fixed-point sums (Simulation::force_reference); 0: from the
-  /// whole pair table at r_max.
-  Real force_ref = 0;
-  /// With force_ref: per material, the reference force of its grains (the stiffest pair it is
-  /// part of), so that each grain's sums are in a unit fit for its own contacts (a soft
-  /// material beside a far stiffer one); null: force_ref for all.
+  /// prepare_pairs: per material, the reference force of the fixed-point sums of its grains
+  /// (fixed_sum.hpp; Simulation::force_reference(a): the stiffest pair of grain materials it is
+  /// part of, at an overlap of the run's largest radius; the same on every rank); null: the
+  /// whole pair table at this store's largest radius, one unit for all (a serial caller).
   const std::vector<Real>* force_ref_mat = nullptr;
 };
 

@@ -55,15 +55,17 @@ struct PairBlock {
   alignas(64) Real uj[kSize];
 };
 
-/// One term of lanes [0, n) in units of 1 / to_units, rounded (FixedSum) into out. False:
-/// some acting lane's term is out of FixedSum's range or not finite (a blow-up).
+/// One term of lanes [0, n) in units, rounded (FixedSum) into out: src[q] * scale(q), scale
+/// the inverse unit (one for all lanes, or each lane's grain's). False: some acting lane's term
+/// is out of FixedSum's range or not finite (a blow-up).
+template <class Scale>
 [[gnu::always_inline]] inline bool round_lanes(const Real* __restrict src, const Real* __restrict act, int n,
-                                               Real to_units, std::uint64_t* __restrict out) {
+                                               Scale scale, std::uint64_t* __restrict out) {
   std::int64_t bad = 0;
   for (int q = 0; q < n; ++q) {
     // Unconditional arithmetic, then an integer select (a lane not acting may hold anything):
     // the loop vectorises.
-    const Real y = src[q] * to_units;
+    const Real y = src[q] * scale(q);
     const bool on = act[q] != 0;
     bad += on & !(std::abs(y) < FixedSum::kLimit);
     const std::uint64_t r = FixedSum::round(y);
@@ -72,41 +74,14 @@ struct PairBlock {
   return bad == 0;
 }
 
-/// round_lanes with a scale per lane.
-[[gnu::always_inline]] inline bool round_lanes_scaled(const Real* __restrict src, const Real* __restrict act, int n,
-                                                      const Real* __restrict to_units, std::uint64_t* __restrict out) {
-  std::int64_t bad = 0;
-  for (int q = 0; q < n; ++q) {
-    const Real y = src[q] * to_units[q];
-    const bool on = act[q] != 0;
-    bad += on & !(std::abs(y) < FixedSum::kLimit);
-    const std::uint64_t r = FixedSum::round(y);
-    out[q] = on ? r : 0;
-  }
-  return bad == 0;
-}
-
-/// Per-material units: the terms of lanes [0, n) in i's unit into qf, in j's into qg.
-template <int D>
-[[gnu::always_inline]] inline bool round_block_two(PairBlock<D>& b, int n, int moments) {
+/// The force and the first `moments` moment components of lanes [0, n), rounded into out
+/// (qf: i's terms; qg: j's, where the two grains' units differ).
+template <int D, class Scale>
+[[gnu::always_inline]] inline bool round_block(PairBlock<D>& b, int n, int moments, Scale scale,
+                                               std::uint64_t (&out)[D + PairBlock<D>::A][PairBlock<D>::kSize]) {
   bool ok = true;
-  for (int c = 0; c < D; ++c) {
-    ok &= round_lanes_scaled(b.f[c], b.act, n, b.ui, b.qf[c]);
-    ok &= round_lanes_scaled(b.f[c], b.act, n, b.uj, b.qg[c]);
-  }
-  for (int c = 0; c < moments; ++c) {
-    ok &= round_lanes_scaled(b.m[c], b.act, n, b.ui, b.qf[D + c]);
-    ok &= round_lanes_scaled(b.m[c], b.act, n, b.uj, b.qg[D + c]);
-  }
-  return ok;
-}
-
-/// The force and the first `moments` moment components of lanes [0, n), rounded into qf.
-template <int D>
-[[gnu::always_inline]] inline bool round_block(PairBlock<D>& b, int n, int moments, Real to_units) {
-  bool ok = true;
-  for (int c = 0; c < D; ++c) ok &= round_lanes(b.f[c], b.act, n, to_units, b.qf[c]);
-  for (int c = 0; c < moments; ++c) ok &= round_lanes(b.m[c], b.act, n, to_units, b.qf[D + c]);
+  for (int c = 0; c < D; ++c) ok &= round_lanes(b.f[c], b.act, n, scale, out[c]);
+  for (int c = 0; c < moments; ++c) ok &= round_lanes(b.m[c], b.act, n, scale, out[D + c]);
   return ok;
 }
 

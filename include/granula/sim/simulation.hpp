@@ -89,7 +89,7 @@ class Simulation final : private integrate::Rhs<D> {
   void set_grain_materials(std::vector<char> m) { grain_mat_ = std::move(m); }
   /// The reference force of the fixed-point sums: the stiffest pair of grain materials at an
   /// overlap of the largest radius; of material a's grains: the stiffest pair with a grain
-  /// material that a is part of (force_reference() for a material no grain has).
+  /// material that a is part of (0 for a material no grain has: ForceLoop uses the largest).
   Real force_reference() const;
   Real force_reference(int a) const;
   const ExitRules<D>& exit_rules() const { return exits_; }
@@ -225,9 +225,9 @@ class Simulation final : private integrate::Rhs<D> {
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real dp_at_wall_build_ = 0;
-  Real x_build_err_ = 0;
+  Real x_build_err_ = 0;  ///< the largest distance from a grain to its x_build (single precision) at the build
   std::vector<char> grain_mat_;  ///< set_grain_materials
-  std::vector<Real> force_ref_mat_;  ///< force_reference(a) for each material, at each evaluation  ///< the largest distance from a grain to its x_build (single precision) at the build
+  std::vector<Real> force_ref_mat_;  ///< force_reference(a) for each material, at the last list build
   long long rebuilds_ = 0;
   long long wall_rebuilds_ = 0;
   bool initialized_ = false;
