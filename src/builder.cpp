@@ -204,10 +204,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const Real shell = c.materials[c.material_index(blk.material, blk.origin, "material")].shell;
-    std::vector<double> sp = blk.spacings;
-    if (sp.empty() && blk.spacing > 0) sp.assign(1, blk.spacing);
-    for (double s : sp)
-      if (blk.generator == "lattice" && s < 2 * max_radius(blk.size) * (1 - shell))
+    for (int d = 0; d < D && blk.generator == "lattice"; ++d)
+      if (const double s = blk.spacing_along(d); s > 0 && s < 2 * max_radius(blk.size) * (1 - shell))
         throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + ".spacing",
                          "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
                              fmt(2 * max_radius(blk.size) - s) + " m");

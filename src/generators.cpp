@@ -107,8 +107,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
   } else if (b.generator == "lattice") {
     const double rmax = max_radius(b.size);
     double s[3];
-    for (int d = 0; d < 3; ++d)
-      s[d] = d < static_cast<int>(b.spacings.size()) ? b.spacings[d] : b.spacing > 0 ? b.spacing : 2.05 * rmax;
+    for (int d = 0; d < 3; ++d) s[d] = b.spacing_along(d) > 0 ? b.spacing_along(d) : 2.05 * rmax;
     // A spacing below the diameter makes touching, slightly overlapping neighbours (a dense
     // bed in contact); the builder limits the overlap to the shell.
     // Sites fill the region bottom-up (y slowest), then z, then x.

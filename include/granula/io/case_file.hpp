@@ -70,6 +70,8 @@ struct BlockCfg {
   double jitter = 0;     ///< lattice: random displacement as a fraction of the gap
   double spacing = 0;    ///< lattice: centre distance (default: largest diameter * 1.025)
   std::vector<double> spacings;  ///< lattice: one centre distance per axis instead (or empty)
+  /// lattice: the centre distance along axis d (spacings, else spacing; 0: the default).
+  double spacing_along(int d) const { return d < static_cast<int>(spacings.size()) ? spacings[d] : spacing; }
   std::vector<Vector> positions, velocities, angular_velocities;  ///< list
   Vector radii;          ///< list: one per position (or size.radius for all)
   Vector velocity;       ///< initial velocity for all (default zero)
