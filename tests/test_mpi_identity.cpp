@@ -406,6 +406,23 @@ region = { min = [0.01, 0.057], max = [0.19, 0.066] }
 // resolved from the pair's masses at each list build, on whichever rank holds it (Verlet);
 // with RK2 the contacts that start or end inside a step also read the grains' positions at
 // the step's start, ghosts included (rk2 keeps the ghosts' stage-1 positions).
+/// The scene with rk2_adaptive: one global step for all ranks by a max-reduction of the error
+/// norm (exact), the same bits on any rank count.
+template <int D>
+void adaptive_identity(std::string text, long long steps, int min_migrated = 1) {
+  const std::size_t at = text.find("integrator = \"");
+  text.replace(at, text.find('\n', at) - at, "integrator = \"rk2_adaptive\"\ntolerance = 1e-4");
+  const auto serial = reference<D>(text, steps);
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GE(par.migrated, min_migrated);
+}
+// (The beds' sticking contacts hold the step at ~1e-7 s: no grain crosses a slab boundary in
+// these steps, but many contacts straddle one. The flying grains migrate.)
+TEST(MpiIdentity, VibratedBed2dAdaptive) { adaptive_identity<2>(vibrated_bed_2d(), 1500, 0); }
+TEST(MpiIdentity, SettlingBed3dAdaptive) { adaptive_identity<3>(settling_bed_3d(), 300, 0); }
+TEST(MpiIdentity, FlyingGrains2dAdaptive) { adaptive_identity<2>(flying_grains_2d(), 1500); }
+
 TEST(MpiIdentity, SettlingBed3dStepMatched) { step_matched_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, VibratedBed2dStepMatchedRk2) { step_matched_identity<2>(vibrated_bed_2d(), 600); }
 
