@@ -172,11 +172,12 @@ def poly_bed(n, r_lo, r_hi, seed=1):
 # ---- granula cases ------------------------------------------------------------------------
 
 def granula_case(bed, path, integrator="verlet", dt=None, friction=True, damping=True, walls="box",
-                 duration=1.0, listed=False):
+                 duration=1.0, listed=False, grain_file=False):
     """walls: 'box' (open top), 'floor' (a plane y = 0 only) or 'none' (free fall).
     A lattice bed (mono_bed) is written as granula's lattice generator unless listed: an
     explicit list of a million positions costs the TOML parser ~280 bytes a grain at set-up
-    (its document tree), more than the run itself, and would be the figure bed3d measures."""
+    (its document tree), more than the run itself, and would be the figure bed3d measures.
+    grain_file: the grains in a CSV table beside the case (generator = "file") instead."""
     if dt is None:
         dt = dt_for(min(bed.rad))
     with open(path, "w") as f:
@@ -197,6 +198,15 @@ def granula_case(bed, path, integrator="verlet", dt=None, friction=True, damping
             f.write("spacing = [%.17g, %.17g, %.17g]\n" % la["spacing"])
             f.write("region = { min = [%.17g, %.17g, %.17g], max = [%.17g, %.17g, %.17g] }\n"
                     % (la["region_min"] + la["region_max"]))
+            f.write("\n[output]\nevery = 0.0\nprogress = false\n")
+            return path
+        if grain_file:
+            table = os.path.splitext(path)[0] + ".csv"
+            with open(table, "w") as t:
+                t.write("x,y,z,radius\n")
+                for (x, y, z), r in zip(bed.pos, bed.rad):
+                    t.write("%.17g,%.17g,%.17g,%.17g\n" % (x, y, z, r))
+            f.write("[[particles]]\ngenerator = \"file\"\nfile = \"%s\"\n" % os.path.basename(table))
             f.write("\n[output]\nevery = 0.0\nprogress = false\n")
             return path
         f.write("[[particles]]\ngenerator = \"list\"\n")

@@ -29,6 +29,7 @@ add_library(granula_lib STATIC
   runner.cpp
   run_control.cpp
   render.cpp
+  grain_file.cpp
 )
 add_library(granula::lib ALIAS granula_lib)
 # The contact block (include/granula/contact/pair_block.hpp) computes both sides of each

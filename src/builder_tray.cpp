@@ -106,7 +106,7 @@ void tray_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out) {
 Real smallest_grain_radius(const io::CaseConfig& c) {
   Real rmin = std::numeric_limits<Real>::infinity();
   for (const auto& b : c.blocks) {
-    if (b.generator == "list" && !b.radii.empty()) {
+    if ((b.generator == "list" || b.generator == "file") && !b.radii.empty()) {
       for (double r : b.radii) rmin = std::min<Real>(rmin, r);
     } else {
       const Real r = min_radius(b.size);

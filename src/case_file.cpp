@@ -59,7 +59,7 @@ int CaseConfig::material_index(const std::string& name, const Origin& where, con
 namespace {
 /// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
 /// text is a good part of the set-up's peak memory.
-CaseConfig parse_case_text(std::string&& text, const std::string& file) {
+CaseConfig parse_case_text(std::string&& text, const std::string& file, bool grains) {
   CaseConfig c;
   c.file = file;
   c.text = std::move(text);
@@ -221,7 +221,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
     Reader r(*blocks[i], indexed("particles", i), c.file);
     BlockCfg b;
     b.origin = r.origin();
-    b.generator = r.choice("generator", "list", {"list", "lattice", "random"});
+    b.generator = r.choice("generator", "list", {"list", "lattice", "random", "file"});
     b.material = read_material(r, c);
     read_size(r, b.size, c.file);
     b.velocity = r.vec("velocity", D);
@@ -230,7 +230,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
       bool known = false;
       for (const auto& cl : c.clumps) known = known || cl.name == b.clump;
       if (!known) r.fail("clump", "no [[clump]] named '" + b.clump + "'");
-      if (b.generator == "list") r.fail("clump", "clumps are placed by the lattice and random generators");
+      if (b.generator == "list" || b.generator == "file") r.fail("clump", "clumps are placed by the lattice and random generators");
       b.clump_fraction = r.nonneg("clump_fraction", 1);
       if (b.clump_fraction > 1) r.fail("clump_fraction", "is a fraction and must be <= 1");
     } else if (r.has("clump_fraction")) {
@@ -253,6 +253,15 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
       if (b.size.distribution != "mono") r.fail("size", "an explicit list takes 'radius' or 'radii'");
       if (b.radii.empty() && b.size.radius <= 0) r.missing("radius");
       b.count = static_cast<long long>(b.positions.size());
+    } else if (b.generator == "file") {
+      const std::string f = r.string("file", "", true);
+      if (f.empty()) r.fail("file", "must name a grain file (.csv, or .h5 / .hdf5)");
+      b.frame = r.integer("frame", -1);
+      const std::filesystem::path fp(f);
+      b.file = fp.is_absolute() ? f : (std::filesystem::path(c.file).parent_path() / fp).lexically_normal().string();
+      if (b.size.distribution != "mono") r.fail("size", "a grain file takes 'radius' (for a file without radii)");
+      if (grains) read_grain_file(b.file, D, b.frame, b);
+      b.count = static_cast<long long>(b.file_x.size()) / D;
     } else {
       b.count = r.integer("count", 0, true);
       if (b.count <= 0) r.fail("count", "must be > 0");
@@ -303,8 +312,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file) {
 }
 }  // namespace
 
-CaseConfig parse_case_string(const std::string& text, const std::string& file) {
-  return parse_case_text(std::string(text), file);
+CaseConfig parse_case_string(const std::string& text, const std::string& file, bool grains) {
+  return parse_case_text(std::string(text), file, grains);
 }
 
 CaseConfig parse_case_file(const std::string& path) {
@@ -325,7 +334,7 @@ CaseConfig parse_case_file(const std::string& path) {
     ss << in.rdbuf();
     text = std::move(ss).str();
   }
-  return parse_case_text(std::move(text), path);
+  return parse_case_text(std::move(text), path, true);
 }
 
 }  // namespace granula::io

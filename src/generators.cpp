@@ -94,7 +94,23 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
     throw InputError(b.origin.file, b.origin.line, b.origin.key + "." + key, what);
   };
 
-  if (b.generator == "list") {
+  if (b.generator == "file") {
+    const std::size_t n = b.file_x.size() / static_cast<std::size_t>(dim);
+    out.reserve(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      GrainSpec g;
+      g.x.n = static_cast<std::size_t>(dim);
+      for (int d = 0; d < dim; ++d) g.x[d] = b.file_x[k * dim + d];
+      g.v = v0;
+      if (!b.file_v.empty())
+        for (int d = 0; d < dim; ++d) g.v[d] = b.file_v[k * dim + d];
+      g.w.assign(static_cast<std::size_t>(adim), 0.0);
+      if (!b.file_w.empty())
+        for (int d = 0; d < adim; ++d) g.w[d] = b.file_w[k * adim + d];
+      g.radius = b.radii.empty() ? b.size.radius : b.radii[k];
+      out.push_back(g);
+    }
+  } else if (b.generator == "list") {
     out.reserve(b.positions.size());
     for (std::size_t k = 0; k < b.positions.size(); ++k) {
       GrainSpec g;

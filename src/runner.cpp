@@ -158,6 +158,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       std::vector<io::Vector>().swap(b.velocities);
       std::vector<io::Vector>().swap(b.angular_velocities);
       io::Vector().swap(b.radii);
+      std::vector<double>().swap(b.file_x);
+      std::vector<double>().swap(b.file_v);
+      std::vector<double>().swap(b.file_w);
     }
   // --restart: the grains and the run state of the checkpoint (its case built the walls).
   const bool restart = !o.restart.empty();

@@ -2,6 +2,8 @@
 // say and build, and every broken case of tests/bad_cases/ is rejected with an InputError that
 // names the key and the line its first comment line announces.
 #include <gtest/gtest.h>
+#include <hdf5.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -436,4 +438,175 @@ region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }
   auto sim = granula::sim::build_simulation<3>(c);
   sim->initialize();
   EXPECT_DOUBLE_EQ(sim->force_reference(), 1e4 * 0.002);
+}
+
+// ---- generator = "file": grains from a CSV table or an HDF5 file ----
+
+namespace {
+
+struct TmpDir {
+  fs::path dir;
+  explicit TmpDir(const std::string& name)
+      : dir(fs::temp_directory_path() / ("granula_test_grainfile_" + std::to_string(::getpid()) + "_" + name)) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  ~TmpDir() { fs::remove_all(dir); }
+  fs::path write(const std::string& name, const std::string& text) const {
+    std::ofstream(dir / name) << text;
+    return dir / name;
+  }
+};
+
+const char* kGrainFileCase2d = R"([simulation]
+dimension = 2
+dt = 1e-5
+duration = 0.1
+[[material]]
+name = "glass"
+density = 1000.0
+stiffness = 1e4
+[[wall]]
+type = "line"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+[[particles]]
+generator = "file"
+file = "bed.csv"
+)";
+
+}  // namespace
+
+// The columns in any order (and 'r' for radius), comments and blank lines skipped; the path
+// relative to the case file; the numbers exactly as written; the block builds.
+TEST(CaseFile, GrainFileCsv) {
+  const TmpDir t("csv");
+  t.write("bed.csv", "# three disks\n\ny, vx, r, x, w, vy\n0.011, 0.5, 0.01, 0.1, -3, 0\n"
+                     "0.0105,0,0.0105,0.3,0,-1e-3\n  0.05 , 1.25e-1 , 0.008 , 0.2 , 7.5 , +2 \n");
+  const fs::path cf = t.write("case.toml", kGrainFileCase2d);
+  const CaseConfig c = granula::io::parse_case_file(cf.string());
+  ASSERT_EQ(c.blocks.size(), 1u);
+  const auto& b = c.blocks[0];
+  EXPECT_EQ(b.generator, "file");
+  EXPECT_EQ(b.file, (t.dir / "bed.csv").lexically_normal().string());
+  EXPECT_EQ(b.count, 3);
+  expect_vec(b.file_x, {0.1, 0.011, 0.3, 0.0105, 0.2, 0.05}, "positions");
+  expect_vec(b.radii, {0.01, 0.0105, 0.008}, "radii");
+  expect_vec(b.file_v, {0.5, 0, 0, -1e-3, 0.125, 2}, "velocities");
+  expect_vec(b.file_w, {-3, 0, 7.5}, "spins");
+  EXPECT_EQ(build(c).grains, 3);
+  // Without radius and velocity columns: the block's radius and velocity for all.
+  t.write("bed.csv", "x,y\n0.1,0.02\n0.2,0.02\n");
+  const fs::path cf2 = t.write("case2.toml", std::string(kGrainFileCase2d) + "radius = 0.015\nvelocity = [1.0, 0.0]\n");
+  const CaseConfig c2 = granula::io::parse_case_file(cf2.string());
+  EXPECT_TRUE(c2.blocks[0].radii.empty());
+  EXPECT_TRUE(c2.blocks[0].file_v.empty());
+  EXPECT_EQ(build(c2).grains, 2);
+}
+
+// A broken table: the data file, its line and the block's key 'file'.
+TEST(CaseFile, GrainFileCsvErrorsNameTheDataFileAndLine) {
+  const TmpDir t("csv_bad");
+  const fs::path cf = t.write("case.toml", kGrainFileCase2d);
+  const struct {
+    const char* table;
+    int line;
+    const char* says;
+  } bad[] = {
+      {"x,y,radius\n0.1,0.02,0.01\n0.1,0.02\n", 3, "2 values where the header names 3"},
+      {"x,y,radius\n0.1,0.02,abc\n", 2, "'abc' is not a number"},
+      {"# c\nx,y,radius\n0.1,0.02,0.01\n0.1,0.02,-0.01\n", 4, "must be > 0"},
+      {"x,y,radius\n0.1,inf,0.01\n", 2, "not finite"},
+      {"x,y,rad\n", 1, "unknown column 'rad'"},
+      {"x,radius\n0.1,0.01\n", 1, "no column 'y'"},
+      {"x,y,radius,vx\n0.1,0.02,0.01,1\n", 1, "velocity needs all of its columns"},
+      {"x,y\n0.1,0.02\n", 1, "no column 'radius'"},
+      {"x,y,radius,x\n", 1, "named twice"},
+      {"x,y,radius\n", 1, "header only"},
+      {"# nothing\n\n", 0, "no header line"},
+  };
+  for (const auto& c : bad) {
+    SCOPED_TRACE(c.table);
+    const fs::path csv = t.write("bed.csv", c.table);
+    try {
+      granula::io::parse_case_file(cf.string());
+      ADD_FAILURE() << "accepted a broken grain file";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.file(), csv.lexically_normal().string()) << e.what();
+      EXPECT_EQ(e.line(), c.line) << e.what();
+      EXPECT_EQ(e.key(), "particles[0].file") << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+    }
+  }
+  // No such file: the case file's line of the block and its key.
+  fs::remove(t.dir / "bed.csv");
+  try {
+    granula::io::parse_case_file(cf.string());
+    ADD_FAILURE() << "accepted a missing grain file";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), cf.string()) << e.what();
+    EXPECT_EQ(e.line(), 13) << e.what();  // [[particles]]
+    EXPECT_EQ(e.key(), "particles[0].file") << e.what();
+  }
+  // A checkpoint's or an output's case is parsed without its grain files (grains = false).
+  const CaseConfig c = granula::io::parse_case_string(kGrainFileCase2d, cf.string(), false);
+  EXPECT_TRUE(c.blocks[0].file_x.empty());
+}
+
+// HDF5: the datasets position, radius, velocity, angular_velocity at the root, read as they are.
+TEST(CaseFile, GrainFileHdf5) {
+  const TmpDir t("h5");
+  const fs::path h5 = t.dir / "bed.h5";
+  const double x[4][3] = {{0.02, 0.02, 0.02}, {0.05, 0.02, 0.02}, {0.08, 0.0201, 0.02}, {0.02, 0.05, 0.07}};
+  const double r[4] = {0.01, 0.011, 0.0099, 0.012};
+  const double v[4][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0.5, -0.5, 0.25}};
+  {
+    const hid_t f = H5Fcreate(h5.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    auto put = [&](const char* name, const double* data, int rank, hsize_t cols) {
+      const hsize_t dims[2] = {4, cols};
+      const hid_t sp = H5Screate_simple(rank, dims, nullptr);
+      const hid_t d = H5Dcreate2(f, name, H5T_NATIVE_DOUBLE, sp, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+      H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+      H5Dclose(d);
+      H5Sclose(sp);
+    };
+    put("position", &x[0][0], 2, 3);
+    put("radius", r, 1, 1);
+    put("velocity", &v[0][0], 2, 3);
+    H5Fclose(f);
+  }
+  const std::string text = R"([simulation]
+dimension = 3
+dt = 1e-5
+duration = 0.1
+[[material]]
+density = 1000.0
+stiffness = 1e4
+[[particles]]
+generator = "file"
+file = "bed.h5"
+)";
+  const fs::path cf = t.write("case.toml", text);
+  const CaseConfig c = granula::io::parse_case_file(cf.string());
+  const auto& b = c.blocks[0];
+  ASSERT_EQ(b.count, 4);
+  expect_vec(b.file_x, std::vector<double>(&x[0][0], &x[0][0] + 12), "positions");
+  expect_vec(b.file_v, std::vector<double>(&v[0][0], &v[0][0] + 12), "velocities");
+  expect_vec(b.radii, std::vector<double>(r, r + 4), "radii");
+  EXPECT_TRUE(b.file_w.empty());
+  EXPECT_EQ(build(c).grains, 4);
+  // 'frame' only for a granula output; a 2D case refuses 3D positions.
+  const fs::path cf2 = t.write("case2.toml", text + "frame = 0\n");
+  EXPECT_THROW(granula::io::parse_case_file(cf2.string()), InputError);
+  std::string two = text;
+  two.replace(two.find("dimension = 3"), 13, "dimension = 2");
+  const fs::path cf3 = t.write("case3.toml", two);
+  try {
+    granula::io::parse_case_file(cf3.string());
+    ADD_FAILURE() << "accepted 3D positions in a 2D case";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), cf3.string()) << e.what();
+    EXPECT_EQ(e.key(), "particles[0].file") << e.what();
+    EXPECT_NE(std::string(e.what()).find("3 columns, not 2"), std::string::npos) << e.what();
+  }
 }

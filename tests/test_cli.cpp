@@ -12,6 +12,8 @@
 #include <sstream>
 #include <string>
 
+#include "granula/io/h5_reader.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -234,6 +236,44 @@ TEST_F(Cli, TheReferenceCasesRunAFewSteps) {
     const Result k = granula("check " + quote(c.string()), tmp_);
     EXPECT_EQ(k.code, 0) << k.out;
     EXPECT_TRUE(contains(k.out, "verdict:     STABLE")) << k.out;
+  }
+}
+
+// generator = "file" on a granula output: the next run starts from the last frame's grains
+// (positions, radii, velocities, spins bit for bit, in the frame's row order; the new run
+// numbers them 0..N-1 in that order), here also on two ranks.
+TEST_F(Cli, ARunStartsFromTheLastFrameOfAnother) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  Result r = granula("run " + quote(c.string()) + " --steps 30 --quiet --out o", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::string next = tiny_case("1e-5");
+  const std::size_t a = next.find("[[particles]]"), b = next.find("[output]");
+  next.replace(a, b - a, "[[particles]]\ngenerator = \"file\"\nfile = \"o/granula.h5\"\n\n");
+  const fs::path c2 = write("next.toml", next);
+  for (const char* launch : {"", "mpirun --allow-run-as-root --oversubscribe -np 2 "}) {
+    SCOPED_TRACE(launch);
+    fs::remove_all(tmp_ / "p");
+    const std::string cmd = "cd " + quote(tmp_.string()) + " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " +
+                            launch + quote(kExe) + " run next.toml --steps 1 --quiet --out p 2>&1";
+    FILE* pipe = popen(cmd.c_str(), "r");
+    ASSERT_NE(pipe, nullptr);
+    char buf[4096];
+    std::string out;
+    for (std::size_t n; (n = fread(buf, 1, sizeof buf, pipe)) > 0;) out.append(buf, n);
+    ASSERT_EQ(pclose(pipe), 0) << out;
+    const granula::io::H5In was(( tmp_ / "o" / "granula.h5").string()), now((tmp_ / "p" / "granula.h5").string());
+    const std::string last = "/frames/" + was.frames().back() + "/", first = "/frames/" + now.frames().front() + "/";
+    const auto id = now.ints(first + "id");
+    ASSERT_EQ(id.size(), 8u);
+    for (const char* f : {"position", "velocity", "angular_velocity", "radius"}) {
+      int cw = 0, cn = 0;
+      const auto vw = was.doubles(last + f, &cw), vn = now.doubles(first + f, &cn);
+      ASSERT_EQ(cw, cn) << f;
+      ASSERT_EQ(vw.size(), vn.size()) << f;
+      for (std::size_t k = 0; k < id.size(); ++k)  // grain id[k] is row id[k] of the old frame
+        for (int d = 0; d < cn; ++d)
+          EXPECT_EQ(vn[k * cn + d], vw[static_cast<std::size_t>(id[k]) * cw + d]) << f << " of grain " << id[k];
+    }
   }
 }
 

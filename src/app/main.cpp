@@ -31,7 +31,7 @@ granula::io::CaseConfig load(const std::string& path) {
 /// The case stored in a checkpoint (parsed again: the same walls, materials and rules).
 granula::io::CaseConfig load_checkpoint_case(const std::string& path) {
   const auto st = granula::io::read_checkpoint_state(MPI_COMM_WORLD, path);
-  return granula::io::parse_case_string(st.case_text, st.case_file);
+  return granula::io::parse_case_string(st.case_text, st.case_file, /*grains=*/false);  // the grains are the checkpoint's
 }
 
 }  // namespace

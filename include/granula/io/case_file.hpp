@@ -62,7 +62,7 @@ struct SizeCfg {
 };
 
 struct BlockCfg {
-  std::string generator = "list";  ///< list | lattice | random
+  std::string generator = "list";  ///< list | lattice | random | file
   std::string material;
   long long count = 0;
   Vector region_min, region_max;
@@ -73,6 +73,12 @@ struct BlockCfg {
   /// lattice: the centre distance along axis d (spacings, else spacing; 0: the default).
   double spacing_along(int d) const { return d < static_cast<int>(spacings.size()) ? spacings[d] : spacing; }
   std::vector<Vector> positions, velocities, angular_velocities;  ///< list
+  /// file: the grain file (resolved against the case file's directory) and its grains, flat:
+  /// D (positions, velocities) and 1 or 3 (spins) numbers a grain, velocities and spins
+  /// empty where the file has none (8 bytes a number, not a vector each).
+  std::string file;
+  std::vector<double> file_x, file_v, file_w;
+  long long frame = -1;  ///< file: the frame of a granula output (-1: the last)
   Vector radii;          ///< list: one per position (or size.radius for all)
   Vector velocity;       ///< initial velocity for all (default zero)
   std::string clump;     ///< lattice / random: place clumps of this [[clump]] template
@@ -204,7 +210,14 @@ struct CaseConfig {
 };
 
 CaseConfig parse_case_file(const std::string& path);
-CaseConfig parse_case_string(const std::string& text, const std::string& name);
+/// grains = false: the blocks' grain files are not read (their blocks hold no grains): the
+/// case of a checkpoint, whose grains come from the checkpoint, or of an output being drawn.
+CaseConfig parse_case_string(const std::string& text, const std::string& name, bool grains = true);
+
+/// A [[particles]] block's grain file (generator = "file", src/grain_file.cpp): CSV or HDF5
+/// into b.positions, radii, velocities, angular_velocities. Errors name the data file and its
+/// line, or the block's key and the case file's line.
+void read_grain_file(const std::string& path, int dim, long long frame, BlockCfg& b);
 
 /// The built-in default case (what `granula run` runs without a case file).
 const std::string& default_case_text();

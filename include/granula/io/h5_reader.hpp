@@ -1,0 +1,120 @@
+// granula::io — a read-only HDF5 file with the default (serial) driver: granula.h5 outputs
+// (granula render), grain files (a [[particles]] block's `file`). Every failure is an
+// InputError naming the file. Depends on: core.
+#pragma once
+#include <hdf5.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "granula/core/error.hpp"
+
+namespace granula::io {
+
+/// A read-only HDF5 file. missing: the message when there is no such file (default "no such
+/// file 'PATH'").
+class H5In {
+ public:
+  explicit H5In(const std::string& path, const std::string& missing = "") : path_(path) {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    if (!std::filesystem::is_regular_file(path))
+      throw InputError(missing.empty() ? "no such file '" + path + "'" : missing);
+    file_ = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (file_ < 0) bad("cannot open it (not an HDF5 file, or truncated)");
+  }
+  ~H5In() {
+    if (file_ >= 0) H5Fclose(file_);
+  }
+  H5In(const H5In&) = delete;
+  H5In& operator=(const H5In&) = delete;
+
+  [[noreturn]] void bad(const std::string& what) const {
+    H5Eclear2(H5E_DEFAULT);
+    throw InputError("HDF5 file '" + path_ + "': " + what);
+  }
+  bool exists(const std::string& p) const {
+    std::size_t pos = 1;
+    while (pos <= p.size()) {  // H5Lexists needs existing parents
+      std::size_t next = p.find('/', pos);
+      if (next == std::string::npos) next = p.size();
+      if (H5Lexists(file_, p.substr(0, next).c_str(), H5P_DEFAULT) <= 0) return false;
+      pos = next + 1;
+    }
+    return true;
+  }
+  int dimension() const {
+    int d = 0;
+    hid_t a = H5Aopen(file_, "dimension", H5P_DEFAULT);
+    const bool ok = a >= 0 && H5Aread(a, H5T_NATIVE_INT, &d) >= 0;
+    if (a >= 0) H5Aclose(a);
+    if (!ok || (d != 2 && d != 3)) bad("no valid root attribute 'dimension'");
+    return d;
+  }
+  std::string case_text() const {
+    hid_t ds = H5Dopen2(file_, "/case", H5P_DEFAULT);
+    if (ds < 0) bad("no dataset '/case'");
+    hid_t t = H5Dget_type(ds);
+    std::string s(H5Tget_size(t), '\0');
+    const herr_t rc = H5Dread(ds, t, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.data());
+    H5Tclose(t);
+    H5Dclose(ds);
+    if (rc < 0) bad("cannot read '/case'");
+    s.resize(std::strlen(s.c_str()));
+    return s;
+  }
+  /// Names of the groups under /frames, sorted.
+  std::vector<std::string> frames() const {
+    std::vector<std::string> out;
+    if (!exists("/frames")) return out;
+    auto add = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+      static_cast<std::vector<std::string>*>(data)->push_back(name);
+      return 0;
+    };
+    hsize_t idx = 0;
+    if (H5Literate_by_name(file_, "/frames", H5_INDEX_NAME, H5_ITER_INC, &idx, add, &out, H5P_DEFAULT) < 0) bad("cannot list '/frames'");
+    std::sort(out.begin(), out.end());
+    return out;
+  }
+  /// A dataset as doubles (integers converted); cols: its second dimension (1 if none).
+  std::vector<double> doubles(const std::string& p, int* cols = nullptr) const { return read<double>(p, H5T_NATIVE_DOUBLE, cols); }
+  std::vector<std::int64_t> ints(const std::string& p) const { return read<std::int64_t>(p, H5T_NATIVE_INT64, nullptr); }
+  double attr(const std::string& group, const char* name) const {
+    double v = 0;
+    hid_t a = H5Aopen_by_name(file_, group.c_str(), name, H5P_DEFAULT, H5P_DEFAULT);
+    const bool ok = a >= 0 && H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0;
+    if (a >= 0) H5Aclose(a);
+    if (!ok) bad("cannot read attribute '" + std::string(name) + "' of '" + group + "'");
+    return v;
+  }
+
+ private:
+  template <class T>
+  std::vector<T> read(const std::string& p, hid_t type, int* cols) const {
+    hid_t ds = H5Dopen2(file_, p.c_str(), H5P_DEFAULT);
+    if (ds < 0) bad("no dataset '" + p + "'");
+    hid_t sp = H5Dget_space(ds);
+    hsize_t dims[2] = {0, 1};
+    const int rank = H5Sget_simple_extent_dims(sp, dims, nullptr);
+    H5Sclose(sp);
+    if (rank < 0 || rank > 2) {
+      H5Dclose(ds);
+      bad("dataset '" + p + "' has an unexpected shape");
+    }
+    if (rank < 2) dims[1] = 1;
+    if (rank == 0) dims[0] = 1;
+    std::vector<T> v(dims[0] * dims[1]);
+    const herr_t rc = v.empty() ? 0 : H5Dread(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, v.data());
+    H5Dclose(ds);
+    if (rc < 0) bad("cannot read dataset '" + p + "' (truncated file?)");
+    if (cols) *cols = static_cast<int>(dims[1]);
+    return v;
+  }
+  std::string path_;
+  hid_t file_ = -1;
+};
+
+}  // namespace granula::io
