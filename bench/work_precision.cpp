@@ -1,7 +1,9 @@
 // bench/work_precision: error against an analytic value (or a reference run) vs CPU time for
 // rk2, verlet, rk4 at a sweep of steps and rk2_adaptive at a sweep of tolerances.
-// Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1]
+// Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1] [seeds=0]
 // Writes bench/results/work_precision.csv (run from the repository root).
+// seeds > 0: only the long-horizon statistics of the 2D tray bed (bed_statistics below) over
+// that many seeds, into bench/results/work_precision_stats.csv.
 //
 // Analytic references (linear spring k, dashpot ratio zeta, Coulomb mu on the elastic force,
 // friction without a tangential spring; J = kappa m r^2, kappa = 2/5 ball, 1/2 disk):
@@ -211,12 +213,13 @@ Result drop(const Run& run, Samples* out, const Samples* ref) {
 }
 
 // ---- beds from case files ----
-std::string tray_case(int n, Real duration) {
+std::string tray_case(int n, Real duration, int seed = 1) {
   char b[2048];
   std::snprintf(b, sizeof b, R"([simulation]
 dimension = 2
 dt = 2.0e-5
 duration = %g
+seed = %d
 [contact]
 friction = "regularized"
 friction_v_eps = 1.0e-4
@@ -243,7 +246,7 @@ count = %d
 radius = 0.004
 jitter = 0.5
 region = { min = [0.0005, 0.0005], max = [0.1995, 0.35] }
-)", duration, n);
+)", duration, seed, n);
   return b;
 }
 
@@ -334,6 +337,116 @@ Result bed(const std::string& text, const Run& run, Real duration, BedState* out
   return res;
 }
 
+// ---- long-horizon statistics of the shaken 2D bed ----
+// Trajectories of a shaken bed diverge (chaos): after 0.2 s every integrator's positions are
+// radii away from the reference's whatever the step, so the per-grain RMS error says nothing
+// about accuracy there. What a user reads from such a run are statistics: here the bed's mean
+// kinetic energy per grain and the mean height of its centre of mass over the second half of
+// the horizon (sampled 100 times), and the grains through the hole at the end. Over an
+// ensemble of seeds (the lattice jitter differs), an integrator's bias is the mean over seeds
+// of (its value - the reference's for the same seed), with the standard error of that mean
+// (the ensemble's noise floor): a bias within about two standard errors is not resolved
+// (the integrator is statistically as good as the reference there).
+struct BedStats {
+  Real ke = 0, y = 0, holes = 0;
+  double cpu = 0;
+  long long steps = 0;
+};
+
+BedStats bed_statistics(const std::string& text, const Run& run, Real duration) {
+  io::CaseConfig c = io::parse_case_string(text, "bench");
+  c.integrator = integrate::scheme_name(run.scheme);
+  c.dt = run.param;
+  auto sim = sim::build_simulation<2>(c);
+  sim->initialize();
+  const std::clock_t c0 = std::clock();
+  const long long n = std::llround(duration / sim->dt()), every = std::max<long long>(1, n / 200);
+  BedStats st;
+  int samples = 0;
+  for (long long k = 1; k <= n; ++k) {
+    sim->step();
+    if (k > n / 2 && k % every == 0) {
+      const auto& s = sim->store();
+      Real m = 0, my = 0;
+      for (std::size_t i = 0; i < s.n_owned; ++i) {
+        const Real mi = 1 / s.inv_mass[i];
+        m += mi;
+        my += mi * s.x[i](1);
+      }
+      st.ke += sim->kinetic_energy() / std::max<std::size_t>(s.n_owned, 1);
+      st.y += my / std::max(m, Real(1e-300));
+      ++samples;
+    }
+  }
+  st.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
+  st.steps = sim->step_count();
+  st.ke /= std::max(samples, 1);
+  st.y /= std::max(samples, 1);
+  for (long long h : sim->hole_counts()) st.holes += static_cast<Real>(h);
+  return st;
+}
+
+void statistics(int n2d, Real t2d, int seeds) {
+  std::FILE* out = std::fopen("bench/results/work_precision_stats.csv", "w");
+  if (!out) { std::perror("bench/results/work_precision_stats.csv"); return; }
+  std::fprintf(out, "integrator,dt,seeds,cpu_s,ke_ref,ke_bias,ke_se,y_ref,y_bias,y_se,holes_ref,holes_bias,holes_se\n");
+  const std::vector<Real> dts = {4e-5, 2e-5, 1e-5, 5e-6};
+  const Run ref_run{Scheme::RK4, dts.back() / 4, 0};
+  std::vector<BedStats> ref;
+  double ref_cpu = 0;
+  for (int s = 1; s <= seeds; ++s) {
+    ref.push_back(bed_statistics(tray_case(n2d, t2d, s), ref_run, t2d));
+    ref_cpu += ref.back().cpu;
+  }
+  auto mean_se = [](const std::vector<Real>& v, Real& mean, Real& se) {
+    mean = 0;
+    for (Real x : v) mean += x;
+    mean /= static_cast<Real>(v.size());
+    Real var = 0;
+    for (Real x : v) var += (x - mean) * (x - mean);
+    se = v.size() > 1 ? std::sqrt(var / static_cast<Real>(v.size() - 1) / static_cast<Real>(v.size())) : 0;
+  };
+  Real ke_ref = 0, y_ref = 0, h_ref = 0, se = 0;
+  std::vector<Real> a, b, h;
+  for (const auto& r : ref) {
+    a.push_back(r.ke);
+    b.push_back(r.y);
+    h.push_back(r.holes);
+  }
+  Real ke_se_ref, y_se_ref, h_se_ref;
+  mean_se(a, ke_ref, ke_se_ref);
+  mean_se(b, y_ref, y_se_ref);
+  mean_se(h, h_ref, h_se_ref);
+  std::printf("bed2d_tray statistics: %d disks, %.3g s, %d seeds; reference rk4 dt %.3e (%.1f s cpu): "
+              "KE/grain %.4e J (seed spread se %.1e), centre height %.5f m (se %.1e), holes %.2f (se %.2f)\n",
+              n2d, t2d, seeds, ref_run.param, ref_cpu, ke_ref, ke_se_ref, y_ref, y_se_ref, h_ref, h_se_ref);
+  (void)se;
+  for (Scheme sc : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
+    for (Real dt : dts) {
+      std::vector<Real> dk, dy, dh;
+      double cpu = 0;
+      for (int s = 1; s <= seeds; ++s) {
+        const BedStats st = bed_statistics(tray_case(n2d, t2d, s), Run{sc, dt, 0}, t2d);
+        const BedStats& r = ref[static_cast<std::size_t>(s - 1)];
+        dk.push_back(st.ke - r.ke);
+        dy.push_back(st.y - r.y);
+        dh.push_back(st.holes - r.holes);
+        cpu += st.cpu;
+      }
+      Real kb, ks, yb, ys, hb, hs;
+      mean_se(dk, kb, ks);
+      mean_se(dy, yb, ys);
+      mean_se(dh, hb, hs);
+      std::printf("  %-7s dt %.1e  cpu %7.2f s  KE bias %+.2e (se %.1e, %+.1f%%)  height bias %+.2e m (se %.1e)  holes %+.2f (se %.2f)\n",
+                  integrate::scheme_name(sc), dt, cpu, kb, ks, 100 * kb / ke_ref, yb, ys, hb, hs);
+      std::fflush(stdout);
+      std::fprintf(out, "%s,%.3e,%d,%.3f,%.6e,%.6e,%.6e,%.6e,%.6e,%.6e,%.4f,%.4f,%.4f\n", integrate::scheme_name(sc), dt,
+                   seeds, cpu, ke_ref, kb, ks, y_ref, yb, ys, h_ref, hb, hs);
+      std::fflush(out);
+    }
+  std::fclose(out);
+}
+
 std::FILE* csv = nullptr;
 void report(const char* scene, const Run& r, const Result& res) {
   const std::string name =
@@ -379,6 +492,11 @@ int main(int argc, char** argv) {
   const int n3d = argc > 3 ? std::atoi(argv[3]) : 2000;
   const Real t3d = argc > 4 ? std::atof(argv[4]) : 0.1;
   const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
+  const int seeds = argc > 6 ? std::atoi(argv[6]) : 0;
+  if (seeds > 0) {
+    statistics(n2d, t2d, seeds);
+    return 0;
+  }
   csv = std::fopen("bench/results/work_precision.csv", "w");
   if (!csv) { std::perror("bench/results/work_precision.csv"); return 1; }
   std::fprintf(csv, "scene,integrator,param,steps,rejected,cpu_s,error,detail\n");

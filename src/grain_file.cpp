@@ -11,7 +11,7 @@
 // continued from the grains of another, e.g. a settled bed) or a file with the datasets
 // position (N x D), radius (N), and optionally velocity (N x D), angular_velocity (N x 1 or 3)
 // at its root.
-#include <cerrno>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -142,9 +142,9 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
     throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to a granula output (with /frames)");
   }
   int cols = 0;
-  const std::vector<double> x = h.doubles(g + "position", &cols);
+  b.file_x = h.doubles(g + "position", &cols);
   if (cols != dim) h.bad("'" + g + "position' has " + std::to_string(cols) + " columns, not " + std::to_string(dim));
-  const std::size_t n = x.size() / static_cast<std::size_t>(dim);
+  const std::size_t n = b.file_x.size() / static_cast<std::size_t>(dim);
   if (n == 0) h.bad("'" + g + "position' holds no grains");
   auto rows = [&](const std::string& name, int want, std::vector<double>& out) {
     if (!h.exists(g + name)) return;
@@ -155,7 +155,8 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
     for (std::size_t i = 0; i < out.size(); ++i)
       if (!std::isfinite(out[i])) h.bad("'" + g + name + "' row " + std::to_string(i / want) + ": not finite");
   };
-  rows("position", dim, b.file_x);
+  for (std::size_t i = 0; i < b.file_x.size(); ++i)
+    if (!std::isfinite(b.file_x[i])) h.bad("'" + g + "position' row " + std::to_string(i / dim) + ": not finite");
   rows("velocity", dim, b.file_v);
   rows("angular_velocity", dim == 2 ? 1 : 3, b.file_w);
   if (h.exists(g + "radius")) {
