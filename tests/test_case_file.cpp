@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <regex>
 #include <set>
 #include <string>
@@ -609,4 +610,46 @@ file = "bed.h5"
     EXPECT_EQ(e.key(), "particles[0].file") << e.what();
     EXPECT_NE(std::string(e.what()).find("3 columns, not 2"), std::string::npos) << e.what();
   }
+}
+
+// Random damage to a valid table (bytes replaced, inserted, deleted; lines cut): every parse
+// either succeeds or is an InputError naming the table and a line within it (or the block's
+// key at the case file's line), never a crash or another exception.
+TEST(CaseFile, GrainFileCsvSurvivesDamage) {
+  const TmpDir t("csv_fuzz");
+  const fs::path cf = t.write("case.toml", kGrainFileCase2d);
+  const std::string good = "# bed\nx,y,radius,vx,vy,w\n0.1,0.02,0.01,0,0,0\n0.13,0.02,0.01,1e-3,-2.5,7\n0.16,0.03,0.012,0,0,0\n";
+  const std::string alphabet = "0123456789.,-+eE \t\n#xyrwvadiusnf";
+  std::mt19937 rng(12345);
+  int accepted = 0, refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::string s = good;
+    const int edits = 1 + static_cast<int>(rng() % 4);
+    for (int e = 0; e < edits; ++e) {
+      const std::size_t at = rng() % (s.size() + 1);
+      const char ch = alphabet[rng() % alphabet.size()];
+      switch (rng() % 3) {
+        case 0: if (at < s.size()) s[at] = ch; break;
+        case 1: s.insert(s.begin() + static_cast<long>(at), ch); break;
+        default: if (at < s.size()) s.erase(at, 1 + rng() % 3); break;
+      }
+    }
+    const fs::path csv = t.write("bed.csv", s);
+    const long lines = std::count(s.begin(), s.end(), '\n') + 1;
+    try {
+      const CaseConfig c = granula::io::parse_case_file(cf.string());
+      ++accepted;
+      EXPECT_EQ(c.blocks[0].file_x.size(), 2 * static_cast<std::size_t>(c.blocks[0].count)) << s;
+    } catch (const InputError& e) {
+      ++refused;
+      const bool in_table = e.file() == csv.lexically_normal().string() && e.line() >= 0 && e.line() <= lines;
+      const bool in_case = e.file() == cf.string() && e.line() == 13;
+      EXPECT_TRUE(in_table || in_case) << e.what() << "\n" << s;
+      EXPECT_EQ(e.key().rfind("particles[0]", 0), 0u) << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "not an InputError: " << e.what() << "\n" << s;
+    }
+  }
+  EXPECT_GT(accepted, 10);
+  EXPECT_GT(refused, 100);
 }
