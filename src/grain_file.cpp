@@ -3,7 +3,8 @@
 // a TOML list, whose document tree costs ~280 bytes a grain while the case is parsed.
 //
 // CSV: '#' lines and blank lines are skipped; the first other line names the columns, comma
-// separated, in any order: x, y, z (3D), radius (or r), vx, vy, vz, w (2D) or wx, wy, wz (3D).
+// separated (or, without a comma in it, separated by blanks, as in a whitespace table), in
+// any order: x, y, z (3D), radius (or r), vx, vy, vz, w (2D) or wx, wy, wz (3D).
 // Positions are required; radius unless the block gives `radius`; velocities and spins all
 // or none (the block's `velocity` applies without them). Every row holds one number a column.
 //
@@ -31,8 +32,18 @@ std::string trim(const std::string& s) {
   return s.substr(a, s.find_last_not_of(" \t\r") - a + 1);
 }
 
-std::vector<std::string> split(const std::string& line) {
+/// The fields of a line: comma separated, or (blanks) separated by spaces and tabs.
+std::vector<std::string> split(const std::string& line, bool blanks) {
   std::vector<std::string> out;
+  if (blanks) {
+    std::size_t a = line.find_first_not_of(" \t\r");
+    while (a != std::string::npos) {
+      const std::size_t b = line.find_first_of(" \t\r", a);
+      out.push_back(line.substr(a, b == std::string::npos ? std::string::npos : b - a));
+      a = b == std::string::npos ? b : line.find_first_not_of(" \t\r", b);
+    }
+    return out;
+  }
   std::size_t a = 0;
   for (;;) {
     const std::size_t b = line.find(',', a);
@@ -55,13 +66,15 @@ void read_csv(const std::string& path, int dim, BlockCfg& b, const std::string& 
   std::size_t ncol = 0;
   std::string line;
   int ln = 0;
-  bool header = false;
+  bool header = false, blanks = false;
   auto fail = [&](int at, const std::string& what) { throw InputError(path, at, key, what); };
   while (std::getline(in, line)) {
     ++ln;
+    if (ln == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte order mark
     const std::string t = trim(line);
     if (t.empty() || t[0] == '#') continue;
-    const std::vector<std::string> f = split(t);
+    if (!header) blanks = t.find(',') == std::string::npos;
+    const std::vector<std::string> f = split(t, blanks);
     if (!header) {
       header = true;
       ncol = f.size();

@@ -503,6 +503,11 @@ TEST(CaseFile, GrainFileCsv) {
   EXPECT_TRUE(c2.blocks[0].radii.empty());
   EXPECT_TRUE(c2.blocks[0].file_v.empty());
   EXPECT_EQ(build(c2).grains, 2);
+  // Blank-separated (no comma in the header), CRLF line ends and a byte order mark.
+  t.write("bed.csv", "\xEF\xBB\xBFx   y\tradius\r\n0.1 0.02\t0.01\r\n\r\n  0.2  0.02 0.01\r\n");
+  const CaseConfig c3 = granula::io::parse_case_file(cf.string());
+  expect_vec(c3.blocks[0].file_x, {0.1, 0.02, 0.2, 0.02}, "blank-separated positions");
+  expect_vec(c3.blocks[0].radii, {0.01, 0.01}, "blank-separated radii");
 }
 
 // A broken table: the data file, its line and the block's key 'file'.
