@@ -780,7 +780,19 @@ void Simulation<D>::process_exits() {
     }
     return hole;
   };
-  for (std::size_t i = 0; i < n && error.empty(); ++i) {
+  // The common step: no grain's centre below the floor's plane and none outside the box. One
+  // pass without branches decides it (the same tests as below), and the loop below runs only
+  // when it finds one (or when counted grains are kept below the floor).
+  bool any = false;
+  const Vec<D> lo = exits_.lo, hi = exits_.hi;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec<D>& x = store_.x[i];
+    bool hit = fl && (x - o).dot(nrm) < 0;
+    if (exits_.box)
+      for (int d = 0; d < D; ++d) hit |= (x(d) < lo(d)) | (x(d) > hi(d));
+    any |= hit;
+  }
+  for (std::size_t i = 0; i < n && error.empty() && any; ++i) {
     const Vec<D>& x = store_.x[i];
     // (members of clumps: their body is counted below, once)
     if (fl && !(store_.flags[i] & particles::Store<D>::kCounted) && store_.clump[i] < 0) {
