@@ -40,6 +40,68 @@ struct Deriv {
   }
 };
 
+/// The midpoint rule without error control and without clumps (the common fixed step): the
+/// same operations in the same order as rk2 below, on raw pointers, so that the compiler keeps
+/// the arrays' addresses in registers instead of reloading them after every store.
+template <int D>
+void rk2_plain(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+  const std::size_t n = s.n_owned;
+  s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
+  s.v0.resize(n);
+  s.w0.resize(n);
+  const Vec<D> g = b.gravity;
+  const Real* __restrict eta = b.eta.data();
+  const int* __restrict mat = s.material.data();
+  const Real* __restrict im = s.inv_mass.data();
+  const Real* __restrict ii = s.inv_inertia.data();
+  const bool rot = b.rotation;
+  const Real hh = 0.5 * h;
+  rhs.forces(t);
+  {
+    Vec<D>* __restrict X = s.x.data();
+    Vec<D>* __restrict V = s.v.data();
+    Ang<D>* __restrict W = s.w.data();
+    Vec<D>* __restrict X0 = s.x0.data();
+    Vec<D>* __restrict V0 = s.v0.data();
+    Ang<D>* __restrict W0 = s.w0.data();
+    const Vec<D>* __restrict F = s.f.data();
+    const Ang<D>* __restrict T = s.tq.data();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Real e = eta[mat[i]];
+      X0[i] = X[i];
+      const Vec<D> a = F[i] * im[i] + g - e * V[i];
+      V0[i] = V[i];
+      X[i] = X0[i] + hh * V0[i];
+      V[i] = V0[i] + hh * a;
+      if (rot) {
+        const Ang<D> al = T[i] * ii[i] - e * W[i];
+        W0[i] = W[i];
+        W[i] = W0[i] + hh * al;
+      }
+    }
+    for (std::size_t k = n; k < s.size(); ++k) X0[k] = X[k];  // the ghosts at t too, as their owners' x0
+  }
+  rhs.forces(t + 0.5 * h, h);
+  Vec<D>* __restrict X = s.x.data();
+  Vec<D>* __restrict V = s.v.data();
+  Ang<D>* __restrict W = s.w.data();
+  const Vec<D>* __restrict X0 = s.x0.data();
+  const Vec<D>* __restrict V0 = s.v0.data();
+  const Ang<D>* __restrict W0 = s.w0.data();
+  const Vec<D>* __restrict F = s.f.data();
+  const Ang<D>* __restrict T = s.tq.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real e = eta[mat[i]];
+    const Vec<D> a = F[i] * im[i] + g - e * V[i];
+    X[i] = X0[i] + h * V[i];
+    V[i] = V0[i] + h * a;
+    if (rot) {
+      const Ang<D> al = T[i] * ii[i] - e * W[i];
+      W[i] = W0[i] + h * al;
+    }
+  }
+}
+
 /// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
 /// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
 template <int D>
@@ -149,6 +211,59 @@ void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   }
 }
 
+/// Velocity Verlet without clumps: verlet's operations in the same order on raw pointers
+/// (rk2_plain).
+template <int D>
+void verlet_plain(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+  const std::size_t n = s.n_owned;
+  s.v0.resize(n);
+  if (b.rotation) s.w0.resize(n);
+  const Vec<D> g = b.gravity;
+  const Real* __restrict eta = b.eta.data();
+  const int* __restrict mat = s.material.data();
+  const Real* __restrict im = s.inv_mass.data();
+  const Real* __restrict ii = s.inv_inertia.data();
+  const bool rot = b.rotation;
+  const Real hh = 0.5 * h;
+  {
+    Vec<D>* __restrict X = s.x.data();
+    Vec<D>* __restrict V = s.v.data();
+    Ang<D>* __restrict W = s.w.data();
+    Vec<D>* __restrict V0 = s.v0.data();
+    Ang<D>* __restrict W0 = rot ? s.w0.data() : nullptr;
+    const Vec<D>* __restrict F = s.f.data();
+    const Ang<D>* __restrict T = s.tq.data();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Real e = eta[mat[i]];
+      const Vec<D> a = hh * (F[i] * im[i] + g - e * V[i]);
+      V0[i] = V[i] + a;  // v_{n+1/2}
+      V[i] = V0[i] + a;  // predicted v_{n+1}, for the forces only
+      if (rot) {
+        const Ang<D> al = hh * (T[i] * ii[i] - e * W[i]);
+        W0[i] = W[i] + al;
+        W[i] = W0[i] + al;
+      }
+      X[i] += h * V0[i];
+    }
+  }
+  rhs.forces(t + h, h);
+  static thread_local std::vector<Real> damp_of;
+  damp_of.resize(b.eta.size());
+  for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
+  const Real* __restrict DF = damp_of.data();
+  Vec<D>* __restrict V = s.v.data();
+  Ang<D>* __restrict W = s.w.data();
+  const Vec<D>* __restrict V0 = s.v0.data();
+  const Ang<D>* __restrict W0 = rot ? s.w0.data() : nullptr;
+  const Vec<D>* __restrict F = s.f.data();
+  const Ang<D>* __restrict T = s.tq.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real damp = DF[mat[i]];
+    V[i] = (V0[i] + hh * (F[i] * im[i] + g)) * damp;
+    if (rot) W[i] = (W0[i] + hh * (T[i] * ii[i])) * damp;
+  }
+}
+
 template <int D>
 void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
@@ -206,8 +321,14 @@ template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt) {
   switch (scheme) {
     case Scheme::RK2:
-    case Scheme::RK2Adaptive: rk2(s, rhs, b, t, dt); break;
-    case Scheme::Verlet: verlet(s, rhs, b, t, dt); break;
+    case Scheme::RK2Adaptive:
+      if (b.bodies) rk2(s, rhs, b, t, dt);
+      else rk2_plain(s, rhs, b, t, dt);
+      break;
+    case Scheme::Verlet:
+      if (b.bodies) verlet(s, rhs, b, t, dt);
+      else verlet_plain(s, rhs, b, t, dt);
+      break;
     case Scheme::RK4: rk4(s, rhs, b, t, dt); break;
   }
 }
