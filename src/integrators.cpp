@@ -28,146 +28,114 @@ int force_evaluations(Scheme s) { return s == Scheme::RK4 ? 4 : (s == Scheme::Ve
 
 namespace {
 
+/// The store's arrays as raw pointers, and the body terms of the equations of motion. Taken
+/// after each force evaluation (it may grow f, tq and the ghosts): through the Store's vectors
+/// the compiler reloads each array's address after every store; these it keeps in registers.
 template <int D>
-struct Deriv {
-  const particles::Store<D>& s;
-  const BodyTerms<D>& b;
-  Vec<D> dv(std::size_t i) const {
-    return s.f[i] * s.inv_mass[i] + b.gravity - b.eta[s.material[i]] * s.v[i];
-  }
-  Ang<D> dw(std::size_t i) const {
-    return s.tq[i] * s.inv_inertia[i] - b.eta[s.material[i]] * s.w[i];
-  }
+struct View {
+  Vec<D>* x;
+  Vec<D>* v;
+  Ang<D>* w;
+  Vec<D>* x0;
+  Vec<D>* v0;
+  Ang<D>* w0;
+  Vec<D>* sum_v;
+  Ang<D>* sum_w;
+  const Vec<D>* f;
+  const Ang<D>* tq;
+  const Real* im;
+  const Real* ii;
+  const int* mat;
+  const Real* eta;
+  Vec<D> g;
+  View(particles::Store<D>& s, const BodyTerms<D>& b)
+      : x(s.x.data()), v(s.v.data()), w(s.w.data()), x0(s.x0.data()), v0(s.v0.data()), w0(s.w0.data()),
+        sum_v(s.sum_v.data()), sum_w(s.sum_w.data()), f(s.f.data()), tq(s.tq.data()), im(s.inv_mass.data()),
+        ii(s.inv_inertia.data()), mat(s.material.data()), eta(b.eta.data()), g(b.gravity) {}
+  Vec<D> dv(std::size_t i) const { return f[i] * im[i] + g - eta[mat[i]] * v[i]; }
+  Ang<D> dw(std::size_t i) const { return tq[i] * ii[i] - eta[mat[i]] * w[i]; }
 };
 
-/// The midpoint rule without error control and without clumps (the common fixed step): the
-/// same operations in the same order as rk2 below, on raw pointers, so that the compiler keeps
-/// the arrays' addresses in registers instead of reloading them after every store.
-template <int D>
-void rk2_plain(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+/// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
+/// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
+/// kEc: with the error estimate (ec non-null); kClumps: with rigid bodies (b.bodies). Built
+/// for each, so that the fixed step without clumps carries no test of either per grain.
+template <int D, bool kEc, bool kClumps>
+Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec) {
   const std::size_t n = s.n_owned;
   s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
   s.v0.resize(n);
   s.w0.resize(n);
-  const Vec<D> g = b.gravity;
-  const Real* __restrict eta = b.eta.data();
-  const int* __restrict mat = s.material.data();
-  const Real* __restrict im = s.inv_mass.data();
-  const Real* __restrict ii = s.inv_inertia.data();
+  if constexpr (kEc) {
+    s.sum_v.resize(n);
+    s.sum_w.resize(n);
+  }
+  // (members of rigid clumps follow their body: kClumps)
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   rhs.forces(t);
   {
-    Vec<D>* __restrict X = s.x.data();
-    Vec<D>* __restrict V = s.v.data();
-    Ang<D>* __restrict W = s.w.data();
-    Vec<D>* __restrict X0 = s.x0.data();
-    Vec<D>* __restrict V0 = s.v0.data();
-    Ang<D>* __restrict W0 = s.w0.data();
-    const Vec<D>* __restrict F = s.f.data();
-    const Ang<D>* __restrict T = s.tq.data();
+    const View<D> d(s, b);
     for (std::size_t i = 0; i < n; ++i) {
-      const Real e = eta[mat[i]];
-      X0[i] = X[i];
-      const Vec<D> a = F[i] * im[i] + g - e * V[i];
-      V0[i] = V[i];
-      X[i] = X0[i] + hh * V0[i];
-      V[i] = V0[i] + hh * a;
+      d.x0[i] = d.x[i];  // clump members too: their positions at t (Rhs::forces, step matching)
+      if constexpr (kClumps)
+        if (s.clump[i] >= 0) continue;
+      const Vec<D> a = d.dv(i);
+      if constexpr (kEc) d.sum_v[i] = a;
+      d.v0[i] = d.v[i];
+      d.x[i] = d.x0[i] + hh * d.v0[i];
+      d.v[i] = d.v0[i] + hh * a;
       if (rot) {
-        const Ang<D> al = T[i] * ii[i] - e * W[i];
-        W0[i] = W[i];
-        W[i] = W0[i] + hh * al;
+        const Ang<D> al = d.dw(i);
+        if constexpr (kEc) d.sum_w[i] = al;
+        d.w0[i] = d.w[i];
+        d.w[i] = d.w0[i] + hh * al;
       }
     }
-    for (std::size_t k = n; k < s.size(); ++k) X0[k] = X[k];  // the ghosts at t too, as their owners' x0
   }
-  rhs.forces(t + 0.5 * h, h);
-  Vec<D>* __restrict X = s.x.data();
-  Vec<D>* __restrict V = s.v.data();
-  Ang<D>* __restrict W = s.w.data();
-  const Vec<D>* __restrict X0 = s.x0.data();
-  const Vec<D>* __restrict V0 = s.v0.data();
-  const Ang<D>* __restrict W0 = s.w0.data();
-  const Vec<D>* __restrict F = s.f.data();
-  const Ang<D>* __restrict T = s.tq.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const Real e = eta[mat[i]];
-    const Vec<D> a = F[i] * im[i] + g - e * V[i];
-    X[i] = X0[i] + h * V[i];
-    V[i] = V0[i] + h * a;
-    if (rot) {
-      const Ang<D> al = T[i] * ii[i] - e * W[i];
-      W[i] = W0[i] + h * al;
-    }
-  }
-}
-
-/// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
-/// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
-template <int D>
-Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h,
-         const ErrorControl* ec = nullptr) {
-  const std::size_t n = s.n_owned;
-  s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
-  s.v0.resize(n);
-  s.w0.resize(n);
-  const Deriv<D> d{s, b};
-  if (ec) {
-    s.sum_v.resize(n);
-    s.sum_w.resize(n);
-  }
-  const bool clumps = b.bodies != nullptr;  // members of rigid clumps follow their body
-  rhs.forces(t);
-  for (std::size_t i = 0; i < n; ++i) {
-    s.x0[i] = s.x[i];  // clump members too: their positions at t (Rhs::forces, step matching)
-    if (clumps && s.clump[i] >= 0) continue;
-    const Vec<D> a = d.dv(i);
-    if (ec) s.sum_v[i] = a;
-    s.v0[i] = s.v[i];
-    s.x[i] = s.x0[i] + (0.5 * h) * s.v0[i];
-    s.v[i] = s.v0[i] + (0.5 * h) * a;
-    if (b.rotation) {
-      const Ang<D> al = d.dw(i);
-      if (ec) s.sum_w[i] = al;
-      s.w0[i] = s.w[i];
-      s.w[i] = s.w0[i] + (0.5 * h) * al;
-    }
-  }
-  if (clumps) b.bodies->rk2_half(s, b, h);
+  if constexpr (kClumps) b.bodies->rk2_half(s, b, h);
   for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
   rhs.forces(t + 0.5 * h, h);
+  const View<D> d(s, b);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (clumps && s.clump[i] >= 0) continue;
+    if constexpr (kClumps)
+      if (s.clump[i] >= 0) continue;
     const Vec<D> a = d.dv(i);
-    if (ec) {
-      const Vec<D> ex = h * (s.v[i] - s.v0[i]), ev = h * (a - s.sum_v[i]);
+    if constexpr (kEc) {
+      const Vec<D> ex = h * (d.v[i] - d.v0[i]), ev = h * (a - d.sum_v[i]);
       for (int c = 0; c < D; ++c) {
-        const Real xn = s.x0[i](c) + h * s.v[i](c), vn = s.v0[i](c) + h * a(c);
-        const Real sx = ec->atol + ec->rtol * std::max(std::abs(s.x0[i](c)), std::abs(xn));
-        const Real sv = ec->atol + ec->rtol * std::max(std::abs(s.v0[i](c)), std::abs(vn));
+        const Real xn = d.x0[i](c) + h * d.v[i](c), vn = d.v0[i](c) + h * a(c);
+        const Real sx = ec->atol + ec->rtol * std::max(std::abs(d.x0[i](c)), std::abs(xn));
+        const Real sv = ec->atol + ec->rtol * std::max(std::abs(d.v0[i](c)), std::abs(vn));
         err = std::max({err, std::abs(ex(c)) / sx, std::abs(ev(c)) / sv});
       }
     }
-    s.x[i] = s.x0[i] + h * s.v[i];
-    s.v[i] = s.v0[i] + h * a;
-    if (b.rotation) {
+    d.x[i] = d.x0[i] + h * d.v[i];
+    d.v[i] = d.v0[i] + h * a;
+    if (rot) {
       const Ang<D> al = d.dw(i);
-      if (ec) {
+      if constexpr (kEc) {
         const Real r = s.radius[i];
-        const Ang<D> ew = (r * h) * (al - s.sum_w[i]);
+        const Ang<D> ew = (r * h) * (al - d.sum_w[i]);
         for (int c = 0; c < kAngDim<D>; ++c) {
-          const Real sw = ec->atol + ec->rtol * r * std::max(std::abs(s.w0[i](c)), std::abs(s.w0[i](c) + h * al(c)));
+          const Real sw = ec->atol + ec->rtol * r * std::max(std::abs(d.w0[i](c)), std::abs(d.w0[i](c) + h * al(c)));
           err = std::max(err, std::abs(ew(c)) / sw);
         }
       }
-      s.w[i] = s.w0[i] + h * al;
+      d.w[i] = d.w0[i] + h * al;
     }
     // A non-finite state must never pass as a small error.
-    if (ec && !(s.x[i].allFinite() && s.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
+    if (kEc && !(d.x[i].allFinite() && d.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
   }
-  if (clumps) err = std::max(err, b.bodies->rk2_full(s, b, h, ec));
+  if constexpr (kClumps) err = std::max(err, b.bodies->rk2_full(s, b, h, ec));
   return err;
+}
+
+template <int D>
+Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr) {
+  if (b.bodies) return ec ? rk2_of<D, true, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, true>(s, rhs, b, t, h, ec);
+  return ec ? rk2_of<D, true, false>(s, rhs, b, t, h, ec) : rk2_of<D, false, false>(s, rhs, b, t, h, ec);
 }
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
@@ -176,92 +144,52 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 /// new time, v_{n+1/2} + (h/2) a_n (second order; the half-step velocity alone, as most DEM
 /// codes use, lags by h/2 and makes the dashpot's restitution first order). Members of
 /// rigid clumps see their body's half-step velocity.
-template <int D>
-void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+template <int D, bool kClumps>
+void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
   s.v0.resize(n);
   if (b.rotation) s.w0.resize(n);
-  const Deriv<D> d{s, b};
-  const bool clumps = b.bodies != nullptr;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (clumps && s.clump[i] >= 0) continue;
-    const Vec<D> a = (0.5 * h) * d.dv(i);
-    s.v0[i] = s.v[i] + a;  // v_{n+1/2}
-    s.v[i] = s.v0[i] + a;  // predicted v_{n+1}, for the forces only
-    if (b.rotation) {
-      const Ang<D> al = (0.5 * h) * d.dw(i);
-      s.w0[i] = s.w[i] + al;
-      s.w[i] = s.w0[i] + al;
+  const bool rot = b.rotation;
+  const Real hh = 0.5 * h;
+  {
+    const View<D> d(s, b);
+    for (std::size_t i = 0; i < n; ++i) {
+      if constexpr (kClumps)
+        if (s.clump[i] >= 0) continue;
+      const Vec<D> a = hh * d.dv(i);
+      d.v0[i] = d.v[i] + a;  // v_{n+1/2}
+      d.v[i] = d.v0[i] + a;  // predicted v_{n+1}, for the forces only
+      if (rot) {
+        const Ang<D> al = hh * d.dw(i);
+        d.w0[i] = d.w[i] + al;
+        d.w[i] = d.w0[i] + al;
+      }
+      d.x[i] += h * d.v0[i];
     }
-    s.x[i] += h * s.v0[i];
   }
-  if (clumps) b.bodies->verlet_drift(s, b, h);
+  if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
   rhs.forces(t + h, h);
-  if (clumps) b.bodies->verlet_kick(s, b, h);
+  if constexpr (kClumps) b.bodies->verlet_kick(s, b, h);
   // The implicit damping factor per material (the same bits as per grain, one division
   // each); the scratch keeps its capacity, so no step after the first allocates.
   static thread_local std::vector<Real> damp_of;
   damp_of.resize(b.eta.size());
   for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
+  const View<D> d(s, b);
+  const Real* damp = damp_of.data();
   for (std::size_t i = 0; i < n; ++i) {
-    if (clumps && s.clump[i] >= 0) continue;
-    const Real damp = damp_of[s.material[i]];
-    s.v[i] = (s.v0[i] + (0.5 * h) * (s.f[i] * s.inv_mass[i] + b.gravity)) * damp;
-    if (b.rotation) s.w[i] = (s.w0[i] + (0.5 * h) * (s.tq[i] * s.inv_inertia[i])) * damp;
+    if constexpr (kClumps)
+      if (s.clump[i] >= 0) continue;
+    const Real k = damp[d.mat[i]];
+    d.v[i] = (d.v0[i] + hh * (d.f[i] * d.im[i] + d.g)) * k;
+    if (rot) d.w[i] = (d.w0[i] + hh * (d.tq[i] * d.ii[i])) * k;
   }
 }
 
-/// Velocity Verlet without clumps: verlet's operations in the same order on raw pointers
-/// (rk2_plain).
 template <int D>
-void verlet_plain(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
-  const std::size_t n = s.n_owned;
-  s.v0.resize(n);
-  if (b.rotation) s.w0.resize(n);
-  const Vec<D> g = b.gravity;
-  const Real* __restrict eta = b.eta.data();
-  const int* __restrict mat = s.material.data();
-  const Real* __restrict im = s.inv_mass.data();
-  const Real* __restrict ii = s.inv_inertia.data();
-  const bool rot = b.rotation;
-  const Real hh = 0.5 * h;
-  {
-    Vec<D>* __restrict X = s.x.data();
-    Vec<D>* __restrict V = s.v.data();
-    Ang<D>* __restrict W = s.w.data();
-    Vec<D>* __restrict V0 = s.v0.data();
-    Ang<D>* __restrict W0 = rot ? s.w0.data() : nullptr;
-    const Vec<D>* __restrict F = s.f.data();
-    const Ang<D>* __restrict T = s.tq.data();
-    for (std::size_t i = 0; i < n; ++i) {
-      const Real e = eta[mat[i]];
-      const Vec<D> a = hh * (F[i] * im[i] + g - e * V[i]);
-      V0[i] = V[i] + a;  // v_{n+1/2}
-      V[i] = V0[i] + a;  // predicted v_{n+1}, for the forces only
-      if (rot) {
-        const Ang<D> al = hh * (T[i] * ii[i] - e * W[i]);
-        W0[i] = W[i] + al;
-        W[i] = W0[i] + al;
-      }
-      X[i] += h * V0[i];
-    }
-  }
-  rhs.forces(t + h, h);
-  static thread_local std::vector<Real> damp_of;
-  damp_of.resize(b.eta.size());
-  for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
-  const Real* __restrict DF = damp_of.data();
-  Vec<D>* __restrict V = s.v.data();
-  Ang<D>* __restrict W = s.w.data();
-  const Vec<D>* __restrict V0 = s.v0.data();
-  const Ang<D>* __restrict W0 = rot ? s.w0.data() : nullptr;
-  const Vec<D>* __restrict F = s.f.data();
-  const Ang<D>* __restrict T = s.tq.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const Real damp = DF[mat[i]];
-    V[i] = (V0[i] + hh * (F[i] * im[i] + g)) * damp;
-    if (rot) W[i] = (W0[i] + hh * (T[i] * ii[i])) * damp;
-  }
+void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+  if (b.bodies) verlet_of<D, true>(s, rhs, b, t, h);
+  else verlet_of<D, false>(s, rhs, b, t, h);
 }
 
 template <int D>
@@ -273,7 +201,6 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   s.sum_x.resize(n);
   s.sum_v.resize(n);
   s.sum_w.resize(n);
-  const Deriv<D> d{s, b};
   for (std::size_t i = 0; i < n; ++i) {
     s.x0[i] = s.x[i];
     s.v0[i] = s.v[i];
@@ -286,6 +213,7 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   for (int k = 0; k < 4; ++k) {
     rhs.forces(ts[k]);
     if (clumps) b.bodies->rk4_stage(s, b, k, h);
+    const View<D> d(s, b);  // (after the evaluation: it may grow f and tq)
     for (std::size_t i = 0; i < n; ++i) {
       if (clumps && s.clump[i] >= 0) continue;
       const Vec<D> kx = s.v[i];
@@ -321,14 +249,8 @@ template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt) {
   switch (scheme) {
     case Scheme::RK2:
-    case Scheme::RK2Adaptive:
-      if (b.bodies) rk2(s, rhs, b, t, dt);
-      else rk2_plain(s, rhs, b, t, dt);
-      break;
-    case Scheme::Verlet:
-      if (b.bodies) verlet(s, rhs, b, t, dt);
-      else verlet_plain(s, rhs, b, t, dt);
-      break;
+    case Scheme::RK2Adaptive: rk2(s, rhs, b, t, dt); break;
+    case Scheme::Verlet: verlet(s, rhs, b, t, dt); break;
     case Scheme::RK4: rk4(s, rhs, b, t, dt); break;
   }
 }
