@@ -24,12 +24,18 @@ std::string position(const Coords& x) {
   return s + ")";
 }
 
+/// The overlap a block's grains may start with, as a fraction of the (smaller) radius: the
+/// shell, or for a grain file (generator = "file"), which may hold the state of an earlier run
+/// compressed beyond it, up to the blow-up guard's max_overlap (the state a run accepts).
+Real allowed_overlap(const io::CaseConfig& c, const io::BlockCfg& b) {
+  const Real shell = c.materials[c.material_index(b.material, b.origin, "material")].shell;
+  return b.generator == "file" ? std::max<Real>(shell, c.max_overlap) : shell;
+}
+
 /// Grains must not overlap each other beyond the shell either (what the run reports as
 /// overlap / (shell * smaller radius)): lattice blocks do not see each other, and a list is
-/// taken as given. A grain file (generator = "file") may hold the state of an earlier run,
-/// compressed beyond the shell: its grains may overlap up to the blow-up guard's max_overlap
-/// (of the smaller radius), the state a run itself accepts. A hash grid of cells one largest
-/// diameter wide finds the candidates.
+/// taken as given (the allowance: allowed_overlap). A hash grid of cells one largest diameter
+/// wide finds the candidates.
 void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector<GrainSpec>>& blocks) {
   struct Tag {
     std::size_t block, index;
@@ -39,8 +45,7 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
   std::vector<Tag> tag;
   Real rmax = 0;
   for (std::size_t b = 0; b < blocks.size(); ++b) {
-    Real shell = c.materials[c.material_index(c.blocks[b].material, c.blocks[b].origin, "material")].shell;
-    if (c.blocks[b].generator == "file") shell = std::max<Real>(shell, c.max_overlap);
+    const Real shell = allowed_overlap(c, c.blocks[b]);
     for (std::size_t k = 0; k < blocks[b].size(); ++k) {
       g.push_back(&blocks[b][k]);
       tag.push_back(Tag{b, k, shell});
@@ -249,8 +254,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       place_clump_block<D>(c, b, grains, walls, *sim);
       continue;
     }
-    Real shell = c.materials[mat].shell;  // (a grain file: up to max_overlap, check_grain_overlaps)
-    if (blk.generator == "file") shell = std::max<Real>(shell, c.max_overlap);
+    const Real shell = allowed_overlap(c, blk);
     for (std::size_t k = 0; k < grains.size(); ++k) {
       const GrainSpec& g = grains[k];
       const Vec<D> x = to_vec<D>(g.x);
