@@ -192,7 +192,7 @@ def granula_case(bed, path, integrator="verlet", dt=None, friction=True, damping
                     "open = [\"+y\"]\n\n" % (bed.lo + bed.hi))
         elif walls == "floor":
             f.write("[[wall]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n")
-        if bed.lattice is not None and not listed:
+        if bed.lattice is not None and not listed and not grain_file:
             la = bed.lattice
             f.write("[[particles]]\ngenerator = \"lattice\"\ncount = %d\nradius = %.17g\n" % (la["count"], la["radius"]))
             f.write("spacing = [%.17g, %.17g, %.17g]\n" % la["spacing"])

@@ -32,7 +32,7 @@ def main():
         bed = B.mono_bed(n)
         for form in a.forms:
             case = B.granula_case(bed, os.path.join(tmp, "%s_%d.toml" % (form, n)),
-                                  listed=form in ("list", "file"), grain_file=form == "file")
+                                  listed=form == "list", grain_file=form == "file")
             r = B.run_granula(exe, case, a.steps)
             rows.append([n, form, r["rss_kb"] / 1024.0, (r["rss_kb"] - base_kb) * 1024.0 / n])
             print("N %d %-7s peak RSS %.1f MB, %.0f B/grain" % tuple(rows[-1]), flush=True)

@@ -287,14 +287,21 @@ struct BedState {
   std::vector<long long> holes;
 };
 
+/// The bed of a case text, set up for one run (its integrator, step or tolerance).
 template <int D>
-Result bed(const std::string& text, const Run& run, Real duration, BedState* out, const BedState* ref) {
+std::unique_ptr<sim::Simulation<D>> bed_sim(const std::string& text, const Run& run) {
   io::CaseConfig c = io::parse_case_string(text, "bench");
   c.integrator = integrate::scheme_name(run.scheme);
   c.dt = run.scheme == Scheme::RK2Adaptive ? run.dt0 : run.param;
   c.tolerance = run.param;
   auto sim = sim::build_simulation<D>(c);
   sim->initialize();
+  return sim;
+}
+
+template <int D>
+Result bed(const std::string& text, const Run& run, Real duration, BedState* out, const BedState* ref) {
+  auto sim = bed_sim<D>(text, run);
   const std::clock_t c0 = std::clock();
   if (sim->adaptive()) {
     sim->set_stop_time(duration);
@@ -354,11 +361,7 @@ struct BedStats {
 };
 
 BedStats bed_statistics(const std::string& text, const Run& run, Real duration) {
-  io::CaseConfig c = io::parse_case_string(text, "bench");
-  c.integrator = integrate::scheme_name(run.scheme);
-  c.dt = run.param;
-  auto sim = sim::build_simulation<2>(c);
-  sim->initialize();
+  auto sim = bed_sim<2>(text, run);
   const std::clock_t c0 = std::clock();
   const long long n = std::llround(duration / sim->dt()), every = std::max<long long>(1, n / 200);
   BedStats st;
@@ -406,7 +409,7 @@ void statistics(int n2d, Real t2d, int seeds) {
     for (Real x : v) var += (x - mean) * (x - mean);
     se = v.size() > 1 ? std::sqrt(var / static_cast<Real>(v.size() - 1) / static_cast<Real>(v.size())) : 0;
   };
-  Real ke_ref = 0, y_ref = 0, h_ref = 0, se = 0;
+  Real ke_ref = 0, y_ref = 0, h_ref = 0;
   std::vector<Real> a, b, h;
   for (const auto& r : ref) {
     a.push_back(r.ke);
@@ -420,7 +423,6 @@ void statistics(int n2d, Real t2d, int seeds) {
   std::printf("bed2d_tray statistics: %d disks, %.3g s, %d seeds; reference rk4 dt %.3e (%.1f s cpu): "
               "KE/grain %.4e J (seed spread se %.1e), centre height %.5f m (se %.1e), holes %.2f (se %.2f)\n",
               n2d, t2d, seeds, ref_run.param, ref_cpu, ke_ref, ke_se_ref, y_ref, y_se_ref, h_ref, h_se_ref);
-  (void)se;
   for (Scheme sc : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
     for (Real dt : dts) {
       std::vector<Real> dk, dy, dh;
