@@ -155,7 +155,8 @@ class ForceLoop final : public ForceKernel<D> {
     Sum* __restrict FS = reinterpret_cast<Sum*>(f.data());
     Sum* __restrict TS = rot ? reinterpret_cast<Sum*>(tq.data()) : nullptr;
     bad_.clear();
-    const auto eval = block_fn(resolve, in.x0 != nullptr);
+    const bool hat = resolve && in.hat && !X0;  // ForceInput::hat (Verlet under step matching)
+    const auto eval = block_fn(resolve, in.x0 != nullptr || hat);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
     const Vec<D>* __restrict X = s.x.data();
@@ -181,6 +182,8 @@ class ForceLoop final : public ForceKernel<D> {
       }
       eval(law_, b, m, hw);
       if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
+      if (hat) [[unlikely]]
+        hat_onset(b, m, HI, HJ, s.inv_mass.data(), s.clump.data(), hw);
       // The terms in units, rounded (FixedSum), lanes side by side; a lane out of range (or
       // not finite: a blow-up) is found and its grains' forces made NaN below.
       if (!round_terms(b, m, to_units, two)) [[unlikely]]
@@ -274,8 +277,9 @@ class ForceLoop final : public ForceKernel<D> {
 
     // Pass 2: each owned grain's pair sums, then its walls in list order. Built twice, with
     // and without the exact onset impulse (X0), so that a run without it pays nothing.
-    auto pass2 = [&](auto exact_tag) __attribute__((always_inline)) {
+    auto pass2 = [&](auto exact_tag, auto hat_tag) __attribute__((always_inline)) {
     constexpr bool kExact = decltype(exact_tag)::value;
+    constexpr bool kHat = decltype(hat_tag)::value;
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       Vec<D> fi;
       Ang<D> ti = Ang<D>::Zero();
@@ -334,8 +338,11 @@ class ForceLoop final : public ForceKernel<D> {
         if constexpr (damp) c.c_damp = c_wall_[k];
         const particles::PairParams& pw = pairs(mi, wall.material);
         auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(with_k(pw, k_wall_[k]), c);
-        if constexpr (damp)
+        if constexpr (damp) {
           if (onset) r.force += onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
+          if constexpr (kHat)
+            r.force += hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) * c.n;
+        }
         fi += r.force;
         if constexpr (rot) ti += r.torque;
         track_overlap(st, c.delta, ri);
@@ -344,8 +351,9 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i] = ti;
     }
     };
-    if (X0) pass2(std::true_type{});
-    else pass2(std::false_type{});
+    if (X0) pass2(std::true_type{}, std::false_type{});
+    else if (hat) pass2(std::false_type{}, std::true_type{});
+    else pass2(std::false_type{}, std::false_type{});
     for (std::size_t i = s.n_owned; i < s.size(); ++i) {  // the ghosts' sums
       f[i].setZero();
       if constexpr (rot) tq[i].setZero();
@@ -415,6 +423,72 @@ class ForceLoop final : public ForceKernel<D> {
       }
       const Real corr = onset_dfn(b.cd[q], da, db, h, b.phi[q] * rate);  // along n, on i
       for (int c = 0; c < D; ++c) b.f[c][q] += corr * n(c);
+    }
+  }
+
+  /// ForceInput::hat, pairs and walls alike: the normal force on i (along n) that turns the
+  /// law's dashpot, -phi c u (sampled, or over the box window [-h, h] where it is partly in
+  /// contact), into its Stormer mean -c u_c W: W the weight in contact of the hat
+  /// (h - |s|) / h^2 over [-h, h] on the linear overlap delta + u_c s (U = |u_c|, s0 = -delta / U
+  /// the crossing: W = (h - s0)^2 / 2h^2 for 0 <= s0 < h, 1 - (h + s0)^2 / 2h^2 for -h < s0 < 0).
+  /// u_c: the predicted rate u is the BDF2 derivative of the last three positions, exact for a
+  /// quadratic overlap; the dashpot's onset (or exit) tau = delta / u ago (0 < tau < 2 h) made
+  /// the overlap's acceleration jump by Da = -c |u| im, which that stencil sees as an error
+  /// Da E(tau), E = tau (3 tau - 4 h) / 4h up to h, -(tau - 2 h)^2 / 4h up to 2 h; u_c = u - Da E.
+  /// kink false (a clump member, whose force sees its body's half-step velocity instead):
+  /// u_c = u. The spring stays sampled (it is continuous at the onset, and its sample depends on
+  /// the positions only: the undamped bounce stays time-reversible, restitution exact; its hat
+  /// mean, which needs the rate, gave 8.6e-7 there). 0 for a contact wholly in contact over
+  /// the hat and older than 2 h (the matched map's bulk step). Measured in a model of the test
+  /// first (1D, the ball-wall impact over 16 onset phases, 50 steps per contact, zeta 0.5): the
+  /// worst restitution error -1.31e-3 (box window) -> -1.31e-4, third order in h.
+  /// 0 < tau = delta / u < 2 h (as PairBlock::fix).
+  static bool hat_recent(Real delta, Real u, Real h) { return delta * u > 0 && std::abs(delta) < 2 * h * std::abs(u); }
+  static Real hat_dfn(Real c, Real im, Real delta, Real u, Real h, Real phi, bool kink) {
+    const bool recent = kink && hat_recent(delta, u, h);  // 0 < tau = delta / u < 2 h
+    if (!recent && !(delta - std::abs(u) * h < 0)) return 0;
+    Real uc = u;
+    if (recent) {
+      const Real tau = delta / u;
+      const Real e = tau <= h ? tau * (3 * tau - 4 * h) / (4 * h) : -(tau - 2 * h) * (tau - 2 * h) / (4 * h);
+      uc = u + c * std::abs(u) * im * e;
+    }
+    const Real U = std::abs(uc);
+    Real w = 1;  // wholly in contact over the hat
+    if (delta - U * h < 0) {
+      const Real s0 = U > 0 ? -delta / U : (delta > 0 ? -h : h);
+      if (s0 >= h) {
+        w = 0;
+      } else if (s0 >= 0) {
+        w = (h - s0) * (h - s0) / (2 * h * h);
+      } else {
+        w = 1 - (h + s0) * (h + s0) / (2 * h * h);
+      }
+    }
+    return -c * (uc * w - phi * u);
+  }
+
+  /// ForceInput::hat: hat_dfn on the block's acting lanes that are partly in contact over the
+  /// hat or may have started within 2 h (the rest are bulk steps, left as they are). The same
+  /// bits from either side of the pair (n and the velocity difference change sign; the
+  /// overlap, the rate and im_i + im_j do not).
+  static void hat_onset(PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ, const Real* IM,
+                        const Id* CL, Real h) {
+    // The lanes (PairBlock::fix, set by the block without branches), gathered without them.
+    int idx[PairBlock<D>::kSize];
+    int nfix = 0;
+    for (int q = 0; q < m; ++q) {
+      idx[nfix] = q;
+      nfix += b.fix[q] != 0;
+    }
+    for (int k = 0; k < nfix; ++k) {
+      const int q = idx[k];
+      const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
+      const Real inv = 1 / std::sqrt(b.r2[q]);
+      Vec<D> n;
+      for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
+      const Real fn = hat_dfn(b.cd[q], IM[i] + IM[j], b.delta[q], b.rate[q], h, b.phi[q], CL[i] < 0 && CL[j] < 0);
+      for (int c = 0; c < D; ++c) b.f[c][q] += fn * n(c);
     }
   }
 

@@ -324,7 +324,9 @@ void Simulation<D>::forces(Real t, Real window) {
       v2 = std::max(v2, store_.v[i].squaredNorm());
       if (from_x0) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
     }
-    in.window = window;
+    // Step matching with Verlet: the Stormer hat over [t - h, t + h] (ForceInput::hat).
+    in.hat = opt_.contact.match_step && opt_.scheme == integrate::Scheme::Verlet;
+    in.window = in.hat ? 2 * window : window;
     in.vmax = std::sqrt(v2);
     if (from_x0) {
       in.x0 = store_.x0.data();

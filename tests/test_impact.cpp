@@ -157,12 +157,15 @@ TEST(Impact, StepMatchedRestitution) {
   // exact on an isolated linear contact (integrate::match_step). The bulk of the contact then
   // adds no error; with RK2 the steps in which it starts or ends take the dashpot's impulse
   // exactly from the overlaps at their two ends (ForceInput::x0), so what remains is third
-  // order. Verlet keeps the windowed dashpot there, which misses the dashpot's own
-  // deceleration inside the partial window: O(zeta^2 (h w)^2), the same for every onset phase.
+  // order. Verlet's dashpot near the onset and exit is the Stormer (hat) mean at a rate
+  // corrected for the onset's kink (ForceInput::hat); with the box window of the other schemes
+  // instead it was off by O(zeta^2 (h w)^2) at every onset phase (the predicted velocity, a
+  // BDF2 stencil over the kink): -1.3e-3 at zeta 0.5.
   // Measured at 50 steps per contact over 16 phases (worst of pair and wall): rk2 zeta 0
   // -3.8e-6, 0.1 +2.5e-5, 0.2 +5.3e-5, 0.3 +8.5e-5, 0.4 +1.25e-4, 0.5 +2.0e-4 (unmatched
-  // -1.5e-4 .. -1.9e-3); verlet 0: 2e-9, 0.1 -3.4e-5, 0.2 -1.5e-4, 0.3 -3.7e-4, 0.4 -7.4e-4,
-  // 0.5 -1.3e-3 (unmatched up to -4.9e-3).
+  // -1.5e-4 .. -1.9e-3); verlet 0: 2e-9, 0.1 +1.3e-5, 0.2 +2.1e-5, 0.3 +2.1e-5, 0.4 -3.5e-5,
+  // 0.5 -1.31e-4 (unmatched up to -4.9e-3; the box window: -3.4e-5, -1.5e-4, -3.7e-4,
+  // -7.4e-4, -1.3e-3).
   for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet})
     for (const bool wall : {false, true})
       for (const Real zeta : {0.0, 0.1, 0.2, 0.3, 0.4, 0.5}) {
@@ -172,7 +175,7 @@ TEST(Impact, StepMatchedRestitution) {
         std::printf("[ measured ] %-6s %-9s zeta %.1f, 50 steps/contact, 16 phases: restitution error matched worst "
                     "%+.2e spread %.1e | unmatched worst %+.2e\n",
                     rk2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, un.worst);
-        const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : (rk2 ? 3e-4 : (zeta <= 0.4 ? 1e-3 : 2e-3));
+        const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : 3e-4;
         EXPECT_LT(std::abs(res.worst), tol) << "zeta " << zeta << (wall ? " wall" : " pair");
         EXPECT_LT(std::abs(res.worst), std::abs(un.worst)) << "zeta " << zeta;
       }
@@ -187,6 +190,23 @@ TEST(Impact, StepMatchedOrder) {
     std::printf("[ measured ] rk2 matched pair zeta 0.3, %3.0f steps/contact: worst error %.3e\n", spc, err);
     if (prev > 0) {
       EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
+    }
+    prev = err;
+  }
+}
+
+TEST(Impact, StepMatchedVerletOrder) {
+  // Verlet under step matching with the hat-weighted onset (ForceInput::hat): third order on
+  // the damped impact, ball-wall zeta 0.5 (the worst case of StepMatchedRestitution), worst
+  // over 16 phases: 9.5e-4, 1.3e-4, 1.7e-5 at 25, 50, 100 steps per contact (the box window:
+  // 5.2e-3, 1.3e-3, 3.3e-4, second order).
+  Real prev = 0;
+  for (const Real spc : {25.0, 50.0, 100.0}) {
+    const Real err =
+        std::abs(restitution_over_phases<3>(true, 0.5, integrate::Scheme::Verlet, true, 16, spc, true).worst);
+    std::printf("[ measured ] verlet matched ball-wall zeta 0.5, %3.0f steps/contact: worst error %.3e\n", spc, err);
+    if (prev > 0) {
+      EXPECT_GT(std::log2(prev / err), 2.5) << spc << " steps per contact";
     }
     prev = err;
   }

@@ -425,6 +425,13 @@ TEST(MpiIdentity, FlyingGrains2dAdaptive) { adaptive_identity<2>(flying_grains_2
 
 TEST(MpiIdentity, SettlingBed3dStepMatched) { step_matched_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, VibratedBed2dStepMatchedRk2) { step_matched_identity<2>(vibrated_bed_2d(), 600); }
+// Verlet's hat-weighted onset (ForceInput::hat) reads the ghosts' inverse masses and clump ids.
+TEST(MpiIdentity, VibratedBed2dStepMatchedVerlet) {
+  std::string text = vibrated_bed_2d();
+  const std::size_t at = text.find("integrator = \"");
+  text.replace(at, text.find('\n', at) - at, "integrator = \"verlet\"");
+  step_matched_identity<2>(text, 600);
+}
 
 TEST(MpiIdentity, GrainsFlyAcrossSeveralSlabsBetweenRebuilds) {
   const std::string text = flying_grains_2d();

@@ -78,6 +78,15 @@ struct ForceInput {
   /// window at the sampled rate (which misses the dashpot's own deceleration inside it).
   const Vec<D>* x0 = nullptr;
   Real vmax0 = 0;  ///< with x0: a bound on |x - x0| / (window / 2) of every grain the loop reads
+  /// With window (velocity Verlet under step matching, window = 2 h): the force sampled at t
+  /// stands for its Stormer average, the hat-weighted mean over [t - h, t + h] (h = window / 2:
+  /// x_{n+1} - 2 x_n + x_{n-1} = h^2 that mean), and the approach rate the loop is given (the
+  /// predicted velocity, the BDF2 derivative of the last three positions) misses the kink that
+  /// the dashpot's own onset or exit put into the overlap within the last 2 h. The contacts
+  /// whose hat is only partly in contact, or whose onset lies within 2 h before t, take the
+  /// hat-weighted dashpot of the linear overlap at the corrected rate (ForceLoop::hat_dfn)
+  /// instead of the box window's; the spring stays sampled.
+  bool hat = false;
   /// prepare_pairs: per material, the reference force of the fixed-point sums of its grains
   /// (fixed_sum.hpp; Simulation::force_reference(a): the stiffest pair of grain materials it is
   /// part of, at an overlap of the run's largest radius; the same on every rank); null: the
