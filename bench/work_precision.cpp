@@ -95,6 +95,11 @@ Result impact(const Run& run) {
     prev = o;
     tprev = t;
   }
+  // The rebound speed once no force acts any more: a force sampled just after the exit may
+  // still stand for a window that reaches back into the contact (Verlet's box of one step,
+  // its hat of two under step matching), so the velocity at the first sample out of contact
+  // is not yet the final one (the free flight after it has no gravity).
+  sim->run_steps(3);
   Result res;
   res.cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
   res.steps = sim->step_count();
