@@ -65,14 +65,36 @@ struct Scene {
   /// mode grows from its share of the start, and this sees it while it is still small (the
   /// energy bounds above only where contacts have opened and the growth saturates).
   bool growth = false;
+  /// > 0: each run first settles for settle_steps steps at settle_dt (a step well inside the
+  /// bound), then continues at the step under test from that state of rest, and is also
+  /// unstable when its kinetic energy exceeds settled_factor x energy (the growth criterion
+  /// is then off: both of its peaks are at the rounding floor). From rest a linear instability
+  /// starts at the rounding level and grows by orders of magnitude while the contact network is
+  /// still the linear one; from the scene's violent start (the damped dense bed releases its
+  /// prestress at the walls) the same unstable mode saturated at 4e-3 of the energy scale
+  /// (contacts going partial inside the window weaken the dashpot that drives Verlet's
+  /// instability) and decayed with the transient, and Verlet passed 28 % above the bound that
+  /// its settled runs do show (bench/README.md).
+  long long settle_steps = 0;
+  Real settle_dt = 0;
+  Real settled_factor = 1e-12;
 };
 
 /// Runs the scene; true if it stayed finite with bounded kinetic energy (checked after every
 /// step).
 template <int D>
 bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long* steps_out = nullptr) {
-  auto sim = sc.make(scheme, dt);
+  const bool settle = sc.settle_steps > 0;
+  auto sim = sc.make(scheme, settle ? sc.settle_dt : dt);
   sim->initialize();
+  if (settle) {
+    try {
+      sim->run_steps(sc.settle_steps);
+    } catch (const std::exception&) {
+      return false;
+    }
+    sim->set_dt(dt);
+  }
   const long long n = static_cast<long long>(std::min<double>(
       static_cast<double>(sc.max_steps),
       std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
@@ -88,12 +110,13 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
     {  // every step: at 2-3 steps per period a sparser sample can miss every peak
       const Real e = sim->kinetic_energy();
       if (!std::isfinite(e) || e > sc.factor * sc.energy) return false;
+      if (settle && e > sc.settled_factor * sc.energy) return false;
       if (sc.total_factor > 0 && e + sim->elastic_energy() > sc.total_factor * e0) return false;
       if (k < n / 10) early = std::max(early, e);
       if (k >= n - n / 10) late = std::max(late, e);
     }
   }
-  return !(sc.growth && late > early);
+  return !(sc.growth && !settle && late > early);
 }
 
 /// Largest stable step by bisection on a log scale between lo (stable) and hi (unstable),
@@ -178,6 +201,12 @@ inline Scene<2> dense_bed(int nx, Real zeta) {
   // step (the integrators conserve energy only for smooth forces), and a long run measures
   // that heating instead (Verlet then "fails" at 0.57 x its bound).
   if (zeta > 0) sc.min_steps = 20000;
+  // Damped: from rest (Scene::settle_steps). 30 000 steps at period / 25 bring the kinetic
+  // energy from the start's 3e-4 J to the rounding floor, ~1e-28 J (measured with Verlet).
+  if (zeta > 0) {
+    sc.settle_steps = 30000;
+    sc.settle_dt = sc.period / 25;
+  }
   sc.total_factor = 1.5;
   sc.growth = zeta > 0;
   return sc;

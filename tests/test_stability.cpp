@@ -46,6 +46,24 @@ TEST(StabilityRuns, DenseBedModeIsStifferThanOneContact) {
   EXPECT_LT(ratio, std::sqrt(3.0) * 1.001);
 }
 
+// A damped dense bed, whose top network mode is damped more than one contact (the dashpots are
+// stiffness-proportional: gd = 2 zeta omega_top^2 / omega_pair): from rest, Verlet's runs turn
+// unstable at the theory's step for that mode (from the scene's violent start the growing mode
+// saturated at a small amplitude and the runs passed beyond it: 1.37 x here, 1.28 x on the
+// 10 x 10 bed; bench/README.md).
+TEST(StabilityRuns, DampedDenseBedFromRestVerlet) {
+  const auto sc = bench::dense_bed(6, 0.2);
+  auto sim = sc.make(Scheme::Verlet, 1e-9);
+  sim->initialize();
+  const integrate::Mode m = sim->stiffest_mode();
+  EXPECT_GT(m.gd, 1.3 * 2 * 0.2 * m.omega) << "the network mode's damping ratio exceeds the pairs'";
+  const Real theory = integrate::critical_step(Scheme::Verlet, m);
+  const Real found = bench::bisect_step(sc, Scheme::Verlet, theory, 0.01);
+  std::printf("[ measured ] verlet damped dense bed 6x6 from rest: bisection %.4e s, theory %.4e s, ratio %.4f\n", found,
+              theory, found / theory);
+  EXPECT_NEAR(found / theory, 1, 0.05);
+}
+
 // The elastic energy the dense-bed criterion uses: its value on a known configuration, and
 // kinetic + elastic energy conserved by an undamped, frictionless collision (small steps).
 TEST(ElasticEnergy, TwoOverlappingBallsAndAWall) {
