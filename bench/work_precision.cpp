@@ -1,7 +1,11 @@
 // bench/work_precision: error against an analytic value (or a reference run) vs CPU time for
 // rk2, verlet, rk4 at a sweep of steps and rk2_adaptive at a sweep of tolerances.
-// Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1] [seeds=0]
-// Writes bench/results/work_precision.csv (run from the repository root).
+// Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1] [seeds=0] [t_seed=0.005]
+// Writes bench/results/work_precision.csv (run from the repository root). beds: 0 none, 1 the
+// 2D tray bed, the 3D settling bed and seed_tray, 2 seed_tray only: cases/seed_tray.toml as it
+// is (2 500 disks: a lattice settling onto the shaken tray, impacts then rest, and the hopper
+// discharging 100 more) over t_seed, against rk2_adaptive at tolerance 1e-5 (converged: 1e-4
+// is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own).
 // seeds > 0: only the long-horizon statistics of the 2D tray bed (bed_statistics below) over
 // that many seeds, into bench/results/work_precision_stats.csv.
 //
@@ -26,6 +30,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
+#include <fstream>
+#include <sstream>
 #include <map>
 #include <string>
 #include <vector>
@@ -500,6 +506,8 @@ int main(int argc, char** argv) {
   const Real t3d = argc > 4 ? std::atof(argv[4]) : 0.1;
   const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
   const int seeds = argc > 6 ? std::atoi(argv[6]) : 0;
+  const Real t_seed = argc > 7 ? std::atof(argv[7]) : 0.005;
+  const int bed_mode = argc > 5 ? std::atoi(argv[5]) : 1;
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
     return 0;
@@ -527,7 +535,7 @@ int main(int argc, char** argv) {
     sweep("rolling_ball", tr, rolling<3>, {4, 8, 16, 32, 64, 128}, tols);
     sweep("rolling_disk", tr, rolling<2>, {4, 8, 16, 32, 64, 128}, tols);
   }
-  if (beds) {
+  if (beds && bed_mode != 2) {
     const std::vector<Real> dts = {4e-5, 2e-5, 1e-5, 5e-6};
     const std::vector<Real> btols = {1e-4, 1e-5, 1e-6, 1e-7};
     for (int dim : {2, 3}) {
@@ -550,6 +558,37 @@ int main(int argc, char** argv) {
         const Run r{Scheme::RK2Adaptive, tol, 2e-5};
         report(name, r, go(r, nullptr, &ref));
       }
+    }
+  }
+  if (beds) {
+    // seed_tray over a short horizon (trajectories diverge after ~20 ms: chaos), where the
+    // stiffness demand varies in time: the lattice's impacts, then rest; the hopper's discharge.
+    std::ifstream f("cases/seed_tray.toml");
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const std::string text = ss.str();
+    if (text.empty()) {
+      std::fprintf(stderr, "cases/seed_tray.toml not found (run from the repository root)\n");
+      return 1;
+    }
+    auto go = [&](const Run& r, BedState* o, const BedState* ref) { return bed<2>(text, r, t_seed, o, ref); };
+    char scene[64];  // seed_tray_5ms: the horizon in the name, so that runs over several merge
+    std::snprintf(scene, sizeof scene, "seed_tray_%gms", t_seed * 1e3);
+    BedState ref;
+    const Run rr{Scheme::RK2Adaptive, 1e-5, 2e-5};
+    const Result rres = go(rr, &ref, nullptr);
+    std::printf("%s reference: rk2_adaptive tolerance 1e-5, %lld steps (%lld rejected), %.1f s cpu\n", scene, rres.steps,
+                rres.rejected, rres.cpu);
+    const std::vector<Real> dts = {2e-5, 1e-5, 5e-6, 2.5e-6, 1.25e-6, 6.25e-7};
+    for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
+      for (Real dt : dts) {
+        const Run r{s, dt, 0};
+        report(scene, r, go(r, nullptr, &ref));
+      }
+    report(scene, Run{Scheme::RK2, 1e-7, 0}, go(Run{Scheme::RK2, 1e-7, 0}, nullptr, &ref));
+    for (Real tol : {1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4}) {
+      const Run r{Scheme::RK2Adaptive, tol, 2e-5};
+      report(scene, r, go(r, nullptr, &ref));
     }
   }
   std::fclose(csv);
