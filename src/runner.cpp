@@ -457,6 +457,14 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   }
   out << "this step:   dt = " << c.dt << " s = " << c.dt / rep.contact_time << " contact times; amplification "
       << 1 + rep.growth_per_step << " per step, " << 1 + rep.growth_per_contact << " per contact time\n";
+  if (scheme != integrate::Scheme::RK2Adaptive && mode.omega > 0) {
+    // Stability is not accuracy: a brief impact at a few steps per contact gains energy at any
+    // stable step (bench/stability's 10 m/s impact).
+    const Real gain = integrate::impact_rebound_energy(scheme, mode.omega * c.dt);
+    out << "impact:      an undamped contact of the stiffest mode, met at this step, rebounds with " << gain
+        << " x its energy (worst of 16 onset phases)" << (gain > 1.05 ? ": impacts gain energy at this step" : "")
+        << "\n";
+  }
   // Overlap estimates against the shell: the weight of the column above the lowest grain,
   // and an impact at the characteristic speed (free fall over the bed height, or the walls).
   Real g = 0;

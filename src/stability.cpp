@@ -1,6 +1,7 @@
 #include "granula/integrate/stability.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 
 namespace granula::integrate {
@@ -103,6 +104,48 @@ bool match_step(Scheme s, Real h, Real zeta, Real& kf, Real& g) {
   if (!(F.allFinite() && F.cwiseAbs().maxCoeff() < 1e-9 && kf > 0 && g > -1e-12)) return false;
   g = std::max<Real>(g, 0);  // Verlet without a dashpot: g = 0 up to rounding
   return true;
+}
+
+Real impact_rebound_energy(Scheme s, Real w_dt, int phases) {
+  const Real h = w_dt;
+  if (!(h > 0) || phases < 1) return 0;
+  auto acc = [](Real x) { return x > 0 ? -x : Real(0); };  // omega = 1, overlap x
+  Real worst = 0;
+  for (int p = 0; p < phases; ++p) {
+    Real x = -(1 + static_cast<Real>(p) / phases) * h, v = 1, f = acc(x);
+    bool touched = false;
+    int after = -1;
+    for (long long k = 0; k < 1000000 && after < 3; ++k) {
+      switch (s) {
+        case Scheme::Verlet: {
+          const Real vh = v + 0.5 * h * f;
+          x += h * vh;
+          f = acc(x);
+          v = vh + 0.5 * h * f;
+          break;
+        }
+        case Scheme::RK4: {
+          const Real k1x = v, k1v = acc(x);
+          const Real k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x);
+          const Real k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x);
+          const Real k4x = v + h * k3v, k4v = acc(x + h * k3x);
+          x += h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
+          v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+          break;
+        }
+        default: {  // the midpoint rule (rk2, and rk2_adaptive's step)
+          const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x);
+          v += h * acc(xm);
+          x += h * vm;
+          break;
+        }
+      }
+      if (x > 0) touched = true;
+      if (touched && x <= 0 && v < 0) ++after;  // out of contact and receding: 3 more steps
+    }
+    worst = std::max(worst, v * v);
+  }
+  return worst;
 }
 
 Real amplification(Scheme s, const Mode& m, Real dt) {

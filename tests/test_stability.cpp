@@ -64,6 +64,31 @@ TEST(StabilityRuns, DampedDenseBedFromRestVerlet) {
   EXPECT_NEAR(found / theory, 1, 0.05);
 }
 
+// integrate::impact_rebound_energy (what `granula check` prints for an impact) against the
+// code's own run of the 10 m/s impact (bench/stability_probe.hpp: the contact starts at a step
+// point, phase 0), and its order at small steps. Measured (Verlet, phase 0): 1.5535, 1.0783,
+// 2.4336 at w dt = 1.2, 1.4, 1.6, the runs' final kinetic energy over the initial alike.
+TEST(StabilityRuns, ImpactReboundEnergyMatchesTheRuns) {
+  const auto sc = bench::hard_impact(0);
+  const Real w = 2 * kPi / sc.period;
+  for (const Real wdt : {1.2, 1.4, 1.6}) {
+    auto sim = sc.make(Scheme::Verlet, wdt / w);
+    sim->initialize();
+    const long long n = static_cast<long long>(std::ceil(sc.periods * sc.period / (wdt / w)));
+    sim->run_steps(n);
+    const Real run = sim->kinetic_energy() / sc.energy, model = integrate::impact_rebound_energy(Scheme::Verlet, wdt, 1);
+    std::printf("[ measured ] verlet impact at w dt %.1f: rebound energy run %.5f, model %.5f\n", wdt, run, model);
+    EXPECT_NEAR(run / model, 1, 1e-6);
+  }
+  for (const Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4}) {
+    const Real e1 = integrate::impact_rebound_energy(s, 0.1) - 1, e2 = integrate::impact_rebound_energy(s, 0.05) - 1;
+    std::printf("[ measured ] %s impact rebound energy - 1, worst of 16 phases: %.3e (w dt 0.1), %.3e (0.05)\n",
+                integrate::scheme_name(s), e1, e2);
+    EXPECT_LT(std::abs(e1), 5e-3);
+    EXPECT_GT(std::abs(e1) / std::abs(e2), 3.0) << integrate::scheme_name(s) << ": second order (4) or better";
+  }
+}
+
 // The elastic energy the dense-bed criterion uses: its value on a known configuration, and
 // kinetic + elastic energy conserved by an undamped, frictionless collision (small steps).
 TEST(ElasticEnergy, TwoOverlappingBallsAndAWall) {

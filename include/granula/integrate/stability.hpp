@@ -33,6 +33,16 @@ Real critical_step(Scheme scheme, const Mode& m);
 
 StabilityReport analyse(Scheme scheme, const Mode& m, Real dt);
 
+/// An impact under the scheme: a linear contact of frequency omega (undamped, the force
+/// -omega^2 delta while the overlap delta > 0, nothing else) met at unit speed, integrated at
+/// the step h = w_dt / omega from `phases` onset phases (the contact starting at every fraction
+/// of a step); returns the worst (largest) ratio of the rebound's kinetic energy to the
+/// approach's. 1 + O(w_dt^2) at small steps; at a few steps per contact an impact gains energy
+/// however stable the scheme's map is (the contact is over before any growth compounds): the
+/// accuracy limit of `granula check`'s 10 m/s impact (bench/stability). The code's own result for
+/// such a contact: the spring is sampled at the stage points whatever the onset option.
+Real impact_rebound_energy(Scheme scheme, Real w_dt, int phases = 16);
+
 /// Step matching ([contact] match_step): the spring and dashpot (k', c') = (kf k,
 /// g sqrt(k m)) whose one-step map under `scheme` has exactly the eigenvalues
 /// exp(h lambda+-) of the true contact x'' = -w^2 x - 2 zeta w x', with h = dt w (w = 1 in
