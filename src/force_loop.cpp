@@ -426,6 +426,10 @@ class ForceLoop final : public ForceKernel<D> {
     }
   }
 
+  /// ForceInput::hat: 0 < tau = delta / u < 2 h, the onset or exit within the last two steps
+  /// (the same test as PairBlock::fix).
+  static bool hat_recent(Real delta, Real u, Real h) { return delta * u > 0 && std::abs(delta) < 2 * h * std::abs(u); }
+
   /// ForceInput::hat, pairs and walls alike: the normal force on i (along n) that turns the
   /// law's dashpot, -phi c u (sampled, or over the box window [-h, h] where it is partly in
   /// contact), into its Stormer mean -c u_c W: W the weight in contact of the hat
@@ -442,8 +446,6 @@ class ForceLoop final : public ForceKernel<D> {
   /// the hat and older than 2 h (the matched map's bulk step). Measured in a model of the test
   /// first (1D, the ball-wall impact over 16 onset phases, 50 steps per contact, zeta 0.5): the
   /// worst restitution error -1.31e-3 (box window) -> -1.31e-4, third order in h.
-  /// 0 < tau = delta / u < 2 h (as PairBlock::fix).
-  static bool hat_recent(Real delta, Real u, Real h) { return delta * u > 0 && std::abs(delta) < 2 * h * std::abs(u); }
   static Real hat_dfn(Real c, Real im, Real delta, Real u, Real h, Real phi, bool kink) {
     const bool recent = kink && hat_recent(delta, u, h);  // 0 < tau = delta / u < 2 h
     if (!recent && !(delta - std::abs(u) * h < 0)) return 0;

@@ -107,15 +107,17 @@ bool match_step(Scheme s, Real h, Real zeta, Real& kf, Real& g) {
 }
 
 Real impact_rebound_energy(Scheme s, Real w_dt, int phases) {
-  const Real h = w_dt;
-  if (!(h > 0) || phases < 1) return 0;
+  if (!(w_dt > 0) || phases < 1) return 0;
+  // Below 1e-3 the gain is under 2.4e-7 and falls with the step: reported as at 1e-3, so that
+  // the contact's pi / h steps stay few.
+  const Real h = std::max<Real>(w_dt, 1e-3);
   auto acc = [](Real x) { return x > 0 ? -x : Real(0); };  // omega = 1, overlap x
   Real worst = 0;
   for (int p = 0; p < phases; ++p) {
     Real x = -(1 + static_cast<Real>(p) / phases) * h, v = 1, f = acc(x);
     bool touched = false;
     int after = -1;
-    for (long long k = 0; k < 1000000 && after < 3; ++k) {
+    for (long long k = 0; k < 10000 && after < 3; ++k) {  // pi / h + a few steps
       switch (s) {
         case Scheme::Verlet: {
           const Real vh = v + 0.5 * h * f;

@@ -41,6 +41,7 @@ StabilityReport analyse(Scheme scheme, const Mode& m, Real dt);
 /// however stable the scheme's map is (the contact is over before any growth compounds): the
 /// accuracy limit of `granula check`'s 10 m/s impact (bench/stability). The code's own result for
 /// such a contact: the spring is sampled at the stage points whatever the onset option.
+/// Steps below 1e-3 / omega are taken as 1e-3 / omega (a gain of 2.4e-7 or less there: an upper bound).
 Real impact_rebound_energy(Scheme scheme, Real w_dt, int phases = 16);
 
 /// Step matching ([contact] match_step): the spring and dashpot (k', c') = (kf k,
