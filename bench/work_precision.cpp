@@ -562,7 +562,8 @@ int main(int argc, char** argv) {
   }
   if (beds) {
     // seed_tray over a short horizon (trajectories diverge after ~20 ms: chaos), where the
-    // stiffness demand varies in time: the lattice's impacts, then rest; the hopper's discharge.
+    // stiffness demand varies in time: the lattice's impacts, then rest (the hopper's grains only
+    // fall 0.1-2 mm in 5-20 ms: their discharge is not in these horizons).
     std::ifstream f("cases/seed_tray.toml");
     std::stringstream ss;
     ss << f.rdbuf();
