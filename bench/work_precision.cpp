@@ -1,11 +1,14 @@
 // bench/work_precision: error against an analytic value (or a reference run) vs CPU time for
 // rk2, verlet, rk4 at a sweep of steps and rk2_adaptive at a sweep of tolerances.
 // Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1] [seeds=0] [t_seed=0.005]
+//                       [case=cases/seed_tray.toml]
 // Writes bench/results/work_precision.csv (run from the repository root). beds: 0 none, 1 the
 // 2D tray bed, the 3D settling bed and seed_tray, 2 seed_tray only: cases/seed_tray.toml as it
 // is (2 500 disks: a lattice settling onto the shaken tray, impacts then rest, and the hopper
 // discharging 100 more) over t_seed, against rk2_adaptive at tolerance 1e-5 (converged: 1e-4
-// is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own).
+// is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own). case: another 2D case file in its
+// place (bench/cases/silo_discharge.toml: a silo draining through a floor hole), the scene
+// named after its file.
 // seeds > 0: only the long-horizon statistics of the 2D tray bed (bed_statistics below) over
 // that many seeds, into bench/results/work_precision_stats.csv.
 //
@@ -507,6 +510,7 @@ int main(int argc, char** argv) {
   const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
   const int seeds = argc > 6 ? std::atoi(argv[6]) : 0;
   const Real t_seed = argc > 7 ? std::atof(argv[7]) : 0.005;
+  const std::string case_path = argc > 8 ? argv[8] : "cases/seed_tray.toml";
   const int bed_mode = argc > 5 ? std::atoi(argv[5]) : 1;
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
@@ -564,17 +568,20 @@ int main(int argc, char** argv) {
     // seed_tray over a short horizon (trajectories diverge after ~20 ms: chaos), where the
     // stiffness demand varies in time: the lattice's impacts, then rest (the hopper's grains only
     // fall 0.1-2 mm in 5-20 ms: their discharge is not in these horizons).
-    std::ifstream f("cases/seed_tray.toml");
+    std::ifstream f(case_path);
     std::stringstream ss;
     ss << f.rdbuf();
     const std::string text = ss.str();
     if (text.empty()) {
-      std::fprintf(stderr, "cases/seed_tray.toml not found (run from the repository root)\n");
+      std::fprintf(stderr, "%s not found or empty (run from the repository root)\n", case_path.c_str());
       return 1;
     }
     auto go = [&](const Run& r, BedState* o, const BedState* ref) { return bed<2>(text, r, t_seed, o, ref); };
-    char scene[64];  // seed_tray_5ms: the horizon in the name, so that runs over several merge
-    std::snprintf(scene, sizeof scene, "seed_tray_%gms", t_seed * 1e3);
+    // seed_tray_5ms: the case and the horizon in the name, so that runs over several merge
+    std::string stem = case_path.substr(case_path.find_last_of('/') + 1);
+    stem = stem.substr(0, stem.find('.'));
+    char scene[128];
+    std::snprintf(scene, sizeof scene, "%s_%gms", stem.c_str(), t_seed * 1e3);
     BedState ref;
     const Run rr{Scheme::RK2Adaptive, 1e-5, 2e-5};
     const Result rres = go(rr, &ref, nullptr);
