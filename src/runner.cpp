@@ -461,7 +461,8 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
     // Stability is not accuracy: a brief impact at a few steps per contact gains energy at any
     // stable step (bench/stability's 10 m/s impact).
     const Real gain = integrate::impact_rebound_energy(scheme, mode.omega * c.dt);
-    out << "impact:      an undamped contact of the stiffest mode, met at this step, rebounds with " << gain
+    out << "impact:      an undamped contact of the stiffest mode, met at this step, rebounds with " << std::fixed
+        << std::setprecision(4) << gain << std::defaultfloat << std::setprecision(5)
         << " x its energy (worst of 16 onset phases)" << (gain > 1.05 ? ": impacts gain energy at this step" : "")
         << "\n";
   }
