@@ -6,8 +6,8 @@
 // 2D tray bed, the 3D settling bed and seed_tray, 2 seed_tray only: cases/seed_tray.toml as it
 // is (2 500 disks: a lattice settling onto the shaken tray, impacts then rest, and the hopper
 // discharging 100 more) over t_seed, against rk2_adaptive at tolerance 1e-5 (converged: 1e-4
-// is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own). case: another 2D case file in its
-// place (bench/cases/silo_discharge.toml: a silo draining through a floor hole), the scene
+// is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own). case: another case file (2D or
+// 3D) in its place (bench/cases/silo_discharge.toml: a silo draining through a floor hole), the scene
 // named after its file.
 // seeds > 0: only the long-horizon statistics of the 2D tray bed (bed_statistics below) over
 // that many seeds, into bench/results/work_precision_stats.csv.
@@ -576,7 +576,10 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s not found or empty (run from the repository root)\n", case_path.c_str());
       return 1;
     }
-    auto go = [&](const Run& r, BedState* o, const BedState* ref) { return bed<2>(text, r, t_seed, o, ref); };
+    const int dim = io::parse_case_string(text, case_path).dimension;  // a 2D or a 3D case
+    auto go = [&](const Run& r, BedState* o, const BedState* ref) {
+      return dim == 3 ? bed<3>(text, r, t_seed, o, ref) : bed<2>(text, r, t_seed, o, ref);
+    };
     // seed_tray_5ms: the case and the horizon in the name, so that runs over several merge
     std::string stem = case_path.substr(case_path.find_last_of('/') + 1);
     stem = stem.substr(0, stem.find('.'));
