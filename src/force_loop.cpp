@@ -405,12 +405,7 @@ class ForceLoop final : public ForceKernel<D> {
       const bool acting = b.act[q] != 0;
       if (!onset_step(acting, b.part[q] != 0, q0 < rs2, q1 < rs2)) continue;
       const Real da = rs - std::sqrt(q0), db = rs - std::sqrt(q1);
-      // n and the rate as the block forms them (pair_block_math).
-      const Real inv = 1 / std::sqrt(b.r2[q]);
-      Vec<D> n;
-      for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
-      Real rate = b.dv[0][q] * n(0) + b.dv[1][q] * n(1);
-      if constexpr (D == 3) rate = rate + b.dv[2][q] * n(2);
+      const Vec<D> n = lane_normal(b, q);
       if (!acting) {
         // In contact at one end of the step although the block's linear test from the
         // midpoint misses it (the overlap is <= 0 there: no spring, no friction): only the
@@ -421,14 +416,18 @@ class ForceLoop final : public ForceKernel<D> {
         b.act[q] = 1;
         continue;
       }
-      const Real corr = onset_dfn(b.cd[q], da, db, h, b.phi[q] * rate);  // along n, on i
+      const Real corr = onset_dfn(b.cd[q], da, db, h, b.phi[q] * b.rate[q]);  // along n, on i
       for (int c = 0; c < D; ++c) b.f[c][q] += corr * n(c);
     }
   }
 
-  /// ForceInput::hat: 0 < tau = delta / u < 2 h, the onset or exit within the last two steps
-  /// (the same test as PairBlock::fix).
-  static bool hat_recent(Real delta, Real u, Real h) { return delta * u > 0 && std::abs(delta) < 2 * h * std::abs(u); }
+  /// A lane's unit normal (i to j) as the block forms it (pair_block_math): the same bits.
+  static Vec<D> lane_normal(const PairBlock<D>& b, int q) {
+    const Real inv = 1 / std::sqrt(b.r2[q]);
+    Vec<D> n;
+    for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
+    return n;
+  }
 
   /// ForceInput::hat, pairs and walls alike: the normal force on i (along n) that turns the
   /// law's dashpot, -phi c u (sampled, or over the box window [-h, h] where it is partly in
@@ -447,7 +446,7 @@ class ForceLoop final : public ForceKernel<D> {
   /// first (1D, the ball-wall impact over 16 onset phases, 50 steps per contact, zeta 0.5): the
   /// worst restitution error -1.31e-3 (box window) -> -1.31e-4, third order in h.
   static Real hat_dfn(Real c, Real im, Real delta, Real u, Real h, Real phi, bool kink) {
-    const bool recent = kink && hat_recent(delta, u, h);  // 0 < tau = delta / u < 2 h
+    const bool recent = kink && crossed_within(delta, u, 2 * h);  // 0 < tau = delta / u < 2 h
     if (!recent && !(delta - std::abs(u) * h < 0)) return 0;
     Real uc = u;
     if (recent) {
@@ -486,9 +485,7 @@ class ForceLoop final : public ForceKernel<D> {
     for (int k = 0; k < nfix; ++k) {
       const int q = idx[k];
       const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
-      const Real inv = 1 / std::sqrt(b.r2[q]);
-      Vec<D> n;
-      for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
+      const Vec<D> n = lane_normal(b, q);
       const Real fn = hat_dfn(b.cd[q], IM[i] + IM[j], b.delta[q], b.rate[q], h, b.phi[q], CL[i] < 0 && CL[j] < 0);
       for (int c = 0; c < D; ++c) b.f[c][q] += fn * n(c);
     }

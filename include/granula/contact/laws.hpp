@@ -95,6 +95,13 @@ struct ContactState {
   return true;
 }
 
+/// Did the linear overlap delta + rate s cross zero less than `window` ago (0 < delta / rate <
+/// window: the onset, delta and rate > 0, or the exit, both < 0)? Without a branch (the pair
+/// block evaluates it on every lane). ForceInput::hat: window = 2 dt.
+[[gnu::always_inline]] inline bool crossed_within(Real delta, Real rate, Real window) {
+  return (delta * rate > 0) & (std::abs(delta) < window * std::abs(rate));
+}
+
 template <int D>
 struct ContactResult {
   Vec<D> force;     ///< on i (on j: exactly -force)

@@ -46,8 +46,8 @@ struct PairBlock {
   alignas(64) Real part[kSize];  ///< Part: 1 where the window is only partly in contact
   alignas(64) Real phi[kSize];   ///< Part: the dashpot's share of the window
   alignas(64) Real rate[kSize];  ///< Part: the approach rate (v_i - v_j) . n, > 0 closing
-  /// Part: 1 where the lane acts and is partly in contact over the window, or started or ended
-  /// less than one window ago by the linear overlap (0 < delta / rate < 2 hw: ForceInput::hat)
+  /// Part: 1 where the lane acts and is partly in contact over the window, or its overlap
+  /// crossed zero less than one window ago (crossed_within: ForceInput::hat's lanes)
   alignas(64) Real fix[kSize];
   // The contact loop's order-free sums (fixed_sum.hpp): each acting lane's force (D terms)
   // and moment (A terms) in units, rounded; 0 for a lane not acting.
@@ -124,8 +124,7 @@ template <int D, class Law, bool Resolve, bool Part = false>
         b.part[q] = full ? Real(0) : Real(1);
         b.phi[q] = phi;
         b.rate[q] = rate;
-        const bool recent = (delta * rate > 0) & (std::abs(delta) < two_hw * std::abs(rate));
-        b.fix[q] = ((full | part) & (!full | recent)) ? Real(1) : Real(0);
+        b.fix[q] = ((full | part) & (!full | crossed_within(delta, rate, two_hw))) ? Real(1) : Real(0);
       }
     } else {
       act = delta > 0;
