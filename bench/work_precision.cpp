@@ -500,6 +500,27 @@ void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contac
   }
 }
 
+/// A bed scene: its reference run, then rk2, verlet and rk4 at each step, the extra runs, and
+/// rk2_adaptive at each tolerance (first step 2e-5 s), each against the reference.
+template <class Go>
+void sweep_bed(const char* name, Go&& go, const Run& ref_run, const std::vector<Real>& dts, const std::vector<Real>& tols,
+               const std::vector<Run>& extra = {}) {
+  BedState ref;
+  const Result rres = go(ref_run, &ref, nullptr);
+  std::printf("%s reference: %s %.3e, %lld steps (%lld rejected), %.1f s cpu\n", name,
+              integrate::scheme_name(ref_run.scheme), ref_run.param, rres.steps, rres.rejected, rres.cpu);
+  for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
+    for (Real dt : dts) {
+      const Run r{s, dt, 0};
+      report(name, r, go(r, nullptr, &ref));
+    }
+  for (const Run& r : extra) report(name, r, go(r, nullptr, &ref));
+  for (Real tol : tols) {
+    const Run r{Scheme::RK2Adaptive, tol, 2e-5};
+    report(name, r, go(r, nullptr, &ref));
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -549,19 +570,7 @@ int main(int argc, char** argv) {
       auto go = [&](const Run& r, BedState* o, const BedState* ref) {
         return dim == 2 ? bed<2>(text, r, T, o, ref) : bed<3>(text, r, T, o, ref);
       };
-      BedState ref;
-      const Run rr{Scheme::RK4, dts.back() / 16, 0};
-      const Result rres = go(rr, &ref, nullptr);
-      std::printf("%s reference: rk4 dt %.3e, %lld steps, %.1f s cpu\n", name, rr.param, rres.steps, rres.cpu);
-      for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
-        for (Real dt : dts) {
-          const Run r{s, dt, 0};
-          report(name, r, go(r, nullptr, &ref));
-        }
-      for (Real tol : btols) {
-        const Run r{Scheme::RK2Adaptive, tol, 2e-5};
-        report(name, r, go(r, nullptr, &ref));
-      }
+      sweep_bed(name, go, Run{Scheme::RK4, dts.back() / 16, 0}, dts, btols);
     }
   }
   if (beds) {
@@ -585,22 +594,8 @@ int main(int argc, char** argv) {
     stem = stem.substr(0, stem.find('.'));
     char scene[128];
     std::snprintf(scene, sizeof scene, "%s_%gms", stem.c_str(), t_seed * 1e3);
-    BedState ref;
-    const Run rr{Scheme::RK2Adaptive, 1e-5, 2e-5};
-    const Result rres = go(rr, &ref, nullptr);
-    std::printf("%s reference: rk2_adaptive tolerance 1e-5, %lld steps (%lld rejected), %.1f s cpu\n", scene, rres.steps,
-                rres.rejected, rres.cpu);
-    const std::vector<Real> dts = {2e-5, 1e-5, 5e-6, 2.5e-6, 1.25e-6, 6.25e-7};
-    for (Scheme s : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
-      for (Real dt : dts) {
-        const Run r{s, dt, 0};
-        report(scene, r, go(r, nullptr, &ref));
-      }
-    report(scene, Run{Scheme::RK2, 1e-7, 0}, go(Run{Scheme::RK2, 1e-7, 0}, nullptr, &ref));
-    for (Real tol : {1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4}) {
-      const Run r{Scheme::RK2Adaptive, tol, 2e-5};
-      report(scene, r, go(r, nullptr, &ref));
-    }
+    sweep_bed(scene, go, Run{Scheme::RK2Adaptive, 1e-5, 2e-5}, {2e-5, 1e-5, 5e-6, 2.5e-6, 1.25e-6, 6.25e-7},
+              {1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4}, {Run{Scheme::RK2, 1e-7, 0}});
   }
   std::fclose(csv);
   return 0;
