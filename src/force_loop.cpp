@@ -173,7 +173,34 @@ class ForceLoop final : public ForceKernel<D> {
       if (!CP)  // one coefficient: the block's lanes hold it for the whole evaluation
         for (int q = 0; q < PairBlock<D>::kSize; ++q) b.cd[q] = c_one_;
     }
+    if (single)  // one material: so do its stiffness (step matching overwrites it per flush) and friction
+      for (int q = 0; q < PairBlock<D>::kSize; ++q) {
+        b.k[q] = p0.k;
+        b.mu[q] = p0.mu;
+      }
     auto flush = [&] {
+      for (int q = 0; q < m; ++q) {  // the candidates' grains, kinematics and parameters
+        const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
+        b.i[q] = i;
+        b.j[q] = j;
+        b.ri[q] = rad[i];
+        b.rj[q] = rad[j];
+        for (int c = 0; c < D; ++c) b.dv[c][q] = V[i](c) - V[j](c);
+        if constexpr (rot)
+          for (int c = 0; c < kAngDim<D>; ++c) {
+            b.wi[c][q] = W[i](c);
+            b.wj[c][q] = W[j](c);
+          }
+        if (TU) {
+          b.ui[q] = TU[mat[i]];
+          b.uj[q] = TU[mat[j]];
+        }
+        if (!single) {
+          const particles::PairParams& p = pairs(mat[i], mat[j]);
+          b.k[q] = p.k;
+          b.mu[q] = p.mu;
+        }
+      }
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       if constexpr (damp) {
@@ -192,12 +219,9 @@ class ForceLoop final : public ForceKernel<D> {
       // j's are in qg (a branch per block, not per lane).
       auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
         constexpr bool kTwo = decltype(two_tag)::value;
+        // Every lane, without a branch: a lane not acting adds its zeros.
         for (int q = 0; q < m; ++q) {
-          if (b.act[q] == 0) continue;
-          const std::uint32_t h = b.h[q];
-          const std::uint32_t i = HI[h], j = HJ[h];
-          track_overlap(st, b.delta[q], std::min(b.ri[q], b.rj[q]));
-          if (j < n_owned) ++st.contacts;  // counted from both sides, as a full list would
+          const std::uint32_t i = b.i[q], j = b.j[q];
           // Every load before the first store: the sums' pointers may alias anything (Sum), so
           // a load after a store would be redone.
           std::uint64_t t[kTerms], g[kTerms];
@@ -221,57 +245,25 @@ class ForceLoop final : public ForceKernel<D> {
       };
       if (two) scatter(std::true_type{});
       else scatter(std::false_type{});
+      lane_stats(b, m, n_owned, st);
       m = 0;
     };
-    // The candidate test without a branch (it is taken or not at random): a chunk of half
-    // entries is compacted into cand[] first, then the candidates are gathered.
-    constexpr std::size_t kChunk = 256;
-    std::uint32_t cand[kChunk];
-    Real cand_r2[kChunk];
-    for (std::size_t h0 = 0; h0 < nh; h0 += kChunk) {
-      const std::size_t h1 = std::min(nh, h0 + kChunk);
-      std::size_t nb = 0;
-      for (std::size_t h = h0; h < h1; ++h) {
-        const std::uint32_t i = HI[h], j = HJ[h];
-        const Vec<D> d = X[j] - X[i];
-        const Real rs = rad[i] + rad[j];
-        const Real R2 = d.squaredNorm();
-        const Real lim = rs + reach;
-        const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
-        cand[nb] = static_cast<std::uint32_t>(h);
-        cand_r2[nb] = R2;
-        nb += !skip;
-      }
-      for (std::size_t q = 0; q < nb; ++q) {
-        const std::uint32_t h = cand[q];
-        const std::uint32_t i = HI[h], j = HJ[h];
-        b.h[m] = h;
-        b.r2[m] = cand_r2[q];
-        b.ri[m] = rad[i];
-        b.rj[m] = rad[j];
-        for (int c = 0; c < D; ++c) {
-          b.d[c][m] = X[j](c) - X[i](c);
-          b.dv[c][m] = V[i](c) - V[j](c);
-        }
-        if constexpr (rot)
-          for (int c = 0; c < kAngDim<D>; ++c) {
-            b.wi[c][m] = W[i](c);
-            b.wj[c][m] = W[j](c);
-          }
-        if (TU) {
-          b.ui[m] = TU[mat[i]];
-          b.uj[m] = TU[mat[j]];
-        }
-        if (single) {
-          b.k[m] = p0.k;
-          b.mu[m] = p0.mu;
-        } else {
-          const particles::PairParams& p = pairs(mat[i], mat[j]);
-          b.k[m] = p.k;
-          b.mu[m] = p.mu;
-        }
-        if (++m == PairBlock<D>::kSize) flush();
-      }
+    // The candidate test without a branch (it is taken or not at random): every half entry's
+    // geometry is written into the block's next lane, which only a candidate keeps (m += 1);
+    // the kinematics of the lanes kept are gathered when the block is full (flush).
+    for (std::size_t h = 0; h < nh; ++h) {
+      const std::uint32_t i = HI[h], j = HJ[h];
+      const Vec<D> d = X[j] - X[i];
+      const Real rs = rad[i] + rad[j];
+      const Real R2 = d.squaredNorm();
+      const Real lim = rs + reach;
+      const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
+      b.h[m] = static_cast<std::uint32_t>(h);
+      b.r2[m] = R2;
+      for (int c = 0; c < D; ++c) b.d[c][m] = d(c);
+      m += !skip;
+      if (m == PairBlock<D>::kSize) [[unlikely]]
+        flush();
     }
     if (m > 0) flush();
 
@@ -560,6 +552,34 @@ class ForceLoop final : public ForceKernel<D> {
   template <bool R, bool P>
   [[gnu::target("avx2")]] static void block_avx2(const Law& law, PairBlock<D>& b, int n, Real hw) {
     pair_block_math<D, Law, R, P>(law, b, n, hw);
+  }
+
+  /// The block's contact count (as a full list would count them: a pair of owned grains twice,
+  /// a pair with a ghost once) and largest overlap / smaller radius, over its acting lanes.
+  static void lane_stats(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
+    if (simd_isa() == SimdIsa::Avx2) lane_stats_avx2(b, m, n_owned, st);
+    else lane_stats_all(b, m, n_owned, st);
+  }
+  [[gnu::target("avx2")]] static void lane_stats_avx2(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
+    lane_stats_all(b, m, n_owned, st);
+  }
+  [[gnu::always_inline]] static void lane_stats_all(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
+    alignas(64) Real ratio[PairBlock<D>::kSize];
+    std::uint32_t count = 0;
+    const auto own = static_cast<std::uint32_t>(n_owned);  // (grain indices are 32-bit: the list)
+    for (int q = 0; q < m; ++q) {  // (vectorises: the division for all lanes at once)
+      const bool on = b.act[q] != 0;
+      const Real r = b.delta[q] / std::min(b.ri[q], b.rj[q]);
+      ratio[q] = on ? r : Real(0);
+      count += static_cast<std::uint32_t>(on) * (1 + static_cast<std::uint32_t>(b.j[q] < own));
+    }
+    // The max over four lanes at a time (a max is exact: any order gives the same value).
+    for (int q = m; q < ((m + 3) & ~3); ++q) ratio[q] = 0;
+    Real mx[4] = {st.max_overlap_ratio, 0, 0, 0};
+    for (int q = 0; q < m; q += 4)
+      for (int k = 0; k < 4; ++k) mx[k] = ratio[q + k] > mx[k] ? ratio[q + k] : mx[k];
+    st.max_overlap_ratio = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
+    st.contacts += count;
   }
 
   /// Largest overlap / radius, without a division per contact.

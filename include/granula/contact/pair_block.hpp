@@ -38,6 +38,8 @@ struct PairBlock {
   alignas(64) Real mu[kSize];
   alignas(64) Real cd[kSize];  ///< dashpot coefficient (ForceLoop::c_pair_)
   std::uint32_t h[kSize];      ///< half-list entry
+  std::uint32_t i[kSize];      ///< its grains (ForceLoop's hi_ and the list's partner)
+  std::uint32_t j[kSize];
   // Out.
   alignas(64) Real f[D][kSize];  ///< force on i
   alignas(64) Real m[A][kSize];  ///< moment n x F_t (2D: F_t)
