@@ -119,14 +119,11 @@ int BlowupGuard<D>::check(Simulation<D>& sim, MPI_Comm comm, int local_flags) {
   why_ = 0;
   bad_ = -1;
   const Real v2max = vmax_ * vmax_;
-  // One pass without branches first: any non-finite component makes acc NaN (x * 0), and the
-  // largest speed says whether one is too fast; only then the loop that finds the grain.
-  Real acc = 0, v2top = 0;
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    acc += (s.x[i].sum() + s.v[i].sum() + s.w[i].sum()) * 0;
-    v2top = std::max(v2top, s.v[i].squaredNorm());
-  }
-  const bool suspect = !(acc == 0) || v2top > v2max;
+  // One pass without branches first (Simulation::scan_state, which the next step's rebuild
+  // test reuses): whether all is finite, and the largest speed says whether one is too fast;
+  // only then the loop that finds the grain.
+  const auto scan = sim.scan_state();
+  const bool suspect = !scan.finite || scan.v2 > v2max;
   for (std::size_t i = 0; i < s.n_owned && suspect; ++i) {
     if (!s.x[i].allFinite() || !s.v[i].allFinite() || !s.w[i].allFinite()) {
       why_ = 1;

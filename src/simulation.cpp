@@ -199,11 +199,43 @@ long long Simulation<D>::global_count() const {
 }
 
 template <int D>
+typename Simulation<D>::StateScan Simulation<D>::scan_state() {
+  const std::size_t n = store_.n_owned;
+  const Vec<D>* __restrict x = store_.x.data();
+  const Vec<D>* __restrict v = store_.v.data();
+  const Ang<D>* __restrict w = store_.w.data();
+  // Without branches: any non-finite component makes acc NaN (x * 0).
+  Real acc = 0, v2 = 0, d2 = 0;
+  const bool built = store_.x_build.size() == n;
+  if (built) {
+    const auto* __restrict xb = store_.x_build.data();
+    for (std::size_t i = 0; i < n; ++i) {
+      acc += (x[i].sum() + v[i].sum() + w[i].sum()) * 0;
+      v2 = std::max(v2, v[i].squaredNorm());
+      d2 = std::max(d2, (x[i] - xb[i].template cast<Real>()).squaredNorm());
+    }
+    scan_ = ScanCache{step_, rebuilds_, n, x, d2, v2};
+  } else {
+    for (std::size_t i = 0; i < n; ++i) {
+      acc += (x[i].sum() + v[i].sum() + w[i].sum()) * 0;
+      v2 = std::max(v2, v[i].squaredNorm());
+    }
+    scan_ = ScanCache{};
+  }
+  return StateScan{acc == 0, v2};
+}
+
+template <int D>
 typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h) const {
   Real dmax = 0, vmax = 0;
-  for (std::size_t i = 0; i < store_.n_owned; ++i) {
-    dmax = std::max(dmax, (store_.x[i] - store_.x_build[i].template cast<Real>()).squaredNorm());
-    vmax = std::max(vmax, store_.v[i].squaredNorm());
+  if (scan_.step == step_ && scan_.builds == rebuilds_ && scan_.n == store_.n_owned && scan_.x == store_.x.data()) {
+    dmax = scan_.d2;  // scan_state's pass over this same state (the same maxima)
+    vmax = scan_.v2;
+  } else {
+    for (std::size_t i = 0; i < store_.n_owned; ++i) {
+      dmax = std::max(dmax, (store_.x[i] - store_.x_build[i].template cast<Real>()).squaredNorm());
+      vmax = std::max(vmax, store_.v[i].squaredNorm());
+    }
   }
   // Look ahead over the coming step (the midpoint and later stages reuse the lists); plus
   // x_build's rounding to single precision.

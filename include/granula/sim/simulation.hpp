@@ -181,6 +181,16 @@ class Simulation final : private integrate::Rhs<D> {
   /// Largest delta / r of the last force evaluation on this rank (no reduction).
   Real local_overlap_ratio() const { return last_overlap_ratio_; }
 
+  /// This rank's owned grains in one pass (no reduction): whether every x, v, w is finite
+  /// and the largest |v|^2 (the blow-up guard), and the largest squared displacement since
+  /// the lists were built, which the next step's rebuild test takes instead of a pass of its
+  /// own while the state is unchanged (the same step, grains and lists, the same arrays).
+  struct StateScan {
+    bool finite = true;
+    Real v2 = 0;
+  };
+  StateScan scan_state();
+
  private:
   void forces(Real t, Real window = 0) override;
   void rebuild();
@@ -233,6 +243,13 @@ class Simulation final : private integrate::Rhs<D> {
   bool initialized_ = false;
   bool restored_ = false;  ///< restore() ran: initialize() keeps forces, skin, r_max
   Real last_overlap_ratio_ = 0;
+  struct ScanCache {  ///< scan_state's figures for rebuild_due, and the state they are of
+    long long step = -1, builds = -1;
+    std::size_t n = 0;
+    const void* x = nullptr;
+    Real d2 = 0, v2 = 0;
+  };
+  ScanCache scan_;
   Real max_overlap_shell_ = 0;
   std::vector<Real> shell_of_material_;
   ExitRules<D> exits_;
