@@ -14,6 +14,10 @@
 namespace granula::contact {
 namespace {
 
+/// The AVX-512 build of the block (8 doubles an instruction): the foundation, double-word and
+/// vector-length subsets, whose arithmetic is the same IEEE operations as SSE2's and AVX2's.
+#define GRANULA_AVX512_TARGET "avx512f,avx512dq,avx512vl,avx512bw,prefer-vector-width=512"
+
 template <int D, class Law>
 class ForceLoop final : public ForceKernel<D> {
  public:
@@ -495,10 +499,17 @@ class ForceLoop final : public ForceKernel<D> {
   /// The block's terms rounded (round_block), in the instruction set of the pair block: in
   /// one unit into qf, or (two) in i's unit into qf and in j's into qg.
   static bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two) {
-    if (simd_isa() == SimdIsa::Avx2) return round_avx2(b, n, to_units, two);
+    switch (simd_isa()) {
+      case SimdIsa::Avx512: return round_avx512(b, n, to_units, two);
+      case SimdIsa::Avx2: return round_avx2(b, n, to_units, two);
+      case SimdIsa::Baseline: break;
+    }
     return round_all(b, n, to_units, two);
   }
   [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units, bool two) {
+    return round_all(b, n, to_units, two);
+  }
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool round_avx512(PairBlock<D>& b, int n, Real to_units, bool two) {
     return round_all(b, n, to_units, two);
   }
   [[gnu::always_inline]] static bool round_all(PairBlock<D>& b, int n, Real to_units, bool two) {
@@ -541,8 +552,13 @@ class ForceLoop final : public ForceKernel<D> {
 
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
   static BlockFn block_fn(bool resolve, bool part) {
-    if (simd_isa() == SimdIsa::Avx2)
-      return resolve ? (part ? &block_avx2<true, true> : &block_avx2<true, false>) : &block_avx2<false, false>;
+    switch (simd_isa()) {
+      case SimdIsa::Avx512:
+        return resolve ? (part ? &block_avx512<true, true> : &block_avx512<true, false>) : &block_avx512<false, false>;
+      case SimdIsa::Avx2:
+        return resolve ? (part ? &block_avx2<true, true> : &block_avx2<true, false>) : &block_avx2<false, false>;
+      case SimdIsa::Baseline: break;
+    }
     return resolve ? (part ? &block_base<true, true> : &block_base<true, false>) : &block_base<false, false>;
   }
   template <bool R, bool P>
@@ -553,14 +569,25 @@ class ForceLoop final : public ForceKernel<D> {
   [[gnu::target("avx2")]] static void block_avx2(const Law& law, PairBlock<D>& b, int n, Real hw) {
     pair_block_math<D, Law, R, P>(law, b, n, hw);
   }
+  template <bool R, bool P>
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static void block_avx512(const Law& law, PairBlock<D>& b, int n, Real hw) {
+    pair_block_math<D, Law, R, P>(law, b, n, hw);
+  }
 
   /// The block's contact count (as a full list would count them: a pair of owned grains twice,
   /// a pair with a ghost once) and largest overlap / smaller radius, over its acting lanes.
   static void lane_stats(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
-    if (simd_isa() == SimdIsa::Avx2) lane_stats_avx2(b, m, n_owned, st);
-    else lane_stats_all(b, m, n_owned, st);
+    switch (simd_isa()) {
+      case SimdIsa::Avx512: lane_stats_avx512(b, m, n_owned, st); return;
+      case SimdIsa::Avx2: lane_stats_avx2(b, m, n_owned, st); return;
+      case SimdIsa::Baseline: break;
+    }
+    lane_stats_all(b, m, n_owned, st);
   }
   [[gnu::target("avx2")]] static void lane_stats_avx2(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
+    lane_stats_all(b, m, n_owned, st);
+  }
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static void lane_stats_avx512(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
     lane_stats_all(b, m, n_owned, st);
   }
   [[gnu::always_inline]] static void lane_stats_all(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
@@ -656,19 +683,39 @@ std::unique_ptr<ForceKernel<D>> pick_dashpot(const ContactOptions& o) {
   return pick_friction<D, N, NoDashpot>(o);
 }
 
+/// The widest of isa and what this CPU runs.
+SimdIsa supported(SimdIsa isa) {
+  if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) isa = SimdIsa::Avx2;
+  if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) isa = SimdIsa::Baseline;
+  return isa;
+}
+
 SimdIsa initial_isa() {
   const char* e = std::getenv("GRANULA_SIMD");
-  if (e != nullptr && std::string(e) == "sse2") return SimdIsa::Baseline;
-  return cpu_has_avx2() ? SimdIsa::Avx2 : SimdIsa::Baseline;
+  const std::string want = e != nullptr ? e : "";
+  if (want == "sse2") return SimdIsa::Baseline;
+  if (want == "avx2") return supported(SimdIsa::Avx2);
+  return supported(SimdIsa::Avx512);
 }
 SimdIsa g_isa = initial_isa();
 
 }  // namespace
 
 bool cpu_has_avx2() { return __builtin_cpu_supports("avx2"); }
+bool cpu_has_avx512() {
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw");
+}
 SimdIsa simd_isa() { return g_isa; }
-void set_simd_isa(SimdIsa isa) { g_isa = (isa == SimdIsa::Avx2 && !cpu_has_avx2()) ? SimdIsa::Baseline : isa; }
-const char* simd_isa_name(SimdIsa isa) { return isa == SimdIsa::Avx2 ? "avx2" : "sse2"; }
+void set_simd_isa(SimdIsa isa) { g_isa = supported(isa); }
+const char* simd_isa_name(SimdIsa isa) {
+  switch (isa) {
+    case SimdIsa::Avx512: return "avx512";
+    case SimdIsa::Avx2: return "avx2";
+    case SimdIsa::Baseline: break;
+  }
+  return "sse2";
+}
 
 template <int D>
 std::unique_ptr<ForceKernel<D>> make_force_kernel(const ContactOptions& o) {

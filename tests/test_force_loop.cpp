@@ -200,8 +200,9 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
     if (Dp::enabled && window > 0) {
       ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
     }
-    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2}) {
+    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2, SimdIsa::Avx512}) {
       if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) continue;
+      if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) continue;
       set_simd_isa(isa);
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
@@ -223,7 +224,7 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       EXPECT_DOUBLE_EQ(st.max_overlap_ratio, ratio) << what;
     }
   }
-  set_simd_isa(cpu_has_avx2() ? SimdIsa::Avx2 : SimdIsa::Baseline);
+  set_simd_isa(SimdIsa::Avx512);  // (the widest the CPU runs, as at start-up)
 }
 
 }  // namespace

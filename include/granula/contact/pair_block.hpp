@@ -1,6 +1,6 @@
 // granula::contact — the pair contact law over a block of candidate pairs in
 // structure-of-arrays form, so that the compiler evaluates several contacts per instruction
-// (4 doubles with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
+// (8 doubles with AVX-512, 4 with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
 // pair's geometry and kinematics into a PairBlock, evaluates the block, and adds the
 // contacts' forces and moments to both grains' order-free sums (fixed_sum.hpp).
 //
@@ -9,9 +9,9 @@
 // 3-vector's dot product left to right, ((a0 b0 + a1 b1) + a2 b2)), branches replaced by
 // selects of values computed on both sides. IEEE addition, multiplication, division and square
 // root are correctly rounded in every instruction set, and the project builds without
-// contraction (-ffp-contract=off), so the SSE2 and the AVX2 builds of this code agree bit for
-// bit: ranks on different nodes may take either. tests/test_force_loop.cpp checks both
-// against the scalar law. Depends on: core, contact/laws.
+// contraction (-ffp-contract=off), so the SSE2, AVX2 and AVX-512 builds of this code agree bit
+// for bit: ranks on different nodes may take any. tests/test_force_loop.cpp checks each the CPU
+// runs against the scalar law. Depends on: core, contact/laws.
 #pragma once
 #include <cmath>
 #include <cstdint>
@@ -170,11 +170,12 @@ template <int D, class Law, bool Resolve, bool Part = false>
 }
 
 /// The instruction sets the block is built for; the contact loop picks the widest the CPU
-/// runs, once (GRANULA_SIMD=sse2 forces the baseline).
-enum class SimdIsa { Baseline, Avx2 };
+/// runs, once (GRANULA_SIMD=sse2 or avx2 caps it).
+enum class SimdIsa { Baseline, Avx2, Avx512 };
 SimdIsa simd_isa();
-void set_simd_isa(SimdIsa isa);  ///< tests and benchmarks: force one (Avx2 only where supported)
+void set_simd_isa(SimdIsa isa);  ///< tests and benchmarks: force one (capped at what the CPU runs)
 bool cpu_has_avx2();
+bool cpu_has_avx512();  ///< AVX-512 F, DQ, VL and BW
 const char* simd_isa_name(SimdIsa isa);
 
 }  // namespace granula::contact
