@@ -31,7 +31,10 @@ namespace {
 /// The store's arrays as raw pointers, and the body terms of the equations of motion. Taken
 /// after each force evaluation (it may grow f, tq and the ghosts): through the Store's vectors
 /// the compiler reloads each array's address after every store; these it keeps in registers.
-template <int D>
+/// kVisc false: no material has a viscosity (eta = 0), and its terms are left out (the same
+/// values: F/m + g - 0 u is F/m + g, whose sign of zero cannot be -0 where F comes from the
+/// integer force sums).
+template <int D, bool kVisc = true>
 struct View {
   Vec<D>* x;
   Vec<D>* v;
@@ -52,15 +55,21 @@ struct View {
       : x(s.x.data()), v(s.v.data()), w(s.w.data()), x0(s.x0.data()), v0(s.v0.data()), w0(s.w0.data()),
         sum_v(s.sum_v.data()), sum_w(s.sum_w.data()), f(s.f.data()), tq(s.tq.data()), im(s.inv_mass.data()),
         ii(s.inv_inertia.data()), mat(s.material.data()), eta(b.eta.data()), g(b.gravity) {}
-  Vec<D> dv(std::size_t i) const { return f[i] * im[i] + g - eta[mat[i]] * v[i]; }
-  Ang<D> dw(std::size_t i) const { return tq[i] * ii[i] - eta[mat[i]] * w[i]; }
+  Vec<D> dv(std::size_t i) const {
+    if constexpr (kVisc) return f[i] * im[i] + g - eta[mat[i]] * v[i];
+    return f[i] * im[i] + g;
+  }
+  Ang<D> dw(std::size_t i) const {
+    if constexpr (kVisc) return tq[i] * ii[i] - eta[mat[i]] * w[i];
+    return tq[i] * ii[i];
+  }
 };
 
 /// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
 /// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
 /// kEc: with the error estimate (ec non-null); kClumps: with rigid bodies (b.bodies). Built
 /// for each, so that the fixed step without clumps carries no test of either per grain.
-template <int D, bool kEc, bool kClumps>
+template <int D, bool kEc, bool kClumps, bool kVisc>
 Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec) {
   const std::size_t n = s.n_owned;
   s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
@@ -75,7 +84,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   const Real hh = 0.5 * h;
   rhs.forces(t);
   {
-    const View<D> d(s, b);
+    const View<D, kVisc> d(s, b);
     for (std::size_t i = 0; i < n; ++i) {
       d.x0[i] = d.x[i];  // clump members too: their positions at t (Rhs::forces, step matching)
       if constexpr (kClumps)
@@ -96,7 +105,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   if constexpr (kClumps) b.bodies->rk2_half(s, b, h);
   for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
   rhs.forces(t + 0.5 * h, h);
-  const View<D> d(s, b);
+  const View<D, kVisc> d(s, b);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if constexpr (kClumps)
@@ -132,10 +141,17 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   return err;
 }
 
+/// Does any material have a viscosity (View's kVisc)?
+template <int D>
+bool viscous(const BodyTerms<D>& b) {
+  return std::any_of(b.eta.begin(), b.eta.end(), [](Real e) { return e != 0; });
+}
+
 template <int D>
 Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr) {
-  if (b.bodies) return ec ? rk2_of<D, true, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, true>(s, rhs, b, t, h, ec);
-  return ec ? rk2_of<D, true, false>(s, rhs, b, t, h, ec) : rk2_of<D, false, false>(s, rhs, b, t, h, ec);
+  if (b.bodies) return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec);
+  if (viscous(b)) return ec ? rk2_of<D, true, false, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, false, true>(s, rhs, b, t, h, ec);
+  return ec ? rk2_of<D, true, false, false>(s, rhs, b, t, h, ec) : rk2_of<D, false, false, false>(s, rhs, b, t, h, ec);
 }
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
@@ -144,7 +160,7 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 /// new time, v_{n+1/2} + (h/2) a_n (second order; the half-step velocity alone, as most DEM
 /// codes use, lags by h/2 and makes the dashpot's restitution first order). Members of
 /// rigid clumps see their body's half-step velocity.
-template <int D, bool kClumps>
+template <int D, bool kClumps, bool kVisc>
 void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
   const std::size_t n = s.n_owned;
   s.v0.resize(n);
@@ -152,7 +168,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   {
-    const View<D> d(s, b);
+    const View<D, kVisc> d(s, b);
     for (std::size_t i = 0; i < n; ++i) {
       if constexpr (kClumps)
         if (s.clump[i] >= 0) continue;
@@ -175,21 +191,27 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   static thread_local std::vector<Real> damp_of;
   damp_of.resize(b.eta.size());
   for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
-  const View<D> d(s, b);
+  const View<D, kVisc> d(s, b);
   const Real* damp = damp_of.data();
   for (std::size_t i = 0; i < n; ++i) {
     if constexpr (kClumps)
       if (s.clump[i] >= 0) continue;
-    const Real k = damp[d.mat[i]];
-    d.v[i] = (d.v0[i] + hh * (d.f[i] * d.im[i] + d.g)) * k;
-    if (rot) d.w[i] = (d.w0[i] + hh * (d.tq[i] * d.ii[i])) * k;
+    if constexpr (kVisc) {
+      const Real k = damp[d.mat[i]];
+      d.v[i] = (d.v0[i] + hh * (d.f[i] * d.im[i] + d.g)) * k;
+      if (rot) d.w[i] = (d.w0[i] + hh * (d.tq[i] * d.ii[i])) * k;
+    } else {  // (the factor is 1 exactly)
+      d.v[i] = d.v0[i] + hh * (d.f[i] * d.im[i] + d.g);
+      if (rot) d.w[i] = d.w0[i] + hh * (d.tq[i] * d.ii[i]);
+    }
   }
 }
 
 template <int D>
 void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
-  if (b.bodies) verlet_of<D, true>(s, rhs, b, t, h);
-  else verlet_of<D, false>(s, rhs, b, t, h);
+  if (b.bodies) verlet_of<D, true, true>(s, rhs, b, t, h);
+  else if (viscous(b)) verlet_of<D, false, true>(s, rhs, b, t, h);
+  else verlet_of<D, false, false>(s, rhs, b, t, h);
 }
 
 template <int D>
