@@ -14,10 +14,6 @@
 namespace granula::contact {
 namespace {
 
-/// The AVX-512 build of the block (8 doubles an instruction): the foundation, double-word and
-/// vector-length subsets, whose arithmetic is the same IEEE operations as SSE2's and AVX2's.
-#define GRANULA_AVX512_TARGET "avx512f,avx512dq,avx512vl,avx512bw,prefer-vector-width=512"
-
 template <int D, class Law>
 class ForceLoop final : public ForceKernel<D> {
  public:

@@ -2,11 +2,14 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
 
+#include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
 
 namespace granula::sim {
@@ -198,31 +201,87 @@ long long Simulation<D>::global_count() const {
   return domain_->sum_all(static_cast<long long>(store_.n_owned));
 }
 
+namespace {
+
+/// scan_state's pass over n grains: the largest |component| of x, v and w, and the largest
+/// |v|^2 and (kBuilt) |x - x_build|^2, each as the bits of a double (out[0..2]). A double >= 0
+/// orders as its bits do, so the maxima are integer maxima, which vectorise (a floating-point
+/// max or sum reduction would not without reordering); |component| >= the bits of infinity:
+/// not finite. The squared norms summed as Eigen's squaredNorm sums them (the same bits).
+template <int D, bool kBuilt>
+[[gnu::always_inline]] inline void scan_pass(std::size_t n, const Real* __restrict x, const Real* __restrict v,
+                                             const Real* __restrict w, const float* __restrict xb,
+                                             std::uint64_t* __restrict out) {
+  constexpr int A = kAngDim<D>;
+  constexpr std::uint64_t kAbs = ~(std::uint64_t{1} << 63);
+  auto bits = [](Real y) { return std::bit_cast<std::uint64_t>(y); };
+  std::uint64_t big = 0, vm = 0, dm = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real* xi = x + D * i;
+    const Real* vi = v + D * i;
+    const Real* wi = w + A * i;
+    for (int c = 0; c < D; ++c) big = std::max(big, std::max(bits(xi[c]) & kAbs, bits(vi[c]) & kAbs));
+    for (int c = 0; c < A; ++c) big = std::max(big, bits(wi[c]) & kAbs);
+    Real s = vi[0] * vi[0] + vi[1] * vi[1];
+    if constexpr (D == 3) s = s + vi[2] * vi[2];
+    vm = std::max(vm, bits(s));
+    if constexpr (kBuilt) {
+      Real e[D];
+      for (int c = 0; c < D; ++c) e[c] = xi[c] - static_cast<Real>(xb[D * i + c]);
+      Real q = e[0] * e[0] + e[1] * e[1];
+      if constexpr (D == 3) q = q + e[2] * e[2];
+      dm = std::max(dm, bits(q));
+    }
+  }
+  out[0] = big;
+  out[1] = vm;
+  out[2] = dm;
+}
+template <int D, bool kBuilt>
+void scan_base(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb, std::uint64_t* out) {
+  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
+}
+template <int D, bool kBuilt>
+[[gnu::target("avx2")]] void scan_avx2(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb,
+                                       std::uint64_t* out) {
+  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
+}
+template <int D, bool kBuilt>
+[[gnu::target(GRANULA_AVX512_TARGET)]] void scan_avx512(std::size_t n, const Real* x, const Real* v, const Real* w,
+                                                         const float* xb, std::uint64_t* out) {
+  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
+}
+template <int D, bool kBuilt>
+void scan_any(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb, std::uint64_t* out) {
+  switch (contact::simd_isa()) {
+    case contact::SimdIsa::Avx512: scan_avx512<D, kBuilt>(n, x, v, w, xb, out); return;
+    case contact::SimdIsa::Avx2: scan_avx2<D, kBuilt>(n, x, v, w, xb, out); return;
+    case contact::SimdIsa::Baseline: break;
+  }
+  scan_base<D, kBuilt>(n, x, v, w, xb, out);
+}
+
+}  // namespace
+
 template <int D>
 typename Simulation<D>::StateScan Simulation<D>::scan_state() {
   const std::size_t n = store_.n_owned;
-  const Vec<D>* __restrict x = store_.x.data();
-  const Vec<D>* __restrict v = store_.v.data();
-  const Ang<D>* __restrict w = store_.w.data();
-  // Without branches: any non-finite component makes acc NaN (x * 0).
-  Real acc = 0, v2 = 0, d2 = 0;
+  static_assert(sizeof(Vec<D>) == D * sizeof(Real) && sizeof(Ang<D>) == kAngDim<D> * sizeof(Real));
+  static_assert(sizeof(store_.x_build[0]) == D * sizeof(float));
+  const Real* x = store_.x.data()->data();
+  const Real* v = store_.v.data()->data();
+  const Real* w = n > 0 ? store_.w.data()->data() : nullptr;
   const bool built = store_.x_build.size() == n;
-  if (built) {
-    const auto* __restrict xb = store_.x_build.data();
-    for (std::size_t i = 0; i < n; ++i) {
-      acc += (x[i].sum() + v[i].sum() + w[i].sum()) * 0;
-      v2 = std::max(v2, v[i].squaredNorm());
-      d2 = std::max(d2, (x[i] - xb[i].template cast<Real>()).squaredNorm());
-    }
-    scan_ = ScanCache{step_, rebuilds_, n, x, d2, v2};
-  } else {
-    for (std::size_t i = 0; i < n; ++i) {
-      acc += (x[i].sum() + v[i].sum() + w[i].sum()) * 0;
-      v2 = std::max(v2, v[i].squaredNorm());
-    }
-    scan_ = ScanCache{};
-  }
-  return StateScan{acc == 0, v2};
+  std::uint64_t out[3];
+  if (built) scan_any<D, true>(n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
+  else scan_any<D, false>(n, x, v, w, nullptr, out);
+  constexpr std::uint64_t kInf = 0x7ff0000000000000;
+  const bool finite = out[0] < kInf;
+  const Real v2 = std::bit_cast<Real>(out[1]), d2 = std::bit_cast<Real>(out[2]);
+  // Kept for rebuild_due only when all is finite (its own pass skips what is not).
+  if (built && finite) scan_ = ScanCache{step_, rebuilds_, n, store_.x.data(), d2, v2};
+  else scan_ = ScanCache{};
+  return StateScan{finite, v2};
 }
 
 template <int D>

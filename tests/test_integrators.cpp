@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <complex>
+#include <limits>
+#include <random>
 
 #include "granula/integrate/stability.hpp"
 #include "helpers.hpp"
@@ -149,3 +151,45 @@ TEST(Stability, CriticalStepSeparatesBoundedFromGrowing) {
     else EXPECT_GT(amp, 20 * a) << "above the bound it grows";
   }
 }
+
+// Simulation::scan_state (the blow-up guard's pass, whose displacement the next step's
+// rebuild test reuses) against the plain computation, on 2D and 3D grains with random
+// velocities, and each non-finite component it must see: +-inf and NaN in x, v and w.
+template <int D>
+void check_scan() {
+  auto sim = test::make_sim<D>(test::material(2500, 1e4, 0.5, 0, 0.3), 1e-6, Scheme::Verlet, "regularized");
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  for (int i = 0; i < 37; ++i) {  // not a multiple of a vector's lanes
+    Vec<D> x, v;
+    for (int c = 0; c < D; ++c) {
+      x(c) = 0.1 * i + 0.01 * c;
+      v(c) = u(rng);
+    }
+    sim->add_particle(0, 0.004, x, v);
+  }
+  sim->initialize();
+  for (int k = 0; k < 3; ++k) sim->step();
+  auto& s = sim->store();
+  Real v2 = 0;
+  for (std::size_t i = 0; i < s.n_owned; ++i) v2 = std::max(v2, s.v[i].squaredNorm());
+  const auto scan = sim->scan_state();
+  EXPECT_TRUE(scan.finite);
+  EXPECT_EQ(scan.v2, v2);
+  EXPECT_GT(v2, 0.5);
+  const Real bad[3] = {std::numeric_limits<Real>::infinity(), -std::numeric_limits<Real>::infinity(),
+                       std::numeric_limits<Real>::quiet_NaN()};
+  for (const Real b : bad)
+    for (int what = 0; what < 3; ++what) {
+      const std::size_t i = s.n_owned - 2;
+      Real* p = what == 0 ? &s.x[i](D - 1) : (what == 1 ? &s.v[i](0) : &s.w[i](0));
+      const Real keep = *p;
+      *p = b;
+      EXPECT_FALSE(sim->scan_state().finite) << "value " << b << " in " << "xvw"[what];
+      *p = keep;
+    }
+  EXPECT_TRUE(sim->scan_state().finite);
+}
+
+TEST(StateScan, MatchesThePlainPassAndSeesEveryNonFiniteComponent2D) { check_scan<2>(); }
+TEST(StateScan, MatchesThePlainPassAndSeesEveryNonFiniteComponent3D) { check_scan<3>(); }
