@@ -251,19 +251,32 @@ class ForceLoop final : public ForceKernel<D> {
     // The candidate test without a branch (it is taken or not at random): every half entry's
     // geometry is written into the block's next lane, which only a candidate keeps (m += 1);
     // the kinematics of the lanes kept are gathered when the block is full (flush).
-    for (std::size_t h = 0; h < nh; ++h) {
-      const std::uint32_t i = HI[h], j = HJ[h];
-      const Vec<D> d = X[j] - X[i];
-      const Real rs = rad[i] + rad[j];
-      const Real R2 = d.squaredNorm();
-      const Real lim = rs + reach;
-      const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
-      b.h[m] = static_cast<std::uint32_t>(h);
-      b.r2[m] = R2;
-      for (int c = 0; c < D; ++c) b.d[c][m] = d(c);
-      m += !skip;
-      if (m == PairBlock<D>::kSize) [[unlikely]]
-        flush();
+    {
+      // Local copies that flush does not capture: the loop keeps them (and the lane count) in
+      // registers instead of reloading them from the stack after each entry.
+      const std::uint32_t* const __restrict hi = HI;
+      const std::uint32_t* const __restrict hj = HJ;
+      const Vec<D>* const __restrict x = X;
+      const Real* const __restrict rr = rad;
+      int mm = 0;
+      for (std::size_t h = 0; h < nh; ++h) {
+        const std::uint32_t i = hi[h], j = hj[h];
+        const Vec<D> d = x[j] - x[i];
+        const Real rs = rr[i] + rr[j];
+        const Real R2 = d.squaredNorm();
+        const Real lim = rs + reach;
+        const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
+        b.h[mm] = static_cast<std::uint32_t>(h);
+        b.r2[mm] = R2;
+        for (int c = 0; c < D; ++c) b.d[c][mm] = d(c);
+        mm += !skip;
+        if (mm == PairBlock<D>::kSize) [[unlikely]] {
+          m = mm;
+          flush();
+          mm = 0;
+        }
+      }
+      m = mm;
     }
     if (m > 0) flush();
 
