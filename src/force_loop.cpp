@@ -258,25 +258,28 @@ class ForceLoop final : public ForceKernel<D> {
       const std::uint32_t* const __restrict hj = HJ;
       const Vec<D>* const __restrict x = X;
       const Real* const __restrict rr = rad;
-      int mm = 0;
+      std::ptrdiff_t mm = 0;
       for (std::size_t h = 0; h < nh; ++h) {
         const std::uint32_t i = hi[h], j = hj[h];
         const Vec<D> d = x[j] - x[i];
         const Real rs = rr[i] + rr[j];
         const Real R2 = d.squaredNorm();
+        // Closed (R2 < rs^2), or within the onset reach (R2 < lim^2): since reach >= 0
+        // (0 without the window), lim >= rs and lim^2 >= rs^2 (rounding is monotonic), so the
+        // one test R2 < lim^2 is both (and a NaN is kept, as by both).
         const Real lim = rs + reach;
-        const bool skip = (R2 >= rs * rs) & (!resolve | (R2 >= lim * lim));
+        const bool skip = R2 >= lim * lim;
         b.h[mm] = static_cast<std::uint32_t>(h);
         b.r2[mm] = R2;
         for (int c = 0; c < D; ++c) b.d[c][mm] = d(c);
         mm += !skip;
         if (mm == PairBlock<D>::kSize) [[unlikely]] {
-          m = mm;
+          m = static_cast<int>(mm);
           flush();
           mm = 0;
         }
       }
-      m = mm;
+      m = static_cast<int>(mm);
     }
     if (m > 0) flush();
 
