@@ -10,7 +10,8 @@
   gamma_n = 2 zeta sqrt(k / m) (a wall's m_eff = m), xplane, zplane and a floor
   (yplane 0 NULL); fix nve/sphere (velocity Verlet); comm_modify vel yes; neighbor skin
   0.3 r (granula's default), bin, every step with check.
-  granula: integrator verlet (one force evaluation per step, as nve/sphere).
+  granula: integrator verlet (one force evaluation per step, as nve/sphere), and rk2 (two
+  evaluations a step; its ratio is to LAMMPS's one-evaluation Verlet step; --no-rk2 skips it).
   Not identical: LAMMPS' tangential force is -m_eff gamma_t v_t capped at mu F_n; granula's is
   -mu F_n v_t / max(|v_t|, v_eps). Both are history-free, one sqrt and a few flops per contact.
   Timing: LAMMPS 'Loop time' of a `run --steps` after a `run --settle`; granula by the
@@ -178,6 +179,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ranks", type=int, nargs="*", default=[1, 2])
     ap.add_argument("--no-tray", action="store_true", help="skip the 2D tray")
+    ap.add_argument("--no-rk2", action="store_true", help="skip granula's RK2 run of the 3D bed")
     ap.add_argument("--tray-time", type=float, default=1.0, help="simulated seconds of the tray (default 1)")
     ap.add_argument("--tray-repeats", type=int, default=1, help="repeats of the tray (default 1: 50 000 steps each)")
     ap.add_argument("--granula", default=None)
@@ -192,6 +194,7 @@ def main():
     bed = B.mono_bed(a.n)
     dt = B.dt_for(B.D / 2)
     case = B.granula_case(bed, os.path.join(tmp, "bed.toml"), integrator="verlet", dt=dt)
+    case_rk2 = B.granula_case(bed, os.path.join(tmp, "bed_rk2.toml"), integrator="rk2", dt=dt)
     data = os.path.join(tmp, "bed.data")
     lmp_data(bed, data)
     inp = lmp_bed_input(bed, data, dt, a.settle, a.steps, os.path.join(tmp, "bed.in"))
@@ -199,9 +202,11 @@ def main():
               "nl_builds", "granula_over_lammps"]
     rows = []
     for ranks in a.ranks:
-        g, l = [], []
-        for _ in range(a.repeats):  # back to back
+        g, g2, l = [], [], []
+        for _ in range(a.repeats):  # back to back: granula Verlet, granula RK2, LAMMPS
             g.append(B.timed_rate(exe, case, a.n, a.settle, a.steps, ranks))
+            if not a.no_rk2:
+                g2.append(B.timed_rate(exe, case_rk2, a.n, a.settle, a.steps, ranks))
             l.append(run_lmp(inp, ranks, tmp))
         gr = [x["rate"] / ranks for x in g]
         lr = [x["rate"] / ranks for x in l]
@@ -209,6 +214,10 @@ def main():
         ratio = B.median([x / y for x, y in zip(gr, lr)])
         rows.append(["bed3d", a.n, ranks, "granula-verlet", B.median(gr), min(gr), max(gr),
                      int(B.median([x["builds"] for x in g])), ratio])
+        if g2:  # RK2 (two force evaluations a step) against LAMMPS's one-evaluation Verlet step
+            gr2 = [x["rate"] / ranks for x in g2]
+            rows.append(["bed3d", a.n, ranks, "granula-rk2", B.median(gr2), min(gr2), max(gr2),
+                         int(B.median([x["builds"] for x in g2])), B.median([x / y for x, y in zip(gr2, lr)])])
         rows.append(["bed3d", a.n, ranks, "lammps-gran/hooke", B.median(lr), min(lr), max(lr),
                      int(B.median([x["builds"] for x in l])), ""])
         print("  bed3d ranks = %d done" % ranks, file=sys.stderr)
