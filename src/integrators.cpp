@@ -32,8 +32,8 @@ namespace {
 /// after each force evaluation (it may grow f, tq and the ghosts): through the Store's vectors
 /// the compiler reloads each array's address after every store; these it keeps in registers.
 /// kVisc false: no material has a viscosity (eta = 0), and its terms are left out (the same
-/// values: F/m + g - 0 u is F/m + g, whose sign of zero cannot be -0 where F comes from the
-/// integer force sums).
+/// values in a finite state: F/m + g - 0 u is F/m + g, whose sign of zero cannot be -0 where F
+/// comes from the integer force sums; an infinite u, a blow-up either way, gave NaN for inf).
 template <int D, bool kVisc = true>
 struct View {
   Vec<D>* x;
