@@ -208,13 +208,14 @@ class ForceLoop final : public ForceKernel<D> {
           for (int q = 0; q < m; ++q) b.cd[q] = CP[b.h[q]];
       }
       eval(law_, b, m, hw);
-      if (X0) exact_onset(b, m, HI, HJ, V, X0, 2 * hw);
+      if (X0) exact_onset(b, m, V, X0, 2 * hw);
       if (hat) [[unlikely]]
-        hat_onset(b, m, HI, HJ, s.inv_mass.data(), s.clump.data(), hw);
-      // The terms in units, rounded (FixedSum), lanes side by side; a lane out of range (or
-      // not finite: a blow-up) is found and its grains' forces made NaN below.
-      if (!round_terms(b, m, to_units, two)) [[unlikely]]
-        flag_out_of_range(b, m, HI, HJ, n_owned, two, to_units);
+        hat_onset(b, m, s.inv_mass.data(), s.clump.data(), hw);
+      // The terms in units, rounded (FixedSum), lanes side by side, and the block's contact
+      // statistics; a lane out of range (or not finite: a blow-up) is found and its grains'
+      // forces made NaN below.
+      if (!round_terms(b, m, to_units, two, n_owned, st)) [[unlikely]]
+        flag_out_of_range(b, m, n_owned, two, to_units);
       // The scatter, built twice: with one unit a grain's terms are the pair's (qf), with two
       // j's are in qg (a branch per block, not per lane).
       auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
@@ -245,7 +246,6 @@ class ForceLoop final : public ForceKernel<D> {
       };
       if (two) scatter(std::true_type{});
       else scatter(std::false_type{});
-      lane_stats(b, m, n_owned, st);
       m = 0;
     };
     // The candidate test without a branch (it is taken or not at random): every half entry's
@@ -399,10 +399,9 @@ class ForceLoop final : public ForceKernel<D> {
   /// along the normal. Only the linear law's constant coefficient (step matching).
   /// The same bits from either side of the pair (n and the velocity difference change sign,
   /// the overlaps and the rate do not), so the pair's force stays antisymmetric.
-  static void exact_onset(PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ, const Vec<D>* V,
-                          const Vec<D>* X0, Real h) {
+  static void exact_onset(PairBlock<D>& b, int m, const Vec<D>* V, const Vec<D>* X0, Real h) {
     for (int q = 0; q < m; ++q) {
-      const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
+      const std::uint32_t i = b.i[q], j = b.j[q];
       const Real rs = b.ri[q] + b.rj[q];
       const Vec<D> d0 = X0[j] - X0[i], d1 = (X0[j] + h * V[j]) - (X0[i] + h * V[i]);
       // In contact at both ends of the step and over the whole window by the block's linear
@@ -481,8 +480,7 @@ class ForceLoop final : public ForceKernel<D> {
   /// hat or may have started within 2 h (the rest are bulk steps, left as they are). The same
   /// bits from either side of the pair (n and the velocity difference change sign; the
   /// overlap, the rate and im_i + im_j do not).
-  static void hat_onset(PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ, const Real* IM,
-                        const Id* CL, Real h) {
+  static void hat_onset(PairBlock<D>& b, int m, const Real* IM, const Id* CL, Real h) {
     // The lanes (PairBlock::fix, set by the block without branches), gathered without them.
     int idx[PairBlock<D>::kSize];
     int nfix = 0;
@@ -492,7 +490,7 @@ class ForceLoop final : public ForceKernel<D> {
     }
     for (int k = 0; k < nfix; ++k) {
       const int q = idx[k];
-      const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
+      const std::uint32_t i = b.i[q], j = b.j[q];
       const Vec<D> n = lane_normal(b, q);
       const Real fn = hat_dfn(b.cd[q], IM[i] + IM[j], b.delta[q], b.rate[q], h, b.phi[q], CL[i] < 0 && CL[j] < 0);
       for (int c = 0; c < D; ++c) b.f[c][q] += fn * n(c);
@@ -508,23 +506,28 @@ class ForceLoop final : public ForceKernel<D> {
     return !(c.delta - std::abs(rate) * hw < 0) || active_part(c.delta, rate, hw, c.phi, c.delta_d);
   }
 
-  /// The block's terms rounded (round_block), in the instruction set of the pair block: in
-  /// one unit into qf, or (two) in i's unit into qf and in j's into qg.
-  static bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two) {
+  /// The block's terms rounded (round_block) and its lane statistics (lane_stats), in the
+  /// instruction set of the pair block: the terms in one unit into qf, or (two) in i's unit into
+  /// qf and in j's into qg. False: some acting lane's term is out of range.
+  static bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned, ForceStats& st) {
     switch (simd_isa()) {
-      case SimdIsa::Avx512: return round_avx512(b, n, to_units, two);
-      case SimdIsa::Avx2: return round_avx2(b, n, to_units, two);
+      case SimdIsa::Avx512: return round_avx512(b, n, to_units, two, n_owned, st);
+      case SimdIsa::Avx2: return round_avx2(b, n, to_units, two, n_owned, st);
       case SimdIsa::Baseline: break;
     }
-    return round_all(b, n, to_units, two);
+    return round_all(b, n, to_units, two, n_owned, st);
   }
-  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units, bool two) {
-    return round_all(b, n, to_units, two);
+  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned,
+                                                 ForceStats& st) {
+    return round_all(b, n, to_units, two, n_owned, st);
   }
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool round_avx512(PairBlock<D>& b, int n, Real to_units, bool two) {
-    return round_all(b, n, to_units, two);
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool round_avx512(PairBlock<D>& b, int n, Real to_units, bool two,
+                                                                  std::size_t n_owned, ForceStats& st) {
+    return round_all(b, n, to_units, two, n_owned, st);
   }
-  [[gnu::always_inline]] static bool round_all(PairBlock<D>& b, int n, Real to_units, bool two) {
+  [[gnu::always_inline]] static bool round_all(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned,
+                                               ForceStats& st) {
+    lane_stats(b, n, n_owned, st);
     constexpr int kMoments = kTerms - D;
     if (!two) return round_block<D>(b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
     const Real* ui = b.ui;
@@ -588,21 +591,7 @@ class ForceLoop final : public ForceKernel<D> {
 
   /// The block's contact count (as a full list would count them: a pair of owned grains twice,
   /// a pair with a ghost once) and largest overlap / smaller radius, over its acting lanes.
-  static void lane_stats(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
-    switch (simd_isa()) {
-      case SimdIsa::Avx512: lane_stats_avx512(b, m, n_owned, st); return;
-      case SimdIsa::Avx2: lane_stats_avx2(b, m, n_owned, st); return;
-      case SimdIsa::Baseline: break;
-    }
-    lane_stats_all(b, m, n_owned, st);
-  }
-  [[gnu::target("avx2")]] static void lane_stats_avx2(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
-    lane_stats_all(b, m, n_owned, st);
-  }
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static void lane_stats_avx512(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
-    lane_stats_all(b, m, n_owned, st);
-  }
-  [[gnu::always_inline]] static void lane_stats_all(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
+  [[gnu::always_inline]] static void lane_stats(const PairBlock<D>& b, int m, std::size_t n_owned, ForceStats& st) {
     alignas(64) Real ratio[PairBlock<D>::kSize];
     std::uint32_t count = 0;
     const auto own = static_cast<std::uint32_t>(n_owned);  // (grain indices are 32-bit: the list)
@@ -630,8 +619,7 @@ class ForceLoop final : public ForceKernel<D> {
 
   /// Some lane's term was out of FixedSum's range or not finite (a blow-up): its owned grains
   /// get NaN forces (the blow-up guard reports them).
-  void flag_out_of_range(const PairBlock<D>& b, int m, const std::uint32_t* HI, const std::uint32_t* HJ,
-                         std::size_t n_owned, bool two, Real to_units) const {
+  void flag_out_of_range(const PairBlock<D>& b, int m, std::size_t n_owned, bool two, Real to_units) const {
     for (int q = 0; q < m; ++q) {
       bool ok = true;
       if (b.act[q] == 0) continue;
@@ -639,8 +627,8 @@ class ForceLoop final : public ForceKernel<D> {
       for (int c = 0; c < D; ++c) ok &= std::abs(b.f[c][q] * su) < FixedSum::kLimit;
       for (int c = 0; c < kTerms - D; ++c) ok &= std::abs(b.m[c][q] * su) < FixedSum::kLimit;
       if (ok) continue;
-      bad_.push_back(HI[b.h[q]]);
-      if (HJ[b.h[q]] < n_owned) bad_.push_back(HJ[b.h[q]]);
+      bad_.push_back(b.i[q]);
+      if (b.j[q] < n_owned) bad_.push_back(b.j[q]);
     }
   }
 

@@ -38,7 +38,7 @@ struct PairBlock {
   alignas(64) Real mu[kSize];
   alignas(64) Real cd[kSize];  ///< dashpot coefficient (ForceLoop::c_pair_)
   std::uint32_t h[kSize];      ///< half-list entry
-  std::uint32_t i[kSize];      ///< its grains (ForceLoop's hi_ and the list's partner)
+  std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner; the gather sets them)
   std::uint32_t j[kSize];
   // Out.
   alignas(64) Real f[D][kSize];  ///< force on i
