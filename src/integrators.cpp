@@ -83,6 +83,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   rhs.forces(t);
+  Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
   {
     const View<D, kVisc> d(s, b);
     for (std::size_t i = 0; i < n; ++i) {
@@ -94,6 +95,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
       d.v0[i] = d.v[i];
       d.x[i] = d.x0[i] + hh * d.v0[i];
       d.v[i] = d.v0[i] + hh * a;
+      v2 = std::max(v2, d.v[i].squaredNorm());
       if (rot) {
         const Ang<D> al = d.dw(i);
         if constexpr (kEc) d.sum_w[i] = al;
@@ -104,7 +106,8 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   }
   if constexpr (kClumps) b.bodies->rk2_half(s, b, h);
   for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
-  rhs.forces(t + 0.5 * h, h);
+  // (with rigid bodies, their members' v are set after the loop: not known)
+  rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2});
   const View<D, kVisc> d(s, b);
   Real err = 0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -167,6 +170,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   if (b.rotation) s.w0.resize(n);
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
+  Real v2 = 0;  // the largest |predicted v|^2 (ForceCall::v2_owned)
   {
     const View<D, kVisc> d(s, b);
     for (std::size_t i = 0; i < n; ++i) {
@@ -175,6 +179,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       const Vec<D> a = hh * d.dv(i);
       d.v0[i] = d.v[i] + a;  // v_{n+1/2}
       d.v[i] = d.v0[i] + a;  // predicted v_{n+1}, for the forces only
+      v2 = std::max(v2, d.v[i].squaredNorm());
       if (rot) {
         const Ang<D> al = hh * d.dw(i);
         d.w0[i] = d.w[i] + al;
@@ -184,7 +189,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
     }
   }
   if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
-  rhs.forces(t + h, h);
+  rhs.forces(t + h, ForceCall{h, kClumps ? -1 : v2});
   if constexpr (kClumps) b.bodies->verlet_kick(s, b, h);
   // The implicit damping factor per material (the same bits as per grain, one division
   // each); the scratch keeps its capacity, so no step after the first allocates.

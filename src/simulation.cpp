@@ -213,9 +213,12 @@ template <int D, bool kBuilt>
                                              const Real* __restrict w, const float* __restrict xb,
                                              std::uint64_t* __restrict out) {
   constexpr int A = kAngDim<D>;
-  constexpr std::uint64_t kAbs = ~(std::uint64_t{1} << 63);
-  auto bits = [](Real y) { return std::bit_cast<std::uint64_t>(y); };
-  std::uint64_t big = 0, vm = 0, dm = 0;
+  // Signed (AVX2 has a signed 64-bit compare, no unsigned one): |component|'s bits and a
+  // finite square's are >= 0 either way; a NaN square may order differently, but then big
+  // says not finite (and nothing else of the scan is used).
+  constexpr std::int64_t kAbs = std::numeric_limits<std::int64_t>::max();
+  auto bits = [](Real y) { return std::bit_cast<std::int64_t>(y); };
+  std::int64_t big = 0, vm = 0, dm = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Real* xi = x + D * i;
     const Real* vi = v + D * i;
@@ -233,9 +236,9 @@ template <int D, bool kBuilt>
       dm = std::max(dm, bits(q));
     }
   }
-  out[0] = big;
-  out[1] = vm;
-  out[2] = dm;
+  out[0] = static_cast<std::uint64_t>(big);
+  out[1] = static_cast<std::uint64_t>(vm);
+  out[2] = static_cast<std::uint64_t>(dm);
 }
 template <int D, bool kBuilt>
 void scan_base(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb, std::uint64_t* out) {
@@ -400,7 +403,8 @@ void Simulation<D>::rebuild() {
 }
 
 template <int D>
-void Simulation<D>::forces(Real t, Real window) {
+void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
+  const Real window = call.window;
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   if (window > 0 && opt_.contact.resolve_onset) {
@@ -410,8 +414,15 @@ void Simulation<D>::forces(Real t, Real window) {
     // the same pass bounds the grains' moves since then.
     const bool from_x0 =
         opt_.contact.match_step && opt_.scheme == integrate::Scheme::RK2 && store_.x0.size() >= store_.size();
+    // The integrator's bound of the owned grains (ForceCall::v2_owned: the same maximum) leaves
+    // only the ghosts to this pass.
     Real v2 = 0, d2 = 0;
-    for (std::size_t i = 0; i < store_.size(); ++i) {
+    std::size_t i = 0;
+    if (!from_x0 && call.v2_owned >= 0) {
+      v2 = call.v2_owned;
+      i = store_.n_owned;
+    }
+    for (; i < store_.size(); ++i) {
       v2 = std::max(v2, store_.v[i].squaredNorm());
       if (from_x0) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
     }

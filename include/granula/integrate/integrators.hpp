@@ -12,15 +12,25 @@
 
 namespace granula::integrate {
 
+/// What an integrator tells Rhs::forces besides the time.
+struct ForceCall {
+  /// > 0: the integrator applies these forces over [t - window/2, t + window/2] (the RK2
+  /// midpoint stage, Verlet's two half kicks), so a contact that starts or ends inside it
+  /// may count only over its part in contact (ContactOptions::resolve_onset).
+  Real window = 0;
+  /// >= 0: the largest |v|^2 of the owned grains as they are now, which the integrator has
+  /// just written (the onset window's speed bound then needs no pass of its own over them).
+  /// < 0: not known.
+  Real v2_owned = -1;
+};
+
 template <int D>
 class Rhs {
  public:
   virtual ~Rhs() = default;
   /// Forces and torques on the owned particles at time t from the store's current state.
-  /// window > 0: the integrator applies these forces over [t - window/2, t + window/2] (the
-  /// RK2 midpoint stage, Verlet's two half kicks), so a contact that starts or ends inside it
-  /// may count only over its part in contact (ContactOptions::resolve_onset).
-  virtual void forces(Real t, Real window = 0) = 0;
+  virtual void forces(Real t, const ForceCall& call) = 0;
+  void forces(Real t) { forces(t, ForceCall{}); }
 };
 
 template <int D>

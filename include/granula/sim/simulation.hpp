@@ -192,7 +192,7 @@ class Simulation final : private integrate::Rhs<D> {
   StateScan scan_state();
 
  private:
-  void forces(Real t, Real window = 0) override;
+  void forces(Real t, const integrate::ForceCall& call) override;
   void rebuild();
   /// Automatic skin (kSkin* above), before a rebuild the displacements made due
   /// (deterministic, from a global step count: the same on every rank).
