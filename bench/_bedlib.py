@@ -45,10 +45,11 @@ SIZES = {10_000: (25, 16, 25), 100_000: (50, 40, 50), 1_000_000: (125, 64, 125),
 
 
 def default_granula():
-    for p in (os.environ.get("GRANULA"), "/tmp/benchbuild/granula", os.path.join(ROOT, "build", "granula")):
+    for p in (os.environ.get("GRANULA"), os.path.join(ROOT, "build", "granula")):
         if p and os.path.isfile(p) and os.access(p, os.X_OK):
             return p
-    raise SystemExit("granula binary not found: build it (cmake --build /tmp/benchbuild --target granula) or set GRANULA")
+    raise SystemExit("granula binary not found: build it (scripts/bootstrap.sh, or cmake --build build --target "
+                     "granula) or set GRANULA")
 
 
 def mass(r):
@@ -230,10 +231,23 @@ DONE = re.compile(r"done: (\d+) steps in \S+ \(([0-9.e+-]+) steps/s, ([0-9.e+-]+
 RSS = re.compile(r"Maximum resident set size \(kbytes\): (\d+)")
 
 
+# A CPU that 1-rank runs are pinned to (taskset), or None. On a VM whose cores run at different
+# speeds (this project's 2-core VM: up to 1.4x apart at times), two codes compared back to back
+# then run on the same core.
+PIN = None
+
+
+def pinned(ranks):
+    """The taskset prefix for a run of `ranks` ranks (PIN, 1 rank only), else []."""
+    if PIN is None or ranks > 1 or shutil.which("taskset") is None:
+        return []
+    return ["taskset", "-c", str(PIN)]
+
+
 def run_granula(exe, case, steps, ranks=1, out=None, timeout=3600):
     """One run. Returns dict(steps, seconds, builds, rss_kb, grains)."""
     tmp = out or tempfile.mkdtemp(prefix="granula-bench-")
-    cmd = ["/usr/bin/time", "-v"]
+    cmd = ["/usr/bin/time", "-v"] + pinned(ranks)
     if ranks > 1:
         cmd += ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)]
     cmd += [exe, "run", case, "--steps", str(steps), "--out", tmp, "--overwrite", "--no-progress"]

@@ -16,6 +16,10 @@
   -mu F_n v_t / max(|v_t|, v_eps). Both are history-free, one sqrt and a few flops per contact.
   Timing: LAMMPS 'Loop time' of a `run --steps` after a `run --settle`; granula by the
   difference of two runs (_bedlib). Both at 1 and 2 MPI ranks (mpirun --oversubscribe).
+  --pin CPU runs the 1-rank runs of both codes on that CPU (taskset); not by default: on this
+  VM, whose two cores run at speeds up to 1.4x apart that trade places within minutes, three
+  invocations at 100 000 balls gave Verlet ratios 1.39 (pinned to CPU 1), 1.84 (not pinned) and
+  1.95 (CPU 0), no steadier than unpinned ones.
 
 2D tray (--tray): LAMMPS 2 400 disks d = 8 mm, k = 1e4 N/m, dt = 2e-5 s, rho 1200 (LAMMPS
   2D: mass of a ball, as granula's disk_thickness = 0), a 0.5 m x 0.8 m box whose walls
@@ -92,7 +96,7 @@ run %d
 
 
 def run_lmp(inp, ranks, cwd):
-    cmd = (MPIRUN + [str(ranks)] if ranks > 1 else []) + ["lmp", "-in", inp, "-log", "none"]
+    cmd = (MPIRUN + [str(ranks)] if ranks > 1 else B.pinned(ranks)) + ["lmp", "-in", inp, "-log", "none"]
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=3600)
     text = p.stdout + p.stderr
     loops = LOOP.findall(text)
@@ -183,7 +187,11 @@ def main():
     ap.add_argument("--tray-time", type=float, default=1.0, help="simulated seconds of the tray (default 1)")
     ap.add_argument("--tray-repeats", type=int, default=1, help="repeats of the tray (default 1: 50 000 steps each)")
     ap.add_argument("--granula", default=None)
+    ap.add_argument("--pin", type=int, default=-1,
+                    help="CPU that the 1-rank runs of both codes are pinned to (taskset; default -1: "
+                         "not pinned)")
     a = ap.parse_args()
+    B.PIN = a.pin if a.pin >= 0 else None
     if shutil.which("lmp") is None:
         print("peer_lammps: lmp not found on PATH (Debian package 'lammps'); nothing to compare, stopping.")
         return 0
