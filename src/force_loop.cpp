@@ -220,23 +220,28 @@ class ForceLoop final : public ForceKernel<D> {
       // j's are in qg (a branch per block, not per lane).
       auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
         constexpr bool kTwo = decltype(two_tag)::value;
+        // The lane count and the sums' base pointers in locals: a store through a Sum may
+        // alias anything, so values reached through the closure would be reloaded after each.
+        const int lanes = m;
+        Sum* const fs = FS;
+        Sum* const ts = TS;
         // Every lane, without a branch: a lane not acting adds its zeros.
-        for (int q = 0; q < m; ++q) {
+        for (int q = 0; q < lanes; ++q) {
           const std::uint32_t i = b.i[q], j = b.j[q];
           // Every load before the first store: the sums' pointers may alias anything (Sum), so
           // a load after a store would be redone.
           std::uint64_t t[kTerms], g[kTerms];
           for (int c = 0; c < kTerms; ++c) t[c] = b.qf[c][q];
           for (int c = 0; c < kTerms; ++c) g[c] = kTwo ? b.qg[c][q] : t[c];  // j's terms
-          Sum* __restrict fi = FS + std::size_t{D} * i;
-          Sum* __restrict fj = FS + std::size_t{D} * j;
+          Sum* __restrict fi = fs + std::size_t{D} * i;
+          Sum* __restrict fj = fs + std::size_t{D} * j;
           for (int c = 0; c < D; ++c) {  // the force: + on i, - on j
             fi[c] += t[c];
             fj[c] -= g[c];
           }
           if constexpr (rot) {  // the moment: the same on both (torque = own radius x it)
-            Sum* __restrict ti = TS + std::size_t{kAngDim<D>} * i;
-            Sum* __restrict tj = TS + std::size_t{kAngDim<D>} * j;
+            Sum* __restrict ti = ts + std::size_t{kAngDim<D>} * i;
+            Sum* __restrict tj = ts + std::size_t{kAngDim<D>} * j;
             for (int c = 0; c < kAngDim<D>; ++c) {
               ti[c] += t[D + c];
               tj[c] += g[D + c];
