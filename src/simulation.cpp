@@ -214,8 +214,8 @@ template <int D, bool kBuilt>
                                              std::uint64_t* __restrict out) {
   constexpr int A = kAngDim<D>;
   // Signed (AVX2 has a signed 64-bit compare, no unsigned one): |component|'s bits and a
-  // finite square's are >= 0 either way; a NaN square may order differently, but then big
-  // says not finite (and nothing else of the scan is used).
+  // finite square's are >= 0 either way; a NaN square (a NaN component) may order
+  // differently, but then big says not finite, which decides (BlowupGuard, ScanCache).
   constexpr std::int64_t kAbs = std::numeric_limits<std::int64_t>::max();
   auto bits = [](Real y) { return std::bit_cast<std::int64_t>(y); };
   std::int64_t big = 0, vm = 0, dm = 0;
