@@ -95,7 +95,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
       d.v0[i] = d.v[i];
       d.x[i] = d.x0[i] + hh * d.v0[i];
       d.v[i] = d.v0[i] + hh * a;
-      v2 = std::max(v2, d.v[i].squaredNorm());
+      if constexpr (!kClumps) v2 = std::max(v2, d.v[i].squaredNorm());  // (not passed with bodies)
       if (rot) {
         const Ang<D> al = d.dw(i);
         if constexpr (kEc) d.sum_w[i] = al;
@@ -179,7 +179,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       const Vec<D> a = hh * d.dv(i);
       d.v0[i] = d.v[i] + a;  // v_{n+1/2}
       d.v[i] = d.v0[i] + a;  // predicted v_{n+1}, for the forces only
-      v2 = std::max(v2, d.v[i].squaredNorm());
+      if constexpr (!kClumps) v2 = std::max(v2, d.v[i].squaredNorm());  // (not passed with bodies)
       if (rot) {
         const Ang<D> al = hh * d.dw(i);
         d.w0[i] = d.w[i] + al;

@@ -271,8 +271,9 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
   const std::size_t n = store_.n_owned;
   static_assert(sizeof(Vec<D>) == D * sizeof(Real) && sizeof(Ang<D>) == kAngDim<D> * sizeof(Real));
   static_assert(sizeof(store_.x_build[0]) == D * sizeof(float));
-  const Real* x = store_.x.data()->data();
-  const Real* v = store_.v.data()->data();
+  // (no grains: no arrays to point into; the pass then reads nothing)
+  const Real* x = n > 0 ? store_.x.data()->data() : nullptr;
+  const Real* v = n > 0 ? store_.v.data()->data() : nullptr;
   const Real* w = n > 0 ? store_.w.data()->data() : nullptr;
   const bool built = store_.x_build.size() == n;
   std::uint64_t out[3];
