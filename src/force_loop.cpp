@@ -157,6 +157,10 @@ class ForceLoop final : public ForceKernel<D> {
     bad_.clear();
     const bool hat = resolve && in.hat && !X0;  // ForceInput::hat (Verlet under step matching)
     const auto eval = block_fn(resolve, in.x0 != nullptr || hat);
+    // One unit and nothing to add to the law's forces (no exact onset impulse, no hat): the
+    // block rounds its terms itself (no pass over its forces and moments to round them).
+    const bool fused = !X0 && !hat && !two;
+    const auto eval_round = block_round_fn(resolve);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
     const Vec<D>* __restrict X = s.x.data();
@@ -207,15 +211,23 @@ class ForceLoop final : public ForceKernel<D> {
         if (CP)
           for (int q = 0; q < m; ++q) b.cd[q] = CP[b.h[q]];
       }
-      eval(law_, b, m, hw);
-      if (X0) exact_onset(b, m, V, X0, 2 * hw);
-      if (hat) [[unlikely]]
-        hat_onset(b, m, s.inv_mass.data(), s.clump.data(), hw);
-      // The terms in units, rounded (FixedSum), lanes side by side, and the block's contact
-      // statistics; a lane out of range (or not finite: a blow-up) is found and its grains'
-      // forces made NaN below.
-      if (!round_terms(b, m, to_units, two, n_owned, st)) [[unlikely]]
-        flag_out_of_range(b, m, n_owned, two, to_units);
+      if (fused) {
+        // The law with its terms rounded as it forms them, and the lane statistics.
+        if (!eval_round(law_, b, m, hw, to_units, n_owned, st)) [[unlikely]] {
+          eval(law_, b, m, hw);  // (the forces and moments, to find the lane)
+          flag_out_of_range(b, m, n_owned, two, to_units);
+        }
+      } else {
+        eval(law_, b, m, hw);
+        if (X0) exact_onset(b, m, V, X0, 2 * hw);
+        if (hat) [[unlikely]]
+          hat_onset(b, m, s.inv_mass.data(), s.clump.data(), hw);
+        // The terms in units, rounded (FixedSum), lanes side by side, and the block's contact
+        // statistics; a lane out of range (or not finite: a blow-up) is found and its grains'
+        // forces made NaN below.
+        if (!round_terms(b, m, to_units, two, n_owned, st)) [[unlikely]]
+          flag_out_of_range(b, m, n_owned, two, to_units);
+      }
       // The scatter, built twice: with one unit a grain's terms are the pair's (qf), with two
       // j's are in qg (a branch per block, not per lane).
       auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
@@ -581,6 +593,39 @@ class ForceLoop final : public ForceKernel<D> {
     }
     return resolve ? (part ? &block_base<true, true> : &block_base<true, false>) : &block_base<false, false>;
   }
+  /// The block with its terms rounded in one unit (pair_block_math's Round) and its lane
+  /// statistics, in each instruction set. False: some acting lane is out of range.
+  using BlockRoundFn = bool (*)(const Law&, PairBlock<D>&, int, Real, Real, std::size_t, ForceStats&);
+  static BlockRoundFn block_round_fn(bool resolve) {
+    switch (simd_isa()) {
+      case SimdIsa::Avx512: return resolve ? &block_round_avx512<true> : &block_round_avx512<false>;
+      case SimdIsa::Avx2: return resolve ? &block_round_avx2<true> : &block_round_avx2<false>;
+      case SimdIsa::Baseline: break;
+    }
+    return resolve ? &block_round_base<true> : &block_round_base<false>;
+  }
+  template <bool R>
+  static bool block_round_base(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units, std::size_t n_owned,
+                               ForceStats& st) {
+    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
+    lane_stats(b, n, n_owned, st);
+    return ok;
+  }
+  template <bool R>
+  [[gnu::target("avx2")]] static bool block_round_avx2(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
+                                                       std::size_t n_owned, ForceStats& st) {
+    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
+    lane_stats(b, n, n_owned, st);
+    return ok;
+  }
+  template <bool R>
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool block_round_avx512(const Law& law, PairBlock<D>& b, int n, Real hw,
+                                                                      Real to_units, std::size_t n_owned,
+                                                                      ForceStats& st) {
+    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
+    lane_stats(b, n, n_owned, st);
+    return ok;
+  }
   template <bool R, bool P>
   static void block_base(const Law& law, PairBlock<D>& b, int n, Real hw) {
     pair_block_math<D, Law, R, P>(law, b, n, hw);
@@ -600,18 +645,34 @@ class ForceLoop final : public ForceKernel<D> {
     alignas(64) Real ratio[PairBlock<D>::kSize];
     std::uint32_t count = 0;
     const auto own = static_cast<std::uint32_t>(n_owned);  // (grain indices are 32-bit: the list)
-    for (int q = 0; q < m; ++q) {  // (vectorises: the division for all lanes at once)
+    // Every lane's smaller radius the first's (a monodisperse bed): the largest ratio is the
+    // largest overlap over that radius, one division for the block (dividing by a positive
+    // number is monotonic in rounding too, so the same bits as the largest quotient).
+    const Real r0 = m > 0 ? std::min(b.ri[0], b.rj[0]) : Real(1);
+    std::uint32_t other = 0;
+    for (int q = 0; q < m; ++q) {  // (vectorises)
       const bool on = b.act[q] != 0;
-      const Real r = b.delta[q] / std::min(b.ri[q], b.rj[q]);
-      ratio[q] = on ? r : Real(0);
+      other |= static_cast<std::uint32_t>(std::min(b.ri[q], b.rj[q]) != r0);
+      ratio[q] = on ? b.delta[q] : Real(0);
       count += static_cast<std::uint32_t>(on) * (1 + static_cast<std::uint32_t>(b.j[q] < own));
     }
+    if (other != 0)
+      for (int q = 0; q < m; ++q) {  // (vectorises: the division for all lanes at once)
+        const bool on = b.act[q] != 0;
+        const Real r = b.delta[q] / std::min(b.ri[q], b.rj[q]);
+        ratio[q] = on ? r : Real(0);
+      }
     // The max over four lanes at a time (a max is exact: any order gives the same value).
     for (int q = m; q < ((m + 3) & ~3); ++q) ratio[q] = 0;
-    Real mx[4] = {st.max_overlap_ratio, 0, 0, 0};
+    Real mx[4] = {other != 0 ? st.max_overlap_ratio : 0, 0, 0, 0};
     for (int q = 0; q < m; q += 4)
       for (int k = 0; k < 4; ++k) mx[k] = ratio[q + k] > mx[k] ? ratio[q + k] : mx[k];
-    st.max_overlap_ratio = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
+    Real top = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
+    if (other == 0) {
+      top = top / r0;
+      top = top > st.max_overlap_ratio ? top : st.max_overlap_ratio;
+    }
+    st.max_overlap_ratio = top;
     st.contacts += count;
   }
 

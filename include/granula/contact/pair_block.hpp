@@ -93,13 +93,20 @@ template <int D, class Scale>
 
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
 /// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
-template <int D, class Law, bool Resolve, bool Part = false>
-[[gnu::always_inline]] inline void pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw) {
+/// Round: the terms go straight into qf in units (to_units, one unit for all lanes: the
+/// same bits as round_block on the f and m this writes otherwise, which it then does not);
+/// false: some acting lane's term is out of FixedSum's range or not finite (then f and m
+/// are not written: the caller evaluates the block again without Round to find the lane).
+template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
+[[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw,
+                                                   Real to_units = 1) {
   using Normal = typename Law::normal_law;
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
+  constexpr int A = PairBlock<D>::A;
   const Real v_eps = law.v_eps;
   const Real two_hw = 2 * hw;
+  std::int64_t bad = 0;
   for (int q = 0; q < n; ++q) {
     const Real R = std::sqrt(b.r2[q]);
     const Real inv = 1 / R;
@@ -137,6 +144,7 @@ template <int D, class Law, bool Resolve, bool Part = false>
     Real fn = -fe;
     if constexpr (damp) fn -= phi * Normal::damping(b.cd[q], delta_d) * rate;
     Real f[D];
+    Real mo[A];  // the moment (with friction)
     for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
     if constexpr (fric && D == 2) {
       const Real t0 = -nn[1], t1 = nn[0];
@@ -144,7 +152,7 @@ template <int D, class Law, bool Resolve, bool Part = false>
       const Real ft = -b.mu[q] * fe * slip * Law::friction::scale(std::abs(slip), v_eps);
       f[0] = f[0] + ft * t0;
       f[1] = f[1] + ft * t1;
-      b.m[0][q] = ft;
+      mo[0] = ft;
     } else if constexpr (fric) {
       Real sp[3], vr[3];
       for (int c = 0; c < 3; ++c) sp[c] = b.ri[q] * b.wi[c][q] + b.rj[q] * b.wj[c][q];
@@ -159,14 +167,30 @@ template <int D, class Law, bool Resolve, bool Part = false>
       Real ff[3];
       for (int c = 0; c < 3; ++c) ff[c] = vt[c] * s;
       for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
-      b.m[0][q] = nn[1] * ff[2] - nn[2] * ff[1];
-      b.m[1][q] = nn[2] * ff[0] - nn[0] * ff[2];
-      b.m[2][q] = nn[0] * ff[1] - nn[1] * ff[0];
+      mo[0] = nn[1] * ff[2] - nn[2] * ff[1];
+      mo[1] = nn[2] * ff[0] - nn[0] * ff[2];
+      mo[2] = nn[0] * ff[1] - nn[1] * ff[0];
     }
-    for (int c = 0; c < D; ++c) b.f[c][q] = f[c];
+    if constexpr (Round) {
+      // As round_lanes: unconditional arithmetic, then an integer select.
+      auto put = [&](Real src, std::uint64_t* out) __attribute__((always_inline)) {
+        const Real y = src * to_units;
+        bad += act & !(std::abs(y) < FixedSum::kLimit);
+        const std::uint64_t r = FixedSum::round(y);
+        out[q] = act ? r : 0;
+      };
+      for (int c = 0; c < D; ++c) put(f[c], b.qf[c]);
+      if constexpr (fric)
+        for (int c = 0; c < A; ++c) put(mo[c], b.qf[D + c]);
+    } else {
+      for (int c = 0; c < D; ++c) b.f[c][q] = f[c];
+      if constexpr (fric)
+        for (int c = 0; c < A; ++c) b.m[c][q] = mo[c];
+    }
     b.delta[q] = delta;
     b.act[q] = act ? Real(1) : Real(0);
   }
+  return bad == 0;
 }
 
 /// The instruction sets the block is built for; the contact loop picks the widest the CPU
