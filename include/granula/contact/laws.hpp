@@ -81,17 +81,20 @@ struct ContactState {
 /// if there is none; else phi = (b - a) / 2hw, the fraction of the window in contact, and
 /// delta_c = delta((a + b) / 2), the overlap at its centre. The dashpot force, which jumps
 /// where the overlap crosses zero, then averages to phi * c * rate over the window (exactly,
-/// for the linear law); a window entirely in contact gives phi = 1 and delta_c = delta
-/// exactly (plain sampling). The spring force is continuous there (its sampling error is
-/// already second order) and stays sampled.
+/// for the linear law); a window entirely in contact (delta >= |rate| hw, which the callers
+/// test first: this is for the other windows) gives phi = 1 and delta_c = delta exactly
+/// (plain sampling). The spring force is continuous there (its sampling error is already
+/// second order) and stays sampled.
+/// Closed form, U = |rate|, X = delta + U hw (the overlap at the window's later end on an
+/// approach, its earlier end on a separation): the part in contact is X / U long, so
+/// phi = X / (2 hw U) and delta_c = X / 2; none where X <= 0 (one division, no branch on the
+/// sign of the rate; the pair block evaluates the same operations).
 [[gnu::always_inline]] inline bool active_part(Real delta, Real rate, Real hw, Real& phi, Real& delta_c) {
-  Real a = -hw, b = hw;
-  if (rate > 0) a = std::max(a, -delta / rate);
-  else if (rate < 0) b = std::min(b, -delta / rate);
-  else if (!(delta > 0)) return false;
-  if (!(b > a)) return false;
-  phi = (b - a) / (2 * hw);
-  delta_c = delta + rate * (0.5 * (a + b));
+  const Real u = std::abs(rate);
+  const Real x = delta + u * hw;
+  if (!(x > 0)) return false;
+  phi = x / (u * (2 * hw));
+  delta_c = 0.5 * x;
   return true;
 }
 

@@ -118,14 +118,14 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     Real phi = 1, delta_d = delta;
     bool act;
     if constexpr (Resolve) {
-      // acts_in_window / active_part without branches: both sides computed, then selected.
-      const bool full = !(delta - std::abs(rate) * hw < 0);
-      const Real qt = -delta / rate;
-      const Real a = rate > 0 ? (-hw < qt ? qt : -hw) : -hw;  // std::max(-hw, qt)
-      const Real e = rate < 0 ? (qt < hw ? qt : hw) : hw;     // std::min(hw, qt)
-      const bool part = ((rate != 0) | (delta > 0)) & (e > a);
-      const Real phi_p = (e - a) / two_hw;
-      const Real dc = delta + rate * (0.5 * (a + e));
+      // acts_in_window / active_part without branches: both sides computed, then selected
+      // (one division: active_part's closed form).
+      const Real uh = std::abs(rate) * hw;
+      const bool full = !(delta - uh < 0);
+      const Real x = delta + uh;
+      const bool part = x > 0;  // (where not full)
+      const Real phi_p = x / (std::abs(rate) * two_hw);
+      const Real dc = 0.5 * x;
       act = full | part;
       phi = full ? Real(1) : phi_p;
       delta_d = full ? delta : dc;
