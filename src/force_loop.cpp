@@ -159,7 +159,9 @@ class ForceLoop final : public ForceKernel<D> {
     const auto eval = block_fn(resolve, in.x0 != nullptr || hat);
     // One unit and nothing to add to the law's forces (no exact onset impulse, no hat): the
     // block rounds its terms itself (no pass over its forces and moments to round them).
-    const bool fused = !X0 && !hat && !two;
+    // 3D only: in 2D (three terms a pair) the fused loop ran 8-12 % slower in wall time on
+    // the trays (Zen 1, AVX2) for 5 % fewer instructions, and the separate pass stays.
+    const bool fused = D == 3 && !X0 && !hat && !two;
     const auto eval_round = block_round_fn(resolve);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
