@@ -159,8 +159,9 @@ class ForceLoop final : public ForceKernel<D> {
     const auto eval = block_fn(resolve, in.x0 != nullptr || hat);
     // One unit and nothing to add to the law's forces (no exact onset impulse, no hat): the
     // block rounds its terms itself (no pass over its forces and moments to round them).
-    // 3D only: in 2D (three terms a pair) the fused loop ran 8-12 % slower in wall time on
-    // the trays (Zen 1, AVX2) for 5 % fewer instructions, and the separate pass stays.
+    // 3D only (block_round_fn): in 2D (three terms a pair) the fused loop ran 8-19 % slower
+    // in wall time on the trays (Zen 1, AVX2) for 1 % fewer instructions, and the separate
+    // pass stays.
     const bool fused = D == 3 && !X0 && !hat && !two;
     const auto eval_round = block_round_fn(resolve);
     PairBlock<D>& b = block_;
@@ -598,32 +599,38 @@ class ForceLoop final : public ForceKernel<D> {
   /// The block with its terms rounded in one unit (pair_block_math's Round) and its lane
   /// statistics, in each instruction set. False: some acting lane is out of range.
   using BlockRoundFn = bool (*)(const Law&, PairBlock<D>&, int, Real, Real, std::size_t, ForceStats&);
+  /// None in 2D (compute's `fused`: not built there).
   static BlockRoundFn block_round_fn(bool resolve) {
-    switch (simd_isa()) {
-      case SimdIsa::Avx512: return resolve ? &block_round_avx512<true> : &block_round_avx512<false>;
-      case SimdIsa::Avx2: return resolve ? &block_round_avx2<true> : &block_round_avx2<false>;
-      case SimdIsa::Baseline: break;
+    if constexpr (D == 2) {
+      return nullptr;
+    } else {
+      switch (simd_isa()) {
+        case SimdIsa::Avx512: return resolve ? &block_round_avx512<true> : &block_round_avx512<false>;
+        case SimdIsa::Avx2: return resolve ? &block_round_avx2<true> : &block_round_avx2<false>;
+        case SimdIsa::Baseline: break;
+      }
+      return resolve ? &block_round_base<true> : &block_round_base<false>;
     }
-    return resolve ? &block_round_base<true> : &block_round_base<false>;
   }
   template <bool R>
   static bool block_round_base(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units, std::size_t n_owned,
                                ForceStats& st) {
-    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
-    lane_stats(b, n, n_owned, st);
-    return ok;
+    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
   }
   template <bool R>
   [[gnu::target("avx2")]] static bool block_round_avx2(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
                                                        std::size_t n_owned, ForceStats& st) {
-    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
-    lane_stats(b, n, n_owned, st);
-    return ok;
+    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
   }
   template <bool R>
   [[gnu::target(GRANULA_AVX512_TARGET)]] static bool block_round_avx512(const Law& law, PairBlock<D>& b, int n, Real hw,
                                                                       Real to_units, std::size_t n_owned,
                                                                       ForceStats& st) {
+    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
+  }
+  template <bool R>
+  [[gnu::always_inline]] static bool block_round_all(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
+                                                     std::size_t n_owned, ForceStats& st) {
     const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
     lane_stats(b, n, n_owned, st);
     return ok;
@@ -666,15 +673,12 @@ class ForceLoop final : public ForceKernel<D> {
       }
     // The max over four lanes at a time (a max is exact: any order gives the same value).
     for (int q = m; q < ((m + 3) & ~3); ++q) ratio[q] = 0;
-    Real mx[4] = {other != 0 ? st.max_overlap_ratio : 0, 0, 0, 0};
+    Real mx[4] = {0, 0, 0, 0};
     for (int q = 0; q < m; q += 4)
       for (int k = 0; k < 4; ++k) mx[k] = ratio[q + k] > mx[k] ? ratio[q + k] : mx[k];
     Real top = std::max(std::max(mx[0], mx[1]), std::max(mx[2], mx[3]));
-    if (other == 0) {
-      top = top / r0;
-      top = top > st.max_overlap_ratio ? top : st.max_overlap_ratio;
-    }
-    st.max_overlap_ratio = top;
+    if (other == 0) top = top / r0;  // (the largest overlap: now its ratio)
+    if (top > st.max_overlap_ratio) st.max_overlap_ratio = top;
     st.contacts += count;
   }
 
