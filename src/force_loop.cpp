@@ -186,18 +186,13 @@ class ForceLoop final : public ForceKernel<D> {
         b.mu[q] = p0.mu;
       }
     auto flush = [&] {
-      for (int q = 0; q < m; ++q) {  // the candidates' grains, kinematics and parameters
-        const std::uint32_t i = HI[b.h[q]], j = HJ[b.h[q]];
-        b.i[q] = i;
-        b.j[q] = j;
+      for (int q = 0; q < m; ++q) {  // the candidates' kinematics and parameters
+        const std::uint32_t i = b.i[q], j = b.j[q];  // (the candidate test wrote them)
         b.ri[q] = rad[i];
         b.rj[q] = rad[j];
         for (int c = 0; c < D; ++c) b.dv[c][q] = V[i](c) - V[j](c);
-        if constexpr (rot)
-          for (int c = 0; c < kAngDim<D>; ++c) {
-            b.wi[c][q] = W[i](c);
-            b.wj[c][q] = W[j](c);
-          }
+        if constexpr (rot)  // the spins as the law uses them: r_i w_i + r_j w_j (laws.hpp: the same bits)
+          for (int c = 0; c < kAngDim<D>; ++c) b.sp[c][q] = rad[i] * W[i](c) + rad[j] * W[j](c);
         if (TU) {
           b.ui[q] = TU[mat[i]];
           b.uj[q] = TU[mat[j]];
@@ -269,9 +264,11 @@ class ForceLoop final : public ForceKernel<D> {
       m = 0;
     };
     // The candidate test without a branch (it is taken or not at random): every half entry's
-    // geometry is written into the block's next lane, which only a candidate keeps (m += 1);
-    // the kinematics of the lanes kept are gathered when the block is full (flush).
-    {
+    // grains and geometry are written into the block's next lane, which only a candidate keeps
+    // (m += 1); the kinematics of the lanes kept are gathered when the block is full (flush).
+    // The entry's index only where a per-pair array is read (CP, KP): built twice.
+    auto candidates = [&](auto entry_tag) __attribute__((always_inline)) {
+      constexpr bool kEntry = decltype(entry_tag)::value;
       // Local copies that flush does not capture: the loop keeps them (and the lane count) in
       // registers instead of reloading them from the stack after each entry.
       const std::uint32_t* const __restrict hi = HI;
@@ -289,7 +286,9 @@ class ForceLoop final : public ForceKernel<D> {
         // one test R2 < lim^2 is both (and a NaN is kept, as by both).
         const Real lim = rs + reach;
         const bool skip = R2 >= lim * lim;
-        b.h[mm] = static_cast<std::uint32_t>(h);
+        if constexpr (kEntry) b.h[mm] = static_cast<std::uint32_t>(h);
+        b.i[mm] = i;
+        b.j[mm] = j;
         b.r2[mm] = R2;
         for (int c = 0; c < D; ++c) b.d[c][mm] = d(c);
         mm += !skip;
@@ -300,7 +299,9 @@ class ForceLoop final : public ForceKernel<D> {
         }
       }
       m = static_cast<int>(mm);
-    }
+    };
+    if (CP || KP) candidates(std::true_type{});
+    else candidates(std::false_type{});
     if (m > 0) flush();
 
     // Pass 2: each owned grain's pair sums, then its walls in list order. Built twice, with

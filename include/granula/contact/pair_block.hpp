@@ -29,16 +29,15 @@ struct PairBlock {
   // In, per candidate pair (i, j), seen from i.
   alignas(64) Real d[D][kSize];   ///< x_j - x_i
   alignas(64) Real dv[D][kSize];  ///< v_i - v_j
-  alignas(64) Real wi[A][kSize];
-  alignas(64) Real wj[A][kSize];
+  alignas(64) Real sp[A][kSize];  ///< r_i w_i + r_j w_j (with friction; the gather forms it)
   alignas(64) Real r2[kSize];  ///< |d|^2
   alignas(64) Real ri[kSize];
   alignas(64) Real rj[kSize];
   alignas(64) Real k[kSize];
   alignas(64) Real mu[kSize];
   alignas(64) Real cd[kSize];  ///< dashpot coefficient (ForceLoop::c_pair_)
-  std::uint32_t h[kSize];      ///< half-list entry
-  std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner; the gather sets them)
+  std::uint32_t h[kSize];      ///< half-list entry (set only where a per-pair array is read)
+  std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner)
   std::uint32_t j[kSize];
   // Out.
   alignas(64) Real f[D][kSize];  ///< force on i
@@ -148,14 +147,14 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
     if constexpr (fric && D == 2) {
       const Real t0 = -nn[1], t1 = nn[0];
-      const Real slip = (b.dv[0][q] * t0 + b.dv[1][q] * t1) + (b.wi[0][q] * b.ri[q] + b.wj[0][q] * b.rj[q]);
+      const Real slip = (b.dv[0][q] * t0 + b.dv[1][q] * t1) + b.sp[0][q];
       const Real ft = -b.mu[q] * fe * slip * Law::friction::scale(std::abs(slip), v_eps);
       f[0] = f[0] + ft * t0;
       f[1] = f[1] + ft * t1;
       mo[0] = ft;
     } else if constexpr (fric) {
-      Real sp[3], vr[3];
-      for (int c = 0; c < 3; ++c) sp[c] = b.ri[q] * b.wi[c][q] + b.rj[q] * b.wj[c][q];
+      Real vr[3];
+      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
       vr[0] = b.dv[0][q] + (sp[1] * nn[2] - sp[2] * nn[1]);
       vr[1] = b.dv[1][q] + (sp[2] * nn[0] - sp[0] * nn[2]);
       vr[2] = b.dv[2][q] + (sp[0] * nn[1] - sp[1] * nn[0]);
