@@ -304,21 +304,34 @@ class ForceLoop final : public ForceKernel<D> {
     else candidates(std::false_type{});
     if (m > 0) flush();
 
-    // Pass 2: each owned grain's pair sums, then its walls in list order. Built twice, with
-    // and without the exact onset impulse (X0), so that a run without it pays nothing.
+    // Pass 2: each owned grain's pair sums as its force and torque, in place (the doubles take
+    // the sums' place; each is written from its own sum's value), then the walls of the grains
+    // that have some, in list order.
+    for (std::size_t i = 0; i < n_owned; ++i) {
+      const Real ui = unit_mat_[mat[i]];
+      Vec<D> fi;
+      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
+      f[i] = fi;
+      if constexpr (rot) {
+        const Real ri = rad[i];
+        Ang<D> ti;
+        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
+        tq[i] = ti;
+      }
+    }
+    // Built twice, with and without the exact onset impulse (X0), so that a run without it
+    // pays nothing.
     auto pass2 = [&](auto exact_tag, auto hat_tag) __attribute__((always_inline)) {
     constexpr bool kExact = decltype(exact_tag)::value;
     constexpr bool kHat = decltype(hat_tag)::value;
-    for (std::size_t i = 0; i < s.n_owned; ++i) {
-      Vec<D> fi;
+    for (std::size_t i = 0; i < n_owned; ++i) {
+      if (woff[i] == woff[i + 1]) continue;
+      Vec<D> fi = f[i];
       Ang<D> ti = Ang<D>::Zero();
+      if constexpr (rot) ti = tq[i];
       const Vec<D> xi = s.x[i];
       const Real ri = s.radius[i];
       const int mi = s.material[i];
-      const Real ui = unit_mat_[mi];
-      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
-      if constexpr (rot)
-        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
