@@ -334,7 +334,10 @@ Viewport fit(const Box& box, int& width, int& height, bool flip) {
     width = even(width), height = even(height);
   }
   const double aw = width - 2 * kPad - kLegend, ah = height - kHeader - kPad;
-  if (aw < 16 || ah < 16) throw InputError("--size " + std::to_string(width) + "x" + std::to_string(height) + ": too small");
+  if (aw < 16 || ah < 16)
+    throw InputError("--size " + std::to_string(width) + "x" + std::to_string(height) +
+                     ": too small for the header, legend and margins; at least " + std::to_string(2 * kPad + kLegend + 16) +
+                     "x" + std::to_string(kHeader + kPad + 16));
   Viewport v;
   v.x0 = box.lo[0], v.x1 = box.hi[0], v.y0 = box.lo[1], v.y1 = box.hi[1];
   v.scale = std::min(aw / wa, ah / wb);

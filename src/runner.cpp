@@ -13,11 +13,13 @@
 
 #include "granula/core/error.hpp"
 #include "granula/integrate/stability.hpp"
+#include "granula/io/h5_reader.hpp"
 #include "granula/io/h5_writer.hpp"
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
 #include "granula/sim/feeder.hpp"
+#include "granula/sim/generators.hpp"
 #include "granula/sim/run_control.hpp"
 
 namespace granula::sim {
@@ -25,9 +27,29 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// --overwrite: the files an earlier run (and `granula render`) wrote into dir, removed, so
+/// that none of them outlives the run that replaces it (a stale checkpoint, counter log or
+/// movie would pass for the new run's). Other files are left.
+void remove_earlier_outputs(const fs::path& dir, std::string& err) {
+  std::error_code ec;
+  for (const char* name : {"granula.h5", "granula.xdmf", "counters.csv", "counters.png", "granula.mp4", "checkpoint.h5",
+                           "checkpoint.h5.tmp", "checkpoint.prev.h5"}) {
+    const fs::path p = dir / name;
+    if (fs::is_regular_file(p, ec) && !fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
+  }
+  const fs::path frames = dir / "frames";
+  if (!fs::is_directory(frames, ec)) return;
+  for (const auto& e : fs::directory_iterator(frames, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("frame_", 0) == 0 && e.path().extension() == ".png" && !fs::remove(e.path(), ec) && err.empty())
+      err = e.path().string() + ": " + ec.message();
+  }
+}
+
 std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
   std::string dir = o.out_dir;
-  int status = 0;  // 0 ok, 1 exists and refused
+  int status = 0;  // 0 ok, 1 exists and refused, 2 an earlier output not removable
+  std::string err;
   if (rank == 0) {
     auto busy = [](const std::string& d) { return fs::exists(d) && !fs::is_empty(d); };
     if (busy(dir) && !o.overwrite) {
@@ -36,17 +58,38 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
       } else {
         for (int k = 2; busy(dir); ++k) dir = o.out_dir + "-" + std::to_string(k);
       }
+    } else if (busy(dir)) {
+      remove_earlier_outputs(dir, err);
+      if (!err.empty()) status = 2;
     }
   }
   MPI_Bcast(&status, 1, MPI_INT, 0, comm);
-  if (status)
+  if (status == 1)
     throw InputError("--out: the output directory '" + o.out_dir +
                      "' already holds files; choose another --out or pass --overwrite");
+  if (status == 2) throw RunError("--overwrite: cannot remove the earlier run's output " + err);
   int len = static_cast<int>(dir.size());
   MPI_Bcast(&len, 1, MPI_INT, 0, comm);
   dir.resize(len);
   MPI_Bcast(dir.data(), len, MPI_CHAR, 0, comm);
   return dir;
+}
+
+std::string fmt_g(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+/// The feeders' smallest balls, for the stiffest mode from the start (the step's stability
+/// and the blow-up guard's figures; a clump feeder's bodies are not counted).
+template <int D>
+void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
+  for (const auto& f : c.feeders) {
+    if (!f.clump.empty()) continue;
+    const Real r = min_radius(f.size);
+    if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
+  }
 }
 
 template <int D>
@@ -178,13 +221,43 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
     for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
   }
+  expect_fed_grains(*sim, c);
   BlowupGuard<D> guard(c, *sim);
   StopSignals signals;
 
   RunSummary sum;
+  const double t_end = o.until >= 0 ? o.until : c.duration;
+  if (!sim->adaptive() && !(t_end / c.dt <= 1e15))
+    throw InputError(o.until >= 0 ? "" : c.file, 0, o.until >= 0 ? "--until" : "duration",
+                     "gives " + fmt_g(t_end / c.dt) + " steps of dt; at most 1e15");
+  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt)) - sim->step_count();
+  // A restart that has nothing left to run stops here, before its directory's files are touched.
+  if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
+    throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
+                     "the checkpoint '" + o.restart + "' is at t = " + fmt_g(sim->time()) +
+                         " s, already at or past the end t = " + fmt_g(t_end) + " s: nothing to run (give a later --until)");
   // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
   // checkpoint's step (later ones are deleted) and new frames follow.
   const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");
+  if (append) {
+    // The frames go on in that granula.h5 only if it is this run's: the same case as the
+    // checkpoint's (else two runs would be spliced into one file).
+    const std::string h5 = (fs::path(o.restart).parent_path() / "granula.h5").string();
+    int same = 1;
+    if (rank == 0) {
+      try {
+        same = io::H5In(h5).case_text() == c.text;
+      } catch (const InputError&) {
+        same = 0;
+      }
+    }
+    MPI_Bcast(&same, 1, MPI_INT, 0, comm);
+    if (!same)
+      throw InputError("", 0, "--restart",
+                       "'" + h5 + "' is not the output of the run that wrote the checkpoint '" + o.restart +
+                           "' (its /case differs or cannot be read); the frames would continue in another run's "
+                           "file: move it away (a restart without it starts a new granula.h5)");
+  }
   if (restart) sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
   else sum.out_dir = pick_out_dir(o, rank, comm);
   std::unique_ptr<io::H5Writer> writer_own = append
@@ -197,8 +270,6 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     const auto h = writer.frame_global(i, "hole_counts");
     counters.add(writer.frame_time(i), std::vector<long long>(h.begin(), h.end()));
   }
-  const double t_end = o.until >= 0 ? o.until : c.duration;
-  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt)) - sim->step_count();
   const long long n_run = std::max(0LL, o.steps >= 0 ? std::min(o.steps, n_total) : n_total);
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
@@ -206,7 +277,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (rank == 0 && !o.quiet) {
     log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
         << sim->walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
-        << " dt=" << c.dt << " s, " << n_run << " steps to t=" << n_run * c.dt << " s, contact "
+        << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim->time() + n_run * c.dt << " s, contact "
         << sim->kernel().describe() << ", " << sim->domain().describe() << "\n"
         << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
         << "), a frame every " << frame_stride << " steps\n"
@@ -391,6 +462,7 @@ template <int D>
 bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   auto sim = build_simulation<D>(c);
   sim->initialize();
+  expect_fed_grains(*sim, c);
   const auto& s = sim->store();
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = rmin, mmax = 0, ymin = rmin, ymax = -rmin;
   for (std::size_t i = 0; i < s.n_owned; ++i) {
@@ -430,8 +502,14 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
     if (w.motion.moving()) out << ", moving (max speed " << w.motion.max_speed() << " m/s)";
     out << "\n";
   }
-  out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
-      << mmax << " kg\n";
+  if (s.n_owned == 0) out << "grains:      0 at the start\n";
+  else
+    out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
+        << mmax << " kg\n";
+  for (std::size_t f = 0; f < c.feeders.size(); ++f)
+    if (c.feeders[f].clump.empty())
+      out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. " << max_radius(c.feeders[f].size)
+          << " m (its smallest count in the stiffest mode below)\n";
   out << "skin:        " << sim->skin() << " m";
   using Sim = Simulation<D>;
   if (sim->auto_skin())
@@ -482,10 +560,12 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   Real smin = 1;
   for (const auto& m : c.materials) smin = std::min(smin, m.shell);
   const Real shell = smin * rmin;
-  out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
-      << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn << " m = "
-      << d_dyn / shell << " shells (shell = " << shell << " m)\n";
-  if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+  if (s.n_owned > 0) {  // (of the grains there at the start)
+    out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
+        << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn << " m = "
+        << d_dyn / shell << " shells (shell = " << shell << " m)\n";
+    if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+  }
   // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
   // the slip moves the centre and spins the grain (1/m + r^2/J = (1 + 1/c)/m, J = c m r^2), and
   // at the bottom of the bed F_n is about the weight of the layers above (issue 7: what limits
@@ -511,9 +591,12 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
     out << "\n";
   } else {
     out << "verdict:     UNSTABLE: ";
-    if (rep.dt_critical > 0) out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s";
-    else out << integrate::scheme_name(scheme) << " amplifies this undamped contact at any step (add viscosity or damping_ratio)";
-    out << "; suggested dt = " << suggest << " s\n";
+    if (rep.dt_critical > 0)
+      out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest << " s\n";
+    else  // (no step is stable: a smaller one only slows the growth)
+      out << integrate::scheme_name(scheme)
+          << " amplifies this undamped contact at any step: add viscosity or damping_ratio, or take integrator = "
+             "\"verlet\" (stable below its critical step), or \"rk4\"\n";
   }
   return rep.stable;
 }

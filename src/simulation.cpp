@@ -588,12 +588,28 @@ Real Simulation<D>::elastic_energy() const {
 }
 
 template <int D>
+void Simulation<D>::expect_grains(int material, Real radius) {
+  expected_mmin_ = std::min(expected_mmin_, materials_.at(material).density * grain_volume(D, radius, opt_.disk_thickness));
+  expected_rmin_ = std::min(expected_rmin_, radius);
+  // No grains at the start (a feeder fills the scene): the skin and its bounds from the
+  // grains to come, as initialize sets them from the grains there.
+  if (initialized_ && !restored_ && r_max_ == 0 && global_count() == 0) {
+    if (!(opt_.skin > 0)) skin_ = kSkinMin * expected_rmin_;
+    auto_skin_ = !(opt_.skin > 0) && !adaptive();
+    skin_lo_ = kSkinMin * expected_rmin_;
+    skin_hi_ = kSkinMax * expected_rmin_;
+  }
+}
+
+template <int D>
 integrate::Mode Simulation<D>::stiffest_mode() const {
   // The stiffest mode: the largest pair stiffness between the two lightest grains
-  // (m_eff = m_min / 2); its damping = viscosity + dashpot 2 zeta omega.
-  Real mmin = std::numeric_limits<Real>::max();
+  // (m_eff = m_min / 2), those to come included (expect_grains); its damping = viscosity +
+  // dashpot 2 zeta omega.
+  Real mmin = expected_mmin_;
   for (std::size_t i = 0; i < store_.n_owned; ++i) mmin = std::min(mmin, 1 / store_.inv_mass[i]);
   mmin = -domain_->max_all(-mmin);
+  const bool expected = expected_mmin_ < std::numeric_limits<Real>::max();
   Real kmax = 0, zeta_at = 0, eta_min = std::numeric_limits<Real>::max();
   for (int a = 0; a < pairs_.size(); ++a)
     for (int b = 0; b < pairs_.size(); ++b)
@@ -604,14 +620,14 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
   for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
   if (kernel_ && hertz()) {
     // Hertz: stiffness at the overlap of one shell thickness (the designed limit).
-    Real smin = 1, rmin = r_max_;
+    Real smin = 1, rmin = expected ? std::min(r_max_, expected_rmin_) : r_max_;
     for (const auto& m : materials_) smin = std::min(smin, m.shell);
     for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
     kmax = 1.5 * kmax * std::sqrt(smin * rmin);
   }
   integrate::Mode m;
   // (a single grain has no partner but walls: m_eff = m)
-  m.omega = std::sqrt(kmax / (global_count() > 1 ? mmin / 2 : mmin));
+  m.omega = std::sqrt(kmax / (global_count() > 1 || expected ? mmin / 2 : mmin));
   m.eta = eta_min;
   m.gd = 2 * zeta_at * m.omega;
   // Many contacts per grain raise the highest mode above one contact's: a 1D chain reaches
@@ -922,7 +938,12 @@ void Simulation<D>::process_exits() {
     if (exits_.box) {
       bool out = false;
       for (int d = 0; d < D; ++d) out = out || x(d) < exits_.lo(d) || x(d) > exits_.hi(d);
-      if (out) error = describe(i) + ": left the domain other than through a hole";
+      if (out)
+        error = describe(i) + ((store_.flags[i] & particles::Store<D>::kCounted)
+                                   ? ": counted through a hole and kept (keep_counted), then left the domain box: a kept "
+                                     "grain needs a wall to land on below the floor (a catch wall inside the domain), or "
+                                     "set keep_counted = false to remove counted grains"
+                                   : ": left the domain other than through a hole");
     }
   }
   if (clumps_ && fl && error.empty()) {

@@ -277,4 +277,96 @@ TEST_F(Cli, ARunStartsFromTheLastFrameOfAnother) {
   }
 }
 
+TEST_F(Cli, OverwriteRemovesTheEarlierRunsOutputsOnly) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  const fs::path out = tmp_ / "o";
+  const std::string run = "run " + quote(c.string()) + " --steps 10 --no-progress --out " + quote(out.string());
+  Result r = granula(run, tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  // What an earlier run of another case (with holes, checkpoints, a render) would have left.
+  for (const char* f : {"counters.csv", "counters.png", "granula.mp4", "checkpoint.h5", "checkpoint.prev.h5", "notes.txt"})
+    std::ofstream(out / f) << "old";
+  fs::create_directories(out / "frames");
+  std::ofstream(out / "frames" / "frame_000001.png") << "old";
+  std::ofstream(out / "frames" / "mine.png") << "mine";
+  r = granula(run + " --overwrite", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* f : {"counters.csv", "counters.png", "granula.mp4", "checkpoint.h5", "checkpoint.prev.h5"})
+    EXPECT_FALSE(fs::exists(out / f)) << f << " of the earlier run outlived --overwrite";
+  EXPECT_FALSE(fs::exists(out / "frames" / "frame_000001.png"));
+  EXPECT_EQ(slurp(out / "notes.txt"), "old") << "a file granula does not write was touched";
+  EXPECT_EQ(slurp(out / "frames" / "mine.png"), "mine");
+  EXPECT_TRUE(fs::is_regular_file(out / "granula.h5"));
+}
+
+TEST_F(Cli, BadArgumentsAreNamedPlainly) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  struct Case {
+    std::string args, says;
+  };
+  for (const Case& k : {Case{"run " + quote(c.string()) + " --steps -5", "'-5' must be >= 0"},
+                        Case{"run " + quote(c.string()) + " --until abc", "'abc' is not a finite number"},
+                        Case{"run " + quote(c.string()) + " --out ''", "--out: must not be empty"},
+                        Case{"check " + quote(c.string()) + " --dt 0", "'0' must be > 0"},
+                        Case{"frobnicate", "unknown command 'frobnicate'"},
+                        Case{"run " + quote(c.string()) + " --until 1e30", "key '--until': gives 1e+35 steps of dt"}}) {
+    SCOPED_TRACE(k.args);
+    const Result r = granula(k.args, tmp_);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, k.says)) << r.out;
+    EXPECT_FALSE(contains(r.out, "1797693134862315")) << r.out;  // (the largest double, written out)
+  }
+  EXPECT_FALSE(fs::exists(tmp_ / "granula-out")) << "a refused run wrote output";
+}
+
+/// tiny_case with its balls replaced by a feeder of `radius` balls (none at the start), or
+/// with one such ball listed beside them (place_one).
+std::string fed_case(const std::string& dt, const std::string& radius, bool feeder_only, bool place_one) {
+  std::string c = tiny_case(dt);
+  if (feeder_only) {
+    const auto a = c.find("[[particles]]"), b = c.find("[output]");
+    c.replace(a, b - a, "");
+  }
+  if (place_one)
+    c += "\n[[particles]]\npositions = [[0.05, 0.08, 0.05]]\nradius = " + radius + "\n";
+  else
+    c += "\n[[feeder]]\nradius = " + radius + "\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+  return c;
+}
+
+TEST_F(Cli, CheckCountsTheFeedersGrains) {
+  // Small fed balls make the stiffest mode: check judges the step as it does with one of them
+  // there from the start (the same critical step), not by the large balls alone.
+  const std::regex crit(R"(critical step:  rk2 ([0-9.eE+-]+) s)");
+  std::smatch m;
+  Result fed = granula("check " + quote(write("fed.toml", fed_case("1e-5", "0.001", false, false)).string()), tmp_);
+  Result placed = granula("check " + quote(write("placed.toml", fed_case("1e-5", "0.001", false, true)).string()), tmp_);
+  Result big = granula("check " + quote(write("big.toml", tiny_case("1e-5")).string()), tmp_);
+  ASSERT_TRUE(std::regex_search(fed.out, m, crit)) << fed.out;
+  const double c_fed = std::stod(m[1]);
+  ASSERT_TRUE(std::regex_search(placed.out, m, crit)) << placed.out;
+  const double c_placed = std::stod(m[1]);
+  ASSERT_TRUE(std::regex_search(big.out, m, crit)) << big.out;
+  const double c_big = std::stod(m[1]);
+  EXPECT_NEAR(c_fed, c_placed, 1e-4 * c_placed);
+  EXPECT_LT(c_fed, 0.1 * c_big);  // (mass 1000 x smaller: the step sqrt(1000) x)
+  EXPECT_TRUE(contains(fed.out, "feeder 0:    radius 0.001 .. 0.001 m")) << fed.out;
+}
+
+TEST_F(Cli, AFeederOnlyCaseKeepsAnAutomaticSkin) {
+  // No grains at the start: the skin comes from the fed grains (0.3 r), not a degenerate one
+  // that would rebuild the lists at every step.
+  const fs::path c = write("feed.toml", fed_case("2e-6", "0.005", true, false));
+  Result r = granula("check " + quote(c.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "grains:      0 at the start")) << r.out;
+  EXPECT_TRUE(contains(r.out, "skin:        0.0015 m to start; automatic")) << r.out;
+  r = granula("run " + quote(c.string()) + " --steps 5000 --no-progress --out o", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.out, m, std::regex(R"(done: 5000 steps .* (\d+) neighbour-list builds)"))) << r.out;
+  EXPECT_LT(std::stoi(m[1]), 500) << r.out;
+  EXPECT_TRUE(contains(r.out, "(automatic)")) << r.out;
+}
+
 }  // namespace

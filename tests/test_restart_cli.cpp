@@ -221,6 +221,47 @@ TEST_F(Restart, ATooLargeStepStopsTheRunWithTheStableStep) {
   }
 }
 
+std::string slurp_bytes(const fs::path& p) { return granula_test::slurp_file(p); }
+
+TEST_F(Restart, ARestartWithNothingLeftToRunIsRefusedAndTouchesNothing) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  Result r = granula("run " + quote(c.string()) + " --out run --until 0.02 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string ck = slurp_bytes(tmp_ / "run/checkpoint.h5"), h5 = slurp_bytes(tmp_ / "run/granula.h5"),
+                    prev = slurp_bytes(tmp_ / "run/checkpoint.prev.h5");
+  ASSERT_FALSE(ck.empty());
+  ASSERT_FALSE(prev.empty());
+  for (const char* until : {"0.01", "0.02"}) {
+    r = granula("run --restart run/checkpoint.h5 --until " + std::string(until) + " --quiet", tmp_);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "nothing to run")) << r.out;
+  }
+  EXPECT_EQ(slurp_bytes(tmp_ / "run/checkpoint.h5"), ck) << "a refused restart rewrote the checkpoint";
+  EXPECT_EQ(slurp_bytes(tmp_ / "run/granula.h5"), h5) << "a refused restart changed granula.h5";
+  EXPECT_EQ(slurp_bytes(tmp_ / "run/checkpoint.prev.h5"), prev) << "a refused restart rotated the checkpoints";
+  r = granula("run --restart run/checkpoint.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, ARestartIntoAnotherCasesOutputIsRefused) {
+  // A checkpoint of case B beside case A's granula.h5 (copied there, or left by an old run):
+  // the restart would continue B's frames in A's file.
+  std::string b = with_checkpoints("0.01");
+  b.replace(b.find("seed = 3"), 8, "seed = 4");
+  const fs::path ca = write_case("a.toml", granula_test::small_tray_case()), cb = write_case("b.toml", b);
+  ASSERT_EQ(granula("run " + quote(ca.string()) + " --out a --steps 50 --quiet", tmp_).code, 0);
+  ASSERT_EQ(granula("run " + quote(cb.string()) + " --out b --until 0.01 --quiet", tmp_).code, 0);
+  fs::copy_file(tmp_ / "b/checkpoint.h5", tmp_ / "a/checkpoint.h5");
+  const std::string h5 = slurp_bytes(tmp_ / "a/granula.h5");
+  Result r = granula("run --restart a/checkpoint.h5 --until 0.02 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "is not the output of the run that wrote the checkpoint")) << r.out;
+  EXPECT_EQ(slurp_bytes(tmp_ / "a/granula.h5"), h5);
+  // Its own directory: continues.
+  r = granula("run --restart b/checkpoint.h5 --until 0.02 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
 TEST_F(Restart, OutputDirectoriesAreNeverSilentlyReused) {
   const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
   Result r = granula("run " + quote(c.string()) + " --steps 5 --quiet", tmp_);

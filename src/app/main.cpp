@@ -6,7 +6,9 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <iostream>
+#include <string>
 #include <tuple>
 
 #include "granula/core/error.hpp"
@@ -34,6 +36,25 @@ granula::io::CaseConfig load_checkpoint_case(const std::string& path) {
   return granula::io::parse_case_string(st.case_text, st.case_file, /*grains=*/false);  // the grains are the checkpoint's
 }
 
+/// A number >= 0 (positive: > 0), said plainly where the argument is not one or out of range
+/// (CLI11's own range check prints the largest double in full).
+CLI::Validator number_at_least_zero(bool positive) {
+  return CLI::Validator(
+      [positive](std::string& s) -> std::string {
+        double v = 0;
+        std::size_t used = 0;
+        try {
+          v = std::stod(s, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != s.size() || !std::isfinite(v)) return "'" + s + "' is not a finite number";
+        if (positive ? !(v > 0) : !(v >= 0)) return "'" + s + "' must be " + (positive ? "> 0" : ">= 0");
+        return "";
+      },
+      positive ? "NUMBER > 0" : "NUMBER >= 0");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -48,10 +69,13 @@ int main(int argc, char** argv) {
     granula::sim::RunOptions ro;
     auto* run = app.add_subcommand("run", "run a case (without CASE: the built-in default)");
     run->add_option("case", run_case, "case file (TOML)");
-    auto* out_opt = run->add_option("--out", ro.out_dir, "output directory (default granula-out/; if it holds files, granula-out-2/, ...)");
-    run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")->check(CLI::NonNegativeNumber);
-    run->add_option("--steps", ro.steps, "stop after N steps")->check(CLI::NonNegativeNumber);
-    run->add_flag("--overwrite", ro.overwrite, "write into an existing output directory");
+    auto* out_opt = run->add_option("--out", ro.out_dir, "output directory (default granula-out/; if it holds files, granula-out-2/, ...)")
+                        ->check([](const std::string& d) { return d.empty() ? std::string("must not be empty") : std::string(); });
+    run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")->check(number_at_least_zero(false));
+    run->add_option("--steps", ro.steps, "stop after N steps")->check(number_at_least_zero(false));
+    run->add_flag("--overwrite", ro.overwrite,
+                  "write into an existing output directory (an earlier run's granula.h5, granula.xdmf, counters, "
+                  "checkpoints, movie and frames there are removed first; other files are left)");
     run->add_option("--restart", ro.restart,
                     "continue from a checkpoint (DIR/checkpoint.h5; its case and directory are used, frames after it "
                     "are replaced); with --until T: run to T")
@@ -64,13 +88,13 @@ int main(int argc, char** argv) {
     auto* check = app.add_subcommand("check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
     check->add_option("case", check_path, "case file (TOML)")->required();
     double check_dt = 0;
-    check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(CLI::PositiveNumber);
+    check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(number_at_least_zero(true));
 
     std::string render_dir, render_size;
     granula::render::Options rdo;
     auto* render = app.add_subcommand("render", "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
     render->add_option("dir", render_dir, "output directory of a run (holding granula.h5)")->required();
-    render->add_option("--every", rdo.every, "draw every K-th frame (default 1)")->check(CLI::PositiveNumber);
+    render->add_option("--every", rdo.every, "draw every K-th frame (default 1)")->check(number_at_least_zero(true));
     render->add_option("--color-by", rdo.color_by, "colour field: speed (default), radius, clump, rank");
     render->add_option("--size", render_size, "image size WIDTHxHEIGHT in pixels (default: fitted to the scene)");
     render->add_option("--view", rdo.view, "3D: side (x-y, default) or top (x-z)");
@@ -80,6 +104,14 @@ int main(int argc, char** argv) {
     auto* plot = app.add_subcommand("plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
     plot->add_option("dir", plot_dir, "output directory of a run (holding granula.h5)")->required();
 
+    // An unknown command word: name it (CLI11 would only say that a subcommand is required).
+    const bool known = argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
+    if (argc > 1 && argv[1][0] != '-' && !known) {
+      if (rank0() == 0)
+        std::cerr << "granula: unknown command '" << argv[1] << "' (the commands: run, check, render, plot; see --help)\n";
+      MPI_Finalize();
+      return 2;
+    }
     try {
       app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -153,6 +153,9 @@ class Simulation final : private integrate::Rhs<D> {
   /// pair stiffness, the smallest viscosity.
   /// Raised to the highest mode of the scene's contact network where that is stiffer.
   integrate::Mode stiffest_mode() const;
+  /// Grains of this material and radius will be added later (a feeder's smallest): the
+  /// stiffest mode counts them from the start (the same call on every rank).
+  void expect_grains(int material, Real radius);
 
   /// Remove the owned particles with keep[i] == false (collective: every rank calls it).
   void remove_owned(const std::vector<char>& keep);
@@ -234,6 +237,8 @@ class Simulation final : private integrate::Rhs<D> {
   Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (kSkinMin and kSkinMax x the smallest radius)
   long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
   Real r_max_ = 0;
+  Real expected_mmin_ = std::numeric_limits<Real>::max();  ///< expect_grains: the lightest grain to come
+  Real expected_rmin_ = std::numeric_limits<Real>::max();  ///< ... and the smallest
   Real dp_at_wall_build_ = 0;
   Real x_build_err_ = 0;  ///< the largest distance from a grain to its x_build (single precision) at the build
   std::vector<char> grain_mat_;  ///< set_grain_materials
