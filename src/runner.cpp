@@ -32,18 +32,21 @@ namespace fs = std::filesystem;
 /// movie would pass for the new run's). Other files are left.
 void remove_earlier_outputs(const fs::path& dir, std::string& err) {
   std::error_code ec;
-  for (const char* name : {"granula.h5", "granula.xdmf", "counters.csv", "counters.png", "granula.mp4", "checkpoint.h5",
-                           "checkpoint.h5.tmp", "checkpoint.prev.h5"}) {
+  for (const char* name : {"granula.h5", "granula.xdmf", "granula.xdmf.tmp", "counters.csv", "counters.png", "granula.mp4",
+                           "checkpoint.h5", "checkpoint.h5.tmp", "checkpoint.prev.h5"}) {
     const fs::path p = dir / name;
     if (fs::is_regular_file(p, ec) && !fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
   }
   const fs::path frames = dir / "frames";
   if (!fs::is_directory(frames, ec)) return;
-  for (const auto& e : fs::directory_iterator(frames, ec)) {
-    const std::string n = e.path().filename().string();
-    if (n.rfind("frame_", 0) == 0 && e.path().extension() == ".png" && !fs::remove(e.path(), ec) && err.empty())
-      err = e.path().string() + ": " + ec.message();
+  std::vector<fs::path> old;
+  for (fs::directory_iterator it(frames, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string n = it->path().filename().string();
+    if (n.rfind("frame_", 0) == 0 && it->path().extension() == ".png") old.push_back(it->path());
   }
+  if (ec && err.empty()) err = frames.string() + ": " + ec.message();
+  for (const auto& p : old)
+    if (!fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
 }
 
 std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
@@ -51,23 +54,28 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
   int status = 0;  // 0 ok, 1 exists and refused, 2 an earlier output not removable
   std::string err;
   if (rank == 0) {
-    auto busy = [](const std::string& d) { return fs::exists(d) && !fs::is_empty(d); };
-    if (busy(dir) && !o.overwrite) {
-      if (o.out_given) {
-        status = 1;
-      } else {
-        for (int k = 2; busy(dir); ++k) dir = o.out_dir + "-" + std::to_string(k);
+    try {  // (rank 0 alone: whatever goes wrong must reach the broadcast, or the others would wait)
+      auto busy = [](const std::string& d) { return fs::exists(d) && !fs::is_empty(d); };
+      if (busy(dir) && !o.overwrite) {
+        if (o.out_given) {
+          status = 1;
+        } else {
+          for (int k = 2; busy(dir); ++k) dir = o.out_dir + "-" + std::to_string(k);
+        }
+      } else if (busy(dir)) {
+        remove_earlier_outputs(dir, err);
+        if (!err.empty()) status = 2;
       }
-    } else if (busy(dir)) {
-      remove_earlier_outputs(dir, err);
-      if (!err.empty()) status = 2;
+    } catch (const std::exception& e) {
+      err = "'" + dir + "': " + e.what();
+      status = 2;
     }
   }
   MPI_Bcast(&status, 1, MPI_INT, 0, comm);
   if (status == 1)
     throw InputError("--out: the output directory '" + o.out_dir +
                      "' already holds files; choose another --out or pass --overwrite");
-  if (status == 2) throw RunError("--overwrite: cannot remove the earlier run's output " + err);
+  if (status == 2) throw RunError("--out: cannot prepare the output directory: " + err);
   int len = static_cast<int>(dir.size());
   MPI_Bcast(&len, 1, MPI_INT, 0, comm);
   dir.resize(len);
@@ -230,8 +238,11 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (!sim->adaptive() && !(t_end / c.dt <= 1e15))
     throw InputError(o.until >= 0 ? "" : c.file, 0, o.until >= 0 ? "--until" : "duration",
                      "gives " + fmt_g(t_end / c.dt) + " steps of dt; at most 1e15");
-  const long long n_total = static_cast<long long>(std::llround(t_end / c.dt)) - sim->step_count();
+  // (rk2_adaptive: dt is only the first step, and the count only a figure for the header)
+  const long long n_total = static_cast<long long>(std::llround(std::min(t_end / c.dt, 1e15))) - sim->step_count();
   // A restart that has nothing left to run stops here, before its directory's files are touched.
+  if (restart && o.steps == 0)
+    throw InputError("", 0, "--steps", "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
   if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
     throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
                      "the checkpoint '" + o.restart + "' is at t = " + fmt_g(sim->time()) +
@@ -247,7 +258,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     if (rank == 0) {
       try {
         same = io::H5In(h5).case_text() == c.text;
-      } catch (const InputError&) {
+      } catch (...) {  // (rank 0 alone: it must reach the broadcast)
         same = 0;
       }
     }

@@ -593,8 +593,9 @@ void Simulation<D>::expect_grains(int material, Real radius) {
   expected_rmin_ = std::min(expected_rmin_, radius);
   // No grains at the start (a feeder fills the scene): the skin and its bounds from the
   // grains to come, as initialize sets them from the grains there.
-  if (initialized_ && !restored_ && r_max_ == 0 && global_count() == 0) {
-    if (!(opt_.skin > 0)) skin_ = kSkinMin * expected_rmin_;
+  // (A restart keeps the checkpoint's skin; it takes the bounds.)
+  if (initialized_ && r_max_ == 0 && global_count() == 0) {
+    if (!(opt_.skin > 0) && !restored_) skin_ = kSkinMin * expected_rmin_;
     auto_skin_ = !(opt_.skin > 0) && !adaptive();
     skin_lo_ = kSkinMin * expected_rmin_;
     skin_hi_ = kSkinMax * expected_rmin_;
@@ -623,6 +624,7 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
     Real smin = 1, rmin = expected ? std::min(r_max_, expected_rmin_) : r_max_;
     for (const auto& m : materials_) smin = std::min(smin, m.shell);
     for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
+    rmin = -domain_->max_all(-rmin);  // (every rank the same mode)
     kmax = 1.5 * kmax * std::sqrt(smin * rmin);
   }
   integrate::Mode m;

@@ -231,8 +231,8 @@ TEST_F(Restart, ARestartWithNothingLeftToRunIsRefusedAndTouchesNothing) {
                     prev = slurp_bytes(tmp_ / "run/checkpoint.prev.h5");
   ASSERT_FALSE(ck.empty());
   ASSERT_FALSE(prev.empty());
-  for (const char* until : {"0.01", "0.02"}) {
-    r = granula("run --restart run/checkpoint.h5 --until " + std::string(until) + " --quiet", tmp_);
+  for (const char* args : {"--until 0.01", "--until 0.02", "--until 0.03 --steps 0"}) {
+    r = granula("run --restart run/checkpoint.h5 " + std::string(args) + " --quiet", tmp_);
     EXPECT_EQ(r.code, 2) << r.out;
     EXPECT_TRUE(contains(r.out, "nothing to run")) << r.out;
   }
