@@ -352,6 +352,7 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
     attr_write(sg, "max_overlap_shell", H5T_NATIVE_DOUBLE, &st.max_overlap_shell);
     attr_write(sg, "skin", H5T_NATIVE_DOUBLE, &st.skin);
     attr_write(sg, "r_max", H5T_NATIVE_DOUBLE, &st.r_max);
+    attr_write(sg, "guard_max_speed", H5T_NATIVE_DOUBLE, &st.guard_max_speed);
     attr_write(sg, "step", H5T_NATIVE_LLONG, &st.step);
     attr_write(sg, "rejected", H5T_NATIVE_LLONG, &st.rejected);
     attr_write(sg, "removed", H5T_NATIVE_LLONG, &st.removed);
@@ -426,6 +427,7 @@ CheckpointState read_checkpoint_state(MPI_Comm comm, const std::string& path) {
     st.max_overlap_shell = attr_read<double>(sg, "max_overlap_shell");
     st.skin = attr_read<double>(sg, "skin");
     st.r_max = attr_read<double>(sg, "r_max");
+    st.guard_max_speed = attr_exists(sg, "guard_max_speed") ? attr_read<double>(sg, "guard_max_speed") : 0;
     st.step = attr_read<std::int64_t>(sg, "step");
     st.rejected = attr_read<std::int64_t>(sg, "rejected");
     st.removed = attr_read<std::int64_t>(sg, "removed");

@@ -231,6 +231,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   }
   expect_fed_grains(*sim, c);
   BlowupGuard<D> guard(c, *sim);
+  if (restart) guard.set_max_speed(ck.guard_max_speed);
   StopSignals signals;
 
   RunSummary sum;
@@ -294,8 +295,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << "), a frame every " << frame_stride << " steps\n"
         << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
         << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
-        << (c.checkpoint.every > 0 ? std::to_string(c.checkpoint.every) + " s" : "")
-        << (c.checkpoint.wall_every > 0 ? " " + std::to_string(c.checkpoint.wall_every) + " s wall-clock" : "")
+        << (c.checkpoint.every > 0 ? fmt_g(c.checkpoint.every) + " s" : "")
+        << (c.checkpoint.wall_every > 0 ? " " + fmt_g(c.checkpoint.wall_every) + " s wall-clock" : "")
         << " to " << sum.out_dir << "/checkpoint.h5\n";
   }
   auto frame = [&](bool on_grid) {
@@ -319,7 +320,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   long long ck_last_step = -1;
   auto checkpoint = [&]() {
     ck_last_step = sim->step_count();
-    io::write_checkpoint<D>(comm, sum.out_dir, checkpoint_state<D>(c, *sim, feeders), sim->store(), sim->clump_bodies());
+    io::CheckpointState st = checkpoint_state<D>(c, *sim, feeders);
+    st.guard_max_speed = guard.max_speed();
+    io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies());
     sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
     ++sum.checkpoints;
     ck_wall = std::chrono::steady_clock::now();
@@ -343,7 +346,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const parallel::DomainStats stats0 = mpi_dom ? mpi_dom->stats() : parallel::DomainStats{};
   const auto t0 = std::chrono::steady_clock::now();
   auto last_shown = t0;
-  bool warned = false;
+  bool warned = restart && sim->max_overlap_over_shell() > 1;  // (the run before the checkpoint warned)
   // rk2_adaptive: steps of varying size until t_end (or --steps), each frame at j * every
   // exactly: no step crosses the next frame time (Simulation::set_stop_time).
   const bool adaptive = sim->adaptive();

@@ -262,6 +262,23 @@ TEST_F(Restart, ARestartIntoAnotherCasesOutputIsRefused) {
   EXPECT_EQ(r.code, 0) << r.out;
 }
 
+TEST_F(Restart, TheGuardKeepsItsSpeedLimitAcrossARestart) {
+  // The limit follows from the state at the start (the bed's height, its speeds); a restart
+  // takes the limit of the run that wrote the checkpoint, not one from the state there.
+  std::string text = with_checkpoints("0.01");
+  text.replace(text.find("jitter = 0.5\n"), 13, "jitter = 0.5\nvelocity = [0.0, -3.0]\n");  // (a limit of 30 m/s)
+  const fs::path c = write_case("tray.toml", text);
+  Result a = granula("run " + quote(c.string()) + " --out run --until 0.02 --no-progress", tmp_);
+  ASSERT_EQ(a.code, 0) << a.out;
+  Result b = granula("run --restart run/checkpoint.h5 --until 0.04 --no-progress", tmp_);
+  ASSERT_EQ(b.code, 0) << b.out;
+  const std::regex re("blow-up guard: max speed ([0-9.e+-]+) m/s");
+  std::smatch ma, mb;
+  ASSERT_TRUE(std::regex_search(a.out, ma, re)) << a.out;
+  ASSERT_TRUE(std::regex_search(b.out, mb, re)) << b.out;
+  EXPECT_EQ(ma[1].str(), mb[1].str());
+}
+
 TEST_F(Restart, OutputDirectoriesAreNeverSilentlyReused) {
   const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
   Result r = granula("run " + quote(c.string()) + " --steps 5 --quiet", tmp_);

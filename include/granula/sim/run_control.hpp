@@ -46,6 +46,11 @@ class BlowupGuard {
   /// velocity, contacts; step, time; the stable step).
   std::string diagnose(const Simulation<D>& sim) const;
   Real max_speed() const { return vmax_; }
+  /// A restart: the limit of the run that wrote the checkpoint (it follows from the state at
+  /// the start, which a restart no longer has).
+  void set_max_speed(Real v) {
+    if (v > 0) vmax_ = v;
+  }
   Real max_overlap() const { return max_overlap_; }
 
  private:
