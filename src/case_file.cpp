@@ -245,7 +245,12 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     }
     if (b.generator == "list") {
       b.positions = r.vec_list("positions", D);
-      if (b.positions.empty()) r.missing("positions");
+      if (b.positions.empty()) {
+        if (r.has("positions"))
+          r.fail("positions", "is empty: a list block needs at least one grain (a case whose [[feeder]] fills it needs no "
+                              "[[particles]] block at all)");
+        r.missing("positions");
+      }
       b.velocities = r.vec_list("velocities", D);
       if (!b.velocities.empty() && b.velocities.size() != b.positions.size())
         r.fail("velocities", "needs one velocity per position (" + std::to_string(b.positions.size()) + ")");

@@ -209,7 +209,12 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
         o << " wall '" << w.name << "' (overlap " << delta / s.radius[g] << " r)";
         ++shown;
       }
-      if (shown == 0) o << " none";
+      if (shown == 0) {
+        o << " none";
+        if (why_ == 2)  // too fast with nothing touching it: a free fall (or flight), not the contacts
+          o << " (nothing touches it: a grain in free flight, e.g. falling with nothing below it, is not a blow-up of "
+               "the contacts; give it a wall to land on, or raise simulation.max_speed above the speed it reaches)";
+      }
     } else {
       o << what;
     }

@@ -369,4 +369,17 @@ TEST_F(Cli, AFeederOnlyCaseKeepsAnAutomaticSkin) {
   EXPECT_TRUE(contains(r.out, "(automatic)")) << r.out;
 }
 
+TEST_F(Cli, AGrainInFreeFallPastTheSpeedLimitIsCalledThat) {
+  // One ball, no walls: it falls until the guard's limit; the message says that nothing
+  // touches it (not a blow-up of the contacts) and what to do.
+  const fs::path c = write("fall.toml",
+                           "[simulation]\ndimension = 3\ndt = 1e-4\nduration = 5\n\n"
+                           "[[material]]\ndensity = 1000.0\nstiffness = 1e4\n\n"
+                           "[[particles]]\npositions = [[0.0, 0.0, 0.0]]\nradius = 0.01\n\n[output]\nevery = 0\n");
+  const Result r = granula("run " + quote(c.string()) + " --no-progress --out o", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "its contacts: none (nothing touches it: a grain in free flight")) << r.out;
+  EXPECT_TRUE(contains(r.out, "simulation.max_speed")) << r.out;
+}
+
 }  // namespace
