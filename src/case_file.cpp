@@ -1,5 +1,6 @@
 #include "granula/io/case_file.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -194,6 +195,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
       for (const std::string& f : w.open) {
         const bool ok = (f.size() == 2 && (f[0] == '+' || f[0] == '-') && (f[1] == 'x' || f[1] == 'y' || (f[1] == 'z' && D == 3)));
         if (!ok) r.fail("open", "faces are named +x, -x, +y, -y" + std::string(D == 3 ? ", +z, -z" : "") + " (got '" + f + "')");
+        if (std::count(w.open.begin(), w.open.end(), f) > 1) r.fail("open", "names the face '" + f + "' twice");
       }
     } else if (w.type == "floor") {
       w.center = r.vec("center", D, true);
