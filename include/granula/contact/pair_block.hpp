@@ -63,19 +63,20 @@ struct PairBlock {
 /// One term of lanes [0, n) in units, rounded (FixedSum) into out: src[q] * scale(q), scale
 /// the inverse unit (one for all lanes, or each lane's grain's). False: some acting lane's term
 /// is out of FixedSum's range or not finite (a blow-up).
+/// One lane's term y (in units) rounded, 0 where the lane does not act; bad counts an acting
+/// lane's term out of range or not finite. Unconditional arithmetic, then an integer select (a
+/// lane not acting may hold anything): a loop of these vectorises.
+[[gnu::always_inline]] inline std::uint64_t round_term(Real y, bool on, std::int64_t& bad) {
+  bad += on & !(std::abs(y) < FixedSum::kLimit);
+  const std::uint64_t r = FixedSum::round(y);
+  return on ? r : 0;
+}
+
 template <class Scale>
 [[gnu::always_inline]] inline bool round_lanes(const Real* __restrict src, const Real* __restrict act, int n,
                                                Scale scale, std::uint64_t* __restrict out) {
   std::int64_t bad = 0;
-  for (int q = 0; q < n; ++q) {
-    // Unconditional arithmetic, then an integer select (a lane not acting may hold anything):
-    // the loop vectorises.
-    const Real y = src[q] * scale(q);
-    const bool on = act[q] != 0;
-    bad += on & !(std::abs(y) < FixedSum::kLimit);
-    const std::uint64_t r = FixedSum::round(y);
-    out[q] = on ? r : 0;
-  }
+  for (int q = 0; q < n; ++q) out[q] = round_term(src[q] * scale(q), act[q] != 0, bad);
   return bad == 0;
 }
 
@@ -171,16 +172,9 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
       mo[2] = nn[0] * ff[1] - nn[1] * ff[0];
     }
     if constexpr (Round) {
-      // As round_lanes: unconditional arithmetic, then an integer select.
-      auto put = [&](Real src, std::uint64_t* out) __attribute__((always_inline)) {
-        const Real y = src * to_units;
-        bad += act & !(std::abs(y) < FixedSum::kLimit);
-        const std::uint64_t r = FixedSum::round(y);
-        out[q] = act ? r : 0;
-      };
-      for (int c = 0; c < D; ++c) put(f[c], b.qf[c]);
+      for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
       if constexpr (fric)
-        for (int c = 0; c < A; ++c) put(mo[c], b.qf[D + c]);
+        for (int c = 0; c < A; ++c) b.qf[D + c][q] = round_term(mo[c] * to_units, act, bad);
     } else {
       for (int c = 0; c < D; ++c) b.f[c][q] = f[c];
       if constexpr (fric)
