@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 #include <unordered_map>
 
 #include "granula/core/error.hpp"
@@ -12,15 +11,9 @@ namespace granula::sim {
 
 namespace {
 
-std::string fmt(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
-
 std::string position(const Coords& x) {
   std::string s = "(";
-  for (std::size_t d = 0; d < x.size(); ++d) s += (d ? ", " : "") + fmt(x[d]);
+  for (std::size_t d = 0; d < x.size(); ++d) s += (d ? ", " : "") + format_number(x[d]);
   return s + ")";
 }
 
@@ -76,7 +69,7 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
               throw InputError(o.file, o.line, o.key,
                                "grain " + std::to_string(tag[i].index) + " at " + position(gi.x) + " overlaps grain " +
                                    std::to_string(tag[j].index) + " of " + c.blocks[tag[j].block].origin.key + " at " +
-                                   position(gj.x) + " by " + fmt(delta) + " m, more than the shell (" + fmt(allowed) + " m)");
+                                   position(gj.x) + " by " + format_number(delta) + " m, more than the shell (" + format_number(allowed) + " m)");
             }
           }
         }
@@ -217,7 +210,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       if (const double s = blk.spacing_along(d); s > 0 && s < 2 * max_radius(blk.size) * (1 - shell))
         throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + ".spacing",
                          "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
-                             fmt(2 * max_radius(blk.size) - s) + " m");
+                             format_number(2 * max_radius(blk.size) - s) + " m");
     // A clump block places the clumps' bounding spheres (builder_clumps.cpp).
     blocks.push_back(generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
   }
@@ -267,8 +260,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
         const Real delta = g.radius - w.gap(x, 0);
         if (delta > shell * g.radius * (1 + 1e-9))
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
-                           grain + " overlaps wall '" + w.name + "' by " + fmt(delta) +
-                               " m, more than its shell (" + fmt(shell * g.radius) + " m)");
+                           grain + " overlaps wall '" + w.name + "' by " + format_number(delta) +
+                               " m, more than its shell (" + format_number(shell * g.radius) + " m)");
       }
       Ang<D> w0 = Ang<D>::Zero();
       for (int a = 0; a < kAngDim<D> && a < static_cast<int>(g.w.size()); ++a) w0(a) = g.w[a];

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -85,11 +84,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
   c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});
   // The fixed step count is a 64-bit integer (and a run of more steps than this would not end).
-  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= 1e15)) {
-    char n[32];
-    std::snprintf(n, sizeof n, "%.3g", c.duration / c.dt);
-    sim.fail("dt", std::string("gives duration / dt = ") + n + " steps; at most 1e15");
-  }
+  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= 1e15))
+    sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps; at most 1e15");
   if (c.integrator == "rk2_adaptive") {  // dt is then the first step
     c.tolerance = sim.positive("tolerance", 1e-4);
     c.dt_min = sim.nonneg("dt_min", 0);

@@ -83,12 +83,6 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
   return dir;
 }
 
-std::string fmt_g(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
 /// The feeders' smallest balls, for the stiffest mode from the start (the step's stability
 /// and the blow-up guard's figures; a clump feeder's bodies are not counted).
 template <int D>
@@ -220,6 +214,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     ck = io::read_checkpoint_state(comm, o.restart);
     restore_simulation<D>(*sim, ck, o.restart, comm);
   }
+  expect_fed_grains(*sim, c);
   sim->initialize();
   std::vector<Feeder<D>> feeders;
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
@@ -229,16 +224,15 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
     for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
   }
-  expect_fed_grains(*sim, c);
   BlowupGuard<D> guard(c, *sim);
   if (restart) guard.set_max_speed(ck.guard_max_speed);
   StopSignals signals;
 
   RunSummary sum;
   const double t_end = o.until >= 0 ? o.until : c.duration;
-  if (!sim->adaptive() && !(t_end / c.dt <= 1e15))
-    throw InputError(o.until >= 0 ? "" : c.file, 0, o.until >= 0 ? "--until" : "duration",
-                     "gives " + fmt_g(t_end / c.dt) + " steps of dt; at most 1e15");
+  // (the case's duration / dt is bounded where the case is read)
+  if (o.until >= 0 && !sim->adaptive() && !(t_end / c.dt <= 1e15))
+    throw InputError("", 0, "--until", "gives " + format_number(t_end / c.dt) + " steps of dt; at most 1e15");
   // (rk2_adaptive: dt is only the first step, and the count only a figure for the header)
   const long long n_total = static_cast<long long>(std::llround(std::min(t_end / c.dt, 1e15))) - sim->step_count();
   // A restart that has nothing left to run stops here, before its directory's files are touched.
@@ -246,8 +240,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     throw InputError("", 0, "--steps", "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
   if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
     throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
-                     "the checkpoint '" + o.restart + "' is at t = " + fmt_g(sim->time()) +
-                         " s, already at or past the end t = " + fmt_g(t_end) + " s: nothing to run (give a later --until)");
+                     "the checkpoint '" + o.restart + "' is at t = " + format_number(sim->time()) +
+                         " s, already at or past the end t = " + format_number(t_end) + " s: nothing to run (give a later --until)");
   // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
   // checkpoint's step (later ones are deleted) and new frames follow.
   const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");
@@ -295,8 +289,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << "), a frame every " << frame_stride << " steps\n"
         << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
         << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
-        << (c.checkpoint.every > 0 ? fmt_g(c.checkpoint.every) + " s" : "")
-        << (c.checkpoint.wall_every > 0 ? " " + fmt_g(c.checkpoint.wall_every) + " s wall-clock" : "")
+        << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
+        << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "")
         << " to " << sum.out_dir << "/checkpoint.h5\n";
   }
   auto frame = [&](bool on_grid) {
@@ -475,8 +469,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
 template <int D>
 bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   auto sim = build_simulation<D>(c);
-  sim->initialize();
   expect_fed_grains(*sim, c);
+  sim->initialize();
   const auto& s = sim->store();
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = rmin, mmax = 0, ymin = rmin, ymax = -rmin;
   for (std::size_t i = 0; i < s.n_owned; ++i) {

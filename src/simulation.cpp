@@ -133,6 +133,8 @@ void Simulation<D>::initialize() {
   rmax = domain_->max_all(rmax);
   rmin = -domain_->max_all(-rmin);
   if (rmax == 0) rmin = rmax = 0;
+  // No grains at the start (a feeder fills the scene): the skin from the grains to come.
+  if (rmax == 0 && expected_rmin_ < std::numeric_limits<Real>::max()) rmin = expected_rmin_;
   if (restored_) {  // the values of the interrupted run (skin_ and r_max_ set by restore)
     r_max_ = std::max(r_max_, rmax);
   } else {
@@ -591,15 +593,6 @@ template <int D>
 void Simulation<D>::expect_grains(int material, Real radius) {
   expected_mmin_ = std::min(expected_mmin_, materials_.at(material).density * grain_volume(D, radius, opt_.disk_thickness));
   expected_rmin_ = std::min(expected_rmin_, radius);
-  // No grains at the start (a feeder fills the scene): the skin and its bounds from the
-  // grains to come, as initialize sets them from the grains there.
-  // (A restart keeps the checkpoint's skin; it takes the bounds.)
-  if (initialized_ && r_max_ == 0 && global_count() == 0) {
-    if (!(opt_.skin > 0) && !restored_) skin_ = kSkinMin * expected_rmin_;
-    auto_skin_ = !(opt_.skin > 0) && !adaptive();
-    skin_lo_ = kSkinMin * expected_rmin_;
-    skin_hi_ = kSkinMax * expected_rmin_;
-  }
 }
 
 template <int D>

@@ -1,6 +1,7 @@
 // granula::core — the error types. InputError (exit code 2) is bad input: it carries the
 // key, the file and the line. RunError (exit code 1) is a failure during a run.
 #pragma once
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
@@ -34,5 +35,12 @@ class RunError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+
+/// A number for a message: six significant digits, as a stream prints it by default.
+inline std::string format_number(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
 
 }  // namespace granula

@@ -153,8 +153,9 @@ class Simulation final : private integrate::Rhs<D> {
   /// pair stiffness, the smallest viscosity.
   /// Raised to the highest mode of the scene's contact network where that is stiffer.
   integrate::Mode stiffest_mode() const;
-  /// Grains of this material and radius will be added later (a feeder's smallest): the
-  /// stiffest mode counts them from the start (the same call on every rank).
+  /// Before initialize: grains of this material and radius will be added later (a feeder's
+  /// smallest). The stiffest mode counts them from the start, and a scene that starts empty
+  /// takes its skin from them (the same call on every rank).
   void expect_grains(int material, Real radius);
 
   /// Remove the owned particles with keep[i] == false (collective: every rank calls it).
