@@ -107,8 +107,12 @@ int main(int argc, char** argv) {
     // An unknown command word: name it (CLI11 would only say that a subcommand is required).
     const bool known = argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
     if (argc > 1 && argv[1][0] != '-' && !known) {
-      if (rank0() == 0)
-        std::cerr << "granula: unknown command '" << argv[1] << "' (the commands: run, check, render, plot; see --help)\n";
+      if (rank0() == 0) {
+        std::string names;
+        for (const CLI::App* a : app.get_subcommands([](const CLI::App*) { return true; }))
+          names += (names.empty() ? "" : ", ") + a->get_name();
+        std::cerr << "granula: unknown command '" << argv[1] << "' (the commands: " << names << "; see --help)\n";
+      }
       MPI_Finalize();
       return 2;
     }
