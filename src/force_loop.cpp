@@ -433,7 +433,7 @@ class ForceLoop final : public ForceKernel<D> {
   /// along the normal. Only the linear law's constant coefficient (step matching).
   /// The same bits from either side of the pair (n and the velocity difference change sign,
   /// the overlaps and the rate do not), so the pair's force stays antisymmetric.
-  static void exact_onset(PairBlock<D>& b, int m, const Vec<D>* V, const Vec<D>* X0, Real h) {
+  void exact_onset(PairBlock<D>& b, int m, const Vec<D>* V, const Vec<D>* X0, Real h) const {
     for (int q = 0; q < m; ++q) {
       const std::uint32_t i = b.i[q], j = b.j[q];
       const Real rs = b.ri[q] + b.rj[q];
@@ -463,8 +463,16 @@ class ForceLoop final : public ForceKernel<D> {
   }
 
   /// A lane's unit normal (i to j) as the block forms it (pair_block_math): the same bits.
-  static Vec<D> lane_normal(const PairBlock<D>& b, int q) {
-    const Real inv = 1 / std::sqrt(b.r2[q]);
+  Vec<D> lane_normal(const PairBlock<D>& b, int q) const {
+    const Real R = std::sqrt(b.r2[q]);
+    Real inv = 1 / R;
+    if constexpr (Law::friction::enabled && D == 3) {  // (laws.hpp: pair_frame)
+      const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
+      const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
+      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+      Real w[3], fs;
+      pair_frame<typename Law::friction>(d, b.r2[q], R, dv, sp, law_.v_eps, inv, w, fs);
+    }
     Vec<D> n;
     for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;
     return n;
@@ -514,7 +522,7 @@ class ForceLoop final : public ForceKernel<D> {
   /// hat or may have started within 2 h (the rest are bulk steps, left as they are). The same
   /// bits from either side of the pair (n and the velocity difference change sign; the
   /// overlap, the rate and im_i + im_j do not).
-  static void hat_onset(PairBlock<D>& b, int m, const Real* IM, const Id* CL, Real h) {
+  void hat_onset(PairBlock<D>& b, int m, const Real* IM, const Id* CL, Real h) const {
     // The lanes (PairBlock::fix, set by the block without branches), gathered without them.
     int idx[PairBlock<D>::kSize];
     int nfix = 0;

@@ -1,6 +1,8 @@
 // The contact law on two particles and the wall shapes, against hand-computed values.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "granula/contact/laws.hpp"
 #include "granula/geometry/wall.hpp"
 
@@ -90,6 +92,76 @@ TEST(ContactLaw, RegularizedFrictionIsLinearBelowVeps) {
   c.vi(1) = 0;
   ContactLaw<LinearSpring, NoDashpot, ExactFriction> exact;
   EXPECT_EQ(exact.evaluate<3>(params(1e4, 0.5), c).force(1), 0) << "no slip, no friction";
+}
+
+// The 3D pair form (pair_frame: n and the slip from d with one division) against the law's
+// classic form on a unit normal (v_t = v_r - (v_r . n) n, 1 / max(|v_t|, v_eps)): the same
+// force and moment to rounding, over random pairs, slips above and below v_eps; exactly
+// antisymmetric seen from j; the exact law's zero slip gives no friction.
+TEST(ContactLaw, PairFormIsTheClassicLawToRounding) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  ContactLaw<LinearSpring, LinearDashpot, RegularizedFriction> law;
+  law.set_v_eps(1e-3);
+  Real worst = 0;
+  for (int k = 0; k < 2000; ++k) {
+    ContactState<3> c = state<3>(0);
+    const Vec<3> d(u(rng), u(rng), u(rng));
+    const Vec<3> dd = 1e-3 * d;
+    const Real R = std::sqrt(dd.squaredNorm());
+    c.ri = 0.6e-3;
+    c.rj = 0.5e-3 + 0.2e-3 * std::abs(u(rng));
+    c.delta = c.delta_d = (c.ri + c.rj) - R;
+    if (!(c.delta > 0)) continue;
+    const Real vs = std::pow(10.0, -4 + 4 * std::abs(u(rng)));  // 1e-4 .. 1 m/s
+    c.vi = vs * Vec<3>(u(rng), u(rng), u(rng));
+    c.vj = vs * Vec<3>(u(rng), u(rng), u(rng));
+    c.wi = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
+    c.wj = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
+    c.c_damp = 0.3;
+    const auto p = params(1e4, 0.5, 0.3);
+    ContactState<3> classic = c;
+    classic.n = dd / R;
+    const auto rc = law.evaluate<3>(p, classic);
+    auto framed = [&](const Vec<3>& dij, const ContactState<3>& cs) {
+      ContactState<3> f = cs;
+      const Vec<3> dv = cs.vi - cs.vj;
+      const Vec<3> sp = cs.ri * cs.wi + cs.rj * cs.wj;
+      const Real a[3] = {dij(0), dij(1), dij(2)}, b[3] = {dv(0), dv(1), dv(2)}, s[3] = {sp(0), sp(1), sp(2)};
+      Real inv, w[3];
+      pair_frame<RegularizedFriction>(a, dij.squaredNorm(), R, b, s, law.v_eps, inv, w, f.fs);
+      f.n = dij * inv;
+      f.w = Vec<3>(w[0], w[1], w[2]);
+      f.framed = true;
+      return law.evaluate<3>(p, f);
+    };
+    const auto rf = framed(dd, c);
+    worst = std::max(worst, (rf.force - rc.force).norm() / rc.force.norm());
+    worst = std::max(worst, (rf.moment - rc.moment).norm() / std::max(rc.moment.norm(), 1e-300 + 1e-12 * rc.force.norm()));
+    // From j's side: d, the velocities and spins swap; the force is exactly -F, the moment the same.
+    ContactState<3> cj = c;
+    std::swap(cj.vi, cj.vj);
+    std::swap(cj.wi, cj.wj);
+    std::swap(cj.ri, cj.rj);
+    const auto rj = framed(Vec<3>(-dd), cj);
+    EXPECT_EQ(rj.force, Vec<3>(-rf.force)) << k;
+    EXPECT_EQ(rj.moment, rf.moment) << k;
+  }
+  EXPECT_LT(worst, 1e-12);
+  EXPECT_GT(worst, 0) << "the two forms round differently somewhere (else this test checks nothing new)";
+  // The exact law at zero slip: no friction force, the normal unchanged.
+  ContactLaw<LinearSpring, NoDashpot, ExactFriction> exact;
+  ContactState<3> z = state<3>(1e-4);
+  const Real a[3] = {1e-3, 0, 0}, zero[3] = {0, 0, 0};
+  Real inv, w[3];
+  pair_frame<ExactFriction>(a, 1e-6, 1e-3, zero, zero, 0, inv, w, z.fs);
+  z.n = Vec<3>(a[0] * inv, 0, 0);
+  z.w = Vec<3>(w[0], w[1], w[2]);
+  z.framed = true;
+  const auto rz = exact.evaluate<3>(params(1e4, 0.5), z);
+  EXPECT_EQ(rz.force(1), 0);
+  EXPECT_EQ(rz.force(2), 0);
+  EXPECT_DOUBLE_EQ(rz.force(0), -1.0);
 }
 
 TEST(Walls, ClosestPoints) {

@@ -128,6 +128,17 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
       c.wi = s.w[i];
       c.wj = s.w[j];
       c.delta_d = c.delta;
+      if constexpr (D == 3 && Law::friction::enabled) {  // the pair form (laws.hpp: pair_frame)
+        const Vec<D> dvv = c.vi - c.vj;
+        const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
+        const Real dd[3] = {d(0), d(1), d(2)}, dv[3] = {dvv(0), dvv(1), dvv(2)};
+        const Real sp[3] = {spin(0), spin(1), spin(2)};
+        Real inv, w[3];
+        pair_frame<typename Law::friction>(dd, d.squaredNorm(), R, dv, sp, law.v_eps, inv, w, c.fs);
+        c.n = d * inv;
+        c.w = Vec<D>(w[0], w[1], w[2]);
+        c.framed = true;
+      }
       // No distance pre-test: vmax bounds every speed, so the loop's reach test only skips
       // pairs for which this exact test fails.
       if (!resolve) {

@@ -4,6 +4,7 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "granula/core/types.hpp"
 #include "granula/particles/material.hpp"
@@ -60,6 +61,39 @@ struct RegularizedFriction {
   static Real scale(Real vt, Real v_eps) { return 1 / std::max(vt, v_eps); }
 };
 
+/// The 3D pair law's normal and slip from the centre-to-centre vector d (x_j - x_i, r2 =
+/// |d|^2) with one division instead of two. With R = |d| and n = d / R, the slip of the contact
+/// points is v_t = W / r2, W = r2 dv + R (sp x d) - (dv . d) d (dv = v_i - v_j, sp = r_i w_i +
+/// r_j w_j; sp x d is normal to d, so v_r . n = dv . n), and the friction's factor
+/// 1 / max(|v_t|, v_eps) on v_t is 1 / max(|W|, v_eps r2) on W. Both reciprocals, 1 / R for n
+/// and 1 / M (M = max(|W|, v_eps r2)) for the friction, come from the one division
+/// 1 / (R M): inv = M / (R M), fs = R / (R M). (Zen 1 divides a vector of four doubles in two
+/// halves, and the law's square roots and divisions were a third of the block's time.)
+/// Seen from j, d, dv and W change sign and r2, R, M do not: n and the friction force are
+/// exactly negated. The exact law (ExactFriction) divides by |W| where it is > 0 and has no
+/// slip force where it is 0. The same scalar code serves the pair block (one lane) and
+/// ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
+template <class Friction>
+[[gnu::always_inline]] inline void pair_frame(const Real (&d)[3], Real r2, Real R, const Real (&dv)[3],
+                                              const Real (&sp)[3], Real v_eps, Real& inv, Real (&w)[3],
+                                              Real& fs) {
+  const Real c0 = sp[1] * d[2] - sp[2] * d[1];
+  const Real c1 = sp[2] * d[0] - sp[0] * d[2];
+  const Real c2 = sp[0] * d[1] - sp[1] * d[0];
+  const Real dvd = (dv[0] * d[0] + dv[1] * d[1]) + dv[2] * d[2];
+  w[0] = (r2 * dv[0] + R * c0) - dvd * d[0];
+  w[1] = (r2 * dv[1] + R * c1) - dvd * d[1];
+  w[2] = (r2 * dv[2] + R * c2) - dvd * d[2];
+  const Real wn = std::sqrt((w[0] * w[0] + w[1] * w[1]) + w[2] * w[2]);
+  Real m;
+  if constexpr (std::is_same_v<Friction, ExactFriction>) m = wn > 0 ? wn : r2;
+  else m = std::max(wn, v_eps * r2);
+  const Real ib = 1 / (R * m);
+  inv = m * ib;
+  fs = R * ib;
+  if constexpr (std::is_same_v<Friction, ExactFriction>) fs = wn > 0 ? fs : 0;
+}
+
 /// Geometry and kinematics of one contact, from i's point of view.
 template <int D>
 struct ContactState {
@@ -74,6 +108,11 @@ struct ContactState {
   /// is phi * c(delta_d) * approach. phi = 1, delta_d = delta: sampled.
   Real phi = 1;
   Real delta_d = 0;
+  /// 3D with friction, a pair (pair_frame): n is d * inv, and the slip is given as w (r2 v_t)
+  /// with its factor fs (1 / max(|w|, v_eps r2)) instead of being formed from n.
+  bool framed = false;
+  Vec<D> w;
+  Real fs = 0;
 };
 
 /// Contact onset and exit inside a window [-hw, hw] around the sample time: with the overlap
@@ -152,10 +191,15 @@ struct ContactLaw {
       // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n:
       // one cross product; from j's side the spin sum is the same bits and n, v_i - v_j are
       // negated, so v_r is exactly -v_r.
-      const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
-      const Vec<D> vr = (c.vi - c.vj) + cross<D>(spin, c.n);
-      const Vec<D> vt = vr - vr.dot(c.n) * c.n;
-      const Vec<D> ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
+      Vec<D> ff;
+      if (c.framed) {
+        ff = c.w * (-p.mu * fe * c.fs);
+      } else {
+        const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
+        const Vec<D> vr = (c.vi - c.vj) + cross<D>(spin, c.n);
+        const Vec<D> vt = vr - vr.dot(c.n) * c.n;
+        ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
+      }
       r.force += ff;
       // From j's side n and ff are negated: cross(-n, -ff) has the same bits as cross(n, ff).
       r.moment = cross<D>(c.n, ff);

@@ -109,7 +109,16 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
   std::int64_t bad = 0;
   for (int q = 0; q < n; ++q) {
     const Real R = std::sqrt(b.r2[q]);
-    const Real inv = 1 / R;
+    Real inv;
+    [[maybe_unused]] Real w[3], fs;
+    if constexpr (fric && D == 3) {  // (pair_frame: one division for n and the friction)
+      const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
+      const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
+      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+      pair_frame<typename Law::friction>(d, b.r2[q], R, dv, sp, v_eps, inv, w, fs);
+    } else {
+      inv = 1 / R;
+    }
     Real nn[D];
     for (int c = 0; c < D; ++c) nn[c] = b.d[c][q] * inv;
     const Real delta = (b.ri[q] + b.rj[q]) - R;
@@ -154,18 +163,9 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
       f[1] = f[1] + ft * t1;
       mo[0] = ft;
     } else if constexpr (fric) {
-      Real vr[3];
-      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
-      vr[0] = b.dv[0][q] + (sp[1] * nn[2] - sp[2] * nn[1]);
-      vr[1] = b.dv[1][q] + (sp[2] * nn[0] - sp[0] * nn[2]);
-      vr[2] = b.dv[2][q] + (sp[0] * nn[1] - sp[1] * nn[0]);
-      const Real vn = (vr[0] * nn[0] + vr[1] * nn[1]) + vr[2] * nn[2];
-      Real vt[3];
-      for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vn * nn[c];
-      const Real vtn = std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
-      const Real s = -b.mu[q] * fe * Law::friction::scale(vtn, v_eps);
+      const Real s = -b.mu[q] * fe * fs;
       Real ff[3];
-      for (int c = 0; c < 3; ++c) ff[c] = vt[c] * s;
+      for (int c = 0; c < 3; ++c) ff[c] = w[c] * s;
       for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
       mo[0] = nn[1] * ff[2] - nn[2] * ff[1];
       mo[1] = nn[2] * ff[0] - nn[0] * ff[2];
