@@ -37,6 +37,10 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t i = 0; i < n; ++i)
       std::fill(hi_.begin() + off[i], hi_.begin() + off[i + 1], static_cast<std::uint32_t>(i));
     resolve_units(in);
+    // One radius (owned and ghosts): the loop reads none (the same bits: r + r, r w_i + r w_j).
+    r_one_ = s.size() > 0 ? s.radius[0] : 0;
+    for (std::size_t i = 1; i < s.size() && r_one_ > 0; ++i)
+      if (s.radius[i] != r_one_) r_one_ = 0;
     if constexpr (Law::dashpot::enabled) {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
       // Hertz law multiplies by delta^(1/4) at run time).
@@ -185,14 +189,23 @@ class ForceLoop final : public ForceKernel<D> {
         b.k[q] = p0.k;
         b.mu[q] = p0.mu;
       }
-    auto flush = [&] {
-      for (int q = 0; q < m; ++q) {  // the candidates' kinematics and parameters
+    const Real r1 = r_one_;  // > 0: one radius, which the lanes hold (no radius is read)
+    if (r1 > 0)
+      for (int q = 0; q < PairBlock<D>::kSize; ++q) b.ri[q] = b.rj[q] = r1;
+    // The candidates' kinematics and parameters, built twice: with one radius (a constant) or
+    // each grain's.
+    auto gather = [&](auto one_tag) __attribute__((always_inline)) {
+      constexpr bool kOne = decltype(one_tag)::value;
+      for (int q = 0; q < m; ++q) {
         const std::uint32_t i = b.i[q], j = b.j[q];  // (the candidate test wrote them)
-        b.ri[q] = rad[i];
-        b.rj[q] = rad[j];
+        const Real ri = kOne ? r1 : rad[i], rj = kOne ? r1 : rad[j];
+        if constexpr (!kOne) {
+          b.ri[q] = ri;
+          b.rj[q] = rj;
+        }
         for (int c = 0; c < D; ++c) b.dv[c][q] = V[i](c) - V[j](c);
         if constexpr (rot)  // the spins as the law uses them: r_i w_i + r_j w_j (laws.hpp: the same bits)
-          for (int c = 0; c < kAngDim<D>; ++c) b.sp[c][q] = rad[i] * W[i](c) + rad[j] * W[j](c);
+          for (int c = 0; c < kAngDim<D>; ++c) b.sp[c][q] = ri * W[i](c) + rj * W[j](c);
         if (TU) {
           b.ui[q] = TU[mat[i]];
           b.uj[q] = TU[mat[j]];
@@ -203,6 +216,10 @@ class ForceLoop final : public ForceKernel<D> {
           b.mu[q] = p.mu;
         }
       }
+    };
+    auto flush = [&] {
+      if (r1 > 0) gather(std::true_type{});
+      else gather(std::false_type{});
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       if constexpr (damp) {
@@ -267,8 +284,10 @@ class ForceLoop final : public ForceKernel<D> {
     // grains and geometry are written into the block's next lane, which only a candidate keeps
     // (m += 1); the kinematics of the lanes kept are gathered when the block is full (flush).
     // The entry's index only where a per-pair array is read (CP, KP): built twice.
-    auto candidates = [&](auto entry_tag) __attribute__((always_inline)) {
+    auto candidates = [&](auto entry_tag, auto one_tag) __attribute__((always_inline)) {
       constexpr bool kEntry = decltype(entry_tag)::value;
+      constexpr bool kOne = decltype(one_tag)::value;  // one radius (r1)
+      const Real rs1 = r1 + r1;
       // Local copies that flush does not capture: the loop keeps them (and the lane count) in
       // registers instead of reloading them from the stack after each entry.
       const std::uint32_t* const __restrict hi = HI;
@@ -279,7 +298,7 @@ class ForceLoop final : public ForceKernel<D> {
       for (std::size_t h = 0; h < nh; ++h) {
         const std::uint32_t i = hi[h], j = hj[h];
         const Vec<D> d = x[j] - x[i];
-        const Real rs = rr[i] + rr[j];
+        const Real rs = kOne ? rs1 : rr[i] + rr[j];
         const Real R2 = d.squaredNorm();
         // Closed (R2 < rs^2), or within the onset reach (R2 < lim^2): since reach >= 0
         // (0 without the window), lim >= rs and lim^2 >= rs^2 (rounding is monotonic), so the
@@ -300,8 +319,14 @@ class ForceLoop final : public ForceKernel<D> {
       }
       m = static_cast<int>(mm);
     };
-    if (CP || KP) candidates(std::true_type{});
-    else candidates(std::false_type{});
+    if (CP || KP) {
+      if (r1 > 0) candidates(std::true_type{}, std::true_type{});
+      else candidates(std::true_type{}, std::false_type{});
+    } else if (r1 > 0) {
+      candidates(std::false_type{}, std::true_type{});
+    } else {
+      candidates(std::false_type{}, std::false_type{});
+    }
     if (m > 0) flush();
 
     // Pass 2: each owned grain's pair sums as its force and torque, in place (the doubles take
@@ -741,6 +766,7 @@ class ForceLoop final : public ForceKernel<D> {
   std::vector<std::uint32_t> hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
   Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
+  Real r_one_ = 0;                      ///< > 0: every grain's radius (prepare_pairs), else 0
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range

@@ -46,7 +46,7 @@ struct Scene {
 
 /// A dense random packing (many overlaps, some closing, some opening), random spins.
 template <int D>
-Scene<D> make_scene(int n, int n_mats, unsigned seed, Real kratio = 0) {
+Scene<D> make_scene(int n, int n_mats, unsigned seed, Real kratio = 0, bool one_radius = false) {
   Scene<D> sc;
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<Real> u(0, 1);
@@ -60,7 +60,7 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed, Real kratio = 0) {
     }
     for (int d = 0; d < kAngDim<D>; ++d) w(d) = 200 * (u(rng) - 0.5);
     if (i % 17 == 0) v.setZero();  // some grains at rest: zero slip and approach rates occur
-    const Real r = 0.0008 + 0.0008 * u(rng);
+    const Real r = one_radius ? 0.0011 : 0.0008 + 0.0008 * u(rng);
     const int mat = n_mats > 1 ? i % n_mats : 0;
     sc.s.push_back(1000 + (i * 7919) % n, mat, r, 1 / (0.001 + 0.002 * u(rng)), 1 / (1e-9 * (1 + u(rng))), x, v, w);
     sc.vmax = std::max(sc.vmax, v.norm());
@@ -241,8 +241,8 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
 }  // namespace
 
 template <int D>
-void check_all(int n_mats, unsigned seed, Real kratio = 0) {
-  const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed, kratio);
+void check_all(int n_mats, unsigned seed, Real kratio = 0, bool one_radius = false) {
+  const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed, kratio, one_radius);
   check_law<D, LinearSpring, NoDashpot, NoFriction>(sc, "linear", "none", false);
   check_law<D, LinearSpring, NoDashpot, RegularizedFriction>(sc, "linear", "regularized", false);
   check_law<D, LinearSpring, LinearDashpot, NoFriction>(sc, "linear", "none", true);
@@ -256,6 +256,11 @@ TEST(ForceLoop, BlockMatchesTheLawPairByPair2D) { check_all<2>(1, 3); }
 TEST(ForceLoop, BlockMatchesTheLawPairByPair3D) { check_all<3>(1, 4); }
 // Two materials 1e4 apart in stiffness: each grain's sums in its own material's unit (the
 // loop's two roundings a pair), bit for bit against the reference summed that way.
+// One radius (the loop then reads no radius: ForceLoop::r_one_): the same bits as the law.
+TEST(ForceLoop, BlockMatchesTheLawPairByPairOneRadius) {
+  check_all<2>(1, 9, 0, true);
+  check_all<3>(1, 10, 0, true);
+}
 TEST(ForceLoop, BlockMatchesTheLawPairByPairFarApartMaterials) {
   check_all<2>(2, 7, 1e4);
   check_all<3>(2, 8, 1e4);
