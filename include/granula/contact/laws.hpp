@@ -4,7 +4,6 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
-#include <type_traits>
 
 #include "granula/core/types.hpp"
 #include "granula/particles/material.hpp"
@@ -53,12 +52,18 @@ struct ExactFriction {
     const Real inv = 1 / vt;  // computed either way, then selected: no branch (pair_block.hpp)
     return vt > 0 ? inv : 0;
   }
+  /// pair_frame: the divisor of w = r2 v_t (any positive number where there is no slip) and
+  /// whether the slip force acts.
+  static Real divisor(Real w, Real /*v_eps*/, Real r2) { return w > 0 ? w : r2; }
+  static bool slips(Real w) { return w > 0; }
 };
 /// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest).
 struct RegularizedFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "regularized";
   static Real scale(Real vt, Real v_eps) { return 1 / std::max(vt, v_eps); }
+  static Real divisor(Real w, Real v_eps, Real r2) { return std::max(w, v_eps * r2); }  ///< (pair_frame)
+  static bool slips(Real /*w*/) { return true; }
 };
 
 /// The 3D pair law's normal and slip from the centre-to-centre vector d (x_j - x_i, r2 =
@@ -67,12 +72,12 @@ struct RegularizedFriction {
 /// r_j w_j; sp x d is normal to d, so v_r . n = dv . n), and the friction's factor
 /// 1 / max(|v_t|, v_eps) on v_t is 1 / max(|W|, v_eps r2) on W. Both reciprocals, 1 / R for n
 /// and 1 / M (M = max(|W|, v_eps r2)) for the friction, come from the one division
-/// 1 / (R M): inv = M / (R M), fs = R / (R M). (Zen 1 divides a vector of four doubles in two
+/// 1 / (R M): inv = M / (R M), fs = R / (R M) (M: Friction::divisor). (Zen 1 divides a vector of four doubles in two
 /// halves, and the law's square roots and divisions were a third of the block's time.)
 /// Seen from j, d, dv and W change sign and r2, R, M do not: n and the friction force are
 /// exactly negated. The exact law (ExactFriction) divides by |W| where it is > 0 and has no
-/// slip force where it is 0. The same scalar code serves the pair block (one lane) and
-/// ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
+/// slip force where it is 0 (Friction::slips). The same scalar code serves the pair block (one
+/// lane) and ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
 template <class Friction>
 [[gnu::always_inline]] inline void pair_frame(const Real (&d)[3], Real r2, Real R, const Real (&dv)[3],
                                               const Real (&sp)[3], Real v_eps, Real& inv, Real (&w)[3],
@@ -85,13 +90,11 @@ template <class Friction>
   w[1] = (r2 * dv[1] + R * c1) - dvd * d[1];
   w[2] = (r2 * dv[2] + R * c2) - dvd * d[2];
   const Real wn = std::sqrt((w[0] * w[0] + w[1] * w[1]) + w[2] * w[2]);
-  Real m;
-  if constexpr (std::is_same_v<Friction, ExactFriction>) m = wn > 0 ? wn : r2;
-  else m = std::max(wn, v_eps * r2);
+  const Real m = Friction::divisor(wn, v_eps, r2);
   const Real ib = 1 / (R * m);
   inv = m * ib;
-  fs = R * ib;
-  if constexpr (std::is_same_v<Friction, ExactFriction>) fs = wn > 0 ? fs : 0;
+  const Real f = R * ib;
+  fs = Friction::slips(wn) ? f : Real(0);
 }
 
 /// Geometry and kinematics of one contact, from i's point of view.

@@ -4,10 +4,11 @@
 // pair's geometry and kinematics into a PairBlock, evaluates the block, and adds the
 // contacts' forces and moments to both grains' order-free sums (fixed_sum.hpp).
 //
-// Bit for bit the same as ContactLaw::evaluate on the ContactState that the scalar path builds
-// (pair_state + acts_in_window): the same operations in the same order (Eigen sums a
-// 3-vector's dot product left to right, ((a0 b0 + a1 b1) + a2 b2)), branches replaced by
-// selects of values computed on both sides. IEEE addition, multiplication, division and square
+// Bit for bit the same as ContactLaw::evaluate on the pair's ContactState built as
+// tests/test_force_loop.cpp's reference builds it (n = d / |d|, acts_in_window; in 3D with
+// friction n and the slip from pair_frame, the one scalar function both call): the same
+// operations in the same order (Eigen sums a 3-vector's dot product left to right,
+// ((a0 b0 + a1 b1) + a2 b2)), branches replaced by selects of values computed on both sides. IEEE addition, multiplication, division and square
 // root are correctly rounded in every instruction set, and the project builds without
 // contraction (-ffp-contract=off), so the SSE2, AVX2 and AVX-512 builds of this code agree bit
 // for bit: ranks on different nodes may take any. tests/test_force_loop.cpp checks each the CPU
