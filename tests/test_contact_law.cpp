@@ -137,7 +137,7 @@ TEST(ContactLaw, PairFormIsTheClassicLawToRounding) {
     };
     const auto rf = framed(dd, c);
     worst = std::max(worst, (rf.force - rc.force).norm() / rc.force.norm());
-    worst = std::max(worst, (rf.moment - rc.moment).norm() / std::max(rc.moment.norm(), 1e-300 + 1e-12 * rc.force.norm()));
+    worst = std::max(worst, (rf.moment - rc.moment).norm() / std::max(rc.moment.norm(), 1e-12 * rc.force.norm()));
     // From j's side: d, the velocities and spins swap; the force is exactly -F, the moment the same.
     ContactState<3> cj = c;
     std::swap(cj.vi, cj.vj);

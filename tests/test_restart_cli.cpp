@@ -125,7 +125,9 @@ TEST_F(Restart, KillAtARandomMomentLeavesARestartableCheckpoint) {
   int st = 0;
   waitpid(pid, &st, 0);
   ASSERT_TRUE(WIFSIGNALED(st)) << "the run ended before the kill";
-  Result r = granula("run --restart run/checkpoint.h5 --until 0.01 --quiet", tmp_);
+  // A number of steps past the checkpoint, whatever its time: an --until the killed run had
+  // already passed would be refused as nothing to run (exit 2), which is not what this tests.
+  Result r = granula("run --restart run/checkpoint.h5 --steps 20 --quiet", tmp_);
   EXPECT_EQ(r.code, 0) << r.out;
 }
 

@@ -71,9 +71,10 @@ struct RegularizedFriction {
 /// points is v_t = W / r2, W = r2 dv + R (sp x d) - (dv . d) d (dv = v_i - v_j, sp = r_i w_i +
 /// r_j w_j; sp x d is normal to d, so v_r . n = dv . n), and the friction's factor
 /// 1 / max(|v_t|, v_eps) on v_t is 1 / max(|W|, v_eps r2) on W. Both reciprocals, 1 / R for n
-/// and 1 / M (M = max(|W|, v_eps r2)) for the friction, come from the one division
-/// 1 / (R M): inv = M / (R M), fs = R / (R M) (M: Friction::divisor). (Zen 1 divides a vector of four doubles in two
-/// halves, and the law's square roots and divisions were a third of the block's time.)
+/// and 1 / M (M = max(|W|, v_eps r2): Friction::divisor) for the friction, come from the one
+/// division 1 / (R M): inv = M / (R M), fs = R / (R M). (Zen 1 divides a vector of four
+/// doubles in two halves, and the law's square roots and divisions were a third of the
+/// block's time.)
 /// Seen from j, d, dv and W change sign and r2, R, M do not: n and the friction force are
 /// exactly negated. The exact law (ExactFriction) divides by |W| where it is > 0 and has no
 /// slip force where it is 0 (Friction::slips). The same scalar code serves the pair block (one

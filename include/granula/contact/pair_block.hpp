@@ -8,11 +8,12 @@
 // tests/test_force_loop.cpp's reference builds it (n = d / |d|, acts_in_window; in 3D with
 // friction n and the slip from pair_frame, the one scalar function both call): the same
 // operations in the same order (Eigen sums a 3-vector's dot product left to right,
-// ((a0 b0 + a1 b1) + a2 b2)), branches replaced by selects of values computed on both sides. IEEE addition, multiplication, division and square
-// root are correctly rounded in every instruction set, and the project builds without
-// contraction (-ffp-contract=off), so the SSE2, AVX2 and AVX-512 builds of this code agree bit
-// for bit: ranks on different nodes may take any. tests/test_force_loop.cpp checks each the CPU
-// runs against the scalar law. Depends on: core, contact/laws.
+// ((a0 b0 + a1 b1) + a2 b2)), branches replaced by selects of values computed on both sides.
+// IEEE addition, multiplication, division and square root are correctly rounded in every
+// instruction set, and the project builds without contraction (-ffp-contract=off), so the
+// SSE2, AVX2 and AVX-512 builds of this code agree bit for bit: ranks on different nodes may
+// take any. tests/test_force_loop.cpp checks each the CPU runs against the scalar law.
+// Depends on: core, contact/laws.
 #pragma once
 #include <cmath>
 #include <cstdint>
