@@ -37,7 +37,8 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t i = 0; i < n; ++i)
       std::fill(hi_.begin() + off[i], hi_.begin() + off[i + 1], static_cast<std::uint32_t>(i));
     resolve_units(in);
-    // One radius (owned and ghosts): the loop reads none (the same bits: r + r, r w_i + r w_j).
+    // One radius (owned and ghosts): the pair loop reads none (the same bits: r + r,
+    // r w_i + r w_j; pass 2 still reads each grain's for its torque and walls).
     r_one_ = s.size() > 0 ? s.radius[0] : 0;
     for (std::size_t i = 1; i < s.size() && r_one_ > 0; ++i)
       if (s.radius[i] != r_one_) r_one_ = 0;

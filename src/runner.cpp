@@ -84,11 +84,19 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
 }
 
 /// The feeders' smallest balls, for the stiffest mode from the start (the step's stability
-/// and the blow-up guard's figures; a clump feeder's bodies are not counted).
+/// and the blow-up guard's figures). A clump feeder's: its template's members, each as the
+/// single ball the stiffest mode takes a placed member for (clumps::Template::member_mass).
 template <int D>
 void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
   for (const auto& f : c.feeders) {
-    if (!f.clump.empty()) continue;
+    if (!f.clump.empty()) {
+      const int ti = c.clump_index(f.clump);
+      if (sim.clumps() && ti >= 0 && ti < static_cast<int>(sim.clumps()->templates.size())) {
+        const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
+        for (const Real r : t.radius) sim.expect_grains(t.material, r);
+      }
+      continue;
+    }
     const Real r = min_radius(f.size);
     if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
   }

@@ -353,6 +353,31 @@ TEST_F(Cli, CheckCountsTheFeedersGrains) {
   EXPECT_TRUE(contains(fed.out, "feeder 0:    radius 0.001 .. 0.001 m")) << fed.out;
 }
 
+TEST_F(Cli, CheckCountsAClumpFeedersMembers) {
+  // The same for a feeder of clumps (dipoles of two small balls): the critical step is the
+  // one with such a dipole placed from the start (it was the large balls' alone).
+  const std::regex crit(R"(critical step:  rk2 ([0-9.eE+-]+) s)");
+  std::smatch m;
+  const std::string dip = "\n[[clump]]\nname = \"dip\"\ndipole = { radii = [0.001, 0.0015], distance = 0.002 }\n";
+  const std::string fed = tiny_case("1e-5") + dip +
+                          "\n[[feeder]]\nclump = \"dip\"\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+  const std::string placed = tiny_case("1e-5") + dip +
+                             "\n[[particles]]\ngenerator = \"random\"\ncount = 1\nclump = \"dip\"\n"
+                             "region = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+  Result rf = granula("check " + quote(write("fed.toml", fed).string()), tmp_);
+  Result rp = granula("check " + quote(write("placed.toml", placed).string()), tmp_);
+  Result rb = granula("check " + quote(write("big.toml", tiny_case("1e-5")).string()), tmp_);
+  ASSERT_EQ(rp.code, 0) << rp.out;
+  ASSERT_TRUE(std::regex_search(rf.out, m, crit)) << rf.out;
+  const double c_fed = std::stod(m[1]);
+  ASSERT_TRUE(std::regex_search(rp.out, m, crit)) << rp.out;
+  const double c_placed = std::stod(m[1]);
+  ASSERT_TRUE(std::regex_search(rb.out, m, crit)) << rb.out;
+  const double c_big = std::stod(m[1]);
+  EXPECT_NEAR(c_fed, c_placed, 1e-4 * c_placed);
+  EXPECT_LT(c_fed, 0.1 * c_big);
+}
+
 TEST_F(Cli, AFeederOnlyCaseKeepsAnAutomaticSkin) {
   // No grains at the start: the skin comes from the fed grains (0.3 r), not a degenerate one
   // that would rebuild the lists at every step.

@@ -1,4 +1,5 @@
-// The contact law on two particles and the wall shapes, against hand-computed values.
+// The contact law on two particles and the wall shapes, against hand-computed values; the 3D
+// pair form against the classic form of the law on random pairs.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -149,6 +150,38 @@ TEST(ContactLaw, PairFormIsTheClassicLawToRounding) {
   }
   EXPECT_LT(worst, 1e-12);
   EXPECT_GT(worst, 0) << "the two forms round differently somewhere (else this test checks nothing new)";
+  // The exact law (no v_eps: 1 / |v_t|) likewise, on slips of 1e-8 .. 1 m/s.
+  ContactLaw<LinearSpring, LinearDashpot, ExactFriction> ex;
+  Real worst_x = 0;
+  for (int k = 0; k < 2000; ++k) {
+    ContactState<3> c = state<3>(0);
+    const Vec<3> dd = 1e-3 * Vec<3>(u(rng), u(rng), u(rng));
+    const Real R = std::sqrt(dd.squaredNorm());
+    c.ri = 0.6e-3;
+    c.rj = 0.6e-3;
+    c.delta = c.delta_d = (c.ri + c.rj) - R;
+    if (!(c.delta > 0)) continue;
+    const Real vs = std::pow(10.0, -8 + 8 * std::abs(u(rng)));
+    c.vi = vs * Vec<3>(u(rng), u(rng), u(rng));
+    c.wj = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
+    c.c_damp = 0.3;
+    const auto p = params(1e4, 0.5, 0.3);
+    ContactState<3> classic = c;
+    classic.n = dd / R;
+    const auto rc = ex.evaluate<3>(p, classic);
+    ContactState<3> f = c;
+    const Vec<3> dv = c.vi - c.vj, sp = c.ri * c.wi + c.rj * c.wj;
+    const Real a[3] = {dd(0), dd(1), dd(2)}, b[3] = {dv(0), dv(1), dv(2)}, s3[3] = {sp(0), sp(1), sp(2)};
+    Real inv, w[3];
+    pair_frame<ExactFriction>(a, dd.squaredNorm(), R, b, s3, 0, inv, w, f.fs);
+    f.n = dd * inv;
+    f.w = Vec<3>(w[0], w[1], w[2]);
+    f.framed = true;
+    const auto rf = ex.evaluate<3>(p, f);
+    ASSERT_TRUE(rf.force.allFinite() && rf.moment.allFinite()) << k;
+    worst_x = std::max(worst_x, (rf.force - rc.force).norm() / rc.force.norm());
+  }
+  EXPECT_LT(worst_x, 1e-12);
   // The exact law at zero slip: no friction force, the normal unchanged.
   ContactLaw<LinearSpring, NoDashpot, ExactFriction> exact;
   ContactState<3> z = state<3>(1e-4);

@@ -254,13 +254,13 @@ void check_all(int n_mats, unsigned seed, Real kratio = 0, bool one_radius = fal
 
 TEST(ForceLoop, BlockMatchesTheLawPairByPair2D) { check_all<2>(1, 3); }
 TEST(ForceLoop, BlockMatchesTheLawPairByPair3D) { check_all<3>(1, 4); }
-// Two materials 1e4 apart in stiffness: each grain's sums in its own material's unit (the
-// loop's two roundings a pair), bit for bit against the reference summed that way.
-// One radius (the loop then reads no radius: ForceLoop::r_one_): the same bits as the law.
+// One radius (the pair loop then reads no radius: ForceLoop::r_one_): the same bits as the law.
 TEST(ForceLoop, BlockMatchesTheLawPairByPairOneRadius) {
   check_all<2>(1, 9, 0, true);
   check_all<3>(1, 10, 0, true);
 }
+// Two materials 1e4 apart in stiffness: each grain's sums in its own material's unit (the
+// loop's two roundings a pair), bit for bit against the reference summed that way.
 TEST(ForceLoop, BlockMatchesTheLawPairByPairFarApartMaterials) {
   check_all<2>(2, 7, 1e4);
   check_all<3>(2, 8, 1e4);

@@ -113,7 +113,8 @@ struct ContactState {
   Real phi = 1;
   Real delta_d = 0;
   /// 3D with friction, a pair (pair_frame): n is d * inv, and the slip is given as w (r2 v_t)
-  /// with its factor fs (1 / max(|w|, v_eps r2)) instead of being formed from n.
+  /// with its factor fs (the regularised law: 1 / max(|w|, v_eps r2); the exact one: 1 / |w|,
+  /// 0 at no slip) instead of being formed from n.
   bool framed = false;
   Vec<D> w;
   Real fs = 0;
@@ -192,7 +193,8 @@ struct ContactLaw {
       r.moment(0) = ft;
       r.torque(0) = c.ri * ft;
     } else if constexpr (Friction::enabled) {
-      // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n:
+      // Framed (a pair: pair_frame gave the slip and its factor), or from n (walls):
+      // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n,
       // one cross product; from j's side the spin sum is the same bits and n, v_i - v_j are
       // negated, so v_r is exactly -v_r.
       Vec<D> ff;
