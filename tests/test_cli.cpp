@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -334,20 +335,26 @@ std::string fed_case(const std::string& dt, const std::string& radius, bool feed
   return c;
 }
 
+namespace {
+/// check's critical RK2 step (NaN, and a failure, where the output has none).
+double critical_rk2(const std::string& out) {
+  static const std::regex crit(R"(critical step:  rk2 ([0-9.eE+-]+) s)");
+  std::smatch m;
+  if (!std::regex_search(out, m, crit)) {
+    ADD_FAILURE() << "no critical step in: " << out;
+    return std::nan("");
+  }
+  return std::stod(m[1]);
+}
+}  // namespace
+
 TEST_F(Cli, CheckCountsTheFeedersGrains) {
   // Small fed balls make the stiffest mode: check judges the step as it does with one of them
   // there from the start (the same critical step), not by the large balls alone.
-  const std::regex crit(R"(critical step:  rk2 ([0-9.eE+-]+) s)");
-  std::smatch m;
   Result fed = granula("check " + quote(write("fed.toml", fed_case("1e-5", "0.001", false, false)).string()), tmp_);
   Result placed = granula("check " + quote(write("placed.toml", fed_case("1e-5", "0.001", false, true)).string()), tmp_);
   Result big = granula("check " + quote(write("big.toml", tiny_case("1e-5")).string()), tmp_);
-  ASSERT_TRUE(std::regex_search(fed.out, m, crit)) << fed.out;
-  const double c_fed = std::stod(m[1]);
-  ASSERT_TRUE(std::regex_search(placed.out, m, crit)) << placed.out;
-  const double c_placed = std::stod(m[1]);
-  ASSERT_TRUE(std::regex_search(big.out, m, crit)) << big.out;
-  const double c_big = std::stod(m[1]);
+  const double c_fed = critical_rk2(fed.out), c_placed = critical_rk2(placed.out), c_big = critical_rk2(big.out);
   EXPECT_NEAR(c_fed, c_placed, 1e-4 * c_placed);
   EXPECT_LT(c_fed, 0.1 * c_big);  // (mass 1000 x smaller: the step sqrt(1000) x)
   EXPECT_TRUE(contains(fed.out, "feeder 0:    radius 0.001 .. 0.001 m")) << fed.out;
@@ -356,8 +363,6 @@ TEST_F(Cli, CheckCountsTheFeedersGrains) {
 TEST_F(Cli, CheckCountsAClumpFeedersMembers) {
   // The same for a feeder of clumps (dipoles of two small balls): the critical step is the
   // one with such a dipole placed from the start (it was the large balls' alone).
-  const std::regex crit(R"(critical step:  rk2 ([0-9.eE+-]+) s)");
-  std::smatch m;
   const std::string dip = "\n[[clump]]\nname = \"dip\"\ndipole = { radii = [0.001, 0.0015], distance = 0.002 }\n";
   const std::string fed = tiny_case("1e-5") + dip +
                           "\n[[feeder]]\nclump = \"dip\"\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
@@ -368,12 +373,7 @@ TEST_F(Cli, CheckCountsAClumpFeedersMembers) {
   Result rp = granula("check " + quote(write("placed.toml", placed).string()), tmp_);
   Result rb = granula("check " + quote(write("big.toml", tiny_case("1e-5")).string()), tmp_);
   ASSERT_EQ(rp.code, 0) << rp.out;
-  ASSERT_TRUE(std::regex_search(rf.out, m, crit)) << rf.out;
-  const double c_fed = std::stod(m[1]);
-  ASSERT_TRUE(std::regex_search(rp.out, m, crit)) << rp.out;
-  const double c_placed = std::stod(m[1]);
-  ASSERT_TRUE(std::regex_search(rb.out, m, crit)) << rb.out;
-  const double c_big = std::stod(m[1]);
+  const double c_fed = critical_rk2(rf.out), c_placed = critical_rk2(rp.out), c_big = critical_rk2(rb.out);
   EXPECT_NEAR(c_fed, c_placed, 1e-4 * c_placed);
   EXPECT_LT(c_fed, 0.1 * c_big);
 }

@@ -95,48 +95,61 @@ TEST(ContactLaw, RegularizedFrictionIsLinearBelowVeps) {
   EXPECT_EQ(exact.evaluate<3>(params(1e4, 0.5), c).force(1), 0) << "no slip, no friction";
 }
 
+namespace {
+/// A random 3D pair in contact seen from i: d = x_j - x_i (|d| < 2 mm), radii 0.6 mm and
+/// 0.5..0.7 mm, velocities and spins of speed scale 10^(e0 .. e0 + span) m/s. False: no contact.
+bool random_pair(std::mt19937_64& rng, Real e0, Real span, ContactState<3>& c, Vec<3>& d) {
+  std::uniform_real_distribution<Real> u(-1, 1);
+  c = state<3>(0);
+  d = 1e-3 * Vec<3>(u(rng), u(rng), u(rng));
+  c.ri = 0.6e-3;
+  c.rj = 0.5e-3 + 0.2e-3 * std::abs(u(rng));
+  c.delta = c.delta_d = (c.ri + c.rj) - std::sqrt(d.squaredNorm());
+  const Real vs = std::pow(10.0, e0 + span * std::abs(u(rng)));
+  c.vi = vs * Vec<3>(u(rng), u(rng), u(rng));
+  c.vj = vs * Vec<3>(u(rng), u(rng), u(rng));
+  c.wi = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
+  c.wj = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
+  c.c_damp = 0.3;
+  return c.delta > 0;
+}
+/// The state with its normal from d / |d| (the classic form, as for a wall).
+ContactState<3> classic_state(const ContactState<3>& c, const Vec<3>& d) {
+  ContactState<3> s = c;
+  s.n = d / std::sqrt(d.squaredNorm());
+  return s;
+}
+/// The state framed by pair_frame from d (the pair form, as the contact loop evaluates it).
+template <class F>
+ContactState<3> framed_state(const ContactState<3>& c, const Vec<3>& d, Real v_eps) {
+  ContactState<3> s = c;
+  const Vec<3> dv = c.vi - c.vj, sp = c.ri * c.wi + c.rj * c.wj;
+  const Real a[3] = {d(0), d(1), d(2)}, b[3] = {dv(0), dv(1), dv(2)}, q[3] = {sp(0), sp(1), sp(2)};
+  Real inv, w[3];
+  pair_frame<F>(a, d.squaredNorm(), std::sqrt(d.squaredNorm()), b, q, v_eps, inv, w, s.fs);
+  s.n = d * inv;
+  s.w = Vec<3>(w[0], w[1], w[2]);
+  s.framed = true;
+  return s;
+}
+}  // namespace
+
 // The 3D pair form (pair_frame: n and the slip from d with one division) against the law's
 // classic form on a unit normal (v_t = v_r - (v_r . n) n, 1 / max(|v_t|, v_eps)): the same
 // force and moment to rounding, over random pairs, slips above and below v_eps; exactly
-// antisymmetric seen from j; the exact law's zero slip gives no friction.
+// antisymmetric seen from j; the exact law likewise, and its zero slip gives no friction.
 TEST(ContactLaw, PairFormIsTheClassicLawToRounding) {
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<Real> u(-1, 1);
   ContactLaw<LinearSpring, LinearDashpot, RegularizedFriction> law;
   law.set_v_eps(1e-3);
+  const auto p = params(1e4, 0.5, 0.3);
   Real worst = 0;
   for (int k = 0; k < 2000; ++k) {
-    ContactState<3> c = state<3>(0);
-    const Vec<3> d(u(rng), u(rng), u(rng));
-    const Vec<3> dd = 1e-3 * d;
-    const Real R = std::sqrt(dd.squaredNorm());
-    c.ri = 0.6e-3;
-    c.rj = 0.5e-3 + 0.2e-3 * std::abs(u(rng));
-    c.delta = c.delta_d = (c.ri + c.rj) - R;
-    if (!(c.delta > 0)) continue;
-    const Real vs = std::pow(10.0, -4 + 4 * std::abs(u(rng)));  // 1e-4 .. 1 m/s
-    c.vi = vs * Vec<3>(u(rng), u(rng), u(rng));
-    c.vj = vs * Vec<3>(u(rng), u(rng), u(rng));
-    c.wi = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
-    c.wj = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
-    c.c_damp = 0.3;
-    const auto p = params(1e4, 0.5, 0.3);
-    ContactState<3> classic = c;
-    classic.n = dd / R;
-    const auto rc = law.evaluate<3>(p, classic);
-    auto framed = [&](const Vec<3>& dij, const ContactState<3>& cs) {
-      ContactState<3> f = cs;
-      const Vec<3> dv = cs.vi - cs.vj;
-      const Vec<3> sp = cs.ri * cs.wi + cs.rj * cs.wj;
-      const Real a[3] = {dij(0), dij(1), dij(2)}, b[3] = {dv(0), dv(1), dv(2)}, s[3] = {sp(0), sp(1), sp(2)};
-      Real inv, w[3];
-      pair_frame<RegularizedFriction>(a, dij.squaredNorm(), R, b, s, law.v_eps, inv, w, f.fs);
-      f.n = dij * inv;
-      f.w = Vec<3>(w[0], w[1], w[2]);
-      f.framed = true;
-      return law.evaluate<3>(p, f);
-    };
-    const auto rf = framed(dd, c);
+    ContactState<3> c;
+    Vec<3> d;
+    if (!random_pair(rng, -4, 4, c, d)) continue;  // slips 1e-4 .. 1 m/s
+    const auto rc = law.evaluate<3>(p, classic_state(c, d));
+    const auto rf = law.evaluate<3>(p, framed_state<RegularizedFriction>(c, d, law.v_eps));
     worst = std::max(worst, (rf.force - rc.force).norm() / rc.force.norm());
     worst = std::max(worst, (rf.moment - rc.moment).norm() / std::max(rc.moment.norm(), 1e-12 * rc.force.norm()));
     // From j's side: d, the velocities and spins swap; the force is exactly -F, the moment the same.
@@ -144,54 +157,30 @@ TEST(ContactLaw, PairFormIsTheClassicLawToRounding) {
     std::swap(cj.vi, cj.vj);
     std::swap(cj.wi, cj.wj);
     std::swap(cj.ri, cj.rj);
-    const auto rj = framed(Vec<3>(-dd), cj);
+    const auto rj = law.evaluate<3>(p, framed_state<RegularizedFriction>(cj, Vec<3>(-d), law.v_eps));
     EXPECT_EQ(rj.force, Vec<3>(-rf.force)) << k;
     EXPECT_EQ(rj.moment, rf.moment) << k;
   }
   EXPECT_LT(worst, 1e-12);
   EXPECT_GT(worst, 0) << "the two forms round differently somewhere (else this test checks nothing new)";
-  // The exact law (no v_eps: 1 / |v_t|) likewise, on slips of 1e-8 .. 1 m/s.
+  // The exact law (no v_eps: 1 / |v_t|) on slips of 1e-8 .. 1 m/s.
   ContactLaw<LinearSpring, LinearDashpot, ExactFriction> ex;
   Real worst_x = 0;
   for (int k = 0; k < 2000; ++k) {
-    ContactState<3> c = state<3>(0);
-    const Vec<3> dd = 1e-3 * Vec<3>(u(rng), u(rng), u(rng));
-    const Real R = std::sqrt(dd.squaredNorm());
-    c.ri = 0.6e-3;
-    c.rj = 0.6e-3;
-    c.delta = c.delta_d = (c.ri + c.rj) - R;
-    if (!(c.delta > 0)) continue;
-    const Real vs = std::pow(10.0, -8 + 8 * std::abs(u(rng)));
-    c.vi = vs * Vec<3>(u(rng), u(rng), u(rng));
-    c.wj = (vs / c.ri) * Vec<3>(u(rng), u(rng), u(rng));
-    c.c_damp = 0.3;
-    const auto p = params(1e4, 0.5, 0.3);
-    ContactState<3> classic = c;
-    classic.n = dd / R;
-    const auto rc = ex.evaluate<3>(p, classic);
-    ContactState<3> f = c;
-    const Vec<3> dv = c.vi - c.vj, sp = c.ri * c.wi + c.rj * c.wj;
-    const Real a[3] = {dd(0), dd(1), dd(2)}, b[3] = {dv(0), dv(1), dv(2)}, s3[3] = {sp(0), sp(1), sp(2)};
-    Real inv, w[3];
-    pair_frame<ExactFriction>(a, dd.squaredNorm(), R, b, s3, 0, inv, w, f.fs);
-    f.n = dd * inv;
-    f.w = Vec<3>(w[0], w[1], w[2]);
-    f.framed = true;
-    const auto rf = ex.evaluate<3>(p, f);
+    ContactState<3> c;
+    Vec<3> d;
+    if (!random_pair(rng, -8, 8, c, d)) continue;
+    const auto rc = ex.evaluate<3>(p, classic_state(c, d));
+    const auto rf = ex.evaluate<3>(p, framed_state<ExactFriction>(c, d, 0));
     ASSERT_TRUE(rf.force.allFinite() && rf.moment.allFinite()) << k;
     worst_x = std::max(worst_x, (rf.force - rc.force).norm() / rc.force.norm());
   }
   EXPECT_LT(worst_x, 1e-12);
   // The exact law at zero slip: no friction force, the normal unchanged.
-  ContactLaw<LinearSpring, NoDashpot, ExactFriction> exact;
   ContactState<3> z = state<3>(1e-4);
-  const Real a[3] = {1e-3, 0, 0}, zero[3] = {0, 0, 0};
-  Real inv, w[3];
-  pair_frame<ExactFriction>(a, 1e-6, 1e-3, zero, zero, 0, inv, w, z.fs);
-  z.n = Vec<3>(a[0] * inv, 0, 0);
-  z.w = Vec<3>(w[0], w[1], w[2]);
-  z.framed = true;
-  const auto rz = exact.evaluate<3>(params(1e4, 0.5), z);
+  z.n.setZero();
+  const auto rz = ContactLaw<LinearSpring, NoDashpot, ExactFriction>{}.evaluate<3>(
+      params(1e4, 0.5), framed_state<ExactFriction>(z, Vec<3>(1e-3, 0, 0), 0));
   EXPECT_EQ(rz.force(1), 0);
   EXPECT_EQ(rz.force(2), 0);
   EXPECT_DOUBLE_EQ(rz.force(0), -1.0);
