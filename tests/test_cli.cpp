@@ -310,7 +310,7 @@ TEST_F(Cli, BadArgumentsAreNamedPlainly) {
                         Case{"run " + quote(c.string()) + " --out ''", "--out: must not be empty"},
                         Case{"check " + quote(c.string()) + " --dt 0", "'0' must be > 0"},
                         Case{"frobnicate", "unknown command 'frobnicate'"},
-                        Case{"run " + quote(c.string()) + " --until 1e30", "key '--until': gives 1e+35 steps of dt"}}) {
+                        Case{"run " + quote(c.string()) + " --until 1e30", "option '--until': gives 1e+35 steps of dt"}}) {
     SCOPED_TRACE(k.args);
     const Result r = granula(k.args, tmp_);
     EXPECT_EQ(r.code, 2) << r.out;

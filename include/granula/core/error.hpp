@@ -20,6 +20,8 @@ class InputError : public std::runtime_error {
  private:
   static std::string format(const std::string& file, int line, const std::string& key,
                             const std::string& what) {
+    // A command-line option (no file): "option '--until': ...", not a case key.
+    if (file.empty() && key.rfind("--", 0) == 0) return "option '" + key + "': " + what;
     std::string s = file.empty() ? std::string("<case>") : file;
     if (line > 0) s += ":" + std::to_string(line);
     s += ": ";
