@@ -492,12 +492,9 @@ class ForceLoop final : public ForceKernel<D> {
   Vec<D> lane_normal(const PairBlock<D>& b, int q) const {
     const Real R = std::sqrt(b.r2[q]);
     Real inv = 1 / R;
-    if constexpr (Law::friction::enabled && D == 3) {  // (laws.hpp: pair_frame)
-      const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
-      const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
-      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+    if constexpr (Law::friction::enabled && D == 3) {  // (pair_block.hpp: lane_frame)
       Real w[3], fs;
-      pair_frame<typename Law::friction>(d, b.r2[q], R, dv, sp, law_.v_eps, inv, w, fs);
+      lane_frame<typename Law::friction>(b, q, R, law_.v_eps, inv, w, fs);
     }
     Vec<D> n;
     for (int c = 0; c < D; ++c) n(c) = b.d[c][q] * inv;

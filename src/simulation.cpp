@@ -614,7 +614,7 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
   for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
   if (kernel_ && hertz()) {
     // Hertz: stiffness at the overlap of one shell thickness (the designed limit).
-    Real smin = 1, rmin = expected ? std::min(r_max_, expected_rmin_) : r_max_;
+    Real smin = 1, rmin = std::min(r_max_, expected_rmin_);  // (expected_rmin_: the largest double if none)
     for (const auto& m : materials_) smin = std::min(smin, m.shell);
     for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
     rmin = -domain_->max_all(-rmin);  // (every rank the same mode)

@@ -62,6 +62,19 @@ struct PairBlock {
   alignas(64) Real uj[kSize];
 };
 
+/// 3D: lane q's pair_frame (laws.hpp) from its d, r2, dv and sp (R = |d|): the normal's
+/// factor inv, the slip w and its factor fs. The block and the loop's lane_normal call it, so
+/// both have the same bits.
+template <class Friction, int D>
+[[gnu::always_inline]] inline void lane_frame(const PairBlock<D>& b, int q, Real R, Real v_eps, Real& inv,
+                                              Real (&w)[3], Real& fs) {
+  static_assert(D == 3);
+  const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
+  const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
+  const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+  pair_frame<Friction>(d, b.r2[q], R, dv, sp, v_eps, inv, w, fs);
+}
+
 /// One term of lanes [0, n) in units, rounded (FixedSum) into out: src[q] * scale(q), scale
 /// the inverse unit (one for all lanes, or each lane's grain's). False: some acting lane's term
 /// is out of FixedSum's range or not finite (a blow-up).
@@ -114,10 +127,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     Real inv;
     [[maybe_unused]] Real w[3], fs;
     if constexpr (fric && D == 3) {  // (pair_frame: one division for n and the friction)
-      const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
-      const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
-      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
-      pair_frame<typename Law::friction>(d, b.r2[q], R, dv, sp, v_eps, inv, w, fs);
+      lane_frame<typename Law::friction>(b, q, R, v_eps, inv, w, fs);
     } else {
       inv = 1 / R;
     }
