@@ -1,9 +1,12 @@
 // The explicit instantiations of the contact loop: dimension x normal law x dashpot x friction.
 #include "granula/contact/force_loop.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <type_traits>
 
@@ -333,16 +336,28 @@ class ForceLoop final : public ForceKernel<D> {
     // Pass 2: each owned grain's pair sums as its force and torque, in place (the doubles take
     // the sums' place; each is written from its own sum's value), then the walls of the grains
     // that have some, in list order.
-    for (std::size_t i = 0; i < n_owned; ++i) {
-      const Real ui = unit_mat_[mat[i]];
-      Vec<D> fi;
-      for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
-      f[i] = fi;
-      if constexpr (rot) {
-        const Real ri = rad[i];
-        Ang<D> ti;
-        for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
-        tq[i] = ti;
+    // With one unit (and, for the torques, one radius) and AVX-512, as flat arrays 8 an
+    // instruction (sums_to_doubles_avx512: the same conversion and products).
+    const bool flat_f = !two && simd_isa() == SimdIsa::Avx512;
+    const bool flat_t = flat_f && r1 > 0;
+    if (flat_f) sums_to_doubles_avx512(FS, std::size_t{D} * n_owned, unit_, 1, false);
+    if (rot && flat_t) sums_to_doubles_avx512(TS, std::size_t{kAngDim<D>} * n_owned, unit_, r1, true);
+    if (!flat_f || (rot && !flat_t)) {
+      for (std::size_t i = 0; i < n_owned; ++i) {
+        const Real ui = unit_mat_[mat[i]];
+        if (!flat_f) {
+          Vec<D> fi;
+          for (int c = 0; c < D; ++c) fi(c) = FixedSum::value(FS[std::size_t{D} * i + c], ui);
+          f[i] = fi;
+        }
+        if constexpr (rot) {
+          if (!flat_t) {
+            const Real ri = rad[i];
+            Ang<D> ti;
+            for (int c = 0; c < kAngDim<D>; ++c) ti(c) = ri * FixedSum::value(TS[std::size_t{kAngDim<D>} * i + c], ui);
+            tq[i] = ti;
+          }
+        }
       }
     }
     // Built twice, with and without the exact onset impulse (X0), so that a run without it
@@ -761,6 +776,25 @@ class ForceLoop final : public ForceKernel<D> {
   static constexpr int kTerms = D + (Law::friction::enabled ? kAngDim<D> : 0);
   /// A fixed-point sum (FixedSum) kept in the place of a double of f or tq.
   using Sum = std::uint64_t __attribute__((may_alias));
+
+  /// n sums in place as doubles, FixedSum::value(sum, unit), times scale where scaled (a
+  /// torque: the grain's radius x it), with AVX-512: 8 sums an instruction (the packed int64
+  /// -> double conversion rounds as the scalar one, to nearest), the rest one at a time.
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static void sums_to_doubles_avx512(Sum* s, std::size_t n, Real unit,
+                                                                           Real scale, bool scaled) {
+    const __m512d vu = _mm512_set1_pd(unit), vs = _mm512_set1_pd(scale);
+    std::size_t k = 0;
+    for (; k + 8 <= n; k += 8) {
+      __m512d y = _mm512_mul_pd(_mm512_cvtepi64_pd(_mm512_loadu_si512(s + k)), vu);
+      if (scaled) y = _mm512_mul_pd(vs, y);
+      _mm512_storeu_pd(reinterpret_cast<Real*>(s + k), y);
+    }
+    for (; k < n; ++k) {
+      const Real y = FixedSum::value(s[k], unit);
+      const Real z = scaled ? scale * y : y;
+      std::memcpy(s + k, &z, sizeof z);
+    }
+  }
   std::vector<std::uint32_t> hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
   std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
   Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
