@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Roofline figure of the contact loop from bench/results/roofline.csv (written by
-bench/roofline): the triad bandwidth roof, the scalar / SSE2 / AVX2 mul+add peaks, and the
+bench/roofline): the triad bandwidth roof, the scalar / SSE2 / AVX2 / AVX-512 mul+add peaks, and the
 loop's point (arithmetic intensity, GFLOP/s). Writes bench/results/roofline.png.
 Usage (repo root): /usr/bin/python3 bench/plot_roofline.py"""
 import csv
@@ -22,10 +22,11 @@ def main():
     bw = q["triad_GBs"]
     ai = np.logspace(-2, 2, 200)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    top = max(q.get(k, 0) for k in ("peak_scalar_GFLOPs", "peak_sse2_GFLOPs", "peak_avx2_GFLOPs"))
+    top = max(q.get(k, 0) for k in ("peak_scalar_GFLOPs", "peak_sse2_GFLOPs", "peak_avx2_GFLOPs", "peak_avx512_GFLOPs"))
     ax.loglog(ai, np.minimum(ai * bw, top), "k-", lw=1, label="triad %.0f GB/s" % bw)
     for key, name, style in (("peak_scalar_GFLOPs", "scalar", ":"), ("peak_sse2_GFLOPs", "SSE2 (this build)", "--"),
-                             ("peak_avx2_GFLOPs", "AVX2, no FMA", "-.")):
+                             ("peak_avx2_GFLOPs", "AVX2, no FMA", "-."),
+                             ("peak_avx512_GFLOPs", "AVX-512, no FMA", (0, (5, 1)))):
         if q.get(key, 0) > 0:
             ax.loglog(ai, np.minimum(ai * bw, q[key]), style, lw=1.2, label="%s %.1f GFLOP/s" % (name, q[key]))
     ax.loglog([q["intensity"]], [q["loop_GFLOPs"]], "ro", ms=8,

@@ -4,7 +4,8 @@
 //  2. a flop probe: independent chains (as many as the registers hold) of x = x m + c (a multiply and an add, never fused:
 //     the project builds with -ffp-contract=off), best of 5, once with the instruction set
 //     this binary is built for (SSE2: 2 doubles per instruction) and once in a function built
-//     for AVX2 (4 doubles: the machine's peak without FMA), and once one double per
+//     for AVX2 (4 doubles) and, where the CPU has it, AVX-512 (8 doubles: the contact block's
+//     build there; the machine's peak without FMA), and once one double per
 //     instruction (scalar, as most of the contact loop is); the rate of square roots and
 //     divisions (8 chains of x = 1 / (sqrt(x) + c));
 //  3. the contact loop (ForceKernel::compute) on a dense 3D bed (linear spring, dashpot,
@@ -143,6 +144,23 @@ __attribute__((target("avx2"))) double chains_avx2() {
   return s;
 }
 
+/// The same with AVX-512 (8 doubles an instruction), 32 registers: 24 chains of 8.
+constexpr int kAvx512Chains = 24 * 8;
+__attribute__((target("avx512f"))) double chains_avx512() {
+  __m512d x[kAvx512Chains / 8];
+  for (int k = 0; k < kAvx512Chains / 8; ++k)
+    x[k] = _mm512_set_pd(1.0, 1.0 + 1e-9, 1.0 + 2e-9, 1.0 + 3e-9, 1.0 + 4e-9, 1.0 + 5e-9, 1.0 + 6e-9, 1.0 + 7e-9 + k * 1e-9);
+  const __m512d m = _mm512_set1_pd(0.999999999), c = _mm512_set1_pd(1e-12);
+  for (long it = 0; it < kIters; ++it)
+    for (int k = 0; k < kAvx512Chains / 8; ++k) x[k] = _mm512_add_pd(_mm512_mul_pd(x[k], m), c);
+  double s = 0, out[8];
+  for (int k = 0; k < kAvx512Chains / 8; ++k) {
+    _mm512_storeu_pd(out, x[k]);
+    for (double o : out) s += o;
+  }
+  return s;
+}
+
 std::string bed_case(int n) {
   // A lattice of d = 1 mm balls, spacing 0.999 mm (every ball overlaps its neighbours by
   // 1 um, a 0.2 % shell), glass as in bench/_bedlib.py, in a box open at the top.
@@ -190,10 +208,11 @@ int main(int argc, char** argv) {
   const double peak_sse2 = flops_probe(chains_baseline, kSse2Chains);
   const double peak_scalar = flops_probe(chains_scalar, kScalarChains);
   const double peak_avx2 = __builtin_cpu_supports("avx2") ? flops_probe(chains_avx2) : 0;
+  const double peak_avx512 = __builtin_cpu_supports("avx512f") ? flops_probe(chains_avx512, kAvx512Chains) : 0;
   const double sqdiv = sqrt_div_per_s();
-  std::printf("probe: STREAM triad %.2f GB/s; mul+add peak %.2f GFLOP/s scalar, %.2f (SSE2, this build), %.2f (AVX2); "
-              "%.3g square roots + divisions per second\n",
-              bw, peak_scalar, peak_sse2, peak_avx2, sqdiv);
+  std::printf("probe: STREAM triad %.2f GB/s; mul+add peak %.2f GFLOP/s scalar, %.2f (SSE2, this build), %.2f (AVX2), "
+              "%.2f (AVX-512; 0: the CPU has none); %.3g square roots + divisions per second\n",
+              bw, peak_scalar, peak_sse2, peak_avx2, peak_avx512, sqdiv);
 
   io::CaseConfig c = io::parse_case_string(bed_case(n), "roofline");
   auto sim = sim::build_simulation<3>(c);
@@ -252,6 +271,7 @@ int main(int argc, char** argv) {
   const double sqdiv_s = (4.0 * contacts + 2.0 * wcontacts) / sqdiv;
   std::printf("square roots + divisions: %.3g per evaluation, %.1f %% of its time at the probe's rate\n",
               4.0 * contacts + 2.0 * wcontacts, 100 * sqdiv_s / best);
+  if (peak_avx512 > 0) std::printf("fractions: %.1f %% of the AVX-512 mul+add peak\n", 100 * gflops / peak_avx512);
   std::printf("fractions: %.1f %% of the scalar mul+add peak, %.1f %% of SSE2, %.1f %% of AVX2, %.1f %% of the triad bandwidth; "
               "roof at this intensity min(peak, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
               100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0, 100 * gbs / bw, roof,
@@ -262,6 +282,7 @@ int main(int argc, char** argv) {
     std::fprintf(f, "quantity,value\n");
     std::fprintf(f, "triad_GBs,%.6g\npeak_scalar_GFLOPs,%.6g\npeak_sse2_GFLOPs,%.6g\npeak_avx2_GFLOPs,%.6g\n", bw,
                  peak_scalar, peak_sse2, peak_avx2);
+    std::fprintf(f, "peak_avx512_GFLOPs,%.6g\n", peak_avx512);
     std::fprintf(f, "sqrt_div_per_s,%.6g\nsqrt_div_share,%.6g\n", sqdiv, sqdiv_s / best);
     std::fprintf(f, "balls,%zu\nhalf_pairs,%zu\ncontacts,%zu\nwall_candidates,%zu\nwall_contacts,%zu\n", grains, half,
                  contacts, wcand, wcontacts);

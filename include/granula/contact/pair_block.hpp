@@ -84,7 +84,7 @@ template <class Friction, int D>
 [[gnu::always_inline]] inline std::uint64_t round_term(Real y, bool on, std::int64_t& bad) {
   bad += on & !(std::abs(y) < FixedSum::kLimit);
   const std::uint64_t r = FixedSum::round(y);
-  return on ? r : 0;
+  return r & (std::uint64_t{0} - static_cast<std::uint64_t>(on));  // (on ? r : 0 as a mask: kept as a select)
 }
 
 template <class Scale>
