@@ -28,7 +28,7 @@ def main():
                              ("peak_avx2_GFLOPs", "AVX2, no FMA", "-."),
                              ("peak_avx512_GFLOPs", "AVX-512, no FMA", (0, (5, 1)))):
         if q.get(key, 0) > 0:
-            ax.loglog(ai, np.minimum(ai * bw, q[key]), style, lw=1.2, label="%s %.1f GFLOP/s" % (name, q[key]))
+            ax.loglog(ai, np.minimum(ai * bw, q[key]), linestyle=style, lw=1.2, label="%s %.1f GFLOP/s" % (name, q[key]))
     ax.loglog([q["intensity"]], [q["loop_GFLOPs"]], "ro", ms=8,
               label="contact loop %.2f GFLOP/s at %.2f flop/B" % (q["loop_GFLOPs"], q["intensity"]))
     ax.set_xlabel("arithmetic intensity (flop / byte)")

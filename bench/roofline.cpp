@@ -49,6 +49,7 @@
 #include <vector>
 
 #include "granula/contact/force_loop.hpp"
+#include "granula/contact/pair_block.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/sim/builder.hpp"
@@ -260,7 +261,12 @@ int main(int argc, char** argv) {
     best = std::min(best, seconds_since(t0) / per_block);
   }
   const double gflops = flops / best / 1e9, gbs = bytes / best / 1e9, ai = flops / bytes;
-  const double roof = std::min(peak_sse2, ai * bw);
+  // The peak of the instruction set the contact block runs in here (contact::simd_isa).
+  const contact::SimdIsa isa = contact::simd_isa();
+  const double peak = isa == contact::SimdIsa::Avx512 && peak_avx512 > 0 ? peak_avx512
+                      : isa != contact::SimdIsa::Baseline && peak_avx2 > 0 ? peak_avx2
+                                                                           : peak_sse2;
+  const double roof = std::min(peak, ai * bw);
   std::printf("scene: %zu balls, %zu half-list pairs (%.2f per ball), %zu contacts (%.2f per ball), %zu wall candidates, %zu wall contacts\n",
               grains, half, double(half) / grains, contacts, 2.0 * contacts / grains, wcand, wcontacts);
   std::printf("force evaluation: %.3f ms (%.1f ns per ball); %.3g flops, %.3g bytes per evaluation\n", 1e3 * best,
@@ -273,16 +279,16 @@ int main(int argc, char** argv) {
               4.0 * contacts + 2.0 * wcontacts, 100 * sqdiv_s / best);
   if (peak_avx512 > 0) std::printf("fractions: %.1f %% of the AVX-512 mul+add peak\n", 100 * gflops / peak_avx512);
   std::printf("fractions: %.1f %% of the scalar mul+add peak, %.1f %% of SSE2, %.1f %% of AVX2, %.1f %% of the triad bandwidth; "
-              "roof at this intensity min(peak, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
-              100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0, 100 * gbs / bw, roof,
-              ai * bw < peak_sse2 ? "memory" : "compute", 100 * gflops / roof);
+              "roof at this intensity min(peak of the block's %s, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
+              100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0, 100 * gbs / bw,
+              contact::simd_isa_name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
 
   const char* path = "bench/results/roofline.csv";
   if (FILE* f = std::fopen(path, "w")) {
     std::fprintf(f, "quantity,value\n");
     std::fprintf(f, "triad_GBs,%.6g\npeak_scalar_GFLOPs,%.6g\npeak_sse2_GFLOPs,%.6g\npeak_avx2_GFLOPs,%.6g\n", bw,
                  peak_scalar, peak_sse2, peak_avx2);
-    std::fprintf(f, "peak_avx512_GFLOPs,%.6g\n", peak_avx512);
+    std::fprintf(f, "peak_avx512_GFLOPs,%.6g\nroof_peak_GFLOPs,%.6g\n", peak_avx512, peak);
     std::fprintf(f, "sqrt_div_per_s,%.6g\nsqrt_div_share,%.6g\n", sqdiv, sqdiv_s / best);
     std::fprintf(f, "balls,%zu\nhalf_pairs,%zu\ncontacts,%zu\nwall_candidates,%zu\nwall_contacts,%zu\n", grains, half,
                  contacts, wcand, wcontacts);
