@@ -47,6 +47,11 @@ target_compile_definitions(test_render PRIVATE GRANULA_EXE="$<TARGET_FILE:granul
 add_test(NAME paraview_view COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/paraview_view_test.sh $<TARGET_FILE:granula> ${PROJECT_SOURCE_DIR})
 set_tests_properties(paraview_view PROPERTIES SKIP_RETURN_CODE 77 LABELS paraview TIMEOUT 300
                      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+# Every AVX2 / AVX-512 build of the pair block is vectorised (a packed square root in its code):
+# the compiler's if-conversion decides it, and one law once ran scalar unnoticed.
+add_test(NAME block_vectorised COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/block_vectorised_test.sh $<TARGET_FILE:granula>
+                                       "${CMAKE_BUILD_TYPE}" "${GRANULA_SANITIZE}")
+set_tests_properties(block_vectorised PROPERTIES SKIP_RETURN_CODE 77 LABELS unit TIMEOUT 120)
 granula_test(test_stability)
 granula_test(test_adaptive)
 granula_test(test_clumps)

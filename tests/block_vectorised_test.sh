@@ -1,0 +1,40 @@
+#!/bin/sh
+# CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, instantiated in
+# src/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
+# takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers. The compiler's if-conversion
+# decides this, not the source: in sessions 11-13 one law (no friction, no dashpot, 3D) ran
+# scalar, its results bit for bit the same, unnoticed (bench/README.md, features, session 14).
+# Usage: block_vectorised_test.sh GRANULA_EXE BUILD_TYPE SANITIZE
+# Exit 77 (skipped) without nm / objdump, or for a build that is not optimised.
+exe=$1
+case "$2" in
+  Release|RelWithDebInfo|MinSizeRel|"") ;;
+  *) echo "SKIPPED: build type $2 is not optimised"; exit 77 ;;
+esac
+case "$3" in
+  ON|on|1|TRUE|true) echo "SKIPPED: sanitizer build"; exit 77 ;;
+esac
+if ! command -v nm >/dev/null || ! command -v objdump >/dev/null; then
+  echo "SKIPPED: nm / objdump not found (binutils)"
+  exit 77
+fi
+syms=$(nm "$exe" | awk '{print $3}' | grep -E 'ForceLoop.*(block_round_avx2|block_round_avx512|block_avx2|block_avx512)I')
+if [ -z "$syms" ]; then
+  echo "FAILED: no pair-block symbols in $exe"
+  exit 1
+fi
+total=0
+bad=0
+for s in $syms; do
+  total=$((total + 1))
+  case "$s" in
+    *avx512*) reg=zmm ;;
+    *) reg=ymm ;;
+  esac
+  if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "vsqrtpd.*%$reg"; then
+    bad=$((bad + 1))
+    echo "NOT VECTORISED: $(echo "$s" | c++filt)"
+  fi
+done
+echo "$total pair-block builds (AVX2: ymm, AVX-512: zmm), $bad without a packed square root"
+[ "$bad" -eq 0 ]
