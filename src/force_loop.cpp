@@ -340,8 +340,8 @@ class ForceLoop final : public ForceKernel<D> {
     // instruction (sums_to_doubles_avx512: the same conversion and products).
     const bool flat_f = !two && simd_isa() == SimdIsa::Avx512;
     const bool flat_t = flat_f && r1 > 0;
-    if (flat_f) sums_to_doubles_avx512(FS, std::size_t{D} * n_owned, unit_, 1, false);
-    if (rot && flat_t) sums_to_doubles_avx512(TS, std::size_t{kAngDim<D>} * n_owned, unit_, r1, true);
+    if (flat_f) sums_to_doubles_avx512(FS, std::size_t{D} * n_owned, unit_, 1);
+    if (rot && flat_t) sums_to_doubles_avx512(TS, std::size_t{kAngDim<D>} * n_owned, unit_, r1);
     if (!flat_f || (rot && !flat_t)) {
       for (std::size_t i = 0; i < n_owned; ++i) {
         const Real ui = unit_mat_[mat[i]];
@@ -777,21 +777,18 @@ class ForceLoop final : public ForceKernel<D> {
   /// A fixed-point sum (FixedSum) kept in the place of a double of f or tq.
   using Sum = std::uint64_t __attribute__((may_alias));
 
-  /// n sums in place as doubles, FixedSum::value(sum, unit), times scale where scaled (a
-  /// torque: the grain's radius x it), with AVX-512: 8 sums an instruction (the packed int64
-  /// -> double conversion rounds as the scalar one, to nearest), the rest one at a time.
+  /// n sums in place as doubles, scale x FixedSum::value(sum, unit) (a force: scale 1, exact;
+  /// a torque: the grain's radius), with AVX-512: 8 sums an instruction (the packed int64 ->
+  /// double conversion rounds as the scalar one, to nearest), the rest one at a time.
   [[gnu::target(GRANULA_AVX512_TARGET)]] static void sums_to_doubles_avx512(Sum* s, std::size_t n, Real unit,
-                                                                           Real scale, bool scaled) {
+                                                                           Real scale) {
     const __m512d vu = _mm512_set1_pd(unit), vs = _mm512_set1_pd(scale);
     std::size_t k = 0;
-    for (; k + 8 <= n; k += 8) {
-      __m512d y = _mm512_mul_pd(_mm512_cvtepi64_pd(_mm512_loadu_si512(s + k)), vu);
-      if (scaled) y = _mm512_mul_pd(vs, y);
-      _mm512_storeu_pd(reinterpret_cast<Real*>(s + k), y);
-    }
+    for (; k + 8 <= n; k += 8)
+      _mm512_storeu_pd(reinterpret_cast<Real*>(s + k),
+                       _mm512_mul_pd(vs, _mm512_mul_pd(_mm512_cvtepi64_pd(_mm512_loadu_si512(s + k)), vu)));
     for (; k < n; ++k) {
-      const Real y = FixedSum::value(s[k], unit);
-      const Real z = scaled ? scale * y : y;
+      const Real z = scale * FixedSum::value(s[k], unit);
       std::memcpy(s + k, &z, sizeof z);
     }
   }
