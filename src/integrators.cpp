@@ -1,9 +1,14 @@
 #include "granula/integrate/integrators.hpp"
 
+#include <immintrin.h>
+
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
+#include "granula/contact/pair_block.hpp"  // simd_isa, GRANULA_AVX512_TARGET
 #include "granula/core/error.hpp"
 
 namespace granula::integrate {
@@ -65,12 +70,270 @@ struct View {
   }
 };
 
+// ---- RK2 and velocity Verlet in AVX-512: 3D, no clumps, no viscosity ----
+// Eight grains an iteration: their 24 components of x (v, w, f, ...) in three vectors, each
+// grain's 1/m (1/J) spread over its three components by a permute, gravity as three
+// patterns. The same operations per component as rk2_of's and verlet_of's loops (so the same bits), and
+// in the same passes the state's maxima as Simulation::scan_state forms them (StepMaxima):
+// the scan then reads nothing (it was a twentieth of a bed's step). The grains after the last
+// whole eight: the scalar loops.
+
+// Lane q of spread part c: the grain whose component sits at 8 c + q (of 24).
+alignas(64) constexpr std::int64_t kSpread[3][8] = {{0, 0, 0, 1, 1, 1, 2, 2}, {2, 3, 3, 3, 4, 4, 4, 5}, {5, 5, 6, 6, 6, 7, 7, 7}};
+// Each component of the eight from the three vectors: a two-source permute of the first two
+// (indices 0..15), then of that and the third (8..15: the third's lanes).
+alignas(64) constexpr std::int64_t kSplit1[3][8] = {{0, 3, 6, 9, 12, 15, 0, 0}, {1, 4, 7, 10, 13, 0, 0, 0}, {2, 5, 8, 11, 14, 0, 0, 0}};
+alignas(64) constexpr std::int64_t kSplit2[3][8] = {{0, 1, 2, 3, 4, 5, 10, 13}, {0, 1, 2, 3, 4, 8, 11, 14}, {0, 1, 2, 3, 4, 9, 12, 15}};
+
+#define GRANULA_V512 [[gnu::target(GRANULA_AVX512_TARGET), gnu::always_inline]] inline
+// GCC 12's permute and 64-bit max intrinsics pass an undefined vector as their unused mask
+// source, which -Wmaybe-uninitialized reports at every use (a false positive).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+/// The eight grains' |u|^2 from their components in three vectors: (u0^2 + u1^2) + u2^2, as
+/// Eigen's squaredNorm and scan_pass sum them.
+GRANULA_V512 __m512d squared_norms(__m512d a, __m512d b, __m512d c) {
+  const __m512d sa = _mm512_mul_pd(a, a), sb = _mm512_mul_pd(b, b), sc = _mm512_mul_pd(c, c);
+  __m512d comp[3];
+  for (int k = 0; k < 3; ++k) {
+    const __m512d t = _mm512_permutex2var_pd(sa, _mm512_load_si512(kSplit1[k]), sb);
+    comp[k] = _mm512_permutex2var_pd(t, _mm512_load_si512(kSplit2[k]), sc);
+  }
+  return _mm512_add_pd(_mm512_add_pd(comp[0], comp[1]), comp[2]);
+}
+
+/// The largest of the eight lanes (stored and compared: GCC 12's reduction intrinsics warn of an
+/// uninitialised operand of their own).
+GRANULA_V512 Real lane_max(__m512d y) {
+  alignas(64) Real l[8];
+  _mm512_store_pd(l, y);
+  Real m = l[0];
+  for (int q = 1; q < 8; ++q) m = std::max(m, l[q]);
+  return m;
+}
+GRANULA_V512 std::int64_t lane_max(__m512i y) {
+  alignas(64) std::int64_t l[8];
+  _mm512_store_si512(l, y);
+  std::int64_t m = l[0];
+  for (int q = 1; q < 8; ++q) m = std::max(m, l[q]);
+  return m;
+}
+
+/// |y|'s bits of each lane (scan_pass's big).
+GRANULA_V512 __m512i abs_bits(__m512d y) {
+  return _mm512_and_si512(_mm512_castpd_si512(y), _mm512_set1_epi64(std::numeric_limits<std::int64_t>::max()));
+}
+
+struct VerletArrays {
+  Real* x;
+  Real* v;
+  Real* w;
+  Real* v0;
+  Real* w0;
+  const Real* f;
+  const Real* tq;
+  const Real* im;
+  const Real* ii;
+  const float* xb;  ///< x_build (null: not of this store)
+};
+
+/// verlet_of's first pass over grains [0, 8 blocks): the half kick, the predicted velocity
+/// and the drift; v2: the largest |v predicted|^2 (as std::max over the grains: a NaN is
+/// passed over); big: the largest |x component|'s bits; d2: the largest |x - x_build|^2's bits.
+[[gnu::target(GRANULA_AVX512_TARGET)]] void verlet_first_avx512(const VerletArrays& a, std::size_t blocks, const Real* gpat,
+                                                               Real hh, Real h, bool rot, Real& v2, std::int64_t& big,
+                                                               std::int64_t& d2) {
+  const __m512d H2 = _mm512_set1_pd(hh), H = _mm512_set1_pd(h);
+  const __m512d G[3] = {_mm512_loadu_pd(gpat), _mm512_loadu_pd(gpat + 8), _mm512_loadu_pd(gpat + 16)};
+  __m512d vmax = _mm512_setzero_pd();
+  __m512i bmax = _mm512_setzero_si512(), dmax = _mm512_setzero_si512();
+  for (std::size_t k = 0; k < blocks; ++k) {
+    const std::size_t o = 24 * k;
+    const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
+    __m512d vp[3], xn[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+      const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), m8);
+      const __m512d acc = _mm512_mul_pd(H2, _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), inv), G[c]));
+      const __m512d half = _mm512_add_pd(_mm512_loadu_pd(a.v + p), acc);  // v_{n+1/2}
+      vp[c] = _mm512_add_pd(half, acc);                                    // predicted v_{n+1}
+      _mm512_storeu_pd(a.v0 + p, half);
+      _mm512_storeu_pd(a.v + p, vp[c]);
+      xn[c] = _mm512_add_pd(_mm512_loadu_pd(a.x + p), _mm512_mul_pd(H, half));
+      _mm512_storeu_pd(a.x + p, xn[c]);
+      bmax = _mm512_max_epi64(bmax, abs_bits(xn[c]));
+    }
+    if (rot) {
+      const __m512d j8 = _mm512_loadu_pd(a.ii + 8 * k);
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+        const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), j8);
+        const __m512d al = _mm512_mul_pd(H2, _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), inv));
+        const __m512d half = _mm512_add_pd(_mm512_loadu_pd(a.w + p), al);
+        _mm512_storeu_pd(a.w0 + p, half);
+        _mm512_storeu_pd(a.w + p, _mm512_add_pd(half, al));
+      }
+    }
+    vmax = _mm512_max_pd(squared_norms(vp[0], vp[1], vp[2]), vmax);  // (a NaN norm: vmax kept)
+    if (a.xb) {
+      const __m512 b16 = _mm512_loadu_ps(a.xb + o);
+      const __m512d xb0 = _mm512_cvtps_pd(_mm512_castps512_ps256(b16));
+      const __m512d xb1 = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(b16), 1)));
+      const __m512d xb2 = _mm512_cvtps_pd(_mm256_loadu_ps(a.xb + o + 16));
+      const __m512d e2 = squared_norms(_mm512_sub_pd(xn[0], xb0), _mm512_sub_pd(xn[1], xb1), _mm512_sub_pd(xn[2], xb2));
+      dmax = _mm512_max_epi64(dmax, _mm512_castpd_si512(e2));
+    }
+  }
+  v2 = std::max(v2, lane_max(vmax));
+  big = std::max<std::int64_t>(big, lane_max(bmax));
+  d2 = std::max<std::int64_t>(d2, lane_max(dmax));
+}
+
+/// verlet_of's second pass (the closing half kick) over grains [0, 8 blocks); big: the
+/// largest |v or w component|'s bits, v2: the largest |v|^2's bits (scan_pass's).
+[[gnu::target(GRANULA_AVX512_TARGET)]] void verlet_second_avx512(const VerletArrays& a, std::size_t blocks,
+                                                                const Real* gpat, Real hh, bool rot, std::int64_t& big,
+                                                                std::int64_t& v2) {
+  const __m512d H2 = _mm512_set1_pd(hh);
+  const __m512d G[3] = {_mm512_loadu_pd(gpat), _mm512_loadu_pd(gpat + 8), _mm512_loadu_pd(gpat + 16)};
+  __m512i bmax = _mm512_setzero_si512(), vmax = _mm512_setzero_si512();
+  for (std::size_t k = 0; k < blocks; ++k) {
+    const std::size_t o = 24 * k;
+    const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
+    __m512d vn[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+      const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), m8);
+      vn[c] = _mm512_add_pd(_mm512_loadu_pd(a.v0 + p),
+                            _mm512_mul_pd(H2, _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), inv), G[c])));
+      _mm512_storeu_pd(a.v + p, vn[c]);
+      bmax = _mm512_max_epi64(bmax, abs_bits(vn[c]));
+    }
+    if (rot) {
+      const __m512d j8 = _mm512_loadu_pd(a.ii + 8 * k);
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+        const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), j8);
+        const __m512d wn = _mm512_add_pd(_mm512_loadu_pd(a.w0 + p), _mm512_mul_pd(H2, _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), inv)));
+        _mm512_storeu_pd(a.w + p, wn);
+        bmax = _mm512_max_epi64(bmax, abs_bits(wn));
+      }
+    } else {
+      for (int c = 0; c < 3; ++c) bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + o + 8 * static_cast<std::size_t>(c))));
+    }
+    vmax = _mm512_max_epi64(vmax, _mm512_castpd_si512(squared_norms(vn[0], vn[1], vn[2])));
+  }
+  big = std::max<std::int64_t>(big, lane_max(bmax));
+  v2 = std::max<std::int64_t>(v2, lane_max(vmax));
+}
+/// rk2_of's first pass (to the midpoint) over grains [0, 8 blocks); v2: the largest |v_mid|^2
+/// (std::max over the grains: a NaN is passed over).
+[[gnu::target(GRANULA_AVX512_TARGET)]] void rk2_first_avx512(const VerletArrays& a, Real* x0, std::size_t blocks,
+                                                            const Real* gpat, Real hh, bool rot, Real& v2) {
+  const __m512d H2 = _mm512_set1_pd(hh);
+  const __m512d G[3] = {_mm512_loadu_pd(gpat), _mm512_loadu_pd(gpat + 8), _mm512_loadu_pd(gpat + 16)};
+  __m512d vmax = _mm512_setzero_pd();
+  for (std::size_t k = 0; k < blocks; ++k) {
+    const std::size_t o = 24 * k;
+    const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
+    __m512d vm[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+      const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), m8);
+      const __m512d acc = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), inv), G[c]);
+      const __m512d xs = _mm512_loadu_pd(a.x + p), vs = _mm512_loadu_pd(a.v + p);
+      _mm512_storeu_pd(x0 + p, xs);
+      _mm512_storeu_pd(a.v0 + p, vs);
+      _mm512_storeu_pd(a.x + p, _mm512_add_pd(xs, _mm512_mul_pd(H2, vs)));
+      vm[c] = _mm512_add_pd(vs, _mm512_mul_pd(H2, acc));
+      _mm512_storeu_pd(a.v + p, vm[c]);
+    }
+    if (rot) {
+      const __m512d j8 = _mm512_loadu_pd(a.ii + 8 * k);
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+        const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), j8);
+        const __m512d al = _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), inv);
+        const __m512d ws = _mm512_loadu_pd(a.w + p);
+        _mm512_storeu_pd(a.w0 + p, ws);
+        _mm512_storeu_pd(a.w + p, _mm512_add_pd(ws, _mm512_mul_pd(H2, al)));
+      }
+    }
+    vmax = _mm512_max_pd(squared_norms(vm[0], vm[1], vm[2]), vmax);  // (a NaN norm: vmax kept)
+  }
+  v2 = std::max(v2, lane_max(vmax));
+}
+
+/// rk2_of's second pass (the full step from the midpoint's rates) over grains [0, 8 blocks),
+/// and the new state's maxima (big: x, v and w; v2: |v|^2; d2: |x - x_build|^2, as bits).
+[[gnu::target(GRANULA_AVX512_TARGET)]] void rk2_second_avx512(const VerletArrays& a, const Real* x0, std::size_t blocks,
+                                                             const Real* gpat, Real h, bool rot, std::int64_t& big,
+                                                             std::int64_t& v2, std::int64_t& d2) {
+  const __m512d H = _mm512_set1_pd(h);
+  const __m512d G[3] = {_mm512_loadu_pd(gpat), _mm512_loadu_pd(gpat + 8), _mm512_loadu_pd(gpat + 16)};
+  __m512i bmax = _mm512_setzero_si512(), vmax = _mm512_setzero_si512(), dmax = _mm512_setzero_si512();
+  for (std::size_t k = 0; k < blocks; ++k) {
+    const std::size_t o = 24 * k;
+    const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
+    __m512d vn[3], xn[3];
+    for (int c = 0; c < 3; ++c) {
+      const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+      const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), m8);
+      const __m512d acc = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), inv), G[c]);
+      xn[c] = _mm512_add_pd(_mm512_loadu_pd(x0 + p), _mm512_mul_pd(H, _mm512_loadu_pd(a.v + p)));
+      vn[c] = _mm512_add_pd(_mm512_loadu_pd(a.v0 + p), _mm512_mul_pd(H, acc));
+      _mm512_storeu_pd(a.x + p, xn[c]);
+      _mm512_storeu_pd(a.v + p, vn[c]);
+      bmax = _mm512_max_epi64(bmax, _mm512_max_epi64(abs_bits(xn[c]), abs_bits(vn[c])));
+    }
+    if (rot) {
+      const __m512d j8 = _mm512_loadu_pd(a.ii + 8 * k);
+      for (int c = 0; c < 3; ++c) {
+        const std::size_t p = o + 8 * static_cast<std::size_t>(c);
+        const __m512d inv = _mm512_permutexvar_pd(_mm512_load_si512(kSpread[c]), j8);
+        const __m512d wn = _mm512_add_pd(_mm512_loadu_pd(a.w0 + p), _mm512_mul_pd(H, _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), inv)));
+        _mm512_storeu_pd(a.w + p, wn);
+        bmax = _mm512_max_epi64(bmax, abs_bits(wn));
+      }
+    } else {
+      for (int c = 0; c < 3; ++c) bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + o + 8 * static_cast<std::size_t>(c))));
+    }
+    vmax = _mm512_max_epi64(vmax, _mm512_castpd_si512(squared_norms(vn[0], vn[1], vn[2])));
+    if (a.xb) {
+      const __m512 b16 = _mm512_loadu_ps(a.xb + o);
+      const __m512d xb0 = _mm512_cvtps_pd(_mm512_castps512_ps256(b16));
+      const __m512d xb1 = _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd(_mm512_castps_pd(b16), 1)));
+      const __m512d xb2 = _mm512_cvtps_pd(_mm256_loadu_ps(a.xb + o + 16));
+      const __m512d e2 = squared_norms(_mm512_sub_pd(xn[0], xb0), _mm512_sub_pd(xn[1], xb1), _mm512_sub_pd(xn[2], xb2));
+      dmax = _mm512_max_epi64(dmax, _mm512_castpd_si512(e2));
+    }
+  }
+  big = std::max<std::int64_t>(big, lane_max(bmax));
+  v2 = std::max<std::int64_t>(v2, lane_max(vmax));
+  d2 = std::max<std::int64_t>(d2, lane_max(dmax));
+}
+#pragma GCC diagnostic pop
+#undef GRANULA_V512
+
+/// scan_pass's terms of one grain (the scalar loops after the last whole eight): |y|'s bits,
+/// and |u|^2's.
+inline std::int64_t abs_bits(Real y) { return std::bit_cast<std::int64_t>(y) & std::numeric_limits<std::int64_t>::max(); }
+template <int D>
+inline std::int64_t norm2_bits(const Vec<D>& u) {
+  Real q = u(0) * u(0) + u(1) * u(1);
+  if constexpr (D == 3) q = q + u(2) * u(2);
+  return std::bit_cast<std::int64_t>(q);
+}
+
 /// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
 /// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
 /// kEc: with the error estimate (ec non-null); kClumps: with rigid bodies (b.bodies). Built
 /// for each, so that the fixed step without clumps carries no test of either per grain.
 template <int D, bool kEc, bool kClumps, bool kVisc>
-Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec) {
+Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec,
+            StepMaxima* maxima) {
   const std::size_t n = s.n_owned;
   s.x0.resize(s.size());  // ghosts too: their positions at t (Rhs::forces, step matching)
   s.v0.resize(n);
@@ -84,9 +347,28 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   const Real hh = 0.5 * h;
   rhs.forces(t);
   Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
+  // The AVX-512 passes (3D, fixed step, without clumps or viscosity), which also form the new
+  // state's maxima.
+  constexpr bool kFast = D == 3 && !kEc && !kClumps && !kVisc;
+  const bool fast = kFast && maxima && contact::simd_isa() == contact::SimdIsa::Avx512;
+  const bool built = s.x_build.size() == n;
+  std::size_t start = 0;  // the first grain of the scalar loops
+  std::int64_t big = 0, vm = 0, dm = 0;
+  Real gpat[24];
+  VerletArrays arr{};
+  if constexpr (kFast) {
+    if (fast) {
+      for (int q = 0; q < 24; ++q) gpat[q] = b.gravity(q % 3);
+      arr = VerletArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
+                         rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), s.tq.data()->data(),
+                         s.inv_mass.data(), s.inv_inertia.data(), built && n > 0 ? s.x_build.data()->data() : nullptr};
+      start = n / 8 * 8;
+      if (start > 0) rk2_first_avx512(arr, s.x0.data()->data(), n / 8, gpat, 0.5 * h, rot, v2);
+    }
+  }
   {
     const View<D, kVisc> d(s, b);
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = start; i < n; ++i) {
       d.x0[i] = d.x[i];  // clump members too: their positions at t (Rhs::forces, step matching)
       if constexpr (kClumps)
         if (s.clump[i] >= 0) continue;
@@ -110,7 +392,14 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2});
   const View<D, kVisc> d(s, b);
   Real err = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+  if constexpr (kFast) {
+    if (fast) {
+      arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
+      arr.tq = s.tq.data()->data();
+      if (start > 0) rk2_second_avx512(arr, s.x0.data()->data(), n / 8, gpat, h, rot, big, vm, dm);
+    }
+  }
+  for (std::size_t i = start; i < n; ++i) {
     if constexpr (kClumps)
       if (s.clump[i] >= 0) continue;
     const Vec<D> a = d.dv(i);
@@ -139,7 +428,16 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
     }
     // A non-finite state must never pass as a small error.
     if (kEc && !(d.x[i].allFinite() && d.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
+    if constexpr (kFast) {
+      if (fast) {
+        for (int c = 0; c < D; ++c) big = std::max({big, abs_bits(d.x[i](c)), abs_bits(d.v[i](c))});
+        for (int c = 0; c < kAngDim<D>; ++c) big = std::max(big, abs_bits(d.w[i](c)));
+        vm = std::max(vm, norm2_bits<D>(d.v[i]));
+        if (built) dm = std::max(dm, norm2_bits<D>(d.x[i] - s.x_build[i].template cast<Real>()));
+      }
+    }
   }
+  if (fast) *maxima = StepMaxima{true, built, static_cast<std::uint64_t>(big), static_cast<std::uint64_t>(vm), static_cast<std::uint64_t>(dm)};
   if constexpr (kClumps) err = std::max(err, b.bodies->rk2_full(s, b, h, ec));
   return err;
 }
@@ -151,10 +449,11 @@ bool viscous(const BodyTerms<D>& b) {
 }
 
 template <int D>
-Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr) {
-  if (b.bodies) return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec);
-  if (viscous(b)) return ec ? rk2_of<D, true, false, true>(s, rhs, b, t, h, ec) : rk2_of<D, false, false, true>(s, rhs, b, t, h, ec);
-  return ec ? rk2_of<D, true, false, false>(s, rhs, b, t, h, ec) : rk2_of<D, false, false, false>(s, rhs, b, t, h, ec);
+Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr,
+         StepMaxima* maxima = nullptr) {
+  if (b.bodies) return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec, maxima);
+  if (viscous(b)) return ec ? rk2_of<D, true, false, true>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, false, true>(s, rhs, b, t, h, ec, maxima);
+  return ec ? rk2_of<D, true, false, false>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, false, false>(s, rhs, b, t, h, ec, maxima);
 }
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
@@ -164,16 +463,35 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 /// codes use, lags by h/2 and makes the dashpot's restitution first order). Members of
 /// rigid clumps see their body's half-step velocity.
 template <int D, bool kClumps, bool kVisc>
-void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
+void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, StepMaxima* maxima) {
   const std::size_t n = s.n_owned;
   s.v0.resize(n);
   if (b.rotation) s.w0.resize(n);
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   Real v2 = 0;  // the largest |predicted v|^2 (ForceCall::v2_owned)
+  // The AVX-512 passes (3D without clumps or viscosity), which also form the state's maxima;
+  // w0 is written only with rotation, so without it w stays as it is.
+  constexpr bool kFast = D == 3 && !kClumps && !kVisc;
+  const bool fast = kFast && maxima && contact::simd_isa() == contact::SimdIsa::Avx512;
+  const bool built = s.x_build.size() == n;
+  std::size_t start = 0;  // the first grain of the scalar loops
+  std::int64_t big = 0, vm = 0, dm = 0;
+  Real gpat[24];
+  VerletArrays arr{};
+  if constexpr (kFast) {
+    if (fast) {
+      for (int q = 0; q < 24; ++q) gpat[q] = b.gravity(q % 3);
+      arr = VerletArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
+                         rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), s.tq.data()->data(),
+                         s.inv_mass.data(), s.inv_inertia.data(), built && n > 0 ? s.x_build.data()->data() : nullptr};
+      start = n / 8 * 8;
+      if (start > 0) verlet_first_avx512(arr, n / 8, gpat, hh, h, rot, v2, big, dm);
+    }
+  }
   {
     const View<D, kVisc> d(s, b);
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = start; i < n; ++i) {
       if constexpr (kClumps)
         if (s.clump[i] >= 0) continue;
       const Vec<D> a = hh * d.dv(i);
@@ -186,6 +504,12 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
         d.w[i] = d.w0[i] + al;
       }
       d.x[i] += h * d.v0[i];
+      if constexpr (kFast) {
+        if (fast) {
+          for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(d.x[i](c)));
+          if (built) dm = std::max(dm, norm2_bits<D>(d.x[i] - s.x_build[i].template cast<Real>()));
+        }
+      }
     }
   }
   if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
@@ -198,7 +522,14 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
   const View<D, kVisc> d(s, b);
   const Real* damp = damp_of.data();
-  for (std::size_t i = 0; i < n; ++i) {
+  if constexpr (kFast) {
+    if (fast) {
+      arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
+      arr.tq = s.tq.data()->data();
+      if (start > 0) verlet_second_avx512(arr, n / 8, gpat, hh, rot, big, vm);
+    }
+  }
+  for (std::size_t i = start; i < n; ++i) {
     if constexpr (kClumps)
       if (s.clump[i] >= 0) continue;
     if constexpr (kVisc) {
@@ -209,14 +540,22 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       d.v[i] = d.v0[i] + hh * (d.f[i] * d.im[i] + d.g);
       if (rot) d.w[i] = d.w0[i] + hh * (d.tq[i] * d.ii[i]);
     }
+    if constexpr (kFast) {
+      if (fast) {
+        for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(d.v[i](c)));
+        for (int c = 0; c < kAngDim<D>; ++c) big = std::max(big, abs_bits(d.w[i](c)));
+        vm = std::max(vm, norm2_bits<D>(d.v[i]));
+      }
+    }
   }
+  if (fast) *maxima = StepMaxima{true, built, static_cast<std::uint64_t>(big), static_cast<std::uint64_t>(vm), static_cast<std::uint64_t>(dm)};
 }
 
 template <int D>
-void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h) {
-  if (b.bodies) verlet_of<D, true, true>(s, rhs, b, t, h);
-  else if (viscous(b)) verlet_of<D, false, true>(s, rhs, b, t, h);
-  else verlet_of<D, false, false>(s, rhs, b, t, h);
+void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, StepMaxima* maxima) {
+  if (b.bodies) verlet_of<D, true, true>(s, rhs, b, t, h, maxima);
+  else if (viscous(b)) verlet_of<D, false, true>(s, rhs, b, t, h, maxima);
+  else verlet_of<D, false, false>(s, rhs, b, t, h, maxima);
 }
 
 template <int D>
@@ -273,11 +612,13 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 }  // namespace
 
 template <int D>
-void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt) {
+void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt,
+          StepMaxima* maxima) {
+  if (maxima) *maxima = StepMaxima{};
   switch (scheme) {
-    case Scheme::RK2:
+    case Scheme::RK2: rk2(s, rhs, b, t, dt, nullptr, maxima); break;
     case Scheme::RK2Adaptive: rk2(s, rhs, b, t, dt); break;
-    case Scheme::Verlet: verlet(s, rhs, b, t, dt); break;
+    case Scheme::Verlet: verlet(s, rhs, b, t, dt, maxima); break;
     case Scheme::RK4: rk4(s, rhs, b, t, dt); break;
   }
 }
@@ -308,8 +649,8 @@ template Real rk2_embedded<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&
 template Real rk2_embedded<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, const ErrorControl&);
 template void restore<2>(particles::Store<2>&, const BodyTerms<2>&);
 template void restore<3>(particles::Store<3>&, const BodyTerms<3>&);
-template void step<2>(Scheme, particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real);
-template void step<3>(Scheme, particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real);
+template void step<2>(Scheme, particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, StepMaxima*);
+template void step<3>(Scheme, particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, StepMaxima*);
 template void prime<2>(Scheme, Rhs<2>&, Real);
 template void prime<3>(Scheme, Rhs<3>&, Real);
 

@@ -10,6 +10,7 @@
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
+#include <utility>
 
 #include "granula/core/error.hpp"
 #include "granula/integrate/stability.hpp"
@@ -111,11 +112,12 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
 
 template <int D>
 int BlowupGuard<D>::check(Simulation<D>& sim, MPI_Comm comm, int local_flags) {
-  auto& s = sim.store();
   if (inject_nan_at_ >= 0 && sim.step_count() == inject_nan_at_) {  // test hook
-    for (std::size_t i = 0; i < s.n_owned; ++i)
-      if (s.id[i] == 0) s.v[i](0) = std::numeric_limits<Real>::quiet_NaN();
+    auto& m = sim.store();  // (the mutable store: the step's maxima are dropped)
+    for (std::size_t i = 0; i < m.n_owned; ++i)
+      if (m.id[i] == 0) m.v[i](0) = std::numeric_limits<Real>::quiet_NaN();
   }
+  const auto& s = std::as_const(sim).store();
   why_ = 0;
   bad_ = -1;
   const Real v2max = vmax_ * vmax_;

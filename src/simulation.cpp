@@ -69,6 +69,7 @@ Id Simulation<D>::add_clump(int tmpl, const Vec<D>& x, const clumps::Ori<D>& q, 
   if (!clumps_ || tmpl < 0 || tmpl >= static_cast<int>(clumps_->templates.size()))
     throw InputError("unknown clump template " + std::to_string(tmpl));
   const auto& t = clumps_->templates[tmpl];
+  maxima_.valid = false;
   const Id id = next_id_;
   next_id_ += static_cast<Id>(t.size());
   if (domain_->owns(x)) {  // the body and all its members live where the centre of mass is
@@ -89,6 +90,7 @@ Id Simulation<D>::insert(int material, Real radius, Real mass, const Vec<D>& x, 
   if (!(mass > 0)) throw InputError("a particle mass must be > 0");
   if (material < 0 || material >= static_cast<int>(materials_.size())) throw InputError("unknown material index");
   const Id id = next_id_++;
+  maxima_.valid = false;
   // A newcomer may be larger than any grain so far: the ghost width and skin follow. Every
   // rank inserts the same grains, so this needs no reduction (a max_all here, on the owner
   // only, mismatched the collectives of the ranks: feeders hung at several ranks).
@@ -182,6 +184,7 @@ void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps
                      std::to_string(hole_counts_local_.size()));
   store_ = std::move(owned);
   store_.n_owned = store_.size();
+  maxima_.valid = false;
   t_ = s.t;
   opt_.dt = s.dt;
   last_dt_ = s.last_dt;
@@ -278,16 +281,26 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
   const Real* v = n > 0 ? store_.v.data()->data() : nullptr;
   const Real* w = n > 0 ? store_.w.data()->data() : nullptr;
   const bool built = store_.x_build.size() == n;
-  std::uint64_t out[3];
-  if (built) scan_any<D, true>(n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
-  else scan_any<D, false>(n, x, v, w, nullptr, out);
+  std::uint64_t out[3] = {0, 0, 0};
+  const bool from_step = maxima_.valid && maxima_step_ == step_ && maxima_n_ == n && maxima_x_ == store_.x.data() &&
+                         maxima_.built == built;
+  if (from_step) {
+    out[0] = maxima_.big;  // the step's own passes formed them (integrate::StepMaxima)
+    out[1] = maxima_.v2;
+    out[2] = maxima_.d2;
+  } else if (built) {
+    scan_any<D, true>(n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
+  } else {
+    scan_any<D, false>(n, x, v, w, nullptr, out);
+  }
+  maxima_.valid = false;
   constexpr std::uint64_t kInf = 0x7ff0000000000000;
   const bool finite = out[0] < kInf;
   const Real v2 = std::bit_cast<Real>(out[1]), d2 = std::bit_cast<Real>(out[2]);
   // Kept for rebuild_due only when all is finite (its own pass skips what is not).
   if (built && finite) scan_ = ScanCache{step_, rebuilds_, n, store_.x.data(), d2, v2};
   else scan_ = ScanCache{};
-  return StateScan{finite, v2};
+  return StateScan{finite, v2, built ? d2 : 0, from_step};
 }
 
 template <int D>
@@ -377,6 +390,7 @@ void Simulation<D>::tune_skin() {
 template <int D>
 void Simulation<D>::rebuild() {
   last_rebuild_step_ = step_;
+  maxima_.valid = false;
   store_.truncate_to_owned();
   if (clumps_) clumps_->pin_members(store_);  // members migrate to their body's owner
   domain_->balance(store_);
@@ -474,8 +488,11 @@ void Simulation<D>::step() {
       case Rebuild::Walls: rebuild_walls(dp); break;
       case Rebuild::None: break;
     }
-    integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt);
+    integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
     ++step_;
+    maxima_step_ = step_;
+    maxima_n_ = store_.n_owned;
+    maxima_x_ = store_.x.data();
     last_dt_ = opt_.dt;
     t_ = static_cast<Real>(step_) * opt_.dt;  // fixed steps: no sum of rounding errors
   }

@@ -4,6 +4,7 @@
 // the forces only through Rhs::forces(t), which fills store.f and store.tq of the owned
 // particles from the current state (after refreshing the ghosts). Depends on: particles, core.
 #pragma once
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,16 @@ struct ForceCall {
   /// just written (the onset window's speed bound then needs no pass of its own over them).
   /// < 0: not known.
   Real v2_owned = -1;
+};
+
+/// The state's maxima as Simulation::scan_state forms them (its pass: the largest |component|
+/// of x, v and w, the largest |v|^2 and |x - x_build|^2, each as a double's bits), formed by
+/// the step's own passes over the grains where the integrator can (valid): then the scan needs
+/// no pass of its own. built: x_build was of this store (d2 formed).
+struct StepMaxima {
+  bool valid = false;
+  bool built = false;
+  std::uint64_t big = 0, v2 = 0, d2 = 0;
 };
 
 template <int D>
@@ -73,9 +84,12 @@ int force_evaluations(Scheme s);  ///< per step
 
 /// Advance the owned particles of s from t to t + dt.
 /// For Verlet, s.f / s.tq must hold the forces at the current state (call prime first).
+/// maxima (may be null): the state's maxima after the step, where the scheme forms them in
+/// its passes (StepMaxima::valid; now RK2 with a fixed step and velocity Verlet, in 3D without
+/// clumps or viscosity, on AVX-512).
 template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t,
-          Real dt);
+          Real dt, StepMaxima* maxima = nullptr);
 
 /// Error control of the adaptive RK2: per component |y_rk2 - y_euler| / (atol + rtol |y|) over
 /// positions, velocities and the contact-point speeds r |w| (max norm).

@@ -119,7 +119,11 @@ class Simulation final : private integrate::Rhs<D> {
   long long rejected_steps() const { return rejected_; }
 
   // ---- state ----
-  particles::Store<D>& store() { return store_; }
+  /// (The mutable store: whatever the caller changes, the step's maxima are no longer of it.)
+  particles::Store<D>& store() {
+    maxima_.valid = false;
+    return store_;
+  }
   const particles::Store<D>& store() const { return store_; }
   std::vector<geometry::Wall<D>>& walls() { return walls_; }
   const std::vector<geometry::Wall<D>>& walls() const { return walls_; }
@@ -189,9 +193,13 @@ class Simulation final : private integrate::Rhs<D> {
   /// and the largest |v|^2 (the blow-up guard), and the largest squared displacement since
   /// the lists were built, which the next step's rebuild test takes instead of a pass of its
   /// own while the state is unchanged (the same step, grains and lists, the same arrays).
+  /// The step's own passes form the same figures where its integrator can
+  /// (integrate::StepMaxima): then the first call after the step reads them (from_step).
   struct StateScan {
     bool finite = true;
     Real v2 = 0;
+    Real d2 = 0;             ///< the largest |x - x_build|^2 (0 where the lists are not of these grains)
+    bool from_step = false;  ///< formed by the step's passes, not by a pass of its own
   };
   StateScan scan_state();
 
@@ -256,6 +264,14 @@ class Simulation final : private integrate::Rhs<D> {
     Real d2 = 0, v2 = 0;
   };
   ScanCache scan_;
+  /// The last step's state maxima as its integrator formed them (integrate::StepMaxima), for
+  /// scan_state instead of its pass: taken once, and only of the state as the step left it
+  /// (the same step, grains and arrays; insert, rebuild, restore and the mutable store() drop
+  /// them).
+  integrate::StepMaxima maxima_;
+  long long maxima_step_ = -1;
+  std::size_t maxima_n_ = 0;
+  const void* maxima_x_ = nullptr;
   Real max_overlap_shell_ = 0;
   std::vector<Real> shell_of_material_;
   ExitRules<D> exits_;
