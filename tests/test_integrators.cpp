@@ -197,66 +197,75 @@ void check_scan() {
 TEST(StateScan, MatchesThePlainPassAndSeesEveryNonFiniteComponent2D) { check_scan<2>(); }
 TEST(StateScan, MatchesThePlainPassAndSeesEveryNonFiniteComponent3D) { check_scan<3>(); }
 
-// integrate::StepMaxima: RK2 and velocity Verlet in 3D without clumps or viscosity form the
-// state's maxima in their own passes (AVX-512), and the first scan_state after the step
-// takes them instead of its pass: they must be the pass's bits (x, v, w, the speed and the
-// displacement since the lists were built), with grains in whole eights and after them (37,
-// 203), and see a non-finite velocity (then x is not finite either) or spin the step carries,
-// in an eight and after the last.
+// integrate::StepMaxima: RK2 and velocity Verlet without clumps form the state's maxima in
+// their own passes (AVX-512), and the first scan_state after the step takes them instead of
+// its pass: they must be the pass's bits (x, v, w, the speed and the displacement since the
+// lists were built), in 2D and 3D, with and without viscosity, with grains in whole eights and
+// after them (37, 203), and see a non-finite velocity (then x is not finite either) or spin the
+// step carries, in an eight and after the last.
 namespace {
-std::unique_ptr<sim::Simulation<3>> scan_scene(Scheme sc, int n, bool contacts = true) {
-  auto sim = test::make_sim<3>(test::material(2500, 1e4, 0.5, 0, 0.3), 1e-6, sc, "regularized", 9.81);
+template <int D>
+std::unique_ptr<sim::Simulation<D>> scan_scene(Scheme sc, int n, bool contacts = true, Real eta = 0) {
+  auto sim = test::make_sim<D>(test::material(2500, 1e4, 0.5, eta, 0.3), 1e-6, sc, "regularized", 9.81);
   std::mt19937 rng(11);
   std::uniform_real_distribution<Real> u(-1, 1);
   for (int i = 0; i < n; ++i) {
-    // Pairs in contact (overlap 0.4 mm: the forces and torques are not zero) along a line.
-    // Without contacts: 2 cm apart (a spin that is not finite then stays in w alone).
-    const Vec<3> x(0.02 * (i / 2) + (contacts ? 0.0072 : 0.01) * (i % 2), 0.001 * (i % 3), 0.0005 * (i % 5));
-    sim->add_particle(0, 0.004, x, Vec<3>(u(rng), u(rng), u(rng)), Vec<3>(10 * u(rng), 10 * u(rng), 10 * u(rng)));
+    // Pairs in contact (overlap 0.8 mm: the forces and torques are not zero) along a line;
+    // without contacts 2 cm apart (a spin that is not finite then stays in w alone).
+    Vec<D> x, v;
+    x(0) = 0.02 * (i / 2) + (contacts ? 0.0072 : 0.01) * (i % 2);
+    x(1) = 0.001 * (i % 3);
+    if constexpr (D == 3) x(2) = 0.0005 * (i % 5);
+    for (int c = 0; c < D; ++c) v(c) = u(rng);
+    Ang<D> w;
+    for (int c = 0; c < kAngDim<D>; ++c) w(c) = 10 * u(rng);
+    sim->add_particle(0, 0.004, x, v, w);
   }
   sim->initialize();
   return sim;
 }
 bool fused_here() { return contact::simd_isa() == contact::SimdIsa::Avx512; }
-}  // namespace
 
-TEST(StepMaxima, AreTheScanPassBitForBit) {
-  for (Scheme sc : {Scheme::Verlet, Scheme::RK2})
-    for (int n : {37, 203}) {
-      auto sim = scan_scene(sc, n);
-      for (int k = 0; k < 20; ++k) {
-        sim->step();
-        const auto a = sim->scan_state();  // the step's maxima where it formed them
-        const auto b = sim->scan_state();  // the pass (taken once: now its own)
-        EXPECT_EQ(a.from_step, fused_here()) << integrate::scheme_name(sc) << " n " << n;
-        EXPECT_FALSE(b.from_step);
-        EXPECT_TRUE(a.finite && b.finite);
-        EXPECT_EQ(std::bit_cast<std::uint64_t>(a.v2), std::bit_cast<std::uint64_t>(b.v2)) << "step " << k;
-        EXPECT_EQ(std::bit_cast<std::uint64_t>(a.d2), std::bit_cast<std::uint64_t>(b.d2)) << "step " << k;
-        if (k == 19) {
-          EXPECT_GT(a.v2, 0.5);
-          EXPECT_GT(a.d2, 0);
+template <int D>
+void check_maxima() {
+  for (Real eta : {0.0, 0.5})
+    for (Scheme sc : {Scheme::Verlet, Scheme::RK2})
+      for (int n : {37, 203}) {
+        auto sim = scan_scene<D>(sc, n, true, eta);
+        const std::string what = std::string(integrate::scheme_name(sc)) + " n " + std::to_string(n) + " eta " + std::to_string(eta);
+        for (int k = 0; k < 20; ++k) {
+          sim->step();
+          const auto a = sim->scan_state();  // the step's maxima where it formed them
+          const auto b = sim->scan_state();  // the pass (taken once: now its own)
+          EXPECT_EQ(a.from_step, fused_here()) << what;
+          EXPECT_FALSE(b.from_step);
+          EXPECT_TRUE(a.finite && b.finite);
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(a.v2), std::bit_cast<std::uint64_t>(b.v2)) << what << " step " << k;
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(a.d2), std::bit_cast<std::uint64_t>(b.d2)) << what << " step " << k;
+          if (k == 19) {
+            EXPECT_GT(a.v2, 0.5);
+            EXPECT_GT(a.d2, 0);
+          }
         }
+        // The mutable store drops them (whatever the caller changed).
+        sim->step();
+        sim->store();
+        EXPECT_FALSE(sim->scan_state().from_step);
       }
-      // The mutable store drops them (whatever the caller changed).
-      sim->step();
-      sim->store();
-      EXPECT_FALSE(sim->scan_state().from_step);
-    }
 }
 
-TEST(StepMaxima, SeeEveryNonFiniteComponentTheStepCarries) {
-  if (!fused_here()) GTEST_SKIP() << "the passes form no maxima without AVX-512";
+template <int D>
+void check_non_finite() {
   const Real bad[3] = {std::numeric_limits<Real>::infinity(), -std::numeric_limits<Real>::infinity(),
                        std::numeric_limits<Real>::quiet_NaN()};
   for (Scheme sc : {Scheme::Verlet, Scheme::RK2})
     for (const std::size_t i : {std::size_t{5}, std::size_t{35}})  // in the first eight; after the last (37)
       for (const Real v : bad)
         for (int what = 0; what < 2; ++what) {
-          auto sim = scan_scene(sc, 37, false);
+          auto sim = scan_scene<D>(sc, 37, false);
           sim->step();
           auto& s = sim->store();
-          *(what == 0 ? &s.v[i](0) : &s.w[i](1)) = v;
+          *(what == 0 ? &s.v[i](0) : &s.w[i](0)) = v;
           sim->step();
           const auto a = sim->scan_state();
           EXPECT_TRUE(a.from_step);
@@ -267,30 +276,51 @@ TEST(StepMaxima, SeeEveryNonFiniteComponentTheStepCarries) {
 }
 
 // The AVX-512 passes against the scalar loops they replace (the ISA capped at AVX2): the same
-// trajectory bit for bit, RK2 and Verlet, grains in contact with friction and rotation.
-TEST(StepMaxima, PassesGiveTheScalarLoopsTrajectory) {
-  if (!contact::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+// trajectory bit for bit, RK2 and Verlet, with and without viscosity, grains in contact with
+// friction and rotation.
+template <int D>
+void check_trajectory() {
   const contact::SimdIsa was = contact::simd_isa();
-  for (Scheme sc : {Scheme::Verlet, Scheme::RK2}) {
-    contact::set_simd_isa(contact::SimdIsa::Avx512);
-    auto a = scan_scene(sc, 203);
-    a->run_steps(300);
-    contact::set_simd_isa(contact::SimdIsa::Avx2);
-    auto b = scan_scene(sc, 203);
-    b->run_steps(300);
-    const auto& sa = a->store();
-    const auto& sb = b->store();
-    ASSERT_EQ(sa.n_owned, sb.n_owned);
-    Real wmax = 0;
-    for (std::size_t i = 0; i < sa.n_owned; ++i) {
-      for (int c = 0; c < 3; ++c) {
-        EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.x[i](c)), std::bit_cast<std::uint64_t>(sb.x[i](c))) << i;
-        EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.v[i](c)), std::bit_cast<std::uint64_t>(sb.v[i](c))) << i;
-        EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.w[i](c)), std::bit_cast<std::uint64_t>(sb.w[i](c))) << i;
+  for (Real eta : {0.0, 0.5})
+    for (Scheme sc : {Scheme::Verlet, Scheme::RK2}) {
+      contact::set_simd_isa(contact::SimdIsa::Avx512);
+      auto a = scan_scene<D>(sc, 203, true, eta);
+      a->run_steps(300);
+      contact::set_simd_isa(contact::SimdIsa::Avx2);
+      auto b = scan_scene<D>(sc, 203, true, eta);
+      b->run_steps(300);
+      const auto& sa = a->store();
+      const auto& sb = b->store();
+      ASSERT_EQ(sa.n_owned, sb.n_owned);
+      for (std::size_t i = 0; i < sa.n_owned; ++i) {
+        for (int c = 0; c < D; ++c) {
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.x[i](c)), std::bit_cast<std::uint64_t>(sb.x[i](c))) << i;
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.v[i](c)), std::bit_cast<std::uint64_t>(sb.v[i](c))) << i;
+        }
+        for (int c = 0; c < kAngDim<D>; ++c)
+          EXPECT_EQ(std::bit_cast<std::uint64_t>(sa.w[i](c)), std::bit_cast<std::uint64_t>(sb.w[i](c))) << i;
       }
-      wmax = std::max(wmax, sa.w[i].norm());
+      EXPECT_GT(a->max_overlap_ratio(), 0.05);  // (in contact to the end)
     }
-    EXPECT_GT(wmax, 0);
-  }
   contact::set_simd_isa(was);
+}
+}  // namespace
+
+TEST(StepMaxima, AreTheScanPassBitForBit2D) { check_maxima<2>(); }
+TEST(StepMaxima, AreTheScanPassBitForBit3D) { check_maxima<3>(); }
+TEST(StepMaxima, SeeEveryNonFiniteComponentTheStepCarries2D) {
+  if (!fused_here()) GTEST_SKIP() << "the passes form no maxima without AVX-512";
+  check_non_finite<2>();
+}
+TEST(StepMaxima, SeeEveryNonFiniteComponentTheStepCarries3D) {
+  if (!fused_here()) GTEST_SKIP() << "the passes form no maxima without AVX-512";
+  check_non_finite<3>();
+}
+TEST(StepMaxima, PassesGiveTheScalarLoopsTrajectory2D) {
+  if (!contact::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  check_trajectory<2>();
+}
+TEST(StepMaxima, PassesGiveTheScalarLoopsTrajectory3D) {
+  if (!contact::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  check_trajectory<3>();
 }

@@ -85,8 +85,8 @@ int force_evaluations(Scheme s);  ///< per step
 /// Advance the owned particles of s from t to t + dt.
 /// For Verlet, s.f / s.tq must hold the forces at the current state (call prime first).
 /// maxima (may be null): the state's maxima after the step, where the scheme forms them in
-/// its passes (StepMaxima::valid; now RK2 with a fixed step and velocity Verlet, in 3D without
-/// clumps or viscosity, on AVX-512).
+/// its passes (StepMaxima::valid; now RK2 with a fixed step and velocity Verlet without
+/// clumps, on AVX-512).
 template <int D>
 void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t,
           Real dt, StepMaxima* maxima = nullptr);
