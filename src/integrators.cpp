@@ -384,6 +384,12 @@ template <int D, bool kVisc>
 #pragma GCC diagnostic pop
 #undef GRANULA_V512
 
+/// An array's first double (null where it is empty: tq without rotation).
+template <class V>
+Real* first(V& a) {
+  return a.empty() ? nullptr : a.data()->data();
+}
+
 /// scan_pass's terms of one grain (the scalar loops after the last whole eight): |y|'s bits,
 /// and |u|^2's.
 inline std::int64_t abs_bits(Real y) { return std::bit_cast<std::int64_t>(y) & std::numeric_limits<std::int64_t>::max(); }
@@ -416,7 +422,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
   // The AVX-512 passes (fixed step, without clumps), which also form the new state's maxima.
   constexpr bool kFast = !kEc && !kClumps;
-  const bool fast = kFast && maxima && contact::simd_isa() == contact::SimdIsa::Avx512;
+  const bool fast = kFast && maxima && n > 0 && contact::simd_isa() == contact::SimdIsa::Avx512;
   const bool built = s.x_build.size() == n;
   std::size_t start = 0;  // the first grain of the scalar loops
   std::int64_t big = 0, vm = 0, dm = 0;
@@ -426,9 +432,9 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
     if (fast) {
       for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
       arr = StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
-                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), s.tq.data()->data(),
+                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
                        s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
-                       built && n > 0 ? s.x_build.data()->data() : nullptr};
+                       built ? s.x_build.data()->data() : nullptr};
       start = n / 8 * 8;
       if (start > 0) rk2_first_avx512<D, kVisc>(arr, s.x0.data()->data(), n / 8, gpat, 0.5 * h, rot, v2);
     }
@@ -462,7 +468,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   if constexpr (kFast) {
     if (fast) {
       arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
-      arr.tq = s.tq.data()->data();
+      arr.tq = first(s.tq);
       if (start > 0) rk2_second_avx512<D, kVisc>(arr, s.x0.data()->data(), n / 8, gpat, h, rot, big, vm, dm);
     }
   }
@@ -540,7 +546,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   // The AVX-512 passes (without clumps), which also form the state's maxima;
   // w0 is written only with rotation, so without it w stays as it is.
   constexpr bool kFast = !kClumps;
-  const bool fast = kFast && maxima && contact::simd_isa() == contact::SimdIsa::Avx512;
+  const bool fast = kFast && maxima && n > 0 && contact::simd_isa() == contact::SimdIsa::Avx512;
   const bool built = s.x_build.size() == n;
   std::size_t start = 0;  // the first grain of the scalar loops
   std::int64_t big = 0, vm = 0, dm = 0;
@@ -550,9 +556,9 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
     if (fast) {
       for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
       arr = StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
-                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), s.tq.data()->data(),
+                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
                        s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
-                       built && n > 0 ? s.x_build.data()->data() : nullptr};
+                       built ? s.x_build.data()->data() : nullptr};
       start = n / 8 * 8;
       if (start > 0) verlet_first_avx512<D, kVisc>(arr, n / 8, gpat, hh, h, rot, v2, big, dm);
     }
@@ -593,7 +599,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   if constexpr (kFast) {
     if (fast) {
       arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
-      arr.tq = s.tq.data()->data();
+      arr.tq = first(s.tq);
       arr.damp = damp;
       if (start > 0) verlet_second_avx512<D, kVisc>(arr, n / 8, gpat, hh, rot, big, vm);
     }
