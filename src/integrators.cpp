@@ -400,6 +400,52 @@ inline std::int64_t norm2_bits(const Vec<D>& u) {
   return std::bit_cast<std::int64_t>(q);
 }
 
+/// The AVX-512 passes' state over one step (rk2_of, verlet_of): whether they run (on), the
+/// arrays, gravity's patterns, the grains they take (8 blocks; the scalar loops take the rest,
+/// from start) and the maxima so far, with the scalar loops' grains added one at a time.
+template <int D>
+struct FastStep {
+  bool on = false;
+  bool built = false;  ///< x_build is of this store (the displacement is formed)
+  std::size_t blocks = 0, start = 0;
+  std::int64_t big = 0, vm = 0, dm = 0;
+  Real gpat[8 * D] = {};
+  StepArrays arr{};
+  FastStep(particles::Store<D>& s, const BodyTerms<D>& b, bool can, const StepMaxima* maxima) {
+    const std::size_t n = s.n_owned;
+    on = can && maxima && n > 0 && contact::simd_isa() == contact::SimdIsa::Avx512;
+    built = s.x_build.size() == n;
+    if (!on) return;
+    for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
+    arr = StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
+                     b.rotation ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
+                     s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
+                     built ? s.x_build.data()->data() : nullptr};
+    blocks = n / 8;
+    start = 8 * blocks;
+  }
+  /// After a force evaluation (it may have grown f and tq).
+  void reload(particles::Store<D>& s) {
+    arr.f = s.f.data()->data();
+    arr.tq = first(s.tq);
+  }
+  /// Grain i of the scalar loops: its x's terms, its v's and w's.
+  void add_x(const particles::Store<D>& s, std::size_t i) {
+    for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(s.x[i](c)));
+    if (built) dm = std::max(dm, norm2_bits<D>(s.x[i] - s.x_build[i].template cast<Real>()));
+  }
+  void add_vw(const particles::Store<D>& s, std::size_t i) {
+    for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(s.v[i](c)));
+    for (int c = 0; c < kAngDim<D>; ++c) big = std::max(big, abs_bits(s.w[i](c)));
+    vm = std::max(vm, norm2_bits<D>(s.v[i]));
+  }
+  void finish(StepMaxima* maxima) const {
+    if (on)
+      *maxima = StepMaxima{true, built, static_cast<std::uint64_t>(big), static_cast<std::uint64_t>(vm),
+                           static_cast<std::uint64_t>(dm)};
+  }
+};
+
 /// The midpoint rule; with ec, also the scaled max-norm difference to the Euler step
 /// y0 + h f(y0) it contains: x: h (v_mid - v0), v: h (a_mid - a0), r w: r h (al_mid - al0).
 /// kEc: with the error estimate (ec non-null); kClumps: with rigid bodies (b.bodies). Built
@@ -421,24 +467,9 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   rhs.forces(t);
   Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
   // The AVX-512 passes (fixed step, without clumps), which also form the new state's maxima.
-  constexpr bool kFast = !kEc && !kClumps;
-  const bool fast = kFast && maxima && n > 0 && contact::simd_isa() == contact::SimdIsa::Avx512;
-  const bool built = s.x_build.size() == n;
-  std::size_t start = 0;  // the first grain of the scalar loops
-  std::int64_t big = 0, vm = 0, dm = 0;
-  Real gpat[24];  // (8 D)
-  StepArrays arr{};
-  if constexpr (kFast) {
-    if (fast) {
-      for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
-      arr = StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
-                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
-                       s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
-                       built ? s.x_build.data()->data() : nullptr};
-      start = n / 8 * 8;
-      if (start > 0) rk2_first_avx512<D, kVisc>(arr, s.x0.data()->data(), n / 8, gpat, 0.5 * h, rot, v2);
-    }
-  }
+  FastStep<D> fs(s, b, !kEc && !kClumps, maxima);
+  if (fs.blocks > 0) rk2_first_avx512<D, kVisc>(fs.arr, s.x0.data()->data(), fs.blocks, fs.gpat, hh, rot, v2);
+  const std::size_t start = fs.start;  // the first grain of the scalar loops
   {
     const View<D, kVisc> d(s, b);
     for (std::size_t i = start; i < n; ++i) {
@@ -465,12 +496,9 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2});
   const View<D, kVisc> d(s, b);
   Real err = 0;
-  if constexpr (kFast) {
-    if (fast) {
-      arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
-      arr.tq = first(s.tq);
-      if (start > 0) rk2_second_avx512<D, kVisc>(arr, s.x0.data()->data(), n / 8, gpat, h, rot, big, vm, dm);
-    }
+  if (fs.blocks > 0) {
+    fs.reload(s);
+    rk2_second_avx512<D, kVisc>(fs.arr, s.x0.data()->data(), fs.blocks, fs.gpat, h, rot, fs.big, fs.vm, fs.dm);
   }
   for (std::size_t i = start; i < n; ++i) {
     if constexpr (kClumps)
@@ -501,16 +529,12 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
     }
     // A non-finite state must never pass as a small error.
     if (kEc && !(d.x[i].allFinite() && d.v[i].allFinite())) err = std::numeric_limits<Real>::infinity();
-    if constexpr (kFast) {
-      if (fast) {
-        for (int c = 0; c < D; ++c) big = std::max({big, abs_bits(d.x[i](c)), abs_bits(d.v[i](c))});
-        for (int c = 0; c < kAngDim<D>; ++c) big = std::max(big, abs_bits(d.w[i](c)));
-        vm = std::max(vm, norm2_bits<D>(d.v[i]));
-        if (built) dm = std::max(dm, norm2_bits<D>(d.x[i] - s.x_build[i].template cast<Real>()));
-      }
+    if (fs.on) {
+      fs.add_x(s, i);
+      fs.add_vw(s, i);
     }
   }
-  if (fast) *maxima = StepMaxima{true, built, static_cast<std::uint64_t>(big), static_cast<std::uint64_t>(vm), static_cast<std::uint64_t>(dm)};
+  fs.finish(maxima);
   if constexpr (kClumps) err = std::max(err, b.bodies->rk2_full(s, b, h, ec));
   return err;
 }
@@ -543,26 +567,11 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   Real v2 = 0;  // the largest |predicted v|^2 (ForceCall::v2_owned)
-  // The AVX-512 passes (without clumps), which also form the state's maxima;
-  // w0 is written only with rotation, so without it w stays as it is.
-  constexpr bool kFast = !kClumps;
-  const bool fast = kFast && maxima && n > 0 && contact::simd_isa() == contact::SimdIsa::Avx512;
-  const bool built = s.x_build.size() == n;
-  std::size_t start = 0;  // the first grain of the scalar loops
-  std::int64_t big = 0, vm = 0, dm = 0;
-  Real gpat[24];  // (8 D)
-  StepArrays arr{};
-  if constexpr (kFast) {
-    if (fast) {
-      for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
-      arr = StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
-                       rot ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
-                       s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
-                       built ? s.x_build.data()->data() : nullptr};
-      start = n / 8 * 8;
-      if (start > 0) verlet_first_avx512<D, kVisc>(arr, n / 8, gpat, hh, h, rot, v2, big, dm);
-    }
-  }
+  // The AVX-512 passes (without clumps), which also form the state's maxima; w0 is written
+  // only with rotation, so without it w stays as it is.
+  FastStep<D> fs(s, b, !kClumps, maxima);
+  if (fs.blocks > 0) verlet_first_avx512<D, kVisc>(fs.arr, fs.blocks, fs.gpat, hh, h, rot, v2, fs.big, fs.dm);
+  const std::size_t start = fs.start;  // the first grain of the scalar loops
   {
     const View<D, kVisc> d(s, b);
     for (std::size_t i = start; i < n; ++i) {
@@ -578,12 +587,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
         d.w[i] = d.w0[i] + al;
       }
       d.x[i] += h * d.v0[i];
-      if constexpr (kFast) {
-        if (fast) {
-          for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(d.x[i](c)));
-          if (built) dm = std::max(dm, norm2_bits<D>(d.x[i] - s.x_build[i].template cast<Real>()));
-        }
-      }
+      if (fs.on) fs.add_x(s, i);
     }
   }
   if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
@@ -596,13 +600,10 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
   for (std::size_t m = 0; m < b.eta.size(); ++m) damp_of[m] = 1 / (1 + 0.5 * h * b.eta[m]);
   const View<D, kVisc> d(s, b);
   const Real* damp = damp_of.data();
-  if constexpr (kFast) {
-    if (fast) {
-      arr.f = s.f.data()->data();  // (the evaluation may have grown f and tq)
-      arr.tq = first(s.tq);
-      arr.damp = damp;
-      if (start > 0) verlet_second_avx512<D, kVisc>(arr, n / 8, gpat, hh, rot, big, vm);
-    }
+  if (fs.blocks > 0) {
+    fs.reload(s);
+    fs.arr.damp = damp;
+    verlet_second_avx512<D, kVisc>(fs.arr, fs.blocks, fs.gpat, hh, rot, fs.big, fs.vm);
   }
   for (std::size_t i = start; i < n; ++i) {
     if constexpr (kClumps)
@@ -615,15 +616,9 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       d.v[i] = d.v0[i] + hh * (d.f[i] * d.im[i] + d.g);
       if (rot) d.w[i] = d.w0[i] + hh * (d.tq[i] * d.ii[i]);
     }
-    if constexpr (kFast) {
-      if (fast) {
-        for (int c = 0; c < D; ++c) big = std::max(big, abs_bits(d.v[i](c)));
-        for (int c = 0; c < kAngDim<D>; ++c) big = std::max(big, abs_bits(d.w[i](c)));
-        vm = std::max(vm, norm2_bits<D>(d.v[i]));
-      }
-    }
+    if (fs.on) fs.add_vw(s, i);
   }
-  if (fast) *maxima = StepMaxima{true, built, static_cast<std::uint64_t>(big), static_cast<std::uint64_t>(vm), static_cast<std::uint64_t>(dm)};
+  fs.finish(maxima);
 }
 
 template <int D>
