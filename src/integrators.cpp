@@ -166,6 +166,21 @@ GRANULA_V512 __m512d by_material(const Real* of, const int* mat) {
   return _mm512_i32gather_pd(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(mat)), of, 8);
 }
 
+/// Component vector c of du/dt = F/m + g - eta u (View::dv's operations; f: that vector of
+/// the forces, m8, e8: the eight grains' 1/m and viscosity) and of dw/dt = M/J - eta w (dw).
+template <int D, bool kVisc>
+GRANULA_V512 __m512d rate_v(const Real* f, int c, __m512d m8, __m512d e8, __m512d u, __m512d g) {
+  __m512d r = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(f), spread<D>(c, m8)), g);
+  if constexpr (kVisc) r = _mm512_sub_pd(r, _mm512_mul_pd(spread<D>(c, e8), u));
+  return r;
+}
+template <int A, bool kVisc>
+GRANULA_V512 __m512d rate_w(const Real* tq, int c, __m512d j8, __m512d e8, __m512d w) {
+  __m512d r = _mm512_mul_pd(_mm512_loadu_pd(tq), spread<A>(c, j8));
+  if constexpr (kVisc) r = _mm512_sub_pd(r, _mm512_mul_pd(spread<A>(c, e8), w));
+  return r;
+}
+
 struct StepArrays {
   Real* x;
   Real* v;
@@ -198,15 +213,12 @@ template <int D, bool kVisc>
   for (std::size_t k = 0; k < blocks; ++k) {
     const std::size_t o = 8 * D * k, oa = 8 * A * k;
     const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
-    [[maybe_unused]] __m512d e8;
-    if constexpr (kVisc) e8 = by_material(a.eta, a.mat + 8 * k);
+    const __m512d e8 = kVisc ? by_material(a.eta, a.mat + 8 * k) : _mm512_setzero_pd();
     __m512d vp[D], xn[D];
     for (int c = 0; c < D; ++c) {
       const std::size_t p = o + 8 * static_cast<std::size_t>(c);
       const __m512d vs = _mm512_loadu_pd(a.v + p);
-      __m512d rate = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), spread<D>(c, m8)), G[c]);
-      if constexpr (kVisc) rate = _mm512_sub_pd(rate, _mm512_mul_pd(spread<D>(c, e8), vs));
-      const __m512d acc = _mm512_mul_pd(H2, rate);
+      const __m512d acc = _mm512_mul_pd(H2, rate_v<D, kVisc>(a.f + p, c, m8, e8, vs, G[c]));
       const __m512d half = _mm512_add_pd(vs, acc);  // v_{n+1/2}
       vp[c] = _mm512_add_pd(half, acc);            // predicted v_{n+1}
       _mm512_storeu_pd(a.v0 + p, half);
@@ -220,9 +232,7 @@ template <int D, bool kVisc>
       for (int c = 0; c < A; ++c) {
         const std::size_t p = oa + 8 * static_cast<std::size_t>(c);
         const __m512d ws = _mm512_loadu_pd(a.w + p);
-        __m512d rate = _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), spread<A>(c, j8));
-        if constexpr (kVisc) rate = _mm512_sub_pd(rate, _mm512_mul_pd(spread<A>(c, e8), ws));
-        const __m512d al = _mm512_mul_pd(H2, rate);
+        const __m512d al = _mm512_mul_pd(H2, rate_w<A, kVisc>(a.tq + p, c, j8, e8, ws));
         const __m512d half = _mm512_add_pd(ws, al);
         _mm512_storeu_pd(a.w0 + p, half);
         _mm512_storeu_pd(a.w + p, _mm512_add_pd(half, al));
@@ -255,8 +265,7 @@ template <int D, bool kVisc>
   for (std::size_t k = 0; k < blocks; ++k) {
     const std::size_t o = 8 * D * k, oa = 8 * A * k;
     const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
-    [[maybe_unused]] __m512d k8;
-    if constexpr (kVisc) k8 = by_material(a.damp, a.mat + 8 * k);
+    const __m512d k8 = kVisc ? by_material(a.damp, a.mat + 8 * k) : _mm512_setzero_pd();
     __m512d vn[D];
     for (int c = 0; c < D; ++c) {
       const std::size_t p = o + 8 * static_cast<std::size_t>(c);
@@ -298,14 +307,12 @@ template <int D, bool kVisc>
   for (std::size_t k = 0; k < blocks; ++k) {
     const std::size_t o = 8 * D * k, oa = 8 * A * k;
     const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
-    [[maybe_unused]] __m512d e8;
-    if constexpr (kVisc) e8 = by_material(a.eta, a.mat + 8 * k);
+    const __m512d e8 = kVisc ? by_material(a.eta, a.mat + 8 * k) : _mm512_setzero_pd();
     __m512d vm[D];
     for (int c = 0; c < D; ++c) {
       const std::size_t p = o + 8 * static_cast<std::size_t>(c);
       const __m512d xs = _mm512_loadu_pd(a.x + p), vs = _mm512_loadu_pd(a.v + p);
-      __m512d rate = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), spread<D>(c, m8)), G[c]);
-      if constexpr (kVisc) rate = _mm512_sub_pd(rate, _mm512_mul_pd(spread<D>(c, e8), vs));
+      const __m512d rate = rate_v<D, kVisc>(a.f + p, c, m8, e8, vs, G[c]);
       _mm512_storeu_pd(x0 + p, xs);
       _mm512_storeu_pd(a.v0 + p, vs);
       _mm512_storeu_pd(a.x + p, _mm512_add_pd(xs, _mm512_mul_pd(H2, vs)));
@@ -317,8 +324,7 @@ template <int D, bool kVisc>
       for (int c = 0; c < A; ++c) {
         const std::size_t p = oa + 8 * static_cast<std::size_t>(c);
         const __m512d ws = _mm512_loadu_pd(a.w + p);
-        __m512d al = _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), spread<A>(c, j8));
-        if constexpr (kVisc) al = _mm512_sub_pd(al, _mm512_mul_pd(spread<A>(c, e8), ws));
+        const __m512d al = rate_w<A, kVisc>(a.tq + p, c, j8, e8, ws);
         _mm512_storeu_pd(a.w0 + p, ws);
         _mm512_storeu_pd(a.w + p, _mm512_add_pd(ws, _mm512_mul_pd(H2, al)));
       }
@@ -342,14 +348,12 @@ template <int D, bool kVisc>
   for (std::size_t k = 0; k < blocks; ++k) {
     const std::size_t o = 8 * D * k, oa = 8 * A * k;
     const __m512d m8 = _mm512_loadu_pd(a.im + 8 * k);
-    [[maybe_unused]] __m512d e8;
-    if constexpr (kVisc) e8 = by_material(a.eta, a.mat + 8 * k);
+    const __m512d e8 = kVisc ? by_material(a.eta, a.mat + 8 * k) : _mm512_setzero_pd();
     __m512d vn[D], xn[D];
     for (int c = 0; c < D; ++c) {
       const std::size_t p = o + 8 * static_cast<std::size_t>(c);
       const __m512d vmid = _mm512_loadu_pd(a.v + p);
-      __m512d rate = _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), spread<D>(c, m8)), G[c]);
-      if constexpr (kVisc) rate = _mm512_sub_pd(rate, _mm512_mul_pd(spread<D>(c, e8), vmid));
+      const __m512d rate = rate_v<D, kVisc>(a.f + p, c, m8, e8, vmid, G[c]);
       xn[c] = _mm512_add_pd(_mm512_loadu_pd(x0 + p), _mm512_mul_pd(H, vmid));
       vn[c] = _mm512_add_pd(_mm512_loadu_pd(a.v0 + p), _mm512_mul_pd(H, rate));
       _mm512_storeu_pd(a.x + p, xn[c]);
@@ -360,8 +364,7 @@ template <int D, bool kVisc>
       const __m512d j8 = _mm512_loadu_pd(a.ii + 8 * k);
       for (int c = 0; c < A; ++c) {
         const std::size_t p = oa + 8 * static_cast<std::size_t>(c);
-        __m512d al = _mm512_mul_pd(_mm512_loadu_pd(a.tq + p), spread<A>(c, j8));
-        if constexpr (kVisc) al = _mm512_sub_pd(al, _mm512_mul_pd(spread<A>(c, e8), _mm512_loadu_pd(a.w + p)));
+        const __m512d al = rate_w<A, kVisc>(a.tq + p, c, j8, e8, _mm512_loadu_pd(a.w + p));
         const __m512d wn = _mm512_add_pd(_mm512_loadu_pd(a.w0 + p), _mm512_mul_pd(H, al));
         _mm512_storeu_pd(a.w + p, wn);
         bmax = _mm512_max_epi64(bmax, abs_bits(wn));
