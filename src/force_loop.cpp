@@ -434,8 +434,57 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i] = ti;
     }
     };
+    // Plane walls only, without the exact onset impulse or the hat: the contacts in lanes
+    // (wall_math), each grain's added in its wall order as pass 2 adds them.
+    const bool planes = std::all_of(walls.begin(), walls.end(),
+                                    [](const geometry::Wall<D>& w) { return w.kind == geometry::Wall<D>::Kind::Plane; });
+    auto wall_lanes = [&] {
+      WallBlock& wb = wblock_;
+      const WallFn wall_eval = wall_fn(resolve);
+      int mw = 0;
+      auto add = [&] {
+        wall_eval(law_, wb, mw, hw);
+        for (int q = 0; q < mw; ++q) {
+          if (wb.act[q] == 0) continue;
+          const std::uint32_t i = wb.i[q];
+          for (int c = 0; c < D; ++c) f[i](c) += wb.f[c][q];
+          if constexpr (rot)
+            for (int c = 0; c < kAngDim<D>; ++c) tq[i](c) += wb.t[c][q];
+          track_overlap(st, wb.delta[q], wb.ri[q]);
+        }
+        mw = 0;
+      };
+      for (std::size_t i = 0; i < n_owned; ++i) {
+        if (woff[i] == woff[i + 1]) continue;
+        const Vec<D> xi = s.x[i];
+        const Real ri = s.radius[i];
+        const int mi = s.material[i];
+        for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+          const auto& wall = walls[wid[k]];
+          const auto& ws = wstate_[wid[k]];
+          const Real dist = wall.plane_distance_at(xi, ws.off);
+          if (dist >= ri + ws.reach) continue;
+          const particles::PairParams& pw = pairs(mi, wall.material);
+          wb.i[mw] = static_cast<std::uint32_t>(i);
+          for (int c = 0; c < D; ++c) {
+            wb.n[c][mw] = -wall.normal(c);
+            wb.rel[c][mw] = s.v[i](c) - ws.vel(c);
+          }
+          if constexpr (rot)
+            for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
+          wb.delta[mw] = ri - dist;
+          wb.ri[mw] = ri;
+          wb.k[mw] = k_wall_.empty() ? pw.k : k_wall_[k];
+          wb.mu[mw] = pw.mu;
+          if constexpr (damp) wb.cd[mw] = c_wall_[k];
+          if (++mw == WallBlock::kSize) add();
+        }
+      }
+      if (mw > 0) add();
+    };
     if (X0) pass2(std::true_type{}, std::false_type{});
     else if (hat) pass2(std::false_type{}, std::true_type{});
+    else if (planes) wall_lanes();
     else pass2(std::false_type{}, std::false_type{});
     for (std::size_t i = s.n_owned; i < s.size(); ++i) {  // the ghosts' sums
       f[i].setZero();
@@ -645,6 +694,110 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t a = 0; a < nm; ++a) to_units_mat_[a] = 1 / unit_mat_[a];
   }
 
+  /// Pass 2's plane-wall contacts in lanes (wall_math), in the grains' wall order.
+  struct WallBlock {
+    static constexpr int kSize = 64;
+    alignas(64) Real n[D][kSize];    ///< unit normal from the grain towards the wall
+    alignas(64) Real rel[D][kSize];  ///< v_i - v_wall
+    alignas(64) Real wi[kAngDim<D>][kSize];
+    alignas(64) Real delta[kSize];
+    alignas(64) Real ri[kSize];
+    alignas(64) Real k[kSize];
+    alignas(64) Real mu[kSize];
+    alignas(64) Real cd[kSize];
+    alignas(64) Real f[D][kSize];            ///< out: the force on the grain
+    alignas(64) Real t[kAngDim<D>][kSize];   ///< out: the torque (with friction)
+    alignas(64) Real act[kSize];             ///< out: 1 where the contact acts
+    std::uint32_t i[kSize];
+  };
+  /// Lanes [0, m) of a plane-wall block: acts_in_window and ContactLaw::evaluate on the
+  /// wall's ContactState (n = -normal, r_j = 0, w_j = 0), written out without branches: the
+  /// same operations in the same order, so the same bits as pass 2 grain by grain (which the
+  /// other walls, the exact onset impulse and the hat keep). Resolve: the onset window.
+  template <bool R>
+  [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
+    using Normal = typename Law::normal_law;
+    constexpr bool damp = Law::dashpot::enabled;
+    constexpr bool fric = Law::friction::enabled;
+    const Real v_eps = law.v_eps;
+    for (int q = 0; q < m; ++q) {
+      Real nn[D], rel[D];
+      for (int c = 0; c < D; ++c) {
+        nn[c] = wb.n[c][q];
+        rel[c] = wb.rel[c][q];
+      }
+      const Real delta = wb.delta[q];
+      Real rate = rel[0] * nn[0] + rel[1] * nn[1];
+      if constexpr (D == 3) rate = rate + rel[2] * nn[2];
+      Real phi = 1, delta_d = delta;
+      bool act;
+      if constexpr (R) {  // (acts_in_window, active_part)
+        const Real u = std::abs(rate);
+        const Real uh = u * hw;
+        const bool full = !(delta - uh < 0);
+        const Real x = delta + uh;
+        const Real phi_p = x / (u * (2 * hw));
+        act = full | (x > 0);
+        phi = full ? Real(1) : phi_p;
+        delta_d = full ? delta : Real(0.5) * x;
+      } else {
+        act = delta > 0;
+      }
+      const Real fe_any = Normal::force(wb.k[q], delta);
+      const Real fe = delta > 0 ? fe_any : Real(0);
+      Real fn = -fe;
+      if constexpr (damp) fn -= phi * Normal::damping(wb.cd[q], delta_d) * rate;
+      Real f[D];
+      for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
+      const Real ri = wb.ri[q];
+      if constexpr (fric && D == 2) {
+        const Real t0 = -nn[1], t1 = nn[0];
+        const Real slip = (rel[0] * t0 + rel[1] * t1) + (wb.wi[0][q] * ri + Real(0) * Real(0));
+        const Real ft = -wb.mu[q] * fe * slip * Law::friction::scale(std::abs(slip), v_eps);
+        f[0] = f[0] + ft * t0;
+        f[1] = f[1] + ft * t1;
+        wb.t[0][q] = ri * ft;
+      } else if constexpr (fric) {
+        Real sp[3], vr[3], vt[3], ff[3];
+        for (int c = 0; c < 3; ++c) sp[c] = ri * wb.wi[c][q] + Real(0) * Real(0);  // (r_j w_j: 0)
+        const Real cr[3] = {sp[1] * nn[2] - sp[2] * nn[1], sp[2] * nn[0] - sp[0] * nn[2], sp[0] * nn[1] - sp[1] * nn[0]};
+        for (int c = 0; c < 3; ++c) vr[c] = rel[c] + cr[c];
+        const Real vrn = (vr[0] * nn[0] + vr[1] * nn[1]) + vr[2] * nn[2];
+        for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vrn * nn[c];
+        const Real vtn = std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
+        const Real sc = -wb.mu[q] * fe * Law::friction::scale(vtn, v_eps);
+        for (int c = 0; c < 3; ++c) ff[c] = vt[c] * sc;
+        for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
+        wb.t[0][q] = ri * (nn[1] * ff[2] - nn[2] * ff[1]);
+        wb.t[1][q] = ri * (nn[2] * ff[0] - nn[0] * ff[2]);
+        wb.t[2][q] = ri * (nn[0] * ff[1] - nn[1] * ff[0]);
+      }
+      for (int c = 0; c < D; ++c) wb.f[c][q] = f[c];
+      wb.act[q] = act ? Real(1) : Real(0);
+    }
+  }
+  using WallFn = void (*)(const Law&, WallBlock&, int, Real);
+  template <bool R>
+  static void wall_base(const Law& law, WallBlock& wb, int m, Real hw) {
+    wall_math<R>(law, wb, m, hw);
+  }
+  template <bool R>
+  [[gnu::target("avx2")]] static void wall_avx2(const Law& law, WallBlock& wb, int m, Real hw) {
+    wall_math<R>(law, wb, m, hw);
+  }
+  template <bool R>
+  [[gnu::target(GRANULA_AVX512_TARGET)]] static void wall_avx512(const Law& law, WallBlock& wb, int m, Real hw) {
+    wall_math<R>(law, wb, m, hw);
+  }
+  static WallFn wall_fn(bool resolve) {
+    switch (simd_isa()) {
+      case SimdIsa::Avx512: return resolve ? &wall_avx512<true> : &wall_avx512<false>;
+      case SimdIsa::Avx2: return resolve ? &wall_avx2<true> : &wall_avx2<false>;
+      case SimdIsa::Baseline: break;
+    }
+    return resolve ? &wall_base<true> : &wall_base<false>;
+  }
+
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
   static BlockFn block_fn(bool resolve, bool part) {
     switch (simd_isa()) {
@@ -799,6 +952,7 @@ class ForceLoop final : public ForceKernel<D> {
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
+  mutable WallBlock wblock_;  ///< pass 2's plane-wall contacts
   mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
   Real unit_ = 1;                             ///< resolve_units
   bool two_ = false;

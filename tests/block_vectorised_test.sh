@@ -1,7 +1,9 @@
 #!/bin/sh
 # CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, instantiated in
 # src/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
-# takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers. The compiler's if-conversion
+# takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers; and so is every build of
+# the plane-wall lanes (ForceLoop::wall_math): a packed multiplication (every law forms its
+# normal force times the normal; a law without friction has no square root there). The compiler's if-conversion
 # decides this, not the source: in sessions 11-13 one law (no friction, no dashpot, 3D) ran
 # scalar, its results bit for bit the same, unnoticed (bench/README.md, features, session 14).
 # Usage: block_vectorised_test.sh GRANULA_EXE BUILD_TYPE SANITIZE
@@ -37,4 +39,23 @@ for s in $syms; do
   fi
 done
 echo "$total pair-block builds (AVX2: ymm, AVX-512: zmm), $bad without a packed square root"
-[ "$bad" -eq 0 ]
+wsyms=$(nm "$exe" | awk '{print $3}' | grep -E 'ForceLoop.*(wall_avx2|wall_avx512)I')
+if [ -z "$wsyms" ]; then
+  echo "FAILED: no plane-wall lane symbols in $exe"
+  exit 1
+fi
+wtotal=0
+wbad=0
+for s in $wsyms; do
+  wtotal=$((wtotal + 1))
+  case "$s" in
+    *avx512*) reg=zmm ;;
+    *) reg=ymm ;;
+  esac
+  if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "vmulpd.*%$reg"; then
+    wbad=$((wbad + 1))
+    echo "NOT VECTORISED: $(echo "$s" | c++filt)"
+  fi
+done
+echo "$wtotal plane-wall lane builds, $wbad without a packed multiplication"
+[ "$bad" -eq 0 ] && [ "$wbad" -eq 0 ]

@@ -14,6 +14,7 @@
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/pair_block.hpp"
+#include "granula/geometry/motion.hpp"
 
 using namespace granula;
 using namespace granula::contact;
@@ -269,6 +270,157 @@ TEST(ForceLoop, BlockMatchesTheLawPairByPairTwoMaterials) {
   check_all<2>(2, 5);
   check_all<3>(2, 6);
 }
+
+// Plane walls (the loop's pass 2 evaluates their contacts in lanes, in each grain's wall order)
+// against the law on each grain's wall ContactState (n = -normal, r_j = 0, w_j = 0; acts_in_window
+// as pass 2 builds it) added in the grain's wall order: bit for bit, for each law and
+// instruction set, with and without onset resolution, a moving wall among them, grains in
+// corners (two or three walls) and near the onset (overlaps within |rate| h/2 of zero).
+namespace {
+template <int D, class N, class Dp, class F>
+void check_walls(const std::string& normal, const std::string& friction, bool dashpot) {
+  Scene<D> sc;
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<Real> u(0, 1);
+  const Real L = 0.04, r0 = 0.001, t = 0.013;
+  auto plane = [](const Vec<D>& p, const Vec<D>& nrm) {
+    geometry::Wall<D> w;
+    w.kind = geometry::Wall<D>::Kind::Plane;
+    w.p = p;
+    w.normal = nrm;
+    return w;
+  };
+  Vec<D> e0 = Vec<D>::Zero(), e1 = Vec<D>::Zero();
+  e0(0) = 1;
+  e1(1) = 1;
+  sc.walls.push_back(plane(Vec<D>::Zero(), e1));  // the floor, shaken along x
+  sc.walls.back().motion = geometry::Motion<D>::harmonic(e0, 0.01, 9);
+  sc.walls.push_back(plane(Vec<D>::Zero(), e0));
+  sc.walls.push_back(plane(L * e0, -e0));
+  if constexpr (D == 3) {
+    Vec<D> e2 = Vec<D>::Zero();
+    e2(2) = 1;
+    sc.walls.push_back(plane(Vec<D>::Zero(), e2));
+  }
+  // A grid 3 r apart (no pair touches), each grain pressed into the walls it is next to, by up
+  // to 0.02 r, or held off by up to 0.005 r (within the onset window of the faster ones).
+  const int m = static_cast<int>(L / (3 * r0));
+  int id = 0;
+  for (int a = 0; a < m; ++a)
+    for (int b = 0; b < 3; ++b)
+      for (int c = 0; c < (D == 3 ? 3 : 1); ++c) {
+        Vec<D> x, v;
+        Ang<D> w;
+        auto gap = [&] { return r0 * (1 - 0.02 * u(rng) + 0.005 * u(rng)); };
+        x(0) = a == 0 ? gap() : (a == m - 1 ? L - gap() : 3 * r0 * a + r0);
+        x(1) = b == 0 ? gap() : 3 * r0 * b + r0;
+        if constexpr (D == 3) x(2) = c == 0 ? gap() : 3 * r0 * c + r0;
+        for (int d = 0; d < D; ++d) v(d) = 0.4 * (u(rng) - 0.5);
+        for (int d = 0; d < kAngDim<D>; ++d) w(d) = 200 * (u(rng) - 0.5);
+        if (id % 11 == 0) v.setZero();
+        sc.s.push_back(id, 0, r0, 1 / (0.002 + 0.002 * u(rng)), 1 / (1e-9 * (1 + u(rng))), x, v, w);
+        sc.vmax = std::max(sc.vmax, v.norm());
+        ++id;
+      }
+  sc.s.n_owned = sc.s.size();
+  particles::Material mat;
+  mat.stiffness = 1e4;
+  mat.friction = 0.4;
+  mat.damping_ratio = 0.3;
+  sc.mats.push_back(mat);
+  sc.pairs = particles::PairTable(sc.mats);
+  sc.nl.build(sc.s, t, 0.0004);
+  sc.nl.build_walls(sc.s, sc.walls, t, 0.0004);
+  ContactOptions o;
+  o.normal = normal;
+  o.friction = friction;
+  o.dashpot = dashpot;
+  o.v_eps = 1e-3;
+  ContactLaw<N, Dp, F> law;
+  law.set_v_eps(o.v_eps);
+  const Real kscale = N::stiffness(1, 1);
+  const auto& s = sc.s;
+  for (const Real window : {0.0, 2e-3}) {
+    const Real hw = 0.5 * window;
+    const bool resolve = Dp::enabled && window > 0;
+    // The reference, grain by grain in its wall order.
+    AlignedVector<Vec<D>> fr(s.n_owned, Vec<D>::Zero());
+    AlignedVector<Ang<D>> tr(s.n_owned, Ang<D>::Zero());
+    std::size_t acting = 0, partial = 0, corners = 0;
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      const auto& wo = sc.nl.wall_offsets();
+      int here = 0;
+      for (std::uint32_t k = wo[i]; k < wo[i + 1]; ++k) {
+        const auto& wall = sc.walls[sc.nl.wall_ids()[k]];
+        ContactState<D> c;
+        c.n = -wall.normal;
+        c.delta = s.radius[i] - wall.plane_distance_at(s.x[i], wall.motion.offset(t));
+        c.ri = s.radius[i];
+        c.rj = 0;
+        c.vi = s.v[i];
+        c.vj = wall.motion.vel(t);
+        c.delta_d = c.delta;
+        if (!resolve) {
+          if (!(c.delta > 0)) continue;
+        } else {
+          const Real rate = (c.vi - c.vj).dot(c.n);
+          if (c.delta - std::abs(rate) * hw < 0 && !active_part(c.delta, rate, hw, c.phi, c.delta_d)) continue;
+        }
+        c.wi = s.w[i];
+        c.wj.setZero();
+        const auto& p = sc.pairs(s.material[i], wall.material);
+        c.c_damp = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
+        const auto res = law.template evaluate<D>(p, c);
+        fr[i] += res.force;
+        if constexpr (F::enabled) tr[i] += res.torque;
+        ++acting;
+        ++here;
+        if (c.phi < 1) ++partial;
+      }
+      if (here > 1) ++corners;
+    }
+    ASSERT_GT(acting, s.n_owned / 3) << "the scene must have many wall contacts";
+    EXPECT_EQ(sc.nl.partners().size(), 0u) << "no pair touches";
+    ASSERT_GE(corners, D == 3 ? 10u : 2u);
+    if (resolve) {
+      ASSERT_GT(partial, 4u) << "wall contacts that start or end inside the window";
+    }
+    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2, SimdIsa::Avx512}) {
+      if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) continue;
+      if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) continue;
+      set_simd_isa(isa);
+      auto kernel = make_force_kernel<D>(o);
+      ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, t, window, sc.vmax};
+      kernel->prepare_pairs(in);
+      kernel->prepare_walls(in);
+      AlignedVector<Vec<D>> f(s.n_owned);
+      AlignedVector<Ang<D>> tq(s.n_owned);
+      const ForceStats st = kernel->compute(in, f, tq);
+      const std::string what = kernel->describe() + ", " + simd_isa_name(isa) + ", window " + std::to_string(window);
+      std::size_t bad = 0;
+      for (std::size_t i = 0; i < s.n_owned; ++i) {
+        if (!same_bits(f[i], fr[i])) ++bad;
+        if (F::enabled && !same_bits(tq[i], tr[i])) ++bad;
+      }
+      EXPECT_EQ(bad, 0u) << what;
+      EXPECT_EQ(st.contacts, acting) << what;
+    }
+  }
+  set_simd_isa(SimdIsa::Avx512);  // (the widest the CPU runs, as at start-up)
+}
+
+template <int D>
+void check_walls_all() {
+  check_walls<D, LinearSpring, NoDashpot, NoFriction>("linear", "none", false);
+  check_walls<D, LinearSpring, LinearDashpot, NoFriction>("linear", "none", true);
+  check_walls<D, LinearSpring, LinearDashpot, ExactFriction>("linear", "exact", true);
+  check_walls<D, LinearSpring, LinearDashpot, RegularizedFriction>("linear", "regularized", true);
+  check_walls<D, HertzSpring, LinearDashpot, RegularizedFriction>("hertz", "regularized", true);
+}
+}  // namespace
+
+TEST(ForceLoop, PlaneWallsMatchTheLawGrainByGrain2D) { check_walls_all<2>(); }
+TEST(ForceLoop, PlaneWallsMatchTheLawGrainByGrain3D) { check_walls_all<3>(); }
 
 // FixedSum: a sum of many terms of mixed signs and magnitudes (1e-12 .. 10 of the reference)
 // against the exact sum in integers of the terms rounded to the unit; the same bits in any
