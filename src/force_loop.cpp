@@ -716,7 +716,6 @@ class ForceLoop final : public ForceKernel<D> {
   /// other walls, the exact onset impulse and the hat keep). Resolve: the onset window.
   template <bool R>
   [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
-    using Normal = typename Law::normal_law;
     constexpr bool damp = Law::dashpot::enabled;
     constexpr bool fric = Law::friction::enabled;
     const Real v_eps = law.v_eps;
@@ -729,24 +728,10 @@ class ForceLoop final : public ForceKernel<D> {
       const Real delta = wb.delta[q];
       Real rate = rel[0] * nn[0] + rel[1] * nn[1];
       if constexpr (D == 3) rate = rate + rel[2] * nn[2];
-      Real phi = 1, delta_d = delta;
-      bool act;
-      if constexpr (R) {  // (acts_in_window, active_part)
-        const Real u = std::abs(rate);
-        const Real uh = u * hw;
-        const bool full = !(delta - uh < 0);
-        const Real x = delta + uh;
-        const Real phi_p = x / (u * (2 * hw));
-        act = full | (x > 0);
-        phi = full ? Real(1) : phi_p;
-        delta_d = full ? delta : Real(0.5) * x;
-      } else {
-        act = delta > 0;
-      }
-      const Real fe_any = Normal::force(wb.k[q], delta);
-      const Real fe = delta > 0 ? fe_any : Real(0);
-      Real fn = -fe;
-      if constexpr (damp) fn -= phi * Normal::damping(wb.cd[q], delta_d) * rate;
+      const LaneWindow win = lane_window<R>(delta, rate, hw, 2 * hw);
+      const bool act = win.act;
+      Real fe;
+      const Real fn = lane_normal_force<Law>(wb.k[q], damp ? wb.cd[q] : Real(0), delta, win, rate, fe);
       Real f[D];
       for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
       const Real ri = wb.ri[q];

@@ -20,42 +20,31 @@ if ! command -v nm >/dev/null || ! command -v objdump >/dev/null; then
   echo "SKIPPED: nm / objdump not found (binutils)"
   exit 77
 fi
-syms=$(nm "$exe" | awk '{print $3}' | grep -E 'ForceLoop.*(block_round_avx2|block_round_avx512|block_avx2|block_avx512)I')
-if [ -z "$syms" ]; then
-  echo "FAILED: no pair-block symbols in $exe"
-  exit 1
-fi
-total=0
+# check KIND PATTERN INSTRUCTION: every symbol matching PATTERN holds INSTRUCTION on ymm (AVX2)
+# or zmm (AVX-512) registers; prints the count, sets bad.
 bad=0
-for s in $syms; do
-  total=$((total + 1))
-  case "$s" in
-    *avx512*) reg=zmm ;;
-    *) reg=ymm ;;
-  esac
-  if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "vsqrtpd.*%$reg"; then
-    bad=$((bad + 1))
-    echo "NOT VECTORISED: $(echo "$s" | c++filt)"
+check() {
+  syms=$(nm "$exe" | awk '{print $3}' | grep -E "$2")
+  if [ -z "$syms" ]; then
+    echo "FAILED: no $1 symbols in $exe"
+    exit 1
   fi
-done
-echo "$total pair-block builds (AVX2: ymm, AVX-512: zmm), $bad without a packed square root"
-wsyms=$(nm "$exe" | awk '{print $3}' | grep -E 'ForceLoop.*(wall_avx2|wall_avx512)I')
-if [ -z "$wsyms" ]; then
-  echo "FAILED: no plane-wall lane symbols in $exe"
-  exit 1
-fi
-wtotal=0
-wbad=0
-for s in $wsyms; do
-  wtotal=$((wtotal + 1))
-  case "$s" in
-    *avx512*) reg=zmm ;;
-    *) reg=ymm ;;
-  esac
-  if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "vmulpd.*%$reg"; then
-    wbad=$((wbad + 1))
-    echo "NOT VECTORISED: $(echo "$s" | c++filt)"
-  fi
-done
-echo "$wtotal plane-wall lane builds, $wbad without a packed multiplication"
-[ "$bad" -eq 0 ] && [ "$wbad" -eq 0 ]
+  total=0
+  missing=0
+  for s in $syms; do
+    total=$((total + 1))
+    case "$s" in
+      *avx512*) reg=zmm ;;
+      *) reg=ymm ;;
+    esac
+    if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "$3.*%$reg"; then
+      missing=$((missing + 1))
+      echo "NOT VECTORISED: $(echo "$s" | c++filt)"
+    fi
+  done
+  echo "$total $1 builds (AVX2: ymm, AVX-512: zmm), $missing without a packed $3"
+  bad=$((bad + missing))
+}
+check pair-block 'ForceLoop.*(block_round_avx2|block_round_avx512|block_avx2|block_avx512)I' vsqrtpd
+check plane-wall-lane 'ForceLoop.*(wall_avx2|wall_avx512)I' vmulpd
+[ "$bad" -eq 0 ]

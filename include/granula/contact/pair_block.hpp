@@ -106,6 +106,44 @@ template <int D, class Scale>
   return ok;
 }
 
+/// A lane's onset window [-hw, hw] (acts_in_window / active_part without branches: both sides
+/// computed, then selected; one division, active_part's closed form), from its overlap and
+/// approach rate (two_hw = 2 hw). Without Resolve: in contact where delta > 0, sampled.
+struct LaneWindow {
+  bool act;      ///< in contact, or its dashpot acts over part of the window
+  bool full;     ///< in contact over the whole window
+  bool part;     ///< delta + |rate| hw > 0 (where not full: partly in contact)
+  Real phi;      ///< the dashpot's share of the window
+  Real delta_d;  ///< the overlap its dashpot sees
+};
+template <bool Resolve>
+[[gnu::always_inline]] inline LaneWindow lane_window(Real delta, Real rate, Real hw, Real two_hw) {
+  if constexpr (Resolve) {
+    const Real uh = std::abs(rate) * hw;
+    const bool full = !(delta - uh < 0);
+    const Real x = delta + uh;
+    const bool part = x > 0;
+    const Real phi_p = x / (std::abs(rate) * two_hw);
+    const bool act = full | part;
+    return LaneWindow{act, full, part, full ? Real(1) : phi_p, full ? delta : Real(0.5) * x};
+  } else {
+    return LaneWindow{delta > 0, true, false, Real(1), delta};
+  }
+}
+
+/// A lane's normal force along n on i, -F_e - phi c(delta_d) rate (ContactLaw::evaluate's), and
+/// |F_e| in fe (0 where delta <= 0); k the stiffness, cd the dashpot coefficient.
+template <class Law>
+[[gnu::always_inline]] inline Real lane_normal_force(Real k, Real cd, Real delta, const LaneWindow& w, Real rate,
+                                                     Real& fe) {
+  using Normal = typename Law::normal_law;
+  const Real fe_any = Normal::force(k, delta);
+  fe = delta > 0 ? fe_any : Real(0);
+  Real fn = -fe;
+  if constexpr (Law::dashpot::enabled) fn -= w.phi * Normal::damping(cd, w.delta_d) * rate;
+  return fn;
+}
+
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
 /// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
 /// Round: the terms go straight into qf in units (to_units, one unit for all lanes: the
@@ -115,7 +153,6 @@ template <int D, class Scale>
 template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
 [[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw,
                                                    Real to_units = 1) {
-  using Normal = typename Law::normal_law;
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
   constexpr int A = PairBlock<D>::A;
@@ -136,34 +173,17 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     const Real delta = (b.ri[q] + b.rj[q]) - R;
     Real rate = b.dv[0][q] * nn[0] + b.dv[1][q] * nn[1];
     if constexpr (D == 3) rate = rate + b.dv[2][q] * nn[2];
-    Real phi = 1, delta_d = delta;
-    bool act;
-    if constexpr (Resolve) {
-      // acts_in_window / active_part without branches: both sides computed, then selected
-      // (one division: active_part's closed form).
-      const Real uh = std::abs(rate) * hw;
-      const bool full = !(delta - uh < 0);
-      const Real x = delta + uh;
-      const bool part = x > 0;  // (where not full)
-      const Real phi_p = x / (std::abs(rate) * two_hw);
-      const Real dc = 0.5 * x;
-      act = full | part;
-      phi = full ? Real(1) : phi_p;
-      delta_d = full ? delta : dc;
-      if constexpr (Part) {
-        b.part[q] = full ? Real(0) : Real(1);
-        b.phi[q] = phi;
-        b.rate[q] = rate;
-        b.fix[q] = ((full | part) & (!full | crossed_within(delta, rate, two_hw))) ? Real(1) : Real(0);
-      }
-    } else {
-      act = delta > 0;
+    const LaneWindow win = lane_window<Resolve>(delta, rate, hw, two_hw);
+    const bool act = win.act;
+    if constexpr (Resolve && Part) {
+      b.part[q] = win.full ? Real(0) : Real(1);
+      b.phi[q] = win.phi;
+      b.rate[q] = rate;
+      b.fix[q] = (win.act & (!win.full | crossed_within(delta, rate, two_hw))) ? Real(1) : Real(0);
     }
     // Every value is computed on both sides of a condition, then selected (no branch).
-    const Real fe_any = Normal::force(b.k[q], delta);
-    const Real fe = delta > 0 ? fe_any : Real(0);
-    Real fn = -fe;
-    if constexpr (damp) fn -= phi * Normal::damping(b.cd[q], delta_d) * rate;
+    Real fe;
+    const Real fn = lane_normal_force<Law>(b.k[q], damp ? b.cd[q] : Real(0), delta, win, rate, fe);
     Real f[D];
     Real mo[A];  // the moment (with friction)
     for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
