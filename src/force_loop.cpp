@@ -434,10 +434,9 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i] = ti;
     }
     };
-    // Plane walls only, without the exact onset impulse or the hat: the contacts in lanes
-    // (wall_math), each grain's added in its wall order as pass 2 adds them.
-    const bool planes = std::all_of(walls.begin(), walls.end(),
-                                    [](const geometry::Wall<D>& w) { return w.kind == geometry::Wall<D>::Kind::Plane; });
+    // Without the exact onset impulse or the hat: each contact's geometry (its normal and
+    // overlap, as pass 2 forms them) grain by grain, its law in lanes (wall_math), each grain's
+    // contacts added in its wall order as pass 2 adds them.
     auto wall_lanes = [&] {
       WallBlock& wb = wblock_;
       const WallFn wall_eval = wall_fn(resolve);
@@ -462,17 +461,31 @@ class ForceLoop final : public ForceKernel<D> {
         for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
           const auto& wall = walls[wid[k]];
           const auto& ws = wstate_[wid[k]];
-          const Real dist = wall.plane_distance_at(xi, ws.off);
-          if (dist >= ri + ws.reach) continue;
+          const Real lim = ri + ws.reach;
+          Vec<D> n;
+          Real delta;
+          if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+            const Real dist = wall.plane_distance_at(xi, ws.off);
+            if (dist >= lim) continue;
+            n = -wall.normal;
+            delta = ri - dist;
+          } else {
+            const Vec<D> d = wall.closest_point_at(xi, ws.off) - xi;
+            const Real R2 = d.squaredNorm();
+            if (R2 >= lim * lim || R2 == 0) continue;
+            const Real R = std::sqrt(R2);
+            n = d * (1 / R);
+            delta = ri - R;
+          }
           const particles::PairParams& pw = pairs(mi, wall.material);
           wb.i[mw] = static_cast<std::uint32_t>(i);
           for (int c = 0; c < D; ++c) {
-            wb.n[c][mw] = -wall.normal(c);
+            wb.n[c][mw] = n(c);
             wb.rel[c][mw] = s.v[i](c) - ws.vel(c);
           }
           if constexpr (rot)
             for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
-          wb.delta[mw] = ri - dist;
+          wb.delta[mw] = delta;
           wb.ri[mw] = ri;
           wb.k[mw] = k_wall_.empty() ? pw.k : k_wall_[k];
           wb.mu[mw] = pw.mu;
@@ -484,8 +497,7 @@ class ForceLoop final : public ForceKernel<D> {
     };
     if (X0) pass2(std::true_type{}, std::false_type{});
     else if (hat) pass2(std::false_type{}, std::true_type{});
-    else if (planes) wall_lanes();
-    else pass2(std::false_type{}, std::false_type{});
+    else wall_lanes();
     for (std::size_t i = s.n_owned; i < s.size(); ++i) {  // the ghosts' sums
       f[i].setZero();
       if constexpr (rot) tq[i].setZero();
@@ -694,7 +706,7 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t a = 0; a < nm; ++a) to_units_mat_[a] = 1 / unit_mat_[a];
   }
 
-  /// Pass 2's plane-wall contacts in lanes (wall_math), in the grains' wall order.
+  /// Pass 2's wall contacts in lanes (wall_math), in the grains' wall order.
   struct WallBlock {
     static constexpr int kSize = 64;
     alignas(64) Real n[D][kSize];    ///< unit normal from the grain towards the wall
@@ -710,10 +722,10 @@ class ForceLoop final : public ForceKernel<D> {
     alignas(64) Real act[kSize];             ///< out: 1 where the contact acts
     std::uint32_t i[kSize];
   };
-  /// Lanes [0, m) of a plane-wall block: acts_in_window and ContactLaw::evaluate on the
-  /// wall's ContactState (n = -normal, r_j = 0, w_j = 0), written out without branches: the
+  /// Lanes [0, m) of a wall block: acts_in_window and ContactLaw::evaluate on the wall's
+  /// ContactState (its n and overlap given; r_j = 0, w_j = 0), written out without branches: the
   /// same operations in the same order, so the same bits as pass 2 grain by grain (which the
-  /// other walls, the exact onset impulse and the hat keep). Resolve: the onset window.
+  /// exact onset impulse and the hat keep). Resolve: the onset window.
   template <bool R>
   [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
     constexpr bool damp = Law::dashpot::enabled;
@@ -937,7 +949,7 @@ class ForceLoop final : public ForceKernel<D> {
   std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
   mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
-  mutable WallBlock wblock_;  ///< pass 2's plane-wall contacts
+  mutable WallBlock wblock_;  ///< pass 2's wall contacts
   mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
   Real unit_ = 1;                             ///< resolve_units
   bool two_ = false;

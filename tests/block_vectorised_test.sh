@@ -2,7 +2,7 @@
 # CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, instantiated in
 # src/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
 # takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers; and so is every build of
-# the plane-wall lanes (ForceLoop::wall_math): a packed multiplication (every law forms its
+# the wall lanes (ForceLoop::wall_math): a packed multiplication (every law forms its
 # normal force times the normal; a law without friction has no square root there). The compiler's if-conversion
 # decides this, not the source: in sessions 11-13 one law (no friction, no dashpot, 3D) ran
 # scalar, its results bit for bit the same, unnoticed (bench/README.md, features, session 14).
@@ -46,5 +46,5 @@ check() {
   bad=$((bad + missing))
 }
 check pair-block 'ForceLoop.*(block_round_avx2|block_round_avx512|block_avx2|block_avx512)I' vsqrtpd
-check plane-wall-lane 'ForceLoop.*(wall_avx2|wall_avx512)I' vmulpd
+check wall-lane 'ForceLoop.*(wall_avx2|wall_avx512)I' vmulpd
 [ "$bad" -eq 0 ]

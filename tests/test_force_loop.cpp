@@ -271,10 +271,11 @@ TEST(ForceLoop, BlockMatchesTheLawPairByPairTwoMaterials) {
   check_all<3>(2, 6);
 }
 
-// Plane walls (the loop's pass 2 evaluates their contacts in lanes, in each grain's wall order)
-// against the law on each grain's wall ContactState (n = -normal, r_j = 0, w_j = 0; acts_in_window
-// as pass 2 builds it) added in the grain's wall order: bit for bit, for each law and
-// instruction set, with and without onset resolution, a moving wall among them, grains in
+// Walls (the loop's pass 2 evaluates their contacts in lanes, in each grain's wall order)
+// against the law on each grain's wall ContactState (plane: n = -normal; other shapes: towards
+// the closest point; r_j = 0, w_j = 0; acts_in_window as pass 2 builds it) added in the grain's
+// wall order: bit for bit, for each law and instruction set, with and without onset
+// resolution, a moving wall among them, a segment (2D) or rectangle (3D) lid, grains in
 // corners (two or three walls) and near the onset (overlaps within |rate| h/2 of zero).
 namespace {
 template <int D, class N, class Dp, class F>
@@ -297,6 +298,24 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
   sc.walls.back().motion = geometry::Motion<D>::harmonic(e0, 0.01, 9);
   sc.walls.push_back(plane(Vec<D>::Zero(), e0));
   sc.walls.push_back(plane(L * e0, -e0));
+  const int m = static_cast<int>(L / (3 * r0));
+  // The lid: its height at x is lid + tilt x / L (tilted, so that its normal is not an axis);
+  // the third row's grains touch it from below.
+  const Real lid = 3 * r0 * 3, tilt = 2 * r0;
+  {
+    geometry::Wall<D> w;
+    w.p = lid * e1;
+    if constexpr (D == 2) {
+      w.kind = geometry::Wall<D>::Kind::Segment;
+      w.q = w.p + L * e0 + tilt * e1;
+    } else {
+      w.kind = geometry::Wall<D>::Kind::Rectangle;
+      w.p += 0.5 * L * (e0 + Vec<D>::UnitZ()) + 0.5 * tilt * e1;
+      w.u = 0.5 * L * e0 + 0.5 * tilt * e1;
+      w.v = 0.5 * L * Vec<D>::UnitZ();
+    }
+    sc.walls.push_back(w);
+  }
   if constexpr (D == 3) {
     Vec<D> e2 = Vec<D>::Zero();
     e2(2) = 1;
@@ -304,7 +323,6 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
   }
   // A grid 3 r apart (no pair touches), each grain pressed into the walls it is next to, by up
   // to 0.02 r, or held off by up to 0.005 r (within the onset window of the faster ones).
-  const int m = static_cast<int>(L / (3 * r0));
   int id = 0;
   for (int a = 0; a < m; ++a)
     for (int b = 0; b < 3; ++b)
@@ -313,7 +331,7 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
         Ang<D> w;
         auto gap = [&] { return r0 * (1 - 0.02 * u(rng) + 0.005 * u(rng)); };
         x(0) = a == 0 ? gap() : (a == m - 1 ? L - gap() : 3 * r0 * a + r0);
-        x(1) = b == 0 ? gap() : 3 * r0 * b + r0;
+        x(1) = b == 0 ? gap() : (b == 2 ? lid + tilt * x(0) / L - gap() : 3 * r0 * b + r0);
         if constexpr (D == 3) x(2) = c == 0 ? gap() : 3 * r0 * c + r0;
         for (int d = 0; d < D; ++d) v(d) = 0.4 * (u(rng) - 0.5);
         for (int d = 0; d < kAngDim<D>; ++d) w(d) = 200 * (u(rng) - 0.5);
@@ -346,15 +364,23 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
     // The reference, grain by grain in its wall order.
     AlignedVector<Vec<D>> fr(s.n_owned, Vec<D>::Zero());
     AlignedVector<Ang<D>> tr(s.n_owned, Ang<D>::Zero());
-    std::size_t acting = 0, partial = 0, corners = 0;
+    std::size_t acting = 0, partial = 0, corners = 0, lid_contacts = 0;
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       const auto& wo = sc.nl.wall_offsets();
       int here = 0;
       for (std::uint32_t k = wo[i]; k < wo[i + 1]; ++k) {
         const auto& wall = sc.walls[sc.nl.wall_ids()[k]];
         ContactState<D> c;
-        c.n = -wall.normal;
-        c.delta = s.radius[i] - wall.plane_distance_at(s.x[i], wall.motion.offset(t));
+        if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+          c.n = -wall.normal;
+          c.delta = s.radius[i] - wall.plane_distance_at(s.x[i], wall.motion.offset(t));
+        } else {
+          const Vec<D> d = wall.closest_point_at(s.x[i], wall.motion.offset(t)) - s.x[i];
+          const Real R = std::sqrt(d.squaredNorm());
+          c.n = d * (1 / R);
+          c.delta = s.radius[i] - R;
+          ++lid_contacts;
+        }
         c.ri = s.radius[i];
         c.rj = 0;
         c.vi = s.v[i];
@@ -382,6 +408,7 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
     ASSERT_GT(acting, s.n_owned / 3) << "the scene must have many wall contacts";
     EXPECT_EQ(sc.nl.partners().size(), 0u) << "no pair touches";
     ASSERT_GE(corners, D == 3 ? 10u : 2u);
+    ASSERT_GE(lid_contacts, D == 3 ? 20u : 8u) << "grains under the lid";
     if (resolve) {
       ASSERT_GT(partial, 4u) << "wall contacts that start or end inside the window";
     }
@@ -419,8 +446,8 @@ void check_walls_all() {
 }
 }  // namespace
 
-TEST(ForceLoop, PlaneWallsMatchTheLawGrainByGrain2D) { check_walls_all<2>(); }
-TEST(ForceLoop, PlaneWallsMatchTheLawGrainByGrain3D) { check_walls_all<3>(); }
+TEST(ForceLoop, WallsMatchTheLawGrainByGrain2D) { check_walls_all<2>(); }
+TEST(ForceLoop, WallsMatchTheLawGrainByGrain3D) { check_walls_all<3>(); }
 
 // FixedSum: a sum of many terms of mixed signs and magnitudes (1e-12 .. 10 of the reference)
 // against the exact sum in integers of the terms rounded to the unit; the same bits in any
