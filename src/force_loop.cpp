@@ -376,21 +376,8 @@ class ForceLoop final : public ForceKernel<D> {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
-        const Real lim = ri + ws.reach;
         ContactState<D> c;
-        if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-          const Real dist = wall.plane_distance_at(xi, ws.off);
-          if (dist >= lim) continue;
-          c.n = -wall.normal;
-          c.delta = ri - dist;
-        } else {
-          const Vec<D> d = wall.closest_point_at(xi, ws.off) - xi;
-          const Real R2 = d.squaredNorm();
-          if (R2 >= lim * lim || R2 == 0) continue;
-          const Real R = std::sqrt(R2);
-          c.n = d * (1 / R);
-          c.delta = ri - R;
-        }
+        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, c.n, c.delta)) continue;
         c.ri = ri;
         c.rj = 0;
         c.vi = s.v[i];
@@ -434,8 +421,8 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i] = ti;
     }
     };
-    // Without the exact onset impulse or the hat: each contact's geometry (its normal and
-    // overlap, as pass 2 forms them) grain by grain, its law in lanes (wall_math), each grain's
+    // Without the exact onset impulse or the hat: each contact's geometry (wall_contact)
+    // grain by grain, its law in lanes (wall_math), each grain's
     // contacts added in its wall order as pass 2 adds them.
     auto wall_lanes = [&] {
       WallBlock& wb = wblock_;
@@ -461,22 +448,9 @@ class ForceLoop final : public ForceKernel<D> {
         for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
           const auto& wall = walls[wid[k]];
           const auto& ws = wstate_[wid[k]];
-          const Real lim = ri + ws.reach;
           Vec<D> n;
           Real delta;
-          if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-            const Real dist = wall.plane_distance_at(xi, ws.off);
-            if (dist >= lim) continue;
-            n = -wall.normal;
-            delta = ri - dist;
-          } else {
-            const Vec<D> d = wall.closest_point_at(xi, ws.off) - xi;
-            const Real R2 = d.squaredNorm();
-            if (R2 >= lim * lim || R2 == 0) continue;
-            const Real R = std::sqrt(R2);
-            n = d * (1 / R);
-            delta = ri - R;
-          }
+          if (!wall_contact(wall, ws.off, ws.reach, xi, ri, n, delta)) continue;
           const particles::PairParams& pw = pairs(mi, wall.material);
           wb.i[mw] = static_cast<std::uint32_t>(i);
           for (int c = 0; c < D; ++c) {
@@ -507,6 +481,29 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
     }
     return st;
+  }
+
+  /// A grain's contact with a wall candidate (pass 2, grain by grain or in lanes): its unit
+  /// normal n towards the wall displaced by off (a plane's -normal; else towards the closest
+  /// point) and overlap delta. False: beyond reach (ForceLoop::WallState: the contact cannot act
+  /// in this window).
+  static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach, const Vec<D>& xi, Real ri,
+                           Vec<D>& n, Real& delta) {
+    const Real lim = ri + reach;
+    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+      const Real dist = wall.plane_distance_at(xi, off);
+      if (dist >= lim) return false;
+      n = -wall.normal;
+      delta = ri - dist;
+      return true;
+    }
+    const Vec<D> d = wall.closest_point_at(xi, off) - xi;
+    const Real R2 = d.squaredNorm();
+    if (R2 >= lim * lim || R2 == 0) return false;
+    const Real R = std::sqrt(R2);
+    n = d * (1 / R);
+    delta = ri - R;
+    return true;
   }
 
   /// Distance from x to the wall displaced by off (its gap).
