@@ -487,8 +487,8 @@ class ForceLoop final : public ForceKernel<D> {
   /// normal n towards the wall displaced by off (a plane's -normal; else towards the closest
   /// point) and overlap delta. False: beyond reach (ForceLoop::WallState: the contact cannot act
   /// in this window).
-  static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach, const Vec<D>& xi, Real ri,
-                           Vec<D>& n, Real& delta) {
+  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach, const Vec<D>& xi, Real ri,
+                                                  Vec<D>& n, Real& delta) {
     const Real lim = ri + reach;
     if (wall.kind == geometry::Wall<D>::Kind::Plane) {
       const Real dist = wall.plane_distance_at(xi, off);
