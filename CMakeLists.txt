@@ -13,20 +13,13 @@ endif()
 option(GRANULA_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GRANULA_BUILD_BENCH "Build the benchmarks in bench/" ON)
 option(GRANULA_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(GRANULA_RENDER "Build granula render / plot (Cairo); the solver does not need it" ON)
+option(GRANULA_WERROR "Treat the project's warnings as errors (CI turns it on)" OFF)
 option(GRANULA_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only; bench/fuzz.sh)" OFF)
 if(GRANULA_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "GRANULA_FUZZ=ON needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
 endif()
 
-# Results must not depend on contraction choices or on fast-math: bit-identity across
-# rank counts relies on every rank evaluating the same expression the same way.
-# -fno-math-errno only stops sqrt from setting errno (its results are the same), which lets the
-# compiler vectorise the contact block (pair_block.hpp).
-add_compile_options(-ffp-contract=off -fno-fast-math -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
-# GCC 12 reports false -Wrestrict positives inside std::string concatenation.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  add_compile_options(-Wno-restrict)
-endif()
 if(GRANULA_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
@@ -34,6 +27,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GranulaDependencies)
+include(GranulaModules)
 
 add_subdirectory(src)
 if(GRANULA_BUILD_TESTS)

@@ -1,11 +1,15 @@
 # Benchmarks print their figures (CSV + a table); they are not tests.
 add_executable(work_precision work_precision.cpp)
-target_link_libraries(work_precision PRIVATE granula_lib)
+target_link_libraries(work_precision PRIVATE granula::sim)
+granula_warnings(work_precision)
 add_executable(stability stability.cpp)
-target_link_libraries(stability PRIVATE granula_lib)
+target_link_libraries(stability PRIVATE granula::sim)
+granula_warnings(stability)
 # Output throughput through io::H5Writer (bench/output_bench.py runs it next to dd).
 add_executable(output_bench output_bench.cpp)
-target_link_libraries(output_bench PRIVATE granula_lib)
+target_link_libraries(output_bench PRIVATE granula::io)
+granula_warnings(output_bench)
 # Roofline of the contact loop: stream / flop probes and the loop's counts (issue 8).
 add_executable(roofline roofline.cpp)
-target_link_libraries(roofline PRIVATE granula_lib)
+target_link_libraries(roofline PRIVATE granula::sim)
+granula_warnings(roofline)

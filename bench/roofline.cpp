@@ -261,10 +261,10 @@ int main(int argc, char** argv) {
     best = std::min(best, seconds_since(t0) / per_block);
   }
   const double gflops = flops / best / 1e9, gbs = bytes / best / 1e9, ai = flops / bytes;
-  // The peak of the instruction set the contact block runs in here (contact::simd_isa).
-  const contact::SimdIsa isa = contact::simd_isa();
-  const double peak = isa == contact::SimdIsa::Avx512 && peak_avx512 > 0 ? peak_avx512
-                      : isa != contact::SimdIsa::Baseline && peak_avx2 > 0 ? peak_avx2
+  // The peak of the instruction set the contact block runs in here (simd::detected).
+  const simd::Isa isa = simd::detected();
+  const double peak = isa == simd::Isa::Avx512 && peak_avx512 > 0 ? peak_avx512
+                      : isa != simd::Isa::Baseline && peak_avx2 > 0 ? peak_avx2
                                                                            : peak_sse2;
   const double roof = std::min(peak, ai * bw);
   std::printf("scene: %zu balls, %zu half-list pairs (%.2f per ball), %zu contacts (%.2f per ball), %zu wall candidates, %zu wall contacts\n",
@@ -281,7 +281,7 @@ int main(int argc, char** argv) {
   std::printf("fractions: %.1f %% of the scalar mul+add peak, %.1f %% of SSE2, %.1f %% of AVX2, %.1f %% of the triad bandwidth; "
               "roof at this intensity min(peak of the block's %s, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
               100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0, 100 * gbs / bw,
-              contact::simd_isa_name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
+              simd::name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
 
   const char* path = "bench/results/roofline.csv";
   if (FILE* f = std::fopen(path, "w")) {

@@ -19,8 +19,10 @@ granula_require(PKG_CONFIG_FOUND "pkg-config" "pkg-config")
 pkg_check_modules(GRANULA_HDF5 QUIET IMPORTED_TARGET hdf5-openmpi)
 granula_require(GRANULA_HDF5_FOUND "parallel HDF5 (hdf5-openmpi)" "libhdf5-openmpi-dev")
 
-pkg_check_modules(GRANULA_CAIRO QUIET IMPORTED_TARGET cairo)
-granula_require(GRANULA_CAIRO_FOUND "Cairo (for granula render and plot)" "libcairo2-dev")
+if(GRANULA_RENDER)
+  pkg_check_modules(GRANULA_CAIRO QUIET IMPORTED_TARGET cairo)
+  granula_require(GRANULA_CAIRO_FOUND "Cairo (for granula render and plot; or -DGRANULA_RENDER=OFF)" "libcairo2-dev")
+endif()
 
 find_package(tomlplusplus QUIET)
 if(NOT tomlplusplus_FOUND)

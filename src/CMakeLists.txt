@@ -1,49 +1,79 @@
-# The built-in default case is cases/seed_tray.toml, compiled in.
-set(GRANULA_DEFAULT_CASE_FILE ${PROJECT_SOURCE_DIR}/cases/seed_tray.toml)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${GRANULA_DEFAULT_CASE_FILE})
-file(READ ${GRANULA_DEFAULT_CASE_FILE} GRANULA_DEFAULT_CASE)
-configure_file(default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp @ONLY)
+# The solver's modules, in their one-way order: each links only modules defined above it
+# (cmake/GranulaModules.cmake enforces it; docs/architecture.md draws the graph). Sources are
+# listed, never globbed.
 
-# One library for the solver, the command on top. Sources are listed, never globbed.
-add_library(granula_lib STATIC
-  ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
-  neighbor_list.cpp
-  force_loop.cpp
-  integrators.cpp
-  stability.cpp
-  case_file.cpp
-  case_tray.cpp
-  h5_writer.cpp
-  checkpoint.cpp
-  simulation.cpp
-  mpi_domain.cpp
-  slab_domain.cpp
-  clumps.cpp
-  case_clumps.cpp
-  builder_clumps.cpp
-  metis_domain.cpp
-  generators.cpp
-  feeder.cpp
-  builder.cpp
-  builder_tray.cpp
-  runner.cpp
-  run_control.cpp
-  render.cpp
-  grain_file.cpp
-)
-add_library(granula::lib ALIAS granula_lib)
+granula_module(core
+  SOURCES core/simd.cpp
+  EXTERNAL Eigen3::Eigen)
+target_compile_definitions(granula_core PUBLIC GRANULA_VERSION="${PROJECT_VERSION}")
+
+granula_module(geometry DEPS core)
+
+granula_module(particles DEPS core)
+
+granula_module(neighbor
+  SOURCES neighbor/neighbor_list.cpp
+  DEPS geometry particles)
+
+granula_module(contact
+  SOURCES contact/force_loop.cpp
+  DEPS neighbor)
 # The contact block (include/granula/contact/pair_block.hpp) computes both sides of each
 # condition and selects; without -fno-trapping-math GCC moves a division or product back under
 # its condition and then cannot vectorise the loop. The flag changes no value (IEEE results
 # are the same; only the floating-point exception flags are no longer kept), and
 # tests/test_force_loop.cpp checks the block bit for bit against the scalar contact law.
-set_source_files_properties(force_loop.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
-target_include_directories(granula_lib PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_compile_features(granula_lib PUBLIC cxx_std_20)
-target_compile_definitions(granula_lib PUBLIC GRANULA_VERSION="${PROJECT_VERSION}")
-target_link_libraries(granula_lib PUBLIC
-  Eigen3::Eigen MPI::MPI_CXX PkgConfig::GRANULA_HDF5 tomlplusplus::tomlplusplus granula_metis PkgConfig::GRANULA_CAIRO)
+set_source_files_properties(contact/force_loop.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+
+granula_module(integrate
+  SOURCES integrate/integrators.cpp integrate/avx512_passes.cpp integrate/stability.cpp
+  DEPS particles)
+
+granula_module(parallel
+  SOURCES parallel/mpi_domain.cpp parallel/slab_domain.cpp parallel/metis_domain.cpp
+  DEPS particles
+  EXTERNAL MPI::MPI_CXX granula_metis)
+
+granula_module(clumps
+  SOURCES clumps/clumps.cpp
+  DEPS integrate parallel)
+
+# The built-in default case is cases/seed_tray.toml, compiled in.
+set(GRANULA_DEFAULT_CASE_FILE ${PROJECT_SOURCE_DIR}/cases/seed_tray.toml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${GRANULA_DEFAULT_CASE_FILE})
+file(READ ${GRANULA_DEFAULT_CASE_FILE} GRANULA_DEFAULT_CASE)
+configure_file(io/default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp @ONLY)
+
+granula_module(io
+  SOURCES ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
+          io/case_file.cpp io/case_tray.cpp io/case_clumps.cpp io/grain_file.cpp
+          io/h5_writer.cpp io/checkpoint.cpp
+  DEPS contact clumps
+  EXTERNAL PkgConfig::GRANULA_HDF5 MPI::MPI_CXX)
+target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
+
+granula_module(sim
+  SOURCES sim/simulation.cpp sim/builder.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
+          sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp
+  DEPS io parallel integrate)
+
+set(GRANULA_APP_DEPS sim)
+if(GRANULA_RENDER)
+  # Optional: the solver modules do not depend on Cairo.
+  granula_module(render
+    SOURCES render/render.cpp
+    DEPS sim
+    EXTERNAL PkgConfig::GRANULA_CAIRO)
+  list(APPEND GRANULA_APP_DEPS render)
+endif()
+
+granula_module(app DEPS ${GRANULA_APP_DEPS} EXTERNAL CLI11::CLI11)
+granula_modules_done()
 
 add_executable(granula app/main.cpp)
-target_link_libraries(granula PRIVATE granula_lib CLI11::CLI11)
+target_link_libraries(granula PRIVATE granula::app)
+granula_warnings(granula)
+if(GRANULA_RENDER)
+  target_compile_definitions(granula PRIVATE GRANULA_HAVE_RENDER=1)
+endif()
 set_target_properties(granula PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -1,17 +1,21 @@
 # Unit and analytic tests run without MPI ranks beyond one; MPI tests declare their rank count.
 include(GoogleTest)
 
-function(granula_test name)
+# granula_test(name module): a test links the highest module it uses (granula::<module>, which
+# brings the modules below it), never more.
+function(granula_test name module)
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE granula_lib GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE granula::${module} GTest::gtest GTest::gtest_main)
+  granula_warnings(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 endfunction()
 
 # An MPI test has its own main (tests/mpi_main.cpp) and runs under mpiexec once per rank
-# count given: granula_mpi_test(name 1 2 3).
-function(granula_mpi_test name)
+# count given: granula_mpi_test(name module 1 2 3).
+function(granula_mpi_test name module)
   add_executable(${name} ${name}.cpp mpi_main.cpp)
-  target_link_libraries(${name} PRIVATE granula_lib GTest::gtest)
+  target_link_libraries(${name} PRIVATE granula::${module} GTest::gtest)
+  granula_warnings(${name})
   foreach(nranks IN LISTS ARGN)
     add_test(NAME ${name}_np${nranks}
              COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${nranks} --oversubscribe
@@ -21,28 +25,30 @@ function(granula_mpi_test name)
   endforeach()
 endfunction()
 
-granula_test(test_contact_law)
-granula_test(test_neighbor)
-granula_test(test_force_loop)
-granula_test(test_impact)
-granula_test(test_rolling)
-granula_test(test_integrators)
-granula_test(test_case_file)
-granula_test(test_cli)
-granula_test(test_tray)
+granula_test(test_contact_law contact)
+granula_test(test_neighbor neighbor)
+granula_test(test_force_loop contact)
+granula_test(test_impact sim)
+granula_test(test_rolling sim)
+granula_test(test_integrators sim)
+granula_test(test_case_file sim)
+granula_test(test_cli io)
+granula_test(test_tray sim)
 # The command-line tests run the real executable and read the cases in the source tree.
 add_dependencies(test_cli granula)
 target_compile_definitions(test_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_case_file PRIVATE GRANULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(test_tray PRIVATE GRANULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # A short deterministic run of the parser fuzz target (seed corpus + fixed-seed mutations).
-granula_test(test_fuzz_replay)
+granula_test(test_fuzz_replay io)
 target_compile_definitions(test_fuzz_replay PRIVATE GRANULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-granula_mpi_test(test_h5_writer 1 2)
-granula_mpi_test(test_mpi_identity 2 3 4)
-granula_test(test_render)
-add_dependencies(test_render granula)
-target_compile_definitions(test_render PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>")
+granula_mpi_test(test_h5_writer io 1 2)
+granula_mpi_test(test_mpi_identity sim 2 3 4)
+if(GRANULA_RENDER)
+  granula_test(test_render render)
+  add_dependencies(test_render granula)
+  target_compile_definitions(test_render PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>")
+endif()
 # ParaView reads a real run (scripts/paraview_view.py --count); skipped without pvpython.
 add_test(NAME paraview_view COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/paraview_view_test.sh $<TARGET_FILE:granula> ${PROJECT_SOURCE_DIR})
 set_tests_properties(paraview_view PROPERTIES SKIP_RETURN_CODE 77 LABELS paraview TIMEOUT 300
@@ -52,14 +58,14 @@ set_tests_properties(paraview_view PROPERTIES SKIP_RETURN_CODE 77 LABELS paravie
 add_test(NAME block_vectorised COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/block_vectorised_test.sh $<TARGET_FILE:granula>
                                        "${CMAKE_BUILD_TYPE}" "${GRANULA_SANITIZE}")
 set_tests_properties(block_vectorised PROPERTIES SKIP_RETURN_CODE 77 LABELS unit TIMEOUT 120)
-granula_test(test_stability)
-granula_test(test_adaptive)
-granula_test(test_clumps)
+granula_test(test_stability sim)
+granula_test(test_adaptive sim)
+granula_test(test_clumps sim)
 # Checkpoint / restart: bit identity across rank counts (sub-communicators of 2 and 3 ranks),
 # and end to end (signals, kills, cut-short files, the blow-up guard, output safety).
-granula_mpi_test(test_checkpoint 2 3)
-granula_test(test_restart_cli)
+granula_mpi_test(test_checkpoint sim 2 3)
+granula_test(test_restart_cli io)
 add_dependencies(test_restart_cli granula)
 target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
-granula_mpi_test(test_clumps_mpi 2 3 4)
+granula_mpi_test(test_clumps_mpi sim 2 3 4)

@@ -1,11 +1,11 @@
 #!/bin/sh
-# CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, instantiated in
-# src/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
+# CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, built by simd::pick's
+# clones in src/contact/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
 # takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers; and so is every build of
 # the wall lanes (ForceLoop::wall_math): a packed multiplication (every law forms its
 # normal force times the normal; a law without friction has no square root there). The compiler's if-conversion
-# decides this, not the source: in sessions 11-13 one law (no friction, no dashpot, 3D) ran
-# scalar, its results bit for bit the same, unnoticed (bench/README.md, features, session 14).
+# decides this, not the source: from 2026-12-21 to 2026-12-22 (ab1b89b to 094e2a8) one law
+# (no friction, no dashpot, 3D) ran scalar, its results bit for bit the same, unnoticed.
 # Usage: block_vectorised_test.sh GRANULA_EXE BUILD_TYPE SANITIZE
 # Exit 77 (skipped) without nm / objdump, or for a build that is not optimised.
 exe=$1
@@ -34,7 +34,7 @@ check() {
   for s in $syms; do
     total=$((total + 1))
     case "$s" in
-      *avx512*) reg=zmm ;;
+      *Avx512Clone*) reg=zmm ;;
       *) reg=ymm ;;
     esac
     if ! objdump -d --no-show-raw-insn "$exe" --disassemble="$s" | grep -q "$3.*%$reg"; then
@@ -45,6 +45,6 @@ check() {
   echo "$total $1 builds (AVX2: ymm, AVX-512: zmm), $missing without a packed $3"
   bad=$((bad + missing))
 }
-check pair-block 'ForceLoop.*(block_round_avx2|block_round_avx512|block_avx2|block_avx512)I' vsqrtpd
-check wall-lane 'ForceLoop.*(wall_avx2|wall_avx512)I' vmulpd
+check pair-block '(Avx2Clone|Avx512Clone)3run.*ForceLoop.*(BlockKernel|BlockRoundKernel)' vsqrtpd
+check wall-lane '(Avx2Clone|Avx512Clone)3run.*ForceLoop.*WallLaneKernel' vmulpd
 [ "$bad" -eq 0 ]

@@ -22,7 +22,8 @@ template <int D>
 std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real dt, integrate::Scheme scheme,
                                              const std::string& friction = "none", Real g = 0,
                                              Real v_eps = 1e-4, bool resolve_onset = true,
-                                             bool match_step = false) {
+                                             bool match_step = false,
+                                             simd::Isa isa = simd::detected()) {
   sim::SimOptions<D> o;
   o.dt = dt;
   o.scheme = scheme;
@@ -33,6 +34,7 @@ std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real 
   o.contact.v_eps = v_eps;
   o.contact.resolve_onset = resolve_onset;
   o.contact.match_step = match_step;
+  o.contact.isa = isa;
   return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
 }
 

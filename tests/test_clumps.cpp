@@ -5,7 +5,7 @@
 #include <chrono>
 #include <cstdio>
 
-#include "granula/particles/clumps.hpp"
+#include "granula/clumps/clumps.hpp"
 #include "helpers.hpp"
 
 using namespace granula;

@@ -15,6 +15,7 @@
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/pair_block.hpp"
 #include "granula/geometry/motion.hpp"
+#include "isa_here.hpp"
 
 using namespace granula;
 using namespace granula::contact;
@@ -212,10 +213,8 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
     if (Dp::enabled && window > 0) {
       ASSERT_GT(partial, 10u) << "contacts that start or end inside the window";
     }
-    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2, SimdIsa::Avx512}) {
-      if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) continue;
-      if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) continue;
-      set_simd_isa(isa);
+    for (const simd::Isa isa : isas_here()) {
+      o.isa = isa;
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
       if (!sc.ref_mat.empty()) in.force_ref_mat = &sc.ref_mat;
@@ -224,7 +223,7 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       AlignedVector<Vec<D>> f(sc.s.n_owned);
       AlignedVector<Ang<D>> tq(sc.s.n_owned);
       const ForceStats st = kernel->compute(in, f, tq);
-      const std::string what = kernel->describe() + ", " + simd_isa_name(isa) + ", window " + std::to_string(window);
+      const std::string what = kernel->describe() + ", " + simd::name(isa) + ", window " + std::to_string(window);
       std::size_t bad = 0;
       for (std::size_t i = 0; i < sc.s.n_owned; ++i) {
         if (!same_bits(f[i], fr[i])) ++bad;
@@ -236,7 +235,6 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       EXPECT_DOUBLE_EQ(st.max_overlap_ratio, ratio) << what;
     }
   }
-  set_simd_isa(SimdIsa::Avx512);  // (the widest the CPU runs, as at start-up)
 }
 
 }  // namespace
@@ -412,10 +410,8 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
     if (resolve) {
       ASSERT_GT(partial, 4u) << "wall contacts that start or end inside the window";
     }
-    for (const SimdIsa isa : {SimdIsa::Baseline, SimdIsa::Avx2, SimdIsa::Avx512}) {
-      if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) continue;
-      if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) continue;
-      set_simd_isa(isa);
+    for (const simd::Isa isa : isas_here()) {
+      o.isa = isa;
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, t, window, sc.vmax};
       kernel->prepare_pairs(in);
@@ -423,7 +419,7 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
       AlignedVector<Vec<D>> f(s.n_owned);
       AlignedVector<Ang<D>> tq(s.n_owned);
       const ForceStats st = kernel->compute(in, f, tq);
-      const std::string what = kernel->describe() + ", " + simd_isa_name(isa) + ", window " + std::to_string(window);
+      const std::string what = kernel->describe() + ", " + simd::name(isa) + ", window " + std::to_string(window);
       std::size_t bad = 0;
       for (std::size_t i = 0; i < s.n_owned; ++i) {
         if (!same_bits(f[i], fr[i])) ++bad;
@@ -433,7 +429,6 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
       EXPECT_EQ(st.contacts, acting) << what;
     }
   }
-  set_simd_isa(SimdIsa::Avx512);  // (the widest the CPU runs, as at start-up)
 }
 
 template <int D>

@@ -9,7 +9,6 @@
 #include <limits>
 #include <random>
 
-#include "granula/contact/pair_block.hpp"
 #include "granula/integrate/stability.hpp"
 #include "helpers.hpp"
 
@@ -205,8 +204,10 @@ TEST(StateScan, MatchesThePlainPassAndSeesEveryNonFiniteComponent3D) { check_sca
 // step carries, in an eight and after the last.
 namespace {
 template <int D>
-std::unique_ptr<sim::Simulation<D>> scan_scene(Scheme sc, int n, bool contacts = true, Real eta = 0) {
-  auto sim = test::make_sim<D>(test::material(2500, 1e4, 0.5, eta, 0.3), 1e-6, sc, "regularized", 9.81);
+std::unique_ptr<sim::Simulation<D>> scan_scene(Scheme sc, int n, bool contacts = true, Real eta = 0,
+                                               simd::Isa isa = simd::detected()) {
+  auto sim = test::make_sim<D>(test::material(2500, 1e4, 0.5, eta, 0.3), 1e-6, sc, "regularized", 9.81, 1e-4, true,
+                               false, isa);
   std::mt19937 rng(11);
   std::uniform_real_distribution<Real> u(-1, 1);
   for (int i = 0; i < n; ++i) {
@@ -224,7 +225,7 @@ std::unique_ptr<sim::Simulation<D>> scan_scene(Scheme sc, int n, bool contacts =
   sim->initialize();
   return sim;
 }
-bool fused_here() { return contact::simd_isa() == contact::SimdIsa::Avx512; }
+bool fused_here() { return simd::detected() == simd::Isa::Avx512; }
 
 template <int D>
 void check_maxima() {
@@ -280,14 +281,11 @@ void check_non_finite() {
 // friction and rotation.
 template <int D>
 void check_trajectory() {
-  const contact::SimdIsa was = contact::simd_isa();
   for (Real eta : {0.0, 0.5})
     for (Scheme sc : {Scheme::Verlet, Scheme::RK2}) {
-      contact::set_simd_isa(contact::SimdIsa::Avx512);
-      auto a = scan_scene<D>(sc, 203, true, eta);
+      auto a = scan_scene<D>(sc, 203, true, eta, simd::Isa::Avx512);
       a->run_steps(300);
-      contact::set_simd_isa(contact::SimdIsa::Avx2);
-      auto b = scan_scene<D>(sc, 203, true, eta);
+      auto b = scan_scene<D>(sc, 203, true, eta, simd::Isa::Avx2);
       b->run_steps(300);
       const auto& sa = a->store();
       const auto& sb = b->store();
@@ -302,7 +300,6 @@ void check_trajectory() {
       }
       EXPECT_GT(a->max_overlap_ratio(), 0.05);  // (in contact to the end)
     }
-  contact::set_simd_isa(was);
 }
 }  // namespace
 
@@ -317,10 +314,10 @@ TEST(StepMaxima, SeeEveryNonFiniteComponentTheStepCarries3D) {
   check_non_finite<3>();
 }
 TEST(StepMaxima, PassesGiveTheScalarLoopsTrajectory2D) {
-  if (!contact::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!simd::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   check_trajectory<2>();
 }
 TEST(StepMaxima, PassesGiveTheScalarLoopsTrajectory3D) {
-  if (!contact::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!simd::cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   check_trajectory<3>();
 }

@@ -14,7 +14,9 @@
 #include "granula/core/error.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/io/checkpoint.hpp"
+#if GRANULA_HAVE_RENDER
 #include "granula/render/render.hpp"
+#endif
 #include "granula/sim/runner.hpp"
 
 namespace {
@@ -90,6 +92,7 @@ int main(int argc, char** argv) {
     double check_dt = 0;
     check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(number_at_least_zero(true));
 
+#if GRANULA_HAVE_RENDER
     std::string render_dir, render_size;
     granula::render::Options rdo;
     auto* render = app.add_subcommand("render", "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
@@ -103,6 +106,7 @@ int main(int argc, char** argv) {
     std::string plot_dir;
     auto* plot = app.add_subcommand("plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
     plot->add_option("dir", plot_dir, "output directory of a run (holding granula.h5)")->required();
+#endif
 
     // An unknown command word: name it (CLI11 would only say that a subcommand is required).
     const bool known = argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
@@ -138,12 +142,15 @@ int main(int argc, char** argv) {
         if (check_dt > 0) cfg.dt = check_dt;
         const bool stable = granula::sim::check_case(cfg, std::cout);
         code = stable ? 0 : 1;
-      } else if (*render && rank0() == 0) {  // serial: the other ranks have nothing to do
+      }
+#if GRANULA_HAVE_RENDER
+      else if (*render && rank0() == 0) {  // serial: the other ranks have nothing to do
         if (!render_size.empty()) std::tie(rdo.width, rdo.height) = granula::render::parse_size(render_size);
         granula::render::render_dir(render_dir, rdo, std::cout);
       } else if (*plot && rank0() == 0) {
         granula::render::plot_dir(plot_dir, std::cout);
       }
+#endif
     } catch (const granula::InputError& e) {
       if (rank0() == 0) std::cerr << "granula: error: " << e.what() << "\n";
       code = 2;

@@ -1,12 +1,12 @@
 # libFuzzer target for the case parser (GRANULA_FUZZ=ON, clang only). bench/fuzz.sh builds it
 # into build-fuzz/ and runs it; here a 20 s smoke run is a ctest test (label fuzz).
 # The parser's sources (the case-file sections live in case_*.cpp next to case_file.cpp).
-set(GRANULA_PARSER_SOURCES ${PROJECT_SOURCE_DIR}/src/case_file.cpp ${PROJECT_SOURCE_DIR}/src/case_tray.cpp)
-if(EXISTS ${PROJECT_SOURCE_DIR}/src/case_clumps.cpp)
-  list(APPEND GRANULA_PARSER_SOURCES ${PROJECT_SOURCE_DIR}/src/case_clumps.cpp)
+set(GRANULA_PARSER_SOURCES ${PROJECT_SOURCE_DIR}/src/io/case_file.cpp ${PROJECT_SOURCE_DIR}/src/io/case_tray.cpp)
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/io/case_clumps.cpp)
+  list(APPEND GRANULA_PARSER_SOURCES ${PROJECT_SOURCE_DIR}/src/io/case_clumps.cpp)
 endif()
 add_executable(fuzz_case fuzz_case.cpp ${GRANULA_PARSER_SOURCES})
-target_include_directories(fuzz_case PRIVATE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(fuzz_case PRIVATE ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src/io)
 target_compile_features(fuzz_case PRIVATE cxx_std_20)
 target_compile_options(fuzz_case PRIVATE -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
                                          -fno-omit-frame-pointer)

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "granula/contact/laws.hpp"
+#include "granula/core/simd.hpp"
 #include "granula/geometry/wall.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/particles/material.hpp"
@@ -29,6 +30,9 @@ struct ContactOptions {
   /// integrator's step (StepMatch), so that an isolated contact is integrated exactly.
   bool match_step = false;
   Real v_eps = 1e-6;                    ///< m/s, regularisation speed
+  /// The instruction set of the pair block, the wall lanes and the sums' conversion (capped at
+  /// what the CPU runs); the results are the same bits in each.
+  simd::Isa isa = simd::detected();
 };
 
 /// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =

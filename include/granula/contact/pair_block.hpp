@@ -218,17 +218,4 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
   return bad == 0;
 }
 
-/// The instruction sets the block is built for; the contact loop picks the widest the CPU
-/// runs, once (GRANULA_SIMD=sse2 or avx2 caps it).
-enum class SimdIsa { Baseline, Avx2, Avx512 };
-/// The AVX-512 build's target (8 doubles an instruction): the foundation, double-word,
-/// byte-word and vector-length subsets, whose arithmetic is the same IEEE operations as SSE2's
-/// and AVX2's.
-#define GRANULA_AVX512_TARGET "avx512f,avx512dq,avx512vl,avx512bw,prefer-vector-width=512"
-SimdIsa simd_isa();
-void set_simd_isa(SimdIsa isa);  ///< tests and benchmarks: force one (capped at what the CPU runs)
-bool cpu_has_avx2();
-bool cpu_has_avx512();  ///< AVX-512 F, DQ, VL and BW
-const char* simd_isa_name(SimdIsa isa);
-
 }  // namespace granula::contact

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "granula/core/simd.hpp"
 #include "granula/core/types.hpp"
 #include "granula/particles/store.hpp"
 
@@ -48,7 +49,7 @@ template <int D>
 struct BodyTerms;
 struct ErrorControl;
 
-/// Rigid bodies advanced with the balls (clumps::System, particles/clumps.hpp). With one
+/// Rigid bodies advanced with the balls (clumps::System, clumps/clumps.hpp). With one
 /// attached, the integrators skip the balls that belong to a body (Store::clump >= 0) and
 /// call these at the same stage points: each reads the member forces of the evaluation just
 /// done, advances the bodies and sets the members' x, v, w from the new body state.
@@ -72,6 +73,9 @@ struct BodyTerms {
   std::vector<Real> eta;  ///< viscosity per material
   bool rotation = true;   ///< integrate angular velocities (false: no torques exist)
   RigidBodies<D>* bodies = nullptr;  ///< rigid clumps (null: none in the scene)
+  /// The instruction set of the schemes' vectorised passes (RK2 and Verlet in AVX-512 where
+  /// it is that and the CPU runs it; the same bits as the scalar loops).
+  simd::Isa isa = simd::detected();
 };
 
 /// RK2Adaptive: the RK2 midpoint step with an embedded error estimate and a step-size

@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "granula/particles/clumps.hpp"
+#include "granula/clumps/clumps.hpp"
 #include "granula/particles/store.hpp"
 
 namespace granula::io {

@@ -13,7 +13,7 @@
 #include "granula/integrate/stability.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/parallel/domain.hpp"
-#include "granula/particles/clumps.hpp"
+#include "granula/clumps/clumps.hpp"
 #include "granula/particles/material.hpp"
 #include "granula/particles/store.hpp"
 

@@ -126,6 +126,7 @@ void Simulation<D>::initialize() {
   }
   body_.rotation = kernel_->rotation();
   body_.bodies = clumps_.get();
+  body_.isa = opt_.contact.isa;
   // Global radius bounds (all ranks agree).
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
@@ -245,29 +246,14 @@ template <int D, bool kBuilt>
   out[1] = static_cast<std::uint64_t>(vm);
   out[2] = static_cast<std::uint64_t>(dm);
 }
+/// The scan pass as a kernel of simd::pick (built for SSE2, AVX2 and AVX-512).
 template <int D, bool kBuilt>
-void scan_base(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb, std::uint64_t* out) {
-  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
-}
-template <int D, bool kBuilt>
-[[gnu::target("avx2")]] void scan_avx2(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb,
-                                       std::uint64_t* out) {
-  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
-}
-template <int D, bool kBuilt>
-[[gnu::target(GRANULA_AVX512_TARGET)]] void scan_avx512(std::size_t n, const Real* x, const Real* v, const Real* w,
-                                                         const float* xb, std::uint64_t* out) {
-  scan_pass<D, kBuilt>(n, x, v, w, xb, out);
-}
-template <int D, bool kBuilt>
-void scan_any(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb, std::uint64_t* out) {
-  switch (contact::simd_isa()) {
-    case contact::SimdIsa::Avx512: scan_avx512<D, kBuilt>(n, x, v, w, xb, out); return;
-    case contact::SimdIsa::Avx2: scan_avx2<D, kBuilt>(n, x, v, w, xb, out); return;
-    case contact::SimdIsa::Baseline: break;
+struct ScanKernel {
+  [[gnu::always_inline]] static void run(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb,
+                                         std::uint64_t* out) {
+    scan_pass<D, kBuilt>(n, x, v, w, xb, out);
   }
-  scan_base<D, kBuilt>(n, x, v, w, xb, out);
-}
+};
 
 }  // namespace
 
@@ -289,9 +275,9 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
     out[1] = maxima_.v2;
     out[2] = maxima_.d2;
   } else if (built) {
-    scan_any<D, true>(n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
+    simd::call<ScanKernel<D, true>>(opt_.contact.isa, n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
   } else {
-    scan_any<D, false>(n, x, v, w, nullptr, out);
+    simd::call<ScanKernel<D, false>>(opt_.contact.isa, n, x, v, w, static_cast<const float*>(nullptr), out);
   }
   maxima_.valid = false;
   constexpr std::uint64_t kInf = 0x7ff0000000000000;

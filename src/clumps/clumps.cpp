@@ -1,4 +1,4 @@
-#include "granula/particles/clumps.hpp"
+#include "granula/clumps/clumps.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>

@@ -13,6 +13,7 @@
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
+#include "granula/core/simd.hpp"
 
 namespace granula::contact {
 namespace {
@@ -20,7 +21,7 @@ namespace {
 template <int D, class Law>
 class ForceLoop final : public ForceKernel<D> {
  public:
-  explicit ForceLoop(Law law) : law_(law) {}
+  ForceLoop(Law law, simd::Isa isa) : law_(law), isa_(isa) {}
 
   /// The half list: each pair once. A pair of two owned grains is evaluated from the side of
   /// the smaller id, a pair with a ghost from the owned side; the force goes to both grains
@@ -164,14 +165,14 @@ class ForceLoop final : public ForceKernel<D> {
     Sum* __restrict TS = rot ? reinterpret_cast<Sum*>(tq.data()) : nullptr;
     bad_.clear();
     const bool hat = resolve && in.hat && !X0;  // ForceInput::hat (Verlet under step matching)
-    const auto eval = block_fn(resolve, in.x0 != nullptr || hat);
+    const auto eval = block_fn(isa_, resolve, in.x0 != nullptr || hat);
     // One unit and nothing to add to the law's forces (no exact onset impulse, no hat): the
     // block rounds its terms itself (no pass over its forces and moments to round them).
     // 3D only (block_round_fn): in 2D (three terms a pair) the fused loop ran 8-19 % slower
     // in wall time on the trays (Zen 1, AVX2) for 1 % fewer instructions, and the separate
     // pass stays.
     const bool fused = D == 3 && !X0 && !hat && !two;
-    const auto eval_round = block_round_fn(resolve);
+    const auto eval_round = block_round_fn(isa_, resolve);
     PairBlock<D>& b = block_;
     // Raw pointers: the block's stores may not alias the grains' arrays.
     const Vec<D>* __restrict X = s.x.data();
@@ -338,7 +339,7 @@ class ForceLoop final : public ForceKernel<D> {
     // that have some, in list order.
     // With one unit (and, for the torques, one radius) and AVX-512, as flat arrays 8 an
     // instruction (sums_to_doubles_avx512: the same conversion and products).
-    const bool flat_f = !two && simd_isa() == SimdIsa::Avx512;
+    const bool flat_f = !two && isa_ == simd::Isa::Avx512;
     const bool flat_t = flat_f && r1 > 0;
     if (flat_f) sums_to_doubles_avx512(FS, std::size_t{D} * n_owned, unit_, 1);
     if (rot && flat_t) sums_to_doubles_avx512(TS, std::size_t{kAngDim<D>} * n_owned, unit_, r1);
@@ -426,7 +427,7 @@ class ForceLoop final : public ForceKernel<D> {
     // contacts added in its wall order as pass 2 adds them.
     auto wall_lanes = [&] {
       WallBlock& wb = wblock_;
-      const WallFn wall_eval = wall_fn(resolve);
+      const WallFn wall_eval = wall_fn(isa_, resolve);
       int mw = 0;
       auto add = [&] {
         wall_eval(law_, wb, mw, hw);
@@ -647,22 +648,15 @@ class ForceLoop final : public ForceKernel<D> {
   /// The block's terms rounded (round_block) and its lane statistics (lane_stats), in the
   /// instruction set of the pair block: the terms in one unit into qf, or (two) in i's unit into
   /// qf and in j's into qg. False: some acting lane's term is out of range.
-  static bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned, ForceStats& st) {
-    switch (simd_isa()) {
-      case SimdIsa::Avx512: return round_avx512(b, n, to_units, two, n_owned, st);
-      case SimdIsa::Avx2: return round_avx2(b, n, to_units, two, n_owned, st);
-      case SimdIsa::Baseline: break;
+  bool round_terms(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned, ForceStats& st) const {
+    return simd::call<RoundKernel>(isa_, b, n, to_units, two, n_owned, st);
+  }
+  struct RoundKernel {
+    [[gnu::always_inline]] static bool run(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned,
+                                           ForceStats& st) {
+      return round_all(b, n, to_units, two, n_owned, st);
     }
-    return round_all(b, n, to_units, two, n_owned, st);
-  }
-  [[gnu::target("avx2")]] static bool round_avx2(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned,
-                                                 ForceStats& st) {
-    return round_all(b, n, to_units, two, n_owned, st);
-  }
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool round_avx512(PairBlock<D>& b, int n, Real to_units, bool two,
-                                                                  std::size_t n_owned, ForceStats& st) {
-    return round_all(b, n, to_units, two, n_owned, st);
-  }
+  };
   [[gnu::always_inline]] static bool round_all(PairBlock<D>& b, int n, Real to_units, bool two, std::size_t n_owned,
                                                ForceStats& st) {
     lane_stats(b, n, n_owned, st);
@@ -770,89 +764,52 @@ class ForceLoop final : public ForceKernel<D> {
       wb.act[q] = act ? Real(1) : Real(0);
     }
   }
-  using WallFn = void (*)(const Law&, WallBlock&, int, Real);
+  // The vectorised kernels, each built for SSE2, AVX2 and AVX-512 by simd::pick.
   template <bool R>
-  static void wall_base(const Law& law, WallBlock& wb, int m, Real hw) {
-    wall_math<R>(law, wb, m, hw);
-  }
-  template <bool R>
-  [[gnu::target("avx2")]] static void wall_avx2(const Law& law, WallBlock& wb, int m, Real hw) {
-    wall_math<R>(law, wb, m, hw);
-  }
-  template <bool R>
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static void wall_avx512(const Law& law, WallBlock& wb, int m, Real hw) {
-    wall_math<R>(law, wb, m, hw);
-  }
-  static WallFn wall_fn(bool resolve) {
-    switch (simd_isa()) {
-      case SimdIsa::Avx512: return resolve ? &wall_avx512<true> : &wall_avx512<false>;
-      case SimdIsa::Avx2: return resolve ? &wall_avx2<true> : &wall_avx2<false>;
-      case SimdIsa::Baseline: break;
+  struct WallLaneKernel {
+    [[gnu::always_inline]] static void run(const Law& law, WallBlock& wb, int m, Real hw) { wall_math<R>(law, wb, m, hw); }
+  };
+  template <bool R, bool P>
+  struct BlockKernel {
+    [[gnu::always_inline]] static void run(const Law& law, PairBlock<D>& b, int n, Real hw) {
+      pair_block_math<D, Law, R, P>(law, b, n, hw);
     }
-    return resolve ? &wall_base<true> : &wall_base<false>;
-  }
-
-  using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
-  static BlockFn block_fn(bool resolve, bool part) {
-    switch (simd_isa()) {
-      case SimdIsa::Avx512:
-        return resolve ? (part ? &block_avx512<true, true> : &block_avx512<true, false>) : &block_avx512<false, false>;
-      case SimdIsa::Avx2:
-        return resolve ? (part ? &block_avx2<true, true> : &block_avx2<true, false>) : &block_avx2<false, false>;
-      case SimdIsa::Baseline: break;
-    }
-    return resolve ? (part ? &block_base<true, true> : &block_base<true, false>) : &block_base<false, false>;
-  }
+  };
   /// The block with its terms rounded in one unit (pair_block_math's Round) and its lane
-  /// statistics, in each instruction set. False: some acting lane is out of range.
+  /// statistics. False: some acting lane is out of range.
+  template <bool R>
+  struct BlockRoundKernel {
+    [[gnu::always_inline]] static bool run(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
+                                           std::size_t n_owned, ForceStats& st) {
+      const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
+      lane_stats(b, n, n_owned, st);
+      return ok;
+    }
+  };
+  using WallFn = void (*)(const Law&, WallBlock&, int, Real);
+  static WallFn wall_fn(simd::Isa isa, bool resolve) {
+    return resolve ? simd::pick<WallLaneKernel<true>, const Law&, WallBlock&, int, Real>(isa)
+                   : simd::pick<WallLaneKernel<false>, const Law&, WallBlock&, int, Real>(isa);
+  }
+  using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
+  static BlockFn block_fn(simd::Isa isa, bool resolve, bool part) {
+    using A = const Law&;
+    using B = PairBlock<D>&;
+    if (!resolve) return simd::pick<BlockKernel<false, false>, A, B, int, Real>(isa);
+    return part ? simd::pick<BlockKernel<true, true>, A, B, int, Real>(isa)
+                : simd::pick<BlockKernel<true, false>, A, B, int, Real>(isa);
+  }
   using BlockRoundFn = bool (*)(const Law&, PairBlock<D>&, int, Real, Real, std::size_t, ForceStats&);
   /// None in 2D (compute's `fused`: not built there).
-  static BlockRoundFn block_round_fn(bool resolve) {
+  static BlockRoundFn block_round_fn(simd::Isa isa, bool resolve) {
     if constexpr (D == 2) {
       return nullptr;
     } else {
-      switch (simd_isa()) {
-        case SimdIsa::Avx512: return resolve ? &block_round_avx512<true> : &block_round_avx512<false>;
-        case SimdIsa::Avx2: return resolve ? &block_round_avx2<true> : &block_round_avx2<false>;
-        case SimdIsa::Baseline: break;
-      }
-      return resolve ? &block_round_base<true> : &block_round_base<false>;
+      using A = const Law&;
+      using B = PairBlock<D>&;
+      return resolve ? simd::pick<BlockRoundKernel<true>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa)
+                     : simd::pick<BlockRoundKernel<false>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa);
     }
-  }
-  template <bool R>
-  static bool block_round_base(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units, std::size_t n_owned,
-                               ForceStats& st) {
-    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
-  }
-  template <bool R>
-  [[gnu::target("avx2")]] static bool block_round_avx2(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
-                                                       std::size_t n_owned, ForceStats& st) {
-    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
-  }
-  template <bool R>
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static bool block_round_avx512(const Law& law, PairBlock<D>& b, int n, Real hw,
-                                                                      Real to_units, std::size_t n_owned,
-                                                                      ForceStats& st) {
-    return block_round_all<R>(law, b, n, hw, to_units, n_owned, st);
-  }
-  template <bool R>
-  [[gnu::always_inline]] static bool block_round_all(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
-                                                     std::size_t n_owned, ForceStats& st) {
-    const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
-    lane_stats(b, n, n_owned, st);
-    return ok;
-  }
-  template <bool R, bool P>
-  static void block_base(const Law& law, PairBlock<D>& b, int n, Real hw) {
-    pair_block_math<D, Law, R, P>(law, b, n, hw);
-  }
-  template <bool R, bool P>
-  [[gnu::target("avx2")]] static void block_avx2(const Law& law, PairBlock<D>& b, int n, Real hw) {
-    pair_block_math<D, Law, R, P>(law, b, n, hw);
-  }
-  template <bool R, bool P>
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static void block_avx512(const Law& law, PairBlock<D>& b, int n, Real hw) {
-    pair_block_math<D, Law, R, P>(law, b, n, hw);
   }
 
   /// The block's contact count (as a full list would count them: a pair of owned grains twice,
@@ -914,11 +871,12 @@ class ForceLoop final : public ForceKernel<D> {
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {
     return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") +
-           ", friction " + Law::friction::name + " (pair block: " + simd_isa_name(simd_isa()) + ")";
+           ", friction " + Law::friction::name + " (pair block: " + simd::name(isa_) + ")";
   }
 
  private:
   Law law_;
+  simd::Isa isa_;  ///< the instruction set of the block, the wall lanes and the sums' conversion
   /// Terms a contact adds to a grain: the force, and with friction the moment.
   static constexpr int kTerms = D + (Law::friction::enabled ? kAngDim<D> : 0);
   /// A fixed-point sum (FixedSum) kept in the place of a double of f or tq.
@@ -963,7 +921,7 @@ template <int D, class N, class Dp, class F>
 std::unique_ptr<ForceKernel<D>> make_loop(const ContactOptions& o) {
   ContactLaw<N, Dp, F> law;
   law.set_v_eps(o.v_eps);
-  return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, F>>>(law);
+  return std::make_unique<ForceLoop<D, ContactLaw<N, Dp, F>>>(law, simd::supported(o.isa));
 }
 
 template <int D, class N, class Dp>
@@ -980,39 +938,7 @@ std::unique_ptr<ForceKernel<D>> pick_dashpot(const ContactOptions& o) {
   return pick_friction<D, N, NoDashpot>(o);
 }
 
-/// The widest of isa and what this CPU runs.
-SimdIsa supported(SimdIsa isa) {
-  if (isa == SimdIsa::Avx512 && !cpu_has_avx512()) isa = SimdIsa::Avx2;
-  if (isa == SimdIsa::Avx2 && !cpu_has_avx2()) isa = SimdIsa::Baseline;
-  return isa;
-}
-
-SimdIsa initial_isa() {
-  const char* e = std::getenv("GRANULA_SIMD");
-  const std::string want = e != nullptr ? e : "";
-  if (want == "sse2") return SimdIsa::Baseline;
-  if (want == "avx2") return supported(SimdIsa::Avx2);
-  return supported(SimdIsa::Avx512);
-}
-SimdIsa g_isa = initial_isa();
-
 }  // namespace
-
-bool cpu_has_avx2() { return __builtin_cpu_supports("avx2"); }
-bool cpu_has_avx512() {
-  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw");
-}
-SimdIsa simd_isa() { return g_isa; }
-void set_simd_isa(SimdIsa isa) { g_isa = supported(isa); }
-const char* simd_isa_name(SimdIsa isa) {
-  switch (isa) {
-    case SimdIsa::Avx512: return "avx512";
-    case SimdIsa::Avx2: return "avx2";
-    case SimdIsa::Baseline: break;
-  }
-  return "sse2";
-}
 
 template <int D>
 std::unique_ptr<ForceKernel<D>> make_force_kernel(const ContactOptions& o) {
