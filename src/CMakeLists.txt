@@ -17,13 +17,17 @@ granula_module(neighbor
 
 granula_module(contact
   SOURCES contact/force_loop.cpp
+          contact/force_loop_2d_nodashpot.cpp contact/force_loop_2d_dashpot.cpp
+          contact/force_loop_3d_nodashpot.cpp contact/force_loop_3d_dashpot.cpp
   DEPS neighbor)
 # The contact block (include/granula/contact/pair_block.hpp) computes both sides of each
 # condition and selects; without -fno-trapping-math GCC moves a division or product back under
 # its condition and then cannot vectorise the loop. The flag changes no value (IEEE results
 # are the same; only the floating-point exception flags are no longer kept), and
 # tests/test_force_loop.cpp checks the block bit for bit against the scalar contact law.
-set_source_files_properties(contact/force_loop.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+set_source_files_properties(contact/force_loop_2d_nodashpot.cpp contact/force_loop_2d_dashpot.cpp
+                            contact/force_loop_3d_nodashpot.cpp contact/force_loop_3d_dashpot.cpp
+                            PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 
 granula_module(integrate
   SOURCES integrate/integrators.cpp integrate/avx512_passes.cpp integrate/stability.cpp

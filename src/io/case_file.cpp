@@ -9,6 +9,7 @@
 
 #include "case_clumps.hpp"
 #include "case_tray.hpp"
+#include "granula/contact/law_registry.hpp"
 #include "granula/core/error.hpp"
 #include "toml_reader.hpp"
 
@@ -119,13 +120,14 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   // [contact]
   if (const toml::table* ct = top.table("contact")) {
     Reader r(*ct, "contact", c.file);
-    c.contact.normal = r.choice("normal", "linear", {"linear", "hertz"});
-    c.contact.friction = r.choice("friction", "regularized", {"none", "exact", "regularized"});
+    c.contact.normal = r.choice("normal", "linear", contact::law_names<contact::NormalLaws>());
+    c.contact.friction = r.choice("friction", "regularized", contact::law_names<contact::FrictionLaws>());
     c.contact.v_eps = r.positive("friction_v_eps", 1e-4);
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     c.contact.match_step = r.boolean("match_step", false);
-    if (c.contact.match_step && c.contact.normal != "linear")
-      r.fail("match_step", "needs normal = \"linear\" (a Hertz contact has no fixed frequency)");
+    if (c.contact.match_step && !contact::normal_law(c.contact.normal).constant_stiffness)
+      r.fail("match_step", "needs a normal law of constant stiffness, normal = \"linear\" (a '" + c.contact.normal +
+                               "' contact has no fixed frequency)");
     if (c.contact.match_step && c.integrator != "rk2" && c.integrator != "verlet")
       r.fail("match_step", "needs integrator = \"rk2\" or \"verlet\" (a fixed step the contact is matched to)");
     r.finish();

@@ -82,11 +82,14 @@ class Reader {
   }
 
   std::string choice(const std::string& k, const std::string& def, std::initializer_list<const char*> ok) {
+    return choice(k, def, std::vector<std::string>(ok.begin(), ok.end()));
+  }
+  std::string choice(const std::string& k, const std::string& def, const std::vector<std::string>& ok) {
     const std::string v = string(k, def);
     std::string list;
-    for (const char* o : ok) {
+    for (const std::string& o : ok) {
       if (v == o) return v;
-      list += (list.empty() ? "" : " | ") + std::string(o);
+      list += (list.empty() ? "" : " | ") + o;
     }
     fail(k, "'" + v + "' is not one of: " + list);
   }

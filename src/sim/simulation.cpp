@@ -107,8 +107,9 @@ Id Simulation<D>::insert(int material, Real radius, Real mass, const Vec<D>& x, 
 template <int D>
 void Simulation<D>::initialize() {
   if (opt_.contact.match_step) {
-    if (opt_.contact.normal != "linear")
-      throw InputError("match_step needs the linear normal law (a Hertz contact has no fixed frequency)");
+    if (!normal_law().constant_stiffness)
+      throw InputError("match_step needs a normal law of constant stiffness (linear): a '" + opt_.contact.normal +
+                       "' contact has no fixed frequency");
     if (opt_.scheme != integrate::Scheme::RK2 && opt_.scheme != integrate::Scheme::Verlet)
       throw InputError("match_step needs a fixed step with rk2 or verlet (rk4 would need a negative dashpot, "
                        "rk2_adaptive changes its step)");
@@ -456,7 +457,7 @@ Real Simulation<D>::force_reference(int a) const {
   Real kmax = 0;
   for (int b = 0; b < pairs_.size(); ++b)
     if (grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
-  return hertz() ? contact::HertzSpring::force(kmax, r_max_) : contact::LinearSpring::force(kmax, r_max_);
+  return normal_law().force(kmax, r_max_);
 }
 
 template <int D>
@@ -568,8 +569,8 @@ Real Simulation<D>::kinetic_energy() const {
 
 template <int D>
 Real Simulation<D>::elastic_energy() const {
-  const bool h = hertz();
-  auto spring = [&](Real k, Real delta) { return h ? contact::HertzSpring::energy(k, delta) : contact::LinearSpring::energy(k, delta); };
+  const auto energy = normal_law().energy;
+  auto spring = [&](Real k, Real delta) { return energy(k, delta); };
   const auto& s = store_;
   const std::size_t n = s.n_owned;
   const auto& off = list_.offsets();
@@ -615,13 +616,14 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
         zeta_at = pairs_(a, b).zeta;
       }
   for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
-  if (kernel_ && hertz()) {
-    // Hertz: stiffness at the overlap of one shell thickness (the designed limit).
+  if (kernel_ && !normal_law().constant_stiffness) {
+    // A stiffening law (Hertz): its stiffness at the overlap of one shell thickness (the
+    // designed limit).
     Real smin = 1, rmin = std::min(r_max_, expected_rmin_);  // (expected_rmin_: the largest double if none)
     for (const auto& m : materials_) smin = std::min(smin, m.shell);
     for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
     rmin = -domain_->max_all(-rmin);  // (every rank the same mode)
-    kmax = 1.5 * kmax * std::sqrt(smin * rmin);
+    kmax = normal_law().stiffness(kmax, smin * rmin);
   }
   integrate::Mode m;
   // (a single grain has no partner but walls: m_eff = m)
@@ -650,7 +652,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   Mode_network out;
   const std::size_t n = store_.n_owned;
   if (n == 0 || !kernel_) return out;
-  const bool hertz_law = hertz();
+  const auto stiffness = normal_law().stiffness;
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
   // The network: the pairs of owned grains closer than a quarter of the smaller radius
@@ -668,7 +670,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
     Real k, c;
   };
   auto law_kc = [&](const particles::PairParams& pp, Real rmin, Real meff) {
-    const Real k = hertz_law ? 1.5 * pp.k * std::sqrt(smin * rmin) : pp.k;
+    const Real k = stiffness(pp.k, smin * rmin);  // (at the shell's overlap: Hertz's designed limit)
     return KC{k, pp.two_zeta * std::sqrt(k * meff)};
   };
   auto pair_kc = [&](std::size_t i, std::uint32_t j) {

@@ -13,6 +13,7 @@ namespace granula::contact {
 // ---- normal laws: elastic force magnitude and its stiffness dF/d(delta) ----
 struct LinearSpring {
   static constexpr const char* name = "linear";
+  static constexpr bool constant_stiffness = true;
   static Real force(Real k, Real delta) { return k * delta; }
   static Real stiffness(Real k, Real /*delta*/) { return k; }
   static Real energy(Real k, Real delta) { return 0.5 * k * delta * delta; }  ///< stored: the integral of force
@@ -21,6 +22,7 @@ struct LinearSpring {
 };
 struct HertzSpring {
   static constexpr const char* name = "hertz";
+  static constexpr bool constant_stiffness = false;
   static Real force(Real k, Real delta) { return k * delta * std::sqrt(delta); }
   static Real stiffness(Real k, Real delta) { return 1.5 * k * std::sqrt(delta); }
   static Real energy(Real k, Real delta) { return 0.4 * k * delta * delta * std::sqrt(delta); }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "granula/contact/force_loop.hpp"
+#include "granula/contact/law_registry.hpp"
 #include "granula/geometry/wall.hpp"
 #include "granula/integrate/integrators.hpp"
 #include "granula/integrate/stability.hpp"
@@ -216,7 +217,8 @@ class Simulation final : private integrate::Rhs<D> {
     Real omega = 0, gd = 0;
   };
   Mode_network network_mode() const;  ///< highest mode of the owned contact network
-  bool hertz() const { return opt_.contact.normal == "hertz"; }  ///< the normal law in use
+  /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
+  const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
   void rebuild_walls(Real dp);
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
