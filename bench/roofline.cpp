@@ -284,17 +284,17 @@ int main(int argc, char** argv) {
               simd::name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
 
   const char* path = "bench/results/roofline.csv";
-  if (FILE* f = std::fopen(path, "w")) {
-    std::fprintf(f, "quantity,value\n");
-    std::fprintf(f, "triad_GBs,%.6g\npeak_scalar_GFLOPs,%.6g\npeak_sse2_GFLOPs,%.6g\npeak_avx2_GFLOPs,%.6g\n", bw,
+  if (FILE* csv = std::fopen(path, "w")) {
+    std::fprintf(csv, "quantity,value\n");
+    std::fprintf(csv, "triad_GBs,%.6g\npeak_scalar_GFLOPs,%.6g\npeak_sse2_GFLOPs,%.6g\npeak_avx2_GFLOPs,%.6g\n", bw,
                  peak_scalar, peak_sse2, peak_avx2);
-    std::fprintf(f, "peak_avx512_GFLOPs,%.6g\nroof_peak_GFLOPs,%.6g\n", peak_avx512, peak);
-    std::fprintf(f, "sqrt_div_per_s,%.6g\nsqrt_div_share,%.6g\n", sqdiv, sqdiv_s / best);
-    std::fprintf(f, "balls,%zu\nhalf_pairs,%zu\ncontacts,%zu\nwall_candidates,%zu\nwall_contacts,%zu\n", grains, half,
+    std::fprintf(csv, "peak_avx512_GFLOPs,%.6g\nroof_peak_GFLOPs,%.6g\n", peak_avx512, peak);
+    std::fprintf(csv, "sqrt_div_per_s,%.6g\nsqrt_div_share,%.6g\n", sqdiv, sqdiv_s / best);
+    std::fprintf(csv, "balls,%zu\nhalf_pairs,%zu\ncontacts,%zu\nwall_candidates,%zu\nwall_contacts,%zu\n", grains, half,
                  contacts, wcand, wcontacts);
-    std::fprintf(f, "eval_s,%.6g\nflops,%.6g\nbytes,%.6g\nloop_GFLOPs,%.6g\nloop_GBs,%.6g\nintensity,%.6g\n", best, flops,
+    std::fprintf(csv, "eval_s,%.6g\nflops,%.6g\nbytes,%.6g\nloop_GFLOPs,%.6g\nloop_GBs,%.6g\nintensity,%.6g\n", best, flops,
                  bytes, gflops, gbs, ai);
-    std::fclose(f);
+    std::fclose(csv);
     std::printf("csv: %s\n", path);
   } else {
     std::fprintf(stderr, "roofline: cannot write %s (run from the repo root)\n", path);

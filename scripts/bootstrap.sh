@@ -20,5 +20,10 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 jobs=$(nproc 2>/dev/null || echo 2)
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build.configure.log 2>&1 || { cat build.configure.log; exit 1; }
+# CI (CI=true) treats the project's warnings as errors.
+werror=OFF
+[ "${CI:-}" = "true" ] && werror=ON
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DGRANULA_WERROR=$werror > build.configure.log 2>&1 || { cat build.configure.log; exit 1; }
 cmake --build build -j "$jobs"
+# Which vector kernels this CPU runs (the tests compare the builds it has; CI's log shows it).
+echo "granula: built $(build/granula --version)"

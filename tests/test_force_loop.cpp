@@ -13,6 +13,7 @@
 
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/force_loop.hpp"
+#include "granula/contact/law_registry.hpp"
 #include "granula/contact/pair_block.hpp"
 #include "granula/geometry/motion.hpp"
 #include "isa_here.hpp"
@@ -242,13 +243,13 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
 template <int D>
 void check_all(int n_mats, unsigned seed, Real kratio = 0, bool one_radius = false) {
   const auto sc = make_scene<D>(D == 2 ? 1500 : 2500, n_mats, seed, kratio, one_radius);
-  check_law<D, LinearSpring, NoDashpot, NoFriction>(sc, "linear", "none", false);
-  check_law<D, LinearSpring, NoDashpot, RegularizedFriction>(sc, "linear", "regularized", false);
-  check_law<D, LinearSpring, LinearDashpot, NoFriction>(sc, "linear", "none", true);
-  check_law<D, LinearSpring, LinearDashpot, ExactFriction>(sc, "linear", "exact", true);
-  check_law<D, LinearSpring, LinearDashpot, RegularizedFriction>(sc, "linear", "regularized", true);
-  check_law<D, HertzSpring, NoDashpot, ExactFriction>(sc, "hertz", "exact", false);
-  check_law<D, HertzSpring, LinearDashpot, RegularizedFriction>(sc, "hertz", "regularized", true);
+  // Every combination of the registry's laws (contact/law_registry.hpp) and the two dashpots.
+  for_each_law<NormalLaws>([&]<class N>() {
+    for_each_law<FrictionLaws>([&]<class F>() {
+      check_law<D, N, NoDashpot, F>(sc, N::name, F::name, false);
+      check_law<D, N, LinearDashpot, F>(sc, N::name, F::name, true);
+    });
+  });
 }
 
 TEST(ForceLoop, BlockMatchesTheLawPairByPair2D) { check_all<2>(1, 3); }
@@ -433,11 +434,12 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
 
 template <int D>
 void check_walls_all() {
-  check_walls<D, LinearSpring, NoDashpot, NoFriction>("linear", "none", false);
-  check_walls<D, LinearSpring, LinearDashpot, NoFriction>("linear", "none", true);
-  check_walls<D, LinearSpring, LinearDashpot, ExactFriction>("linear", "exact", true);
-  check_walls<D, LinearSpring, LinearDashpot, RegularizedFriction>("linear", "regularized", true);
-  check_walls<D, HertzSpring, LinearDashpot, RegularizedFriction>("hertz", "regularized", true);
+  for_each_law<NormalLaws>([&]<class N>() {
+    for_each_law<FrictionLaws>([&]<class F>() {
+      check_walls<D, N, NoDashpot, F>(N::name, F::name, false);
+      check_walls<D, N, LinearDashpot, F>(N::name, F::name, true);
+    });
+  });
 }
 }  // namespace
 

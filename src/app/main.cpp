@@ -12,6 +12,7 @@
 #include <tuple>
 
 #include "granula/core/error.hpp"
+#include "granula/core/simd.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/io/checkpoint.hpp"
 #if GRANULA_HAVE_RENDER
@@ -64,7 +65,8 @@ int main(int argc, char** argv) {
   int code = 0;
   {
     CLI::App app{"granula: discrete-element simulation of granular media (disks and balls with a thin elastic shell)"};
-    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION);
+    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION + " (vector kernels: " +
+                                          granula::simd::name(granula::simd::detected()) + ")");
     app.require_subcommand(1);
 
     std::string run_case;

@@ -600,10 +600,10 @@ void System<D>::verlet_drift(particles::Store<D>& s, const integrate::BodyTerms<
         Eigen::Quaterniond qa(ch, 0, 0, 0);
         qa.vec()(a) = sh;
         q = q * qa;
-        const Real c = 1 - 2 * sh * sh, s = 2 * sh * ch;  // cos phi, sin phi
+        const Real c = 1 - 2 * sh * sh, sn = 2 * sh * ch;  // cos phi, sin phi
         const Real lb = Lb(b1), lc = Lb(c1);
-        Lb(b1) = c * lb + s * lc;
-        Lb(c1) = c * lc - s * lb;
+        Lb(b1) = c * lb + sn * lc;
+        Lb(c1) = c * lc - sn * lb;
       }
       q.normalize();
       bodies.q[b] << q.w(), q.x(), q.y(), q.z();

@@ -76,9 +76,9 @@ void read_hoppers(Reader& top, CaseConfig& c) {
     h.moves_with_tray = r.boolean("moves_with_tray", false);
     if (h.moves_with_tray && c.trays.empty()) r.fail("moves_with_tray", "there is no [tray] to move with");
     if (D == 2) {
-      const Vector top = r.vec("top", 2, true);
-      h.top_min = top[0];
-      h.top_max = top[1];
+      const Vector rim = r.vec("top", 2, true);
+      h.top_min = rim[0];
+      h.top_max = rim[1];
       if (h.top_max <= h.top_min) r.fail("top", "is the x range [left, right] of the top rim: right must exceed left");
       auto outs = r.tables("outlet");
       if (outs.empty()) r.missing("outlet");

@@ -36,11 +36,15 @@ namespace fs = std::filesystem;
 using P2 = std::array<double, 2>;
 constexpr double kPi = 3.14159265358979323846;
 
+// One number in a printf format (every caller passes a literal with one double conversion).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
 std::string fmt(const char* f, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
 }
+#pragma GCC diagnostic pop
 
 /// The output directory: its file, its case and its frames.
 struct Output {

@@ -444,12 +444,12 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       gmax = std::max(gmax, all[r + 1]);
       bytes += all[r + 2];
     }
-    std::ostringstream o;
-    o << std::setprecision(4) << "domain: " << sim->domain().describe() << "; " << sum.wall_seconds / std::max<long long>(sum.steps, 1)
+    std::ostringstream line;
+    line << std::setprecision(4) << "domain: " << sim->domain().describe() << "; " << sum.wall_seconds / std::max<long long>(sum.steps, 1)
       << " s/step, halo exchange " << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance "
       << st.last_imbalance << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank "
       << gsum / size << " (max " << gmax << "), halo " << bytes * per_update << " bytes/step\n";
-    domain_line = o.str();
+    domain_line = line.str();
   }
   if (rank == 0 && !o.quiet) {
     log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("

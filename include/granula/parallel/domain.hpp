@@ -68,6 +68,7 @@ class SerialDomain final : public Domain<D> {
   void build_ghosts(particles::Store<D>&, Real) override {}
   void update_ghosts(particles::Store<D>&) override {}
   Real max_all(Real v) const override { return v; }
+  using Domain<D>::sum_all;
   long long sum_all(long long v) const override { return v; }
   std::string describe() const override { return "serial"; }
 };
