@@ -53,6 +53,21 @@ inline std::vector<std::size_t> order_by(const Table& ids) {
   return o;
 }
 
+/// Rows permuted by the pairs of int64 keys (a[r], b[r]), ascending.
+inline std::vector<std::size_t> order_by_pair(const Table& a, const Table& b) {
+  std::vector<std::size_t> o(a.rows);
+  std::iota(o.begin(), o.end(), 0);
+  auto key = [](const Table& t, std::size_t i) {
+    std::int64_t k;
+    std::memcpy(&k, t.bytes.data() + i * 8, 8);
+    return k;
+  };
+  std::stable_sort(o.begin(), o.end(), [&](std::size_t x, std::size_t y) {
+    return key(a, x) != key(a, y) ? key(a, x) < key(a, y) : key(b, x) < key(b, y);
+  });
+  return o;
+}
+
 inline std::string compare_sorted(const Table& a, const std::vector<std::size_t>& oa, const Table& b,
                                   const std::vector<std::size_t>& ob, const std::string& what) {
   if (a.rows != b.rows || a.row_bytes != b.row_bytes)
@@ -76,8 +91,8 @@ inline std::string attr_bytes(hid_t loc, const char* name) {
   return s;
 }
 
-/// Two checkpoints: the same grains and clump bodies (all fields, bitwise, by id) and the same
-/// state.
+/// Two checkpoints: the same grains and clump bodies (all fields, bitwise, by id), the same
+/// contact history (by owner and partner id) and the same state.
 inline std::string compare_checkpoints(const std::string& pa, const std::string& pb) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   hid_t fa = H5Fopen(pa.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), fb = H5Fopen(pb.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
@@ -94,8 +109,9 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
     H5Gclose(sa);
     H5Gclose(sb);
   }
-  // Every table (grains; clump bodies where the case has them), rows sorted by id (field_00).
-  for (const std::string group : {"/grains", "/bodies"}) {
+  // Every table (grains; clump bodies and contact records where the case has them), rows
+  // sorted by id (field_00; the contact records by owner and partner, field_00 and field_01).
+  for (const std::string group : {"/grains", "/bodies", "/contacts"}) {
     if (!diff.empty()) break;
     const bool in_a = H5Lexists(fa, group.c_str(), H5P_DEFAULT) > 0, in_b = H5Lexists(fb, group.c_str(), H5P_DEFAULT) > 0;
     if (in_a != in_b) diff = group + " only in " + (in_a ? pa : pb);
@@ -104,7 +120,9 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
       continue;
     }
     const Table ia = read_table(fa, group + "/field_00"), ib = read_table(fb, group + "/field_00");
-    const auto oa = order_by(ia), ob = order_by(ib);
+    const bool pairs = group == "/contacts";
+    const auto oa = pairs ? order_by_pair(ia, read_table(fa, group + "/field_01")) : order_by(ia);
+    const auto ob = pairs ? order_by_pair(ib, read_table(fb, group + "/field_01")) : order_by(ib);
     for (int k = 0; diff.empty(); ++k) {
       char name[48];
       std::snprintf(name, sizeof name, "%s/field_%02d", group.c_str(), k);

@@ -99,6 +99,60 @@ TEST(Checkpoint, RestartIsBitIdenticalAcrossRankCountsRk2) {
   check_restarts(granula_test::small_tray_case("\n[checkpoint]\nevery = 0.01\n"), "rk2");
 }
 
+// The contact history (contact::ContactHistory, here the elastic normal impulse of each
+// contact) goes through the checkpoint and continues bit for bit on another rank count: the
+// checkpoints' /contacts records (by owner and partner id) equal the straight run's.
+// A packed bed at rest on a shaken floor, whose contacts last through the checkpoint (a
+// restart that dropped their history would start them again from zero).
+std::string packed_bed_case(const char* integrator) {
+  return std::string(R"([simulation]
+dimension = 2
+dt = 2.0e-5
+duration = 0.04
+integrator = ")") + integrator + R"("
+seed = 3
+gravity = [0.0, -9.81]
+
+[contact]
+history = "impulse"
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.5
+viscosity = 0.5
+damping_ratio = 0.3
+
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.04, 0.2]
+open = ["+y"]
+motion = { type = "harmonic", axis = [1.0, 0.0], amplitude = 0.0005, frequency = 9.0 }
+
+[[particles]]
+generator = "lattice"
+count = 100
+radius = 0.002
+spacing = [0.004, 0.004]
+region = { min = [0.0, 0.0], max = [0.0401, 0.0401] }
+
+[output]
+every = 0.005
+
+[checkpoint]
+every = 0.01
+)";
+}
+
+TEST(Checkpoint, RestartWithContactHistoryIsBitIdenticalAcrossRankCountsRk2) {
+  check_restarts(packed_bed_case("rk2"), "history_rk2");
+}
+TEST(Checkpoint, RestartWithContactHistoryIsBitIdenticalAcrossRankCountsVerlet) {
+  check_restarts(packed_bed_case("verlet"), "history_verlet");
+}
+
 TEST(Checkpoint, RestartAfterAnEndOffTheOutputGridKeepsTheFrameSeries) {
   // --until 0.0123 s: a frame there (off the 0.005 s grid) and a checkpoint; the restart drops
   // that frame, so frames and counters.csv equal the uninterrupted run's.

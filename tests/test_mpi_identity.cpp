@@ -484,6 +484,92 @@ void straddling_contact() {
 TEST(MpiIdentity, ContactStraddlingABoundary2d) { straddling_contact<2>(); }
 TEST(MpiIdentity, ContactStraddlingABoundary3d) { straddling_contact<3>(); }
 
+// ---- the contact history (contact::ContactHistory): a law's memory, rank-invariant ----
+
+MetisOptions often();
+
+/// One contact record (owner, partner, the impulse), for memcmp.
+struct HRow {
+  std::int64_t id;  ///< the owner grain (gather_by_id's key)
+  std::int64_t partner;
+  double impulse;
+};
+
+std::vector<HRow> history_rows(const granula::particles::ContactRecords& r) {
+  std::vector<HRow> rows(r.size());
+  for (std::size_t k = 0; k < r.size(); ++k) rows[k] = HRow{r.owner[k], r.partner[k], r.state_of(k)[0]};
+  return rows;
+}
+
+void sort_rows(std::vector<HRow>& rows) {
+  std::sort(rows.begin(), rows.end(),
+            [](const HRow& a, const HRow& b) { return a.id != b.id ? a.id < b.id : a.partner < b.partner; });
+}
+
+/// The scene with [contact] history = "impulse" after `steps` steps: the states and every
+/// contact record, alone on rank 0 (serial) or on the world (dom), gathered on rank 0.
+template <int D>
+std::pair<std::vector<Row>, std::vector<HRow>> run_history(const std::string& text, long long steps,
+                                                          std::unique_ptr<MpiDomain<D>> dom) {
+  const auto cfg = granula::io::parse_case_string(text, "<history>");
+  std::unique_ptr<granula::sim::Simulation<D>> sim;
+  if (dom) sim = granula::sim::build_simulation<D>(cfg, std::move(dom));
+  else sim = granula::sim::build_simulation<D>(cfg);
+  sim->initialize();
+  sim->run_steps(steps);
+  EXPECT_NE(sim->history(), nullptr);
+  auto rows = local_rows(sim->store());
+  auto hist = history_rows(sim->contact_records());
+  if (sim->domain().size() > 1) {
+    rows = granula_test::gather_by_id(rows);
+    hist = granula_test::gather_by_id(hist);
+  }
+  sort_by_id(rows);
+  sort_rows(hist);
+  return {rows, hist};
+}
+
+/// Records in pairs: every contact with a state twice (under each grain), equal copies.
+void expect_paired(const std::vector<HRow>& h) {
+  std::size_t unpaired = 0;
+  for (const HRow& r : h) {
+    const auto it = std::lower_bound(h.begin(), h.end(), HRow{r.partner, r.id, 0}, [](const HRow& a, const HRow& b) {
+      return a.id != b.id ? a.id < b.id : a.partner < b.partner;
+    });
+    if (it == h.end() || it->id != r.partner || it->partner != r.id || std::memcmp(&it->impulse, &r.impulse, 8) != 0)
+      ++unpaired;
+  }
+  EXPECT_EQ(unpaired, 0u) << "records without their equal copy under the partner";
+}
+
+template <int D>
+void history_identity(std::string text, long long steps, bool metis) {
+  const std::string key = "friction = \"regularized\"\n";
+  text.replace(text.find(key), key.size(), key + "history = \"impulse\"\n");
+  std::pair<std::vector<Row>, std::vector<HRow>> serial;
+  if (world_rank() == 0) serial = run_history<D>(text, steps, nullptr);
+  std::unique_ptr<MpiDomain<D>> dom;
+  if (metis) dom = std::make_unique<MetisDomain<D>>(MPI_COMM_WORLD, often());
+  else dom = std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, SlabOptions{});
+  const auto par = run_history<D>(text, steps, std::move(dom));
+  if (world_rank() != 0) return;
+  ASSERT_EQ(serial.first.size(), par.first.size());
+  EXPECT_EQ(std::memcmp(serial.first.data(), par.first.data(), serial.first.size() * sizeof(Row)), 0);
+  ASSERT_GT(serial.second.size(), 300u) << "too few contacts with a state: the scene tests too little";
+  ASSERT_EQ(serial.second.size(), par.second.size());
+  std::size_t bad = 0, positive = 0;
+  for (std::size_t k = 0; k < serial.second.size(); ++k) {
+    bad += std::memcmp(&serial.second[k], &par.second[k], sizeof(HRow)) != 0;
+    positive += serial.second[k].impulse > 0;
+  }
+  EXPECT_EQ(bad, 0u) << "of " << serial.second.size() << " contact records differ from the serial run";
+  EXPECT_EQ(positive, serial.second.size()) << "an impulse that is not positive";
+  expect_paired(par.second);
+}
+
+TEST(MpiIdentity, ContactHistoryVibratedBed2dRk2) { history_identity<2>(vibrated_bed_2d(), 8000, false); }
+TEST(MpiIdentity, ContactHistorySettlingBed3dVerlet) { history_identity<3>(settling_bed_3d(), 400, false); }
+
 // ---- the same scenes on a METIS partition ----
 
 /// Repartition at every 3rd rebuild, and whenever max/mean passes 1.02.
@@ -544,3 +630,5 @@ TEST(MpiIdentityMetis, ContactPairs2d) { straddling_metis<2>(); }
 TEST(MpiIdentityMetis, ContactPairs3d) { straddling_metis<3>(); }
 
 }  // namespace
+
+TEST(MpiIdentityMetis, ContactHistoryVibratedBed2dRk2) { history_identity<2>(vibrated_bed_2d(), 8000, true); }

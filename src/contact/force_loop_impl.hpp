@@ -190,6 +190,7 @@ class ForceLoop final : public ForceKernel<D> {
     const std::uint32_t* __restrict HJ = nl.partners().data();
     const Real* __restrict CP = c_pair_.empty() ? nullptr : c_pair_.data();  // null: c_one_ for all
     const Real* __restrict KP = k_pair_.empty() ? nullptr : k_pair_.data();  // step matching
+    ContactHistory* const hist = in.history;  // a law with memory (ContactHistory), or none
     int m = 0;
     if constexpr (damp) {
       if (!CP)  // one coefficient: the block's lanes hold it for the whole evaluation
@@ -254,6 +255,8 @@ class ForceLoop final : public ForceKernel<D> {
         if (!round_terms(b, m, to_units, two, n_owned, st)) [[unlikely]]
           flag_out_of_range(b, m, n_owned, two, to_units);
       }
+      if (hist) [[unlikely]]
+        record_history(b, m, *hist, in.history_weight, in.history_last);
       // The scatter, built twice: with one unit a grain's terms are the pair's (qf), with two
       // j's are in qg (a branch per block, not per lane).
       auto scatter = [&](auto two_tag) __attribute__((always_inline)) {
@@ -330,7 +333,7 @@ class ForceLoop final : public ForceKernel<D> {
       }
       m = static_cast<int>(mm);
     };
-    if (CP || KP) {
+    if (CP || KP || hist) {
       if (r1 > 0) candidates(std::true_type{}, std::true_type{});
       else candidates(std::true_type{}, std::false_type{});
     } else if (r1 > 0) {
@@ -815,6 +818,21 @@ class ForceLoop final : public ForceKernel<D> {
       using B = PairBlock<D>&;
       return resolve ? simd::pick<BlockRoundKernel<true>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa)
                      : simd::pick<BlockRoundKernel<false>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa);
+    }
+  }
+
+  /// The history's share of this stage (ContactHistory; kind "impulse": the elastic normal
+  /// force, weighted): added to the proposal of every acting lane's entry, which the last stage
+  /// marks as still closed.
+  static void record_history(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last) {
+    Real* next = hist.proposal();
+    char* seen = hist.acting().data();
+    for (int q = 0; q < m; ++q) {
+      if (b.act[q] == 0) continue;
+      const std::uint32_t h = b.h[q];
+      const Real delta = b.delta[q];
+      next[h] += weight * (delta > 0 ? Law::normal_law::force(b.k[q], delta) : Real(0));
+      if (last) seen[h] = 1;
     }
   }
 

@@ -150,7 +150,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   // (members of rigid clumps follow their body: kClumps)
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
-  rhs.forces(t);
+  rhs.forces(t, ForceCall{}.staged(true, false, 0));
   Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
   // The AVX-512 passes (fixed step, without clumps), which also form the new state's maxima.
   FastStep<D> fs(s, b, !kEc && !kClumps, maxima);
@@ -179,7 +179,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   if constexpr (kClumps) b.bodies->rk2_half(s, b, h);
   for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
   // (with rigid bodies, their members' v are set after the loop: not known)
-  rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2});
+  rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2}.staged(false, true, h));
   const View<D, kVisc> d(s, b);
   Real err = 0;
   if (fs.blocks > 0) {
@@ -277,7 +277,7 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
     }
   }
   if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
-  rhs.forces(t + h, ForceCall{h, kClumps ? -1 : v2});
+  rhs.forces(t + h, ForceCall{h, kClumps ? -1 : v2}.staged(true, true, h));
   if constexpr (kClumps) b.bodies->verlet_kick(s, b, h);
   // The implicit damping factor per material (the same bits as per grain, one division
   // each); the scratch keeps its capacity, so no step after the first allocates.
@@ -333,7 +333,7 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   const Real ts[4] = {t, t + 0.5 * h, t + 0.5 * h, t + h};
   const bool clumps = b.bodies != nullptr;
   for (int k = 0; k < 4; ++k) {
-    rhs.forces(ts[k]);
+    rhs.forces(ts[k], ForceCall{}.staged(k == 0, k == 3, wgt[k] * (h / 6)));
     if (clumps) b.bodies->rk4_stage(s, b, k, h);
     const View<D> d(s, b);  // (after the evaluation: it may grow f and tq)
     for (std::size_t i = 0; i < n; ++i) {

@@ -125,6 +125,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     c.contact.v_eps = r.positive("friction_v_eps", 1e-4);
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     c.contact.match_step = r.boolean("match_step", false);
+    c.contact.history = r.choice("history", "none", {"none", "impulse"});
     if (c.contact.match_step && !contact::normal_law(c.contact.normal).constant_stiffness)
       r.fail("match_step", "needs a normal law of constant stiffness, normal = \"linear\" (a '" + c.contact.normal +
                                "' contact has no fixed frequency)");

@@ -102,7 +102,7 @@ const char* type_tag() {
 }
 
 std::string field_name(int k) {
-  char b[16];
+  char b[24];  // (room for any int: GCC's -Wformat-truncation counts the widest)
   std::snprintf(b, sizeof b, "field_%02d", k);
   return b;
 }
@@ -304,9 +304,17 @@ std::size_t read_table(hid_t file, const std::string& group, ForEach&& for_each)
 
 }  // namespace
 
+/// The contact records as a table: owner, partner, then one column per state component.
+template <class Fn>
+void for_each_record_column(particles::ContactRecords& r, std::vector<std::vector<Real>>& cols, Fn&& fn) {
+  fn(r.owner);
+  fn(r.partner);
+  for (auto& c : cols) fn(c);
+}
+
 template <int D>
 void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s,
-                      clumps::Bodies<D>* bodies) {
+                      clumps::Bodies<D>* bodies, const particles::ContactRecords* contacts) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   int rank = 0, size = 1;
   MPI_Comm_rank(comm, &rank);
@@ -366,6 +374,16 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
 
     write_table(file, "/grains", s.n_owned, comm, dxpl, [&](auto&& fn) { s.for_each_migrating_field(fn); });
     if (bodies) write_table(file, "/bodies", bodies->size(), comm, dxpl, [&](auto&& fn) { bodies->for_each_field(fn); });
+    if (contacts) {  // the contact history (particles::ContactRecords), one column per component
+      particles::ContactRecords r = *contacts;
+      std::vector<std::vector<Real>> cols(static_cast<std::size_t>(r.width), std::vector<Real>(r.size()));
+      for (std::size_t k = 0; k < r.size(); ++k)
+        for (std::size_t c = 0; c < cols.size(); ++c) cols[c][k] = r.state_of(k)[c];
+      write_table(file, "/contacts", r.size(), comm, dxpl, [&](auto&& fn) { for_each_record_column(r, cols, fn); });
+      Handle cg(ok(H5Gopen2(file, "/contacts", H5P_DEFAULT), "/contacts"), H5Gclose);
+      const long long width = r.width;
+      attr_write(cg, "width", H5T_NATIVE_LLONG, &width);
+    }
     ok(H5Fflush(file, H5F_SCOPE_GLOBAL), "H5Fflush");
     if (kill_now && rank == 0) std::raise(SIGKILL);  // test hook: a crash in mid-write
     const int complete = 1;
@@ -471,6 +489,36 @@ void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::S
 }
 
 
+void read_checkpoint_contacts(MPI_Comm comm, const std::string& path, int width, particles::ContactRecords& all) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  std::string err;
+  all = particles::ContactRecords{};
+  all.width = width;
+  try {
+    Handle f(ok(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open"), H5Fclose);
+    if (ok(H5Lexists(f, "/contacts", H5P_DEFAULT), "/contacts") > 0) {
+      {
+        Handle cg(ok(H5Gopen2(f, "/contacts", H5P_DEFAULT), "/contacts"), H5Gclose);
+        const long long w = attr_read<std::int64_t>(cg, "width");
+        if (w != width)
+          throw H5Fail{"its contact history has " + std::to_string(w) + " values a contact, the case's " +
+                       std::to_string(width) + " (written by another case?)"};
+      }
+      std::vector<std::vector<Real>> cols(static_cast<std::size_t>(width));
+      read_table(f, "/contacts", [&](auto&& fn) { for_each_record_column(all, cols, fn); });
+      all.state.resize(all.owner.size() * static_cast<std::size_t>(width));
+      for (std::size_t k = 0; k < all.owner.size(); ++k)
+        for (std::size_t c = 0; c < cols.size(); ++c) all.state[k * cols.size() + c] = cols[c][k];
+    } else if (width > 0) {
+      throw H5Fail{"it holds no contact history and the case keeps one (written by another case?)"};
+    }
+  } catch (const H5Fail& e) {
+    err = "checkpoint '" + path + "' is damaged or does not fit this build: " + e.what + prev_hint(path);
+  }
+  err = first_error(comm, err);
+  if (!err.empty()) throw InputError(err);
+}
+
 template <int D>
 void read_checkpoint_bodies(MPI_Comm comm, const std::string& path, clumps::Bodies<D>& all) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
@@ -489,9 +537,9 @@ void read_checkpoint_bodies(MPI_Comm comm, const std::string& path, clumps::Bodi
 }
 
 template void write_checkpoint<2>(MPI_Comm, const std::string&, CheckpointState, particles::Store<2>&,
-                                  clumps::Bodies<2>*);
+                                  clumps::Bodies<2>*, const particles::ContactRecords*);
 template void write_checkpoint<3>(MPI_Comm, const std::string&, CheckpointState, particles::Store<3>&,
-                                  clumps::Bodies<3>*);
+                                  clumps::Bodies<3>*, const particles::ContactRecords*);
 template void read_checkpoint_bodies<2>(MPI_Comm, const std::string&, clumps::Bodies<2>&);
 template void read_checkpoint_bodies<3>(MPI_Comm, const std::string&, clumps::Bodies<3>&);
 template void read_checkpoint_grains<2>(MPI_Comm, const std::string&, particles::Store<2>&);

@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <iostream>
 #include <sstream>
+#include <unordered_map>
 
 namespace granula::parallel {
 namespace {
@@ -104,16 +105,18 @@ MpiDomain<D>::~MpiDomain() {
 }
 
 template <int D>
-void MpiDomain<D>::migrate(Store& s) {
+void MpiDomain<D>::migrate(Store& s, particles::ContactRecords* records) {
   const double t0 = MPI_Wtime();
   s.truncate_to_owned();
   std::vector<std::vector<std::uint32_t>> idx_of(size_);
   std::vector<char> keep(s.n_owned, 1);
+  std::unordered_map<Id, int> leaving;  // (with records) grain id -> its new rank
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     const int dest = owner_rank(s.x[i]);
     if (dest == rank_) continue;
     idx_of[dest].push_back(static_cast<std::uint32_t>(i));
     keep[i] = 0;
+    if (records) leaving.emplace(s.id[i], dest);
     ++stats_.migrated;
     if (far_move(rank_, dest)) ++stats_.far_migrated;
   }
@@ -122,7 +125,47 @@ void MpiDomain<D>::migrate(Store& s) {
   s.compact_owned(keep);
   append_records(s, alltoallv_bytes(comm_, out, bytes_to));
   s.n_owned = s.size();
+  if (records) migrate_contact_records(*records, leaving);
   stats_.migrate_seconds += MPI_Wtime() - t0;
+}
+
+template <int D>
+void MpiDomain<D>::migrate_contact_records(particles::ContactRecords& rec, const std::unordered_map<Id, int>& leaving) {
+  // Each record goes with its owner grain: (owner, partner, state) packed per rank.
+  const std::size_t w = static_cast<std::size_t>(rec.width);
+  const std::size_t bytes = 2 * sizeof(Id) + w * sizeof(Real);
+  std::vector<std::vector<std::size_t>> of(size_);
+  std::vector<char> keep(rec.size(), 1);
+  for (std::size_t r = 0; r < rec.size(); ++r) {
+    const auto it = leaving.find(rec.owner[r]);
+    if (it == leaving.end()) continue;
+    of[it->second].push_back(r);
+    keep[r] = 0;
+  }
+  std::vector<int> bytes_to(size_, 0);
+  std::size_t total = 0;
+  for (const auto& l : of) total += l.size();
+  std::vector<char> out(total * bytes);
+  char* p = out.data();
+  for (int q = 0; q < size_; ++q) {
+    for (const std::size_t r : of[q]) {
+      put(p, rec.owner[r]);
+      put(p, rec.partner[r]);
+      for (std::size_t c = 0; c < w; ++c) put(p, rec.state[r * w + c]);
+    }
+    bytes_to[q] = static_cast<int>(of[q].size() * bytes);
+  }
+  rec.compact(keep);
+  const std::vector<char> in = alltoallv_bytes(comm_, out, bytes_to);
+  const char* g = in.data();
+  std::vector<Real> st(w);
+  for (std::size_t k = 0; k < in.size() / bytes; ++k) {
+    Id own = 0, other = 0;
+    get(g, own);
+    get(g, other);
+    for (std::size_t c = 0; c < w; ++c) get(g, st[c]);
+    rec.push_back(own, other, st.data());
+  }
 }
 
 template <int D>

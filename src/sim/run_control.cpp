@@ -10,6 +10,7 @@
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 #include <utility>
 
 #include "granula/core/error.hpp"
@@ -285,6 +286,16 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
   std::vector<char> keep(all.size());
   for (std::size_t i = 0; i < all.size(); ++i) keep[i] = sim.domain().owns(where[i]) ? 1 : 0;
   all.compact_owned(keep);
+  // The contact history: the records of the grains this rank keeps.
+  if (const int width = contact::history_width(sim.options().contact.history); width > 0) {
+    particles::ContactRecords recs;
+    io::read_checkpoint_contacts(comm, path, width, recs);
+    std::unordered_set<Id> mine(all.id.begin(), all.id.end());
+    std::vector<char> keep_rec(recs.size());
+    for (std::size_t r = 0; r < recs.size(); ++r) keep_rec[r] = mine.count(recs.owner[r]) ? 1 : 0;
+    recs.compact(keep_rec);
+    sim.restore_contact_records(std::move(recs));
+  }
   if (has_clumps) {
     std::vector<char> keep_body(bodies.size());
     for (std::size_t b = 0; b < bodies.size(); ++b) keep_body[b] = sim.domain().owns(bodies.x[b]) ? 1 : 0;

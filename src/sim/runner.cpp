@@ -324,7 +324,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     ck_last_step = sim->step_count();
     io::CheckpointState st = checkpoint_state<D>(c, *sim, feeders);
     st.guard_max_speed = guard.max_speed();
-    io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies());
+    const particles::ContactRecords contacts = sim->contact_records();  // (empty without a history)
+    io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies(), sim->history() ? &contacts : nullptr);
     sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
     ++sum.checkpoints;
     ck_wall = std::chrono::steady_clock::now();

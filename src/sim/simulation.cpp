@@ -153,6 +153,8 @@ void Simulation<D>::initialize() {
   skin_lo_ = kSkinMin * rmin;
   skin_hi_ = kSkinMax * rmin;
   last_rebuild_step_ = -1;
+  if (const int w = contact::history_width(opt_.contact.history); w > 0 && !history_)
+    history_ = std::make_unique<contact::ContactHistory>(w);
   initialized_ = true;
   rebuild();
   if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
@@ -378,10 +380,13 @@ template <int D>
 void Simulation<D>::rebuild() {
   last_rebuild_step_ = step_;
   maxima_.valid = false;
+  // The contact history as records keyed by ids (valid whatever changed in the store since the
+  // list was built: an insertion, a removal); they migrate with their grains.
+  if (history_) history_->detach(records_);
   store_.truncate_to_owned();
   if (clumps_) clumps_->pin_members(store_);  // members migrate to their body's owner
   domain_->balance(store_);
-  domain_->migrate(store_);  // also drops ghosts
+  domain_->migrate(store_, history_ ? &records_ : nullptr);  // also drops ghosts
   if (clumps_) clumps_->migrate(*domain_);
   if (opt_.reorder && store_.n_owned > 1) {
     store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
@@ -390,6 +395,7 @@ void Simulation<D>::rebuild() {
   // A member may sit max_bound() away from its owner's subdomain: widen the ghosts by that.
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
+  if (history_) history_->attach(store_, list_, records_);
   store_.x_build.resize(store_.n_owned);
   x_build_err_ = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
@@ -439,7 +445,15 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
       in.vmax0 = std::sqrt(d2) / (0.5 * window);
     }
   }
+  const bool staged = history_ && call.stage;  // a stage of a step: the history's share
+  if (staged) {
+    in.history = history_.get();
+    in.history_weight = call.weight;
+    in.history_last = call.last;
+    history_->begin_stage(call.first, call.last);
+  }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
+  if (staged) history_->end_stage(call.last);
   last_overlap_ratio_ = st.max_overlap_ratio;
 }
 
@@ -476,6 +490,7 @@ void Simulation<D>::step() {
       case Rebuild::None: break;
     }
     integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
+    if (history_) history_->commit();
     ++step_;
     maxima_step_ = step_;
     maxima_n_ = store_.n_owned;
@@ -536,6 +551,7 @@ void Simulation<D>::step_adaptive() {
     h = std::max(opt_.dt_min, h * (std::isfinite(err) ? std::max(kFmin, kSafety / std::sqrt(err)) : kFmin));
     to_stop = false;
   }
+  if (history_) history_->commit();  // (a rejected step's proposal is dropped: the retry starts anew)
   ++step_;
   last_dt_ = h;
   t_ = to_stop ? t_stop_ : t_ + h;
@@ -831,6 +847,13 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   out.omega = std::sqrt(lambda);
   out.gd = uc / uu;
   return out;
+}
+
+template <int D>
+particles::ContactRecords Simulation<D>::contact_records() const {
+  particles::ContactRecords r;
+  if (history_) history_->detach(r);
+  return r;
 }
 
 template <int D>

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "granula/contact/history.hpp"
 #include "granula/contact/laws.hpp"
 #include "granula/core/simd.hpp"
 #include "granula/geometry/wall.hpp"
@@ -33,6 +34,9 @@ struct ContactOptions {
   /// The instruction set of the pair block, the wall lanes and the sums' conversion (capped at
   /// what the CPU runs); the results are the same bits in each.
   simd::Isa isa = simd::detected();
+  /// [contact] history: the per-contact state the run keeps (ContactHistory; "none": no
+  /// memory, nothing kept or paid).
+  std::string history = "none";
 };
 
 /// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =
@@ -96,6 +100,12 @@ struct ForceInput {
   /// part of, at an overlap of the run's largest radius; the same on every rank); null: the
   /// whole pair table at this store's largest radius, one unit for all (a serial caller).
   const std::vector<Real>* force_ref_mat = nullptr;
+  /// The contact history of a law with memory (null: none), aligned with the list, and this
+  /// evaluation's share of the step's proposal (ContactHistory: weight, and whether this is the
+  /// step's last stage). The caller brackets compute with begin_stage / end_stage.
+  ContactHistory* history = nullptr;
+  Real history_weight = 0;
+  bool history_last = false;
 };
 
 template <int D>

@@ -24,6 +24,22 @@ struct ForceCall {
   /// just written (the onset window's speed bound then needs no pass of its own over them).
   /// < 0: not known.
   Real v2_owned = -1;
+  /// The contact history's stage (contact::ContactHistory): this evaluation is a stage of a
+  /// step (stage), the step's first (its proposal starts from the committed state) and/or
+  /// last (it decides which contacts are still closed), with its quadrature weight times the
+  /// step (RK2 midpoint: 0 and h; Verlet: h; RK4: h/6, h/3, h/3, h/6). Not a stage: the
+  /// history is left as it is (the first forces, diagnostics).
+  bool stage = false, first = false, last = false;
+  Real weight = 0;
+  /// This call as stage (first, last, weight) of a step.
+  ForceCall staged(bool is_first, bool is_last, Real w) const {
+    ForceCall c = *this;
+    c.stage = true;
+    c.first = is_first;
+    c.last = is_last;
+    c.weight = w;
+    return c;
+  }
 };
 
 /// The state's maxima as Simulation::scan_state forms them (its pass: the largest |component|

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "granula/clumps/clumps.hpp"
+#include "granula/particles/contact_records.hpp"
 #include "granula/particles/store.hpp"
 
 namespace granula::io {
@@ -50,7 +51,12 @@ constexpr const char* kCheckpointPrevName = "checkpoint.prev.h5";
 /// environment, rank 0 raises SIGKILL in the middle of the N-th write of this process.
 template <int D>
 void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st, particles::Store<D>& s,
-                      clumps::Bodies<D>* bodies = nullptr);
+                      clumps::Bodies<D>* bodies = nullptr, const particles::ContactRecords* contacts = nullptr);
+
+/// Every contact record of the checkpoint (group /contacts, written where the run keeps a
+/// contact history) into `all`, in file order. width: the case's values a contact (0: none;
+/// a checkpoint without the group then gives no records).
+void read_checkpoint_contacts(MPI_Comm comm, const std::string& path, int width, particles::ContactRecords& all);
 
 /// Reads the state of a checkpoint (every rank, independently; collective only to agree on
 /// the outcome). A missing, damaged or incomplete file throws InputError on every rank,

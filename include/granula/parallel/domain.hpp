@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "granula/core/types.hpp"
+#include "granula/particles/contact_records.hpp"
 #include "granula/particles/store.hpp"
 
 namespace granula::parallel {
@@ -25,8 +26,10 @@ class Domain {
   virtual void decompose(const AlignedVector<Vec<D>>& /*all_positions*/) {}
   /// Does this rank own a particle whose centre is at x (insertion)?
   virtual bool owns(const Vec<D>& x) const = 0;
-  /// Send owned particles that left this rank's subdomain to their owners (ghosts dropped).
-  virtual void migrate(particles::Store<D>& s) = 0;
+  /// Send owned particles that left this rank's subdomain to their owners (ghosts dropped),
+  /// with the contact records they carry (records: null where the run keeps none; a record
+  /// goes where its owner grain goes, the others stay, received ones are appended).
+  virtual void migrate(particles::Store<D>& s, particles::ContactRecords* records = nullptr) = 0;
   /// Append ghosts: copies of the other ranks' particles within `width` of this subdomain.
   virtual void build_ghosts(particles::Store<D>& s, Real width) = 0;
   /// Refresh x, v, w of the ghosts from their owners (same lists as the last build).
@@ -64,7 +67,9 @@ class SerialDomain final : public Domain<D> {
   int rank() const override { return 0; }
   int size() const override { return 1; }
   bool owns(const Vec<D>&) const override { return true; }
-  void migrate(particles::Store<D>& s) override { s.truncate_to_owned(); }
+  void migrate(particles::Store<D>& s, particles::ContactRecords* /*records*/ = nullptr) override {
+    s.truncate_to_owned();
+  }
   void build_ghosts(particles::Store<D>&, Real) override {}
   void update_ghosts(particles::Store<D>&) override {}
   Real max_all(Real v) const override { return v; }

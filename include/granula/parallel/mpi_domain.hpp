@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "granula/parallel/domain.hpp"
@@ -49,7 +50,7 @@ class MpiDomain : public Domain<D> {
   int rank() const override { return rank_; }
   int size() const override { return size_; }
   bool owns(const Vec<D>& x) const override { return owner_rank(x) == rank_; }
-  void migrate(Store& s) override;
+  void migrate(Store& s, particles::ContactRecords* records = nullptr) override;
   void build_ghosts(Store& s, Real width) override;
   void update_ghosts(Store& s) override;
   Real max_all(Real v) const override;
@@ -84,6 +85,7 @@ class MpiDomain : public Domain<D> {
   double created_ = 0;
 
  private:
+  void migrate_contact_records(particles::ContactRecords& rec, const std::unordered_map<Id, int>& leaving);
   // Ghost lists of the last build: owned indices sent to each rank (grouped by rank), and
   // the ghost counts received from each rank (ghosts are stored in source-rank order).
   std::vector<std::uint32_t> send_idx_;

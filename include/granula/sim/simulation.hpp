@@ -187,6 +187,14 @@ class Simulation final : private integrate::Rhs<D> {
   /// clumps passes this rank's bodies (those whose members are in `owned`); they replace the
   /// bodies the builder placed.
   void restore(const RunState& s, particles::Store<D> owned, clumps::Bodies<D>* bodies = nullptr);
+  /// This rank's contact history as records keyed by grain ids (ContactHistory::detach: the
+  /// contacts with a state, under each owned grain of the pair; empty without a history).
+  particles::ContactRecords contact_records() const;
+  /// Before initialize() (a restart): the records of this rank's grains, which the first
+  /// rebuild aligns with its list.
+  void restore_contact_records(particles::ContactRecords r) { records_ = std::move(r); }
+  /// The contact history (null: the run keeps none).
+  const contact::ContactHistory* history() const { return history_.get(); }
   /// Largest delta / r of the last force evaluation on this rank (no reduction).
   Real local_overlap_ratio() const { return last_overlap_ratio_; }
 
@@ -227,6 +235,8 @@ class Simulation final : private integrate::Rhs<D> {
   std::vector<particles::Material> materials_;
   particles::PairTable pairs_;
   contact::StepMatch match_;  ///< [contact] match_step: the factor table (build_step_match)
+  std::unique_ptr<contact::ContactHistory> history_;  ///< a law with memory, else null
+  particles::ContactRecords records_;  ///< the history between detach and attach (a rebuild, a restart)
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
   std::unique_ptr<parallel::Domain<D>> domain_;

@@ -1,0 +1,80 @@
+// granula::contact — ContactHistory: per-contact state that persists from step to step (the
+// memory of a law: a tangential spring, an accumulated impulse), aligned with the half list.
+//
+// * Alignment: entry h of the neighbour list (the pair (i, partners[h]), listed under the owned
+//   grain i) has `width` doubles of committed state at [h width, (h + 1) width).
+// * Across rebuilds: before the store changes (Simulation::rebuild) detach() writes each entry
+//   with a state other than zero as records keyed by the grains' ids (particles::
+//   ContactRecords), one under each grain of the pair this rank owns; the records migrate with
+//   their owner grain (parallel::Domain::migrate) and are checkpointed with the grains; after
+//   the new list is built attach() reads them back by key. A contact no record holds starts
+//   from zero.
+// * Stages: a force evaluation of a step reads the committed state of the step's start and adds
+//   its share to the proposal of the step's end (weight: the scheme's quadrature weight of that
+//   stage times the step; the first stage starts the proposal from the committed state). A
+//   contact that is not acting at the step's last stage has opened: its proposal is zero. The
+//   step commits the proposal (commit); a rejected adaptive step simply starts again from the
+//   committed state. Force evaluations outside a step (the first forces, diagnostics) leave it.
+// * Rank invariance: a pair with a ghost is evaluated on both ranks, each from its owned side,
+//   with the same operations on the same bits, so both copies are equal; ids, not indices, key
+//   the records, so the rank count and the store's order do not matter.
+// A memoryless law keeps no ContactHistory (Simulation holds none): nothing is paid.
+// Depends on: neighbor, particles.
+#pragma once
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "granula/core/types.hpp"
+#include "granula/neighbor/neighbor_list.hpp"
+#include "granula/particles/contact_records.hpp"
+#include "granula/particles/store.hpp"
+
+namespace granula::contact {
+
+class ContactHistory {
+ public:
+  explicit ContactHistory(int width) : width_(width) {}
+  int width() const { return width_; }
+  std::size_t entries() const { return key_i_.size(); }
+
+  /// Appends to out the records of every entry whose committed state is not all zero: under
+  /// its owned grain i, and under j too where j is owned here (out.width is set).
+  void detach(particles::ContactRecords& out) const;
+  /// Aligns with the list just built: each entry's committed state from the records with its
+  /// key (owner = the grain it is listed under, partner = the other), else zero. Consumes the
+  /// records (cleared).
+  template <int D>
+  void attach(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl, particles::ContactRecords& in);
+
+  // ---- a step's stages (ContactHistory's header comment) ----
+  /// first: the proposal starts from the committed state; last: the stage that decides which
+  /// contacts are still closed (every entry unseen until the force loop marks it).
+  void begin_stage(bool first, bool last);
+  /// last: the entries the stage did not mark acting have opened; their proposal is zero.
+  void end_stage(bool last);
+  /// The step is taken: its proposal becomes the committed state.
+  void commit() { state_.swap(next_); }
+
+  const Real* committed() const { return state_.data(); }
+  Real* proposal() { return next_.data(); }
+  std::vector<char>& acting() { return seen_; }  ///< per entry, set by the force loop at the last stage
+
+  /// The ids of entry h's grains (listed under key_i).
+  Id key_i(std::size_t h) const { return key_i_[h]; }
+  Id key_j(std::size_t h) const { return key_j_[h]; }
+
+ private:
+  int width_;
+  std::vector<Id> key_i_, key_j_;
+  std::vector<char> j_owned_;
+  std::vector<Real> state_, next_;
+  std::vector<char> seen_;
+};
+
+/// The state kinds a case can keep ([contact] history): "none", or "impulse" (one double a
+/// contact: the elastic normal impulse, the time integral of the normal law's force, since the
+/// contact closed; a diagnostic and the test of the machinery). Their widths: 0 and 1.
+int history_width(const std::string& kind);
+
+}  // namespace granula::contact

@@ -1,0 +1,89 @@
+#include "granula/contact/history.hpp"
+
+#include <algorithm>
+#include <cstdint>
+#include <string>
+#include <unordered_map>
+
+#include "granula/core/error.hpp"
+
+namespace granula::contact {
+namespace {
+
+struct KeyHash {
+  std::size_t operator()(const std::pair<Id, Id>& k) const {
+    const auto a = static_cast<std::uint64_t>(k.first), b = static_cast<std::uint64_t>(k.second);
+    return static_cast<std::size_t>(a * 0x9E3779B97F4A7C15ull ^ (b + 0x7F4A7C159E3779B9ull + (a << 6) + (a >> 2)));
+  }
+};
+
+}  // namespace
+
+int history_width(const std::string& kind) {
+  if (kind == "none") return 0;
+  if (kind == "impulse") return 1;
+  throw InputError("unknown contact history '" + kind + "' (none | impulse)");
+}
+
+void ContactHistory::detach(particles::ContactRecords& out) const {
+  out.width = width_;
+  const auto w = static_cast<std::size_t>(width_);
+  for (std::size_t h = 0; h < key_i_.size(); ++h) {
+    const Real* s = state_.data() + h * w;
+    bool any = false;
+    for (std::size_t c = 0; c < w; ++c) any = any || s[c] != 0;
+    if (!any) continue;
+    out.push_back(key_i_[h], key_j_[h], s);
+    if (j_owned_[h]) out.push_back(key_j_[h], key_i_[h], s);
+  }
+}
+
+template <int D>
+void ContactHistory::attach(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl,
+                            particles::ContactRecords& in) {
+  const auto& off = nl.offsets();
+  const auto& nb = nl.partners();
+  const std::size_t n = nb.size(), w = static_cast<std::size_t>(width_);
+  key_i_.resize(n);
+  key_j_.resize(n);
+  j_owned_.resize(n);
+  for (std::size_t i = 0; i + 1 < off.size(); ++i)
+    for (std::uint32_t h = off[i]; h < off[i + 1]; ++h) {
+      key_i_[h] = s.id[i];
+      key_j_[h] = s.id[nb[h]];
+      j_owned_[h] = nb[h] < s.n_owned ? 1 : 0;
+    }
+  state_.assign(n * w, 0);
+  next_.assign(n * w, 0);
+  seen_.assign(n, 0);
+  if (!in.empty()) {
+    std::unordered_map<std::pair<Id, Id>, std::size_t, KeyHash> at;
+    at.reserve(in.size());
+    for (std::size_t r = 0; r < in.size(); ++r) at.emplace(std::pair<Id, Id>{in.owner[r], in.partner[r]}, r);
+    for (std::size_t h = 0; h < n; ++h) {
+      const auto it = at.find({key_i_[h], key_j_[h]});
+      if (it == at.end()) continue;
+      std::copy_n(in.state_of(it->second), w, state_.data() + h * w);
+    }
+  }
+  in.clear();
+}
+
+void ContactHistory::begin_stage(bool first, bool last) {
+  if (first) next_ = state_;
+  if (last) std::fill(seen_.begin(), seen_.end(), 0);
+}
+
+void ContactHistory::end_stage(bool last) {
+  if (!last) return;
+  const auto w = static_cast<std::size_t>(width_);
+  for (std::size_t h = 0; h < seen_.size(); ++h)
+    if (!seen_[h]) std::fill_n(next_.data() + h * w, w, Real(0));
+}
+
+template void ContactHistory::attach<2>(const particles::Store<2>&, const neighbor::NeighborList<2>&,
+                                        particles::ContactRecords&);
+template void ContactHistory::attach<3>(const particles::Store<3>&, const neighbor::NeighborList<3>&,
+                                        particles::ContactRecords&);
+
+}  // namespace granula::contact
