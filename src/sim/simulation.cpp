@@ -668,7 +668,8 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
   Mode_network out;
   const std::size_t n = store_.n_owned;
   if (n == 0 || !kernel_) return out;
-  const auto stiffness = normal_law().stiffness;
+  // (A law of constant stiffness is k itself: no call per link of the network.)
+  const auto stiffness = normal_law().constant_stiffness ? nullptr : normal_law().stiffness;
   Real smin = 1;
   for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
   // The network: the pairs of owned grains closer than a quarter of the smaller radius
@@ -686,7 +687,7 @@ typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
     Real k, c;
   };
   auto law_kc = [&](const particles::PairParams& pp, Real rmin, Real meff) {
-    const Real k = stiffness(pp.k, smin * rmin);  // (at the shell's overlap: Hertz's designed limit)
+    const Real k = stiffness ? stiffness(pp.k, smin * rmin) : pp.k;  // (at the shell's overlap: Hertz's designed limit)
     return KC{k, pp.two_zeta * std::sqrt(k * meff)};
   };
   auto pair_kc = [&](std::size_t i, std::uint32_t j) {

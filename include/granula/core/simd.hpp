@@ -14,6 +14,7 @@
 // or avx2), computed once; tests pass another one.
 // Depends on: nothing.
 #pragma once
+#include <type_traits>
 #include <utility>
 
 namespace granula::simd {
@@ -70,10 +71,18 @@ auto pick(Isa isa) -> decltype(&BaselineClone::run<K, A...>) {
   return &BaselineClone::run<K, A...>;
 }
 
+/// How call() passes an argument to a build: numbers, enums and pointers by value (a
+/// reference to a scalar could alias the kernel's own stores, and the compiler would then
+/// reload it after each: 2D trays ran 3-4 % slower so), everything else by reference.
+template <class T>
+using Param = std::conditional_t<std::is_arithmetic_v<std::remove_cvref_t<T>> || std::is_enum_v<std::remove_cvref_t<T>> ||
+                                     std::is_pointer_v<std::remove_cvref_t<T>>,
+                                 std::remove_cvref_t<T>, T&&>;
+
 /// Call the build of K::run for isa once.
 template <class K, class... A>
 decltype(auto) call(Isa isa, A&&... a) {
-  return pick<K, A&&...>(isa)(std::forward<A>(a)...);
+  return pick<K, Param<A>...>(isa)(std::forward<A>(a)...);
 }
 
 }  // namespace granula::simd
