@@ -50,6 +50,22 @@ TEST(ContactLaw, HertzForce) {
   EXPECT_NEAR(r.force(0), -1e6 * 1e-4 * 1e-2, 1e-12);
 }
 
+// The conical law, added through the registry alone (contact/law_registry.hpp): its force, its
+// stiffness as the derivative of the force and its energy as the integral, each against the
+// closed form; the loop's bit-identity tests and the impact test cover it with the others.
+TEST(ContactLaw, ConeForceStiffnessEnergy) {
+  ContactLaw<ConeSpring, NoDashpot, NoFriction> law;
+  const Real k = 2e8, delta = 1e-4;
+  const auto r = law.evaluate<3>(params(k, 0), state<3>(delta));
+  EXPECT_NEAR(r.force(0), -k * delta * delta, 1e-15);
+  const Real h = 1e-8;
+  EXPECT_NEAR(ConeSpring::stiffness(k, delta), (ConeSpring::force(k, delta + h) - ConeSpring::force(k, delta - h)) / (2 * h),
+              1e-6 * ConeSpring::stiffness(k, delta));
+  Real e = 0;  // the integral of the force by the midpoint rule, 1000 intervals
+  for (int q = 0; q < 1000; ++q) e += ConeSpring::force(k, (q + 0.5) * delta / 1000) * delta / 1000;
+  EXPECT_NEAR(ConeSpring::energy(k, delta), e, 1e-6 * e);
+}
+
 TEST(ContactLaw, DashpotOpposesApproach) {
   ContactLaw<LinearSpring, LinearDashpot, NoFriction> law;
   auto c = state<3>(1e-4);

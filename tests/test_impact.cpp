@@ -261,3 +261,33 @@ TEST(Impact, StepMatchedFollowsSetDt) {
   EXPECT_EQ(switched, direct);
   EXPECT_NEAR(direct / v / e, 1, 3e-4);
 }
+
+// The conical normal law (contact/laws.hpp ConeSpring, F = k delta^2), added through the law
+// registry alone: an undamped head-on impact of two balls returns at the speed it came in, and
+// its deepest overlap is the energy's, (3 m* u^2 / (2 k))^(1/3).
+TEST(Impact, ConeLawElasticImpact) {
+  const Real r = 0.01, k = 2e8, rho = 2500, u = 0.5;
+  const Real m = rho * grain_volume(3, r, 0), meff = m / 2;
+  const Real peak = std::cbrt(3 * meff * u * u / (2 * k));
+  const Real tc = 2 * 1.40218 * peak / u;  // 2 (delta_max / u) int_0^1 (1 - x^3)^(-1/2) dx
+  sim::SimOptions<3> o;
+  o.dt = tc / 100;
+  o.contact.normal = "cone";
+  o.contact.friction = "none";
+  auto sim = std::make_unique<sim::Simulation<3>>(o, std::vector<particles::Material>{test::material(rho, k)});
+  Vec<3> ux(1, 0, 0);
+  sim->add_particle(0, r, Vec<3>::Zero(), 0.5 * u * ux);
+  sim->add_particle(0, r, ux * (2.02 * r), -0.5 * u * ux);
+  sim->initialize();
+  Real deepest = 0;
+  while (sim->time() < 0.02 * r / u + 3 * tc) {
+    sim->step();
+    const auto& s = sim->store();
+    deepest = std::max(deepest, 2 * r - (s.x[1] - s.x[0]).norm());
+  }
+  const auto& s = sim->store();
+  const int a = s.id[0] == 0 ? 0 : 1, b = 1 - a;
+  const Real after = (s.v[b] - s.v[a]).dot(ux);
+  EXPECT_NEAR(after / u, 1.0, 1e-3) << "restitution";
+  EXPECT_NEAR(deepest / peak, 1.0, 2e-3) << "deepest overlap " << deepest << " against " << peak;
+}

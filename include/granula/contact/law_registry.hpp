@@ -21,7 +21,7 @@ namespace granula::contact {
 template <class... T>
 struct LawList {};
 
-using NormalLaws = LawList<LinearSpring, HertzSpring>;
+using NormalLaws = LawList<LinearSpring, HertzSpring, ConeSpring>;
 using FrictionLaws = LawList<NoFriction, ExactFriction, RegularizedFriction>;
 
 /// f.template operator()<T>() for each T of the list, in order.

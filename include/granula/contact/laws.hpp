@@ -30,6 +30,18 @@ struct HertzSpring {
   static Real damping(Real c, Real delta) { return c * std::sqrt(std::sqrt(delta)); }
 };
 
+/// A conical contact (Sneddon): F = k delta^2 (k in N/m^2; for a cone of half-angle alpha on a
+/// flat, k = (2 / pi) E* tan(alpha)), a stiffness growing linearly with the overlap.
+struct ConeSpring {
+  static constexpr const char* name = "cone";
+  static constexpr bool constant_stiffness = false;
+  static Real force(Real k, Real delta) { return k * delta * delta; }
+  static Real stiffness(Real k, Real delta) { return 2 * k * delta; }
+  static Real energy(Real k, Real delta) { return k * delta * delta * delta / 3; }
+  /// 2 zeta sqrt(2 k delta m_eff) = (2 zeta sqrt(2 k m_eff)) delta^(1/2).
+  static Real damping(Real c, Real delta) { return c * std::sqrt(delta); }
+};
+
 // ---- normal dashpot ----
 struct NoDashpot {
   static constexpr bool enabled = false;
