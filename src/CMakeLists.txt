@@ -39,8 +39,12 @@ granula_module(parallel
   EXTERNAL MPI::MPI_CXX granula_metis)
 
 granula_module(clumps
-  SOURCES clumps/clumps.cpp
+  SOURCES clumps/clumps.cpp clumps/templates.cpp
   DEPS integrate parallel)
+
+granula_module(diagnostics
+  SOURCES diagnostics/stiffest_mode.cpp
+  DEPS contact integrate parallel)
 
 # The built-in default case is cases/seed_tray.toml, compiled in.
 set(GRANULA_DEFAULT_CASE_FILE ${PROJECT_SOURCE_DIR}/cases/seed_tray.toml)
@@ -51,7 +55,7 @@ configure_file(io/default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.c
 granula_module(io
   SOURCES ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
           io/case_file.cpp io/case_tray.cpp io/case_clumps.cpp io/grain_file.cpp
-          io/h5_writer.cpp io/checkpoint.cpp
+          io/h5_writer.cpp io/xdmf.cpp io/checkpoint.cpp
   DEPS contact clumps
   EXTERNAL PkgConfig::GRANULA_HDF5 MPI::MPI_CXX)
 target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
@@ -59,13 +63,13 @@ target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
 granula_module(sim
   SOURCES sim/simulation.cpp sim/builder.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
           sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp
-  DEPS io parallel integrate)
+  DEPS io diagnostics)
 
 set(GRANULA_APP_DEPS sim)
 if(GRANULA_RENDER)
   # Optional: the solver modules do not depend on Cairo.
   granula_module(render
-    SOURCES render/render.cpp
+    SOURCES render/render.cpp render/draw.cpp render/plot.cpp
     DEPS sim
     EXTERNAL PkgConfig::GRANULA_CAIRO)
   list(APPEND GRANULA_APP_DEPS render)

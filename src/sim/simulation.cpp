@@ -1,6 +1,5 @@
 #include "granula/sim/simulation.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -11,6 +10,7 @@
 
 #include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
+#include "granula/diagnostics/stiffest_mode.hpp"
 
 namespace granula::sim {
 
@@ -617,237 +617,14 @@ void Simulation<D>::expect_grains(int material, Real radius) {
 
 template <int D>
 integrate::Mode Simulation<D>::stiffest_mode() const {
-  // The stiffest mode: the largest pair stiffness between the two lightest grains
-  // (m_eff = m_min / 2), those to come included (expect_grains); its damping = viscosity +
-  // dashpot 2 zeta omega.
-  Real mmin = expected_mmin_;
-  for (std::size_t i = 0; i < store_.n_owned; ++i) mmin = std::min(mmin, 1 / store_.inv_mass[i]);
-  mmin = -domain_->max_all(-mmin);
-  const bool expected = expected_mmin_ < std::numeric_limits<Real>::max();
-  Real kmax = 0, zeta_at = 0, eta_min = std::numeric_limits<Real>::max();
-  for (int a = 0; a < pairs_.size(); ++a)
-    for (int b = 0; b < pairs_.size(); ++b)
-      if (pairs_(a, b).k > kmax) {
-        kmax = pairs_(a, b).k;
-        zeta_at = pairs_(a, b).zeta;
-      }
-  for (const auto& m : materials_) eta_min = std::min(eta_min, m.viscosity);
-  if (kernel_ && !normal_law().constant_stiffness) {
-    // A stiffening law (Hertz): its stiffness at the overlap of one shell thickness (the
-    // designed limit).
-    Real smin = 1, rmin = std::min(r_max_, expected_rmin_);  // (expected_rmin_: the largest double if none)
-    for (const auto& m : materials_) smin = std::min(smin, m.shell);
-    for (std::size_t i = 0; i < store_.n_owned; ++i) rmin = std::min(rmin, store_.radius[i]);
-    rmin = -domain_->max_all(-rmin);  // (every rank the same mode)
-    kmax = normal_law().stiffness(kmax, smin * rmin);
-  }
-  integrate::Mode m;
-  // (a single grain has no partner but walls: m_eff = m)
-  m.omega = std::sqrt(kmax / (global_count() > 1 || expected ? mmin / 2 : mmin));
-  m.eta = eta_min;
-  m.gd = 2 * zeta_at * m.omega;
-  // Many contacts per grain raise the highest mode above one contact's: a 1D chain reaches
-  // omega^2 = 4 k/m (2 x the pair's 2 k/m), a hexagonal 2D packing 6 k/m, an fcc one 8 k/m.
-  // So the pair rule above is a floor; the scene's own contact network (pairs and walls
-  // closer than a quarter of the smaller radius: touching now or about to) gives the highest
-  // eigenvalue of M^-1/2 K M^-1/2 (normal springs; friction has no spring) by power
-  // iteration, and that mode's damping by the Rayleigh quotient of the dashpots. The larger
-  // estimate wins. Owned particles only (check runs serially; across ranks each rank's
-  // sub-network is a lower bound and the max is taken).
-  const Mode_network net = network_mode();
-  const Real omega_net = domain_->max_all(net.omega);
-  if (omega_net > m.omega) {
-    m.omega = omega_net;
-    m.gd = domain_->max_all(net.omega == omega_net ? net.gd : 0);
-  }
-  return m;
-}
-
-template <int D>
-typename Simulation<D>::Mode_network Simulation<D>::network_mode() const {
-  Mode_network out;
-  const std::size_t n = store_.n_owned;
-  if (n == 0 || !kernel_) return out;
-  // (A law of constant stiffness is k itself: no call per link of the network.)
-  const auto stiffness = normal_law().constant_stiffness ? nullptr : normal_law().stiffness;
-  Real smin = 1;
-  for (const auto& mat : materials_) smin = std::min(smin, mat.shell);
-  // The network: the pairs of owned grains closer than a quarter of the smaller radius
-  // (touching now or about to), read from the half list at every product (nothing stored: at
-  // the set-up of a large bed the run's arrays are all there, and a stored network would
-  // add to them), and the wall candidates as close, stored (few: the grains at a wall; their
-  // normal is the gap's gradient, costly to redo). Single precision in the iterated vectors
-  // and the wall links (an estimate of the top eigenvalue needs no more; the sums are in double).
-  const auto& off = list_.offsets();
-  const auto& nb = list_.partners();
-  const auto& X = store_.x;
-  const auto& rad = store_.radius;
-  const auto& im = store_.inv_mass;
-  struct KC {
-    Real k, c;
-  };
-  auto law_kc = [&](const particles::PairParams& pp, Real rmin, Real meff) {
-    const Real k = stiffness ? stiffness(pp.k, smin * rmin) : pp.k;  // (at the shell's overlap: Hertz's designed limit)
-    return KC{k, pp.two_zeta * std::sqrt(k * meff)};
-  };
-  auto pair_kc = [&](std::size_t i, std::uint32_t j) {
-    const Real mi = 1 / im[i], mj = 1 / im[j];
-    return law_kc(pairs_(store_.material[i], store_.material[j]), std::min(rad[i], rad[j]), mi * mj / (mi + mj));
-  };
-  // One material and one mass: every pair link has the same k and c (computed once).
-  bool uniform = pairs_.size() == 1;
-  for (std::size_t i = 1; i < n && uniform; ++i) uniform = im[i] == im[0] && rad[i] == rad[0];
-  const KC kc_one = uniform ? pair_kc(0, 0) : KC{0, 0};
-  // For each linked pair (i, j), fn(i, j, n, k, c): n the unit vector from i to j.
-  auto for_each_pair = [&](auto&& fn) {
-    for (std::size_t i = 0; i < n && off.size() > n; ++i)
-      for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
-        const std::uint32_t j = nb[q];
-        if (j >= n) continue;
-        const Vec<D> d = X[j] - X[i];
-        const Real dist = d.norm(), rmin = std::min(rad[i], rad[j]);
-        if (dist <= 0 || dist - rad[i] - rad[j] > 0.25 * rmin) continue;
-        const KC kc = uniform ? kc_one : pair_kc(i, j);
-        fn(i, j, Vec<D>(d / dist), kc);
-      }
-  };
-  struct WallLink {
-    std::uint32_t i;
-    Eigen::Matrix<float, D, 1> n;
-    float k, c;
-  };
-  std::vector<WallLink> wlinks;
-  const auto& woff = list_.wall_offsets();
-  const auto& wid = list_.wall_ids();
-  for (std::size_t i = 0; i < n && woff.size() > n; ++i)
-    for (std::uint32_t q = woff[i]; q < woff[i + 1]; ++q) {
-      const auto& w = walls_[wid[q]];
-      const Vec<D>& x = X[i];
-      const Real r = rad[i];
-      if (w.gap(x, t_) - r > 0.25 * r) continue;
-      Vec<D> g;  // the wall normal: the gradient of the gap
-      const Real e = 1e-6 * r;
-      for (int c = 0; c < D; ++c) {
-        Vec<D> dx = Vec<D>::Zero();
-        dx(c) = e;
-        g(c) = (w.gap(x + dx, t_) - w.gap(x - dx, t_)) / (2 * e);
-      }
-      if (!(g.norm() > 0)) continue;
-      const KC kc = law_kc(pairs_(store_.material[i], w.material), r, 1 / im[i]);
-      wlinks.push_back({static_cast<std::uint32_t>(i), g.normalized().template cast<float>(), static_cast<float>(kc.k),
-                        static_cast<float>(kc.c)});
-    }
-  // (An empty network: the first Lanczos product is zero, lambda 0, and the estimate stays out.)
-  // y = A u, A = M^-1/2 K M^-1/2 (or the dashpots C); a pair adds to both grains.
-  using VF = Eigen::Matrix<float, D, 1>;
-  using VV = std::vector<VF, Eigen::aligned_allocator<VF>>;
-  auto apply = [&](const VV& u, VV& y, bool damping) {
-    for (auto& v : y) v.setZero();
-    for_each_pair([&](std::size_t i, std::uint32_t j, const Vec<D>& nl, const KC& kc) {
-      const Real si = std::sqrt(im[i]), sj = std::sqrt(im[j]);
-      const Real rel = nl.dot(u[i].template cast<Real>()) * si - nl.dot(u[j].template cast<Real>()) * sj;
-      const Real kr = (damping ? kc.c : kc.k) * rel;
-      y[i] += ((kr * si) * nl).template cast<float>();
-      y[j] -= ((kr * sj) * nl).template cast<float>();
-    });
-    for (const WallLink& l : wlinks) {
-      const Vec<D> nl = l.n.template cast<Real>();
-      const Real si = std::sqrt(im[l.i]);
-      const Real kr = static_cast<Real>(damping ? l.c : l.k) * nl.dot(u[l.i].template cast<Real>()) * si;
-      y[l.i] += ((kr * si) * nl).template cast<float>();
-    }
-  };
-  // Lanczos from a fixed pseudo-random start: the largest Ritz value of the tridiagonal T_k
-  // converges to the top eigenvalue from below, in far fewer products with A than the power
-  // iteration (which crawls where the top of the spectrum is dense, as in a large packing).
-  // No reorthogonalisation (only the largest Ritz value is wanted, and a lost orthogonality
-  // only repeats it). The Ritz vector, for the mode's damping, from a second pass that
-  // regenerates the same Lanczos vectors. Vectors in single precision, sums in double.
-  auto start = [&](VV& v) {
-    std::uint64_t seed = 0x9E3779B97F4A7C15ULL;
-    Real nn = 0;
-    for (auto& e : v)
-      for (int c = 0; c < D; ++c) {
-        seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
-        e(c) = static_cast<float>(static_cast<Real>(seed >> 11) / 9007199254740992.0 - 0.5);
-        nn += static_cast<Real>(e(c)) * e(c);
-      }
-    const Real sc = 1 / std::sqrt(nn);
-    for (auto& e : v) e = (e.template cast<Real>() * sc).template cast<float>();
-  };
-  auto dot = [&](const VV& p, const VV& q) {
-    Real s = 0;
-    for (std::size_t i = 0; i < n; ++i) s += p[i].template cast<Real>().dot(q[i].template cast<Real>());
-    return s;
-  };
-  constexpr int kMax = 150;
-  std::vector<Real> alpha, beta;  // T_k: diagonal alpha, off-diagonal beta
-  VV v(n), vprev(n), w(n);
-  auto top_ritz = [&](int k, Eigen::VectorXd* vec) {
-    const Eigen::VectorXd diag = Eigen::Map<const Eigen::VectorXd>(alpha.data(), k);
-    const Eigen::VectorXd sub = Eigen::Map<const Eigen::VectorXd>(beta.data(), std::max(k - 1, 0));
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
-    es.computeFromTridiagonal(diag, sub, vec ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
-    if (vec) *vec = es.eigenvectors().col(k - 1);
-    return es.eigenvalues()(k - 1);
-  };
-  // One Lanczos pass. First pass (no ritz): builds T and stops once its top Ritz value
-  // settles (1e-4 relative over 10 steps: 5e-5 in the frequency) or at kMax; with ritz, regenerates the same vectors
-  // and accumulates sum_j ritz[j] v_j into acc. Returns the steps taken.
-  Real lambda = 0;
-  auto lanczos = [&](int steps, const std::vector<Real>* ritz, VV* acc) {
-    Real last = -1;
-    start(v);
-    for (auto& e : vprev) e.setZero();
-    if (acc)
-      for (auto& e : *acc) e.setZero();
-    Real b_prev = 0;
-    for (int j = 0; j < steps; ++j) {
-      if (acc)
-        for (std::size_t i = 0; i < n; ++i)
-          (*acc)[i] = ((*acc)[i].template cast<Real>() + (*ritz)[j] * v[i].template cast<Real>()).template cast<float>();
-      apply(v, w, false);
-      const Real a = dot(w, v);
-      for (std::size_t i = 0; i < n; ++i)
-        w[i] = (w[i].template cast<Real>() - a * v[i].template cast<Real>() - b_prev * vprev[i].template cast<Real>())
-                   .template cast<float>();
-      const Real b = std::sqrt(dot(w, w));
-      if (!ritz) {
-        alpha.push_back(a);
-        beta.push_back(b);
-        if ((j + 1) % 10 == 0 || j + 1 == steps || !(b > 1e-12 * std::abs(a))) {
-          lambda = top_ritz(j + 1, nullptr);
-          if (std::abs(lambda - last) <= 1e-4 * lambda) return j + 1;
-          last = lambda;
-        }
-      }
-      if (!(b > 1e-12 * std::abs(a)) || j + 1 == steps) return j + 1;  // an invariant subspace, or done
-      std::swap(vprev, v);
-      for (std::size_t i = 0; i < n; ++i) v[i] = (w[i].template cast<Real>() / b).template cast<float>();
-      b_prev = b;
-    }
-    return steps;
-  };
-  const int k = lanczos(kMax, nullptr, nullptr);
-  lambda = top_ritz(k, nullptr);
-  if (!(lambda > 0)) return out;
-  Eigen::VectorXd y;
-  top_ritz(k, &y);
-  std::vector<Real> ritz(y.data(), y.data() + k);
-  VV u(n);
-  lanczos(k, &ritz, &u);
-  // The Rayleigh quotient of the Ritz vector, not the Ritz value: in single precision a
-  // Lanczos run past an invariant subspace (a single contact) overshoots the top eigenvalue
-  // by ~1e-6, the quotient of an actual vector cannot.
-  const Real uu = dot(u, u);
-  apply(u, w, false);
-  lambda = dot(u, w) / uu;
-  if (!(lambda > 0)) return out;
-  apply(u, w, true);
-  const Real uc = dot(u, w);
-  out.omega = std::sqrt(lambda);
-  out.gd = uc / uu;
-  return out;
+  diagnostics::ModeInput<D> in{&store_, &list_, &walls_, &pairs_, &materials_, kernel_ ? &normal_law() : nullptr,
+                               domain_.get()};
+  in.t = t_;
+  in.r_max = r_max_;
+  in.global_count = global_count();
+  in.expected_mmin = expected_mmin_;
+  in.expected_rmin = expected_rmin_;
+  return diagnostics::stiffest_mode(in);
 }
 
 template <int D>

@@ -221,10 +221,6 @@ class Simulation final : private integrate::Rhs<D> {
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
   void step_adaptive();
-  struct Mode_network {
-    Real omega = 0, gd = 0;
-  };
-  Mode_network network_mode() const;  ///< highest mode of the owned contact network
   /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
   const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
   void rebuild_walls(Real dp);
