@@ -150,7 +150,8 @@ constexpr int kAvx512Chains = 24 * 8;
 __attribute__((target("avx512f"))) double chains_avx512() {
   __m512d x[kAvx512Chains / 8];
   for (int k = 0; k < kAvx512Chains / 8; ++k)
-    x[k] = _mm512_set_pd(1.0, 1.0 + 1e-9, 1.0 + 2e-9, 1.0 + 3e-9, 1.0 + 4e-9, 1.0 + 5e-9, 1.0 + 6e-9, 1.0 + 7e-9 + k * 1e-9);
+    x[k] = _mm512_set_pd(1.0, 1.0 + 1e-9, 1.0 + 2e-9, 1.0 + 3e-9, 1.0 + 4e-9, 1.0 + 5e-9, 1.0 + 6e-9,
+                         1.0 + 7e-9 + k * 1e-9);
   const __m512d m = _mm512_set1_pd(0.999999999), c = _mm512_set1_pd(1e-12);
   for (long it = 0; it < kIters; ++it)
     for (int k = 0; k < kAvx512Chains / 8; ++k) x[k] = _mm512_add_pd(_mm512_mul_pd(x[k], m), c);
@@ -211,9 +212,10 @@ int main(int argc, char** argv) {
   const double peak_avx2 = __builtin_cpu_supports("avx2") ? flops_probe(chains_avx2) : 0;
   const double peak_avx512 = __builtin_cpu_supports("avx512f") ? flops_probe(chains_avx512, kAvx512Chains) : 0;
   const double sqdiv = sqrt_div_per_s();
-  std::printf("probe: STREAM triad %.2f GB/s; mul+add peak %.2f GFLOP/s scalar, %.2f (SSE2, this build), %.2f (AVX2), "
-              "%.2f (AVX-512; 0: the CPU has none); %.3g square roots + divisions per second\n",
-              bw, peak_scalar, peak_sse2, peak_avx2, peak_avx512, sqdiv);
+  std::printf(
+      "probe: STREAM triad %.2f GB/s; mul+add peak %.2f GFLOP/s scalar, %.2f (SSE2, this build), %.2f (AVX2), "
+      "%.2f (AVX-512; 0: the CPU has none); %.3g square roots + divisions per second\n",
+      bw, peak_scalar, peak_sse2, peak_avx2, peak_avx512, sqdiv);
 
   io::CaseConfig c = io::parse_case_string(bed_case(n), "roofline");
   auto sim = sim::build_simulation<3>(c);
@@ -263,12 +265,14 @@ int main(int argc, char** argv) {
   const double gflops = flops / best / 1e9, gbs = bytes / best / 1e9, ai = flops / bytes;
   // The peak of the instruction set the contact block runs in here (simd::detected).
   const simd::Isa isa = simd::detected();
-  const double peak = isa == simd::Isa::Avx512 && peak_avx512 > 0 ? peak_avx512
+  const double peak = isa == simd::Isa::Avx512 && peak_avx512 > 0   ? peak_avx512
                       : isa != simd::Isa::Baseline && peak_avx2 > 0 ? peak_avx2
-                                                                           : peak_sse2;
+                                                                    : peak_sse2;
   const double roof = std::min(peak, ai * bw);
-  std::printf("scene: %zu balls, %zu half-list pairs (%.2f per ball), %zu contacts (%.2f per ball), %zu wall candidates, %zu wall contacts\n",
-              grains, half, double(half) / grains, contacts, 2.0 * contacts / grains, wcand, wcontacts);
+  std::printf(
+      "scene: %zu balls, %zu half-list pairs (%.2f per ball), %zu contacts (%.2f per ball), %zu wall candidates, %zu "
+      "wall contacts\n",
+      grains, half, double(half) / grains, contacts, 2.0 * contacts / grains, wcand, wcontacts);
   std::printf("force evaluation: %.3f ms (%.1f ns per ball); %.3g flops, %.3g bytes per evaluation\n", 1e3 * best,
               1e9 * best / grains, flops, bytes);
   std::printf("loop: %.2f GFLOP/s, %.2f GB/s, arithmetic intensity %.2f flop/byte\n", gflops, gbs, ai);
@@ -278,10 +282,12 @@ int main(int argc, char** argv) {
   std::printf("square roots + divisions: %.3g per evaluation, %.1f %% of its time at the probe's rate\n",
               4.0 * contacts + 2.0 * wcontacts, 100 * sqdiv_s / best);
   if (peak_avx512 > 0) std::printf("fractions: %.1f %% of the AVX-512 mul+add peak\n", 100 * gflops / peak_avx512);
-  std::printf("fractions: %.1f %% of the scalar mul+add peak, %.1f %% of SSE2, %.1f %% of AVX2, %.1f %% of the triad bandwidth; "
-              "roof at this intensity min(peak of the block's %s, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
-              100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0, 100 * gbs / bw,
-              simd::name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
+  std::printf(
+      "fractions: %.1f %% of the scalar mul+add peak, %.1f %% of SSE2, %.1f %% of AVX2, %.1f %% of the triad "
+      "bandwidth; "
+      "roof at this intensity min(peak of the block's %s, AI x bandwidth) = %.2f GFLOP/s (%s-bound), reached %.1f %%\n",
+      100 * gflops / peak_scalar, 100 * gflops / peak_sse2, peak_avx2 > 0 ? 100 * gflops / peak_avx2 : 0.0,
+      100 * gbs / bw, simd::name(isa), roof, ai * bw < peak ? "memory" : "compute", 100 * gflops / roof);
 
   const char* path = "bench/results/roofline.csv";
   if (FILE* csv = std::fopen(path, "w")) {
@@ -292,8 +298,8 @@ int main(int argc, char** argv) {
     std::fprintf(csv, "sqrt_div_per_s,%.6g\nsqrt_div_share,%.6g\n", sqdiv, sqdiv_s / best);
     std::fprintf(csv, "balls,%zu\nhalf_pairs,%zu\ncontacts,%zu\nwall_candidates,%zu\nwall_contacts,%zu\n", grains, half,
                  contacts, wcand, wcontacts);
-    std::fprintf(csv, "eval_s,%.6g\nflops,%.6g\nbytes,%.6g\nloop_GFLOPs,%.6g\nloop_GBs,%.6g\nintensity,%.6g\n", best, flops,
-                 bytes, gflops, gbs, ai);
+    std::fprintf(csv, "eval_s,%.6g\nflops,%.6g\nbytes,%.6g\nloop_GFLOPs,%.6g\nloop_GBs,%.6g\nintensity,%.6g\n", best,
+                 flops, bytes, gflops, gbs, ai);
     std::fclose(csv);
     std::printf("csv: %s\n", path);
   } else {

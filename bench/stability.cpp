@@ -34,8 +34,8 @@ void row(const bench::Scene<D>& sc) {
                 theory > 0 ? found / theory : 0.0, cpu);
     std::FILE* f = g_only ? nullptr : std::fopen("bench/results/stability.csv", "a");  // only: no CSV
     if (f) {
-      std::fprintf(f, "%s,%s,%.6g,%.6g,%.6e,%.6e\n", sc.name.c_str(), integrate::scheme_name(s), m.omega, m.gd,
-                   theory, found);
+      std::fprintf(f, "%s,%s,%.6g,%.6g,%.6e,%.6e\n", sc.name.c_str(), integrate::scheme_name(s), m.omega, m.gd, theory,
+                   found);
       std::fclose(f);
     }
     std::fflush(stdout);

@@ -47,8 +47,8 @@ struct Scene {
   std::function<std::unique_ptr<sim::Simulation<D>>(integrate::Scheme, Real)> make;
   Real period = 0;
   Real energy = 0;
-  Real periods = 30;   ///< run length in periods
-  Real factor = 5;     ///< unstable when the kinetic energy exceeds factor * energy
+  Real periods = 30;  ///< run length in periods
+  Real factor = 5;    ///< unstable when the kinetic energy exceeds factor * energy
   long long max_steps = 2000000;
   /// ... and at least this many steps: near the bound an unstable mode grows by a small
   /// factor per step, and at 2-5 steps per period a run of 30 periods is too short to see it.
@@ -95,9 +95,9 @@ bool stable_run(const Scene<D>& sc, integrate::Scheme scheme, Real dt, long long
     }
     sim->set_dt(dt);
   }
-  const long long n = static_cast<long long>(std::min<double>(
-      static_cast<double>(sc.max_steps),
-      std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
+  const long long n = static_cast<long long>(
+      std::min<double>(static_cast<double>(sc.max_steps),
+                       std::max(static_cast<double>(sc.min_steps), std::ceil(sc.periods * sc.period / dt))));
   if (steps_out) *steps_out = n;
   const Real e0 = sc.total_factor > 0 ? sim->kinetic_energy() + sim->elastic_energy() : 0;
   Real early = 0, late = 0;
@@ -225,15 +225,14 @@ inline Scene<2> polydisperse_bed(int n_big, Real zeta) {
   sc.make = [=](integrate::Scheme s, Real dt) {
     auto sim = make_sim<2>(material(rho, k, 0, 0, zeta), dt, s, g);
     sim->add_wall(plane<2>(1, 0, 1));
-    const Real half = R;                   // large ones touching
-    const Real squeeze = 1e-4 * R;         // the side walls press the row by this
+    const Real half = R;            // large ones touching
+    const Real squeeze = 1e-4 * R;  // the side walls press the row by this
     sim->add_wall(plane<2>(0, -R + squeeze, 1));
     sim->add_wall(plane<2>(0, (n_big - 1) * 2 * half + R - squeeze, -1));
     const Real yb = R - M * g / k * 1.5;  // near rest (the big ones carry the small ones)
     for (int i = 0; i < n_big; ++i) sim->add_particle(0, R, Vec<2>(i * 2 * half, yb));
     const Real h = std::sqrt(std::pow(R + r * 0.999, 2) - half * half);
-    for (int i = 0; i + 1 < n_big; ++i)
-      sim->add_particle(0, r, Vec<2>((2 * i + 1) * half, yb + h), Vec<2>(1e-3, 0));
+    for (int i = 0; i + 1 < n_big; ++i) sim->add_particle(0, r, Vec<2>((2 * i + 1) * half, yb + h), Vec<2>(1e-3, 0));
     return sim;
   };
   sc.period = 2 * kPi / std::sqrt(2 * k / m);

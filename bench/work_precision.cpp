@@ -34,8 +34,8 @@
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
-#include <sstream>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -50,8 +50,8 @@ namespace {
 
 struct Run {
   Scheme scheme;
-  Real param;  ///< dt (fixed) or tolerance (adaptive)
-  Real dt0;    ///< adaptive: first step
+  Real param;            ///< dt (fixed) or tolerance (adaptive)
+  Real dt0;              ///< adaptive: first step
   bool sampled = false;  ///< [contact] onset = "sample" (forces at the stage points only)
   bool matched = false;  ///< [contact] match_step = true (spring and dashpot matched to the step)
 };
@@ -260,7 +260,8 @@ count = %d
 radius = 0.004
 jitter = 0.5
 region = { min = [0.0005, 0.0005], max = [0.1995, 0.35] }
-)", duration, seed, n);
+)",
+                duration, seed, n);
   return b;
 }
 
@@ -291,7 +292,8 @@ count = %d
 radius = 0.004
 jitter = 0.5
 region = { min = [0.0005, 0.0005, 0.0005], max = [0.0995, 0.39, 0.0995] }
-)", duration, n);
+)",
+                duration, n);
   return b;
 }
 
@@ -341,14 +343,18 @@ Result bed(const std::string& text, const Run& run, Real duration, BedState* out
     long long n = 0, missing = 0;
     for (const auto& [id, x] : st.x) {
       auto it = ref->x.find(id);
-      if (it == ref->x.end()) { ++missing; continue; }
+      if (it == ref->x.end()) {
+        ++missing;
+        continue;
+      }
       sum += (x - it->second).squaredNorm();
       ++n;
     }
     const Real rms = std::sqrt(sum / std::max<long long>(n, 1)) / st.r;
     const Real ee = std::abs(st.ke - ref->ke) / std::max(ref->ke, Real(1e-30));
     long long dh = 0;
-    for (std::size_t h = 0; h < st.holes.size() && h < ref->holes.size(); ++h) dh += std::llabs(st.holes[h] - ref->holes[h]);
+    for (std::size_t h = 0; h < st.holes.size() && h < ref->holes.size(); ++h)
+      dh += std::llabs(st.holes[h] - ref->holes[h]);
     res.error = rms;
     char b[200];
     std::snprintf(b, sizeof b, "rms/r %.3e kinetic %.3e holes_diff %lld unmatched %lld", rms, ee, dh, missing);
@@ -405,7 +411,10 @@ BedStats bed_statistics(const std::string& text, const Run& run, Real duration) 
 
 void statistics(int n2d, Real t2d, int seeds) {
   std::FILE* out = std::fopen("bench/results/work_precision_stats.csv", "w");
-  if (!out) { std::perror("bench/results/work_precision_stats.csv"); return; }
+  if (!out) {
+    std::perror("bench/results/work_precision_stats.csv");
+    return;
+  }
   std::fprintf(out, "integrator,dt,seeds,cpu_s,ke_ref,ke_bias,ke_se,y_ref,y_bias,y_se,holes_ref,holes_bias,holes_se\n");
   const std::vector<Real> dts = {4e-5, 2e-5, 1e-5, 5e-6};
   const Run ref_run{Scheme::RK4, dts.back() / 4, 0};
@@ -434,9 +443,10 @@ void statistics(int n2d, Real t2d, int seeds) {
   mean_se(a, ke_ref, ke_se_ref);
   mean_se(b, y_ref, y_se_ref);
   mean_se(h, h_ref, h_se_ref);
-  std::printf("bed2d_tray statistics: %d disks, %.3g s, %d seeds; reference rk4 dt %.3e (%.1f s cpu): "
-              "KE/grain %.4e J (seed spread se %.1e), centre height %.5f m (se %.1e), holes %.2f (se %.2f)\n",
-              n2d, t2d, seeds, ref_run.param, ref_cpu, ke_ref, ke_se_ref, y_ref, y_se_ref, h_ref, h_se_ref);
+  std::printf(
+      "bed2d_tray statistics: %d disks, %.3g s, %d seeds; reference rk4 dt %.3e (%.1f s cpu): "
+      "KE/grain %.4e J (seed spread se %.1e), centre height %.5f m (se %.1e), holes %.2f (se %.2f)\n",
+      n2d, t2d, seeds, ref_run.param, ref_cpu, ke_ref, ke_se_ref, y_ref, y_se_ref, h_ref, h_se_ref);
   for (Scheme sc : {Scheme::RK2, Scheme::Verlet, Scheme::RK4})
     for (Real dt : dts) {
       std::vector<Real> dk, dy, dh;
@@ -453,11 +463,13 @@ void statistics(int n2d, Real t2d, int seeds) {
       mean_se(dk, kb, ks);
       mean_se(dy, yb, ys);
       mean_se(dh, hb, hs);
-      std::printf("  %-7s dt %.1e  cpu %7.2f s  KE bias %+.2e (se %.1e, %+.1f%%)  height bias %+.2e m (se %.1e)  holes %+.2f (se %.2f)\n",
-                  integrate::scheme_name(sc), dt, cpu, kb, ks, 100 * kb / ke_ref, yb, ys, hb, hs);
+      std::printf(
+          "  %-7s dt %.1e  cpu %7.2f s  KE bias %+.2e (se %.1e, %+.1f%%)  height bias %+.2e m (se %.1e)  holes %+.2f "
+          "(se %.2f)\n",
+          integrate::scheme_name(sc), dt, cpu, kb, ks, 100 * kb / ke_ref, yb, ys, hb, hs);
       std::fflush(stdout);
-      std::fprintf(out, "%s,%.3e,%d,%.3f,%.6e,%.6e,%.6e,%.6e,%.6e,%.6e,%.4f,%.4f,%.4f\n", integrate::scheme_name(sc), dt,
-                   seeds, cpu, ke_ref, kb, ks, y_ref, yb, ys, h_ref, hb, hs);
+      std::fprintf(out, "%s,%.3e,%d,%.3f,%.6e,%.6e,%.6e,%.6e,%.6e,%.6e,%.4f,%.4f,%.4f\n", integrate::scheme_name(sc),
+                   dt, seeds, cpu, ke_ref, kb, ks, y_ref, yb, ys, h_ref, hb, hs);
       std::fflush(out);
     }
   std::fclose(out);
@@ -503,8 +515,8 @@ void sweep(const char* scene, Real tc, F&& f, const std::vector<int>& per_contac
 /// A bed scene: its reference run, then rk2, verlet and rk4 at each step, the extra runs, and
 /// rk2_adaptive at each tolerance (first step 2e-5 s), each against the reference.
 template <class Go>
-void sweep_bed(const char* name, Go&& go, const Run& ref_run, const std::vector<Real>& dts, const std::vector<Real>& tols,
-               const std::vector<Run>& extra = {}) {
+void sweep_bed(const char* name, Go&& go, const Run& ref_run, const std::vector<Real>& dts,
+               const std::vector<Real>& tols, const std::vector<Run>& extra = {}) {
   BedState ref;
   const Result rres = go(ref_run, &ref, nullptr);
   std::printf("%s reference: %s %.3e, %lld steps (%lld rejected), %.1f s cpu\n", name,
@@ -538,21 +550,27 @@ int main(int argc, char** argv) {
     return 0;
   }
   csv = std::fopen("bench/results/work_precision.csv", "w");
-  if (!csv) { std::perror("bench/results/work_precision.csv"); return 1; }
+  if (!csv) {
+    std::perror("bench/results/work_precision.csv");
+    return 1;
+  }
   std::fprintf(csv, "scene,integrator,param,steps,rejected,cpu_s,error,detail\n");
   const std::vector<int> npc = {10, 20, 40, 80, 160, 320};
   const std::vector<Real> tols = {1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8};
   {
     const Real m = 2500 * grain_volume(3, 0.01, 0), tc = kPi * std::sqrt(m / 1e5);
     sweep("impact", tc, impact, npc, tols, true);
-    sweep("oblique_sliding", tc, [](const Run& r) { return oblique(r, 3.0); }, npc, tols);
-    sweep("oblique_sticking", tc, [](const Run& r) { return oblique(r, 0.5); }, npc, tols);
+    sweep(
+        "oblique_sliding", tc, [](const Run& r) { return oblique(r, 3.0); }, npc, tols);
+    sweep(
+        "oblique_sticking", tc, [](const Run& r) { return oblique(r, 0.5); }, npc, tols);
     const Samples ref = [&] {
       Samples s;
       drop(Run{Scheme::RK4, tc / 2000, 0}, &s, nullptr);
       return s;
     }();
-    sweep("drop_rest", tc, [&](const Run& r) { return drop(r, nullptr, &ref); }, npc, tols);
+    sweep(
+        "drop_rest", tc, [&](const Run& r) { return drop(r, nullptr, &ref); }, npc, tols);
   }
   {
     // sliding to rolling: the step is bounded by the friction regularisation, not the contact

@@ -113,7 +113,8 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
   // sorted by id (field_00; the contact records by owner and partner, field_00 and field_01).
   for (const std::string group : {"/grains", "/bodies", "/contacts"}) {
     if (!diff.empty()) break;
-    const bool in_a = H5Lexists(fa, group.c_str(), H5P_DEFAULT) > 0, in_b = H5Lexists(fb, group.c_str(), H5P_DEFAULT) > 0;
+    const bool in_a = H5Lexists(fa, group.c_str(), H5P_DEFAULT) > 0,
+               in_b = H5Lexists(fb, group.c_str(), H5P_DEFAULT) > 0;
     if (in_a != in_b) diff = group + " only in " + (in_a ? pa : pb);
     if (!in_a || !in_b) {
       if (group == "/grains" && diff.empty()) diff = "no grains in " + pa;

@@ -20,9 +20,8 @@ inline particles::Material material(Real density, Real k, Real mu = 0, Real eta 
 
 template <int D>
 std::unique_ptr<sim::Simulation<D>> make_sim(const particles::Material& m, Real dt, integrate::Scheme scheme,
-                                             const std::string& friction = "none", Real g = 0,
-                                             Real v_eps = 1e-4, bool resolve_onset = true,
-                                             bool match_step = false,
+                                             const std::string& friction = "none", Real g = 0, Real v_eps = 1e-4,
+                                             bool resolve_onset = true, bool match_step = false,
                                              simd::Isa isa = simd::detected()) {
   sim::SimOptions<D> o;
   o.dt = dt;

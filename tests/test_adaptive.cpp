@@ -53,7 +53,8 @@ TEST(Adaptive, ImpactMeetsTolerance) {
   Real prev_err = 1;
   for (Real tol : {1e-4, 1e-6, 1e-8}) {
     const Impact a = impact(tol, 0);
-    const Real err = std::max({std::abs(a.duration / tc - 1), std::abs(a.restitution - 1), std::abs(a.peak / dmax - 1)});
+    const Real err =
+        std::max({std::abs(a.duration / tc - 1), std::abs(a.restitution - 1), std::abs(a.peak / dmax - 1)});
     // The local error per step is below tol (m, m/s); the relative error of the contact's
     // observables stays within 100 tol / v and falls with the tolerance.
     EXPECT_LT(err, 100 * tol / v + 1e-9) << "tol " << tol;
@@ -109,8 +110,10 @@ TEST(Adaptive, FramesLandOnExactTimes) {
 
 TEST(Adaptive, CaseFileKeys) {
   const std::string base = "[simulation]\ndimension = 2\ndt = 1e-5\nduration = 0.1\n";
-  const std::string rest = "[[material]]\ndensity = 1000.0\nstiffness = 1e4\n[[particles]]\npositions = [[0.0, 0.1]]\nradius = 0.01\n";
-  const auto c = io::parse_case_string(base + "integrator = \"rk2_adaptive\"\ntolerance = 1e-6\ndt_max = 1e-4\n" + rest, "t");
+  const std::string rest =
+      "[[material]]\ndensity = 1000.0\nstiffness = 1e4\n[[particles]]\npositions = [[0.0, 0.1]]\nradius = 0.01\n";
+  const auto c =
+      io::parse_case_string(base + "integrator = \"rk2_adaptive\"\ntolerance = 1e-6\ndt_max = 1e-4\n" + rest, "t");
   EXPECT_EQ(c.integrator, "rk2_adaptive");
   EXPECT_EQ(c.tolerance, 1e-6);
   EXPECT_EQ(c.dt_max, 1e-4);

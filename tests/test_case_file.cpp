@@ -386,7 +386,8 @@ count = 24
 radius = 0.01
 spacing = [0.03, 0.0199, 0.025]
 region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.08, 0.046] }
-)", "lattice_axes");
+)",
+                                                      "lattice_axes");
   ASSERT_EQ(c.blocks.size(), 1u);
   expect_vec(c.blocks[0].spacings, {0.03, 0.0199, 0.025}, "spacings");
   auto sim = granula::sim::build_simulation<3>(c);
@@ -435,7 +436,8 @@ count = 8
 radius = 0.002
 material = "glass"
 region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }
-)", "force_ref");
+)",
+                                                      "force_ref");
   auto sim = granula::sim::build_simulation<3>(c);
   sim->initialize();
   EXPECT_DOUBLE_EQ(sim->force_reference(), 1e4 * 0.002);
@@ -482,8 +484,9 @@ file = "bed.csv"
 // relative to the case file; the numbers exactly as written; the block builds.
 TEST(CaseFile, GrainFileCsv) {
   const TmpDir t("csv");
-  t.write("bed.csv", "# three disks\n\ny, vx, r, x, w, vy\n0.011, 0.5, 0.01, 0.1, -3, 0\n"
-                     "0.0105,0,0.0105,0.3,0,-1e-3\n  0.05 , 1.25e-1 , 0.008 , 0.2 , 7.5 , +2 \n");
+  t.write("bed.csv",
+          "# three disks\n\ny, vx, r, x, w, vy\n0.011, 0.5, 0.01, 0.1, -3, 0\n"
+          "0.0105,0,0.0105,0.3,0,-1e-3\n  0.05 , 1.25e-1 , 0.008 , 0.2 , 7.5 , +2 \n");
   const fs::path cf = t.write("case.toml", kGrainFileCase2d);
   const CaseConfig c = granula::io::parse_case_file(cf.string());
   ASSERT_EQ(c.blocks.size(), 1u);
@@ -623,7 +626,8 @@ file = "bed.h5"
 TEST(CaseFile, GrainFileCsvSurvivesDamage) {
   const TmpDir t("csv_fuzz");
   const fs::path cf = t.write("case.toml", kGrainFileCase2d);
-  const std::string good = "# bed\nx,y,radius,vx,vy,w\n0.1,0.02,0.01,0,0,0\n0.13,0.02,0.01,1e-3,-2.5,7\n0.16,0.03,0.012,0,0,0\n";
+  const std::string good =
+      "# bed\nx,y,radius,vx,vy,w\n0.1,0.02,0.01,0,0,0\n0.13,0.02,0.01,1e-3,-2.5,7\n0.16,0.03,0.012,0,0,0\n";
   const std::string alphabet = "0123456789.,-+eE \t\n#xyrwvadiusnf";
   std::mt19937 rng(12345);
   int accepted = 0, refused = 0;
@@ -634,9 +638,15 @@ TEST(CaseFile, GrainFileCsvSurvivesDamage) {
       const std::size_t at = rng() % (s.size() + 1);
       const char ch = alphabet[rng() % alphabet.size()];
       switch (rng() % 3) {
-        case 0: if (at < s.size()) s[at] = ch; break;
-        case 1: s.insert(s.begin() + static_cast<long>(at), ch); break;
-        default: if (at < s.size()) s.erase(at, 1 + rng() % 3); break;
+        case 0:
+          if (at < s.size()) s[at] = ch;
+          break;
+        case 1:
+          s.insert(s.begin() + static_cast<long>(at), ch);
+          break;
+        default:
+          if (at < s.size()) s.erase(at, 1 + rng() % 3);
+          break;
       }
     }
     const fs::path csv = t.write("bed.csv", s);

@@ -12,10 +12,10 @@
 #include <utility>
 #include <vector>
 
-#include "mpi_test_util.hpp"
 #include "checkpoint_compare.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/sim/runner.hpp"
+#include "mpi_test_util.hpp"
 
 namespace {
 
@@ -109,7 +109,8 @@ std::string packed_bed_case(const char* integrator) {
 dimension = 2
 dt = 2.0e-5
 duration = 0.04
-integrator = ")") + integrator + R"("
+integrator = ")") +
+         integrator + R"("
 seed = 3
 gravity = [0.0, -9.81]
 
@@ -180,9 +181,10 @@ std::string dipole_tray_case(const std::string& integrator) {
   const std::string block = "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\ncount = 60\nradius = 0.002\n";
   const auto at = text.find(block);
   EXPECT_NE(at, std::string::npos);
-  text.replace(at, block.size(),
-               "[[clump]]\nname = \"dip\"\nmaterial = \"seed\"\ndipole = { radii = [0.002, 0.0016], distance = 0.003 }\n\n"
-               "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\nclump = \"dip\"\ncount = 30\n");
+  text.replace(
+      at, block.size(),
+      "[[clump]]\nname = \"dip\"\nmaterial = \"seed\"\ndipole = { radii = [0.002, 0.0016], distance = 0.003 }\n\n"
+      "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\nclump = \"dip\"\ncount = 30\n");
   // ... and the feeder drops dipoles too (random orientations, bodies counted by the feeder).
   const std::string feed = "[[feeder]]\nmaterial = \"seed\"\nradius = 0.002\n";
   const auto f = text.find(feed);
@@ -192,7 +194,9 @@ std::string dipole_tray_case(const std::string& integrator) {
   return text;
 }
 
-TEST(Checkpoint, RestartWithClumpsIsBitIdenticalAcrossRankCountsRk2) { check_restarts(dipole_tray_case("rk2"), "clumps_rk2"); }
+TEST(Checkpoint, RestartWithClumpsIsBitIdenticalAcrossRankCountsRk2) {
+  check_restarts(dipole_tray_case("rk2"), "clumps_rk2");
+}
 
 TEST(Checkpoint, RestartWithClumpsIsBitIdenticalAcrossRankCountsVerlet) {
   check_restarts(dipole_tray_case("verlet"), "clumps_verlet");
@@ -208,8 +212,10 @@ TEST(Checkpoint, DipolesDrainThroughTheHoles) {
   const auto sum = granula::sim::run_case(c, o, MPI_COMM_WORLD, std::cout);
   long long counted = 0;
   for (long long h : sum.hole_counts) counted += h;
-  std::printf("[ measured ] dipole tray: %lld bodies counted through the holes; %lld ids used (30 + 20 fed dipoles = 100 balls)\n",
-              counted, sum.inserted);
+  std::printf(
+      "[ measured ] dipole tray: %lld bodies counted through the holes; %lld ids used (30 + 20 fed dipoles = 100 "
+      "balls)\n",
+      counted, sum.inserted);
   EXPECT_GT(counted, 0);
   EXPECT_EQ(sum.inserted, 2 * (30 + 20));  // the feeder's 20 dipoles all found a place
   if (world_rank() == 0) fs::remove_all(base);

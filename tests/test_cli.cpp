@@ -32,8 +32,8 @@ std::string quote(const std::string& s) { return "'" + s + "'"; }
 /// Runs `granula ARGS` in directory `cwd` (as root: Open MPI must be told it may).
 Result granula(const std::string& args, const fs::path& cwd) {
   const std::string cmd = "cd " + quote(cwd.string()) +
-                          " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + quote(kExe) + " " +
-                          args + " 2>&1";
+                          " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + quote(kExe) + " " + args +
+                          " 2>&1";
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -221,7 +221,8 @@ TEST_F(Cli, StepMatchedDipolesStayBounded) {
   ASSERT_NE(text.find(key), std::string::npos);
   text.replace(text.find(key), key.size(), key + "match_step = true\n");
   const fs::path c = write("dipoles_matched.toml", text);
-  const Result r = granula("run " + quote(c.string()) + " --steps 400 --quiet --out " + quote((tmp_ / "out").string()), tmp_);
+  const Result r =
+      granula("run " + quote(c.string()) + " --steps 400 --quiet --out " + quote((tmp_ / "out").string()), tmp_);
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_FALSE(contains(r.out, "blew up")) << r.out;
 }
@@ -254,15 +255,16 @@ TEST_F(Cli, ARunStartsFromTheLastFrameOfAnother) {
   for (const char* launch : {"", "mpirun --allow-run-as-root --oversubscribe -np 2 "}) {
     SCOPED_TRACE(launch);
     fs::remove_all(tmp_ / "p");
-    const std::string cmd = "cd " + quote(tmp_.string()) + " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " +
-                            launch + quote(kExe) + " run next.toml --steps 1 --quiet --out p 2>&1";
+    const std::string cmd = "cd " + quote(tmp_.string()) +
+                            " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 " + launch + quote(kExe) +
+                            " run next.toml --steps 1 --quiet --out p 2>&1";
     FILE* pipe = popen(cmd.c_str(), "r");
     ASSERT_NE(pipe, nullptr);
     char buf[4096];
     std::string out;
     for (std::size_t n; (n = fread(buf, 1, sizeof buf, pipe)) > 0;) out.append(buf, n);
     ASSERT_EQ(pclose(pipe), 0) << out;
-    const granula::io::H5In was(( tmp_ / "o" / "granula.h5").string()), now((tmp_ / "p" / "granula.h5").string());
+    const granula::io::H5In was((tmp_ / "o" / "granula.h5").string()), now((tmp_ / "p" / "granula.h5").string());
     const std::string last = "/frames/" + was.frames().back() + "/", first = "/frames/" + now.frames().front() + "/";
     const auto id = now.ints(first + "id");
     ASSERT_EQ(id.size(), 8u);
@@ -285,7 +287,8 @@ TEST_F(Cli, OverwriteRemovesTheEarlierRunsOutputsOnly) {
   Result r = granula(run, tmp_);
   ASSERT_EQ(r.code, 0) << r.out;
   // What an earlier run of another case (with holes, checkpoints, a render) would have left.
-  for (const char* f : {"counters.csv", "counters.png", "granula.mp4", "checkpoint.h5", "checkpoint.prev.h5", "notes.txt"})
+  for (const char* f :
+       {"counters.csv", "counters.png", "granula.mp4", "checkpoint.h5", "checkpoint.prev.h5", "notes.txt"})
     std::ofstream(out / f) << "old";
   fs::create_directories(out / "frames");
   std::ofstream(out / "frames" / "frame_000001.png") << "old";
@@ -305,12 +308,13 @@ TEST_F(Cli, BadArgumentsAreNamedPlainly) {
   struct Case {
     std::string args, says;
   };
-  for (const Case& k : {Case{"run " + quote(c.string()) + " --steps -5", "'-5' must be >= 0"},
-                        Case{"run " + quote(c.string()) + " --until abc", "'abc' is not a finite number"},
-                        Case{"run " + quote(c.string()) + " --out ''", "--out: must not be empty"},
-                        Case{"check " + quote(c.string()) + " --dt 0", "'0' must be > 0"},
-                        Case{"frobnicate", "unknown command 'frobnicate'"},
-                        Case{"run " + quote(c.string()) + " --until 1e30", "option '--until': gives 1e+35 steps of dt"}}) {
+  for (const Case& k :
+       {Case{"run " + quote(c.string()) + " --steps -5", "'-5' must be >= 0"},
+        Case{"run " + quote(c.string()) + " --until abc", "'abc' is not a finite number"},
+        Case{"run " + quote(c.string()) + " --out ''", "--out: must not be empty"},
+        Case{"check " + quote(c.string()) + " --dt 0", "'0' must be > 0"},
+        Case{"frobnicate", "unknown command 'frobnicate'"},
+        Case{"run " + quote(c.string()) + " --until 1e30", "option '--until': gives 1e+35 steps of dt"}}) {
     SCOPED_TRACE(k.args);
     const Result r = granula(k.args, tmp_);
     EXPECT_EQ(r.code, 2) << r.out;
@@ -331,7 +335,8 @@ std::string fed_case(const std::string& dt, const std::string& radius, bool feed
   if (place_one)
     c += "\n[[particles]]\npositions = [[0.05, 0.08, 0.05]]\nradius = " + radius + "\n";
   else
-    c += "\n[[feeder]]\nradius = " + radius + "\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+    c += "\n[[feeder]]\nradius = " + radius +
+         "\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
   return c;
 }
 
@@ -352,7 +357,8 @@ TEST_F(Cli, CheckCountsTheFeedersGrains) {
   // Small fed balls make the stiffest mode: check judges the step as it does with one of them
   // there from the start (the same critical step), not by the large balls alone.
   Result fed = granula("check " + quote(write("fed.toml", fed_case("1e-5", "0.001", false, false)).string()), tmp_);
-  Result placed = granula("check " + quote(write("placed.toml", fed_case("1e-5", "0.001", false, true)).string()), tmp_);
+  Result placed =
+      granula("check " + quote(write("placed.toml", fed_case("1e-5", "0.001", false, true)).string()), tmp_);
   Result big = granula("check " + quote(write("big.toml", tiny_case("1e-5")).string()), tmp_);
   const double c_fed = critical_rk2(fed.out), c_placed = critical_rk2(placed.out), c_big = critical_rk2(big.out);
   EXPECT_NEAR(c_fed, c_placed, 1e-4 * c_placed);
@@ -364,8 +370,9 @@ TEST_F(Cli, CheckCountsAClumpFeedersMembers) {
   // The same for a feeder of clumps (dipoles of two small balls): the critical step is the
   // one with such a dipole placed from the start (it was the large balls' alone).
   const std::string dip = "\n[[clump]]\nname = \"dip\"\ndipole = { radii = [0.001, 0.0015], distance = 0.002 }\n";
-  const std::string fed = tiny_case("1e-5") + dip +
-                          "\n[[feeder]]\nclump = \"dip\"\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+  const std::string fed =
+      tiny_case("1e-5") + dip +
+      "\n[[feeder]]\nclump = \"dip\"\nrate = 2000\nregion = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
   const std::string placed = tiny_case("1e-5") + dip +
                              "\n[[particles]]\ngenerator = \"random\"\ncount = 1\nclump = \"dip\"\n"
                              "region = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";

@@ -30,8 +30,9 @@ TEST(ClumpInertia, Dipole3D) {
     const auto t = dipole<3>(r, L);
     const Real mb = kRho * grain_volume(3, r, 0);
     const Real perp = 2 * (0.4 * mb * r * r + mb * L * L / 4), axial = 0.8 * mb * r * r;
-    std::printf("[ measured ] 3D dipole L = %g r: mass %+.1e, axial %+.1e, perpendicular %+.1e %+.1e (relative errors)\n",
-                L / r, t.mass / (2 * mb) - 1, t.inertia(0) / axial - 1, t.inertia(1) / perp - 1, t.inertia(2) / perp - 1);
+    std::printf(
+        "[ measured ] 3D dipole L = %g r: mass %+.1e, axial %+.1e, perpendicular %+.1e %+.1e (relative errors)\n",
+        L / r, t.mass / (2 * mb) - 1, t.inertia(0) / axial - 1, t.inertia(1) / perp - 1, t.inertia(2) / perp - 1);
     EXPECT_NEAR(t.mass / (2 * mb), 1, 1e-14);
     EXPECT_NEAR(t.inertia(0) / axial, 1, 1e-12);
     EXPECT_NEAR(t.inertia(1) / perp, 1, 1e-12);
@@ -57,13 +58,15 @@ TEST(ClumpInertia, OverlappingLens3D) {
   const Real r = 0.01, d = r;
   const auto t = dipole<3>(r, d);
   const Real V = 2 * grain_volume(3, r, 0) - kPi * (4 * r + d) * (2 * r - d) * (2 * r - d) / 12;
-  const auto fine = clumps::integrate_union(3, {Eigen::Vector3d(-d / 2, 0, 0), Eigen::Vector3d(d / 2, 0, 0)},
-                                            {r, r}, {1, 1}, kRho, 4 * t.grid);
+  const auto fine = clumps::integrate_union(3, {Eigen::Vector3d(-d / 2, 0, 0), Eigen::Vector3d(d / 2, 0, 0)}, {r, r},
+                                            {1, 1}, kRho, 4 * t.grid);
   const Eigen::Vector3d c = fine.first / fine.mass;
   const Eigen::Matrix3d C = fine.second - fine.mass * c * c.transpose();
   const Real axial = C(1, 1) + C(2, 2), perp = C(0, 0) + C(2, 2);
-  std::printf("[ measured ] overlapping dipole (d = r): volume %+.1e vs the lens formula, inertia %+.1e %+.1e vs a %d^2 grid (converged at %d^2)\n",
-              t.volume / V - 1, t.inertia(0) / axial - 1, t.inertia(2) / perp - 1, 4 * t.grid, t.grid);
+  std::printf(
+      "[ measured ] overlapping dipole (d = r): volume %+.1e vs the lens formula, inertia %+.1e %+.1e vs a %d^2 grid "
+      "(converged at %d^2)\n",
+      t.volume / V - 1, t.inertia(0) / axial - 1, t.inertia(2) / perp - 1, 4 * t.grid, t.grid);
   EXPECT_GT(t.grid, 0);
   EXPECT_NEAR(t.volume / V, 1, 2e-4);
   EXPECT_NEAR(t.inertia(0) / axial, 1, 2e-4);
@@ -127,8 +130,9 @@ FreeSpin free_spin(integrate::Scheme scheme, const Ang<3>& wb0, Real dt, long lo
 TEST(ClumpDynamics, TorqueFreeAngularMomentum) {
   const Ang<3> wb0(3, 5, 7);
   const FreeSpin v = free_spin(integrate::Scheme::Verlet, wb0, 1e-4, 100000);
-  std::printf("[ measured ] torque-free asymmetric clump, Verlet, %lld steps (%.2f s): |dL|/|L| = %.1e, max |dE/E| = %.1e\n",
-              v.steps, v.seconds, v.dL, v.dE);
+  std::printf(
+      "[ measured ] torque-free asymmetric clump, Verlet, %lld steps (%.2f s): |dL|/|L| = %.1e, max |dE/E| = %.1e\n",
+      v.steps, v.seconds, v.dL, v.dE);
   EXPECT_LT(v.dL, 1e-10);
   EXPECT_LT(v.dE, 1e-3);
   const FreeSpin k = free_spin(integrate::Scheme::RK4, wb0, 1e-4, 20000);
@@ -144,8 +148,10 @@ TEST(ClumpDynamics, TennisRacketFlip) {
   // about the largest axis it stays put.
   const FreeSpin mid = free_spin(integrate::Scheme::Verlet, Ang<3>(1e-3, 20, 1e-3), 1e-4, 30000);
   const FreeSpin big = free_spin(integrate::Scheme::Verlet, Ang<3>(1e-3, 1e-3, 20), 1e-4, 30000);
-  std::printf("[ measured ] tennis racket: about the intermediate axis w_b1 in [%.2f, %.2f] rad/s (start 20); "
-              "about the largest axis |w_b1| <= %.1e\n", mid.min_wb1, mid.max_wb1, std::max(-big.min_wb1, big.max_wb1));
+  std::printf(
+      "[ measured ] tennis racket: about the intermediate axis w_b1 in [%.2f, %.2f] rad/s (start 20); "
+      "about the largest axis |w_b1| <= %.1e\n",
+      mid.min_wb1, mid.max_wb1, std::max(-big.min_wb1, big.max_wb1));
   EXPECT_LT(mid.min_wb1, -19);
   EXPECT_LT(std::max(-big.min_wb1, big.max_wb1), 0.1);
 }
@@ -197,8 +203,10 @@ TEST(ClumpDynamics, FlatDropNoSpin) {
 
 TEST(ClumpDynamics, TiltedDropRotatesTheRightWay) {
   const Drop d = drop(0.3);
-  std::printf("[ measured ] tilted dipole (0.3 rad, +x end low): first w_z = %+.3e rad/s (> 0 lifts the low end), tilt %.3f -> %.3f rad\n",
-              d.first_w, d.tilt0, d.tilt_after);
+  std::printf(
+      "[ measured ] tilted dipole (0.3 rad, +x end low): first w_z = %+.3e rad/s (> 0 lifts the low end), tilt %.3f -> "
+      "%.3f rad\n",
+      d.first_w, d.tilt0, d.tilt_after);
   EXPECT_GT(d.first_w, 0);
   EXPECT_LT(d.tilt_after, d.tilt0);
 }
@@ -230,14 +238,16 @@ TEST(ClumpDynamics, DipoleRollsDownIncline) {
   const Real t2 = sim.time(), v2 = c.bodies.v[0](0);
   const Real a = (v2 - v1) / (t2 - t1), exact = 5.0 / 7 * g * std::sin(theta);
   const Real slip = c.bodies.v[0](0) + r * c.bodies.w[0](2);
-  std::printf("[ measured ] dipole rolling down a %.2f rad incline: a / (5/7 g sin) - 1 = %+.2e (slip %.1e m/s at %.2f m/s)\n",
-              theta, a / exact - 1, slip, v2);
+  std::printf(
+      "[ measured ] dipole rolling down a %.2f rad incline: a / (5/7 g sin) - 1 = %+.2e (slip %.1e m/s at %.2f m/s)\n",
+      theta, a / exact - 1, slip, v2);
   EXPECT_NEAR(a / exact, 1, 0.01);
 }
 
 TEST(ClumpDynamics, Dipole2DOnFloorRests) {
   // A 2D dipole settles on a floor without spinning up; its energy decays (dashpot).
-  auto sim = test::make_sim<2>(test::material(kRho, 1e5, 0.5, 0, 0.5), 1e-5, integrate::Scheme::Verlet, "regularized", 9.81);
+  auto sim =
+      test::make_sim<2>(test::material(kRho, 1e5, 0.5, 0, 0.5), 1e-5, integrate::Scheme::Verlet, "regularized", 9.81);
   sim->add_wall(test::floor_plane<2>(0));
   const int t = sim->add_clump_template(dipole<2>(0.01, 0.025));
   clumps::Ori<2> q;

@@ -14,11 +14,11 @@
 #include <map>
 #include <vector>
 
-#include "mpi_test_util.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
+#include "mpi_test_util.hpp"
 
 using namespace granula;
 
@@ -133,7 +133,9 @@ Outcome run(const std::string& text, long long steps, bool parallel, bool metis 
         const Vec<D> e = cs.bodies.x[b] + clumps::rotation<D>(cs.bodies.q[b]) * t.offset[s.id[i] - s.clump[i]];
         if ((e - s.x[i]).norm() > 1e-12 || s.clump[i] != cs.bodies.id[b]) ++bad;
       }
-    if (bad) std::printf("rank %d parallel %d: %d inconsistent members of %zu bodies, n_owned %zu\n", world_rank(), parallel, bad, cs.bodies.size(), s.n_owned);
+    if (bad)
+      std::printf("rank %d parallel %d: %d inconsistent members of %zu bodies, n_owned %zu\n", world_rank(), parallel,
+                  bad, cs.bodies.size(), s.n_owned);
   }
   out.balls = ball_rows(sim->store());
   out.bodies = body_rows(sim->clumps()->bodies);
@@ -160,8 +162,9 @@ void check(const std::string& text, long long steps, const char* what, bool meti
       std::printf("first differing step: %zu\n", k + 1);
       break;
     }
-  std::printf("[ measured ] %s at %d ranks: %zu balls, %zu clumps, %lld owner changes, %lld straddling member samples\n",
-              what, world_size(), par.balls.size(), par.bodies.size(), par.owner_changes, par.straddling);
+  std::printf(
+      "[ measured ] %s at %d ranks: %zu balls, %zu clumps, %lld owner changes, %lld straddling member samples\n", what,
+      world_size(), par.balls.size(), par.bodies.size(), par.owner_changes, par.straddling);
   ASSERT_EQ(ref.balls.size(), par.balls.size());
   ASSERT_EQ(ref.bodies.size(), par.bodies.size());
   ASSERT_GT(par.bodies.size(), 0u);
@@ -170,14 +173,17 @@ void check(const std::string& text, long long steps, const char* what, bool meti
   for (std::size_t i = 0; i < ref.balls.size(); ++i)
     if (std::memcmp(&ref.balls[i], &par.balls[i], sizeof(BallRow)) != 0) {
       const BallRow &a = ref.balls[i], &b = par.balls[i];
-      std::printf("difference: ball %lld/%lld (clump %lld/%lld): x %.6e %.6e %.6e dx %.3e dv %.3e f %.6e %.6e %.6e / %.6e %.6e %.6e\n", (long long)a.id, (long long)b.id,
-                  (long long)a.clump, (long long)b.clump, a.x[0], a.x[1], a.x[2], a.x[0] - b.x[0], a.v[0] - b.v[0], a.f[0], a.f[1], a.f[2], b.f[0], b.f[1], b.f[2]);
+      std::printf(
+          "difference: ball %lld/%lld (clump %lld/%lld): x %.6e %.6e %.6e dx %.3e dv %.3e f %.6e %.6e %.6e / %.6e %.6e "
+          "%.6e\n",
+          (long long)a.id, (long long)b.id, (long long)a.clump, (long long)b.clump, a.x[0], a.x[1], a.x[2],
+          a.x[0] - b.x[0], a.v[0] - b.v[0], a.f[0], a.f[1], a.f[2], b.f[0], b.f[1], b.f[2]);
     }
   for (std::size_t i = 0; i < ref.bodies.size(); ++i)
     if (std::memcmp(&ref.bodies[i], &par.bodies[i], sizeof(BodyRow)) != 0) {
       const BodyRow &a = ref.bodies[i], &b = par.bodies[i];
-      std::printf("first body difference: %lld/%lld: x %.4f %.4f / %.4f %.4f q %.3f %.3f\n", (long long)a.id, (long long)b.id,
-                  a.x[0], a.x[1], b.x[0], b.x[1], a.q[0], b.q[0]);
+      std::printf("first body difference: %lld/%lld: x %.4f %.4f / %.4f %.4f q %.3f %.3f\n", (long long)a.id,
+                  (long long)b.id, a.x[0], a.x[1], b.x[0], b.x[1], a.q[0], b.q[0]);
       break;
     }
   EXPECT_EQ(0, std::memcmp(ref.balls.data(), par.balls.data(), ref.balls.size() * sizeof(BallRow))) << what;
@@ -272,7 +278,5 @@ velocity = [-2, -1]
 }  // namespace
 
 TEST(ClumpsMpi, Bed3DRk2) { check<3>(kBed3d, 3000, "3D bed of dipoles and 4-ball clumps (RK2)"); }
-TEST(ClumpsMpi, Bed3DRk2Metis) {
-  check<3>(kBed3d, 3000, "3D bed of dipoles and 4-ball clumps (RK2, METIS)", true);
-}
+TEST(ClumpsMpi, Bed3DRk2Metis) { check<3>(kBed3d, 3000, "3D bed of dipoles and 4-ball clumps (RK2, METIS)", true); }
 TEST(ClumpsMpi, Tray2DVerlet) { check<2>(kTray2d, 3000, "2D box of dipoles and chains (Verlet)"); }

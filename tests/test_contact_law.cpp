@@ -59,7 +59,8 @@ TEST(ContactLaw, ConeForceStiffnessEnergy) {
   const auto r = law.evaluate<3>(params(k, 0), state<3>(delta));
   EXPECT_NEAR(r.force(0), -k * delta * delta, 1e-15);
   const Real h = 1e-8;
-  EXPECT_NEAR(ConeSpring::stiffness(k, delta), (ConeSpring::force(k, delta + h) - ConeSpring::force(k, delta - h)) / (2 * h),
+  EXPECT_NEAR(ConeSpring::stiffness(k, delta),
+              (ConeSpring::force(k, delta + h) - ConeSpring::force(k, delta - h)) / (2 * h),
               1e-6 * ConeSpring::stiffness(k, delta));
   Real e = 0;  // the integral of the force by the midpoint rule, 1000 intervals
   for (int q = 0; q < 1000; ++q) e += ConeSpring::force(k, (q + 0.5) * delta / 1000) * delta / 1000;
@@ -69,7 +70,7 @@ TEST(ContactLaw, ConeForceStiffnessEnergy) {
 TEST(ContactLaw, DashpotOpposesApproach) {
   ContactLaw<LinearSpring, LinearDashpot, NoFriction> law;
   auto c = state<3>(1e-4);
-  c.vi(0) = 0.1;  // i moves towards j at 0.1 m/s
+  c.vi(0) = 0.1;                                                   // i moves towards j at 0.1 m/s
   const Real zeta = 0.3, cdamp = 2 * zeta * std::sqrt(1e4 * 0.5);  // m_eff = 0.5 kg
   c.c_damp = cdamp;
   const auto r = law.evaluate<3>(params(1e4, 0, zeta), c);
@@ -79,8 +80,8 @@ TEST(ContactLaw, DashpotOpposesApproach) {
 TEST(ContactLaw, FrictionOpposesSlipOfTheContactPoints3D) {
   ContactLaw<LinearSpring, NoDashpot, ExactFriction> law;
   auto c = state<3>(1e-4);
-  c.vi(1) = 0.2;        // i slides along +y
-  c.wj(2) = 10;         // j spins about z: its contact point (-rj n) moves with w x (-rj n)
+  c.vi(1) = 0.2;  // i slides along +y
+  c.wj(2) = 10;   // j spins about z: its contact point (-rj n) moves with w x (-rj n)
   // v_A = (0, 0.2, 0); v_B = (0,0,10) x (-0.02, 0, 0) = (0, -0.2, 0): slip (0, 0.4, 0).
   const auto r = law.evaluate<3>(params(1e4, 0.5), c);
   EXPECT_NEAR(r.force(0), -1.0, 1e-12);

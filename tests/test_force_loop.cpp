@@ -98,8 +98,8 @@ Scene<D> make_scene(int n, int n_mats, unsigned seed, Real kratio = 0, bool one_
 /// doubles, and in fa the sum of the terms' magnitudes (the plain sum's error scale).
 template <int D, class Law>
 void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq,
-               AlignedVector<Vec<D>>& fd, AlignedVector<Ang<D>>& td, std::vector<Real>& fa,
-               std::size_t& contacts, Real& max_ratio, std::size_t& partial) {
+               AlignedVector<Vec<D>>& fd, AlignedVector<Ang<D>>& td, std::vector<Real>& fa, std::size_t& contacts,
+               Real& max_ratio, std::size_t& partial) {
   const auto& s = sc.s;
   const Real hw = 0.5 * window;
   const bool resolve = Law::dashpot::enabled && window > 0;

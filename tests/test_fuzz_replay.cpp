@@ -55,10 +55,12 @@ std::string parse_outcome(const std::string& text, bool& accepted) {
 }
 
 std::string mutate(std::string s, const std::vector<std::string>& all, std::mt19937_64& rng) {
-  static const char* tokens[] = {"[[", "]]", "[", "]", "{", "}", "=", ",", "\"", "'''", "\n", "#", "1e308", "-1",
-                                 "0", "nan", "inf", "-inf", "true", "\"\"", "[]", "{}", "0x7fffffff",
-                                 "9223372036854775807", "1e-320", "radius", "count", "region", "clump",
-                                 "dipole", "members", "hole", "motion", "dimension", "dt", "[[particles]]",
+  static const char* tokens[] = {"[[",       "]]",     "[",         "]",          "{",          "}",
+                                 "=",        ",",      "\"",        "'''",        "\n",         "#",
+                                 "1e308",    "-1",     "0",         "nan",        "inf",        "-inf",
+                                 "true",     "\"\"",   "[]",        "{}",         "0x7fffffff", "9223372036854775807",
+                                 "1e-320",   "radius", "count",     "region",     "clump",      "dipole",
+                                 "members",  "hole",   "motion",    "dimension",  "dt",         "[[particles]]",
                                  "[[wall]]", "[tray]", "[[clump]]", "[[feeder]]", "[[hopper]]"};
   const int edits = 1 + static_cast<int>(rng() % 4);
   for (int e = 0; e < edits; ++e) {
@@ -111,6 +113,7 @@ TEST(FuzzReplay, SeedCorpusAndMutationsAreAcceptedOrRejectedCleanly) {
       return;
     }
   }
-  std::printf("[ measured ] %lld inputs (%zu seeds + %d mutations each), %lld accepted, the rest rejected with InputError\n",
-              inputs, all.size(), per_seed, accepted);
+  std::printf(
+      "[ measured ] %lld inputs (%zu seeds + %d mutations each), %lld accepted, the rest rejected with InputError\n",
+      inputs, all.size(), per_seed, accepted);
 }

@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "mpi_test_util.hpp"
 #include "granula/core/error.hpp"
 #include "granula/io/h5_writer.hpp"
+#include "mpi_test_util.hpp"
 
 namespace {
 
@@ -224,12 +224,10 @@ void check_frame(hid_t file, int frame, int dim, double time, long long step, in
       EXPECT_TRUE(bit_equal(pos[j * dim + k], value_of(id, 1 + k))) << "position of id " << id;
       EXPECT_TRUE(bit_equal(vel[j * dim + k], -value_of(id, 4 + k))) << "velocity of id " << id;
     }
-    for (int k = 0; k < ang; ++k)
-      EXPECT_TRUE(bit_equal(omg[j * ang + k], value_of(id, 7 + k))) << "omega of id " << id;
+    for (int k = 0; k < ang; ++k) EXPECT_TRUE(bit_equal(omg[j * ang + k], value_of(id, 7 + k))) << "omega of id " << id;
   }
   for (int r = 0; r < size; ++r)
-    for (std::size_t i = 0; i < count_of(r, size); ++i)
-      EXPECT_EQ(seen[id_of(r, i)], 1) << "id " << id_of(r, i);
+    for (std::size_t i = 0; i < count_of(r, size); ++i) EXPECT_EQ(seen[id_of(r, i)], 1) << "id " << id_of(r, i);
   EXPECT_EQ(seen.size(), expected_total);
 
   const auto wall = read_all<double>(file, group + "/wall_offset", H5T_NATIVE_DOUBLE);
@@ -344,7 +342,7 @@ TEST(H5Writer, WriteGlobalRoundTripAndOverwrite) {
     w.write_global("/counters/time", {0.0, 0.1, 0.2});
     w.write_global("/counters/energy", {1, 2, 3, 4, 5, 6}, 2);
     w.write_global("/counters/time", {9.5, 8.5});  // overwrite, different size
-    w.write_global("a/b/c/deep", {});             // relative path, empty
+    w.write_global("a/b/c/deep", {});              // relative path, empty
     EXPECT_THROW(w.write_global("/counters/bad", {1, 2, 3}, 2), granula::RunError);
     EXPECT_THROW(w.write_global("/counters", {1.0}), granula::RunError);  // a group
   }
@@ -352,11 +350,9 @@ TEST(H5Writer, WriteGlobalRoundTripAndOverwrite) {
     hid_t file = open_serial(dir + "/granula.h5");
     ASSERT_GE(file, 0);
     EXPECT_EQ(dims_of(file, "/counters/time"), std::vector<hsize_t>{2});
-    EXPECT_EQ(read_all<double>(file, "/counters/time", H5T_NATIVE_DOUBLE),
-              (std::vector<double>{9.5, 8.5}));
+    EXPECT_EQ(read_all<double>(file, "/counters/time", H5T_NATIVE_DOUBLE), (std::vector<double>{9.5, 8.5}));
     EXPECT_EQ(dims_of(file, "/counters/energy"), (std::vector<hsize_t>{3, 2}));
-    EXPECT_EQ(read_all<double>(file, "/counters/energy", H5T_NATIVE_DOUBLE),
-              (std::vector<double>{1, 2, 3, 4, 5, 6}));
+    EXPECT_EQ(read_all<double>(file, "/counters/energy", H5T_NATIVE_DOUBLE), (std::vector<double>{1, 2, 3, 4, 5, 6}));
     EXPECT_EQ(dims_of(file, "/a/b/c/deep"), std::vector<hsize_t>{0});
     EXPECT_EQ(read_string_dataset(file, "/case"), std::string(1, '\0'));
     H5Fclose(file);

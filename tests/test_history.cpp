@@ -18,9 +18,9 @@ using namespace granula;
 namespace {
 
 struct ImpulseRun {
-  Real largest = 0;          ///< the largest impulse record seen while in contact
-  Real expected = 0;         ///< m u
-  std::size_t after = 0;     ///< records left once the grains have parted
+  Real largest = 0;       ///< the largest impulse record seen while in contact
+  Real expected = 0;      ///< m u
+  std::size_t after = 0;  ///< records left once the grains have parted
   bool records_paired = true;
 };
 
@@ -85,7 +85,8 @@ TEST(ContactHistory, ImpulseOfAnElasticImpactIsTheMomentumChange) {
 
 TEST(ContactHistory, ConvergesWithTheStep) {
   // RK2's midpoint quadrature: the error of the impulse before release falls with the step.
-  const Real e50 = std::abs(head_on<3>(integrate::Scheme::RK2, 50).largest / head_on<3>(integrate::Scheme::RK2, 50).expected - 1);
+  const Real e50 =
+      std::abs(head_on<3>(integrate::Scheme::RK2, 50).largest / head_on<3>(integrate::Scheme::RK2, 50).expected - 1);
   const Real e200 =
       std::abs(head_on<3>(integrate::Scheme::RK2, 200).largest / head_on<3>(integrate::Scheme::RK2, 200).expected - 1);
   EXPECT_LT(e200, 0.25 * e50) << e50 << " at 50 steps a contact, " << e200 << " at 200";

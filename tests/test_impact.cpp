@@ -16,8 +16,8 @@ struct ImpactResult {
 
 /// Two equal grains (or one grain and a wall) approaching at relative speed v.
 template <int D>
-ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2, Real steps_per_contact = 50,
-                    Real phase = 0, bool resolve = true, bool match = false) {
+ImpactResult impact(bool wall, Real zeta, integrate::Scheme scheme = integrate::Scheme::RK2,
+                    Real steps_per_contact = 50, Real phase = 0, bool resolve = true, bool match = false) {
   const Real r = 0.01, k = 1e5, rho = 2500, v = 0.5;
   const Real m = rho * grain_volume(D, r, 0);
   const Real meff = wall ? m : m / 2;
@@ -70,8 +70,8 @@ void check_elastic(bool wall) {
   const auto r = impact<D>(wall, 0);
   const Real k = 1e5, v = 0.5;
   const Real tc = kPi * std::sqrt(r.meff / k), dmax = v * std::sqrt(r.meff / k);
-  std::printf("[ measured ] %dD %s elastic: duration %+.2e, peak overlap %+.2e, restitution %+.2e (relative errors)\n", D,
-              wall ? "wall" : "pair", r.duration / tc - 1, r.peak / dmax - 1, r.restitution - 1);
+  std::printf("[ measured ] %dD %s elastic: duration %+.2e, peak overlap %+.2e, restitution %+.2e (relative errors)\n",
+              D, wall ? "wall" : "pair", r.duration / tc - 1, r.peak / dmax - 1, r.restitution - 1);
   EXPECT_NEAR(r.duration / tc, 1, 5e-3) << "contact duration";
   EXPECT_NEAR(r.peak / dmax, 1, 5e-3) << "peak overlap";
   EXPECT_NEAR(r.restitution, 1, 1e-3) << "restitution";
@@ -100,7 +100,8 @@ PhaseErrors restitution_over_phases(bool wall, Real zeta, integrate::Scheme sche
   PhaseErrors r;
   Real lo = 1e300, hi = -1e300;
   for (int p = 0; p < phases; ++p) {
-    const Real err = impact<D>(wall, zeta, scheme, spc, static_cast<Real>(p) / phases, resolve, match).restitution / e - 1;
+    const Real err =
+        impact<D>(wall, zeta, scheme, spc, static_cast<Real>(p) / phases, resolve, match).restitution / e - 1;
     if (std::abs(err) > std::abs(r.worst)) r.worst = err;
     lo = std::min(lo, err);
     hi = std::max(hi, err);
@@ -126,10 +127,11 @@ TEST(Impact, DampedRestitutionOverAllOnsetPhases) {
       for (const Real zeta : {0.1, 0.2, 0.3, 0.5}) {
         const auto res = restitution_over_phases<3>(wall, zeta, scheme, true);
         const auto smp = restitution_over_phases<3>(wall, zeta, scheme, false);
-        std::printf("[ measured ] %-6s %-9s zeta %.1f, 16 onset phases: restitution error resolved worst %+.2e spread "
-                    "%.1e | sampled worst %+.2e spread %.1e\n",
-                    scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta,
-                    res.worst, res.spread, smp.worst, smp.spread);
+        std::printf(
+            "[ measured ] %-6s %-9s zeta %.1f, 16 onset phases: restitution error resolved worst %+.2e spread "
+            "%.1e | sampled worst %+.2e spread %.1e\n",
+            scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst,
+            res.spread, smp.worst, smp.spread);
         const bool rk2 = scheme == integrate::Scheme::RK2;
         EXPECT_LT(res.spread, 5e-4) << "zeta " << zeta << (wall ? " wall" : " pair");
         EXPECT_LT(std::abs(res.worst), rk2 ? 2e-3 : 5e-3) << "zeta " << zeta;
@@ -143,8 +145,8 @@ TEST(Impact, ResolvedOnsetRestoresSecondOrder) {
   for (const Real spc : {25.0, 50.0, 100.0}) {
     const Real err = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc));
     const Real smp = std::abs(worst_restitution<3>(false, 0.3, integrate::Scheme::RK2, false, 16, spc));
-    std::printf("[ measured ] rk2 pair zeta 0.3, %3.0f steps/contact: worst error resolved %.3e, sampled %.3e%s\n", spc, err,
-                smp, prev > 0 ? (" (resolved order " + std::to_string(std::log2(prev / err)) + ")").c_str() : "");
+    std::printf("[ measured ] rk2 pair zeta 0.3, %3.0f steps/contact: worst error resolved %.3e, sampled %.3e%s\n", spc,
+                err, smp, prev > 0 ? (" (resolved order " + std::to_string(std::log2(prev / err)) + ")").c_str() : "");
     if (prev > 0) {
       EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";
     }
@@ -172,9 +174,10 @@ TEST(Impact, StepMatchedRestitution) {
         const auto res = restitution_over_phases<3>(wall, zeta, scheme, true, 16, 50, true);
         const auto un = restitution_over_phases<3>(wall, zeta, scheme, true, 16, 50, false);
         const bool rk2 = scheme == integrate::Scheme::RK2;
-        std::printf("[ measured ] %-6s %-9s zeta %.1f, 50 steps/contact, 16 phases: restitution error matched worst "
-                    "%+.2e spread %.1e | unmatched worst %+.2e\n",
-                    rk2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, un.worst);
+        std::printf(
+            "[ measured ] %-6s %-9s zeta %.1f, 50 steps/contact, 16 phases: restitution error matched worst "
+            "%+.2e spread %.1e | unmatched worst %+.2e\n",
+            rk2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, un.worst);
         const Real tol = zeta == 0 ? (rk2 ? 1e-5 : 1e-7) : 3e-4;
         EXPECT_LT(std::abs(res.worst), tol) << "zeta " << zeta << (wall ? " wall" : " pair");
         EXPECT_LT(std::abs(res.worst), std::abs(un.worst)) << "zeta " << zeta;
@@ -186,7 +189,8 @@ TEST(Impact, StepMatchedOrder) {
   // 1 + O(h^2)); with RK2's exact onset impulse it is third: 6.9e-4, 8.5e-5, 1.0e-5.
   Real prev = 0;
   for (const Real spc : {25.0, 50.0, 100.0}) {
-    const Real err = std::abs(restitution_over_phases<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc, true).worst);
+    const Real err =
+        std::abs(restitution_over_phases<3>(false, 0.3, integrate::Scheme::RK2, true, 16, spc, true).worst);
     std::printf("[ measured ] rk2 matched pair zeta 0.3, %3.0f steps/contact: worst error %.3e\n", spc, err);
     if (prev > 0) {
       EXPECT_GT(std::log2(prev / err), 1.8) << spc << " steps per contact";

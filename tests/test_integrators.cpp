@@ -149,8 +149,10 @@ TEST(Stability, CriticalStepSeparatesBoundedFromGrowing) {
       amp = std::max(amp, std::abs(sim->store().x[0](1) - y_eq));
       if (amp > 100 * a) break;
     }
-    if (f < 1) EXPECT_LT(amp, 20 * a) << "below the bound the amplitude stays bounded";
-    else EXPECT_GT(amp, 20 * a) << "above the bound it grows";
+    if (f < 1)
+      EXPECT_LT(amp, 20 * a) << "below the bound the amplitude stays bounded";
+    else
+      EXPECT_GT(amp, 20 * a) << "above the bound it grows";
   }
 }
 
@@ -187,7 +189,8 @@ void check_scan() {
       Real* p = what == 0 ? &s.x[i](D - 1) : (what == 1 ? &s.v[i](0) : &s.w[i](0));
       const Real keep = *p;
       *p = b;
-      EXPECT_FALSE(sim->scan_state().finite) << "value " << b << " in " << "xvw"[what];
+      EXPECT_FALSE(sim->scan_state().finite) << "value " << b << " in "
+                                             << "xvw"[what];
       *p = keep;
     }
   EXPECT_TRUE(sim->scan_state().finite);
@@ -233,7 +236,8 @@ void check_maxima() {
     for (Scheme sc : {Scheme::Verlet, Scheme::RK2})
       for (int n : {37, 203}) {
         auto sim = scan_scene<D>(sc, n, true, eta);
-        const std::string what = std::string(integrate::scheme_name(sc)) + " n " + std::to_string(n) + " eta " + std::to_string(eta);
+        const std::string what =
+            std::string(integrate::scheme_name(sc)) + " n " + std::to_string(n) + " eta " + std::to_string(eta);
         for (int k = 0; k < 20; ++k) {
           sim->step();
           const auto a = sim->scan_state();  // the step's maxima where it formed them

@@ -18,11 +18,11 @@
 #include <string>
 #include <vector>
 
-#include "mpi_test_util.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
+#include "mpi_test_util.hpp"
 
 namespace {
 
@@ -66,7 +66,6 @@ std::vector<Row> local_rows(const granula::particles::Store<D>& s) {
 void sort_by_id(std::vector<Row>& rows) {
   std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
 }
-
 
 long long sum_ll(long long v) {
   long long out = 0;
@@ -152,8 +151,8 @@ void expect_identical(const std::vector<Row>& serial, const SlabResult& par) {
     if (std::memcmp(&serial[k], &par.rows[k], sizeof(Row)) == 0) continue;
     if (bad++ == 0)
       ADD_FAILURE() << "grain " << serial[k].id << " differs: x0 " << serial[k].x[0] << " vs " << par.rows[k].x[0]
-                    << ", v0 " << serial[k].v[0] << " vs " << par.rows[k].v[0] << ", f0 " << serial[k].f[0]
-                    << " vs " << par.rows[k].f[0];
+                    << ", v0 " << serial[k].v[0] << " vs " << par.rows[k].v[0] << ", f0 " << serial[k].f[0] << " vs "
+                    << par.rows[k].f[0];
   }
   EXPECT_EQ(bad, 0u) << "of " << serial.size() << " grains differ from the serial run";
 }
@@ -195,7 +194,8 @@ dt = 1e-5
 duration = 1.0
 integrator = "rk2"
 seed = 3
-)") + kMaterial + R"(
+)") + kMaterial +
+         R"(
 [[wall]]
 type = "box"
 min = [0.0, -1.0]
@@ -228,7 +228,8 @@ dt = 2e-5
 duration = 1.0
 integrator = "verlet"
 seed = 5
-)") + kMaterial + R"(
+)") + kMaterial +
+         R"(
 [[wall]]
 type = "box"
 min = [0.0, 0.0, 0.0]
@@ -266,7 +267,8 @@ duration = 1.0
 integrator = "rk2"
 gravity = [0.0, 0.0]
 skin = 0.02
-)") + kMaterial + R"(
+)") + kMaterial +
+         R"(
 [[wall]]
 type = "box"
 min = [0.0, 0.0]
@@ -275,7 +277,8 @@ max = [0.1, 0.1]
 [[particles]]
 generator = "list"
 radius = 0.001
-positions = [)" + pos.str() + "]\nvelocities = [" + vel.str() + "]\nangular_velocities = [" + ang.str() + "]\n";
+positions = [)" +
+         pos.str() + "]\nvelocities = [" + vel.str() + "]\nangular_velocities = [" + ang.str() + "]\n";
 }
 
 /// 200 disks settling in the left half (x < 0.05) of a 0.1 m wide box.
@@ -287,7 +290,8 @@ dt = 1e-5
 duration = 1.0
 integrator = "rk2"
 seed = 11
-)") + kMaterial + R"(
+)") + kMaterial +
+         R"(
 [[wall]]
 type = "box"
 min = [0.0, 0.0]
@@ -324,8 +328,8 @@ std::string straddling_pairs(int D) {
     }
   }
   return std::string("[simulation]\ndimension = ") + std::to_string(D) +
-         "\ndt = 1e-6\nduration = 1.0\nintegrator = \"verlet\"\ngravity = [0.0, 0.0" + (D == 3 ? ", 0.0" : "") +
-         "]\n" + kMaterial + "\n[[particles]]\ngenerator = \"list\"\nradius = 0.001\npositions = [" + pos.str() +
+         "\ndt = 1e-6\nduration = 1.0\nintegrator = \"verlet\"\ngravity = [0.0, 0.0" + (D == 3 ? ", 0.0" : "") + "]\n" +
+         kMaterial + "\n[[particles]]\ngenerator = \"list\"\nradius = 0.001\npositions = [" + pos.str() +
          "]\nvelocities = [" + vel.str() + "]\nangular_velocities = [" + ang.str() + "]\n";
 }
 
@@ -510,11 +514,13 @@ void sort_rows(std::vector<HRow>& rows) {
 /// contact record, alone on rank 0 (serial) or on the world (dom), gathered on rank 0.
 template <int D>
 std::pair<std::vector<Row>, std::vector<HRow>> run_history(const std::string& text, long long steps,
-                                                          std::unique_ptr<MpiDomain<D>> dom) {
+                                                           std::unique_ptr<MpiDomain<D>> dom) {
   const auto cfg = granula::io::parse_case_string(text, "<history>");
   std::unique_ptr<granula::sim::Simulation<D>> sim;
-  if (dom) sim = granula::sim::build_simulation<D>(cfg, std::move(dom));
-  else sim = granula::sim::build_simulation<D>(cfg);
+  if (dom)
+    sim = granula::sim::build_simulation<D>(cfg, std::move(dom));
+  else
+    sim = granula::sim::build_simulation<D>(cfg);
   sim->initialize();
   sim->run_steps(steps);
   EXPECT_NE(sim->history(), nullptr);
@@ -549,8 +555,10 @@ void history_identity(std::string text, long long steps, bool metis) {
   std::pair<std::vector<Row>, std::vector<HRow>> serial;
   if (world_rank() == 0) serial = run_history<D>(text, steps, nullptr);
   std::unique_ptr<MpiDomain<D>> dom;
-  if (metis) dom = std::make_unique<MetisDomain<D>>(MPI_COMM_WORLD, often());
-  else dom = std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, SlabOptions{});
+  if (metis)
+    dom = std::make_unique<MetisDomain<D>>(MPI_COMM_WORLD, often());
+  else
+    dom = std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, SlabOptions{});
   const auto par = run_history<D>(text, steps, std::move(dom));
   if (world_rank() != 0) return;
   ASSERT_EQ(serial.first.size(), par.first.size());

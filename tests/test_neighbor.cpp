@@ -27,7 +27,8 @@ void compare(int n, Real rmin, Real rmax, Real skin, unsigned seed, std::size_t 
   const auto ref = neighbor::brute_force_pairs(s, skin);
   std::size_t total = 0, owned_pairs = 0, ghost_pairs = 0;
   for (std::size_t i = 0; i < s.n_owned; ++i) {
-    std::vector<std::uint32_t> got(nl.partners().begin() + nl.offsets()[i], nl.partners().begin() + nl.offsets()[i + 1]);
+    std::vector<std::uint32_t> got(nl.partners().begin() + nl.offsets()[i],
+                                   nl.partners().begin() + nl.offsets()[i + 1]);
     std::vector<std::uint32_t> want;
     for (std::uint32_t j : ref[i])
       if (j >= s.n_owned || s.id[i] < s.id[j]) want.push_back(j);
@@ -40,7 +41,8 @@ void compare(int n, Real rmin, Real rmax, Real skin, unsigned seed, std::size_t 
   // Each owned pair once (the brute force has it from both sides), each ghost pair once.
   EXPECT_EQ(total, owned_pairs / 2 + ghost_pairs);
   EXPECT_EQ(nl.pair_count(), total);
-  EXPECT_GT(owned_pairs + ghost_pairs, s.n_owned / 2) << "the test must exercise real pairs (counted from both sides, as before)";
+  EXPECT_GT(owned_pairs + ghost_pairs, s.n_owned / 2)
+      << "the test must exercise real pairs (counted from both sides, as before)";
 }
 }  // namespace
 
@@ -56,15 +58,15 @@ TEST(NeighborList, MatchesBruteForce3D) {
 
 TEST(NeighborList, EachPairUnderTheSmallerId) {
   particles::Store<2> s;
-  for (int i = 0; i < 5; ++i)
-    s.push_back(10 - i, 0, 0.6, 1, 1, Vec<2>(i * 1.0, 0), Vec<2>::Zero(), Ang<2>::Zero());
+  for (int i = 0; i < 5; ++i) s.push_back(10 - i, 0, 0.6, 1, 1, Vec<2>(i * 1.0, 0), Vec<2>::Zero(), Ang<2>::Zero());
   s.n_owned = 5;
   neighbor::NeighborList<2> nl;
   nl.build(s, 0, 0.1);
   // A chain: particle k (id 10 - k) touches k - 1 and k + 1; the pair (k, k + 1) is listed
   // under k + 1, the smaller id. Particle 0 (id 10) lists nothing, particle 2 (id 8) lists 1.
   auto of = [&](int i) {
-    return std::vector<std::uint32_t>(nl.partners().begin() + nl.offsets()[i], nl.partners().begin() + nl.offsets()[i + 1]);
+    return std::vector<std::uint32_t>(nl.partners().begin() + nl.offsets()[i],
+                                      nl.partners().begin() + nl.offsets()[i + 1]);
   };
   EXPECT_TRUE(of(0).empty());
   EXPECT_EQ(of(2), (std::vector<std::uint32_t>{1}));

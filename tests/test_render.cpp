@@ -44,7 +44,9 @@ void write_fixture(const fs::path& dir) {
     granula::io::Frame f;
     f.time = 0.005 * k, f.step = 500 * k, f.n_local = 2;
     f.int_fields.push_back({"id", id.data()});
-    f.fields = {{"radius", 1, radius.data()}, {"position", 2, pos.data()}, {"velocity", 2, vel.data()},
+    f.fields = {{"radius", 1, radius.data()},
+                {"position", 2, pos.data()},
+                {"velocity", 2, vel.data()},
                 {"angular_velocity", 1, ang.data()}};
     f.globals.emplace_back("wall_offset", std::vector<double>(6, 0.0));  // floor, left, right
     f.globals.emplace_back("hole_counts", std::vector<double>{double(k)});
@@ -62,8 +64,8 @@ struct Result {
 };
 
 Result granula(const std::string& args) {
-  const std::string cmd = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 '" + std::string(GRANULA_EXE) +
-                          "' " + args + " 2>&1";
+  const std::string cmd =
+      "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 '" + std::string(GRANULA_EXE) + "' " + args + " 2>&1";
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -183,8 +185,10 @@ TEST(RenderCli, RenderWritesFramesAndSaysWhenFfmpegIsMissing) {
   const Result r = granula("render '" + g_dir.string() + "' --movie");
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(fs::exists(g_dir / "frames" / "frame_000002.png"));
-  if (system("command -v ffmpeg > /dev/null 2>&1") != 0) EXPECT_TRUE(has(r.out, "ffmpeg is not on PATH")) << r.out;
-  else EXPECT_TRUE(fs::exists(g_dir / "granula.mp4")) << r.out;
+  if (system("command -v ffmpeg > /dev/null 2>&1") != 0)
+    EXPECT_TRUE(has(r.out, "ffmpeg is not on PATH")) << r.out;
+  else
+    EXPECT_TRUE(fs::exists(g_dir / "granula.mp4")) << r.out;
 }
 
 TEST(RenderCli, MissingFileExits2) {

@@ -16,13 +16,13 @@
 
 #include <chrono>
 #include <cmath>
-#include <iomanip>
-#include <sstream>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -51,8 +51,8 @@ Result granula(const std::string& args, const fs::path& cwd, int ranks = 1, cons
                const std::string& prefix = "") {
   std::string launcher = quote(kExe);
   if (ranks > 1) launcher = quote(kMpiexec) + " -n " + std::to_string(ranks) + " --oversubscribe " + launcher;
-  const std::string cmd = "cd " + quote(cwd.string()) + " && " + prefix + std::string(kEnv) + env + " " + launcher +
-                          " " + args + " 2>&1";
+  const std::string cmd =
+      "cd " + quote(cwd.string()) + " && " + prefix + std::string(kEnv) + env + " " + launcher + " " + args + " 2>&1";
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -98,7 +98,9 @@ TEST_F(Restart, KillDuringACheckpointWriteRestartsFromThePreviousOne) {
   EXPECT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.prev.h5"));
   Result r = granula("run --restart run/checkpoint.h5 --quiet", tmp_);
   ASSERT_EQ(r.code, 0) << r.out;
-  EXPECT_EQ(granula_test::compare_checkpoints((tmp_ / "run/checkpoint.h5").string(), (tmp_ / "ref/checkpoint.h5").string()), "");
+  EXPECT_EQ(
+      granula_test::compare_checkpoints((tmp_ / "run/checkpoint.h5").string(), (tmp_ / "ref/checkpoint.h5").string()),
+      "");
   EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
   EXPECT_EQ(granula_test::slurp_file(tmp_ / "run/counters.csv"), granula_test::slurp_file(tmp_ / "ref/counters.csv"));
 }
@@ -200,7 +202,8 @@ TEST_F(Restart, AnInjectedNaNStopsTheRunAtThatStep) {
   for (int ranks : {1, 2}) {
     SCOPED_TRACE(std::to_string(ranks) + " ranks");
     const std::string out = "nan" + std::to_string(ranks);
-    Result r = granula("run " + quote(c.string()) + " --out " + out + " --quiet", tmp_, ranks, "GRANULA_TEST_INJECT_NAN=37");
+    Result r =
+        granula("run " + quote(c.string()) + " --out " + out + " --quiet", tmp_, ranks, "GRANULA_TEST_INJECT_NAN=37");
     EXPECT_EQ(r.code, 1) << r.out;
     EXPECT_TRUE(contains(r.out, "blew up at step 37 ")) << r.out;
     EXPECT_TRUE(contains(r.out, "grain 0 at")) << r.out;

@@ -23,8 +23,8 @@ void check_pair(Real zeta, Scheme s) {
   const Real theory = integrate::critical_step(s, m);
   ASSERT_GT(theory, 0);
   const Real found = bench::bisect_step(sc, s, theory, 0.01);
-  std::printf("[ measured ] %s zeta %.1f: bisection %.4e s, theory %.4e s, ratio %.4f\n", integrate::scheme_name(s), zeta,
-              found, theory, found / theory);
+  std::printf("[ measured ] %s zeta %.1f: bisection %.4e s, theory %.4e s, ratio %.4f\n", integrate::scheme_name(s),
+              zeta, found, theory, found / theory);
   EXPECT_NEAR(found / theory, 1, 0.05) << integrate::scheme_name(s) << " zeta " << zeta;
 }
 }  // namespace
@@ -59,8 +59,8 @@ TEST(StabilityRuns, DampedDenseBedFromRestVerlet) {
   EXPECT_GT(m.gd, 1.3 * 2 * 0.2 * m.omega) << "the network mode's damping ratio exceeds the pairs'";
   const Real theory = integrate::critical_step(Scheme::Verlet, m);
   const Real found = bench::bisect_step(sc, Scheme::Verlet, theory, 0.01);
-  std::printf("[ measured ] verlet damped dense bed 6x6 from rest: bisection %.4e s, theory %.4e s, ratio %.4f\n", found,
-              theory, found / theory);
+  std::printf("[ measured ] verlet damped dense bed 6x6 from rest: bisection %.4e s, theory %.4e s, ratio %.4f\n",
+              found, theory, found / theory);
   EXPECT_NEAR(found / theory, 1, 0.05);
 }
 
@@ -76,7 +76,8 @@ TEST(StabilityRuns, ImpactReboundEnergyMatchesTheRuns) {
     sim->initialize();
     const long long n = static_cast<long long>(std::ceil(sc.periods * sc.period / (wdt / w)));
     sim->run_steps(n);
-    const Real run = sim->kinetic_energy() / sc.energy, model = integrate::impact_rebound_energy(Scheme::Verlet, wdt, 1);
+    const Real run = sim->kinetic_energy() / sc.energy,
+               model = integrate::impact_rebound_energy(Scheme::Verlet, wdt, 1);
     std::printf("[ measured ] verlet impact at w dt %.1f: rebound energy run %.5f, model %.5f\n", wdt, run, model);
     EXPECT_NEAR(run / model, 1, 1e-6);
   }
@@ -151,4 +152,3 @@ TEST(StepMatch, MatchedVerletMapHasTheExactEigenvalues) {
           << "zeta " << zeta << " s " << s;
     }
 }
-

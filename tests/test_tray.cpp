@@ -80,9 +80,9 @@ long long total(const std::vector<long long>& c) { return std::accumulate(c.begi
 struct FallResult {
   std::vector<long long> counts;
   long long inserted = 0, in_domain = 0, removed = 0;
-  long long max_total = 0;       ///< largest sum of the counters seen at any step
-  bool identity_held = true;     ///< inserted == in domain + removed at every step
-  Real y_final = 0;              ///< centre height at the end (kept grain)
+  long long max_total = 0;    ///< largest sum of the counters seen at any step
+  bool identity_held = true;  ///< inserted == in domain + removed at every step
+  Real y_final = 0;           ///< centre height at the end (kept grain)
   bool flagged = false;
 };
 
@@ -176,8 +176,10 @@ RimRest rest_on_rim(Real r, Real half_opening) {
   // Dashpot (zeta 0.5) and artificial viscosity (eta = 5/s) so it settles within ~1 s.
   auto sim = test::make_sim<D>(test::material(rho, k, 0, 5, 0.5), 2e-5, integrate::Scheme::RK2, "none", kG);
   std::vector<geometry::Hole<D>> holes;
-  if constexpr (D == 2) holes.push_back(slot<2>(0, half_opening));
-  else holes.push_back(circle<3>(0, half_opening));
+  if constexpr (D == 2)
+    holes.push_back(slot<2>(0, half_opening));
+  else
+    holes.push_back(circle<3>(0, half_opening));
   const int fl = sim->add_wall(floor_with_holes<D>(0.05, holes));
   sim->add_particle(0, r, at<D>(0.0005, 0.006, D == 3 ? 0.0003 : 0));
   sim->initialize();
@@ -200,8 +202,8 @@ RimRest rest_on_rim(Real r, Real half_opening) {
   out.x_off = horiz.norm();
   out.vy = s.v[0](1);
   std::cout << "[ rim " << D << "D ] y = " << out.y << " m, h = " << out.h << " m, y - h = " << out.y - out.h
-            << " m, one-contact sink m g r^2/(k h^2) = " << out.sink << " m, |v| = " << out.speed
-            << " m/s (v_y " << out.vy << "), horizontal offset " << out.x_off << " m\n";
+            << " m, one-contact sink m g r^2/(k h^2) = " << out.sink << " m, |v| = " << out.speed << " m/s (v_y "
+            << out.vy << "), horizontal offset " << out.x_off << " m\n";
   return out;
 }
 
@@ -210,12 +212,12 @@ TEST(TrayHoles, DiskRestsOnGapRimAtGeometricHeight2D) {
   const RimRest a = rest_on_rim<2>(r, half_w);
   EXPECT_NEAR(a.h, 2.6457513e-3, 1e-9);  // sqrt(16 - 9) mm
   EXPECT_NEAR(a.y, a.h, 1.5 * a.sink) << "sink " << a.sink;
-  EXPECT_LT(a.y, a.h);                   // it sinks into the rim, never floats above it
+  EXPECT_LT(a.y, a.h);  // it sinks into the rim, never floats above it
   // Settled vertically. Horizontally the one-contact rim keeps a chatter about the centre
   // (the contact flips from one edge to the other: |v| ~ g dt, offset ~ g dt^2 ~ 1e-8 m).
   EXPECT_LT(std::abs(a.vy), 1e-5);
   EXPECT_LT(a.speed, 5e-3);
-  EXPECT_LT(a.x_off, 1e-6);              // centred over the gap
+  EXPECT_LT(a.x_off, 1e-6);  // centred over the gap
 }
 
 TEST(TrayHoles, BallRestsOnCircularHoleRimAtGeometricHeight3D) {
@@ -339,7 +341,7 @@ TEST(ShakenFloor, BlockSlidesWellBelowThreshold) {
   std::cout << "[ shaken mu = 0.3 block ] relative amplitude " << s.rel_amp << " m (Coulomb block " << want_rel
             << "), grain amplitude " << s.grain_amp << " m (Coulomb block " << want_grain
             << ", square wave mu g pi^2 / 8 w^2 = " << square_wave << ")\n";
-  EXPECT_EQ(s.spin, 0);  // rotation locked: a sliding block
+  EXPECT_EQ(s.spin, 0);                 // rotation locked: a sliding block
   EXPECT_NEAR(s.rel_amp / A, 1, 0.03);  // slides: the relative amplitude is the floor's, to 3 %
   EXPECT_NEAR(s.rel_amp / want_rel, 1, 0.005);
   EXPECT_NEAR(s.grain_amp / want_grain, 1, 0.01);
@@ -437,8 +439,7 @@ std::vector<long long> inventory_run(Real t_end, bool with_feeder) {
     for (auto& f : run.feeders) fed += f.after_step(sim);
     const auto counts = sim.hole_counts();
     const long long counted = total(counts);
-    if (sim.inserted() != sim.global_count() + counted || sim.removed() != counted ||
-        sim.inserted() != 2500 + fed) {
+    if (sim.inserted() != sim.global_count() + counted || sim.removed() != counted || sim.inserted() != 2500 + fed) {
       if (bad++ == 0)
         ADD_FAILURE() << "step " << sim.step_count() << ": inserted " << sim.inserted() << " != in domain "
                       << sim.global_count() << " + counted " << counted << " (removed " << sim.removed() << ", fed "
@@ -453,8 +454,7 @@ std::vector<long long> inventory_run(Real t_end, bool with_feeder) {
   const auto counts = sim.hole_counts();
   std::cout << "[ inventory ] t = " << sim.time() << " s: counts";
   for (long long h : counts) std::cout << " " << h;
-  std::cout << ", fed " << fed << ", in the domain " << sim.global_count() << ", inserted " << sim.inserted()
-            << "\n";
+  std::cout << ", fed " << fed << ", in the domain " << sim.global_count() << ", inserted " << sim.inserted() << "\n";
   return counts;
 }
 
@@ -499,8 +499,9 @@ TEST(SeedTray, HopperFeederInsertsAtItsRateWithoutOverlaps) {
         worst = std::min(worst, (s.x[i] - s.x[j]).norm() - s.radius[i] - s.radius[j]);
       }
       for (const auto& w : sim.walls()) {
-        const Real dist = w.kind == geometry::Wall<2>::Kind::Plane ? w.plane_distance(s.x[i], sim.time())
-                                                                   : (w.closest_point(s.x[i], sim.time()) - s.x[i]).norm();
+        const Real dist = w.kind == geometry::Wall<2>::Kind::Plane
+                              ? w.plane_distance(s.x[i], sim.time())
+                              : (w.closest_point(s.x[i], sim.time()) - s.x[i]).norm();
         worst_wall = std::min(worst_wall, dist - s.radius[i]);
       }
     }
@@ -637,8 +638,10 @@ int line_of(const std::string& text, const std::string& prefix, int nth = 0) {
 void expect_input_error(const std::string& text, int dim, const std::string& key, int line, const std::string& what) {
   try {
     const io::CaseConfig c = io::parse_case_string(text, "bad.toml");
-    if (dim == 2) sim::build_simulation<2>(c);
-    else sim::build_simulation<3>(c);
+    if (dim == 2)
+      sim::build_simulation<2>(c);
+    else
+      sim::build_simulation<3>(c);
     ADD_FAILURE() << "no InputError for " << key;
   } catch (const InputError& e) {
     EXPECT_EQ(e.key(), key) << e.what();
@@ -650,7 +653,8 @@ void expect_input_error(const std::string& text, int dim, const std::string& key
 
 TEST(TrayInput, OverlappingHoles2D) {
   // Hole 2 moved from x = 0.25 to 0.135: [0.123, 0.147] overlaps hole 1 [0.113, 0.137].
-  const std::string t = replace_after(read_text(kSource + "/cases/seed_tray.toml"), "x = 0.25", "x = 0.25", "x = 0.135");
+  const std::string t =
+      replace_after(read_text(kSource + "/cases/seed_tray.toml"), "x = 0.25", "x = 0.25", "x = 0.135");
   expect_input_error(t, 2, "tray.hole[1].x", line_of(t, "[[tray.hole]]", 1), "overlaps");
 }
 
@@ -662,7 +666,8 @@ TEST(TrayInput, OverlappingHoles3D) {
 
 TEST(TrayInput, HoleOutsideFloor) {
   // Hole 3 at x = 0.49, width 0.024: reaches 0.502 > the tray's length 0.5.
-  const std::string t = replace_after(read_text(kSource + "/cases/seed_tray.toml"), "x = 0.375", "x = 0.375", "x = 0.49");
+  const std::string t =
+      replace_after(read_text(kSource + "/cases/seed_tray.toml"), "x = 0.375", "x = 0.375", "x = 0.49");
   expect_input_error(t, 2, "tray.hole[2].x", line_of(t, "x = 0.49"), "outside the tray floor");
 }
 
@@ -670,11 +675,13 @@ TEST(TrayInput, HopperOutletNarrowerThanSmallestGrain) {
   const std::string base = read_text(kSource + "/cases/seed_tray.toml");
   // Grains of 8 mm, outlet 7 mm.
   const std::string t = replace_after(base, "[[hopper.outlet]]", "width = 0.032", "width = 0.007");
-  expect_input_error(t, 2, "hopper[0].outlet[0].width", line_of(t, "[[hopper.outlet]]"), "narrower than the smallest grain");
+  expect_input_error(t, 2, "hopper[0].outlet[0].width", line_of(t, "[[hopper.outlet]]"),
+                     "narrower than the smallest grain");
   // Polydisperse (smallest 6 mm): 5.5 mm is refused, 6.5 mm builds.
   const std::string poly = read_text(kSource + "/cases/seed_tray_polydisperse.toml");
   const std::string p1 = replace_after(poly, "[[hopper.outlet]]", "width = 0.032", "width = 0.0055");
-  expect_input_error(p1, 2, "hopper[0].outlet[0].width", line_of(p1, "[[hopper.outlet]]"), "narrower than the smallest grain");
+  expect_input_error(p1, 2, "hopper[0].outlet[0].width", line_of(p1, "[[hopper.outlet]]"),
+                     "narrower than the smallest grain");
   const std::string p2 = replace_after(poly, "[[hopper.outlet]]", "width = 0.032", "width = 0.0065");
   EXPECT_NO_THROW(sim::build_simulation<2>(io::parse_case_string(p2, "ok.toml")));
   // 3D pyramid: outlet_half 0.003 (6 mm) for 8 mm grains.
@@ -688,7 +695,8 @@ TEST(TrayInput, FeederRegionTooSmallForItsGrains) {
   const std::string t = read_text(kSource + "/cases/seed_tray.toml") +
                         "\n[[feeder]]\nmaterial = \"seed\"\nradius = 0.004\nrate = 100.0\n"
                         "region = { min = [0.10, 0.70], max = [0.105, 0.75] }\n";
-  expect_input_error(t, 2, "feeder[0].region.max", line_of(t, "region = { min = [0.10, 0.70]"), "narrower than the largest grain");
+  expect_input_error(t, 2, "feeder[0].region.max", line_of(t, "region = { min = [0.10, 0.70]"),
+                     "narrower than the largest grain");
 }
 
 TEST(TrayInput, ParticleRegionTooSmallForItsGrains) {

@@ -36,7 +36,8 @@ granula::io::CaseConfig load(const std::string& path) {
 /// The case stored in a checkpoint (parsed again: the same walls, materials and rules).
 granula::io::CaseConfig load_checkpoint_case(const std::string& path) {
   const auto st = granula::io::read_checkpoint_state(MPI_COMM_WORLD, path);
-  return granula::io::parse_case_string(st.case_text, st.case_file, /*grains=*/false);  // the grains are the checkpoint's
+  return granula::io::parse_case_string(st.case_text, st.case_file,
+                                        /*grains=*/false);  // the grains are the checkpoint's
 }
 
 /// A number >= 0 (positive: > 0), said plainly where the argument is not one or out of range
@@ -65,17 +66,20 @@ int main(int argc, char** argv) {
   int code = 0;
   {
     CLI::App app{"granula: discrete-element simulation of granular media (disks and balls with a thin elastic shell)"};
-    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION + " (vector kernels: " +
-                                          granula::simd::name(granula::simd::detected()) + ")");
+    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION +
+                                          " (vector kernels: " + granula::simd::name(granula::simd::detected()) + ")");
     app.require_subcommand(1);
 
     std::string run_case;
     granula::sim::RunOptions ro;
     auto* run = app.add_subcommand("run", "run a case (without CASE: the built-in default)");
     run->add_option("case", run_case, "case file (TOML)");
-    auto* out_opt = run->add_option("--out", ro.out_dir, "output directory (default granula-out/; if it holds files, granula-out-2/, ...)")
-                        ->check([](const std::string& d) { return d.empty() ? std::string("must not be empty") : std::string(); });
-    run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")->check(number_at_least_zero(false));
+    auto* out_opt =
+        run->add_option("--out", ro.out_dir,
+                        "output directory (default granula-out/; if it holds files, granula-out-2/, ...)")
+            ->check([](const std::string& d) { return d.empty() ? std::string("must not be empty") : std::string(); });
+    run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")
+        ->check(number_at_least_zero(false));
     run->add_option("--steps", ro.steps, "stop after N steps")->check(number_at_least_zero(false));
     run->add_flag("--overwrite", ro.overwrite,
                   "write into an existing output directory (an earlier run's granula.h5, granula.xdmf, counters, "
@@ -89,15 +93,20 @@ int main(int argc, char** argv) {
     run->add_flag("--no-progress", no_progress, "no progress line");
 
     std::string check_path;
-    auto* check = app.add_subcommand("check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
+    auto* check = app.add_subcommand(
+        "check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
     check->add_option("case", check_path, "case file (TOML)")->required();
     double check_dt = 0;
-    check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")->check(number_at_least_zero(true));
+    check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")
+        ->check(number_at_least_zero(true));
 
 #if GRANULA_HAVE_RENDER
     std::string render_dir, render_size;
     granula::render::Options rdo;
-    auto* render = app.add_subcommand("render", "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
+    auto* render = app.add_subcommand(
+        "render",
+        "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through "
+        "ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
     render->add_option("dir", render_dir, "output directory of a run (holding granula.h5)")->required();
     render->add_option("--every", rdo.every, "draw every K-th frame (default 1)")->check(number_at_least_zero(true));
     render->add_option("--color-by", rdo.color_by, "colour field: speed (default), radius, clump, rank");
@@ -106,12 +115,14 @@ int main(int argc, char** argv) {
     render->add_flag("--movie", rdo.movie, "also make DIR/granula.mp4 with ffmpeg (libx264)");
 
     std::string plot_dir;
-    auto* plot = app.add_subcommand("plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
+    auto* plot = app.add_subcommand(
+        "plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
     plot->add_option("dir", plot_dir, "output directory of a run (holding granula.h5)")->required();
 #endif
 
     // An unknown command word: name it (CLI11 would only say that a subcommand is required).
-    const bool known = argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
+    const bool known =
+        argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
     if (argc > 1 && argv[1][0] != '-' && !known) {
       if (rank0() == 0) {
         std::string names;
@@ -125,8 +136,10 @@ int main(int argc, char** argv) {
     try {
       app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-      if (rank0() == 0) code = app.exit(e);
-      else code = e.get_exit_code();
+      if (rank0() == 0)
+        code = app.exit(e);
+      else
+        code = e.get_exit_code();
       if (code != 0) code = 2;
       MPI_Finalize();
       return code;

@@ -60,8 +60,10 @@ Ori<D> dq_dt(const Ori<D>& q, const Ang<D>& w) {
 
 template <int D>
 Ori<D> normalized(const Ori<D>& q) {
-  if constexpr (D == 2) return q;
-  else return q / q.norm();
+  if constexpr (D == 2)
+    return q;
+  else
+    return q / q.norm();
 }
 
 }  // namespace

@@ -23,7 +23,6 @@
 namespace granula::contact {
 namespace {
 
-
 template <int D, class Law>
 class ForceLoop final : public ForceKernel<D> {
  public:
@@ -41,7 +40,8 @@ class ForceLoop final : public ForceKernel<D> {
     const std::size_t n = s.n_owned;
     // The list is the half list (neighbor_list.hpp): entry h is the pair (hi_[h], partners[h]).
     if (hi_.size() != off[n]) {
-      std::vector<std::uint32_t>().swap(hi_);  // an exact size: a doubling vector's spare capacity would be a large bed's peak
+      std::vector<std::uint32_t>().swap(
+          hi_);  // an exact size: a doubling vector's spare capacity would be a large bed's peak
       hi_.resize(off[n]);
     }
     for (std::size_t i = 0; i < n; ++i)
@@ -105,14 +105,15 @@ class ForceLoop final : public ForceKernel<D> {
         for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k) {
           const int wm = (*in.walls)[nl.wall_ids()[k]].material;
           const auto& p = (*in.pairs)(s.material[i], wm);
-          if (in.match) matched(*in.match, s.material[i], wm, p.k, s.inv_mass[i], k_wall_[k], c_wall_[k]);
-          else c_wall_[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
+          if (in.match)
+            matched(*in.match, s.material[i], wm, p.k, s.inv_mass[i], k_wall_[k], c_wall_[k]);
+          else
+            c_wall_[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
         }
     }
   }
 
-  ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
-                     AlignedVector<Ang<D>>& tq) const override {
+  ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const override {
     const auto& s = *in.store;
     const auto& nl = *in.list;
     const auto& walls = *in.walls;
@@ -141,7 +142,8 @@ class ForceLoop final : public ForceKernel<D> {
     for (std::size_t w = 0; w < walls.size(); ++w) {
       wstate_[w].off = walls[w].motion.offset(in.t);
       wstate_[w].vel = walls[w].motion.vel(in.t);
-      wstate_[w].reach = resolve ? (1 + 1e-6) * (move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
+      wstate_[w].reach =
+          resolve ? (1 + 1e-6) * (move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
       if (X0) {
         wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
         wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
@@ -230,8 +232,10 @@ class ForceLoop final : public ForceKernel<D> {
       }
     };
     auto flush = [&] {
-      if (r1 > 0) gather(std::true_type{});
-      else gather(std::false_type{});
+      if (r1 > 0)
+        gather(std::true_type{});
+      else
+        gather(std::false_type{});
       if (KP) [[unlikely]]  // step matching: each pair's own stiffness
         for (int q = 0; q < m; ++q) b.k[q] = KP[b.h[q]];
       if constexpr (damp) {
@@ -290,8 +294,10 @@ class ForceLoop final : public ForceKernel<D> {
           }
         }
       };
-      if (two) scatter(std::true_type{});
-      else scatter(std::false_type{});
+      if (two)
+        scatter(std::true_type{});
+      else
+        scatter(std::false_type{});
       m = 0;
     };
     // The candidate test without a branch (it is taken or not at random): every half entry's
@@ -334,8 +340,10 @@ class ForceLoop final : public ForceKernel<D> {
       m = static_cast<int>(mm);
     };
     if (CP || KP || hist) {
-      if (r1 > 0) candidates(std::true_type{}, std::true_type{});
-      else candidates(std::true_type{}, std::false_type{});
+      if (r1 > 0)
+        candidates(std::true_type{}, std::true_type{});
+      else
+        candidates(std::true_type{}, std::false_type{});
     } else if (r1 > 0) {
       candidates(std::false_type{}, std::true_type{});
     } else {
@@ -373,63 +381,65 @@ class ForceLoop final : public ForceKernel<D> {
     // Built twice, with and without the exact onset impulse (X0), so that a run without it
     // pays nothing.
     auto pass2 = [&](auto exact_tag, auto hat_tag) __attribute__((always_inline)) {
-    constexpr bool kExact = decltype(exact_tag)::value;
-    constexpr bool kHat = decltype(hat_tag)::value;
-    for (std::size_t i = 0; i < n_owned; ++i) {
-      if (woff[i] == woff[i + 1]) continue;
-      Vec<D> fi = f[i];
-      Ang<D> ti = Ang<D>::Zero();
-      if constexpr (rot) ti = tq[i];
-      const Vec<D> xi = s.x[i];
-      const Real ri = s.radius[i];
-      const int mi = s.material[i];
-      for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
-        const auto& wall = walls[wid[k]];
-        const auto& ws = wstate_[wid[k]];
-        ContactState<D> c;
-        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, c.n, c.delta)) continue;
-        c.ri = ri;
-        c.rj = 0;
-        c.vi = s.v[i];
-        c.vj = ws.vel;
-        c.delta_d = c.delta;
-        const bool acting = acts_in_window(c, resolve, hw);
-        // ForceInput::x0 (as exact_onset): the overlaps at the step's two ends, as it will
-        // produce them.
-        Real da = 0, db = 0, approach = 0;
-        bool onset = false;
-        if constexpr (kExact) {
-          da = ri - wall_gap(wall, X0[i], ws.off0);
-          db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
-          approach = (c.vi - c.vj).dot(c.n);
-          onset = onset_step(acting, c.delta - std::abs(approach) * hw < 0, da > 0, db > 0);
+      constexpr bool kExact = decltype(exact_tag)::value;
+      constexpr bool kHat = decltype(hat_tag)::value;
+      for (std::size_t i = 0; i < n_owned; ++i) {
+        if (woff[i] == woff[i + 1]) continue;
+        Vec<D> fi = f[i];
+        Ang<D> ti = Ang<D>::Zero();
+        if constexpr (rot) ti = tq[i];
+        const Vec<D> xi = s.x[i];
+        const Real ri = s.radius[i];
+        const int mi = s.material[i];
+        for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+          const auto& wall = walls[wid[k]];
+          const auto& ws = wstate_[wid[k]];
+          ContactState<D> c;
+          if (!wall_contact(wall, ws.off, ws.reach, xi, ri, c.n, c.delta)) continue;
+          c.ri = ri;
+          c.rj = 0;
+          c.vi = s.v[i];
+          c.vj = ws.vel;
+          c.delta_d = c.delta;
+          const bool acting = acts_in_window(c, resolve, hw);
+          // ForceInput::x0 (as exact_onset): the overlaps at the step's two ends, as it will
+          // produce them.
+          Real da = 0, db = 0, approach = 0;
+          bool onset = false;
+          if constexpr (kExact) {
+            da = ri - wall_gap(wall, X0[i], ws.off0);
+            db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
+            approach = (c.vi - c.vj).dot(c.n);
+            onset = onset_step(acting, c.delta - std::abs(approach) * hw<0, da> 0, db > 0);
+          }
+          if (!acting) {
+            // In contact at one end of the step although the linear test from the midpoint
+            // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
+            if constexpr (damp)
+              if (onset) fi += onset_dfn(c_wall_[k], da, db, 2 * hw, 0) * c.n;
+            continue;
+          }
+          if constexpr (rot) {
+            c.wi = s.w[i];
+            c.wj.setZero();
+          }
+          if constexpr (damp) c.c_damp = c_wall_[k];
+          const particles::PairParams& pw = pairs(mi, wall.material);
+          auto r =
+              k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(with_k(pw, k_wall_[k]), c);
+          if constexpr (damp) {
+            if (onset) r.force += onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
+            if constexpr (kHat)
+              r.force +=
+                  hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) * c.n;
+          }
+          fi += r.force;
+          if constexpr (rot) ti += r.torque;
+          track_overlap(st, c.delta, ri);
         }
-        if (!acting) {
-          // In contact at one end of the step although the linear test from the midpoint
-          // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
-          if constexpr (damp)
-            if (onset) fi += onset_dfn(c_wall_[k], da, db, 2 * hw, 0) * c.n;
-          continue;
-        }
-        if constexpr (rot) {
-          c.wi = s.w[i];
-          c.wj.setZero();
-        }
-        if constexpr (damp) c.c_damp = c_wall_[k];
-        const particles::PairParams& pw = pairs(mi, wall.material);
-        auto r = k_wall_.empty() ? law_.template evaluate<D>(pw, c) : law_.template evaluate<D>(with_k(pw, k_wall_[k]), c);
-        if constexpr (damp) {
-          if (onset) r.force += onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
-          if constexpr (kHat)
-            r.force += hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) * c.n;
-        }
-        fi += r.force;
-        if constexpr (rot) ti += r.torque;
-        track_overlap(st, c.delta, ri);
+        f[i] = fi;
+        if constexpr (rot) tq[i] = ti;
       }
-      f[i] = fi;
-      if constexpr (rot) tq[i] = ti;
-    }
     };
     // Without the exact onset impulse or the hat: each contact's geometry (wall_contact)
     // grain by grain, its law in lanes (wall_math), each grain's
@@ -479,9 +489,12 @@ class ForceLoop final : public ForceKernel<D> {
       }
       if (mw > 0) add();
     };
-    if (X0) pass2(std::true_type{}, std::false_type{});
-    else if (hat) pass2(std::false_type{}, std::true_type{});
-    else wall_lanes();
+    if (X0)
+      pass2(std::true_type{}, std::false_type{});
+    else if (hat)
+      pass2(std::false_type{}, std::true_type{});
+    else
+      wall_lanes();
     for (std::size_t i = s.n_owned; i < s.size(); ++i) {  // the ghosts' sums
       f[i].setZero();
       if constexpr (rot) tq[i].setZero();
@@ -497,8 +510,8 @@ class ForceLoop final : public ForceKernel<D> {
   /// normal n towards the wall displaced by off (a plane's -normal; else towards the closest
   /// point) and overlap delta. False: beyond reach (ForceLoop::WallState: the contact cannot act
   /// in this window).
-  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach, const Vec<D>& xi, Real ri,
-                                                  Vec<D>& n, Real& delta) {
+  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach,
+                                                  const Vec<D>& xi, Real ri, Vec<D>& n, Real& delta) {
     const Real lim = ri + reach;
     if (wall.kind == geometry::Wall<D>::Kind::Plane) {
       const Real dist = wall.plane_distance_at(xi, off);
@@ -670,11 +683,16 @@ class ForceLoop final : public ForceKernel<D> {
                                                ForceStats& st) {
     lane_stats(b, n, n_owned, st);
     constexpr int kMoments = kTerms - D;
-    if (!two) return round_block<D>(b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
+    if (!two)
+      return round_block<D>(
+          b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
     const Real* ui = b.ui;
     const Real* uj = b.uj;
-    const bool ok_i = round_block<D>(b, n, kMoments, [ui](int q) { return ui[q]; }, b.qf);
-    return round_block<D>(b, n, kMoments, [uj](int q) { return uj[q]; }, b.qg) & ok_i;
+    const bool ok_i = round_block<D>(
+        b, n, kMoments, [ui](int q) { return ui[q]; }, b.qf);
+    return round_block<D>(
+               b, n, kMoments, [uj](int q) { return uj[q]; }, b.qg) &
+           ok_i;
   }
 
   /// The fixed-point units (FixedSum), at each list build: 2^-47 of the reference force, from
@@ -691,7 +709,8 @@ class ForceLoop final : public ForceKernel<D> {
     } else {
       Real kmax = 0, r = 0;
       for (std::size_t a = 0; a < nm; ++a)
-        for (std::size_t b = 0; b < nm; ++b) kmax = std::max(kmax, (*in.pairs)(static_cast<int>(a), static_cast<int>(b)).k);
+        for (std::size_t b = 0; b < nm; ++b)
+          kmax = std::max(kmax, (*in.pairs)(static_cast<int>(a), static_cast<int>(b)).k);
       for (std::size_t i = 0; i < in.store->size(); ++i) r = std::max(r, in.store->radius[i]);
       fref = Law::normal_law::force(kmax, r);
     }
@@ -717,9 +736,9 @@ class ForceLoop final : public ForceKernel<D> {
     alignas(64) Real k[kSize];
     alignas(64) Real mu[kSize];
     alignas(64) Real cd[kSize];
-    alignas(64) Real f[D][kSize];            ///< out: the force on the grain
-    alignas(64) Real t[kAngDim<D>][kSize];   ///< out: the torque (with friction)
-    alignas(64) Real act[kSize];             ///< out: 1 where the contact acts
+    alignas(64) Real f[D][kSize];           ///< out: the force on the grain
+    alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
+    alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
     std::uint32_t i[kSize];
   };
   /// Lanes [0, m) of a wall block: acts_in_window and ContactLaw::evaluate on the wall's
@@ -757,7 +776,8 @@ class ForceLoop final : public ForceKernel<D> {
       } else if constexpr (fric) {
         Real sp[3], vr[3], vt[3], ff[3];
         for (int c = 0; c < 3; ++c) sp[c] = ri * wb.wi[c][q] + Real(0) * Real(0);  // (r_j w_j: 0)
-        const Real cr[3] = {sp[1] * nn[2] - sp[2] * nn[1], sp[2] * nn[0] - sp[0] * nn[2], sp[0] * nn[1] - sp[1] * nn[0]};
+        const Real cr[3] = {sp[1] * nn[2] - sp[2] * nn[1], sp[2] * nn[0] - sp[0] * nn[2],
+                            sp[0] * nn[1] - sp[1] * nn[0]};
         for (int c = 0; c < 3; ++c) vr[c] = rel[c] + cr[c];
         const Real vrn = (vr[0] * nn[0] + vr[1] * nn[1]) + vr[2] * nn[2];
         for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vrn * nn[c];
@@ -776,7 +796,9 @@ class ForceLoop final : public ForceKernel<D> {
   // The vectorised kernels, each built for SSE2, AVX2 and AVX-512 by simd::pick.
   template <bool R>
   struct WallLaneKernel {
-    [[gnu::always_inline]] static void run(const Law& law, WallBlock& wb, int m, Real hw) { wall_math<R>(law, wb, m, hw); }
+    [[gnu::always_inline]] static void run(const Law& law, WallBlock& wb, int m, Real hw) {
+      wall_math<R>(law, wb, m, hw);
+    }
   };
   template <bool R, bool P>
   struct BlockKernel {
@@ -876,7 +898,6 @@ class ForceLoop final : public ForceKernel<D> {
     ++st.contacts;
   }
 
-
   /// Some lane's term was out of FixedSum's range or not finite (a blow-up): its owned grains
   /// get NaN forces (the blow-up guard reports them).
   void flag_out_of_range(const PairBlock<D>& b, int m, std::size_t n_owned, bool two, Real to_units) const {
@@ -894,8 +915,8 @@ class ForceLoop final : public ForceKernel<D> {
 
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {
-    return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") +
-           ", friction " + Law::friction::name + " (pair block: " + simd::name(isa_) + ")";
+    return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") + ", friction " +
+           Law::friction::name + " (pair block: " + simd::name(isa_) + ")";
   }
 
  private:
@@ -910,7 +931,7 @@ class ForceLoop final : public ForceKernel<D> {
   /// a torque: the grain's radius), with AVX-512: 8 sums an instruction (the packed int64 ->
   /// double conversion rounds as the scalar one, to nearest), the rest one at a time.
   [[gnu::target(GRANULA_AVX512_TARGET)]] static void sums_to_doubles_avx512(Sum* s, std::size_t n, Real unit,
-                                                                           Real scale) {
+                                                                            Real scale) {
     const __m512d vu = _mm512_set1_pd(unit), vs = _mm512_set1_pd(scale);
     std::size_t k = 0;
     for (; k + 8 <= n; k += 8)
@@ -921,22 +942,23 @@ class ForceLoop final : public ForceKernel<D> {
       std::memcpy(s + k, &z, sizeof z);
     }
   }
-  std::vector<std::uint32_t> hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
-  std::vector<Real> c_pair_, c_wall_;   ///< dashpot coefficients per half entry / wall candidate
-  Real c_one_ = 0;                      ///< c_pair_ empty: the one coefficient of every pair
-  Real r_one_ = 0;                      ///< > 0: every grain's radius (prepare_pairs), else 0
-  std::vector<Real> k_pair_, k_wall_;   ///< step matching: the stiffness per half entry / wall candidate (else empty)
+  std::vector<std::uint32_t>
+      hi_;  ///< the half list's owner of entry h: the pair (hi_[h], partners[h]), evaluated from hi_'s side
+  std::vector<Real> c_pair_, c_wall_;  ///< dashpot coefficients per half entry / wall candidate
+  Real c_one_ = 0;                     ///< c_pair_ empty: the one coefficient of every pair
+  Real r_one_ = 0;                     ///< > 0: every grain's radius (prepare_pairs), else 0
+  std::vector<Real> k_pair_, k_wall_;  ///< step matching: the stiffness per half entry / wall candidate (else empty)
   // Per evaluation (capacity kept between steps: no allocation once the contact count is reached).
-  mutable std::vector<std::uint32_t> bad_;    ///< owned grains with a term out of range
-  mutable WallBlock wblock_;  ///< pass 2's wall contacts
-  mutable PairBlock<D> block_;                ///< pass 1's gathered candidates
-  Real unit_ = 1;                             ///< resolve_units
+  mutable std::vector<std::uint32_t> bad_;  ///< owned grains with a term out of range
+  mutable WallBlock wblock_;                ///< pass 2's wall contacts
+  mutable PairBlock<D> block_;              ///< pass 1's gathered candidates
+  Real unit_ = 1;                           ///< resolve_units
   bool two_ = false;
   std::vector<Real> unit_mat_, to_units_mat_;
   struct WallState {
     Vec<D> off, vel;
     Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end
-    Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
+    Real reach;         ///< with onset resolution: how far a grain can close on this wall in half the window
   };
   mutable std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
 };

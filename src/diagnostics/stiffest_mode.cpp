@@ -25,7 +25,9 @@ class Network {
   };
 
   explicit Network(const ModeInput<D>& in)
-      : in_(in), s_(*in.store), n_(in.store->n_owned),
+      : in_(in),
+        s_(*in.store),
+        n_(in.store->n_owned),
         // (A law of constant stiffness is k itself: no call per link of the network.)
         stiffness_(in.law->constant_stiffness ? nullptr : in.law->stiffness) {
     for (const auto& mat : *in.materials) smin_ = std::min(smin_, mat.shell);
@@ -65,7 +67,8 @@ class Network {
   };
 
   KC law_kc(const particles::PairParams& pp, Real rmin, Real meff) const {
-    const Real k = stiffness_ ? stiffness_(pp.k, smin_ * rmin) : pp.k;  // (at the shell's overlap: Hertz's designed limit)
+    const Real k =
+        stiffness_ ? stiffness_(pp.k, smin_ * rmin) : pp.k;  // (at the shell's overlap: Hertz's designed limit)
     return KC{k, pp.two_zeta * std::sqrt(k * meff)};
   }
   KC pair_kc(std::size_t i, std::uint32_t j) const {
@@ -189,12 +192,14 @@ class Lanczos {
     for (int j = 0; j < steps; ++j) {
       if (acc)
         for (std::size_t i = 0; i < n_; ++i)
-          (*acc)[i] = ((*acc)[i].template cast<Real>() + (*ritz)[j] * v_[i].template cast<Real>()).template cast<float>();
+          (*acc)[i] =
+              ((*acc)[i].template cast<Real>() + (*ritz)[j] * v_[i].template cast<Real>()).template cast<float>();
       net_.apply(v_, w_, false);
       const Real a = dot(w_, v_);
       for (std::size_t i = 0; i < n_; ++i)
-        w_[i] = (w_[i].template cast<Real>() - a * v_[i].template cast<Real>() - b_prev * vprev_[i].template cast<Real>())
-                    .template cast<float>();
+        w_[i] =
+            (w_[i].template cast<Real>() - a * v_[i].template cast<Real>() - b_prev * vprev_[i].template cast<Real>())
+                .template cast<float>();
       const Real b = std::sqrt(dot(w_, w_));
       if (!ritz) {
         alpha_.push_back(a);

@@ -57,8 +57,10 @@ inline constexpr SpreadIdx<C> kSpread{};
 // 3D: each component of the eight from the three vectors, a two-source permute of the first
 // two (indices 0..15), then of that and the third (8..15: the third's lanes). 2D: one
 // two-source permute of the two vectors, the even or the odd lanes.
-alignas(64) constexpr std::int64_t kSplit1[3][8] = {{0, 3, 6, 9, 12, 15, 0, 0}, {1, 4, 7, 10, 13, 0, 0, 0}, {2, 5, 8, 11, 14, 0, 0, 0}};
-alignas(64) constexpr std::int64_t kSplit2[3][8] = {{0, 1, 2, 3, 4, 5, 10, 13}, {0, 1, 2, 3, 4, 8, 11, 14}, {0, 1, 2, 3, 4, 9, 12, 15}};
+alignas(64) constexpr std::int64_t kSplit1[3][8] = {
+    {0, 3, 6, 9, 12, 15, 0, 0}, {1, 4, 7, 10, 13, 0, 0, 0}, {2, 5, 8, 11, 14, 0, 0, 0}};
+alignas(64) constexpr std::int64_t kSplit2[3][8] = {
+    {0, 1, 2, 3, 4, 5, 10, 13}, {0, 1, 2, 3, 4, 8, 11, 14}, {0, 1, 2, 3, 4, 9, 12, 15}};
 alignas(64) constexpr std::int64_t kSplit2D[2][8] = {{0, 2, 4, 6, 8, 10, 12, 14}, {1, 3, 5, 7, 9, 11, 13, 15}};
 
 #define GRANULA_V512 [[gnu::target(GRANULA_AVX512_TARGET), gnu::always_inline]] inline
@@ -145,14 +147,13 @@ GRANULA_V512 __m512d rate_w(const Real* tq, int c, __m512d j8, __m512d e8, __m51
   return r;
 }
 
-
 /// verlet_of's first pass over grains [0, 8 blocks): the half kick, the predicted velocity
 /// and the drift; v2: the largest |v predicted|^2 (as std::max over the grains: a NaN is
 /// passed over); big: the largest |x component|'s bits; d2: the largest |x - x_build|^2's bits.
 template <int D, bool kVisc>
 [[gnu::target(GRANULA_AVX512_TARGET)]] void verlet_first(const StepArrays& a, std::size_t blocks, const Real* gpat,
-                                                               Real hh, Real h, bool rot, Real& v2, std::int64_t& big,
-                                                               std::int64_t& d2) {
+                                                         Real hh, Real h, bool rot, Real& v2, std::int64_t& big,
+                                                         std::int64_t& d2) {
   constexpr int A = kAngDim<D>;
   const __m512d H2 = _mm512_set1_pd(hh), H = _mm512_set1_pd(h);
   __m512d G[D];
@@ -169,7 +170,7 @@ template <int D, bool kVisc>
       const __m512d vs = _mm512_loadu_pd(a.v + p);
       const __m512d acc = _mm512_mul_pd(H2, rate_v<D, kVisc>(a.f + p, c, m8, e8, vs, G[c]));
       const __m512d half = _mm512_add_pd(vs, acc);  // v_{n+1/2}
-      vp[c] = _mm512_add_pd(half, acc);            // predicted v_{n+1}
+      vp[c] = _mm512_add_pd(half, acc);             // predicted v_{n+1}
       _mm512_storeu_pd(a.v0 + p, half);
       _mm512_storeu_pd(a.v + p, vp[c]);
       xn[c] = _mm512_add_pd(_mm512_loadu_pd(a.x + p), _mm512_mul_pd(H, half));
@@ -203,9 +204,8 @@ template <int D, bool kVisc>
 /// verlet_of's second pass (the closing half kick) over grains [0, 8 blocks); big: the
 /// largest |v or w component|'s bits, v2: the largest |v|^2's bits (scan_pass's).
 template <int D, bool kVisc>
-[[gnu::target(GRANULA_AVX512_TARGET)]] void verlet_second(const StepArrays& a, std::size_t blocks,
-                                                                const Real* gpat, Real hh, bool rot, std::int64_t& big,
-                                                                std::int64_t& v2) {
+[[gnu::target(GRANULA_AVX512_TARGET)]] void verlet_second(const StepArrays& a, std::size_t blocks, const Real* gpat,
+                                                          Real hh, bool rot, std::int64_t& big, std::int64_t& v2) {
   constexpr int A = kAngDim<D>;
   const __m512d H2 = _mm512_set1_pd(hh);
   __m512d G[D];
@@ -218,8 +218,9 @@ template <int D, bool kVisc>
     __m512d vn[D];
     for (int c = 0; c < D; ++c) {
       const std::size_t p = o + 8 * static_cast<std::size_t>(c);
-      vn[c] = _mm512_add_pd(_mm512_loadu_pd(a.v0 + p),
-                            _mm512_mul_pd(H2, _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), spread<D>(c, m8)), G[c])));
+      vn[c] = _mm512_add_pd(
+          _mm512_loadu_pd(a.v0 + p),
+          _mm512_mul_pd(H2, _mm512_add_pd(_mm512_mul_pd(_mm512_loadu_pd(a.f + p), spread<D>(c, m8)), G[c])));
       if constexpr (kVisc) vn[c] = _mm512_mul_pd(vn[c], spread<D>(c, k8));
       _mm512_storeu_pd(a.v + p, vn[c]);
       bmax = _mm512_max_epi64(bmax, abs_bits(vn[c]));
@@ -235,7 +236,8 @@ template <int D, bool kVisc>
         bmax = _mm512_max_epi64(bmax, abs_bits(wn));
       }
     } else {
-      for (int c = 0; c < A; ++c) bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + oa + 8 * static_cast<std::size_t>(c))));
+      for (int c = 0; c < A; ++c)
+        bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + oa + 8 * static_cast<std::size_t>(c))));
     }
     vmax = _mm512_max_epi64(vmax, _mm512_castpd_si512(squared_norms<D>(vn)));
   }
@@ -247,7 +249,7 @@ template <int D, bool kVisc>
 /// (std::max over the grains: a NaN is passed over).
 template <int D, bool kVisc>
 [[gnu::target(GRANULA_AVX512_TARGET)]] void rk2_first(const StepArrays& a, Real* x0, std::size_t blocks,
-                                                            const Real* gpat, Real hh, bool rot, Real& v2) {
+                                                      const Real* gpat, Real hh, bool rot, Real& v2) {
   constexpr int A = kAngDim<D>;
   const __m512d H2 = _mm512_set1_pd(hh);
   __m512d G[D];
@@ -287,8 +289,8 @@ template <int D, bool kVisc>
 /// and the new state's maxima (big: x, v and w; v2: |v|^2; d2: |x - x_build|^2, as bits).
 template <int D, bool kVisc>
 [[gnu::target(GRANULA_AVX512_TARGET)]] void rk2_second(const StepArrays& a, const Real* x0, std::size_t blocks,
-                                                             const Real* gpat, Real h, bool rot, std::int64_t& big,
-                                                             std::int64_t& v2, std::int64_t& d2) {
+                                                       const Real* gpat, Real h, bool rot, std::int64_t& big,
+                                                       std::int64_t& v2, std::int64_t& d2) {
   constexpr int A = kAngDim<D>;
   const __m512d H = _mm512_set1_pd(h);
   __m512d G[D];
@@ -319,7 +321,8 @@ template <int D, bool kVisc>
         bmax = _mm512_max_epi64(bmax, abs_bits(wn));
       }
     } else {
-      for (int c = 0; c < A; ++c) bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + oa + 8 * static_cast<std::size_t>(c))));
+      for (int c = 0; c < A; ++c)
+        bmax = _mm512_max_epi64(bmax, abs_bits(_mm512_loadu_pd(a.w + oa + 8 * static_cast<std::size_t>(c))));
     }
     vmax = _mm512_max_epi64(vmax, _mm512_castpd_si512(squared_norms<D>(vn)));
     if (a.xb) {

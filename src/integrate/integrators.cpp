@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <limits>
 
+#include "avx512_passes.hpp"
 #include "granula/core/error.hpp"
 #include "granula/core/simd.hpp"
-#include "avx512_passes.hpp"
 
 namespace granula::integrate {
 
@@ -21,10 +21,14 @@ Scheme parse_scheme(const std::string& n) {
 }
 const char* scheme_name(Scheme s) {
   switch (s) {
-    case Scheme::RK2: return "rk2";
-    case Scheme::Verlet: return "verlet";
-    case Scheme::RK4: return "rk4";
-    case Scheme::RK2Adaptive: return "rk2_adaptive";
+    case Scheme::RK2:
+      return "rk2";
+    case Scheme::Verlet:
+      return "verlet";
+    case Scheme::RK4:
+      return "rk4";
+    case Scheme::RK2Adaptive:
+      return "rk2_adaptive";
   }
   return "?";
 }
@@ -56,9 +60,21 @@ struct View {
   const Real* eta;
   Vec<D> g;
   View(particles::Store<D>& s, const BodyTerms<D>& b)
-      : x(s.x.data()), v(s.v.data()), w(s.w.data()), x0(s.x0.data()), v0(s.v0.data()), w0(s.w0.data()),
-        sum_v(s.sum_v.data()), sum_w(s.sum_w.data()), f(s.f.data()), tq(s.tq.data()), im(s.inv_mass.data()),
-        ii(s.inv_inertia.data()), mat(s.material.data()), eta(b.eta.data()), g(b.gravity) {}
+      : x(s.x.data()),
+        v(s.v.data()),
+        w(s.w.data()),
+        x0(s.x0.data()),
+        v0(s.v0.data()),
+        w0(s.w0.data()),
+        sum_v(s.sum_v.data()),
+        sum_w(s.sum_w.data()),
+        f(s.f.data()),
+        tq(s.tq.data()),
+        im(s.inv_mass.data()),
+        ii(s.inv_inertia.data()),
+        mat(s.material.data()),
+        eta(b.eta.data()),
+        g(b.gravity) {}
   Vec<D> dv(std::size_t i) const {
     if constexpr (kVisc) return f[i] * im[i] + g - eta[mat[i]] * v[i];
     return f[i] * im[i] + g;
@@ -69,7 +85,6 @@ struct View {
   }
 };
 
-
 /// An array's first double (null where it is empty: tq without rotation).
 template <class V>
 Real* first(V& a) {
@@ -78,7 +93,9 @@ Real* first(V& a) {
 
 /// scan_pass's terms of one grain (the scalar loops after the last whole eight): |y|'s bits,
 /// and |u|^2's.
-inline std::int64_t abs_bits(Real y) { return std::bit_cast<std::int64_t>(y) & std::numeric_limits<std::int64_t>::max(); }
+inline std::int64_t abs_bits(Real y) {
+  return std::bit_cast<std::int64_t>(y) & std::numeric_limits<std::int64_t>::max();
+}
 template <int D>
 inline std::int64_t norm2_bits(const Vec<D>& u) {
   Real q = u(0) * u(0) + u(1) * u(1);
@@ -103,10 +120,19 @@ struct FastStep {
     built = s.x_build.size() == n;
     if (!on) return;
     for (int q = 0; q < 8 * D; ++q) gpat[q] = b.gravity(q % D);
-    arr = avx512::StepArrays{s.x.data()->data(), s.v.data()->data(), s.w.data()->data(), s.v0.data()->data(),
-                     b.rotation ? s.w0.data()->data() : nullptr, s.f.data()->data(), first(s.tq),
-                     s.inv_mass.data(), s.inv_inertia.data(), s.material.data(), b.eta.data(), nullptr,
-                     built ? s.x_build.data()->data() : nullptr};
+    arr = avx512::StepArrays{s.x.data()->data(),
+                             s.v.data()->data(),
+                             s.w.data()->data(),
+                             s.v0.data()->data(),
+                             b.rotation ? s.w0.data()->data() : nullptr,
+                             s.f.data()->data(),
+                             first(s.tq),
+                             s.inv_mass.data(),
+                             s.inv_inertia.data(),
+                             s.material.data(),
+                             b.eta.data(),
+                             nullptr,
+                             built ? s.x_build.data()->data() : nullptr};
     blocks = n / 8;
     start = 8 * blocks;
   }
@@ -234,9 +260,14 @@ bool viscous(const BodyTerms<D>& b) {
 template <int D>
 Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr,
          StepMaxima* maxima = nullptr) {
-  if (b.bodies) return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec, maxima);
-  if (viscous(b)) return ec ? rk2_of<D, true, false, true>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, false, true>(s, rhs, b, t, h, ec, maxima);
-  return ec ? rk2_of<D, true, false, false>(s, rhs, b, t, h, ec, maxima) : rk2_of<D, false, false, false>(s, rhs, b, t, h, ec, maxima);
+  if (b.bodies)
+    return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec, maxima)
+              : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec, maxima);
+  if (viscous(b))
+    return ec ? rk2_of<D, true, false, true>(s, rhs, b, t, h, ec, maxima)
+              : rk2_of<D, false, false, true>(s, rhs, b, t, h, ec, maxima);
+  return ec ? rk2_of<D, true, false, false>(s, rhs, b, t, h, ec, maxima)
+            : rk2_of<D, false, false, false>(s, rhs, b, t, h, ec, maxima);
 }
 
 /// Velocity Verlet. The artificial viscosity is linear in the velocity, so the second half
@@ -264,8 +295,8 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       if constexpr (kClumps)
         if (s.clump[i] >= 0) continue;
       const Vec<D> a = hh * d.dv(i);
-      d.v0[i] = d.v[i] + a;  // v_{n+1/2}
-      d.v[i] = d.v0[i] + a;  // predicted v_{n+1}, for the forces only
+      d.v0[i] = d.v[i] + a;                                             // v_{n+1/2}
+      d.v[i] = d.v0[i] + a;                                             // predicted v_{n+1}, for the forces only
       if constexpr (!kClumps) v2 = std::max(v2, d.v[i].squaredNorm());  // (not passed with bodies)
       if (rot) {
         const Ang<D> al = hh * d.dw(i);
@@ -309,9 +340,12 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
 
 template <int D>
 void verlet(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, StepMaxima* maxima) {
-  if (b.bodies) verlet_of<D, true, true>(s, rhs, b, t, h, maxima);
-  else if (viscous(b)) verlet_of<D, false, true>(s, rhs, b, t, h, maxima);
-  else verlet_of<D, false, false>(s, rhs, b, t, h, maxima);
+  if (b.bodies)
+    verlet_of<D, true, true>(s, rhs, b, t, h, maxima);
+  else if (viscous(b))
+    verlet_of<D, false, true>(s, rhs, b, t, h, maxima);
+  else
+    verlet_of<D, false, false>(s, rhs, b, t, h, maxima);
 }
 
 template <int D>
@@ -350,7 +384,10 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
       Ang<D> kw = Ang<D>::Zero();
       if (b.rotation) {
         kw = d.dw(i);
-        if (k == 0) s.sum_w[i] = kw; else s.sum_w[i] += wgt[k] * kw;
+        if (k == 0)
+          s.sum_w[i] = kw;
+        else
+          s.sum_w[i] += wgt[k] * kw;
       }
       if (k < 3) {
         s.x[i] = s.x0[i] + c[k] * kx;
@@ -372,10 +409,18 @@ void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>
           StepMaxima* maxima) {
   if (maxima) *maxima = StepMaxima{};
   switch (scheme) {
-    case Scheme::RK2: rk2(s, rhs, b, t, dt, nullptr, maxima); break;
-    case Scheme::RK2Adaptive: rk2(s, rhs, b, t, dt); break;
-    case Scheme::Verlet: verlet(s, rhs, b, t, dt, maxima); break;
-    case Scheme::RK4: rk4(s, rhs, b, t, dt); break;
+    case Scheme::RK2:
+      rk2(s, rhs, b, t, dt, nullptr, maxima);
+      break;
+    case Scheme::RK2Adaptive:
+      rk2(s, rhs, b, t, dt);
+      break;
+    case Scheme::Verlet:
+      verlet(s, rhs, b, t, dt, maxima);
+      break;
+    case Scheme::RK4:
+      rk4(s, rhs, b, t, dt);
+      break;
   }
 }
 
@@ -385,8 +430,7 @@ void prime(Scheme scheme, Rhs<D>& rhs, Real t) {
 }
 
 template <int D>
-Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt,
-                  const ErrorControl& ec) {
+Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt, const ErrorControl& ec) {
   return rk2(s, rhs, b, t, dt, &ec);
 }
 

@@ -85,8 +85,10 @@ bool match_step(Scheme s, Real h, Real zeta, Real& kf, Real& g) {
   if (!(h > 0) || !(zeta >= 0)) return false;
   // The exact pair exp(h lambda+-), lambda = -zeta +- sqrt(zeta^2 - 1) (omega = 1).
   Real T, P = std::exp(-2 * zeta * h);
-  if (zeta < 1) T = 2 * std::exp(-zeta * h) * std::cos(h * std::sqrt(1 - zeta * zeta));
-  else T = 2 * std::exp(-zeta * h) * std::cosh(h * std::sqrt(zeta * zeta - 1));
+  if (zeta < 1)
+    T = 2 * std::exp(-zeta * h) * std::cos(h * std::sqrt(1 - zeta * zeta));
+  else
+    T = 2 * std::exp(-zeta * h) * std::cosh(h * std::sqrt(zeta * zeta - 1));
   for (int it = 0; it < 50; ++it) {
     const Eigen::Vector2d F = match_residual(s, h, kf, g, T, P);
     if (!F.allFinite()) return false;

@@ -69,7 +69,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   try {
     root = toml::parse(c.text, file);
   } catch (const toml::parse_error& e) {
-    throw InputError(file, static_cast<int>(e.source().begin.line), "", std::string("TOML syntax error: ") + std::string(e.description()));
+    throw InputError(file, static_cast<int>(e.source().begin.line), "",
+                     std::string("TOML syntax error: ") + std::string(e.description()));
   }
   Reader top(root, "", c.file);
 
@@ -112,7 +113,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   if (D == 3 && sim.has("disk_thickness")) sim.fail("disk_thickness", "only applies to 2D cases");
   c.domain_min = sim.vec("domain_min", D);
   c.domain_max = sim.vec("domain_max", D);
-  if (c.domain_min.empty() != c.domain_max.empty()) sim.fail(c.domain_min.empty() ? "domain_max" : "domain_min", "give both domain_min and domain_max");
+  if (c.domain_min.empty() != c.domain_max.empty())
+    sim.fail(c.domain_min.empty() ? "domain_max" : "domain_min", "give both domain_min and domain_max");
   for (std::size_t d = 0; d < c.domain_min.size(); ++d)
     if (c.domain_max[d] <= c.domain_min[d]) sim.fail("domain_max", "must exceed domain_min in every component");
   sim.finish();
@@ -170,7 +172,9 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     w.name = r.string("name", indexed("wall", i));
     w.material = read_material(r, c);
     if (w.type == "plane" || w.type == "line") {
-      if ((w.type == "plane") != (D == 3)) r.fail("type", w.type == "plane" ? "a plane is a 3D wall (use 'line' in 2D)" : "a line is a 2D wall (use 'plane' in 3D)");
+      if ((w.type == "plane") != (D == 3))
+        r.fail("type", w.type == "plane" ? "a plane is a 3D wall (use 'line' in 2D)"
+                                         : "a line is a 2D wall (use 'plane' in 3D)");
       w.point = r.vec("point", D, true);
       w.normal = r.vec("normal", D, true);
       double n2 = 0;
@@ -192,8 +196,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
         if (w.max[d] <= w.min[d]) r.fail("max", "must exceed 'min' in every component");
       w.open = r.strings("open");
       for (const std::string& f : w.open) {
-        const bool ok = (f.size() == 2 && (f[0] == '+' || f[0] == '-') && (f[1] == 'x' || f[1] == 'y' || (f[1] == 'z' && D == 3)));
-        if (!ok) r.fail("open", "faces are named +x, -x, +y, -y" + std::string(D == 3 ? ", +z, -z" : "") + " (got '" + f + "')");
+        const bool ok =
+            (f.size() == 2 && (f[0] == '+' || f[0] == '-') && (f[1] == 'x' || f[1] == 'y' || (f[1] == 'z' && D == 3)));
+        if (!ok)
+          r.fail("open",
+                 "faces are named +x, -x, +y, -y" + std::string(D == 3 ? ", +z, -z" : "") + " (got '" + f + "')");
         if (std::count(w.open.begin(), w.open.end(), f) > 1) r.fail("open", "names the face '" + f + "' twice");
       }
     } else if (w.type == "floor") {
@@ -238,7 +245,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
       bool known = false;
       for (const auto& cl : c.clumps) known = known || cl.name == b.clump;
       if (!known) r.fail("clump", "no [[clump]] named '" + b.clump + "'");
-      if (b.generator == "list" || b.generator == "file") r.fail("clump", "clumps are placed by the lattice and random generators");
+      if (b.generator == "list" || b.generator == "file")
+        r.fail("clump", "clumps are placed by the lattice and random generators");
       b.clump_fraction = r.nonneg("clump_fraction", 1);
       if (b.clump_fraction > 1) r.fail("clump_fraction", "is a fraction and must be <= 1");
     } else if (r.has("clump_fraction")) {
@@ -248,8 +256,9 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
       b.positions = r.vec_list("positions", D);
       if (b.positions.empty()) {
         if (r.has("positions"))
-          r.fail("positions", "is empty: a list block needs at least one grain (a case whose [[feeder]] fills it needs no "
-                              "[[particles]] block at all)");
+          r.fail("positions",
+                 "is empty: a list block needs at least one grain (a case whose [[feeder]] fills it needs no "
+                 "[[particles]] block at all)");
         r.missing("positions");
       }
       b.velocities = r.vec_list("velocities", D);

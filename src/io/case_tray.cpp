@@ -19,8 +19,10 @@ void read_tray(Reader& top, CaseConfig& c) {
   if (tr.origin.empty()) tr.origin.assign(D, 0.0);
   tr.length = r.positive("length");
   tr.height = r.positive("height");
-  if (D == 3) tr.depth = r.positive("depth");
-  else if (r.has("depth")) r.fail("depth", "only applies to 3D trays");
+  if (D == 3)
+    tr.depth = r.positive("depth");
+  else if (r.has("depth"))
+    r.fail("depth", "only applies to 3D trays");
   tr.material = r.string("material", "");
   c.material_index(tr.material, tr.origin_of, "material");
   tr.keep_counted = r.boolean("keep_counted", false);
@@ -96,7 +98,8 @@ void read_hoppers(Reader& top, CaseConfig& c) {
         h.outlets.push_back(oc);
       }
       h.divider_y = r.has("divider_y") ? r.number("divider_y") : h.top_y;
-      if (h.divider_y <= h.outlet_y || h.divider_y > h.top_y) r.fail("divider_y", "must lie between outlet_y and top_y");
+      if (h.divider_y <= h.outlet_y || h.divider_y > h.top_y)
+        r.fail("divider_y", "must lie between outlet_y and top_y");
     } else {
       h.center = r.vec("center", 2, true);
       if (h.shape == "pyramid") {
@@ -104,12 +107,14 @@ void read_hoppers(Reader& top, CaseConfig& c) {
         h.outlet_half = r.vec("outlet_half", 2, true);
         for (int k = 0; k < 2; ++k) {
           if (h.outlet_half[k] <= 0) r.fail("outlet_half", "must be > 0");
-          if (h.top_half[k] <= h.outlet_half[k]) r.fail("top_half", "must exceed outlet_half (a hopper widens upwards)");
+          if (h.top_half[k] <= h.outlet_half[k])
+            r.fail("top_half", "must exceed outlet_half (a hopper widens upwards)");
         }
       } else {
         h.top_radius = r.positive("top_radius");
         h.outlet_radius = r.positive("outlet_radius");
-        if (h.top_radius <= h.outlet_radius) r.fail("top_radius", "must exceed outlet_radius (a hopper widens upwards)");
+        if (h.top_radius <= h.outlet_radius)
+          r.fail("top_radius", "must exceed outlet_radius (a hopper widens upwards)");
       }
     }
     r.finish();
@@ -133,7 +138,8 @@ void read_feeders(Reader& top, CaseConfig& c) {
       for (const auto& cl : c.clumps)
         if (cl.name == f.clump) k = &cl;
       if (!k) r.fail("clump", "no [[clump]] named '" + f.clump + "'");
-      if (r.has("radius") || r.has("size")) r.fail(r.has("radius") ? "radius" : "size", "a feeder of clumps takes no size");
+      if (r.has("radius") || r.has("size"))
+        r.fail(r.has("radius") ? "radius" : "size", "a feeder of clumps takes no size");
       for (std::size_t m = 0; m < k->radii.size(); ++m) {
         double o2 = 0;
         for (double x : k->offsets[m]) o2 += x * x;  // offsets about the template's origin: a bound
@@ -161,8 +167,9 @@ void read_feeders(Reader& top, CaseConfig& c) {
     for (int d = 0; d < D; ++d) {
       if (f.region_max[d] <= f.region_min[d]) rr.fail("max", "must exceed 'min' in every component");
       const double rmax = f.size.distribution == "mono" ? f.size.radius
-                          : f.size.distribution == "discrete" ? *std::max_element(f.size.radii.begin(), f.size.radii.end())
-                                                              : f.size.max;
+                          : f.size.distribution == "discrete"
+                              ? *std::max_element(f.size.radii.begin(), f.size.radii.end())
+                              : f.size.max;
       if (f.region_max[d] - f.region_min[d] < 2 * rmax)
         rr.fail("max", "the region is narrower than the largest grain it must hold");
     }

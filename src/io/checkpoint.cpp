@@ -83,22 +83,34 @@ struct Elem<T, std::void_t<typename T::Scalar, decltype(T::SizeAtCompileTime)>> 
 
 template <class S>
 hid_t native() {
-  if constexpr (std::is_same_v<S, double>) return H5T_NATIVE_DOUBLE;
-  else if constexpr (std::is_same_v<S, float>) return H5T_NATIVE_FLOAT;
-  else if constexpr (std::is_same_v<S, std::int64_t>) return H5T_NATIVE_INT64;
-  else if constexpr (std::is_same_v<S, std::int32_t>) return H5T_NATIVE_INT32;
-  else if constexpr (std::is_same_v<S, std::uint64_t>) return H5T_NATIVE_UINT64;
-  else if constexpr (std::is_same_v<S, std::uint32_t>) return H5T_NATIVE_UINT32;
-  else if constexpr (std::is_same_v<S, std::uint8_t>) return H5T_NATIVE_UINT8;
-  else if constexpr (std::is_same_v<S, std::int8_t>) return H5T_NATIVE_INT8;
-  else static_assert(sizeof(S) == 0, "checkpoint: a Store field of a type without an HDF5 mapping");
+  if constexpr (std::is_same_v<S, double>)
+    return H5T_NATIVE_DOUBLE;
+  else if constexpr (std::is_same_v<S, float>)
+    return H5T_NATIVE_FLOAT;
+  else if constexpr (std::is_same_v<S, std::int64_t>)
+    return H5T_NATIVE_INT64;
+  else if constexpr (std::is_same_v<S, std::int32_t>)
+    return H5T_NATIVE_INT32;
+  else if constexpr (std::is_same_v<S, std::uint64_t>)
+    return H5T_NATIVE_UINT64;
+  else if constexpr (std::is_same_v<S, std::uint32_t>)
+    return H5T_NATIVE_UINT32;
+  else if constexpr (std::is_same_v<S, std::uint8_t>)
+    return H5T_NATIVE_UINT8;
+  else if constexpr (std::is_same_v<S, std::int8_t>)
+    return H5T_NATIVE_INT8;
+  else
+    static_assert(sizeof(S) == 0, "checkpoint: a Store field of a type without an HDF5 mapping");
 }
 
 template <class S>
 const char* type_tag() {
-  if constexpr (std::is_floating_point_v<S>) return sizeof(S) == 8 ? "f64" : "f32";
-  else if constexpr (std::is_signed_v<S>) return sizeof(S) == 8 ? "i64" : sizeof(S) == 4 ? "i32" : "i8";
-  else return sizeof(S) == 8 ? "u64" : sizeof(S) == 4 ? "u32" : "u8";
+  if constexpr (std::is_floating_point_v<S>)
+    return sizeof(S) == 8 ? "f64" : "f32";
+  else if constexpr (std::is_signed_v<S>)
+    return sizeof(S) == 8 ? "i64" : sizeof(S) == 4 ? "i32" : "i8";
+  else
+    return sizeof(S) == 8 ? "u64" : sizeof(S) == 4 ? "u32" : "u8";
 }
 
 std::string field_name(int k) {
@@ -241,7 +253,6 @@ std::string prev_hint(const std::string& path) {
   return "";
 }
 
-
 /// A table group: one [rows, comps] dataset per field (field_00, ...; each with its type tag),
 /// this rank's n rows after those of the lower ranks (collective).
 template <class ForEach>
@@ -373,7 +384,8 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
     if (nf) attr_write(sg, "feeder_state", H5T_NATIVE_LLONG, st.feeders.data(), static_cast<hsize_t>(4 * nf));
 
     write_table(file, "/grains", s.n_owned, comm, dxpl, [&](auto&& fn) { s.for_each_migrating_field(fn); });
-    if (bodies) write_table(file, "/bodies", bodies->size(), comm, dxpl, [&](auto&& fn) { bodies->for_each_field(fn); });
+    if (bodies)
+      write_table(file, "/bodies", bodies->size(), comm, dxpl, [&](auto&& fn) { bodies->for_each_field(fn); });
     if (contacts) {  // the contact history (particles::ContactRecords), one column per component
       particles::ContactRecords r = *contacts;
       std::vector<std::vector<Real>> cols(static_cast<std::size_t>(r.width), std::vector<Real>(r.size()));
@@ -487,7 +499,6 @@ void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::S
   err = first_error(comm, err);
   if (!err.empty()) throw InputError(err);
 }
-
 
 void read_checkpoint_contacts(MPI_Comm comm, const std::string& path, int width, particles::ContactRecords& all) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);

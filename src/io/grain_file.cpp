@@ -57,9 +57,12 @@ void read_csv(const std::string& path, int dim, BlockCfg& b, const std::string& 
   std::ifstream in(path);
   if (!in) throw InputError(b.origin.file, b.origin.line, key, "cannot open the grain file '" + path + "'");
   const int adim = dim == 2 ? 1 : 3;
-  const std::vector<std::string> pos_names = dim == 2 ? std::vector<std::string>{"x", "y"} : std::vector<std::string>{"x", "y", "z"};
-  const std::vector<std::string> vel_names = dim == 2 ? std::vector<std::string>{"vx", "vy"} : std::vector<std::string>{"vx", "vy", "vz"};
-  const std::vector<std::string> spin_names = dim == 2 ? std::vector<std::string>{"w"} : std::vector<std::string>{"wx", "wy", "wz"};
+  const std::vector<std::string> pos_names =
+      dim == 2 ? std::vector<std::string>{"x", "y"} : std::vector<std::string>{"x", "y", "z"};
+  const std::vector<std::string> vel_names =
+      dim == 2 ? std::vector<std::string>{"vx", "vy"} : std::vector<std::string>{"vx", "vy", "vz"};
+  const std::vector<std::string> spin_names =
+      dim == 2 ? std::vector<std::string>{"w"} : std::vector<std::string>{"wx", "wy", "wz"};
   // column index of each quantity, -1 where absent
   std::vector<int> pos(dim, -1), vel(dim, -1), spin(adim, -1);
   int rad = -1;
@@ -141,8 +144,9 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
   std::string g = "/";
   if (h.exists("/frames")) {  // a granula output
     if (h.dimension() != dim)
-      throw InputError(b.origin.file, b.origin.line, key, "'" + path + "' holds a " + std::to_string(h.dimension()) +
-                                                              "D run; this case is " + std::to_string(dim) + "D");
+      throw InputError(b.origin.file, b.origin.line, key,
+                       "'" + path + "' holds a " + std::to_string(h.dimension()) + "D run; this case is " +
+                           std::to_string(dim) + "D");
     const auto frames = h.frames();
     const long long n = static_cast<long long>(frames.size());
     const long long k = frame < 0 ? n + frame : frame;
@@ -152,7 +156,8 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
                            ", or -1 for the last)");
     g = "/frames/" + frames[static_cast<std::size_t>(k)] + "/";
   } else if (frame != -1) {
-    throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to a granula output (with /frames)");
+    throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame",
+                     "only applies to a granula output (with /frames)");
   }
   int cols = 0;
   b.file_x = h.doubles(g + "position", &cols);
@@ -174,9 +179,12 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
   rows("angular_velocity", dim == 2 ? 1 : 3, b.file_w);
   if (h.exists(g + "radius")) {
     b.radii = h.doubles(g + "radius");
-    if (b.radii.size() != n) h.bad("'" + g + "radius' has " + std::to_string(b.radii.size()) + " values for " + std::to_string(n) + " positions");
+    if (b.radii.size() != n)
+      h.bad("'" + g + "radius' has " + std::to_string(b.radii.size()) + " values for " + std::to_string(n) +
+            " positions");
     for (std::size_t i = 0; i < n; ++i)
-      if (!(b.radii[i] > 0) || !std::isfinite(b.radii[i])) h.bad("'" + g + "radius' row " + std::to_string(i) + ": must be > 0");
+      if (!(b.radii[i] > 0) || !std::isfinite(b.radii[i]))
+        h.bad("'" + g + "radius' row " + std::to_string(i) + ": must be > 0");
   } else if (b.size.radius <= 0) {
     h.bad("no dataset '" + g + "radius', and the block gives no 'radius'");
   }
@@ -189,7 +197,8 @@ void read_grain_file(const std::string& path, int dim, long long frame, BlockCfg
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   const bool h5 = ext == ".h5" || ext == ".hdf5";
-  if (!h5 && frame != -1) throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to an HDF5 file");
+  if (!h5 && frame != -1)
+    throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to an HDF5 file");
   if (!std::filesystem::is_regular_file(path))
     throw InputError(b.origin.file, b.origin.line, key, "no grain file '" + path + "'");
   if (h5) {

@@ -119,13 +119,11 @@ void write_attr(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, co
                 const std::string& file) {
   const std::string op = std::string("attribute '") + name + "'";
   Handle space(check(H5Screate(H5S_SCALAR), file, op), H5Sclose);
-  Handle attr(check(H5Acreate2(loc, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT), file, op),
-              H5Aclose);
+  Handle attr(check(H5Acreate2(loc, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT), file, op), H5Aclose);
   check(H5Awrite(attr, mem_type, value), file, op);
 }
 
-void write_string_attr(hid_t loc, const char* name, const std::string& value,
-                       const std::string& file) {
+void write_string_attr(hid_t loc, const char* name, const std::string& value, const std::string& file) {
   Handle type(check(H5Tcopy(H5T_C_S1), file, "H5Tcopy"), H5Tclose);
   check(H5Tset_size(type, std::max<std::size_t>(value.size(), 1)), file, "H5Tset_size");
   check(H5Tset_strpad(type, H5T_STR_NULLPAD), file, "H5Tset_strpad");
@@ -135,18 +133,16 @@ void write_string_attr(hid_t loc, const char* name, const std::string& value,
 
 /// Creates a dataset of global shape [total] or [total, comps]; this rank writes rows
 /// [offset, offset + n_local) collectively (n_local == 0: empty selections).
-void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type,
-                const void* data, hsize_t n_local, hsize_t offset, hsize_t total, hsize_t comps,
-                hid_t dxpl, const std::string& file) {
+void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n_local,
+                hsize_t offset, hsize_t total, hsize_t comps, hid_t dxpl, const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const int rank = comps == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{total, comps};
   Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
   Handle dcpl = no_fill_dcpl(file);
-  Handle dset(check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl,
-                               H5P_DEFAULT),
-                    file, "create " + op),
-              H5Dclose);
+  Handle dset(
+      check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
+      H5Dclose);
   if (total == 0) return;  // no storage to write to (same on every rank)
   const std::array<hsize_t, 2> mdims{std::max<hsize_t>(n_local, 1), comps};
   Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
@@ -155,26 +151,24 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
     check(H5Sselect_none(fspace), file, op);
   } else {
     const std::array<hsize_t, 2> start{offset, 0}, count{n_local, comps};
-    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr),
-          file, op);
+    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), file, op);
   }
   static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
-  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file,
-        "write " + op);
+  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file, "write " + op);
 }
 
 /// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
-void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data,
-                     hsize_t cols, bool root, hid_t lcpl, hid_t dxpl, const std::string& file) {
+void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,
+                     hid_t lcpl, hid_t dxpl, const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const hsize_t rows = data.size() / cols;
   const int rank = cols == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{rows, cols};
   Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
   Handle dcpl = no_fill_dcpl(file);
-  Handle dset(check(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, fspace, lcpl, dcpl, H5P_DEFAULT),
-                    file, "create " + op),
-              H5Dclose);
+  Handle dset(
+      check(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, fspace, lcpl, dcpl, H5P_DEFAULT), file, "create " + op),
+      H5Dclose);
   if (rows == 0) return;  // no storage to write to (same on every rank)
   const std::array<hsize_t, 2> mdims{rows, cols};
   Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
@@ -193,8 +187,7 @@ bool link_exists(hid_t file, const std::string& path, const std::string& fname) 
     if (next == std::string::npos) next = path.size();
     if (next > pos) {
       const std::string prefix = path.substr(0, next);
-      if (check(H5Lexists(file, prefix.c_str(), H5P_DEFAULT), fname, "H5Lexists '" + prefix + "'") <= 0)
-        return false;
+      if (check(H5Lexists(file, prefix.c_str(), H5P_DEFAULT), fname, "H5Lexists '" + prefix + "'") <= 0) return false;
     }
     pos = next + 1;
   }
@@ -233,8 +226,7 @@ void H5Writer::open_file(bool create) {
   file_ = file;
 }
 
-H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
-                   const std::string& case_text)
+H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const std::string& case_text)
     : comm_(MPI_COMM_NULL), dim_(dimension), dir_(dir) {
   MPI_Comm_dup(comm, &comm_);
   MPI_Comm_rank(comm_, &rank_);
@@ -275,8 +267,8 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
     check(H5Tset_strpad(type, H5T_STR_NULLPAD), h5_path_, "H5Tset_strpad");
     Handle fspace(check(H5Screate(H5S_SCALAR), h5_path_, "dataset '/case'"), H5Sclose);
     Handle mspace(check(H5Screate(H5S_SCALAR), h5_path_, "dataset '/case'"), H5Sclose);
-    Handle dset(check(H5Dcreate2(file, "/case", type, fspace, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-                      h5_path_, "create dataset '/case'"),
+    Handle dset(check(H5Dcreate2(file, "/case", type, fspace, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
+                      "create dataset '/case'"),
                 H5Dclose);
     if (rank_ != 0) {
       check(H5Sselect_none(fspace), h5_path_, "dataset '/case'");
@@ -284,12 +276,11 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension,
     }
     const std::string padded = case_text.empty() ? std::string(1, '\0') : case_text;
     Handle dxpl = collective_dxpl(h5_path_, serial());
-    check(H5Dwrite(dset, type, mspace, fspace, dxpl, padded.data()), h5_path_,
-          "write dataset '/case'");
+    check(H5Dwrite(dset, type, mspace, fspace, dxpl, padded.data()), h5_path_, "write dataset '/case'");
 
-    Handle frames(check(H5Gcreate2(file, "/frames", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-                        h5_path_, "create group '/frames'"),
-                  H5Gclose);
+    Handle frames(
+        check(H5Gcreate2(file, "/frames", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_, "create group '/frames'"),
+        H5Gclose);
   } catch (...) {
     try {
       close();
@@ -330,8 +321,9 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
       if (H5Aexists(g, "off_grid") > 0) read("off_grid", H5T_NATIVE_INT, &off_grid);
       if (step > keep_through_step || (step == keep_through_step && off_grid)) break;
       FrameInfo fi{time, count, {}, {}};
-      std::string layout = "i:id;d:radius:1;d:position:" + std::to_string(dim_) + ";d:velocity:" +
-                           std::to_string(dim_) + ";d:angular_velocity:" + std::to_string(dim_ == 2 ? 1 : 3) + ";";
+      std::string layout = "i:id;d:radius:1;d:position:" + std::to_string(dim_) +
+                           ";d:velocity:" + std::to_string(dim_) +
+                           ";d:angular_velocity:" + std::to_string(dim_ == 2 ? 1 : 3) + ";";
       if (H5Aexists(g, "layout") > 0) {
         Handle a(check(H5Aopen(g, "layout", H5P_DEFAULT), h5_path_, gname + " layout"), H5Aclose);
         Handle t(check(H5Aget_type(a), h5_path_, "layout type"), H5Tclose);
@@ -344,7 +336,8 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
         if (e == std::string::npos) e = layout.size();
         const std::string item = layout.substr(p, e - p);
         p = e + 1;
-        if (item.rfind("i:", 0) == 0) fi.int_fields.push_back(item.substr(2));
+        if (item.rfind("i:", 0) == 0)
+          fi.int_fields.push_back(item.substr(2));
         else if (item.rfind("d:", 0) == 0) {
           const std::size_t c = item.rfind(':');
           fi.fields.emplace_back(item.substr(2, c - 2), std::atoi(item.c_str() + c + 1));
@@ -385,7 +378,8 @@ std::vector<double> H5Writer::frame_global(int i, const std::string& name) const
   Handle sp(check(H5Dget_space(dset), h5_path_, path), H5Sclose);
   const hssize_t n = H5Sget_simple_extent_npoints(sp);
   out.resize(static_cast<std::size_t>(std::max<hssize_t>(n, 0)));
-  if (n > 0) check(H5Dread(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), h5_path_, "read " + path);
+  if (n > 0)
+    check(H5Dread(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()), h5_path_, "read " + path);
   return out;
 }
 
@@ -428,8 +422,7 @@ void H5Writer::write_frame(const Frame& f) {
   MPI_Allreduce(&h, &hmax, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, comm_);
   if (!all_true(comm_, local_ok))
     throw RunError("HDF5 output '" + h5_path_ + "': write_frame: null field data or bad components");
-  if (hmin != hmax)
-    throw RunError("HDF5 output '" + h5_path_ + "': write_frame: ranks disagree on the field list");
+  if (hmin != hmax) throw RunError("HDF5 output '" + h5_path_ + "': write_frame: ranks disagree on the field list");
 
   unsigned long long n = f.n_local, offset = 0, total = 0;
   MPI_Exscan(&n, &offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
@@ -437,8 +430,8 @@ void H5Writer::write_frame(const Frame& f) {
   MPI_Allreduce(&n, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
 
   const std::string gname = "/frames/" + frame_name(frames_);
-  Handle group(check(H5Gcreate2(file_, gname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-                     h5_path_, "create group '" + gname + "'"),
+  Handle group(check(H5Gcreate2(file_, gname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
+                     "create group '" + gname + "'"),
                H5Gclose);
   const std::int64_t step = f.step;
   const std::uint64_t count = total;
@@ -454,8 +447,7 @@ void H5Writer::write_frame(const Frame& f) {
   Handle dxpl = collective_dxpl(h5_path_, serial());
   FrameInfo info{f.time, total, {}, {}};
   for (const auto& fi : f.int_fields) {
-    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl,
-               h5_path_);
+    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl, h5_path_);
     info.int_fields.push_back(fi.name);
   }
   for (const auto& fd : f.fields) {
@@ -463,8 +455,7 @@ void H5Writer::write_frame(const Frame& f) {
                static_cast<hsize_t>(fd.components), dxpl, h5_path_);
     info.fields.emplace_back(fd.name, fd.components);
   }
-  for (const auto& g : f.globals)
-    write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, h5_path_);
+  for (const auto& g : f.globals) write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, h5_path_);
   for (const auto& sub : f.groups) {
     unsigned long long sn = sub.n_local, soff = 0, stot = 0;
     MPI_Exscan(&sn, &soff, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
@@ -503,26 +494,23 @@ void H5Writer::write_frame(const Frame& f) {
 
 void H5Writer::write_global(const std::string& path, const std::vector<double>& data, int columns) {
   if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': write_global after close");
-  const bool shape_ok = !path.empty() && path != "/" && columns >= 1 &&
-                        data.size() % static_cast<std::size_t>(columns) == 0;
+  const bool shape_ok =
+      !path.empty() && path != "/" && columns >= 1 && data.size() % static_cast<std::size_t>(columns) == 0;
   if (!all_true(comm_, shape_ok))
-    throw RunError("HDF5 output '" + h5_path_ + "': write_global '" + path + "': " +
-                   std::to_string(data.size()) + " values do not form rows of " +
-                   std::to_string(columns) + " columns (or the path is empty) on some rank");
+    throw RunError("HDF5 output '" + h5_path_ + "': write_global '" + path + "': " + std::to_string(data.size()) +
+                   " values do not form rows of " + std::to_string(columns) +
+                   " columns (or the path is empty) on some rank");
 
   if (link_exists(file_, path, h5_path_)) {
-    Handle obj(check(H5Oopen(file_, path.c_str(), H5P_DEFAULT), h5_path_, "open '" + path + "'"),
-               H5Oclose);
+    Handle obj(check(H5Oopen(file_, path.c_str(), H5P_DEFAULT), h5_path_, "open '" + path + "'"), H5Oclose);
     if (H5Iget_type(obj) != H5I_DATASET)
-      throw RunError("HDF5 output '" + h5_path_ + "': write_global: '" + path +
-                     "' exists and is not a dataset");
+      throw RunError("HDF5 output '" + h5_path_ + "': write_global: '" + path + "' exists and is not a dataset");
     check(H5Ldelete(file_, path.c_str(), H5P_DEFAULT), h5_path_, "delete '" + path + "'");
   }
   Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), h5_path_, "H5Pcreate(lcpl)"), H5Pclose);
   check(H5Pset_create_intermediate_group(lcpl, 1), h5_path_, "H5Pset_create_intermediate_group");
   Handle dxpl = collective_dxpl(h5_path_, serial());
-  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl,
-                  h5_path_);
+  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl, h5_path_);
 }
 
 void H5Writer::flush() {

@@ -20,13 +20,20 @@ inline int line_of(const toml::node& n) { return static_cast<int>(n.source().beg
 
 inline const char* type_name(const toml::node& n) {
   switch (n.type()) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    default: return "a date/time";
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a number";
+    case toml::node_type::boolean:
+      return "a boolean";
+    default:
+      return "a date/time";
   }
 }
 
@@ -175,7 +182,8 @@ class Reader {
   }
 
   [[noreturn]] void missing(const std::string& k) const {
-    throw InputError(file_, line(), key(k), "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]"));
+    throw InputError(file_, line(), key(k),
+                     "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]"));
   }
 
  private:
@@ -204,12 +212,16 @@ class Reader {
   }
   Vector to_vec(const toml::node& n, const std::string& k, int dim) {
     const toml::array* a = n.as_array();
-    if (!a) throw InputError(file_, line_of(n), key(k), std::string("expected an array of numbers, got ") + type_name(n));
+    if (!a)
+      throw InputError(file_, line_of(n), key(k), std::string("expected an array of numbers, got ") + type_name(n));
     Vector out;
     for (const toml::node& e : *a) {
-      if (auto f = e.as_floating_point()) out.push_back(f->get());
-      else if (auto i = e.as_integer()) out.push_back(static_cast<double>(i->get()));
-      else throw InputError(file_, line_of(e), key(k), std::string("expected a number, got ") + type_name(e));
+      if (auto f = e.as_floating_point())
+        out.push_back(f->get());
+      else if (auto i = e.as_integer())
+        out.push_back(static_cast<double>(i->get()));
+      else
+        throw InputError(file_, line_of(e), key(k), std::string("expected a number, got ") + type_name(e));
       if (!std::isfinite(out.back())) throw InputError(file_, line_of(e), key(k), "must be finite");
     }
     if (dim > 0 && static_cast<int>(out.size()) != dim)

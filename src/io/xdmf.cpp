@@ -25,11 +25,20 @@ std::string xml_escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -44,12 +53,17 @@ std::string shortest(double v) {
 /// XDMF AttributeType for a field of the given number of components.
 const char* attribute_type(int comps) {
   switch (comps) {
-    case 1: return "Scalar";
+    case 1:
+      return "Scalar";
     case 2:
-    case 3: return "Vector";
-    case 6: return "Tensor6";
-    case 9: return "Tensor";
-    default: return "Matrix";
+    case 3:
+      return "Vector";
+    case 6:
+      return "Tensor6";
+    case 9:
+      return "Tensor";
+    default:
+      return "Matrix";
   }
 }
 
@@ -67,8 +81,8 @@ void H5Writer::write_xdmf() {
            "    <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
     for (std::size_t i = 0; i < info_.size(); ++i) {
       const FrameInfo& fr = info_[i];
-      const auto pos = std::find_if(fr.fields.begin(), fr.fields.end(),
-                                    [](const auto& p) { return p.first == "position"; });
+      const auto pos =
+          std::find_if(fr.fields.begin(), fr.fields.end(), [](const auto& p) { return p.first == "position"; });
       // Frames without particles (or positions) are left out, they stay in granula.h5:
       // ParaView's XDMFReader errors on a zero-point grid. An empty collection is fine for
       // the Xdmf3 readers (ParaView 5.11).
@@ -78,27 +92,24 @@ void H5Writer::write_xdmf() {
       auto item = [&](const std::string& name, int comps, bool is_int) {
         out << "          <DataItem Dimensions=\"" << n;
         if (comps > 1) out << ' ' << comps;
-        out << "\" NumberType=\"" << (is_int ? "Int" : "Float")
-            << "\" Precision=\"8\" Format=\"HDF\">" << xml_escape(ref + name) << "</DataItem>\n";
+        out << "\" NumberType=\"" << (is_int ? "Int" : "Float") << "\" Precision=\"8\" Format=\"HDF\">"
+            << xml_escape(ref + name) << "</DataItem>\n";
       };
-      out << "      <Grid Name=\"frame_" << frame_name(static_cast<int>(i))
-          << "\" GridType=\"Uniform\">\n"
+      out << "      <Grid Name=\"frame_" << frame_name(static_cast<int>(i)) << "\" GridType=\"Uniform\">\n"
           << "        <Time Value=\"" << shortest(fr.time) << "\"/>\n"
-          << "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n
-          << "\" NodesPerElement=\"1\"/>\n"
+          << "        <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n << "\" NodesPerElement=\"1\"/>\n"
           << "        <Geometry GeometryType=\"" << (pos->second == 3 ? "XYZ" : "XY") << "\">\n";
       item(pos->first, pos->second, false);
       out << "        </Geometry>\n";
       for (const auto& name : fr.int_fields) {
-        out << "        <Attribute Name=\"" << xml_escape(name)
-            << "\" AttributeType=\"Scalar\" Center=\"Node\">\n";
+        out << "        <Attribute Name=\"" << xml_escape(name) << "\" AttributeType=\"Scalar\" Center=\"Node\">\n";
         item(name, 1, true);
         out << "        </Attribute>\n";
       }
       for (const auto& [name, comps] : fr.fields) {
         if (name == "position") continue;
-        out << "        <Attribute Name=\"" << xml_escape(name) << "\" AttributeType=\""
-            << attribute_type(comps) << "\" Center=\"Node\">\n";
+        out << "        <Attribute Name=\"" << xml_escape(name) << "\" AttributeType=\"" << attribute_type(comps)
+            << "\" Center=\"Node\">\n";
         item(name, comps, false);
         out << "        </Attribute>\n";
       }

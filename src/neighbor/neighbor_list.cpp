@@ -139,7 +139,6 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
     if (nbr_.size() >= 0xffffffffULL) throw RunError("neighbour list: more than 2^32 - 1 pairs on one rank");
     off_[i + 1] = static_cast<std::uint32_t>(nbr_.size());
   }
-
 }
 
 template <int D>

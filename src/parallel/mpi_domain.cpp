@@ -48,8 +48,7 @@ std::vector<char> pack_records(particles::Store<D>& s, const std::vector<std::ve
   bytes_to.assign(idx_of.size(), 0);
   char* p = buf.data();
   for (std::size_t r = 0; r < idx_of.size(); ++r) {
-    for (const std::uint32_t i : idx_of[r])
-      s.for_each_migrating_field([&](auto& vec) { put(p, vec[i]); });
+    for (const std::uint32_t i : idx_of[r]) s.for_each_migrating_field([&](auto& vec) { put(p, vec[i]); });
     bytes_to[r] = static_cast<int>(idx_of[r].size() * rec);
   }
   return buf;
@@ -61,8 +60,7 @@ void append_records(particles::Store<D>& s, const std::vector<char>& buf) {
   const std::size_t n = buf.size() / record_bytes<D>(), old = s.size();
   s.for_each_migrating_field([&](auto& vec) { vec.resize(old + n); });
   const char* p = buf.data();
-  for (std::size_t k = old; k < old + n; ++k)
-    s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });
+  for (std::size_t k = old; k < old + n; ++k) s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });
 }
 
 /// MPI_Alltoallv of bytes; the counts are exchanged first.
@@ -75,8 +73,8 @@ std::vector<char> alltoallv_bytes(MPI_Comm comm, const std::vector<char>& send, 
     rdisp[r] = rdisp[r - 1] + recv_bytes[r - 1];
   }
   std::vector<char> recv(static_cast<std::size_t>(rdisp[P - 1]) + recv_bytes[P - 1]);
-  MPI_Alltoallv(send.data(), send_bytes.data(), sdisp.data(), MPI_BYTE, recv.data(), recv_bytes.data(),
-                rdisp.data(), MPI_BYTE, comm);
+  MPI_Alltoallv(send.data(), send_bytes.data(), sdisp.data(), MPI_BYTE, recv.data(), recv_bytes.data(), rdisp.data(),
+                MPI_BYTE, comm);
   return recv;
 }
 
@@ -218,13 +216,15 @@ void MpiDomain<D>::update_ghosts(Store& s) {
   for (int r = 0; r < size_; ++r) {
     if (recv_count_[r] == 0) continue;
     req_.emplace_back();
-    MPI_Irecv(recv_buf_.data() + roff, static_cast<int>(recv_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_, &req_.back());
+    MPI_Irecv(recv_buf_.data() + roff, static_cast<int>(recv_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_,
+              &req_.back());
     roff += recv_count_[r] * B;
   }
   for (int r = 0; r < size_; ++r) {
     if (send_count_[r] == 0) continue;
     req_.emplace_back();
-    MPI_Isend(send_buf_.data() + soff, static_cast<int>(send_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_, &req_.back());
+    MPI_Isend(send_buf_.data() + soff, static_cast<int>(send_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_,
+              &req_.back());
     soff += send_count_[r] * B;
   }
   MPI_Waitall(static_cast<int>(req_.size()), req_.data(), MPI_STATUSES_IGNORE);
@@ -301,9 +301,9 @@ void MpiDomain<D>::print_timers(const std::string& kind) const {
   o << std::setprecision(4) << "granula timers (" << kind << "), rank " << rank_ << "/" << size_ << ": update_ghosts "
     << stats_.update_seconds << " s in " << stats_.updates << " calls (" << 100 * stats_.update_seconds / life
     << "% of " << life << " s), build_ghosts " << stats_.build_seconds << " s, migrate+balance "
-    << stats_.migrate_seconds << " s; " << stats_.ghosts << " ghosts, sends to " << stats_.ghost_partners
-    << " ranks, " << stats_.update_bytes << " bytes sent per update, max imbalance " << stats_.max_imbalance
-    << ", " << stats_.balances << " balances, " << stats_.migrated << " migrated (" << stats_.far_migrated
+    << stats_.migrate_seconds << " s; " << stats_.ghosts << " ghosts, sends to " << stats_.ghost_partners << " ranks, "
+    << stats_.update_bytes << " bytes sent per update, max imbalance " << stats_.max_imbalance << ", "
+    << stats_.balances << " balances, " << stats_.migrated << " migrated (" << stats_.far_migrated
     << " past a neighbour)\n";
   std::cerr << o.str() << std::flush;
 }

@@ -78,8 +78,9 @@ void floor_face(const geometry::Wall<D>& w, const Vec<D>& c, Axes ax, WallPictur
   const Vec<D> eu = w.u.normalized(), ev = w.v.normalized();
   for (const auto& h : w.holes) {
     const Vec<D> hc = h.center + (c - w.p);
-    const Polyline pl = h.shape == geometry::Hole<D>::Shape::Circle ? circle<D>(hc, eu, ev, h.radius, ax)
-                                                                    : quad<D>(hc, Vec<D>(eu * h.half_u), Vec<D>(ev * h.half_v), ax);
+    const Polyline pl = h.shape == geometry::Hole<D>::Shape::Circle
+                            ? circle<D>(hc, eu, ev, h.radius, ax)
+                            : quad<D>(hc, Vec<D>(eu * h.half_u), Vec<D>(ev * h.half_v), ax);
     out.fill.push_back(pl);
     out.lines.push_back(pl);
   }
@@ -116,19 +117,27 @@ WallPicture picture(const geometry::Wall<D>& w, const Vec<D>& off, Axes ax) {
       out.pt = proj<D>(p, ax);
       out.dir = {-w.normal(ax.b), w.normal(ax.a)};
       break;
-    case K::Segment: out.lines.push_back({{proj<D>(p, ax), proj<D>(Vec<D>(w.q + off), ax)}}); break;
-    case K::Rectangle: out.lines.push_back(quad<D>(p, w.u, w.v, ax)); break;
+    case K::Segment:
+      out.lines.push_back({{proj<D>(p, ax), proj<D>(Vec<D>(w.q + off), ax)}});
+      break;
+    case K::Rectangle:
+      out.lines.push_back(quad<D>(p, w.u, w.v, ax));
+      break;
     case K::Triangle:
       out.lines.push_back({{proj<D>(p, ax), proj<D>(Vec<D>(w.q + off), ax), proj<D>(Vec<D>(w.r + off), ax)}, true});
       break;
     case K::Floor: {
       bool edge_on = true;
       if constexpr (D == 3) edge_on = std::abs(w.u.cross(w.v).normalized()(ax.depth)) < 1e-9;
-      if (edge_on) floor_edge<D>(w, p, ax, out);
-      else floor_face<D>(w, p, ax, out);
+      if (edge_on)
+        floor_edge<D>(w, p, ax, out);
+      else
+        floor_face<D>(w, p, ax, out);
       break;
     }
-    case K::Cone: cone_picture<D>(w, p, ax, out); break;
+    case K::Cone:
+      cone_picture<D>(w, p, ax, out);
+      break;
   }
   return out;
 }
@@ -195,8 +204,10 @@ namespace {
 void path_of(cairo_t* cr, const Viewport& v, const Polyline& pl) {
   for (std::size_t k = 0; k < pl.pts.size(); ++k) {
     const P2 q = v.to_pixel(pl.pts[k][0], pl.pts[k][1]);
-    if (k == 0) cairo_move_to(cr, q[0], q[1]);
-    else cairo_line_to(cr, q[0], q[1]);
+    if (k == 0)
+      cairo_move_to(cr, q[0], q[1]);
+    else
+      cairo_line_to(cr, q[0], q[1]);
   }
   if (pl.closed) cairo_close_path(cr);
 }
@@ -309,8 +320,7 @@ void draw_legend(cairo_t* cr, int width, const std::string& field, double lo, do
   cairo_fill(cr);
   cairo_pattern_destroy(g);
   set_rgb(cr, kBlack);
-  for (int s = 0; s <= 2; ++s)
-    text(cr, x + 24, y + h - s * h / 2 + 4, fmt("%.3g", k * (lo + (hi - lo) * s / 2)), 12);
+  for (int s = 0; s <= 2; ++s) text(cr, x + 24, y + h - s * h / 2 + 4, fmt("%.3g", k * (lo + (hi - lo) * s / 2)), 12);
 }
 
 /// The text above the scene: time, grains, tray offset; the hole counts.
@@ -320,7 +330,8 @@ void draw_header(cairo_t* cr, const FrameData& f, int index, const std::vector<d
                    std::to_string(f.radius.size()) + " grains";
   if (!tray_off.empty()) {
     l1 += "    tray offset (";
-    for (std::size_t d = 0; d < tray_off.size(); ++d) l1 += (d ? ", " : "") + fmt("%+.1f", std::abs(tray_off[d]) < 5e-5 ? 0.0 : 1e3 * tray_off[d]);
+    for (std::size_t d = 0; d < tray_off.size(); ++d)
+      l1 += (d ? ", " : "") + fmt("%+.1f", std::abs(tray_off[d]) < 5e-5 ? 0.0 : 1e3 * tray_off[d]);
     l1 += ") mm";
   }
   text(cr, kPad, 20, l1);

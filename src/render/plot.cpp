@@ -34,7 +34,8 @@ std::vector<double> ticks(double lo, double hi) {
   const double raw = (hi - lo) / 5, mag = std::pow(10, std::floor(std::log10(raw))), f = raw / mag;
   const double step = (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * mag;
   std::vector<double> out;
-  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push_back(std::abs(v) < 1e-12 * step ? 0 : v);
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step)
+    out.push_back(std::abs(v) < 1e-12 * step ? 0 : v);
   return out;
 }
 
@@ -95,7 +96,8 @@ void panel(cairo_t* cr, double x, double y, double w, double h, const std::strin
 }
 
 /// Times and counts per hole: /counters (end of run) or else the frames' hole_counts.
-void read_counters(const Output& out, std::vector<double>& t, std::vector<std::vector<double>>& counts, std::size_t holes) {
+void read_counters(const Output& out, std::vector<double>& t, std::vector<std::vector<double>>& counts,
+                   std::size_t holes) {
   counts.assign(holes, {});
   if (out.h5->exists("/counters/time") && out.h5->exists("/counters/counts")) {
     t = out.h5->doubles("/counters/time");
@@ -138,7 +140,8 @@ void plot_counters(cairo_t* cr, const Output& out, std::size_t holes, int w, int
   read_counters(out, t, counts, holes);
   if (t.empty()) throw InputError("'" + out.dir + "/granula.h5' holds no hole counters");
   std::vector<Series> per_hole;
-  for (std::size_t k = 0; k < holes; ++k) per_hole.push_back({"hole " + std::to_string(k + 1), category(k), t, counts[k]});
+  for (std::size_t k = 0; k < holes; ++k)
+    per_hole.push_back({"hole " + std::to_string(k + 1), category(k), t, counts[k]});
   const double pw = w - 110, ph = (h - 150) / 2.0;
   panel(cr, 80, 40, pw, ph, "grains counted per hole", "time (s)", per_hole);
   panel(cr, 80, 40 + ph + 70, pw, ph, "outflow rate (grains/s)", "time (s)", {outflow(t, counts)});
@@ -160,7 +163,8 @@ void plot_energy(cairo_t* cr, const Output& out, int w, int h, std::ostream& log
       const double m = rho * grain_volume(out.dim, f.radius[i], out.cfg.disk_thickness);
       double v2 = 0, w2 = 0;
       for (int d = 0; d < out.dim; ++d) v2 += f.vel[i * out.dim + d] * f.vel[i * out.dim + d];
-      for (std::size_t d = 0; d < wc && w_ang.size() == f.radius.size() * wc; ++d) w2 += w_ang[i * wc + d] * w_ang[i * wc + d];
+      for (std::size_t d = 0; d < wc && w_ang.size() == f.radius.size() * wc; ++d)
+        w2 += w_ang[i * wc + d] * w_ang[i * wc + d];
       et += 0.5 * m * v2;
       er += 0.5 * j * m * f.radius[i] * f.radius[i] * w2;
     }
@@ -182,11 +186,14 @@ std::string plot_dir(const std::string& dir, std::ostream& log) {
   Surface s(w, h);
   set_rgb(s.cr, kWhite);
   cairo_paint(s.cr);
-  if (holes) plot_counters(s.cr, out, holes, w, h);
-  else plot_energy(s.cr, out, w, h, log);
+  if (holes)
+    plot_counters(s.cr, out, holes, w, h);
+  else
+    plot_energy(s.cr, out, w, h, log);
   const std::string png = (fs::path(out.dir) / "counters.png").string();
   s.save(png);
-  log << "plot: " << png << (holes ? " (hole counters and outflow rate)" : " (kinetic energy: no holes in the case)") << "\n";
+  log << "plot: " << png << (holes ? " (hole counters and outflow rate)" : " (kinetic energy: no holes in the case)")
+      << "\n";
   return png;
 }
 

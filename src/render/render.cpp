@@ -137,8 +137,8 @@ Viewport fit(const Box& box, int& width, int& height, bool flip) {
   const double aw = width - 2 * kPad - kLegend, ah = height - kHeader - kPad;
   if (aw < 16 || ah < 16)
     throw InputError("--size " + std::to_string(width) + "x" + std::to_string(height) +
-                     ": too small for the header, legend and margins; at least " + std::to_string(2 * kPad + kLegend + 16) +
-                     "x" + std::to_string(kHeader + kPad + 16));
+                     ": too small for the header, legend and margins; at least " +
+                     std::to_string(2 * kPad + kLegend + 16) + "x" + std::to_string(kHeader + kPad + 16));
   Viewport v;
   v.x0 = box.lo[0], v.x1 = box.hi[0], v.y0 = box.lo[1], v.y1 = box.hi[1];
   v.scale = std::min(aw / wa, ah / wb);
@@ -154,7 +154,7 @@ Viewport fit(const Box& box, int& width, int& height, bool flip) {
 struct Plan {
   Axes ax;
   WallSet walls;
-  int tray = -1;  ///< index of the tray's floor among the walls
+  int tray = -1;                    ///< index of the tray's floor among the walls
   std::vector<std::size_t> frames;  ///< indices into Output::frames
   double lo = 0, hi = 1;            ///< the colour range
   Box box;
@@ -179,7 +179,8 @@ Plan make_plan(const Output& out, const Options& o) {
         p.box.add(f.pos[i * out.dim + p.ax.a], f.pos[i * out.dim + p.ax.b], f.radius[i]);
   }
   if (lo > hi) lo = 0, hi = 1;
-  if (hi - lo < 1e-12 * std::max(1.0, std::abs(hi))) lo -= 0.5 * std::max(std::abs(lo), 1e-9), hi += 0.5 * std::max(std::abs(hi), 1e-9);
+  if (hi - lo < 1e-12 * std::max(1.0, std::abs(hi)))
+    lo -= 0.5 * std::max(std::abs(lo), 1e-9), hi += 0.5 * std::max(std::abs(hi), 1e-9);
   if (categorical(o.color_by)) lo = std::floor(lo + 0.5), hi = std::floor(hi + 0.5);
   p.lo = lo, p.hi = hi;
   if (p.box.empty()) p.box.add(0.5, 0.5, 0.5);
@@ -195,7 +196,8 @@ std::string frame_file(const std::string& dir, std::size_t index) {
   return (fs::path(dir) / "frames" / buf).string();
 }
 
-void render_frame(const Output& out, const Plan& p, const Options& o, const Viewport& v, int w, int h, std::size_t index) {
+void render_frame(const Output& out, const Plan& p, const Options& o, const Viewport& v, int w, int h,
+                  std::size_t index) {
   const FrameData f = read_frame(*out.h5, out.frames[index], out.dim, o.color_by);
   std::vector<Rgb> col(f.field.size());
   for (std::size_t i = 0; i < col.size(); ++i) col[i] = color_of(o.color_by, f.field[i], p.lo, p.hi);
@@ -208,8 +210,10 @@ void render_frame(const Output& out, const Plan& p, const Options& o, const View
   cairo_rectangle(cr, v.left, v.top, (v.x1 - v.x0) * v.scale, (v.y1 - v.y0) * v.scale);
   cairo_clip(cr);
   draw_fills(cr, v, walls);
-  if (out.dim == 2) draw_disks(cr, v, f, col);
-  else draw_balls(cr, v, f, col, p.ax);
+  if (out.dim == 2)
+    draw_disks(cr, v, f, col);
+  else
+    draw_balls(cr, v, f, col, p.ax);
   draw_walls(cr, v, walls, out.dim == 2 ? 1.0 : 0.7);
   cairo_restore(cr);
   std::vector<double> tray_off;
@@ -270,10 +274,9 @@ std::string make_movie(const Output& out, const Plan& p, std::ostream& log) {
 
 Rgb viridis(double t) {
   // Viridis sampled at 11 points (matplotlib), interpolated linearly.
-  static const Rgb k[] = {{0.267, 0.005, 0.329}, {0.283, 0.141, 0.458}, {0.254, 0.265, 0.530},
-                          {0.207, 0.372, 0.553}, {0.164, 0.471, 0.558}, {0.128, 0.567, 0.551},
-                          {0.135, 0.659, 0.518}, {0.267, 0.749, 0.441}, {0.478, 0.821, 0.318},
-                          {0.741, 0.873, 0.150}, {0.993, 0.906, 0.144}};
+  static const Rgb k[] = {{0.267, 0.005, 0.329}, {0.283, 0.141, 0.458}, {0.254, 0.265, 0.530}, {0.207, 0.372, 0.553},
+                          {0.164, 0.471, 0.558}, {0.128, 0.567, 0.551}, {0.135, 0.659, 0.518}, {0.267, 0.749, 0.441},
+                          {0.478, 0.821, 0.318}, {0.741, 0.873, 0.150}, {0.993, 0.906, 0.144}};
   constexpr int n = sizeof k / sizeof k[0] - 1;
   if (!(t > 0)) t = 0;  // NaN too
   t = std::min(t, 1.0) * n;
@@ -282,10 +285,9 @@ Rgb viridis(double t) {
 }
 
 Rgb category(long long k) {
-  static const Rgb c[] = {{0.122, 0.467, 0.706}, {1.000, 0.498, 0.055}, {0.173, 0.627, 0.173},
-                          {0.839, 0.153, 0.157}, {0.580, 0.404, 0.741}, {0.549, 0.337, 0.294},
-                          {0.890, 0.467, 0.761}, {0.498, 0.498, 0.498}, {0.737, 0.741, 0.133},
-                          {0.090, 0.745, 0.812}};
+  static const Rgb c[] = {{0.122, 0.467, 0.706}, {1.000, 0.498, 0.055}, {0.173, 0.627, 0.173}, {0.839, 0.153, 0.157},
+                          {0.580, 0.404, 0.741}, {0.549, 0.337, 0.294}, {0.890, 0.467, 0.761}, {0.498, 0.498, 0.498},
+                          {0.737, 0.741, 0.133}, {0.090, 0.745, 0.812}};
   return c[((k % 10) + 10) % 10];
 }
 

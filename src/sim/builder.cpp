@@ -48,7 +48,9 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
   const Real h = 2 * rmax;
   const int dim = c.dimension;
   auto cell = [&](const GrainSpec& s, int d) { return d < dim ? static_cast<long long>(std::floor(s.x[d] / h)) : 0LL; };
-  auto pack = [](long long a, long long b, long long z) { return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((z & 0x1fffff) << 42); };
+  auto pack = [](long long a, long long b, long long z) {
+    return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((z & 0x1fffff) << 42);
+  };
   std::unordered_map<long long, std::vector<std::size_t>> grid;
   for (std::size_t i = 0; i < g.size(); ++i) {
     const GrainSpec& gi = *g[i];
@@ -69,7 +71,8 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
               throw InputError(o.file, o.line, o.key,
                                "grain " + std::to_string(tag[i].index) + " at " + position(gi.x) + " overlaps grain " +
                                    std::to_string(tag[j].index) + " of " + c.blocks[tag[j].block].origin.key + " at " +
-                                   position(gj.x) + " by " + format_number(delta) + " m, more than the shell (" + format_number(allowed) + " m)");
+                                   position(gj.x) + " by " + format_number(delta) + " m, more than the shell (" +
+                                   format_number(allowed) + " m)");
             }
           }
         }
@@ -127,11 +130,13 @@ std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
       w.u = to_vec<D>(wc.u);
       if constexpr (D == 3) w.v = to_vec<D>(wc.v);
       const Real lu = w.u.norm();
-      if (lu == 0) throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".u", "must not be the zero vector");
+      if (lu == 0)
+        throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".u", "must not be the zero vector");
       Real lv = 0;
       if constexpr (D == 3) {
         lv = w.v.norm();
-        if (lv == 0) throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".v", "must not be the zero vector");
+        if (lv == 0)
+          throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".v", "must not be the zero vector");
         if (std::abs(w.u.dot(w.v)) > 1e-9 * lu * lv)
           throw InputError(wc.origin.file, wc.origin.line, wc.origin.key + ".v", "must be perpendicular to u");
       }
@@ -212,7 +217,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
                          "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
                              format_number(2 * max_radius(blk.size) - s) + " m");
     // A clump block places the clumps' bounding spheres (builder_clumps.cpp).
-    blocks.push_back(generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
+    blocks.push_back(
+        generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
   }
   // placed holds every grain a second time (the random insertion's view of the grains so
   // far): no longer needed. The set-up's peak memory on large beds is here.
@@ -274,7 +280,9 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
 
 template std::vector<geometry::Wall<2>> build_walls<2>(const io::CaseConfig&);
 template std::vector<geometry::Wall<3>> build_walls<3>(const io::CaseConfig&);
-template std::unique_ptr<Simulation<2>> build_simulation<2>(const io::CaseConfig&, std::unique_ptr<parallel::Domain<2>>);
-template std::unique_ptr<Simulation<3>> build_simulation<3>(const io::CaseConfig&, std::unique_ptr<parallel::Domain<3>>);
+template std::unique_ptr<Simulation<2>> build_simulation<2>(const io::CaseConfig&,
+                                                            std::unique_ptr<parallel::Domain<2>>);
+template std::unique_ptr<Simulation<3>> build_simulation<3>(const io::CaseConfig&,
+                                                            std::unique_ptr<parallel::Domain<3>>);
 
 }  // namespace granula::sim

@@ -80,7 +80,8 @@ void tray_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out) {
       // 2D holes are intervals along x only: they overlap unless apart along x.
       const bool apart_z = D == 3 && std::abs((hole.center - g.center).dot(ez)) >= ev + gv;
       if (!apart_x && !apart_z)
-        throw InputError(hc.origin.file, hc.origin.line, hc.origin.key + ".x", "overlaps tray.hole[" + std::to_string(k) + "]");
+        throw InputError(hc.origin.file, hc.origin.line, hc.origin.key + ".x",
+                         "overlaps tray.hole[" + std::to_string(k) + "]");
     }
     floor.holes.push_back(hole);
   }
@@ -126,7 +127,8 @@ void check_hopper_outlets(const io::CaseConfig& c, std::size_t i) {
   const Real rmin = smallest_grain_radius(c);
   if (!std::isfinite(rmin)) return;
   const Real dmin = 2 * rmin;
-  const std::string why = " is narrower than the smallest grain (diameter " + std::to_string(dmin) + " m): no grain can pass";
+  const std::string why =
+      " is narrower than the smallest grain (diameter " + std::to_string(dmin) + " m): no grain can pass";
   const std::string base = "hopper[" + std::to_string(i) + "]";
   if (c.dimension == 2) {
     for (std::size_t k = 0; k < h.outlets.size(); ++k)
@@ -156,8 +158,10 @@ void hopper_walls(const io::CaseConfig& c, std::size_t i, std::vector<geometry::
   std::vector<W> ws;
   if constexpr (D == 2) {
     const auto& os = h.outlets;
-    ws.push_back(segment<D>(base + ".left", Vec<D>(h.top_min, h.top_y), Vec<D>(os.front().x - os.front().width / 2, h.outlet_y)));
-    ws.push_back(segment<D>(base + ".right", Vec<D>(os.back().x + os.back().width / 2, h.outlet_y), Vec<D>(h.top_max, h.top_y)));
+    ws.push_back(segment<D>(base + ".left", Vec<D>(h.top_min, h.top_y),
+                            Vec<D>(os.front().x - os.front().width / 2, h.outlet_y)));
+    ws.push_back(
+        segment<D>(base + ".right", Vec<D>(os.back().x + os.back().width / 2, h.outlet_y), Vec<D>(h.top_max, h.top_y)));
     for (std::size_t k = 0; k + 1 < os.size(); ++k) {
       const Real a = os[k].x + os[k].width / 2, b = os[k + 1].x - os[k + 1].width / 2;
       const Vec<D> apex(0.5 * (a + b), h.divider_y);
@@ -214,8 +218,15 @@ void extend_box(const geometry::Wall<D>& w, Vec<D>& lo, Vec<D>& hi) {
         add(p);
       }
       break;
-    case W::Kind::Segment: add(w.p); add(w.q); break;
-    case W::Kind::Triangle: add(w.p); add(w.q); add(w.r); break;
+    case W::Kind::Segment:
+      add(w.p);
+      add(w.q);
+      break;
+    case W::Kind::Triangle:
+      add(w.p);
+      add(w.q);
+      add(w.r);
+      break;
     case W::Kind::Cone: {
       Vec<D> e = Vec<D>::Constant(w.rb);
       e(1) = 0;
@@ -257,7 +268,8 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim) {
     Real reach = 0, rmax = 0;
     for (const auto& w : walls) {
       extend_box(w, lo, hi);
-      reach = std::max(reach, w.motion.kind == geometry::Motion<D>::Kind::Harmonic ? std::abs(w.motion.amplitude) : 0.0);
+      reach =
+          std::max(reach, w.motion.kind == geometry::Motion<D>::Kind::Harmonic ? std::abs(w.motion.amplitude) : 0.0);
     }
     const auto& s = sim.store();
     for (std::size_t i = 0; i < s.n_owned; ++i) {

@@ -11,7 +11,10 @@ namespace granula::sim {
 
 template <int D>
 Feeder<D>::Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, int index, int tmpl)
-    : cfg_(cfg), material_(material), tmpl_(tmpl), seed_(seed),
+    : cfg_(cfg),
+      material_(material),
+      tmpl_(tmpl),
+      seed_(seed),
       stream_(0xfeed0000ULL + static_cast<std::uint64_t>(index)) {}
 
 template <int D>
@@ -78,7 +81,8 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
     for (int a = 0; a < attempts && !placed; ++a) {
       Vec<D> x;
       for (int d = 0; d < D; ++d)
-        x(d) = lo(d) + r + (hi(d) - lo(d) - 2 * r) * uniform01(seed_, stream_ + 1, ctr * 1024 + static_cast<std::uint64_t>(a), d);
+        x(d) = lo(d) + r +
+               (hi(d) - lo(d) - 2 * r) * uniform01(seed_, stream_ + 1, ctr * 1024 + static_cast<std::uint64_t>(a), d);
       if (!free_at(x, r)) continue;
       if (tp) {  // a random orientation, from the same counters on every rank
         clumps::Ori<D> q;

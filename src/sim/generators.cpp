@@ -74,9 +74,7 @@ class PlacedGrid {
   static long long pack(long long a, long long b, long long c) {
     return (a & 0x1fffff) | ((b & 0x1fffff) << 21) | ((c & 0x1fffff) << 42);
   }
-  long long key(const Coords& x) const {
-    return pack(cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0);
-  }
+  long long key(const Coords& x) const { return pack(cell(x[0]), cell(x[1]), dim_ == 3 ? cell(x[2]) : 0); }
   int dim_;
   double h_;
   std::unordered_map<long long, std::vector<std::size_t>> cells_;

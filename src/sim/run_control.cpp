@@ -62,7 +62,8 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
   max_overlap_ = c.max_overlap;
   const auto scheme = integrate::parse_scheme(c.integrator);
   const auto mode = sim.stiffest_mode();  // collective
-  critical_ = integrate::critical_step(scheme == integrate::Scheme::RK2Adaptive ? integrate::Scheme::RK2 : scheme, mode);
+  critical_ =
+      integrate::critical_step(scheme == integrate::Scheme::RK2Adaptive ? integrate::Scheme::RK2 : scheme, mode);
   scheme_ = integrate::scheme_name(scheme);
   if (const char* e = std::getenv("GRANULA_TEST_INJECT_NAN")) inject_nan_at_ = std::atoll(e);
 
@@ -181,8 +182,8 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
         }
       }
     std::ostringstream o;
-    o << "an overlap of " << sim.local_overlap_ratio() << " x the radius in the last force evaluation (max_overlap = "
-      << max_overlap_ << ")";
+    o << "an overlap of " << sim.local_overlap_ratio()
+      << " x the radius in the last force evaluation (max_overlap = " << max_overlap_ << ")";
     what = o.str();
   } else if (why_ == 2) {
     std::ostringstream o;
@@ -196,8 +197,8 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
     o << std::setprecision(6);
     if (i >= 0 && static_cast<std::size_t>(i) < s.n_owned) {
       const std::size_t g = static_cast<std::size_t>(i);
-      o << "grain " << s.id[g] << " at " << vec_str<D>(s.x[g]) << " m, velocity " << vec_str<D>(s.v[g]) << " m/s, radius "
-        << s.radius[g] << " m: " << what << "; its contacts:";
+      o << "grain " << s.id[g] << " at " << vec_str<D>(s.x[g]) << " m, velocity " << vec_str<D>(s.v[g])
+        << " m/s, radius " << s.radius[g] << " m: " << what << "; its contacts:";
       int shown = 0;
       for (std::size_t j = 0; j < s.size() && shown < 8; ++j) {
         if (j == g) continue;
@@ -225,8 +226,8 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
   }
   const std::string first = sim.domain().first_message(local);
   std::ostringstream m;
-  m << std::setprecision(6) << "the integration blew up at step " << sim.step_count() << " (t = " << t << " s, dt = "
-    << (sim.adaptive() ? sim.last_dt() : sim.dt()) << " s): " << first << ". ";
+  m << std::setprecision(6) << "the integration blew up at step " << sim.step_count() << " (t = " << t
+    << " s, dt = " << (sim.adaptive() ? sim.last_dt() : sim.dt()) << " s): " << first << ". ";
   if (critical_ > 0)
     m << "The stable step for " << scheme_ << " is " << critical_ << " s (`granula check` on the case)";
   else
@@ -265,8 +266,8 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
   particles::Store<D> all;
   io::read_checkpoint_grains<D>(comm, path, all);
   if (static_cast<long long>(all.size()) != st.grains)
-    throw InputError("checkpoint '" + path + "' is damaged: it lists " + std::to_string(st.grains) + " grains and holds " +
-                     std::to_string(all.size()));
+    throw InputError("checkpoint '" + path + "' is damaged: it lists " + std::to_string(st.grains) +
+                     " grains and holds " + std::to_string(all.size()));
   // Clumps: a body belongs to the rank owning its centre of mass, its members go with it.
   clumps::Bodies<D> bodies;
   const bool has_clumps = sim.clumps() != nullptr;
@@ -278,8 +279,8 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
     if (all.clump[i] < 0) continue;
     const auto it = body_at.find(all.clump[i]);
     if (it == body_at.end())
-      throw InputError("checkpoint '" + path + "' is damaged: grain " + std::to_string(all.id[i]) + " belongs to clump " +
-                       std::to_string(all.clump[i]) + ", which it does not hold");
+      throw InputError("checkpoint '" + path + "' is damaged: grain " + std::to_string(all.id[i]) +
+                       " belongs to clump " + std::to_string(all.clump[i]) + ", which it does not hold");
     where[i] = bodies.x[it->second];
   }
   sim.domain().decompose(where);
@@ -324,8 +325,10 @@ void restore_simulation(Simulation<D>& sim, const io::CheckpointState& st, const
 
 template class BlowupGuard<2>;
 template class BlowupGuard<3>;
-template io::CheckpointState checkpoint_state<2>(const io::CaseConfig&, const Simulation<2>&, const std::vector<Feeder<2>>&);
-template io::CheckpointState checkpoint_state<3>(const io::CaseConfig&, const Simulation<3>&, const std::vector<Feeder<3>>&);
+template io::CheckpointState checkpoint_state<2>(const io::CaseConfig&, const Simulation<2>&,
+                                                 const std::vector<Feeder<2>>&);
+template io::CheckpointState checkpoint_state<3>(const io::CaseConfig&, const Simulation<3>&,
+                                                 const std::vector<Feeder<3>>&);
 template void restore_simulation<2>(Simulation<2>&, const io::CheckpointState&, const std::string&, MPI_Comm);
 template void restore_simulation<3>(Simulation<3>&, const io::CheckpointState&, const std::string&, MPI_Comm);
 

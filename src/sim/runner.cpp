@@ -32,8 +32,8 @@ namespace fs = std::filesystem;
 /// movie would pass for the new run's). Other files are left.
 void remove_earlier_outputs(const fs::path& dir, std::string& err) {
   std::error_code ec;
-  for (const char* name : {"granula.h5", "granula.xdmf", "granula.xdmf.tmp", "counters.csv", "counters.png", "granula.mp4",
-                           "checkpoint.h5", "checkpoint.h5.tmp", "checkpoint.prev.h5"}) {
+  for (const char* name : {"granula.h5", "granula.xdmf", "granula.xdmf.tmp", "counters.csv", "counters.png",
+                           "granula.mp4", "checkpoint.h5", "checkpoint.h5.tmp", "checkpoint.prev.h5"}) {
     const fs::path p = dir / name;
     if (fs::is_regular_file(p, ec) && !fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
   }
@@ -137,9 +137,14 @@ io::Frame make_frame(const Simulation<D>& sim) {
 
 std::string fmt_time(double s) {
   std::ostringstream o;
-  if (s >= 3600) o << static_cast<int>(s / 3600) << "h" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 3600) / 60) << "m";
-  else if (s >= 60) o << static_cast<int>(s / 60) << "m" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 60)) << "s";
-  else o << std::fixed << std::setprecision(1) << s << "s";
+  if (s >= 3600)
+    o << static_cast<int>(s / 3600) << "h" << std::setw(2) << std::setfill('0')
+      << static_cast<int>(std::fmod(s, 3600) / 60) << "m";
+  else if (s >= 60)
+    o << static_cast<int>(s / 60) << "m" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 60))
+      << "s";
+  else
+    o << std::fixed << std::setprecision(1) << s << "s";
   return o.str();
 }
 
@@ -202,8 +207,10 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   MPI_Comm_rank(comm, &rank);
   MPI_Comm_size(comm, &size);
   std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs or METIS on several
-  if (size > 1 && c.decomposition == "metis") domain = std::make_unique<parallel::MetisDomain<D>>(comm);
-  else if (size > 1) domain = std::make_unique<parallel::SlabDomain<D>>(comm);
+  if (size > 1 && c.decomposition == "metis")
+    domain = std::make_unique<parallel::MetisDomain<D>>(comm);
+  else if (size > 1)
+    domain = std::make_unique<parallel::SlabDomain<D>>(comm);
   auto sim = build_simulation<D>(c, std::move(domain));
   if (consumed)  // the same object as c: its grains are in the store now
     for (auto& b : consumed->blocks) {
@@ -245,11 +252,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const long long n_total = static_cast<long long>(std::llround(std::min(t_end / c.dt, 1e15))) - sim->step_count();
   // A restart that has nothing left to run stops here, before its directory's files are touched.
   if (restart && o.steps == 0)
-    throw InputError("", 0, "--steps", "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
+    throw InputError("", 0, "--steps",
+                     "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
   if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
     throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
                      "the checkpoint '" + o.restart + "' is at t = " + format_number(sim->time()) +
-                         " s, already at or past the end t = " + format_number(t_end) + " s: nothing to run (give a later --until)");
+                         " s, already at or past the end t = " + format_number(t_end) +
+                         " s: nothing to run (give a later --until)");
   // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
   // checkpoint's step (later ones are deleted) and new frames follow.
   const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");
@@ -272,11 +281,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                            "' (its /case differs or cannot be read); the frames would continue in another run's "
                            "file: move it away (a restart without it starts a new granula.h5)");
   }
-  if (restart) sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
-  else sum.out_dir = pick_out_dir(o, rank, comm);
-  std::unique_ptr<io::H5Writer> writer_own = append
-      ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
-      : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text);
+  if (restart)
+    sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
+  else
+    sum.out_dir = pick_out_dir(o, rank, comm);
+  std::unique_ptr<io::H5Writer> writer_own =
+      append ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
+             : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text);
   io::H5Writer& writer = *writer_own;
   const std::size_t n_holes = sim->exit_rules().floor >= 0 ? sim->walls()[sim->exit_rules().floor].holes.size() : 0;
   CounterLog counters(sum.out_dir, n_holes, rank == 0);
@@ -298,8 +309,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
         << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
         << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
-        << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "")
-        << " to " << sum.out_dir << "/checkpoint.h5\n";
+        << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
+        << sum.out_dir << "/checkpoint.h5\n";
   }
   auto frame = [&](bool on_grid) {
     check_finite(*sim);
@@ -325,7 +336,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     io::CheckpointState st = checkpoint_state<D>(c, *sim, feeders);
     st.guard_max_speed = guard.max_speed();
     const particles::ContactRecords contacts = sim->contact_records();  // (empty without a history)
-    io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies(), sim->history() ? &contacts : nullptr);
+    io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies(),
+                            sim->history() ? &contacts : nullptr);
     sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
     ++sum.checkpoints;
     ck_wall = std::chrono::steady_clock::now();
@@ -385,7 +397,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
             << " s); continue with: granula run --restart " << sum.checkpoint << "\n";
       break;
     }
-    const bool ck_due = (request & kWallCheckpoint) || (ck_stride > 0 && !adaptive && sim->step_count() % ck_stride == 0) ||
+    const bool ck_due = (request & kWallCheckpoint) ||
+                        (ck_stride > 0 && !adaptive && sim->step_count() % ck_stride == 0) ||
                         (ck_every > 0 && adaptive && sim->time() >= ck_next_t);
     bool at_frame = frame_stride > 0 && sim->step_count() % frame_stride == 0, last = k + 1 == n_run;
     if (adaptive) {
@@ -446,15 +459,16 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       bytes += all[r + 2];
     }
     std::ostringstream line;
-    line << std::setprecision(4) << "domain: " << sim->domain().describe() << "; " << sum.wall_seconds / std::max<long long>(sum.steps, 1)
-      << " s/step, halo exchange " << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance "
-      << st.last_imbalance << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank "
-      << gsum / size << " (max " << gmax << "), halo " << bytes * per_update << " bytes/step\n";
+    line << std::setprecision(4) << "domain: " << sim->domain().describe() << "; "
+         << sum.wall_seconds / std::max<long long>(sum.steps, 1) << " s/step, halo exchange "
+         << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance " << st.last_imbalance
+         << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank " << gsum / size
+         << " (max " << gmax << "), halo " << bytes * per_update << " bytes/step\n";
     domain_line = line.str();
   }
   if (rank == 0 && !o.quiet) {
-    log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " ("
-        << std::setprecision(4) << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
+    log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " (" << std::setprecision(4)
+        << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
         << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
         << sim->rebuilds() << " neighbour-list builds, skin " << sim->skin() << " m"
         << (sim->auto_skin() ? " (automatic)" : "") << "\n";
@@ -469,7 +483,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       log << " (total " << total << "; inserted " << sum.inserted << ", in the domain " << sum.particles << ")\n";
     }
     log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness"
-        << (sum.max_overlap_over_shell > 1 ? "  WARNING: grains overlapped more than their shell (the rigid cores met)" : "")
+        << (sum.max_overlap_over_shell > 1 ? "  WARNING: grains overlapped more than their shell (the rigid cores met)"
+                                           : "")
         << "\n";
   }
   return sum;
@@ -500,16 +515,15 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   for (std::size_t d = 0; d < c.gravity.size(); ++d) out << (d ? ", " : "") << c.gravity[d];
   out << ") m/s^2\n";
   for (const auto& m : c.materials)
-    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness
-        << ", shell " << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta "
-        << m.damping_ratio << "\n";
+    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness << ", shell "
+        << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta " << m.damping_ratio << "\n";
   if (c.contact.match_step && !c.materials.empty() && mmin > 0) {
     // The factors of the first material's lightest pair (each pair gets its own).
     const Real k = c.materials[0].stiffness, sm = c.dt * std::sqrt(k / (0.5 * mmin));
     Real kf = 1, g = 0;
     sim->step_match().factors(0, 0, sm, kf, g);
-    out << "match_step:  spring and dashpot matched to the step (exact on an isolated contact); "
-        << c.materials[0].name << "'s lightest pair at dt omega = " << sm << ": k' = " << kf << " k, c' = " << g
+    out << "match_step:  spring and dashpot matched to the step (exact on an isolated contact); " << c.materials[0].name
+        << "'s lightest pair at dt omega = " << sm << ": k' = " << kf << " k, c' = " << g
         << " sqrt(k m_eff) (2 zeta = " << 2 * c.materials[0].damping_ratio << ")\n";
   }
   out << "walls:       " << sim->walls().size() << "\n";
@@ -519,14 +533,15 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
     if (w.motion.moving()) out << ", moving (max speed " << w.motion.max_speed() << " m/s)";
     out << "\n";
   }
-  if (s.n_owned == 0) out << "grains:      0 at the start\n";
+  if (s.n_owned == 0)
+    out << "grains:      0 at the start\n";
   else
     out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
         << mmax << " kg\n";
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
     if (c.feeders[f].clump.empty())
-      out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. " << max_radius(c.feeders[f].size)
-          << " m (its smallest count in the stiffest mode below)\n";
+      out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. "
+          << max_radius(c.feeders[f].size) << " m (its smallest count in the stiffest mode below)\n";
   out << "skin:        " << sim->skin() << " m";
   using Sim = Simulation<D>;
   if (sim->auto_skin())
@@ -539,9 +554,10 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   const auto scheme = integrate::parse_scheme(c.integrator);
   const auto rep = integrate::analyse(scheme, mode, c.dt);
   out << "stiffest mode: omega = " << mode.omega
-      << " rad/s (the larger of the two lightest grains' sqrt(k / m_eff) and the contact network's highest mode), viscosity "
-      << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = "
-      << rep.contact_time << " s\n";
+      << " rad/s (the larger of the two lightest grains' sqrt(k / m_eff) and the contact network's highest mode), "
+         "viscosity "
+      << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = " << rep.contact_time
+      << " s\n";
   out << "critical step:";
   for (auto sc : {integrate::Scheme::RK2, integrate::Scheme::Verlet, integrate::Scheme::RK4})
     out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, mode) << " s";
@@ -579,8 +595,8 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   const Real shell = smin * rmin;
   if (s.n_owned > 0) {  // (of the grains there at the start)
     out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
-        << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn << " m = "
-        << d_dyn / shell << " shells (shell = " << shell << " m)\n";
+        << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn
+        << " m = " << d_dyn / shell << " shells (shell = " << shell << " m)\n";
     if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
   }
   // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
@@ -596,7 +612,8 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
         << " 1/s at the bottom (the weight of " << layers << " layers): steps above ~2 / rate = " << 2 / rate
         << " s let sticking contacts chatter (bounded by mu F_n; stable)";
     if (scheme == integrate::Scheme::RK2Adaptive)
-      out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows larger ones)";
+      out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows "
+             "larger ones)";
     out << "\n";
   }
   Real suggest = rep.contact_time / 50;
@@ -604,12 +621,14 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   out << std::setprecision(5);
   if (rep.stable) {
     out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
-    if (c.dt > rep.contact_time / 20) out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
+    if (c.dt > rep.contact_time / 20)
+      out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
     out << "\n";
   } else {
     out << "verdict:     UNSTABLE: ";
     if (rep.dt_critical > 0)
-      out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest << " s\n";
+      out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest
+          << " s\n";
     else  // (no step is stable: a smaller one only slows the growth)
       out << integrate::scheme_name(scheme)
           << " amplifies this undamped contact at any step: add viscosity or damping_ratio, or take integrator = "

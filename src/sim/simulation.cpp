@@ -39,8 +39,8 @@ Id Simulation<D>::add_particle(int material, Real radius, const Vec<D>& x, const
 }
 
 template <int D>
-Id Simulation<D>::add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
-                                         const Vec<D>& v, const Ang<D>& w) {
+Id Simulation<D>::add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v,
+                                         const Ang<D>& w) {
   const Id id = insert(material, radius, mass, x, v, w);
   if (initialized_) rebuild();  // ghosts and lists must see the newcomer
   return id;
@@ -111,8 +111,9 @@ void Simulation<D>::initialize() {
       throw InputError("match_step needs a normal law of constant stiffness (linear): a '" + opt_.contact.normal +
                        "' contact has no fixed frequency");
     if (opt_.scheme != integrate::Scheme::RK2 && opt_.scheme != integrate::Scheme::Verlet)
-      throw InputError("match_step needs a fixed step with rk2 or verlet (rk4 would need a negative dashpot, "
-                       "rk2_adaptive changes its step)");
+      throw InputError(
+          "match_step needs a fixed step with rk2 or verlet (rk4 would need a negative dashpot, "
+          "rk2_adaptive changes its step)");
     opt_.contact.dashpot = true;  // the matched dashpot is > 0 even for zeta = 0 (RK2)
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
@@ -287,8 +288,10 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
   const bool finite = out[0] < kInf;
   const Real v2 = std::bit_cast<Real>(out[1]), d2 = std::bit_cast<Real>(out[2]);
   // Kept for rebuild_due only when all is finite (its own pass skips what is not).
-  if (built && finite) scan_ = ScanCache{step_, rebuilds_, n, store_.x.data(), d2, v2};
-  else scan_ = ScanCache{};
+  if (built && finite)
+    scan_ = ScanCache{step_, rebuilds_, n, store_.x.data(), d2, v2};
+  else
+    scan_ = ScanCache{};
   return StateScan{finite, v2, built ? d2 : 0, from_step};
 }
 
@@ -372,8 +375,10 @@ template <int D>
 void Simulation<D>::tune_skin() {
   if (!auto_skin_ || last_rebuild_step_ < 0) return;
   const long long evals = (step_ - last_rebuild_step_) * integrate::force_evaluations(opt_.scheme);
-  if (evals < kSkinGrowBelow) skin_ = std::min(kSkinStep * skin_, skin_hi_);
-  else if (evals > kSkinShrinkAbove) skin_ = std::max(skin_ / kSkinStep, skin_lo_);
+  if (evals < kSkinGrowBelow)
+    skin_ = std::min(kSkinStep * skin_, skin_hi_);
+  else if (evals > kSkinShrinkAbove)
+    skin_ = std::max(skin_ / kSkinStep, skin_lo_);
 }
 
 template <int D>
@@ -486,8 +491,11 @@ void Simulation<D>::step() {
         tune_skin();
         rebuild();
         break;
-      case Rebuild::Walls: rebuild_walls(dp); break;
-      case Rebuild::None: break;
+      case Rebuild::Walls:
+        rebuild_walls(dp);
+        break;
+      case Rebuild::None:
+        break;
     }
     integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
     if (history_) history_->commit();
@@ -527,7 +535,8 @@ void Simulation<D>::step_adaptive() {
   }
   Real vw = 0;
   for (const auto& w : walls_) vw = std::max(vw, w.motion.max_speed());
-  const Real vmax = domain_->max_all(std::sqrt(v2)) + vw, travel = std::min(0.25 * skin_, -0.5 * domain_->max_all(-rmin));
+  const Real vmax = domain_->max_all(std::sqrt(v2)) + vw,
+             travel = std::min(0.25 * skin_, -0.5 * domain_->max_all(-rmin));
   if (vmax > 0) h = std::min(h, travel / vmax);
   h = std::max(h, opt_.dt_min);
   // Land on the stop time exactly (frames); a leftover under 1 % of h is absorbed.
@@ -538,9 +547,14 @@ void Simulation<D>::step_adaptive() {
   }
   Real dp = 0;
   switch (rebuild_due(dp, h)) {  // the largest step this call may take
-    case Rebuild::All: rebuild(); break;
-    case Rebuild::Walls: rebuild_walls(dp); break;
-    case Rebuild::None: break;
+    case Rebuild::All:
+      rebuild();
+      break;
+    case Rebuild::Walls:
+      rebuild_walls(dp);
+      break;
+    case Rebuild::None:
+      break;
   }
   Real err = 0;
   for (;;) {
@@ -611,13 +625,14 @@ Real Simulation<D>::elastic_energy() const {
 
 template <int D>
 void Simulation<D>::expect_grains(int material, Real radius) {
-  expected_mmin_ = std::min(expected_mmin_, materials_.at(material).density * grain_volume(D, radius, opt_.disk_thickness));
+  expected_mmin_ =
+      std::min(expected_mmin_, materials_.at(material).density * grain_volume(D, radius, opt_.disk_thickness));
   expected_rmin_ = std::min(expected_rmin_, radius);
 }
 
 template <int D>
 integrate::Mode Simulation<D>::stiffest_mode() const {
-  diagnostics::ModeInput<D> in{&store_, &list_, &walls_, &pairs_, &materials_, kernel_ ? &normal_law() : nullptr,
+  diagnostics::ModeInput<D> in{&store_,      &list_, &walls_, &pairs_, &materials_, kernel_ ? &normal_law() : nullptr,
                                domain_.get()};
   in.t = t_;
   in.r_max = r_max_;
@@ -642,7 +657,8 @@ void Simulation<D>::remove_owned(const std::vector<char>& keep) {
 
 template <int D>
 void Simulation<D>::set_exit_rules(const ExitRules<D>& r) {
-  if (r.floor >= static_cast<int>(walls_.size()) || (r.floor >= 0 && walls_[r.floor].kind != geometry::Wall<D>::Kind::Floor))
+  if (r.floor >= static_cast<int>(walls_.size()) ||
+      (r.floor >= 0 && walls_[r.floor].kind != geometry::Wall<D>::Kind::Floor))
     throw InputError("the exit floor must be a floor wall");
   exits_ = r;
   hole_counts_local_.assign(r.floor >= 0 ? walls_[r.floor].holes.size() : 0, 0);
@@ -696,8 +712,10 @@ void Simulation<D>::process_exits() {
       const Vec<D> hc = hl.center - fl->p;
       const Real hu = hc.dot(eu), hv = D == 3 ? hc.dot(ev) : 0;
       bool in;
-      if (hl.shape == geometry::Hole<D>::Shape::Circle) in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
-      else in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
+      if (hl.shape == geometry::Hole<D>::Shape::Circle)
+        in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
+      else
+        in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
       if (in) hole = static_cast<int>(h);
     }
     return hole;
@@ -722,7 +740,8 @@ void Simulation<D>::process_exits() {
       if (rel.dot(nrm) < 0) {  // the centre passed below the floor's plane
         const int hole = hole_of(rel, store_.radius[i]);
         if (hole < 0) {
-          error = describe(i) + ": passed through the floor '" + fl->name + "' outside its holes (the step is too large or the grains too soft)";
+          error = describe(i) + ": passed through the floor '" + fl->name +
+                  "' outside its holes (the step is too large or the grains too soft)";
           break;
         }
         ++hole_counts_local_[hole];
@@ -740,11 +759,12 @@ void Simulation<D>::process_exits() {
       bool out = false;
       for (int d = 0; d < D; ++d) out = out || x(d) < exits_.lo(d) || x(d) > exits_.hi(d);
       if (out)
-        error = describe(i) + ((store_.flags[i] & particles::Store<D>::kCounted)
-                                   ? ": counted through a hole and kept (keep_counted), then left the domain box: a kept "
-                                     "grain needs a wall to land on below the floor (a catch wall inside the domain), or "
-                                     "set keep_counted = false to remove counted grains"
-                                   : ": left the domain other than through a hole");
+        error =
+            describe(i) + ((store_.flags[i] & particles::Store<D>::kCounted)
+                               ? ": counted through a hole and kept (keep_counted), then left the domain box: a kept "
+                                 "grain needs a wall to land on below the floor (a catch wall inside the domain), or "
+                                 "set keep_counted = false to remove counted grains"
+                               : ": left the domain other than through a hole");
     }
   }
   if (clumps_ && fl && error.empty()) {

@@ -69,17 +69,17 @@ template <int D>
 struct Template {
   std::string name;
   int material = 0;
-  AlignedVector<Vec<D>> offset;   ///< body frame: origin at the centre of mass, principal axes
+  AlignedVector<Vec<D>> offset;  ///< body frame: origin at the centre of mass, principal axes
   std::vector<Real> radius;
   Real mass = 0;
-  Ang<D> inertia = Ang<D>::Zero();  ///< principal moments, ascending (2D: about z)
-  Real bound = 0;                 ///< largest |offset|
-  Real extent = 0;                ///< largest |offset| + radius (bounding sphere)
+  Ang<D> inertia = Ang<D>::Zero();   ///< principal moments, ascending (2D: about z)
+  Real bound = 0;                    ///< largest |offset|
+  Real extent = 0;                   ///< largest |offset| + radius (bounding sphere)
   Mat<D> axes = Mat<D>::Identity();  ///< principal axes in the input frame (columns, det +1)
-  Vec<D> com = Vec<D>::Zero();    ///< centre of mass in the input frame
-  std::vector<Real> member_mass;  ///< each member's mass as a single ball (dashpots, stability)
-  int grid = 0;                   ///< columns per axis of the converged integral (0: exact sums)
-  Real volume = 0;                ///< of the union (2D: the mass / density)
+  Vec<D> com = Vec<D>::Zero();       ///< centre of mass in the input frame
+  std::vector<Real> member_mass;     ///< each member's mass as a single ball (dashpots, stability)
+  int grid = 0;                      ///< columns per axis of the converged integral (0: exact sums)
+  Real volume = 0;                   ///< of the union (2D: the mass / density)
   std::size_t size() const { return radius.size(); }
 };
 
@@ -149,9 +149,8 @@ class System final : public integrate::RigidBodies<D> {
 
   int add_template(Template<D> t);
   /// Appends body `id` (members id .. id + n - 1) to this rank's table and its members to s.
-  void add(particles::Store<D>& s, Id id, int tmpl, const Vec<D>& x, const Ori<D>& q, const Vec<D>& v,
-           const Ang<D>& w);
-  Real max_bound() const;   ///< largest member offset of any template (identical on all ranks)
+  void add(particles::Store<D>& s, Id id, int tmpl, const Vec<D>& x, const Ori<D>& q, const Vec<D>& v, const Ang<D>& w);
+  Real max_bound() const;  ///< largest member offset of any template (identical on all ranks)
   Real max_extent() const;
 
   /// Before migration: every owned member at its body's centre of mass.

@@ -19,9 +19,9 @@ namespace granula::contact {
 
 /// What the run asks of the contact model (chosen in the case file).
 struct ContactOptions {
-  std::string normal = "linear";        ///< linear | hertz
-  std::string friction = "regularized"; ///< none | exact | regularized
-  bool dashpot = false;                 ///< any material has damping_ratio > 0
+  std::string normal = "linear";         ///< linear | hertz
+  std::string friction = "regularized";  ///< none | exact | regularized
+  bool dashpot = false;                  ///< any material has damping_ratio > 0
   /// Contact onset and exit inside the step ([contact] onset = "resolve"): the force of a
   /// contact that starts or ends inside the integrator's window counts only over the part in
   /// contact (overlap linear in time across the window). false: forces sampled at the stage
@@ -30,7 +30,7 @@ struct ContactOptions {
   /// [contact] match_step: the linear spring and dashpot of each contact adjusted to the
   /// integrator's step (StepMatch), so that an isolated contact is integrated exactly.
   bool match_step = false;
-  Real v_eps = 1e-6;                    ///< m/s, regularisation speed
+  Real v_eps = 1e-6;  ///< m/s, regularisation speed
   /// The instruction set of the pair block, the wall lanes and the sums' conversion (capped at
   /// what the CPU runs); the results are the same bits in each.
   simd::Isa isa = simd::detected();
@@ -77,7 +77,7 @@ struct ForceInput {
   /// > 0: the forces act over [t - window/2, t + window/2] (Rhs::forces); contacts that start
   /// or end inside it are integrated over their part in contact. 0: sampled at t.
   Real window = 0;
-  Real vmax = 0;  ///< with window: a bound on the speed of every grain the loop reads
+  Real vmax = 0;                     ///< with window: a bound on the speed of every grain the loop reads
   const StepMatch* match = nullptr;  ///< prepare_pairs / prepare_walls: step matching (or none)
   /// With window (the RK2 midpoint stage under step matching): every grain's position at the
   /// step's start (owned and ghosts). A contact that starts or ends inside the step then takes
@@ -118,8 +118,7 @@ class ForceKernel {
   virtual void prepare_walls(const ForceInput<D>& in) = 0;
   /// Contact forces and torques on the owned particles into f, tq (overwritten; grown to the
   /// store's size if smaller: the loop sums in them, ghosts included, whose entries end zero).
-  virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
-                             AlignedVector<Ang<D>>& tq) const = 0;
+  virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const = 0;
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;
 };

@@ -95,8 +95,7 @@ struct RegularizedFriction {
 /// lane) and ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
 template <class Friction>
 [[gnu::always_inline]] inline void pair_frame(const Real (&d)[3], Real r2, Real R, const Real (&dv)[3],
-                                              const Real (&sp)[3], Real v_eps, Real& inv, Real (&w)[3],
-                                              Real& fs) {
+                                              const Real (&sp)[3], Real v_eps, Real& inv, Real (&w)[3], Real& fs) {
   const Real c0 = sp[1] * d[2] - sp[2] * d[1];
   const Real c1 = sp[2] * d[0] - sp[0] * d[2];
   const Real c2 = sp[0] * d[1] - sp[1] * d[0];
@@ -165,13 +164,13 @@ struct ContactState {
 
 template <int D>
 struct ContactResult {
-  Vec<D> force;     ///< on i (on j: exactly -force)
-  Ang<D> torque;    ///< on i: r_i * moment
+  Vec<D> force;   ///< on i (on j: exactly -force)
+  Ang<D> torque;  ///< on i: r_i * moment
   /// The torque per unit lever arm, n x F_t (2D: the tangential force): the same bits from
   /// either side, so a pair stores it once and each grain multiplies by its own radius (the
   /// torque on j is r_j * moment, bit for bit what evaluating the pair from j's side gives).
   Ang<D> moment;
-  Real elastic;     ///< |F_e|
+  Real elastic;  ///< |F_e|
 };
 
 template <class Normal, class Dashpot, class Friction>

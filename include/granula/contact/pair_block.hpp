@@ -32,7 +32,7 @@ struct PairBlock {
   alignas(64) Real d[D][kSize];   ///< x_j - x_i
   alignas(64) Real dv[D][kSize];  ///< v_i - v_j
   alignas(64) Real sp[A][kSize];  ///< r_i w_i + r_j w_j (with friction; the gather forms it)
-  alignas(64) Real r2[kSize];  ///< |d|^2
+  alignas(64) Real r2[kSize];     ///< |d|^2
   alignas(64) Real ri[kSize];
   alignas(64) Real rj[kSize];
   alignas(64) Real k[kSize];
@@ -66,8 +66,8 @@ struct PairBlock {
 /// factor inv, the slip w and its factor fs. The block and the loop's lane_normal call it, so
 /// both have the same bits.
 template <class Friction, int D>
-[[gnu::always_inline]] inline void lane_frame(const PairBlock<D>& b, int q, Real R, Real v_eps, Real& inv,
-                                              Real (&w)[3], Real& fs) {
+[[gnu::always_inline]] inline void lane_frame(const PairBlock<D>& b, int q, Real R, Real v_eps, Real& inv, Real (&w)[3],
+                                              Real& fs) {
   static_assert(D == 3);
   const Real d[3] = {b.d[0][q], b.d[1][q], b.d[2][q]};
   const Real dv[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
@@ -151,8 +151,7 @@ template <class Law>
 /// false: some acting lane's term is out of FixedSum's range or not finite (then f and m
 /// are not written: the caller evaluates the block again without Round to find the lane).
 template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
-[[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw,
-                                                   Real to_units = 1) {
+[[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
   constexpr int A = PairBlock<D>::A;

@@ -10,16 +10,14 @@ namespace granula {
 class InputError : public std::runtime_error {
  public:
   InputError(std::string file, int line, std::string key, const std::string& what)
-      : std::runtime_error(format(file, line, key, what)),
-        file_(std::move(file)), line_(line), key_(std::move(key)) {}
+      : std::runtime_error(format(file, line, key, what)), file_(std::move(file)), line_(line), key_(std::move(key)) {}
   explicit InputError(const std::string& what) : std::runtime_error(what), line_(0) {}
   const std::string& file() const { return file_; }
   int line() const { return line_; }
   const std::string& key() const { return key_; }
 
  private:
-  static std::string format(const std::string& file, int line, const std::string& key,
-                            const std::string& what) {
+  static std::string format(const std::string& file, int line, const std::string& key, const std::string& what) {
     // A command-line option (no file): "option '--until': ...", not a case key.
     if (file.empty() && key.rfind("--", 0) == 0) return "option '" + key + "': " + what;
     std::string s = file.empty() ? std::string("<case>") : file;

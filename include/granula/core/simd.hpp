@@ -64,9 +64,12 @@ struct Avx512Clone {
 template <class K, class... A>
 auto pick(Isa isa) -> decltype(&BaselineClone::run<K, A...>) {
   switch (isa) {
-    case Isa::Avx512: return &Avx512Clone::run<K, A...>;
-    case Isa::Avx2: return &Avx2Clone::run<K, A...>;
-    case Isa::Baseline: break;
+    case Isa::Avx512:
+      return &Avx512Clone::run<K, A...>;
+    case Isa::Avx2:
+      return &Avx2Clone::run<K, A...>;
+    case Isa::Baseline:
+      break;
   }
   return &BaselineClone::run<K, A...>;
 }
@@ -75,9 +78,10 @@ auto pick(Isa isa) -> decltype(&BaselineClone::run<K, A...>) {
 /// reference to a scalar could alias the kernel's own stores, and the compiler would then
 /// reload it after each: 2D trays ran 3-4 % slower so), everything else by reference.
 template <class T>
-using Param = std::conditional_t<std::is_arithmetic_v<std::remove_cvref_t<T>> || std::is_enum_v<std::remove_cvref_t<T>> ||
-                                     std::is_pointer_v<std::remove_cvref_t<T>>,
-                                 std::remove_cvref_t<T>, T&&>;
+using Param =
+    std::conditional_t<std::is_arithmetic_v<std::remove_cvref_t<T>> || std::is_enum_v<std::remove_cvref_t<T>> ||
+                           std::is_pointer_v<std::remove_cvref_t<T>>,
+                       std::remove_cvref_t<T>, T&&>;
 
 /// Call the build of K::run for isa once.
 template <class K, class... A>

@@ -30,9 +30,9 @@ struct ModeInput {
   const std::vector<particles::Material>* materials;
   const contact::NormalLaw* law;  ///< the normal law in use (null: no contact kernel yet)
   const parallel::Domain<D>* domain;
-  Real t = 0;                      ///< the walls' time
-  Real r_max = 0;                  ///< the run's largest radius
-  long long global_count = 0;      ///< grains in the run (all ranks)
+  Real t = 0;                  ///< the walls' time
+  Real r_max = 0;              ///< the run's largest radius
+  long long global_count = 0;  ///< grains in the run (all ranks)
   /// The lightest and the smallest grain to come (Simulation::expect_grains; the largest
   /// double if none).
   Real expected_mmin = std::numeric_limits<Real>::max();

@@ -57,9 +57,12 @@ struct Motion {
   /// Largest speed the wall ever has (for the neighbour-list skin check).
   Real max_speed() const {
     switch (kind) {
-      case Kind::Harmonic: return std::abs(amplitude) * 2 * kPi * frequency;
-      case Kind::Linear: return velocity.norm();
-      default: return 0;
+      case Kind::Harmonic:
+        return std::abs(amplitude) * 2 * kPi * frequency;
+      case Kind::Linear:
+        return velocity.norm();
+      default:
+        return 0;
     }
   }
   bool moving() const { return kind != Kind::Static; }

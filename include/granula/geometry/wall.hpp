@@ -39,14 +39,14 @@ struct Wall {
   };
   Kind kind = Kind::Plane;
   std::string name;
-  Vec<D> p = Vec<D>::Zero();       ///< plane point / segment start / rectangle centre
-  Vec<D> q = Vec<D>::Zero();       ///< segment end
-  Vec<D> normal = Vec<D>::Zero();  ///< plane normal (unit)
-  Vec<D> u = Vec<D>::Zero();       ///< rectangle/floor half-edge vector along tangent 1
-  Vec<D> v = Vec<D>::Zero();       ///< rectangle/floor half-edge vector along tangent 2 (3D)
-  Vec<D> r = Vec<D>::Zero();       ///< triangle third vertex
-  Real ra = 0, rb = 0, height = 0; ///< cone radii (bottom, top) and height
-  std::vector<Hole<D>> holes;      ///< Floor only
+  Vec<D> p = Vec<D>::Zero();        ///< plane point / segment start / rectangle centre
+  Vec<D> q = Vec<D>::Zero();        ///< segment end
+  Vec<D> normal = Vec<D>::Zero();   ///< plane normal (unit)
+  Vec<D> u = Vec<D>::Zero();        ///< rectangle/floor half-edge vector along tangent 1
+  Vec<D> v = Vec<D>::Zero();        ///< rectangle/floor half-edge vector along tangent 2 (3D)
+  Vec<D> r = Vec<D>::Zero();        ///< triangle third vertex
+  Real ra = 0, rb = 0, height = 0;  ///< cone radii (bottom, top) and height
+  std::vector<Hole<D>> holes;       ///< Floor only
   int material = 0;
   Motion<D> motion;
 
@@ -135,8 +135,10 @@ struct Wall {
     d(1) = 0;
     const Real rho = d.norm();
     Vec<D> e = Vec<D>::Zero();
-    if (rho > 0) e = d / rho;
-    else e(0) = 1;
+    if (rho > 0)
+      e = d / rho;
+    else
+      e(0) = 1;
     const Real sx = rb - ra, sy = height;
     Real s = ((rho - ra) * sx + y * sy) / (sx * sx + sy * sy);
     s = std::clamp(s, Real(0), Real(1));

@@ -86,8 +86,8 @@ class RigidBodies {
 template <int D>
 struct BodyTerms {
   Vec<D> gravity = Vec<D>::Zero();
-  std::vector<Real> eta;  ///< viscosity per material
-  bool rotation = true;   ///< integrate angular velocities (false: no torques exist)
+  std::vector<Real> eta;             ///< viscosity per material
+  bool rotation = true;              ///< integrate angular velocities (false: no torques exist)
   RigidBodies<D>* bodies = nullptr;  ///< rigid clumps (null: none in the scene)
   /// The instruction set of the schemes' vectorised passes (RK2 and Verlet in AVX-512 where
   /// it is that and the CPU runs it; the same bits as the scalar loops).
@@ -108,8 +108,8 @@ int force_evaluations(Scheme s);  ///< per step
 /// its passes (StepMaxima::valid; now RK2 with a fixed step and velocity Verlet without
 /// clumps, on AVX-512).
 template <int D>
-void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t,
-          Real dt, StepMaxima* maxima = nullptr);
+void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t, Real dt,
+          StepMaxima* maxima = nullptr);
 
 /// Error control of the adaptive RK2: per component |y_rk2 - y_euler| / (atol + rtol |y|) over
 /// positions, velocities and the contact-point speeds r |w| (max norm).

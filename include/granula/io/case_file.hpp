@@ -40,12 +40,12 @@ struct HoleCfg {
 };
 
 struct WallCfg {
-  std::string type;    ///< plane | line | segment | rectangle | box | floor
+  std::string type;  ///< plane | line | segment | rectangle | box | floor
   std::string name;
-  Vector point, normal;     ///< plane / line
-  Vector a, b;              ///< segment
-  Vector center, u, v;      ///< rectangle / floor: centre and half-edge vectors
-  Vector min, max;          ///< box
+  Vector point, normal;           ///< plane / line
+  Vector a, b;                    ///< segment
+  Vector center, u, v;            ///< rectangle / floor: centre and half-edge vectors
+  Vector min, max;                ///< box
   std::vector<std::string> open;  ///< box: faces left open, e.g. "+y"
   std::vector<HoleCfg> holes;     ///< floor
   std::string material;           ///< default: the first material
@@ -67,8 +67,8 @@ struct BlockCfg {
   long long count = 0;
   Vector region_min, region_max;
   SizeCfg size;
-  double jitter = 0;     ///< lattice: random displacement as a fraction of the gap
-  double spacing = 0;    ///< lattice: centre distance (default: largest diameter * 1.025)
+  double jitter = 0;             ///< lattice: random displacement as a fraction of the gap
+  double spacing = 0;            ///< lattice: centre distance (default: largest diameter * 1.025)
   std::vector<double> spacings;  ///< lattice: one centre distance per axis instead (or empty)
   /// lattice: the centre distance along axis d (spacings, else spacing; 0: the default).
   double spacing_along(int d) const { return d < static_cast<int>(spacings.size()) ? spacings[d] : spacing; }
@@ -78,10 +78,10 @@ struct BlockCfg {
   /// empty where the file has none (8 bytes a number, not a vector each).
   std::string file;
   std::vector<double> file_x, file_v, file_w;
-  long long frame = -1;  ///< file: the frame of a granula output (-1: the last)
-  Vector radii;          ///< list: one per position (or size.radius for all)
-  Vector velocity;       ///< initial velocity for all (default zero)
-  std::string clump;     ///< lattice / random: place clumps of this [[clump]] template
+  long long frame = -1;       ///< file: the frame of a granula output (-1: the last)
+  Vector radii;               ///< list: one per position (or size.radius for all)
+  Vector velocity;            ///< initial velocity for all (default zero)
+  std::string clump;          ///< lattice / random: place clumps of this [[clump]] template
   double clump_fraction = 1;  ///< share of the sites that get a clump (the rest: single balls)
   Origin origin;
 };
@@ -93,9 +93,9 @@ struct ClumpCfg {
   std::string material;
   std::vector<Vector> offsets;
   Vector radii;
-  double mass = 0;         ///< explicit mass, kg (0: from the volume and the density)
-  Vector inertia;          ///< explicit principal moments, kg m^2 (2D: one, 3D: three)
-  double tolerance = 1e-4; ///< relative tolerance of the volume integral (overlapping members)
+  double mass = 0;          ///< explicit mass, kg (0: from the volume and the density)
+  Vector inertia;           ///< explicit principal moments, kg m^2 (2D: one, 3D: three)
+  double tolerance = 1e-4;  ///< relative tolerance of the volume integral (overlapping members)
   Origin origin;
 };
 
@@ -112,10 +112,10 @@ struct TrayHoleCfg {
 };
 
 struct TrayCfg {
-  Vector origin;          ///< the floor's left (-x, -z) corner at rest
-  double length = 0;      ///< inner length along x, m
-  double height = 0;      ///< side wall height, m
-  double depth = 0;       ///< 3D: inner depth along z, m
+  Vector origin;      ///< the floor's left (-x, -z) corner at rest
+  double length = 0;  ///< inner length along x, m
+  double height = 0;  ///< side wall height, m
+  double depth = 0;   ///< 3D: inner depth along z, m
   std::vector<TrayHoleCfg> holes;
   MotionCfg motion;
   std::string material;
@@ -132,14 +132,14 @@ struct HopperOutletCfg {
 };
 
 struct HopperCfg {
-  std::string shape;        ///< wedge (2D) | pyramid | cone (3D)
-  double outlet_y = 0;      ///< height of the outlet, m
-  double top_y = 0;         ///< height of the top rim, m
-  double top_min = 0, top_max = 0;  ///< 2D: x extent of the top rim
-  std::vector<HopperOutletCfg> outlets;  ///< 2D
-  double divider_y = -1;    ///< 2D: apex height of the dividers between outlets (default top_y)
-  Vector center;            ///< 3D: (x, z) of the axis
-  Vector top_half, outlet_half;  ///< 3D pyramid: half sizes (x, z) at the top and at the outlet
+  std::string shape;                         ///< wedge (2D) | pyramid | cone (3D)
+  double outlet_y = 0;                       ///< height of the outlet, m
+  double top_y = 0;                          ///< height of the top rim, m
+  double top_min = 0, top_max = 0;           ///< 2D: x extent of the top rim
+  std::vector<HopperOutletCfg> outlets;      ///< 2D
+  double divider_y = -1;                     ///< 2D: apex height of the dividers between outlets (default top_y)
+  Vector center;                             ///< 3D: (x, z) of the axis
+  Vector top_half, outlet_half;              ///< 3D pyramid: half sizes (x, z) at the top and at the outlet
   double top_radius = 0, outlet_radius = 0;  ///< 3D cone
   bool moves_with_tray = false;
   std::string material;
@@ -149,13 +149,13 @@ struct HopperCfg {
 /// Inserts grains at a rate into a region, without overlaps, deterministically from the seed.
 struct FeederCfg {
   Vector region_min, region_max;
-  double rate = 0;       ///< grains per second
-  double interval = 0.01;  ///< s between insertion batches
+  double rate = 0;                 ///< grains per second
+  double interval = 0.01;          ///< s between insertion batches
   double start = 0, stop = 1e300;  ///< s
-  long long total = -1;  ///< at most this many grains (-1: no limit)
+  long long total = -1;            ///< at most this many grains (-1: no limit)
   std::string material;
   SizeCfg size;
-  std::string clump;     ///< a [[clump]] name: the feeder inserts these clumps (random orientations)
+  std::string clump;  ///< a [[clump]] name: the feeder inserts these clumps (random orientations)
   Vector velocity;
   Origin origin;
 };
@@ -179,12 +179,12 @@ struct CaseConfig {
   double duration = 0;
   std::string integrator = "rk2";
   std::string decomposition = "slabs";  ///< on several MPI ranks: slabs | metis
-  double tolerance = 1e-4;    ///< rk2_adaptive: atol = rtol of the error estimate
-  double dt_min = 0, dt_max = 0;  ///< rk2_adaptive: step bounds, s (0: none)
+  double tolerance = 1e-4;              ///< rk2_adaptive: atol = rtol of the error estimate
+  double dt_min = 0, dt_max = 0;        ///< rk2_adaptive: step bounds, s (0: none)
   std::uint64_t seed = 1;
-  double skin = -1;       ///< m; <0: automatic
-  Vector gravity;         ///< default (0, -9.81[, 0])
-  double disk_thickness = 0;  ///< 2D: thickness of a disk for its mass; 0: as thick as wide
+  double skin = -1;               ///< m; <0: automatic
+  Vector gravity;                 ///< default (0, -9.81[, 0])
+  double disk_thickness = 0;      ///< 2D: thickness of a disk for its mass; 0: as thick as wide
   Vector domain_min, domain_max;  ///< a grain outside this box is an error (default: none)
   contact::ContactOptions contact;
   std::vector<particles::Material> materials;

@@ -30,15 +30,15 @@ namespace granula::io {
 /// Everything but the grains.
 struct CheckpointState {
   int dimension = 3;
-  int ranks = 1;               ///< rank count of the run that wrote it (set by the writer)
-  std::string version;         ///< granula version that wrote it (set by the writer)
-  std::string case_file;       ///< the case's name (path or "<built-in ...>")
-  std::string case_text;       ///< the TOML text as read
+  int ranks = 1;          ///< rank count of the run that wrote it (set by the writer)
+  std::string version;    ///< granula version that wrote it (set by the writer)
+  std::string case_file;  ///< the case's name (path or "<built-in ...>")
+  std::string case_text;  ///< the TOML text as read
   double t = 0, dt = 0, last_dt = 0, max_overlap_shell = 0, skin = 0, r_max = 0;
   double guard_max_speed = 0;  ///< the blow-up guard's speed limit (0: not stored, older checkpoints)
   long long step = 0, rejected = 0, removed = 0, next_id = 0;
-  long long grains = 0;                      ///< global grain count (set by the writer)
-  std::vector<long long> hole_counts;        ///< global, per hole of the exit floor
+  long long grains = 0;                           ///< global grain count (set by the writer)
+  std::vector<long long> hole_counts;             ///< global, per hole of the exit floor
   std::vector<std::array<long long, 4>> feeders;  ///< inserted, drawn, deferred, batch
 };
 

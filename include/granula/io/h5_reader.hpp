@@ -75,13 +75,18 @@ class H5In {
       return 0;
     };
     hsize_t idx = 0;
-    if (H5Literate_by_name(file_, "/frames", H5_INDEX_NAME, H5_ITER_INC, &idx, add, &out, H5P_DEFAULT) < 0) bad("cannot list '/frames'");
+    if (H5Literate_by_name(file_, "/frames", H5_INDEX_NAME, H5_ITER_INC, &idx, add, &out, H5P_DEFAULT) < 0)
+      bad("cannot list '/frames'");
     std::sort(out.begin(), out.end());
     return out;
   }
   /// A dataset as doubles (integers converted); cols: its second dimension (1 if none).
-  std::vector<double> doubles(const std::string& p, int* cols = nullptr) const { return read<double>(p, H5T_NATIVE_DOUBLE, cols); }
-  std::vector<std::int64_t> ints(const std::string& p) const { return read<std::int64_t>(p, H5T_NATIVE_INT64, nullptr); }
+  std::vector<double> doubles(const std::string& p, int* cols = nullptr) const {
+    return read<double>(p, H5T_NATIVE_DOUBLE, cols);
+  }
+  std::vector<std::int64_t> ints(const std::string& p) const {
+    return read<std::int64_t>(p, H5T_NATIVE_INT64, nullptr);
+  }
   double attr(const std::string& group, const char* name) const {
     double v = 0;
     hid_t a = H5Aopen_by_name(file_, group.c_str(), name, H5P_DEFAULT, H5P_DEFAULT);

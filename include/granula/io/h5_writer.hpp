@@ -16,8 +16,8 @@ namespace granula::io {
 
 /// One per-particle field of a frame: n_local x components doubles, row-major (particle-major).
 struct FieldRef {
-  std::string name;       ///< dataset name, e.g. "position"
-  int components = 1;     ///< 1 (scalar), 2 or 3
+  std::string name;    ///< dataset name, e.g. "position"
+  int components = 1;  ///< 1 (scalar), 2 or 3
   const double* data = nullptr;
 };
 
@@ -43,16 +43,16 @@ struct Frame {
   /// from the checkpoint at this step drops it, so the continued series has the frames of an
   /// uninterrupted run (attribute "off_grid" = 1).
   bool off_grid = false;
-  std::size_t n_local = 0;                 ///< particles of this rank
-  std::vector<IntFieldRef> int_fields;     ///< must include "id" first
+  std::size_t n_local = 0;              ///< particles of this rank
+  std::vector<IntFieldRef> int_fields;  ///< must include "id" first
   /// Storage for integer fields made only for this frame (e.g. the owning rank); a moved
   /// Frame keeps the buffers, so int_fields may point into them.
   std::vector<std::vector<std::int64_t>> int_storage;
-  std::vector<FieldRef> fields;            ///< "radius", "position", "velocity", "angular_velocity", ...
+  std::vector<FieldRef> fields;  ///< "radius", "position", "velocity", "angular_velocity", ...
   /// Small arrays identical on every rank (written by rank 0 data, collectively):
   /// wall offsets, hole counters, energies...
   std::vector<std::pair<std::string, std::vector<double>>> globals;
-  std::vector<FrameGroup> groups;          ///< sub-groups (none in most runs)
+  std::vector<FrameGroup> groups;  ///< sub-groups (none in most runs)
 };
 
 class H5Writer {

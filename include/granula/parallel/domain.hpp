@@ -57,7 +57,8 @@ class Domain {
 
  protected:
   void require_serial(const char* what) const {
-    if (size() > 1) throw std::logic_error(std::string("parallel::Domain::") + what + " has no parallel implementation");
+    if (size() > 1)
+      throw std::logic_error(std::string("parallel::Domain::") + what + " has no parallel implementation");
   }
 };
 

@@ -71,10 +71,10 @@ class MetisDomain final : public MpiDomain<D> {
   Vec<D> lo_ = Vec<D>::Zero();
   std::array<int, D> n_{};
   Real h_ = 1;
-  std::vector<int> owner_;   ///< empty: rank 0 owns everything
+  std::vector<int> owner_;       ///< empty: rank 0 owns everything
   std::vector<int> prev_owner_;  ///< rank 0, during partition(): the old owner of each new cell
-  Real width_ = 0;           ///< ghost width of the last build (0: none yet)
-  bool provisional_ = true;  ///< the grid's cells were not chosen from the ghost width
+  Real width_ = 0;               ///< ghost width of the last build (0: none yet)
+  bool provisional_ = true;      ///< the grid's cells were not chosen from the ghost width
   long long balance_calls_ = 0, last_repartition_ = -1000000;
 };
 

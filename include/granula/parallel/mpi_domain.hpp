@@ -22,18 +22,18 @@ namespace granula::parallel {
 
 /// Counters of one rank (the tests, the run summary and the benchmarks read them).
 struct DomainStats {
-  long long migrated = 0;             ///< grains this rank sent away in migrate()
-  long long far_migrated = 0;         ///< of them, delivered past a neighbouring subdomain
-  long long balances = 0;             ///< times the subdomains were recomputed
-  Real max_imbalance = 0;             ///< largest max/mean owned count seen by balance()
-  Real last_imbalance = 0;            ///< max/mean owned count at the last balance() call
-  std::size_t ghosts = 0;             ///< ghosts received at the last build
-  std::size_t update_bytes = 0;       ///< bytes this rank sends per update_ghosts()
-  int ghost_partners = 0;             ///< ranks this rank sends ghosts to (last build)
-  long long updates = 0;              ///< update_ghosts() calls
-  double update_seconds = 0;          ///< wall time in update_ghosts()
-  double build_seconds = 0;           ///< wall time in build_ghosts()
-  double migrate_seconds = 0;         ///< wall time in migrate() and balance()
+  long long migrated = 0;        ///< grains this rank sent away in migrate()
+  long long far_migrated = 0;    ///< of them, delivered past a neighbouring subdomain
+  long long balances = 0;        ///< times the subdomains were recomputed
+  Real max_imbalance = 0;        ///< largest max/mean owned count seen by balance()
+  Real last_imbalance = 0;       ///< max/mean owned count at the last balance() call
+  std::size_t ghosts = 0;        ///< ghosts received at the last build
+  std::size_t update_bytes = 0;  ///< bytes this rank sends per update_ghosts()
+  int ghost_partners = 0;        ///< ranks this rank sends ghosts to (last build)
+  long long updates = 0;         ///< update_ghosts() calls
+  double update_seconds = 0;     ///< wall time in update_ghosts()
+  double build_seconds = 0;      ///< wall time in build_ghosts()
+  double migrate_seconds = 0;    ///< wall time in migrate() and balance()
 };
 
 template <int D>

@@ -15,10 +15,10 @@
 namespace granula::parallel {
 
 struct SlabOptions {
-  int balance_every = 20;           ///< rebalance at every K-th balance() call (0: never on schedule)
-  Real imbalance_threshold = 1.1;   ///< ... or when max/mean owned count exceeds this
-  int bins = 4096;                  ///< fine bins along x for the balancing prefix sum
-  std::vector<Real> boundaries;     ///< P-1 interior boundaries to start from (empty: quantiles)
+  int balance_every = 20;          ///< rebalance at every K-th balance() call (0: never on schedule)
+  Real imbalance_threshold = 1.1;  ///< ... or when max/mean owned count exceeds this
+  int bins = 4096;                 ///< fine bins along x for the balancing prefix sum
+  std::vector<Real> boundaries;    ///< P-1 interior boundaries to start from (empty: quantiles)
 };
 
 /// Counters of one rank (the tests and benchmarks read them).

@@ -14,10 +14,10 @@
 namespace granula::particles {
 
 struct ContactRecords {
-  int width = 0;             ///< doubles of state per record
-  std::vector<Id> owner;     ///< the grain that carries the record
-  std::vector<Id> partner;   ///< the other grain of the contact
-  std::vector<Real> state;   ///< width per record, record-major
+  int width = 0;            ///< doubles of state per record
+  std::vector<Id> owner;    ///< the grain that carries the record
+  std::vector<Id> partner;  ///< the other grain of the contact
+  std::vector<Real> state;  ///< width per record, record-major
 
   std::size_t size() const { return owner.size(); }
   bool empty() const { return owner.empty(); }

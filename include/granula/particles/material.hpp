@@ -11,12 +11,12 @@ namespace granula::particles {
 
 struct Material {
   std::string name;
-  Real density = 1000;      ///< kg/m^3
-  Real stiffness = 1e4;     ///< k: N/m (linear) or N/m^1.5 (Hertz)
-  Real shell = 0.01;        ///< shell thickness h as a fraction of the radius
-  Real friction = 0.5;      ///< mu (Coulomb)
-  Real viscosity = 0;       ///< eta, 1/s: du/dt = F/m - eta u, dw/dt = M/J - eta w
-  Real damping_ratio = 0;   ///< zeta of the optional linear normal dashpot (0 = none)
+  Real density = 1000;     ///< kg/m^3
+  Real stiffness = 1e4;    ///< k: N/m (linear) or N/m^1.5 (Hertz)
+  Real shell = 0.01;       ///< shell thickness h as a fraction of the radius
+  Real friction = 0.5;     ///< mu (Coulomb)
+  Real viscosity = 0;      ///< eta, 1/s: du/dt = F/m - eta u, dw/dt = M/J - eta w
+  Real damping_ratio = 0;  ///< zeta of the optional linear normal dashpot (0 = none)
 };
 
 /// Parameters of one material pair, resolved once: springs in series give the pair
@@ -43,9 +43,7 @@ class PairTable {
         p.two_zeta = 2 * p.zeta;
       }
   }
-  const PairParams& operator()(int a, int b) const {
-    return t_[static_cast<std::size_t>(a) * n_ + b];
-  }
+  const PairParams& operator()(int a, int b) const { return t_[static_cast<std::size_t>(a) * n_ + b]; }
   int size() const { return n_; }
 
  private:

@@ -23,9 +23,9 @@ struct Store {
   std::vector<Real> radius;
   std::vector<Real> inv_mass;
   std::vector<Real> inv_inertia;
-  AlignedVector<V> x;  ///< position
-  AlignedVector<V> v;  ///< velocity
-  AlignedVector<A> w;  ///< angular velocity
+  AlignedVector<V> x;               ///< position
+  AlignedVector<V> v;               ///< velocity
+  AlignedVector<A> w;               ///< angular velocity
   std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted
   /// Rigid clumps (particles/clumps.hpp): the body id of a member ball (the id of its first
   /// member; member k has id body + k), -1 for a single ball.
@@ -87,7 +87,6 @@ struct Store {
     f.push_back(V::Zero());
     tq.push_back(A::Zero());
   }
-
 
   /// Drop all ghosts (they follow the owned particles).
   void truncate_to_owned() {

@@ -12,11 +12,11 @@
 namespace granula::render {
 
 struct Options {
-  int every = 1;                 ///< render every K-th frame
+  int every = 1;                   ///< render every K-th frame
   std::string color_by = "speed";  ///< speed | radius | clump | rank
-  int width = 0, height = 0;     ///< image size in pixels (0: automatic); rounded up to even
-  std::string view = "side";     ///< 3D: side (x-y) | top (x-z); 2D: ignored
-  bool movie = false;            ///< also run ffmpeg to make DIR/granula.mp4
+  int width = 0, height = 0;       ///< image size in pixels (0: automatic); rounded up to even
+  std::string view = "side";       ///< 3D: side (x-y) | top (x-z); 2D: ignored
+  bool movie = false;              ///< also run ffmpeg to make DIR/granula.mp4
 };
 
 /// Maps the world box [x0, x1] x [y0, y1] (the two drawn axes) onto pixels, y up (side)

@@ -35,10 +35,10 @@ class Feeder {
   int material_;
   int tmpl_;
   std::uint64_t seed_, stream_;
-  long long inserted_ = 0;   ///< grains inserted so far
-  long long drawn_ = 0;      ///< candidates drawn so far (counter of the random stream)
+  long long inserted_ = 0;  ///< grains inserted so far
+  long long drawn_ = 0;     ///< candidates drawn so far (counter of the random stream)
   long long deferred_ = 0;
-  long long batch_ = 0;      ///< next batch index
+  long long batch_ = 0;  ///< next batch index
 };
 
 }  // namespace granula::sim

@@ -57,8 +57,8 @@ class BlowupGuard {
   Real vmax_ = 0, max_overlap_ = 0.5;
   Real critical_ = 0;  ///< critical step of the integrator for the stiffest mode (0: none)
   std::string scheme_;
-  int why_ = 0;        ///< 1 non-finite, 2 too fast, 3 overlap (this rank)
-  long long bad_ = -1; ///< owned index of the grain (why 1, 2)
+  int why_ = 0;                   ///< 1 non-finite, 2 too fast, 3 overlap (this rank)
+  long long bad_ = -1;            ///< owned index of the grain (why 1, 2)
   long long inject_nan_at_ = -1;  ///< test hook GRANULA_TEST_INJECT_NAN=STEP
 };
 

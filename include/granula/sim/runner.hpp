@@ -13,13 +13,13 @@ namespace granula::sim {
 
 struct RunOptions {
   std::string out_dir = "granula-out";
-  bool out_given = false;   ///< --out was given (else a busy default directory is not reused)
-  bool overwrite = false;   ///< allow writing into an existing output directory
-  double until = -1;        ///< s; <0: the case's duration
-  long long steps = -1;     ///< <0: no limit
+  bool out_given = false;  ///< --out was given (else a busy default directory is not reused)
+  bool overwrite = false;  ///< allow writing into an existing output directory
+  double until = -1;       ///< s; <0: the case's duration
+  long long steps = -1;    ///< <0: no limit
   bool progress = true;
   bool quiet = false;
-  std::string restart;      ///< continue from this checkpoint (its directory receives the output)
+  std::string restart;  ///< continue from this checkpoint (its directory receives the output)
 };
 
 struct RunSummary {

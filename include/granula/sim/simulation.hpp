@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "granula/clumps/clumps.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/law_registry.hpp"
 #include "granula/geometry/wall.hpp"
@@ -14,7 +15,6 @@
 #include "granula/integrate/stability.hpp"
 #include "granula/neighbor/neighbor_list.hpp"
 #include "granula/parallel/domain.hpp"
-#include "granula/clumps/clumps.hpp"
 #include "granula/particles/material.hpp"
 #include "granula/particles/store.hpp"
 
@@ -29,9 +29,9 @@ struct SimOptions {
   /// interval (Simulation::tune_skin). The skin never changes the results (the contact sums
   /// are order-free over the contacts, whatever else the list holds), only the cost.
   Real skin = -1;
-  Real disk_thickness = 0;   ///< 2D mass: see grain_volume
+  Real disk_thickness = 0;  ///< 2D mass: see grain_volume
   contact::ContactOptions contact;
-  bool reorder = true;       ///< sort particles along the cell grid at rebuilds
+  bool reorder = true;  ///< sort particles along the cell grid at rebuilds
   // Adaptive step (scheme RK2Adaptive): dt above is the first step.
   integrate::ErrorControl error;  ///< tolerances of the embedded estimate
   Real dt_min = 0;                ///< smallest step (taken even if it fails the tolerance)
@@ -61,8 +61,8 @@ class Simulation final : private integrate::Rhs<D> {
   Id add_particle(int material, Real radius, const Vec<D>& x, const Vec<D>& v = Vec<D>::Zero(),
                   const Ang<D>& w = Ang<D>::Zero());
   /// Same, with an explicit mass (inertia from the shape factor).
-  Id add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x,
-                            const Vec<D>& v = Vec<D>::Zero(), const Ang<D>& w = Ang<D>::Zero());
+  Id add_particle_with_mass(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v = Vec<D>::Zero(),
+                            const Ang<D>& w = Ang<D>::Zero());
   /// Adds many grains with one neighbour-list rebuild (all ranks pass the same list).
   struct NewGrain {
     int material;
@@ -97,7 +97,9 @@ class Simulation final : private integrate::Rhs<D> {
 
   // ---- running ----
   void step();
-  void run_steps(long long n) { for (long long k = 0; k < n; ++k) step(); }
+  void run_steps(long long n) {
+    for (long long k = 0; k < n; ++k) step();
+  }
 
   Real time() const { return t_; }
   long long step_count() const { return step_; }
@@ -116,7 +118,7 @@ class Simulation final : private integrate::Rhs<D> {
   bool adaptive() const { return opt_.scheme == integrate::Scheme::RK2Adaptive; }
   /// No step crosses t_stop: the last one before it is shortened to end on it exactly.
   void set_stop_time(Real t_stop) { t_stop_ = t_stop; }
-  Real last_dt() const { return last_dt_; }         ///< the step the last step() took
+  Real last_dt() const { return last_dt_; }  ///< the step the last step() took
   long long rejected_steps() const { return rejected_; }
 
   // ---- state ----
@@ -230,9 +232,9 @@ class Simulation final : private integrate::Rhs<D> {
   SimOptions<D> opt_;
   std::vector<particles::Material> materials_;
   particles::PairTable pairs_;
-  contact::StepMatch match_;  ///< [contact] match_step: the factor table (build_step_match)
+  contact::StepMatch match_;                          ///< [contact] match_step: the factor table (build_step_match)
   std::unique_ptr<contact::ContactHistory> history_;  ///< a law with memory, else null
-  particles::ContactRecords records_;  ///< the history between detach and attach (a rebuild, a restart)
+  particles::ContactRecords records_;                 ///< the history between detach and attach (a rebuild, a restart)
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
   std::unique_ptr<parallel::Domain<D>> domain_;
@@ -250,14 +252,14 @@ class Simulation final : private integrate::Rhs<D> {
   long long rejected_ = 0;
   Id next_id_ = 0;
   Real skin_ = 0;
-  bool auto_skin_ = false;             ///< the skin follows the rebuild interval
-  Real skin_lo_ = 0, skin_hi_ = 0;     ///< its bounds (kSkinMin and kSkinMax x the smallest radius)
-  long long last_rebuild_step_ = -1;   ///< step of the last rebuild of the lists
+  bool auto_skin_ = false;            ///< the skin follows the rebuild interval
+  Real skin_lo_ = 0, skin_hi_ = 0;    ///< its bounds (kSkinMin and kSkinMax x the smallest radius)
+  long long last_rebuild_step_ = -1;  ///< step of the last rebuild of the lists
   Real r_max_ = 0;
   Real expected_mmin_ = std::numeric_limits<Real>::max();  ///< expect_grains: the lightest grain to come
   Real expected_rmin_ = std::numeric_limits<Real>::max();  ///< ... and the smallest
   Real dp_at_wall_build_ = 0;
-  Real x_build_err_ = 0;  ///< the largest distance from a grain to its x_build (single precision) at the build
+  Real x_build_err_ = 0;         ///< the largest distance from a grain to its x_build (single precision) at the build
   std::vector<char> grain_mat_;  ///< set_grain_materials
   std::vector<Real> force_ref_mat_;  ///< force_reference(a) for each material, at the last list build
   long long rebuilds_ = 0;
