@@ -113,7 +113,8 @@ class ForceLoop final : public ForceKernel<D> {
     }
   }
 
-  ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const override {
+  [[gnu::hot]] ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f,
+                                  AlignedVector<Ang<D>>& tq) const override {
     const auto& s = *in.store;
     const auto& nl = *in.list;
     const auto& walls = *in.walls;

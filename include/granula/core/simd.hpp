@@ -38,23 +38,24 @@ Isa detected();
 const char* name(Isa isa);  ///< "sse2" | "avx2" | "avx512"
 
 /// The three builds of a kernel K (a struct with a static, always-inlined `run`): the same
-/// body compiled for one instruction set each. Their names appear in the symbols, which
+/// body compiled for one instruction set each, marked hot (GCC groups them with the contact
+/// loop: the 2D trays ran 1-2 % faster so, in interleaved pairs). Their names appear in the symbols, which
 /// tests/block_vectorised_test.sh reads (an AVX2 / AVX-512 build must hold packed code).
 struct BaselineClone {
   template <class K, class... A>
-  static decltype(auto) run(A... a) {
+  [[gnu::hot]] static decltype(auto) run(A... a) {
     return K::run(std::forward<A>(a)...);
   }
 };
 struct Avx2Clone {
   template <class K, class... A>
-  [[gnu::target(GRANULA_AVX2_TARGET)]] static decltype(auto) run(A... a) {
+  [[gnu::target(GRANULA_AVX2_TARGET), gnu::hot]] static decltype(auto) run(A... a) {
     return K::run(std::forward<A>(a)...);
   }
 };
 struct Avx512Clone {
   template <class K, class... A>
-  [[gnu::target(GRANULA_AVX512_TARGET)]] static decltype(auto) run(A... a) {
+  [[gnu::target(GRANULA_AVX512_TARGET), gnu::hot]] static decltype(auto) run(A... a) {
     return K::run(std::forward<A>(a)...);
   }
 };
