@@ -184,9 +184,10 @@ void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps
   if (static_cast<bool>(bodies) != static_cast<bool>(clumps_))
     throw std::logic_error("Simulation::restore: clump bodies given for a case without clumps, or missing");
   if (bodies) clumps_->bodies = std::move(*bodies);
-  if (s.hole_counts.size() != hole_counts_local_.size())
+  auto& counts = exits_.local_counts();
+  if (s.hole_counts.size() != counts.size())
     throw InputError("the checkpoint has " + std::to_string(s.hole_counts.size()) + " hole counters, the case " +
-                     std::to_string(hole_counts_local_.size()));
+                     std::to_string(counts.size()));
   store_ = std::move(owned);
   store_.n_owned = store_.size();
   maxima_.valid = false;
@@ -202,7 +203,7 @@ void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps
   // Global counters: rank 0 holds them, the sums are the same.
   const bool root = domain_->rank() == 0;
   removed_local_ = root ? s.removed : 0;
-  for (std::size_t h = 0; h < hole_counts_local_.size(); ++h) hole_counts_local_[h] = root ? s.hole_counts[h] : 0;
+  for (std::size_t h = 0; h < counts.size(); ++h) counts[h] = root ? s.hole_counts[h] : 0;
   restored_ = true;
 }
 
@@ -506,7 +507,7 @@ void Simulation<D>::step() {
     last_dt_ = opt_.dt;
     t_ = static_cast<Real>(step_) * opt_.dt;  // fixed steps: no sum of rounding errors
   }
-  if (exits_.floor >= 0 || exits_.box) process_exits();
+  if (exits_.active()) process_exits();
   // Largest overlap relative to the shell (the midpoint's or the last stage's contacts).
   Real smin = 1;
   for (Real s : shell_of_material_) smin = std::min(smin, s);
@@ -657,156 +658,26 @@ void Simulation<D>::remove_owned(const std::vector<char>& keep) {
 
 template <int D>
 void Simulation<D>::set_exit_rules(const ExitRules<D>& r) {
-  if (r.floor >= static_cast<int>(walls_.size()) ||
-      (r.floor >= 0 && walls_[r.floor].kind != geometry::Wall<D>::Kind::Floor))
-    throw InputError("the exit floor must be a floor wall");
-  exits_ = r;
-  hole_counts_local_.assign(r.floor >= 0 ? walls_[r.floor].holes.size() : 0, 0);
+  exits_.set_rules(r, walls_);
 }
 
 template <int D>
 std::vector<long long> Simulation<D>::hole_counts() const {
-  std::vector<long long> c = hole_counts_local_;
+  std::vector<long long> c = exits_.local_counts();
   domain_->sum_all(c);
   return c;
 }
 
 template <int D>
 void Simulation<D>::process_exits() {
-  const std::size_t n = store_.n_owned;
-  std::vector<char> keep;
-  long long removed = 0;
-  std::string error;
-  // The floor's frame at this time: origin, unit tangents, upward unit normal.
-  const geometry::Wall<D>* fl = exits_.floor >= 0 ? &walls_[exits_.floor] : nullptr;
-  Vec<D> o = Vec<D>::Zero(), eu = Vec<D>::Zero(), ev = Vec<D>::Zero(), nrm = Vec<D>::Zero();
-  Real lu = 0, lv = 0;
-  if (fl) {
-    o = fl->p + fl->motion.offset(t_);
-    lu = fl->u.norm();
-    eu = fl->u / lu;
-    if constexpr (D == 2) {
-      nrm = Vec<D>(-eu(1), eu(0));
-    } else {
-      lv = fl->v.norm();
-      ev = fl->v / lv;
-      nrm = eu.cross(ev);
-    }
-    if (nrm(1) < 0) nrm = -nrm;
-  }
-  auto describe = [&](std::size_t i) {
-    std::ostringstream m;
-    m << "grain " << store_.id[i] << " at (";
-    for (int d = 0; d < D; ++d) m << (d ? ", " : "") << store_.x[i](d);
-    m << ") m, velocity (";
-    for (int d = 0; d < D; ++d) m << (d ? ", " : "") << store_.v[i](d);
-    m << ") m/s, step " << step_ << ", t = " << t_ << " s";
-    return m.str();
-  };
-  // The hole a point below the floor (rel from the floor's origin) passed through, -1: none.
-  auto hole_of = [&](const Vec<D>& rel, Real tol) {
-    const Real su = rel.dot(eu), sv = D == 3 ? rel.dot(ev) : 0;
-    int hole = -1;
-    for (std::size_t h = 0; h < fl->holes.size() && hole < 0; ++h) {
-      const auto& hl = fl->holes[h];
-      const Vec<D> hc = hl.center - fl->p;
-      const Real hu = hc.dot(eu), hv = D == 3 ? hc.dot(ev) : 0;
-      bool in;
-      if (hl.shape == geometry::Hole<D>::Shape::Circle)
-        in = std::hypot(su - hu, sv - hv) < hl.radius + tol;
-      else
-        in = std::abs(su - hu) < hl.half_u + tol && (D == 2 || std::abs(sv - hv) < hl.half_v + tol);
-      if (in) hole = static_cast<int>(h);
-    }
-    return hole;
-  };
-  // The common step: no grain's centre below the floor's plane and none outside the box. One
-  // pass without branches decides it (the same tests as below), and the loop below runs only
-  // when it finds one (or when counted grains are kept below the floor).
-  bool any = false;
-  const Vec<D> lo = exits_.lo, hi = exits_.hi;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec<D>& x = store_.x[i];
-    bool hit = fl && (x - o).dot(nrm) < 0;
-    if (exits_.box)
-      for (int d = 0; d < D; ++d) hit |= (x(d) < lo(d)) | (x(d) > hi(d));
-    any |= hit;
-  }
-  for (std::size_t i = 0; i < n && error.empty() && any; ++i) {
-    const Vec<D>& x = store_.x[i];
-    // (members of clumps: their body is counted below, once)
-    if (fl && !(store_.flags[i] & particles::Store<D>::kCounted) && store_.clump[i] < 0) {
-      const Vec<D> rel = x - o;
-      if (rel.dot(nrm) < 0) {  // the centre passed below the floor's plane
-        const int hole = hole_of(rel, store_.radius[i]);
-        if (hole < 0) {
-          error = describe(i) + ": passed through the floor '" + fl->name +
-                  "' outside its holes (the step is too large or the grains too soft)";
-          break;
-        }
-        ++hole_counts_local_[hole];
-        if (exits_.keep_counted) {
-          store_.flags[i] |= particles::Store<D>::kCounted;
-        } else {
-          if (keep.empty()) keep.assign(n, 1);
-          keep[i] = 0;
-          ++removed;
-          continue;
-        }
-      }
-    }
-    if (exits_.box) {
-      bool out = false;
-      for (int d = 0; d < D; ++d) out = out || x(d) < exits_.lo(d) || x(d) > exits_.hi(d);
-      if (out)
-        error =
-            describe(i) + ((store_.flags[i] & particles::Store<D>::kCounted)
-                               ? ": counted through a hole and kept (keep_counted), then left the domain box: a kept "
-                                 "grain needs a wall to land on below the floor (a catch wall inside the domain), or "
-                                 "set keep_counted = false to remove counted grains"
-                               : ": left the domain other than through a hole");
-    }
-  }
-  if (clumps_ && fl && error.empty()) {
-    // A clump is counted once, when its centre of mass passes below the floor (in a hole
-    // widened by its bounding radius), and removed with all its members.
-    auto& B = clumps_->bodies;
-    std::vector<char> keep_body(B.size(), 1);
-    bool gone = false;
-    for (std::size_t b = 0; b < B.size(); ++b) {
-      if (B.flags[b] & particles::Store<D>::kCounted) continue;
-      const Vec<D> rel = B.x[b] - o;
-      if (rel.dot(nrm) >= 0) continue;
-      const int hole = hole_of(rel, clumps_->templates[B.tmpl[b]].extent);
-      if (hole < 0) {
-        std::ostringstream m;
-        m << "clump " << B.id[b] << " (centre of mass at (";
-        for (int d = 0; d < D; ++d) m << (d ? ", " : "") << B.x[b](d);
-        m << ") m, step " << step_ << ", t = " << t_ << " s): passed through the floor '" << fl->name
-          << "' outside its holes (the step is too large or the grains too soft)";
-        error = m.str();
-        break;
-      }
-      ++hole_counts_local_[hole];
-      B.flags[b] |= particles::Store<D>::kCounted;
-      for (std::uint32_t k = B.ms[b]; k < B.ms[b + 1]; ++k) {
-        const std::uint32_t i = B.mi[k];
-        store_.flags[i] |= particles::Store<D>::kCounted;
-        if (exits_.keep_counted) continue;
-        if (keep.empty()) keep.assign(n, 1);
-        keep[i] = 0;
-        ++removed;
-      }
-      if (!exits_.keep_counted) keep_body[b] = 0, gone = true;
-    }
-    if (gone) clumps_->remove(keep_body);
-  }
-  const long long flags = domain_->sum_all(removed + (error.empty() ? 0 : (1LL << 40)));
-  if (flags >= (1LL << 40)) throw RunError(domain_->first_message(error));
-  removed_local_ += removed;
+  auto scan = exits_.scan(store_, walls_, clumps_.get(), t_, step_);
+  // One reduction: the removals, and whether some rank found a grain out of place.
+  const long long flags = domain_->sum_all(scan.removed + (scan.error.empty() ? 0 : (1LL << 40)));
+  if (flags >= (1LL << 40)) throw RunError(domain_->first_message(scan.error));
+  removed_local_ += scan.removed;
   if (flags > 0) {
-    if (keep.empty()) keep.assign(n, 1);
-    remove_owned(keep);
+    if (scan.keep.empty()) scan.keep.assign(store_.n_owned, 1);
+    remove_owned(scan.keep);
   }
 }
 

@@ -17,6 +17,7 @@
 #include "granula/parallel/domain.hpp"
 #include "granula/particles/material.hpp"
 #include "granula/particles/store.hpp"
+#include "granula/sim/exits.hpp"
 
 namespace granula::sim {
 
@@ -36,16 +37,6 @@ struct SimOptions {
   integrate::ErrorControl error;  ///< tolerances of the embedded estimate
   Real dt_min = 0;                ///< smallest step (taken even if it fails the tolerance)
   Real dt_max = 0;                ///< largest step (0: no limit but the neighbour-list skin)
-};
-
-/// Where grains may leave: through the holes of one floor (counted per hole, then removed
-/// or kept), and nowhere else (leaving the box is an error).
-template <int D>
-struct ExitRules {
-  int floor = -1;             ///< wall index of the floor with holes (-1: none)
-  bool keep_counted = false;  ///< keep counted grains (below the floor) instead of removing them
-  bool box = false;           ///< check the box
-  Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
 };
 
 template <int D>
@@ -93,7 +84,7 @@ class Simulation final : private integrate::Rhs<D> {
   /// material that a is part of (0 for a material no grain has: ForceLoop uses the largest).
   Real force_reference() const;
   Real force_reference(int a) const;
-  const ExitRules<D>& exit_rules() const { return exits_; }
+  const ExitRules<D>& exit_rules() const { return exits_.rules(); }
 
   // ---- running ----
   void step();
@@ -284,8 +275,7 @@ class Simulation final : private integrate::Rhs<D> {
   const void* maxima_x_ = nullptr;
   Real max_overlap_shell_ = 0;
   std::vector<Real> shell_of_material_;
-  ExitRules<D> exits_;
-  std::vector<long long> hole_counts_local_;
+  Exits<D> exits_;  ///< the exit floor's holes and counters, the domain box
   long long removed_local_ = 0;
   std::unique_ptr<clumps::System<D>> clumps_;
 };
