@@ -43,8 +43,8 @@ granula_module(clumps
   DEPS integrate parallel)
 
 granula_module(diagnostics
-  SOURCES diagnostics/stiffest_mode.cpp
-  DEPS contact integrate parallel)
+  SOURCES diagnostics/stiffest_mode.cpp diagnostics/energy.cpp diagnostics/state_scan.cpp
+  DEPS contact clumps)
 
 # The built-in default case is cases/seed_tray.toml, compiled in.
 set(GRANULA_DEFAULT_CASE_FILE ${PROJECT_SOURCE_DIR}/cases/seed_tray.toml)

@@ -8,8 +8,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "granula/contact/pair_block.hpp"
 #include "granula/core/error.hpp"
+#include "granula/diagnostics/energy.hpp"
+#include "granula/diagnostics/state_scan.hpp"
 #include "granula/diagnostics/stiffest_mode.hpp"
 
 namespace granula::sim {
@@ -212,56 +213,6 @@ long long Simulation<D>::global_count() const {
   return domain_->sum_all(static_cast<long long>(store_.n_owned));
 }
 
-namespace {
-
-/// scan_state's pass over n grains: the largest |component| of x, v and w, and the largest
-/// |v|^2 and (kBuilt) |x - x_build|^2, each as the bits of a double (out[0..2]). A double >= 0
-/// orders as its bits do, so the maxima are integer maxima, which vectorise (a floating-point
-/// max or sum reduction would not without reordering); |component| >= the bits of infinity:
-/// not finite. The squared norms summed as Eigen's squaredNorm sums them (the same bits).
-template <int D, bool kBuilt>
-[[gnu::always_inline]] inline void scan_pass(std::size_t n, const Real* __restrict x, const Real* __restrict v,
-                                             const Real* __restrict w, const float* __restrict xb,
-                                             std::uint64_t* __restrict out) {
-  constexpr int A = kAngDim<D>;
-  // Signed (AVX2 has a signed 64-bit compare, no unsigned one): |component|'s bits and a
-  // finite square's are >= 0 either way; a NaN square (a NaN component) may order
-  // differently, but then big says not finite, which decides (BlowupGuard, ScanCache).
-  constexpr std::int64_t kAbs = std::numeric_limits<std::int64_t>::max();
-  auto bits = [](Real y) { return std::bit_cast<std::int64_t>(y); };
-  std::int64_t big = 0, vm = 0, dm = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Real* xi = x + D * i;
-    const Real* vi = v + D * i;
-    const Real* wi = w + A * i;
-    for (int c = 0; c < D; ++c) big = std::max(big, std::max(bits(xi[c]) & kAbs, bits(vi[c]) & kAbs));
-    for (int c = 0; c < A; ++c) big = std::max(big, bits(wi[c]) & kAbs);
-    Real s = vi[0] * vi[0] + vi[1] * vi[1];
-    if constexpr (D == 3) s = s + vi[2] * vi[2];
-    vm = std::max(vm, bits(s));
-    if constexpr (kBuilt) {
-      Real e[D];
-      for (int c = 0; c < D; ++c) e[c] = xi[c] - static_cast<Real>(xb[D * i + c]);
-      Real q = e[0] * e[0] + e[1] * e[1];
-      if constexpr (D == 3) q = q + e[2] * e[2];
-      dm = std::max(dm, bits(q));
-    }
-  }
-  out[0] = static_cast<std::uint64_t>(big);
-  out[1] = static_cast<std::uint64_t>(vm);
-  out[2] = static_cast<std::uint64_t>(dm);
-}
-/// The scan pass as a kernel of simd::pick (built for SSE2, AVX2 and AVX-512).
-template <int D, bool kBuilt>
-struct ScanKernel {
-  [[gnu::always_inline]] static void run(std::size_t n, const Real* x, const Real* v, const Real* w, const float* xb,
-                                         std::uint64_t* out) {
-    scan_pass<D, kBuilt>(n, x, v, w, xb, out);
-  }
-};
-
-}  // namespace
-
 template <int D>
 typename Simulation<D>::StateScan Simulation<D>::scan_state() {
   const std::size_t n = store_.n_owned;
@@ -280,9 +231,9 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
     out[1] = maxima_.v2;
     out[2] = maxima_.d2;
   } else if (built) {
-    simd::call<ScanKernel<D, true>>(opt_.contact.isa, n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
+    diagnostics::scan_state<D>(opt_.contact.isa, n, x, v, w, n > 0 ? store_.x_build.data()->data() : nullptr, out);
   } else {
-    simd::call<ScanKernel<D, false>>(opt_.contact.isa, n, x, v, w, static_cast<const float*>(nullptr), out);
+    diagnostics::scan_state<D>(opt_.contact.isa, n, x, v, w, nullptr, out);
   }
   maxima_.valid = false;
   constexpr std::uint64_t kInf = 0x7ff0000000000000;
@@ -588,40 +539,12 @@ Real Simulation<D>::max_overlap_over_shell() const {
 
 template <int D>
 Real Simulation<D>::kinetic_energy() const {
-  Real e = 0;
-  for (std::size_t i = 0; i < store_.n_owned; ++i) {
-    if (clumps_ && store_.clump[i] >= 0) continue;  // counted with its body
-    e += 0.5 * store_.v[i].squaredNorm() / store_.inv_mass[i];
-    e += 0.5 * store_.w[i].squaredNorm() / store_.inv_inertia[i];
-  }
-  if (clumps_) e += clumps_->kinetic_energy();
-  return e;
+  return diagnostics::kinetic_energy(store_, clumps_.get());
 }
 
 template <int D>
 Real Simulation<D>::elastic_energy() const {
-  const auto energy = normal_law().energy;
-  auto spring = [&](Real k, Real delta) { return energy(k, delta); };
-  const auto& s = store_;
-  const std::size_t n = s.n_owned;
-  const auto& off = list_.offsets();
-  const auto& nb = list_.partners();
-  const auto& woff = list_.wall_offsets();
-  const auto& wid = list_.wall_ids();
-  Real e = 0;
-  for (std::size_t i = 0; i < n && off.size() > n; ++i)
-    for (std::uint32_t q = off[i]; q < off[i + 1]; ++q) {
-      const std::uint32_t j = nb[q];  // each pair once (the half list)
-      const Real delta = s.radius[i] + s.radius[j] - (s.x[j] - s.x[i]).norm();
-      if (delta > 0) e += (j < n ? 1.0 : 0.5) * spring(pairs_(s.material[i], s.material[j]).k, delta);
-    }
-  for (std::size_t i = 0; i < n && woff.size() > n; ++i)
-    for (std::uint32_t q = woff[i]; q < woff[i + 1]; ++q) {
-      const auto& w = walls_[wid[q]];
-      const Real delta = s.radius[i] - w.gap(s.x[i], t_);
-      if (delta > 0) e += spring(pairs_(s.material[i], w.material).k, delta);
-    }
-  return e;
+  return diagnostics::elastic_energy(mode_input());
 }
 
 template <int D>
@@ -632,14 +555,20 @@ void Simulation<D>::expect_grains(int material, Real radius) {
 }
 
 template <int D>
-integrate::Mode Simulation<D>::stiffest_mode() const {
+diagnostics::ModeInput<D> Simulation<D>::mode_input() const {
   diagnostics::ModeInput<D> in{&store_,      &list_, &walls_, &pairs_, &materials_, kernel_ ? &normal_law() : nullptr,
                                domain_.get()};
   in.t = t_;
   in.r_max = r_max_;
-  in.global_count = global_count();
   in.expected_mmin = expected_mmin_;
   in.expected_rmin = expected_rmin_;
+  return in;
+}
+
+template <int D>
+integrate::Mode Simulation<D>::stiffest_mode() const {
+  diagnostics::ModeInput<D> in = mode_input();
+  in.global_count = global_count();  // (collective)
   return diagnostics::stiffest_mode(in);
 }
 

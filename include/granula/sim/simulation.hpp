@@ -10,6 +10,7 @@
 #include "granula/clumps/clumps.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/law_registry.hpp"
+#include "granula/diagnostics/stiffest_mode.hpp"
 #include "granula/geometry/wall.hpp"
 #include "granula/integrate/integrators.hpp"
 #include "granula/integrate/stability.hpp"
@@ -214,6 +215,8 @@ class Simulation final : private integrate::Rhs<D> {
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
   void step_adaptive();
+  /// What the diagnostics read (diagnostics::ModeInput; global_count left 0: not collective).
+  diagnostics::ModeInput<D> mode_input() const;
   /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
   const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
   void rebuild_walls(Real dp);
