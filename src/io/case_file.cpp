@@ -59,21 +59,8 @@ int CaseConfig::material_index(const std::string& name, const Origin& where, con
 }
 
 namespace {
-/// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
-/// text is a good part of the set-up's peak memory.
-CaseConfig parse_case_text(std::string&& text, const std::string& file, bool grains) {
-  CaseConfig c;
-  c.file = file;
-  c.text = std::move(text);
-  toml::table root;
-  try {
-    root = toml::parse(c.text, file);
-  } catch (const toml::parse_error& e) {
-    throw InputError(file, static_cast<int>(e.source().begin.line), "",
-                     std::string("TOML syntax error: ") + std::string(e.description()));
-  }
-  Reader top(root, "", c.file);
-
+/// [simulation]: the dimension, the step and the integrator, the seed, gravity, the limits.
+void read_simulation(Reader& top, CaseConfig& c) {
   // [simulation]
   const toml::table* st = top.table("simulation");
   if (!st) top.missing("simulation");
@@ -118,7 +105,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   for (std::size_t d = 0; d < c.domain_min.size(); ++d)
     if (c.domain_max[d] <= c.domain_min[d]) sim.fail("domain_max", "must exceed domain_min in every component");
   sim.finish();
+}
 
+/// [contact]: the laws (contact/law_registry.hpp), the onset, step matching, the history.
+void read_contact(Reader& top, CaseConfig& c) {
+  [[maybe_unused]] const int D = c.dimension;
   // [contact]
   if (const toml::table* ct = top.table("contact")) {
     Reader r(*ct, "contact", c.file);
@@ -137,7 +128,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   } else {
     c.contact.v_eps = 1e-4;
   }
+}
 
+/// [[material]]: at least one.
+void read_materials(Reader& top, CaseConfig& c) {
+  [[maybe_unused]] const int D = c.dimension;
   // [[material]]
   auto mats = top.tables("material");
   if (mats.empty()) top.missing("material");
@@ -160,7 +155,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     c.material_origin.push_back(r.origin());
     if (m.damping_ratio > 0) c.contact.dashpot = true;
   }
+}
 
+/// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes.
+void read_walls(Reader& top, CaseConfig& c) {
+  [[maybe_unused]] const int D = c.dimension;
   // [[wall]]
   auto walls = top.tables("wall");
   for (std::size_t i = 0; i < walls.size(); ++i) {
@@ -227,9 +226,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     r.finish();
     c.walls.push_back(w);
   }
+}
 
-  detail::read_clumps(top, c);
-
+/// [[particles]]: the blocks of grains (generators, lists, grain files).
+void read_particles(Reader& top, CaseConfig& c, bool grains) {
+  [[maybe_unused]] const int D = c.dimension;
   // [[particles]]
   auto blocks = top.tables("particles");
   for (std::size_t i = 0; i < blocks.size(); ++i) {
@@ -312,9 +313,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     r.finish();
     c.blocks.push_back(b);
   }
-  detail::read_setup_sections(top, c);
-  if (c.blocks.empty() && c.feeders.empty()) top.missing("particles");
+}
 
+/// [output] and [checkpoint].
+void read_output(Reader& top, CaseConfig& c) {
+  [[maybe_unused]] const int D = c.dimension;
   // [output]
   if (const toml::table* ot = top.table("output")) {
     Reader r(*ot, "output", c.file);
@@ -329,6 +332,34 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
     c.checkpoint.wall_every = r.nonneg("wall_every", 0);
     r.finish();
   }
+}
+
+/// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
+/// text is a good part of the set-up's peak memory.
+CaseConfig parse_case_text(std::string&& text, const std::string& file, bool grains) {
+  CaseConfig c;
+  c.file = file;
+  c.text = std::move(text);
+  toml::table root;
+  try {
+    root = toml::parse(c.text, file);
+  } catch (const toml::parse_error& e) {
+    throw InputError(file, static_cast<int>(e.source().begin.line), "",
+                     std::string("TOML syntax error: ") + std::string(e.description()));
+  }
+  Reader top(root, "", c.file);
+
+  read_simulation(top, c);
+  read_contact(top, c);
+  read_materials(top, c);
+  read_walls(top, c);
+  detail::read_clumps(top, c);
+
+  read_particles(top, c, grains);
+  detail::read_setup_sections(top, c);
+  if (c.blocks.empty() && c.feeders.empty()) top.missing("particles");
+
+  read_output(top, c);
   top.finish();
   return c;
 }
