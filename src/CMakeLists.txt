@@ -62,7 +62,7 @@ target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
 
 granula_module(sim
   SOURCES sim/simulation.cpp sim/exits.cpp sim/builder.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
-          sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp
+          sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp sim/check.cpp
   DEPS io diagnostics)
 
 set(GRANULA_APP_DEPS sim)

@@ -278,6 +278,24 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   return sim;
 }
 
+template <int D>
+void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
+  for (const auto& f : c.feeders) {
+    if (!f.clump.empty()) {
+      const int ti = c.clump_index(f.clump);
+      if (sim.clumps() && ti >= 0 && ti < static_cast<int>(sim.clumps()->templates.size())) {
+        const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
+        for (const Real r : t.radius) sim.expect_grains(t.material, r);
+      }
+      continue;
+    }
+    const Real r = min_radius(f.size);
+    if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
+  }
+}
+
+template void expect_fed_grains<2>(Simulation<2>&, const io::CaseConfig&);
+template void expect_fed_grains<3>(Simulation<3>&, const io::CaseConfig&);
 template std::vector<geometry::Wall<2>> build_walls<2>(const io::CaseConfig&);
 template std::vector<geometry::Wall<3>> build_walls<3>(const io::CaseConfig&);
 template std::unique_ptr<Simulation<2>> build_simulation<2>(const io::CaseConfig&,

@@ -83,25 +83,6 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
   return dir;
 }
 
-/// The feeders' smallest balls, for the stiffest mode from the start (the step's stability
-/// and the blow-up guard's figures). A clump feeder's: its template's members, each as the
-/// single ball the stiffest mode takes a placed member for (clumps::Template::member_mass).
-template <int D>
-void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
-  for (const auto& f : c.feeders) {
-    if (!f.clump.empty()) {
-      const int ti = c.clump_index(f.clump);
-      if (sim.clumps() && ti >= 0 && ti < static_cast<int>(sim.clumps()->templates.size())) {
-        const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
-        for (const Real r : t.radius) sim.expect_grains(t.material, r);
-      }
-      continue;
-    }
-    const Real r = min_radius(f.size);
-    if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
-  }
-}
-
 template <int D>
 io::Frame make_frame(const Simulation<D>& sim) {
   const auto& s = sim.store();
@@ -490,153 +471,6 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   return sum;
 }
 
-template <int D>
-bool check_dim(const io::CaseConfig& c, std::ostream& out) {
-  auto sim = build_simulation<D>(c);
-  expect_fed_grains(*sim, c);
-  sim->initialize();
-  const auto& s = sim->store();
-  Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = rmin, mmax = 0, ymin = rmin, ymax = -rmin;
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    rmin = std::min(rmin, s.radius[i]);
-    rmax = std::max(rmax, s.radius[i]);
-    mmin = std::min(mmin, 1 / s.inv_mass[i]);
-    mmax = std::max(mmax, 1 / s.inv_mass[i]);
-    ymin = std::min(ymin, s.x[i](1));
-    ymax = std::max(ymax, s.x[i](1));
-  }
-  out << std::setprecision(5);
-  out << "case:        " << c.file << "\n"
-      << "dimension:   " << D << "\n"
-      << "integrator:  " << c.integrator << ", dt = " << c.dt << " s, duration = " << c.duration << " s ("
-      << std::llround(c.duration / c.dt) << " steps)\n"
-      << "contact:     " << sim->kernel().describe() << " (friction_v_eps = " << c.contact.v_eps << " m/s)\n"
-      << "gravity:     (";
-  for (std::size_t d = 0; d < c.gravity.size(); ++d) out << (d ? ", " : "") << c.gravity[d];
-  out << ") m/s^2\n";
-  for (const auto& m : c.materials)
-    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness << ", shell "
-        << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta " << m.damping_ratio << "\n";
-  if (c.contact.match_step && !c.materials.empty() && mmin > 0) {
-    // The factors of the first material's lightest pair (each pair gets its own).
-    const Real k = c.materials[0].stiffness, sm = c.dt * std::sqrt(k / (0.5 * mmin));
-    Real kf = 1, g = 0;
-    sim->step_match().factors(0, 0, sm, kf, g);
-    out << "match_step:  spring and dashpot matched to the step (exact on an isolated contact); " << c.materials[0].name
-        << "'s lightest pair at dt omega = " << sm << ": k' = " << kf << " k, c' = " << g
-        << " sqrt(k m_eff) (2 zeta = " << 2 * c.materials[0].damping_ratio << ")\n";
-  }
-  out << "walls:       " << sim->walls().size() << "\n";
-  for (const auto& w : sim->walls()) {
-    out << "             " << w.name;
-    if (!w.holes.empty()) out << " (" << w.holes.size() << " holes)";
-    if (w.motion.moving()) out << ", moving (max speed " << w.motion.max_speed() << " m/s)";
-    out << "\n";
-  }
-  if (s.n_owned == 0)
-    out << "grains:      0 at the start\n";
-  else
-    out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
-        << mmax << " kg\n";
-  for (std::size_t f = 0; f < c.feeders.size(); ++f)
-    if (c.feeders[f].clump.empty())
-      out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. "
-          << max_radius(c.feeders[f].size) << " m (its smallest count in the stiffest mode below)\n";
-  out << "skin:        " << sim->skin() << " m";
-  using Sim = Simulation<D>;
-  if (sim->auto_skin())
-    out << " to start; automatic: x " << Sim::kSkinStep << " while the lists last < " << Sim::kSkinGrowBelow
-        << " force evaluations, / " << Sim::kSkinStep << " above " << Sim::kSkinShrinkAbove << ", within "
-        << Sim::kSkinMin << " .. " << Sim::kSkinMax << " x the smallest radius (set [simulation] skin to fix it)";
-  out << "\n";
-
-  const integrate::Mode mode = sim->stiffest_mode();
-  const auto scheme = integrate::parse_scheme(c.integrator);
-  const auto rep = integrate::analyse(scheme, mode, c.dt);
-  out << "stiffest mode: omega = " << mode.omega
-      << " rad/s (the larger of the two lightest grains' sqrt(k / m_eff) and the contact network's highest mode), "
-         "viscosity "
-      << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = " << rep.contact_time
-      << " s\n";
-  out << "critical step:";
-  for (auto sc : {integrate::Scheme::RK2, integrate::Scheme::Verlet, integrate::Scheme::RK4})
-    out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, mode) << " s";
-  out << "\n";
-  if (scheme == integrate::Scheme::RK2) {
-    const Real y = mode.omega * c.dt;
-    out << "RK2 energy growth without damping: (w dt)^4/4 = " << y * y * y * y / 4 << " per step\n";
-  }
-  out << "this step:   dt = " << c.dt << " s = " << c.dt / rep.contact_time << " contact times; amplification "
-      << 1 + rep.growth_per_step << " per step, " << 1 + rep.growth_per_contact << " per contact time\n";
-  if (scheme != integrate::Scheme::RK2Adaptive && mode.omega > 0) {
-    // Stability is not accuracy: a brief impact at a few steps per contact gains energy at any
-    // stable step (bench/stability's 10 m/s impact).
-    const Real gain = integrate::impact_rebound_energy(scheme, mode.omega * c.dt);
-    out << "impact:      an undamped contact of the stiffest mode, met at this step, rebounds with " << std::fixed
-        << std::setprecision(4) << gain << std::defaultfloat << std::setprecision(5)
-        << " x its energy (worst of 16 onset phases)" << (gain > 1.05 ? ": impacts gain energy at this step" : "")
-        << "\n";
-  }
-  // Overlap estimates against the shell: the weight of the column above the lowest grain,
-  // and an impact at the characteristic speed (free fall over the bed height, or the walls).
-  Real g = 0;
-  for (double gc : c.gravity) g += gc * gc;
-  g = std::sqrt(g);
-  Real vwall = 0;
-  for (const auto& w : sim->walls()) vwall = std::max(vwall, w.motion.max_speed());
-  Real kmin = std::numeric_limits<Real>::max();
-  for (const auto& m : c.materials) kmin = std::min(kmin, m.stiffness);
-  const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
-  const Real d_static = layers * mmax * g / kmin;
-  const Real v_char = std::max(vwall, std::sqrt(2 * g * std::max<Real>(0, ymax - ymin)));
-  const Real d_dyn = v_char * std::sqrt(0.5 * mmax / kmin);
-  Real smin = 1;
-  for (const auto& m : c.materials) smin = std::min(smin, m.shell);
-  const Real shell = smin * rmin;
-  if (s.n_owned > 0) {  // (of the grains there at the start)
-    out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
-        << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn
-        << " m = " << d_dyn / shell << " shells (shell = " << shell << " m)\n";
-    if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
-  }
-  // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
-  // the slip moves the centre and spins the grain (1/m + r^2/J = (1 + 1/c)/m, J = c m r^2), and
-  // at the bottom of the bed F_n is about the weight of the layers above (issue 7: what limits
-  // rk2_adaptive on the tray; the fixed steps are far above it there).
-  Real mu = 0;
-  for (const auto& m : c.materials) mu = std::max<Real>(mu, m.friction);
-  if (c.contact.friction == "regularized" && mu > 0 && g > 0 && c.contact.v_eps > 0) {
-    const Real rate = mu * layers * g * (1 + 1 / inertia_factor(D)) / c.contact.v_eps;
-    out << "friction:    below friction_v_eps = " << c.contact.v_eps
-        << " m/s a sticking contact's slip decays at mu F_n (1 + m r^2 / J) / (m v_eps) ~ " << rate
-        << " 1/s at the bottom (the weight of " << layers << " layers): steps above ~2 / rate = " << 2 / rate
-        << " s let sticking contacts chatter (bounded by mu F_n; stable)";
-    if (scheme == integrate::Scheme::RK2Adaptive)
-      out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows "
-             "larger ones)";
-    out << "\n";
-  }
-  Real suggest = rep.contact_time / 50;
-  if (rep.dt_critical > 0) suggest = std::min(suggest, 0.5 * rep.dt_critical);
-  out << std::setprecision(5);
-  if (rep.stable) {
-    out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
-    if (c.dt > rep.contact_time / 20)
-      out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
-    out << "\n";
-  } else {
-    out << "verdict:     UNSTABLE: ";
-    if (rep.dt_critical > 0)
-      out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest
-          << " s\n";
-    else  // (no step is stable: a smaller one only slows the growth)
-      out << integrate::scheme_name(scheme)
-          << " amplifies this undamped contact at any step: add viscosity or damping_ratio, or take integrator = "
-             "\"verlet\" (stable below its critical step), or \"rk4\"\n";
-  }
-  return rep.stable;
-}
-
 }  // namespace
 
 RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
@@ -645,10 +479,6 @@ RunSummary run_case(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm,
 
 RunSummary run_case(io::CaseConfig&& c, const RunOptions& o, MPI_Comm comm, std::ostream& log) {
   return c.dimension == 2 ? run_dim<2>(c, o, comm, log, &c) : run_dim<3>(c, o, comm, log, &c);
-}
-
-bool check_case(const io::CaseConfig& c, std::ostream& out) {
-  return c.dimension == 2 ? check_dim<2>(c, out) : check_dim<3>(c, out);
 }
 
 }  // namespace granula::sim

@@ -20,6 +20,12 @@ template <int D>
 std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c,
                                                 std::unique_ptr<parallel::Domain<D>> domain = nullptr);
 
+/// The feeders' smallest balls, for the stiffest mode from the start (the step's stability
+/// and the blow-up guard's figures; call before initialize). A clump feeder's: its template's
+/// members, each as the single ball the stiffest mode takes a placed member for.
+template <int D>
+void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c);
+
 /// Walls of the [tray] and [[hopper]] sections, appended to out.
 template <int D>
 void append_setup_walls(const io::CaseConfig& c, std::vector<geometry::Wall<D>>& out);
