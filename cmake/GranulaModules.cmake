@@ -34,12 +34,14 @@ endfunction()
 
 set_property(GLOBAL PROPERTY GRANULA_MODULES "")
 
-# granula_module(name [SOURCES file...] [DEPS module...] [EXTERNAL target...])
+# granula_module(name [SOURCES file...] [DEPS module...] [OPTIONAL module...] [EXTERNAL target...])
 #   A module of include/granula/<name>/ and src/<name>/: a static library of its sources (an
 #   interface library when it has none), linking its DEPS (modules already defined) and its
-#   EXTERNAL libraries PUBLIC.
+#   EXTERNAL libraries PUBLIC. OPTIONAL: modules it may include behind their feature macro
+#   (GRANULA_HAVE_<MODULE>) whether or not this build has them (the caller links them when it
+#   does), such as app's render.
 function(granula_module name)
-  cmake_parse_arguments(M "" "" "SOURCES;DEPS;EXTERNAL" ${ARGN})
+  cmake_parse_arguments(M "" "" "SOURCES;DEPS;OPTIONAL;EXTERNAL" ${ARGN})
   get_property(known GLOBAL PROPERTY GRANULA_MODULES)
   if(name IN_LIST known)
     message(FATAL_ERROR "granula: module '${name}' is defined twice")
@@ -54,6 +56,7 @@ function(granula_module name)
     get_property(dr GLOBAL PROPERTY GRANULA_REACH_${d})
     list(APPEND reach ${dr})
   endforeach()
+  list(APPEND reach ${M_OPTIONAL})
   list(REMOVE_DUPLICATES reach)
   set_property(GLOBAL PROPERTY GRANULA_REACH_${name} ${reach})
   set_property(GLOBAL APPEND PROPERTY GRANULA_MODULES ${name})

@@ -75,7 +75,7 @@ if(GRANULA_RENDER)
   list(APPEND GRANULA_APP_DEPS render)
 endif()
 
-granula_module(app DEPS ${GRANULA_APP_DEPS} EXTERNAL CLI11::CLI11)
+granula_module(app DEPS ${GRANULA_APP_DEPS} OPTIONAL render EXTERNAL CLI11::CLI11)
 granula_modules_done()
 
 add_executable(granula app/main.cpp)
