@@ -1,4 +1,4 @@
-// Rigid clumps (particles/clumps.hpp): mass properties, torque-free rotation, impacts and
+// Rigid clumps (clumps/clumps.hpp): mass properties, torque-free rotation, impacts and
 // rolling of dipoles. Each test prints its measured figure.
 #include <gtest/gtest.h>
 

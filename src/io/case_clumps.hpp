@@ -1,4 +1,4 @@
-// Internal to the io module: parsing of [[clump]] templates (particles/clumps.hpp).
+// Internal to the io module: parsing of [[clump]] templates (clumps/clumps.hpp).
 #pragma once
 #include "toml_reader.hpp"
 

@@ -86,7 +86,7 @@ struct BlockCfg {
   Origin origin;
 };
 
-/// A rigid clump template ([[clump]], particles/clumps.hpp): members as offsets and radii
+/// A rigid clump template ([[clump]], clumps/clumps.hpp): members as offsets and radii
 /// (from 'members', or the shortcuts 'dipole' and 'chain'), in the clump's own frame.
 struct ClumpCfg {
   std::string name;

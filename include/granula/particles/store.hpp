@@ -27,7 +27,7 @@ struct Store {
   AlignedVector<V> v;               ///< velocity
   AlignedVector<A> w;               ///< angular velocity
   std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted
-  /// Rigid clumps (particles/clumps.hpp): the body id of a member ball (the id of its first
+  /// Rigid clumps (clumps/clumps.hpp): the body id of a member ball (the id of its first
   /// member; member k has id body + k), -1 for a single ball.
   std::vector<Id> clump;
 

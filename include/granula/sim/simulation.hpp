@@ -63,7 +63,7 @@ class Simulation final : private integrate::Rhs<D> {
   };
   using NewGrainList = std::vector<NewGrain, Eigen::aligned_allocator<NewGrain>>;
   void add_particles(const NewGrainList& grains);
-  /// Rigid clumps (particles/clumps.hpp): a template (same on every rank), then bodies; a
+  /// Rigid clumps (clumps/clumps.hpp): a template (same on every rank), then bodies; a
   /// body takes the ids id .. id + members - 1 (id is returned) and lives on the rank that
   /// owns its centre of mass x. Orientation: clumps::Ori (2D angle, 3D unit quaternion).
   int add_clump_template(clumps::Template<D> t);
