@@ -850,11 +850,12 @@ class ForceLoop final : public ForceKernel<D> {
   static void record_history(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last) {
     Real* next = hist.proposal();
     char* seen = hist.acting().data();
+    const auto w = static_cast<std::size_t>(hist.width());  // (the impulse: its one component)
     for (int q = 0; q < m; ++q) {
       if (b.act[q] == 0) continue;
       const std::uint32_t h = b.h[q];
       const Real delta = b.delta[q];
-      next[h] += weight * (delta > 0 ? Law::normal_law::force(b.k[q], delta) : Real(0));
+      next[h * w] += weight * (delta > 0 ? Law::normal_law::force(b.k[q], delta) : Real(0));
       if (last) seen[h] = 1;
     }
   }
