@@ -1,8 +1,8 @@
 #!/bin/sh
 # CTest: every AVX2 and AVX-512 build of the pair block (pair_block.hpp, built by simd::pick's
-# clones in src/contact/force_loop.cpp) is vectorised: its disassembly holds a packed square root (every law
+# clones in src/contact/pair_loop.hpp) is vectorised: its disassembly holds a packed square root (every law
 # takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers; and so is every build of
-# the wall lanes (ForceLoop::wall_math): a packed multiplication (every law forms its
+# the wall lanes (WallLoop::wall_math): a packed multiplication (every law forms its
 # normal force times the normal; a law without friction has no square root there). The compiler's if-conversion
 # decides this, not the source: from 2026-12-21 to 2026-12-22 (ab1b89b to 094e2a8) one law
 # (no friction, no dashpot, 3D) ran scalar, its results bit for bit the same, unnoticed.
@@ -45,6 +45,6 @@ check() {
   echo "$total $1 builds (AVX2: ymm, AVX-512: zmm), $missing without a packed $3"
   bad=$((bad + missing))
 }
-check pair-block '(Avx2Clone|Avx512Clone)3run.*ForceLoop.*(BlockKernel|BlockRoundKernel)' vsqrtpd
-check wall-lane '(Avx2Clone|Avx512Clone)3run.*ForceLoop.*WallLaneKernel' vmulpd
+check pair-block '(Avx2Clone|Avx512Clone)3run.*PairLoop.*(BlockKernel|BlockRoundKernel)' vsqrtpd
+check wall-lane '(Avx2Clone|Avx512Clone)3run.*WallLoop.*WallLaneKernel' vmulpd
 [ "$bad" -eq 0 ]

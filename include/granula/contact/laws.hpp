@@ -120,7 +120,7 @@ struct ContactState {
   Real rj;        ///< lever arm on j (its radius; 0 for a wall)
   Vec<D> vi, vj;  ///< centre velocities (vj: the wall's velocity)
   Ang<D> wi, wj;  ///< angular velocities (wj = 0 for a wall)
-  Real c_damp;    ///< dashpot: 2 zeta sqrt(k' m_eff), resolved per pair at list builds
+  Real c_damp = 0;  ///< dashpot: 2 zeta sqrt(k' m_eff), resolved per pair at list builds
   /// Dashpot over part of the window (onset / exit inside the step, active_part): its force
   /// is phi * c(delta_d) * approach. phi = 1, delta_d = delta: sampled.
   Real phi = 1;
@@ -173,6 +173,84 @@ struct ContactResult {
   Real elastic;  ///< |F_e|
 };
 
+/// The slip of a contact as the law takes it. 2D: one number, s = v_r . t (slip_2d). 3D: a
+/// vector u and its factor, the friction force being u (-mu |F_e| factor): u = v_t with
+/// Friction::scale(|v_t|) (slip_from_normal: walls, and pairs without pair_frame), or u = W =
+/// r2 v_t with pair_frame's fs.
+template <int D>
+struct Slip;
+template <>
+struct Slip<2> {
+  Real s = 0;
+};
+template <>
+struct Slip<3> {
+  Real u[3] = {0, 0, 0};
+  Real factor = 0;
+};
+
+/// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
+/// (v_i - v_j) and the spin term r_i w_i + r_j w_j. Seen from j (n, t and rel negated) the same
+/// bits.
+[[gnu::always_inline]] inline Real slip_2d(const Real (&rel)[2], const Real (&n)[2], Real spin) {
+  return (rel[0] * -n[1] + rel[1] * n[0]) + spin;
+}
+
+/// 3D: the slip v_t of the contact points from the velocity difference rel (v_i - v_j), the
+/// spins sp = r_i w_i + r_j w_j and the unit normal n: v_r = rel + sp x n, v_t = v_r -
+/// (v_r . n) n. Returns |v_t|.
+[[gnu::always_inline]] inline Real slip_from_normal(const Real (&rel)[3], const Real (&sp)[3], const Real (&n)[3],
+                                                    Real (&vt)[3]) {
+  const Real cr[3] = {sp[1] * n[2] - sp[2] * n[1], sp[2] * n[0] - sp[0] * n[2], sp[0] * n[1] - sp[1] * n[0]};
+  Real vr[3];
+  for (int c = 0; c < 3; ++c) vr[c] = rel[c] + cr[c];
+  const Real vrn = (vr[0] * n[0] + vr[1] * n[1]) + vr[2] * n[2];
+  for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vrn * n[c];
+  return std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
+}
+
+/// The contact law, written once: every path evaluates it here on plain scalars — the scalar
+/// path (ContactLaw::evaluate), the pair block's lanes (pair_block_math) and the wall lanes
+/// (ForceLoop's wall_math) — so they agree bit for bit by construction.
+/// In: the stiffness k, the dashpot coefficient cd, the friction coefficient mu, the overlap
+/// delta (<= 0 only for a dashpot acting over part of the window), the dashpot's share phi of
+/// the window and the overlap delta_d it sees (active_part; phi = 1, delta_d = delta: sampled),
+/// the approach rate (v_i - v_j) . n (> 0 closing), the unit normal n (i towards j) and the
+/// slip. Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm (2D:
+/// F_t; the torque on a grain is its own radius times it) and, returned, |F_e|.
+/// No branch: every value is computed, then selected (the lanes vectorise it).
+template <class Law, int D>
+[[gnu::always_inline]] inline Real law_point(Real k, Real cd, Real mu, Real v_eps, Real delta, Real phi, Real delta_d,
+                                             Real rate, const Real (&n)[D], const Slip<D>& slip, Real (&f)[D],
+                                             Real (&mo)[kAngDim<D>]) {
+  using Normal = typename Law::normal_law;
+  using Friction = typename Law::friction;
+  const Real fe_any = Normal::force(k, delta);
+  const Real fe = delta > 0 ? fe_any : Real(0);
+  Real fn = -fe;  // along n, on i (repulsive: towards -n)
+  if constexpr (Law::dashpot::enabled) fn -= phi * Normal::damping(cd, delta_d) * rate;
+  for (int c = 0; c < D; ++c) f[c] = fn * n[c];
+  if constexpr (Friction::enabled && D == 2) {
+    // Seen from j (n -> -n, t -> -t) the slip is the same bits, so the force is exactly -f.
+    const Real ft = -mu * fe * slip.s * Friction::scale(std::abs(slip.s), v_eps);
+    f[0] = f[0] + ft * -n[1];
+    f[1] = f[1] + ft * n[0];
+    mo[0] = ft;
+  } else if constexpr (Friction::enabled) {
+    const Real s = -mu * fe * slip.factor;
+    Real ff[3];
+    for (int c = 0; c < 3; ++c) ff[c] = slip.u[c] * s;
+    for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
+    // From j's side n and ff are negated: n x ff has the same bits.
+    mo[0] = n[1] * ff[2] - n[2] * ff[1];
+    mo[1] = n[2] * ff[0] - n[0] * ff[2];
+    mo[2] = n[0] * ff[1] - n[1] * ff[0];
+  } else {
+    for (int c = 0; c < kAngDim<D>; ++c) mo[c] = 0;
+  }
+  return fe;
+}
+
 template <class Normal, class Dashpot, class Friction>
 struct ContactLaw {
   using normal_law = Normal;
@@ -182,50 +260,38 @@ struct ContactLaw {
   Real v_eps = 1e-6;  ///< regularisation speed (RegularizedFriction)
   void set_v_eps(Real e) { v_eps = e; }
 
+  /// law_point on one contact's ContactState (the kinematics formed here: slip_2d, pair_frame's
+  /// slip where c.framed, else slip_from_normal).
   template <int D>
   [[gnu::always_inline]] inline ContactResult<D> evaluate(const particles::PairParams& p,
                                                           const ContactState<D>& c) const {
-    ContactResult<D> r;
-    // delta <= 0 only for a dashpot that acts over part of the window (ContactState::phi).
-    const Real fe = c.delta > 0 ? Normal::force(p.k, c.delta) : 0;
-    r.elastic = fe;
-    Real fn = -fe;  // along n, on i (repulsive: towards -n)
-    if constexpr (Dashpot::enabled) {
-      const Real approach = (c.vi - c.vj).dot(c.n);  // > 0 when closing
-      fn -= c.phi * Normal::damping(c.c_damp, c.delta_d) * approach;
+    Real n[D], rel[D];
+    for (int q = 0; q < D; ++q) {
+      n[q] = c.n(q);
+      rel[q] = c.vi(q) - c.vj(q);
     }
-    r.force = fn * c.n;
+    Real rate = rel[0] * n[0] + rel[1] * n[1];
+    if constexpr (D == 3) rate = rate + rel[2] * n[2];
+    Slip<D> slip;
     if constexpr (Friction::enabled && D == 2) {
-      // In 2D the tangent is t = (-n_y, n_x) and the slip one number, s = v_r . t =
-      // (v_i - v_j) . t + (w_i r_i + w_j r_j): no square root. Seen from j (n -> -n, t -> -t)
-      // s is the same bits (the angular sum is commutative), so the force is exactly -ff.
-      const Vec<D> t(-c.n(1), c.n(0));
-      const Real slip = (c.vi - c.vj).dot(t) + (c.wi(0) * c.ri + c.wj(0) * c.rj);
-      const Real ft = -p.mu * fe * slip * Friction::scale(std::abs(slip), v_eps);
-      r.force += ft * t;
-      r.moment(0) = ft;
-      r.torque(0) = c.ri * ft;
+      slip.s = slip_2d(rel, n, c.wi(0) * c.ri + c.wj(0) * c.rj);
     } else if constexpr (Friction::enabled) {
-      // Framed (a pair: pair_frame gave the slip and its factor), or from n (walls):
-      // v_r = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n)) = (v_i - v_j) + (r_i w_i + r_j w_j) x n,
-      // one cross product; from j's side the spin sum is the same bits and n, v_i - v_j are
-      // negated, so v_r is exactly -v_r.
-      Vec<D> ff;
       if (c.framed) {
-        ff = c.w * (-p.mu * fe * c.fs);
+        for (int q = 0; q < 3; ++q) slip.u[q] = c.w(q);
+        slip.factor = c.fs;
       } else {
-        const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
-        const Vec<D> vr = (c.vi - c.vj) + cross<D>(spin, c.n);
-        const Vec<D> vt = vr - vr.dot(c.n) * c.n;
-        ff = vt * (-p.mu * fe * Friction::scale(vt.norm(), v_eps));
+        Real sp[3];
+        for (int q = 0; q < 3; ++q) sp[q] = c.ri * c.wi(q) + c.rj * c.wj(q);
+        slip.factor = Friction::scale(slip_from_normal(rel, sp, n, slip.u), v_eps);
       }
-      r.force += ff;
-      // From j's side n and ff are negated: cross(-n, -ff) has the same bits as cross(n, ff).
-      r.moment = cross<D>(c.n, ff);
-      r.torque = c.ri * r.moment;
-    } else {
-      r.moment.setZero();
-      r.torque.setZero();
+    }
+    Real f[D], mo[kAngDim<D>];
+    ContactResult<D> r;
+    r.elastic = law_point<ContactLaw, D>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d, rate, n, slip, f, mo);
+    for (int q = 0; q < D; ++q) r.force(q) = f[q];
+    for (int q = 0; q < kAngDim<D>; ++q) {
+      r.moment(q) = mo[q];
+      r.torque(q) = c.ri * mo[q];
     }
     return r;
   }

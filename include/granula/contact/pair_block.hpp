@@ -131,19 +131,6 @@ template <bool Resolve>
   }
 }
 
-/// A lane's normal force along n on i, -F_e - phi c(delta_d) rate (ContactLaw::evaluate's), and
-/// |F_e| in fe (0 where delta <= 0); k the stiffness, cd the dashpot coefficient.
-template <class Law>
-[[gnu::always_inline]] inline Real lane_normal_force(Real k, Real cd, Real delta, const LaneWindow& w, Real rate,
-                                                     Real& fe) {
-  using Normal = typename Law::normal_law;
-  const Real fe_any = Normal::force(k, delta);
-  fe = delta > 0 ? fe_any : Real(0);
-  Real fn = -fe;
-  if constexpr (Law::dashpot::enabled) fn -= w.phi * Normal::damping(cd, w.delta_d) * rate;
-  return fn;
-}
-
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
 /// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
 /// Round: the terms go straight into qf in units (to_units, one unit for all lanes: the
@@ -180,28 +167,18 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
       b.rate[q] = rate;
       b.fix[q] = (win.act & (!win.full | crossed_within(delta, rate, two_hw))) ? Real(1) : Real(0);
     }
-    // Every value is computed on both sides of a condition, then selected (no branch).
-    Real fe;
-    const Real fn = lane_normal_force<Law>(b.k[q], damp ? b.cd[q] : Real(0), delta, win, rate, fe);
-    Real f[D];
-    Real mo[A];  // the moment (with friction)
-    for (int c = 0; c < D; ++c) f[c] = fn * nn[c];
+    // The law (law_point: no branch) on the lane's slip: 2D the tangential one, 3D pair_frame's.
+    Slip<D> slip;
     if constexpr (fric && D == 2) {
-      const Real t0 = -nn[1], t1 = nn[0];
-      const Real slip = (b.dv[0][q] * t0 + b.dv[1][q] * t1) + b.sp[0][q];
-      const Real ft = -b.mu[q] * fe * slip * Law::friction::scale(std::abs(slip), v_eps);
-      f[0] = f[0] + ft * t0;
-      f[1] = f[1] + ft * t1;
-      mo[0] = ft;
+      const Real rel[2] = {b.dv[0][q], b.dv[1][q]};
+      slip.s = slip_2d(rel, nn, b.sp[0][q]);
     } else if constexpr (fric) {
-      const Real s = -b.mu[q] * fe * fs;
-      Real ff[3];
-      for (int c = 0; c < 3; ++c) ff[c] = w[c] * s;
-      for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
-      mo[0] = nn[1] * ff[2] - nn[2] * ff[1];
-      mo[1] = nn[2] * ff[0] - nn[0] * ff[2];
-      mo[2] = nn[0] * ff[1] - nn[1] * ff[0];
+      for (int c = 0; c < 3; ++c) slip.u[c] = w[c];
+      slip.factor = fs;
     }
+    Real f[D], mo[A];
+    law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn, slip,
+                      f, mo);
     if constexpr (Round) {
       for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
       if constexpr (fric)

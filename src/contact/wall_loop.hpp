@@ -1,0 +1,307 @@
+// The contact loop's wall pass (private to the contact module): each owned grain's wall
+// candidates, after the pair pass (pair_loop.hpp) has put its pair forces in f and tq. Its
+// contacts are added in the grain's wall order: grain by grain (ContactLaw::evaluate) where an
+// onset policy (onset.hpp) corrects them, else in lanes (wall_math) — both law_point, so the
+// same bits.
+#pragma once
+#include <cmath>
+#include <cstdint>
+#include <type_traits>
+#include <vector>
+
+#include "granula/core/simd.hpp"
+#include "onset.hpp"
+#include "pair_constants.hpp"
+
+namespace granula::contact {
+namespace {
+
+template <int D, class Law>
+class WallLoop {
+ public:
+  using Constants = PairConstants<D, Law>;
+
+  /// The walls' offsets and velocities at this evaluation's time, and how far a grain can
+  /// close on each in half the window (with the window; else 0).
+  void begin(const ForceInput<D>& in, const Window<D>& win) {
+    const auto& walls = *in.walls;
+    const Real hw = win.hw;
+    const Vec<D>* X0 = win.x0;
+    wstate_.resize(walls.size());
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      wstate_[w].off = walls[w].motion.offset(in.t);
+      wstate_[w].vel = walls[w].motion.vel(in.t);
+      wstate_[w].reach = win.resolve
+                             ? (1 + 1e-6) * (win.move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw)
+                             : 0;
+      if (X0) {
+        wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
+        wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
+      }
+    }
+  }
+
+  /// Adds each owned grain's wall contacts to its force and torque: grain by grain with the
+  /// exact onset impulse (x0) or the hat, else in lanes. Built for each, so that a run without
+  /// them pays nothing.
+  void run(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
+           AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
+    if (win.x0)
+      grain_by_grain<true, false>(law, pc, in, win, f, tq, st);
+    else if (win.hat)
+      grain_by_grain<false, true>(law, pc, in, win, f, tq, st);
+    else
+      lanes(law, isa, pc, in, win, f, tq, st);
+  }
+
+ private:
+  static constexpr bool kRot = Law::friction::enabled;
+  static constexpr bool kDamp = Law::dashpot::enabled;
+
+  template <bool kExact, bool kHat>
+  void grain_by_grain(const Law& law, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
+                      AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
+    const auto& s = *in.store;
+    const auto& nl = *in.list;
+    const auto& walls = *in.walls;
+    const auto& pairs = *in.pairs;
+    const auto& woff = nl.wall_offsets();
+    const auto& wid = nl.wall_ids();
+    const Real hw = win.hw;
+    const Vec<D>* X0 = win.x0;
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      if (woff[i] == woff[i + 1]) continue;
+      Vec<D> fi = f[i];
+      Ang<D> ti = Ang<D>::Zero();
+      if constexpr (kRot) ti = tq[i];
+      const Vec<D> xi = s.x[i];
+      const Real ri = s.radius[i];
+      const int mi = s.material[i];
+      for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+        const auto& wall = walls[wid[k]];
+        const auto& ws = wstate_[wid[k]];
+        ContactState<D> c;
+        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, c.n, c.delta)) continue;
+        c.ri = ri;
+        c.rj = 0;
+        c.vi = s.v[i];
+        c.vj = ws.vel;
+        c.delta_d = c.delta;
+        const bool acting = onset::acts_in_window(c, win.resolve, hw);
+        // ForceInput::x0 (as the pair loop's exact_onset): the overlaps at the step's two
+        // ends, as it will produce them.
+        Real da = 0, db = 0, approach = 0;
+        bool onset = false;
+        if constexpr (kExact) {
+          da = ri - wall_gap(wall, X0[i], ws.off0);
+          db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
+          approach = (c.vi - c.vj).dot(c.n);
+          onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw < 0, da > 0, db > 0);
+        }
+        if (!acting) {
+          // In contact at one end of the step although the linear test from the midpoint
+          // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
+          if constexpr (kDamp)
+            if (onset) fi += onset::onset_dfn(pc.c_wall[k], da, db, 2 * hw, 0) * c.n;
+          continue;
+        }
+        if constexpr (kRot) {
+          c.wi = s.w[i];
+          c.wj.setZero();
+        }
+        if constexpr (kDamp) c.c_damp = pc.c_wall[k];
+        const particles::PairParams& pw = pairs(mi, wall.material);
+        auto r = pc.k_wall.empty() ? law.template evaluate<D>(pw, c)
+                                   : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
+        if constexpr (kDamp) {
+          if (onset) r.force += onset::onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
+          if constexpr (kHat)
+            r.force += onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi,
+                                      s.clump[i] < 0) *
+                       c.n;
+        }
+        fi += r.force;
+        if constexpr (kRot) ti += r.torque;
+        track_overlap(st, c.delta, ri);
+      }
+      f[i] = fi;
+      if constexpr (kRot) tq[i] = ti;
+    }
+  }
+
+  /// Without the exact onset impulse or the hat: each contact's geometry (wall_contact) grain
+  /// by grain, its law in lanes (wall_math), each grain's contacts added in its wall order as
+  /// grain_by_grain adds them.
+  void lanes(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
+             AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
+    const auto& s = *in.store;
+    const auto& nl = *in.list;
+    const auto& walls = *in.walls;
+    const auto& pairs = *in.pairs;
+    const auto& woff = nl.wall_offsets();
+    const auto& wid = nl.wall_ids();
+    const Real hw = win.hw;
+    WallBlock& wb = wblock_;
+    const WallFn wall_eval = wall_fn(isa, win.resolve);
+    int mw = 0;
+    auto add = [&] {
+      wall_eval(law, wb, mw, hw);
+      for (int q = 0; q < mw; ++q) {
+        if (wb.act[q] == 0) continue;
+        const std::uint32_t i = wb.i[q];
+        for (int c = 0; c < D; ++c) f[i](c) += wb.f[c][q];
+        if constexpr (kRot)
+          for (int c = 0; c < kAngDim<D>; ++c) tq[i](c) += wb.t[c][q];
+        track_overlap(st, wb.delta[q], wb.ri[q]);
+      }
+      mw = 0;
+    };
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      if (woff[i] == woff[i + 1]) continue;
+      const Vec<D> xi = s.x[i];
+      const Real ri = s.radius[i];
+      const int mi = s.material[i];
+      for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+        const auto& wall = walls[wid[k]];
+        const auto& ws = wstate_[wid[k]];
+        Vec<D> n;
+        Real delta;
+        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, n, delta)) continue;
+        const particles::PairParams& pw = pairs(mi, wall.material);
+        wb.i[mw] = static_cast<std::uint32_t>(i);
+        for (int c = 0; c < D; ++c) {
+          wb.n[c][mw] = n(c);
+          wb.rel[c][mw] = s.v[i](c) - ws.vel(c);
+        }
+        if constexpr (kRot)
+          for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
+        wb.delta[mw] = delta;
+        wb.ri[mw] = ri;
+        wb.k[mw] = pc.k_wall.empty() ? pw.k : pc.k_wall[k];
+        wb.mu[mw] = pw.mu;
+        if constexpr (kDamp) wb.cd[mw] = pc.c_wall[k];
+        if (++mw == WallBlock::kSize) add();
+      }
+    }
+    if (mw > 0) add();
+  }
+
+  static particles::PairParams with_k(particles::PairParams p, Real k) {
+    p.k = k;
+    return p;
+  }
+
+  /// A grain's contact with a wall candidate (grain by grain or in lanes): its unit normal n
+  /// towards the wall displaced by off (a plane's -normal; else towards the closest point) and
+  /// overlap delta. False: beyond reach (WallState: the contact cannot act in this window).
+  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach,
+                                                  const Vec<D>& xi, Real ri, Vec<D>& n, Real& delta) {
+    const Real lim = ri + reach;
+    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+      const Real dist = wall.plane_distance_at(xi, off);
+      if (dist >= lim) return false;
+      n = -wall.normal;
+      delta = ri - dist;
+      return true;
+    }
+    const Vec<D> d = wall.closest_point_at(xi, off) - xi;
+    const Real R2 = d.squaredNorm();
+    if (R2 >= lim * lim || R2 == 0) return false;
+    const Real R = std::sqrt(R2);
+    n = d * (1 / R);
+    delta = ri - R;
+    return true;
+  }
+
+  /// Distance from x to the wall displaced by off (its gap).
+  static Real wall_gap(const geometry::Wall<D>& w, const Vec<D>& x, const Vec<D>& off) {
+    if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_at(x, off);
+    return (w.closest_point_at(x, off) - x).norm();
+  }
+
+  /// Largest overlap / radius, without a division per contact.
+  static void track_overlap(ForceStats& st, Real delta, Real r) {
+    if (delta > st.max_overlap_ratio * r) st.max_overlap_ratio = delta / r;
+    ++st.contacts;
+  }
+
+  /// The wall contacts in lanes (wall_math), in the grains' wall order.
+  struct WallBlock {
+    static constexpr int kSize = 64;
+    alignas(64) Real n[D][kSize];    ///< unit normal from the grain towards the wall
+    alignas(64) Real rel[D][kSize];  ///< v_i - v_wall
+    alignas(64) Real wi[kAngDim<D>][kSize];
+    alignas(64) Real delta[kSize];
+    alignas(64) Real ri[kSize];
+    alignas(64) Real k[kSize];
+    alignas(64) Real mu[kSize];
+    alignas(64) Real cd[kSize];
+    alignas(64) Real f[D][kSize];           ///< out: the force on the grain
+    alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
+    alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
+    std::uint32_t i[kSize];
+  };
+
+  /// Lanes [0, m) of a wall block: acts_in_window and law_point on the wall's contact (its n
+  /// and overlap given; r_j = 0, w_j = 0), without branches: the same operations in the same
+  /// order as ContactLaw::evaluate, so the same bits as grain_by_grain. R: the onset window.
+  template <bool R>
+  [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
+    constexpr bool damp = Law::dashpot::enabled;
+    constexpr bool fric = Law::friction::enabled;
+    const Real v_eps = law.v_eps;
+    for (int q = 0; q < m; ++q) {
+      Real nn[D], rel[D];
+      for (int c = 0; c < D; ++c) {
+        nn[c] = wb.n[c][q];
+        rel[c] = wb.rel[c][q];
+      }
+      const Real delta = wb.delta[q];
+      Real rate = rel[0] * nn[0] + rel[1] * nn[1];
+      if constexpr (D == 3) rate = rate + rel[2] * nn[2];
+      const LaneWindow win = lane_window<R>(delta, rate, hw, 2 * hw);
+      const bool act = win.act;
+      const Real ri = wb.ri[q];
+      // The spin terms as ContactLaw::evaluate forms them, r_i w_i + 0 * 0.
+      Slip<D> slip;
+      if constexpr (fric && D == 2) {
+        slip.s = slip_2d(rel, nn, wb.wi[0][q] * ri + Real(0) * Real(0));
+      } else if constexpr (fric) {
+        Real sp[3];
+        for (int c = 0; c < 3; ++c) sp[c] = ri * wb.wi[c][q] + Real(0) * Real(0);
+        slip.factor = Law::friction::scale(slip_from_normal(rel, sp, nn, slip.u), v_eps);
+      }
+      Real f[D], mo[kAngDim<D>];
+      law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn,
+                        slip, f, mo);
+      if constexpr (fric)
+        for (int c = 0; c < kAngDim<D>; ++c) wb.t[c][q] = ri * mo[c];
+      for (int c = 0; c < D; ++c) wb.f[c][q] = f[c];
+      wb.act[q] = act ? Real(1) : Real(0);
+    }
+  }
+  /// wall_math built for SSE2, AVX2 and AVX-512 (simd::pick).
+  template <bool R>
+  struct WallLaneKernel {
+    [[gnu::always_inline]] static void run(const Law& law, WallBlock& wb, int m, Real hw) {
+      wall_math<R>(law, wb, m, hw);
+    }
+  };
+  using WallFn = void (*)(const Law&, WallBlock&, int, Real);
+  static WallFn wall_fn(simd::Isa isa, bool resolve) {
+    return resolve ? simd::pick<WallLaneKernel<true>, const Law&, WallBlock&, int, Real>(isa)
+                   : simd::pick<WallLaneKernel<false>, const Law&, WallBlock&, int, Real>(isa);
+  }
+
+  struct WallState {
+    Vec<D> off, vel;
+    Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end
+    Real reach;         ///< with onset resolution: how far a grain can close on this wall in half the window
+  };
+  // Per evaluation (capacity kept between steps).
+  std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
+  mutable WallBlock wblock_;
+};
+
+}  // namespace
+}  // namespace granula::contact
