@@ -390,6 +390,7 @@ region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.08, 0.046] }
                                                       "lattice_axes");
   ASSERT_EQ(c.blocks.size(), 1u);
   expect_vec(c.blocks[0].spacings, {0.03, 0.0199, 0.025}, "spacings");
+  EXPECT_EQ(c.contact.friction, "capped") << "the friction law when [contact] names none";
   auto sim = granula::sim::build_simulation<3>(c);
   const auto& s = sim->store();
   // 3 sites along x (a span of 0.08 / 0.03), 4 along y (0.06 / 0.0199; a spacing just below

@@ -23,6 +23,9 @@ using namespace granula::contact;
 
 namespace {
 
+/// The integrator's step the loops are given (ForceInput::step: CappedFriction's window).
+constexpr Real kStep = 1e-5;
+
 template <int D>
 struct Scene {
   particles::Store<D> s;
@@ -131,7 +134,10 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
       c.wi = s.w[i];
       c.wj = s.w[j];
       c.delta_d = c.delta;
-      if constexpr (D == 3 && Law::friction::enabled) {  // the pair form (laws.hpp: pair_frame)
+      // CappedFriction: h / m_t, the loop's (kStep below).
+      c.stick = kStep * ((s.inv_mass[i] + s.inv_mass[j]) +
+                         (c.ri * c.ri * s.inv_inertia[i] + c.rj * c.rj * s.inv_inertia[j]));
+      if constexpr (D == 3 && Law::friction::enabled && !Law::friction::capped) {  // the pair form (pair_frame)
         const Vec<D> dvv = c.vi - c.vj;
         const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
         const Real dd[3] = {d(0), d(1), d(2)}, dv[3] = {dvv(0), dvv(1), dvv(2)};
@@ -218,6 +224,7 @@ void check_law(const Scene<D>& sc, const std::string& normal, const std::string&
       o.isa = isa;
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, 0.0, window, sc.vmax};
+      in.step = kStep;
       if (!sc.ref_mat.empty()) in.force_ref_mat = &sc.ref_mat;
       kernel->prepare_pairs(in);
       kernel->prepare_walls(in);
@@ -393,6 +400,7 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
         }
         c.wi = s.w[i];
         c.wj.setZero();
+        c.stick = kStep * (s.inv_mass[i] + s.radius[i] * s.radius[i] * s.inv_inertia[i]);
         const auto& p = sc.pairs(s.material[i], wall.material);
         c.c_damp = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
         const auto res = law.template evaluate<D>(p, c);
@@ -415,6 +423,7 @@ void check_walls(const std::string& normal, const std::string& friction, bool da
       o.isa = isa;
       auto kernel = make_force_kernel<D>(o);
       ForceInput<D> in{&sc.s, &sc.nl, &sc.walls, &sc.pairs, t, window, sc.vmax};
+      in.step = kStep;
       kernel->prepare_pairs(in);
       kernel->prepare_walls(in);
       AlignedVector<Vec<D>> f(s.n_owned);

@@ -368,6 +368,20 @@ TEST(MpiIdentity, SettlingBed3dVerlet) {
   EXPECT_GT(par.migrated, 0);
 }
 
+/// The scene with [contact] friction = "capped" (each contact's h / m_t from both grains'
+/// masses and inertias, ghosts' included), 1 rank against the slabs.
+template <int D>
+void capped_identity(std::string text, long long steps) {
+  const std::string key = "friction = \"regularized\"";
+  text.replace(text.find(key), key.size(), "friction = \"capped\"");
+  const auto serial = reference<D>(text, steps);
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, CappedFrictionVibratedBed2d) { capped_identity<2>(vibrated_bed_2d(), 2000); }
+TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }
+
 /// The scene with [contact] match_step = true, 1 rank against the slabs.
 template <int D>
 void step_matched_identity(std::string text, long long steps) {

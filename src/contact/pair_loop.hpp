@@ -179,6 +179,9 @@ class PairLoop {
     const Real* __restrict rad = s.radius.data();
     const int* __restrict mat = s.material.data();
     const Real* __restrict TU = p.pc.two ? p.pc.to_units_mat.data() : nullptr;
+    [[maybe_unused]] const Real* __restrict IM = s.inv_mass.data();
+    [[maybe_unused]] const Real* __restrict II = s.inv_inertia.data();
+    [[maybe_unused]] const Real step = p.in.step;
     for (int q = 0; q < m; ++q) {
       const std::uint32_t i = b.i[q], j = b.j[q];  // (the candidate test wrote them)
       const Real ri = kOne ? r1 : rad[i], rj = kOne ? r1 : rad[j];
@@ -189,6 +192,8 @@ class PairLoop {
       for (int c = 0; c < D; ++c) b.dv[c][q] = V[i](c) - V[j](c);
       if constexpr (kRot)  // the spins as the law uses them: r_i w_i + r_j w_j (laws.hpp: the same bits)
         for (int c = 0; c < kAngDim<D>; ++c) b.sp[c][q] = ri * W[i](c) + rj * W[j](c);
+      if constexpr (Law::friction::capped)  // h / m_t, 1 / m_t = 1 / m_i + 1 / m_j + r_i^2 / J_i + r_j^2 / J_j
+        b.st[q] = step * ((IM[i] + IM[j]) + (ri * ri * II[i] + rj * rj * II[j]));
       if (TU) {
         b.ui[q] = TU[mat[i]];
         b.uj[q] = TU[mat[j]];
@@ -388,7 +393,7 @@ class PairLoop {
   static Vec<D> lane_normal(const Law& law, const PairBlock<D>& b, int q) {
     const Real R = std::sqrt(b.r2[q]);
     Real inv = 1 / R;
-    if constexpr (Law::friction::enabled && D == 3) {  // (pair_block.hpp: lane_frame)
+    if constexpr (Law::friction::enabled && D == 3 && !Law::friction::capped) {  // (pair_block.hpp: lane_frame)
       Real w[3], fs;
       lane_frame<typename Law::friction>(b, q, R, law.v_eps, inv, w, fs);
     }

@@ -110,6 +110,7 @@ class WallLoop {
           c.wj.setZero();
         }
         if constexpr (kDamp) c.c_damp = pc.c_wall[k];
+        if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);
         const particles::PairParams& pw = pairs(mi, wall.material);
         auto r = pc.k_wall.empty() ? law.template evaluate<D>(pw, c)
                                    : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
@@ -180,10 +181,17 @@ class WallLoop {
         wb.k[mw] = pc.k_wall.empty() ? pw.k : pc.k_wall[k];
         wb.mu[mw] = pw.mu;
         if constexpr (kDamp) wb.cd[mw] = pc.c_wall[k];
+        if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
         if (++mw == WallBlock::kSize) add();
       }
     }
     if (mw > 0) add();
+  }
+
+  /// CappedFriction: h / m_t of grain i on a wall (1 / m_t = 1 / m_i + r_i^2 / J_i).
+  static Real wall_stick(const ForceInput<D>& in, std::size_t i) {
+    const auto& s = *in.store;
+    return in.step * (s.inv_mass[i] + s.radius[i] * s.radius[i] * s.inv_inertia[i]);
   }
 
   static particles::PairParams with_k(particles::PairParams p, Real k) {
@@ -236,6 +244,7 @@ class WallLoop {
     alignas(64) Real k[kSize];
     alignas(64) Real mu[kSize];
     alignas(64) Real cd[kSize];
+    alignas(64) Real st[kSize];             ///< CappedFriction: h / m_t
     alignas(64) Real f[D][kSize];           ///< out: the force on the grain
     alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
     alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
@@ -265,15 +274,16 @@ class WallLoop {
       // The spin terms as ContactLaw::evaluate forms them, r_i w_i + 0 * 0.
       Slip<D> slip;
       if constexpr (fric && D == 2) {
-        slip.s = slip_2d(rel, nn, wb.wi[0][q] * ri + Real(0) * Real(0));
+        slip = slip_2d<typename Law::friction>(rel, nn, wb.wi[0][q] * ri + Real(0) * Real(0));
       } else if constexpr (fric) {
         Real sp[3];
         for (int c = 0; c < 3; ++c) sp[c] = ri * wb.wi[c][q] + Real(0) * Real(0);
-        slip.factor = Law::friction::scale(slip_from_normal(rel, sp, nn, slip.u), v_eps);
+        slip = slip_from_normal<typename Law::friction>(rel, sp, nn, v_eps);
       }
+      const Real stick = Law::friction::capped ? wb.st[q] : Real(0);
       Real f[D], mo[kAngDim<D>];
       law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn,
-                        slip, f, mo);
+                        slip, stick, f, mo);
       if constexpr (fric)
         for (int c = 0; c < kAngDim<D>; ++c) wb.t[c][q] = ri * mo[c];
       for (int c = 0; c < D; ++c) wb.f[c][q] = f[c];

@@ -34,6 +34,8 @@ const char* scheme_name(Scheme s) {
 }
 int force_evaluations(Scheme s) { return s == Scheme::RK4 ? 4 : (s == Scheme::Verlet ? 1 : 2); }
 
+Real capped_friction_window(Scheme s, Real h) { return s == Scheme::Verlet ? 2 * h : h; }
+
 namespace {
 
 /// The store's arrays as raw pointers, and the body terms of the equations of motion. Taken

@@ -114,7 +114,7 @@ void read_contact(Reader& top, CaseConfig& c) {
   if (const toml::table* ct = top.table("contact")) {
     Reader r(*ct, "contact", c.file);
     c.contact.normal = r.choice("normal", "linear", contact::law_names<contact::NormalLaws>());
-    c.contact.friction = r.choice("friction", "regularized", contact::law_names<contact::FrictionLaws>());
+    c.contact.friction = r.choice("friction", "capped", contact::law_names<contact::FrictionLaws>());
     c.contact.v_eps = r.positive("friction_v_eps", 1e-4);
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     c.contact.match_step = r.boolean("match_step", false);

@@ -160,8 +160,19 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
     if (scheme == integrate::Scheme::RK2Adaptive)
       out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows "
              "larger ones)";
-    out << "\n";
+    out << "; friction = \"capped\" sticks at any step\n";
   }
+  if (mu > 0 && c.contact.friction == "exact")
+    out << "friction:    the exact law's force is mu F_n whatever the slip, so sticking contacts (rolling, resting, "
+           "an oblique impact that ends rolling) chatter at any step; friction = \"capped\" sticks at any step\n";
+  if (mu > 0 && c.contact.friction == "regularized" && g == 0)
+    out << "friction:    below friction_v_eps = " << c.contact.v_eps
+        << " m/s a sticking contact's slip decays at mu F_n (1 + m r^2 / J) / (m v_eps), which exceeds 2 / dt at "
+           "ordinary steps for impacts too: sticking contacts chatter; friction = \"capped\" sticks at any step\n";
+  if (mu > 0 && c.contact.friction == "capped")
+    out << "friction:    capped: a sticking contact's slip is stopped within "
+        << (scheme == integrate::Scheme::Verlet ? "two steps" : "the step")
+        << " (F_t <= m_t |u| / h); sliding, it is the exact Coulomb law\n";
 }
 
 /// The verdict: stable or not at this step, and a suggested step.

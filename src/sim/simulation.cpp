@@ -328,6 +328,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   const Real window = call.window;
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
+  in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).

@@ -20,7 +20,7 @@ namespace granula::contact {
 /// What the run asks of the contact model (chosen in the case file).
 struct ContactOptions {
   std::string normal = "linear";         ///< linear | hertz
-  std::string friction = "regularized";  ///< none | exact | regularized
+  std::string friction = "capped";  ///< none | exact | regularized | capped (contact/law_registry.hpp)
   bool dashpot = false;                  ///< any material has damping_ratio > 0
   /// Contact onset and exit inside the step ([contact] onset = "resolve"): the force of a
   /// contact that starts or ends inside the integrator's window counts only over the part in
@@ -106,6 +106,9 @@ struct ForceInput {
   ContactHistory* history = nullptr;
   Real history_weight = 0;
   bool history_last = false;
+  /// CappedFriction: the window its slip is stopped in (integrate::capped_friction_window: the
+  /// step h, or 2 h for Verlet); 0 outside a step (the law is then the sign law).
+  Real step = 0;
 };
 
 template <int D>

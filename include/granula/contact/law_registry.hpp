@@ -6,8 +6,8 @@
 //
 // Adding a normal law: its struct in laws.hpp (name, force, stiffness, energy, damping,
 // constant_stiffness), one entry in NormalLaws, a test (docs/architecture.md, "How to add
-// things"). A friction law: its struct (name, enabled, scale, divisor, slips), one entry in
-// FrictionLaws, a test.
+// things"). A friction law: its struct (name, enabled, scale, divisor, slips, rounding_floor,
+// project, capped), one entry in FrictionLaws, a test.
 // Depends on: core.
 #pragma once
 #include <string>
@@ -22,7 +22,7 @@ template <class... T>
 struct LawList {};
 
 using NormalLaws = LawList<LinearSpring, HertzSpring, ConeSpring>;
-using FrictionLaws = LawList<NoFriction, ExactFriction, RegularizedFriction>;
+using FrictionLaws = LawList<NoFriction, ExactFriction, RegularizedFriction, CappedFriction>;
 
 /// f.template operator()<T>() for each T of the list, in order.
 template <class List, class Fn>

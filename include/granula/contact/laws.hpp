@@ -4,6 +4,7 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "granula/core/types.hpp"
 #include "granula/particles/material.hpp"
@@ -54,31 +55,91 @@ struct LinearDashpot {
 };
 
 // ---- friction: Coulomb, mu |F_e|, against the tangential velocity of the contact points ----
+// A friction law: name, enabled; scale(|v_t|, v_eps, floor), the factor on v_t; pair_frame's
+// divisor and slips; rounding_floor (a slip at rounding level is none: floor, slip_floor) and
+// project (the force is projected on the tangent plane once more).
 struct NoFriction {
   static constexpr bool enabled = false;
   static constexpr const char* name = "none";
+  static constexpr bool rounding_floor = false;
+  static constexpr bool project = false;
+  static constexpr bool capped = false;
 };
-/// The paper's law: direction -v_t/|v_t| exactly (zero when v_t = 0).
+/// The paper's law: direction -v_t/|v_t| exactly, zero when v_t = 0. Its force is mu |F_e|
+/// whatever the slip's size, so a slip of rounding size would act in full: the normal's own
+/// rounding leaves v_t = v_r - (v_r . n) n a residue along n, and a head-on impact with no slip
+/// rebounded with a restitution of 0.46-0.54 instead of 0.50, by the phase of its onset. So a
+/// slip below kFloor of the contact's velocity scale (slip_floor: the sum of the components'
+/// magnitudes, which is the same from either side) is none, and in 3D the force is projected
+/// on the tangent plane once more (law_point): its normal part is then a rounding of its own.
+/// kFloor: the positions' rounding puts into the normal a direction error of about eps |x| / R
+/// (|x| the distance from the origin, R the centres' distance); 1e-12 allows |x| / R up to
+/// about 1e3 with a margin (a real slip that small would be stopped within the step anyway).
 struct ExactFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "exact";
-  static Real scale(Real vt, Real /*v_eps*/) {
+  static constexpr bool rounding_floor = true;
+  static constexpr bool project = true;
+  static constexpr bool capped = false;
+  static constexpr Real kFloor = 1e-12;
+  static Real scale(Real vt, Real /*v_eps*/, Real floor) {
     const Real inv = 1 / vt;  // computed either way, then selected: no branch (pair_block.hpp)
-    return vt > 0 ? inv : 0;
+    return vt > floor ? inv : 0;
   }
   /// pair_frame: the divisor of w = r2 v_t (any positive number where there is no slip) and
-  /// whether the slip force acts.
-  static Real divisor(Real w, Real /*v_eps*/, Real r2) { return w > 0 ? w : r2; }
-  static bool slips(Real w) { return w > 0; }
+  /// whether the slip force acts (floor: on |w|).
+  static Real divisor(Real w, Real /*v_eps*/, Real r2, Real floor) { return w > floor ? w : r2; }
+  static bool slips(Real w, Real floor) { return w > floor; }
 };
-/// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest).
+/// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest; a slip of
+/// rounding size gives a force of rounding size).
 struct RegularizedFriction {
   static constexpr bool enabled = true;
   static constexpr const char* name = "regularized";
-  static Real scale(Real vt, Real v_eps) { return 1 / std::max(vt, v_eps); }
-  static Real divisor(Real w, Real v_eps, Real r2) { return std::max(w, v_eps * r2); }  ///< (pair_frame)
-  static bool slips(Real /*w*/) { return true; }
+  static constexpr bool rounding_floor = false;
+  static constexpr bool project = false;
+  static constexpr bool capped = false;
+  static Real scale(Real vt, Real v_eps, Real /*floor*/) { return 1 / std::max(vt, v_eps); }
+  static Real divisor(Real w, Real v_eps, Real r2, Real /*floor*/) {
+    return std::max(w, v_eps * r2);
+  }  ///< (pair_frame)
+  static bool slips(Real /*w*/, Real /*floor*/) { return true; }
 };
+
+/// Coulomb friction capped by the impulse that stops the slip within the step:
+/// F_t = -min(mu |F_e|, m_t |u| / h) u / |u|, m_t the contact's tangential effective mass
+/// (1 / m_t = 1 / m_i + 1 / m_j + r_i^2 / J_i + r_j^2 / J_j; a wall: 1 / m_i + r_i^2 / J_i) and h
+/// the integrator's step. It is the regularised law with a speed of its own for each contact,
+/// v_c = mu |F_e| h / m_t (law_point: the lane's stick = h / m_t): sliding, it is the exact
+/// law; below v_c the slip relaxes at the rate 1 / h, which explicit steps follow without
+/// overshooting (the regularised law's rate, mu |F_e| / (m_t v_eps), is hundreds of times 1 / h
+/// at ordinary steps, and it chatters as the sign law does). As h -> 0 it tends to the exact
+/// law. Without a step (stick = 0: a force evaluation outside a step) it is the sign law.
+/// A clump member's m_t is its own ball's (not its body's).
+struct CappedFriction {
+  static constexpr bool enabled = true;
+  static constexpr const char* name = "capped";
+  static constexpr bool rounding_floor = false;
+  static constexpr bool project = false;
+  static constexpr bool capped = true;
+  /// v_c is the lane's own (law_point); the smallest normal number keeps 0 / 0 away.
+  static Real scale(Real vt, Real v_c, Real /*floor*/) {
+    return 1 / std::max(std::max(vt, v_c), std::numeric_limits<Real>::min());
+  }
+};
+
+/// ExactFriction's floor on a slip formed from the velocity terms a (N of them): kFloor times
+/// their magnitudes' sum (0 for a law without one: not computed).
+template <class Friction, int N>
+[[gnu::always_inline]] inline Real slip_floor(const Real (&a)[N]) {
+  if constexpr (Friction::rounding_floor) {
+    Real s = std::abs(a[0]);
+    for (int c = 1; c < N; ++c) s = s + std::abs(a[c]);
+    return Friction::kFloor * s;
+  } else {
+    return 0;
+  }
+}
 
 /// The 3D pair law's normal and slip from the centre-to-centre vector d (x_j - x_i, r2 =
 /// |d|^2) with one division instead of two. With R = |d| and n = d / R, the slip of the contact
@@ -91,7 +152,7 @@ struct RegularizedFriction {
 /// block's time.)
 /// Seen from j, d, dv and W change sign and r2, R, M do not: n and the friction force are
 /// exactly negated. The exact law (ExactFriction) divides by |W| where it is > 0 and has no
-/// slip force where it is 0 (Friction::slips). The same scalar code serves the pair block (one
+/// slip force where it is at most its floor (Friction::slips, slip_floor). The same scalar code serves the pair block (one
 /// lane) and ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
 template <class Friction>
 [[gnu::always_inline]] inline void pair_frame(const Real (&d)[3], Real r2, Real R, const Real (&dv)[3],
@@ -104,11 +165,14 @@ template <class Friction>
   w[1] = (r2 * dv[1] + R * c1) - dvd * d[1];
   w[2] = (r2 * dv[2] + R * c2) - dvd * d[2];
   const Real wn = std::sqrt((w[0] * w[0] + w[1] * w[1]) + w[2] * w[2]);
-  const Real m = Friction::divisor(wn, v_eps, r2);
+  // (ExactFriction: the floor on |W| = r2 |v_t|, from the terms dv and sp.)
+  const Real terms[6] = {dv[0], dv[1], dv[2], sp[0], sp[1], sp[2]};
+  const Real floor = r2 * slip_floor<Friction>(terms);
+  const Real m = Friction::divisor(wn, v_eps, r2, floor);
   const Real ib = 1 / (R * m);
   inv = m * ib;
   const Real f = R * ib;
-  fs = Friction::slips(wn) ? f : Real(0);
+  fs = Friction::slips(wn, floor) ? f : Real(0);
 }
 
 /// Geometry and kinematics of one contact, from i's point of view.
@@ -125,6 +189,7 @@ struct ContactState {
   /// is phi * c(delta_d) * approach. phi = 1, delta_d = delta: sampled.
   Real phi = 1;
   Real delta_d = 0;
+  Real stick = 0;  ///< CappedFriction: h / m_t (the step over the tangential effective mass)
   /// 3D with friction, a pair (pair_frame): n is d * inv, and the slip is given as w (r2 v_t)
   /// with its factor fs (the regularised law: 1 / max(|w|, v_eps r2); the exact one: 1 / |w|,
   /// 0 at no slip) instead of being formed from n.
@@ -182,31 +247,45 @@ struct Slip;
 template <>
 struct Slip<2> {
   Real s = 0;
+  Real floor = 0;  ///< ExactFriction: a slip |s| at most this is none (slip_floor)
 };
 template <>
 struct Slip<3> {
   Real u[3] = {0, 0, 0};
   Real factor = 0;
+  Real norm = 0;  ///< |u| (slip_from_normal: CappedFriction's factor is formed in law_point)
 };
 
 /// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
 /// (v_i - v_j) and the spin term r_i w_i + r_j w_j. Seen from j (n, t and rel negated) the same
 /// bits.
-[[gnu::always_inline]] inline Real slip_2d(const Real (&rel)[2], const Real (&n)[2], Real spin) {
-  return (rel[0] * -n[1] + rel[1] * n[0]) + spin;
+template <class Friction>
+[[gnu::always_inline]] inline Slip<2> slip_2d(const Real (&rel)[2], const Real (&n)[2], Real spin) {
+  Slip<2> out;
+  out.s = (rel[0] * -n[1] + rel[1] * n[0]) + spin;
+  const Real terms[3] = {rel[0], rel[1], spin};
+  out.floor = slip_floor<Friction>(terms);
+  return out;
 }
 
 /// 3D: the slip v_t of the contact points from the velocity difference rel (v_i - v_j), the
 /// spins sp = r_i w_i + r_j w_j and the unit normal n: v_r = rel + sp x n, v_t = v_r -
-/// (v_r . n) n. Returns |v_t|.
-[[gnu::always_inline]] inline Real slip_from_normal(const Real (&rel)[3], const Real (&sp)[3], const Real (&n)[3],
-                                                    Real (&vt)[3]) {
+/// (v_r . n) n; u = v_t with its factor Friction::scale(|v_t|).
+template <class Friction>
+[[gnu::always_inline]] inline Slip<3> slip_from_normal(const Real (&rel)[3], const Real (&sp)[3], const Real (&n)[3],
+                                                       Real v_eps) {
+  Slip<3> out;
+  Real (&vt)[3] = out.u;
   const Real cr[3] = {sp[1] * n[2] - sp[2] * n[1], sp[2] * n[0] - sp[0] * n[2], sp[0] * n[1] - sp[1] * n[0]};
   Real vr[3];
   for (int c = 0; c < 3; ++c) vr[c] = rel[c] + cr[c];
   const Real vrn = (vr[0] * n[0] + vr[1] * n[1]) + vr[2] * n[2];
   for (int c = 0; c < 3; ++c) vt[c] = vr[c] - vrn * n[c];
-  return std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
+  const Real vtn = std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
+  const Real terms[6] = {rel[0], rel[1], rel[2], sp[0], sp[1], sp[2]};
+  out.norm = vtn;
+  if constexpr (!Friction::capped) out.factor = Friction::scale(vtn, v_eps, slip_floor<Friction>(terms));
+  return out;
 }
 
 /// The contact law, written once: every path evaluates it here on plain scalars — the scalar
@@ -216,13 +295,13 @@ struct Slip<3> {
 /// delta (<= 0 only for a dashpot acting over part of the window), the dashpot's share phi of
 /// the window and the overlap delta_d it sees (active_part; phi = 1, delta_d = delta: sampled),
 /// the approach rate (v_i - v_j) . n (> 0 closing), the unit normal n (i towards j) and the
-/// slip. Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm (2D:
+/// slip; stick, CappedFriction's h / m_t (0 for the other laws). Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm (2D:
 /// F_t; the torque on a grain is its own radius times it) and, returned, |F_e|.
 /// No branch: every value is computed, then selected (the lanes vectorise it).
 template <class Law, int D>
 [[gnu::always_inline]] inline Real law_point(Real k, Real cd, Real mu, Real v_eps, Real delta, Real phi, Real delta_d,
-                                             Real rate, const Real (&n)[D], const Slip<D>& slip, Real (&f)[D],
-                                             Real (&mo)[kAngDim<D>]) {
+                                             Real rate, const Real (&n)[D], const Slip<D>& slip, Real stick,
+                                             Real (&f)[D], Real (&mo)[kAngDim<D>]) {
   using Normal = typename Law::normal_law;
   using Friction = typename Law::friction;
   const Real fe_any = Normal::force(k, delta);
@@ -232,14 +311,21 @@ template <class Law, int D>
   for (int c = 0; c < D; ++c) f[c] = fn * n[c];
   if constexpr (Friction::enabled && D == 2) {
     // Seen from j (n -> -n, t -> -t) the slip is the same bits, so the force is exactly -f.
-    const Real ft = -mu * fe * slip.s * Friction::scale(std::abs(slip.s), v_eps);
+    const Real ve = Friction::capped ? mu * fe * stick : v_eps;  // (CappedFriction: the contact's own speed)
+    const Real ft = -mu * fe * slip.s * Friction::scale(std::abs(slip.s), ve, slip.floor);
     f[0] = f[0] + ft * -n[1];
     f[1] = f[1] + ft * n[0];
     mo[0] = ft;
   } else if constexpr (Friction::enabled) {
-    const Real s = -mu * fe * slip.factor;
+    Real factor = slip.factor;
+    if constexpr (Friction::capped) factor = Friction::scale(slip.norm, mu * fe * stick, 0);
+    const Real s = -mu * fe * factor;
     Real ff[3];
     for (int c = 0; c < 3; ++c) ff[c] = slip.u[c] * s;
+    if constexpr (Friction::project) {  // (ExactFriction: the tangential part only; from j the same bits, negated)
+      const Real ffn = (ff[0] * n[0] + ff[1] * n[1]) + ff[2] * n[2];
+      for (int c = 0; c < 3; ++c) ff[c] = ff[c] - ffn * n[c];
+    }
     for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
     // From j's side n and ff are negated: n x ff has the same bits.
     mo[0] = n[1] * ff[2] - n[2] * ff[1];
@@ -274,7 +360,7 @@ struct ContactLaw {
     if constexpr (D == 3) rate = rate + rel[2] * n[2];
     Slip<D> slip;
     if constexpr (Friction::enabled && D == 2) {
-      slip.s = slip_2d(rel, n, c.wi(0) * c.ri + c.wj(0) * c.rj);
+      slip = slip_2d<Friction>(rel, n, c.wi(0) * c.ri + c.wj(0) * c.rj);
     } else if constexpr (Friction::enabled) {
       if (c.framed) {
         for (int q = 0; q < 3; ++q) slip.u[q] = c.w(q);
@@ -282,12 +368,13 @@ struct ContactLaw {
       } else {
         Real sp[3];
         for (int q = 0; q < 3; ++q) sp[q] = c.ri * c.wi(q) + c.rj * c.wj(q);
-        slip.factor = Friction::scale(slip_from_normal(rel, sp, n, slip.u), v_eps);
+        slip = slip_from_normal<Friction>(rel, sp, n, v_eps);
       }
     }
     Real f[D], mo[kAngDim<D>];
     ContactResult<D> r;
-    r.elastic = law_point<ContactLaw, D>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d, rate, n, slip, f, mo);
+    r.elastic =
+        law_point<ContactLaw, D>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d, rate, n, slip, c.stick, f, mo);
     for (int q = 0; q < D; ++q) r.force(q) = f[q];
     for (int q = 0; q < kAngDim<D>; ++q) {
       r.moment(q) = mo[q];

@@ -37,7 +37,8 @@ struct PairBlock {
   alignas(64) Real rj[kSize];
   alignas(64) Real k[kSize];
   alignas(64) Real mu[kSize];
-  alignas(64) Real cd[kSize];  ///< dashpot coefficient (ForceLoop::c_pair_)
+  alignas(64) Real cd[kSize];  ///< dashpot coefficient (PairConstants::c_pair)
+  alignas(64) Real st[kSize];  ///< CappedFriction: h / m_t (the gather forms it)
   std::uint32_t h[kSize];      ///< half-list entry (set only where a per-pair array is read)
   std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner)
   std::uint32_t j[kSize];
@@ -141,6 +142,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
 [[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
+  constexpr bool framed = fric && D == 3 && !Law::friction::capped;  // (CappedFriction: slip_from_normal)
   constexpr int A = PairBlock<D>::A;
   const Real v_eps = law.v_eps;
   const Real two_hw = 2 * hw;
@@ -149,7 +151,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     const Real R = std::sqrt(b.r2[q]);
     Real inv;
     [[maybe_unused]] Real w[3], fs;
-    if constexpr (fric && D == 3) {  // (pair_frame: one division for n and the friction)
+    if constexpr (framed) {  // (pair_frame: one division for n and the friction)
       lane_frame<typename Law::friction>(b, q, R, v_eps, inv, w, fs);
     } else {
       inv = 1 / R;
@@ -171,14 +173,19 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     Slip<D> slip;
     if constexpr (fric && D == 2) {
       const Real rel[2] = {b.dv[0][q], b.dv[1][q]};
-      slip.s = slip_2d(rel, nn, b.sp[0][q]);
-    } else if constexpr (fric) {
+      slip = slip_2d<typename Law::friction>(rel, nn, b.sp[0][q]);
+    } else if constexpr (framed) {
       for (int c = 0; c < 3; ++c) slip.u[c] = w[c];
       slip.factor = fs;
+    } else if constexpr (fric) {
+      const Real rel[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
+      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+      slip = slip_from_normal<typename Law::friction>(rel, sp, nn, v_eps);
     }
+    const Real stick = Law::friction::capped ? b.st[q] : Real(0);
     Real f[D], mo[A];
     law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn, slip,
-                      f, mo);
+                      stick, f, mo);
     if constexpr (Round) {
       for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
       if constexpr (fric)

@@ -101,6 +101,14 @@ enum class Scheme { RK2, Verlet, RK4, RK2Adaptive };
 Scheme parse_scheme(const std::string& name);  ///< "rk2" | "verlet" | "rk4" | "rk2_adaptive"
 const char* scheme_name(Scheme s);
 int force_evaluations(Scheme s);  ///< per step
+/// The window H over which the capped friction (contact::CappedFriction, ForceInput::step)
+/// stops a contact's slip, for steps of h. Its linear regime F_t = -m_t u / H relaxes the slip
+/// at the rate z / h, z = h / H, and each scheme's one-step map of that decay has its own best z:
+/// RK2 and RK4 H = h (RK2's factor 1 - z + z^2 / 2 is smallest, 1/2, at z = 1); velocity
+/// Verlet H = 2 h (its forces see the predicted velocity v_n + h a_n, and its two-step map has
+/// the eigenvalues of l^2 - (1 - 3z/2) l - z/2: at z = 1 one is -1, no decay; at z = 1/2,
+/// 0.64 and -0.39).
+Real capped_friction_window(Scheme s, Real h);
 
 /// Advance the owned particles of s from t to t + dt.
 /// For Verlet, s.f / s.tq must hold the forces at the current state (call prime first).
