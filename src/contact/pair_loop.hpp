@@ -31,9 +31,9 @@ class PairLoop {
 
   /// The pair pass: f and tq (grown to the store's size, owned and ghosts) end with each owned
   /// grain's pair force and torque; bad gets the owned grains with a term out of range.
-  void run(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
-           AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st,
-           std::vector<std::uint32_t>& bad) const {
+  [[gnu::hot]] void run(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in,
+                        const Window<D>& win, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st,
+                        std::vector<std::uint32_t>& bad) const {
     const auto& s = *in.store;
     // The sums live in f and tq themselves (owned and ghosts; a ghost's are not read and end
     // zero): D and A 64-bit integers in the place of D and A doubles, turned into the doubles
@@ -127,7 +127,7 @@ class PairLoop {
   /// kEntry: the entry's index too (a per-pair array is read: c_pair, k_pair, the history).
   /// kOne: one radius (r_one). Returns the lanes left for the last flush.
   template <bool kEntry, bool kOne>
-  int candidates(const Pass& p) const {
+  [[gnu::hot]] int candidates(const Pass& p) const {
     PairBlock<D>& b = block_;
     const auto& s = *p.in.store;
     const Real r1 = p.pc.r_one;
@@ -167,7 +167,7 @@ class PairLoop {
   /// The candidates' kinematics and parameters; kOne: one radius (a constant), else each
   /// grain's.
   template <bool kOne>
-  void gather(const Pass& p, int m) const {
+  [[gnu::hot]] void gather(const Pass& p, int m) const {
     PairBlock<D>& b = block_;
     const auto& s = *p.in.store;
     const auto& pairs = *p.in.pairs;
@@ -208,7 +208,7 @@ class PairLoop {
 
   /// A full block (or the last): gathered, evaluated, its onset policy applied, its terms
   /// rounded and scattered into both grains' sums.
-  void flush(const Pass& p, int m) const {
+  [[gnu::hot]] void flush(const Pass& p, int m) const {
     PairBlock<D>& b = block_;
     const Constants& pc = p.pc;
     const Real to_units = 1 / pc.unit;  // (powers of two)
@@ -251,7 +251,7 @@ class PairLoop {
   /// The block's terms into both grains' sums, every lane without a branch (a lane not acting
   /// adds its zeros). kTwo: j's terms are in qg (its material's unit), else the pair's (qf).
   template <bool kTwo>
-  static void scatter(const PairBlock<D>& b, int lanes, Sum* const fs, Sum* const ts) {
+  [[gnu::hot]] static void scatter(const PairBlock<D>& b, int lanes, Sum* const fs, Sum* const ts) {
     // The lane count and the sums' base pointers are arguments: a store through a Sum may
     // alias anything, so values reached through memory would be reloaded after each.
     for (int q = 0; q < lanes; ++q) {
@@ -281,7 +281,7 @@ class PairLoop {
   /// place; each is written from its own sum's value). With one unit (and, for the torques,
   /// one radius) and AVX-512, as flat arrays 8 an instruction (sums_to_doubles_avx512: the
   /// same conversion and products).
-  static void to_doubles(simd::Isa isa, const Constants& pc, const particles::Store<D>& s, AlignedVector<Vec<D>>& f,
+  [[gnu::hot]] static void to_doubles(simd::Isa isa, const Constants& pc, const particles::Store<D>& s, AlignedVector<Vec<D>>& f,
                          AlignedVector<Ang<D>>& tq) {
     Sum* const FS = reinterpret_cast<Sum*>(f.data());
     Sum* const TS = kRot ? reinterpret_cast<Sum*>(tq.data()) : nullptr;

@@ -23,7 +23,7 @@ class WallLoop {
 
   /// The walls' offsets and velocities at this evaluation's time, and how far a grain can
   /// close on each in half the window (with the window; else 0).
-  void begin(const ForceInput<D>& in, const Window<D>& win) {
+  [[gnu::hot]] void begin(const ForceInput<D>& in, const Window<D>& win) {
     const auto& walls = *in.walls;
     const Real hw = win.hw;
     const Vec<D>* X0 = win.x0;
@@ -44,8 +44,9 @@ class WallLoop {
   /// Adds each owned grain's wall contacts to its force and torque: grain by grain with the
   /// exact onset impulse (x0) or the hat, else in lanes. Built for each, so that a run without
   /// them pays nothing.
-  void run(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
-           AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
+  [[gnu::hot]] void run(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in,
+                        const Window<D>& win, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq,
+                        ForceStats& st) const {
     if (win.x0)
       grain_by_grain<true, false>(law, pc, in, win, f, tq, st);
     else if (win.hat)
@@ -133,7 +134,7 @@ class WallLoop {
   /// Without the exact onset impulse or the hat: each contact's geometry (wall_contact) grain
   /// by grain, its law in lanes (wall_math), each grain's contacts added in its wall order as
   /// grain_by_grain adds them.
-  void lanes(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
+  [[gnu::hot]] void lanes(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
              AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
     const auto& s = *in.store;
     const auto& nl = *in.list;
@@ -144,6 +145,10 @@ class WallLoop {
     const Real hw = win.hw;
     WallBlock& wb = wblock_;
     const WallFn wall_eval = wall_fn(isa, win.resolve);
+    // Locals, not loads through pc or this: the block's stores may alias those.
+    const Real* const KW = pc.k_wall.empty() ? nullptr : pc.k_wall.data();
+    [[maybe_unused]] const Real* const CW = pc.c_wall.data();
+    const WallState* const WS = wstate_.data();
     int mw = 0;
     auto add = [&] {
       wall_eval(law, wb, mw, hw);
@@ -164,7 +169,7 @@ class WallLoop {
       const int mi = s.material[i];
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
-        const auto& ws = wstate_[wid[k]];
+        const WallState& ws = WS[wid[k]];
         Vec<D> n;
         Real delta;
         if (!wall_contact(wall, ws.off, ws.reach, xi, ri, n, delta)) continue;
@@ -178,9 +183,9 @@ class WallLoop {
           for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
         wb.delta[mw] = delta;
         wb.ri[mw] = ri;
-        wb.k[mw] = pc.k_wall.empty() ? pw.k : pc.k_wall[k];
+        wb.k[mw] = KW ? KW[k] : pw.k;
         wb.mu[mw] = pw.mu;
-        if constexpr (kDamp) wb.cd[mw] = pc.c_wall[k];
+        if constexpr (kDamp) wb.cd[mw] = CW[k];
         if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
         if (++mw == WallBlock::kSize) add();
       }
