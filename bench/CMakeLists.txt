@@ -9,6 +9,10 @@ granula_warnings(stability)
 add_executable(output_bench output_bench.cpp)
 target_link_libraries(output_bench PRIVATE granula::io)
 granula_warnings(output_bench)
+# Checkpoint write and read time through io::write_checkpoint (bench/notes/checksums.md).
+add_executable(checkpoint_bench checkpoint_bench.cpp)
+target_link_libraries(checkpoint_bench PRIVATE granula::io)
+granula_warnings(checkpoint_bench)
 # Roofline of the contact loop: stream / flop probes and the loop's counts (issue 8).
 add_executable(roofline roofline.cpp)
 target_link_libraries(roofline PRIVATE granula::sim)
