@@ -9,7 +9,11 @@
 //  - An injected NaN (GRANULA_TEST_INJECT_NAN) and a too-large step stop the run at once
 //    with exit code 1, naming the grain, the step and the stable step.
 //  - Unwritable output paths and a full disk (/dev/full) are clear errors.
+//  - A byte flipped inside a grain's velocity in a checkpoint (or in its case text) fails the
+//    dataset's Fletcher32 checksum: refused (exit 2) naming the file, the dataset and the
+//    previous checkpoint.
 #include <gtest/gtest.h>
+#include <hdf5.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -18,6 +22,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -25,6 +30,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "checkpoint_compare.hpp"
 
@@ -82,6 +88,49 @@ class Restart : public ::testing::Test {
   }
   fs::path tmp_;
 };
+
+/// Flips one byte inside the stored data of a dataset of doubles (contiguous, or chunked: then
+/// `row` must lie in the first chunk): in `row`, the 4th byte of its first value. The file's
+/// bytes there are first checked to be the dataset's values, so the flip is in data, not in
+/// unused bytes. Returns "" or what went wrong.
+std::string flip_data_byte(const fs::path& file, const std::string& dataset, std::size_t row) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) return "cannot open " + file.string();
+  const hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+  const hid_t sp = d >= 0 ? H5Dget_space(d) : -1;
+  hsize_t dims[2] = {0, 1};
+  const int nd = sp >= 0 ? H5Sget_simple_extent_dims(sp, dims, nullptr) : -1;
+  std::vector<double> values(dims[0] * (nd == 2 ? dims[1] : 1));
+  const std::size_t row_bytes = sizeof(double) * (nd == 2 ? dims[1] : 1);
+  bool read =
+      nd >= 1 && !values.empty() && H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) >= 0;
+  haddr_t addr = read ? H5Dget_offset(d) : HADDR_UNDEF;  // (contiguous)
+  std::size_t rows = dims[0];
+  if (read && addr == HADDR_UNDEF) {  // chunked: the first chunk (Fletcher32 adds 4 bytes to it)
+    hsize_t offset[2] = {1, 1}, chunk_bytes = 0;
+    unsigned mask = 0;
+    read = H5Dget_chunk_info(d, sp, 0, offset, &mask, &addr, &chunk_bytes) >= 0 && offset[0] == 0;
+    rows = (chunk_bytes - 4) / row_bytes;
+  }
+  if (sp >= 0) H5Sclose(sp);
+  if (d >= 0) H5Dclose(d);
+  H5Fclose(f);
+  if (!read || addr == HADDR_UNDEF) return dataset + ": cannot read it or find its data in the file";
+  if (row >= rows) return dataset + ": row " + std::to_string(row) + " is not in the first chunk";
+  std::fstream io(file, std::ios::in | std::ios::out | std::ios::binary);
+  std::vector<char> bytes(rows * row_bytes);
+  io.seekg(static_cast<std::streamoff>(addr));
+  io.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!io || std::memcmp(bytes.data(), values.data(), bytes.size()) != 0)
+    return dataset + ": the bytes at its address are not its values";
+  char b = bytes[row * row_bytes + 3];
+  b = static_cast<char>(b ^ 0x10);
+  io.seekp(static_cast<std::streamoff>(addr + row * row_bytes + 3));
+  io.write(&b, 1);
+  io.close();
+  return io ? "" : "cannot write " + file.string();
+}
 
 std::string with_checkpoints(const std::string& every) {
   return granula_test::small_tray_case("\n[checkpoint]\nevery = " + every + "\n");
@@ -322,6 +371,42 @@ TEST_F(Restart, AFullDiskIsAClearError) {
   r = granula("run " + quote(c.string()) + " --out full2 --overwrite --quiet", tmp_);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(contains(r.out, "granula: run failed: checkpoint 'full2/checkpoint.h5.tmp'")) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInACheckpointIsRefusedNamingTheDataset) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  Result r = granula("run " + quote(c.string()) + " --out run --until 0.02 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.prev.h5"));
+  // /grains/field_06 is the velocity (the 7th of Store::for_each_migrating_field); grain row 5.
+  ASSERT_EQ(flip_data_byte(tmp_ / "run" / "checkpoint.h5", "/grains/field_06", 5), "");
+  r = granula("run --restart run/checkpoint.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "checkpoint 'run/checkpoint.h5'")) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /grains/field_06 fails its Fletcher32 checksum")) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula run --restart run/checkpoint.prev.h5")) << r.out;
+  // At 2 ranks the same refusal, on every rank together.
+  r = granula("run --restart run/checkpoint.h5 --until 0.03 --quiet", tmp_, 2);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /grains/field_06 fails its Fletcher32 checksum")) << r.out;
+  // The previous checkpoint is sound.
+  r = granula("run --restart run/checkpoint.prev.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInTheCaseTextOfACheckpointIsRefused) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  ASSERT_EQ(granula("run " + quote(c.string()) + " --out run --until 0.01 --quiet", tmp_).code, 0);
+  // /case is bytes, not doubles: find "dimension = 2" in the file and change the digit.
+  const fs::path ck = tmp_ / "run" / "checkpoint.h5";
+  std::string bytes = slurp_bytes(ck);
+  const std::size_t at = bytes.find("dimension = 2");
+  ASSERT_NE(at, std::string::npos);
+  bytes[at + 12] = '3';
+  std::ofstream(ck, std::ios::binary | std::ios::trunc) << bytes;
+  Result r = granula("run --restart run/checkpoint.h5 --until 0.02 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /case fails its Fletcher32 checksum")) << r.out;
 }
 
 }  // namespace

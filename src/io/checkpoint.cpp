@@ -5,6 +5,7 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstdint>
 #include <cstdlib>
@@ -154,32 +155,69 @@ std::string attr_read_string(hid_t loc, const char* name) {
   return s;
 }
 
-/// A string dataset (no 64 KiB attribute limit); only rank 0's data is written.
+/// Chunked storage with HDF5's Fletcher32 checksum filter (checked by every read) for a
+/// dataset of the given shape (at least one element): chunks of whole rows, at most 1 MiB,
+/// of equal size (the filter pads the last chunk to a full one).
+void set_checksummed(hid_t dcpl, int ndims, const hsize_t* dims, std::size_t elem_bytes, const std::string& name) {
+  constexpr hsize_t kChunkBytes = 1 << 20;
+  const hsize_t cols = ndims == 2 ? dims[1] : 1;
+  const hsize_t row_bytes = std::max<hsize_t>(1, elem_bytes * cols);
+  const hsize_t per_chunk = std::max<hsize_t>(1, kChunkBytes / row_bytes);
+  const hsize_t chunks = (dims[0] + per_chunk - 1) / per_chunk;
+  const hsize_t chunk[2] = {std::max<hsize_t>(1, (dims[0] + chunks - 1) / chunks), cols};
+  ok(H5Pset_chunk(dcpl, ndims, chunk), "H5Pset_chunk " + name);
+  ok(H5Pset_fletcher32(dcpl), "H5Pset_fletcher32 " + name);
+  ok(H5Pset_fill_time(dcpl, H5D_FILL_TIME_NEVER), "H5Pset_fill_time " + name);
+}
+
+/// H5Dread of the whole dataset. A read that fails with the checksum verified and succeeds
+/// without it is a checksum mismatch: said so, naming the dataset.
+void read_verified(hid_t d, hid_t mem_type, void* buf, const std::string& name) {
+  if (H5Dread(d, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) >= 0) return;
+  const std::string detail = h5_error();
+  Handle dxpl(ok(H5Pcreate(H5P_DATASET_XFER), "H5Pcreate"), H5Pclose);
+  ok(H5Pset_edc_check(dxpl, H5Z_DISABLE_EDC), "H5Pset_edc_check");
+  if (H5Dread(d, mem_type, H5S_ALL, H5S_ALL, dxpl, buf) >= 0)
+    throw H5Fail{"dataset " + name + " fails its Fletcher32 checksum (its bytes changed after it was written)"};
+  h5_error();
+  throw H5Fail{"read " + name + detail};
+}
+
+/// A string as a 1-D dataset of bytes (no 64 KiB attribute limit; chunked, so it carries a
+/// checksum); only rank 0's data is written.
 void string_dataset(hid_t file, const char* name, const std::string& v, bool root, hid_t dxpl) {
-  Handle t(ok(H5Tcopy(H5T_C_S1), "H5Tcopy"), H5Tclose);
-  ok(H5Tset_size(t, std::max<std::size_t>(v.size(), 1)), "H5Tset_size");
-  ok(H5Tset_strpad(t, H5T_STR_NULLPAD), "H5Tset_strpad");
-  Handle fs_(ok(H5Screate(H5S_SCALAR), name), H5Sclose);
-  Handle ms(ok(H5Screate(H5S_SCALAR), name), H5Sclose);
-  Handle d(ok(H5Dcreate2(file, name, t, fs_, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), std::string("create ") + name),
+  const std::string p = v.empty() ? std::string(1, '\0') : v;
+  const hsize_t n = p.size();
+  Handle fs_(ok(H5Screate_simple(1, &n, nullptr), name), H5Sclose);
+  Handle ms(ok(H5Screate_simple(1, &n, nullptr), name), H5Sclose);
+  Handle dcpl(ok(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate"), H5Pclose);
+  set_checksummed(dcpl, 1, &n, 1, name);
+  Handle d(ok(H5Dcreate2(file, name, H5T_STD_U8LE, fs_, H5P_DEFAULT, dcpl, H5P_DEFAULT), std::string("create ") + name),
            H5Dclose);
   if (!root) {
     ok(H5Sselect_none(fs_), name);
     ok(H5Sselect_none(ms), name);
   }
-  const std::string p = v.empty() ? std::string(1, '\0') : v;
-  ok(H5Dwrite(d, t, ms, fs_, dxpl, p.data()), std::string("write ") + name);
+  ok(H5Dwrite(d, H5T_NATIVE_UCHAR, ms, fs_, dxpl, p.data()), std::string("write ") + name);
 }
 
+/// A string written by string_dataset (or, by older versions, as a scalar fixed-length string).
 std::string string_dataset_read(hid_t file, const char* name) {
   Handle d(ok(H5Dopen2(file, name, H5P_DEFAULT), std::string("dataset '") + name + "'"), H5Dclose);
-  Handle t(ok(H5Dget_type(d), name), H5Tclose);
-  const std::size_t n = H5Tget_size(t);
-  std::string s(n, '\0');
-  Handle mt(ok(H5Tcopy(H5T_C_S1), "H5Tcopy"), H5Tclose);
-  ok(H5Tset_size(mt, n), "H5Tset_size");
-  ok(H5Tset_strpad(mt, H5T_STR_NULLPAD), "H5Tset_strpad");
-  ok(H5Dread(d, mt, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.data()), std::string("read ") + name);
+  Handle sp(ok(H5Dget_space(d), name), H5Sclose);
+  std::string s;
+  if (H5Sget_simple_extent_ndims(sp) == 1) {
+    s.resize(static_cast<std::size_t>(std::max<hssize_t>(0, H5Sget_simple_extent_npoints(sp))));
+    if (!s.empty()) read_verified(d, H5T_NATIVE_UCHAR, s.data(), name);
+  } else {
+    Handle t(ok(H5Dget_type(d), name), H5Tclose);
+    const std::size_t n = H5Tget_size(t);
+    s.assign(n, '\0');
+    Handle mt(ok(H5Tcopy(H5T_C_S1), "H5Tcopy"), H5Tclose);
+    ok(H5Tset_size(mt, n), "H5Tset_size");
+    ok(H5Tset_strpad(mt, H5T_STR_NULLPAD), "H5Tset_strpad");
+    ok(H5Dread(d, mt, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.data()), std::string("read ") + name);
+  }
   const auto z = s.find('\0');
   if (z != std::string::npos) s.resize(z);
   return s;
@@ -190,8 +228,9 @@ void rows_dataset(hid_t loc, const std::string& name, hid_t type, const void* da
                   hsize_t total, hsize_t comps, hid_t dxpl) {
   const hsize_t dims[2] = {total, comps};
   Handle fsp(ok(H5Screate_simple(2, dims, nullptr), name), H5Sclose);
-  Handle d(ok(H5Dcreate2(loc, name.c_str(), type, fsp, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), "create " + name),
-           H5Dclose);
+  Handle dcpl(ok(H5Pcreate(H5P_DATASET_CREATE), "H5Pcreate"), H5Pclose);
+  if (total > 0 && comps > 0) set_checksummed(dcpl, 2, dims, H5Tget_size(type), name);
+  Handle d(ok(H5Dcreate2(loc, name.c_str(), type, fsp, H5P_DEFAULT, dcpl, H5P_DEFAULT), "create " + name), H5Dclose);
   if (total == 0) return;
   const hsize_t mdims[2] = {std::max<hsize_t>(n, 1), comps};
   Handle msp(ok(H5Screate_simple(2, mdims, nullptr), name), H5Sclose);
@@ -308,7 +347,7 @@ std::size_t read_table(hid_t file, const std::string& group, ForEach&& for_each)
     if (rows < 0) rows = static_cast<long long>(dims[0]);
     if (static_cast<long long>(dims[0]) != rows) throw H5Fail{name + ": row count differs"};
     vec.resize(dims[0]);
-    if (dims[0] > 0) ok(H5Dread(d, native<typename E::S>(), H5S_ALL, H5S_ALL, H5P_DEFAULT, vec.data()), "read " + name);
+    if (dims[0] > 0) read_verified(d, native<typename E::S>(), vec.data(), name);
   });
   return rows < 0 ? 0 : static_cast<std::size_t>(rows);
 }

@@ -5,15 +5,19 @@
 // that wrote it, in one HDF5 file.
 //
 // Writing is collective (MPI-IO, each rank its own rows, in no particular order) into
-// DIR/checkpoint.h5.tmp; the file is flushed, marked complete (root attribute "complete"),
-// closed and fsync'ed; then rank 0 (after a barrier) hard-links the current DIR/checkpoint.h5
-// to DIR/checkpoint.prev.h5 and renames the new file over DIR/checkpoint.h5. So at every
-// instant checkpoint.h5 is a complete checkpoint (or absent before the first), and the one
-// before it is kept as checkpoint.prev.h5.
+// DIR/checkpoint.h5.tmp. Every dataset (the tables,
+// /case) is chunked with HDF5's Fletcher32 checksum filter, which every read verifies (parallel
+// HDF5 >= 1.10.2 writes filtered datasets, collectively). The file is flushed, marked complete
+// (root attribute "complete"), closed and fsync'ed; then rank 0 (after a barrier) hard-links
+// the current DIR/checkpoint.h5 to DIR/checkpoint.prev.h5 and renames the new file over
+// DIR/checkpoint.h5. So at every instant checkpoint.h5 is a complete checkpoint (or absent
+// before the first), and the one before it is kept as checkpoint.prev.h5.
 //
 // Reading is independent: every rank reads every grain (read_checkpoint_grains) and keeps
-// the ones its domain owns. A damaged or incomplete file is an InputError that names the
-// previous checkpoint. Depends on: core, particles (and MPI, HDF5).
+// the ones its domain owns. A damaged or incomplete file, or a dataset that fails its
+// checksum, is an InputError that names the file, the dataset and the previous checkpoint.
+// (The run state's attributes under /state carry no checksum.) Depends on: core, particles
+// (and MPI, HDF5).
 #pragma once
 #include <mpi.h>
 
