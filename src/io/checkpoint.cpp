@@ -384,7 +384,7 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
   hid_t file = -1;
   {
     Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL) < 0 ||
+    if (fapl < 0 || (size == 1 ? H5Pset_fapl_sec2(fapl) : H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL)) < 0 ||
         (file = H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)) < 0)
       err = "checkpoint '" + tmp + "': cannot create the file" + h5_error();
   }
@@ -395,7 +395,7 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
   }
   try {
     Handle dxpl(ok(H5Pcreate(H5P_DATASET_XFER), "H5Pcreate"), H5Pclose);
-    ok(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), "H5Pset_dxpl_mpio");
+    if (size > 1) ok(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), "H5Pset_dxpl_mpio");
     const int fmt = 1;
     attr_write(file, "granula_checkpoint", H5T_NATIVE_INT, &fmt);
     attr_write(file, "dimension", H5T_NATIVE_INT, &st.dimension);

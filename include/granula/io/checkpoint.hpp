@@ -4,8 +4,8 @@
 // field of clumps::Bodies::for_each_field, group /bodies), the case text and the rank count
 // that wrote it, in one HDF5 file.
 //
-// Writing is collective (MPI-IO, each rank its own rows, in no particular order) into
-// DIR/checkpoint.h5.tmp. Every dataset (the tables,
+// Writing is collective (MPI-IO, each rank its own rows, in no particular order; one rank
+// writes through HDF5's POSIX driver) into DIR/checkpoint.h5.tmp. Every dataset (the tables,
 // /case) is chunked with HDF5's Fletcher32 checksum filter, which every read verifies (parallel
 // HDF5 >= 1.10.2 writes filtered datasets, collectively). The file is flushed, marked complete
 // (root attribute "complete"), closed and fsync'ed; then rank 0 (after a barrier) hard-links
