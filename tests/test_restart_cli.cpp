@@ -10,7 +10,8 @@
 //    with exit code 1, naming the grain, the step and the stable step.
 //  - Unwritable output paths and a full disk (/dev/full) are clear errors.
 //  - A byte flipped inside a grain's velocity in a checkpoint (or in its case text) fails the
-//    dataset's Fletcher32 checksum: refused (exit 2) naming the file, the dataset and the
+//    dataset's Fletcher32 checksum, one inside a frame of granula.h5 read back as a grain file
+//    its sum64 checksum: refused (exit 2) naming the file, the dataset and (checkpoints) the
 //    previous checkpoint.
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -407,6 +408,28 @@ TEST_F(Restart, AByteFlippedInTheCaseTextOfACheckpointIsRefused) {
   Result r = granula("run --restart run/checkpoint.h5 --until 0.02 --quiet", tmp_);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_TRUE(contains(r.out, "dataset /case fails its Fletcher32 checksum")) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInAFrameReadAsAGrainFileIsRefused) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
+  Result r = granula("run " + quote(c.string()) + " --out bed --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  // A case whose grains are the last frame of that run.
+  std::string text = granula_test::small_tray_case();
+  const std::size_t a = text.find("generator = \"lattice\""), b = text.find("[[feeder]]");
+  ASSERT_NE(a, std::string::npos);
+  ASSERT_NE(b, std::string::npos);
+  const fs::path h5 = tmp_ / "bed" / "granula.h5";
+  text.replace(a, b - a, "generator = \"file\"\nmaterial = \"seed\"\nfile = \"" + h5.string() + "\"\n\n");
+  const fs::path c2 = write_case("from_file.toml", text);
+  r = granula("run " + quote(c2.string()) + " --out a --steps 2 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(flip_data_byte(h5, "/frames/000008/velocity", 3), "");
+  r = granula("run " + quote(c2.string()) + " --out b --steps 2 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "HDF5 file '" + h5.string() + "'")) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset '/frames/000008/velocity' fails its checksum")) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "b" / "granula.h5"));
 }
 
 }  // namespace

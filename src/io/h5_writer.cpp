@@ -13,6 +13,7 @@
 #include <system_error>
 
 #include "granula/core/error.hpp"
+#include "granula/io/h5_reader.hpp"
 #include "h5_writer_internal.hpp"
 
 namespace granula::io {
@@ -123,6 +124,14 @@ void write_attr(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, co
   check(H5Awrite(attr, mem_type, value), file, op);
 }
 
+/// The attribute "sum64" of a dataset of 8-byte elements (io::sum64; io::H5In checks it):
+/// local is the sum of this rank's terms; the ranks' sums are added (collective).
+void write_sum64(hid_t dset, std::uint64_t local, MPI_Comm comm, const std::string& file) {
+  std::uint64_t total = 0;
+  MPI_Allreduce(&local, &total, 1, MPI_UINT64_T, MPI_SUM, comm);
+  write_attr(dset, "sum64", H5T_STD_U64LE, H5T_NATIVE_UINT64, &total, file);
+}
+
 void write_string_attr(hid_t loc, const char* name, const std::string& value, const std::string& file) {
   Handle type(check(H5Tcopy(H5T_C_S1), file, "H5Tcopy"), H5Tclose);
   check(H5Tset_size(type, std::max<std::size_t>(value.size(), 1)), file, "H5Tset_size");
@@ -133,8 +142,9 @@ void write_string_attr(hid_t loc, const char* name, const std::string& value, co
 
 /// Creates a dataset of global shape [total] or [total, comps]; this rank writes rows
 /// [offset, offset + n_local) collectively (n_local == 0: empty selections).
+/// The dataset carries its checksum (attribute sum64; its elements are 8 bytes).
 void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n_local,
-                hsize_t offset, hsize_t total, hsize_t comps, hid_t dxpl, const std::string& file) {
+                hsize_t offset, hsize_t total, hsize_t comps, hid_t dxpl, MPI_Comm comm, const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const int rank = comps == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{total, comps};
@@ -155,11 +165,13 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
   }
   static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
   check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file, "write " + op);
+  write_sum64(dset, n_local ? sum64(data, n_local * comps, offset * comps) : 0, comm, file);
 }
 
 /// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
+/// It carries its checksum (attribute sum64, of rank 0's data).
 void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,
-                     hid_t lcpl, hid_t dxpl, const std::string& file) {
+                     hid_t lcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const hsize_t rows = data.size() / cols;
   const int rank = cols == 1 ? 1 : 2;
@@ -177,6 +189,7 @@ void write_root_rows(hid_t loc, const std::string& name, const std::vector<doubl
     check(H5Sselect_none(fspace), file, op);
   }
   check(H5Dwrite(dset, H5T_NATIVE_DOUBLE, mspace, fspace, dxpl, data.data()), file, "write " + op);
+  write_sum64(dset, root ? sum64(data.data(), data.size(), 0) : 0, comm, file);
 }
 
 /// True when every component of path exists (H5Lexists needs existing parents).
@@ -447,15 +460,16 @@ void H5Writer::write_frame(const Frame& f) {
   Handle dxpl = collective_dxpl(h5_path_, serial());
   FrameInfo info{f.time, total, {}, {}};
   for (const auto& fi : f.int_fields) {
-    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl, h5_path_);
+    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl, comm_, h5_path_);
     info.int_fields.push_back(fi.name);
   }
   for (const auto& fd : f.fields) {
     write_rows(group, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, n, offset, total,
-               static_cast<hsize_t>(fd.components), dxpl, h5_path_);
+               static_cast<hsize_t>(fd.components), dxpl, comm_, h5_path_);
     info.fields.emplace_back(fd.name, fd.components);
   }
-  for (const auto& g : f.globals) write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, h5_path_);
+  for (const auto& g : f.globals)
+    write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, comm_, h5_path_);
   for (const auto& sub : f.groups) {
     unsigned long long sn = sub.n_local, soff = 0, stot = 0;
     MPI_Exscan(&sn, &soff, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
@@ -468,10 +482,10 @@ void H5Writer::write_frame(const Frame& f) {
     const std::uint64_t scount = stot;
     write_attr(sg, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &scount, h5_path_);
     for (const auto& fi : sub.int_fields)
-      write_rows(sg, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, sn, soff, stot, 1, dxpl, h5_path_);
+      write_rows(sg, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, sn, soff, stot, 1, dxpl, comm_, h5_path_);
     for (const auto& fd : sub.fields)
       write_rows(sg, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, sn, soff, stot,
-                 static_cast<hsize_t>(fd.components), dxpl, h5_path_);
+                 static_cast<hsize_t>(fd.components), dxpl, comm_, h5_path_);
   }
 
   // Keep the file readable at frame boundaries (a crash loses at most the current frame).
@@ -510,7 +524,7 @@ void H5Writer::write_global(const std::string& path, const std::vector<double>& 
   Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), h5_path_, "H5Pcreate(lcpl)"), H5Pclose);
   check(H5Pset_create_intermediate_group(lcpl, 1), h5_path_, "H5Pset_create_intermediate_group");
   Handle dxpl = collective_dxpl(h5_path_, serial());
-  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl, h5_path_);
+  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl, comm_, h5_path_);
 }
 
 void H5Writer::flush() {

@@ -1,7 +1,10 @@
 // granula::io — collective parallel HDF5 output of frames, with an XDMF sidecar for ParaView.
 // Every rank writes its own particles into the same datasets (offsets from MPI_Exscan,
-// hyperslabs, collective transfers); ranks with no particles still take part.
-// Depends on: core (and MPI, HDF5).
+// hyperslabs, collective transfers); ranks with no particles still take part. Every dataset
+// of a frame (and /counters) carries its checksum, the attribute "sum64" (io::sum64 in
+// h5_reader.hpp, which io::H5In verifies on every read): one pass over the rank's own rows and
+// one reduction, where HDF5's Fletcher32 filter made a frame 4-8x slower to write
+// (bench/notes/checksums.md). Depends on: core (and MPI, HDF5).
 #pragma once
 #include <mpi.h>
 
