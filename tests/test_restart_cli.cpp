@@ -13,9 +13,12 @@
 //    dataset's Fletcher32 checksum, one inside a frame of granula.h5 read back as a grain file
 //    its sum64 checksum: refused (exit 2) naming the file, the dataset and (checkpoints) the
 //    previous checkpoint.
+//  - An output directory belongs to one run at a time (DIR/.granula.lock): a second run into
+//    it is refused (exit 2) and touches nothing; a killed run's lock does not block.
 #include <gtest/gtest.h>
 #include <hdf5.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -430,6 +433,101 @@ TEST_F(Restart, AByteFlippedInAFrameReadAsAGrainFileIsRefused) {
   EXPECT_TRUE(contains(r.out, "HDF5 file '" + h5.string() + "'")) << r.out;
   EXPECT_TRUE(contains(r.out, "dataset '/frames/000008/velocity' fails its checksum")) << r.out;
   EXPECT_FALSE(fs::exists(tmp_ / "b" / "granula.h5"));
+}
+
+/// The number of frames in a granula.h5.
+std::size_t frame_count(const fs::path& h5) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen(h5.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) return 0;
+  const std::size_t n = granula_test::frame_list(f).steps.size();
+  H5Fclose(f);
+  return n;
+}
+
+/// Starts `granula ARGS` in cwd in the background (stdout and stderr to log); its pid.
+pid_t start_granula(const std::vector<std::string>& args, const fs::path& cwd, const fs::path& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+    if (::chdir(cwd.c_str()) != 0) _exit(126);
+    std::freopen(log.c_str(), "w", stdout);
+    std::freopen(log.c_str(), "a", stderr);
+    std::vector<char*> argv{const_cast<char*>(kExe.c_str())};
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(kExe.c_str(), argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+/// Waits (up to 20 s) for a file to exist.
+bool wait_for(const fs::path& p) {
+  for (int i = 0; i < 800 && !fs::exists(p); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  return fs::exists(p);
+}
+
+TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {
+  // A run of some seconds (9 s here): the tray without its holes (the grains stay), 30 s
+  // simulated.
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 30.0");
+  text.replace(text.find("every = 0.005"), 13, "every = 1.5");
+  const std::size_t holes = text.find("[[tray.hole]]");
+  text.erase(holes, text.find("[[particles]]") - holes);
+  const fs::path c = write_case("tray.toml", text);
+  const pid_t first = start_granula({"run", c.string(), "--out", "run", "--no-progress"}, tmp_, tmp_ / "first.log");
+  ASSERT_GT(first, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "run" / ".granula.lock"));
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "granula.xdmf"));  // (it is past its first frame)
+  const auto inode = [&](const fs::path& p) {
+    struct stat st {};
+    return ::stat(p.c_str(), &st) == 0 ? static_cast<long long>(st.st_ino) : -1LL;
+  };
+  const long long h5_inode = inode(tmp_ / "run" / "granula.h5");
+  ASSERT_GT(h5_inode, 0);
+  const std::string in_use = "output directory run is in use by process " + std::to_string(first) + " ";
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    Result r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_, ranks);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, in_use)) << r.out;
+  }
+  Result r = granula("run " + quote(c.string()) + " --out run --steps 5 --quiet", tmp_);  // without --overwrite
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, in_use)) << r.out;
+  int st = 0;
+  ASSERT_EQ(waitpid(first, &st, WNOHANG), 0) << "the first run ended before the second ones were refused";
+  ASSERT_EQ(waitpid(first, &st, 0), first);
+  ASSERT_TRUE(WIFEXITED(st)) << "killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  EXPECT_EQ(WEXITSTATUS(st), 0) << granula_test::slurp_file(tmp_ / "first.log");
+  // The first run's output is whole: the same granula.h5 (not removed under it), every frame.
+  EXPECT_EQ(inode(tmp_ / "run" / "granula.h5"), h5_inode);
+  EXPECT_TRUE(fs::exists(tmp_ / "run" / "granula.xdmf"));
+  EXPECT_EQ(frame_count(tmp_ / "run" / "granula.h5"), 21);
+  // Once it has ended, the directory is free again.
+  r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, AKilledRunsLockDoesNotBlock) {
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  const fs::path c = write_case("tray.toml", text);
+  const pid_t pid = start_granula({"run", c.string(), "--out", "run", "--quiet"}, tmp_, tmp_ / "killed.log");
+  ASSERT_GT(pid, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "run" / ".granula.lock"));
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "granula.xdmf"));
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st)) << "the run ended before the kill";
+  EXPECT_EQ(granula_test::slurp_file(tmp_ / "run" / ".granula.lock"), std::to_string(pid) + "\n");
+  Result r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(frame_count(tmp_ / "run" / "granula.h5"), 2);
 }
 
 }  // namespace

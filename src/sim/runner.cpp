@@ -1,9 +1,13 @@
 #include "granula/sim/runner.hpp"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -49,38 +53,186 @@ void remove_earlier_outputs(const fs::path& dir, std::string& err) {
     if (!fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
 }
 
-std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm) {
+constexpr const char* kLockName = ".granula.lock";
+
+/// DIR/.granula.lock: an output directory belongs to one run at a time. Rank 0 holds an
+/// exclusive flock(2) on it from before anything in DIR is touched to the end of the run
+/// (the kernel drops it when the process ends, however it ends: a killed run leaves no lock
+/// that blocks), with its process id written into the file for the message of a run refused.
+class DirLock {
+ public:
+  DirLock() = default;
+  DirLock(const DirLock&) = delete;
+  DirLock& operator=(const DirLock&) = delete;
+  ~DirLock() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  enum Outcome { kLocked, kInUse, kFailed };
+  /// Locks dir/.granula.lock (created if missing). kInUse: another process holds it (holder:
+  /// its process id as written in the file, or "another process"); kFailed: err says why.
+  Outcome acquire(const fs::path& dir, std::string& holder, std::string& err) {
+    const fs::path p = dir / kLockName;
+    const int fd = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) {
+      err = "cannot create the lock file '" + p.string() + "': " + std::strerror(errno);
+      return kFailed;
+    }
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int e = errno;
+      if (e == EWOULDBLOCK) {
+        holder = read_holder(fd);
+        ::close(fd);
+        return kInUse;
+      }
+      ::close(fd);
+      err = "cannot lock '" + p.string() + "': " + std::strerror(e);
+      return kFailed;
+    }
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
+      err = "cannot write the lock file '" + p.string() + "': " + std::strerror(errno);
+      ::close(fd);
+      return kFailed;
+    }
+    fd_ = fd;
+    return kLocked;
+  }
+  /// Whether another process holds dir's lock (the file is not created), and which.
+  static bool held_elsewhere(const fs::path& dir, std::string& holder) {
+    const int fd = ::open((dir / kLockName).c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return false;
+    const bool held = ::flock(fd, LOCK_EX | LOCK_NB) != 0 && errno == EWOULDBLOCK;
+    if (held) holder = read_holder(fd);
+    ::close(fd);  // (releases the lock where this probe took it)
+    return held;
+  }
+
+ private:
+  static std::string read_holder(int fd) {
+    char buf[32] = {};
+    const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+    std::string s = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string();
+    while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+    const bool digits = !s.empty() && s.find_first_not_of("0123456789") == std::string::npos;
+    return digits ? "process " + s : "another process";
+  }
+  int fd_ = -1;
+};
+
+std::string in_use(const std::string& dir, const std::string& holder) {
+  return "output directory " + dir + " is in use by " + holder + " (it holds " + (fs::path(dir) / kLockName).string() +
+         "); wait for that run to end";
+}
+
+/// Broadcasts rank 0's status and message; throws on every rank where status is not 0
+/// (1: InputError, 2: RunError).
+void agree(MPI_Comm comm, int status, std::string msg) {
+  MPI_Bcast(&status, 1, MPI_INT, 0, comm);
+  if (status == 0) return;
+  unsigned long long n = msg.size();
+  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm);
+  msg.resize(n);
+  if (n) MPI_Bcast(msg.data(), static_cast<int>(n), MPI_CHAR, 0, comm);
+  if (status == 1) throw InputError(msg);
+  throw RunError(msg);
+}
+
+/// A directory holds files: any entry but the lock file.
+bool busy(const std::string& d) {
+  if (!fs::exists(d)) return false;
+  for (const auto& e : fs::directory_iterator(d))
+    if (e.path().filename() != kLockName) return true;
+  return false;
+}
+
+/// The output directory of a new run, created and locked (rank 0 holds `lock`); with
+/// --overwrite the earlier outputs are removed only once the lock is held.
+std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm, DirLock& lock) {
   std::string dir = o.out_dir;
-  int status = 0;  // 0 ok, 1 exists and refused, 2 an earlier output not removable
-  std::string err;
+  int status = 0;  // 0 ok, 1 refused (InputError), 2 failed (RunError)
+  std::string msg;
   if (rank == 0) {
     try {  // (rank 0 alone: whatever goes wrong must reach the broadcast, or the others would wait)
-      auto busy = [](const std::string& d) { return fs::exists(d) && !fs::is_empty(d); };
-      if (busy(dir) && !o.overwrite) {
-        if (o.out_given) {
+      // Without --out and --overwrite a busy or locked granula-out is passed over for
+      // granula-out-2, ...; otherwise the directory is the one asked for.
+      const bool next_if_taken = !o.out_given && !o.overwrite;
+      for (int k = 2;; ++k) {
+        std::string holder;
+        const bool was_busy = busy(dir);
+        if (was_busy && !o.overwrite) {
+          if (next_if_taken) {
+            dir = o.out_dir + "-" + std::to_string(k);
+            continue;
+          }
           status = 1;
-        } else {
-          for (int k = 2; busy(dir); ++k) dir = o.out_dir + "-" + std::to_string(k);
+          msg = DirLock::held_elsewhere(dir, holder)
+                    ? "--out: " + in_use(dir, holder) + " or choose another --out"
+                    : "--out: the output directory '" + o.out_dir +
+                          "' already holds files; choose another --out or pass --overwrite";
+          break;
         }
-      } else if (busy(dir)) {
-        remove_earlier_outputs(dir, err);
-        if (!err.empty()) status = 2;
+        std::error_code ec;
+        fs::create_directories(dir, ec);
+        if (ec) {
+          status = 2;
+          msg = "cannot create output directory '" + dir + "': " + ec.message();
+          break;
+        }
+        if (!fs::is_directory(dir, ec)) {
+          status = 2;
+          msg = "output path '" + dir + "' is not a directory";
+          break;
+        }
+        std::string err;
+        const DirLock::Outcome got = lock.acquire(dir, holder, err);
+        if (got == DirLock::kInUse && next_if_taken) {
+          dir = o.out_dir + "-" + std::to_string(k);
+          continue;
+        }
+        if (got == DirLock::kInUse) {
+          status = 1;
+          msg = "--out: " + in_use(dir, holder) + " or choose another --out";
+        } else if (got == DirLock::kFailed) {
+          status = 2;
+          msg = "--out: " + err;
+        } else if (was_busy) {
+          remove_earlier_outputs(dir, err);
+          if (!err.empty()) {
+            status = 2;
+            msg = "--out: cannot prepare the output directory: " + err;
+          }
+        }
+        break;
       }
     } catch (const std::exception& e) {
-      err = "'" + dir + "': " + e.what();
+      msg = "--out: cannot prepare the output directory: '" + dir + "': " + e.what();
       status = 2;
     }
   }
-  MPI_Bcast(&status, 1, MPI_INT, 0, comm);
-  if (status == 1)
-    throw InputError("--out: the output directory '" + o.out_dir +
-                     "' already holds files; choose another --out or pass --overwrite");
-  if (status == 2) throw RunError("--out: cannot prepare the output directory: " + err);
+  agree(comm, status, msg);
   int len = static_cast<int>(dir.size());
   MPI_Bcast(&len, 1, MPI_INT, 0, comm);
   dir.resize(len);
   MPI_Bcast(dir.data(), len, MPI_CHAR, 0, comm);
   return dir;
+}
+
+/// A restart's directory (the checkpoint's), locked before its files are touched.
+void lock_restart_dir(const std::string& dir, int rank, MPI_Comm comm, DirLock& lock) {
+  int status = 0;
+  std::string msg;
+  if (rank == 0) {
+    std::string holder, err;
+    const DirLock::Outcome got = lock.acquire(dir, holder, err);
+    if (got == DirLock::kInUse) {
+      status = 1;
+      msg = "--restart: " + in_use(dir, holder);
+    } else if (got == DirLock::kFailed) {
+      status = 2;
+      msg = "--restart: " + err;
+    }
+  }
+  agree(comm, status, msg);
 }
 
 template <int D>
@@ -262,10 +414,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                            "' (its /case differs or cannot be read); the frames would continue in another run's "
                            "file: move it away (a restart without it starts a new granula.h5)");
   }
-  if (restart)
+  DirLock lock;  // (rank 0; held until the run returns)
+  if (restart) {
     sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
-  else
-    sum.out_dir = pick_out_dir(o, rank, comm);
+    lock_restart_dir(sum.out_dir, rank, comm, lock);
+  } else {
+    sum.out_dir = pick_out_dir(o, rank, comm, lock);
+  }
   std::unique_ptr<io::H5Writer> writer_own =
       append ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
              : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text);
