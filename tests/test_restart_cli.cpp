@@ -470,14 +470,14 @@ bool wait_for(const fs::path& p) {
 }
 
 TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {
-  // A run of some seconds (9 s here): the tray without its holes (the grains stay), 30 s
+  // A run of some seconds (10-14 s here): the tray without its holes (the grains stay), 45 s
   // simulated.
   std::string text = granula_test::small_tray_case();
-  text.replace(text.find("duration = 0.04"), 15, "duration = 30.0");
-  text.replace(text.find("every = 0.005"), 13, "every = 1.5");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 45.0");
+  text.replace(text.find("every = 0.005"), 13, "every = 2.25");
   const std::size_t holes = text.find("[[tray.hole]]");
   text.erase(holes, text.find("[[particles]]") - holes);
-  const fs::path c = write_case("tray.toml", text);
+  const fs::path c = write_case("tray.toml", text + "\n[checkpoint]\nevery = 1.0\n");
   const pid_t first = start_granula({"run", c.string(), "--out", "run", "--no-progress"}, tmp_, tmp_ / "first.log");
   ASSERT_GT(first, 0);
   ASSERT_TRUE(wait_for(tmp_ / "run" / ".granula.lock"));
@@ -498,6 +498,10 @@ TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {
   Result r = granula("run " + quote(c.string()) + " --out run --steps 5 --quiet", tmp_);  // without --overwrite
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_TRUE(contains(r.out, in_use)) << r.out;
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "checkpoint.h5"));  // a restart from its checkpoint
+  r = granula("run --restart run/checkpoint.h5 --until 60 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--restart: " + in_use)) << r.out;
   int st = 0;
   ASSERT_EQ(waitpid(first, &st, WNOHANG), 0) << "the first run ended before the second ones were refused";
   ASSERT_EQ(waitpid(first, &st, 0), first);

@@ -83,7 +83,8 @@ int main(int argc, char** argv) {
     run->add_option("--steps", ro.steps, "stop after N steps")->check(number_at_least_zero(false));
     run->add_flag("--overwrite", ro.overwrite,
                   "write into an existing output directory (an earlier run's granula.h5, granula.xdmf, counters, "
-                  "checkpoints, movie and frames there are removed first; other files are left)");
+                  "checkpoints, movie and frames there are removed first; other files are left); refused, with "
+                  "exit code 2, while another run writes there");
     run->add_option("--restart", ro.restart,
                     "continue from a checkpoint (DIR/checkpoint.h5; its case and directory are used, frames after it "
                     "are replaced); with --until T: run to T")

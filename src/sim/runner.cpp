@@ -392,6 +392,15 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                      "the checkpoint '" + o.restart + "' is at t = " + format_number(sim->time()) +
                          " s, already at or past the end t = " + format_number(t_end) +
                          " s: nothing to run (give a later --until)");
+  // The output directory, locked (a restart's: before its granula.h5 is read, which another
+  // run may be writing).
+  DirLock lock;  // (rank 0; held until the run returns)
+  if (restart) {
+    sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
+    lock_restart_dir(sum.out_dir, rank, comm, lock);
+  } else {
+    sum.out_dir = pick_out_dir(o, rank, comm, lock);
+  }
   // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
   // checkpoint's step (later ones are deleted) and new frames follow.
   const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");
@@ -413,13 +422,6 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                        "'" + h5 + "' is not the output of the run that wrote the checkpoint '" + o.restart +
                            "' (its /case differs or cannot be read); the frames would continue in another run's "
                            "file: move it away (a restart without it starts a new granula.h5)");
-  }
-  DirLock lock;  // (rank 0; held until the run returns)
-  if (restart) {
-    sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
-    lock_restart_dir(sum.out_dir, rank, comm, lock);
-  } else {
-    sum.out_dir = pick_out_dir(o, rank, comm, lock);
   }
   std::unique_ptr<io::H5Writer> writer_own =
       append ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
