@@ -9,8 +9,16 @@
 //  - An injected NaN (GRANULA_TEST_INJECT_NAN) and a too-large step stop the run at once
 //    with exit code 1, naming the grain, the step and the stable step.
 //  - Unwritable output paths and a full disk (/dev/full) are clear errors.
+//  - A byte flipped inside a grain's velocity in a checkpoint (or in its case text) fails the
+//    dataset's Fletcher32 checksum, one inside a frame of granula.h5 read back as a grain file
+//    its sum64 checksum: refused (exit 2) naming the file, the dataset and (checkpoints) the
+//    previous checkpoint.
+//  - An output directory belongs to one run at a time (DIR/.granula.lock): a second run into
+//    it is refused (exit 2) and touches nothing; a killed run's lock does not block.
 #include <gtest/gtest.h>
+#include <hdf5.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,6 +26,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -25,6 +34,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "checkpoint_compare.hpp"
 
@@ -82,6 +92,49 @@ class Restart : public ::testing::Test {
   }
   fs::path tmp_;
 };
+
+/// Flips one byte inside the stored data of a dataset of doubles (contiguous, or chunked: then
+/// `row` must lie in the first chunk): in `row`, the 4th byte of its first value. The file's
+/// bytes there are first checked to be the dataset's values, so the flip is in data, not in
+/// unused bytes. Returns "" or what went wrong.
+std::string flip_data_byte(const fs::path& file, const std::string& dataset, std::size_t row) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) return "cannot open " + file.string();
+  const hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+  const hid_t sp = d >= 0 ? H5Dget_space(d) : -1;
+  hsize_t dims[2] = {0, 1};
+  const int nd = sp >= 0 ? H5Sget_simple_extent_dims(sp, dims, nullptr) : -1;
+  std::vector<double> values(dims[0] * (nd == 2 ? dims[1] : 1));
+  const std::size_t row_bytes = sizeof(double) * (nd == 2 ? dims[1] : 1);
+  bool read =
+      nd >= 1 && !values.empty() && H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) >= 0;
+  haddr_t addr = read ? H5Dget_offset(d) : HADDR_UNDEF;  // (contiguous)
+  std::size_t rows = dims[0];
+  if (read && addr == HADDR_UNDEF) {  // chunked: the first chunk (Fletcher32 adds 4 bytes to it)
+    hsize_t offset[2] = {1, 1}, chunk_bytes = 0;
+    unsigned mask = 0;
+    read = H5Dget_chunk_info(d, sp, 0, offset, &mask, &addr, &chunk_bytes) >= 0 && offset[0] == 0;
+    rows = (chunk_bytes - 4) / row_bytes;
+  }
+  if (sp >= 0) H5Sclose(sp);
+  if (d >= 0) H5Dclose(d);
+  H5Fclose(f);
+  if (!read || addr == HADDR_UNDEF) return dataset + ": cannot read it or find its data in the file";
+  if (row >= rows) return dataset + ": row " + std::to_string(row) + " is not in the first chunk";
+  std::fstream io(file, std::ios::in | std::ios::out | std::ios::binary);
+  std::vector<char> bytes(rows * row_bytes);
+  io.seekg(static_cast<std::streamoff>(addr));
+  io.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!io || std::memcmp(bytes.data(), values.data(), bytes.size()) != 0)
+    return dataset + ": the bytes at its address are not its values";
+  char b = bytes[row * row_bytes + 3];
+  b = static_cast<char>(b ^ 0x10);
+  io.seekp(static_cast<std::streamoff>(addr + row * row_bytes + 3));
+  io.write(&b, 1);
+  io.close();
+  return io ? "" : "cannot write " + file.string();
+}
 
 std::string with_checkpoints(const std::string& every) {
   return granula_test::small_tray_case("\n[checkpoint]\nevery = " + every + "\n");
@@ -322,6 +375,163 @@ TEST_F(Restart, AFullDiskIsAClearError) {
   r = granula("run " + quote(c.string()) + " --out full2 --overwrite --quiet", tmp_);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(contains(r.out, "granula: run failed: checkpoint 'full2/checkpoint.h5.tmp'")) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInACheckpointIsRefusedNamingTheDataset) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  Result r = granula("run " + quote(c.string()) + " --out run --until 0.02 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.prev.h5"));
+  // /grains/field_06 is the velocity (the 7th of Store::for_each_migrating_field); grain row 5.
+  ASSERT_EQ(flip_data_byte(tmp_ / "run" / "checkpoint.h5", "/grains/field_06", 5), "");
+  r = granula("run --restart run/checkpoint.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "checkpoint 'run/checkpoint.h5'")) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /grains/field_06 fails its Fletcher32 checksum")) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula run --restart run/checkpoint.prev.h5")) << r.out;
+  // At 2 ranks the same refusal, on every rank together.
+  r = granula("run --restart run/checkpoint.h5 --until 0.03 --quiet", tmp_, 2);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /grains/field_06 fails its Fletcher32 checksum")) << r.out;
+  // The previous checkpoint is sound.
+  r = granula("run --restart run/checkpoint.prev.h5 --until 0.03 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInTheCaseTextOfACheckpointIsRefused) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  ASSERT_EQ(granula("run " + quote(c.string()) + " --out run --until 0.01 --quiet", tmp_).code, 0);
+  // /case is bytes, not doubles: find "dimension = 2" in the file and change the digit.
+  const fs::path ck = tmp_ / "run" / "checkpoint.h5";
+  std::string bytes = slurp_bytes(ck);
+  const std::size_t at = bytes.find("dimension = 2");
+  ASSERT_NE(at, std::string::npos);
+  bytes[at + 12] = '3';
+  std::ofstream(ck, std::ios::binary | std::ios::trunc) << bytes;
+  Result r = granula("run --restart run/checkpoint.h5 --until 0.02 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset /case fails its Fletcher32 checksum")) << r.out;
+}
+
+TEST_F(Restart, AByteFlippedInAFrameReadAsAGrainFileIsRefused) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case());
+  Result r = granula("run " + quote(c.string()) + " --out bed --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  // A case whose grains are the last frame of that run.
+  std::string text = granula_test::small_tray_case();
+  const std::size_t a = text.find("generator = \"lattice\""), b = text.find("[[feeder]]");
+  ASSERT_NE(a, std::string::npos);
+  ASSERT_NE(b, std::string::npos);
+  const fs::path h5 = tmp_ / "bed" / "granula.h5";
+  text.replace(a, b - a, "generator = \"file\"\nmaterial = \"seed\"\nfile = \"" + h5.string() + "\"\n\n");
+  const fs::path c2 = write_case("from_file.toml", text);
+  r = granula("run " + quote(c2.string()) + " --out a --steps 2 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  ASSERT_EQ(flip_data_byte(h5, "/frames/000008/velocity", 3), "");
+  r = granula("run " + quote(c2.string()) + " --out b --steps 2 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "HDF5 file '" + h5.string() + "'")) << r.out;
+  EXPECT_TRUE(contains(r.out, "dataset '/frames/000008/velocity' fails its checksum")) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "b" / "granula.h5"));
+}
+
+/// The number of frames in a granula.h5.
+std::size_t frame_count(const fs::path& h5) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen(h5.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) return 0;
+  const std::size_t n = granula_test::frame_list(f).steps.size();
+  H5Fclose(f);
+  return n;
+}
+
+/// Starts `granula ARGS` in cwd in the background (stdout and stderr to log); its pid.
+pid_t start_granula(const std::vector<std::string>& args, const fs::path& cwd, const fs::path& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+    ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+    if (::chdir(cwd.c_str()) != 0) _exit(126);
+    std::freopen(log.c_str(), "w", stdout);
+    std::freopen(log.c_str(), "a", stderr);
+    std::vector<char*> argv{const_cast<char*>(kExe.c_str())};
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(kExe.c_str(), argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+/// Waits (up to 20 s) for a file to exist.
+bool wait_for(const fs::path& p) {
+  for (int i = 0; i < 800 && !fs::exists(p); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  return fs::exists(p);
+}
+
+TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {
+  // A run of some seconds (10-14 s here): the tray without its holes (the grains stay), 45 s
+  // simulated.
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 45.0");
+  text.replace(text.find("every = 0.005"), 13, "every = 2.25");
+  const std::size_t holes = text.find("[[tray.hole]]");
+  text.erase(holes, text.find("[[particles]]") - holes);
+  const fs::path c = write_case("tray.toml", text + "\n[checkpoint]\nevery = 1.0\n");
+  const pid_t first = start_granula({"run", c.string(), "--out", "run", "--no-progress"}, tmp_, tmp_ / "first.log");
+  ASSERT_GT(first, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "run" / ".granula.lock"));
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "granula.xdmf"));  // (it is past its first frame)
+  const auto inode = [&](const fs::path& p) {
+    struct stat st {};
+    return ::stat(p.c_str(), &st) == 0 ? static_cast<long long>(st.st_ino) : -1LL;
+  };
+  const long long h5_inode = inode(tmp_ / "run" / "granula.h5");
+  ASSERT_GT(h5_inode, 0);
+  const std::string in_use = "output directory run is in use by process " + std::to_string(first) + " ";
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    Result r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_, ranks);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, in_use)) << r.out;
+  }
+  Result r = granula("run " + quote(c.string()) + " --out run --steps 5 --quiet", tmp_);  // without --overwrite
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, in_use)) << r.out;
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "checkpoint.h5"));  // a restart from its checkpoint
+  r = granula("run --restart run/checkpoint.h5 --until 60 --quiet", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--restart: " + in_use)) << r.out;
+  int st = 0;
+  ASSERT_EQ(waitpid(first, &st, WNOHANG), 0) << "the first run ended before the second ones were refused";
+  ASSERT_EQ(waitpid(first, &st, 0), first);
+  ASSERT_TRUE(WIFEXITED(st)) << "killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  EXPECT_EQ(WEXITSTATUS(st), 0) << granula_test::slurp_file(tmp_ / "first.log");
+  // The first run's output is whole: the same granula.h5 (not removed under it), every frame.
+  EXPECT_EQ(inode(tmp_ / "run" / "granula.h5"), h5_inode);
+  EXPECT_TRUE(fs::exists(tmp_ / "run" / "granula.xdmf"));
+  EXPECT_EQ(frame_count(tmp_ / "run" / "granula.h5"), 21);
+  // Once it has ended, the directory is free again.
+  r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+}
+
+TEST_F(Restart, AKilledRunsLockDoesNotBlock) {
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  const fs::path c = write_case("tray.toml", text);
+  const pid_t pid = start_granula({"run", c.string(), "--out", "run", "--quiet"}, tmp_, tmp_ / "killed.log");
+  ASSERT_GT(pid, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "run" / ".granula.lock"));
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "granula.xdmf"));
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st)) << "the run ended before the kill";
+  EXPECT_EQ(granula_test::slurp_file(tmp_ / "run" / ".granula.lock"), std::to_string(pid) + "\n");
+  Result r = granula("run " + quote(c.string()) + " --out run --overwrite --steps 5 --quiet", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(frame_count(tmp_ / "run" / "granula.h5"), 2);
 }
 
 }  // namespace
