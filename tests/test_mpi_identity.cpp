@@ -379,6 +379,21 @@ void capped_identity(std::string text, long long steps) {
   expect_identical(serial, par);
   EXPECT_GT(par.migrated, 0);
 }
+/// The scene with Hertz from E and nu (each contact's k = (4/3) E* sqrt(R*) from both grains'
+/// radii, ghosts' included) and a restitution for the dashpot, 1 rank against the slabs.
+template <int D>
+void moduli_identity(std::string text, long long steps) {
+  const std::string key = "[contact]\n", k = "stiffness = 1.0e4\n", z = "damping_ratio = 0.3\n";
+  text.replace(text.find(key), key.size(), key + "normal = \"hertz\"\n");
+  text.replace(text.find(k), k.size(), "youngs_modulus = 1.0e7\npoisson_ratio = 0.3\n");
+  text.replace(text.find(z), z.size(), "restitution = 0.6\n");
+  const auto serial = reference<D>(text, steps);
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, HertzFromModuliSettlingBed3dVerlet) { moduli_identity<3>(settling_bed_3d(), 400); }
+
 TEST(MpiIdentity, CappedFrictionVibratedBed2d) { capped_identity<2>(vibrated_bed_2d(), 2000); }
 TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }
 

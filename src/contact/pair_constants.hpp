@@ -50,13 +50,25 @@ struct PairConstants {
     r_one = s.size() > 0 ? s.radius[0] : 0;
     for (std::size_t i = 1; i < s.size() && r_one > 0; ++i)
       if (s.radius[i] != r_one) r_one = 0;
+    // Hertz from E and nu (PairTable::from_moduli): each entry's k = kr sqrt(R*).
+    const bool moduli = in.pairs->from_moduli();
+    if (moduli) {
+      k_pair.resize(hi.size());
+      for (std::size_t h = 0; h < hi.size(); ++h) {
+        const std::uint32_t i = hi[h], j = nl.partners()[h];
+        const Real ri = s.radius[i], rj = s.radius[j];
+        k_pair[h] = (*in.pairs)(s.material[i], s.material[j]).kr * std::sqrt(ri * rj / (ri + rj));
+      }
+    } else if (!in.match) {
+      std::vector<Real>().swap(k_pair);
+    }
     if constexpr (Law::dashpot::enabled) {
       // c = 2 zeta sqrt(k' m_eff) per half entry, k' the stiffness scale of the law (the
       // Hertz law multiplies by delta^(1/4) at run time).
       const Real kscale = Law::normal_law::stiffness(1, 1);
       // One material and one mass (a monodisperse bed, owned and ghosts alike): every pair has
       // the same coefficient, the same bits as per pair; no array (8 bytes a half entry).
-      bool uniform = in.pairs->size() == 1 && !in.match && s.size() > 0;
+      bool uniform = in.pairs->size() == 1 && !in.match && !moduli && s.size() > 0;
       for (std::size_t i = 1; i < s.size() && uniform; ++i) uniform = s.inv_mass[i] == s.inv_mass[0];
       if (uniform) {
         const auto& p = (*in.pairs)(0, 0);
@@ -73,16 +85,26 @@ struct PairConstants {
         if (in.match) {
           matched(*in.match, s.material[i], s.material[j], p.k, im, k_pair[h], c_pair[h]);
         } else {
-          c_pair[h] = p.two_zeta * std::sqrt(kscale * p.k / im);
+          c_pair[h] = p.two_zeta * std::sqrt(kscale * (moduli ? k_pair[h] : p.k) / im);
         }
       }
     }
   }
 
   void prepare_walls(const ForceInput<D>& in) {
+    const auto& s = *in.store;
+    const auto& nl = *in.list;
+    const bool moduli = in.pairs->from_moduli();
+    // Hertz from E and nu: a grain on a wall has R* = r_i (the wall taken as flat there).
+    if (moduli) {
+      k_wall.resize(nl.wall_ids().size());
+      for (std::size_t i = 0; i < s.n_owned; ++i)
+        for (std::uint32_t k = nl.wall_offsets()[i]; k < nl.wall_offsets()[i + 1]; ++k)
+          k_wall[k] = (*in.pairs)(s.material[i], (*in.walls)[nl.wall_ids()[k]].material).kr * std::sqrt(s.radius[i]);
+    } else if (!in.match) {
+      std::vector<Real>().swap(k_wall);
+    }
     if constexpr (Law::dashpot::enabled) {
-      const auto& s = *in.store;
-      const auto& nl = *in.list;
       const Real kscale = Law::normal_law::stiffness(1, 1);
       c_wall.resize(nl.wall_ids().size());
       if (in.match) k_wall.resize(nl.wall_ids().size());
@@ -93,7 +115,7 @@ struct PairConstants {
           if (in.match)
             matched(*in.match, s.material[i], wm, p.k, s.inv_mass[i], k_wall[k], c_wall[k]);
           else
-            c_wall[k] = p.two_zeta * std::sqrt(kscale * p.k / s.inv_mass[i]);
+            c_wall[k] = p.two_zeta * std::sqrt(kscale * (moduli ? k_wall[k] : p.k) / s.inv_mass[i]);
         }
     }
   }

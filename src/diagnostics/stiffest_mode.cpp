@@ -261,9 +261,11 @@ integrate::Mode stiffest_mode(const ModeInput<D>& in) {
   mmin = -in.domain->max_all(-mmin);
   const bool expected = in.expected_mmin < std::numeric_limits<Real>::max();
   Real kmax = 0, zeta_at = 0, eta_min = std::numeric_limits<Real>::max();
+  const std::vector<char>* gm = in.grain_materials && !in.grain_materials->empty() ? in.grain_materials : nullptr;
+  auto grain = [&](int a) { return !gm || (a < static_cast<int>(gm->size()) && (*gm)[a]); };
   for (int a = 0; a < pairs.size(); ++a)
     for (int b = 0; b < pairs.size(); ++b)
-      if (pairs(a, b).k > kmax) {
+      if ((grain(a) || grain(b)) && pairs(a, b).k > kmax) {
         kmax = pairs(a, b).k;
         zeta_at = pairs(a, b).zeta;
       }

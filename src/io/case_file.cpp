@@ -143,13 +143,41 @@ void read_materials(Reader& top, CaseConfig& c) {
     for (std::size_t j = 0; j < c.materials.size(); ++j)
       if (c.materials[j].name == m.name) r.fail("name", "material '" + m.name + "' is defined twice");
     m.density = r.positive("density");
-    m.stiffness = r.positive("stiffness");
+    // The stiffness k, or Hertz from material constants (E, nu: PairTable's kr, each contact's
+    // k = (4/3) E* sqrt(R*)); every material one way or the other.
+    const bool moduli = r.has("youngs_modulus");
+    if (moduli && r.has("stiffness")) r.fail("youngs_modulus", "give stiffness or youngs_modulus, not both");
+    if (i > 0 && moduli != (c.materials[0].youngs_modulus > 0))
+      r.fail(moduli ? "youngs_modulus" : "stiffness",
+             "material '" + m.name + "' and material '" + c.materials[0].name +
+                 "' differ: every material gives youngs_modulus (Hertz from E and nu), or every one a stiffness");
+    if (moduli) {
+      if (c.contact.normal != "hertz")
+        r.fail("youngs_modulus", "needs [contact] normal = \"hertz\" (the force (4/3) E* sqrt(R*) delta^1.5); the case "
+                                 "has normal = \"" + c.contact.normal + "\"");
+      m.youngs_modulus = r.positive("youngs_modulus");
+      if (!r.has("poisson_ratio")) r.missing("poisson_ratio");
+      m.poisson_ratio = r.number("poisson_ratio");
+      if (!(m.poisson_ratio > -1 && m.poisson_ratio < 0.5)) r.fail("poisson_ratio", "must be in (-1, 0.5)");
+      m.stiffness = 0;  // (each contact's: PairTable)
+    } else {
+      m.stiffness = r.positive("stiffness");
+    }
     m.shell = r.positive("shell", 0.01);
     if (m.shell >= 1) r.fail("shell", "is a fraction of the radius and must be < 1");
     m.friction = r.nonneg("friction", 0.5);
     m.viscosity = r.nonneg("viscosity", 0);
-    m.damping_ratio = r.nonneg("damping_ratio", 0);
-    if (m.damping_ratio >= 1) r.fail("damping_ratio", "must be < 1 (underdamped contact)");
+    if (r.has("restitution")) {
+      // The normal restitution instead of zeta: the normal law's damping ratio for it
+      // (contact::zeta_for_restitution: closed form for the linear law, solved for Hertz).
+      if (r.has("damping_ratio")) r.fail("restitution", "give restitution or damping_ratio, not both");
+      const Real e = r.positive("restitution");
+      if (e > 1) r.fail("restitution", "must be in (0, 1]");
+      m.damping_ratio = contact::zeta_for_restitution(contact::normal_law(c.contact.normal), e);
+    } else {
+      m.damping_ratio = r.nonneg("damping_ratio", 0);
+      if (m.damping_ratio >= 1) r.fail("damping_ratio", "must be < 1 (underdamped contact)");
+    }
     r.finish();
     c.materials.push_back(m);
     c.material_origin.push_back(r.origin());

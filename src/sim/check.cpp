@@ -47,9 +47,25 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
       << "gravity:     (";
   for (std::size_t d = 0; d < c.gravity.size(); ++d) out << (d ? ", " : "") << c.gravity[d];
   out << ") m/s^2\n";
-  for (const auto& m : c.materials)
-    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, k " << m.stiffness << ", shell "
-        << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta " << m.damping_ratio << "\n";
+  for (std::size_t a = 0; a < c.materials.size(); ++a) {
+    const auto& m = c.materials[a];
+    out << "material:    " << m.name << ": density " << m.density << " kg/m^3, ";
+    if (m.youngs_modulus > 0) {
+      // Hertz from E and nu: k = (4/3) E* sqrt(R*) per contact; the Rayleigh time of its
+      // smallest grains, pi r sqrt(rho / G) / (0.1631 nu + 0.8766), G = E / (2 (1 + nu)), of
+      // which Hertz-Mindlin practice takes a step of 0.1-0.4.
+      const Real G = m.youngs_modulus / (2 * (1 + m.poisson_ratio));
+      const Real tr = kPi * rmin * std::sqrt(m.density / G) / (0.1631 * m.poisson_ratio + 0.8766);
+      const auto& p = sim.pairs()(static_cast<int>(a), static_cast<int>(a));
+      out << "E " << m.youngs_modulus << " Pa, nu " << m.poisson_ratio << " (k = (4/3) E* sqrt(R*) = " << p.kr
+          << " sqrt(R*), up to " << p.k << " at the largest radius); Rayleigh time " << tr << " s (dt = " << c.dt / tr
+          << " of it)";
+    } else {
+      out << "k " << m.stiffness;
+    }
+    out << ", shell " << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta "
+        << m.damping_ratio << "\n";
+  }
   if (c.contact.match_step && !c.materials.empty() && mmin > 0) {
     // The factors of the first material's lightest pair (each pair gets its own).
     const Real k = c.materials[0].stiffness, sm = c.dt * std::sqrt(k / (0.5 * mmin));
@@ -131,7 +147,10 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   Real vwall = 0;
   for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
   Real kmin = std::numeric_limits<Real>::max();
-  for (const auto& m : c.materials) kmin = std::min(kmin, m.stiffness);
+  for (std::size_t a = 0; a < c.materials.size(); ++a)  // (Hertz from E and nu: at the largest radius)
+    kmin = std::min(kmin, c.materials[a].youngs_modulus > 0
+                              ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k
+                              : c.materials[a].stiffness);
   const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
   const Real d_static = layers * mmax * g / kmin;
   const Real v_char = std::max(vwall, std::sqrt(2 * g * std::max<Real>(0, ymax - ymin)));

@@ -147,6 +147,7 @@ void Simulation<D>::initialize() {
     r_max_ = rmax;
     skin_ = opt_.skin > 0 ? opt_.skin : std::max(kSkinMin * rmin, 1e-12);
   }
+  pairs_.bound_radius(r_max_);  // (Hertz from E and nu: the estimates' stiffest contact)
   // The adaptive step takes the skin into its step limit, so there the skin stays put.
   auto_skin_ = !(opt_.skin > 0) && !adaptive() && rmin > 0;
   // Never below the fixed default (0.3 r_min): a step right after a rebuild is taken on the
@@ -314,6 +315,7 @@ void Simulation<D>::rebuild() {
     x_build_err_ = std::max(x_build_err_, 1.001 * (store_.x[i] - store_.x_build[i].template cast<Real>()).norm());
   }
   // The fixed-point units follow r_max_ (it grows only with an insertion, which rebuilds).
+  pairs_.bound_radius(r_max_);
   force_ref_mat_.resize(static_cast<std::size_t>(pairs_.size()));
   for (int a = 0; a < pairs_.size(); ++a) force_ref_mat_[static_cast<std::size_t>(a)] = force_reference(a);
   contact::ForceInput<D> in = build_input();
@@ -515,6 +517,7 @@ diagnostics::ModeInput<D> Simulation<D>::mode_input() const {
                                domain_.get()};
   in.t = t_;
   in.r_max = r_max_;
+  in.grain_materials = &grain_mat_;
   in.expected_mmin = expected_mmin_;
   in.expected_rmin = expected_rmin_;
   return in;

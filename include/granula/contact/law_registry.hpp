@@ -45,14 +45,27 @@ struct NormalLaw {
   Real (*stiffness)(Real k, Real delta);  ///< dF/d delta
   Real (*energy)(Real k, Real delta);     ///< the stored elastic energy (the integral of the force)
   bool constant_stiffness;                ///< a fixed contact frequency (step matching needs it)
+  Real (*damping)(Real c, Real delta);    ///< the dashpot's coefficient from c = 2 zeta sqrt(k' m_eff)
+  Real stiffness_scale;                   ///< k' / k: stiffness(1, 1)
 };
+
+/// The damping ratio zeta (ContactOptions' dashpot, c = 2 zeta sqrt(k' m_eff) times the law's
+/// damping(c, delta)) whose normal impact rebounds with the restitution e, for this normal law
+/// (src/contact/restitution.cpp). The linear law: the closed form -ln e / sqrt(pi^2 + ln^2 e).
+/// A law whose dashpot scales as its stiffness (Hertz: c delta^(1/4), the dashpot of Tsuji et
+/// al. 1992 that LIGGGHTS' hertz and EDEM use) has a restitution that does not depend on the
+/// impact speed, and zeta is solved for it: bisection on the impact x'' = -F(x) - c(x) x' in
+/// units where m_eff = k = v = 1 (RK4, 2e-4 of a unit time a step), to 1e-10 in e. e in (0, 1];
+/// e = 1 gives 0. Throws InputError for e outside it.
+Real zeta_for_restitution(const NormalLaw& law, Real e);
 
 /// The normal law of that name; an unknown name is an InputError that lists the known ones.
 inline const NormalLaw& normal_law(const std::string& name) {
   static const std::vector<NormalLaw> laws = [] {
     std::vector<NormalLaw> v;
     for_each_law<NormalLaws>([&]<class N>() {
-      v.push_back(NormalLaw{N::name, &N::force, &N::stiffness, &N::energy, N::constant_stiffness});
+      v.push_back(NormalLaw{N::name, &N::force, &N::stiffness, &N::energy, N::constant_stiffness, &N::damping,
+                            N::stiffness(1, 1)});
     });
     return v;
   }();

@@ -37,6 +37,10 @@ struct ModeInput {
   /// double if none).
   Real expected_mmin = std::numeric_limits<Real>::max();
   Real expected_rmin = std::numeric_limits<Real>::max();
+  /// Per material, whether grains have (or can have) it (Simulation::set_grain_materials);
+  /// null or empty: every material. A pair of two materials no grain has (a wall's with
+  /// itself) is no contact.
+  const std::vector<char>* grain_materials = nullptr;
 };
 
 /// The highest mode of this rank's owned contact network: omega and its damping rate (both 0

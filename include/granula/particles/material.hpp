@@ -17,6 +17,11 @@ struct Material {
   Real friction = 0.5;     ///< mu (Coulomb)
   Real viscosity = 0;      ///< eta, 1/s: du/dt = F/m - eta u, dw/dt = M/J - eta w
   Real damping_ratio = 0;  ///< zeta of the optional linear normal dashpot (0 = none)
+  /// Hertz from material constants (0: not given, the pair stiffness is `stiffness`): a
+  /// contact of two such materials has k = (4/3) E* sqrt(R*) (F = k delta^1.5), with
+  /// 1 / E* = (1 - nu_a^2) / E_a + (1 - nu_b^2) / E_b and R* = r_i r_j / (r_i + r_j) (a wall: r_i).
+  Real youngs_modulus = 0;  ///< E, Pa
+  Real poisson_ratio = 0;   ///< nu
 };
 
 /// Parameters of one material pair, resolved once: springs in series give the pair
@@ -26,6 +31,10 @@ struct PairParams {
   Real mu = 0;
   Real zeta = 0;
   Real two_zeta = 0;  ///< 2 zeta, for c = 2 zeta sqrt(k_eff m_eff)
+  /// Hertz from material constants: (4/3) E* (Pa; 0: k is the material's). Each contact's k is
+  /// kr sqrt(R*) (contact::PairConstants); k itself is then kr sqrt(r_bound), the stiffest a
+  /// contact of grains up to r_bound can be (PairTable::bound_radius), for the estimates.
+  Real kr = 0;
 };
 
 class PairTable {
@@ -41,13 +50,30 @@ class PairTable {
         p.mu = 0.5 * (m[a].friction + m[b].friction);
         p.zeta = 0.5 * (m[a].damping_ratio + m[b].damping_ratio);
         p.two_zeta = 2 * p.zeta;
+        if (m[a].youngs_modulus > 0 && m[b].youngs_modulus > 0) {
+          const Real ca = (1 - m[a].poisson_ratio * m[a].poisson_ratio) / m[a].youngs_modulus;
+          const Real cb = (1 - m[b].poisson_ratio * m[b].poisson_ratio) / m[b].youngs_modulus;
+          p.kr = (4.0 / 3.0) / (ca + cb);
+          p.k = 0;
+          any_kr_ = true;
+        }
       }
+  }
+  /// Whether some pair's stiffness comes from E and nu (then each contact's is kr sqrt(R*)).
+  bool from_moduli() const { return any_kr_; }
+  /// Those pairs' k = kr sqrt(r): the stiffest contact of grains of radius up to r (R* <= r,
+  /// a grain on a wall), which the estimates, the stiffest mode and the fixed-point sums'
+  /// reference force take.
+  void bound_radius(Real r) {
+    for (PairParams& p : t_)
+      if (p.kr > 0) p.k = p.kr * std::sqrt(r);
   }
   const PairParams& operator()(int a, int b) const { return t_[static_cast<std::size_t>(a) * n_ + b]; }
   int size() const { return n_; }
 
  private:
   int n_ = 0;
+  bool any_kr_ = false;
   std::vector<PairParams> t_;
 };
 

@@ -122,6 +122,8 @@ class Simulation final : private integrate::Rhs<D> {
   const particles::Store<D>& store() const { return store_; }
   std::vector<geometry::Wall<D>>& walls() { return walls_; }
   const std::vector<geometry::Wall<D>>& walls() const { return walls_; }
+  /// The material pairs' parameters (after initialize: Hertz from E and nu at the largest radius).
+  const particles::PairTable& pairs() const { return pairs_; }
   const std::vector<particles::Material>& materials() const { return materials_; }
   parallel::Domain<D>& domain() { return *domain_; }
   const parallel::Domain<D>& domain() const { return *domain_; }
