@@ -153,6 +153,21 @@ TEST(Checkpoint, RestartWithContactHistoryIsBitIdenticalAcrossRankCountsRk2) {
 TEST(Checkpoint, RestartWithContactHistoryIsBitIdenticalAcrossRankCountsVerlet) {
   check_restarts(packed_bed_case("verlet"), "history_verlet");
 }
+// The tangential spring (friction = "spring"): each pair's and each wall contact's displacement
+// through the checkpoint (its records: a pair's under both grains, negated from the partner's
+// side; a wall's under its grain, partner -1 - wall).
+std::string spring_bed_case(const char* integrator) {
+  std::string s = packed_bed_case(integrator);
+  const std::string key = "history = \"impulse\"";
+  s.replace(s.find(key), key.size(), "friction = \"spring\"");
+  return s;
+}
+TEST(Checkpoint, RestartWithTangentialSpringsIsBitIdenticalAcrossRankCountsRk2) {
+  check_restarts(spring_bed_case("rk2"), "spring_rk2");
+}
+TEST(Checkpoint, RestartWithTangentialSpringsIsBitIdenticalAcrossRankCountsVerlet) {
+  check_restarts(spring_bed_case("verlet"), "spring_verlet");
+}
 
 TEST(Checkpoint, RestartAfterAnEndOffTheOutputGridKeepsTheFrameSeries) {
   // --until 0.0123 s: a frame there (off the 0.005 s grid) and a checkpoint; the restart drops

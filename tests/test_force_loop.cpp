@@ -137,7 +137,7 @@ void reference(const Scene<D>& sc, const Law& law, Real window, AlignedVector<Ve
       // CappedFriction: h / m_t, the loop's (kStep below).
       c.stick = kStep * ((s.inv_mass[i] + s.inv_mass[j]) +
                          (c.ri * c.ri * s.inv_inertia[i] + c.rj * c.rj * s.inv_inertia[j]));
-      if constexpr (D == 3 && Law::friction::enabled && !Law::friction::capped) {  // the pair form (pair_frame)
+      if constexpr (D == 3 && Law::friction::enabled && !Law::friction::capped && !Law::friction::spring) {  // (pair_frame)
         const Vec<D> dvv = c.vi - c.vj;
         const Ang<D> spin = c.ri * c.wi + c.rj * c.wj;
         const Real dd[3] = {d(0), d(1), d(2)}, dv[3] = {dvv(0), dvv(1), dvv(2)};

@@ -245,3 +245,62 @@ TEST(Friction, HeadOnImpactsHaveNoFriction2D) {
   check_head_on<2>(integrate::Scheme::RK2);
   check_head_on<2>(integrate::Scheme::Verlet);
 }
+
+namespace {
+
+/// A ball (disk) resting on a plane inclined by theta under gravity, released: its centre's
+/// acceleration along the slope over `duration`, from the displacement s = a t^2 / 2.
+template <int D>
+Real incline_acceleration(const std::string& friction, Real theta_deg, Real mu, integrate::Scheme scheme) {
+  const Real r = 0.01, k = 1e5, rho = 2500, g = 9.81, zeta = 0.3;
+  const Real m = rho * grain_volume(D, r, 0);
+  const Real tc = kPi * std::sqrt(m / k);
+  auto sim = test::make_sim<D>(test::material(rho, k, mu, 0, zeta), tc / 50, scheme, friction, g, 1e-4);
+  const Real th = theta_deg * kPi / 180;
+  Vec<D> n = Vec<D>::Zero(), t = Vec<D>::Zero();
+  n(0) = -std::sin(th);
+  n(1) = std::cos(th);
+  t(0) = std::cos(th);  // down the slope: -t... the slope descends towards -x
+  t(1) = std::sin(th);
+  geometry::Wall<D> w = test::floor_plane<D>(0);
+  w.normal = n;
+  sim->add_wall(w);
+  const Real delta = m * g * std::cos(th) / k;  // the static overlap
+  sim->add_particle(0, r, n * (r - delta));
+  sim->initialize();
+  const auto& s = sim->store();
+  const Real T = 0.05;
+  const Vec<D> x0 = s.x[0];
+  while (sim->time() < T) sim->step();
+  const Real along = -(s.x[0] - x0).dot(t);  // down the slope
+  return 2 * along / (sim->time() * sim->time());
+}
+
+template <int D>
+void check_incline(const char* friction, integrate::Scheme scheme) {
+  const Real mu = 0.2, g = 9.81, kappa = D == 3 ? 0.4 : 0.5;  // J / (m r^2)
+  for (const Real deg : {10.0, 25.0, 40.0, 60.0}) {
+    const Real th = deg * kPi / 180;
+    // Rolling below tan theta = (1 + 1/kappa) mu (3.5 mu for a ball, 3 mu for a disk).
+    const bool rolls = std::tan(th) < (1 + 1 / kappa) * mu;
+    const Real expect = rolls ? g * std::sin(th) / (1 + kappa) : g * (std::sin(th) - mu * std::cos(th));
+    const Real a = incline_acceleration<D>(friction, deg, mu, scheme);
+    std::printf("[ measured ] %dD %-6s %-7s incline %2.0f deg (%s): acceleration %.5f vs %.5f (%+.2e)\n", D,
+                scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", friction, deg, rolls ? "rolls" : "slides", a,
+                expect, a / expect - 1);
+    EXPECT_NEAR(a / expect, 1, 1e-2) << D << "D " << friction << " " << deg << " deg";
+  }
+}
+
+}  // namespace
+
+TEST(Friction, InclineRollsBelowTheBoundAndSlidesAbove) {
+  // Issue 27 item 7: a ball rolls down an incline (a = g sin / (1 + kappa)) below tan theta =
+  // 3.5 mu (a disk: 3 mu) and slides above (a = g (sin - mu cos)), with the capped law and the
+  // tangential spring.
+  for (const char* fr : {"capped", "spring"})
+    for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet}) {
+      check_incline<3>(fr, scheme);
+      check_incline<2>(fr, scheme);
+    }
+}

@@ -395,6 +395,19 @@ void moduli_identity(std::string text, long long steps) {
 TEST(MpiIdentity, HertzFromModuliSettlingBed3dVerlet) { moduli_identity<3>(settling_bed_3d(), 400); }
 
 TEST(MpiIdentity, CappedFrictionVibratedBed2d) { capped_identity<2>(vibrated_bed_2d(), 2000); }
+/// The scene with friction = "spring" (tangential springs kept in the pairs' and the walls'
+/// contact history, migrating with their grains), 1 rank against the slabs.
+template <int D>
+void spring_identity(std::string text, long long steps) {
+  const std::string key = "friction = \"regularized\"";
+  text.replace(text.find(key), key.size(), "friction = \"spring\"");
+  const auto serial = reference<D>(text, steps);
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, TangentialSpringVibratedBed2d) { spring_identity<2>(vibrated_bed_2d(), 2000); }
+TEST(MpiIdentity, TangentialSpringSettlingBed3dVerlet) { spring_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }
 
 /// The scene with [contact] match_step = true, 1 rank against the slabs.

@@ -22,7 +22,8 @@ struct KeyHash {
 int history_width(const std::string& kind) {
   if (kind == "none") return 0;
   if (kind == "impulse") return 1;
-  throw InputError("unknown contact history '" + kind + "' (none | impulse)");
+  if (kind == "spring") return 3;
+  throw InputError("unknown contact history '" + kind + "' (none | impulse | spring)");
 }
 
 void ContactHistory::detach(particles::ContactRecords& out) const {
@@ -34,16 +35,24 @@ void ContactHistory::detach(particles::ContactRecords& out) const {
     for (std::size_t c = 0; c < w; ++c) any = any || s[c] != 0;
     if (!any) continue;
     out.push_back(key_i_[h], key_j_[h], s);
-    if (j_owned_[h]) out.push_back(key_j_[h], key_i_[h], s);
+    if (j_owned_[h]) {
+      if (odd_) {
+        Real neg[8];
+        for (std::size_t c = 0; c < w; ++c) neg[c] = -s[c];
+        out.push_back(key_j_[h], key_i_[h], neg);
+      } else {
+        out.push_back(key_j_[h], key_i_[h], s);
+      }
+    }
   }
 }
 
 template <int D>
 void ContactHistory::attach(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl,
-                            particles::ContactRecords& in) {
+                            particles::ContactRecords& in, bool consume) {
   const auto& off = nl.offsets();
   const auto& nb = nl.partners();
-  const std::size_t n = nb.size(), w = static_cast<std::size_t>(width_);
+  const std::size_t n = nb.size();
   key_i_.resize(n);
   key_j_.resize(n);
   j_owned_.resize(n);
@@ -53,6 +62,28 @@ void ContactHistory::attach(const particles::Store<D>& s, const neighbor::Neighb
       key_j_[h] = s.id[nb[h]];
       j_owned_[h] = nb[h] < s.n_owned ? 1 : 0;
     }
+  restore_from(in, consume);
+}
+
+template <int D>
+void ContactHistory::attach_walls(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl,
+                                  particles::ContactRecords& in, bool consume) {
+  const auto& off = nl.wall_offsets();
+  const auto& wid = nl.wall_ids();
+  const std::size_t n = wid.size();
+  key_i_.resize(n);
+  key_j_.resize(n);
+  j_owned_.assign(n, 0);
+  for (std::size_t i = 0; i + 1 < off.size(); ++i)
+    for (std::uint32_t k = off[i]; k < off[i + 1]; ++k) {
+      key_i_[k] = s.id[i];
+      key_j_[k] = -1 - static_cast<Id>(wid[k]);
+    }
+  restore_from(in, consume);
+}
+
+void ContactHistory::restore_from(particles::ContactRecords& in, bool consume) {
+  const std::size_t n = key_i_.size(), w = static_cast<std::size_t>(width_);
   state_.assign(n * w, 0);
   next_.assign(n * w, 0);
   seen_.assign(n, 0);
@@ -66,7 +97,7 @@ void ContactHistory::attach(const particles::Store<D>& s, const neighbor::Neighb
       std::copy_n(in.state_of(it->second), w, state_.data() + h * w);
     }
   }
-  in.clear();
+  if (consume) in.clear();
 }
 
 void ContactHistory::begin_stage(bool first, bool last) {
@@ -82,8 +113,12 @@ void ContactHistory::end_stage(bool last) {
 }
 
 template void ContactHistory::attach<2>(const particles::Store<2>&, const neighbor::NeighborList<2>&,
-                                        particles::ContactRecords&);
+                                        particles::ContactRecords&, bool);
 template void ContactHistory::attach<3>(const particles::Store<3>&, const neighbor::NeighborList<3>&,
-                                        particles::ContactRecords&);
+                                        particles::ContactRecords&, bool);
+template void ContactHistory::attach_walls<2>(const particles::Store<2>&, const neighbor::NeighborList<2>&,
+                                              particles::ContactRecords&, bool);
+template void ContactHistory::attach_walls<3>(const particles::Store<3>&, const neighbor::NeighborList<3>&,
+                                              particles::ContactRecords&, bool);
 
 }  // namespace granula::contact

@@ -65,7 +65,7 @@ class PairLoop {
            block_fn(isa, win.resolve, win.x0 != nullptr || hat),
            block_round_fn(isa, win.resolve)};
     fill_constant_lanes(p);
-    const bool entry = !pc.c_pair.empty() || !pc.k_pair.empty() || in.history;
+    const bool entry = !pc.c_pair.empty() || !pc.k_pair.empty() || in.history || in.history_read;
     int m;
     if (entry) {
       m = pc.r_one > 0 ? candidates<true, true>(p) : candidates<true, false>(p);
@@ -79,6 +79,8 @@ class PairLoop {
  private:
   static constexpr bool kRot = Law::friction::enabled;
   static constexpr bool kDamp = Law::dashpot::enabled;
+  static constexpr bool kSpring = Law::friction::spring;
+  static constexpr int kXi = D == 3 ? 3 : 1;  ///< a spring's components (2D: along t)
   using BlockFn = void (*)(const Law&, PairBlock<D>&, int, Real);
   using BlockRoundFn = bool (*)(const Law&, PairBlock<D>&, int, Real, Real, std::size_t, ForceStats&);
 
@@ -115,8 +117,10 @@ class PairLoop {
       for (int q = 0; q < PairBlock<D>::kSize; ++q) {
         b.k[q] = p0.k;
         b.mu[q] = p0.mu;
+        if constexpr (kSpring) b.ktr[q] = p0.kt_ratio;
       }
     }
+    if constexpr (kSpring) b.tau = p.in.history_offset;
     if (pc.r_one > 0)
       for (int q = 0; q < PairBlock<D>::kSize; ++q) b.ri[q] = b.rj[q] = pc.r_one;
   }
@@ -202,7 +206,15 @@ class PairLoop {
         const particles::PairParams& pp = pairs(mat[i], mat[j]);
         b.k[q] = pp.k;
         b.mu[q] = pp.mu;
+        if constexpr (kSpring) b.ktr[q] = pp.kt_ratio;
       }
+    }
+    if constexpr (kSpring) {  // the committed displacements (none: a fresh start)
+      const ContactHistory* H = p.in.history_read;
+      const Real* xs = H ? H->committed() : nullptr;
+      const auto w = static_cast<std::size_t>(H ? H->width() : 0);
+      for (int q = 0; q < m; ++q)
+        for (int c = 0; c < kXi; ++c) b.xi[c][q] = xs ? xs[b.h[q] * w + c] : Real(0);
     }
   }
 
@@ -240,8 +252,12 @@ class PairLoop {
       if (!simd::call<RoundKernel>(p.isa, b, m, to_units, pc.two, n_owned, p.st)) [[unlikely]]
         flag_out_of_range(p, m, to_units);
     }
-    if (p.in.history) [[unlikely]]
-      record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
+    if (p.in.history) [[unlikely]] {
+      if constexpr (kSpring)
+        record_spring(p.law, b, m, *p.in.history, p.in.history_weight, p.in.history_last);
+      else
+        record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
+    }
     if (pc.two)
       scatter<true>(b, m, p.fs, p.ts);
     else
@@ -393,7 +409,7 @@ class PairLoop {
   static Vec<D> lane_normal(const Law& law, const PairBlock<D>& b, int q) {
     const Real R = std::sqrt(b.r2[q]);
     Real inv = 1 / R;
-    if constexpr (Law::friction::enabled && D == 3 && !Law::friction::capped) {  // (pair_block.hpp: lane_frame)
+    if constexpr (Law::friction::enabled && D == 3 && !Law::friction::capped && !kSpring) {  // (lane_frame)
       Real w[3], fs;
       lane_frame<typename Law::friction>(b, q, R, law.v_eps, inv, w, fs);
     }
@@ -415,6 +431,27 @@ class PairLoop {
       const Real delta = b.delta[q];
       next[h * w] += weight * (delta > 0 ? Law::normal_law::force(b.k[q], delta) : Real(0));
       if (last) seen[h] = 1;
+    }
+  }
+
+  /// SpringFriction's share of this stage: each acting lane's slip times the stage's weight
+  /// added to its displacement's proposal; at the last stage the proposal is projected on the
+  /// lane's tangent plane and truncated to |k_t xi| <= mu |F_e| (SpringFriction).
+  static void record_spring(const Law& law, const PairBlock<D>& b, int m, ContactHistory& hist, Real weight,
+                            bool last) {
+    Real* next = hist.proposal();
+    char* seen = hist.acting().data();
+    const auto w = static_cast<std::size_t>(hist.width());
+    for (int q = 0; q < m; ++q) {
+      if (b.act[q] == 0) continue;
+      Real* x = next + b.h[q] * w;
+      for (int c = 0; c < kXi; ++c) x[c] += weight * b.ut[c][q];
+      if (!last) continue;
+      seen[b.h[q]] = 1;
+      Real nn[D];
+      const Vec<D> n = lane_normal(law, b, q);
+      for (int c = 0; c < D; ++c) nn[c] = n(c);
+      truncate_spring_with<typename Law::normal_law, D>(x, nn, b.ktr[q], b.k[q], b.delta[q], b.mu[q] * b.fe[q]);
     }
   }
 

@@ -58,6 +58,8 @@ class WallLoop {
  private:
   static constexpr bool kRot = Law::friction::enabled;
   static constexpr bool kDamp = Law::dashpot::enabled;
+  static constexpr bool kSpring = Law::friction::spring;
+  static constexpr int kXi = D == 3 ? 3 : 1;
 
   template <bool kExact, bool kHat>
   void grain_by_grain(const Law& law, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
@@ -150,8 +152,13 @@ class WallLoop {
     [[maybe_unused]] const Real* const CW = pc.c_wall.data();
     const WallState* const WS = wstate_.data();
     int mw = 0;
+    [[maybe_unused]] const Real* XS = in.wall_history_read ? in.wall_history_read->committed() : nullptr;
+    [[maybe_unused]] const auto xw = static_cast<std::size_t>(in.wall_history_read ? in.wall_history_read->width() : 0);
+    if constexpr (kSpring) wb.tau = in.history_offset;
     auto add = [&] {
       wall_eval(law, wb, mw, hw);
+      if constexpr (kSpring)
+        if (in.wall_history) record_spring(wb, mw, *in.wall_history, in.history_weight, in.history_last);
       for (int q = 0; q < mw; ++q) {
         if (wb.act[q] == 0) continue;
         const std::uint32_t i = wb.i[q];
@@ -187,6 +194,11 @@ class WallLoop {
         wb.mu[mw] = pw.mu;
         if constexpr (kDamp) wb.cd[mw] = CW[k];
         if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
+        if constexpr (kSpring) {
+          wb.cand[mw] = k;
+          wb.ktr[mw] = pw.kt_ratio;
+          for (int c = 0; c < kXi; ++c) wb.xi[c][mw] = XS ? XS[k * xw + c] : Real(0);
+        }
         if (++mw == WallBlock::kSize) add();
       }
     }
@@ -250,11 +262,36 @@ class WallLoop {
     alignas(64) Real mu[kSize];
     alignas(64) Real cd[kSize];
     alignas(64) Real st[kSize];             ///< CappedFriction: h / m_t
+    // SpringFriction (PairBlock's): in, the committed displacement and k_t's ratio; out, the
+    // slip and |F_e|; each lane's wall candidate (its history entry).
+    alignas(64) Real xi[3][kSize];
+    alignas(64) Real ktr[kSize];
+    alignas(64) Real ut[3][kSize];
+    alignas(64) Real fe[kSize];
+    std::uint32_t cand[kSize];
+    Real tau = 0;
     alignas(64) Real f[D][kSize];           ///< out: the force on the grain
     alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
     alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
     std::uint32_t i[kSize];
   };
+
+  /// SpringFriction's share of this stage for the wall lanes (PairLoop::record_spring's).
+  static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last) {
+    Real* next = hist.proposal();
+    char* seen = hist.acting().data();
+    const auto w = static_cast<std::size_t>(hist.width());
+    for (int q = 0; q < m; ++q) {
+      if (wb.act[q] == 0) continue;
+      Real* x = next + wb.cand[q] * w;
+      for (int c = 0; c < kXi; ++c) x[c] += weight * wb.ut[c][q];
+      if (!last) continue;
+      seen[wb.cand[q]] = 1;
+      Real nn[D];
+      for (int c = 0; c < D; ++c) nn[c] = wb.n[c][q];
+      truncate_spring_with<typename Law::normal_law, D>(x, nn, wb.ktr[q], wb.k[q], wb.delta[q], wb.mu[q] * wb.fe[q]);
+    }
+  }
 
   /// Lanes [0, m) of a wall block: acts_in_window and law_point on the wall's contact (its n
   /// and overlap given; r_j = 0, w_j = 0), without branches: the same operations in the same
@@ -286,9 +323,22 @@ class WallLoop {
         slip = slip_from_normal<typename Law::friction>(rel, sp, nn, v_eps);
       }
       const Real stick = Law::friction::capped ? wb.st[q] : Real(0);
+      if constexpr (Law::friction::spring) {
+        for (int c = 0; c < kXi; ++c) slip.xi[c] = wb.xi[c][q];
+        slip.tau = wb.tau;
+        slip.ktr = wb.ktr[q];
+      }
       Real f[D], mo[kAngDim<D>];
-      law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn,
-                        slip, stick, f, mo);
+      const Real fe = law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi,
+                                        win.delta_d, rate, nn, slip, stick, f, mo);
+      if constexpr (Law::friction::spring) {
+        if constexpr (D == 2) {
+          wb.ut[0][q] = slip.s;
+        } else {
+          for (int c = 0; c < 3; ++c) wb.ut[c][q] = slip.u[c];
+        }
+        wb.fe[q] = fe;
+      }
       if constexpr (fric)
         for (int c = 0; c < kAngDim<D>; ++c) wb.t[c][q] = ri * mo[c];
       for (int c = 0; c < D; ++c) wb.f[c][q] = f[c];

@@ -119,9 +119,18 @@ void read_contact(Reader& top, CaseConfig& c) {
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     c.contact.match_step = r.boolean("match_step", false);
     c.contact.history = r.choice("history", "none", {"none", "impulse"});
+    if (c.contact.friction == "spring") {
+      // The tangential spring keeps its displacement in the contact history.
+      if (c.contact.history != "none")
+        r.fail("history", "friction = \"spring\" keeps the spring's state; it takes no other history");
+      c.contact.history = "spring";
+      if (r.has("tangential_stiffness_ratio")) c.contact.kt_ratio = r.positive("tangential_stiffness_ratio");
+    }
     if (c.contact.match_step && !contact::normal_law(c.contact.normal).constant_stiffness)
       r.fail("match_step", "needs a normal law of constant stiffness, normal = \"linear\" (a '" + c.contact.normal +
                                "' contact has no fixed frequency)");
+    if (c.contact.match_step && c.contact.friction == "spring")
+      r.fail("match_step", "is for the memoryless friction laws, not friction = \"spring\"");
     if (c.contact.match_step && c.integrator != "rk2" && c.integrator != "verlet")
       r.fail("match_step", "needs integrator = \"rk2\" or \"verlet\" (a fixed step the contact is matched to)");
     r.finish();

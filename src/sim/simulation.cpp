@@ -119,6 +119,7 @@ void Simulation<D>::initialize() {
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
   pairs_ = particles::PairTable(materials_);
+  pairs_.set_tangential_ratio(opt_.contact.kt_ratio);
   if (opt_.contact.match_step) build_step_match();
   body_.gravity = opt_.gravity;
   body_.eta.clear();
@@ -156,8 +157,17 @@ void Simulation<D>::initialize() {
   skin_lo_ = kSkinMin * rmin;
   skin_hi_ = kSkinMax * rmin;
   last_rebuild_step_ = -1;
-  if (const int w = contact::history_width(opt_.contact.history); w > 0 && !history_)
-    history_ = std::make_unique<contact::ContactHistory>(w);
+  // The tangential spring keeps its state in the history (the case reader says so too).
+  if (opt_.contact.friction == "spring" && opt_.contact.history == "none") opt_.contact.history = "spring";
+  if (opt_.contact.friction == "spring" && opt_.contact.history != "spring")
+    throw InputError("friction = \"spring\" keeps the spring's state; it takes no other history");
+  if (const int w = contact::history_width(opt_.contact.history); w > 0 && !history_) {
+    // A spring's displacement vector changes sign with the side (odd; in 2D it is a number
+    // along t, which changes sign with the side itself: the same from both); walls keep theirs too.
+    const bool spring = opt_.contact.history == "spring";
+    history_ = std::make_unique<contact::ContactHistory>(w, spring && D == 3);
+    if (spring) wall_history_ = std::make_unique<contact::ContactHistory>(w);
+  }
   initialized_ = true;
   rebuild();
   if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
@@ -269,8 +279,13 @@ contact::ForceInput<D> Simulation<D>::build_input() const {
 }
 
 template <int D>
-void Simulation<D>::rebuild_walls(Real dp) {
+void Simulation<D>::rebuild_walls(Real dp, particles::ContactRecords* records) {
+  // The walls' history (SpringFriction) across the new candidates: from the rebuild's records,
+  // or its own (a walls-only rebuild: the store is as it was).
+  particles::ContactRecords own;
+  if (wall_history_ && !records) wall_history_->detach(own);
   list_.build_walls(store_, walls_, t_, skin_);
+  if (wall_history_) wall_history_->attach_walls(store_, list_, records ? *records : own);
   kernel_->prepare_walls(build_input());
   wall_offset_build_.resize(walls_.size());
   for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
@@ -295,6 +310,7 @@ void Simulation<D>::rebuild() {
   // The contact history as records keyed by ids (valid whatever changed in the store since the
   // list was built: an insertion, a removal); they migrate with their grains.
   if (history_) history_->detach(records_);
+  if (wall_history_) wall_history_->detach(records_);
   store_.truncate_to_owned();
   if (clumps_) clumps_->pin_members(store_);  // members migrate to their body's owner
   domain_->balance(store_);
@@ -307,7 +323,7 @@ void Simulation<D>::rebuild() {
   // A member may sit max_bound() away from its owner's subdomain: widen the ghosts by that.
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
-  if (history_) history_->attach(store_, list_, records_);
+  if (history_) history_->attach(store_, list_, records_, /*consume=*/!wall_history_);
   store_.x_build.resize(store_.n_owned);
   x_build_err_ = 0;
   for (std::size_t i = 0; i < store_.n_owned; ++i) {
@@ -321,7 +337,7 @@ void Simulation<D>::rebuild() {
   contact::ForceInput<D> in = build_input();
   in.force_ref_mat = &force_ref_mat_;
   kernel_->prepare_pairs(in);
-  rebuild_walls(0);
+  rebuild_walls(0, &records_);
   ++rebuilds_;
 }
 
@@ -360,14 +376,22 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     }
   }
   const bool staged = history_ && call.stage;  // a stage of a step: the history's share
+  in.history_read = history_.get();
+  in.wall_history_read = wall_history_.get();
   if (staged) {
     in.history = history_.get();
+    in.wall_history = wall_history_.get();
     in.history_weight = call.weight;
     in.history_last = call.last;
+    in.history_offset = t - t_;  // (the step starts at t_)
     history_->begin_stage(call.first, call.last);
+    if (wall_history_) wall_history_->begin_stage(call.first, call.last);
   }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
-  if (staged) history_->end_stage(call.last);
+  if (staged) {
+    history_->end_stage(call.last);
+    if (wall_history_) wall_history_->end_stage(call.last);
+  }
   last_overlap_ratio_ = st.max_overlap_ratio;
 }
 
@@ -408,6 +432,7 @@ void Simulation<D>::step() {
     }
     integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
     if (history_) history_->commit();
+    if (wall_history_) wall_history_->commit();
     ++step_;
     maxima_step_ = step_;
     maxima_n_ = store_.n_owned;
@@ -475,6 +500,7 @@ void Simulation<D>::step_adaptive() {
     to_stop = false;
   }
   if (history_) history_->commit();  // (a rejected step's proposal is dropped: the retry starts anew)
+  if (wall_history_) wall_history_->commit();
   ++step_;
   last_dt_ = h;
   t_ = to_stop ? t_stop_ : t_ + h;

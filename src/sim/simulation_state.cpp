@@ -57,6 +57,7 @@ template <int D>
 particles::ContactRecords Simulation<D>::contact_records() const {
   particles::ContactRecords r;
   if (history_) history_->detach(r);
+  if (wall_history_) wall_history_->detach(r);
   return r;
 }
 

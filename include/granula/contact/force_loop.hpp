@@ -37,6 +37,9 @@ struct ContactOptions {
   /// [contact] history: the per-contact state the run keeps (ContactHistory; "none": no
   /// memory, nothing kept or paid).
   std::string history = "none";
+  /// SpringFriction: k_t / (dF / d delta) ([contact] tangential_stiffness_ratio); 0: 2/7, or
+  /// Mindlin's 4 G* / E* for materials given by E and nu (PairTable::set_tangential_ratio).
+  Real kt_ratio = 0;
 };
 
 /// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =
@@ -106,6 +109,13 @@ struct ForceInput {
   ContactHistory* history = nullptr;
   Real history_weight = 0;
   bool history_last = false;
+  /// SpringFriction: the committed states to read (pairs, walls: any evaluation, a step's stage
+  /// or not), the walls' history of a stage (as history), and the stage's time since the
+  /// step's start (0 outside a step).
+  const ContactHistory* history_read = nullptr;
+  ContactHistory* wall_history = nullptr;
+  const ContactHistory* wall_history_read = nullptr;
+  Real history_offset = 0;
   /// CappedFriction: the window its slip is stopped in (integrate::capped_friction_window: the
   /// step h, or 2 h for Verlet); 0 outside a step (the law is then the sign law).
   Real step = 0;

@@ -34,7 +34,9 @@ namespace granula::contact {
 
 class ContactHistory {
  public:
-  explicit ContactHistory(int width) : width_(width) {}
+  /// odd: the state changes sign from the other grain's side (a tangential displacement); a
+  /// record under the partner then holds it negated.
+  explicit ContactHistory(int width, bool odd = false) : width_(width), odd_(odd) {}
   int width() const { return width_; }
   std::size_t entries() const { return key_i_.size(); }
 
@@ -45,7 +47,13 @@ class ContactHistory {
   /// key (owner = the grain it is listed under, partner = the other), else zero. Consumes the
   /// records (cleared).
   template <int D>
-  void attach(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl, particles::ContactRecords& in);
+  void attach(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl, particles::ContactRecords& in,
+              bool consume = true);
+  /// The same, aligned with the wall candidates (NeighborList::wall_ids) instead: entry k is
+  /// grain i's contact with wall w, keyed (id_i, -1 - w).
+  template <int D>
+  void attach_walls(const particles::Store<D>& s, const neighbor::NeighborList<D>& nl, particles::ContactRecords& in,
+                    bool consume = true);
 
   // ---- a step's stages (ContactHistory's header comment) ----
   /// first: the proposal starts from the committed state; last: the stage that decides which
@@ -65,16 +73,19 @@ class ContactHistory {
   Id key_j(std::size_t h) const { return key_j_[h]; }
 
  private:
+  void restore_from(particles::ContactRecords& in, bool consume);
   int width_;
+  bool odd_;
   std::vector<Id> key_i_, key_j_;
   std::vector<char> j_owned_;
   std::vector<Real> state_, next_;
   std::vector<char> seen_;
 };
 
-/// The state kinds a case can keep ([contact] history): "none", or "impulse" (one double a
+/// The state kinds a case can keep ([contact] history): "none", "impulse" (one double a
 /// contact: the elastic normal impulse, the time integral of the normal law's force, since the
-/// contact closed; a diagnostic and the test of the machinery). Their widths: 0 and 1.
+/// contact closed; a diagnostic and the test of the machinery) or "spring" (SpringFriction's
+/// tangential displacement, 3 doubles, 2D using the first; pairs and walls). Widths 0, 1, 3.
 int history_width(const std::string& kind);
 
 }  // namespace granula::contact

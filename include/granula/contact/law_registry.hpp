@@ -22,7 +22,7 @@ template <class... T>
 struct LawList {};
 
 using NormalLaws = LawList<LinearSpring, HertzSpring, ConeSpring>;
-using FrictionLaws = LawList<NoFriction, ExactFriction, RegularizedFriction, CappedFriction>;
+using FrictionLaws = LawList<NoFriction, ExactFriction, RegularizedFriction, CappedFriction, SpringFriction>;
 
 /// f.template operator()<T>() for each T of the list, in order.
 template <class List, class Fn>

@@ -64,6 +64,7 @@ struct NoFriction {
   static constexpr bool rounding_floor = false;
   static constexpr bool project = false;
   static constexpr bool capped = false;
+  static constexpr bool spring = false;
 };
 /// The paper's law: direction -v_t/|v_t| exactly, zero when v_t = 0. Its force is mu |F_e|
 /// whatever the slip's size, so a slip of rounding size would act in full: the normal's own
@@ -81,6 +82,7 @@ struct ExactFriction {
   static constexpr bool rounding_floor = true;
   static constexpr bool project = true;
   static constexpr bool capped = false;
+  static constexpr bool spring = false;
   static constexpr Real kFloor = 1e-12;
   static Real scale(Real vt, Real /*v_eps*/, Real floor) {
     const Real inv = 1 / vt;  // computed either way, then selected: no branch (pair_block.hpp)
@@ -99,6 +101,7 @@ struct RegularizedFriction {
   static constexpr bool rounding_floor = false;
   static constexpr bool project = false;
   static constexpr bool capped = false;
+  static constexpr bool spring = false;
   static Real scale(Real vt, Real v_eps, Real /*floor*/) { return 1 / std::max(vt, v_eps); }
   static Real divisor(Real w, Real v_eps, Real r2, Real /*floor*/) {
     return std::max(w, v_eps * r2);
@@ -122,11 +125,50 @@ struct CappedFriction {
   static constexpr bool rounding_floor = false;
   static constexpr bool project = false;
   static constexpr bool capped = true;
+  static constexpr bool spring = false;
   /// v_c is the lane's own (law_point); the smallest normal number keeps 0 / 0 away.
   static Real scale(Real vt, Real v_c, Real /*floor*/) {
     return 1 / std::max(std::max(vt, v_c), std::numeric_limits<Real>::min());
   }
 };
+
+/// A tangential spring with history (Cundall & Strack 1979): the contact's tangential
+/// displacement xi, kept in the contact history (ContactHistory, kind "spring"), rotated into
+/// the current tangent plane (its normal part dropped), F_t = -k_t xi truncated at the Coulomb
+/// limit mu |F_e|. k_t = ratio x the normal law's stiffness dF/d delta (linear: ratio k; Hertz:
+/// ratio 1.5 k sqrt(delta); with the ratio 2 (1 - nu) / (2 - nu) of equal materials, or
+/// 4 G* / E* of a pair, that is Mindlin's 8 G* sqrt(R* delta): Hertz-Mindlin). Within a step the
+/// force at a stage tau after the step's start takes xi = xi_0 + tau u (u the stage's slip); the
+/// step's end proposes xi_0 + sum of the stages' weight x u, projected on the last stage's
+/// tangent plane and truncated to |k_t xi| <= mu |F_e| (PairLoop / WallLoop::record_spring).
+struct SpringFriction {
+  static constexpr bool enabled = true;
+  static constexpr const char* name = "spring";
+  static constexpr bool rounding_floor = false;
+  static constexpr bool project = false;
+  static constexpr bool capped = false;
+  static constexpr bool spring = true;
+};
+
+/// SpringFriction at the step's end: the proposed displacement x (2D: x[0], along t) without
+/// its part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = ratio x the normal
+/// law's dF / d delta at delta, 0 out of contact). Seen from the other grain, x and n are
+/// negated: the same bits, negated.
+template <class Normal, int D>
+inline void truncate_spring_with(Real* x, const Real (&n)[D], Real ratio, Real k, Real delta, Real lim) {
+  if constexpr (D == 3) {
+    const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
+    for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
+  }
+  const Real kt = delta > 0 ? ratio * Normal::stiffness(k, delta) : Real(0);
+  Real x2 = x[0] * x[0];
+  if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
+  const Real mag = kt * std::sqrt(x2);
+  if (mag > lim) {
+    const Real s = lim / mag;
+    for (int c = 0; c < (D == 3 ? 3 : 1); ++c) x[c] = x[c] * s;
+  }
+}
 
 /// ExactFriction's floor on a slip formed from the velocity terms a (N of them): kFloor times
 /// their magnitudes' sum (0 for a law without one: not computed).
@@ -190,6 +232,10 @@ struct ContactState {
   Real phi = 1;
   Real delta_d = 0;
   Real stick = 0;  ///< CappedFriction: h / m_t (the step over the tangential effective mass)
+  /// SpringFriction: the committed displacement (2D: along t, xi[0]), the stage's time since
+  /// the step's start and k_t / (dF / d delta).
+  Real xi[3] = {0, 0, 0};
+  Real tau = 0, ktr = 0;
   /// 3D with friction, a pair (pair_frame): n is d * inv, and the slip is given as w (r2 v_t)
   /// with its factor fs (the regularised law: 1 / max(|w|, v_eps r2); the exact one: 1 / |w|,
   /// 0 at no slip) instead of being formed from n.
@@ -248,12 +294,18 @@ template <>
 struct Slip<2> {
   Real s = 0;
   Real floor = 0;  ///< ExactFriction: a slip |s| at most this is none (slip_floor)
+  // SpringFriction: the committed displacement along t, the stage's time since the step's
+  // start, and k_t / (dF / d delta).
+  Real xi[1] = {0};
+  Real tau = 0, ktr = 0;
 };
 template <>
 struct Slip<3> {
   Real u[3] = {0, 0, 0};
   Real factor = 0;
   Real norm = 0;  ///< |u| (slip_from_normal: CappedFriction's factor is formed in law_point)
+  Real xi[3] = {0, 0, 0};  ///< SpringFriction: the committed displacement (Slip<2>)
+  Real tau = 0, ktr = 0;
 };
 
 /// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
@@ -284,7 +336,8 @@ template <class Friction>
   const Real vtn = std::sqrt((vt[0] * vt[0] + vt[1] * vt[1]) + vt[2] * vt[2]);
   const Real terms[6] = {rel[0], rel[1], rel[2], sp[0], sp[1], sp[2]};
   out.norm = vtn;
-  if constexpr (!Friction::capped) out.factor = Friction::scale(vtn, v_eps, slip_floor<Friction>(terms));
+  if constexpr (!Friction::capped && !Friction::spring)
+    out.factor = Friction::scale(vtn, v_eps, slip_floor<Friction>(terms));
   return out;
 }
 
@@ -309,7 +362,39 @@ template <class Law, int D>
   Real fn = -fe;  // along n, on i (repulsive: towards -n)
   if constexpr (Law::dashpot::enabled) fn -= phi * Normal::damping(cd, delta_d) * rate;
   for (int c = 0; c < D; ++c) f[c] = fn * n[c];
-  if constexpr (Friction::enabled && D == 2) {
+  if constexpr (Friction::spring) {
+    // The spring: xi = (xi_0 without its normal part) + tau u, F_t = -k_t xi, at most mu |F_e|.
+    // Seen from j, n, u and xi_0 are negated in 3D (the history's records of a pair hold each
+    // grain's side: ContactHistory's odd); in 2D xi_0 and the slip are numbers along t, the same
+    // from both sides, and the force along t changes sign with t.
+    const Real kt_any = slip.ktr * Normal::stiffness(k, delta);
+    const Real kt = delta > 0 ? kt_any : Real(0);  // (a dashpot's window before the contact: no spring)
+    Real ft[D];
+    if constexpr (D == 2) {
+      ft[0] = -kt * (slip.xi[0] + slip.tau * slip.s);
+    } else {
+      const Real xn = (slip.xi[0] * n[0] + slip.xi[1] * n[1]) + slip.xi[2] * n[2];
+      for (int c = 0; c < 3; ++c) ft[c] = -kt * ((slip.xi[c] - xn * n[c]) + slip.tau * slip.u[c]);
+    }
+    Real f2 = ft[0] * ft[0];
+    if constexpr (D == 3) f2 = (f2 + ft[1] * ft[1]) + ft[2] * ft[2];
+    const Real lim = mu * fe;
+    const Real fmag = std::sqrt(f2);
+    const Real cut = fmag > lim ? lim / fmag : Real(1);  // (0 / 0 never: fmag > lim >= 0)
+    if constexpr (D == 2) {
+      const Real t = ft[0] * cut;
+      f[0] = f[0] + t * -n[1];
+      f[1] = f[1] + t * n[0];
+      mo[0] = t;
+    } else {
+      Real ff[3];
+      for (int c = 0; c < 3; ++c) ff[c] = ft[c] * cut;
+      for (int c = 0; c < 3; ++c) f[c] = f[c] + ff[c];
+      mo[0] = n[1] * ff[2] - n[2] * ff[1];
+      mo[1] = n[2] * ff[0] - n[0] * ff[2];
+      mo[2] = n[0] * ff[1] - n[1] * ff[0];
+    }
+  } else if constexpr (Friction::enabled && D == 2) {
     // Seen from j (n -> -n, t -> -t) the slip is the same bits, so the force is exactly -f.
     const Real ve = Friction::capped ? mu * fe * stick : v_eps;  // (CappedFriction: the contact's own speed)
     const Real ft = -mu * fe * slip.s * Friction::scale(std::abs(slip.s), ve, slip.floor);
@@ -362,7 +447,7 @@ struct ContactLaw {
     if constexpr (Friction::enabled && D == 2) {
       slip = slip_2d<Friction>(rel, n, c.wi(0) * c.ri + c.wj(0) * c.rj);
     } else if constexpr (Friction::enabled) {
-      if (c.framed) {
+      if (!Friction::spring && !Friction::capped && c.framed) {
         for (int q = 0; q < 3; ++q) slip.u[q] = c.w(q);
         slip.factor = c.fs;
       } else {
@@ -370,6 +455,11 @@ struct ContactLaw {
         for (int q = 0; q < 3; ++q) sp[q] = c.ri * c.wi(q) + c.rj * c.wj(q);
         slip = slip_from_normal<Friction>(rel, sp, n, v_eps);
       }
+    }
+    if constexpr (Friction::spring) {
+      for (int q = 0; q < (D == 3 ? 3 : 1); ++q) slip.xi[q] = c.xi[q];
+      slip.tau = c.tau;
+      slip.ktr = c.ktr;
     }
     Real f[D], mo[kAngDim<D>];
     ContactResult<D> r;

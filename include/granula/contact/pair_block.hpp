@@ -39,6 +39,13 @@ struct PairBlock {
   alignas(64) Real mu[kSize];
   alignas(64) Real cd[kSize];  ///< dashpot coefficient (PairConstants::c_pair)
   alignas(64) Real st[kSize];  ///< CappedFriction: h / m_t (the gather forms it)
+  // SpringFriction: in, the committed displacement (2D: xi[0]) and k_t / (dF / d delta); the
+  // stage's time since the step's start (one for the block); out, the slip and |F_e|.
+  alignas(64) Real xi[3][kSize];
+  alignas(64) Real ktr[kSize];
+  alignas(64) Real ut[3][kSize];
+  alignas(64) Real fe[kSize];
+  Real tau = 0;
   std::uint32_t h[kSize];      ///< half-list entry (set only where a per-pair array is read)
   std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner)
   std::uint32_t j[kSize];
@@ -142,7 +149,9 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
 [[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
-  constexpr bool framed = fric && D == 3 && !Law::friction::capped;  // (CappedFriction: slip_from_normal)
+  // (CappedFriction, SpringFriction: slip_from_normal)
+  constexpr bool framed = fric && D == 3 && !Law::friction::capped && !Law::friction::spring;
+  constexpr bool spring = Law::friction::spring;
   constexpr int A = PairBlock<D>::A;
   const Real v_eps = law.v_eps;
   const Real two_hw = 2 * hw;
@@ -183,9 +192,22 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
       slip = slip_from_normal<typename Law::friction>(rel, sp, nn, v_eps);
     }
     const Real stick = Law::friction::capped ? b.st[q] : Real(0);
+    if constexpr (spring) {
+      for (int c = 0; c < (D == 3 ? 3 : 1); ++c) slip.xi[c] = b.xi[c][q];
+      slip.tau = b.tau;
+      slip.ktr = b.ktr[q];
+    }
     Real f[D], mo[A];
-    law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn, slip,
-                      stick, f, mo);
+    const Real fe = law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d,
+                                      rate, nn, slip, stick, f, mo);
+    if constexpr (spring) {
+      if constexpr (D == 2) {
+        b.ut[0][q] = slip.s;
+      } else {
+        for (int c = 0; c < 3; ++c) b.ut[c][q] = slip.u[c];
+      }
+      b.fe[q] = fe;
+    }
     if constexpr (Round) {
       for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
       if constexpr (fric)

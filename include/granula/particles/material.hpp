@@ -35,6 +35,9 @@ struct PairParams {
   /// kr sqrt(R*) (contact::PairConstants); k itself is then kr sqrt(r_bound), the stiffest a
   /// contact of grains up to r_bound can be (PairTable::bound_radius), for the estimates.
   Real kr = 0;
+  /// A tangential spring's k_t over the normal law's dF / d delta (set_tangential_ratio).
+  Real kt_ratio = 0;
+  Real mindlin = 0;  ///< Hertz from E and nu: Mindlin's 4 G* / E* (1 / G* = sum (2 - nu) / G)
 };
 
 class PairTable {
@@ -54,10 +57,20 @@ class PairTable {
           const Real ca = (1 - m[a].poisson_ratio * m[a].poisson_ratio) / m[a].youngs_modulus;
           const Real cb = (1 - m[b].poisson_ratio * m[b].poisson_ratio) / m[b].youngs_modulus;
           p.kr = (4.0 / 3.0) / (ca + cb);
+          const Real ga = m[a].youngs_modulus / (2 * (1 + m[a].poisson_ratio));
+          const Real gb = m[b].youngs_modulus / (2 * (1 + m[b].poisson_ratio));
+          const Real gs = 1 / ((2 - m[a].poisson_ratio) / ga + (2 - m[b].poisson_ratio) / gb);
+          p.mindlin = 4 * gs * (ca + cb);  // 4 G* / E*
           p.k = 0;
           any_kr_ = true;
         }
       }
+  }
+  /// The tangential springs' ratio k_t / (dF / d delta): r > 0 for every pair, else Mindlin's
+  /// 4 G* / E* for pairs from E and nu and 2/7 (LAMMPS' and LIGGGHTS' default k_t / k_n of a
+  /// Hooke contact) for the others.
+  void set_tangential_ratio(Real r) {
+    for (PairParams& p : t_) p.kt_ratio = r > 0 ? r : (p.kr > 0 ? p.mindlin : 2.0 / 7.0);
   }
   /// Whether some pair's stiffness comes from E and nu (then each contact's is kr sqrt(R*)).
   bool from_moduli() const { return any_kr_; }

@@ -191,6 +191,7 @@ class Simulation final : private integrate::Rhs<D> {
   void restore_contact_records(particles::ContactRecords r) { records_ = std::move(r); }
   /// The contact history (null: the run keeps none).
   const contact::ContactHistory* history() const { return history_.get(); }
+  const contact::ContactHistory* wall_history() const { return wall_history_.get(); }
   /// Largest delta / r of the last force evaluation on this rank (no reduction).
   Real local_overlap_ratio() const { return last_overlap_ratio_; }
 
@@ -221,7 +222,7 @@ class Simulation final : private integrate::Rhs<D> {
   diagnostics::ModeInput<D> mode_input() const;
   /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
   const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
-  void rebuild_walls(Real dp);
+  void rebuild_walls(Real dp, particles::ContactRecords* records = nullptr);
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
 
@@ -230,6 +231,8 @@ class Simulation final : private integrate::Rhs<D> {
   particles::PairTable pairs_;
   contact::StepMatch match_;                          ///< [contact] match_step: the factor table (build_step_match)
   std::unique_ptr<contact::ContactHistory> history_;  ///< a law with memory, else null
+  /// SpringFriction: the wall contacts' history (aligned with the wall candidates), else null.
+  std::unique_ptr<contact::ContactHistory> wall_history_;
   particles::ContactRecords records_;                 ///< the history between detach and attach (a rebuild, a restart)
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
