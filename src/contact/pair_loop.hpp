@@ -254,7 +254,7 @@ class PairLoop {
     }
     if (p.in.history) [[unlikely]] {
       if constexpr (kSpring)
-        record_spring(p.law, b, m, *p.in.history, p.in.history_weight, p.in.history_last);
+        record_spring(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
       else
         record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
     }
@@ -437,8 +437,7 @@ class PairLoop {
   /// SpringFriction's share of this stage: each acting lane's slip times the stage's weight
   /// added to its displacement's proposal; at the last stage the proposal is projected on the
   /// lane's tangent plane and truncated to |k_t xi| <= mu |F_e| (SpringFriction).
-  static void record_spring(const Law& law, const PairBlock<D>& b, int m, ContactHistory& hist, Real weight,
-                            bool last) {
+  static void record_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last) {
     Real* next = hist.proposal();
     char* seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());
@@ -449,9 +448,8 @@ class PairLoop {
       if (!last) continue;
       seen[b.h[q]] = 1;
       Real nn[D];
-      const Vec<D> n = lane_normal(law, b, q);
-      for (int c = 0; c < D; ++c) nn[c] = n(c);
-      truncate_spring_with<typename Law::normal_law, D>(x, nn, b.ktr[q], b.k[q], b.delta[q], b.mu[q] * b.fe[q]);
+      for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
+      truncate_spring<D>(x, nn, b.kt[q], b.mu[q] * b.fe[q]);
     }
   }
 

@@ -289,7 +289,9 @@ class WallLoop {
       seen[wb.cand[q]] = 1;
       Real nn[D];
       for (int c = 0; c < D; ++c) nn[c] = wb.n[c][q];
-      truncate_spring_with<typename Law::normal_law, D>(x, nn, wb.ktr[q], wb.k[q], wb.delta[q], wb.mu[q] * wb.fe[q]);
+      const Real delta = wb.delta[q];
+      const Real kt = delta > 0 ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
+      truncate_spring<D>(x, nn, kt, wb.mu[q] * wb.fe[q]);
     }
   }
 

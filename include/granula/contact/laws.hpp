@@ -151,16 +151,15 @@ struct SpringFriction {
 };
 
 /// SpringFriction at the step's end: the proposed displacement x (2D: x[0], along t) without
-/// its part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = ratio x the normal
-/// law's dF / d delta at delta, 0 out of contact). Seen from the other grain, x and n are
+/// its part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = the ratio x the
+/// normal law's dF / d delta at the overlap, 0 out of contact: as law_point forms it). Seen from the other grain, x and n are
 /// negated: the same bits, negated.
-template <class Normal, int D>
-inline void truncate_spring_with(Real* x, const Real (&n)[D], Real ratio, Real k, Real delta, Real lim) {
+template <int D>
+inline void truncate_spring(Real* x, const Real (&n)[D], Real kt, Real lim) {
   if constexpr (D == 3) {
     const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
     for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
   }
-  const Real kt = delta > 0 ? ratio * Normal::stiffness(k, delta) : Real(0);
   Real x2 = x[0] * x[0];
   if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
   const Real mag = kt * std::sqrt(x2);

@@ -45,6 +45,8 @@ struct PairBlock {
   alignas(64) Real ktr[kSize];
   alignas(64) Real ut[3][kSize];
   alignas(64) Real fe[kSize];
+  alignas(64) Real nrm[3][kSize];  ///< out: the unit normal (the end of step's projection)
+  alignas(64) Real kt[kSize];      ///< out: k_t (0 out of contact)
   Real tau = 0;
   std::uint32_t h[kSize];      ///< half-list entry (set only where a per-pair array is read)
   std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner)
@@ -207,6 +209,9 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
         for (int c = 0; c < 3; ++c) b.ut[c][q] = slip.u[c];
       }
       b.fe[q] = fe;
+      for (int c = 0; c < D; ++c) b.nrm[c][q] = nn[c];
+      const Real kt_any = b.ktr[q] * Law::normal_law::stiffness(b.k[q], delta);
+      b.kt[q] = delta > 0 ? kt_any : Real(0);
     }
     if constexpr (Round) {
       for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
