@@ -438,18 +438,28 @@ class PairLoop {
   /// added to its displacement's proposal; at the last stage the proposal is projected on the
   /// lane's tangent plane and truncated to |k_t xi| <= mu |F_e| (SpringFriction).
   static void record_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last) {
-    Real* next = hist.proposal();
-    char* seen = hist.acting().data();
+    Real* __restrict next = hist.proposal();
+    char* __restrict seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());
+    // Every lane's new proposal first, without branches (the loop vectorises: the truncation
+    // is a select), then stored for the acting lanes only.
+    alignas(64) Real xs[kXi][PairBlock<D>::kSize];
+    for (int q = 0; q < m; ++q) {
+      const std::size_t at = b.h[q] * w;
+      Real x[3] = {0, 0, 0};
+      for (int c = 0; c < kXi; ++c) x[c] = next[at + c] + weight * b.ut[c][q];
+      if (last) {
+        Real nn[D];
+        for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
+        truncate_spring_lanes<D>(x, nn, b.kt[q], b.mu[q] * b.fe[q]);
+      }
+      for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
+    }
     for (int q = 0; q < m; ++q) {
       if (b.act[q] == 0) continue;
-      Real* x = next + b.h[q] * w;
-      for (int c = 0; c < kXi; ++c) x[c] += weight * b.ut[c][q];
-      if (!last) continue;
-      seen[b.h[q]] = 1;
-      Real nn[D];
-      for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
-      truncate_spring<D>(x, nn, b.kt[q], b.mu[q] * b.fe[q]);
+      const std::size_t at = b.h[q] * w;
+      for (int c = 0; c < kXi; ++c) next[at + c] = xs[c][q];
+      if (last) seen[b.h[q]] = 1;
     }
   }
 

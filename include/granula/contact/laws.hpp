@@ -169,6 +169,21 @@ inline void truncate_spring(Real* x, const Real (&n)[D], Real kt, Real lim) {
   }
 }
 
+/// truncate_spring without a branch (the scale is computed, then selected): the same bits.
+template <int D>
+[[gnu::always_inline]] inline void truncate_spring_lanes(Real (&x)[3], const Real (&n)[D], Real kt, Real lim) {
+  if constexpr (D == 3) {
+    const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
+    for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
+  }
+  Real x2 = x[0] * x[0];
+  if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
+  const Real mag = kt * std::sqrt(x2);
+  const Real s_any = lim / mag;
+  const bool cut = mag > lim;
+  for (int c = 0; c < (D == 3 ? 3 : 1); ++c) x[c] = cut ? x[c] * s_any : x[c];
+}
+
 /// ExactFriction's floor on a slip formed from the velocity terms a (N of them): kFloor times
 /// their magnitudes' sum (0 for a law without one: not computed).
 template <class Friction, int N>
