@@ -93,6 +93,21 @@ TEST(HertzMaterial, PairTableCombinesTheModuli) {
   EXPECT_NEAR(t(1, 0).kr, t(0, 1).kr, 0);
   EXPECT_NEAR(t(0, 0).kr / (4.0 / 3.0 * 7e10 / (2 * 0.91)), 1, 1e-14);
   EXPECT_TRUE(t.from_moduli());
+  // Mindlin's tangential stiffness 8 G* sqrt(R* delta) over Hertz's 2 E* sqrt(R* delta): for
+  // equal materials 2 (1 - nu) / (2 - nu); the other pairs 2/7 unless a ratio is given.
+  particles::PairTable m = t;
+  m.set_tangential_ratio(0);
+  EXPECT_NEAR(m(0, 0).kt_ratio, 2 * (1 - 0.3) / (2 - 0.3), 1e-14);
+  EXPECT_NEAR(m(1, 1).kt_ratio, 2 * (1 - 0.25) / (2 - 0.25), 1e-14);
+  const Real ga = 7e10 / 2.6, gb = 2e11 / 2.5, gs = 1 / ((2 - 0.3) / ga + (2 - 0.25) / gb);
+  EXPECT_NEAR(m(0, 1).kt_ratio, 4 * gs / es, 1e-14);
+  m.set_tangential_ratio(0.5);
+  EXPECT_EQ(m(0, 1).kt_ratio, 0.5);
+  particles::Material c;
+  const particles::PairTable lin({c});
+  particles::PairTable l2 = lin;
+  l2.set_tangential_ratio(0);
+  EXPECT_NEAR(l2(0, 0).kt_ratio, 2.0 / 7.0, 1e-16) << "a Hooke pair: LAMMPS' default k_t = 2/7 k_n";
   particles::PairTable u = t;
   u.bound_radius(0.01);
   EXPECT_NEAR(u(0, 1).k, u(0, 1).kr * 0.1, 1e-9 * u(0, 1).k) << "k at R* = 0.01 m";
