@@ -127,6 +127,8 @@ struct Oblique {
   Real slip = 0;                   ///< |v_t + w x r| after / normal speed (sticking: 0)
   bool sticks = false;
   Real margin = 0;  ///< u0 over the largest slip that sticks ((1 + 1 / kappa) mu (1 + e) v_n)
+  Real vt_theory_sliding = 0;  ///< the tangential velocity after if it slid throughout
+  Real spin_signed = 0;        ///< -w_z r / v_t before (> 0: the sense friction gives)
 };
 
 template <int D>
@@ -152,10 +154,12 @@ Oblique oblique(const std::string& friction, Real angle_deg, integrate::Scheme s
   Oblique o;
   o.vt = s.v[0](0) / vt;
   o.spin = std::abs(w) * r / vt;
+  o.spin_signed = -w * r / vt;
   o.slip = std::abs(s.v[0](0) + w * r) / vn;  // contact point at -r y: v + w z x (-r y) = v + w r x
   o.margin = vt / ((1 + 1 / kappa) * mu * (1 + e) * vn);
   o.sticks = o.margin <= 1;
   o.vt_theory = o.sticks ? 1 / (1 + kappa) : 1 - mu * (1 + e) * vn / vt;
+  o.vt_theory_sliding = 1 - mu * (1 + e) * vn / vt;
   o.spin_theory = o.sticks ? 1 / (1 + kappa) : mu * (1 + e) * vn / (kappa * vt);
   return o;
 }
@@ -303,4 +307,30 @@ TEST(Friction, InclineRollsBelowTheBoundAndSlidesAbove) {
       check_incline<3>(fr, scheme);
       check_incline<2>(fr, scheme);
     }
+}
+
+TEST(Friction, SpringObliqueImpactsObeyCoulombAndAngularMomentum) {
+  // The tangential spring on oblique ball-wall and disk-wall impacts, 5-85 deg: the tangential
+  // impulse acts at the contact point, so the spin gained is the tangential momentum lost over
+  // kappa (angular momentum about the contact point), and it is at most mu times the normal
+  // impulse (|dv_t| <= mu (1 + e) v_n, Coulomb).
+  for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet}) {
+    Real worst_l = 0, worst_c = -1;
+    for (int deg = 5; deg <= 85; deg += 10) {
+      const Oblique o3 = oblique<3>("spring", deg, scheme), o2 = oblique<2>("spring", deg, scheme);
+      for (int d = 0; d < 2; ++d) {
+        const Oblique& o = d == 0 ? o3 : o2;
+        const Real kappa = d == 0 ? 0.4 : 0.5;  // a ball, a disk
+        worst_l = std::max(worst_l, std::abs(o.spin_signed - (1 - o.vt) / kappa));
+        // (1 - vt) / (mu (1 + e) v_n / vt) <= 1: the Coulomb bound, from the theory's sliding value.
+        const Real bound = 1 - o.vt_theory_sliding;
+        worst_c = std::max(worst_c, (1 - o.vt) / bound - 1);
+      }
+    }
+    std::printf("[ measured ] spring, %s: |spin - lost tangential momentum / kappa| <= %.1e; impulse / Coulomb's "
+                "bound - 1 <= %+.1e\n",
+                scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", worst_l, worst_c);
+    EXPECT_LT(worst_l, 1e-9);
+    EXPECT_LT(worst_c, 1e-3);
+  }
 }
