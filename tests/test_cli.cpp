@@ -415,3 +415,53 @@ TEST_F(Cli, AGrainInFreeFallPastTheSpeedLimitIsCalledThat) {
 }
 
 }  // namespace
+
+namespace {
+
+// granula check, truthful (issue 29 item 6): exit 1 only for a step that blows the run up; a
+// non-finite step or stiffness is an input error (exit 2) naming the key; the friction's
+// regime is reported without gravity too.
+TEST_F(Cli, CheckCallsUndampedRk2StableForTheRunAtOrdinarySteps) {
+  // No dashpot, no viscosity: RK2 amplifies the contact at any step, by (w dt)^4 / 8 a step.
+  std::string text = tiny_case("2e-5");
+  text.replace(text.find("damping_ratio = 0.3\n"), 20, "");
+  const fs::path c = write("undamped.toml", text);
+  const Result r = granula("check " + quote(c.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "STABLE for this run")) << r.out;
+  // At a step 30x larger the growth compounds over the run: UNSTABLE, exit 1.
+  const Result big = granula("check " + quote(c.string()) + " --dt 6e-4", tmp_);
+  EXPECT_EQ(big.code, 1) << big.out;
+  EXPECT_TRUE(contains(big.out, "UNSTABLE")) << big.out;
+}
+
+TEST_F(Cli, CheckRefusesANonFiniteStepOrStiffness) {
+  const fs::path c = write("case.toml", tiny_case("2e-5"));
+  const Result r = granula("check " + quote(c.string()) + " --dt 1e150", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "simulation.dt")) << r.out;
+  EXPECT_FALSE(contains(r.out, "STABLE")) << r.out;
+  std::string text = tiny_case("2e-5");
+  text.replace(text.find("stiffness = 1e4"), 15, "stiffness = 1e300");
+  const fs::path s = write("stiff.toml", text);
+  const Result rs = granula("check " + quote(s.string()), tmp_);
+  EXPECT_EQ(rs.code, 2) << rs.out;
+  EXPECT_TRUE(contains(rs.out, "stiffness")) << rs.out;
+  EXPECT_FALSE(contains(rs.out, "STABLE")) << rs.out;
+}
+
+TEST_F(Cli, CheckReportsTheFrictionRegimeWithoutGravity) {
+  std::string text = tiny_case("2e-5");
+  text.replace(text.find("[[material]]"), 12,
+               "gravity = [0.0, 0.0, 0.0]\n[contact]\nfriction = \"regularized\"\n[[material]]");
+  // (gravity belongs to [simulation]: move it there)
+  text.replace(text.find("gravity = [0.0, 0.0, 0.0]\n"), 26, "");
+  text.replace(text.find("duration = 0.01\n"), 16, "duration = 0.01\ngravity = [0.0, 0.0, 0.0]\n");
+  const fs::path c = write("nog.toml", text);
+  const Result r = granula("check " + quote(c.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "friction:")) << r.out;
+  EXPECT_TRUE(contains(r.out, "chatter")) << r.out;
+}
+
+}  // namespace

@@ -69,6 +69,7 @@ void read_simulation(Reader& top, CaseConfig& c) {
   if (c.dimension != 2 && c.dimension != 3) sim.fail("dimension", "must be 2 or 3");
   const int D = c.dimension;
   c.dt = sim.positive("dt");
+  c.dt_line = sim.line_of_key("dt");
   c.duration = sim.positive("duration");
   c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
   c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});

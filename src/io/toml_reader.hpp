@@ -47,6 +47,11 @@ class Reader {
   int line() const { return line_of(t_); }
   Origin origin() const { return Origin{file_, line(), path_}; }
   bool has(const std::string& k) const { return t_.contains(k); }
+  /// The line of key k (the table's where it is absent).
+  int line_of_key(const std::string& k) const {
+    const toml::node* n = t_.get(k);
+    return n ? line_of(*n) : line();
+  }
 
   [[noreturn]] void fail(const std::string& k, const std::string& what) const {
     const toml::node* n = t_.get(k);

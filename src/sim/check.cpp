@@ -2,6 +2,7 @@
 // to it (src/sim/runner.cpp runs cases; this file judges them).
 #include <cmath>
 #include <iomanip>
+#include <sstream>
 #include <limits>
 
 #include "granula/integrate/stability.hpp"
@@ -16,6 +17,7 @@ namespace {
 struct GrainRanges {
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = std::numeric_limits<Real>::max(), mmax = 0;
   Real ymin = std::numeric_limits<Real>::max(), ymax = -std::numeric_limits<Real>::max();
+  Real vmax = 0;  ///< the fastest initial grain
 };
 
 template <int D>
@@ -28,6 +30,7 @@ GrainRanges grain_ranges(const particles::Store<D>& s) {
     g.mmax = std::max(g.mmax, 1 / s.inv_mass[i]);
     g.ymin = std::min(g.ymin, s.x[i](1));
     g.ymax = std::max(g.ymax, s.x[i](1));
+    g.vmax = std::max(g.vmax, s.v[i].norm());
   }
   return g;
 }
@@ -153,7 +156,17 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
                               : c.materials[a].stiffness);
   const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
   const Real d_static = layers * mmax * g / kmin;
-  const Real v_char = std::max(vwall, std::sqrt(2 * g * std::max<Real>(0, ymax - ymin)));
+  // The impact speed: the fastest of the walls, the grains' initial velocities, the feeders'
+  // and a free fall over the bed's height (or the domain's, where it is given).
+  Real vfeed = 0;
+  for (const auto& fd : c.feeders) {
+    Real v2 = 0;
+    for (double vc : fd.velocity) v2 += vc * vc;
+    vfeed = std::max(vfeed, std::sqrt(v2));
+  }
+  Real height = std::max<Real>(0, ymax - ymin);
+  if (c.domain_min.size() > 1 && c.domain_max.size() > 1) height = std::max<Real>(height, c.domain_max[1] - c.domain_min[1]);
+  const Real v_char = std::max({vwall, gr.vmax, vfeed, std::sqrt(2 * g * height)});
   const Real d_dyn = v_char * std::sqrt(0.5 * mmax / kmin);
   Real smin = 1;
   for (const auto& m : c.materials) smin = std::min(smin, m.shell);
@@ -194,28 +207,60 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
         << " (F_t <= m_t |u| / h); sliding, it is the exact Coulomb law\n";
 }
 
-/// The verdict: stable or not at this step, and a suggested step.
-bool print_verdict(const io::CaseConfig& c, const integrate::StabilityReport& rep, std::ostream& out) {
+/// The verdict. Exit 1 ("UNSTABLE") means the step blows the run up: the stiffest mode grows by
+/// more than 1 % a contact time, or by more than 10 x over the run's duration. A scheme whose
+/// map amplifies slowly (RK2 without damping: (w dt)^4 / 8 a step) is stable enough where the
+/// growth over the run stays small, and the verdict says by how much. Non-finite figures (a
+/// step or a stiffness out of floating point's range) are an input error naming the key.
+bool print_verdict(const io::CaseConfig& c, const integrate::Mode& mode, const integrate::StabilityReport& rep,
+                   std::ostream& out) {
   const auto scheme = integrate::parse_scheme(c.integrator);
+  const Real wdt = mode.omega * c.dt;
+  if (!(mode.omega < 1e15)) {  // (10^15 rad/s: no grain's contact; an overflowing stiffness)
+    std::ostringstream m;
+    m << std::setprecision(6) << "the stiffest contact's frequency sqrt(k / m_eff) = " << mode.omega
+      << " rad/s is out of range: so is a stiffness (the stiffest pair's)";
+    throw InputError(c.file, c.material_origin.empty() ? 0 : c.material_origin[0].line, "material[0].stiffness",
+                     m.str());
+  }
+  if (!std::isfinite(wdt) || !std::isfinite(rep.growth_per_step) || !(wdt < 1e6)) {
+    std::ostringstream m;
+    m << std::setprecision(6) << "dt = " << c.dt << " s is out of range for the stiffest contact (omega dt = " << wdt
+      << "): the step's figures are not finite";
+    throw InputError(c.file, c.dt_line, "simulation.dt", m.str());
+  }
   Real suggest = rep.contact_time / 50;
   if (rep.dt_critical > 0) suggest = std::min(suggest, 0.5 * rep.dt_critical);
+  const Real steps = c.duration / c.dt;
+  // The amplitude factor over the run: (1 + g)^steps, in logarithms (log1p: g may be tiny).
+  const Real log_run = steps * std::log1p(rep.growth_per_step);
+  const Real run_growth = log_run < 700 ? std::exp(log_run) : std::numeric_limits<Real>::infinity();
+  const bool blows_up = !rep.stable && (rep.growth_per_contact > 0.01 || run_growth > 10);
   out << std::setprecision(5);
-  if (rep.stable) {
-    out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
+  if (rep.stable || !blows_up) {
+    if (rep.stable) {
+      out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
+    } else {
+      out << "verdict:     STABLE for this run: " << integrate::scheme_name(scheme)
+          << " amplifies the undamped stiffest mode at any step, here by " << rep.growth_per_contact
+          << " a contact time and x " << run_growth << " over the run's " << c.duration
+          << " s (exit 1 above 1 % a contact time or x 10 over the run)";
+    }
     if (c.dt > rep.contact_time / 20)
       out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
     out << "\n";
-  } else {
-    out << "verdict:     UNSTABLE: ";
-    if (rep.dt_critical > 0)
-      out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest
-          << " s\n";
-    else  // (no step is stable: a smaller one only slows the growth)
-      out << integrate::scheme_name(scheme)
-          << " amplifies this undamped contact at any step: add viscosity or damping_ratio, or take integrator = "
-             "\"verlet\" (stable below its critical step), or \"rk4\"\n";
+    return true;
   }
-  return rep.stable;
+  out << "verdict:     UNSTABLE: ";
+  if (rep.dt_critical > 0)
+    out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest
+        << " s\n";
+  else  // (no step is stable: a smaller one only slows the growth)
+    out << integrate::scheme_name(scheme) << " amplifies this undamped contact by " << rep.growth_per_contact
+        << " a contact time, x " << run_growth
+        << " over the run: add viscosity or damping_ratio, take a smaller step, or integrator = \"verlet\" "
+           "(stable below its critical step), or \"rk4\"\n";
+  return false;
 }
 
 template <int D>
@@ -227,7 +272,7 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   print_scene(c, *sim, gr, out);
   const integrate::StabilityReport rep = print_stability(c, *sim, out);
   print_estimates(c, *sim, gr, out);
-  return print_verdict(c, rep, out);
+  return print_verdict(c, sim->stiffest_mode(), rep, out);
 }
 
 }  // namespace

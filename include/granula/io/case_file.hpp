@@ -176,6 +176,7 @@ struct CaseConfig {
   std::string text;  ///< the TOML text as read
   int dimension = 3;
   double dt = 0;
+  int dt_line = 0;  ///< the line of [simulation] dt (granula check's messages)
   double duration = 0;
   std::string integrator = "rk2";
   std::string decomposition = "slabs";  ///< on several MPI ranks: slabs | metis
