@@ -366,6 +366,34 @@ TEST(BadCases, EveryBrokenCaseIsAnInputErrorAtItsKeyAndLine) {
   }
 }
 
+// The placement checks and the small input faults say what is wrong, not only where: each
+// broken case of tests/bad_cases/ below is refused with these words in its message.
+TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
+  const fs::path dir = fs::path(kSource) / "tests" / "bad_cases";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"geom_lattice_below_floor.toml", "the region (its grain centres) reaches 0.045 m below floor 'wall[0]'"},
+      {"geom_grain_below_floor.toml", "grain 1 at (0.15, -0.3) reaches 0.3 m below floor 'wall[0]'"},
+      {"geom_csv_outside_tray.toml", "grain 1 at (40, 0.01) lies outside the tray [0, 0.5] m along x"},
+      {"geom_tray_origin_shifted.toml", "lies outside the tray [1, 1.5] m along x"},
+      {"geom_feeder_outside_tray.toml", "the feeder's region (its grain centres) lies outside the tray [0, 0.5] m"},
+      {"geom_hopper_outside_tray.toml", "the hopper lies outside the tray [0, 0.5] m along x"},
+      {"geom_region_outside_domain.toml", "reaches outside the domain (simulation.domain_max)"},
+      {"geom_region_behind_line.toml", "reaches 0.195 m behind wall 'wall[0]'"},
+      {"geom_tray_origin_huge.toml", "is lost in floating point"},
+      {"value_tray_amplitude_huge.toml", "is 1e+10 m, larger than the tray (its largest side) (0.5 m)"},
+      {"value_wall_amplitude_domain.toml", "is 5 m, larger than the domain box (2 m)"},
+  };
+  for (const auto& [name, says] : cases) {
+    SCOPED_TRACE(name);
+    try {
+      build(granula::io::parse_case_file((dir / name).string()));
+      ADD_FAILURE() << "accepted a broken case";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  }
+}
+
 }  // namespace
 
 // A lattice with one spacing per axis: the sites fill the region bottom-up (y, then z, then

@@ -102,8 +102,12 @@ void read_simulation(Reader& top, CaseConfig& c) {
   c.domain_max = sim.vec("domain_max", D);
   if (c.domain_min.empty() != c.domain_max.empty())
     sim.fail(c.domain_min.empty() ? "domain_max" : "domain_min", "give both domain_min and domain_max");
-  for (std::size_t d = 0; d < c.domain_min.size(); ++d)
+  for (std::size_t d = 0; d < c.domain_min.size(); ++d) {
     if (c.domain_max[d] <= c.domain_min[d]) sim.fail("domain_max", "must exceed domain_min in every component");
+    // The box's size must survive rounding at its position (a box at 1e300 has none).
+    if (!std::isfinite(c.domain_max[d] - c.domain_min[d]))
+      sim.fail("domain_max", "the box's extent is not a finite number");
+  }
   sim.finish();
 }
 
@@ -250,7 +254,7 @@ void read_walls(Reader& top, CaseConfig& c) {
         w.holes.push_back(hc);
       }
     }
-    w.motion = read_motion(r, "motion", D, c.file);
+    w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box");
     r.finish();
     c.walls.push_back(w);
   }
@@ -321,6 +325,7 @@ void read_particles(Reader& top, CaseConfig& c, bool grains) {
       const toml::table* reg = r.table("region");
       if (!reg) r.missing("region");
       Reader rr(*reg, r.key("region"), c.file);
+      b.region_origin = rr.origin();
       b.region_min = rr.vec("min", D, true);
       b.region_max = rr.vec("max", D, true);
       for (int d = 0; d < D; ++d)

@@ -16,6 +16,7 @@ void read_tray(Reader& top, CaseConfig& c) {
   TrayCfg tr;
   tr.origin_of = r.origin();
   tr.origin = r.vec("origin", D);
+  tr.origin_line = r.has("origin") ? line_of(*r.node("origin")) : r.line();
   if (tr.origin.empty()) tr.origin.assign(D, 0.0);
   tr.length = r.positive("length");
   tr.height = r.positive("height");
@@ -23,10 +24,25 @@ void read_tray(Reader& top, CaseConfig& c) {
     tr.depth = r.positive("depth");
   else if (r.has("depth"))
     r.fail("depth", "only applies to 3D trays");
+  // The tray's sizes must survive rounding at its origin: at 1e300 a length of 0.5 m is lost
+  // (origin + length == origin), and every grain in it would sit on one point.
+  {
+    const double size[3] = {tr.length, tr.height, tr.depth};
+    for (int d = 0; d < D; ++d) {
+      const double far = tr.origin[d] + size[d];
+      if (!std::isfinite(far) || std::abs((far - tr.origin[d]) - size[d]) > 1e-9 * size[d])
+        r.fail("origin", "component " + std::to_string(d) + " (" + format_number(tr.origin[d]) +
+                             " m) is so large that the tray's size along it (" + format_number(size[d]) +
+                             " m) is lost in floating point");
+    }
+  }
   tr.material = r.string("material", "");
   c.material_index(tr.material, tr.origin_of, "material");
   tr.keep_counted = r.boolean("keep_counted", false);
-  tr.motion = read_motion(r, "motion", D, c.file);
+  // The tray shakes by less than the domain: the domain box, or without one the tray itself.
+  const double extent = domain_extent(c) > 0 ? domain_extent(c) : std::max({tr.length, tr.height, tr.depth});
+  tr.motion = read_motion(r, "motion", D, c.file, extent,
+                          domain_extent(c) > 0 ? "the domain box" : "the tray (its largest side)");
   auto holes = r.tables("hole");
   for (std::size_t h = 0; h < holes.size(); ++h) {
     Reader hr(*holes[h], r.key(indexed("hole", h)), c.file);
@@ -162,6 +178,7 @@ void read_feeders(Reader& top, CaseConfig& c) {
     const toml::table* reg = r.table("region");
     if (!reg) r.missing("region");
     Reader rr(*reg, r.key("region"), c.file);
+    f.region_origin = rr.origin();
     f.region_min = rr.vec("min", D, true);
     f.region_max = rr.vec("max", D, true);
     for (int d = 0; d < D; ++d) {

@@ -2,6 +2,7 @@
 // is remembered and finish() rejects the rest; every error is an InputError naming the key,
 // the file and the line.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -282,8 +283,20 @@ inline void read_size(Reader& b, SizeCfg& s, const std::string& file) {
   r.finish();
 }
 
+/// The largest side of the domain box ([simulation] domain_min .. domain_max; 0 without one).
+inline double domain_extent(const CaseConfig& c) {
+  double e = 0;
+  for (std::size_t d = 0; d < c.domain_min.size() && d < c.domain_max.size(); ++d)
+    e = std::max(e, c.domain_max[d] - c.domain_min[d]);
+  return e;
+}
+
 /// A [motion] sub-table: static (default), harmonic or linear.
-inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file) {
+/// A harmonic amplitude above max_amplitude (> 0: the extent of the domain, described by
+/// limit_what) is an input error: the wall would leave the set-up (and far enough out, its
+/// positions would lose the grains' size in rounding).
+inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file,
+                             double max_amplitude = 0, const std::string& limit_what = "") {
   MotionCfg m;
   const toml::table* t = parent.table(key);
   if (!t) return m;
@@ -296,6 +309,9 @@ inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, co
     if (n2 == 0) r.fail("axis", "must not be the zero vector");
     if (!r.has("amplitude")) r.missing("amplitude");
     m.amplitude = r.nonneg("amplitude", 0);
+    if (max_amplitude > 0 && m.amplitude > max_amplitude)
+      r.fail("amplitude", "is " + format_number(m.amplitude) + " m, larger than " + limit_what + " (" +
+                              format_number(max_amplitude) + " m)");
     m.frequency = r.positive("frequency");
     m.phase = r.number("phase", 0);
   } else if (m.type == "linear") {

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <unordered_map>
+#include <utility>
 
 #include "granula/core/error.hpp"
 #include "granula/sim/generators.hpp"
@@ -77,6 +79,185 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
           }
         }
     grid[pack(ci[0], ci[1], ci[2])].push_back(i);
+  }
+}
+
+/// Where grains may be at the start: inside the domain box (when given), on the normal's side
+/// of every plane (line), above every floor (over its extent: below it is the outside of the
+/// set-up) and, with a tray, inside its column (x, and z in 3D, within the tray). A grain's
+/// centre, or the box of centres a region, feeder or hopper spans, is judged.
+template <int D>
+class Placement {
+ public:
+  /// Why a point or box of centres is misplaced (empty: it is not), the axis and the side
+  /// ("min" or "max") of the box that reaches out.
+  struct Fault {
+    std::string why;
+    int axis = 1;
+    const char* side = "min";
+  };
+
+  Placement(const io::CaseConfig& c, const std::vector<geometry::Wall<D>>& walls) : c_(c) {
+    Vec<D> g = to_vec<D>(c.gravity);
+    for (const auto& w : walls) {
+      const Vec<D> off = w.motion.offset(0);
+      if (w.kind == geometry::Wall<D>::Kind::Plane) {
+        planes_.push_back({w.name, w.p + off, w.normal, Vec<D>::Zero(), Vec<D>::Zero(), 0, 0});
+      } else if (w.kind == geometry::Wall<D>::Kind::Floor) {
+        Flat f{w.name, w.p + off, Vec<D>::Zero(), w.u, Vec<D>::Zero(), w.u.norm(), 0};
+        if constexpr (D == 2) {
+          f.n = Vec<D>(-w.u(1), w.u(0)) / f.lu;
+        } else {
+          f.v = w.v;
+          f.lv = w.v.norm();
+          f.n = w.u.cross(w.v).normalized();
+        }
+        // "Above" is against gravity (without gravity: towards +y); a floor along it has none.
+        const Real up = g.squaredNorm() > 0 ? -f.n.dot(g) / g.norm() : f.n(1);
+        if (std::abs(up) < 1e-9) continue;
+        if (up < 0) f.n = -f.n;
+        floors_.push_back(f);
+      }
+    }
+    if (!c.trays.empty()) {
+      const io::TrayCfg& t = c.trays.front();
+      tray_lo_ = to_vec<D>(t.origin) + to_motion<D>(t.motion).offset(0);
+      tray_size_ = Vec<D>::Zero();
+      tray_size_(0) = t.length;
+      tray_size_(1) = t.height;
+      if constexpr (D == 3) tray_size_(2) = t.depth;
+    }
+  }
+
+  /// A grain of radius r at x.
+  Fault grain(const Vec<D>& x, Real r) const {
+    for (int d = 0; d < D; ++d) {
+      if (!std::isfinite(x(d)) || !std::isfinite(r)) return {"has a position or radius that is not finite", d};
+      if (x(d) + r == x(d) || x(d) - r == x(d))
+        return {"is so far out (" + format_number(x(d)) + " m) that its radius (" + format_number(r) +
+                    " m) is lost in floating point",
+                d};
+    }
+    return box(x, x);
+  }
+
+  /// The box [lo, hi] of centres (a point: lo = hi).
+  Fault box(const Vec<D>& lo, const Vec<D>& hi) const {
+    for (int d = 0; d < D && !c_.domain_min.empty(); ++d) {
+      if (lo(d) < c_.domain_min[d]) return {"reaches outside the domain (simulation.domain_min)", d, "min"};
+      if (hi(d) > c_.domain_max[d]) return {"reaches outside the domain (simulation.domain_max)", d, "max"};
+    }
+    for (const auto& p : planes_) {
+      Real worst = std::numeric_limits<Real>::infinity();
+      for (int k = 0; k < (1 << D); ++k) worst = std::min(worst, (corner(lo, hi, k) - p.p).dot(p.n));
+      if (worst < 0)
+        return {
+            "reaches " + format_number(-worst) + " m behind wall '" + p.name + "' (grains live on its normal's side)",
+            main_axis(p.n), p.n(main_axis(p.n)) > 0 ? "min" : "max"};
+    }
+    for (const auto& f : floors_) {
+      Real su_lo = std::numeric_limits<Real>::infinity(), su_hi = -su_lo, sv_lo = su_lo, sv_hi = -su_lo, s = su_lo;
+      for (int k = 0; k < (1 << D); ++k) {
+        const Vec<D> d = corner(lo, hi, k) - f.p;
+        su_lo = std::min(su_lo, d.dot(f.u) / f.lu);
+        su_hi = std::max(su_hi, d.dot(f.u) / f.lu);
+        if constexpr (D == 3) {
+          sv_lo = std::min(sv_lo, d.dot(f.v) / f.lv);
+          sv_hi = std::max(sv_hi, d.dot(f.v) / f.lv);
+        }
+        s = std::min(s, d.dot(f.n));
+      }
+      const bool over = su_hi >= -f.lu && su_lo <= f.lu && (D == 2 || (sv_hi >= -f.lv && sv_lo <= f.lv));
+      if (over && s < 0)
+        return {"reaches " + format_number(-s) + " m below floor '" + f.name + "'", main_axis(f.n),
+                f.n(main_axis(f.n)) > 0 ? "min" : "max"};
+    }
+    if (!c_.trays.empty()) {
+      const char* axes = "xyz";
+      for (int d = 0; d < D; ++d) {
+        if (d == 1) continue;  // (the tray is open upwards; below it: its floor)
+        const std::string range = "[" + format_number(tray_lo_(d)) + ", " + format_number(tray_lo_(d) + tray_size_(d)) +
+                                  "] m along " + axes[d];
+        if (lo(d) < tray_lo_(d)) return {"lies outside the tray " + range, d, "min"};
+        if (hi(d) > tray_lo_(d) + tray_size_(d)) return {"lies outside the tray " + range, d, "max"};
+      }
+      if (lo(1) < tray_lo_(1)) return {"lies below the tray's floor (y = " + format_number(tray_lo_(1)) + " m)", 1};
+    }
+    return {};
+  }
+
+ private:
+  struct Flat {
+    std::string name;
+    Vec<D> p, n, u, v;
+    Real lu, lv;
+  };
+  static Vec<D> corner(const Vec<D>& lo, const Vec<D>& hi, int k) {
+    Vec<D> x;
+    for (int d = 0; d < D; ++d) x(d) = (k >> d) & 1 ? hi(d) : lo(d);
+    return x;
+  }
+  static int main_axis(const Vec<D>& n) {
+    int a = 0;
+    for (int d = 1; d < D; ++d)
+      if (std::abs(n(d)) > std::abs(n(a))) a = d;
+    return a;
+  }
+  const io::CaseConfig& c_;
+  std::vector<Flat> planes_, floors_;  // (planes: p and n only)
+  Vec<D> tray_lo_ = Vec<D>::Zero(), tray_size_ = Vec<D>::Zero();
+};
+
+/// The box of centres a region [min, max] holds for grains of radius up to r (its midpoint
+/// where it is narrower than 2 r: the generators' own checks say so).
+template <int D>
+std::pair<Vec<D>, Vec<D>> centres(const io::Vector& min, const io::Vector& max, Real r) {
+  Vec<D> lo = to_vec<D>(min), hi = to_vec<D>(max);
+  for (int d = 0; d < D; ++d) {
+    const Real a = lo(d) + r, b = hi(d) - r;
+    lo(d) = a <= b ? a : 0.5 * (lo(d) + hi(d));
+    hi(d) = a <= b ? b : lo(d);
+  }
+  return {lo, hi};
+}
+
+/// Regions (lattice and random blocks, feeders) and hoppers where grains may be.
+template <int D>
+void check_regions(const io::CaseConfig& c, const Placement<D>& place) {
+  auto fail = [](const io::Origin& o, const std::string& key, const std::string& what) {
+    throw InputError(o.file, o.line, o.key + (key.empty() ? "" : "." + key), what);
+  };
+  for (std::size_t b = 0; b < c.blocks.size(); ++b) {
+    const io::BlockCfg& blk = c.blocks[b];
+    if (blk.generator != "lattice" && blk.generator != "random") continue;
+    const auto [lo, hi] = centres<D>(blk.region_min, blk.region_max, max_radius(clump_sites(c, blk).size));
+    if (const auto f = place.box(lo, hi); !f.why.empty())
+      fail(blk.region_origin, f.side, "the region (its grain centres) " + f.why);
+  }
+  for (const auto& fd : c.feeders) {
+    const auto [lo, hi] = centres<D>(fd.region_min, fd.region_max, max_radius(fd.size));
+    if (const auto f = place.box(lo, hi); !f.why.empty())
+      fail(fd.region_origin, f.side, "the feeder's region (its grain centres) " + f.why);
+  }
+  for (const auto& h : c.hoppers) {
+    Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
+    lo(1) = h.outlet_y;
+    hi(1) = h.top_y;
+    if constexpr (D == 2) {
+      lo(0) = h.top_min;
+      hi(0) = h.top_max;
+    } else {
+      const Real ex = h.shape == "cone" ? h.top_radius : h.top_half[0];
+      const Real ez = h.shape == "cone" ? h.top_radius : h.top_half[1];
+      lo(0) = h.center[0] - ex;
+      hi(0) = h.center[0] + ex;
+      lo(2) = h.center[1] - ez;
+      hi(2) = h.center[1] + ez;
+    }
+    if (const auto f = place.box(lo, hi); !f.why.empty()) {
+      const std::string key = f.axis == 1 ? (f.side[1] == 'i' ? "outlet_y" : "top_y") : (D == 2 ? "top" : "center");
+      fail(h.origin, key, "the hopper " + f.why);
+    }
   }
 }
 
@@ -204,6 +385,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   add_clump_templates<D>(c, *sim);
   const auto walls = build_walls<D>(c);
   for (const auto& w : walls) sim->add_wall(w);
+  const Placement<D> place(c, walls);
+  check_regions<D>(c, place);
 
   // Every rank generates every grain (counter-based random numbers), then keeps its own.
   std::vector<GrainSpec> placed;
@@ -262,6 +445,9 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
         if (g.x[d] < c.domain_min[d] || g.x[d] > c.domain_max[d])
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
                            grain + " lies outside the domain (simulation.domain_min .. domain_max)");
+      if (const auto f = place.grain(x, g.radius); !f.why.empty())
+        throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + (blk.generator == "file" ? ".file" : ""),
+                         grain + " " + f.why);
       for (const auto& w : walls) {
         const Real delta = g.radius - w.gap(x, 0);
         if (delta > shell * g.radius * (1 + 1e-9))

@@ -84,6 +84,7 @@ struct BlockCfg {
   std::string clump;          ///< lattice / random: place clumps of this [[clump]] template
   double clump_fraction = 1;  ///< share of the sites that get a clump (the rest: single balls)
   Origin origin;
+  Origin region_origin;  ///< lattice / random: the 'region' table (placement errors name its line)
 };
 
 /// A rigid clump template ([[clump]], clumps/clumps.hpp): members as offsets and radii
@@ -121,6 +122,7 @@ struct TrayCfg {
   std::string material;
   bool keep_counted = false;  ///< keep counted grains below the floor instead of removing them
   Origin origin_of;
+  int origin_line = 0;  ///< the line of the 'origin' key (or of [tray] without one)
 };
 
 /// A hopper above the tray: 2D two inclined walls and one or more outlets (dividers between
@@ -158,6 +160,7 @@ struct FeederCfg {
   std::string clump;  ///< a [[clump]] name: the feeder inserts these clumps (random orientations)
   Vector velocity;
   Origin origin;
+  Origin region_origin;  ///< the 'region' table (placement errors name its line)
 };
 
 struct OutputCfg {
