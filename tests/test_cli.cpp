@@ -414,4 +414,47 @@ TEST_F(Cli, AGrainInFreeFallPastTheSpeedLimitIsCalledThat) {
   EXPECT_TRUE(contains(r.out, "simulation.max_speed")) << r.out;
 }
 
+// A step count beyond what a run may take (here beyond 64 bits) is refused, naming --steps.
+TEST_F(Cli, AnAbsurdStepCountIsRefused) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  for (const std::string n : {"99999999999999999999", "2000000000000"}) {
+    const Result r = granula("run " + quote(c.string()) + " --steps " + n + " --out o", tmp_);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "--steps")) << r.out;
+    EXPECT_TRUE(contains(r.out, "'" + n + "' is more steps than a run may take (at most 1e+12)")) << r.out;
+  }
+  const Result r = granula("run " + quote(c.string()) + " --steps 1.5 --out o", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "'1.5' is not a whole number of steps")) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "o")) << "a refused run wrote output";
+}
+
+// A full disk while granula.xdmf is written: the system's reason (ENOSPC), and no .tmp left.
+// The temporary file is a link to /dev/full, whose every write fails with ENOSPC.
+TEST_F(Cli, AFullDiskNamesTheReasonAndLeavesNoTemporaryXdmf) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  fs::create_directories(tmp_ / "d");
+  const fs::path tmp = tmp_ / "d" / "granula.xdmf.tmp";
+  fs::create_symlink("/dev/full", tmp);
+  const Result r = granula("run " + quote(c.string()) + " --out d --overwrite --quiet", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula.xdmf.tmp': No space left on device")) << r.out;
+  EXPECT_FALSE(fs::exists(fs::symlink_status(tmp))) << "the temporary XDMF file was left behind";
+  EXPECT_FALSE(fs::exists(tmp_ / "d" / "granula.xdmf"));
+}
+
+// `render FILE` draws that output file (frames beside it), not DIR/granula.h5 next to it.
+TEST_F(Cli, RenderOfAFileUsesThatFile) {
+  if (!contains(granula("--help", tmp_).out, "render")) GTEST_SKIP() << "built without rendering (Cairo)";
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  ASSERT_EQ(granula("run " + quote(c.string()) + " --out o --steps 20 --quiet", tmp_).code, 0);
+  fs::rename(tmp_ / "o" / "granula.h5", tmp_ / "o" / "mine.h5");
+  const Result r = granula("render o/mine.h5 --every 100", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(tmp_ / "o" / "frames" / "frame_000000.png")) << r.out;
+  const Result missing = granula("render o/absent.h5", tmp_);
+  EXPECT_EQ(missing.code, 2) << missing.out;
+  EXPECT_TRUE(contains(missing.out, "'o/absent.h5'")) << missing.out;
+}
+
 }  // namespace

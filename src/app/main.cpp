@@ -59,6 +59,23 @@ CLI::Validator number_at_least_zero(bool positive) {
       positive ? "NUMBER > 0" : "NUMBER >= 0");
 }
 
+/// A step count: a whole number from 0 to kMaxSteps (CLI11 alone would wrap or clip a count
+/// beyond 64 bits without a word).
+CLI::Validator step_count() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        const std::string limit = granula::format_number(granula::io::kMaxSteps);
+        if (s.size() > 1 && s[0] == '-' && s.find_first_not_of("0123456789", 1) == std::string::npos)
+          return "'" + s + "' must be >= 0";
+        if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos)
+          return "'" + s + "' is not a whole number of steps >= 0";
+        if (s.size() > 13 || std::stod(s) > granula::io::kMaxSteps)
+          return "'" + s + "' is more steps than a run may take (at most " + limit + ")";
+        return "";
+      },
+      "STEPS >= 0");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -80,7 +97,7 @@ int main(int argc, char** argv) {
             ->check([](const std::string& d) { return d.empty() ? std::string("must not be empty") : std::string(); });
     run->add_option("--until", ro.until, "simulated time to stop at, s (default: the case's duration)")
         ->check(number_at_least_zero(false));
-    run->add_option("--steps", ro.steps, "stop after N steps")->check(number_at_least_zero(false));
+    run->add_option("--steps", ro.steps, "stop after N steps")->check(step_count());
     run->add_flag("--overwrite", ro.overwrite,
                   "write into an existing output directory (an earlier run's granula.h5, granula.xdmf, counters, "
                   "checkpoints, movie and frames there are removed first; other files are left); refused, with "

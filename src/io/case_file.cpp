@@ -72,9 +72,16 @@ void read_simulation(Reader& top, CaseConfig& c) {
   c.duration = sim.positive("duration");
   c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
   c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});
-  // The fixed step count is a 64-bit integer (and a run of more steps than this would not end).
-  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= 1e15))
-    sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps; at most 1e15");
+  // A fixed step longer than the run would make it run no step at all (duration / dt rounds to 0).
+  if (c.integrator != "rk2_adaptive" && c.dt > c.duration)
+    sim.fail("dt", "is " + format_number(c.dt) + " s, longer than the duration (" + format_number(c.duration) +
+                       " s): the run would take no step");
+  // A run of more steps than kMaxSteps would not end (a mistyped dt): 1e15 steps are 32 years
+  // at 10^6 steps/s.
+  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= kMaxSteps))
+    sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps, " +
+                       format_number(c.duration / c.dt / 1e6 / 86400) + " days at 10^6 steps/s; at most " +
+                       format_number(kMaxSteps));
   if (c.integrator == "rk2_adaptive") {  // dt is then the first step
     c.tolerance = sim.positive("tolerance", 1e-4);
     c.dt_min = sim.nonneg("dt_min", 0);

@@ -199,6 +199,8 @@ void read_grain_file(const std::string& path, int dim, long long frame, BlockCfg
   const bool h5 = ext == ".h5" || ext == ".hdf5";
   if (!h5 && frame != -1)
     throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to an HDF5 file");
+  if (std::filesystem::is_directory(path))
+    throw InputError(b.origin.file, b.origin.line, key, "'" + path + "' is a directory, not a grain file");
   if (!std::filesystem::is_regular_file(path))
     throw InputError(b.origin.file, b.origin.line, key, "no grain file '" + path + "'");
   if (h5) {

@@ -263,6 +263,12 @@ inline void read_size(Reader& b, SizeCfg& s, const std::string& file) {
     if (!r.has("sigma")) r.missing("sigma");
     s.min = r.positive("min", std::max(1e-12, s.mean - 3 * s.sigma));
     s.max = r.positive("max", s.mean + 3 * s.sigma);
+    // Without bounds, sigma sets them (mean +- 3 sigma): a sigma of the mean or more makes
+    // radii of any size up to 3 sigma (and 1e300 ones that fit no region).
+    if (!r.has("max") && !(s.sigma < s.mean))
+      r.fail("sigma", "is " + format_number(s.sigma) + " m, not below the mean (" + format_number(s.mean) +
+                          " m): the default bound mean + 3 sigma would allow radii of " + format_number(s.max) +
+                          " m; give a smaller sigma or 'max'");
     if (s.max < s.min) r.fail("max", "must be >= min");
     if (s.mean < s.min || s.mean > s.max) r.fail("mean", "must lie within [min, max]");
   } else {

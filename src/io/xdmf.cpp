@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cerrno>
 #include <charconv>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <system_error>
@@ -73,7 +75,8 @@ void H5Writer::write_xdmf() {
   const std::string tmp = xdmf_path_ + ".tmp";
   {
     std::ofstream out(tmp, std::ios::trunc);
-    if (!out) throw RunError("XDMF output '" + tmp + "': cannot open for writing");
+    if (!out) throw RunError("XDMF output '" + tmp + "': cannot open for writing: " + std::strerror(errno));
+    errno = 0;  // (a failed write below leaves its reason here)
     out << "<?xml version=\"1.0\" ?>\n"
            "<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n"
            "<Xdmf Version=\"3.0\" xmlns:xi=\"http://www.w3.org/2001/XInclude\">\n"
@@ -117,11 +120,23 @@ void H5Writer::write_xdmf() {
     }
     out << "    </Grid>\n  </Domain>\n</Xdmf>\n";
     out.close();
-    if (!out) throw RunError("XDMF output '" + tmp + "': write failed");
+    if (!out) {
+      // The stream keeps no reason: errno of the failed write or close (a full disk: ENOSPC).
+      const int err = errno;
+      std::error_code ignored;
+      std::filesystem::remove(tmp, ignored);  // no half-written .tmp left behind
+      throw RunError("XDMF output '" + tmp +
+                     "': " + (err != 0 ? std::string(std::strerror(err)) : std::string("write failed")) +
+                     " (the temporary file is removed; the previous granula.xdmf is kept)");
+    }
   }
   std::error_code ec;
   std::filesystem::rename(tmp, xdmf_path_, ec);
-  if (ec) throw RunError("XDMF output '" + xdmf_path_ + "': rename failed: " + ec.message());
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw RunError("XDMF output '" + xdmf_path_ + "': rename failed: " + ec.message());
+  }
 }
 
 }  // namespace granula::io

@@ -40,19 +40,21 @@ std::string fmt(const char* f, double v) {
 
 Output open_output(const std::string& arg) {
   Output o;
-  o.dir = fs::is_regular_file(arg) ? fs::path(arg).parent_path().string() : arg;
+  // A file given is the output itself (the frames go beside it); a directory holds granula.h5.
+  const bool file = fs::is_regular_file(arg);
+  o.dir = file ? fs::path(arg).parent_path().string() : arg;
   if (o.dir.empty()) o.dir = ".";
-  if (!fs::exists(arg)) throw InputError("no such output directory '" + arg + "'");
-  const std::string h5 = (fs::path(o.dir) / "granula.h5").string();
+  if (!fs::exists(arg)) throw InputError("no such output directory or file '" + arg + "'");
+  const std::string h5 = file ? arg : (fs::path(arg) / "granula.h5").string();
   o.h5 = std::make_unique<H5In>(h5, "no output file '" + h5 + "' (write one with: granula run CASE --out DIR)");
   o.dim = o.h5->dimension();
   try {
-    o.cfg = io::parse_case_string(o.h5->case_text(), o.dir + "/granula.h5:/case", /*grains=*/false);
+    o.cfg = io::parse_case_string(o.h5->case_text(), h5 + ":/case", /*grains=*/false);
   } catch (const InputError& e) {
     throw InputError(std::string("the case stored in the output does not parse: ") + e.what());
   }
   for (const auto& f : o.h5->frames()) o.frames.push_back("/frames/" + f);
-  if (o.frames.empty()) throw InputError("HDF5 file '" + o.dir + "/granula.h5' holds no frames");
+  if (o.frames.empty()) throw InputError("HDF5 file '" + h5 + "' holds no frames");
   return o;
 }
 

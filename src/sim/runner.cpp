@@ -379,10 +379,12 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   RunSummary sum;
   const double t_end = o.until >= 0 ? o.until : c.duration;
   // (the case's duration / dt is bounded where the case is read)
-  if (o.until >= 0 && !sim->adaptive() && !(t_end / c.dt <= 1e15))
-    throw InputError("", 0, "--until", "gives " + format_number(t_end / c.dt) + " steps of dt; at most 1e15");
+  if (o.until >= 0 && !sim->adaptive() && !(t_end / c.dt <= io::kMaxSteps))
+    throw InputError("", 0, "--until",
+                     "gives " + format_number(t_end / c.dt) + " steps of dt; at most " + format_number(io::kMaxSteps));
   // (rk2_adaptive: dt is only the first step, and the count only a figure for the header)
-  const long long n_total = static_cast<long long>(std::llround(std::min(t_end / c.dt, 1e15))) - sim->step_count();
+  const long long n_total =
+      static_cast<long long>(std::llround(std::min(t_end / c.dt, io::kMaxSteps))) - sim->step_count();
   // A restart that has nothing left to run stops here, before its directory's files are touched.
   if (restart && o.steps == 0)
     throw InputError("", 0, "--steps",

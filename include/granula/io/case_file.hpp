@@ -14,6 +14,10 @@ namespace granula::io {
 
 using Vector = std::vector<double>;  ///< a D-vector from the case file
 
+/// The most steps a fixed-step run may take (duration / dt, or --until / dt): 1e12 steps are
+/// 11.6 days at 10^6 steps/s, beyond any DEM run of one case; more is a mistyped dt.
+inline constexpr double kMaxSteps = 1e12;
+
 /// Where a table came from, for errors raised after parsing (geometry checks).
 struct Origin {
   std::string file;
