@@ -457,4 +457,49 @@ TEST_F(Cli, RenderOfAFileUsesThatFile) {
   EXPECT_TRUE(contains(missing.out, "'o/absent.h5'")) << missing.out;
 }
 
+// A feeder asked for more grains a batch than its region holds: a warning with the counts,
+// and each batch cut to what fits (10 000 due, 72 fit: 0.385 of the centres' region
+// 0.07 x 0.02 x 0.07 m over balls of r = 5 mm).
+TEST_F(Cli, AnOverfullFeederIsCutAndWarnedAbout) {
+  std::string c = fed_case("1e-5", "0.005", true, false);
+  c.replace(c.find("rate = 2000"), 11, "rate = 1e6");
+  const Result r = granula("run " + quote(write("feed.toml", c).string()) + " --steps 3 --no-progress --out o", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out,
+                       "warning: feeder[0] is due 10000 grains a batch (rate 1e+06/s x interval 0.01 s), its "
+                       "region holds at most 72: each batch inserts at most 72, a shortfall of 9928 a batch"))
+      << r.out;
+  const granula::io::H5In h5((tmp_ / "o" / "granula.h5").string());
+  const auto frames = h5.frames();
+  ASSERT_FALSE(frames.empty());
+  const auto radii = h5.doubles("/frames/" + frames.back() + "/radius");
+  EXPECT_GT(radii.size(), 0u);
+  EXPECT_LE(radii.size(), 72u);
+}
+
+// SIGTERM inside a feeder batch that would take hours (millions of grains, each checked
+// against all placed before it): the run stops within seconds, writes its checkpoint, exits 0.
+TEST_F(Cli, ASignalEndsALongFeederBatch) {
+  std::string c = fed_case("1e-5", "0.0002", true, false);
+  c.replace(c.find("rate = 2000"), 11, "rate = 1e10");
+  c.replace(c.find("min = [0.01, 0.06, 0.01]"), 24, "min = [0.01, 0.01, 0.01]");
+  write("feed.toml", c);
+  const std::string cmd = "cd " + quote(tmp_.string()) +
+                          " && export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 && (timeout 120 " +
+                          quote(kExe) +
+                          " run feed.toml --no-progress --out o > run.log 2>&1 & p=$!; sleep 4; kill -TERM $p; "
+                          "s=$(date +%s.%N); wait $p; echo rc=$? took=$(echo \"$(date +%s.%N) - $s\" | bc))";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  char buf[512] = {0};
+  const std::size_t n = fread(buf, 1, sizeof buf - 1, p);
+  pclose(p);
+  const std::string out(buf, n);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex(R"(rc=(\d+) took=([0-9.]+))"))) << out << slurp(tmp_ / "run.log");
+  EXPECT_EQ(m[1], "0") << slurp(tmp_ / "run.log");
+  EXPECT_LT(std::stod(m[2]), 5.0) << slurp(tmp_ / "run.log");
+  EXPECT_TRUE(fs::exists(tmp_ / "o" / "checkpoint.h5")) << slurp(tmp_ / "run.log");
+}
+
 }  // namespace

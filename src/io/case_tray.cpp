@@ -169,6 +169,12 @@ void read_feeders(Reader& top, CaseConfig& c) {
     }
     f.rate = r.positive("rate");
     f.interval = r.positive("interval", 0.01);
+    // One batch a step at most: batches due faster than the step would fall behind the time
+    // (the grains fed at rate x dt / interval of the rate asked for).
+    if (c.integrator != "rk2_adaptive" && f.interval < c.dt)
+      r.fail("interval", "is " + format_number(f.interval) + " s" + (r.has("interval") ? "" : " (the default)") +
+                             ", shorter than the step dt = " + format_number(c.dt) +
+                             " s: the feeder inserts one batch a step at most (give interval >= dt)");
     f.start = r.nonneg("start", 0);
     f.stop = r.has("stop") ? r.positive("stop") : 1e300;
     if (f.stop <= f.start) r.fail("stop", "must be after start");

@@ -6,6 +6,7 @@
 #include "granula/sim/builder.hpp"
 #include "granula/sim/generators.hpp"
 #include "granula/sim/random.hpp"
+#include "granula/sim/run_control.hpp"
 
 namespace granula::sim {
 
@@ -18,6 +19,21 @@ Feeder<D>::Feeder(const io::FeederCfg& cfg, int material, std::uint64_t seed, in
       stream_(0xfeed0000ULL + static_cast<std::uint64_t>(index)) {}
 
 template <int D>
+long long Feeder<D>::capacity() const {
+  const Real r = min_radius(cfg_.size);
+  double region = 1;
+  for (int d = 0; d < D; ++d) region *= std::max(0.0, cfg_.region_max[d] - cfg_.region_min[d] - 2 * r);
+  const double grain = D == 2 ? kPi * r * r : 4.0 / 3.0 * kPi * r * r * r;
+  const double n = (D == 2 ? 0.547 : 0.385) * region / grain;
+  return std::isfinite(n) ? std::max(1LL, static_cast<long long>(std::min(n, 1e15))) : 1LL;
+}
+
+template <int D>
+long long Feeder<D>::per_batch() const {
+  return static_cast<long long>(std::min(std::ceil(cfg_.rate * cfg_.interval - 1e-9), 1e15));
+}
+
+template <int D>
 long long Feeder<D>::after_step(Simulation<D>& sim) {
   // Batch k is inserted at the first step at or after start + k * interval. The number due
   // is an exact integer function of time, so every rank inserts the same grains.
@@ -28,6 +44,7 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
   const Real t_due = std::min(t_batch, cfg_.stop) - cfg_.start;
   long long due = static_cast<long long>(std::floor(cfg_.rate * t_due + 1e-9)) + 1 - inserted_;
   if (cfg_.total >= 0) due = std::min(due, cfg_.total - inserted_);
+  due = std::min(due, capacity());  // (more cannot fit: each would take 200 failed draws)
   if (due <= 0) return 0;
 
   // Every grain near the region, from every rank: (x..., r) records.
@@ -75,6 +92,9 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
   for (int d = 0; d < D && d < static_cast<int>(cfg_.velocity.size()); ++d) v0(d) = cfg_.velocity[d];
   const int attempts = 200;
   for (long long k = 0; k < due; ++k) {
+    // A stop signal ends a long batch within a second: every 16 grains, agreed by all ranks
+    // (which all reach the same k); the grains not yet drawn are due in the next batch.
+    if (k % 16 == 15 && sim.domain().max_all(StopSignals::raised() ? 1.0 : 0.0) > 0) break;
     const std::uint64_t ctr = static_cast<std::uint64_t>(drawn_++);
     const Real r = tp ? tp->extent : sample_radius(cfg_.size, seed_, stream_, ctr);
     bool placed = false;

@@ -451,6 +451,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
         << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
         << sum.out_dir << "/checkpoint.h5\n";
+    for (std::size_t f = 0; f < feeders.size(); ++f)
+      if (feeders[f].per_batch() > feeders[f].capacity())
+        log << "warning: feeder[" << f << "] is due " << feeders[f].per_batch() << " grains a batch (rate "
+            << format_number(c.feeders[f].rate) << "/s x interval " << format_number(c.feeders[f].interval)
+            << " s), its region holds at most " << feeders[f].capacity() << ": each batch inserts at most "
+            << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
+            << " a batch (the rest is inserted as the region empties)\n";
   }
   auto frame = [&](bool on_grid) {
     check_finite(*sim);

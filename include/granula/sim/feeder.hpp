@@ -21,6 +21,12 @@ class Feeder {
   long long after_step(Simulation<D>& sim);
   long long inserted() const { return inserted_; }
   long long deferred() const { return deferred_; }  ///< candidates that found no free spot yet
+  /// The most grains one batch inserts: what the empty region holds by random sequential
+  /// insertion of its smallest grains (jamming coverage 0.547 in 2D, 0.385 in 3D). A batch of
+  /// rate x interval beyond it is cut to it (the rest wait for later batches).
+  long long capacity() const;
+  /// Grains a batch is due (rate x interval, rounded up), before the cut to capacity().
+  long long per_batch() const;
   /// Checkpoint / restart: inserted, drawn, deferred, next batch.
   std::array<long long, 4> state() const { return {inserted_, drawn_, deferred_, batch_}; }
   void set_state(const std::array<long long, 4>& s) {
