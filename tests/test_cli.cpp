@@ -414,6 +414,94 @@ TEST_F(Cli, AGrainInFreeFallPastTheSpeedLimitIsCalledThat) {
   EXPECT_TRUE(contains(r.out, "simulation.max_speed")) << r.out;
 }
 
+// A step count beyond what a run may take (here beyond 64 bits) is refused, naming --steps.
+TEST_F(Cli, AnAbsurdStepCountIsRefused) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  for (const std::string n : {"99999999999999999999", "2000000000000"}) {
+    const Result r = granula("run " + quote(c.string()) + " --steps " + n + " --out o", tmp_);
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "--steps")) << r.out;
+    EXPECT_TRUE(contains(r.out, "'" + n + "' is more steps than a run may take (at most 1e+12)")) << r.out;
+  }
+  const Result r = granula("run " + quote(c.string()) + " --steps 1.5 --out o", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "'1.5' is not a whole number of steps")) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "o")) << "a refused run wrote output";
+}
+
+// A full disk while granula.xdmf is written: the system's reason (ENOSPC), and no .tmp left.
+// The temporary file is a link to /dev/full, whose every write fails with ENOSPC.
+TEST_F(Cli, AFullDiskNamesTheReasonAndLeavesNoTemporaryXdmf) {
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  fs::create_directories(tmp_ / "d");
+  const fs::path tmp = tmp_ / "d" / "granula.xdmf.tmp";
+  fs::create_symlink("/dev/full", tmp);
+  const Result r = granula("run " + quote(c.string()) + " --out d --overwrite --quiet", tmp_);
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_TRUE(contains(r.out, "granula.xdmf.tmp': No space left on device")) << r.out;
+  EXPECT_FALSE(fs::exists(fs::symlink_status(tmp))) << "the temporary XDMF file was left behind";
+  EXPECT_FALSE(fs::exists(tmp_ / "d" / "granula.xdmf"));
+}
+
+// `render FILE` draws that output file (frames beside it), not DIR/granula.h5 next to it.
+TEST_F(Cli, RenderOfAFileUsesThatFile) {
+  if (!contains(granula("--help", tmp_).out, "render")) GTEST_SKIP() << "built without rendering (Cairo)";
+  const fs::path c = write("tiny.toml", tiny_case("1e-5"));
+  ASSERT_EQ(granula("run " + quote(c.string()) + " --out o --steps 20 --quiet", tmp_).code, 0);
+  fs::rename(tmp_ / "o" / "granula.h5", tmp_ / "o" / "mine.h5");
+  const Result r = granula("render o/mine.h5 --every 100", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(fs::exists(tmp_ / "o" / "frames" / "frame_000000.png")) << r.out;
+  const Result missing = granula("render o/absent.h5", tmp_);
+  EXPECT_EQ(missing.code, 2) << missing.out;
+  EXPECT_TRUE(contains(missing.out, "'o/absent.h5'")) << missing.out;
+}
+
+// A feeder asked for more grains a batch than its region holds: a warning with the counts,
+// and each batch cut to what fits (10 000 due, 72 fit: 0.385 of the centres' region
+// 0.07 x 0.02 x 0.07 m over balls of r = 5 mm).
+TEST_F(Cli, AnOverfullFeederIsCutAndWarnedAbout) {
+  std::string c = fed_case("1e-5", "0.005", true, false);
+  c.replace(c.find("rate = 2000"), 11, "rate = 1e6");
+  const Result r = granula("run " + quote(write("feed.toml", c).string()) + " --steps 3 --no-progress --out o", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out,
+                       "warning: feeder[0] is due 10000 grains a batch (rate 1e+06/s x interval 0.01 s), its "
+                       "region holds at most 72: each batch inserts at most 72, a shortfall of 9928 a batch"))
+      << r.out;
+  const granula::io::H5In h5((tmp_ / "o" / "granula.h5").string());
+  const auto frames = h5.frames();
+  ASSERT_FALSE(frames.empty());
+  const auto radii = h5.doubles("/frames/" + frames.back() + "/radius");
+  EXPECT_GT(radii.size(), 0u);
+  EXPECT_LE(radii.size(), 72u);
+}
+
+// SIGTERM inside a feeder batch that would take hours (millions of grains, each checked
+// against all placed before it): the run stops within seconds, writes its checkpoint, exits 0.
+TEST_F(Cli, ASignalEndsALongFeederBatch) {
+  std::string c = fed_case("1e-5", "0.0002", true, false);
+  c.replace(c.find("rate = 2000"), 11, "rate = 1e10");
+  c.replace(c.find("min = [0.01, 0.06, 0.01]"), 24, "min = [0.01, 0.01, 0.01]");
+  write("feed.toml", c);
+  const std::string cmd = "cd " + quote(tmp_.string()) +
+                          " && export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 && (timeout 120 " +
+                          quote(kExe) +
+                          " run feed.toml --no-progress --out o > run.log 2>&1 & p=$!; sleep 4; kill -TERM $p; "
+                          "s=$(date +%s.%N); wait $p; echo rc=$? took=$(echo \"$(date +%s.%N) - $s\" | bc))";
+  FILE* p = popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  char buf[512] = {0};
+  const std::size_t n = fread(buf, 1, sizeof buf - 1, p);
+  pclose(p);
+  const std::string out(buf, n);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex(R"(rc=(\d+) took=([0-9.]+))"))) << out << slurp(tmp_ / "run.log");
+  EXPECT_EQ(m[1], "0") << slurp(tmp_ / "run.log");
+  EXPECT_LT(std::stod(m[2]), 5.0) << slurp(tmp_ / "run.log");
+  EXPECT_TRUE(fs::exists(tmp_ / "o" / "checkpoint.h5")) << slurp(tmp_ / "run.log");
+}
+
 }  // namespace
 
 namespace {

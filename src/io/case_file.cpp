@@ -73,9 +73,16 @@ void read_simulation(Reader& top, CaseConfig& c) {
   c.duration = sim.positive("duration");
   c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
   c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});
-  // The fixed step count is a 64-bit integer (and a run of more steps than this would not end).
-  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= 1e15))
-    sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps; at most 1e15");
+  // A fixed step longer than the run would make it run no step at all (duration / dt rounds to 0).
+  if (c.integrator != "rk2_adaptive" && c.dt > c.duration)
+    sim.fail("dt", "is " + format_number(c.dt) + " s, longer than the duration (" + format_number(c.duration) +
+                       " s): the run would take no step");
+  // A run of more steps than kMaxSteps would not end (a mistyped dt): 1e15 steps are 32 years
+  // at 10^6 steps/s.
+  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= kMaxSteps))
+    sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps, " +
+                       format_number(c.duration / c.dt / 1e6 / 86400) + " days at 10^6 steps/s; at most " +
+                       format_number(kMaxSteps));
   if (c.integrator == "rk2_adaptive") {  // dt is then the first step
     c.tolerance = sim.positive("tolerance", 1e-4);
     c.dt_min = sim.nonneg("dt_min", 0);
@@ -103,8 +110,12 @@ void read_simulation(Reader& top, CaseConfig& c) {
   c.domain_max = sim.vec("domain_max", D);
   if (c.domain_min.empty() != c.domain_max.empty())
     sim.fail(c.domain_min.empty() ? "domain_max" : "domain_min", "give both domain_min and domain_max");
-  for (std::size_t d = 0; d < c.domain_min.size(); ++d)
+  for (std::size_t d = 0; d < c.domain_min.size(); ++d) {
     if (c.domain_max[d] <= c.domain_min[d]) sim.fail("domain_max", "must exceed domain_min in every component");
+    // The box's size must survive rounding at its position (a box at 1e300 has none).
+    if (!std::isfinite(c.domain_max[d] - c.domain_min[d]))
+      sim.fail("domain_max", "the box's extent is not a finite number");
+  }
   sim.finish();
 }
 
@@ -260,7 +271,7 @@ void read_walls(Reader& top, CaseConfig& c) {
         w.holes.push_back(hc);
       }
     }
-    w.motion = read_motion(r, "motion", D, c.file);
+    w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box");
     r.finish();
     c.walls.push_back(w);
   }
@@ -331,6 +342,7 @@ void read_particles(Reader& top, CaseConfig& c, bool grains) {
       const toml::table* reg = r.table("region");
       if (!reg) r.missing("region");
       Reader rr(*reg, r.key("region"), c.file);
+      b.region_origin = rr.origin();
       b.region_min = rr.vec("min", D, true);
       b.region_max = rr.vec("max", D, true);
       for (int d = 0; d < D; ++d)

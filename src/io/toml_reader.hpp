@@ -2,6 +2,7 @@
 // is remembered and finish() rejects the rest; every error is an InputError naming the key,
 // the file and the line.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -267,6 +268,12 @@ inline void read_size(Reader& b, SizeCfg& s, const std::string& file) {
     if (!r.has("sigma")) r.missing("sigma");
     s.min = r.positive("min", std::max(1e-12, s.mean - 3 * s.sigma));
     s.max = r.positive("max", s.mean + 3 * s.sigma);
+    // Without bounds, sigma sets them (mean +- 3 sigma): a sigma of the mean or more makes
+    // radii of any size up to 3 sigma (and 1e300 ones that fit no region).
+    if (!r.has("max") && !(s.sigma < s.mean))
+      r.fail("sigma", "is " + format_number(s.sigma) + " m, not below the mean (" + format_number(s.mean) +
+                          " m): the default bound mean + 3 sigma would allow radii of " + format_number(s.max) +
+                          " m; give a smaller sigma or 'max'");
     if (s.max < s.min) r.fail("max", "must be >= min");
     if (s.mean < s.min || s.mean > s.max) r.fail("mean", "must lie within [min, max]");
   } else {
@@ -287,8 +294,20 @@ inline void read_size(Reader& b, SizeCfg& s, const std::string& file) {
   r.finish();
 }
 
+/// The largest side of the domain box ([simulation] domain_min .. domain_max; 0 without one).
+inline double domain_extent(const CaseConfig& c) {
+  double e = 0;
+  for (std::size_t d = 0; d < c.domain_min.size() && d < c.domain_max.size(); ++d)
+    e = std::max(e, c.domain_max[d] - c.domain_min[d]);
+  return e;
+}
+
 /// A [motion] sub-table: static (default), harmonic or linear.
-inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file) {
+/// A harmonic amplitude above max_amplitude (> 0: the extent of the domain, described by
+/// limit_what) is an input error: the wall would leave the set-up (and far enough out, its
+/// positions would lose the grains' size in rounding).
+inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file,
+                             double max_amplitude = 0, const std::string& limit_what = "") {
   MotionCfg m;
   const toml::table* t = parent.table(key);
   if (!t) return m;
@@ -301,6 +320,9 @@ inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, co
     if (n2 == 0) r.fail("axis", "must not be the zero vector");
     if (!r.has("amplitude")) r.missing("amplitude");
     m.amplitude = r.nonneg("amplitude", 0);
+    if (max_amplitude > 0 && m.amplitude > max_amplitude)
+      r.fail("amplitude", "is " + format_number(m.amplitude) + " m, larger than " + limit_what + " (" +
+                              format_number(max_amplitude) + " m)");
     m.frequency = r.positive("frequency");
     m.phase = r.number("phase", 0);
   } else if (m.type == "linear") {
