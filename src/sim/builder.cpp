@@ -230,7 +230,31 @@ void check_regions(const io::CaseConfig& c, const Placement<D>& place) {
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     if (blk.generator != "lattice" && blk.generator != "random") continue;
-    const auto [lo, hi] = centres<D>(blk.region_min, blk.region_max, max_radius(clump_sites(c, blk).size));
+    const Real rmax = max_radius(clump_sites(c, blk).size);
+    auto [lo, hi] = centres<D>(blk.region_min, blk.region_max, rmax);
+    if (blk.generator == "lattice") {
+      // The sites the lattice fills (generators.cpp: region_min + r_max + index x spacing, as
+      // many per axis as fit, y layers as the count needs), each moved by at most its jitter:
+      // a region may end past a wall where no site is (a bed pressed against its walls).
+      long long n[3] = {1, 1, 1};
+      Real sp[3] = {0, 0, 0};
+      bool any = true;
+      for (int d = 0; d < D; ++d) {
+        sp[d] = blk.spacing_along(d) > 0 ? blk.spacing_along(d) : 2.05 * rmax;
+        const Real span = blk.region_max[d] - blk.region_min[d] - 2 * rmax;
+        n[d] = span < 0 ? 0 : static_cast<long long>(std::floor(span / sp[d] + 1e-9)) + 1;
+        any = any && n[d] > 0;
+      }
+      if (any && blk.count > 0) {
+        const long long per_layer = n[0] * (D == 3 ? n[2] : 1);
+        n[1] = std::min(n[1], (blk.count + per_layer - 1) / per_layer);
+        for (int d = 0; d < D; ++d) {
+          const Real play = blk.jitter * std::max<Real>(0, 0.5 * sp[d]);
+          lo(d) = blk.region_min[d] + rmax - play;
+          hi(d) = blk.region_min[d] + rmax + static_cast<Real>(n[d] - 1) * sp[d] + play;
+        }
+      }
+    }
     if (const auto f = place.box(lo, hi); !f.why.empty())
       fail(blk.region_origin, f.side, "the region (its grain centres) " + f.why);
   }
