@@ -104,14 +104,15 @@ void check_head_on(integrate::Scheme scheme) {
           worst_t = std::max(worst_t, h.tangential);
           worst_w = std::max(worst_w, h.spin);
           if (std::string(fr) == "capped") capped_t = std::max({capped_t, h.tangential, h.spin});
-          EXPECT_NEAR(h.restitution, ref.restitution, 1e-4)
-              << D << "D " << fr << (wall ? " wall" : " pair") << (rotated ? " rotated" : " axis") << " phase " << phase;
+          EXPECT_NEAR(h.restitution, ref.restitution, 1e-4) << D << "D " << fr << (wall ? " wall" : " pair")
+                                                            << (rotated ? " rotated" : " axis") << " phase " << phase;
         }
       }
-      std::printf("[ measured ] %dD %s %s %s, 16 onset phases: |e - e_frictionless| <= %.1e; "
-                  "tangential velocity and spin after: %.1e, %.1e (capped: %.1e)\n",
-                  D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair",
-                  rotated ? "rotated" : "axis-aligned", worst, worst_t, worst_w, capped_t);
+      std::printf(
+          "[ measured ] %dD %s %s %s, 16 onset phases: |e - e_frictionless| <= %.1e; "
+          "tangential velocity and spin after: %.1e, %.1e (capped: %.1e)\n",
+          D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair",
+          rotated ? "rotated" : "axis-aligned", worst, worst_t, worst_w, capped_t);
       // The capped law is stable where the slip is of rounding size (the regularised and the
       // exact law chatter there: up to 1e-2 of v, issue 27 item 2).
       EXPECT_LT(capped_t, 1e-9);
@@ -126,7 +127,7 @@ struct Oblique {
   Real spin = 0, spin_theory = 0;  ///< |w| r after / tangential velocity before
   Real slip = 0;                   ///< |v_t + w x r| after / normal speed (sticking: 0)
   bool sticks = false;
-  Real margin = 0;  ///< u0 over the largest slip that sticks ((1 + 1 / kappa) mu (1 + e) v_n)
+  Real margin = 0;             ///< u0 over the largest slip that sticks ((1 + 1 / kappa) mu (1 + e) v_n)
   Real vt_theory_sliding = 0;  ///< the tangential velocity after if it slid throughout
   Real spin_signed = 0;        ///< -w_z r / v_t before (> 0: the sense friction gives)
 };
@@ -146,7 +147,7 @@ Oblique oblique(const std::string& friction, Real angle_deg, integrate::Scheme s
   sim->add_particle(0, r, x, u);
   sim->initialize();
   const auto& s = sim->store();
-  const Real kappa = 1 / (m * r * r * s.inv_inertia[0]);  // J / (m r^2)
+  const Real kappa = 1 / (m * r * r * s.inv_inertia[0]);         // J / (m r^2)
   while (s.x[0](1) < r + 0.1 * r || s.v[0](1) < 0) sim->step();  // through the contact
   sim->run_steps(5);
   const Real e = s.v[0](1) / vn;
@@ -182,13 +183,14 @@ void check_oblique(const char* friction, integrate::Scheme scheme, Real tol_vt, 
       EXPECT_NEAR(o.vt, o.vt_theory, tol_vt) << D << "D " << friction << " " << deg << " deg, phase " << p;
       EXPECT_NEAR(o.spin / o.spin_theory, 1, tol_spin) << D << "D " << friction << " " << deg << " deg, phase " << p;
       if (o.sticks) {
-        EXPECT_LT(o.slip, o.margin <= 0.9 ? tol_slip : 1e-3) << D << "D " << friction << " " << deg << " deg, phase " << p;
+        EXPECT_LT(o.slip, o.margin <= 0.9 ? tol_slip : 1e-3)
+            << D << "D " << friction << " " << deg << " deg, phase " << p;
       }
     }
-  std::printf("[ measured ] %dD %-6s %-11s oblique impacts 5-85 deg x 4 phases, 50 steps a contact: tangential "
-              "restitution %+.2e, spin %+.2e, residual slip (sticking, u0 <= 0.9 of the bound) %.1e (all sticking: %.1e)\n",
-              D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", friction, worst_vt, worst_spin, worst_slip,
-              near_slip);
+  std::printf(
+      "[ measured ] %dD %-6s %-11s oblique impacts 5-85 deg x 4 phases, 50 steps a contact: tangential "
+      "restitution %+.2e, spin %+.2e, residual slip (sticking, u0 <= 0.9 of the bound) %.1e (all sticking: %.1e)\n",
+      D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", friction, worst_vt, worst_spin, worst_slip, near_slip);
 }
 
 /// Two equal balls meeting head-on, spinning oppositely about a common axis a (w and -w): the
@@ -223,10 +225,11 @@ TEST(Friction, OppositeSpinsAboutAnyAxisStayAsTheyAre) {
   for (const auto scheme : {integrate::Scheme::RK2, integrate::Scheme::Verlet})
     for (const Vec<3>& a : {Vec<3>(0, 0, 1), Vec<3>(0.3, -0.5, 0.8), Vec<3>(1, 1, 1)}) {
       const Real capped = opposite_spins("capped", a, scheme);
-      std::printf("[ measured ] opposite spins about (%.1f, %.1f, %.1f), %s: capped %.1e, regularized %.1e, exact %.1e "
-                  "(largest change / (|w| r))\n",
-                  a(0), a(1), a(2), scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", capped,
-                  opposite_spins("regularized", a, scheme), opposite_spins("exact", a, scheme));
+      std::printf(
+          "[ measured ] opposite spins about (%.1f, %.1f, %.1f), %s: capped %.1e, regularized %.1e, exact %.1e "
+          "(largest change / (|w| r))\n",
+          a(0), a(1), a(2), scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", capped,
+          opposite_spins("regularized", a, scheme), opposite_spins("exact", a, scheme));
       EXPECT_LT(capped, 1e-12) << "axis " << a.transpose();
     }
 }
@@ -327,9 +330,10 @@ TEST(Friction, SpringObliqueImpactsObeyCoulombAndAngularMomentum) {
         worst_c = std::max(worst_c, (1 - o.vt) / bound - 1);
       }
     }
-    std::printf("[ measured ] spring, %s: |spin - lost tangential momentum / kappa| <= %.1e; impulse / Coulomb's "
-                "bound - 1 <= %+.1e\n",
-                scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", worst_l, worst_c);
+    std::printf(
+        "[ measured ] spring, %s: |spin - lost tangential momentum / kappa| <= %.1e; impulse / Coulomb's "
+        "bound - 1 <= %+.1e\n",
+        scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", worst_l, worst_c);
     EXPECT_LT(worst_l, 1e-9);
     EXPECT_LT(worst_c, 1e-3);
   }

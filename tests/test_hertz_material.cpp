@@ -22,10 +22,12 @@ std::string impact_case(bool wall, Real r, Real v, Real e, Real dt, const std::s
   char num[64];
   std::snprintf(num, sizeof num, "%.17g", dt);
   std::string s = "[simulation]\ndimension = 3\ndt = " + std::string(num) + "\nduration = 1.0\nintegrator = \"" +
-                  integ + "\"\ngravity = [0.0, 0.0, 0.0]\ndomain_min = [-1.0, -1.0, -1.0]\ndomain_max = [1.0, 1.0, 1.0]\n";
+                  integ +
+                  "\"\ngravity = [0.0, 0.0, 0.0]\ndomain_min = [-1.0, -1.0, -1.0]\ndomain_max = [1.0, 1.0, 1.0]\n";
   s += "[contact]\nnormal = \"hertz\"\nfriction = \"none\"\n";
   // Chung & Ooi's test 1 sphere: alumina, E = 380 GPa, nu = 0.23, rho = 4000.
-  s += "[[material]]\nname = \"alumina\"\ndensity = 4000.0\nyoungs_modulus = 3.8e11\npoisson_ratio = 0.23\nshell = 0.5\n";
+  s += "[[material]]\nname = \"alumina\"\ndensity = 4000.0\nyoungs_modulus = 3.8e11\npoisson_ratio = 0.23\nshell = "
+       "0.5\n";
   std::snprintf(num, sizeof num, "%.17g", e);
   if (e > 0) s += "restitution = " + std::string(num) + "\n";
   s += "[[material]]\nname = \"rigid\"\ndensity = 1000.0\nyoungs_modulus = 1.0e30\npoisson_ratio = 0.0\nshell = 0.5\n";
@@ -157,8 +159,8 @@ TEST(HertzMaterial, RestitutionIsTheOneGivenAtEverySpeed) {
     for (const Real e : {0.5, 0.8})
       for (const Real v : {0.05, 0.5, 5.0}) {
         const Impact im = run_impact(wall, 0.01, v, e, 100);
-        std::printf("[ measured ] %s, e %.1f, v %.2f m/s: restitution %.5f (%+.2e)\n", wall ? "sphere-plane" : "two spheres",
-                    e, v, im.restitution, im.restitution - e);
+        std::printf("[ measured ] %s, e %.1f, v %.2f m/s: restitution %.5f (%+.2e)\n",
+                    wall ? "sphere-plane" : "two spheres", e, v, im.restitution, im.restitution - e);
         EXPECT_NEAR(im.restitution, e, 2e-3) << (wall ? "wall" : "pair") << " v " << v;
       }
 }

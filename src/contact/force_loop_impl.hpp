@@ -66,7 +66,7 @@ class ForceLoop final : public ForceKernel<D> {
     Window<D> w;
     w.resolve = Law::dashpot::enabled && in.window > 0;
     w.hw = 0.5 * in.window;
-    w.x0 = w.resolve ? in.x0 : nullptr;  // the exact onset impulse (ForceInput::x0)
+    w.x0 = w.resolve ? in.x0 : nullptr;    // the exact onset impulse (ForceInput::x0)
     w.hat = w.resolve && in.hat && !w.x0;  // ForceInput::hat (Verlet under step matching)
     w.move = w.x0 ? 2 * w.hw * in.vmax + w.hw * in.vmax0 : in.vmax * w.hw;
     w.reach = w.resolve ? 2 * (1 + 1e-6) * w.move : 0;

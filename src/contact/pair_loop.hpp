@@ -297,8 +297,8 @@ class PairLoop {
   /// place; each is written from its own sum's value). With one unit (and, for the torques,
   /// one radius) and AVX-512, as flat arrays 8 an instruction (sums_to_doubles_avx512: the
   /// same conversion and products).
-  [[gnu::hot]] static void to_doubles(simd::Isa isa, const Constants& pc, const particles::Store<D>& s, AlignedVector<Vec<D>>& f,
-                         AlignedVector<Ang<D>>& tq) {
+  [[gnu::hot]] static void to_doubles(simd::Isa isa, const Constants& pc, const particles::Store<D>& s,
+                                      AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) {
     Sum* const FS = reinterpret_cast<Sum*>(f.data());
     Sum* const TS = kRot ? reinterpret_cast<Sum*>(tq.data()) : nullptr;
     const std::size_t n_owned = s.n_owned;
@@ -471,11 +471,16 @@ class PairLoop {
                                            ForceStats& st) {
       lane_stats(b, n, n_owned, st);
       constexpr int kMoments = kTerms - D;
-      if (!two) return round_block<D>(b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
+      if (!two)
+        return round_block<D>(
+            b, n, kMoments, [to_units](int) { return to_units; }, b.qf);
       const Real* ui = b.ui;
       const Real* uj = b.uj;
-      const bool ok_i = round_block<D>(b, n, kMoments, [ui](int q) { return ui[q]; }, b.qf);
-      return round_block<D>(b, n, kMoments, [uj](int q) { return uj[q]; }, b.qg) & ok_i;
+      const bool ok_i = round_block<D>(
+          b, n, kMoments, [ui](int q) { return ui[q]; }, b.qf);
+      return round_block<D>(
+                 b, n, kMoments, [uj](int q) { return uj[q]; }, b.qg) &
+             ok_i;
     }
   };
 

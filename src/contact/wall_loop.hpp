@@ -31,9 +31,8 @@ class WallLoop {
     for (std::size_t w = 0; w < walls.size(); ++w) {
       wstate_[w].off = walls[w].motion.offset(in.t);
       wstate_[w].vel = walls[w].motion.vel(in.t);
-      wstate_[w].reach = win.resolve
-                             ? (1 + 1e-6) * (win.move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw)
-                             : 0;
+      wstate_[w].reach =
+          win.resolve ? (1 + 1e-6) * (win.move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
       if (X0) {
         wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
         wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
@@ -99,7 +98,7 @@ class WallLoop {
           da = ri - wall_gap(wall, X0[i], ws.off0);
           db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
           approach = (c.vi - c.vj).dot(c.n);
-          onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw < 0, da > 0, db > 0);
+          onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw<0, da> 0, db > 0);
         }
         if (!acting) {
           // In contact at one end of the step although the linear test from the midpoint
@@ -115,14 +114,14 @@ class WallLoop {
         if constexpr (kDamp) c.c_damp = pc.c_wall[k];
         if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);
         const particles::PairParams& pw = pairs(mi, wall.material);
-        auto r = pc.k_wall.empty() ? law.template evaluate<D>(pw, c)
-                                   : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
+        auto r =
+            pc.k_wall.empty() ? law.template evaluate<D>(pw, c) : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
         if constexpr (kDamp) {
           if (onset) r.force += onset::onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
           if constexpr (kHat)
-            r.force += onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi,
-                                      s.clump[i] < 0) *
-                       c.n;
+            r.force +=
+                onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) *
+                c.n;
         }
         fi += r.force;
         if constexpr (kRot) ti += r.torque;
@@ -136,8 +135,9 @@ class WallLoop {
   /// Without the exact onset impulse or the hat: each contact's geometry (wall_contact) grain
   /// by grain, its law in lanes (wall_math), each grain's contacts added in its wall order as
   /// grain_by_grain adds them.
-  [[gnu::hot]] void lanes(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
-             AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
+  [[gnu::hot]] void lanes(const Law& law, simd::Isa isa, const Constants& pc, const ForceInput<D>& in,
+                          const Window<D>& win, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq,
+                          ForceStats& st) const {
     const auto& s = *in.store;
     const auto& nl = *in.list;
     const auto& walls = *in.walls;
@@ -261,7 +261,7 @@ class WallLoop {
     alignas(64) Real k[kSize];
     alignas(64) Real mu[kSize];
     alignas(64) Real cd[kSize];
-    alignas(64) Real st[kSize];             ///< CappedFriction: h / m_t
+    alignas(64) Real st[kSize];  ///< CappedFriction: h / m_t
     // SpringFriction (PairBlock's): in, the committed displacement and k_t's ratio; out, the
     // slip and |F_e|; each lane's wall candidate (its history entry).
     alignas(64) Real xi[3][kSize];

@@ -174,8 +174,10 @@ void read_materials(Reader& top, CaseConfig& c) {
                  "' differ: every material gives youngs_modulus (Hertz from E and nu), or every one a stiffness");
     if (moduli) {
       if (c.contact.normal != "hertz")
-        r.fail("youngs_modulus", "needs [contact] normal = \"hertz\" (the force (4/3) E* sqrt(R*) delta^1.5); the case "
-                                 "has normal = \"" + c.contact.normal + "\"");
+        r.fail("youngs_modulus",
+               "needs [contact] normal = \"hertz\" (the force (4/3) E* sqrt(R*) delta^1.5); the case "
+               "has normal = \"" +
+                   c.contact.normal + "\"");
       m.youngs_modulus = r.positive("youngs_modulus");
       if (!r.has("poisson_ratio")) r.missing("poisson_ratio");
       m.poisson_ratio = r.number("poisson_ratio");

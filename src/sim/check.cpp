@@ -2,8 +2,8 @@
 // to it (src/sim/runner.cpp runs cases; this file judges them).
 #include <cmath>
 #include <iomanip>
-#include <sstream>
 #include <limits>
+#include <sstream>
 
 #include "granula/integrate/stability.hpp"
 #include "granula/sim/builder.hpp"
@@ -151,9 +151,8 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
   Real kmin = std::numeric_limits<Real>::max();
   for (std::size_t a = 0; a < c.materials.size(); ++a)  // (Hertz from E and nu: at the largest radius)
-    kmin = std::min(kmin, c.materials[a].youngs_modulus > 0
-                              ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k
-                              : c.materials[a].stiffness);
+    kmin = std::min(kmin, c.materials[a].youngs_modulus > 0 ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k
+                                                            : c.materials[a].stiffness);
   const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
   const Real d_static = layers * mmax * g / kmin;
   // The impact speed: the fastest of the walls, the grains' initial velocities, the feeders'
@@ -165,7 +164,8 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
     vfeed = std::max(vfeed, std::sqrt(v2));
   }
   Real height = std::max<Real>(0, ymax - ymin);
-  if (c.domain_min.size() > 1 && c.domain_max.size() > 1) height = std::max<Real>(height, c.domain_max[1] - c.domain_min[1]);
+  if (c.domain_min.size() > 1 && c.domain_max.size() > 1)
+    height = std::max<Real>(height, c.domain_max[1] - c.domain_min[1]);
   const Real v_char = std::max({vwall, gr.vmax, vfeed, std::sqrt(2 * g * height)});
   const Real d_dyn = v_char * std::sqrt(0.5 * mmax / kmin);
   Real smin = 1;

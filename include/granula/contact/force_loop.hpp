@@ -19,9 +19,9 @@ namespace granula::contact {
 
 /// What the run asks of the contact model (chosen in the case file).
 struct ContactOptions {
-  std::string normal = "linear";         ///< linear | hertz
+  std::string normal = "linear";    ///< linear | hertz
   std::string friction = "capped";  ///< none | exact | regularized | capped (contact/law_registry.hpp)
-  bool dashpot = false;                  ///< any material has damping_ratio > 0
+  bool dashpot = false;             ///< any material has damping_ratio > 0
   /// Contact onset and exit inside the step ([contact] onset = "resolve"): the force of a
   /// contact that starts or ends inside the integrator's window counts only over the part in
   /// contact (overlap linear in time across the window). false: forces sampled at the stage

@@ -234,12 +234,12 @@ template <class Friction>
 /// Geometry and kinematics of one contact, from i's point of view.
 template <int D>
 struct ContactState {
-  Vec<D> n;       ///< unit normal from i towards j (or towards the wall)
-  Real delta;     ///< overlap > 0
-  Real ri;        ///< lever arm on i (its radius)
-  Real rj;        ///< lever arm on j (its radius; 0 for a wall)
-  Vec<D> vi, vj;  ///< centre velocities (vj: the wall's velocity)
-  Ang<D> wi, wj;  ///< angular velocities (wj = 0 for a wall)
+  Vec<D> n;         ///< unit normal from i towards j (or towards the wall)
+  Real delta;       ///< overlap > 0
+  Real ri;          ///< lever arm on i (its radius)
+  Real rj;          ///< lever arm on j (its radius; 0 for a wall)
+  Vec<D> vi, vj;    ///< centre velocities (vj: the wall's velocity)
+  Ang<D> wi, wj;    ///< angular velocities (wj = 0 for a wall)
   Real c_damp = 0;  ///< dashpot: 2 zeta sqrt(k' m_eff), resolved per pair at list builds
   /// Dashpot over part of the window (onset / exit inside the step, active_part): its force
   /// is phi * c(delta_d) * approach. phi = 1, delta_d = delta: sampled.
@@ -317,7 +317,7 @@ template <>
 struct Slip<3> {
   Real u[3] = {0, 0, 0};
   Real factor = 0;
-  Real norm = 0;  ///< |u| (slip_from_normal: CappedFriction's factor is formed in law_point)
+  Real norm = 0;           ///< |u| (slip_from_normal: CappedFriction's factor is formed in law_point)
   Real xi[3] = {0, 0, 0};  ///< SpringFriction: the committed displacement (Slip<2>)
   Real tau = 0, ktr = 0;
 };
@@ -341,7 +341,7 @@ template <class Friction>
 [[gnu::always_inline]] inline Slip<3> slip_from_normal(const Real (&rel)[3], const Real (&sp)[3], const Real (&n)[3],
                                                        Real v_eps) {
   Slip<3> out;
-  Real (&vt)[3] = out.u;
+  Real(&vt)[3] = out.u;
   const Real cr[3] = {sp[1] * n[2] - sp[2] * n[1], sp[2] * n[0] - sp[0] * n[2], sp[0] * n[1] - sp[1] * n[0]};
   Real vr[3];
   for (int c = 0; c < 3; ++c) vr[c] = rel[c] + cr[c];

@@ -48,8 +48,8 @@ struct PairBlock {
   alignas(64) Real nrm[3][kSize];  ///< out: the unit normal (the end of step's projection)
   alignas(64) Real kt[kSize];      ///< out: k_t (0 out of contact)
   Real tau = 0;
-  std::uint32_t h[kSize];      ///< half-list entry (set only where a per-pair array is read)
-  std::uint32_t i[kSize];      ///< its grains (hi_[h] and the list's partner)
+  std::uint32_t h[kSize];  ///< half-list entry (set only where a per-pair array is read)
+  std::uint32_t i[kSize];  ///< its grains (hi_[h] and the list's partner)
   std::uint32_t j[kSize];
   // Out.
   alignas(64) Real f[D][kSize];  ///< force on i
