@@ -711,3 +711,70 @@ TEST(TrayInput, ParticleRegionTooSmallForItsGrains) {
 }
 
 }  // namespace
+
+namespace {
+
+/// Crossings of the ray from x along +x with the wall (a segment in 2D, a triangle in 3D;
+/// other kinds: none).
+template <int D>
+int ray_crossings(const geometry::Wall<D>& w, const Vec<D>& x) {
+  using W = geometry::Wall<D>;
+  if constexpr (D == 2) {
+    if (w.kind != W::Kind::Segment) return 0;
+    const Vec<D> a = w.p, b = w.q;
+    if ((a(1) > x(1)) == (b(1) > x(1))) return 0;
+    const Real xc = a(0) + (x(1) - a(1)) * (b(0) - a(0)) / (b(1) - a(1));
+    return xc > x(0) ? 1 : 0;
+  } else {
+    if (w.kind != W::Kind::Triangle) return 0;
+    // Moller-Trumbore with the direction (1, 0, 0).
+    const Vec<D> e1 = w.q - w.p, e2 = w.r - w.p, dir(1, 0, 0);
+    const Vec<D> pv = dir.cross(e2);
+    const Real det = e1.dot(pv);
+    if (std::abs(det) < 1e-300) return 0;
+    const Vec<D> tv = x - w.p;
+    const Real u = tv.dot(pv) / det;
+    if (u < 0 || u > 1) return 0;
+    const Vec<D> qv = tv.cross(e1);
+    const Real v = dir.dot(qv) / det;
+    if (v < 0 || u + v > 1) return 0;
+    return e2.dot(qv) / det > 0 ? 1 : 0;
+  }
+}
+
+template <int D>
+void check_hopper_load(const std::string& file) {
+  const io::CaseConfig c = io::parse_case_file(kSource + "/cases/" + file);
+  auto sim = sim::build_simulation<D>(c);
+  const auto& s = sim->store();
+  ASSERT_FALSE(c.hoppers.empty()) << file;
+  std::size_t in_box = 0, inside = 0;
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    const Vec<D> x = s.x[i];
+    if (!(x(1) > c.hoppers[0].outlet_y && x(1) < c.hoppers[0].top_y)) continue;
+    ++in_box;
+    int n = 0;
+    for (const auto& w : sim->walls())
+      if (w.name.rfind("hopper[0]", 0) == 0) n += ray_crossings<D>(w, x);
+    inside += n % 2 == 1;
+  }
+  // The hopper's load: the random block whose region starts at the outlet's height or above.
+  long long load = 0;
+  for (const auto& b : c.blocks)
+    if (b.generator == "random" && b.region_min[1] >= c.hoppers[0].outlet_y) load += b.count;
+  std::printf("[ measured ] %s: %zu grains between the hopper's outlet and top, %zu inside its walls (load %lld)\n",
+              file.c_str(), in_box, inside, load);
+  EXPECT_GT(load, 0);
+  EXPECT_EQ(inside, in_box) << file << ": grains beside the hopper";
+}
+
+}  // namespace
+
+TEST(SeedTray, TheHopperHoldsItsLoadAtTheStart) {
+  // Issue 29 item 4: the hopper's grains start inside it (before 2026-12-24 they were drawn in
+  // its bounding box, and 30 of the seed tray's 100 started beside its sloping walls).
+  check_hopper_load<2>("seed_tray.toml");
+  check_hopper_load<2>("seed_tray_5holes.toml");
+  check_hopper_load<2>("seed_tray_polydisperse.toml");
+  check_hopper_load<3>("seed_tray_3d.toml");
+}

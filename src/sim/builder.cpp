@@ -424,8 +424,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
                          "is smaller than the largest diameter by more than the shell: neighbours would overlap by " +
                              format_number(2 * max_radius(blk.size) - s) + " m");
     // A clump block places the clumps' bounding spheres (builder_clumps.cpp).
-    blocks.push_back(
-        generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed, wall_blocker<D>(walls)));
+    blocks.push_back(generate_block(clump_sites(c, c.blocks[b]), D, c.seed, static_cast<int>(b), placed,
+                                    wall_blocker<D>(walls, &c)));
   }
   // placed holds every grain a second time (the random insertion's view of the grains so
   // far): no longer needed. The set-up's peak memory on large beds is here.

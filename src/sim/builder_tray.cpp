@@ -296,13 +296,65 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim) {
   if (r.floor >= 0 || r.box) sim.set_exit_rules(r);
 }
 
+namespace {
+
+/// Whether x lies within hopper h's height and top extent (its bounding box), and then whether
+/// it is inside the hopper (between its faces; 2D: not inside a divider between outlets).
 template <int D>
-Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls) {
-  return [&walls](const Coords& xs, double r) {
+bool in_hopper_box(const io::HopperCfg& h, const Vec<D>& x) {
+  if (!(x(1) >= h.outlet_y && x(1) <= h.top_y)) return false;
+  if constexpr (D == 2) {
+    const Real lo = std::min<Real>(h.top_min, h.outlets.front().x - h.outlets.front().width / 2);
+    const Real hi = std::max<Real>(h.top_max, h.outlets.back().x + h.outlets.back().width / 2);
+    return x(0) >= lo && x(0) <= hi;
+  } else {
+    const Real ex = h.shape == "cone" ? h.top_radius : std::max(h.top_half[0], h.outlet_half[0]);
+    const Real ez = h.shape == "cone" ? h.top_radius : std::max(h.top_half[1], h.outlet_half[1]);
+    return std::abs(x(0) - h.center[0]) <= ex && std::abs(x(2) - h.center[1]) <= ez;
+  }
+}
+template <int D>
+bool inside_hopper(const io::HopperCfg& h, const Vec<D>& x) {
+  const Real s = (x(1) - h.outlet_y) / (h.top_y - h.outlet_y);  // 0 at the outlet, 1 at the top
+  if constexpr (D == 2) {
+    const auto& os = h.outlets;
+    const Real a0 = os.front().x - os.front().width / 2, b0 = os.back().x + os.back().width / 2;
+    const Real xl = a0 + s * (h.top_min - a0), xr = b0 + s * (h.top_max - b0);
+    if (!(x(0) > xl && x(0) < xr)) return false;
+    const Real dy = h.divider_y >= 0 ? h.divider_y : h.top_y;
+    for (std::size_t k = 0; k + 1 < os.size(); ++k) {  // the dividers' triangles
+      const Real a = os[k].x + os[k].width / 2, b = os[k + 1].x - os[k + 1].width / 2, mid = 0.5 * (a + b);
+      if (x(1) >= dy) continue;
+      const Real t = (x(1) - h.outlet_y) / (dy - h.outlet_y);
+      if (x(0) > a + t * (mid - a) && x(0) < b - t * (b - mid)) return false;
+    }
+    return true;
+  } else {
+    const Real dx = x(0) - h.center[0], dz = x(2) - h.center[1];
+    if (h.shape == "cone") {
+      const Real rho = h.outlet_radius + s * (h.top_radius - h.outlet_radius);
+      return dx * dx + dz * dz < rho * rho;
+    }
+    const Real hx = h.outlet_half[0] + s * (h.top_half[0] - h.outlet_half[0]);
+    const Real hz = h.outlet_half[1] + s * (h.top_half[1] - h.outlet_half[1]);
+    return std::abs(dx) < hx && std::abs(dz) < hz;
+  }
+}
+
+}  // namespace
+
+template <int D>
+Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls, const io::CaseConfig* c) {
+  return [&walls, c](const Coords& xs, double r) {
     const Vec<D> x = to_vec<D>(xs);
     for (const auto& w : walls) {
       if (w.gap(x, 0) < r) return true;
     }
+    // A grain drawn in a hopper's bounding box but outside the hopper (beside its sloping
+    // faces) is not a hopper load: refused, so that a random fill of the box fills the hopper.
+    if (c)
+      for (const auto& h : c->hoppers)
+        if (in_hopper_box<D>(h, x) && !inside_hopper<D>(h, x)) return true;
     return false;
   };
 }
@@ -311,7 +363,7 @@ template void append_setup_walls<2>(const io::CaseConfig&, std::vector<geometry:
 template void append_setup_walls<3>(const io::CaseConfig&, std::vector<geometry::Wall<3>>&);
 template void configure_exits<2>(const io::CaseConfig&, Simulation<2>&);
 template void configure_exits<3>(const io::CaseConfig&, Simulation<3>&);
-template Blocked wall_blocker<2>(const std::vector<geometry::Wall<2>>&);
-template Blocked wall_blocker<3>(const std::vector<geometry::Wall<3>>&);
+template Blocked wall_blocker<2>(const std::vector<geometry::Wall<2>>&, const io::CaseConfig*);
+template Blocked wall_blocker<3>(const std::vector<geometry::Wall<3>>&, const io::CaseConfig*);
 
 }  // namespace granula::sim

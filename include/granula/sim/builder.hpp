@@ -37,7 +37,7 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim);
 
 /// "Would a grain here overlap a wall (at rest)?" for random insertion.
 template <int D>
-Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls);
+Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls, const io::CaseConfig* c = nullptr);
 
 /// Rigid clumps (builder_clumps.cpp): the [[clump]] templates, added to sim in case order;
 /// the block whose sites are the clumps' bounding spheres (other blocks: unchanged); the
