@@ -95,7 +95,7 @@ struct ForceInput {
   /// predicted velocity, the BDF2 derivative of the last three positions) misses the kink that
   /// the dashpot's own onset or exit put into the overlap within the last 2 h. The contacts
   /// whose hat is only partly in contact, or whose onset lies within 2 h before t, take the
-  /// hat-weighted dashpot of the linear overlap at the corrected rate (ForceLoop::hat_dfn)
+  /// hat-weighted dashpot of the linear overlap at the corrected rate (contact::onset::hat_dfn)
   /// instead of the box window's; the spring stays sampled.
   bool hat = false;
   /// prepare_pairs: per material, the reference force of the fixed-point sums of its grains

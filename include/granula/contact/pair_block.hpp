@@ -1,8 +1,8 @@
-// granula::contact — the pair contact law over a block of candidate pairs in
-// structure-of-arrays form, so that the compiler evaluates several contacts per instruction
-// (8 doubles with AVX-512, 4 with AVX2, 2 with SSE2). The contact loop (force_loop.cpp) gathers each candidate
-// pair's geometry and kinematics into a PairBlock, evaluates the block, and adds the
-// contacts' forces and moments to both grains' order-free sums (fixed_sum.hpp).
+// granula::contact — the pair contact law (law_point, laws.hpp) over a block of candidate pairs
+// in structure-of-arrays form, so that the compiler evaluates several contacts per instruction
+// (8 doubles with AVX-512, 4 with AVX2, 2 with SSE2). The pair loop (src/contact/pair_loop.hpp)
+// gathers each candidate pair's geometry and kinematics into a PairBlock, evaluates the block,
+// and adds the contacts' forces and moments to both grains' order-free sums (fixed_sum.hpp).
 //
 // Bit for bit the same as ContactLaw::evaluate on the pair's ContactState built as
 // tests/test_force_loop.cpp's reference builds it (n = d / |d|, acts_in_window; in 3D with
@@ -142,7 +142,7 @@ template <bool Resolve>
 }
 
 /// Evaluates lanes [0, n) of the block. Resolve: the onset window [-hw, hw] (acts_in_window).
-/// Part (with Resolve): also writes part and phi (the exact onset impulse, force_loop.cpp).
+/// Part (with Resolve): also writes part and phi (the exact onset impulse, pair_loop.hpp).
 /// Round: the terms go straight into qf in units (to_units, one unit for all lanes: the
 /// same bits as round_block on the f and m this writes otherwise, which it then does not);
 /// false: some acting lane's term is out of FixedSum's range or not finite (then f and m
