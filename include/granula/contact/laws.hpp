@@ -150,10 +150,10 @@ struct SpringFriction {
   static constexpr bool spring = true;
 };
 
-/// SpringFriction at the step's end: the proposed displacement x (2D: x[0], along t) without
-/// its part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = the ratio x the
-/// normal law's dF / d delta at the overlap, 0 out of contact: as law_point forms it). Seen from the other grain, x and n are
-/// negated: the same bits, negated.
+/// SpringFriction at the step's end: the proposed displacement x (2D: x[0], along t) without its
+/// part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = the ratio x the normal
+/// law's dF / d delta at the overlap, 0 out of contact: as law_point forms it). Seen from the other
+/// grain, x and n are negated: the same bits, negated.
 template <int D>
 inline void truncate_spring(Real* x, const Real (&n)[D], Real kt, Real lim) {
   if constexpr (D == 3) {
@@ -197,19 +197,18 @@ template <class Friction, int N>
   }
 }
 
-/// The 3D pair law's normal and slip from the centre-to-centre vector d (x_j - x_i, r2 =
-/// |d|^2) with one division instead of two. With R = |d| and n = d / R, the slip of the contact
-/// points is v_t = W / r2, W = r2 dv + R (sp x d) - (dv . d) d (dv = v_i - v_j, sp = r_i w_i +
-/// r_j w_j; sp x d is normal to d, so v_r . n = dv . n), and the friction's factor
-/// 1 / max(|v_t|, v_eps) on v_t is 1 / max(|W|, v_eps r2) on W. Both reciprocals, 1 / R for n
-/// and 1 / M (M = max(|W|, v_eps r2): Friction::divisor) for the friction, come from the one
-/// division 1 / (R M): inv = M / (R M), fs = R / (R M). (Zen 1 divides a vector of four
-/// doubles in two halves, and the law's square roots and divisions were a third of the
-/// block's time.)
-/// Seen from j, d, dv and W change sign and r2, R, M do not: n and the friction force are
-/// exactly negated. The exact law (ExactFriction) divides by |W| where it is > 0 and has no
-/// slip force where it is at most its floor (Friction::slips, slip_floor). The same scalar code serves the pair block (one
-/// lane) and ContactLaw::evaluate (ContactState::framed), so that the two agree bit for bit.
+/// The 3D pair law's normal and slip from the centre-to-centre vector d (x_j - x_i, r2 = |d|^2)
+/// with one division instead of two. With R = |d| and n = d / R, the slip of the contact points is
+/// v_t = W / r2, W = r2 dv + R (sp x d) - (dv . d) d (dv = v_i - v_j, sp = r_i w_i + r_j w_j; sp x
+/// d is normal to d, so v_r . n = dv . n), and the friction's factor 1 / max(|v_t|, v_eps) on v_t
+/// is 1 / max(|W|, v_eps r2) on W. Both reciprocals, 1 / R for n and 1 / M (M = max(|W|, v_eps r2):
+/// Friction::divisor) for the friction, come from the one division 1 / (R M): inv = M / (R M), fs =
+/// R / (R M). (Zen 1 divides a vector of four doubles in two halves, and the law's square roots and
+/// divisions were a third of the block's time.) Seen from j, d, dv and W change sign and r2, R, M
+/// do not: n and the friction force are exactly negated. The exact law (ExactFriction) divides by
+/// |W| where it is > 0 and has no slip force where it is at most its floor (Friction::slips,
+/// slip_floor). The same scalar code serves the pair block (one lane) and ContactLaw::evaluate
+/// (ContactState::framed), so that the two agree bit for bit.
 template <class Friction>
 [[gnu::always_inline]] inline void pair_frame(const Real (&d)[3], Real r2, Real R, const Real (&dv)[3],
                                               const Real (&sp)[3], Real v_eps, Real& inv, Real (&w)[3], Real& fs) {
@@ -355,16 +354,16 @@ template <class Friction>
   return out;
 }
 
-/// The contact law, written once: every path evaluates it here on plain scalars — the scalar
-/// path (ContactLaw::evaluate), the pair block's lanes (pair_block_math) and the wall lanes
-/// (ForceLoop's wall_math) — so they agree bit for bit by construction.
-/// In: the stiffness k, the dashpot coefficient cd, the friction coefficient mu, the overlap
-/// delta (<= 0 only for a dashpot acting over part of the window), the dashpot's share phi of
-/// the window and the overlap delta_d it sees (active_part; phi = 1, delta_d = delta: sampled),
-/// the approach rate (v_i - v_j) . n (> 0 closing), the unit normal n (i towards j) and the
-/// slip; stick, CappedFriction's h / m_t (0 for the other laws). Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm (2D:
-/// F_t; the torque on a grain is its own radius times it) and, returned, |F_e|.
-/// No branch: every value is computed, then selected (the lanes vectorise it).
+/// The contact law, written once: every path evaluates it here on plain scalars — the scalar path
+/// (ContactLaw::evaluate), the pair block's lanes (pair_block_math) and the wall lanes
+/// (WallLoop::wall_math) — so they agree bit for bit by construction. In: the stiffness k, the dashpot
+/// coefficient cd, the friction coefficient mu, the overlap delta (<= 0 only for a dashpot acting
+/// over part of the window), the dashpot's share phi of the window and the overlap delta_d it sees
+/// (active_part; phi = 1, delta_d = delta: sampled), the approach rate (v_i - v_j) . n (> 0
+/// closing), the unit normal n (i towards j) and the slip; stick, CappedFriction's h / m_t (0 for
+/// the other laws). Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm
+/// (2D: F_t; the torque on a grain is its own radius times it) and, returned, |F_e|. No branch:
+/// every value is computed, then selected (the lanes vectorise it).
 template <class Law, int D>
 [[gnu::always_inline]] inline Real law_point(Real k, Real cd, Real mu, Real v_eps, Real delta, Real phi, Real delta_d,
                                              Real rate, const Real (&n)[D], const Slip<D>& slip, Real stick,
