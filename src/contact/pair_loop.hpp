@@ -451,7 +451,7 @@ class PairLoop {
       if (last) {
         Real nn[D];
         for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
-        truncate_spring_lanes<D>(x, nn, b.kt[q], b.mu[q] * b.fe[q]);
+        truncate_spring<D>(x, nn, b.kt[q], b.mu[q] * b.fe[q]);
       }
       for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
     }

@@ -283,15 +283,18 @@ class WallLoop {
     const auto w = static_cast<std::size_t>(hist.width());
     for (int q = 0; q < m; ++q) {
       if (wb.act[q] == 0) continue;
-      Real* x = next + wb.cand[q] * w;
-      for (int c = 0; c < kXi; ++c) x[c] += weight * wb.ut[c][q];
-      if (!last) continue;
-      seen[wb.cand[q]] = 1;
-      Real nn[D];
-      for (int c = 0; c < D; ++c) nn[c] = wb.n[c][q];
-      const Real delta = wb.delta[q];
-      const Real kt = delta > 0 ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
-      truncate_spring<D>(x, nn, kt, wb.mu[q] * wb.fe[q]);
+      Real* xp = next + wb.cand[q] * w;
+      Real x[3] = {0, 0, 0};
+      for (int c = 0; c < kXi; ++c) x[c] = xp[c] + weight * wb.ut[c][q];
+      if (last) {
+        seen[wb.cand[q]] = 1;
+        Real nn[D];
+        for (int c = 0; c < D; ++c) nn[c] = wb.n[c][q];
+        const Real delta = wb.delta[q];
+        const Real kt = delta > 0 ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
+        truncate_spring<D>(x, nn, kt, wb.mu[q] * wb.fe[q]);
+      }
+      for (int c = 0; c < kXi; ++c) xp[c] = x[c];
     }
   }
 

@@ -431,8 +431,7 @@ void Simulation<D>::step() {
         break;
     }
     integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
-    if (history_) history_->commit();
-    if (wall_history_) wall_history_->commit();
+    commit_histories();
     ++step_;
     maxima_step_ = step_;
     maxima_n_ = store_.n_owned;
@@ -499,8 +498,7 @@ void Simulation<D>::step_adaptive() {
     h = std::max(opt_.dt_min, h * (std::isfinite(err) ? std::max(kFmin, kSafety / std::sqrt(err)) : kFmin));
     to_stop = false;
   }
-  if (history_) history_->commit();  // (a rejected step's proposal is dropped: the retry starts anew)
-  if (wall_history_) wall_history_->commit();
+  commit_histories();  // (a rejected step's proposal is dropped: the retry starts anew)
   ++step_;
   last_dt_ = h;
   t_ = to_stop ? t_stop_ : t_ + h;

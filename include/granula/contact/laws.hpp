@@ -58,13 +58,16 @@ struct LinearDashpot {
 // A friction law: name, enabled; scale(|v_t|, v_eps, floor), the factor on v_t; pair_frame's
 // divisor and slips; rounding_floor (a slip at rounding level is none: floor, slip_floor) and
 // project (the force is projected on the tangent plane once more).
-struct NoFriction {
-  static constexpr bool enabled = false;
-  static constexpr const char* name = "none";
+/// The flags' defaults, which a law overrides where it differs.
+struct FrictionDefaults {
   static constexpr bool rounding_floor = false;
   static constexpr bool project = false;
   static constexpr bool capped = false;
   static constexpr bool spring = false;
+};
+struct NoFriction : FrictionDefaults {
+  static constexpr bool enabled = false;
+  static constexpr const char* name = "none";
 };
 /// The paper's law: direction -v_t/|v_t| exactly, zero when v_t = 0. Its force is mu |F_e|
 /// whatever the slip's size, so a slip of rounding size would act in full: the normal's own
@@ -76,13 +79,11 @@ struct NoFriction {
 /// kFloor: the positions' rounding puts into the normal a direction error of about eps |x| / R
 /// (|x| the distance from the origin, R the centres' distance); 1e-12 allows |x| / R up to
 /// about 1e3 with a margin (a real slip that small would be stopped within the step anyway).
-struct ExactFriction {
+struct ExactFriction : FrictionDefaults {
   static constexpr bool enabled = true;
   static constexpr const char* name = "exact";
   static constexpr bool rounding_floor = true;
   static constexpr bool project = true;
-  static constexpr bool capped = false;
-  static constexpr bool spring = false;
   static constexpr Real kFloor = 1e-12;
   static Real scale(Real vt, Real /*v_eps*/, Real floor) {
     const Real inv = 1 / vt;  // computed either way, then selected: no branch (pair_block.hpp)
@@ -95,13 +96,9 @@ struct ExactFriction {
 };
 /// Regularised: -v_t / max(|v_t|, v_eps), linear below v_eps (no sign flip at rest; a slip of
 /// rounding size gives a force of rounding size).
-struct RegularizedFriction {
+struct RegularizedFriction : FrictionDefaults {
   static constexpr bool enabled = true;
   static constexpr const char* name = "regularized";
-  static constexpr bool rounding_floor = false;
-  static constexpr bool project = false;
-  static constexpr bool capped = false;
-  static constexpr bool spring = false;
   static Real scale(Real vt, Real v_eps, Real /*floor*/) { return 1 / std::max(vt, v_eps); }
   static Real divisor(Real w, Real v_eps, Real r2, Real /*floor*/) {
     return std::max(w, v_eps * r2);
@@ -119,13 +116,10 @@ struct RegularizedFriction {
 /// at ordinary steps, and it chatters as the sign law does). As h -> 0 it tends to the exact
 /// law. Without a step (stick = 0: a force evaluation outside a step) it is the sign law.
 /// A clump member's m_t is its own ball's (not its body's).
-struct CappedFriction {
+struct CappedFriction : FrictionDefaults {
   static constexpr bool enabled = true;
   static constexpr const char* name = "capped";
-  static constexpr bool rounding_floor = false;
-  static constexpr bool project = false;
   static constexpr bool capped = true;
-  static constexpr bool spring = false;
   /// v_c is the lane's own (law_point); the smallest normal number keeps 0 / 0 away.
   static Real scale(Real vt, Real v_c, Real /*floor*/) {
     return 1 / std::max(std::max(vt, v_c), std::numeric_limits<Real>::min());
@@ -141,12 +135,9 @@ struct CappedFriction {
 /// force at a stage tau after the step's start takes xi = xi_0 + tau u (u the stage's slip); the
 /// step's end proposes xi_0 + sum of the stages' weight x u, projected on the last stage's
 /// tangent plane and truncated to |k_t xi| <= mu |F_e| (PairLoop / WallLoop::record_spring).
-struct SpringFriction {
+struct SpringFriction : FrictionDefaults {
   static constexpr bool enabled = true;
   static constexpr const char* name = "spring";
-  static constexpr bool rounding_floor = false;
-  static constexpr bool project = false;
-  static constexpr bool capped = false;
   static constexpr bool spring = true;
 };
 
@@ -154,24 +145,9 @@ struct SpringFriction {
 /// part along n (3D), truncated to |k_t x| <= lim (lim = mu |F_e|; k_t = the ratio x the normal
 /// law's dF / d delta at the overlap, 0 out of contact: as law_point forms it). Seen from the other
 /// grain, x and n are negated: the same bits, negated.
+/// Without a branch (the scale is computed, then selected): the lanes' loops vectorise.
 template <int D>
-inline void truncate_spring(Real* x, const Real (&n)[D], Real kt, Real lim) {
-  if constexpr (D == 3) {
-    const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
-    for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
-  }
-  Real x2 = x[0] * x[0];
-  if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
-  const Real mag = kt * std::sqrt(x2);
-  if (mag > lim) {
-    const Real s = lim / mag;
-    for (int c = 0; c < (D == 3 ? 3 : 1); ++c) x[c] = x[c] * s;
-  }
-}
-
-/// truncate_spring without a branch (the scale is computed, then selected): the same bits.
-template <int D>
-[[gnu::always_inline]] inline void truncate_spring_lanes(Real (&x)[3], const Real (&n)[D], Real kt, Real lim) {
+[[gnu::always_inline]] inline void truncate_spring(Real (&x)[3], const Real (&n)[D], Real kt, Real lim) {
   if constexpr (D == 3) {
     const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
     for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];

@@ -223,6 +223,11 @@ class Simulation final : private integrate::Rhs<D> {
   /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
   const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
   void rebuild_walls(Real dp, particles::ContactRecords* records = nullptr);
+  /// The step is taken: the pairs' and the walls' contact histories commit their proposals.
+  void commit_histories() {
+    if (history_) history_->commit();
+    if (wall_history_) wall_history_->commit();
+  }
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
 
