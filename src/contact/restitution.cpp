@@ -3,6 +3,7 @@
 #include <string>
 
 #include "granula/contact/law_registry.hpp"
+#include "granula/core/ode.hpp"
 #include "granula/core/error.hpp"
 
 namespace granula::contact {
@@ -20,12 +21,8 @@ Real restitution_at(const NormalLaw& law, Real zeta) {
   const Real h = 2e-4;
   Real x = 0, v = 1;
   for (long n = 0; n < 5000000; ++n) {  // (1000 time units: an overdamped contact never returns)
-    const Real k1x = v, k1v = acc(x, v);
-    const Real k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-    const Real k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-    const Real k4x = v + h * k3v, k4v = acc(x + h * k3x, v + h * k3v);
-    const Real xn = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
-    const Real vn = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+    Real xn = x, vn = v;
+    rk4_step_1d(acc, xn, vn, h);
     if (xn <= 0) {
       const Real f = x / (x - xn);  // where the overlap returns to zero within the step
       return -(v + f * (vn - v));

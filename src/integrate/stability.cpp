@@ -1,5 +1,7 @@
 #include "granula/integrate/stability.hpp"
 
+#include "granula/core/ode.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -32,17 +34,9 @@ Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h) {
         v = (vh + 0.5 * h * f) / (1 + 0.5 * h * eta);
         break;
       }
-      case Scheme::RK4: {
-        const Real k1x = v, k1v = acc(x, v);
-        const Real k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x, v + 0.5 * h * k1v);
-        const Real k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x, v + 0.5 * h * k2v);
-        const Real k4x = v + h * k3v, k4v = acc(x + h * k3x, v + h * k3v);
-        const Real xn = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
-        const Real vn = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
-        x = xn;
-        v = vn;
+      case Scheme::RK4:
+        rk4_step_1d(acc, x, v, h);
         break;
-      }
     }
     M(0, c) = x;
     M(1, c) = v;
@@ -128,15 +122,9 @@ Real impact_rebound_energy(Scheme s, Real w_dt, int phases) {
           v = vh + 0.5 * h * f;
           break;
         }
-        case Scheme::RK4: {
-          const Real k1x = v, k1v = acc(x);
-          const Real k2x = v + 0.5 * h * k1v, k2v = acc(x + 0.5 * h * k1x);
-          const Real k3x = v + 0.5 * h * k2v, k3v = acc(x + 0.5 * h * k2x);
-          const Real k4x = v + h * k3v, k4v = acc(x + h * k3x);
-          x += h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
-          v += h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+        case Scheme::RK4:
+          rk4_step_1d([&](Real xx, Real) { return acc(xx); }, x, v, h);
           break;
-        }
         default: {  // the midpoint rule (rk2, and rk2_adaptive's step)
           const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x);
           v += h * acc(xm);
