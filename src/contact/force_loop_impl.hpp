@@ -13,6 +13,7 @@
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/law_registry.hpp"
 #include "granula/core/simd.hpp"
+#include "observe_loop.hpp"
 #include "pair_loop.hpp"
 #include "wall_loop.hpp"
 
@@ -48,6 +49,10 @@ class ForceLoop final : public ForceKernel<D> {
       if constexpr (rot) tq[i].setConstant(std::numeric_limits<Real>::quiet_NaN());
     }
     return st;
+  }
+
+  void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const override {
+    observe_contacts<D, Law>(law_, consts_, in, out);
   }
 
   bool rotation() const override { return Law::friction::enabled; }

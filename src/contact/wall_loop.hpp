@@ -9,7 +9,9 @@
 #include <type_traits>
 #include <vector>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/core/simd.hpp"
+#include "granula/geometry/wall_centre.hpp"
 #include "onset.hpp"
 #include "pair_constants.hpp"
 
@@ -33,6 +35,7 @@ class WallLoop {
       wstate_[w].vel = walls[w].motion.vel(in.t);
       wstate_[w].reach =
           win.resolve ? (1 + 1e-6) * (win.move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
+      wstate_[w].centre = geometry::wall_centre(walls[w], wstate_[w].off);
       if (X0) {
         wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
         wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
@@ -125,6 +128,8 @@ class WallLoop {
         }
         fi += r.force;
         if constexpr (kRot) ti += r.torque;
+        if (in.wall_impulse) [[unlikely]]
+          add_load(in, wid[k], xi + (ri - c.delta) * c.n, r.force);
         track_overlap(st, c.delta, ri);
       }
       f[i] = fi;
@@ -165,6 +170,14 @@ class WallLoop {
         for (int c = 0; c < D; ++c) f[i](c) += wb.f[c][q];
         if constexpr (kRot)
           for (int c = 0; c < kAngDim<D>; ++c) tq[i](c) += wb.t[c][q];
+        if (in.wall_impulse) [[unlikely]] {
+          Vec<D> fq, nq;
+          for (int c = 0; c < D; ++c) {
+            fq(c) = wb.f[c][q];
+            nq(c) = wb.n[c][q];
+          }
+          add_load(in, wb.w[q], s.x[i] + (wb.ri[q] - wb.delta[q]) * nq, fq);
+        }
         track_overlap(st, wb.delta[q], wb.ri[q]);
       }
       mw = 0;
@@ -182,6 +195,7 @@ class WallLoop {
         if (!wall_contact(wall, ws.off, ws.reach, xi, ri, n, delta)) continue;
         const particles::PairParams& pw = pairs(mi, wall.material);
         wb.i[mw] = static_cast<std::uint32_t>(i);
+        wb.w[mw] = wid[k];
         for (int c = 0; c < D; ++c) {
           wb.n[c][mw] = n(c);
           wb.rel[c][mw] = s.v[i](c) - ws.vel(c);
@@ -205,6 +219,17 @@ class WallLoop {
     if (mw > 0) add();
   }
 
+  /// ForceInput::wall_impulse: the wall's share of this contact, weight x (the force on the
+  /// wall, its torque about the wall's centre), rounded into the wall's order-free sums.
+  void add_load(const ForceInput<D>& in, std::uint32_t w, const Vec<D>& point, const Vec<D>& force_on_grain) const {
+    const Real s = -in.wall_impulse_weight / in.wall_impulse_unit;  // (on the wall: -F)
+    const Vec<D> fw = s * force_on_grain;
+    const Ang<D> tw = cross<D>(Vec<D>(point - wstate_[w].centre), fw);
+    std::uint64_t* sum = in.wall_impulse + std::size_t{w} * (D + kAngDim<D>);
+    for (int c = 0; c < D; ++c) sum[c] += FixedSum::round(fw(c));
+    for (int c = 0; c < kAngDim<D>; ++c) sum[D + c] += FixedSum::round(tw(c));
+  }
+
   /// CappedFriction: h / m_t of grain i on a wall (1 / m_t = 1 / m_i + r_i^2 / J_i).
   static Real wall_stick(const ForceInput<D>& in, std::size_t i) {
     const auto& s = *in.store;
@@ -216,7 +241,8 @@ class WallLoop {
     return p;
   }
 
-  /// A grain's contact with a wall candidate (grain by grain or in lanes): its unit normal n
+public:
+  /// A grain's contact with a wall candidate (grain by grain, in lanes, or observed): its unit normal n
   /// towards the wall displaced by off (a plane's -normal; else towards the closest point) and
   /// overlap delta. False: beyond reach (WallState: the contact cannot act in this window).
   [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach,
@@ -238,6 +264,8 @@ class WallLoop {
     return true;
   }
 
+
+ private:
   /// Distance from x to the wall displaced by off (its gap).
   static Real wall_gap(const geometry::Wall<D>& w, const Vec<D>& x, const Vec<D>& off) {
     if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_at(x, off);
@@ -274,6 +302,7 @@ class WallLoop {
     alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
     alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
     std::uint32_t i[kSize];
+    std::uint32_t w[kSize];  ///< the lane's wall
   };
 
   /// SpringFriction's share of this stage for the wall lanes (PairLoop::record_spring's).
@@ -365,6 +394,7 @@ class WallLoop {
 
   struct WallState {
     Vec<D> off, vel;
+    Vec<D> centre;      ///< geometry::wall_centre at off (the loads' torques)
     Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end
     Real reach;         ///< with onset resolution: how far a grain can close on this wall in half the window
   };

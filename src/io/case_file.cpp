@@ -375,6 +375,32 @@ void read_output(Reader& top, CaseConfig& c) {
     Reader r(*ot, "output", c.file);
     c.output.every = r.nonneg("every", 0.01);
     c.output.progress = r.boolean("progress", true);
+    for (const std::string& f : r.strings("fields")) {
+      if (f != "force" && f != "torque" && f != "contact_count" && f != "stress")
+        r.fail("fields", "unknown field '" + f + "' (force, torque, contact_count, stress)");
+      if (std::find(c.output.fields.begin(), c.output.fields.end(), f) == c.output.fields.end())
+        c.output.fields.push_back(f);
+    }
+    if (const toml::node* n = r.node("contacts")) {
+      if (auto b = n->as_boolean())
+        c.output.contacts_every = b->get() ? 1 : 0;
+      else if (n->as_integer() && n->as_integer()->get() >= 1)
+        c.output.contacts_every = n->as_integer()->get();
+      else
+        r.fail("contacts", "expected true, false or a whole number of frames >= 1");
+    }
+    if (r.has("series_every")) c.output.series_every = r.nonneg("series_every", 0);
+    c.output.walls = r.boolean("walls", true);
+    c.output.energy = r.boolean("energy", false);
+    if (r.has("stress_region")) {
+      const auto box = r.vec_list("stress_region", D);
+      if (box.size() != 2) r.fail("stress_region", "expected two corners [[lo...], [hi...]]");
+      for (int k = 0; k < D; ++k)
+        if (!(box[1][k] > box[0][k])) r.fail("stress_region", "the second corner must exceed the first on every axis");
+      c.output.stress_region = true;
+      c.output.region_lo.assign(box[0].begin(), box[0].end());
+      c.output.region_hi.assign(box[1].begin(), box[1].end());
+    }
     r.finish();
   }
   // [checkpoint]

@@ -25,6 +25,7 @@
 #include "granula/sim/feeder.hpp"
 #include "granula/sim/generators.hpp"
 #include "granula/sim/run_control.hpp"
+#include "measure_run.hpp"
 #include "out_dir.hpp"
 
 namespace granula::sim {
@@ -235,6 +236,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     const auto h = writer.frame_global(i, "hole_counts");
     counters.add(writer.frame_time(i), std::vector<long long>(h.begin(), h.end()));
   }
+  // What the run measures beyond the state: frame fields, contacts, walls.csv, series.csv.
+  detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1);
   const long long n_run = std::max(0LL, o.steps >= 0 ? std::min(o.steps, n_total) : n_total);
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
@@ -245,7 +248,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
         << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim->time() + n_run * c.dt << " s, contact "
         << sim->kernel().describe() << ", " << sim->domain().describe() << "\n"
         << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
-        << "), a frame every " << frame_stride << " steps\n"
+        << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), a frame every " << frame_stride
+        << " steps\n"
         << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
         << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
         << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
@@ -259,15 +263,20 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
             << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
             << " a batch (the rest is inserted as the region empties)\n";
   }
+  auto series_due = [&](bool at_frame) {
+    return measures.series_stride() > 0 ? measures.series_due(*sim) : measures.series_stride() < 0 && at_frame;
+  };
   auto frame = [&](bool on_grid) {
     check_finite(*sim);
     io::Frame f = make_frame(*sim);
     f.off_grid = !on_grid;
+    measures.sample(*sim, &f, series_due(true));
     const auto counts = sim->hole_counts();
     counters.add(sim->time(), counts);
     if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));
     writer.write_frame(f);
   };
+  measures.after_step(*sim);  // (the energy balance's start)
   if (!append) frame(true);
   const long long step0 = sim->step_count();
   // Checkpoints: every c.checkpoint.every s of simulated time (fixed steps: a step stride),
@@ -330,6 +339,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       throw;
     }
     for (auto& f : feeders) f.after_step(*sim);
+    measures.after_step(*sim);
     int request = StopSignals::raised() ? kStopRequested : 0;
     if (rank == 0 && c.checkpoint.wall_every > 0 &&
         std::chrono::duration<double>(std::chrono::steady_clock::now() - ck_wall).count() >= c.checkpoint.wall_every)
@@ -353,6 +363,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       if (at_frame) ++next_frame;
       last = !more(k + 1);
     }
+    if (!(at_frame || last) && series_due(false)) measures.sample(*sim, nullptr, true);
     if (at_frame || last) {
       frame(at_frame);
       const Real ov = sim->max_overlap_over_shell();

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/core/error.hpp"
 #include "granula/diagnostics/energy.hpp"
 #include "granula/diagnostics/state_scan.hpp"
@@ -387,12 +388,50 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     history_->begin_stage(call.first, call.last);
     if (wall_history_) wall_history_->begin_stage(call.first, call.last);
   }
+  if (wall_loads_ && call.stage && call.weight > 0 && wall_pending_.size() == walls_.size() * (D + kAngDim<D>)) {
+    in.wall_impulse = wall_pending_.data();
+    in.wall_impulse_unit = wall_unit_;
+    in.wall_impulse_weight = call.weight;
+  }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
   if (staged) {
     history_->end_stage(call.last);
     if (wall_history_) wall_history_->end_stage(call.last);
   }
   last_overlap_ratio_ = st.max_overlap_ratio;
+}
+
+template <int D>
+void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out) {
+  if (!initialized_) initialize();
+  domain_->update_ghosts(store_);
+  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
+  in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
+  in.history_read = history_.get();
+  in.wall_history_read = wall_history_.get();
+  kernel_->observe(in, out);
+}
+
+template <int D>
+void Simulation<D>::enable_wall_loads() {
+  if (!initialized_) initialize();
+  wall_loads_ = true;
+  // One unit for the run: a term is weight x force <= dt x 16 reference forces (FixedSum).
+  wall_unit_ = contact::FixedSum::unit_for(force_reference() * opt_.dt);
+  const std::size_t n = walls_.size() * (D + kAngDim<D>);
+  wall_pending_.assign(n, 0);
+  wall_impulse_.assign(n, ExactSum());
+}
+
+template <int D>
+void Simulation<D>::commit_wall_loads() {
+  // Each step's sums are integers times a power of two (exact doubles): their ExactSum over
+  // the steps and the ranks is exact, whatever the split.
+  if (wall_pending_.size() != walls_.size() * (D + kAngDim<D>)) enable_wall_loads();  // (walls added)
+  for (std::size_t k = 0; k < wall_pending_.size(); ++k) {
+    if (wall_pending_[k] != 0) wall_impulse_[k].add(contact::FixedSum::value(wall_pending_[k], wall_unit_));
+    wall_pending_[k] = 0;
+  }
 }
 
 template <int D>
@@ -494,6 +533,7 @@ void Simulation<D>::step_adaptive() {
     err = domain_->max_all(integrate::rk2_embedded<D>(store_, *this, body_, t_, h, opt_.error));
     if (err <= 1 || h <= opt_.dt_min) break;  // NaN is never <= 1
     integrate::restore<D>(store_, body_);
+    std::fill(wall_pending_.begin(), wall_pending_.end(), 0);  // (the retry's impulses replace them)
     ++rejected_;
     h = std::max(opt_.dt_min, h * (std::isfinite(err) ? std::max(kFmin, kSafety / std::sqrt(err)) : kFmin));
     to_stop = false;

@@ -116,9 +116,33 @@ struct ForceInput {
   ContactHistory* wall_history = nullptr;
   const ContactHistory* wall_history_read = nullptr;
   Real history_offset = 0;
+  /// The walls' loads (null: not kept): per wall, D + kAngDim<D> order-free sums (FixedSum,
+  /// in units of wall_impulse_unit) of wall_impulse_weight x the force on the wall and its
+  /// torque about geometry::wall_centre: this evaluation's share of the step's impulse (the
+  /// caller passes its quadrature weight times the step).
+  std::uint64_t* wall_impulse = nullptr;
+  Real wall_impulse_unit = 1;
+  Real wall_impulse_weight = 0;
   /// CappedFriction: the window its slip is stopped in (integrate::capped_friction_window: the
   /// step h, or 2 h for Verlet); 0 outside a step (the law is then the sign law).
   Real step = 0;
+};
+
+/// One contact as ForceKernel::observe sees it: the law evaluated at the sampled state (no
+/// window, no onset correction), for analysis (forces, contacts, wall loads, energies).
+template <int D>
+struct ObservedContact {
+  std::uint32_t a = 0;  ///< store index of grain a: of a pair, the one with the lower id
+  std::int64_t b = 0;   ///< store index of grain b, or -1 - the wall's index
+  Vec<D> n;             ///< unit normal from a towards b (towards the wall)
+  Real delta = 0;       ///< overlap (> 0)
+  Vec<D> force;         ///< on a (on b: exactly -force)
+  Ang<D> moment;        ///< n x F_t per unit lever arm: a's torque is r_a * moment, b's r_b * moment
+  Real elastic = 0;     ///< |F_e|, the normal law's force
+  Real energy = 0;      ///< the normal law's stored energy at delta
+  Real mu = 0;          ///< the pair's friction coefficient
+  Vec<D> slip;          ///< velocity of a's contact point relative to b's (v_r; a wall's: its velocity)
+  Vec<D> wall_velocity = Vec<D>::Zero();  ///< a wall contact: the wall's velocity
 };
 
 template <int D>
@@ -132,6 +156,11 @@ class ForceKernel {
   /// Contact forces and torques on the owned particles into f, tq (overwritten; grown to the
   /// store's size if smaller: the loop sums in them, ghosts included, whose entries end zero).
   virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const = 0;
+  /// Every contact of this rank's lists that acts at the sampled state (pairs of two owned
+  /// grains, of an owned grain and a ghost, and owned grains' walls), appended to out, each
+  /// pair oriented from its lower id (exactly the negated evaluation from the other side, so
+  /// the same bits on every rank). in: as for compute, with no window; the ghosts current.
+  virtual void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const = 0;
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;
 };

@@ -170,6 +170,16 @@ struct FeederCfg {
 struct OutputCfg {
   double every = 0.01;  ///< s of simulated time between frames (0: first and last only)
   bool progress = true;
+  /// Extra per-grain datasets of each frame: "force", "torque", "contact_count", "stress"
+  /// (the contact force and torque, the number of contacts, the contact virial over the
+  /// grain's volume).
+  std::vector<std::string> fields;
+  long long contacts_every = 0;  ///< the contact table in every K-th frame (contacts = true: 1; 0: none)
+  double series_every = -1;      ///< s between DIR/series.csv rows (< 0: every frame; 0: none)
+  bool walls = true;             ///< DIR/walls.csv: each wall's force and torque at each frame
+  bool energy = false;           ///< the energy balance in series.csv (an observation every step)
+  bool stress_region = false;    ///< series.csv: the bulk stress of the box [region_lo, region_hi]
+  std::vector<double> region_lo, region_hi;
 };
 
 struct CheckpointCfg {

@@ -10,6 +10,7 @@
 #include "granula/clumps/clumps.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/law_registry.hpp"
+#include "granula/core/exact_sum.hpp"
 #include "granula/diagnostics/stiffest_mode.hpp"
 #include "granula/geometry/wall.hpp"
 #include "granula/integrate/integrators.hpp"
@@ -186,6 +187,17 @@ class Simulation final : private integrate::Rhs<D> {
   /// This rank's contact history as records keyed by grain ids (ContactHistory::detach: the
   /// contacts with a state, under each owned grain of the pair; empty without a history).
   particles::ContactRecords contact_records() const;
+  /// Every contact acting at the current state, evaluated by the run's law without a window
+  /// (ForceKernel::observe: pairs oriented from the lower id, this rank's owned grains' walls),
+  /// after refreshing the ghosts (which changes no value the next step computes). Collective
+  /// (the ghost exchange).
+  void observe_contacts(std::vector<contact::ObservedContact<D>>& out);
+  /// From now on, the impulse each wall takes from the grains over every step (its force and
+  /// its torque about geometry::wall_centre, as the steps apply them: each evaluation's force
+  /// times its quadrature weight), summed without order on this rank: per wall, D +
+  /// kAngDim<D> ExactSums. The caller reduces them over the ranks and clears them.
+  void enable_wall_loads();
+  std::vector<ExactSum>& wall_impulses() { return wall_impulse_; }
   /// Before initialize() (a restart): the records of this rank's grains, which the first
   /// rebuild aligns with its list.
   void restore_contact_records(particles::ContactRecords r) { records_ = std::move(r); }
@@ -227,6 +239,7 @@ class Simulation final : private integrate::Rhs<D> {
   void commit_histories() {
     if (history_) history_->commit();
     if (wall_history_) wall_history_->commit();
+    if (wall_loads_) commit_wall_loads();
   }
   void process_exits();
   Id insert(int material, Real radius, Real mass, const Vec<D>& x, const Vec<D>& v, const Ang<D>& w);
@@ -287,6 +300,12 @@ class Simulation final : private integrate::Rhs<D> {
   std::size_t maxima_n_ = 0;
   const void* maxima_x_ = nullptr;
   Real max_overlap_shell_ = 0;
+  // enable_wall_loads: the step's sums (the contact loop's, in wall_unit_), then the run's.
+  bool wall_loads_ = false;
+  Real wall_unit_ = 1;
+  std::vector<std::uint64_t> wall_pending_;
+  std::vector<ExactSum> wall_impulse_;
+  void commit_wall_loads();
   std::vector<Real> shell_of_material_;
   Exits<D> exits_;  ///< the exit floor's holes and counters, the domain box
   long long removed_local_ = 0;

@@ -1,0 +1,67 @@
+// granula::diagnostics — what users measure, from the observed contacts of a state
+// (contact::ForceKernel::observe): per-grain contact force, torque, contact count and stress
+// (the contact virial over the grain's volume); each frame's contacts; the load on each wall;
+// the elastic energy, the power the contacts dissipate and the power the walls put in; the
+// coordination and the bulk stress of a region. Every total is the same bits on any rank
+// count: a grain's sums are taken over its contacts sorted by partner, the run's totals are
+// ExactSums of each contact counted once (the rank owning a pair's lower id; a wall contact's
+// grain), reduced over the ranks. Depends on: contact, parallel.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "granula/contact/force_loop.hpp"
+#include "granula/parallel/domain.hpp"
+#include "granula/particles/material.hpp"
+
+namespace granula::diagnostics {
+
+/// What to compute (the rest is left empty / zero).
+template <int D>
+struct MeasureRequest {
+  bool grain_fields = false;  ///< force, torque, contact_count, stress per owned grain
+  bool contacts = false;      ///< this rank's rows of the contact table
+  bool stress_region = false; ///< the bulk stress of the box [lo, hi]
+  Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
+};
+
+/// The contact table's rows this rank writes (each contact once over the ranks).
+template <int D>
+struct ContactRows {
+  std::vector<Id> i, j;  ///< grain ids; a wall contact's j = -1 - the wall's index
+  std::vector<double> point, normal, force_normal, force_tangential;  ///< D a row
+  std::vector<double> overlap;
+  std::vector<Id> sliding;  ///< 1 where |F_t| has reached mu |F_e| (to 1e-9 relative)
+  std::size_t size() const { return i.size(); }
+};
+
+template <int D>
+struct Measures {
+  // Per owned grain, store order (MeasureRequest::grain_fields).
+  AlignedVector<Vec<D>> force;   ///< the contact force (grains and walls)
+  AlignedVector<Ang<D>> torque;  ///< the contact torque
+  std::vector<Id> contact_count;
+  std::vector<double> stress;    ///< D x D a grain, row-major: (1 / V) sum (x_c - x) (x) f_c
+  ContactRows<D> rows;
+  // The run's (every rank the same).
+  std::vector<Vec<D>> wall_force;   ///< on each wall, by the grains
+  std::vector<Ang<D>> wall_torque;  ///< on each wall about its centre (geometry::wall_centre)
+  long long pair_contacts = 0, wall_contacts = 0;
+  Real elastic = 0;           ///< the normal laws' stored energy
+  Real dissipation = 0;       ///< power the contacts dissipate, -(F + |F_e| n) . v_r summed (W)
+  Real wall_power = 0;        ///< power the walls put into the grains, F . v_wall summed (W)
+  Real max_overlap_shells = 0;  ///< the largest overlap over the thinner shell of the pair
+  Eigen::Matrix<Real, D, D> region_stress = Eigen::Matrix<Real, D, D>::Zero();
+  long long region_grains = 0;
+};
+
+/// The measures of the observed contacts obs (this rank's, from ForceKernel::observe) of the
+/// store s at time t (walls at their position then). Collective.
+template <int D>
+Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const particles::Store<D>& s,
+                    const std::vector<geometry::Wall<D>>& walls, const std::vector<particles::Material>& materials,
+                    Real disk_thickness, Real t, const parallel::Domain<D>& domain, const MeasureRequest<D>& req);
+
+}  // namespace granula::diagnostics
+

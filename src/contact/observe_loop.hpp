@@ -1,0 +1,148 @@
+// The contact loop's observation pass (private to the contact module): every contact of the
+// lists evaluated once more, grain by grain, by ContactLaw::evaluate (law_point, the law the
+// loop runs), at the sampled state, for what users measure: forces, contacts, wall loads and
+// energies (ForceKernel::observe). Not on the stepping path: a run pays for it only when its
+// output asks for it.
+#pragma once
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "pair_constants.hpp"
+#include "pair_loop.hpp"  // (wall_loop.hpp needs its lane window)
+#include "wall_loop.hpp"
+
+namespace granula::contact {
+namespace {
+
+template <int D, class Law>
+void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const ForceInput<D>& in,
+                      std::vector<ObservedContact<D>>& out) {
+  constexpr bool kRot = Law::friction::enabled;
+  constexpr bool kDamp = Law::dashpot::enabled;
+  constexpr bool kSpring = Law::friction::spring;
+  constexpr int kXi = D == 3 ? 3 : 1;
+  using Normal = typename Law::normal_law;
+  const auto& s = *in.store;
+  const auto& nl = *in.list;
+  const auto& pairs = *in.pairs;
+  const auto& part = nl.partners();
+  const ContactHistory* H = in.history_read;
+  const Real* xs = H ? H->committed() : nullptr;
+  const auto xw = static_cast<std::size_t>(H ? H->width() : 0);
+  auto stick_of = [&](std::size_t i, std::size_t j, bool wall) {
+    const Real ri = s.radius[i];
+    Real im = s.inv_mass[i] + (wall ? 0 : s.inv_mass[j]);
+    Real rot = ri * ri * s.inv_inertia[i];
+    if (!wall) rot += s.radius[j] * s.radius[j] * s.inv_inertia[j];
+    return in.step * (im + rot);
+  };
+  // Pairs: from the half list's owner side, as the loop evaluates them; then oriented from the
+  // lower id (a negation: law_point is antisymmetric bit for bit).
+  for (std::size_t h = 0; h < pc.hi.size(); ++h) {
+    const std::uint32_t i = pc.hi[h], j = part[h];
+    const Vec<D> d = s.x[j] - s.x[i];
+    const Real rs = s.radius[i] + s.radius[j];
+    const Real R2 = d.squaredNorm();
+    if (!(R2 < rs * rs) || R2 == 0) continue;
+    const Real R = std::sqrt(R2);
+    const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
+    ContactState<D> c;
+    c.n = d / R;
+    c.delta = rs - R;
+    c.delta_d = c.delta;
+    c.ri = s.radius[i];
+    c.rj = s.radius[j];
+    c.vi = s.v[i];
+    c.vj = s.v[j];
+    c.wi.setZero();
+    c.wj.setZero();
+    if constexpr (kRot) {
+      c.wi = s.w[i];
+      c.wj = s.w[j];
+    }
+    if constexpr (kDamp) c.c_damp = pc.c_pair.empty() ? pc.c_one : pc.c_pair[h];
+    if constexpr (Law::friction::capped) c.stick = stick_of(i, j, false);
+    if constexpr (kSpring) {
+      for (int q = 0; q < kXi; ++q) c.xi[q] = xs ? xs[h * xw + q] : Real(0);
+      c.ktr = pp.kt_ratio;
+    }
+    particles::PairParams p = pp;
+    if (!pc.k_pair.empty()) p.k = pc.k_pair[h];
+    const ContactResult<D> r = law.template evaluate<D>(p, c);
+    ObservedContact<D> o;
+    const bool flip = s.id[j] < s.id[i];
+    const Real sg = flip ? Real(-1) : Real(1);
+    o.a = flip ? j : i;
+    o.b = flip ? i : j;
+    o.n = sg * c.n;
+    o.delta = c.delta;
+    o.force = sg * r.force;
+    o.moment = r.moment;
+    o.elastic = r.elastic;
+    o.energy = Normal::energy(p.k, c.delta);
+    o.mu = p.mu;
+    // v_r = (v_i - v_j) + (r_i w_i + r_j w_j) x n: i's contact point relative to j's.
+    Ang<D> sp = Ang<D>::Zero();
+    if constexpr (kRot) sp = c.ri * c.wi + c.rj * c.wj;
+    o.slip = sg * ((c.vi - c.vj) + cross<D>(sp, c.n));
+    out.push_back(o);
+  }
+  // Walls: each owned grain's candidates.
+  const auto& walls = *in.walls;
+  const auto& woff = nl.wall_offsets();
+  const auto& wid = nl.wall_ids();
+  const ContactHistory* WH = in.wall_history_read;
+  const Real* ws = WH ? WH->committed() : nullptr;
+  const auto ww = static_cast<std::size_t>(WH ? WH->width() : 0);
+  std::vector<Vec<D>> off(walls.size()), vel(walls.size());
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    off[w] = walls[w].motion.offset(in.t);
+    vel[w] = walls[w].motion.vel(in.t);
+  }
+  for (std::size_t i = 0; i < s.n_owned && woff.size() > s.n_owned; ++i) {
+    for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+      const auto w = wid[k];
+      const auto& wall = walls[w];
+      ContactState<D> c;
+      if (!WallLoop<D, Law>::wall_contact(wall, off[w], 0, s.x[i], s.radius[i], c.n, c.delta)) continue;
+      if (!(c.delta > 0)) continue;
+      const particles::PairParams& pw = pairs(s.material[i], wall.material);
+      c.delta_d = c.delta;
+      c.ri = s.radius[i];
+      c.rj = 0;
+      c.vi = s.v[i];
+      c.vj = vel[w];
+      c.wi.setZero();
+      c.wj.setZero();
+      if constexpr (kRot) c.wi = s.w[i];
+      if constexpr (kDamp) c.c_damp = pc.c_wall[k];
+      if constexpr (Law::friction::capped) c.stick = stick_of(i, i, true);
+      if constexpr (kSpring) {
+        for (int q = 0; q < kXi; ++q) c.xi[q] = ws ? ws[k * ww + q] : Real(0);
+        c.ktr = pw.kt_ratio;
+      }
+      particles::PairParams p = pw;
+      if (!pc.k_wall.empty()) p.k = pc.k_wall[k];
+      const ContactResult<D> r = law.template evaluate<D>(p, c);
+      ObservedContact<D> o;
+      o.a = static_cast<std::uint32_t>(i);
+      o.b = -1 - static_cast<std::int64_t>(w);
+      o.n = c.n;
+      o.delta = c.delta;
+      o.force = r.force;
+      o.moment = r.moment;
+      o.elastic = r.elastic;
+      o.energy = Normal::energy(p.k, c.delta);
+      o.mu = p.mu;
+      Ang<D> sp = Ang<D>::Zero();
+      if constexpr (kRot) sp = c.ri * c.wi;
+      o.slip = (c.vi - c.vj) + cross<D>(sp, c.n);
+      o.wall_velocity = c.vj;
+      out.push_back(o);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace granula::contact

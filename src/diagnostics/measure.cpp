@@ -1,0 +1,195 @@
+#include "granula/diagnostics/measure.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <tuple>
+
+#include "granula/core/exact_sum.hpp"
+#include "granula/geometry/wall_centre.hpp"
+
+namespace granula::diagnostics {
+
+namespace {
+
+/// One side of a contact in a grain's sums: the grain, its partner's key (an id, or -1 - a
+/// wall's index), the contact, and the sign of the force on this grain.
+struct Side {
+  std::uint32_t grain;
+  Id key;
+  std::uint32_t c;
+  bool b_side;
+};
+
+}  // namespace
+
+template <int D>
+Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const particles::Store<D>& s,
+                    const std::vector<geometry::Wall<D>>& walls, const std::vector<particles::Material>& materials,
+                    Real disk_thickness, Real t, const parallel::Domain<D>& domain, const MeasureRequest<D>& req) {
+  Measures<D> m;
+  const std::size_t n = s.n_owned;
+  const std::size_t nw = walls.size();
+  auto owned = [&](std::int64_t k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
+  auto contact_point = [&](const contact::ObservedContact<D>& o) -> Vec<D> {
+    // A pair: the middle of the overlap, x_a + (r_a - delta / 2) n; a wall: its surface.
+    const Real ra = s.radius[o.a];
+    return s.x[o.a] + (o.b >= 0 ? ra - 0.5 * o.delta : ra - o.delta) * o.n;
+  };
+  auto shell = [&](std::size_t i) {
+    const auto mat = static_cast<std::size_t>(s.material[i]);
+    return (mat < materials.size() ? materials[mat].shell : Real(0.01)) * s.radius[i];
+  };
+
+  // The run's totals: each contact once (a pair on the rank owning its lower id).
+  std::vector<ExactSum> wf(nw * D), wt(nw * kAngDim<D>);
+  ExactSum el, diss, wpow;
+  long long npair = 0, nwall = 0;
+  Real max_shells = 0;
+  std::vector<Vec<D>> woff(nw);
+  for (std::size_t w = 0; w < nw; ++w) woff[w] = walls[w].motion.offset(t);
+  for (const auto& o : obs) {
+    if (!owned(o.a)) continue;
+    el.add(o.energy);
+    const Vec<D> nonelastic = o.force + o.elastic * o.n;
+    diss.add(-nonelastic.dot(o.slip));
+    Real sh = shell(o.a);
+    if (o.b >= 0) {
+      ++npair;
+      sh = std::min(sh, shell(static_cast<std::size_t>(o.b)));
+    } else {
+      ++nwall;
+      const auto w = static_cast<std::size_t>(-1 - o.b);
+      wpow.add(o.force.dot(o.wall_velocity));
+      const Vec<D> fw = -o.force;  // on the wall
+      const Ang<D> tw = cross<D>(Vec<D>(contact_point(o) - geometry::wall_centre(walls[w], woff[w])), fw);
+      for (int c = 0; c < D; ++c) wf[w * D + c].add(fw(c));
+      for (int c = 0; c < kAngDim<D>; ++c) wt[w * kAngDim<D> + c].add(tw(c));
+    }
+    if (sh > 0) max_shells = std::max(max_shells, o.delta / sh);
+  }
+
+  // Per grain: its contacts sorted by partner (then by normal, for two contacts with one wall).
+  const bool per_grain = req.grain_fields || req.stress_region;
+  std::vector<double> stress;
+  if (per_grain) {
+    std::vector<Side> sides;
+    sides.reserve(2 * obs.size());
+    for (std::uint32_t c = 0; c < obs.size(); ++c) {
+      const auto& o = obs[c];
+      if (owned(o.a)) sides.push_back({o.a, o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b, c, false});
+      if (owned(o.b)) sides.push_back({static_cast<std::uint32_t>(o.b), s.id[o.a], c, true});
+    }
+    std::sort(sides.begin(), sides.end(), [&](const Side& x, const Side& y) {
+      if (x.grain != y.grain) return x.grain < y.grain;
+      if (x.key != y.key) return x.key < y.key;
+      const Vec<D>& nx = obs[x.c].n;
+      const Vec<D>& ny = obs[y.c].n;
+      for (int k = 0; k < D; ++k)
+        if (nx(k) != ny(k)) return nx(k) < ny(k);
+      return false;
+    });
+    m.force.assign(n, Vec<D>::Zero());
+    m.torque.assign(n, Ang<D>::Zero());
+    m.contact_count.assign(n, 0);
+    stress.assign(n * D * D, 0.0);
+    for (const Side& sd : sides) {
+      const auto& o = obs[sd.c];
+      const std::size_t g = sd.grain;
+      const Vec<D> f = sd.b_side ? Vec<D>(-o.force) : o.force;
+      m.force[g] += f;
+      m.torque[g] += s.radius[g] * o.moment;
+      ++m.contact_count[g];
+      const Vec<D> arm = contact_point(o) - s.x[g];
+      for (int r = 0; r < D; ++r)
+        for (int c = 0; c < D; ++c) stress[g * D * D + r * D + c] += arm(r) * f(c);
+    }
+    // Over the grain's volume (a disk's: its thickness, as its mass).
+    for (std::size_t g = 0; g < n; ++g) {
+      const Real v = grain_volume(D, s.radius[g], disk_thickness);
+      for (int k = 0; k < D * D; ++k) stress[g * D * D + k] /= v;
+    }
+  }
+  if (req.grain_fields) m.stress = stress;
+
+  // The bulk stress of a box: the grains' virials (centres inside it) over its volume.
+  std::vector<ExactSum> rs(D * D);
+  long long rg = 0;
+  Real rvol = 1;
+  for (int c = 0; c < D; ++c) rvol *= req.hi(c) - req.lo(c);
+  if (req.stress_region) {
+    for (std::size_t g = 0; g < n; ++g) {
+      bool in = true;
+      for (int c = 0; c < D; ++c) in = in && s.x[g](c) >= req.lo(c) && s.x[g](c) < req.hi(c);
+      if (!in) continue;
+      ++rg;
+      const Real v = grain_volume(D, s.radius[g], disk_thickness);
+      for (int k = 0; k < D * D; ++k) rs[k].add(stress[g * D * D + k] * v);
+    }
+  }
+
+  // One reduction: every ExactSum's bins and the counts.
+  std::vector<long long> buf;
+  auto pack = [&](const ExactSum& e) { e.append_to(buf); };
+  for (const auto& e : wf) pack(e);
+  for (const auto& e : wt) pack(e);
+  pack(el);
+  pack(diss);
+  pack(wpow);
+  for (const auto& e : rs) pack(e);
+  buf.push_back(npair);
+  buf.push_back(nwall);
+  buf.push_back(rg);
+  domain.sum_all(buf);
+  std::size_t at = 0;
+  auto unpack = [&]() {
+    const Real v = ExactSum::from(buf.data() + at).value();
+    at += ExactSum::kSlots;
+    return v;
+  };
+  m.wall_force.assign(nw, Vec<D>::Zero());
+  m.wall_torque.assign(nw, Ang<D>::Zero());
+  for (std::size_t w = 0; w < nw; ++w)
+    for (int c = 0; c < D; ++c) m.wall_force[w](c) = unpack();
+  for (std::size_t w = 0; w < nw; ++w)
+    for (int c = 0; c < kAngDim<D>; ++c) m.wall_torque[w](c) = unpack();
+  m.elastic = unpack();
+  m.dissipation = unpack();
+  m.wall_power = unpack();
+  for (int r = 0; r < D; ++r)
+    for (int c = 0; c < D; ++c) m.region_stress(r, c) = unpack() / rvol;
+  m.pair_contacts = buf[at++];
+  m.wall_contacts = buf[at++];
+  m.region_grains = buf[at++];
+  m.max_overlap_shells = domain.max_all(max_shells);
+
+  if (req.contacts) {
+    auto& R = m.rows;
+    for (const auto& o : obs) {
+      if (!owned(o.a)) continue;
+      R.i.push_back(s.id[o.a]);
+      R.j.push_back(o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b);
+      const Vec<D> p = contact_point(o);
+      const Vec<D> fn = o.force.dot(o.n) * o.n;
+      const Vec<D> ft = o.force - fn;
+      for (int c = 0; c < D; ++c) {
+        R.point.push_back(p(c));
+        R.normal.push_back(o.n(c));
+        R.force_normal.push_back(fn(c));
+        R.force_tangential.push_back(ft(c));
+      }
+      R.overlap.push_back(o.delta);
+      const Real lim = o.mu * o.elastic;
+      R.sliding.push_back(lim > 0 && ft.norm() >= lim * (1 - 1e-9) ? 1 : 0);
+    }
+  }
+  return m;
+}
+
+template Measures<2> measure<2>(const std::vector<contact::ObservedContact<2>>&, const particles::Store<2>&,
+                                const std::vector<geometry::Wall<2>>&, const std::vector<particles::Material>&, Real,
+                                Real, const parallel::Domain<2>&, const MeasureRequest<2>&);
+template Measures<3> measure<3>(const std::vector<contact::ObservedContact<3>>&, const particles::Store<3>&,
+                                const std::vector<geometry::Wall<3>>&, const std::vector<particles::Material>&, Real,
+                                Real, const parallel::Domain<3>&, const MeasureRequest<3>&);
+
+}  // namespace granula::diagnostics
