@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libopenmpi-dev openmpi-bin libeigen3-dev
           libhdf5-openmpi-dev libmetis-dev libgtest-dev libtomlplusplus-dev libcli11-dev libcairo2-dev
-          python3-h5py python3-numpy python3-matplotlib)
+          python3-h5py python3-numpy python3-matplotlib python3-pytest python3-tomli-w)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

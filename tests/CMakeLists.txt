@@ -72,3 +72,21 @@ add_dependencies(test_restart_cli granula)
 target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
 granula_mpi_test(test_clumps_mpi sim 2 3 4)
+# The Python module (python/granula): pytest (Debian's python3-pytest) on real runs of the
+# executable (1 and 2 ranks) and on small files the tests write in the output's layouts.
+# Debian's /usr/bin/python3 first: it has numpy, h5py, pytest and tomli_w from apt.
+find_program(GRANULA_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT GRANULA_PYTHON)
+  find_program(GRANULA_PYTHON NAMES python3)
+endif()
+set(python_env GRANULA_EXE=$<TARGET_FILE:granula> PYTHONPATH=${PROJECT_SOURCE_DIR}/python
+    PYTHONDONTWRITEBYTECODE=1 OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+    OMPI_MCA_btl=self,vader)
+foreach(part read layouts analysis run)
+  add_test(NAME python_module_${part}
+           COMMAND ${GRANULA_PYTHON} -m pytest -q ${PROJECT_SOURCE_DIR}/python/tests/test_${part}.py
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/python)
+  set_tests_properties(python_module_${part} PROPERTIES LABELS python TIMEOUT 300
+                       ENVIRONMENT "${python_env}")
+endforeach()
+set_tests_properties(python_module_run PROPERTIES PROCESSORS 2)

@@ -1,0 +1,120 @@
+"""granula.open on real runs of the executable: what the module reads equals what h5py reads
+from the file directly (sorted by id), the case equals the case file, the counters equal the
+free-fall times of grains dropped through a hole."""
+import math
+import os
+import tomllib
+
+import h5py
+import numpy as np
+import pytest
+
+import granula
+from conftest import ROOT
+
+
+def test_frames_equal_the_file_sorted_by_id(tray_run):
+    r = tray_run
+    assert r.dimension == 2
+    assert len(r.frames) == 2
+    with h5py.File(r.h5_path, "r") as f:
+        names = sorted(f["frames"].keys())
+        assert [fr.name for fr in r.frames] == names
+        for fr, name in zip(r.frames, names):
+            g = f["frames"][name]
+            ids = g["id"][()]
+            order = np.argsort(ids)
+            assert fr.count == len(ids) == 2500
+            assert np.all(np.diff(fr.id) > 0)  # sorted, unique
+            assert fr.time == g.attrs["time"] and fr.step == g.attrs["step"]
+            for key in ("id", "rank", "radius", "position", "velocity", "angular_velocity"):
+                assert key in fr.fields
+                np.testing.assert_array_equal(fr[key], g[key][()][order])
+            # Globals are not per grain and keep the file's order: one row per wall.
+            np.testing.assert_array_equal(fr.wall_offset.reshape(-1), g["wall_offset"][()])
+            assert fr.wall_offset.shape[1] == 2
+    # The file's order is not the id order (else sorting would be untested).
+    with h5py.File(r.h5_path, "r") as f:
+        assert np.any(np.diff(f["frames/000001/id"][()]) < 0)
+
+
+def test_times_steps_and_case(tray_run):
+    r = tray_run
+    with open(os.path.join(ROOT, "cases", "seed_tray.toml"), "rb") as f:
+        case = tomllib.load(f)
+    assert r.case == case
+    dt = case["simulation"]["dt"]
+    np.testing.assert_array_equal(r.steps, [0, 200])
+    np.testing.assert_allclose(r.times, r.steps * dt, rtol=1e-12, atol=0)
+    assert r.frame_at(0.0039).step == 200
+    assert r.checkpoint is None
+
+
+def test_missing_optional_outputs(tray_run):
+    r = tray_run
+    f = r.frames[0]
+    assert r.series is None and r.walls is None
+    assert f.get("force") is None and f.contacts is None and f.bodies is None
+    with pytest.raises(KeyError, match="no dataset 'force'.*position"):
+        f["force"]
+    with pytest.raises(AttributeError, match="force"):
+        f.force
+    with pytest.raises(FileNotFoundError, match="series.csv"):
+        r.require("series")
+    with pytest.raises(ValueError, match="no contacts group"):
+        granula.coordination_number(f)
+
+
+def test_open_refuses_what_is_not_a_run(tmp_path):
+    with pytest.raises(FileNotFoundError, match="granula.h5"):
+        granula.open(tmp_path)
+    bad = tmp_path / "granula.h5"
+    bad.write_text("not hdf5")
+    with pytest.raises(OSError, match="cannot open as HDF5"):
+        granula.open(tmp_path)
+
+
+def drop_case(heights, x_hole=0.05, x_rest=0.15, every=0.01, duration=0.1):
+    """Grains dropped from rest at the given heights above a tray's floor with one hole
+    (x_hole), and one grain resting beside it (x_rest): no contacts on the way down."""
+    r = 0.004
+    pos = [[x_hole, h] for h in heights] + [[x_rest, r]]
+    return {
+        "simulation": {
+            "dimension": 2,
+            "dt": 1e-5,
+            "duration": duration,
+            "integrator": "verlet",
+            "gravity": [0.0, -9.81],
+        },
+        "material": [{"name": "m", "density": 1000.0, "stiffness": 1e4, "damping_ratio": 0.3}],
+        "tray": {
+            "origin": [0.0, 0.0],
+            "length": 0.2,
+            "height": 0.2,
+            "hole": [{"x": x_hole, "width": 0.03}],
+        },
+        "particles": [{"generator": "list", "positions": pos, "radius": r}],
+        "output": {"every": every},
+    }
+
+
+def test_counters_count_free_fall(exe, tmp_path):
+    heights = [0.01, 0.03, 0.02]
+    r = granula.run(drop_case(heights), out=tmp_path, exe=exe)
+    c = r.counters
+    assert c is not None and c.holes == 1 and c.names == ["hole_1"]
+    # A grain's centre reaches the floor at t = sqrt(2 h / g).
+    t_cross = np.sqrt(2 * np.asarray(heights) / 9.81)
+    expect = np.array([np.sum(t_cross <= t) for t in c.time])
+    assert expect[-1] == 3 and expect[0] == 0  # the test spans the three crossings
+    np.testing.assert_array_equal(c.counts[:, 0], expect)
+    np.testing.assert_array_equal(c.total, expect)
+    # counters.csv (written at every frame) and /counters (at the end) agree; so do the frames.
+    csv = granula.read_table(os.path.join(tmp_path, "counters.csv"))
+    np.testing.assert_allclose(csv["time"], c.time, rtol=1e-8)
+    np.testing.assert_array_equal(csv["hole_1"], c["hole_1"])
+    np.testing.assert_allclose(r.times, c.time, rtol=0, atol=0)
+    for fr, n in zip(r.frames, c.counts[:, 0]):
+        assert fr.hole_counts.tolist() == [n]
+    assert not any(math.isnan(t) for t in r.times)

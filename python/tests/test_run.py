@@ -1,0 +1,98 @@
+"""granula.run: a case dict written as TOML and run; 2 ranks give the 1-rank arrays; errors
+carry the program's message."""
+import os
+
+import numpy as np
+import pytest
+
+import granula
+from conftest import ROOT
+
+
+def small_bed(n_side=6):
+    """A 2D bed of n_side^2 disks on a jittered lattice settling in a box."""
+    return {
+        "simulation": {"dimension": 2, "dt": 2e-5, "duration": 0.02, "seed": 7},
+        "contact": {"normal": "linear", "friction": "regularized"},
+        "material": [
+            {
+                "name": "m",
+                "density": 1200.0,
+                "stiffness": 1e4,
+                "friction": 0.5,
+                "damping_ratio": 0.3,
+            }
+        ],
+        "wall": [{"type": "box", "min": [0.0, 0.0], "max": [0.1, 0.2], "open": ["+y"]}],
+        "particles": [
+            {
+                "generator": "lattice",
+                "count": n_side * n_side,
+                "radius": 0.004,
+                "jitter": 0.4,
+                "region": {"min": [0.001, 0.001], "max": [0.099, 0.12]},
+            }
+        ],
+        "output": {"every": 0.005},
+    }
+
+
+def test_case_dict_round_trip(exe, tmp_path):
+    case = small_bed()
+    r = granula.run(case, out=tmp_path, exe=exe)
+    assert (tmp_path / "case.toml").exists()
+    assert r.case == case  # the dict, written as TOML, read back from /case
+    assert len(r.frames) == 5 and r.frames[-1].count == 36
+    np.testing.assert_allclose(r.times, [0.0, 0.005, 0.01, 0.015, 0.02], rtol=1e-12)
+    assert "done:" in r.log
+
+
+def test_until_and_steps(exe, tmp_path):
+    r = granula.run(small_bed(), out=tmp_path / "a", exe=exe, until=0.01)
+    assert r.steps[-1] == 500
+    r = granula.run(small_bed(), out=tmp_path / "b", exe=exe, steps=120)
+    assert r.steps[-1] == 120
+
+
+def test_two_ranks_equal_one(exe, tmp_path):
+    """The program is rank-invariant: every per-grain array of every frame, sorted by id, is
+    the same bits at 1 and 2 ranks (the file's order differs)."""
+    path = os.path.join(ROOT, "cases", "seed_tray.toml")
+    one = granula.run(path, out=tmp_path / "np1", exe=exe, steps=300)
+    two = granula.run(path, out=tmp_path / "np2", exe=exe, steps=300, ranks=2)
+    assert len(one.frames) == len(two.frames) == 2
+    assert set(two.frames[-1].rank.tolist()) == {0, 1}
+    for a, b in zip(one.frames, two.frames):
+        assert a.time == b.time and a.step == b.step
+        for key in ("id", "radius", "position", "velocity", "angular_velocity"):
+            np.testing.assert_array_equal(a[key], b[key])
+        np.testing.assert_array_equal(a.wall_offset, b.wall_offset)
+
+
+def test_failed_run_raises_with_stderr(exe, tmp_path):
+    case = small_bed()
+    case["material"][0]["stifness"] = 1.0  # misspelt key
+    with pytest.raises(granula.RunError) as e:
+        granula.run(case, out=tmp_path, exe=exe)
+    assert e.value.returncode == 2
+    assert "stifness" in e.value.stderr and "case.toml" in e.value.stderr
+    assert "stifness" in str(e.value)
+
+
+def test_no_overwrite_keeps_the_earlier_run(exe, tmp_path):
+    first = granula.run(small_bed(), out=tmp_path, exe=exe, steps=10)
+    before = (tmp_path / "case.toml").read_text()
+    case = small_bed()
+    case["simulation"]["seed"] = 8
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        granula.run(case, out=tmp_path, exe=exe, overwrite=False)
+    assert (tmp_path / "case.toml").read_text() == before
+    assert granula.open(tmp_path).frames[-1].step == first.frames[-1].step == 10
+
+
+def test_find_exe_errors(tmp_path, monkeypatch):
+    with pytest.raises(FileNotFoundError, match="exe="):
+        granula.find_exe(str(tmp_path / "nowhere"))
+    monkeypatch.setenv("GRANULA_EXE", str(tmp_path / "nothing"))
+    with pytest.raises(FileNotFoundError, match="GRANULA_EXE"):
+        granula.find_exe()
