@@ -9,7 +9,8 @@ in the lower region, tetrahedra above). The ball bed: every member ball of the c
 first frame as a free ball, same position, radius, material, step and integrator (the
 members touch, they do not overlap, so the ball bed starts at rest too). Both are timed as in
 _bedlib.timed_rate (difference of SETTLE and SETTLE + TIMED steps). Prints member-ball steps
-per second for each and their ratio; writes bench/results/clump_bed.csv. Needs python3-h5py.
+per second for each and their ratio; writes bench/results/clump_bed.csv. Reads the first frame
+through the granula Python module (python/granula; python3-h5py).
 """
 import argparse
 import math
@@ -17,8 +18,11 @@ import os
 import sys
 import tempfile
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "python"))
 import _bedlib as B  # noqa: E402
+import granula  # noqa: E402  (python/granula)
 
 R = B.D / 2
 
@@ -61,12 +65,11 @@ def clump_case(n, path, integrator, dt):
     return lo, hi
 
 
-def first_frame(h5):
-    import h5py  # python3-h5py (Debian)
-    with h5py.File(h5, "r") as f:
-        g = f["frames/000000"]
-        pos = [tuple(float(v) for v in p) for p in g["position"][...]]
-        rad = [float(r) for r in g["radius"][...].reshape(-1)]
+def first_frame(out):
+    """The member balls of frame 0 (the initial state), by grain id."""
+    f = granula.open(out).frames[0]
+    pos = [tuple(float(v) for v in p) for p in f.position]
+    rad = [float(r) for r in f.radius]
     return pos, rad
 
 
@@ -85,7 +88,7 @@ def main():
     lo, hi = clump_case(a.n, ccase, a.integrator, dt)
     out0 = os.path.join(tmp, "frame0")
     B.run_granula(exe, ccase, 1, out=out0)  # frame 0 is the initial state
-    pos, rad = first_frame(os.path.join(out0, "granula.h5"))
+    pos, rad = first_frame(out0)
     members = len(pos)
     bed = B.Bed(pos, rad, lo, hi, None)
     bcase = B.granula_case(bed, os.path.join(tmp, "balls.toml"), integrator=a.integrator, dt=dt)

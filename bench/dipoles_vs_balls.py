@@ -13,12 +13,13 @@ import csv
 import math
 import os
 import re
-import subprocess
 import sys
 import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "python"))
+import granula  # noqa: E402  (python/granula)
 
 
 def ball_variant(text):
@@ -34,13 +35,10 @@ def ball_variant(text):
 
 
 def run(exe, case, out, until):
-    cmd = [exe, "run", case, "--out", out, "--overwrite", "--quiet"]
-    if until:
-        cmd += ["--until", str(until)]
-    subprocess.run(cmd, check=True)
-    with open(os.path.join(out, "counters.csv")) as f:
-        rows = list(csv.reader(f))
-    head, body = rows[0], [[float(x) for x in r] for r in rows[1:]]
+    """Runs the case; returns the counters' header (time, hole_1, ...) and rows."""
+    c = granula.run(case, out=out, until=until, exe=exe).counters
+    head = ["time"] + c.names
+    body = [[float(t)] + [float(n) for n in row] for t, row in zip(c.time, c.counts)]
     return head, body
 
 

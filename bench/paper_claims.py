@@ -5,8 +5,8 @@ rate over the steady part, and the packing fraction of the bed, for the monodisp
 several seeds.
 
 Each run is `granula run CASE --until T` on a temporary copy of the case whose
-[simulation] seed is replaced. It reads DIR/counters.csv (hole counters at every frame) and
-DIR/granula.h5 (/frames/NNNNNN/{position,radius} with attribute time).
+[simulation] seed is replaced. It reads the hole counters at every frame and the frames'
+positions, radii and wall offsets through the granula Python module (python/granula).
 
 Definitions
 -----------
@@ -43,6 +43,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "python"))
+import granula  # noqa: E402  (python/granula)
 CASES = {"mono": "cases/seed_tray.toml", "poly": "cases/seed_tray_polydisperse.toml"}
 HOLES_X = [0.125, 0.25, 0.375]  # both cases
 TRAY_LEN = 0.5
@@ -70,11 +72,10 @@ def run_case(exe, case, out_dir, until):
 
 
 def read_counters(d):
-    data = np.genfromtxt(os.path.join(d, "counters.csv"), delimiter=",", names=True)
-    t = np.atleast_1d(data["time"])
-    holes = [n for n in data.dtype.names if n.startswith("hole_")]
-    counts = np.stack([np.atleast_1d(data[h]) for h in holes], axis=1)
-    return t, counts
+    c = granula.open(d).counters
+    if c is None:
+        raise SystemExit("%s: no hole counters (the case has no tray holes)" % d)
+    return c.time, c.counts
 
 
 def slope(t, y):
@@ -85,33 +86,28 @@ def slope(t, y):
 
 
 def packing(d, steady_from):
-    import h5py
-
     phis, surfaces = [], []
-    with h5py.File(os.path.join(d, "granula.h5"), "r") as f:
-        for name in sorted(f["frames"].keys()):
-            g = f["frames"][name]
-            t = float(g.attrs["time"])
-            if t < steady_from:
-                continue
-            x = g["position"][()]
-            r = g["radius"][()].reshape(-1)
-            off = g["wall_offset"][()].reshape(-1)[:2] if "wall_offset" in g else np.zeros(2)
-            px = x[:, 0] - off[0]  # in the tray's frame (the floor is wall 0)
-            py = x[:, 1] - off[1]
-            in_tray = (px >= 0) & (px <= TRAY_LEN) & (py >= 0) & (py < 0.55)
-            if in_tray.sum() < 50:
-                continue
-            H = float(np.percentile(py[in_tray], 99))
-            y0, y1, x0, x1, band = 0.05, H - 0.04, 0.05, 0.45, 0.036
-            if y1 <= y0 + 0.02:
-                continue
-            inw = (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
-            for hx in HOLES_X:
-                inw &= np.abs(px - hx) >= band
-            width = (x1 - x0) - sum(max(0.0, min(x1, hx + band) - max(x0, hx - band)) for hx in HOLES_X)
-            phis.append(float(np.sum(math.pi * r[inw] ** 2) / (width * (y1 - y0))))
-            surfaces.append(H)
+    for fr in granula.open(d).frames:
+        if fr.time < steady_from:
+            continue
+        x, r = fr.position, fr.radius
+        off = fr.wall_offset[0] if "wall_offset" in fr else np.zeros(2)
+        px = x[:, 0] - off[0]  # in the tray's frame (the floor is wall 0)
+        py = x[:, 1] - off[1]
+        in_tray = (px >= 0) & (px <= TRAY_LEN) & (py >= 0) & (py < 0.55)
+        if in_tray.sum() < 50:
+            continue
+        H = float(np.percentile(py[in_tray], 99))
+        y0, y1, x0, x1, band = 0.05, H - 0.04, 0.05, 0.45, 0.036
+        if y1 <= y0 + 0.02:
+            continue
+        inw = (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
+        for hx in HOLES_X:
+            inw &= np.abs(px - hx) >= band
+        width = (x1 - x0) - sum(max(0.0, min(x1, hx + band) - max(x0, hx - band))
+                                for hx in HOLES_X)
+        phis.append(float(np.sum(math.pi * r[inw] ** 2) / (width * (y1 - y0))))
+        surfaces.append(H)
     return phis, surfaces
 
 
