@@ -44,6 +44,15 @@ def _grains(frame, position=None, radius=None):
     return x, r
 
 
+def _frame_list(frames):
+    """One frame (a Frame, a contacts group, an array of positions) as a list of one; a
+    sequence of them (a list, r.frames[-10:]) as a list."""
+    one = isinstance(frames, (np.ndarray, dict))
+    if one or any(hasattr(frames, k) for k in ("position", "contacts", "i")):
+        return [frames]
+    return list(frames)
+
+
 def _box(lo, hi, dim):
     lo = np.asarray(lo, dtype=np.float64).reshape(-1)
     hi = np.asarray(hi, dtype=np.float64).reshape(-1)
@@ -107,8 +116,8 @@ _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(24)
 def ball_box_volume(centre, radius, lo, hi):
     """Volume of each ball (centres n x 3, radii n) inside the box [lo, hi].
 
-    Balls wholly inside or outside are exact. A ball the box cuts is integrated over slices
-    normal to z, each slice's disk-rectangle area exact (disk_box_area's formula); the z range
+    Balls wholly inside or outside are exact, so is a ball cut by one face only (the ball less
+    a spherical cap). A ball at an edge or a corner is integrated over slices normal to z, each slice's disk-rectangle area exact (disk_box_area's formula); the z range
     is split where a slice's disk meets an edge or a corner of the rectangle, and each piece
     is integrated by 24-point Gauss-Legendre after z = a + (b - a)(1 - cos t) / 2, which makes
     the square-root behaviour at those points smooth: the result agrees with the closed forms
@@ -120,7 +129,14 @@ def ball_box_volume(centre, radius, lo, hi):
     inside = np.all(d0 <= -r[:, None], axis=1) & np.all(d1 >= r[:, None], axis=1)
     outside = np.any(d0 >= r[:, None], axis=1) | np.any(d1 <= -r[:, None], axis=1)
     out = np.where(inside, 4.0 / 3.0 * np.pi * r**3, 0.0)
-    cut = np.nonzero(~inside & ~outside)[0]
+    # Signed distances from the centre to the six faces, positive inside.
+    sd = np.concatenate([-d0, d1], axis=1)
+    faces = np.sum(sd < r[:, None], axis=1)
+    one = np.nonzero(~inside & ~outside & (faces == 1))[0]
+    if len(one):
+        h = r[one] - np.min(sd[one], axis=1)  # the height of the cap beyond the face
+        out[one] = 4.0 / 3.0 * np.pi * r[one] ** 3 - np.pi * h * h * (3 * r[one] - h) / 3
+    cut = np.nonzero(~inside & ~outside & (faces > 1))[0]
     if len(cut) == 0:
         return out
     cc, rr = c[cut], r[cut]
@@ -278,8 +294,7 @@ def force_distribution(frames, bins=50, range=None, walls=False):  # noqa: A002 
     walls: include the grain-wall contacts (default: grain-grain only). Returns
     ForceDistribution(centre, pdf, edges, mean (the mean |F_n| of each frame), forces (the
     normalised values))."""
-    if not isinstance(frames, (list, tuple)):
-        frames = [frames]
+    frames = _frame_list(frames)
     values, means = [], []
     for fr in frames:
         c = _contacts(fr)
@@ -325,8 +340,7 @@ def velocity_profile(frames, axis=1, component=0, bins=20, range=None, weight=No
     disk_thickness) or an array over the pooled grains.
     range: (min, max) of the bins (default: the grains' span). Returns Profile(centre, mean,
     count, edges); a bin without grains has mean nan."""
-    if not isinstance(frames, (list, tuple)):
-        frames = [frames]
+    frames = _frame_list(frames)
     xs, vs, ws = [], [], []
     for fr in frames:
         x = np.asarray(fr.position, dtype=np.float64)
@@ -374,8 +388,7 @@ def rdf(frames, lo, hi, r_max, bins=50, periodic=False):
     1 / references). Pairs are counted by numpy in chunks, O(N x references) work.
     Returns RDF(r, g, edges, pairs, references, density) (density: the mean rho per
     reference)."""
-    if not isinstance(frames, (list, tuple)):
-        frames = [frames]
+    frames = _frame_list(frames)
     edges = np.linspace(0.0, r_max, bins + 1)
     counts = np.zeros(bins, dtype=np.int64)
     refs_total, rho_refs = 0, 0.0

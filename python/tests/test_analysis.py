@@ -126,12 +126,20 @@ def test_ball_box_volume_closed_forms():
 
 
 def test_ball_box_volume_against_monte_carlo():
-    """Balls cut by two and three faces at general positions, against the fraction of 2e6
+    """Balls cut by one, two and three faces at general positions, against the fraction of 2e6
     random points of the ball that lie in the box (4 standard errors)."""
     rng = np.random.default_rng(11)
     lo, hi = np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.8, 0.6])
     r = 0.3
-    centres = np.array([[0.1, 0.15, 0.3], [0.95, 0.05, 0.55], [0.5, 0.75, 0.08], [-0.1, 0.1, 0.1]])
+    centres = np.array(
+        [
+            [0.1, 0.15, 0.3],
+            [0.95, 0.05, 0.55],
+            [0.5, 0.75, 0.08],
+            [-0.1, 0.1, 0.1],
+            [0.5, 0.4, 0.1],
+        ]
+    )
     got = granula.ball_box_volume(centres, np.full(len(centres), r), lo, hi)
     m = 2_000_000
     u = rng.normal(size=(m, 3))

@@ -47,6 +47,11 @@ def test_times_steps_and_case(tray_run):
     np.testing.assert_array_equal(r.steps, [0, 200])
     np.testing.assert_allclose(r.times, r.steps * dt, rtol=1e-12, atol=0)
     assert r.frame_at(0.0039).step == 200
+    # A slice of the frames is a sequence of frames for the helpers (pooled like a list).
+    a = granula.velocity_profile(r.frames[:], axis=1, bins=5, range=(0.0, 0.8))
+    b = granula.velocity_profile(list(r.frames), axis=1, bins=5, range=(0.0, 0.8))
+    np.testing.assert_array_equal(a.mean, b.mean)
+    assert a.count.sum() == 2 * 2500
     assert r.checkpoint is None
 
 
