@@ -9,7 +9,7 @@
 See python/README.md.
 """
 from ._result import Contacts, Frame, Frames, Group, Result, open  # noqa: A004
-from ._run import RunError, dumps, find_exe, run
+from ._run import DirectoryInUse, RunError, dumps, find_exe, run
 from ._tables import Counters, Table, Walls, WallSeries, read_table
 from .analysis import (
     ForceDistribution,
@@ -36,6 +36,7 @@ __all__ = [
     "dumps",
     "read_table",
     "RunError",
+    "DirectoryInUse",
     "Result",
     "Frame",
     "Frames",

@@ -18,23 +18,16 @@ def _text(v):
     return (v.decode() if isinstance(v, bytes) else str(v)).rstrip("\0")
 
 
-def _parse_layout(text):
-    """The frame's `layout` attribute (H5Writer): the per-grain fields ("i:NAME;",
-    "d:NAME:COMPONENTS;"), the globals ("g:NAME:SIZE;") and the sub-groups ("G:NAME;" followed
-    by their "Gi:" / "Gd:" fields). Returns (grain fields, globals, sub-group names)."""
-    grain, glob, groups = [], [], []
+def _layout_grain_fields(text):
+    """The per-grain fields named by a frame's `layout` attribute (H5Writer: "i:NAME;" and
+    "d:NAME:COMPONENTS;"; the globals "g:..." and the sub-groups "G:...", "Gi:...", "Gd:..."
+    are not per grain)."""
+    grain = []
     for item in text.split(";"):
-        if not item:
-            continue
         kind, _, rest = item.partition(":")
-        name = rest.split(":")[0]
         if kind in ("i", "d"):
-            grain.append(name)
-        elif kind == "g":
-            glob.append(name)
-        elif kind == "G":
-            groups.append(name)
-    return grain, glob, groups
+            grain.append(rest.split(":")[0])
+    return grain
 
 
 def _sort_order(g):
@@ -112,7 +105,7 @@ class Contacts(Group):
 class Frame:
     """One output frame: attributes `time`, `step`, `count`, `index`, `name`; the per-grain
     datasets sorted by grain id (`id`, `radius` (n), `position`, `velocity` (n x D),
-    `angular_velocity` (n x 1 in 2D, n x 3 in 3D), `rank`, and whatever else the frame holds:
+    `angular_velocity` (n in 2D, n x 3 in 3D), `rank`, and whatever else the frame holds:
     `force`, `torque`, `contact_count`, `stress`, `image`, `clump`); `wall_offset` (walls x D),
     `hole_counts`; sub-groups (`contacts`, `bodies`).
 
@@ -154,7 +147,7 @@ class Frame:
             groups = [k for k in g.keys() if isinstance(g[k], h5py.Group)]
             grain = None
             if "layout" in g.attrs:
-                grain, _, _ = _parse_layout(_text(g.attrs["layout"]))
+                grain = _layout_grain_fields(_text(g.attrs["layout"]))
                 grain = [k for k in grain if k in datasets]
             # Datasets the layout does not name (or no layout): per grain when they have a row
             # per grain and are not one of the known globals.

@@ -1,4 +1,5 @@
 """granula.run: write a case, run the executable, open its output."""
+import fcntl
 import os
 import shutil
 import subprocess
@@ -21,6 +22,31 @@ class RunError(RuntimeError):
         self.stderr = stderr
         tail = (stderr or "").strip() or (stdout or "").strip()[-4000:]
         super().__init__("granula exited %d: %s\n%s" % (returncode, " ".join(command), tail))
+
+
+class DirectoryInUse(RuntimeError):
+    """Another run holds the output directory's lock (DIR/.granula.lock)."""
+
+
+LOCK_NAME = ".granula.lock"
+
+
+def _lock_holder(out):
+    """The holder of OUT/.granula.lock ("process N") when another process holds it, else None
+    (granula's DirLock::held_elsewhere: the probe takes and drops the flock)."""
+    try:
+        fd = os.open(os.path.join(out, LOCK_NAME), os.O_RDONLY | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            return "process %s" % pid if pid else "another process"
+        return None
+    finally:
+        os.close(fd)
 
 
 def find_exe(exe=None):
@@ -94,8 +120,9 @@ def run(
     ranks      MPI ranks (> 1: through mpirun --oversubscribe, --allow-run-as-root as root)
     exe        the executable (default: $GRANULA_EXE, the repository's build/granula, PATH)
     until      --until SECONDS; steps: --steps N
-    overwrite  --overwrite (remove an earlier run's outputs in OUT); when False and OUT holds a
-               granula.h5, FileExistsError before anything is written
+    overwrite  --overwrite (remove an earlier run's outputs in OUT); when False and OUT holds
+               files, FileExistsError before anything is written
+    A directory another run holds raises DirectoryInUse before anything is written.
     args       further command-line words for `granula run`
     Raises RunError with the program's stderr when it exits non-zero. The result's `log`
     holds the program's standard output.
@@ -104,9 +131,16 @@ def run(
     if out is None:
         out = tempfile.mkdtemp(prefix="granula-run-")
     out = os.fspath(out)
-    if not overwrite and os.path.exists(os.path.join(out, H5_NAME)):
+    # Refuse what granula would refuse before OUT/case.toml is written over.
+    holder = _lock_holder(out)
+    if holder:
+        raise DirectoryInUse(
+            "output directory %s is in use by %s (it holds %s); wait for that run to end"
+            % (out, holder, os.path.join(out, LOCK_NAME))
+        )
+    if not overwrite and os.path.isdir(out) and any(e != LOCK_NAME for e in os.listdir(out)):
         raise FileExistsError(
-            "%s already holds a run (%s); pass overwrite=True to replace it" % (out, H5_NAME)
+            "%s holds files (an earlier run?); pass overwrite=True to replace its outputs" % out
         )
     if isinstance(case, dict):
         text = dumps(case)

@@ -7,6 +7,8 @@ from collections import namedtuple
 
 import numpy as np
 
+from ._result import Frame, Group
+
 __all__ = [
     "packing_fraction",
     "disk_box_area",
@@ -45,10 +47,9 @@ def _grains(frame, position=None, radius=None):
 
 
 def _frame_list(frames):
-    """One frame (a Frame, a contacts group, an array of positions) as a list of one; a
-    sequence of them (a list, r.frames[-10:]) as a list."""
-    one = isinstance(frames, (np.ndarray, dict))
-    if one or any(hasattr(frames, k) for k in ("position", "contacts", "i")):
+    """One frame (a Frame, a contacts group, an array of positions, an object with frame
+    attributes) as a list of one; a sequence of them (a list, r.frames[-10:]) as a list."""
+    if isinstance(frames, (Frame, Group, np.ndarray, dict)) or not hasattr(frames, "__iter__"):
         return [frames]
     return list(frames)
 

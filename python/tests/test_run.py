@@ -96,3 +96,39 @@ def test_find_exe_errors(tmp_path, monkeypatch):
     monkeypatch.setenv("GRANULA_EXE", str(tmp_path / "nothing"))
     with pytest.raises(FileNotFoundError, match="GRANULA_EXE"):
         granula.find_exe()
+
+
+def test_a_directory_in_use_is_refused_before_anything_is_written(exe, tmp_path):
+    """A lock held on OUT/.granula.lock (as a running granula holds it, its pid inside):
+    granula itself refuses the directory (exit 2, naming the pid), and granula.run refuses it
+    before it writes OUT/case.toml."""
+    import fcntl
+    import subprocess
+
+    (tmp_path / "case.toml").write_text("# the other run's case\n")
+    fd = os.open(tmp_path / ".granula.lock", os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        os.write(fd, b"%d\n" % os.getpid())
+        p = subprocess.run(
+            [
+                exe,
+                "run",
+                os.path.join(ROOT, "cases", "seed_tray.toml"),
+                "--out",
+                str(tmp_path),
+                "--overwrite",
+                "--steps",
+                "1",
+            ],
+            capture_output=True,
+            text=True,
+        )
+        assert p.returncode == 2 and "in use by process %d" % os.getpid() in p.stderr
+        with pytest.raises(granula.DirectoryInUse, match="in use by process %d" % os.getpid()):
+            granula.run(small_bed(), out=tmp_path, exe=exe)
+        assert (tmp_path / "case.toml").read_text() == "# the other run's case\n"
+    finally:
+        os.close(fd)
+    r = granula.run(small_bed(), out=tmp_path, exe=exe, steps=5)  # free again
+    assert r.frames[-1].step == 5
