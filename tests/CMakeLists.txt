@@ -73,7 +73,8 @@ target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:g
 set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
 granula_mpi_test(test_clumps_mpi sim 2 3 4)
 # The Python module (python/granula): pytest (Debian's python3-pytest) on real runs of the
-# executable (1 and 2 ranks) and on small files the tests write in the output's layouts.
+# executable (1 and 2 ranks) and on small files the tests write in the output's layouts, each
+# part in a directory of its own under build/tests/ (pytest clears it at the start).
 # Debian's /usr/bin/python3 first: it has numpy, h5py, pytest and tomli_w from apt.
 find_program(GRANULA_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT GRANULA_PYTHON)
@@ -85,6 +86,7 @@ set(python_env GRANULA_EXE=$<TARGET_FILE:granula> PYTHONPATH=${PROJECT_SOURCE_DI
 foreach(part read layouts analysis run)
   add_test(NAME python_module_${part}
            COMMAND ${GRANULA_PYTHON} -m pytest -q ${PROJECT_SOURCE_DIR}/python/tests/test_${part}.py
+                   --basetemp=${CMAKE_CURRENT_BINARY_DIR}/pytest-${part}
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/python)
   set_tests_properties(python_module_${part} PROPERTIES LABELS python TIMEOUT 300
                        ENVIRONMENT "${python_env}")

@@ -123,3 +123,25 @@ def test_counters_count_free_fall(exe, tmp_path):
     for fr, n in zip(r.frames, c.counts[:, 0]):
         assert fr.hole_counts.tolist() == [n]
     assert not any(math.isnan(t) for t in r.times)
+
+
+def test_clump_bodies_of_a_real_run(exe, tmp_path):
+    """cases/bed3d_clumps.toml (3D): the bodies group sorted by body id equals h5py's rows in
+    that order; every member's `clump` names a body, every body has members."""
+    r = granula.run(
+        os.path.join(ROOT, "cases", "bed3d_clumps.toml"), out=tmp_path, steps=2, exe=exe
+    )
+    assert r.dimension == 3
+    f = r.frames[-1]
+    b = f.bodies
+    assert f.position.shape == (f.count, 3) and f.angular_velocity.shape == (f.count, 3)
+    with h5py.File(r.h5_path, "r") as h:
+        g = h["frames"][f.name]["bodies"]
+        order = np.argsort(g["id"][()])
+        assert len(b) == len(order) == g.attrs["count"]
+        for key in ("id", "position", "orientation", "velocity", "angular_velocity"):
+            np.testing.assert_array_equal(b[key], g[key][()][order])
+    assert np.all(np.diff(b.id) > 0) and b.orientation.shape == (len(b), 4)
+    members = f.clump[f.clump >= 0]
+    assert set(members.tolist()) == set(b.id.tolist())
+    assert np.all(np.isin(b.id, f.id))  # a body's id is its member 0's
