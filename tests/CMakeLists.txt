@@ -83,7 +83,7 @@ endif()
 set(python_env GRANULA_EXE=$<TARGET_FILE:granula> PYTHONPATH=${PROJECT_SOURCE_DIR}/python
     PYTHONDONTWRITEBYTECODE=1 OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
     OMPI_MCA_btl=self,vader)
-foreach(part read layouts analysis run)
+foreach(part read layouts analysis run measures)
   add_test(NAME python_module_${part}
            COMMAND ${GRANULA_PYTHON} -m pytest -q ${PROJECT_SOURCE_DIR}/python/tests/test_${part}.py
                    --basetemp=${CMAKE_CURRENT_BINARY_DIR}/pytest-${part}

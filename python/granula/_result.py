@@ -10,7 +10,7 @@ from ._tables import Counters, Walls, read_table
 H5_NAME = "granula.h5"
 
 # Frame datasets that are not per grain (io::Frame::globals): one row per wall / per hole.
-_GLOBALS = ("wall_offset", "hole_counts")
+_GLOBALS = ("wall_offset", "wall_force", "wall_torque", "hole_counts")
 
 
 def _text(v):
@@ -106,8 +106,9 @@ class Frame:
     """One output frame: attributes `time`, `step`, `count`, `index`, `name`; the per-grain
     datasets sorted by grain id (`id`, `radius` (n), `position`, `velocity` (n x D),
     `angular_velocity` (n in 2D, n x 3 in 3D), `rank`, and whatever else the frame holds:
-    `force`, `torque`, `contact_count`, `stress`, `image`, `clump`); `wall_offset` (walls x D),
-    `hole_counts`; sub-groups (`contacts`, `bodies`).
+    `force`, `torque`, `contact_count`, `stress`, `image`, `clump`); the walls' `wall_offset`
+    and `wall_force` (walls x D), `wall_torque` (walls in 2D, walls x 3 in 3D); `hole_counts`;
+    sub-groups (`contacts`, `bodies`).
 
     `f["force"]` raises KeyError naming the file and the datasets present, `f.get("force")`
     gives None; `f.fields` lists the per-grain datasets. Data are read from the file on first
@@ -167,12 +168,14 @@ class Frame:
         self._scanned = True
 
     def _finish(self, key, a):
-        """Sorts a per-grain array by id; shapes wall_offset as walls x D."""
+        """Sorts a per-grain array by id; shapes the walls' globals as walls x D (wall_offset,
+        wall_force) and walls x 3 (wall_torque in 3D)."""
         if key in self._grain:
             return a[self._order] if self._order is not None else a
         d = self._result.dimension
-        if key == "wall_offset" and d and a.size % d == 0:
-            return a.reshape(-1, d)
+        cols = {"wall_offset": d, "wall_force": d, "wall_torque": 3 if d == 3 else 0}.get(key)
+        if cols and a.size % cols == 0:
+            return a.reshape(-1, cols)
         return a
 
     def _read(self, key):

@@ -325,7 +325,8 @@ def force_distribution(frames, bins=50, range=None, walls=False):  # noqa: A002 
 
 def _mass_weight(frame, dim):
     """A grain's mass up to a constant for grains of one density: r^3 (balls, and disks of
-    the default disk_thickness = 0, which weigh as balls), r^2 for disks of a set thickness."""
+    the default disk_thickness = 0, as thick as wide: pi r^2 2r), r^2 for disks of a set
+    thickness."""
     r = np.asarray(frame.radius, dtype=np.float64)
     res = getattr(frame, "_result", None)
     thick = res.case.get("simulation", {}).get("disk_thickness", 0) if res is not None else 0
@@ -337,7 +338,7 @@ def velocity_profile(frames, axis=1, component=0, bins=20, range=None, weight=No
     coordinate along `axis` (0 x, 1 y, 2 z).
 
     frames: a Frame or a list of frames (pooled: a time average). weight: None (every grain
-    counts once), "mass" (grains of one density: r^3, or r^2 for 2D disks of a given
+    counts once), "mass" (grains of one density: r^3, or r^2 for 2D disks of a set
     disk_thickness) or an array over the pooled grains.
     range: (min, max) of the bins (default: the grains' span). Returns Profile(centre, mean,
     count, edges); a bin without grains has mean nan."""

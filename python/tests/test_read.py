@@ -55,19 +55,25 @@ def test_times_steps_and_case(tray_run):
     assert r.checkpoint is None
 
 
-def test_missing_optional_outputs(tray_run):
-    r = tray_run
-    f = r.frames[0]
-    assert r.series is None and r.walls is None
+def test_missing_optional_outputs(tray_run, tmp_path, h5_writer):
+    f = tray_run.frames[0]  # seed_tray asks for no grain fields and no contacts
     assert f.get("force") is None and f.contacts is None and f.bodies is None
     with pytest.raises(KeyError, match="no dataset 'force'.*position"):
         f["force"]
     with pytest.raises(AttributeError, match="force"):
         f.force
-    with pytest.raises(FileNotFoundError, match="series.csv"):
-        r.require("series")
     with pytest.raises(ValueError, match="no contacts group"):
         granula.coordination_number(f)
+    # A directory without series.csv, walls.csv, counters.
+    h5_writer(
+        tmp_path / "granula.h5", 2, [{"time": 0.0, "step": 0, "grain": {"id": np.arange(3)}}]
+    )
+    r = granula.open(tmp_path)
+    assert r.series is None and r.walls is None and r.counters is None and r.checkpoint is None
+    with pytest.raises(FileNotFoundError, match="series.csv"):
+        r.require("series")
+    with pytest.raises(FileNotFoundError, match="walls.csv"):
+        r.require("walls")
 
 
 def test_open_refuses_what_is_not_a_run(tmp_path):

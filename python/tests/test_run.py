@@ -67,6 +67,19 @@ def test_two_ranks_equal_one(exe, tmp_path):
         for key in ("id", "radius", "position", "velocity", "angular_velocity"):
             np.testing.assert_array_equal(a[key], b[key])
         np.testing.assert_array_equal(a.wall_offset, b.wall_offset)
+    # Builds that write series.csv and walls.csv: the same numbers at 2 ranks.
+    assert (one.series is None) == (two.series is None) and (one.walls is None) == (
+        two.walls is None
+    )
+    if one.series is not None:
+        assert one.series.columns == two.series.columns
+        for k in one.series.columns:
+            np.testing.assert_array_equal(one.series[k], two.series[k])
+    if one.walls is not None:
+        assert one.walls.names == two.walls.names
+        for wa, wb in zip(one.walls, two.walls):
+            np.testing.assert_array_equal(wa.force, wb.force)
+            np.testing.assert_array_equal(wa.torque, wb.torque)
 
 
 def test_failed_run_raises_with_stderr(exe, tmp_path):
