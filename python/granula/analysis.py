@@ -118,10 +118,11 @@ def ball_box_volume(centre, radius, lo, hi):
     """Volume of each ball (centres n x 3, radii n) inside the box [lo, hi].
 
     Balls wholly inside or outside are exact, so is a ball cut by one face only (the ball less
-    a spherical cap). A ball at an edge or a corner is integrated over slices normal to z, each slice's disk-rectangle area exact (disk_box_area's formula); the z range
-    is split where a slice's disk meets an edge or a corner of the rectangle, and each piece
-    is integrated by 24-point Gauss-Legendre after z = a + (b - a)(1 - cos t) / 2, which makes
-    the square-root behaviour at those points smooth: the result agrees with the closed forms
+    a spherical cap). A ball at an edge or a corner is integrated over slices normal to z, each
+    slice's disk-rectangle area exact (disk_box_area's formula); the z range is split where a
+    slice's disk meets an edge or a corner of the rectangle, and each piece is integrated by
+    24-point Gauss-Legendre after z = a + (b - a)(1 - cos t) / 2, which makes the square-root
+    behaviour at those points smooth: the result agrees with the closed forms
     (half, quarter and eighth balls, spherical caps) to about 1e-12 of the ball's volume."""
     c = np.asarray(centre, dtype=np.float64).reshape(-1, 3)
     r = np.broadcast_to(np.asarray(radius, dtype=np.float64), (len(c),)).copy()
