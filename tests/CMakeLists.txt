@@ -56,22 +56,6 @@ endif()
 add_test(NAME paraview_view COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/paraview_view_test.sh $<TARGET_FILE:granula> ${PROJECT_SOURCE_DIR})
 set_tests_properties(paraview_view PROPERTIES SKIP_RETURN_CODE 77 LABELS paraview TIMEOUT 300
                      ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
-# Every AVX2 / AVX-512 build of the pair block is vectorised (a packed square root in its code):
-# the compiler's if-conversion decides it, and one law once ran scalar unnoticed.
-add_test(NAME block_vectorised COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/block_vectorised_test.sh $<TARGET_FILE:granula>
-                                       "${CMAKE_BUILD_TYPE}" "${GRANULA_SANITIZE}")
-set_tests_properties(block_vectorised PROPERTIES SKIP_RETURN_CODE 77 LABELS unit TIMEOUT 120)
-granula_test(test_stability sim)
-granula_test(test_adaptive sim)
-granula_test(test_clumps sim)
-# Checkpoint / restart: bit identity across rank counts (sub-communicators of 2 and 3 ranks),
-# and end to end (signals, kills, cut-short files, the blow-up guard, output safety).
-granula_mpi_test(test_checkpoint sim 2 3)
-granula_test(test_restart_cli io)
-add_dependencies(test_restart_cli granula)
-target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_MPIEXEC="${MPIEXEC_EXECUTABLE}")
-set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
-granula_mpi_test(test_clumps_mpi sim 2 3 4)
 # The Python module (python/granula): pytest (Debian's python3-pytest) on real runs of the
 # executable (1 and 2 ranks) and on small files the tests write in the output's layouts, each
 # part in a directory of its own under build/tests/ (pytest clears it at the start).
@@ -92,3 +76,19 @@ foreach(part read layouts analysis run measures)
                        ENVIRONMENT "${python_env}")
 endforeach()
 set_tests_properties(python_module_run PROPERTIES PROCESSORS 2)
+# Every AVX2 / AVX-512 build of the pair block is vectorised (a packed square root in its code):
+# the compiler's if-conversion decides it, and one law once ran scalar unnoticed.
+add_test(NAME block_vectorised COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/block_vectorised_test.sh $<TARGET_FILE:granula>
+                                       "${CMAKE_BUILD_TYPE}" "${GRANULA_SANITIZE}")
+set_tests_properties(block_vectorised PROPERTIES SKIP_RETURN_CODE 77 LABELS unit TIMEOUT 120)
+granula_test(test_stability sim)
+granula_test(test_adaptive sim)
+granula_test(test_clumps sim)
+# Checkpoint / restart: bit identity across rank counts (sub-communicators of 2 and 3 ranks),
+# and end to end (signals, kills, cut-short files, the blow-up guard, output safety).
+granula_mpi_test(test_checkpoint sim 2 3)
+granula_test(test_restart_cli io)
+add_dependencies(test_restart_cli granula)
+target_compile_definitions(test_restart_cli PRIVATE GRANULA_EXE="$<TARGET_FILE:granula>" GRANULA_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+set_tests_properties(test_checkpoint_np2 test_checkpoint_np3 PROPERTIES TIMEOUT 900)
+granula_mpi_test(test_clumps_mpi sim 2 3 4)
