@@ -7,10 +7,11 @@
 //    zero (to the rounding of the sum);
 //  - a settled bed's walls carry its weight within 1e-4 (2D and 3D; with friction the side
 //    walls share it, without friction the floor alone carries it);
-//  - the energy balance of a closed box of grains with a dashpot, friction and viscosity:
-//    kinetic + elastic + dissipated stays the initial energy within 1e-6 of it over 10^5
-//    steps (RK2 and velocity Verlet), and halving dt shrinks the residual (its own truncation
-//    error, second order).
+//  - the energy balance of a closed box of grains with a dashpot, regularised friction and
+//    viscosity (no gravity): kinetic + elastic + dissipated stays the initial energy within
+//    1e-6 of it over 10^5 steps of 2e-7 s (about 1600 steps a contact; 4.0e-7 RK2, 5.4e-7
+//    Verlet, 78 % of it dissipated), and doubling dt multiplies the residual by more than 2.5
+//    (its own truncation error, second order: 3.8x RK2, 4.2x Verlet, measured 2026-12-24).
 // Runs under mpiexec (mpi_main.cpp) at 2, 3 and 4 ranks.
 #include <gtest/gtest.h>
 #include <mpi.h>
@@ -319,5 +320,134 @@ void settled_load(const std::string& text, long long steps, long long window, bo
 TEST(Measure, SettledBedWallsCarryItsWeight2d) { settled_load<2>(bed_2d(0.5, "spring"), 100000, 20000, false); }
 TEST(Measure, SettledFrictionlessBedFloorCarriesItsWeight2d) { settled_load<2>(bed_2d(0.0), 100000, 20000, true); }
 TEST(Measure, SettledBedWallsCarryItsWeight3d) { settled_load<3>(bed_3d(0.5, "spring"), 40000, 10000, false); }
+
+}  // namespace
+
+namespace {
+
+/// 64 grains on an 8 x 8 grid of the box, with velocities of up to 0.6 m/s (a fixed LCG).
+std::string grains() {
+  std::ostringstream p, v, r;
+  unsigned long long state = 12345;
+  auto uniform = [&]() {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) * 0x1p-53;
+  };
+  p << "positions = [";
+  v << "velocities = [";
+  r << "radii = [";
+  for (int k = 0; k < 64; ++k) {
+    const char* sep = k ? ", " : "";
+    p << sep << "[" << 0.005 + 0.01 * (k % 8) << ", " << 0.005 + 0.01 * (k / 8) << "]";
+    v << sep << "[" << 1.2 * (uniform() - 0.5) << ", " << 1.2 * (uniform() - 0.5) << "]";
+    r << sep << 0.0035 + 0.001 * uniform();
+  }
+  p << "]\n";
+  v << "]\n";
+  r << "]\n";
+  return p.str() + v.str() + r.str();
+}
+
+/// A closed 2D box of grains flying about without gravity (a dashpot, regularised friction,
+/// viscosity): E0 all kinetic.
+std::string closed_box(const char* integrator, double dt, double duration, const char* onset = "resolve") {
+  std::ostringstream o;
+  o << R"(
+[simulation]
+dimension = 2
+dt = )" << dt << R"(
+duration = )" << duration << R"(
+integrator = ")" << integrator << R"("
+seed = 11
+gravity = [0.0, 0.0]
+
+[contact]
+friction = "regularized"
+friction_v_eps = 0.01
+onset = ")" << onset << R"("
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.4
+viscosity = 2.0
+damping_ratio = 0.2
+
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.08, 0.08]
+
+[[particles]]
+generator = "list"
+)" << grains() << R"(
+[output]
+every = )" << duration << R"(
+series_every = )" << duration / 20 << R"(
+energy = true
+)";
+  return o.str();
+}
+
+/// The largest |balance| / E0 over the series of a run of the closed box.
+double balance_residual(const char* integrator, double dt, double duration, const std::string& dir) {
+  auto cfg = granula::io::parse_case_string(closed_box(integrator, dt, duration), "<closed box>");
+  granula::sim::RunOptions o;
+  o.out_dir = dir;
+  o.out_given = true;
+  o.overwrite = true;
+  o.quiet = true;
+  std::ostringstream log;
+  granula::sim::run_case(cfg, o, MPI_COMM_WORLD, log);
+  double worst = -1;
+  if (world_rank() == 0) {
+    std::ifstream in(dir + "/series.csv");
+    std::string line;
+    std::getline(in, line);
+    std::vector<std::string> names;
+    {
+      std::stringstream h(line);
+      std::string x;
+      while (std::getline(h, x, ',')) names.push_back(x);
+    }
+    const auto col = [&](const char* n) {
+      return static_cast<std::size_t>(std::find(names.begin(), names.end(), n) - names.begin());
+    };
+    const std::size_t kb = col("balance"), kt = col("ke_trans"), kr = col("ke_rot"), kd = col("dissipated");
+    double e0 = 0, dissipated = 0;
+    bool first = true;
+    worst = 0;
+    while (std::getline(in, line)) {
+      std::vector<double> v;
+      std::stringstream r(line);
+      std::string x;
+      while (std::getline(r, x, ',')) v.push_back(std::stod(x));
+      if (first) e0 = v[kt] + v[kr];
+      first = false;
+      worst = std::max(worst, std::abs(v[kb]));
+      dissipated = v[kd];
+    }
+    worst /= e0;
+    std::printf("[ figure ] %s dt %.1e: %.0f%% of E0 dissipated, max |balance| / E0 = %.3e\n", integrator, dt,
+                100 * dissipated / e0, worst);
+  }
+  return worst;
+}
+
+void energy_balance(const char* integrator) {
+  const fs::path base = fs::temp_directory_path() / ("granula_energy_" + std::string(integrator));
+  const double fine = balance_residual(integrator, 2e-7, 0.02, (base / "fine").string());      // 10^5 steps
+  const double coarse = balance_residual(integrator, 4e-7, 0.02, (base / "coarse").string());  // 5 10^4
+  if (world_rank() != 0) return;
+  EXPECT_LT(fine, 1e-6);
+  // Its own truncation error: second order in dt (the integrator's and the trapezoidal rule's).
+  EXPECT_GT(coarse / fine, 2.5) << "coarse " << coarse << ", fine " << fine;
+  std::error_code ec;
+  fs::remove_all(base, ec);
+}
+
+TEST(Measure, EnergyBalanceClosesRk2) { energy_balance("rk2"); }
+TEST(Measure, EnergyBalanceClosesVerlet) { energy_balance("verlet"); }
 
 }  // namespace

@@ -30,6 +30,18 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
   const ContactHistory* H = in.history_read;
   const Real* xs = H ? H->committed() : nullptr;
   const auto xw = static_cast<std::size_t>(H ? H->width() : 0);
+  // ForceInput::window > 0 (a law with a dashpot): the dashpot over the part of the window
+  // [-hw, hw] in contact, as the loop's onset policy takes it (lane_window), the contacts that
+  // act over part of it included; else sampled, the contacts that overlap.
+  const bool windowed = kDamp && in.window > 0;
+  const Real hw = 0.5 * in.window;
+  auto window = [&](ContactState<D>& c, const Vec<D>& rel) {
+    if (!windowed) return c.delta > 0;
+    const LaneWindow lw = lane_window<true>(c.delta, rel.dot(c.n), hw, 2 * hw);
+    c.phi = lw.phi;
+    c.delta_d = lw.delta_d;
+    return lw.act;
+  };
   auto stick_of = [&](std::size_t i, std::size_t j, bool wall) {
     const Real ri = s.radius[i];
     Real im = s.inv_mass[i] + (wall ? 0 : s.inv_mass[j]);
@@ -44,13 +56,14 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
     const Vec<D> d = s.x[j] - s.x[i];
     const Real rs = s.radius[i] + s.radius[j];
     const Real R2 = d.squaredNorm();
-    if (!(R2 < rs * rs) || R2 == 0) continue;
+    if ((!(R2 < rs * rs) && !windowed) || R2 == 0) continue;
     const Real R = std::sqrt(R2);
     const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
     ContactState<D> c;
     c.n = d / R;
     c.delta = rs - R;
     c.delta_d = c.delta;
+    if (!window(c, s.v[i] - s.v[j])) continue;
     c.ri = s.radius[i];
     c.rj = s.radius[j];
     c.vi = s.v[i];
@@ -80,7 +93,7 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
     o.force = sg * r.force;
     o.moment = r.moment;
     o.elastic = r.elastic;
-    o.energy = Normal::energy(p.k, c.delta);
+    o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
     o.mu = p.mu;
     // v_r = (v_i - v_j) + (r_i w_i + r_j w_j) x n: i's contact point relative to j's.
     Ang<D> sp = Ang<D>::Zero();
@@ -105,10 +118,11 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
       const auto w = wid[k];
       const auto& wall = walls[w];
       ContactState<D> c;
-      if (!WallLoop<D, Law>::wall_contact(wall, off[w], 0, s.x[i], s.radius[i], c.n, c.delta)) continue;
-      if (!(c.delta > 0)) continue;
-      const particles::PairParams& pw = pairs(s.material[i], wall.material);
+      const Real reach = windowed ? (s.v[i] - vel[w]).norm() * hw * (1 + 1e-6) : 0;
+      if (!WallLoop<D, Law>::wall_contact(wall, off[w], reach, s.x[i], s.radius[i], c.n, c.delta)) continue;
       c.delta_d = c.delta;
+      if (!window(c, s.v[i] - vel[w])) continue;
+      const particles::PairParams& pw = pairs(s.material[i], wall.material);
       c.ri = s.radius[i];
       c.rj = 0;
       c.vi = s.v[i];
@@ -133,7 +147,7 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
       o.force = r.force;
       o.moment = r.moment;
       o.elastic = r.elastic;
-      o.energy = Normal::energy(p.k, c.delta);
+      o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
       o.mu = p.mu;
       Ang<D> sp = Ang<D>::Zero();
       if constexpr (kRot) sp = c.ri * c.wi;

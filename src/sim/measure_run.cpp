@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "granula/core/error.hpp"
 #include "granula/core/exact_sum.hpp"
@@ -148,23 +150,62 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
 
 template <int D>
 void RunMeasures<D>::integrate_powers(Simulation<D>& sim) {
+  // This state's powers over the window h around it (the dashpot over the part of it in
+  // contact: a contact's onset inside the window counts as the step counts it), each term
+  // h p once over the ranks (a pair on the rank owning its lower id), into order-free sums: the
+  // integrals are the trapezoidal rule on these windowed powers, sum_n h P_n less half of the
+  // first and of the last state's.
+  const Real h = sim.adaptive() ? sim.last_dt() : sim.dt();
   obs_.clear();
-  sim.observe_contacts(obs_);
-  const diagnostics::MeasureRequest<D> none;
-  const auto m = diagnostics::measure<D>(obs_, sim.store(), sim.walls(), sim.materials(), sim.options().disk_thickness,
-                                         sim.time(), sim.domain(), none);
-  const Totals t = totals(sim);
-  const Real p_diss = m.dissipation + t.viscous, p_wall = m.wall_power;
+  sim.observe_contacts(obs_, h);
+  const auto& s = sim.store();
+  const std::size_t n = s.n_owned;
+  ExactSum d, w;
+  for (const auto& o : obs_) {
+    if (o.a >= n) continue;
+    d.add(-h * (o.force + o.elastic * o.n).dot(o.slip));
+    if (o.b < 0) w.add(h * o.force.dot(o.wall_velocity));
+  }
+  // The viscosity's: eta (m v^2 + J w^2) (a clump's body with its own mass and momentum).
+  const auto& mats = sim.materials();
+  const auto* cl = sim.clumps();
+  for (std::size_t i = 0; i < n; ++i) {
+    if (cl && s.clump[i] >= 0) continue;
+    const Real eta = mats[static_cast<std::size_t>(s.material[i])].viscosity;
+    if (eta > 0) d.add(h * eta * (s.v[i].squaredNorm() / s.inv_mass[i] + s.w[i].squaredNorm() / s.inv_inertia[i]));
+  }
+  if (cl) {
+    const auto& b = cl->bodies;
+    for (std::size_t k = 0; k < b.size(); ++k) {
+      const auto& tp = cl->templates[static_cast<std::size_t>(b.tmpl[k])];
+      const Real eta = mats[static_cast<std::size_t>(tp.material)].viscosity;
+      if (eta > 0) d.add(h * eta * (tp.mass * b.v[k].squaredNorm() + b.w[k].dot(cl->angular_momentum(k))));
+    }
+  }
+  d_sum_ += d;
+  w_sum_ += w;
   if (!started_) {
     started_ = true;
-    e0_ = t.ke_trans + t.ke_rot + t.potential + m.elastic;
-  } else {
-    const Real h = sim.last_dt();
-    dissipated_ += 0.5 * h * (p_diss_ + p_diss);
-    wall_work_ += 0.5 * h * (p_wall_ + p_wall);
+    d_first_ = d;
+    w_first_ = w;
   }
-  p_diss_ = p_diss;
-  p_wall_ = p_wall;
+  d_last_ = d;
+  w_last_ = w;
+}
+
+template <int D>
+std::pair<Real, Real> RunMeasures<D>::integrals(const Simulation<D>& sim) const {
+  std::vector<long long> buf;
+  for (const ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) e->append_to(buf);
+  sim.domain().sum_all(buf);
+  auto at = [&](int k) { return ExactSum::from(buf.data() + k * ExactSum::kSlots); };
+  ExactSum dis = at(0), wall = at(3);
+  // Less half of the first and of the last state's terms (halving is exact).
+  dis += at(1).scaled_half_negated();
+  dis += at(2).scaled_half_negated();
+  wall += at(4).scaled_half_negated();
+  wall += at(5).scaled_half_negated();
+  return {dis.value(), wall.value()};
 }
 
 template <int D>
@@ -214,12 +255,18 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row) {
   }
   if (series_row) {
     const Totals t = totals(sim);
+    Real dissipated = 0, wall = 0;
+    if (energy_) std::tie(dissipated, wall) = integrals(sim);  // (collective)
     if (rank0_ && series_.is_open()) {
       series_ << std::setprecision(17) << sim.time() << "," << sim.step_count() << "," << t.grains << ","
               << t.ke_trans << "," << t.ke_rot << "," << m.elastic << "," << t.potential;
       if (energy_) {
         const Real e = t.ke_trans + t.ke_rot + m.elastic + t.potential;
-        series_ << "," << wall_work_ << "," << dissipated_ << "," << (e + dissipated_ - wall_work_ - e0_);
+        if (!have_e0_) {
+          e0_ = e;
+          have_e0_ = true;
+        }
+        series_ << "," << wall << "," << dissipated << "," << (e + dissipated - wall - e0_);
       }
       const Real z = t.grains > 0 ? 2.0 * static_cast<Real>(m.pair_contacts) / static_cast<Real>(t.grains) : 0.0;
       series_ << "," << m.pair_contacts + m.wall_contacts << "," << m.wall_contacts << "," << z << ","

@@ -10,6 +10,7 @@
 #pragma once
 #include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "granula/diagnostics/measure.hpp"
@@ -62,8 +63,10 @@ class RunMeasures {
   bool energy_ = false;
   diagnostics::MeasureRequest<D> req_;
   // The energy balance: the initial energy, the integrals, the last step's powers.
-  bool started_ = false;
-  Real e0_ = 0, dissipated_ = 0, wall_work_ = 0, p_diss_ = 0, p_wall_ = 0;
+  bool started_ = false, have_e0_ = false;
+  Real e0_ = 0;  ///< the energy at the first series row
+  ExactSum d_sum_, d_first_, d_last_, w_sum_, w_first_, w_last_;
+  std::pair<Real, Real> integrals(const Simulation<D>& sim) const;  ///< dissipated, wall work (collective)
   std::vector<contact::ObservedContact<D>> obs_;
   diagnostics::Measures<D> last_;  ///< the frame's (its arrays back the frame's datasets)
   std::vector<std::int64_t> count_;

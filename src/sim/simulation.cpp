@@ -402,10 +402,11 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
 }
 
 template <int D>
-void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out) {
+void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window) {
   if (!initialized_) initialize();
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
+  in.window = window;
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
   in.history_read = history_.get();
   in.wall_history_read = wall_history_.get();

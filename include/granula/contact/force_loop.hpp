@@ -159,7 +159,10 @@ class ForceKernel {
   /// Every contact of this rank's lists that acts at the sampled state (pairs of two owned
   /// grains, of an owned grain and a ghost, and owned grains' walls), appended to out, each
   /// pair oriented from its lower id (exactly the negated evaluation from the other side, so
-  /// the same bits on every rank). in: as for compute, with no window; the ghosts current.
+  /// the same bits on every rank). in: as for compute; the ghosts current. in.window > 0 (a law
+  /// with a dashpot): the dashpot over the part of [t - window/2, t + window/2] in contact (the
+  /// onset policy's lane_window), the contacts acting over part of it included (delta <= 0);
+  /// else sampled at t, the contacts with delta > 0.
   virtual void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const = 0;
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;

@@ -98,6 +98,23 @@ class ExactSum {
 
   void clear() { *this = ExactSum(); }
 
+  /// -sum / 2, exactly (the bins are integers in units of 2^-1074: halving is exact while the
+  /// lowest bin's value is even; a subnormal remainder is rounded towards zero, below 2^-1074).
+  ExactSum scaled_half_negated() const {
+    ExactSum s = *this;
+    s.normalise();
+    // Halve the multi-word integer from the top (arithmetic shift, carrying the dropped bit down).
+    std::int64_t carry = 0;
+    for (int k = kBins - 1; k >= 0; --k) {
+      const std::int64_t v = s.bin_[k] + carry * (std::int64_t{1} << kChunk);
+      s.bin_[k] = v >> 1;
+      carry = v & 1;
+    }
+    for (int k = 0; k < kBins; ++k) s.bin_[k] = -s.bin_[k];
+    s.normalise();
+    return s;
+  }
+
  private:
   static constexpr std::int64_t kMask = (std::int64_t{1} << kChunk) - 1;
   static constexpr int kNormaliseEvery = 1 << 30;  ///< terms below 2^32 a bin: no overflow before

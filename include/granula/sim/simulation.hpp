@@ -189,9 +189,10 @@ class Simulation final : private integrate::Rhs<D> {
   particles::ContactRecords contact_records() const;
   /// Every contact acting at the current state, evaluated by the run's law without a window
   /// (ForceKernel::observe: pairs oriented from the lower id, this rank's owned grains' walls),
-  /// after refreshing the ghosts (which changes no value the next step computes). Collective
+  /// after refreshing the ghosts (which changes no value the next step computes); window > 0:
+  /// the dashpot over that window (ForceKernel::observe). Collective
   /// (the ghost exchange).
-  void observe_contacts(std::vector<contact::ObservedContact<D>>& out);
+  void observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window = 0);
   /// From now on, the impulse each wall takes from the grains over every step (its force and
   /// its torque about geometry::wall_centre, as the steps apply them: each evaluation's force
   /// times its quadrature weight), summed without order on this rank: per wall, D +
