@@ -201,6 +201,7 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   expect_vec(c.blocks[5].size.fractions, {0.7, 0.3}, "discrete.fractions");
   EXPECT_DOUBLE_EQ(c.output.every, 0.01);
   EXPECT_TRUE(c.output.progress);
+  EXPECT_EQ(c.output.flush, "checkpoint");  // (the default: the case does not set it)
 
   ASSERT_EQ(c.feeders.size(), 1u);
   EXPECT_DOUBLE_EQ(c.feeders[0].size.radius, 0.003);
@@ -386,6 +387,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"sim_steps_absurd.toml", "gives duration / dt = 1e+15 steps, 11574.1 days at 10^6 steps/s; at most 1e+12"},
       {"value_normal_sigma_huge.toml", "is 1e+300 m, not below the mean (0.005 m)"},
       {"grainfile_directory.toml", "is a directory, not a grain file"},
+      {"output_flush_value.toml", "'always' is not one of: checkpoint | frame"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);
@@ -402,6 +404,27 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
 
 // A lattice with one spacing per axis: the sites fill the region bottom-up (y, then z, then
 // x) at region_min + r_max + index * spacing[axis] (the generator's rule), as many per axis as fit.
+// [output] flush: "frame" is read as given (the default, "checkpoint", is checked above and a
+// bad value in tests/bad_cases/output_flush_value.toml).
+TEST(CaseFile, OutputFlushEveryFrame) {
+  const CaseConfig c = granula::io::parse_case_string(R"(
+[simulation]
+dimension = 3
+dt = 1e-5
+duration = 0.1
+[[material]]
+density = 1000.0
+stiffness = 1e4
+[[particles]]
+radius = 0.01
+positions = [[0.05, 0.05, 0.05]]
+[output]
+flush = "frame"
+)",
+                                                      "flush.toml");
+  EXPECT_EQ(c.output.flush, "frame");
+}
+
 TEST(CaseFile, LatticeSpacingPerAxis) {
   const CaseConfig c = granula::io::parse_case_string(R"(
 [simulation]

@@ -334,6 +334,95 @@ TEST(H5Writer, XdmfListsEveryNonEmptyFrameWithValidPaths) {
   remove_shared(dir);
 }
 
+/// The times of the <Grid GridType="Uniform"> elements of an XDMF text, in order.
+std::vector<std::string> xdmf_times(const std::string& xdmf) {
+  std::vector<std::string> out;
+  const std::string tag = "<Time Value=\"";
+  for (std::size_t at = xdmf.find(tag); at != std::string::npos; at = xdmf.find(tag, at + 1)) {
+    const std::size_t v0 = at + tag.size();
+    out.push_back(xdmf.substr(v0, xdmf.find('"', v0) - v0));
+  }
+  return out;
+}
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+// granula.xdmf grows in place at each flush (the file's first frame at once, the frames since
+// at flush() and close()), is a whole document at every stage, and ends equal to the XDMF
+// that a restart's reopen writes whole from granula.h5's frames.
+TEST(H5Writer, XdmfGrowsAtEachFlushAndEqualsAWholeRewrite) {
+  const int rank = comm_rank();
+  const std::string dir = shared_temp_dir("xdmf_append");
+  const Particles p = make_particles(rank, comm_size(), 3);
+  const std::string tail = "    </Grid>\n  </Domain>\n</Xdmf>\n";
+  auto listed = [&] { return rank == 0 ? xdmf_times(slurp(dir + "/granula.xdmf")) : std::vector<std::string>{}; };
+  std::string incremental;
+  {
+    H5Writer w(MPI_COMM_WORLD, dir, 3, "case = 1\n");
+    w.write_frame(make_frame(p, 3, 0.5, 10));
+    if (rank == 0) {
+      EXPECT_EQ(listed(), std::vector<std::string>{"0.5"});
+    }
+    w.write_frame(make_frame(p, 3, 1.25, 20));
+    w.write_frame(make_frame(p, 3, 2.0, 30));
+    if (rank == 0) {
+      EXPECT_EQ(listed(), std::vector<std::string>{"0.5"}) << "frames before a flush are listed";
+      EXPECT_TRUE(ends_with(slurp(dir + "/granula.xdmf"), tail));
+    }
+    w.flush();
+    if (rank == 0) {
+      EXPECT_EQ(listed(), (std::vector<std::string>{"0.5", "1.25", "2"}));
+    }
+    w.write_frame(make_frame(p, 3, 2.75, 40));
+    w.write_frame(make_frame(p, 3, 3.5, 50));
+    w.close();
+    if (rank == 0) {
+      EXPECT_EQ(listed(), (std::vector<std::string>{"0.5", "1.25", "2", "2.75", "3.5"}));
+      incremental = slurp(dir + "/granula.xdmf");
+      EXPECT_TRUE(ends_with(incremental, tail));
+      EXPECT_EQ(occurrences(incremental, "<Xdmf "), 1);
+      EXPECT_FALSE(std::filesystem::exists(dir + "/granula.xdmf.tmp"));
+    }
+  }
+  {
+    H5Writer again(MPI_COMM_WORLD, dir, 3, 1000LL);  // keeps every frame, rewrites the XDMF whole
+    EXPECT_EQ(again.frames(), 5);
+  }
+  if (rank == 0) {
+    EXPECT_EQ(slurp(dir + "/granula.xdmf"), incremental);
+  }
+  expect_all_ranks_passed();
+  remove_shared(dir);
+}
+
+// flush_every_frame(true) ([output] flush = "frame"): every frame is listed once written.
+TEST(H5Writer, FlushEveryFrameListsEachFrameAtOnce) {
+  const int rank = comm_rank();
+  const std::string dir = shared_temp_dir("xdmf_every");
+  const Particles p = make_particles(rank, comm_size(), 3);
+  {
+    H5Writer w(MPI_COMM_WORLD, dir, 3, "case = 1\n");
+    w.flush_every_frame(true);
+    for (int i = 0; i < 4; ++i) {
+      w.write_frame(make_frame(p, 3, 0.25 * (i + 1), 10 * (i + 1)));
+      if (rank == 0) {
+        EXPECT_EQ(xdmf_times(slurp(dir + "/granula.xdmf")).size(), static_cast<std::size_t>(i + 1));
+      }
+    }
+  }
+  if (rank == 0) {
+    EXPECT_EQ(xdmf_times(slurp(dir + "/granula.xdmf")), (std::vector<std::string>{"0.25", "0.5", "0.75", "1"}));
+    hid_t file = open_serial(dir + "/granula.h5");
+    ASSERT_GE(file, 0);
+    for (int i = 0; i < 4; ++i) check_frame(file, i, 3, 0.25 * (i + 1), 10 * (i + 1), comm_size());
+    H5Fclose(file);
+  }
+  expect_all_ranks_passed();
+  remove_shared(dir);
+}
+
 TEST(H5Writer, WriteGlobalRoundTripAndOverwrite) {
   const int rank = comm_rank();
   const std::string dir = shared_temp_dir("global");

@@ -74,6 +74,19 @@ Result granula(const std::string& args, const fs::path& cwd, int ranks = 1, cons
   return r;
 }
 
+/// A shell command (stdout+stderr) and its exit code.
+Result shell(const std::string& cmd) {
+  Result r;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
 class Restart : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -467,6 +480,120 @@ pid_t start_granula(const std::vector<std::string>& args, const fs::path& cwd, c
 bool wait_for(const fs::path& p) {
   for (int i = 0; i < 800 && !fs::exists(p); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(25));
   return fs::exists(p);
+}
+
+/// What DIR/granula.xdmf lists, read by an XML parser (python3's xml.etree), checked against
+/// DIR/granula.h5: its Uniform grids are frames 0, 1, ... in order, each with the time of that
+/// frame of granula.h5 (bit for bit) and DataItems naming datasets of granula.h5 whose first
+/// dimension is the frame's count. steps: the listed frames' steps. "" or what is wrong.
+std::string check_xdmf(const fs::path& dir, std::vector<long long>& steps) {
+  steps.clear();
+  const fs::path script = dir.parent_path() / "xdmf_list.py";
+  std::ofstream(script)
+      << "import sys, xml.etree.ElementTree as E\n"
+         "for g in E.parse(sys.argv[1]).getroot().iter('Grid'):\n"
+         "    if g.get('GridType') != 'Uniform': continue\n"
+         "    print('F', g.get('Name'), g.find('Time').get('Value'))\n"
+         "    for d in g.iter('DataItem'): print('D', d.text.strip(), d.get('Dimensions').split()[0])\n";
+  const Result r = shell("python3 " + quote(script.string()) + " " + quote((dir / "granula.xdmf").string()));
+  if (r.code != 0) return "the XDMF does not parse: " + r.out;
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen((dir / "granula.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  if (f < 0) return "granula.h5 does not open";
+  const granula_test::FrameList frames = granula_test::frame_list(f);
+  std::istringstream in(r.out);
+  std::string what, error;
+  std::size_t listed = 0;
+  while (error.empty() && in >> what) {
+    std::string a, b;
+    in >> a >> b;
+    char name[32];
+    if (what == "F") {
+      std::snprintf(name, sizeof name, "frame_%06d", static_cast<int>(listed));
+      if (a != name)
+        error = "grid " + a + " where " + name + " was due";
+      else if (listed >= frames.times.size())
+        error = a + " is not in granula.h5";
+      else if (std::strtod(b.c_str(), nullptr) != frames.times[listed])
+        error = a + ": time " + b + " differs";
+      else
+        steps.push_back(frames.steps[listed]);
+      ++listed;
+    } else {
+      const std::string path = a.substr(a.find(':') + 1);
+      const hid_t d = a.rfind("granula.h5:/frames/", 0) == 0 ? H5Dopen2(f, path.c_str(), H5P_DEFAULT) : -1;
+      hsize_t dims[2] = {0, 0};
+      if (d < 0) {
+        error = "DataItem " + a + " is not a dataset of granula.h5";
+      } else {
+        const hid_t sp = H5Dget_space(d);
+        H5Sget_simple_extent_dims(sp, dims, nullptr);
+        H5Sclose(sp);
+        H5Dclose(d);
+        if (std::to_string(dims[0]) != b)
+          error = "DataItem " + a + ": " + b + " rows, the dataset has " + std::to_string(dims[0]);
+      }
+    }
+  }
+  H5Fclose(f);
+  return error;
+}
+
+// granula.xdmf is brought up to date at every checkpoint (and granula.h5 flushed), not at every
+// frame: a run killed (SIGKILL) after a checkpoint leaves an XDMF that opens and lists, frame
+// by frame, the frames of granula.h5 up to that checkpoint at least. The restart from it drops
+// the later frames, and its XDMF ends equal to that of a run never killed.
+TEST_F(Restart, AKillAfterACheckpointLeavesAnXdmfOfTheFramesUpToIt) {
+  if (shell("python3 -c 'import xml.etree.ElementTree'").code != 0) GTEST_SKIP() << "no python3";
+  // A frame every 10 steps, a checkpoint every 50 frames; 5 s (250 000 steps) to run.
+  std::string text = with_checkpoints("0.01");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  text.replace(text.find("every = 0.005"), 13, "every = 0.0002");
+  const fs::path c = write_case("tray.toml", text);
+  const pid_t pid = start_granula({"run", c.string(), "--out", "run", "--quiet"}, tmp_, tmp_ / "killed.log");
+  ASSERT_GT(pid, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "run" / "checkpoint.prev.h5"));  // (two checkpoints written)
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st)) << "the run ended before the kill";
+  long long ck_step = -1;
+  double ck_time = 0;
+  {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    const hid_t f = H5Fopen((tmp_ / "run" / "checkpoint.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    const hid_t g = H5Gopen2(f, "/state", H5P_DEFAULT);
+    hid_t a = H5Aopen(g, "step", H5P_DEFAULT);
+    H5Aread(a, H5T_NATIVE_LLONG, &ck_step);
+    H5Aclose(a);
+    a = H5Aopen(g, "time", H5P_DEFAULT);
+    H5Aread(a, H5T_NATIVE_DOUBLE, &ck_time);
+    H5Aclose(a);
+    H5Gclose(g);
+    H5Fclose(f);
+  }
+  ASSERT_GE(ck_step, 1000);  // (the second checkpoint, at step 1000, or a later one)
+  std::vector<long long> steps;
+  ASSERT_EQ(check_xdmf(tmp_ / "run", steps), "");
+  ASSERT_FALSE(steps.empty());
+  EXPECT_GE(steps.back(), ck_step) << "the XDMF lacks frames up to the checkpoint";
+  for (std::size_t i = 0; i < steps.size(); ++i) ASSERT_EQ(steps[i], 10 * static_cast<long long>(i));
+
+  // The restart to the next checkpoint but one, and a run never killed to the same time.
+  std::ostringstream until;
+  until << std::setprecision(17) << 0.01 * (std::round(ck_time / 0.01) + 2);
+  Result r = granula("run --restart run/checkpoint.h5 --until " + until.str() + " --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  Result ref = granula("run " + quote(c.string()) + " --out ref --until " + until.str() + " --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  ASSERT_EQ(check_xdmf(tmp_ / "run", steps), "");
+  EXPECT_EQ(steps.size(), frame_count(tmp_ / "run" / "granula.h5")) << "the XDMF lists not every frame";
+  EXPECT_EQ(steps.back(), std::llround(std::round(ck_time / 0.01) + 2) * 500);
+  EXPECT_EQ(granula_test::slurp_file(tmp_ / "run" / "granula.xdmf"),
+            granula_test::slurp_file(tmp_ / "ref" / "granula.xdmf"));
+  EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
 }
 
 TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {

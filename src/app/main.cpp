@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <tuple>
@@ -76,9 +77,24 @@ CLI::Validator step_count() {
       "STEPS >= 0");
 }
 
+/// A run started without a launcher (no mpirun, mpiexec or srun: an MPI "singleton") talks
+/// to no other process, yet Open MPI's MPI_Init starts a helper daemon (orted) for it and loads
+/// every network transport, among them PSM2, whose library calibrates a timer with 0.2 s of
+/// sleeps: 0.5 s of an empty MPI_Init/MPI_Finalize program's 0.55 s on a 2-core Debian 12 VM
+/// (bench/notes/output.md). Such a run gets Open MPI's settings for one isolated process (no
+/// daemon, the ob1 layer only); a setting already in the environment is kept, and a launched
+/// run (its rank in the environment) is left alone. Other MPI libraries ignore these names.
+void singleton_mpi_settings() {
+  for (const char* launched : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "PMI_FD"})
+    if (std::getenv(launched)) return;
+  ::setenv("OMPI_MCA_ess_singleton_isolated", "1", 0);
+  ::setenv("OMPI_MCA_pml", "ob1", 0);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  singleton_mpi_settings();
   MPI_Init(&argc, &argv);
   int code = 0;
   {

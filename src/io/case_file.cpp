@@ -375,6 +375,7 @@ void read_output(Reader& top, CaseConfig& c) {
     Reader r(*ot, "output", c.file);
     c.output.every = r.nonneg("every", 0.01);
     c.output.progress = r.boolean("progress", true);
+    c.output.flush = r.choice("flush", "checkpoint", {"checkpoint", "frame"});
     r.finish();
   }
   // [checkpoint]

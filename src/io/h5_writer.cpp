@@ -1,5 +1,6 @@
 // granula::io — H5Writer: collective parallel HDF5 frames (MPI-IO driver, collective
-// transfers) and the XDMF 3 sidecar that rank 0 rewrites after every frame (xdmf.cpp).
+// transfers), flushed at the run's checkpoints (or every frame), and the XDMF 3 sidecar that
+// rank 0 brings up to date at each flush (xdmf.cpp).
 #include "granula/io/h5_writer.hpp"
 
 #include <hdf5.h>
@@ -10,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <system_error>
 
 #include "granula/core/error.hpp"
@@ -24,6 +26,10 @@ using detail::kH5Name;
 namespace {
 
 constexpr const char* kXdmfName = "granula.xdmf";
+/// The most metadata (bytes of HDF5's cache, as stored in the file) that frames gather before a
+/// flush: some 1 200 frames (a frame's metadata, 3.5 kB of 7 datasets and 11 attributes, does
+/// not grow with its grains; in memory it takes about 18 times as much: some 75 MB).
+constexpr std::size_t kMaxMetadataBytes = std::size_t{4} << 20;
 
 // ---- errors ------------------------------------------------------------------------------
 
@@ -144,12 +150,12 @@ void write_string_attr(hid_t loc, const char* name, const std::string& value, co
 /// [offset, offset + n_local) collectively (n_local == 0: empty selections).
 /// The dataset carries its checksum (attribute sum64; its elements are 8 bytes).
 void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n_local,
-                hsize_t offset, hsize_t total, hsize_t comps, hid_t dxpl, MPI_Comm comm, const std::string& file) {
+                hsize_t offset, hsize_t total, hsize_t comps, hid_t dcpl, hid_t dxpl, MPI_Comm comm,
+                const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const int rank = comps == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{total, comps};
   Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
-  Handle dcpl = no_fill_dcpl(file);
   Handle dset(
       check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
       H5Dclose);
@@ -171,13 +177,12 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
 /// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
 /// It carries its checksum (attribute sum64, of rank 0's data).
 void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,
-                     hid_t lcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
+                     hid_t lcpl, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
   const std::string op = "dataset '" + name + "'";
   const hsize_t rows = data.size() / cols;
   const int rank = cols == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{rows, cols};
   Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
-  Handle dcpl = no_fill_dcpl(file);
   Handle dset(
       check(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, fspace, lcpl, dcpl, H5P_DEFAULT), file, "create " + op),
       H5Dclose);
@@ -207,6 +212,60 @@ bool link_exists(hid_t file, const std::string& path, const std::string& fname) 
   return true;
 }
 
+/// One dataset of a frame.
+struct FrameDataset {
+  const FrameGroup* group = nullptr;  ///< its sub-group, or nullptr: the frame's own (particles)
+  /// 'i' int64 rows, 'd' double rows, 'g' rank 0's doubles, 'G' the sub-group itself (its
+  /// datasets follow it)
+  char kind = 'd';
+  const std::string* name = nullptr;
+  int components = 1;
+  const void* data = nullptr;                   ///< 'i', 'd': this rank's rows
+  const std::vector<double>* values = nullptr;  ///< 'g'
+};
+
+/// Every dataset of a frame, in the order they are written: the one list that the frame's
+/// layout (its attribute "layout", the check that the ranks agree), its HDF5 writes and its
+/// XDMF entry follow. A new per-frame dataset is a new entry of io::Frame (a field, a global
+/// or a group), listed here once.
+std::vector<FrameDataset> frame_datasets(const Frame& f) {
+  std::vector<FrameDataset> out;
+  for (const auto& fi : f.int_fields) out.push_back({nullptr, 'i', &fi.name, 1, fi.data, nullptr});
+  for (const auto& fd : f.fields) out.push_back({nullptr, 'd', &fd.name, fd.components, fd.data, nullptr});
+  for (const auto& g : f.globals) out.push_back({nullptr, 'g', &g.first, 1, nullptr, &g.second});
+  for (const auto& sub : f.groups) {
+    out.push_back({&sub, 'G', &sub.name, 1, nullptr, nullptr});
+    for (const auto& fi : sub.int_fields) out.push_back({&sub, 'i', &fi.name, 1, fi.data, nullptr});
+    for (const auto& fd : sub.fields) out.push_back({&sub, 'd', &fd.name, fd.components, fd.data, nullptr});
+  }
+  return out;
+}
+
+/// The frame's layout, e.g. "i:id;d:radius:1;d:position:3;g:wall_offset:3;G:bodies;Gi:id;":
+/// the same on every rank (else the collective calls would hang) and stored with the frame
+/// for a restart's reopen. ok: false when a rank with rows has a null field or a field has no
+/// components.
+std::string frame_layout(const Frame& f, const std::vector<FrameDataset>& sets, bool& ok) {
+  std::string sig;
+  ok = true;
+  for (const FrameDataset& d : sets) {
+    const std::size_t n = d.group ? d.group->n_local : f.n_local;
+    if (d.kind == 'G') {
+      sig += "G:" + *d.name + ";";
+      continue;
+    }
+    if (d.kind == 'g') {
+      sig += "g:" + *d.name + ":" + std::to_string(d.values->size()) + ";";
+      continue;
+    }
+    sig += std::string(d.group ? "G" : "") + d.kind + ":" + *d.name;
+    if (d.kind == 'd') sig += ":" + std::to_string(d.components);
+    sig += ";";
+    ok &= d.components >= 1 && (n == 0 || d.data != nullptr);
+  }
+  return sig;
+}
+
 }  // namespace
 
 std::string detail::frame_name(int i) {
@@ -229,6 +288,24 @@ void H5Writer::open_file(bool create) {
         (file = create ? H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)
                        : H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
       err = "HDF5 output '" + h5_path_ + "': cannot " + what + h5_detail();
+  }
+  // No metadata written between flushes: an evicted object header or group node written
+  // before the flush that makes it consistent can leave the file unreadable after a kill
+  // (seen: a run killed 2.5 s after a checkpoint, /frames unreadable from frame 126 on).
+  // The cache grows instead, and is bounded by flushing (kMaxMetadataBytes).
+  if (err.empty()) {
+    H5AC_cache_config_t mdc{};
+    mdc.version = H5AC__CURR_CACHE_CONFIG_VERSION;
+    if (H5Fget_mdc_config(file, &mdc) < 0) {
+      err = "HDF5 output '" + h5_path_ + "': H5Fget_mdc_config failed" + h5_detail();
+    } else {
+      mdc.incr_mode = H5C_incr__off;
+      mdc.flash_incr_mode = H5C_flash_incr__off;
+      mdc.decr_mode = H5C_decr__off;
+      mdc.evictions_enabled = false;
+      if (H5Fset_mdc_config(file, &mdc) < 0)
+        err = "HDF5 output '" + h5_path_ + "': H5Fset_mdc_config failed" + h5_detail();
+    }
   }
   if (!all_true(comm_, err.empty())) {
     // A rank that did open the file cannot close it alone (collective); leave it open.
@@ -406,29 +483,9 @@ H5Writer::~H5Writer() {
 void H5Writer::write_frame(const Frame& f) {
   if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': write_frame after close");
 
-  // Every rank must describe the same datasets, or the collective calls would hang.
-  std::string sig;
+  const std::vector<FrameDataset> sets = frame_datasets(f);
   bool local_ok = true;
-  for (const auto& fi : f.int_fields) {
-    sig += "i:" + fi.name + ";";
-    local_ok &= f.n_local == 0 || fi.data != nullptr;
-  }
-  for (const auto& fd : f.fields) {
-    sig += "d:" + fd.name + ":" + std::to_string(fd.components) + ";";
-    local_ok &= fd.components >= 1 && (f.n_local == 0 || fd.data != nullptr);
-  }
-  for (const auto& g : f.globals) sig += "g:" + g.first + ":" + std::to_string(g.second.size()) + ";";
-  for (const auto& sub : f.groups) {
-    sig += "G:" + sub.name + ";";
-    for (const auto& fi : sub.int_fields) {
-      sig += "Gi:" + fi.name + ";";
-      local_ok &= sub.n_local == 0 || fi.data != nullptr;
-    }
-    for (const auto& fd : sub.fields) {
-      sig += "Gd:" + fd.name + ":" + std::to_string(fd.components) + ";";
-      local_ok &= fd.components >= 1 && (sub.n_local == 0 || fd.data != nullptr);
-    }
-  }
+  const std::string sig = frame_layout(f, sets, local_ok);
   const unsigned long long h = std::hash<std::string>{}(sig);
   unsigned long long hmin = 0, hmax = 0;
   MPI_Allreduce(&h, &hmin, 1, MPI_UNSIGNED_LONG_LONG, MPI_MIN, comm_);
@@ -437,73 +494,75 @@ void H5Writer::write_frame(const Frame& f) {
     throw RunError("HDF5 output '" + h5_path_ + "': write_frame: null field data or bad components");
   if (hmin != hmax) throw RunError("HDF5 output '" + h5_path_ + "': write_frame: ranks disagree on the field list");
 
-  unsigned long long n = f.n_local, offset = 0, total = 0;
-  MPI_Exscan(&n, &offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
-  if (rank_ == 0) offset = 0;  // MPI_Exscan leaves rank 0's result undefined
-  MPI_Allreduce(&n, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+  // Rows of this rank in the frame's own datasets (or a sub-group's): [offset, offset + n) of total.
+  struct Rows {
+    unsigned long long n = 0, offset = 0, total = 0;
+  };
+  auto rows_of = [&](std::size_t n_local) {
+    Rows r;
+    r.n = n_local;
+    MPI_Exscan(&r.n, &r.offset, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+    if (rank_ == 0) r.offset = 0;  // MPI_Exscan leaves rank 0's result undefined
+    MPI_Allreduce(&r.n, &r.total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
+    return r;
+  };
+  const Rows own = rows_of(f.n_local);
 
   const std::string gname = "/frames/" + frame_name(frames_);
-  Handle group(check(H5Gcreate2(file_, gname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
-                     "create group '" + gname + "'"),
-               H5Gclose);
-  const std::int64_t step = f.step;
-  const std::uint64_t count = total;
-  write_attr(group, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &f.time, h5_path_);
-  write_attr(group, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, &step, h5_path_);
-  write_attr(group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &count, h5_path_);
-  write_string_attr(group, "layout", sig, h5_path_);  // the field list, for a restart's reopen
-  if (f.off_grid) {
-    const int one = 1;
-    write_attr(group, "off_grid", H5T_STD_I32LE, H5T_NATIVE_INT, &one, h5_path_);
-  }
-
-  Handle dxpl = collective_dxpl(h5_path_, serial());
-  FrameInfo info{f.time, total, {}, {}};
-  for (const auto& fi : f.int_fields) {
-    write_rows(group, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, n, offset, total, 1, dxpl, comm_, h5_path_);
-    info.int_fields.push_back(fi.name);
-  }
-  for (const auto& fd : f.fields) {
-    write_rows(group, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, n, offset, total,
-               static_cast<hsize_t>(fd.components), dxpl, comm_, h5_path_);
-    info.fields.emplace_back(fd.name, fd.components);
-  }
-  for (const auto& g : f.globals)
-    write_root_rows(group, g.first, g.second, 1, rank_ == 0, H5P_DEFAULT, dxpl, comm_, h5_path_);
-  for (const auto& sub : f.groups) {
-    unsigned long long sn = sub.n_local, soff = 0, stot = 0;
-    MPI_Exscan(&sn, &soff, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
-    if (rank_ == 0) soff = 0;
-    MPI_Allreduce(&sn, &stot, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, comm_);
-    const std::string sname = gname + "/" + sub.name;
-    Handle sg(check(H5Gcreate2(file_, sname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
-                    "create group '" + sname + "'"),
-              H5Gclose);
-    const std::uint64_t scount = stot;
-    write_attr(sg, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &scount, h5_path_);
-    for (const auto& fi : sub.int_fields)
-      write_rows(sg, fi.name, H5T_STD_I64LE, H5T_NATIVE_INT64, fi.data, sn, soff, stot, 1, dxpl, comm_, h5_path_);
-    for (const auto& fd : sub.fields)
-      write_rows(sg, fd.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, fd.data, sn, soff, stot,
-                 static_cast<hsize_t>(fd.components), dxpl, comm_, h5_path_);
-  }
-
-  // Keep the file readable at frame boundaries (a crash loses at most the current frame).
-  check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
-  info_.push_back(std::move(info));
-  ++frames_;
-
-  std::string err;
-  if (rank_ == 0) {
-    try {
-      write_xdmf();
-    } catch (const std::exception& e) {
-      err = e.what();
-      if (err.empty()) err = "XDMF output '" + xdmf_path_ + "' failed";
+  {  // (every handle in the file closed before a flush: it may reopen the file)
+    Handle group(check(H5Gcreate2(file_, gname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
+                       "create group '" + gname + "'"),
+                 H5Gclose);
+    const std::int64_t step = f.step;
+    const std::uint64_t count = own.total;
+    write_attr(group, "time", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &f.time, h5_path_);
+    write_attr(group, "step", H5T_STD_I64LE, H5T_NATIVE_INT64, &step, h5_path_);
+    write_attr(group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &count, h5_path_);
+    write_string_attr(group, "layout", sig, h5_path_);  // the field list, for a restart's reopen
+    if (f.off_grid) {
+      const int one = 1;
+      write_attr(group, "off_grid", H5T_STD_I32LE, H5T_NATIVE_INT, &one, h5_path_);
     }
+
+    Handle dxpl = collective_dxpl(h5_path_, serial());
+    Handle dcpl = no_fill_dcpl(h5_path_);
+    FrameInfo info{f.time, own.total, {}, {}};
+    std::optional<Handle> sub_group;  // the sub-group being written, and its rows
+    Rows sub_rows;
+    for (const FrameDataset& d : sets) {
+      if (d.kind == 'G') {  // a sub-group: its rows and its attribute "count"
+        sub_rows = rows_of(d.group->n_local);
+        const std::string sname = gname + "/" + d.group->name;
+        sub_group.reset();
+        sub_group.emplace(check(H5Gcreate2(file_, sname.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), h5_path_,
+                                "create group '" + sname + "'"),
+                          H5Gclose);
+        const std::uint64_t scount = sub_rows.total;
+        write_attr(*sub_group, "count", H5T_STD_U64LE, H5T_NATIVE_UINT64, &scount, h5_path_);
+        continue;
+      }
+      const bool sub = d.group != nullptr;
+      const hid_t loc = sub ? static_cast<hid_t>(*sub_group) : static_cast<hid_t>(group);
+      const Rows& r = sub ? sub_rows : own;
+      if (d.kind == 'g') {
+        write_root_rows(loc, *d.name, *d.values, 1, rank_ == 0, H5P_DEFAULT, dcpl, dxpl, comm_, h5_path_);
+      } else if (d.kind == 'i') {
+        write_rows(loc, *d.name, H5T_STD_I64LE, H5T_NATIVE_INT64, d.data, r.n, r.offset, r.total, 1, dcpl, dxpl, comm_,
+                   h5_path_);
+        if (!sub) info.int_fields.push_back(*d.name);
+      } else {
+        write_rows(loc, *d.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d.data, r.n, r.offset, r.total,
+                   static_cast<hsize_t>(d.components), dcpl, dxpl, comm_, h5_path_);
+        if (!sub) info.fields.emplace_back(*d.name, d.components);
+      }
+    }
+    info_.push_back(std::move(info));
   }
-  err = bcast_string(comm_, err);
-  if (!err.empty()) throw RunError(err);
+  ++frames_;
+  // The file's first frame is flushed at once (granula.xdmf appears with it); the others at
+  // the next flush(): a checkpoint, the end, here with flush_every_frame, or here when the
+  // frames since the last flush hold kMaxMetadataBytes of metadata in the cache.
+  if (flush_every_frame_ || frames_ == 1 || !all_true(comm_, metadata_bytes() < kMaxMetadataBytes)) flush();
 }
 
 void H5Writer::write_global(const std::string& path, const std::vector<double>& data, int columns) {
@@ -524,12 +583,40 @@ void H5Writer::write_global(const std::string& path, const std::vector<double>& 
   Handle lcpl(check(H5Pcreate(H5P_LINK_CREATE), h5_path_, "H5Pcreate(lcpl)"), H5Pclose);
   check(H5Pset_create_intermediate_group(lcpl, 1), h5_path_, "H5Pset_create_intermediate_group");
   Handle dxpl = collective_dxpl(h5_path_, serial());
-  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dxpl, comm_, h5_path_);
+  Handle dcpl = no_fill_dcpl(h5_path_);
+  write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dcpl, dxpl, comm_, h5_path_);
+}
+
+std::size_t H5Writer::metadata_bytes() const {
+  std::size_t max_size = 0, min_clean = 0, cur_size = 0;
+  int entries = 0;
+  check(H5Fget_mdc_size(file_, &max_size, &min_clean, &cur_size, &entries), h5_path_, "H5Fget_mdc_size");
+  return cur_size;
 }
 
 void H5Writer::flush() {
   if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': flush after close");
   check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+  // The cache evicts nothing (open_file): past half its bound, the file is closed and opened
+  // again, which empties it (every entry is clean now).
+  const bool alone = H5Fget_obj_count(file_, H5F_OBJ_ALL | H5F_OBJ_LOCAL) == 1;  // (no open object)
+  if (!all_true(comm_, !alone || metadata_bytes() < kMaxMetadataBytes / 2)) {
+    check(H5Fclose(file_), h5_path_, "close");
+    file_ = -1;
+    open_file(false);
+  }
+  std::string err;
+  if (rank_ == 0 && !xdmf_failed_) {
+    try {
+      append_xdmf();
+    } catch (const std::exception& e) {
+      xdmf_failed_ = true;  // (not tried again: the error ends the run)
+      err = e.what();
+      if (err.empty()) err = "XDMF output '" + xdmf_path_ + "' failed";
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) throw RunError(err);
 }
 
 void H5Writer::close() {
@@ -541,6 +628,14 @@ void H5Writer::close() {
   }
   herr_t rc = 0;
   if (file_ >= 0) {
+    try {
+      flush();  // (the frames since the last flush into granula.xdmf)
+    } catch (...) {
+      H5Fclose(file_);
+      file_ = -1;
+      if (comm_ != MPI_COMM_NULL) MPI_Comm_free(&comm_);
+      throw;
+    }
     rc = H5Fclose(file_);
     file_ = -1;
   }

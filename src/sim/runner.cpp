@@ -229,6 +229,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       append ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
              : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text);
   io::H5Writer& writer = *writer_own;
+  writer.flush_every_frame(c.output.flush == "frame");
   const std::size_t n_holes = sim->exit_rules().floor >= 0 ? sim->walls()[sim->exit_rules().floor].holes.size() : 0;
   CounterLog counters(sum.out_dir, n_holes, rank == 0);
   for (int i = 0; append && n_holes && i < writer.frames(); ++i) {  // the kept frames' counters
@@ -280,6 +281,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   long long ck_last_step = -1;
   auto checkpoint = [&]() {
     ck_last_step = sim->step_count();
+    // First granula.h5 and granula.xdmf: every frame up to here is on disk before the
+    // checkpoint that a restart would continue from.
+    writer.flush();
     io::CheckpointState st = checkpoint_state<D>(c, *sim, feeders);
     st.guard_max_speed = guard.max_speed();
     const particles::ContactRecords contacts = sim->contact_records();  // (empty without a history)

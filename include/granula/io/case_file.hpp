@@ -170,6 +170,9 @@ struct FeederCfg {
 struct OutputCfg {
   double every = 0.01;  ///< s of simulated time between frames (0: first and last only)
   bool progress = true;
+  /// When granula.h5 is flushed and granula.xdmf brought up to date: "checkpoint" (at each
+  /// checkpoint, after the first frame and at the end) or "frame" (after every frame).
+  std::string flush = "checkpoint";
 };
 
 struct CheckpointCfg {

@@ -76,11 +76,20 @@ class H5Writer {
 
   /// Collective: writes group /frames/NNNNNN with attributes time, step, count and one
   /// dataset per field (global size = sum of n_local; rank r writes rows [offset, offset+n)).
-  /// Rewrites DIR/granula.xdmf (rank 0) so ParaView sees every frame written so far.
+  /// Its cost does not grow with the frames already written: the file is flushed and the
+  /// frame added to DIR/granula.xdmf only at the next flush(), except the file's first frame
+  /// and, with flush_every_frame(true), every frame.
   void write_frame(const Frame& f);
   /// Collective: writes a dataset at an absolute path (e.g. "/counters/time"), same on all ranks.
   void write_global(const std::string& path, const std::vector<double>& data, int columns = 1);
+  /// Collective: flushes granula.h5 (H5Fflush) and then adds the frames written since the
+  /// last flush to granula.xdmf (rank 0, in place: the time is that of the new frames), so
+  /// that the XDMF on disk lists exactly the frames that granula.h5 holds as flushed.
   void flush();
+  /// Flush after every frame ([output] flush = "frame"); by default (false) the run flushes
+  /// at its checkpoints, after its first frame and at the end.
+  void flush_every_frame(bool on) { flush_every_frame_ = on; }
+  /// Collective: flush(), then closes granula.h5.
   void close();
   int frames() const { return frames_; }
   bool serial() const { return size_ == 1; }  ///< one rank: POSIX driver, no MPI-IO
@@ -89,6 +98,8 @@ class H5Writer {
   /// Creates (truncates) or reopens h5_path_ on every rank into file_; throws RunError on
   /// every rank (freeing comm_) if any rank failed.
   void open_file(bool create);
+  /// The bytes in HDF5's metadata cache of file_ (this rank).
+  std::size_t metadata_bytes() const;
 
  public:
   double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
@@ -97,7 +108,14 @@ class H5Writer {
   const std::string& path() const { return h5_path_; }
 
  private:
+  /// Rank 0: DIR/granula.xdmf rewritten whole, with every frame of info_ (written to
+  /// granula.xdmf.tmp, then renamed over it).
   void write_xdmf();
+  /// Rank 0: adds the frames since the last call to granula.xdmf in place (one write of the
+  /// new frames and the closing tags over the old closing tags); write_xdmf() for the first.
+  void append_xdmf();
+  /// The <Grid> element of frame i ("" for a frame ParaView cannot show: no particles).
+  std::string xdmf_grid(int i) const;
   MPI_Comm comm_;
   int rank_ = 0, size_ = 1;
   int dim_ = 3;
@@ -111,6 +129,10 @@ class H5Writer {
     std::vector<std::string> int_fields;
   };
   std::vector<FrameInfo> info_;
+  bool flush_every_frame_ = false;
+  bool xdmf_failed_ = false;     ///< a write of granula.xdmf failed (rank 0): not tried again
+  int xdmf_listed_ = 0;          ///< frames of info_ already in granula.xdmf (rank 0)
+  long long xdmf_tail_at_ = -1;  ///< where granula.xdmf's closing tags start; -1: no file yet
 };
 
 }  // namespace granula::io
