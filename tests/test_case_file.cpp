@@ -201,7 +201,7 @@ TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   expect_vec(c.blocks[5].size.fractions, {0.7, 0.3}, "discrete.fractions");
   EXPECT_DOUBLE_EQ(c.output.every, 0.01);
   EXPECT_TRUE(c.output.progress);
-  EXPECT_EQ(c.output.flush, "checkpoint");  // (the default: the case does not set it)
+  EXPECT_EQ(c.output.flush, "checkpoint");
 
   ASSERT_EQ(c.feeders.size(), 1u);
   EXPECT_DOUBLE_EQ(c.feeders[0].size.radius, 0.003);

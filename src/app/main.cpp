@@ -80,8 +80,8 @@ CLI::Validator step_count() {
 /// A run started without a launcher (no mpirun, mpiexec or srun: an MPI "singleton") talks
 /// to no other process, yet Open MPI's MPI_Init starts a helper daemon (orted) for it and loads
 /// every network transport, among them PSM2, whose library calibrates a timer with 0.2 s of
-/// sleeps: 0.5 s of an empty MPI_Init/MPI_Finalize program's 0.55 s on a 2-core Debian 12 VM
-/// (bench/notes/output.md). Such a run gets Open MPI's settings for one isolated process (no
+/// sleeps: an empty MPI_Init/MPI_Finalize program takes 0.50 s, 0.05 s with the settings below
+/// (Open MPI 4.1.4, 2 vCPUs; bench/notes/output.md). Such a run gets Open MPI's settings for one isolated process (no
 /// daemon, the ob1 layer only); a setting already in the environment is kept, and a launched
 /// run (its rank in the environment) is left alone. Other MPI libraries ignore these names.
 void singleton_mpi_settings() {

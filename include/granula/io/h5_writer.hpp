@@ -77,8 +77,10 @@ class H5Writer {
   /// Collective: writes group /frames/NNNNNN with attributes time, step, count and one
   /// dataset per field (global size = sum of n_local; rank r writes rows [offset, offset+n)).
   /// Its cost does not grow with the frames already written: the file is flushed and the
-  /// frame added to DIR/granula.xdmf only at the next flush(), except the file's first frame
-  /// and, with flush_every_frame(true), every frame.
+  /// frame added to DIR/granula.xdmf only at the next flush(), except the file's first frame,
+  /// a frame that brings HDF5's metadata cache to 4 MiB (some 1 200 frames; the cache evicts
+  /// nothing between flushes, so the file on disk stays that of the last flush) and, with
+  /// flush_every_frame(true), every frame.
   void write_frame(const Frame& f);
   /// Collective: writes a dataset at an absolute path (e.g. "/counters/time"), same on all ranks.
   void write_global(const std::string& path, const std::vector<double>& data, int columns = 1);
@@ -87,7 +89,7 @@ class H5Writer {
   /// that the XDMF on disk lists exactly the frames that granula.h5 holds as flushed.
   void flush();
   /// Flush after every frame ([output] flush = "frame"); by default (false) the run flushes
-  /// at its checkpoints, after its first frame and at the end.
+  /// at its checkpoints (sim::run_case, before each is written) and at the end.
   void flush_every_frame(bool on) { flush_every_frame_ = on; }
   /// Collective: flush(), then closes granula.h5.
   void close();
