@@ -423,6 +423,45 @@ TEST(H5Writer, FlushEveryFrameListsEachFrameAtOnce) {
   remove_shared(dir);
 }
 
+// A full disk when a flush adds frames to granula.xdmf in place (granula.xdmf a link to
+// /dev/full, whose writes fail with ENOSPC): a RunError with the system's reason on every rank;
+// the close after it does not try the XDMF again.
+TEST(H5Writer, AFullDiskAtAnXdmfAppendIsARunErrorOnEveryRank) {
+  const int rank = comm_rank();
+  const std::string dir = shared_temp_dir("xdmf_full");
+  const Particles p = make_particles(rank, comm_size(), 3);
+  int threw = 0;
+  {
+    H5Writer w(MPI_COMM_WORLD, dir, 3, "case = 1\n");
+    w.write_frame(make_frame(p, 3, 0.5, 10));  // (granula.xdmf written whole)
+    if (rank == 0) {
+      std::filesystem::remove(dir + "/granula.xdmf");
+      std::filesystem::create_symlink("/dev/full", dir + "/granula.xdmf");
+    }
+    MPI_Barrier(MPI_COMM_WORLD);
+    w.write_frame(make_frame(p, 3, 1.5, 30));
+    try {
+      w.flush();
+    } catch (const granula::RunError& e) {
+      threw = 1;
+      EXPECT_NE(std::string(e.what()).find("granula.xdmf': No space left on device"), std::string::npos) << e.what();
+    }
+    EXPECT_NO_THROW(w.close());
+  }
+  int all = 0;
+  MPI_Allreduce(&threw, &all, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+  EXPECT_EQ(all, 1);
+  if (rank == 0) {
+    hid_t file = open_serial(dir + "/granula.h5");  // the frames themselves are whole
+    ASSERT_GE(file, 0);
+    check_frame(file, 1, 3, 1.5, 30, comm_size());
+    H5Fclose(file);
+    std::filesystem::remove(dir + "/granula.xdmf");
+  }
+  expect_all_ranks_passed();
+  remove_shared(dir);
+}
+
 TEST(H5Writer, WriteGlobalRoundTripAndOverwrite) {
   const int rank = comm_rank();
   const std::string dir = shared_temp_dir("global");
