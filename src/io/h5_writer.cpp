@@ -292,7 +292,9 @@ void H5Writer::open_file(bool create) {
   // No metadata written between flushes: an evicted object header or group node written
   // before the flush that makes it consistent can leave the file unreadable after a kill
   // (seen: a run killed 2.5 s after a checkpoint, /frames unreadable from frame 126 on).
-  // The cache grows instead, and is bounded by flushing (kMaxMetadataBytes).
+  // The cache grows instead, and is bounded by flushing (kMaxMetadataBytes). Several ranks:
+  // their caches' sync points (a flush of dirty entries each dirty_bytes_threshold bytes of
+  // new metadata) come after kMaxMetadataBytes, so the flushes below come first.
   if (err.empty()) {
     H5AC_cache_config_t mdc{};
     mdc.version = H5AC__CURR_CACHE_CONFIG_VERSION;
@@ -303,6 +305,7 @@ void H5Writer::open_file(bool create) {
       mdc.flash_incr_mode = H5C_flash_incr__off;
       mdc.decr_mode = H5C_decr__off;
       mdc.evictions_enabled = false;
+      mdc.dirty_bytes_threshold = 2 * kMaxMetadataBytes;
       if (H5Fset_mdc_config(file, &mdc) < 0)
         err = "HDF5 output '" + h5_path_ + "': H5Fset_mdc_config failed" + h5_detail();
     }
