@@ -401,6 +401,7 @@ void read_output(Reader& top, CaseConfig& c) {
       c.output.region_lo.assign(box[0].begin(), box[0].end());
       c.output.region_hi.assign(box[1].begin(), box[1].end());
     }
+    c.output.flush = r.choice("flush", "checkpoint", {"checkpoint", "frame"});
     r.finish();
   }
   // [checkpoint]
