@@ -388,6 +388,9 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"value_normal_sigma_huge.toml", "is 1e+300 m, not below the mean (0.005 m)"},
       {"grainfile_directory.toml", "is a directory, not a grain file"},
       {"output_flush_value.toml", "'always' is not one of: checkpoint | frame"},
+      {"output_fields_unknown.toml", "unknown field 'velocity_gradient' (force, torque, contact_count, stress)"},
+      {"output_stress_region_order.toml", "the second corner must exceed the first on every axis"},
+      {"output_contacts_zero.toml", "expected true, false or a whole number of frames >= 1"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

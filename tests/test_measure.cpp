@@ -451,3 +451,102 @@ TEST(Measure, EnergyBalanceClosesRk2) { energy_balance("rk2"); }
 TEST(Measure, EnergyBalanceClosesVerlet) { energy_balance("verlet"); }
 
 }  // namespace
+
+namespace {
+
+/// A bed on a floor shaken horizontally, as the paper's tray (no viscosity: the walls and
+/// gravity are the only external forces), RK2 or Verlet.
+std::string shaken_bed(const char* integrator) {
+  return std::string(R"(
+[simulation]
+dimension = 2
+dt = 1e-5
+duration = 1.0
+integrator = ")") + integrator + R"("
+seed = 3
+
+[contact]
+friction = "capped"
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.5
+damping_ratio = 0.3
+
+[[wall]]
+type = "box"
+min = [0.0, -1.0]
+max = [0.1, 0.3]
+open = ["+y", "-y"]
+
+[[wall]]
+type = "line"
+name = "floor"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+motion = { type = "harmonic", axis = [1.0, 0.0], amplitude = 0.01, frequency = 9.0 }
+
+[[particles]]
+generator = "lattice"
+count = 250
+size = { distribution = "uniform", min = 0.0017, max = 0.002 }
+jitter = 0.5
+region = { min = [0.0001, 0.0001], max = [0.1, 0.1] }
+)";
+}
+
+/// The momentum balance of the walls' impulses: J_walls + M g T = P(T) - P(0), each grain's
+/// momentum change being the step's forces times the step (the pair forces cancel exactly in
+/// the fixed-point sums), to the rounding of the sums with RK2 (its midpoint force, weight h).
+/// Verlet's momentum at a state holds half a kick of that state's force, (h / 2) F: its
+/// balance closes to h / 2 |F(T) - F(0)|, bounded here by h / T of M g T.
+void momentum_balance(const char* integrator) {
+  const auto cfg = granula::io::parse_case_string(shaken_bed(integrator), "<shaken>");
+  auto sim = granula::sim::build_simulation<2>(cfg, std::make_unique<granula::parallel::SlabDomain<2>>(MPI_COMM_WORLD));
+  sim->initialize();
+  sim->run_steps(30000);  // (settled)
+  auto momentum = [&]() {
+    double p[3] = {0, 0, 0};
+    const auto& s = sim->store();
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      p[0] += s.v[i](0) / s.inv_mass[i];
+      p[1] += s.v[i](1) / s.inv_mass[i];
+      p[2] += 1 / s.inv_mass[i];
+    }
+    double all[3];
+    MPI_Allreduce(p, all, 3, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+    return std::vector<double>(all, all + 3);
+  };
+  const auto p0 = momentum();
+  sim->enable_wall_loads();
+  const long long n = 30000;
+  sim->run_steps(n);
+  const auto p1 = momentum();
+  std::vector<long long> buf;
+  for (const auto& e : sim->wall_impulses()) e.append_to(buf);
+  sim->domain().sum_all(buf);
+  double J[2] = {0, 0};
+  for (std::size_t w = 0; w < sim->walls().size(); ++w)
+    for (int c = 0; c < 2; ++c) J[c] += granula::ExactSum::from(buf.data() + (w * 3 + c) * granula::ExactSum::kSlots).value();
+  const double T = static_cast<double>(n) * cfg.dt, Mg = 9.81 * p0[2];
+  // On the grains: -J (J is on the walls).
+  const double rx = (-J[0] - (p1[0] - p0[0])) / (Mg * T), ry = (-J[1] - Mg * T - (p1[1] - p0[1])) / (Mg * T);
+  const double mean_load = -J[1] / T / Mg - 1;
+  if (world_rank() == 0)
+    std::printf("[ figure ] %s: momentum balance residual x %.2e y %.2e (of M g T); mean vertical load / weight "
+                "- 1 = %.2e over %.2f s\n",
+                integrator, rx, ry, mean_load, T);
+  const bool verlet = std::string(integrator) == "verlet";
+  const double tol = verlet ? cfg.dt / T : 1e-12;
+  EXPECT_LT(std::abs(rx), tol);
+  EXPECT_LT(std::abs(ry), tol);
+  // (The mean vertical load is the weight less the bed's own momentum change over T, which the
+  // balance above checks; its size over 0.3 s is a figure, not a bound.)
+}
+
+TEST(Measure, WallImpulsesBalanceMomentumRk2) { momentum_balance("rk2"); }
+TEST(Measure, WallImpulsesBalanceMomentumVerlet) { momentum_balance("verlet"); }
+
+}  // namespace

@@ -178,6 +178,10 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
         R.force_tangential.push_back(ft(c));
       }
       R.overlap.push_back(o.delta);
+      const Vec<D> e = o.b >= 0 ? s.x[static_cast<std::size_t>(o.b)] : p;
+      for (int c = 0; c < D; ++c) R.segment.push_back(s.x[o.a](c));
+      for (int c = 0; c < D; ++c) R.segment.push_back(e(c));
+      R.normal_force.push_back(fn.norm());
       const Real lim = o.mu * o.elastic;
       R.sliding.push_back(lim > 0 && ft.norm() >= lim * (1 - 1e-9) ? 1 : 0);
     }

@@ -230,12 +230,12 @@ struct FrameDataset {
 /// or a group), listed here once.
 std::vector<FrameDataset> frame_datasets(const Frame& f) {
   std::vector<FrameDataset> out;
-  for (const auto& fi : f.int_fields) out.push_back({nullptr, 'i', &fi.name, 1, fi.data, nullptr});
+  for (const auto& fi : f.int_fields) out.push_back({nullptr, 'i', &fi.name, 1, fi.data, nullptr});  // (one a row)
   for (const auto& fd : f.fields) out.push_back({nullptr, 'd', &fd.name, fd.components, fd.data, nullptr});
   for (const auto& g : f.globals) out.push_back({nullptr, 'g', &g.first, 1, nullptr, &g.second});
   for (const auto& sub : f.groups) {
     out.push_back({&sub, 'G', &sub.name, 1, nullptr, nullptr});
-    for (const auto& fi : sub.int_fields) out.push_back({&sub, 'i', &fi.name, 1, fi.data, nullptr});
+    for (const auto& fi : sub.int_fields) out.push_back({&sub, 'i', &fi.name, fi.components, fi.data, nullptr});
     for (const auto& fd : sub.fields) out.push_back({&sub, 'd', &fd.name, fd.components, fd.data, nullptr});
   }
   return out;
@@ -259,7 +259,7 @@ std::string frame_layout(const Frame& f, const std::vector<FrameDataset>& sets, 
       continue;
     }
     sig += std::string(d.group ? "G" : "") + d.kind + ":" + *d.name;
-    if (d.kind == 'd') sig += ":" + std::to_string(d.components);
+    if (d.kind == 'd' || (d.kind == 'i' && d.components > 1)) sig += ":" + std::to_string(d.components);
     sig += ";";
     ok &= d.components >= 1 && (n == 0 || d.data != nullptr);
   }
@@ -550,8 +550,8 @@ void H5Writer::write_frame(const Frame& f) {
       if (d.kind == 'g') {
         write_root_rows(loc, *d.name, *d.values, 1, rank_ == 0, H5P_DEFAULT, dcpl, dxpl, comm_, h5_path_);
       } else if (d.kind == 'i') {
-        write_rows(loc, *d.name, H5T_STD_I64LE, H5T_NATIVE_INT64, d.data, r.n, r.offset, r.total, 1, dcpl, dxpl, comm_,
-                   h5_path_);
+        write_rows(loc, *d.name, H5T_STD_I64LE, H5T_NATIVE_INT64, d.data, r.n, r.offset, r.total,
+                   static_cast<hsize_t>(d.components), dcpl, dxpl, comm_, h5_path_);
         if (!sub) info.int_fields.push_back(*d.name);
       } else {
         write_rows(loc, *d.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d.data, r.n, r.offset, r.total,

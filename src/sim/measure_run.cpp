@@ -1,7 +1,10 @@
 #include "measure_run.hpp"
 
+#include <mpi.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
@@ -21,8 +24,8 @@ const char* axis(int k) { return k == 0 ? "x" : k == 1 ? "y" : "z"; }
 
 template <int D>
 RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const std::string& dir, bool rank0,
-                            long long restart_step)
-    : c_(c), rank0_(rank0) {
+                            long long restart_step, MPI_Comm comm)
+    : c_(c), rank0_(rank0), dir_(dir), comm_(comm) {
   const auto& o = c.output;
   fields_ = o.fields;
   grain_fields_ = !fields_.empty();
@@ -209,7 +212,7 @@ std::pair<Real, Real> RunMeasures<D>::integrals(const Simulation<D>& sim) const 
 }
 
 template <int D>
-void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row) {
+void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, int frame_index) {
   const bool contacts = f && contacts_every_ > 0 && frames_ % contacts_every_ == 0;
   if (f) ++frames_;
   if (!f && !series_row) return;
@@ -240,7 +243,21 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row) {
       g.fields.push_back({"overlap", 1, R.overlap.data()});
       g.fields.push_back({"force_normal", D, R.force_normal.data()});
       g.fields.push_back({"force_tangential", D, R.force_tangential.data()});
+      // Force chains in ParaView (DIR/contacts.xdmf): each row a line between its ends, points
+      // 2 k and 2 k + 1 of the group contact_ends, numbered over all ranks.
+      long long offset = 0, rows = static_cast<long long>(R.size()), total = 0;
+      MPI_Exscan(&rows, &offset, 1, MPI_LONG_LONG, MPI_SUM, comm_);
+      if (sim.domain().rank() == 0) offset = 0;
+      MPI_Allreduce(&rows, &total, 1, MPI_LONG_LONG, MPI_SUM, comm_);
+      connectivity_.resize(2 * R.size());
+      for (std::size_t k = 0; k < 2 * R.size(); ++k) connectivity_[k] = 2 * offset + static_cast<long long>(k);
+      g.int_fields.push_back({"connectivity", connectivity_.data(), 2});
+      g.fields.push_back({"normal_force", 1, R.normal_force.data()});
       f->groups.push_back(std::move(g));
+      io::FrameGroup ends{"contact_ends", 2 * R.size(), {}, {}};  // (the segments' ends, 2 a contact)
+      ends.fields.push_back({"position", D, R.segment.data()});
+      f->groups.push_back(std::move(ends));
+      if (rank0_) write_contacts_xdmf(frame_index, sim.time(), total);
     }
     if (nw > 0) {
       std::vector<double> wf, wt;
@@ -301,6 +318,45 @@ void RunMeasures<D>::write_wall_loads(Simulation<D>& sim) {
     walls_ << "\n";
   }
   walls_.flush();
+}
+
+template <int D>
+void RunMeasures<D>::write_contacts_xdmf(int frame, double t, long long rows) {
+  // One grid a frame with contacts, in a file of its own (granula.xdmf's grids are the
+  // grains): written whole to contacts.xdmf.tmp, then renamed over it.
+  char name[16];
+  std::snprintf(name, sizeof name, "%06d", frame);
+  const std::string ref = std::string("granula.h5:/frames/") + name + "/";
+  const std::string m = std::to_string(rows), m2 = std::to_string(2 * rows), d = std::to_string(D);
+  auto item = [&](const std::string& dims, const char* type, const std::string& ds) {
+    return "          <DataItem Dimensions=\"" + dims + "\" NumberType=\"" + type +
+           "\" Precision=\"8\" Format=\"HDF\">" + ref + ds + "</DataItem>\n";
+  };
+  std::ostringstream g;
+  g << std::setprecision(17);
+  g << "      <Grid Name=\"contacts_" << name << "\" GridType=\"Uniform\">\n        <Time Value=\"" << t
+    << "\"/>\n        <Topology TopologyType=\"Polyline\" NumberOfElements=\"" << m
+    << "\" NodesPerElement=\"2\">\n"
+    << item(m + " 2", "Int", "contacts/connectivity") << "        </Topology>\n        <Geometry GeometryType=\""
+    << (D == 3 ? "XYZ" : "XY") << "\">\n"
+    << item(m2 + " " + d, "Float", "contact_ends/position") << "        </Geometry>\n";
+  for (const char* a : {"normal_force", "overlap"})
+    g << "        <Attribute Name=\"" << a << "\" AttributeType=\"Scalar\" Center=\"Cell\">\n"
+      << item(m, "Float", std::string("contacts/") + a) << "        </Attribute>\n";
+  g << "        <Attribute Name=\"force_tangential\" AttributeType=\"Vector\" Center=\"Cell\">\n"
+    << item(m + " " + d, "Float", "contacts/force_tangential") << "        </Attribute>\n      </Grid>\n";
+  if (rows > 0) contact_grids_ += g.str();  // (ParaView's reader refuses an empty grid)
+  const std::string path = dir_ + "/contacts.xdmf", tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"contacts\" "
+           "GridType=\"Collection\" CollectionType=\"Temporal\">\n"
+        << contact_grids_ << "    </Grid>\n  </Domain>\n</Xdmf>\n";
+    if (!out) throw RunError("cannot write " + tmp);
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw RunError("cannot rename " + tmp + ": " + ec.message());
 }
 
 template <int D>

@@ -8,6 +8,8 @@
 // kinetic + elastic + potential + dissipated - wall work stays the initial energy. Every figure
 // is the same bits on any rank count (diagnostics::measure).
 #pragma once
+#include <mpi.h>
+
 #include <fstream>
 #include <string>
 #include <utility>
@@ -24,7 +26,8 @@ template <int D>
 class RunMeasures {
  public:
   /// restart_step >= 0: a restart from that step (the CSV rows after it are dropped).
-  RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const std::string& dir, bool rank0, long long restart_step);
+  RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const std::string& dir, bool rank0, long long restart_step,
+              MPI_Comm comm);
 
   /// After every step (the energy balance's integrals; nothing without [output] energy).
   void after_step(Simulation<D>& sim) {
@@ -36,7 +39,7 @@ class RunMeasures {
   }
   /// At a frame (f: its datasets gain the requested fields, contacts and wall loads; their
   /// storage lives until the next call) and/or a series row. Collective.
-  void sample(Simulation<D>& sim, io::Frame* f, bool series_row);
+  void sample(Simulation<D>& sim, io::Frame* f, bool series_row, int frame_index = -1);
 
   long long series_stride() const { return series_stride_; }
   std::string describe() const;
@@ -49,10 +52,15 @@ class RunMeasures {
   Totals totals(const Simulation<D>& sim) const;
   void integrate_powers(Simulation<D>& sim);
   void write_wall_loads(Simulation<D>& sim);
+  void write_contacts_xdmf(int frame, double t, long long rows);
   void open_csv(std::ofstream& out, const std::string& path, const std::string& header, long long restart_step);
 
   const io::CaseConfig& c_;
   bool rank0_;
+  std::string dir_;
+  MPI_Comm comm_;
+  std::vector<std::int64_t> connectivity_;
+  std::string contact_grids_;  ///< contacts.xdmf's grids so far
   bool grain_fields_ = false;
   std::vector<std::string> fields_;
   long long contacts_every_ = 0;  ///< write the contacts every K-th frame (0: never)

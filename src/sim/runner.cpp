@@ -238,7 +238,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     counters.add(writer.frame_time(i), std::vector<long long>(h.begin(), h.end()));
   }
   // What the run measures beyond the state: frame fields, contacts, walls.csv, series.csv.
-  detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1);
+  detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1, comm);
   const long long n_run = std::max(0LL, o.steps >= 0 ? std::min(o.steps, n_total) : n_total);
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
@@ -271,7 +271,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     check_finite(*sim);
     io::Frame f = make_frame(*sim);
     f.off_grid = !on_grid;
-    measures.sample(*sim, &f, series_due(true));
+    measures.sample(*sim, &f, series_due(true), writer.frames());
     const auto counts = sim->hole_counts();
     counters.add(sim->time(), counts);
     if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));

@@ -33,6 +33,9 @@ struct ContactRows {
   std::vector<double> point, normal, force_normal, force_tangential;  ///< D a row
   std::vector<double> overlap;
   std::vector<Id> sliding;  ///< 1 where |F_t| has reached mu |F_e| (to 1e-9 relative)
+  /// For drawing: the segment between the two centres (a wall contact: from the grain's centre
+  /// to the contact point), 2 D a row, and |F_n|.
+  std::vector<double> segment, normal_force;
   std::size_t size() const { return i.size(); }
 };
 

@@ -28,6 +28,7 @@ struct FieldRef {
 struct IntFieldRef {
   std::string name;
   const std::int64_t* data = nullptr;
+  int components = 1;  ///< > 1: rows of that many (a sub-group's, e.g. a connectivity)
 };
 
 /// Per-item datasets of another kind of item in a frame, with its own count, written as the
