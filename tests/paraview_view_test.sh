@@ -46,7 +46,8 @@ echo "$out"
 echo "$out" | grep -qx "grains=8" || { echo "FAILED: expected grains=8"; exit 1; }
 # The force chains (DIR/contacts.xdmf): the lines at the last frame are its contact table's
 # rows, the contacts column of series.csv's last row.
-want=$(tail -n 1 "$tmp/out/series.csv" | cut -d, -f8)
+col=$(head -n 1 "$tmp/out/series.csv" | tr ',' '\n' | grep -nx contacts | cut -d: -f1)
+want=$(tail -n 1 "$tmp/out/series.csv" | cut -d, -f"$col")
 out=$("$pv" "$src/scripts/paraview_contacts.py" "$tmp/out" --count 2>&1) || { echo "$out"; echo "FAILED: paraview_contacts.py"; exit 1; }
 echo "$out" | grep -x "contacts=.*"
 [ "$want" -gt 0 ] || { echo "FAILED: no contacts in the last frame"; exit 1; }

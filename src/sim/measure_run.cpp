@@ -48,7 +48,7 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
   if (rank0_) {
     if (every > 0) {
       std::ostringstream h;
-      h << "time,step,grains,ke_trans,ke_rot,elastic,potential";
+      h << "time,step,grains,mass,ke_trans,ke_rot,elastic,potential";
       if (energy_) h << ",wall_work,dissipated,balance";
       h << ",contacts,wall_contacts,coordination,max_overlap_shells";
       if (o.stress_region) {
@@ -109,7 +109,7 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
   const auto& s = sim.store();
   const auto& mats = sim.materials();
   const Vec<D> g = sim.options().gravity;
-  ExactSum kt, kr, pot, visc;
+  ExactSum kt, kr, pot, visc, mass;
   auto eta_of = [&](int m) { return m >= 0 && static_cast<std::size_t>(m) < mats.size() ? mats[m].viscosity : 0.0; };
   const auto* cl = sim.clumps();
   for (std::size_t i = 0; i < s.n_owned; ++i) {
@@ -119,6 +119,7 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
     const Real jw2 = s.w[i].squaredNorm() / s.inv_inertia[i];
     kt.add(0.5 * m * v2);
     kr.add(0.5 * jw2);
+    mass.add(m);
     pot.add(-m * g.dot(s.x[i]));
     const Real eta = eta_of(s.material[i]);
     if (eta > 0) visc.add(eta * (m * v2 + jw2));
@@ -129,6 +130,7 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
       const auto& tp = cl->templates[static_cast<std::size_t>(b.tmpl[k])];
       const Real lw = b.w[k].dot(cl->angular_momentum(k));
       kt.add(0.5 * tp.mass * b.v[k].squaredNorm());
+      mass.add(tp.mass);
       kr.add(0.5 * lw);
       pot.add(-tp.mass * g.dot(b.x[k]));
       const Real eta = eta_of(tp.material);
@@ -140,14 +142,16 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
   kr.append_to(buf);
   pot.append_to(buf);
   visc.append_to(buf);
-  buf.push_back(static_cast<long long>(s.n_owned) - (cl ? 0 : 0));
+  mass.append_to(buf);
+  buf.push_back(static_cast<long long>(s.n_owned));
   sim.domain().sum_all(buf);
   Totals t;
   t.ke_trans = ExactSum::from(buf.data()).value();
   t.ke_rot = ExactSum::from(buf.data() + ExactSum::kSlots).value();
   t.potential = ExactSum::from(buf.data() + 2 * ExactSum::kSlots).value();
   t.viscous = ExactSum::from(buf.data() + 3 * ExactSum::kSlots).value();
-  t.grains = buf[4 * ExactSum::kSlots];
+  t.mass = ExactSum::from(buf.data() + 4 * ExactSum::kSlots).value();
+  t.grains = buf[5 * ExactSum::kSlots];
   return t;
 }
 
@@ -275,8 +279,8 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
     Real dissipated = 0, wall = 0;
     if (energy_) std::tie(dissipated, wall) = integrals(sim);  // (collective)
     if (rank0_ && series_.is_open()) {
-      series_ << std::setprecision(17) << sim.time() << "," << sim.step_count() << "," << t.grains << ","
-              << t.ke_trans << "," << t.ke_rot << "," << m.elastic << "," << t.potential;
+      series_ << std::setprecision(17) << sim.time() << "," << sim.step_count() << "," << t.grains << "," << t.mass
+              << "," << t.ke_trans << "," << t.ke_rot << "," << m.elastic << "," << t.potential;
       if (energy_) {
         const Real e = t.ke_trans + t.ke_rot + m.elastic + t.potential;
         if (!have_e0_) {

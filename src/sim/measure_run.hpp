@@ -47,6 +47,7 @@ class RunMeasures {
  private:
   struct Totals {  // the run's, every rank the same
     Real ke_trans = 0, ke_rot = 0, potential = 0, viscous = 0;  ///< viscous: the power it dissipates
+    Real mass = 0;
     long long grains = 0;
   };
   Totals totals(const Simulation<D>& sim) const;
