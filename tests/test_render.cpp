@@ -50,6 +50,15 @@ void write_fixture(const fs::path& dir) {
                 {"angular_velocity", 1, ang.data()}};
     f.globals.emplace_back("wall_offset", std::vector<double>(6, 0.0));  // floor, left, right
     f.globals.emplace_back("hole_counts", std::vector<double>{double(k)});
+    // The last frame has a contact table (as [output] contacts writes it): one line between
+    // the centres, with its normal force.
+    std::vector<std::int64_t> ci{0}, cj{1}, conn{0, 1};
+    std::vector<double> fn{2.0}, ends{0.05, 0.03, 0.10, 0.05};
+    if (k == kFrames - 1) {
+      f.groups.push_back({"contacts", 1, {{"i", ci.data()}, {"j", cj.data()}, {"connectivity", conn.data(), 2}},
+                          {{"normal_force", 1, fn.data()}}});
+      f.groups.push_back({"contact_ends", 2, {}, {{"position", 2, ends.data()}}});
+    }
     w.write_frame(f);
     times.push_back(f.time);
   }
@@ -131,6 +140,23 @@ TEST_F(Render, DiskCentresHaveTheirColourAndTheHoleIsBackground) {
   expect_color(png.pixel(gap[0], gap[1]), {1, 1, 1});
   const auto f = png.pixel(floor[0], floor[1]);
   EXPECT_LT(f[0] + f[1] + f[2], 3 * 128) << "the floor beside the gap is drawn";
+}
+
+// --contacts: the frame with a contact table has its line (the largest force: dark red) where
+// the frame without one, and the run without the flag, leave the background.
+TEST_F(Render, ContactsAreDrawnBetweenTheCentres) {
+  gr::Options o;
+  o.contacts = true;
+  const auto sum = render(o);
+  const auto mid = sum.view.to_pixel(0.075, 0.04);  // between the disks, outside both
+  const Png with(g_dir / "frames" / "frame_000002.png"), without(g_dir / "frames" / "frame_000000.png");
+  ASSERT_TRUE(with.ok() && without.ok());
+  const auto c = with.pixel(mid[0], mid[1]);
+  EXPECT_GT(c[0], c[1] + 60) << "a dark red line";
+  EXPECT_LT(c[2], 60);
+  expect_color(without.pixel(mid[0], mid[1]), {1, 1, 1});
+  render({});
+  expect_color(Png(g_dir / "frames" / "frame_000002.png").pixel(mid[0], mid[1]), {1, 1, 1});
 }
 
 TEST_F(Render, OnePngPerFrameAndEverySkips) {

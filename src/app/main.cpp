@@ -147,6 +147,8 @@ int main(int argc, char** argv) {
     render->add_option("--size", render_size, "image size WIDTHxHEIGHT in pixels (default: fitted to the scene)");
     render->add_option("--view", rdo.view, "3D: side (x-y, default) or top (x-z)");
     render->add_flag("--movie", rdo.movie, "also make DIR/granula.mp4 with ffmpeg (libx264)");
+    render->add_flag("--contacts", rdo.contacts,
+                     "draw each frame's contacts (a run with [output] contacts = true) over the grains");
 
     std::string plot_dir;
     auto* plot = app.add_subcommand(

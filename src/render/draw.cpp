@@ -259,6 +259,37 @@ void draw_disks(cairo_t* cr, const Viewport& v, const FrameData& f, const std::v
   }
 }
 
+void draw_contacts(cairo_t* cr, const Viewport& v, const FrameData& f, int dim, Axes ax) {
+  const std::size_t m = f.normal_force.size();
+  if (m == 0) return;
+  double fmax = 0, rmean = 0;
+  for (double x : f.normal_force) fmax = std::max(fmax, x);
+  for (double r : f.radius) rmean += r;
+  rmean = f.radius.empty() ? 0 : rmean / static_cast<double>(f.radius.size());
+  if (!(fmax > 0)) return;
+  const double wmax = std::max(1.0, 1.6 * rmean * v.scale);
+  cairo_set_line_cap(cr, CAIRO_LINE_CAP_ROUND);
+  for (std::size_t k = 0; k < m; ++k) {
+    const double s = f.normal_force[k] / fmax;
+    const double* a = &f.contact_ends[2 * dim * k];
+    const double* b = a + dim;
+    P2 pa, pb;
+    if (dim == 2) {
+      pa = v.to_pixel(a[0], a[1]);
+      pb = v.to_pixel(b[0], b[1]);
+    } else {
+      pa = v.to_pixel(a[ax.a], a[ax.b]);
+      pb = v.to_pixel(b[ax.a], b[ax.b]);
+    }
+    cairo_new_path(cr);
+    cairo_move_to(cr, pa[0], pa[1]);
+    cairo_line_to(cr, pb[0], pb[1]);
+    cairo_set_line_width(cr, std::max(0.5, wmax * s));
+    set_rgb(cr, mix(Rgb{0.95, 0.75, 0.2}, Rgb{0.55, 0.0, 0.0}, s), 0.9);
+    cairo_stroke(cr);
+  }
+}
+
 /// 3D: balls sorted far to near, each shaded by a radial gradient lit from the upper left.
 void draw_balls(cairo_t* cr, const Viewport& v, const FrameData& f, const std::vector<Rgb>& col, Axes ax) {
   std::vector<std::size_t> order(f.radius.size());

@@ -85,7 +85,7 @@ std::vector<double> field_of(const H5In& h, const std::string& g, const std::str
 
 }  // namespace
 
-FrameData read_frame(const H5In& h, const std::string& g, int dim, const std::string& color_by) {
+FrameData read_frame(const H5In& h, const std::string& g, int dim, const std::string& color_by, bool contacts) {
   FrameData f;
   f.time = h.attr(g, "time");
   f.radius = h.doubles(g + "/radius");
@@ -96,6 +96,12 @@ FrameData read_frame(const H5In& h, const std::string& g, int dim, const std::st
   f.wall_offset = optional(h, g + "/wall_offset");
   f.hole_counts = optional(h, g + "/hole_counts");
   if (!color_by.empty()) f.field = field_of(h, g, color_by, dim, f);
+  if (contacts && h.exists(g + "/contacts/normal_force")) {
+    f.contact_ends = h.doubles(g + "/contact_ends/position");
+    f.normal_force = h.doubles(g + "/contacts/normal_force");
+    if (f.contact_ends.size() != 2 * dim * f.normal_force.size())
+      h.bad("frame '" + g + "': contact_ends/position does not match contacts/normal_force");
+  }
   return f;
 }
 
@@ -163,6 +169,13 @@ struct Plan {
 };
 
 Plan make_plan(const Output& out, const Options& o) {
+  if (o.contacts) {
+    bool any = false;
+    for (const auto& g : out.frames) any = any || out.h5->exists(g + "/contacts/normal_force");
+    if (!any)
+      throw InputError("--contacts: the frames of '" + out.dir +
+                       "/granula.h5' hold no contacts (run the case with [output] contacts = true)");
+  }
   Plan p;
   p.ax = axes_for(out.dim, o.view);
   p.walls = out.dim == 2 ? wall_set<2>(out.cfg, p.ax) : wall_set<3>(out.cfg, p.ax);
@@ -200,7 +213,7 @@ std::string frame_file(const std::string& dir, std::size_t index) {
 
 void render_frame(const Output& out, const Plan& p, const Options& o, const Viewport& v, int w, int h,
                   std::size_t index) {
-  const FrameData f = read_frame(*out.h5, out.frames[index], out.dim, o.color_by);
+  const FrameData f = read_frame(*out.h5, out.frames[index], out.dim, o.color_by, o.contacts);
   std::vector<Rgb> col(f.field.size());
   for (std::size_t i = 0; i < col.size(); ++i) col[i] = color_of(o.color_by, f.field[i], p.lo, p.hi);
   const auto walls = p.walls.pictures(f.wall_offset);
@@ -216,6 +229,7 @@ void render_frame(const Output& out, const Plan& p, const Options& o, const View
     draw_disks(cr, v, f, col);
   else
     draw_balls(cr, v, f, col, p.ax);
+  if (o.contacts) draw_contacts(cr, v, f, out.dim, p.ax);
   draw_walls(cr, v, walls, out.dim == 2 ? 1.0 : 0.7);
   cairo_restore(cr);
   std::vector<double> tray_off;

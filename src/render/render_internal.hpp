@@ -45,10 +45,12 @@ Output open_output(const std::string& arg);
 struct FrameData {
   double time = 0;
   std::vector<double> radius, pos, vel, field, wall_offset, hole_counts;
+  std::vector<double> contact_ends, normal_force;  ///< Options::contacts: 2 ends a contact, |F_n|
 };
 
 std::vector<double> optional(const H5In& h, const std::string& p);
-FrameData read_frame(const H5In& h, const std::string& g, int dim, const std::string& color_by);
+FrameData read_frame(const H5In& h, const std::string& g, int dim, const std::string& color_by,
+                     bool contacts = false);
 
 // ---- colours (render.cpp) ----------------------------------------------------------------
 
@@ -129,6 +131,8 @@ void draw_fills(cairo_t* cr, const Viewport& v, const std::vector<WallPicture>& 
 void draw_walls(cairo_t* cr, const Viewport& v, const std::vector<WallPicture>& ws, double alpha);
 void draw_disks(cairo_t* cr, const Viewport& v, const FrameData& f, const std::vector<Rgb>& col);
 void draw_balls(cairo_t* cr, const Viewport& v, const FrameData& f, const std::vector<Rgb>& col, Axes ax);
+/// The frame's contacts (FrameData::contact_ends) as lines over the grains.
+void draw_contacts(cairo_t* cr, const Viewport& v, const FrameData& f, int dim, Axes ax);
 void draw_legend(cairo_t* cr, int width, const std::string& field, double lo, double hi);
 void draw_header(cairo_t* cr, const FrameData& f, int index, const std::vector<double>& tray_off);
 

@@ -17,6 +17,10 @@ struct Options {
   int width = 0, height = 0;       ///< image size in pixels (0: automatic); rounded up to even
   std::string view = "side";       ///< 3D: side (x-y) | top (x-z); 2D: ignored
   bool movie = false;              ///< also run ffmpeg to make DIR/granula.mp4
+  /// Draw each frame's contacts (a case with [output] contacts) over the grains: a line between
+  /// the centres (a wall contact: to the contact point), its width and darkness growing with
+  /// the normal force (the largest of the frame: 0.8 of the mean grain diameter).
+  bool contacts = false;
 };
 
 /// Maps the world box [x0, x1] x [y0, y1] (the two drawn axes) onto pixels, y up (side)
