@@ -25,6 +25,7 @@ function(granula_mpi_test name module)
   endforeach()
 endfunction()
 
+granula_test(test_exact_sum core)
 granula_test(test_contact_law contact)
 granula_test(test_neighbor neighbor)
 granula_test(test_force_loop contact)
