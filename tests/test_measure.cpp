@@ -550,3 +550,74 @@ TEST(Measure, WallImpulsesBalanceMomentumRk2) { momentum_balance("rk2"); }
 TEST(Measure, WallImpulsesBalanceMomentumVerlet) { momentum_balance("verlet"); }
 
 }  // namespace
+
+namespace {
+
+/// A floor's pressure map: a 2D tray 0.2 m long with one hole 2 cm wide at x = 0.1, a bed
+/// settling on it. The map's cells times their length sum to the floor's normal load (every
+/// floor contact's push along its normal), and the cells inside the hole carry nothing.
+TEST(Measure, FloorPressureMapSumsToTheFloorLoad) {
+  const std::string text = R"(
+[simulation]
+dimension = 2
+dt = 1e-5
+duration = 1.0
+seed = 4
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.5
+viscosity = 4.0
+damping_ratio = 0.3
+
+[tray]
+origin = [0.0, 0.0]
+length = 0.2
+height = 0.3
+
+[[tray.hole]]
+x = 0.1
+width = 0.02
+
+[[particles]]
+generator = "lattice"
+count = 200
+size = { distribution = "uniform", min = 0.0025, max = 0.003 }
+jitter = 0.4
+region = { min = [0.0001, 0.01], max = [0.2, 0.3] }
+)";
+  const auto cfg = granula::io::parse_case_string(text, "<floor map>");
+  auto sim = granula::sim::build_simulation<2>(cfg, std::make_unique<granula::parallel::SlabDomain<2>>(MPI_COMM_WORLD));
+  sim->initialize();
+  sim->run_steps(8000);
+  std::vector<granula::contact::ObservedContact<2>> obs;
+  sim->observe_contacts(obs);
+  granula::diagnostics::MeasureRequest<2> req;
+  req.floor_cells = 20;  // 1 cm cells: the hole is cells 9 and 10
+  const auto m = granula::diagnostics::measure<2>(obs, sim->store(), sim->walls(), sim->materials(), 0, sim->time(),
+                                                  sim->domain(), req);
+  std::size_t floor = sim->walls().size();
+  for (std::size_t w = 0; w < sim->walls().size(); ++w)
+    if (sim->walls()[w].kind == granula::geometry::Wall<2>::Kind::Floor) floor = w;
+  ASSERT_LT(floor, sim->walls().size());
+  double load = 0;  // this rank's floor contacts, each once
+  for (const auto& o : obs)
+    if (o.b == -1 - static_cast<std::int64_t>(floor) && o.a < sim->store().n_owned) load -= o.force.dot(o.n);
+  double all = 0;
+  MPI_Allreduce(&load, &all, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  const auto& p = m.floor_pressure[floor];
+  ASSERT_EQ(p.size(), 20u);
+  double sum = 0;
+  for (double x : p) sum += x * 0.01;
+  ASSERT_GT(all, 0);
+  EXPECT_NEAR(sum / all, 1.0, 1e-12);
+  EXPECT_EQ(p[9] + p[10], 0.0) << "the hole's cells (the rims are their neighbours)";
+  for (std::size_t w = 0; w < m.floor_pressure.size(); ++w)
+    if (w != floor) {
+      EXPECT_TRUE(m.floor_pressure[w].empty()) << "only floors have a map";
+    }
+}
+
+}  // namespace

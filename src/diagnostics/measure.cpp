@@ -127,6 +127,33 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
     }
   }
 
+  // Floors' pressure maps: each wall contact's normal force on the wall, binned by where its
+  // contact point falls on the sheet (centre c, half-edges u, v).
+  const int nc = req.floor_cells;
+  std::vector<std::vector<ExactSum>> fp(nw);
+  auto cells_of = [&](std::size_t w) -> std::size_t {
+    if (nc <= 0 || walls[w].kind != geometry::Wall<D>::Kind::Floor) return 0;
+    return D == 2 ? static_cast<std::size_t>(nc) : static_cast<std::size_t>(nc) * static_cast<std::size_t>(nc);
+  };
+  for (std::size_t w = 0; w < nw; ++w) fp[w].resize(cells_of(w));
+  if (nc > 0) {
+    for (const auto& o : obs) {
+      if (!owned(o.a) || o.b >= 0) continue;
+      const auto w = static_cast<std::size_t>(-1 - o.b);
+      if (fp[w].empty()) continue;
+      const auto& wl = walls[w];
+      const Vec<D> rel = contact_point(o) - (wl.p + woff[w]);
+      auto cell = [&](const Vec<D>& half) {
+        const Real l2 = half.squaredNorm();
+        const Real frac = l2 > 0 ? rel.dot(half) / l2 : 0;  // -1 .. 1 across the sheet
+        return std::clamp(static_cast<int>(std::floor((frac + 1) * 0.5 * nc)), 0, nc - 1);
+      };
+      int k = cell(wl.u);
+      if constexpr (D == 3) k = k * nc + cell(wl.v);
+      fp[w][static_cast<std::size_t>(k)].add(-o.force.dot(o.n));  // (the push on the wall along n)
+    }
+  }
+
   // One reduction: every ExactSum's bins and the counts.
   std::vector<long long> buf;
   auto pack = [&](const ExactSum& e) { e.append_to(buf); };
@@ -136,6 +163,8 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
   pack(diss);
   pack(wpow);
   for (const auto& e : rs) pack(e);
+  for (const auto& f : fp)
+    for (const auto& e : f) pack(e);
   buf.push_back(npair);
   buf.push_back(nwall);
   buf.push_back(rg);
@@ -157,6 +186,14 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
   m.wall_power = unpack();
   for (int r = 0; r < D; ++r)
     for (int c = 0; c < D; ++c) m.region_stress(r, c) = unpack() / rvol;
+  m.floor_pressure.assign(nw, {});
+  for (std::size_t w = 0; w < nw; ++w) {
+    if (fp[w].empty()) continue;
+    // A cell's size: 2D its length, 3D its area (the sheet's 2|u| x 2|v| over the cells).
+    Real size = 2 * walls[w].u.norm() / nc;
+    if constexpr (D == 3) size *= 2 * walls[w].v.norm() / nc;
+    for (std::size_t k = 0; k < fp[w].size(); ++k) m.floor_pressure[w].push_back(unpack() / size);
+  }
   m.pair_contacts = buf[at++];
   m.wall_contacts = buf[at++];
   m.region_grains = buf[at++];

@@ -392,6 +392,11 @@ void read_output(Reader& top, CaseConfig& c) {
     if (r.has("series_every")) c.output.series_every = r.nonneg("series_every", 0);
     c.output.walls = r.boolean("walls", true);
     c.output.energy = r.boolean("energy", false);
+    {
+      const long long cells = r.integer("floor_cells", 40);
+      if (cells < 0 || cells > 4096) r.fail("floor_cells", "expected 0 (none) to 4096 cells");
+      c.output.floor_cells = static_cast<int>(cells);
+    }
     if (r.has("stress_region")) {
       const auto box = r.vec_list("stress_region", D);
       if (box.size() != 2) r.fail("stress_region", "expected two corners [[lo...], [hi...]]");

@@ -36,6 +36,7 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
   row_t_ = sim.time();
   req_.grain_fields = grain_fields_;
   req_.stress_region = o.stress_region;
+  req_.floor_cells = o.floor_cells;
   for (int k = 0; k < D && o.stress_region; ++k) {
     req_.lo(k) = o.region_lo[static_cast<std::size_t>(k)];
     req_.hi(k) = o.region_hi[static_cast<std::size_t>(k)];
@@ -224,6 +225,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
   req.grain_fields = f && grain_fields_;
   req.contacts = contacts;
   req.stress_region = series_row && req_.stress_region;
+  req.floor_cells = f ? req_.floor_cells : 0;
   obs_.clear();
   sim.observe_contacts(obs_);
   last_ = diagnostics::measure<D>(obs_, sim.store(), sim.walls(), sim.materials(), sim.options().disk_thickness,
@@ -271,6 +273,8 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       }
       f->globals.emplace_back("wall_force", std::move(wf));
       f->globals.emplace_back("wall_torque", std::move(wt));
+      for (std::size_t w = 0; w < nw; ++w)
+        if (!m.floor_pressure[w].empty()) f->globals.emplace_back("floor_pressure_" + std::to_string(w), m.floor_pressure[w]);
     }
     if (walls_csv_) write_wall_loads(sim);
   }

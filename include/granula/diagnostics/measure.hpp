@@ -24,6 +24,9 @@ struct MeasureRequest {
   bool contacts = false;      ///< this rank's rows of the contact table
   bool stress_region = false; ///< the bulk stress of the box [lo, hi]
   Vec<D> lo = Vec<D>::Zero(), hi = Vec<D>::Zero();
+  /// > 0: each floor's pressure map, its sheet cut into this many cells along u (3D: along u
+  /// and along v, cells^2 in all).
+  int floor_cells = 0;
 };
 
 /// The contact table's rows this rank writes (each contact once over the ranks).
@@ -56,6 +59,10 @@ struct Measures {
   Real wall_power = 0;        ///< power the walls put into the grains, F . v_wall summed (W)
   Real max_overlap_shells = 0;  ///< the largest overlap over the thinner shell of the pair
   Eigen::Matrix<Real, D, D> region_stress = Eigen::Matrix<Real, D, D>::Zero();
+  /// MeasureRequest::floor_cells: per wall (empty but for floors), the normal load on each cell
+  /// of the sheet (cell k along u, 3D k_u cells + k_v... row-major, u first) over its size: Pa in
+  /// 3D, N/m in 2D (a load per length). The contacts are binned by their contact point.
+  std::vector<std::vector<double>> floor_pressure;
   long long region_grains = 0;
 };
 

@@ -180,6 +180,7 @@ struct OutputCfg {
   bool energy = false;           ///< the energy balance in series.csv (an observation every step)
   bool stress_region = false;    ///< series.csv: the bulk stress of the box [region_lo, region_hi]
   std::vector<double> region_lo, region_hi;
+  int floor_cells = 40;  ///< each floor's pressure map in the frames: cells along u (3D: u and v); 0: none
   /// When granula.h5 is flushed and granula.xdmf brought up to date: "checkpoint" (at each
   /// checkpoint, after the first frame and at the end) or "frame" (after every frame).
   std::string flush = "checkpoint";
