@@ -7,7 +7,9 @@ granula_module(core
   EXTERNAL Eigen3::Eigen)
 target_compile_definitions(granula_core PUBLIC GRANULA_VERSION="${PROJECT_VERSION}")
 
-granula_module(geometry DEPS core)
+granula_module(geometry
+  SOURCES geometry/mesh.cpp
+  DEPS core)
 
 granula_module(particles DEPS core)
 

@@ -26,6 +26,7 @@ function(granula_mpi_test name module)
 endfunction()
 
 granula_test(test_contact_law contact)
+granula_test(test_mesh sim)
 granula_test(test_neighbor neighbor)
 granula_test(test_force_loop contact)
 granula_test(test_impact sim)

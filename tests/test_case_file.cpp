@@ -95,6 +95,34 @@ void expect_reference_clump_counts(const Built& b, long long ball_grains) {
   EXPECT_DOUBLE_EQ(b.template_mass[1], 0.0004);  // given explicitly
 }
 
+TEST(AllOptions, MeshAndRotationReferenceParsesToWhatItSays) {
+  const CaseConfig c = granula::io::parse_case_file(kSource + "/cases/all_options_mesh.toml");
+  ASSERT_EQ(c.walls.size(), 2u);
+  const auto& bin = c.walls[0];
+  EXPECT_EQ(bin.type, "mesh");
+  EXPECT_EQ(bin.file, kSource + "/cases/meshes/unit_cube.stl");
+  EXPECT_DOUBLE_EQ(bin.scale, 0.2);
+  expect_vec(bin.translate, {-0.1, 0.0, -0.1}, "bin.translate");
+  ASSERT_TRUE(bin.mesh);
+  EXPECT_EQ(bin.mesh->size(), 12u);
+  EXPECT_TRUE(bin.mesh->closed() && bin.mesh->oriented());
+  EXPECT_DOUBLE_EQ(bin.mesh->hi()(1), 0.2);  // the unit cube scaled, then moved
+  EXPECT_DOUBLE_EQ(bin.mesh->lo()(0), -0.1);
+  EXPECT_EQ(bin.motion.type, "static");
+  EXPECT_EQ(bin.motion.rotation, "constant");
+  expect_vec(bin.motion.center, {0.0, 0.1, 0.0}, "bin.motion.rotation.center");
+  expect_vec(bin.motion.rot_axis, {0.0, 0.0, 1.0}, "bin.motion.rotation.axis");
+  EXPECT_DOUBLE_EQ(bin.motion.omega, 1.0);
+  const auto& lid = c.walls[1];
+  EXPECT_EQ(lid.motion.type, "linear");
+  EXPECT_EQ(lid.motion.rotation, "harmonic");
+  EXPECT_DOUBLE_EQ(lid.motion.rot_amplitude, 0.2);
+  EXPECT_DOUBLE_EQ(lid.motion.rot_frequency, 2.0);
+  const Built b = build(c);
+  EXPECT_EQ(b.grains, 125);
+  EXPECT_EQ(b.walls, 2u);  // the mesh is one wall
+}
+
 TEST(AllOptions, ThreeDimensionalReferenceParsesToWhatItSays) {
   const CaseConfig c = granula::io::parse_case_file(kSource + "/cases/all_options.toml");
   EXPECT_EQ(c.dimension, 3);

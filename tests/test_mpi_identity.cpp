@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -406,6 +407,44 @@ void spring_identity(std::string text, long long steps) {
   expect_identical(serial, par);
   EXPECT_GT(par.migrated, 0);
 }
+/// settling_bed_3d with its open box as a mesh (10 triangles of an STL: the box without its
+/// top), turning slowly about the vertical axis through its centre (0.5 rad/s).
+std::string mesh_bin_3d() {
+  const std::string path = "/tmp/granula_mpi_identity_bin.stl";
+  if (world_rank() == 0) {
+    std::ofstream f(path);
+    auto c = [](int i) {
+      return std::to_string(i & 1 ? 0.1 : 0.0) + " " + std::to_string(i & 2 ? 0.3 : 0.0) + " " +
+             std::to_string(i & 4 ? 0.1 : 0.0);
+    };
+    const int q[5][4] = {{0, 2, 6, 4}, {1, 5, 7, 3}, {0, 4, 5, 1}, {0, 1, 3, 2}, {4, 6, 7, 5}};
+    f << "solid bin\n";
+    for (const auto& fc : q) {
+      const int tris[2][3] = {{fc[0], fc[1], fc[2]}, {fc[0], fc[2], fc[3]}};
+      for (const auto& t : tris) {
+        f << "facet normal 0 0 0\nouter loop\n";
+        for (int k : t) f << "vertex " << c(k) << "\n";
+        f << "endloop\nendfacet\n";
+      }
+    }
+    f << "endsolid bin\n";
+  }
+  MPI_Barrier(MPI_COMM_WORLD);
+  std::string text = settling_bed_3d();
+  const std::string box = "type = \"box\"\nmin = [0.0, 0.0, 0.0]\nmax = [0.1, 0.3, 0.1]\nopen = [\"+y\"]\n";
+  text.replace(text.find(box), box.size(),
+               "type = \"mesh\"\nfile = \"" + path +
+                   "\"\nmotion = { rotation = { center = [0.05, 0.0, 0.05], axis = [0.0, 1.0, 0.0], omega = 0.5 } }\n");
+  return text;
+}
+TEST(MpiIdentity, MeshBinTurningSettlingBed3dVerlet) {
+  const std::string text = mesh_bin_3d();
+  const auto serial = reference<3>(text, 400);
+  const SlabResult par = run_slab<3>(text, 400);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, MeshBinTangentialSpring3dVerlet) { spring_identity<3>(mesh_bin_3d(), 400); }
 TEST(MpiIdentity, TangentialSpringVibratedBed2d) { spring_identity<2>(vibrated_bed_2d(), 2000); }
 TEST(MpiIdentity, TangentialSpringSettlingBed3dVerlet) { spring_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }

@@ -29,13 +29,12 @@ class WallLoop {
     const Vec<D>* X0 = win.x0;
     wstate_.resize(walls.size());
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      wstate_[w].off = walls[w].motion.offset(in.t);
-      wstate_[w].vel = walls[w].motion.vel(in.t);
-      wstate_[w].reach =
-          win.resolve ? (1 + 1e-6) * (win.move + (X0 ? walls[w].motion.max_speed() : wstate_[w].vel.norm()) * hw) : 0;
+      const auto& m = walls[w].motion;
+      wstate_[w].pose = m.pose(in.t);
+      wstate_[w].reach = win.resolve ? (1 + 1e-6) * (win.move + (X0 ? m.max_speed() : m.speed_at(in.t)) * hw) : 0;
       if (X0) {
-        wstate_[w].off0 = walls[w].motion.offset(in.t - hw);
-        wstate_[w].off1 = walls[w].motion.offset(in.t + hw);
+        wstate_[w].pose0 = m.pose(in.t - hw);
+        wstate_[w].pose1 = m.pose(in.t + hw);
       }
     }
   }
@@ -60,6 +59,11 @@ class WallLoop {
   static constexpr bool kSpring = Law::friction::spring;
   static constexpr int kXi = D == 3 ? 3 : 1;
 
+  struct WallState {
+    geometry::Pose<D> pose;
+    geometry::Pose<D> pose0, pose1;  ///< ForceInput::x0: the placements at the step's start and end
+    Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
+  };
   template <bool kExact, bool kHat>
   void grain_by_grain(const Law& law, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
                       AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
@@ -69,8 +73,11 @@ class WallLoop {
     const auto& pairs = *in.pairs;
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
+    const std::uint32_t* toff = nl.wall_tri_offsets().data();
+    const std::uint32_t* tris = nl.wall_tris().data();
     const Real hw = win.hw;
     const Vec<D>* X0 = win.x0;
+    WallHit hits[kMaxHits];
     for (std::size_t i = 0; i < s.n_owned; ++i) {
       if (woff[i] == woff[i + 1]) continue;
       Vec<D> fi = f[i];
@@ -82,50 +89,55 @@ class WallLoop {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
-        ContactState<D> c;
-        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, c.n, c.delta)) continue;
-        c.ri = ri;
-        c.rj = 0;
-        c.vi = s.v[i];
-        c.vj = ws.vel;
-        c.delta_d = c.delta;
-        const bool acting = onset::acts_in_window(c, win.resolve, hw);
-        // ForceInput::x0 (as the pair loop's exact_onset): the overlaps at the step's two
-        // ends, as it will produce them.
-        Real da = 0, db = 0, approach = 0;
-        bool onset = false;
-        if constexpr (kExact) {
-          da = ri - wall_gap(wall, X0[i], ws.off0);
-          db = ri - wall_gap(wall, X0[i] + (2 * hw) * s.v[i], ws.off1);
-          approach = (c.vi - c.vj).dot(c.n);
-          onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw<0, da> 0, db > 0);
+        const int nh = contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, hits);
+        for (int hq = 0; hq < nh; ++hq) {
+          const WallHit& hit = hits[hq];
+          ContactState<D> c;
+          c.n = hit.n;
+          c.delta = hit.delta;
+          c.ri = ri;
+          c.rj = 0;
+          c.vi = s.v[i];
+          c.vj = hit.vw;
+          c.delta_d = c.delta;
+          const bool acting = onset::acts_in_window(c, win.resolve, hw);
+          // ForceInput::x0 (as the pair loop's exact_onset): the overlaps at the step's two
+          // ends, as it will produce them.
+          Real da = 0, db = 0, approach = 0;
+          bool onset = false;
+          if constexpr (kExact) {
+            da = ri - wall_gap(wall, hit.tri, X0[i], ws.pose0);
+            db = ri - wall_gap(wall, hit.tri, X0[i] + (2 * hw) * s.v[i], ws.pose1);
+            approach = (c.vi - c.vj).dot(c.n);
+            onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw<0, da> 0, db > 0);
+          }
+          if (!acting) {
+            // In contact at one end of the step although the linear test from the midpoint
+            // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
+            if constexpr (kDamp)
+              if (onset) fi += onset::onset_dfn(pc.c_wall[k], da, db, 2 * hw, 0) * c.n;
+            continue;
+          }
+          if constexpr (kRot) {
+            c.wi = s.w[i];
+            c.wj.setZero();
+          }
+          if constexpr (kDamp) c.c_damp = pc.c_wall[k];
+          if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);
+          const particles::PairParams& pw = pairs(mi, wall.material);
+          auto r = pc.k_wall.empty() ? law.template evaluate<D>(pw, c)
+                                     : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
+          if constexpr (kDamp) {
+            if (onset) r.force += onset::onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
+            if constexpr (kHat)
+              r.force +=
+                  onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) *
+                  c.n;
+          }
+          fi += r.force;
+          if constexpr (kRot) ti += r.torque;
+          track_overlap(st, c.delta, ri);
         }
-        if (!acting) {
-          // In contact at one end of the step although the linear test from the midpoint
-          // misses it: only the dashpot's impulse (the overlap is <= 0 at the midpoint).
-          if constexpr (kDamp)
-            if (onset) fi += onset::onset_dfn(pc.c_wall[k], da, db, 2 * hw, 0) * c.n;
-          continue;
-        }
-        if constexpr (kRot) {
-          c.wi = s.w[i];
-          c.wj.setZero();
-        }
-        if constexpr (kDamp) c.c_damp = pc.c_wall[k];
-        if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);
-        const particles::PairParams& pw = pairs(mi, wall.material);
-        auto r =
-            pc.k_wall.empty() ? law.template evaluate<D>(pw, c) : law.template evaluate<D>(with_k(pw, pc.k_wall[k]), c);
-        if constexpr (kDamp) {
-          if (onset) r.force += onset::onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
-          if constexpr (kHat)
-            r.force +=
-                onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) *
-                c.n;
-        }
-        fi += r.force;
-        if constexpr (kRot) ti += r.torque;
-        track_overlap(st, c.delta, ri);
       }
       f[i] = fi;
       if constexpr (kRot) tq[i] = ti;
@@ -144,8 +156,11 @@ class WallLoop {
     const auto& pairs = *in.pairs;
     const auto& woff = nl.wall_offsets();
     const auto& wid = nl.wall_ids();
+    const std::uint32_t* toff = nl.wall_tri_offsets().data();
+    const std::uint32_t* tris = nl.wall_tris().data();
     const Real hw = win.hw;
     WallBlock& wb = wblock_;
+    WallHit hits[kMaxHits];
     const WallFn wall_eval = wall_fn(isa, win.resolve);
     // Locals, not loads through pc or this: the block's stores may alias those.
     const Real* const KW = pc.k_wall.empty() ? nullptr : pc.k_wall.data();
@@ -177,29 +192,34 @@ class WallLoop {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const WallState& ws = WS[wid[k]];
-        Vec<D> n;
-        Real delta;
-        if (!wall_contact(wall, ws.off, ws.reach, xi, ri, n, delta)) continue;
-        const particles::PairParams& pw = pairs(mi, wall.material);
-        wb.i[mw] = static_cast<std::uint32_t>(i);
-        for (int c = 0; c < D; ++c) {
-          wb.n[c][mw] = n(c);
-          wb.rel[c][mw] = s.v[i](c) - ws.vel(c);
+        const int nh = contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, hits);
+        for (int hq = 0; hq < nh; ++hq) {
+          const Vec<D>& n = hits[hq].n;
+          const Real delta = hits[hq].delta;
+          const particles::PairParams& pw = pairs(mi, wall.material);
+          wb.i[mw] = static_cast<std::uint32_t>(i);
+          for (int c = 0; c < D; ++c) {
+            wb.n[c][mw] = n(c);
+            wb.rel[c][mw] = s.v[i](c) - hits[hq].vw(c);
+          }
+          if constexpr (kRot)
+            for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
+          wb.delta[mw] = delta;
+          wb.ri[mw] = ri;
+          wb.k[mw] = KW ? KW[k] : pw.k;
+          wb.mu[mw] = pw.mu;
+          if constexpr (kDamp) wb.cd[mw] = CW[k];
+          if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
+          if constexpr (kSpring) {
+            // A candidate's history entry is its first contact's (a mesh's deepest: see
+            // mesh_contacts); a mesh's further contacts of the same grain keep none.
+            const bool slot = hq == 0;
+            wb.cand[mw] = slot ? k : kNoSlot;
+            wb.ktr[mw] = pw.kt_ratio;
+            for (int c = 0; c < kXi; ++c) wb.xi[c][mw] = XS && slot ? XS[k * xw + c] : Real(0);
+          }
+          if (++mw == WallBlock::kSize) add();
         }
-        if constexpr (kRot)
-          for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
-        wb.delta[mw] = delta;
-        wb.ri[mw] = ri;
-        wb.k[mw] = KW ? KW[k] : pw.k;
-        wb.mu[mw] = pw.mu;
-        if constexpr (kDamp) wb.cd[mw] = CW[k];
-        if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
-        if constexpr (kSpring) {
-          wb.cand[mw] = k;
-          wb.ktr[mw] = pw.kt_ratio;
-          for (int c = 0; c < kXi; ++c) wb.xi[c][mw] = XS ? XS[k * xw + c] : Real(0);
-        }
-        if (++mw == WallBlock::kSize) add();
       }
     }
     if (mw > 0) add();
@@ -216,32 +236,174 @@ class WallLoop {
     return p;
   }
 
-  /// A grain's contact with a wall candidate (grain by grain or in lanes): its unit normal n
-  /// towards the wall displaced by off (a plane's -normal; else towards the closest point) and
-  /// overlap delta. False: beyond reach (WallState: the contact cannot act in this window).
-  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const Vec<D>& off, Real reach,
-                                                  const Vec<D>& xi, Real ri, Vec<D>& n, Real& delta) {
-    const Real lim = ri + reach;
-    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-      const Real dist = wall.plane_distance_at(xi, off);
-      if (dist >= lim) return false;
-      n = -wall.normal;
-      delta = ri - dist;
+  /// One contact of a grain with a wall: the unit normal n from the grain towards the wall, the
+  /// overlap, the velocity of the wall's point of contact (v + omega x r), the mesh triangle
+  /// (else -1).
+  struct WallHit {
+    Vec<D> n;
+    Real delta;
+    Vec<D> vw;
+    std::int32_t tri;
+  };
+  static constexpr int kMaxHits = 8;  ///< contacts of one grain with one mesh, at most
+  static constexpr std::uint32_t kNoSlot = 0xffffffffu;
+
+  /// A grain's contacts with a wall candidate (grain by grain or in lanes), deepest first: one
+  /// for every shape but a mesh (mesh_contacts). None beyond reach (WallState: the contact
+  /// cannot act in this window).
+  [[gnu::always_inline]] static int contacts(const geometry::Wall<D>& wall, const WallState& ws,
+                                             const std::uint32_t* t0, const std::uint32_t* t1, const Vec<D>& xi,
+                                             Real ri, WallHit* out) {
+    if constexpr (D == 3)
+      if (wall.kind == geometry::Wall<D>::Kind::Mesh) return mesh_contacts(wall, ws, t0, t1, xi, ri, out);
+    out[0].tri = -1;
+    return wall_contact(wall, ws, xi, ri, out[0]) ? 1 : 0;
+  }
+
+  /// A grain's contact with a wall that is not a mesh: its normal towards the wall (a plane's
+  /// -normal; else towards the closest point) and overlap; a rotating wall's in its rest frame,
+  /// turned back.
+  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const WallState& ws, const Vec<D>& xi,
+                                                  Real ri, WallHit& h) {
+    const Real lim = ri + ws.reach;
+    const geometry::Pose<D>& P = ws.pose;
+    if (!P.rotating) {
+      h.vw = P.vel;
+      if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+        const Real dist = wall.plane_distance_at(xi, P.off);
+        if (dist >= lim) return false;
+        h.n = -wall.normal;
+        h.delta = ri - dist;
+        return true;
+      }
+      const Vec<D> d = wall.closest_point_at(xi, P.off) - xi;
+      const Real R2 = d.squaredNorm();
+      if (R2 >= lim * lim || R2 == 0) return false;
+      const Real R = std::sqrt(R2);
+      h.n = d * (1 / R);
+      h.delta = ri - R;
       return true;
     }
-    const Vec<D> d = wall.closest_point_at(xi, off) - xi;
+    const Vec<D> xr = P.to_rest(xi);
+    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+      const Real dist = (xr - wall.p).dot(wall.normal);
+      if (dist >= lim) return false;
+      h.n = -P.dir_from_rest(wall.normal);
+      h.delta = ri - dist;
+      h.vw = P.velocity_at(xi + h.n * dist);
+      return true;
+    }
+    const Vec<D> cp = wall.closest_point_at(xr, Vec<D>::Zero());
+    const Vec<D> d = cp - xr;
     const Real R2 = d.squaredNorm();
     if (R2 >= lim * lim || R2 == 0) return false;
     const Real R = std::sqrt(R2);
-    n = d * (1 / R);
-    delta = ri - R;
+    h.n = P.dir_from_rest(d * (1 / R));
+    h.delta = ri - R;
+    h.vw = P.velocity_at(P.from_rest(cp));
     return true;
   }
 
-  /// Distance from x to the wall displaced by off (its gap).
-  static Real wall_gap(const geometry::Wall<D>& w, const Vec<D>& x, const Vec<D>& off) {
-    if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_at(x, off);
-    return (w.closest_point_at(x, off) - x).norm();
+  /// A grain's contacts with a mesh, over the candidate's triangles [t0, t1) (NeighborList::
+  /// wall_tris), in the mesh's rest frame. Each triangle within reach gives its closest point;
+  /// one that lies on an edge or a vertex is a contact only if every listed triangle sharing
+  /// that edge or vertex has its closest point there too (else a neighbour holds a nearer point
+  /// of the surface: on a flat or convex patch, the contact is that neighbour's); points that
+  /// coincide (within 1e-9 r: the two triangles of a ridge, the fan of a vertex) are one
+  /// contact. So a grain on a tessellated plane has the plane's one contact wherever it is,
+  /// and one in a concave corner a contact with each face it touches. A face contact's normal
+  /// and distance are formed as a plane wall's ((x - a).n with the triangle's unit normal), so
+  /// a mesh plane gives the plane wall's bits. Deepest first (ties: the lower triangle).
+  static int mesh_contacts(const geometry::Wall<D>& wall, const WallState& ws, const std::uint32_t* t0,
+                           const std::uint32_t* t1, const Vec<D>& xi, Real ri, WallHit* out) {
+    if constexpr (D != 3) {
+      return 0;
+    } else {
+      using geometry::Feature;
+      const geometry::TriMesh& m = *wall.mesh;
+      const geometry::Pose<D>& P = ws.pose;
+      const Real lim = ri + ws.reach, lim2 = lim * lim;
+      const Vec<D> xr = P.to_rest(xi);
+      struct Near {
+        Vec<D> p;
+        Real d2;
+        std::uint32_t tri;
+        Feature f;
+      };
+      constexpr int kMax = 64;
+      Near c[kMax];
+      int nc = 0;
+      for (const std::uint32_t* t = t0; t != t1; ++t) {
+        Feature f;
+        const Vec<D> p = m.closest(*t, xr, f);
+        const Real d2 = (p - xr).squaredNorm();
+        if (d2 >= lim2 || d2 == 0) continue;
+        if (nc == kMax) break;  // beyond 64 triangles within reach of one grain: the first 64
+        c[nc++] = {p, d2, *t, f};
+      }
+      if (nc == 0) return 0;
+      const Real eps2 = (1e-9 * ri) * (1e-9 * ri);
+      bool keep[kMax];
+      const auto& tv = m.triangles();
+      for (int a = 0; a < nc; ++a) {
+        keep[a] = true;
+        if (c[a].f.kind == Feature::Kind::Face) continue;
+        const std::uint32_t va = tv[c[a].tri][c[a].f.a], vb = tv[c[a].tri][c[a].f.b];
+        for (int b = 0; b < nc && keep[a]; ++b) {
+          if (b == a) continue;
+          const auto& T = tv[c[b].tri];
+          const bool has_a = T[0] == va || T[1] == va || T[2] == va;
+          const bool has_b = T[0] == vb || T[1] == vb || T[2] == vb;
+          if (has_a && has_b && (c[b].p - c[a].p).squaredNorm() > eps2) keep[a] = false;
+        }
+      }
+      // Deepest first; of coincident points the first.
+      int order[kMax], no = 0;
+      for (int a = 0; a < nc; ++a)
+        if (keep[a]) order[no++] = a;
+      std::sort(order, order + no,
+                [&](int a, int b) { return c[a].d2 < c[b].d2 || (c[a].d2 == c[b].d2 && c[a].tri < c[b].tri); });
+      int nh = 0;
+      for (int q = 0; q < no && nh < kMaxHits; ++q) {
+        const Near& h = c[order[q]];
+        bool dup = false;
+        for (int e = 0; e < q && !dup; ++e) dup = keep[order[e]] && (c[order[e]].p - h.p).squaredNorm() <= eps2;
+        if (dup) {
+          keep[order[q]] = false;
+          continue;
+        }
+        WallHit& o = out[nh];
+        Vec<D> nr;
+        if (h.f.kind == Feature::Kind::Face) {
+          const Vec<D>& nt = m.normal(h.tri);
+          const Real sd = (xr - m.vertices()[tv[h.tri][0]]).dot(nt);
+          if (sd == 0 || std::abs(sd) >= lim) continue;
+          nr = sd > 0 ? Vec<D>(-nt) : nt;
+          o.delta = ri - std::abs(sd);
+        } else {
+          const Real R = std::sqrt(h.d2);
+          nr = (h.p - xr) * (1 / R);
+          o.delta = ri - R;
+        }
+        o.n = P.dir_from_rest(nr);
+        o.vw = P.velocity_at(P.from_rest(h.p));
+        o.tri = static_cast<std::int32_t>(h.tri);
+        ++nh;
+      }
+      return nh;
+    }
+  }
+
+  /// Distance from x to the wall at a placement (its gap); a mesh contact's, to its triangle.
+  static Real wall_gap(const geometry::Wall<D>& w, std::int32_t tri, const Vec<D>& x, const geometry::Pose<D>& pose) {
+    if constexpr (D == 3)
+      if (tri >= 0) {
+        const Vec<D> xr = pose.to_rest(x);
+        geometry::Feature f;
+        return (w.mesh->closest(static_cast<std::uint32_t>(tri), xr, f) - xr).norm();
+      }
+    if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_pose(x, pose);
+    return w.gap_pose(x, pose);
   }
 
   /// Largest overlap / radius, without a division per contact.
@@ -282,7 +444,7 @@ class WallLoop {
     char* seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());
     for (int q = 0; q < m; ++q) {
-      if (wb.act[q] == 0) continue;
+      if (wb.act[q] == 0 || wb.cand[q] == kNoSlot) continue;
       Real* xp = next + wb.cand[q] * w;
       Real x[3] = {0, 0, 0};
       for (int c = 0; c < kXi; ++c) x[c] = xp[c] + weight * wb.ut[c][q];
@@ -363,11 +525,6 @@ class WallLoop {
                    : simd::pick<WallLaneKernel<false>, const Law&, WallBlock&, int, Real>(isa);
   }
 
-  struct WallState {
-    Vec<D> off, vel;
-    Vec<D> off0, off1;  ///< ForceInput::x0: the offsets at the step's start and end
-    Real reach;         ///< with onset resolution: how far a grain can close on this wall in half the window
-  };
   // Per evaluation (capacity kept between steps).
   std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
   mutable WallBlock wblock_;

@@ -208,7 +208,7 @@ void read_materials(Reader& top, CaseConfig& c) {
   }
 }
 
-/// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes.
+/// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes, meshes.
 void read_walls(Reader& top, CaseConfig& c) {
   [[maybe_unused]] const int D = c.dimension;
   // [[wall]]
@@ -218,7 +218,7 @@ void read_walls(Reader& top, CaseConfig& c) {
     WallCfg w;
     w.origin = r.origin();
     if (!r.has("type")) r.missing("type");
-    w.type = r.choice("type", "", {"plane", "line", "segment", "rectangle", "box", "floor"});
+    w.type = r.choice("type", "", {"plane", "line", "segment", "rectangle", "box", "floor", "mesh"});
     w.name = r.string("name", indexed("wall", i));
     w.material = read_material(r, c);
     if (w.type == "plane" || w.type == "line") {
@@ -272,8 +272,30 @@ void read_walls(Reader& top, CaseConfig& c) {
         hr.finish();
         w.holes.push_back(hc);
       }
+    } else if (w.type == "mesh") {
+      if (D != 3) r.fail("type", "a mesh is a 3D wall (use segments in 2D)");
+      if (!r.has("file")) r.missing("file");
+      const std::string f = r.string("file", "");
+      const std::filesystem::path fp(f);
+      w.file = fp.is_absolute() ? f : (std::filesystem::path(c.file).parent_path() / fp).lexically_normal().string();
+      w.scale = r.positive("scale", 1);
+      w.translate = r.vec("translate", 3);
+      w.rotate = r.vec("rotate", 3);
+      geometry::MeshPlacement place;
+      place.scale = w.scale;
+      for (int d = 0; d < 3; ++d) {
+        if (!w.translate.empty()) place.translate(d) = w.translate[d];
+        if (!w.rotate.empty()) place.rotate_deg(d) = w.rotate[d];
+      }
+      try {
+        w.mesh = geometry::load_mesh(w.file, place);
+      } catch (const InputError& e) {
+        r.fail("file", e.what());
+      }
     }
-    w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box");
+    w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box", true);
+    if (w.type == "floor" && !w.holes.empty() && w.motion.rotation != "none")
+      r.fail("motion", "a floor with holes cannot rotate (its holes are counted in its rest position)");
     r.finish();
     c.walls.push_back(w);
   }

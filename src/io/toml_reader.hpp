@@ -307,7 +307,7 @@ inline double domain_extent(const CaseConfig& c) {
 /// limit_what) is an input error: the wall would leave the set-up (and far enough out, its
 /// positions would lose the grains' size in rounding).
 inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file,
-                             double max_amplitude = 0, const std::string& limit_what = "") {
+                             double max_amplitude = 0, const std::string& limit_what = "", bool rotation = false) {
   MotionCfg m;
   const toml::table* t = parent.table(key);
   if (!t) return m;
@@ -327,6 +327,29 @@ inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, co
     m.phase = r.number("phase", 0);
   } else if (m.type == "linear") {
     m.velocity = r.vec("velocity", dim, true);
+  }
+  if (rotation) {
+    if (const toml::table* rt = r.table("rotation")) {
+      Reader rr(*rt, r.key("rotation"), file);
+      m.rotation = rr.choice("type", "constant", {"constant", "harmonic"});
+      m.center = rr.vec("center", dim, true);
+      if (dim == 3) {
+        m.rot_axis = rr.vec("axis", 3, true);
+        double n2 = 0;
+        for (double a : m.rot_axis) n2 += a * a;
+        if (n2 == 0) rr.fail("axis", "must not be the zero vector");
+      }
+      if (m.rotation == "constant") {
+        if (!rr.has("omega")) rr.missing("omega");
+        m.omega = rr.number("omega");
+      } else {
+        if (!rr.has("amplitude")) rr.missing("amplitude");
+        m.rot_amplitude = rr.nonneg("amplitude", 0);
+        m.rot_frequency = rr.positive("frequency");
+      }
+      m.rot_phase = rr.number("phase", 0);
+      rr.finish();
+    }
   }
   r.finish();
   return m;

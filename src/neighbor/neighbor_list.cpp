@@ -147,11 +147,36 @@ void NeighborList<D>::build_walls(const particles::Store<D>& s, const std::vecto
   const std::size_t no = s.n_owned;
   woff_.assign(no + 1, 0);
   wid_.clear();
-  wall_at_.resize(walls.size());
-  for (std::size_t w = 0; w < walls.size(); ++w) wall_at_[w] = walls[w].motion.offset(t);
+  wtoff_.assign(1, 0);
+  wtri_.clear();
+  std::vector<geometry::Pose<D>> pose(walls.size());
+  for (std::size_t w = 0; w < walls.size(); ++w) pose[w] = walls[w].motion.pose(t);
+  [[maybe_unused]] std::vector<std::uint32_t> near;
   for (std::size_t i = 0; i < no; ++i) {
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      if (walls[w].gap_at(s.x[i], wall_at_[w]) < s.radius[i] + skin) wid_.push_back(static_cast<std::uint16_t>(w));
+      const Real cut = s.radius[i] + skin;
+      if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) {
+        if constexpr (D == 3) {
+          // The triangles within r + skin of the centre in the mesh's rest frame.
+          const geometry::TriMesh& m = *walls[w].mesh;
+          const Vec<D> xr = pose[w].to_rest(s.x[i]);
+          m.near(xr, cut, near);
+          const std::size_t first = wtri_.size();
+          for (std::uint32_t tr : near) {
+            geometry::Feature f;
+            if ((m.closest(tr, xr, f) - xr).squaredNorm() < cut * cut) wtri_.push_back(tr);
+          }
+          if (wtri_.size() == first) continue;
+          if (wtri_.size() >= 0xffffffffULL) throw RunError("wall candidates: more than 2^32 - 1 mesh triangles");
+          wid_.push_back(static_cast<std::uint16_t>(w));
+          wtoff_.push_back(static_cast<std::uint32_t>(wtri_.size()));
+        }
+        continue;
+      }
+      if (walls[w].gap_pose(s.x[i], pose[w]) < cut) {
+        wid_.push_back(static_cast<std::uint16_t>(w));
+        wtoff_.push_back(static_cast<std::uint32_t>(wtri_.size()));
+      }
     }
     woff_[i + 1] = static_cast<std::uint32_t>(wid_.size());
   }

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <numeric>
 #include <utility>
@@ -104,6 +105,28 @@ void cone_picture(const geometry::Wall<D>& w, const Vec<D>& c, Axes ax, WallPict
   }
 }
 
+/// A mesh as its outline: the edges of one triangle (the boundary) and those whose two
+/// triangles meet at more than 10 degrees (its creases), so a tessellated plane draws as its
+/// rim and a box as its twelve edges.
+template <int D>
+void mesh_picture(const geometry::Wall<D>& w, const Vec<D>& off, Axes ax, WallPicture& out) {
+  if constexpr (D == 3) {
+    const auto& m = *w.mesh;
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> edges;
+    for (std::uint32_t t = 0; t < m.size(); ++t)
+      for (int e = 0; e < 3; ++e) {
+        const std::uint32_t a = m.triangles()[t][e], b = m.triangles()[t][(e + 1) % 3];
+        edges[{std::min(a, b), std::max(a, b)}].push_back(t);
+      }
+    const double crease = std::cos(10 * kPi / 180);
+    for (const auto& [e, ts] : edges) {
+      if (ts.size() == 2 && std::abs(m.normal(ts[0]).dot(m.normal(ts[1]))) > crease) continue;
+      out.lines.push_back(
+          {{proj<D>(Vec<D>(m.vertices()[e.first] + off), ax), proj<D>(Vec<D>(m.vertices()[e.second] + off), ax)}});
+    }
+  }
+}
+
 /// The wall at offset off, as seen along the view's depth axis.
 template <int D>
 WallPicture picture(const geometry::Wall<D>& w, const Vec<D>& off, Axes ax) {
@@ -137,6 +160,9 @@ WallPicture picture(const geometry::Wall<D>& w, const Vec<D>& off, Axes ax) {
     }
     case K::Cone:
       cone_picture<D>(w, p, ax, out);
+      break;
+    case K::Mesh:
+      mesh_picture<D>(w, off, ax, out);
       break;
   }
   return out;

@@ -329,6 +329,10 @@ std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
           p.normal(d) = side == 0 ? 1 : -1;
           out.push_back(p);
         }
+    } else if (wc.type == "mesh") {
+      w.kind = W::Kind::Mesh;
+      w.mesh = wc.mesh;
+      out.push_back(w);
     } else if (wc.type == "floor") {
       w.kind = W::Kind::Floor;
       w.p = to_vec<D>(wc.center);

@@ -82,6 +82,11 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
   for (const auto& w : sim.walls()) {
     out << "             " << w.name;
     if (!w.holes.empty()) out << " (" << w.holes.size() << " holes)";
+    if (w.mesh)
+      out << " (mesh of " << w.mesh->size() << " triangles from " << w.mesh->source() << ", "
+          << (w.mesh->closed() ? (w.mesh->oriented() ? "closed and oriented" : "closed, not oriented") : "open")
+          << "; a two-sided surface)";
+    if (w.motion.rotating()) out << ", rotating (max " << w.motion.max_rate() << " rad/s)";
     if (w.motion.moving()) out << ", moving (max speed " << w.motion.max_speed() << " m/s)";
     out << "\n";
   }

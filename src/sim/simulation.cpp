@@ -235,7 +235,10 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
   for (std::size_t w = 0; w < walls_.size(); ++w) {
     const auto& m = walls_[w].motion;
     if (!m.moving()) continue;
-    dw = std::max(dw, (m.offset(t_) - wall_offset_build_[w]).norm() + 2 * h * m.max_speed());
+    // A rotating wall's points within Motion::radius of its centre moved at most the arc.
+    const Real moved =
+        m.rotating() ? m.displacement(wall_time_build_, t_) : (m.offset(t_) - wall_offset_build_[w]).norm();
+    dw = std::max(dw, moved + 2 * h * m.max_speed());
   }
   if (dp + dp_at_wall_build_ + dw >= skin_) return Rebuild::Walls;
   return Rebuild::None;
@@ -284,11 +287,22 @@ void Simulation<D>::rebuild_walls(Real dp, particles::ContactRecords* records) {
   // or its own (a walls-only rebuild: the store is as it was).
   particles::ContactRecords own;
   if (wall_history_ && !records) wall_history_->detach(own);
+  // A rotating wall's speed bound (Motion::radius): the farthest a grain can meet it from its
+  // centre until the next build, from every rank's grains (an exact max, so all ranks agree).
+  for (auto& w : walls_) {
+    auto& m = w.motion;
+    if (!m.rotating()) continue;
+    const Vec<D> c = m.rot_center + m.offset(t_);
+    Real far = 0;
+    for (std::size_t i = 0; i < store_.n_owned; ++i) far = std::max(far, (store_.x[i] - c).norm() + store_.radius[i]);
+    m.radius = domain_->max_all(far) + 2 * skin_;
+  }
   list_.build_walls(store_, walls_, t_, skin_);
   if (wall_history_) wall_history_->attach_walls(store_, list_, records ? *records : own);
   kernel_->prepare_walls(build_input());
   wall_offset_build_.resize(walls_.size());
   for (std::size_t w = 0; w < walls_.size(); ++w) wall_offset_build_[w] = walls_[w].motion.offset(t_);
+  wall_time_build_ = t_;
   dp_at_wall_build_ = dp;
   ++wall_rebuilds_;
 }

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "granula/core/types.hpp"
+#include "granula/geometry/mesh.hpp"
 #include "granula/geometry/motion.hpp"
 
 namespace granula::geometry {
@@ -34,24 +36,34 @@ struct Wall {
     Rectangle,  ///< 3D rectangle centre +- u +- v, two-sided
     Floor,      ///< a two-sided finite floor with holes (2D: along u; 3D: u and v)
     Triangle,   ///< 3D triangle p, q, r, two-sided
-    Cone        ///< 3D frustum about the vertical (y) axis through p: radius ra at y = p.y,
+    Cone,       ///< 3D frustum about the vertical (y) axis through p: radius ra at y = p.y,
                 ///< rb at y = p.y + height, two-sided (a conical hopper)
+    Mesh        ///< 3D triangle mesh (geometry/mesh.hpp), two-sided; one wall however many
+                ///< triangles (its contacts: the contact loop's mesh_contacts)
   };
   Kind kind = Kind::Plane;
   std::string name;
-  Vec<D> p = Vec<D>::Zero();        ///< plane point / segment start / rectangle centre
-  Vec<D> q = Vec<D>::Zero();        ///< segment end
-  Vec<D> normal = Vec<D>::Zero();   ///< plane normal (unit)
-  Vec<D> u = Vec<D>::Zero();        ///< rectangle/floor half-edge vector along tangent 1
-  Vec<D> v = Vec<D>::Zero();        ///< rectangle/floor half-edge vector along tangent 2 (3D)
-  Vec<D> r = Vec<D>::Zero();        ///< triangle third vertex
-  Real ra = 0, rb = 0, height = 0;  ///< cone radii (bottom, top) and height
-  std::vector<Hole<D>> holes;       ///< Floor only
+  Vec<D> p = Vec<D>::Zero();            ///< plane point / segment start / rectangle centre
+  Vec<D> q = Vec<D>::Zero();            ///< segment end
+  Vec<D> normal = Vec<D>::Zero();       ///< plane normal (unit)
+  Vec<D> u = Vec<D>::Zero();            ///< rectangle/floor half-edge vector along tangent 1
+  Vec<D> v = Vec<D>::Zero();            ///< rectangle/floor half-edge vector along tangent 2 (3D)
+  Vec<D> r = Vec<D>::Zero();            ///< triangle third vertex
+  Real ra = 0, rb = 0, height = 0;      ///< cone radii (bottom, top) and height
+  std::vector<Hole<D>> holes;           ///< Floor only
+  std::shared_ptr<const TriMesh> mesh;  ///< Mesh only (shared: copies of a wall share it)
   int material = 0;
   Motion<D> motion;
 
   /// Closest wall point to centre x at time t (for Plane: the projection).
-  Vec<D> closest_point(const Vec<D>& x, Real t) const { return closest_point_at(x, motion.offset(t)); }
+  Vec<D> closest_point(const Vec<D>& x, Real t) const { return closest_point_pose(x, motion.pose(t)); }
+
+  /// The same at a placement (Motion::pose): a rotating wall's question is asked in its rest
+  /// frame, x_rest = R^T (x - c - off) + c, and the answer moved back.
+  Vec<D> closest_point_pose(const Vec<D>& x, const Pose<D>& pose) const {
+    if (!pose.rotating) return closest_point_at(x, pose.off);
+    return pose.from_rest(closest_point_at(pose.to_rest(x), Vec<D>::Zero()));
+  }
 
   /// The same, with the wall displaced by `off` from its rest position (the contact loop
   /// evaluates the motion law once per evaluation, not once per contact).
@@ -81,17 +93,29 @@ struct Wall {
       case Kind::Cone:
         if constexpr (D == 3) return cone_closest(x - off) + off;
         return x;
+      case Kind::Mesh:
+        if constexpr (D == 3) return mesh->closest_point(x - off) + off;
+        return x;
     }
     return x;
   }
 
   /// Signed distance of x from a one-sided Plane (positive on the grains' side).
-  Real plane_distance(const Vec<D>& x, Real t) const { return plane_distance_at(x, motion.offset(t)); }
+  Real plane_distance(const Vec<D>& x, Real t) const { return plane_distance_pose(x, motion.pose(t)); }
+  Real plane_distance_pose(const Vec<D>& x, const Pose<D>& pose) const {
+    if (!pose.rotating) return plane_distance_at(x, pose.off);
+    return (pose.to_rest(x) - p).dot(normal);
+  }
   Real plane_distance_at(const Vec<D>& x, const Vec<D>& off) const { return (x - (p + off)).dot(normal); }
 
   /// Distance from x to the wall's surface: a grain of radius r touches it if gap < r.
   /// Signed for planes (negative behind them), |x - closest point| for the other shapes.
-  Real gap(const Vec<D>& x, Real t) const { return gap_at(x, motion.offset(t)); }
+  Real gap(const Vec<D>& x, Real t) const { return gap_pose(x, motion.pose(t)); }
+  Real gap_pose(const Vec<D>& x, const Pose<D>& pose) const {
+    if (!pose.rotating) return gap_at(x, pose.off);
+    const Vec<D> xr = pose.to_rest(x);
+    return gap_at(xr, Vec<D>::Zero());
+  }
   /// gap() with the wall displaced by off (= motion.offset(t), computed once for many grains).
   Real gap_at(const Vec<D>& x, const Vec<D>& off) const {
     if (kind == Kind::Plane) return plane_distance_at(x, off);

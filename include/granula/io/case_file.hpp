@@ -4,10 +4,12 @@
 // The result is dimension-agnostic; sim/builder turns it into a run. Depends on: core, particles.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "granula/contact/force_loop.hpp"
+#include "granula/geometry/mesh.hpp"
 #include "granula/particles/material.hpp"
 
 namespace granula::io {
@@ -32,6 +34,15 @@ struct MotionCfg {
   double frequency = 0;         ///< Hz
   double phase = 0;             ///< rad
   Vector velocity;              ///< linear: m/s
+  /// [motion.rotation] (walls): none | constant | harmonic, about `axis` (3D) through `center`
+  /// (which moves with the translation above), composed with it.
+  std::string rotation = "none";
+  Vector center;
+  Vector rot_axis;           ///< 3D: the axis (2D: z)
+  double omega = 0;          ///< constant: rad/s
+  double rot_amplitude = 0;  ///< harmonic: rad
+  double rot_frequency = 0;  ///< harmonic: Hz
+  double rot_phase = 0;      ///< rad (constant: the angle at t = 0)
 };
 
 struct HoleCfg {
@@ -44,15 +55,19 @@ struct HoleCfg {
 };
 
 struct WallCfg {
-  std::string type;  ///< plane | line | segment | rectangle | box | floor
+  std::string type;  ///< plane | line | segment | rectangle | box | floor | mesh
   std::string name;
-  Vector point, normal;           ///< plane / line
-  Vector a, b;                    ///< segment
-  Vector center, u, v;            ///< rectangle / floor: centre and half-edge vectors
-  Vector min, max;                ///< box
-  std::vector<std::string> open;  ///< box: faces left open, e.g. "+y"
-  std::vector<HoleCfg> holes;     ///< floor
-  std::string material;           ///< default: the first material
+  Vector point, normal;                           ///< plane / line
+  Vector a, b;                                    ///< segment
+  Vector center, u, v;                            ///< rectangle / floor: centre and half-edge vectors
+  Vector min, max;                                ///< box
+  std::vector<std::string> open;                  ///< box: faces left open, e.g. "+y"
+  std::vector<HoleCfg> holes;                     ///< floor
+  std::string file;                               ///< mesh: the STL / OBJ file (resolved against the case's directory)
+  double scale = 1;                               ///< mesh: placement at load (geometry::MeshPlacement)
+  Vector translate, rotate;                       ///< mesh: m; degrees about x, then y, then z
+  std::shared_ptr<const geometry::TriMesh> mesh;  ///< mesh: loaded and checked while parsing
+  std::string material;                           ///< default: the first material
   MotionCfg motion;
   Origin origin;
 };

@@ -48,7 +48,8 @@ class NeighborList {
   static bool listed_under(const particles::Store<D>& s, std::size_t i, std::uint32_t j) {
     return j >= s.n_owned || s.id[i] < s.id[j];
   }
-  /// Rebuild the particle-wall candidates (walls within r + skin at time t).
+  /// Rebuild the particle-wall candidates (walls within r + skin at time t). A mesh wall is one
+  /// candidate of a grain, with the mesh's triangles within r + skin as its triangle range.
   void build_walls(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls, Real t, Real skin);
 
   // Pair list (CSR over owned particles; each pair once, see above).
@@ -57,6 +58,10 @@ class NeighborList {
   // Wall candidates (CSR over owned particles).
   const std::vector<std::uint32_t>& wall_offsets() const { return woff_; }
   const std::vector<std::uint16_t>& wall_ids() const { return wid_; }
+  /// Wall candidate k's mesh triangles: wall_tris()[wall_tri_offsets()[k] ..
+  /// wall_tri_offsets()[k + 1]), ascending (empty for the other shapes).
+  const std::vector<std::uint32_t>& wall_tri_offsets() const { return wtoff_; }
+  const std::vector<std::uint32_t>& wall_tris() const { return wtri_; }
 
   std::size_t pair_count() const { return nbr_.size(); }
   Real skin() const { return skin_; }
@@ -64,7 +69,7 @@ class NeighborList {
  private:
   std::vector<std::uint32_t> off_, nbr_, woff_;
   std::vector<std::uint16_t> wid_;
-  AlignedVector<Vec<D>> wall_at_;  ///< build_walls: each wall's offset at the build time
+  std::vector<std::uint32_t> wtoff_, wtri_;
   Real skin_ = 0;
 };
 

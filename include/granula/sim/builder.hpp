@@ -58,9 +58,13 @@ inline Vec<D> to_vec(const V& v) {  // io::Vector or Coords
 
 template <int D>
 inline geometry::Motion<D> to_motion(const io::MotionCfg& m) {
-  if (m.type == "harmonic") return geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
-  if (m.type == "linear") return geometry::Motion<D>::linear(to_vec<D>(m.velocity));
-  return {};
+  geometry::Motion<D> out;
+  if (m.type == "harmonic") out = geometry::Motion<D>::harmonic(to_vec<D>(m.axis), m.amplitude, m.frequency, m.phase);
+  if (m.type == "linear") out = geometry::Motion<D>::linear(to_vec<D>(m.velocity));
+  const Vec<3> axis = D == 3 ? to_vec<3>(m.rot_axis) : Vec<3>(0, 0, 1);
+  if (m.rotation == "constant") out.rotate(to_vec<D>(m.center), axis, m.omega, m.rot_phase);
+  if (m.rotation == "harmonic") out.oscillate(to_vec<D>(m.center), axis, m.rot_amplitude, m.rot_frequency, m.rot_phase);
+  return out;
 }
 
 }  // namespace granula::sim

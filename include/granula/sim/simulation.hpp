@@ -263,6 +263,7 @@ class Simulation final : private integrate::Rhs<D> {
   Real expected_mmin_ = std::numeric_limits<Real>::max();  ///< expect_grains: the lightest grain to come
   Real expected_rmin_ = std::numeric_limits<Real>::max();  ///< ... and the smallest
   Real dp_at_wall_build_ = 0;
+  Real wall_time_build_ = 0;  ///< the time of the last wall-candidate build (rotating walls)
   Real x_build_err_ = 0;         ///< the largest distance from a grain to its x_build (single precision) at the build
   std::vector<char> grain_mat_;  ///< set_grain_materials
   std::vector<Real> force_ref_mat_;  ///< force_reference(a) for each material, at the last list build

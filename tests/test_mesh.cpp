@@ -1,0 +1,332 @@
+// Mesh walls and rotating walls. A tessellated plane against the plane wall (forces at faces,
+// edges and vertices; trajectories of a ball rolling and sliding across them, with the
+// tangential spring too); a concave corner (one contact a face) and a convex edge (one contact);
+// STL ASCII against binary; the errors of degenerate and non-manifold meshes; a rotating
+// plate's friction against a translating plate moving at the contact point's velocity; a ball in
+// a rotating drum picking up the drum's speed.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "granula/core/error.hpp"
+#include "granula/geometry/mesh.hpp"
+#include "granula/io/case_file.hpp"
+#include "helpers.hpp"
+
+namespace granula {
+namespace {
+
+using V3 = Vec<3>;
+struct Tri3 {
+  V3 a, b, c;
+};
+
+std::string tmp_path(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / "granula_test_mesh";
+  std::filesystem::create_directories(dir);
+  return (dir / name).string();
+}
+
+void write_ascii(const std::string& path, const std::vector<Tri3>& t) {
+  std::ofstream f(path);
+  f.precision(17);
+  f << "solid test\n";
+  for (const Tri3& q : t) {
+    f << "  facet normal 0 0 0\n    outer loop\n";
+    for (const V3* p : {&q.a, &q.b, &q.c}) f << "      vertex " << (*p)(0) << " " << (*p)(1) << " " << (*p)(2) << "\n";
+    f << "    endloop\n  endfacet\n";
+  }
+  f << "endsolid test\n";
+}
+
+void write_binary(const std::string& path, const std::vector<Tri3>& t) {
+  std::ofstream f(path, std::ios::binary);
+  char header[80] = {};
+  std::memcpy(header, "binary test", 11);
+  f.write(header, 80);
+  const auto n = static_cast<std::uint32_t>(t.size());
+  f.write(reinterpret_cast<const char*>(&n), 4);
+  for (const Tri3& q : t) {
+    float rec[12] = {};
+    int k = 3;
+    for (const V3* p : {&q.a, &q.b, &q.c})
+      for (int d = 0; d < 3; ++d) rec[k++] = static_cast<float>((*p)(d));
+    f.write(reinterpret_cast<const char*>(rec), sizeof rec);
+    const std::uint16_t attr = 0;
+    f.write(reinterpret_cast<const char*>(&attr), 2);
+  }
+}
+
+/// The plane y = 0 over [-L, L]^2 (x, z) in n x n squares, each cut into two triangles along
+/// alternating diagonals (vertices where 4 and where 8 triangles meet).
+std::vector<Tri3> tessellated_plane(Real L, int n) {
+  std::vector<Tri3> out;
+  const Real h = 2 * L / n;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const V3 p00(-L + i * h, 0, -L + j * h), p10(-L + (i + 1) * h, 0, -L + j * h);
+      const V3 p01(-L + i * h, 0, -L + (j + 1) * h), p11(-L + (i + 1) * h, 0, -L + (j + 1) * h);
+      if ((i + j) % 2 == 0) {
+        out.push_back({p00, p10, p11});
+        out.push_back({p00, p11, p01});
+      } else {
+        out.push_back({p00, p10, p01});
+        out.push_back({p10, p11, p01});
+      }
+    }
+  return out;
+}
+
+/// The box [lo, hi] as 12 triangles, outward normals.
+std::vector<Tri3> box_tris(const V3& lo, const V3& hi) {
+  std::vector<Tri3> out;
+  auto corner = [&](int i) { return V3(i & 1 ? hi(0) : lo(0), i & 2 ? hi(1) : lo(1), i & 4 ? hi(2) : lo(2)); };
+  const int q[6][4] = {{0, 2, 6, 4}, {1, 5, 7, 3}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 1, 3, 2}, {4, 6, 7, 5}};
+  for (const auto& f : q) {
+    out.push_back({corner(f[0]), corner(f[1]), corner(f[2])});
+    out.push_back({corner(f[0]), corner(f[2]), corner(f[3])});
+  }
+  return out;
+}
+
+geometry::Wall<3> mesh_wall(const std::string& path) {
+  geometry::Wall<3> w;
+  w.kind = geometry::Wall<3>::Kind::Mesh;
+  w.name = "mesh";
+  w.mesh = geometry::load_mesh(path, {});
+  return w;
+}
+
+constexpr Real kRho = 2500, kK = 1e5, kR = 0.004;
+
+std::unique_ptr<sim::Simulation<3>> one_ball(const geometry::Wall<3>& w, const V3& x, const V3& v, const V3& spin,
+                                             const std::string& friction = "regularized", Real g = 9.81, Real mu = 0.5,
+                                             Real zeta = 0.3) {
+  auto sim = test::make_sim<3>(test::material(kRho, kK, mu, 0, zeta), 2e-5, integrate::Scheme::Verlet, friction, g);
+  sim->add_wall(w);
+  sim->add_particle(0, kR, x, v, spin);
+  sim->initialize();
+  return sim;
+}
+
+Real rel_diff(const V3& a, const V3& b) { return (a - b).norm() / std::max(b.norm(), Real(1e-300)); }
+
+TEST(MeshFile, AsciiAndBinaryStlGiveTheSameMesh) {
+  // Coordinates in eighths: exact in single precision, so the binary file holds the same values.
+  const auto tris = tessellated_plane(0.5, 4);
+  write_ascii(tmp_path("plane_a.stl"), tris);
+  write_binary(tmp_path("plane_b.stl"), tris);
+  const auto a = geometry::load_mesh(tmp_path("plane_a.stl"), {});
+  const auto b = geometry::load_mesh(tmp_path("plane_b.stl"), {});
+  ASSERT_EQ(a->size(), 32u);
+  ASSERT_EQ(a->size(), b->size());
+  ASSERT_EQ(a->vertices().size(), 25u);  // welded: a 5 x 5 grid of corners
+  ASSERT_EQ(a->vertices().size(), b->vertices().size());
+  for (std::size_t k = 0; k < a->vertices().size(); ++k) EXPECT_EQ(a->vertices()[k], b->vertices()[k]);
+  for (std::size_t t = 0; t < a->size(); ++t) EXPECT_EQ(a->triangles()[t], b->triangles()[t]);
+  EXPECT_FALSE(a->closed());
+  write_binary(tmp_path("box.stl"), box_tris(V3(0, 0, 0), V3(1, 2, 3)));
+  const auto box = geometry::load_mesh(tmp_path("box.stl"), {});
+  EXPECT_TRUE(box->closed());
+  EXPECT_TRUE(box->oriented());
+  EXPECT_EQ(box->vertices().size(), 8u);
+}
+
+TEST(MeshFile, PlacementScalesRotatesAndTranslates) {
+  write_ascii(tmp_path("one.stl"), {{V3(1, 0, 0), V3(0, 1, 0), V3(0, 0, 1)}});
+  geometry::MeshPlacement p;
+  p.scale = 2;
+  p.rotate_deg = V3(0, 0, 90);  // about z: x -> y
+  p.translate = V3(10, 0, 0);
+  const auto m = geometry::load_mesh(tmp_path("one.stl"), p);
+  const V3 expect[3] = {V3(10, 2, 0), V3(8, 0, 0), V3(10, 0, 2)};
+  for (int k = 0; k < 3; ++k) EXPECT_LT((m->vertices()[m->triangles()[0][k]] - expect[k]).norm(), 1e-14);
+}
+
+TEST(MeshFile, ObjGivesTheStlMesh) {
+  std::ofstream f(tmp_path("quad.obj"));
+  f << "# a unit square as one quad\nv 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 2 3 4\n";
+  f.close();
+  write_ascii(tmp_path("quad.stl"), {{V3(0, 0, 0), V3(1, 0, 0), V3(1, 0, 1)}, {V3(0, 0, 0), V3(1, 0, 1), V3(0, 0, 1)}});
+  const auto a = geometry::load_mesh(tmp_path("quad.obj"), {});
+  const auto b = geometry::load_mesh(tmp_path("quad.stl"), {});
+  ASSERT_EQ(a->size(), 2u);
+  for (std::size_t t = 0; t < 2; ++t)
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(a->vertices()[a->triangles()[t][k]], b->vertices()[b->triangles()[t][k]]);
+}
+
+std::string error_of(const std::string& path) {
+  try {
+    geometry::load_mesh(path, {});
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(MeshFile, DegenerateAndNonManifoldTrianglesAreNamed) {
+  auto tris = tessellated_plane(0.5, 2);
+  tris.push_back({V3(0, 1, 0), V3(0.5, 1, 0), V3(1, 1, 0)});  // collinear: triangle 9
+  write_ascii(tmp_path("sliver.stl"), tris);
+  std::string e = error_of(tmp_path("sliver.stl"));
+  EXPECT_NE(e.find("sliver.stl"), std::string::npos) << e;
+  EXPECT_NE(e.find("triangle 9 is degenerate"), std::string::npos) << e;
+  tris.pop_back();
+  tris.push_back({V3(0, 1, 0), V3(0, 1, 0), V3(1, 1, 0)});  // two corners coincide
+  write_ascii(tmp_path("pinched.stl"), tris);
+  e = error_of(tmp_path("pinched.stl"));
+  EXPECT_NE(e.find("triangle 9 is degenerate"), std::string::npos) << e;
+  tris.pop_back();
+  // A fin on the edge (0,0,-0.5)-(0,0,0) of the plane's first triangles: three at one edge.
+  tris.push_back({V3(0, 0, -0.5), V3(0, 0, 0), V3(0, 1, 0)});
+  write_ascii(tmp_path("fin.stl"), tris);
+  e = error_of(tmp_path("fin.stl"));
+  EXPECT_NE(e.find("triangle 9 makes the edge"), std::string::npos) << e;
+  EXPECT_NE(e.find("non-manifold"), std::string::npos) << e;
+  // The case reader names the key and line.
+  const std::string text =
+      "[simulation]\ndimension = 3\ndt = 1e-5\nduration = 0.1\n"
+      "[[material]]\nname = \"m\"\ndensity = 2500\nstiffness = 1e5\n"
+      "[[wall]]\ntype = \"mesh\"\nfile = \"" +
+      tmp_path("fin.stl") + "\"\n";
+  try {
+    io::parse_case_string(text, "case.toml");
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& err) {
+    const std::string w = err.what();
+    EXPECT_NE(w.find("case.toml:11: key 'wall[0].file'"), std::string::npos) << w;
+    EXPECT_NE(w.find("non-manifold"), std::string::npos) << w;
+  }
+}
+
+/// A ball on the tessellated plane at (x, z), overlap 0.1 r, moving and spinning: its first
+/// force and torque against the plane wall's.
+TEST(MeshWall, BallOnFacesEdgesAndVerticesFeelsThePlanesForce) {
+  write_ascii(tmp_path("plane.stl"), tessellated_plane(0.05, 10));  // 10 mm squares
+  const auto mw = mesh_wall(tmp_path("plane.stl"));
+  const geometry::Wall<3> pw = test::floor_plane<3>(0);
+  const V3 v(0.3, -0.05, 0.2), spin(10, -20, 5);
+  struct Spot {
+    const char* what;
+    Real x, z;
+  };
+  const Spot spots[] = {{"a face", 0.0031, 0.0012},       {"an edge along x", 0.0043, 0.0},
+                        {"an edge along z", 0.0, 0.0047}, {"a diagonal edge", 0.0033, 0.0033},
+                        {"a vertex of 8", 0.0, 0.0},      {"a vertex of 4", 0.01, 0.0}};
+  for (const Spot& s : spots) {
+    const V3 x(s.x, 0.9 * kR, s.z);
+    auto a = one_ball(mw, x, v, spin), b = one_ball(pw, x, v, spin);
+    const V3 fa = a->store().f[0], fb = b->store().f[0];
+    const V3 ta = a->store().tq[0], tb = b->store().tq[0];
+    EXPECT_LE(rel_diff(fa, fb), 1e-12) << s.what << ": force " << fa.transpose() << " vs " << fb.transpose();
+    EXPECT_LE(rel_diff(ta, tb), 1e-12) << s.what << ": torque " << ta.transpose() << " vs " << tb.transpose();
+    EXPECT_GT(fb(1), 0.05 * kK * kR) << s.what;  // the scene has a contact
+  }
+}
+
+/// A ball rolling and sliding across edges and vertices (diagonally over the squares): its
+/// trajectory on the mesh against the plane's, with the memoryless friction and the spring.
+TEST(MeshWall, TrajectoryAcrossEdgesAndVerticesIsThePlanes) {
+  write_ascii(tmp_path("plane_fine.stl"), tessellated_plane(0.05, 25));  // 4 mm squares
+  const auto mw = mesh_wall(tmp_path("plane_fine.stl"));
+  const geometry::Wall<3> pw = test::floor_plane<3>(0);
+  for (const char* fr : {"regularized", "spring"}) {
+    const V3 x0(-0.02, 0.999 * kR, -0.0195), v0(0.5, 0, 0.45), w0(0, 0, 0);
+    auto a = one_ball(mw, x0, v0, w0, fr), b = one_ball(pw, x0, v0, w0, fr);
+    for (int k = 0; k < 4000; ++k) {  // 0.08 s: about 40 mm, over ten edges and vertices
+      a->step();
+      b->step();
+    }
+    const auto &sa = a->store(), &sb = b->store();
+    EXPECT_GT((sa.x[0] - x0).norm(), 0.02) << fr;
+    EXPECT_LE((sa.x[0] - sb.x[0]).norm(), 1e-12 * 0.05)
+        << fr << ": x " << sa.x[0].transpose() << " vs " << sb.x[0].transpose();
+    EXPECT_LE(rel_diff(sa.v[0], sb.v[0]), 1e-10) << fr;
+    EXPECT_LE(rel_diff(sa.w[0], sb.w[0]), 1e-10)
+        << fr << ": w " << sa.w[0].transpose() << " vs " << sb.w[0].transpose();
+    EXPECT_GT(sb.w[0].norm(), 10) << fr << ": the friction spun the ball up";
+  }
+}
+
+/// Inside a box's corner a ball touches three faces: three contacts, the three planes' force.
+/// Outside, near an edge, it touches the edge: one contact, k delta along the edge's normal.
+TEST(MeshWall, ConcaveCornerTouchesEachFaceConvexEdgeOnce) {
+  write_ascii(tmp_path("cube.stl"), box_tris(V3(0, 0, 0), V3(0.1, 0.1, 0.1)));
+  const auto mw = mesh_wall(tmp_path("cube.stl"));
+  const V3 x(0.9 * kR, 0.8 * kR, 0.95 * kR);
+  auto a = one_ball(mw, x, V3::Zero(), V3::Zero(), "none", 0, 0, 0);
+  const V3 expect(kK * 0.1 * kR, kK * 0.2 * kR, kK * 0.05 * kR);
+  EXPECT_LE(rel_diff(a->store().f[0], expect), 1e-12) << a->store().f[0].transpose();
+  // Outside, beyond the edge x = 0.1, y = 0.1 (along z), at 45 degrees.
+  const Real d = 0.9 * kR;
+  const V3 xo(0.1 + d / std::sqrt(2.0), 0.1 + d / std::sqrt(2.0), 0.05);
+  auto b = one_ball(mw, xo, V3::Zero(), V3::Zero(), "none", 0, 0, 0);
+  const V3 n = (xo - V3(0.1, 0.1, 0.05)).normalized();
+  const V3 expect_o = kK * (kR - (xo - V3(0.1, 0.1, 0.05)).norm()) * n;
+  EXPECT_LE(rel_diff(b->store().f[0], expect_o), 1e-12) << b->store().f[0].transpose();
+}
+
+/// A ball at rest on a plate spinning about the vertical axis (a plane wall and a mesh): its
+/// friction is that of a plate translating at the contact point's velocity, omega x r.
+TEST(RotatingWall, FrictionSeesTheContactPointsVelocity) {
+  write_ascii(tmp_path("plate.stl"), tessellated_plane(0.05, 5));
+  const Real omega = 3, r0 = 0.03;
+  const V3 x(r0, 0.9 * kR, 0.0);
+  const V3 vc = V3(0, omega, 0).cross(V3(r0, 0, 0));  // the plate's velocity under the ball
+  geometry::Wall<3> moving = test::floor_plane<3>(0);
+  moving.motion = geometry::Motion<3>::linear(vc);
+  auto ref = one_ball(moving, x, V3::Zero(), V3::Zero(), "regularized", 0);
+  for (const bool mesh : {false, true}) {
+    geometry::Wall<3> w = mesh ? mesh_wall(tmp_path("plate.stl")) : test::floor_plane<3>(0);
+    w.motion.rotate(V3::Zero(), V3(0, 1, 0), omega);
+    auto a = one_ball(w, x, V3::Zero(), V3::Zero(), "regularized", 0);
+    EXPECT_LE(rel_diff(a->store().f[0], ref->store().f[0]), 1e-12)
+        << (mesh ? "mesh" : "plane") << ": " << a->store().f[0].transpose() << " vs " << ref->store().f[0].transpose();
+    EXPECT_LE(rel_diff(a->store().tq[0], ref->store().tq[0]), 1e-12) << (mesh ? "mesh" : "plane");
+    EXPECT_GT(std::abs(a->store().f[0](2)), 0.1 * a->store().f[0](1)) << "a friction force along omega x r";
+  }
+}
+
+/// A tessellated cylinder about z (radius Rd, open ends), its normals inward.
+std::vector<Tri3> cylinder(Real Rd, Real len, int n) {
+  std::vector<Tri3> out;
+  for (int k = 0; k < n; ++k) {
+    const Real a0 = 2 * kPi * k / n, a1 = 2 * kPi * (k + 1) / n;
+    const V3 p0(Rd * std::cos(a0), Rd * std::sin(a0), -len / 2), p1(Rd * std::cos(a1), Rd * std::sin(a1), -len / 2);
+    const V3 q0 = p0 + V3(0, 0, len), q1 = p1 + V3(0, 0, len);
+    out.push_back({p0, q0, p1});
+    out.push_back({p1, q0, q1});
+  }
+  return out;
+}
+
+/// A ball resting in a drum that starts to turn: friction spins it up until it rolls on the
+/// drum without slipping, its surface at the contact moving at the drum's omega x r; near
+/// the bottom (no rolling resistance: the ball rolls in place, a little up the rising side).
+TEST(RotatingWall, BallInADrumPicksUpTheWallsVelocity) {
+  const Real Rd = 0.05, omega = 2;
+  write_binary(tmp_path("drum.stl"), cylinder(Rd, 0.02, 96));
+  geometry::Wall<3> w = mesh_wall(tmp_path("drum.stl"));
+  w.motion.rotate(V3::Zero(), V3(0, 0, 1), omega);
+  auto sim = one_ball(w, V3(0, -Rd + 0.99 * kR, 0), V3::Zero(), V3::Zero(), "regularized", 9.81, 0.5, 0.3);
+  for (int k = 0; k < 25000; ++k) sim->step();  // 0.5 s
+  const auto& s = sim->store();
+  const V3 c = V3(s.x[0](0), s.x[0](1), 0);
+  const V3 n = c.normalized();                 // from the axis through the ball to the wall
+  const V3 p = n * Rd;                         // the contact point on the drum
+  const V3 wall_v = V3(0, 0, omega).cross(p);  // the drum's velocity there
+  const V3 ball_v = s.v[0] + s.w[0].cross(p - s.x[0]);
+  V3 slip = ball_v - wall_v;
+  slip -= n * n.dot(slip);  // the tangential slip (the radial part is the ball's bounce on the facets)
+  EXPECT_LT(slip.norm(), 0.01 * wall_v.norm()) << "slip " << slip.transpose() << " against " << wall_v.transpose();
+  EXPECT_GT(wall_v.norm(), 0.09);
+}
+
+}  // namespace
+}  // namespace granula
