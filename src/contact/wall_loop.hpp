@@ -9,7 +9,9 @@
 #include <type_traits>
 #include <vector>
 
+#include "granula/contact/fixed_sum.hpp"
 #include "granula/core/simd.hpp"
+#include "granula/geometry/wall_centre.hpp"
 #include "onset.hpp"
 #include "pair_constants.hpp"
 
@@ -32,6 +34,7 @@ class WallLoop {
       const auto& m = walls[w].motion;
       wstate_[w].pose = m.pose(in.t);
       wstate_[w].reach = win.resolve ? (1 + 1e-6) * (win.move + (X0 ? m.max_speed() : m.speed_at(in.t)) * hw) : 0;
+      wstate_[w].centre = wall_centre_at(walls[w], wstate_[w].pose);
       if (X0) {
         wstate_[w].pose0 = m.pose(in.t - hw);
         wstate_[w].pose1 = m.pose(in.t + hw);
@@ -59,11 +62,15 @@ class WallLoop {
   static constexpr bool kSpring = Law::friction::spring;
   static constexpr int kXi = D == 3 ? 3 : 1;
 
+ public:
   struct WallState {
     geometry::Pose<D> pose;
     geometry::Pose<D> pose0, pose1;  ///< ForceInput::x0: the placements at the step's start and end
-    Real reach;  ///< with onset resolution: how far a grain can close on this wall in half the window
+    Real reach;     ///< with onset resolution: how far a grain can close on this wall in half the window
+    Vec<D> centre;  ///< the point its load's torque is taken about (wall_centre_at)
   };
+
+ private:
   template <bool kExact, bool kHat>
   void grain_by_grain(const Law& law, const Constants& pc, const ForceInput<D>& in, const Window<D>& win,
                       AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq, ForceStats& st) const {
@@ -136,6 +143,8 @@ class WallLoop {
           }
           fi += r.force;
           if constexpr (kRot) ti += r.torque;
+          if (in.wall_impulse) [[unlikely]]
+            add_load(in, wid[k], xi + (ri - c.delta) * c.n, r.force);
           track_overlap(st, c.delta, ri);
         }
       }
@@ -180,6 +189,14 @@ class WallLoop {
         for (int c = 0; c < D; ++c) f[i](c) += wb.f[c][q];
         if constexpr (kRot)
           for (int c = 0; c < kAngDim<D>; ++c) tq[i](c) += wb.t[c][q];
+        if (in.wall_impulse) [[unlikely]] {
+          Vec<D> fq, nq;
+          for (int c = 0; c < D; ++c) {
+            fq(c) = wb.f[c][q];
+            nq(c) = wb.n[c][q];
+          }
+          add_load(in, wb.w[q], s.x[i] + (wb.ri[q] - wb.delta[q]) * nq, fq);
+        }
         track_overlap(st, wb.delta[q], wb.ri[q]);
       }
       mw = 0;
@@ -198,6 +215,7 @@ class WallLoop {
           const Real delta = hits[hq].delta;
           const particles::PairParams& pw = pairs(mi, wall.material);
           wb.i[mw] = static_cast<std::uint32_t>(i);
+          wb.w[mw] = wid[k];
           for (int c = 0; c < D; ++c) {
             wb.n[c][mw] = n(c);
             wb.rel[c][mw] = s.v[i](c) - hits[hq].vw(c);
@@ -225,6 +243,26 @@ class WallLoop {
     if (mw > 0) add();
   }
 
+  /// ForceInput::wall_impulse: the wall's share of this contact, weight x (the force on the
+  /// wall, its torque about the wall's centre), rounded into the wall's order-free sums.
+  void add_load(const ForceInput<D>& in, std::uint32_t w, const Vec<D>& point, const Vec<D>& force_on_grain) const {
+    const Real s = -in.wall_impulse_weight / in.wall_impulse_unit;  // (on the wall: -F)
+    const Vec<D> fw = s * force_on_grain;
+    const Ang<D> tw = cross<D>(Vec<D>(point - wstate_[w].centre), fw);
+    std::uint64_t* sum = in.wall_impulse + std::size_t{w} * (D + kAngDim<D>);
+    for (int c = 0; c < D; ++c) sum[c] += FixedSum::round(fw(c));
+    for (int c = 0; c < kAngDim<D>; ++c) sum[D + c] += FixedSum::round(tw(c));
+  }
+
+ public:
+  /// The point a wall's load torque is taken about (geometry::wall_centre) at a placement: a
+  /// rotating wall's turned with it.
+  static Vec<D> wall_centre_at(const geometry::Wall<D>& w, const geometry::Pose<D>& pose) {
+    if (!pose.rotating) return geometry::wall_centre(w, pose.off);
+    return pose.from_rest(geometry::wall_centre(w, Vec<D>::Zero()));
+  }
+
+ private:
   /// CappedFriction: h / m_t of grain i on a wall (1 / m_t = 1 / m_i + r_i^2 / J_i).
   static Real wall_stick(const ForceInput<D>& in, std::size_t i) {
     const auto& s = *in.store;
@@ -236,6 +274,7 @@ class WallLoop {
     return p;
   }
 
+ public:
   /// One contact of a grain with a wall: the unit normal n from the grain towards the wall, the
   /// overlap, the velocity of the wall's point of contact (v + omega x r), the mesh triangle
   /// (else -1).
@@ -394,6 +433,7 @@ class WallLoop {
     }
   }
 
+ private:
   /// Distance from x to the wall at a placement (its gap); a mesh contact's, to its triangle.
   static Real wall_gap(const geometry::Wall<D>& w, std::int32_t tri, const Vec<D>& x, const geometry::Pose<D>& pose) {
     if constexpr (D == 3)
@@ -436,6 +476,7 @@ class WallLoop {
     alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
     alignas(64) Real act[kSize];            ///< out: 1 where the contact acts
     std::uint32_t i[kSize];
+    std::uint32_t w[kSize];  ///< the lane's wall
   };
 
   /// SpringFriction's share of this stage for the wall lanes (PairLoop::record_spring's).
