@@ -7,12 +7,14 @@ Three runs of the same bed (Verlet, the same dt, steps and grains), back to back
           the bed, never touched);
   fine:   the box's floor as a mesh of about 100 000 triangles (a tessellated plane, binary
           STL) and its four sides as planes.
-Per run: grain-steps/s over --steps after --settle (the difference of two runs, _bedlib), and
-the ratio of its time to the planes'. The targets (granula issue 28, item 6): stl12 <= 1.1x,
+Per run: grain-steps/s over --steps after --settle (the difference of two runs, _bedlib), by
+the loop's wall-clock time and by the process's user CPU time (/usr/bin/time -v: on a shared
+machine the CPU time is the steadier figure), and the ratio of each to the planes'. The targets (granula issue 28, item 6): stl12 <= 1.1x,
 fine <= 1.5x. Writes bench/results/mesh_walls.csv.
 """
 import argparse
 import os
+import re
 import struct
 import sys
 import tempfile
@@ -56,6 +58,17 @@ def floor_tris(lo, hi, n):
     return out
 
 
+USER = re.compile(r"User time \(seconds\): ([0-9.]+)")
+
+
+def timed(exe, case, n, settle, steps):
+    """timed_rate's difference of two runs, by wall-clock loop time and by user CPU time."""
+    a = B.run_granula(exe, case, settle)
+    b = B.run_granula(exe, case, settle + steps)
+    ua, ub = (float(USER.search(r["text"]).group(1)) for r in (a, b))
+    return {"rate": steps * n / (b["seconds"] - a["seconds"]), "cpu_rate": steps * n / (ub - ua)}
+
+
 def variant(base_case, path, walls_text):
     text = open(base_case).read()
     start = text.index("[[wall]]")
@@ -94,16 +107,21 @@ def main():
     res = {k: [] for k in cases}
     for _ in range(a.repeats):  # interleaved, back to back
         for k, c in cases.items():
-            res[k].append(B.timed_rate(exe, c, a.n, a.settle, a.steps))
-            print("  %-6s %.4g grain-steps/s" % (k, res[k][-1]["rate"]), flush=True)
+            res[k].append(timed(exe, c, a.n, a.settle, a.steps))
+            print("  %-6s %.4g grain-steps/s, %.4g by CPU time" % (k, res[k][-1]["rate"], res[k][-1]["cpu_rate"]),
+                  flush=True)
     base = B.median([r["rate"] for r in res["planes"]])
+    cbase = B.median([r["cpu_rate"] for r in res["planes"]])
     rows = []
     for k in cases:
         rate = B.median([r["rate"] for r in res[k]])
-        rows.append([k, a.n, len(fine_t) if k == "fine" else (12 if k == "stl12" else 0), rate, base / rate])
-        print("%-6s %.4g grain-steps/s, time %.3fx the planes'" % (k, rate, base / rate))
-    print("wrote", B.write_csv("mesh_walls.csv", ["walls", "N", "triangles", "grain_steps_per_s", "time_vs_planes"],
-                               rows))
+        crate = B.median([r["cpu_rate"] for r in res[k]])
+        rows.append([k, a.n, len(fine_t) if k == "fine" else (12 if k == "stl12" else 0), rate, base / rate,
+                     crate, cbase / crate])
+        print("%-6s %.4g grain-steps/s, time %.3fx the planes'; by CPU time %.4g, %.3fx"
+              % (k, rate, base / rate, crate, cbase / crate))
+    print("wrote", B.write_csv("mesh_walls.csv", ["walls", "N", "triangles", "grain_steps_per_s", "time_vs_planes",
+                                                  "cpu_grain_steps_per_s", "cpu_time_vs_planes"], rows))
 
 
 if __name__ == "__main__":

@@ -161,6 +161,29 @@ TEST(MeshFile, ObjGivesTheStlMesh) {
     for (int k = 0; k < 3; ++k) EXPECT_EQ(a->vertices()[a->triangles()[t][k]], b->vertices()[b->triangles()[t][k]]);
 }
 
+TEST(MeshFile, ClosestPointIsTheBruteForceOne) {
+  // A box of 12 triangles and a fine plane: the grid's ring search against every triangle.
+  write_ascii(tmp_path("fine.stl"), tessellated_plane(0.05, 40));
+  write_ascii(tmp_path("box2.stl"), box_tris(V3(-0.1, 0, -0.05), V3(0.2, 0.3, 0.1)));
+  for (const char* name : {"fine.stl", "box2.stl"}) {
+    const auto m = geometry::load_mesh(tmp_path(name), {});
+    std::uint64_t state = 12345;
+    auto uni = [&] {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      return static_cast<Real>(state >> 11) * 0x1.0p-53;
+    };
+    for (int k = 0; k < 400; ++k) {
+      const V3 x(0.6 * uni() - 0.25, 0.6 * uni() - 0.2, 0.6 * uni() - 0.25);
+      Real best = 1e300;
+      for (std::uint32_t t = 0; t < m->size(); ++t) {
+        geometry::Feature f;
+        best = std::min(best, (m->closest(t, x, f) - x).norm());
+      }
+      EXPECT_EQ((m->closest_point(x) - x).norm(), best) << name << " at " << x.transpose();
+    }
+  }
+}
+
 std::string error_of(const std::string& path) {
   try {
     geometry::load_mesh(path, {});

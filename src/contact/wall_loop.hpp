@@ -259,7 +259,7 @@ class WallLoop {
   /// rotating wall's turned with it.
   static Vec<D> wall_centre_at(const geometry::Wall<D>& w, const geometry::Pose<D>& pose) {
     if (!pose.rotating) return geometry::wall_centre(w, pose.off);
-    return pose.from_rest(geometry::wall_centre(w, Vec<D>::Zero()));
+    return pose.from_rest(geometry::wall_centre(w, Vec<D>(Vec<D>::Zero())));
   }
 
  private:
@@ -372,7 +372,13 @@ class WallLoop {
       constexpr int kMax = 64;
       Near c[kMax];
       int nc = 0;
+      const auto& tv = m.triangles();
+      const auto& vv = m.vertices();
       for (const std::uint32_t* t = t0; t != t1; ++t) {
+        // Beyond reach of the triangle's plane, beyond reach of the triangle (one dot product
+        // spares the closest point of most triangles near an edge or a corner).
+        const Real sd = (xr - vv[tv[*t][0]]).dot(m.normal(*t));
+        if (sd >= lim || sd <= -lim) continue;
         Feature f;
         const Vec<D> p = m.closest(*t, xr, f);
         const Real d2 = (p - xr).squaredNorm();
@@ -383,7 +389,6 @@ class WallLoop {
       if (nc == 0) return 0;
       const Real eps2 = (1e-9 * ri) * (1e-9 * ri);
       bool keep[kMax];
-      const auto& tv = m.triangles();
       for (int a = 0; a < nc; ++a) {
         keep[a] = true;
         if (c[a].f.kind == Feature::Kind::Face) continue;

@@ -217,27 +217,60 @@ void TriMesh::near(const V3& x, Real rq, std::vector<std::uint32_t>& out) const 
 }
 
 Vec<3> TriMesh::closest_point(const V3& x) const {
-  // Queries of growing radius from the distance to the mesh's box: a triangle within rq is in
-  // the query of rq, so the nearest found within rq is the nearest.
-  const V3 box = x.cwiseMax(lo_).cwiseMin(hi_);
-  Real rq = (x - box).norm() + h_;
-  std::vector<std::uint32_t> near_t;
-  for (;;) {
-    near(x, rq, near_t);
-    Real best = std::numeric_limits<Real>::max();
-    V3 out = x;
-    for (std::uint32_t t : near_t) {
-      Feature f;
-      const V3 p = closest(t, x, f);
-      const Real d2 = (p - x).squaredNorm();
-      if (d2 < best) {
-        best = d2;
-        out = p;
-      }
-    }
-    if (!near_t.empty() && best <= rq * rq) return out;
-    rq *= 2;
+  // Rings of cells around the cell nearest x (Chebyshev distance k), until no cell beyond the
+  // rings seen can hold a nearer point: a point of a cell outside the cube of rings < k lies,
+  // along some axis d, at least gap_d from x (the cube's face), and along every other axis at
+  // least x's distance outside the mesh's box.
+  std::array<std::int64_t, 3> c0;
+  V3 out;
+  for (int d = 0; d < 3; ++d) {
+    c0[d] = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((x(d) - lo_(d)) / h_)), 0, dims_[d] - 1);
+    out(d) = std::max({lo_(d) - x(d), Real(0), x(d) - hi_(d)});
   }
+  Real best = std::numeric_limits<Real>::max();
+  V3 near_p = x;
+  for (std::int64_t k = 0;; ++k) {
+    if (k > 0) {
+      Real lb2 = std::numeric_limits<Real>::max();
+      bool beyond = false;
+      for (int d = 0; d < 3; ++d) {
+        const std::int64_t a = c0[d] - (k - 1), b = c0[d] + (k - 1);
+        Real gap = std::numeric_limits<Real>::max();
+        if (a > 0) gap = std::min(gap, x(d) - (lo_(d) + static_cast<Real>(a) * h_));
+        if (b < dims_[d] - 1) gap = std::min(gap, lo_(d) + static_cast<Real>(b + 1) * h_ - x(d));
+        if (a <= 0 && b >= dims_[d] - 1) continue;  // no cell beyond the cube along d
+        beyond = true;
+        gap = std::max(gap, Real(0));
+        Real o2 = gap * gap;
+        for (int e = 0; e < 3; ++e)
+          if (e != d) o2 += out(e) * out(e);
+        lb2 = std::min(lb2, o2);
+      }
+      if (!beyond || lb2 >= best) break;
+    }
+    std::array<std::int64_t, 3> lo_c, hi_c;
+    for (int d = 0; d < 3; ++d) {
+      lo_c[d] = std::max<std::int64_t>(c0[d] - k, 0);
+      hi_c[d] = std::min<std::int64_t>(c0[d] + k, dims_[d] - 1);
+    }
+    for (std::int64_t z = lo_c[2]; z <= hi_c[2]; ++z)
+      for (std::int64_t y = lo_c[1]; y <= hi_c[1]; ++y)
+        for (std::int64_t xx = lo_c[0]; xx <= hi_c[0]; ++xx) {
+          const std::int64_t cheb = std::max({std::abs(xx - c0[0]), std::abs(y - c0[1]), std::abs(z - c0[2])});
+          if (cheb != k) continue;
+          const auto c = static_cast<std::size_t>((z * dims_[1] + y) * dims_[0] + xx);
+          for (std::uint32_t q = start_[c]; q < start_[c + 1]; ++q) {
+            Feature f;
+            const V3 p = closest(items_[q], x, f);
+            const Real d2 = (p - x).squaredNorm();
+            if (d2 < best) {
+              best = d2;
+              near_p = p;
+            }
+          }
+        }
+  }
+  return near_p;
 }
 
 // ---- files ----
