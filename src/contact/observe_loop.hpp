@@ -109,7 +109,7 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
       const auto w = wid[k];
       const auto& wall = walls[w];
       // A mesh's contacts (WallLoop::mesh_contacts), the first with the candidate's spring.
-      const int nh = WL::contacts(wall, wst[w], tris + toff[k], tris + toff[k + 1], s.x[i], s.radius[i], hits);
+      const int nh = WL::contacts(wall, wst[w], toff, tris, k, s.x[i], s.radius[i], hits);
       for (int hq = 0; hq < nh; ++hq) {
         ContactState<D> c;
         c.n = hits[hq].n;

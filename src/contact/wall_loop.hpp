@@ -30,6 +30,8 @@ class WallLoop {
     const Real hw = win.hw;
     const Vec<D>* X0 = win.x0;
     wstate_.resize(walls.size());
+    general_ = false;
+    for (const auto& w : walls) general_ = general_ || w.motion.rotating() || w.kind == geometry::Wall<D>::Kind::Mesh;
     for (std::size_t w = 0; w < walls.size(); ++w) {
       const auto& m = walls[w].motion;
       wstate_[w].pose = m.pose(in.t);
@@ -96,7 +98,7 @@ class WallLoop {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
-        const int nh = contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, hits);
+        const int nh = contacts(wall, ws, toff, tris, k, xi, ri, hits);
         for (int hq = 0; hq < nh; ++hq) {
           const WallHit& hit = hits[hq];
           ContactState<D> c;
@@ -201,45 +203,55 @@ class WallLoop {
       }
       mw = 0;
     };
-    for (std::size_t i = 0; i < s.n_owned; ++i) {
-      if (woff[i] == woff[i + 1]) continue;
-      const Vec<D> xi = s.x[i];
-      const Real ri = s.radius[i];
-      const int mi = s.material[i];
-      for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
-        const auto& wall = walls[wid[k]];
-        const WallState& ws = WS[wid[k]];
-        const int nh = contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, hits);
-        for (int hq = 0; hq < nh; ++hq) {
-          const Vec<D>& n = hits[hq].n;
-          const Real delta = hits[hq].delta;
-          const particles::PairParams& pw = pairs(mi, wall.material);
-          wb.i[mw] = static_cast<std::uint32_t>(i);
-          wb.w[mw] = wid[k];
-          for (int c = 0; c < D; ++c) {
-            wb.n[c][mw] = n(c);
-            wb.rel[c][mw] = s.v[i](c) - hits[hq].vw(c);
+    // The candidates' contacts: built twice, for walls that are all translated shapes (one
+    // contact a candidate) and for any (meshes, rotations), so the first pays nothing for them.
+    auto each = [&]<bool kGeneral>() {
+      for (std::size_t i = 0; i < s.n_owned; ++i) {
+        if (woff[i] == woff[i + 1]) continue;
+        const Vec<D> xi = s.x[i];
+        const Real ri = s.radius[i];
+        const int mi = s.material[i];
+        for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
+          const auto& wall = walls[wid[k]];
+          const WallState& ws = WS[wid[k]];
+          // Without a mesh or a rotating wall, the one contact in place (plain_contact).
+          const int nh = kGeneral ? contacts(wall, ws, toff, tris, k, xi, ri, hits)
+                                  : (plain_contact(wall, ws, xi, ri, hits[0]) ? 1 : 0);
+          for (int hq = 0; hq < nh; ++hq) {
+            const Vec<D>& n = hits[hq].n;
+            const Real delta = hits[hq].delta;
+            const particles::PairParams& pw = pairs(mi, wall.material);
+            wb.i[mw] = static_cast<std::uint32_t>(i);
+            wb.w[mw] = wid[k];
+            for (int c = 0; c < D; ++c) {
+              wb.n[c][mw] = n(c);
+              wb.rel[c][mw] = s.v[i](c) - hits[hq].vw(c);
+            }
+            if constexpr (kRot)
+              for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
+            wb.delta[mw] = delta;
+            wb.ri[mw] = ri;
+            wb.k[mw] = KW ? KW[k] : pw.k;
+            wb.mu[mw] = pw.mu;
+            if constexpr (kDamp) wb.cd[mw] = CW[k];
+            if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
+            if constexpr (kSpring) {
+              // A candidate's history entry is its first contact's (a mesh's deepest: see
+              // mesh_contacts); a mesh's further contacts of the same grain keep none.
+              const bool slot = hq == 0;
+              wb.cand[mw] = slot ? k : kNoSlot;
+              wb.ktr[mw] = pw.kt_ratio;
+              for (int c = 0; c < kXi; ++c) wb.xi[c][mw] = XS && slot ? XS[k * xw + c] : Real(0);
+            }
+            if (++mw == WallBlock::kSize) add();
           }
-          if constexpr (kRot)
-            for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
-          wb.delta[mw] = delta;
-          wb.ri[mw] = ri;
-          wb.k[mw] = KW ? KW[k] : pw.k;
-          wb.mu[mw] = pw.mu;
-          if constexpr (kDamp) wb.cd[mw] = CW[k];
-          if constexpr (Law::friction::capped) wb.st[mw] = wall_stick(in, i);
-          if constexpr (kSpring) {
-            // A candidate's history entry is its first contact's (a mesh's deepest: see
-            // mesh_contacts); a mesh's further contacts of the same grain keep none.
-            const bool slot = hq == 0;
-            wb.cand[mw] = slot ? k : kNoSlot;
-            wb.ktr[mw] = pw.kt_ratio;
-            for (int c = 0; c < kXi; ++c) wb.xi[c][mw] = XS && slot ? XS[k * xw + c] : Real(0);
-          }
-          if (++mw == WallBlock::kSize) add();
         }
       }
-    }
+    };
+    if (general_)
+      each.template operator()<true>();
+    else
+      each.template operator()<false>();
     if (mw > 0) add();
   }
 
@@ -290,13 +302,38 @@ class WallLoop {
   /// A grain's contacts with a wall candidate (grain by grain or in lanes), deepest first: one
   /// for every shape but a mesh (mesh_contacts). None beyond reach (WallState: the contact
   /// cannot act in this window).
+  /// toff, tris, k: the candidate's triangles (NeighborList::wall_tri_offsets, wall_tris), read
+  /// for a mesh only.
   [[gnu::always_inline]] static int contacts(const geometry::Wall<D>& wall, const WallState& ws,
-                                             const std::uint32_t* t0, const std::uint32_t* t1, const Vec<D>& xi,
-                                             Real ri, WallHit* out) {
+                                             const std::uint32_t* toff, const std::uint32_t* tris, std::uint32_t k,
+                                             const Vec<D>& xi, Real ri, WallHit* out) {
     if constexpr (D == 3)
-      if (wall.kind == geometry::Wall<D>::Kind::Mesh) return mesh_contacts(wall, ws, t0, t1, xi, ri, out);
+      if (wall.kind == geometry::Wall<D>::Kind::Mesh)
+        return mesh_contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, out);
     out[0].tri = -1;
     return wall_contact(wall, ws, xi, ri, out[0]) ? 1 : 0;
+  }
+
+  /// wall_contact of a wall that neither rotates nor is a mesh (WallLoop::general_ false).
+  [[gnu::always_inline]] static bool plain_contact(const geometry::Wall<D>& wall, const WallState& ws, const Vec<D>& xi,
+                                                   Real ri, WallHit& h) {
+    const Real lim = ri + ws.reach;
+    const geometry::Pose<D>& P = ws.pose;
+    h.vw = P.vel;
+    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
+      const Real dist = wall.plane_distance_at(xi, P.off);
+      if (dist >= lim) return false;
+      h.n = -wall.normal;
+      h.delta = ri - dist;
+      return true;
+    }
+    const Vec<D> d = wall.closest_point_at(xi, P.off) - xi;
+    const Real R2 = d.squaredNorm();
+    if (R2 >= lim * lim || R2 == 0) return false;
+    const Real R = std::sqrt(R2);
+    h.n = d * (1 / R);
+    h.delta = ri - R;
+    return true;
   }
 
   /// A grain's contact with a wall that is not a mesh: its normal towards the wall (a plane's
@@ -574,6 +611,7 @@ class WallLoop {
   // Per evaluation (capacity kept between steps).
   std::vector<WallState, Eigen::aligned_allocator<WallState>> wstate_;
   mutable WallBlock wblock_;
+  bool general_ = false;  ///< a mesh or a rotating wall among the walls (begin)
 };
 
 }  // namespace
