@@ -209,7 +209,7 @@ void read_materials(Reader& top, CaseConfig& c) {
 }
 
 /// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes, meshes.
-void read_walls(Reader& top, CaseConfig& c) {
+void read_walls(Reader& top, CaseConfig& c, bool files) {
   [[maybe_unused]] const int D = c.dimension;
   // [[wall]]
   auto walls = top.tables("wall");
@@ -290,7 +290,9 @@ void read_walls(Reader& top, CaseConfig& c) {
       try {
         w.mesh = geometry::load_mesh(w.file, place);
       } catch (const InputError& e) {
-        r.fail("file", e.what());
+        // A stored case read back without its files (render: grains = false) keeps the wall
+        // without its triangles where the file is not beside the output.
+        if (files) r.fail("file", e.what());
       }
     }
     w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box", true);
@@ -452,7 +454,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   read_simulation(top, c);
   read_contact(top, c);
   read_materials(top, c);
-  read_walls(top, c);
+  read_walls(top, c, grains);
   detail::read_clumps(top, c);
 
   read_particles(top, c, grains);

@@ -111,6 +111,7 @@ void cone_picture(const geometry::Wall<D>& w, const Vec<D>& c, Axes ax, WallPict
 template <int D>
 void mesh_picture(const geometry::Wall<D>& w, const Vec<D>& off, Axes ax, WallPicture& out) {
   if constexpr (D == 3) {
+    if (!w.mesh) return;  // a stored case whose mesh file is not at hand
     const auto& m = *w.mesh;
     std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> edges;
     for (std::uint32_t t = 0; t < m.size(); ++t)
