@@ -27,6 +27,7 @@ endfunction()
 
 granula_test(test_exact_sum core)
 granula_test(test_contact_law contact)
+granula_test(test_mesh sim)
 granula_test(test_neighbor neighbor)
 granula_test(test_force_loop contact)
 granula_test(test_impact sim)

@@ -108,52 +108,63 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
   const ContactHistory* WH = in.wall_history_read;
   const Real* ws = WH ? WH->committed() : nullptr;
   const auto ww = static_cast<std::size_t>(WH ? WH->width() : 0);
-  std::vector<Vec<D>> off(walls.size()), vel(walls.size());
+  using WL = WallLoop<D, Law>;
+  std::vector<typename WL::WallState, Eigen::aligned_allocator<typename WL::WallState>> wst(walls.size());
   for (std::size_t w = 0; w < walls.size(); ++w) {
-    off[w] = walls[w].motion.offset(in.t);
-    vel[w] = walls[w].motion.vel(in.t);
+    wst[w].pose = walls[w].motion.pose(in.t);
+    wst[w].reach = 0;
   }
+  const std::uint32_t* toff = nl.wall_tri_offsets().data();
+  const std::uint32_t* tris = nl.wall_tris().data();
+  typename WL::WallHit hits[WL::kMaxHits];
   for (std::size_t i = 0; i < s.n_owned && woff.size() > s.n_owned; ++i) {
     for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
       const auto w = wid[k];
       const auto& wall = walls[w];
-      ContactState<D> c;
-      const Real reach = windowed ? (s.v[i] - vel[w]).norm() * hw * (1 + 1e-6) : 0;
-      if (!WallLoop<D, Law>::wall_contact(wall, off[w], reach, s.x[i], s.radius[i], c.n, c.delta)) continue;
-      c.delta_d = c.delta;
-      if (!window(c, s.v[i] - vel[w])) continue;
-      const particles::PairParams& pw = pairs(s.material[i], wall.material);
-      c.ri = s.radius[i];
-      c.rj = 0;
-      c.vi = s.v[i];
-      c.vj = vel[w];
-      c.wi.setZero();
-      c.wj.setZero();
-      if constexpr (kRot) c.wi = s.w[i];
-      if constexpr (kDamp) c.c_damp = pc.c_wall[k];
-      if constexpr (Law::friction::capped) c.stick = stick_of(i, i, true);
-      if constexpr (kSpring) {
-        for (int q = 0; q < kXi; ++q) c.xi[q] = ws ? ws[k * ww + q] : Real(0);
-        c.ktr = pw.kt_ratio;
+      // A mesh's contacts (WallLoop::mesh_contacts), the first with the candidate's spring.
+      // (With a window: the reach of a grain closing on the wall in half of it.)
+      typename WL::WallState wsl = wst[w];
+      if (windowed) wsl.reach = (s.v[i] - wsl.pose.vel).norm() * hw * (1 + 1e-6);
+      const int nh = WL::contacts(wall, wsl, toff, tris, k, s.x[i], s.radius[i], hits);
+      for (int hq = 0; hq < nh; ++hq) {
+        ContactState<D> c;
+        c.n = hits[hq].n;
+        c.delta = hits[hq].delta;
+        c.delta_d = c.delta;
+        if (!window(c, s.v[i] - hits[hq].vw)) continue;
+        const particles::PairParams& pw = pairs(s.material[i], wall.material);
+        c.ri = s.radius[i];
+        c.rj = 0;
+        c.vi = s.v[i];
+        c.vj = hits[hq].vw;
+        c.wi.setZero();
+        c.wj.setZero();
+        if constexpr (kRot) c.wi = s.w[i];
+        if constexpr (kDamp) c.c_damp = pc.c_wall[k];
+        if constexpr (Law::friction::capped) c.stick = stick_of(i, i, true);
+        if constexpr (kSpring) {
+          for (int q = 0; q < kXi; ++q) c.xi[q] = ws && hq == 0 ? ws[k * ww + q] : Real(0);
+          c.ktr = pw.kt_ratio;
+        }
+        particles::PairParams p = pw;
+        if (!pc.k_wall.empty()) p.k = pc.k_wall[k];
+        const ContactResult<D> r = law.template evaluate<D>(p, c);
+        ObservedContact<D> o;
+        o.a = static_cast<std::uint32_t>(i);
+        o.b = -1 - static_cast<std::int64_t>(w);
+        o.n = c.n;
+        o.delta = c.delta;
+        o.force = r.force;
+        o.moment = r.moment;
+        o.elastic = r.elastic;
+        o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
+        o.mu = p.mu;
+        Ang<D> sp = Ang<D>::Zero();
+        if constexpr (kRot) sp = c.ri * c.wi;
+        o.slip = (c.vi - c.vj) + cross<D>(sp, c.n);
+        o.wall_velocity = c.vj;
+        out.push_back(o);
       }
-      particles::PairParams p = pw;
-      if (!pc.k_wall.empty()) p.k = pc.k_wall[k];
-      const ContactResult<D> r = law.template evaluate<D>(p, c);
-      ObservedContact<D> o;
-      o.a = static_cast<std::uint32_t>(i);
-      o.b = -1 - static_cast<std::int64_t>(w);
-      o.n = c.n;
-      o.delta = c.delta;
-      o.force = r.force;
-      o.moment = r.moment;
-      o.elastic = r.elastic;
-      o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
-      o.mu = p.mu;
-      Ang<D> sp = Ang<D>::Zero();
-      if constexpr (kRot) sp = c.ri * c.wi;
-      o.slip = (c.vi - c.vj) + cross<D>(sp, c.n);
-      o.wall_velocity = c.vj;
-      out.push_back(o);
     }
   }
 }
