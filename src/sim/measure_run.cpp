@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
+#include <stdexcept>
 #include <tuple>
 #include <utility>
 
@@ -91,7 +92,13 @@ void RunMeasures<D>::open_csv(std::ofstream& out, const std::string& path, const
       const auto a = line.find(',');
       const auto b = a == std::string::npos ? a : line.find(',', a + 1);
       if (b == std::string::npos) continue;
-      if (std::stoll(line.substr(a + 1, b - a - 1)) <= restart_step) kept.push_back(line);
+      long long step = 0;
+      try {
+        step = std::stoll(line.substr(a + 1, b - a - 1));
+      } catch (const std::exception&) {
+        continue;  // (a row cut short by a kill: dropped, and written again)
+      }
+      if (step <= restart_step) kept.push_back(line);
     }
   }
   const std::string tmp = path + ".tmp";
