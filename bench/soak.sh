@@ -104,7 +104,7 @@ for line in sys.stdin:
     sys.stdout.write("%.3f %s" % (time.time(), line))
     sys.stdout.flush()'
 pid=""
-launch() {  # launch RANKS LOG ARGS...: the run in its own session, its output time-stamped
+launch() {  # launch RANKS LOG ARGS...: the run in a process group of its own (setsid), its output time-stamped
   local n=$1 log=$2
   shift 2
   setsid bash -c 'n=$1 exe=$2 st=$3; shift 3
