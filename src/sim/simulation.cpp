@@ -8,7 +8,6 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "granula/contact/fixed_sum.hpp"
 #include "granula/core/error.hpp"
 #include "granula/diagnostics/energy.hpp"
 #include "granula/diagnostics/state_scan.hpp"
@@ -416,40 +415,6 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
 }
 
 template <int D>
-void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window) {
-  if (!initialized_) initialize();
-  domain_->update_ghosts(store_);
-  contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
-  in.window = window;
-  in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
-  in.history_read = history_.get();
-  in.wall_history_read = wall_history_.get();
-  kernel_->observe(in, out);
-}
-
-template <int D>
-void Simulation<D>::enable_wall_loads() {
-  if (!initialized_) initialize();
-  wall_loads_ = true;
-  // One unit for the run: a term is weight x force <= dt x 16 reference forces (FixedSum).
-  wall_unit_ = contact::FixedSum::unit_for(force_reference() * opt_.dt);
-  const std::size_t n = walls_.size() * (D + kAngDim<D>);
-  wall_pending_.assign(n, 0);
-  wall_impulse_.assign(n, ExactSum());
-}
-
-template <int D>
-void Simulation<D>::commit_wall_loads() {
-  // Each step's sums are integers times a power of two (exact doubles): their ExactSum over
-  // the steps and the ranks is exact, whatever the split.
-  if (wall_pending_.size() != walls_.size() * (D + kAngDim<D>)) enable_wall_loads();  // (walls added)
-  for (std::size_t k = 0; k < wall_pending_.size(); ++k) {
-    if (wall_pending_[k] != 0) wall_impulse_[k].add(contact::FixedSum::value(wall_pending_[k], wall_unit_));
-    wall_pending_[k] = 0;
-  }
-}
-
-template <int D>
 Real Simulation<D>::force_reference() const {
   Real f = 0;
   for (int a = 0; a < pairs_.size(); ++a) f = std::max(f, force_reference(a));
@@ -561,26 +526,6 @@ void Simulation<D>::step_adaptive() {
   if (to_stop) next = std::max(next, proposed);  // a step shortened for a frame says nothing
   if (opt_.dt_max > 0) next = std::min(next, opt_.dt_max);
   opt_.dt = std::max(next, opt_.dt_min);
-}
-
-template <int D>
-Real Simulation<D>::max_overlap_ratio() const {
-  return domain_->max_all(last_overlap_ratio_);
-}
-
-template <int D>
-Real Simulation<D>::max_overlap_over_shell() const {
-  return domain_->max_all(max_overlap_shell_);
-}
-
-template <int D>
-Real Simulation<D>::kinetic_energy() const {
-  return diagnostics::kinetic_energy(store_, clumps_.get());
-}
-
-template <int D>
-Real Simulation<D>::elastic_energy() const {
-  return diagnostics::elastic_energy(mode_input());
 }
 
 template <int D>
