@@ -10,6 +10,7 @@
 
 #include "pair_constants.hpp"
 #include "pair_loop.hpp"  // (wall_loop.hpp needs its lane window)
+#include "wall_contacts.hpp"
 #include "wall_loop.hpp"
 
 namespace granula::contact {
@@ -108,22 +109,22 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
   const ContactHistory* WH = in.wall_history_read;
   const Real* ws = WH ? WH->committed() : nullptr;
   const auto ww = static_cast<std::size_t>(WH ? WH->width() : 0);
-  using WL = WallLoop<D, Law>;
-  std::vector<typename WL::WallState, Eigen::aligned_allocator<typename WL::WallState>> wst(walls.size());
+  using WL = WallGeometry<D>;
+  std::vector<typename WL::State, Eigen::aligned_allocator<typename WL::State>> wst(walls.size());
   for (std::size_t w = 0; w < walls.size(); ++w) {
     wst[w].pose = walls[w].motion.pose(in.t);
     wst[w].reach = 0;
   }
   const std::uint32_t* toff = nl.wall_tri_offsets().data();
   const std::uint32_t* tris = nl.wall_tris().data();
-  typename WL::WallHit hits[WL::kMaxHits];
+  typename WL::Hit hits[WL::kMaxHits];
   for (std::size_t i = 0; i < s.n_owned && woff.size() > s.n_owned; ++i) {
     for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
       const auto w = wid[k];
       const auto& wall = walls[w];
-      // A mesh's contacts (WallLoop::mesh_contacts), the first with the candidate's spring.
+      // A mesh's contacts (WallGeometry::mesh_contacts), the first with the candidate's spring.
       // (With a window: the reach of a grain closing on the wall in half of it.)
-      typename WL::WallState wsl = wst[w];
+      typename WL::State wsl = wst[w];
       if (windowed) wsl.reach = (s.v[i] - wsl.pose.vel).norm() * hw * (1 + 1e-6);
       const int nh = WL::contacts(wall, wsl, toff, tris, k, s.x[i], s.radius[i], hits);
       for (int hq = 0; hq < nh; ++hq) {

@@ -11,9 +11,9 @@
 
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/core/simd.hpp"
-#include "granula/geometry/wall_centre.hpp"
 #include "onset.hpp"
 #include "pair_constants.hpp"
+#include "wall_contacts.hpp"
 
 namespace granula::contact {
 namespace {
@@ -36,7 +36,7 @@ class WallLoop {
       const auto& m = walls[w].motion;
       wstate_[w].pose = m.pose(in.t);
       wstate_[w].reach = win.resolve ? (1 + 1e-6) * (win.move + (X0 ? m.max_speed() : m.speed_at(in.t)) * hw) : 0;
-      wstate_[w].centre = wall_centre_at(walls[w], wstate_[w].pose);
+      wstate_[w].centre = Geo::wall_centre_at(walls[w], wstate_[w].pose);
       if (X0) {
         wstate_[w].pose0 = m.pose(in.t - hw);
         wstate_[w].pose1 = m.pose(in.t + hw);
@@ -65,12 +65,10 @@ class WallLoop {
   static constexpr int kXi = D == 3 ? 3 : 1;
 
  public:
-  struct WallState {
-    geometry::Pose<D> pose;
-    geometry::Pose<D> pose0, pose1;  ///< ForceInput::x0: the placements at the step's start and end
-    Real reach;     ///< with onset resolution: how far a grain can close on this wall in half the window
-    Vec<D> centre;  ///< the point its load's torque is taken about (wall_centre_at)
-  };
+  using Geo = WallGeometry<D>;  ///< the contacts' geometry (wall_contacts.hpp)
+  using WallState = typename Geo::State;
+  using WallHit = typename Geo::Hit;
+  static constexpr int kMaxHits = Geo::kMaxHits;
 
  private:
   template <bool kExact, bool kHat>
@@ -98,7 +96,7 @@ class WallLoop {
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto& wall = walls[wid[k]];
         const auto& ws = wstate_[wid[k]];
-        const int nh = contacts(wall, ws, toff, tris, k, xi, ri, hits);
+        const int nh = Geo::contacts(wall, ws, toff, tris, k, xi, ri, hits);
         for (int hq = 0; hq < nh; ++hq) {
           const WallHit& hit = hits[hq];
           ContactState<D> c;
@@ -115,8 +113,8 @@ class WallLoop {
           Real da = 0, db = 0, approach = 0;
           bool onset = false;
           if constexpr (kExact) {
-            da = ri - wall_gap(wall, hit.tri, X0[i], ws.pose0);
-            db = ri - wall_gap(wall, hit.tri, X0[i] + (2 * hw) * s.v[i], ws.pose1);
+            da = ri - Geo::wall_gap(wall, hit.tri, X0[i], ws.pose0);
+            db = ri - Geo::wall_gap(wall, hit.tri, X0[i] + (2 * hw) * s.v[i], ws.pose1);
             approach = (c.vi - c.vj).dot(c.n);
             onset = onset::onset_step(acting, c.delta - std::abs(approach) * hw<0, da> 0, db > 0);
           }
@@ -215,8 +213,8 @@ class WallLoop {
           const auto& wall = walls[wid[k]];
           const WallState& ws = WS[wid[k]];
           // Without a mesh or a rotating wall, the one contact in place (plain_contact).
-          const int nh = kGeneral ? contacts(wall, ws, toff, tris, k, xi, ri, hits)
-                                  : (plain_contact(wall, ws, xi, ri, hits[0]) ? 1 : 0);
+          const int nh = kGeneral ? Geo::contacts(wall, ws, toff, tris, k, xi, ri, hits)
+                                  : (Geo::plain_contact(wall, ws, xi, ri, hits[0]) ? 1 : 0);
           for (int hq = 0; hq < nh; ++hq) {
             const Vec<D>& n = hits[hq].n;
             const Real delta = hits[hq].delta;
@@ -266,15 +264,6 @@ class WallLoop {
     for (int c = 0; c < kAngDim<D>; ++c) sum[D + c] += FixedSum::round(tw(c));
   }
 
- public:
-  /// The point a wall's load torque is taken about (geometry::wall_centre) at a placement: a
-  /// rotating wall's turned with it.
-  static Vec<D> wall_centre_at(const geometry::Wall<D>& w, const geometry::Pose<D>& pose) {
-    if (!pose.rotating) return geometry::wall_centre(w, pose.off);
-    return pose.from_rest(geometry::wall_centre(w, Vec<D>(Vec<D>::Zero())));
-  }
-
- private:
   /// CappedFriction: h / m_t of grain i on a wall (1 / m_t = 1 / m_i + r_i^2 / J_i).
   static Real wall_stick(const ForceInput<D>& in, std::size_t i) {
     const auto& s = *in.store;
@@ -286,208 +275,9 @@ class WallLoop {
     return p;
   }
 
- public:
-  /// One contact of a grain with a wall: the unit normal n from the grain towards the wall, the
-  /// overlap, the velocity of the wall's point of contact (v + omega x r), the mesh triangle
-  /// (else -1).
-  struct WallHit {
-    Vec<D> n;
-    Real delta;
-    Vec<D> vw;
-    std::int32_t tri;
-  };
-  static constexpr int kMaxHits = 8;  ///< contacts of one grain with one mesh, at most
   static constexpr std::uint32_t kNoSlot = 0xffffffffu;
 
-  /// A grain's contacts with a wall candidate (grain by grain or in lanes), deepest first: one
-  /// for every shape but a mesh (mesh_contacts). None beyond reach (WallState: the contact
-  /// cannot act in this window).
-  /// toff, tris, k: the candidate's triangles (NeighborList::wall_tri_offsets, wall_tris), read
-  /// for a mesh only.
-  [[gnu::always_inline]] static int contacts(const geometry::Wall<D>& wall, const WallState& ws,
-                                             const std::uint32_t* toff, const std::uint32_t* tris, std::uint32_t k,
-                                             const Vec<D>& xi, Real ri, WallHit* out) {
-    if constexpr (D == 3)
-      if (wall.kind == geometry::Wall<D>::Kind::Mesh)
-        return mesh_contacts(wall, ws, tris + toff[k], tris + toff[k + 1], xi, ri, out);
-    out[0].tri = -1;
-    return wall_contact(wall, ws, xi, ri, out[0]) ? 1 : 0;
-  }
-
-  /// wall_contact of a wall that neither rotates nor is a mesh (WallLoop::general_ false).
-  [[gnu::always_inline]] static bool plain_contact(const geometry::Wall<D>& wall, const WallState& ws, const Vec<D>& xi,
-                                                   Real ri, WallHit& h) {
-    const Real lim = ri + ws.reach;
-    const geometry::Pose<D>& P = ws.pose;
-    h.vw = P.vel;
-    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-      const Real dist = wall.plane_distance_at(xi, P.off);
-      if (dist >= lim) return false;
-      h.n = -wall.normal;
-      h.delta = ri - dist;
-      return true;
-    }
-    const Vec<D> d = wall.closest_point_at(xi, P.off) - xi;
-    const Real R2 = d.squaredNorm();
-    if (R2 >= lim * lim || R2 == 0) return false;
-    const Real R = std::sqrt(R2);
-    h.n = d * (1 / R);
-    h.delta = ri - R;
-    return true;
-  }
-
-  /// A grain's contact with a wall that is not a mesh: its normal towards the wall (a plane's
-  /// -normal; else towards the closest point) and overlap; a rotating wall's in its rest frame,
-  /// turned back.
-  [[gnu::always_inline]] static bool wall_contact(const geometry::Wall<D>& wall, const WallState& ws, const Vec<D>& xi,
-                                                  Real ri, WallHit& h) {
-    const Real lim = ri + ws.reach;
-    const geometry::Pose<D>& P = ws.pose;
-    if (!P.rotating) {
-      h.vw = P.vel;
-      if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-        const Real dist = wall.plane_distance_at(xi, P.off);
-        if (dist >= lim) return false;
-        h.n = -wall.normal;
-        h.delta = ri - dist;
-        return true;
-      }
-      const Vec<D> d = wall.closest_point_at(xi, P.off) - xi;
-      const Real R2 = d.squaredNorm();
-      if (R2 >= lim * lim || R2 == 0) return false;
-      const Real R = std::sqrt(R2);
-      h.n = d * (1 / R);
-      h.delta = ri - R;
-      return true;
-    }
-    const Vec<D> xr = P.to_rest(xi);
-    if (wall.kind == geometry::Wall<D>::Kind::Plane) {
-      const Real dist = (xr - wall.p).dot(wall.normal);
-      if (dist >= lim) return false;
-      h.n = -P.dir_from_rest(wall.normal);
-      h.delta = ri - dist;
-      h.vw = P.velocity_at(xi + h.n * dist);
-      return true;
-    }
-    const Vec<D> cp = wall.closest_point_at(xr, Vec<D>::Zero());
-    const Vec<D> d = cp - xr;
-    const Real R2 = d.squaredNorm();
-    if (R2 >= lim * lim || R2 == 0) return false;
-    const Real R = std::sqrt(R2);
-    h.n = P.dir_from_rest(d * (1 / R));
-    h.delta = ri - R;
-    h.vw = P.velocity_at(P.from_rest(cp));
-    return true;
-  }
-
-  /// A grain's contacts with a mesh, over the candidate's triangles [t0, t1) (NeighborList::
-  /// wall_tris), in the mesh's rest frame. Each triangle within reach gives its closest point;
-  /// one that lies on an edge or a vertex is a contact only if every listed triangle sharing
-  /// that edge or vertex has its closest point there too (else a neighbour holds a nearer point
-  /// of the surface: on a flat or convex patch, the contact is that neighbour's); points that
-  /// coincide (within 1e-9 r: the two triangles of a ridge, the fan of a vertex) are one
-  /// contact. So a grain on a tessellated plane has the plane's one contact wherever it is,
-  /// and one in a concave corner a contact with each face it touches. A face contact's normal
-  /// and distance are formed as a plane wall's ((x - a).n with the triangle's unit normal), so
-  /// a mesh plane gives the plane wall's bits. Deepest first (ties: the lower triangle).
-  static int mesh_contacts(const geometry::Wall<D>& wall, const WallState& ws, const std::uint32_t* t0,
-                           const std::uint32_t* t1, const Vec<D>& xi, Real ri, WallHit* out) {
-    if constexpr (D != 3) {
-      return 0;
-    } else {
-      using geometry::Feature;
-      const geometry::TriMesh& m = *wall.mesh;
-      const geometry::Pose<D>& P = ws.pose;
-      const Real lim = ri + ws.reach, lim2 = lim * lim;
-      const Vec<D> xr = P.to_rest(xi);
-      struct Near {
-        Vec<D> p;
-        Real d2;
-        std::uint32_t tri;
-        Feature f;
-      };
-      constexpr int kMax = 64;
-      Near c[kMax];
-      int nc = 0;
-      const auto& tv = m.triangles();
-      const auto& vv = m.vertices();
-      for (const std::uint32_t* t = t0; t != t1; ++t) {
-        // Beyond reach of the triangle's plane, beyond reach of the triangle (one dot product
-        // spares the closest point of most triangles near an edge or a corner).
-        const Real sd = (xr - vv[tv[*t][0]]).dot(m.normal(*t));
-        if (sd >= lim || sd <= -lim) continue;
-        Feature f;
-        const Vec<D> p = m.closest(*t, xr, f);
-        const Real d2 = (p - xr).squaredNorm();
-        if (d2 >= lim2 || d2 == 0) continue;
-        if (nc == kMax) break;  // beyond 64 triangles within reach of one grain: the first 64
-        c[nc++] = {p, d2, *t, f};
-      }
-      if (nc == 0) return 0;
-      const Real eps2 = (1e-9 * ri) * (1e-9 * ri);
-      bool keep[kMax];
-      for (int a = 0; a < nc; ++a) {
-        keep[a] = true;
-        if (c[a].f.kind == Feature::Kind::Face) continue;
-        const std::uint32_t va = tv[c[a].tri][c[a].f.a], vb = tv[c[a].tri][c[a].f.b];
-        for (int b = 0; b < nc && keep[a]; ++b) {
-          if (b == a) continue;
-          const auto& T = tv[c[b].tri];
-          const bool has_a = T[0] == va || T[1] == va || T[2] == va;
-          const bool has_b = T[0] == vb || T[1] == vb || T[2] == vb;
-          if (has_a && has_b && (c[b].p - c[a].p).squaredNorm() > eps2) keep[a] = false;
-        }
-      }
-      // Deepest first; of coincident points the first.
-      int order[kMax], no = 0;
-      for (int a = 0; a < nc; ++a)
-        if (keep[a]) order[no++] = a;
-      std::sort(order, order + no,
-                [&](int a, int b) { return c[a].d2 < c[b].d2 || (c[a].d2 == c[b].d2 && c[a].tri < c[b].tri); });
-      int nh = 0;
-      for (int q = 0; q < no && nh < kMaxHits; ++q) {
-        const Near& h = c[order[q]];
-        bool dup = false;
-        for (int e = 0; e < q && !dup; ++e) dup = keep[order[e]] && (c[order[e]].p - h.p).squaredNorm() <= eps2;
-        if (dup) {
-          keep[order[q]] = false;
-          continue;
-        }
-        WallHit& o = out[nh];
-        Vec<D> nr;
-        if (h.f.kind == Feature::Kind::Face) {
-          const Vec<D>& nt = m.normal(h.tri);
-          const Real sd = (xr - m.vertices()[tv[h.tri][0]]).dot(nt);
-          if (sd == 0 || std::abs(sd) >= lim) continue;
-          nr = sd > 0 ? Vec<D>(-nt) : nt;
-          o.delta = ri - std::abs(sd);
-        } else {
-          const Real R = std::sqrt(h.d2);
-          nr = (h.p - xr) * (1 / R);
-          o.delta = ri - R;
-        }
-        o.n = P.dir_from_rest(nr);
-        o.vw = P.velocity_at(P.from_rest(h.p));
-        o.tri = static_cast<std::int32_t>(h.tri);
-        ++nh;
-      }
-      return nh;
-    }
-  }
-
  private:
-  /// Distance from x to the wall at a placement (its gap); a mesh contact's, to its triangle.
-  static Real wall_gap(const geometry::Wall<D>& w, std::int32_t tri, const Vec<D>& x, const geometry::Pose<D>& pose) {
-    if constexpr (D == 3)
-      if (tri >= 0) {
-        const Vec<D> xr = pose.to_rest(x);
-        geometry::Feature f;
-        return (w.mesh->closest(static_cast<std::uint32_t>(tri), xr, f) - xr).norm();
-      }
-    if (w.kind == geometry::Wall<D>::Kind::Plane) return w.plane_distance_pose(x, pose);
-    return w.gap_pose(x, pose);
-  }
-
   /// Largest overlap / radius, without a division per contact.
   static void track_overlap(ForceStats& st, Real delta, Real r) {
     if (delta > st.max_overlap_ratio * r) st.max_overlap_ratio = delta / r;
