@@ -18,7 +18,7 @@ granula_module(neighbor
   DEPS geometry particles)
 
 granula_module(contact
-  SOURCES contact/force_loop.cpp contact/history.cpp contact/restitution.cpp
+  SOURCES contact/force_loop.cpp contact/history.cpp contact/restitution.cpp contact/rolling_cohesion.cpp
           contact/force_loop_2d_nodashpot.cpp contact/force_loop_2d_dashpot.cpp
           contact/force_loop_3d_nodashpot.cpp contact/force_loop_3d_dashpot.cpp
   DEPS neighbor)
@@ -29,6 +29,7 @@ granula_module(contact
 # tests/test_force_loop.cpp checks the block bit for bit against the scalar contact law.
 set_source_files_properties(contact/force_loop_2d_nodashpot.cpp contact/force_loop_2d_dashpot.cpp
                             contact/force_loop_3d_nodashpot.cpp contact/force_loop_3d_dashpot.cpp
+                            contact/rolling_cohesion.cpp
                             PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 
 granula_module(integrate

@@ -395,6 +395,35 @@ void moduli_identity(std::string text, long long steps) {
 }
 TEST(MpiIdentity, HertzFromModuliSettlingBed3dVerlet) { moduli_identity<3>(settling_bed_3d(), 400); }
 
+/// The scene with rolling resistance and cohesion (contact/rolling_cohesion.hpp: a pass of its
+/// own after the contact loop, order-free sums of its own), 1 rank against the slabs. jkr: Hertz
+/// from E and nu with JKR's adhesion (contacts beyond touching, down to the neck), else the
+/// simplified JKR on the scene's linear law.
+template <int D>
+void surface_identity(std::string text, long long steps, bool jkr) {
+  const std::string z = "damping_ratio = 0.3\n";
+  const auto plain = reference<D>(text, steps);  // (the pass must change the trajectory)
+  if (jkr) {
+    const std::string key = "[contact]\n", k = "stiffness = 1.0e4\n";
+    text.replace(text.find(key), key.size(), key + "normal = \"hertz\"\n");
+    text.replace(text.find(k), k.size(), "youngs_modulus = 1.0e7\npoisson_ratio = 0.3\n");
+    text.replace(text.find(z), z.size(), z + "rolling_friction = 0.05\nsurface_energy = 0.05\n");
+  } else {
+    text.replace(text.find(z), z.size(), z + "rolling_friction = 0.1\ncohesion_energy_density = 1.0e5\n");
+  }
+  const auto serial = reference<D>(text, steps);
+  if (world_rank() == 0) {
+    ASSERT_EQ(serial.size(), plain.size());
+    EXPECT_NE(std::memcmp(serial.data(), plain.data(), serial.size() * sizeof(Row)), 0);
+  }
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, RollingAndSimplifiedJkrVibratedBed2d) { surface_identity<2>(vibrated_bed_2d(), 2000, false); }
+TEST(MpiIdentity, RollingAndSimplifiedJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, false); }
+TEST(MpiIdentity, RollingAndJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, true); }
+
 TEST(MpiIdentity, CappedFrictionVibratedBed2d) { capped_identity<2>(vibrated_bed_2d(), 2000); }
 /// The scene with friction = "spring" (tangential springs kept in the pairs' and the walls'
 /// contact history, migrating with their grains), 1 rank against the slabs.

@@ -151,6 +151,31 @@ void read_contact(Reader& top, CaseConfig& c) {
   }
 }
 
+/// A material's rolling resistance and cohesion (contact/rolling_cohesion.hpp), with the
+/// combinations the models cannot do refused at the key.
+void read_surface(Reader& r, const CaseConfig& c, particles::Material& m) {
+  m.rolling_friction = r.nonneg("rolling_friction", 0);
+  if (m.rolling_friction > 0 && c.contact.friction == "none")
+    r.fail("rolling_friction", "needs a friction law ([contact] friction): without one the grains do not turn");
+  m.cohesion_energy_density = r.nonneg("cohesion_energy_density", 0);
+  m.surface_energy = r.nonneg("surface_energy", 0);
+  if (m.surface_energy > 0) {
+    if (c.dimension != 3) r.fail("surface_energy", "JKR cohesion is a 3D model; in 2D give cohesion_energy_density");
+    if (c.contact.normal != "hertz")
+      r.fail("surface_energy", "JKR cohesion extends Hertz: it needs [contact] normal = \"hertz\"");
+  }
+  // One cohesion model a run (contact::surface_models).
+  const bool sjkr = m.cohesion_energy_density > 0, jkr = m.surface_energy > 0;
+  bool other_sjkr = false, other_jkr = false;
+  for (const particles::Material& o : c.materials) {
+    other_sjkr |= o.cohesion_energy_density > 0;
+    other_jkr |= o.surface_energy > 0;
+  }
+  if ((sjkr && (jkr || other_jkr)) || (jkr && other_sjkr))
+    r.fail(jkr ? "surface_energy" : "cohesion_energy_density",
+           "one cohesion model a run: cohesion_energy_density (simplified JKR) or surface_energy (JKR), not both");
+}
+
 /// [[material]]: at least one.
 void read_materials(Reader& top, CaseConfig& c) {
   [[maybe_unused]] const int D = c.dimension;
@@ -190,6 +215,7 @@ void read_materials(Reader& top, CaseConfig& c) {
     if (m.shell >= 1) r.fail("shell", "is a fraction of the radius and must be < 1");
     m.friction = r.nonneg("friction", 0.5);
     m.viscosity = r.nonneg("viscosity", 0);
+    read_surface(r, c, m);
     if (r.has("restitution")) {
       // The normal restitution instead of zeta: the normal law's damping ratio for it
       // (contact::zeta_for_restitution: closed form for the linear law, solved for Hertz).
@@ -416,6 +442,13 @@ void read_output(Reader& top, CaseConfig& c) {
     if (r.has("series_every")) c.output.series_every = r.nonneg("series_every", 0);
     c.output.walls = r.boolean("walls", true);
     c.output.energy = r.boolean("energy", false);
+    // The balance's dissipation and stored energy are the contact law's (ForceKernel::observe):
+    // rolling resistance and cohesion (contact/rolling_cohesion.hpp) are not counted yet.
+    if (c.output.energy)
+      for (const particles::Material& m : c.materials)
+        if (m.rolling_friction > 0 || m.cohesion_energy_density > 0 || m.surface_energy > 0)
+          r.fail("energy", "the energy balance does not count rolling resistance or cohesion yet (material '" +
+                               m.name + "' has them)");
     {
       const long long cells = r.integer("floor_cells", 40);
       if (cells < 0 || cells > 4096) r.fail("floor_cells", "expected 0 (none) to 4096 cells");

@@ -247,7 +247,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
         << sim->walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
         << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim->time() + n_run * c.dt << " s, contact "
-        << sim->kernel().describe() << ", " << sim->domain().describe() << "\n"
+        << sim->kernel().describe() << (sim->surface() ? ", " + sim->surface()->describe() : "") << ", "
+        << sim->domain().describe() << "\n"
         << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
         << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), a frame every " << frame_stride
         << " steps\n"

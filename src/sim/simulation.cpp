@@ -119,6 +119,9 @@ void Simulation<D>::initialize() {
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
   pairs_ = particles::PairTable(materials_);
+  if (const contact::SurfaceModels sm = contact::surface_models(materials_); sm.any())
+    surface_ = std::make_unique<contact::SurfacePass<D>>(sm, materials_, normal_law(), opt_.contact.friction,
+                                                         opt_.disk_thickness, opt_.contact.isa);
   pairs_.set_tangential_ratio(opt_.contact.kt_ratio);
   if (opt_.contact.match_step) build_step_match();
   body_.gravity = opt_.gravity;
@@ -228,7 +231,9 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
   // x_build's rounding to single precision.
   const Real dp = domain_->max_all(std::sqrt(dmax) + x_build_err_ + 2 * h * std::sqrt(vmax));
   dp_out = dp;
-  if (2 * dp >= skin_) return Rebuild::All;
+  // Contacts that act across a gap (JKR's neck: SurfacePass::reach) narrow the skin's margin.
+  const Real reach = surface_ ? surface_->acting_reach() : Real(0);
+  if (2 * dp + reach >= skin_) return Rebuild::All;
   // Wall candidates: a grain moved at most dp + dp_at_wall_build_ since the wall lists were
   // built (the triangle inequality through x_build), the walls moved dw.
   Real dw = 0;
@@ -240,7 +245,7 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
         m.rotating() ? m.displacement(wall_time_build_, t_) : (m.offset(t_) - wall_offset_build_[w]).norm();
     dw = std::max(dw, moved + 2 * h * m.max_speed());
   }
-  if (dp + dp_at_wall_build_ + dw >= skin_) return Rebuild::Walls;
+  if (dp + dp_at_wall_build_ + dw + reach >= skin_) return Rebuild::Walls;
   return Rebuild::None;
 }
 
@@ -334,6 +339,14 @@ void Simulation<D>::rebuild() {
     store_.permute_owned(neighbor::cell_order(store_, 2 * r_max_ + skin_));
   }
   if (clumps_) clumps_->attach(store_);  // member map; members back at their places
+  if (surface_) {
+    // JKR's contacts act beyond touching, down to its neck: the lists hold them while every
+    // grain has moved less than (skin - reach) / 2 (rebuild_due), and the skin never changes a
+    // result (the sums are order-free), so it is raised to twice the reach.
+    const Real reach = surface_->reach(pairs_, r_max_);
+    skin_lo_ = std::max(skin_lo_, 2 * reach);
+    skin_ = std::max(skin_, 2 * reach);
+  }
   // A member may sit max_bound() away from its owner's subdomain: widen the ghosts by that.
   domain_->build_ghosts(store_, 2 * r_max_ + skin_ + (clumps_ ? clumps_->max_bound() : 0));
   list_.build(store_, t_, skin_);
@@ -348,6 +361,7 @@ void Simulation<D>::rebuild() {
   pairs_.bound_radius(r_max_);
   force_ref_mat_.resize(static_cast<std::size_t>(pairs_.size()));
   for (int a = 0; a < pairs_.size(); ++a) force_ref_mat_[static_cast<std::size_t>(a)] = force_reference(a);
+  if (surface_) surface_->set_units(pairs_, force_reference(), r_max_);
   contact::ForceInput<D> in = build_input();
   in.force_ref_mat = &force_ref_mat_;
   kernel_->prepare_pairs(in);
@@ -407,6 +421,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     in.wall_impulse_weight = call.weight;
   }
   const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
+  if (surface_) surface_->add(in, store_.f, store_.tq);
   if (staged) {
     history_->end_stage(call.last);
     if (wall_history_) wall_history_->end_stage(call.last);

@@ -22,6 +22,10 @@ struct Material {
   /// 1 / E* = (1 - nu_a^2) / E_a + (1 - nu_b^2) / E_b and R* = r_i r_j / (r_i + r_j) (a wall: r_i).
   Real youngs_modulus = 0;  ///< E, Pa
   Real poisson_ratio = 0;   ///< nu
+  // Rolling resistance and cohesion (contact/rolling_cohesion.hpp; 0: none).
+  Real rolling_friction = 0;         ///< mu_r: the constant rolling torque's lever over R*
+  Real cohesion_energy_density = 0;  ///< k_c, J/m^3: the simplified JKR's attraction k_c x the contact area
+  Real surface_energy = 0;           ///< gamma, J/m^2: JKR's (the work of adhesion w = 2 gamma)
 };
 
 /// Parameters of one material pair, resolved once: springs in series give the pair

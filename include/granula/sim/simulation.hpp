@@ -10,6 +10,7 @@
 #include "granula/clumps/clumps.hpp"
 #include "granula/contact/force_loop.hpp"
 #include "granula/contact/law_registry.hpp"
+#include "granula/contact/rolling_cohesion.hpp"
 #include "granula/core/exact_sum.hpp"
 #include "granula/diagnostics/stiffest_mode.hpp"
 #include "granula/geometry/wall.hpp"
@@ -151,6 +152,9 @@ class Simulation final : private integrate::Rhs<D> {
   /// pair with a ghost half, walls whole. From the current lists (valid between rebuilds).
   Real elastic_energy() const;
   const contact::ForceKernel<D>& kernel() const { return *kernel_; }
+  /// Rolling resistance and cohesion (contact/rolling_cohesion.hpp; null: the materials ask for
+  /// neither). After initialize().
+  const contact::SurfacePass<D>* surface() const { return surface_.get(); }
   /// Stiffest contact mode (for integrate::analyse): the two lightest grains, the largest
   /// pair stiffness, the smallest viscosity.
   /// Raised to the highest mode of the scene's contact network where that is stiffer.
@@ -257,6 +261,7 @@ class Simulation final : private integrate::Rhs<D> {
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
   std::unique_ptr<parallel::Domain<D>> domain_;
   std::unique_ptr<contact::ForceKernel<D>> kernel_;
+  std::unique_ptr<contact::SurfacePass<D>> surface_;  ///< rolling resistance and cohesion, else null
   integrate::BodyTerms<D> body_;
   particles::Store<D> store_;
   neighbor::NeighborList<D> list_;

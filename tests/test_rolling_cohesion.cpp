@@ -1,0 +1,246 @@
+// Rolling resistance and cohesion (contact/rolling_cohesion.hpp) against closed forms:
+// * a ball (disk) on an incline with a constant rolling torque mu_r R* F_n is held for tan theta
+//   below mu_r and rolls above it with the acceleration (5/7) g (sin theta - mu_r cos theta)
+//   ((2/3) g ... for a disk);
+// * the forces of one contact at a given overlap: the simplified JKR's k_c pi a^2 (a the lens'
+//   radius) and JKR's 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3), for a pair and a wall;
+// * JKR's pull-off: a ball hangs under a ceiling by adhesion when its weight is 0.9 of
+//   3 pi gamma R and falls when it is 1.1 of it; at rest, at JKR's equilibrium overlap;
+// * a ball settled on a floor with the simplified JKR at the overlap of k delta - k_c pi a^2 = m g.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "granula/contact/rolling_cohesion.hpp"
+#include "helpers.hpp"
+
+using namespace granula;
+
+namespace {
+
+template <int D>
+std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, Real dt, const Vec<D>& g,
+                                         const std::string& friction = "capped", const std::string& normal = "linear",
+                                         integrate::Scheme scheme = integrate::Scheme::RK2) {
+  sim::SimOptions<D> o;
+  o.dt = dt;
+  o.scheme = scheme;
+  o.gravity = g;
+  o.contact.friction = friction;
+  o.contact.normal = normal;
+  return std::make_unique<sim::Simulation<D>>(o, std::vector<particles::Material>{m});
+}
+
+template <int D>
+geometry::Wall<D> plane(Real y, Real ny) {
+  geometry::Wall<D> w = test::floor_plane<D>(y);
+  w.normal(1) = ny;
+  return w;
+}
+
+/// The velocity along the incline after t_end, and at t_end / 2, of a grain starting at rest.
+template <int D>
+std::pair<Real, Real> incline(Real tan_theta, Real mu_r, const std::string& friction) {
+  const Real r = 0.01, k = 1e6, rho = 2500, g = 9.81, dt = 1e-5, t_end = 0.2;
+  particles::Material m = test::material(rho, k, 0.5);
+  m.rolling_friction = mu_r;
+  const Real th = std::atan(tan_theta);
+  Vec<D> gv = Vec<D>::Zero();
+  gv(0) = g * std::sin(th);
+  gv(1) = -g * std::cos(th);
+  auto sim = make<D>(m, dt, gv, friction);
+  sim->add_wall(test::floor_plane<D>(0));
+  const Real mass = rho * grain_volume(D, r, 0);
+  Vec<D> x = Vec<D>::Zero();
+  x(1) = r - mass * g * std::cos(th) / k;  // the static overlap
+  sim->add_particle(0, r, x);
+  sim->initialize();
+  Real v_half = 0;
+  while (sim->time() < t_end - 0.5 * dt) {
+    sim->step();
+    if (std::abs(sim->time() - 0.5 * t_end) < 0.5 * dt) v_half = sim->store().v[0](0);
+  }
+  return {v_half, sim->store().v[0](0)};
+}
+
+template <int D>
+void check_incline(const std::string& friction) {
+  const Real g = 9.81, mu_r = 0.1, t_end = 0.2;
+  const Real c = D == 3 ? 5.0 / 7 : 2.0 / 3;
+  // Held: tan theta = 0.8 mu_r. Free rolling would reach c g sin(theta) t_end.
+  {
+    const Real th = std::atan(0.8 * mu_r);
+    const auto [vh, v] = incline<D>(0.8 * mu_r, mu_r, friction);
+    const Real scale = c * g * std::sin(th) * t_end;
+    std::printf("[ measured ] %dD %s held at tan = 0.8 mu_r: v(T) = %.3e m/s (%.2e of free rolling)\n", D,
+                friction.c_str(), v, v / scale);
+    EXPECT_LT(std::abs(v), 1e-3 * scale);
+    (void)vh;
+  }
+  // Rolls: tan theta = 1.5 mu_r, with the acceleration c g (sin - mu_r cos).
+  {
+    const Real th = std::atan(1.5 * mu_r);
+    const auto [vh, v] = incline<D>(1.5 * mu_r, mu_r, friction);
+    const Real a = (v - vh) / (0.5 * t_end);
+    const Real a_exact = c * g * (std::sin(th) - mu_r * std::cos(th));
+    std::printf("[ measured ] %dD %s rolling at tan = 1.5 mu_r: a = %.6f m/s^2, closed form %.6f (%+.2e)\n", D,
+                friction.c_str(), a, a_exact, a / a_exact - 1);
+    EXPECT_NEAR(a / a_exact, 1, 2e-3);
+  }
+}
+
+TEST(RollingResistance, BallOnInclineHeldBelowMuRRollsAbove) { check_incline<3>("capped"); }
+TEST(RollingResistance, DiskOnInclineHeldBelowMuRRollsAbove) { check_incline<2>("capped"); }
+TEST(RollingResistance, BallOnInclineTangentialSpring) { check_incline<3>("spring"); }
+
+/// The contact forces of two grains (or a grain on a floor plane) at rest at overlap delta,
+/// as the first evaluation gives them (initialize: velocity Verlet starts from the forces): the
+/// force on grain 0 along +y.
+template <int D>
+Real contact_force(const particles::Material& m, Real ri, Real rj, Real delta, const std::string& normal,
+                   bool wall) {
+  auto sim = make<D>(m, 1e-6, Vec<D>::Zero(), "capped", normal, integrate::Scheme::Verlet);
+  Vec<D> x = Vec<D>::Zero();
+  if (wall) {
+    sim->add_wall(plane<D>(0, -1));  // a ceiling at y = 0 (grains below it)
+    x(1) = -(ri - delta);
+    sim->add_particle(0, ri, x);
+  } else {
+    x(1) = -(ri + rj - delta);
+    sim->add_particle(0, ri, x);
+    sim->add_particle(0, rj, Vec<D>::Zero());
+  }
+  sim->initialize();
+  return sim->store().f[0](1);
+}
+
+TEST(Cohesion, SimplifiedJkrForceIsKcTimesTheLensArea) {
+  const Real k = 1e5, kc = 2e5, ri = 0.004, rj = 0.007, delta = 1e-4;
+  particles::Material m = test::material(1000, k);
+  m.cohesion_energy_density = kc;
+  // The lens' circle from the three sides (ri, rj, d): a^2 = -(d-ri-rj)(d+ri-rj)(d-ri+rj)(d+ri+rj)/(4 d^2).
+  const Real d = ri + rj - delta;
+  const Real a2 = -(d - ri - rj) * (d + ri - rj) * (d - ri + rj) * (d + ri + rj) / (4 * d * d);
+  const Real f_pair = contact_force<3>(m, ri, rj, delta, "linear", false);
+  EXPECT_NEAR(f_pair, -k * delta + kc * kPi * a2, 1e-12 * k * delta);
+  const Real f_wall = contact_force<3>(m, ri, 0, delta, "linear", true);
+  EXPECT_NEAR(f_wall, -k * delta + kc * kPi * delta * (2 * ri - delta), 1e-12 * k * delta);
+  // 2D: k_c 2 a t, t the smaller disk's diameter (no disk_thickness given).
+  const Real f2 = contact_force<2>(m, ri, rj, delta, "linear", false);
+  EXPECT_NEAR(f2, -k * delta + kc * 2 * std::sqrt(a2) * 2 * ri, 1e-12 * k * delta);
+}
+
+/// JKR's closed forms, parametric in the contact radius a: delta(a) and F(a).
+struct Jkr {
+  Real es, R, w;
+  Real delta(Real a) const { return a * a / R - std::sqrt(2 * kPi * w * a / es); }
+  Real force(Real a) const { return 4 * es * a * a * a / (3 * R) - std::sqrt(8 * kPi * w * es * a * a * a); }
+  Real a_pulloff() const { return std::cbrt(9 * kPi * w * R * R / (8 * es)); }
+  /// The stable branch's a (above the pull-off point) where F(a) = f, by bisection.
+  Real a_at_force(Real f) const {
+    Real lo = a_pulloff(), hi = 10 * lo;
+    for (int i = 0; i < 200; ++i) {
+      const Real mid = 0.5 * (lo + hi);
+      (force(mid) < f ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
+};
+
+TEST(Cohesion, JkrForceAgainstTheParametricClosedForm) {
+  const Real E = 1e7, nu = 0.3, gamma = 0.05, r = 0.005;
+  const Real es = E / (2 * (1 - nu * nu));  // two equal materials
+  const Jkr j{es, r, 2 * gamma};
+  // Unit level: jkr_force at delta(a) for a on both sides of the pull-off point and of delta = 0,
+  // on the stable branch (above the neck's a, 9^(-1/3) = 0.48 of the pull-off point's).
+  for (Real f : {0.5, 1.0, 1.7, 4.0, 30.0}) {
+    const Real a = f * j.a_pulloff();
+    Real a_out = 0;
+    const Real fj = contact::jkr_force(es, r, j.w, j.delta(a), &a_out);
+    EXPECT_NEAR(fj, j.force(a), 1e-9 * std::abs(j.force(a)) + 1e-12 * 1.5 * kPi * j.w * r) << f;
+  }
+  EXPECT_NEAR(contact::jkr_force(es, r, j.w, j.delta(j.a_pulloff())), -1.5 * kPi * j.w * r, 1e-10 * kPi * j.w * r);
+  EXPECT_EQ(contact::jkr_force(es, r, j.w, 1.001 * contact::jkr_neck(es, r, j.w)), 0);
+  // In a run: a ball under a ceiling at overlap delta(a) (R* = r, E* of ball and wall).
+  particles::Material m;
+  m.density = 1000;
+  m.youngs_modulus = E;
+  m.poisson_ratio = nu;
+  m.stiffness = 0;
+  m.surface_energy = gamma;
+  for (Real f : {0.8, 1.0, 2.5}) {
+    const Real a = f * j.a_pulloff();
+    const Real fw = contact_force<3>(m, r, 0, j.delta(a), "hertz", true);
+    EXPECT_NEAR(fw, -j.force(a), 1e-9 * 1.5 * kPi * j.w * r) << f;  // (+y: towards the ceiling)
+  }
+  // A pair of equal balls: R* = r / 2.
+  const Jkr jp{es, 0.5 * r, 2 * gamma};
+  for (Real f : {0.8, 2.5}) {
+    const Real a = f * jp.a_pulloff();
+    const Real fp = contact_force<3>(m, r, r, jp.delta(a), "hertz", false);
+    EXPECT_NEAR(fp, -jp.force(a), 1e-9 * 1.5 * kPi * jp.w * jp.R) << f;
+  }
+}
+
+/// A ball hanging under a ceiling by JKR adhesion, its weight `load` x the pull-off force
+/// 3 pi gamma r, starting at rest at the equilibrium overlap (load < 1) or at the pull-off point;
+/// eta: the body viscosity.
+/// Returns the ball's height after t_end (its centre; 0 is the ceiling) and its equilibrium's.
+std::pair<Real, Real> hang(Real load, Real eta) {
+  const Real E = 1e7, nu = 0.3, gamma = 0.05, r = 0.005, g = 9.81, t_end = 0.1;
+  const Real es = E / (2 * (1 - nu * nu));
+  const Jkr j{es, r, 2 * gamma};
+  const Real f_c = 1.5 * kPi * j.w * r;
+  const Real mass = load * f_c / g;
+  particles::Material m;
+  m.density = mass / grain_volume(3, r, 0);
+  m.youngs_modulus = E;
+  m.poisson_ratio = nu;
+  m.stiffness = 0;
+  m.surface_energy = gamma;
+  m.viscosity = eta;
+  m.friction = 0.5;
+  Vec<3> gv(0, -g, 0);
+  auto sim = make<3>(m, 1e-6, gv, "capped", "hertz");
+  sim->add_wall(plane<3>(0, -1));
+  const Real a0 = load < 1 ? j.a_at_force(-load * f_c) : j.a_pulloff();
+  const Real y0 = -(r - j.delta(a0));
+  sim->add_particle(0, r, Vec<3>(0, y0, 0));
+  sim->initialize();
+  sim->run_steps(static_cast<long long>(t_end / 1e-6));
+  return {sim->store().x[0](1), y0};
+}
+
+TEST(Cohesion, JkrBallHangsBelowThePullOffForceAndFallsAbove) {
+  const Real r = 0.005;
+  const auto [y_hold, y_eq] = hang(0.9, 200);  // (the viscosity settles it within ~10 ms)
+  std::printf("[ measured ] JKR hanging at 0.9 of the pull-off force: centre %.9e m, equilibrium %.9e m\n", y_hold,
+              y_eq);
+  EXPECT_NEAR(y_hold, y_eq, 1e-6 * r);
+  EXPECT_LT(y_eq, -r);  // (the equilibrium lies beyond touching: the neck holds it)
+  const auto [y_fall, y_start] = hang(1.1, 0);
+  std::printf("[ measured ] JKR hanging at 1.1 of the pull-off force: centre %.4e m after 0.1 s (start %.4e)\n", y_fall,
+              y_start);
+  EXPECT_LT(y_fall, -2 * r);
+}
+
+TEST(Cohesion, SimplifiedJkrBallSettlesAtTheBalanceOfSpringCohesionAndWeight) {
+  const Real r = 0.01, k = 1e5, kc = 1e6, rho = 2500, g = 9.81;
+  particles::Material m = test::material(rho, k, 0.5, 200);
+  m.cohesion_energy_density = kc;
+  auto sim = make<3>(m, 1e-5, Vec<3>(0, -g, 0));
+  sim->add_wall(test::floor_plane<3>(0));
+  const Real mass = rho * grain_volume(3, r, 0);
+  sim->add_particle(0, r, Vec<3>(0, r - mass * g / k, 0));
+  sim->initialize();
+  sim->run_steps(30000);
+  // k delta - k_c pi delta (2 r - delta) = m g.
+  const Real A = kc * kPi, B = k - 2 * kPi * r * kc, C = -mass * g;
+  const Real delta = (-B + std::sqrt(B * B - 4 * A * C)) / (2 * A);
+  const Real got = r - sim->store().x[0](1);
+  std::printf("[ measured ] simplified JKR settled overlap %.9e m, closed form %.9e m\n", got, delta);
+  EXPECT_NEAR(got / delta, 1, 1e-9);
+}
+
+}  // namespace
