@@ -7,6 +7,7 @@ Real kinetic_energy(const particles::Store<D>& s, const clumps::System<D>* clump
   Real e = 0;
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     if (clumps && s.clump[i] >= 0) continue;  // counted with its body
+    if (s.flags[i] & particles::Store<D>::kFixed) continue;  // infinitely heavy: not the grains' energy
     e += 0.5 * s.v[i].squaredNorm() / s.inv_mass[i];
     e += 0.5 * s.w[i].squaredNorm() / s.inv_inertia[i];
   }

@@ -72,9 +72,11 @@ class Network {
     return KC{k, pp.two_zeta * std::sqrt(k * meff)};
   }
   KC pair_kc(std::size_t i, std::uint32_t j) const {
-    const Real mi = 1 / s_.inv_mass[i], mj = 1 / s_.inv_mass[j];
-    return law_kc((*in_.pairs)(s_.material[i], s_.material[j]), std::min(s_.radius[i], s_.radius[j]),
-                  mi * mj / (mi + mj));
+    const Real imi = s_.inv_mass[i], imj = s_.inv_mass[j];
+    const Real mi = 1 / imi, mj = 1 / imj;
+    // A fixed grain (inverse mass 0; never two of them in a pair): m_eff is the other's mass.
+    const Real meff = imi == 0 || imj == 0 ? 1 / (imi + imj) : mi * mj / (mi + mj);
+    return law_kc((*in_.pairs)(s_.material[i], s_.material[j]), std::min(s_.radius[i], s_.radius[j]), meff);
   }
   /// For each linked pair (i, j), fn(i, j, n, kc): n the unit vector from i to j.
   template <class Fn>

@@ -114,10 +114,13 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
     const Vec<D> xi = s.x[i];
     const Real ri = s.radius[i];
     const Id ci = s.clump[i];  // balls of one rigid clump never interact
+    // nor do two fixed grains (both infinitely heavy: no effective mass)
+    const bool fi = (s.flags[i] & particles::Store<D>::kFixed) != 0;
     for_each_neighbor_cell<D>(grid, grid.coords(xi), [&](std::int64_t c) {
       for (std::int64_t k = start[c]; k < start[c + 1]; ++k) {
         const std::uint32_t j = items[k];
         if (j == i || !listed_under(s, i, j) || (ci >= 0 && s.clump[j] == ci)) continue;
+        if (fi && (s.flags[j] & particles::Store<D>::kFixed)) continue;
         const Real cut = ri + s.radius[j] + skin;
         if ((s.x[j] - xi).squaredNorm() < cut * cut) take(j);
       }
@@ -153,7 +156,8 @@ void NeighborList<D>::build_walls(const particles::Store<D>& s, const std::vecto
   for (std::size_t w = 0; w < walls.size(); ++w) pose[w] = walls[w].motion.pose(t);
   [[maybe_unused]] std::vector<std::uint32_t> near;
   for (std::size_t i = 0; i < no; ++i) {
-    for (std::size_t w = 0; w < walls.size(); ++w) {
+    // A fixed grain meets no wall (both infinitely heavy).
+    for (std::size_t w = 0; w < walls.size() && !(s.flags[i] & particles::Store<D>::kFixed); ++w) {
       const Real cut = s.radius[i] + skin;
       if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) {
         if constexpr (D == 3) {
@@ -188,6 +192,7 @@ std::vector<std::vector<std::uint32_t>> brute_force_pairs(const particles::Store
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     for (std::size_t j = 0; j < s.size(); ++j) {
       if (j == i || (s.clump[i] >= 0 && s.clump[j] == s.clump[i])) continue;
+      if ((s.flags[i] & s.flags[j]) & particles::Store<D>::kFixed) continue;
       const Real cut = s.radius[i] + s.radius[j] + skin;
       if ((s.x[j] - s.x[i]).squaredNorm() < cut * cut) out[i].push_back(static_cast<std::uint32_t>(j));
     }

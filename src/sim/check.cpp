@@ -26,8 +26,10 @@ GrainRanges grain_ranges(const particles::Store<D>& s) {
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     g.rmin = std::min(g.rmin, s.radius[i]);
     g.rmax = std::max(g.rmax, s.radius[i]);
-    g.mmin = std::min(g.mmin, 1 / s.inv_mass[i]);
-    g.mmax = std::max(g.mmax, 1 / s.inv_mass[i]);
+    if (s.inv_mass[i] > 0) {  // (a fixed grain is infinitely heavy)
+      g.mmin = std::min(g.mmin, 1 / s.inv_mass[i]);
+      g.mmax = std::max(g.mmax, 1 / s.inv_mass[i]);
+    }
     g.ymin = std::min(g.ymin, s.x[i](1));
     g.ymax = std::max(g.ymax, s.x[i](1));
     g.vmax = std::max(g.vmax, s.v[i].norm());
@@ -154,6 +156,7 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   g = std::sqrt(g);
   Real vwall = 0;
   for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
+  vwall = std::max(vwall, sim.fixed().max_speed());  // grains moved by a law count as walls
   Real kmin = std::numeric_limits<Real>::max();
   for (std::size_t a = 0; a < c.materials.size(); ++a)  // (Hertz from E and nu: at the largest radius)
     kmin = std::min(kmin, c.materials[a].youngs_modulus > 0 ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k

@@ -122,6 +122,7 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
   const auto* cl = sim.clumps();
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     if (cl && s.clump[i] >= 0) continue;  // with its body
+    if (s.flags[i] & particles::Store<D>::kFixed) continue;  // infinitely heavy: no energy, no mass
     const Real m = 1 / s.inv_mass[i];
     const Real v2 = s.v[i].squaredNorm();
     const Real jw2 = s.w[i].squaredNorm() / s.inv_inertia[i];
@@ -176,16 +177,31 @@ void RunMeasures<D>::integrate_powers(Simulation<D>& sim) {
   const auto& s = sim.store();
   const std::size_t n = s.n_owned;
   ExactSum d, w;
+  constexpr std::uint8_t kFixed = particles::Store<D>::kFixed;
   for (const auto& o : obs_) {
     if (o.a >= n) continue;
     d.add(-h * (o.force + o.elastic * o.n).dot(o.slip));
-    if (o.b < 0) w.add(h * o.force.dot(o.wall_velocity));
+    if (o.b < 0) {
+      w.add(h * o.force.dot(o.wall_velocity));
+    } else if ((s.flags[o.a] | s.flags[static_cast<std::size_t>(o.b)]) & kFixed) {
+      // A fixed grain works as a wall does: the force on the free grain times the velocity of
+      // the fixed grain's contact point (a's at x_a + r_a n, b's at x_b - r_b n).
+      const bool a_fixed = s.flags[o.a] & kFixed;
+      const std::size_t k = a_fixed ? o.a : static_cast<std::size_t>(o.b);
+      const Vec<D> r = (a_fixed ? s.radius[k] : -s.radius[k]) * o.n;
+      Vec<D> vp = s.v[k];
+      if constexpr (D == 2)
+        vp += Vec<D>(-s.w[k](0) * r(1), s.w[k](0) * r(0));
+      else
+        vp += s.w[k].cross(r);
+      w.add(h * (a_fixed ? -o.force : o.force).dot(vp));
+    }
   }
   // The viscosity's: eta (m v^2 + J w^2) (a clump's body with its own mass and momentum).
   const auto& mats = sim.materials();
   const auto* cl = sim.clumps();
   for (std::size_t i = 0; i < n; ++i) {
-    if (cl && s.clump[i] >= 0) continue;
+    if ((cl && s.clump[i] >= 0) || (s.flags[i] & kFixed)) continue;
     const Real eta = mats[static_cast<std::size_t>(s.material[i])].viscosity;
     if (eta > 0) d.add(h * eta * (s.v[i].squaredNorm() / s.inv_mass[i] + s.w[i].squaredNorm() / s.inv_inertia[i]));
   }

@@ -71,6 +71,7 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
   const auto& dom = sim.domain();
   Real vwall = 0;
   for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
+  vwall = std::max(vwall, sim.fixed().max_speed());  // grains moved by a law count as walls
   Real g = 0;
   for (double x : c.gravity) g += x * x;
   g = std::sqrt(g);

@@ -169,6 +169,7 @@ void Simulation<D>::initialize() {
     if (spring) wall_history_ = std::make_unique<contact::ContactHistory>(w);
   }
   initialized_ = true;
+  apply_fixed(t_);  // (the lists are built on the fixed grains' places at t)
   rebuild();
   if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
 }
@@ -358,6 +359,7 @@ void Simulation<D>::rebuild() {
 template <int D>
 void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   const Real window = call.window;
+  apply_fixed(t);  // the fixed grains at this stage's time, before their ghosts are sent
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
@@ -372,7 +374,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     // only the ghosts to this pass.
     Real v2 = 0, d2 = 0;
     std::size_t i = 0;
-    if (!from_x0 && call.v2_owned >= 0) {
+    if (!from_x0 && call.v2_owned >= 0 && fixed_.empty()) {  // (fixed grains: set after the integrator's bound)
       v2 = call.v2_owned;
       i = store_.n_owned;
     }
@@ -458,6 +460,7 @@ void Simulation<D>::step() {
     last_dt_ = opt_.dt;
     t_ = static_cast<Real>(step_) * opt_.dt;  // fixed steps: no sum of rounding errors
   }
+  apply_fixed(t_);  // (the integrator moved them as free grains: back onto their law)
   if (exits_.active()) process_exits();
   // Largest overlap relative to the shell (the midpoint's or the last stage's contacts).
   Real smin = 1;
@@ -487,6 +490,7 @@ void Simulation<D>::step_adaptive() {
   }
   Real vw = 0;
   for (const auto& w : walls_) vw = std::max(vw, w.motion.max_speed());
+  vw = std::max(vw, fixed_.max_speed());
   const Real vmax = domain_->max_all(std::sqrt(v2)) + vw,
              travel = std::min(0.25 * skin_, -0.5 * domain_->max_all(-rmin));
   if (vmax > 0) h = std::min(h, travel / vmax);

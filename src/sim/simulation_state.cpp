@@ -37,6 +37,18 @@ void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps
   store_ = std::move(owned);
   store_.n_owned = store_.size();
   maxima_.valid = false;
+  // The fixed grains' laws come from the case: its fixed blocks must be the checkpoint's
+  // (collective: every rank throws or none).
+  long long mismatched = 0;
+  Id first = -1;
+  for (std::size_t i = 0; i < store_.n_owned; ++i)
+    if (((store_.flags[i] & particles::Store<D>::kFixed) != 0) != fixed_.contains(store_.id[i])) {
+      if (mismatched++ == 0) first = store_.id[i];
+    }
+  if (domain_->sum_all(mismatched) > 0)
+    throw InputError("the checkpoint's fixed grains are not the case's (grain " +
+                     std::to_string(static_cast<long long>(domain_->max_all(static_cast<Real>(first)))) +
+                     " is fixed in one and free in the other): restart with the case that wrote it");
   t_ = s.t;
   opt_.dt = s.dt;
   last_dt_ = s.last_dt;

@@ -16,6 +16,9 @@ struct Store {
   using V = Vec<D>;
   using A = Ang<D>;
   static constexpr std::uint8_t kCounted = 1;
+  /// A fixed grain: held in place or moved by a prescribed law (sim::FixedGrains), with
+  /// inv_mass = inv_inertia = 0 (infinitely heavy for the contact laws).
+  static constexpr std::uint8_t kFixed = 2;
 
   // State and properties (migrate with the particle).
   std::vector<Id> id;
@@ -26,7 +29,7 @@ struct Store {
   AlignedVector<V> x;               ///< position
   AlignedVector<V> v;               ///< velocity
   AlignedVector<A> w;               ///< angular velocity
-  std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted
+  std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted; kFixed
   /// Rigid clumps (clumps/clumps.hpp): the body id of a member ball (the id of its first
   /// member; member k has id body + k), -1 for a single ball.
   std::vector<Id> clump;

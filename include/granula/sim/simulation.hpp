@@ -20,6 +20,7 @@
 #include "granula/particles/material.hpp"
 #include "granula/particles/store.hpp"
 #include "granula/sim/exits.hpp"
+#include "granula/sim/fixed.hpp"
 
 namespace granula::sim {
 
@@ -70,6 +71,13 @@ class Simulation final : private integrate::Rhs<D> {
   int add_clump_template(clumps::Template<D> t);
   Id add_clump(int tmpl, const Vec<D>& x, const clumps::Ori<D>& q, const Vec<D>& v = Vec<D>::Zero(),
                const Ang<D>& w = Ang<D>::Zero());
+  /// Fixed grains (sim/fixed.hpp): a group follows one motion law (static: held in place);
+  /// the same calls on every rank, before initialize().
+  int add_fixed_group(const geometry::Motion<D>& m) { return fixed_.add_group(m); }
+  /// A fixed grain of group g at rest at x: the next global id, stored on the rank that owns
+  /// x with Store::kFixed and inv_mass = inv_inertia = 0. Returns the id.
+  Id add_fixed_particle(int group, int material, Real radius, const Vec<D>& x);
+  const FixedGrains<D>& fixed() const { return fixed_; }
   /// The clump system (null: no clump template in this run).
   const clumps::System<D>* clumps() const { return clumps_.get(); }
   /// This rank's clump bodies (checkpoints), or nullptr for a case without clumps.
@@ -312,6 +320,13 @@ class Simulation final : private integrate::Rhs<D> {
   Exits<D> exits_;  ///< the exit floor's holes and counters, the domain box
   long long removed_local_ = 0;
   std::unique_ptr<clumps::System<D>> clumps_;
+  FixedGrains<D> fixed_;  ///< empty: no fixed grain in this run
+  /// The fixed grains' x, v, w at time t (FixedGrains::apply); nothing without fixed grains.
+  void apply_fixed(Real t) {
+    if (fixed_.empty()) return;
+    fixed_.apply(store_, t);
+    maxima_.valid = false;  // (the step's maxima were formed before)
+  }
 };
 
 }  // namespace granula::sim
