@@ -303,6 +303,23 @@ void read_walls(Reader& top, CaseConfig& c, bool files) {
   }
 }
 
+/// A block's fixed grains: `fixed = true` (held in place) or [particles.motion] (moved by a
+/// law, the walls' grammar); their velocity is the law's, so no velocity key goes with them.
+void read_fixed(Reader& r, BlockCfg& b, const CaseConfig& c) {
+  const bool held = r.boolean("fixed", false);
+  const bool moved = r.has("motion");
+  if (held && moved)
+    r.fail("motion", "a block is held (fixed = true) or moved by [particles.motion], not both: drop 'fixed'");
+  if (moved) b.motion = read_motion(r, "motion", c.dimension, c.file, detail::domain_extent(c), "the domain box", true);
+  b.fixed = held || moved;
+  if (!b.fixed) return;
+  const std::string what = held ? "fixed = true" : "[particles.motion]";
+  for (const char* k : {"velocity", "velocities", "angular_velocities"})
+    if (r.has(k))
+      r.fail(k, std::string("cannot go with ") + what + ": a fixed grain's velocity is its law's (drop '" + k + "')");
+  if (!b.clump.empty()) r.fail(held ? "fixed" : "motion", "applies to single balls only (a fixed clump is not supported)");
+}
+
 /// [[particles]]: the blocks of grains (generators, lists, grain files).
 void read_particles(Reader& top, CaseConfig& c, bool grains) {
   [[maybe_unused]] const int D = c.dimension;
@@ -328,6 +345,7 @@ void read_particles(Reader& top, CaseConfig& c, bool grains) {
     } else if (r.has("clump_fraction")) {
       r.fail("clump_fraction", "only applies with 'clump'");
     }
+    read_fixed(r, b, c);
     if (b.generator == "list") {
       b.positions = r.vec_list("positions", D);
       if (b.positions.empty()) {

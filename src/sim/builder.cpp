@@ -63,6 +63,8 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
           const auto it = grid.find(pack(ci[0] + dx, ci[1] + dy, ci[2] + dz));
           if (it == grid.end()) continue;
           for (std::size_t j : it->second) {
+            // (two fixed grains never touch: a wall of spheres may overlap itself)
+            if (c.blocks[tag[i].block].fixed && c.blocks[tag[j].block].fixed) continue;
             const GrainSpec& gj = *g[j];
             double d2 = 0;
             for (int d = 0; d < dim; ++d) d2 += (gi.x[d] - gj.x[d]) * (gi.x[d] - gj.x[d]);
@@ -465,6 +467,8 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       continue;
     }
     const Real shell = allowed_overlap(c, blk);
+    // A fixed block (held or moved by its law): one group; its grains meet no wall.
+    const int group = blk.fixed ? sim->add_fixed_group(to_motion<D>(blk.motion)) : -1;
     for (std::size_t k = 0; k < grains.size(); ++k) {
       const GrainSpec& g = grains[k];
       const Vec<D> x = to_vec<D>(g.x);
@@ -477,6 +481,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
         throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + (blk.generator == "file" ? ".file" : ""),
                          grain + " " + f.why);
       for (const auto& w : walls) {
+        if (blk.fixed) break;
         const Real delta = g.radius - w.gap(x, 0);
         if (delta > shell * g.radius * (1 + 1e-9))
           throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
@@ -485,7 +490,10 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       }
       Ang<D> w0 = Ang<D>::Zero();
       for (int a = 0; a < kAngDim<D> && a < static_cast<int>(g.w.size()); ++a) w0(a) = g.w[a];
-      sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
+      if (blk.fixed)
+        sim->add_fixed_particle(group, mat, g.radius, x);
+      else
+        sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
     }
   }
   configure_exits<D>(c, *sim);

@@ -102,6 +102,10 @@ struct BlockCfg {
   Vector velocity;            ///< initial velocity for all (default zero)
   std::string clump;          ///< lattice / random: place clumps of this [[clump]] template
   double clump_fraction = 1;  ///< share of the sites that get a clump (the rest: single balls)
+  /// Fixed grains (sim/fixed.hpp): `fixed = true` (held: motion static) or a
+  /// [particles.motion] table (the walls' grammar); the block's grains follow `motion` rigidly.
+  bool fixed = false;
+  MotionCfg motion;
   Origin origin;
   Origin region_origin;  ///< lattice / random: the 'region' table (placement errors name its line)
 };
