@@ -419,6 +419,9 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"output_fields_unknown.toml", "unknown field 'velocity_gradient' (force, torque, contact_count, stress)"},
       {"output_stress_region_order.toml", "the second corner must exceed the first on every axis"},
       {"output_contacts_zero.toml", "expected true, false or a whole number of frames >= 1"},
+      {"fixed_with_velocity.toml", "cannot go with fixed = true: a fixed grain's velocity is its law's"},
+      {"fixed_and_motion.toml", "moved by [particles.motion], not both"},
+      {"fixed_clump.toml", "a fixed clump is not supported"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

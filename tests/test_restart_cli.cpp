@@ -171,6 +171,68 @@ TEST_F(Restart, KillDuringACheckpointWriteRestartsFromThePreviousOne) {
   EXPECT_EQ(granula_test::slurp_file(tmp_ / "run/counters.csv"), granula_test::slurp_file(tmp_ / "ref/counters.csv"));
 }
 
+// Fixed grains (a held disk, one on a harmonic law) in the tray: killed inside the third
+// checkpoint write at 1 rank, restarted at 2 ranks from the previous checkpoint, the run ends
+// bit for bit where the uninterrupted 1-rank run ends (checkpoint and frames).
+TEST_F(Restart, FixedGrainsRestartBitForBitAtAnotherRankCount) {
+  const std::string fixed = R"(
+[[particles]]
+fixed = true
+radius = 0.004
+positions = [[0.03, 0.04]]
+
+[[particles]]
+radius = 0.003
+positions = [[0.015, 0.045]]
+[particles.motion]
+type = "harmonic"
+axis = [0.0, 1.0]
+amplitude = 0.003
+frequency = 12.0
+)";
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.005") + fixed);
+  Result ref = granula("run " + quote(c.string()) + " --out ref --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  Result k = granula("run " + quote(c.string()) + " --out run --quiet", tmp_, 1, "GRANULA_TEST_KILL_IN_CHECKPOINT=3");
+  ASSERT_EQ(k.code, 128 + SIGKILL) << k.out;
+  Result r = granula("run --restart run/checkpoint.h5 --quiet", tmp_, 2);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(
+      granula_test::compare_checkpoints((tmp_ / "run/checkpoint.h5").string(), (tmp_ / "ref/checkpoint.h5").string()),
+      "");
+  EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+  // In every frame of the restarted run the held disk (id 60) is where the case put it, bit for
+  // bit, at rest.
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const hid_t f = H5Fopen((tmp_ / "run/granula.h5").c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  int frames = 0, held_ok = 0;
+  for (int i = 0;; ++i) {
+    char g[32];
+    std::snprintf(g, sizeof g, "/frames/%06d/", i);
+    if (H5Lexists(f, std::string(g, 7).c_str(), H5P_DEFAULT) <= 0 ||
+        H5Lexists(f, std::string(g).substr(0, 14).c_str(), H5P_DEFAULT) <= 0)
+      break;
+    const auto ids = granula_test::read_table(f, std::string(g) + "id");
+    const auto x = granula_test::read_table(f, std::string(g) + "position");
+    const auto v = granula_test::read_table(f, std::string(g) + "velocity");
+    ++frames;
+    for (std::size_t row = 0; row < ids.rows; ++row) {
+      std::int64_t id;
+      std::memcpy(&id, ids.bytes.data() + 8 * row, 8);
+      if (id != 60) continue;
+      double xy[2], vv[2];
+      std::memcpy(xy, x.bytes.data() + x.row_bytes * row, 16);
+      std::memcpy(vv, v.bytes.data() + v.row_bytes * row, 16);
+      held_ok += xy[0] == 0.03 && xy[1] == 0.04 && vv[0] == 0.0 && vv[1] == 0.0;
+    }
+  }
+  H5Fclose(f);
+  std::printf("[ measured ] %d frames, the held disk at (0.03, 0.04) at rest in %d\n", frames, held_ok);
+  EXPECT_GT(frames, 2);
+  EXPECT_EQ(held_ok, frames);
+}
+
 TEST_F(Restart, KillAtARandomMomentLeavesARestartableCheckpoint) {
   // Checkpoints at every 10th step; killed from outside at some moment of the run.
   std::string text = with_checkpoints("0.0002");

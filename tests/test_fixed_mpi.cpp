@@ -1,0 +1,176 @@
+// Fixed grains at several ranks: a scene with held, harmonic and rotating fixed blocks
+// among falling grains gives bit for bit the serial run's state (id, x, v, w, f, tq) with the
+// slab and the METIS domains, for RK2 and velocity Verlet (the turning pair sweeps 2.5 rad
+// about the box's middle, x = 0.1). Runs under mpiexec (main in mpi_main.cpp).
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "granula/io/case_file.hpp"
+#include "granula/parallel/metis_domain.hpp"
+#include "granula/parallel/slab_domain.hpp"
+#include "granula/sim/builder.hpp"
+#include "mpi_test_util.hpp"
+
+namespace {
+
+using granula_test::world_rank;
+
+struct Row {
+  std::int64_t id;
+  double x[3], v[3], w[3], f[3], tq[3];
+};
+
+template <int D>
+std::vector<Row> local_rows(const granula::particles::Store<D>& s) {
+  constexpr int A = granula::kAngDim<D>;
+  std::vector<Row> rows(s.n_owned);
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    Row& r = rows[i];
+    std::memset(&r, 0, sizeof r);
+    r.id = s.id[i];
+    for (int d = 0; d < D; ++d) {
+      r.x[d] = s.x[i](d);
+      r.v[d] = s.v[i](d);
+      r.f[d] = s.f[i](d);
+    }
+    for (int a = 0; a < A; ++a) {
+      r.w[a] = s.w[i](a);
+      r.tq[a] = s.tq[i](a);
+    }
+  }
+  return rows;
+}
+
+/// 4 held disks, 2 on a harmonic law along x, 2 turning about (0.1, 0.1) at 100 rad/s, and 250
+/// disks thrown down on them in a box.
+std::string scene(const std::string& integrator) {
+  return R"(
+[simulation]
+dimension = 2
+dt = 1e-5
+duration = 1.0
+integrator = ")" +
+         integrator + R"("
+seed = 11
+
+[contact]
+friction = "capped"
+
+[[material]]
+name = "grain"
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.5
+viscosity = 1.0
+damping_ratio = 0.3
+
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.2, 0.3]
+open = ["+y"]
+
+[[particles]]
+fixed = true
+radius = 0.008
+positions = [[0.03, 0.02], [0.07, 0.02], [0.11, 0.02], [0.15, 0.02]]
+
+[[particles]]
+radius = 0.006
+positions = [[0.05, 0.05], [0.15, 0.05]]
+motion = { type = "harmonic", axis = [1.0, 0.0], amplitude = 0.01, frequency = 9.0 }
+
+[[particles]]
+radius = 0.005
+positions = [[0.08, 0.1], [0.12, 0.1]]
+motion = { rotation = { center = [0.1, 0.1], omega = 100.0 } }
+
+[[particles]]
+generator = "random"
+count = 250
+size = { distribution = "uniform", min = 0.002, max = 0.0025 }
+velocity = [0.0, -1.0]
+region = { min = [0.005, 0.065], max = [0.195, 0.29] }
+)";
+}
+
+template <class Domain>
+std::vector<Row> run(const std::string& text, long long steps, std::unique_ptr<Domain> dom, long long* migrated) {
+  const auto cfg = granula::io::parse_case_string(text, "<fixed>");
+  const Domain* d = dom.get();
+  auto sim = granula::sim::build_simulation<2>(cfg, std::move(dom));
+  sim->initialize();
+  sim->run_steps(steps);
+  if (migrated) {
+    long long m = d->stats().migrated, out = 0;
+    MPI_Allreduce(&m, &out, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+    *migrated = out;
+  }
+  return granula_test::gather_by_id(local_rows(sim->store()));
+}
+
+std::vector<Row> serial(const std::string& text, long long steps) {
+  if (world_rank() != 0) return {};
+  const auto cfg = granula::io::parse_case_string(text, "<serial>");
+  auto sim = granula::sim::build_simulation<2>(cfg);
+  sim->initialize();
+  sim->run_steps(steps);
+  auto rows = local_rows(sim->store());
+  std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
+  return rows;
+}
+
+void expect_identical(const std::vector<Row>& a, const std::vector<Row>& b) {
+  if (world_rank() != 0) return;
+  ASSERT_EQ(a.size(), 258u);
+  ASSERT_EQ(b.size(), a.size());
+  std::size_t bad = 0;
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (std::memcmp(&a[k], &b[k], sizeof(Row)) != 0 && bad++ == 0)
+      ADD_FAILURE() << "grain " << a[k].id << " differs: x0 " << a[k].x[0] << " vs " << b[k].x[0];
+  EXPECT_EQ(bad, 0u) << "grains differ from the serial run";
+  // The fixed grains took forces (the falling grains reached them), and the held ones kept
+  // their places and zero velocities.
+  double fsum = 0;
+  for (std::size_t k = 0; k < 8; ++k) fsum += std::abs(a[k].f[0]) + std::abs(a[k].f[1]);
+  std::printf("[ measured ] %zu grains identical but %zu; |f| summed over the 8 fixed grains %.3e N\n", a.size(), bad,
+              fsum);
+  EXPECT_GT(fsum, 0) << "no falling grain reached a fixed grain: the scene tests too little";
+  const double held_x[4] = {0.03, 0.07, 0.11, 0.15};
+  for (std::size_t k = 0; k < 4; ++k) {
+    EXPECT_EQ(a[k].x[0], held_x[k]);
+    EXPECT_EQ(a[k].x[1], 0.02);
+    EXPECT_EQ(a[k].v[0], 0.0);
+    EXPECT_EQ(a[k].v[1], 0.0);
+  }
+}
+
+void identity(const std::string& integrator) {
+  const std::string text = scene(integrator);
+  const long long steps = 2500;
+  const auto ref = serial(text, steps);
+  long long migrated = 0;
+  const auto slabs =
+      run(text, steps, std::make_unique<granula::parallel::SlabDomain<2>>(MPI_COMM_WORLD, granula::parallel::SlabOptions{}),
+          &migrated);
+  expect_identical(ref, slabs);
+  if (world_rank() == 0) std::printf("[ measured ] %s: %lld migrations (slabs)\n", integrator.c_str(), migrated);
+  EXPECT_GT(migrated, 0);
+  granula::parallel::MetisOptions mo;
+  const auto metis = run(text, steps, std::make_unique<granula::parallel::MetisDomain<2>>(MPI_COMM_WORLD, mo), nullptr);
+  expect_identical(ref, metis);
+}
+
+TEST(FixedGrainsMpi, HeldMovedAndTurningBlocksRk2) { identity("rk2"); }
+TEST(FixedGrainsMpi, HeldMovedAndTurningBlocksVerlet) { identity("verlet"); }
+
+}  // namespace
