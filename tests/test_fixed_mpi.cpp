@@ -1,7 +1,9 @@
 // Fixed grains at several ranks: a scene with held, harmonic and rotating fixed blocks
 // among falling grains gives bit for bit the serial run's state (id, x, v, w, f, tq) with the
 // slab and the METIS domains, for RK2 and velocity Verlet (the turning pair sweeps 2.5 rad
-// about the box's middle, x = 0.1). Runs under mpiexec (main in mpi_main.cpp).
+// about the box's middle, x = 0.1). A fixed grain stirring a closed box (harmonic and turning)
+// does work that series.csv's energy balance counts in wall_work: the balance closes to the
+// scheme's error, as with a wall stirring. Runs under mpiexec (main in mpi_main.cpp).
 #include <gtest/gtest.h>
 #include <mpi.h>
 
@@ -10,6 +12,9 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -18,6 +23,7 @@
 #include "granula/parallel/metis_domain.hpp"
 #include "granula/parallel/slab_domain.hpp"
 #include "granula/sim/builder.hpp"
+#include "granula/sim/runner.hpp"
 #include "mpi_test_util.hpp"
 
 namespace {
@@ -172,5 +178,103 @@ void identity(const std::string& integrator) {
 
 TEST(FixedGrainsMpi, HeldMovedAndTurningBlocksRk2) { identity("rk2"); }
 TEST(FixedGrainsMpi, HeldMovedAndTurningBlocksVerlet) { identity("verlet"); }
+
+/// A closed 2D box of 100 disks stirred for 0.02 s (1e4 steps) by a fixed disk on a harmonic
+/// law (2 cm, 8 Hz) turning at 30 rad/s, or by a segment wall on the same law: the last row
+/// of series.csv (the run on every rank of the world).
+std::vector<double> stirred(bool by_grain) {
+  const std::string stirrer = by_grain ? R"(
+[[particles]]
+radius = 0.008
+positions = [[0.05, 0.03]]
+)"
+                                       : R"(
+[[wall]]
+type = "segment"
+a = [0.042, 0.03]
+b = [0.058, 0.03]
+)";
+  const std::string law = by_grain ? "particles" : "wall";
+  const std::string text = R"(
+[simulation]
+dimension = 2
+dt = 2e-6
+duration = 0.02
+seed = 4
+
+[contact]
+friction = "capped"
+
+[[material]]
+density = 1200.0
+stiffness = 1.0e4
+friction = 0.4
+viscosity = 0.5
+damping_ratio = 0.2
+
+[[wall]]
+type = "box"
+min = [0.0, 0.0]
+max = [0.1, 0.1]
+)" + stirrer + "[" + law + ".motion]\ntype = \"harmonic\"\naxis = [1.0, 0.0]\namplitude = 0.02\nfrequency = 8.0\n" +
+                           "[" + law + R"(.motion.rotation]
+center = [0.05, 0.03]
+omega = 30.0
+
+[[particles]]
+fixed = true
+radius = 0.006
+positions = [[0.02, 0.06], [0.08, 0.06]]
+
+[[particles]]
+generator = "random"
+count = 100
+radius = 0.003
+region = { min = [0.005, 0.005], max = [0.095, 0.095] }
+
+[output]
+every = 0.005
+energy = true
+progress = false
+)";
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("granula_fixed_stir_" + std::to_string(granula_test::world_size()) + (by_grain ? "_grain" : "_wall"));
+  if (world_rank() == 0) std::filesystem::remove_all(dir);
+  MPI_Barrier(MPI_COMM_WORLD);
+  granula::sim::RunOptions o;
+  o.out_dir = dir.string();
+  o.out_given = true;
+  o.progress = false;
+  o.quiet = true;
+  std::ostringstream log;
+  granula::sim::run_case(granula::io::parse_case_string(text, "<stir>"), o, MPI_COMM_WORLD, log);
+  std::vector<double> row;
+  if (world_rank() == 0) {
+    std::ifstream in(dir / "series.csv");
+    std::string line, last;
+    while (std::getline(in, line))
+      if (!line.empty()) last = line;
+    std::stringstream ss(last);
+    for (std::string cell; std::getline(ss, cell, ',');) row.push_back(std::stod(cell));
+    std::filesystem::remove_all(dir);
+  }
+  return row;
+}
+
+TEST(FixedGrainsMpi, AStirringFixedGrainsWorkClosesTheEnergyBalance) {
+  const auto g = stirred(true), w = stirred(false);
+  if (world_rank() != 0) return;
+  ASSERT_GE(g.size(), 11u);
+  ASSERT_GE(w.size(), 11u);
+  // time,step,grains,mass,ke_trans,ke_rot,elastic,potential,wall_work,dissipated,balance
+  const double work = g[8], balance = g[10], work_w = w[8], balance_w = w[10];
+  std::printf("[ measured ] stirred 0.02 s: by a fixed grain wall_work %.4e J, balance %.3e J (%.1e of it); by a wall "
+              "%.4e J, balance %.3e J (%.1e); mass %.6e kg (the 100 free disks only)\n",
+              work, balance, std::abs(balance / work), work_w, balance_w, std::abs(balance_w / work_w), g[3]);
+  EXPECT_GT(work, 1e-4) << "the stirrer did no work: the scene tests too little";
+  EXPECT_LT(std::abs(balance), 1e-3 * work) << "the fixed grain's work is not in the balance";
+  EXPECT_LT(std::abs(balance_w), 1e-3 * work_w);
+  EXPECT_NEAR(g[3], 100 * 1200 * 3.141592653589793 * 0.003 * 0.003 * 0.006, 1e-15) << "the mass counts fixed grains";
+}
 
 }  // namespace

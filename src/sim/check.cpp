@@ -97,6 +97,10 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
   else
     out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
         << mmax << " kg\n";
+  if (!sim.fixed().empty())
+    out << "fixed:       " << sim.fixed().size() << " of them in " << sim.fixed().groups().size()
+        << " blocks (held, or moved by a law at up to " << sim.fixed().max_speed()
+        << " m/s; infinitely heavy, their mass left out above)\n";
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
     if (c.feeders[f].clump.empty())
       out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. "
