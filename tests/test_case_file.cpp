@@ -421,7 +421,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"output_contacts_zero.toml", "expected true, false or a whole number of frames >= 1"},
       {"fixed_with_velocity.toml", "cannot go with fixed = true: a fixed grain's velocity is its law's"},
       {"fixed_and_motion.toml", "moved by [particles.motion], not both"},
-      {"fixed_clump.toml", "a fixed clump is not supported"},
+      {"fixed_angular_velocities.toml", "cannot go with [particles.motion]: a fixed grain's velocity is its law's"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

@@ -7,7 +7,8 @@
 //    rotating block turns rigidly about its axis; a free ball hit head-on by a fixed grain
 //    moving at u leaves at (1 + e) u, as from a moving wall.
 //  - Two fixed grains never form a contact, nor a fixed grain and a wall.
-//  - The case keys: `fixed = true` and [particles.motion] (the walls' grammar) build the table.
+//  - The case keys: `fixed = true` and [particles.motion] (the walls' grammar) build the table;
+//    a fixed block of clumps becomes its members as fixed balls, rigid under the law.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -354,6 +355,68 @@ velocity = [0.0, -1.0, 0.0]
     }
   }
   EXPECT_EQ(fixed, 10);
+}
+
+/// A fixed block of dipoles turning about z: 3 clumps = 6 fixed balls, no body; each pair of
+/// members keeps its distance (the template's 0.006 m) while the law turns them.
+TEST(FixedGrains, AFixedClumpBlockIsItsMembersFixedRigidly) {
+  const auto c = io::parse_case_string(R"(
+[simulation]
+dimension = 3
+dt = 1e-5
+duration = 0.01
+
+[[material]]
+density = 1000.0
+stiffness = 1e4
+
+[[clump]]
+name = "dip"
+dipole = { radii = [0.004, 0.003], distance = 0.006 }
+
+[[particles]]
+generator = "lattice"
+clump = "dip"
+count = 3
+region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.02, 0.1] }
+[particles.motion.rotation]
+center = [0.05, 0.0, 0.05]
+axis = [0.0, 1.0, 0.0]
+omega = 20.0
+
+[[particles]]
+radius = 0.003
+positions = [[0.05, 0.05, 0.05]]
+)",
+                                       "<fixed clumps>");
+  auto sim = sim::build_simulation<3>(c);
+  sim->initialize();
+  EXPECT_EQ(sim->fixed().size(), 6u);
+  ASSERT_NE(sim->clumps(), nullptr);
+  EXPECT_EQ(sim->clumps()->bodies.size(), 0u) << "a fixed clump needs no body";
+  auto members = [&] {
+    std::vector<Vec<3>, Eigen::aligned_allocator<Vec<3>>> x(6);
+    const auto& s = sim->store();
+    for (std::size_t i = 0; i < s.n_owned; ++i)
+      if (s.id[i] < 6) {
+        x[static_cast<std::size_t>(s.id[i])] = s.x[i];
+        EXPECT_EQ(s.clump[i], -1);
+        EXPECT_TRUE(s.flags[i] & particles::Store<3>::kFixed);
+      }
+    return x;
+  };
+  const auto x0 = members();
+  sim->run_steps(500);  // 0.1 rad
+  const auto x1 = members();
+  Real worst = 0, turned = 0;
+  for (std::size_t b = 0; b < 3; ++b) {
+    worst = std::max(worst, std::abs((x1[2 * b + 1] - x1[2 * b]).norm() - 0.006));
+    turned = std::max(turned, (x1[2 * b] - x0[2 * b]).norm());
+  }
+  std::printf("[ measured ] fixed dipoles: member distance within %.1e m of 0.006 m after 0.1 rad; moved up to %.2e m\n",
+              worst, turned);
+  EXPECT_LT(worst, 1e-15);
+  EXPECT_GT(turned, 1e-4) << "the law did not turn them";
 }
 
 }  // namespace

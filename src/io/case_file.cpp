@@ -317,7 +317,6 @@ void read_fixed(Reader& r, BlockCfg& b, const CaseConfig& c) {
   for (const char* k : {"velocity", "velocities", "angular_velocities"})
     if (r.has(k))
       r.fail(k, std::string("cannot go with ") + what + ": a fixed grain's velocity is its law's (drop '" + k + "')");
-  if (!b.clump.empty()) r.fail(held ? "fixed" : "motion", "applies to single balls only (a fixed clump is not supported)");
 }
 
 /// [[particles]]: the blocks of grains (generators, lists, grain files).

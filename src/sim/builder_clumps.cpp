@@ -63,13 +63,19 @@ void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::ve
   const int mat = c.material_index(blk.material, blk.origin, "material");
   const Real shell = std::min(c.materials[mat].shell, c.materials[t.material].shell);
   const std::uint64_t stream = kOrientationStream + block;
+  // A fixed block of clumps: each clump's members are fixed balls of one group (an
+  // infinitely heavy rigid body needs no body: the law moves every member rigidly).
+  const int group = blk.fixed ? sim.add_fixed_group(to_motion<D>(blk.motion)) : -1;
   for (std::size_t k = 0; k < sites.size(); ++k) {
     const GrainSpec& g = sites[k];
     const Vec<D> x = to_vec<D>(g.x), v = to_vec<D>(g.v);
     const bool clump = blk.clump_fraction >= 1 || uniform01(c.seed, stream, k, 0) < blk.clump_fraction;
     if (!clump) {
       const Real r = sample_radius(blk.size, c.seed, stream + 0x100000, k);
-      sim.add_particle(mat, r, x, v);
+      if (blk.fixed)
+        sim.add_fixed_particle(group, mat, r, x);
+      else
+        sim.add_particle(mat, r, x, v);
       continue;
     }
     clumps::Ori<D> q;
@@ -83,6 +89,11 @@ void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::ve
       q.normalize();
     }
     const auto R = clumps::rotation<D>(q);
+    if (blk.fixed) {  // (fixed grains meet no wall: no overlap check)
+      for (std::size_t m = 0; m < t.size(); ++m)
+        sim.add_fixed_particle(group, t.material, t.radius[m], Vec<D>(x + R * t.offset[m]));
+      continue;
+    }
     for (std::size_t m = 0; m < t.size(); ++m) {
       const Vec<D> xm = x + R * t.offset[m];
       for (const auto& w : walls) {
