@@ -50,6 +50,12 @@ io::Frame make_frame(const Simulation<D>& sim) {
   f.fields.push_back({"position", D, reinterpret_cast<const double*>(s.x.data())});
   f.fields.push_back({"velocity", D, reinterpret_cast<const double*>(s.v.data())});
   f.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(s.w.data())});
+  if (!sim.fixed().empty()) {  // 1: a fixed grain (held or moved by a law), 0: a free one
+    std::vector<std::int64_t> fx(s.n_owned);
+    for (std::size_t i = 0; i < s.n_owned; ++i) fx[i] = (s.flags[i] & particles::Store<D>::kFixed) ? 1 : 0;
+    f.int_storage.push_back(std::move(fx));
+    f.int_fields.push_back({"fixed", f.int_storage.back().data()});
+  }
   if (const auto* c = sim.clumps()) {  // rigid clumps: the body of each ball, and the bodies
     f.int_fields.push_back({"clump", s.clump.data()});
     const auto& b = c->bodies;
