@@ -1,7 +1,8 @@
 // Fixed grains at several ranks: a scene with held, harmonic and rotating fixed blocks
 // among falling grains gives bit for bit the serial run's state (id, x, v, w, f, tq) with the
 // slab and the METIS domains, for RK2 and velocity Verlet (the turning pair sweeps 2.5 rad
-// about the box's middle, x = 0.1). A fixed grain stirring a closed box (harmonic and turning)
+// about the box's middle, x = 0.1: at 2 ranks both of them change rank, seen in the 'rank'
+// dataset of the same scene run by the command line). A fixed grain stirring a closed box (harmonic and turning)
 // does work that series.csv's energy balance counts in wall_work: the balance closes to the
 // scheme's error, as with a wall stirring. Runs under mpiexec (main in mpi_main.cpp).
 #include <gtest/gtest.h>
