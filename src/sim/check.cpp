@@ -26,8 +26,10 @@ GrainRanges grain_ranges(const particles::Store<D>& s) {
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     g.rmin = std::min(g.rmin, s.radius[i]);
     g.rmax = std::max(g.rmax, s.radius[i]);
-    g.mmin = std::min(g.mmin, 1 / s.inv_mass[i]);
-    g.mmax = std::max(g.mmax, 1 / s.inv_mass[i]);
+    if (s.inv_mass[i] > 0) {  // (a fixed grain is infinitely heavy)
+      g.mmin = std::min(g.mmin, 1 / s.inv_mass[i]);
+      g.mmax = std::max(g.mmax, 1 / s.inv_mass[i]);
+    }
     g.ymin = std::min(g.ymin, s.x[i](1));
     g.ymax = std::max(g.ymax, s.x[i](1));
     g.vmax = std::max(g.vmax, s.v[i].norm());
@@ -96,6 +98,10 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
   else
     out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
         << mmax << " kg\n";
+  if (!sim.fixed().empty())
+    out << "fixed:       " << sim.fixed().size() << " of them in " << sim.fixed().groups().size()
+        << " blocks (held, or moved by a law at up to " << sim.fixed().max_speed()
+        << " m/s; infinitely heavy, their mass left out above)\n";
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
     if (c.feeders[f].clump.empty())
       out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. "
@@ -155,6 +161,7 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   g = std::sqrt(g);
   Real vwall = 0;
   for (const auto& w : sim.walls()) vwall = std::max(vwall, w.motion.max_speed());
+  vwall = std::max(vwall, sim.fixed().max_speed());  // grains moved by a law count as walls
   Real kmin = std::numeric_limits<Real>::max();
   for (std::size_t a = 0; a < c.materials.size(); ++a)  // (Hertz from E and nu: at the largest radius)
     kmin = std::min(kmin, c.materials[a].youngs_modulus > 0 ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k
