@@ -18,7 +18,7 @@ granula_module(neighbor
   DEPS geometry particles)
 
 granula_module(contact
-  SOURCES contact/force_loop.cpp contact/history.cpp contact/restitution.cpp contact/rolling_cohesion.cpp
+  SOURCES contact/force_loop.cpp contact/history.cpp contact/restitution.cpp contact/rolling_cohesion.cpp contact/surface_laws.cpp
           contact/force_loop_2d_nodashpot.cpp contact/force_loop_2d_dashpot.cpp
           contact/force_loop_3d_nodashpot.cpp contact/force_loop_3d_dashpot.cpp
   DEPS neighbor)

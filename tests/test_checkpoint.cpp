@@ -168,6 +168,21 @@ TEST(Checkpoint, RestartWithTangentialSpringsIsBitIdenticalAcrossRankCountsRk2) 
 TEST(Checkpoint, RestartWithTangentialSpringsIsBitIdenticalAcrossRankCountsVerlet) {
   check_restarts(spring_bed_case("verlet"), "spring_verlet");
 }
+// EPSD rolling resistance (contact/rolling_cohesion.hpp): its rolling spring in the history, alone
+// (kind "rolling", the capped friction) or after the tangential spring ("spring+rolling").
+std::string epsd_bed_case(const char* integrator, bool spring) {
+  std::string s = packed_bed_case(integrator);
+  const std::string key = "history = \"impulse\"", z = "damping_ratio = 0.3\n";
+  s.replace(s.find(key), key.size(), std::string("rolling = \"epsd\"") + (spring ? "\nfriction = \"spring\"" : ""));
+  s.replace(s.find(z), z.size(), z + "rolling_friction = 0.2\nrolling_damping = 0.3\n");
+  return s;
+}
+TEST(Checkpoint, RestartWithEpsdRollingIsBitIdenticalAcrossRankCountsRk2) {
+  check_restarts(epsd_bed_case("rk2", false), "epsd_rk2");
+}
+TEST(Checkpoint, RestartWithEpsdRollingAndSpringsIsBitIdenticalAcrossRankCountsVerlet) {
+  check_restarts(epsd_bed_case("verlet", true), "epsd_spring_verlet");
+}
 
 TEST(Checkpoint, RestartAfterAnEndOffTheOutputGridKeepsTheFrameSeries) {
   // --until 0.0123 s: a frame there (off the 0.005 s grid) and a checkpoint; the restart drops

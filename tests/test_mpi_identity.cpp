@@ -423,6 +423,30 @@ void surface_identity(std::string text, long long steps, bool jkr) {
 TEST(MpiIdentity, RollingAndSimplifiedJkrVibratedBed2d) { surface_identity<2>(vibrated_bed_2d(), 2000, false); }
 TEST(MpiIdentity, RollingAndSimplifiedJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, false); }
 TEST(MpiIdentity, RollingAndJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, true); }
+/// The scene with EPSD rolling resistance (its spring in the contact history, migrating with the
+/// grains), with the regularized friction or with the tangential spring.
+template <int D>
+void epsd_identity(std::string text, long long steps, bool spring) {
+  const std::string z = "damping_ratio = 0.3\n", key = "[contact]\n";
+  const auto plain = reference<D>(text, steps);
+  text.replace(text.find(z), z.size(), z + "rolling_friction = 0.1\nrolling_damping = 0.3\n");
+  text.replace(text.find(key), key.size(), key + "rolling = \"epsd\"\n");
+  if (spring) {
+    const std::string f = "friction = \"regularized\"";
+    text.replace(text.find(f), f.size(), "friction = \"spring\"");
+  }
+  const auto serial = reference<D>(text, steps);
+  if (world_rank() == 0) {
+    ASSERT_EQ(serial.size(), plain.size());
+    EXPECT_NE(std::memcmp(serial.data(), plain.data(), serial.size() * sizeof(Row)), 0);
+  }
+  const SlabResult par = run_slab<D>(text, steps);
+  expect_identical(serial, par);
+  EXPECT_GT(par.migrated, 0);
+}
+TEST(MpiIdentity, EpsdRollingVibratedBed2d) { epsd_identity<2>(vibrated_bed_2d(), 2000, false); }
+TEST(MpiIdentity, EpsdRollingAndSpringVibratedBed2d) { epsd_identity<2>(vibrated_bed_2d(), 2000, true); }
+TEST(MpiIdentity, EpsdRollingSettlingBed3dVerlet) { epsd_identity<3>(settling_bed_3d(), 400, false); }
 
 TEST(MpiIdentity, CappedFrictionVibratedBed2d) { capped_identity<2>(vibrated_bed_2d(), 2000); }
 /// The scene with friction = "spring" (tangential springs kept in the pairs' and the walls'
@@ -474,6 +498,7 @@ TEST(MpiIdentity, MeshBinTurningSettlingBed3dVerlet) {
   EXPECT_GT(par.migrated, 0);
 }
 TEST(MpiIdentity, MeshBinTangentialSpring3dVerlet) { spring_identity<3>(mesh_bin_3d(), 400); }
+TEST(MpiIdentity, EpsdRollingAndSpringMeshBin3dVerlet) { epsd_identity<3>(mesh_bin_3d(), 400, true); }
 TEST(MpiIdentity, TangentialSpringVibratedBed2d) { spring_identity<2>(vibrated_bed_2d(), 2000); }
 TEST(MpiIdentity, TangentialSpringSettlingBed3dVerlet) { spring_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }

@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include "granula/contact/rolling_cohesion.hpp"
 #include "helpers.hpp"
@@ -22,10 +23,12 @@ namespace {
 template <int D>
 std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, Real dt, const Vec<D>& g,
                                          const std::string& friction = "capped", const std::string& normal = "linear",
-                                         integrate::Scheme scheme = integrate::Scheme::RK2) {
+                                         integrate::Scheme scheme = integrate::Scheme::RK2,
+                                         const std::string& rolling = "constant") {
   sim::SimOptions<D> o;
   o.dt = dt;
   o.scheme = scheme;
+  o.contact.rolling = rolling;
   o.gravity = g;
   o.contact.friction = friction;
   o.contact.normal = normal;
@@ -40,16 +43,19 @@ geometry::Wall<D> plane(Real y, Real ny) {
 }
 
 /// The velocity along the incline after t_end, and at t_end / 2, of a grain starting at rest.
+/// rolling: "constant" or "epsd" (with eta_r = 0.3).
 template <int D>
-std::pair<Real, Real> incline(Real tan_theta, Real mu_r, const std::string& friction) {
+std::pair<Real, Real> incline(Real tan_theta, Real mu_r, const std::string& friction,
+                              const std::string& rolling = "constant") {
   const Real r = 0.01, k = 1e6, rho = 2500, g = 9.81, dt = 1e-5, t_end = 0.2;
   particles::Material m = test::material(rho, k, 0.5);
   m.rolling_friction = mu_r;
+  if (rolling == "epsd") m.rolling_damping = 0.3;
   const Real th = std::atan(tan_theta);
   Vec<D> gv = Vec<D>::Zero();
   gv(0) = g * std::sin(th);
   gv(1) = -g * std::cos(th);
-  auto sim = make<D>(m, dt, gv, friction);
+  auto sim = make<D>(m, dt, gv, friction, "linear", integrate::Scheme::RK2, rolling);
   sim->add_wall(test::floor_plane<D>(0));
   const Real mass = rho * grain_volume(D, r, 0);
   Vec<D> x = Vec<D>::Zero();
@@ -65,34 +71,123 @@ std::pair<Real, Real> incline(Real tan_theta, Real mu_r, const std::string& fric
 }
 
 template <int D>
-void check_incline(const std::string& friction) {
+void check_incline(const std::string& friction, const std::string& rolling = "constant") {
   const Real g = 9.81, mu_r = 0.1, t_end = 0.2;
   const Real c = D == 3 ? 5.0 / 7 : 2.0 / 3;
-  // Held: tan theta = 0.8 mu_r. Free rolling would reach c g sin(theta) t_end.
+  // Held: tan theta = 0.8 mu_r. Free rolling would reach c g sin(theta) t_end. The EPSD spring
+  // holds the grain still once its dashpot has damped the start (to rounding: 1e-9).
   {
     const Real th = std::atan(0.8 * mu_r);
-    const auto [vh, v] = incline<D>(0.8 * mu_r, mu_r, friction);
+    const auto [vh, v] = incline<D>(0.8 * mu_r, mu_r, friction, rolling);
     const Real scale = c * g * std::sin(th) * t_end;
-    std::printf("[ measured ] %dD %s held at tan = 0.8 mu_r: v(T) = %.3e m/s (%.2e of free rolling)\n", D,
-                friction.c_str(), v, v / scale);
-    EXPECT_LT(std::abs(v), 1e-3 * scale);
+    std::printf("[ measured ] %dD %s %s held at tan = 0.8 mu_r: v(T) = %.3e m/s (%.2e of free rolling)\n", D,
+                friction.c_str(), rolling.c_str(), v, v / scale);
+    // (The capped friction creeps where it sticks: its rate-1/h law below its speed; the
+    // tangential spring holds, and with it EPSD holds to rounding.)
+    EXPECT_LT(std::abs(v), (rolling == "epsd" && friction == "spring" ? 1e-9 : 1e-3) * scale);
     (void)vh;
   }
   // Rolls: tan theta = 1.5 mu_r, with the acceleration c g (sin - mu_r cos).
   {
     const Real th = std::atan(1.5 * mu_r);
-    const auto [vh, v] = incline<D>(1.5 * mu_r, mu_r, friction);
+    const auto [vh, v] = incline<D>(1.5 * mu_r, mu_r, friction, rolling);
     const Real a = (v - vh) / (0.5 * t_end);
     const Real a_exact = c * g * (std::sin(th) - mu_r * std::cos(th));
-    std::printf("[ measured ] %dD %s rolling at tan = 1.5 mu_r: a = %.6f m/s^2, closed form %.6f (%+.2e)\n", D,
-                friction.c_str(), a, a_exact, a / a_exact - 1);
-    EXPECT_NEAR(a / a_exact, 1, 2e-3);
+    std::printf("[ measured ] %dD %s %s rolling at tan = 1.5 mu_r: a = %.6f m/s^2, closed form %.6f (%+.2e)\n", D,
+                friction.c_str(), rolling.c_str(), a, a_exact, a / a_exact - 1);
+    // (EPSD with the tangential spring: the undamped tangential oscillation unloads the rolling
+    // spring in part of each cycle, where its dashpot acts: measured -2.5 %, reported.)
+    EXPECT_NEAR(a / a_exact, 1, rolling == "epsd" && friction == "spring" ? 3e-2 : 2e-3);
   }
 }
 
 TEST(RollingResistance, BallOnInclineHeldBelowMuRRollsAbove) { check_incline<3>("capped"); }
 TEST(RollingResistance, DiskOnInclineHeldBelowMuRRollsAbove) { check_incline<2>("capped"); }
 TEST(RollingResistance, BallOnInclineTangentialSpring) { check_incline<3>("spring"); }
+TEST(RollingResistance, EpsdBallOnInclineHeldBelowMuRRollsAbove) { check_incline<3>("capped", "epsd"); }
+TEST(RollingResistance, EpsdDiskOnInclineHeldBelowMuRRollsAbove) { check_incline<2>("capped", "epsd"); }
+TEST(RollingResistance, EpsdBallOnInclineTangentialSpring) { check_incline<3>("spring", "epsd"); }
+
+/// EPSD's spring below its limit: a grain resting on a floor, given a small spin, rocks without
+/// slipping about its contact point, (J + m r^2) theta'' = -k_r theta - C_r theta', k_r = 2.25 k
+/// mu_r^2 r^2, C_r = eta_r 2 sqrt((J + m r^2) k_r): the angular frequency sqrt(k_r / (J + m r^2))
+/// (damped: times sqrt(1 - eta_r^2)), the ratio of successive peaks of w exp(-2 pi eta_r /
+/// sqrt(1 - eta_r^2)). Returns (measured period / closed form, measured peak ratio / closed form).
+template <int D>
+std::pair<Real, Real> rock(Real eta, const std::string& friction, Real dt = 2e-6) {
+  const Real r = 0.01, k = 1e6, rho = 2500, g = 9.81, mu_r = 0.1;
+  particles::Material m = test::material(rho, k, 0.8);
+  m.rolling_friction = mu_r;
+  m.rolling_damping = eta;
+  Vec<D> gv = Vec<D>::Zero();
+  gv(1) = -g;
+  auto sim = make<D>(m, dt, gv, friction, "linear", integrate::Scheme::RK2, "epsd");
+  sim->add_wall(test::floor_plane<D>(0));
+  const Real mass = rho * grain_volume(D, r, 0);
+  const Real J = inertia_factor(D) * mass * r * r, I = J + mass * r * r;
+  const Real kr = 2.25 * k * mu_r * mu_r * r * r;
+  const Real omega = std::sqrt(kr / I) * std::sqrt(1 - eta * eta);
+  // A spin of 2 % of what would reach the spring's limit mu_r r m g.
+  const Real w0 = 0.02 * (mu_r * r * mass * g / kr) * std::sqrt(kr / I);
+  Vec<D> x = Vec<D>::Zero();
+  x(1) = r - mass * g / k;
+  Ang<D> w = Ang<D>::Zero();
+  w(kAngDim<D> - 1) = w0;
+  Vec<D> v = Vec<D>::Zero();
+  v(0) = -r * w0;  // (rolling without slip: v_x = -r w_z)
+  sim->add_particle(0, r, x, v, w);
+  sim->initialize();
+  // Zero crossings of w (downward and upward) and the peaks of |w| between them.
+  std::vector<Real> cross, peaks;
+  Real prev = w0, t_prev = 0, peak = 0;
+  const Real t_end = 4 * 2 * kPi / omega;
+  while (sim->time() < t_end) {
+    sim->step();
+    const Real wz = sim->store().w[0](kAngDim<D> - 1);
+    if ((wz < 0) != (prev < 0)) {
+      cross.push_back(test::crossing(t_prev, prev, sim->time(), wz));
+      if (peak > 0) peaks.push_back(peak);
+      peak = 0;
+    }
+    peak = std::max(peak, std::abs(wz));
+    prev = wz;
+    t_prev = sim->time();
+  }
+  const Real period = 2 * (cross.back() - cross.front()) / static_cast<Real>(cross.size() - 1);
+  // A full period apart, both stationary extrema (the start, w = w0, is not one with damping).
+  const Real ratio = peaks.size() >= 4 ? peaks[3] / peaks[1] : 0;
+  return {period / (2 * kPi / omega), ratio / std::exp(-2 * kPi * eta / std::sqrt(1 - eta * eta))};
+}
+
+TEST(RollingResistance, EpsdRockingFrequencyAndDampingMatchTheClosedForm) {
+  // The capped friction: sticking, the contact point is held (the no-slip the closed form assumes).
+  // Below its speed it is a viscous law of rate 1 / h on the slip, so it damps the rocking a
+  // little of its own (a loss per period that halves with the step): EPSD's dashpot is measured
+  // against the undamped run's decay.
+  const auto [p3, r3] = rock<3>(0.1, "capped");
+  const auto [q3, s3] = rock<3>(0.3, "capped");
+  const auto [p0, r0] = rock<3>(0, "capped");
+  const auto [p0h, r0h] = rock<3>(0, "capped", 1e-6);
+  const auto [p2, r2] = rock<2>(0.1, "capped");
+  const auto [p20, r20] = rock<2>(0, "capped");
+  std::printf("[ measured ] EPSD rocking, capped friction: period / closed form 3D %.5f (eta 0.1), %.5f (eta 0.3), "
+              "%.5f (undamped), 2D %.5f, %.5f; peak ratio / closed form over the undamped run's 3D %.4f (eta 0.1), "
+              "%.4f (eta 0.3), 2D %.4f; the undamped run's own %.4f a period (dt / 2: %.4f), 2D %.4f\n",
+              p3, q3, p0, p2, p20, r3 / r0, s3 / r0, r2 / r20, r0, r0h, r20);
+  for (Real p : {p3, q3, p0, p2, p20}) EXPECT_NEAR(p, 1, 5e-3);
+  EXPECT_NEAR(r3 / r0, 1, 5e-3);
+  EXPECT_NEAR(s3 / r0, 1, 5e-3);
+  EXPECT_NEAR(r2 / r20, 1, 5e-3);
+  EXPECT_GT(r0, 0.97);
+  EXPECT_GT(r0h, r0);
+  EXPECT_NEAR(1 - r0h, 0.5 * (1 - r0), 0.1 * (1 - r0));  // (first order in the step)
+  // The tangential spring's compliance (k_t = 2/7 k in series with the rolling contact) lowers the
+  // frequency: not the closed form's rigid no-slip, reported only.
+  const auto [ps, rs] = rock<3>(0.1, "spring");
+  std::printf("[ measured ] EPSD rocking, tangential spring: period / rigid closed form %.5f, peak ratio %.4f\n", ps,
+              rs);
+  EXPECT_GT(ps, 1);
+}
 
 /// The contact forces of two grains (or a grain on a floor plane) at rest at overlap delta,
 /// as the first evaluation gives them (initialize: velocity Verlet starts from the forces): the

@@ -23,7 +23,9 @@ int history_width(const std::string& kind) {
   if (kind == "none") return 0;
   if (kind == "impulse") return 1;
   if (kind == "spring") return 3;
-  throw InputError("unknown contact history '" + kind + "' (none | impulse | spring)");
+  if (kind == "rolling") return 3;
+  if (kind == "spring+rolling") return 6;
+  throw InputError("unknown contact history '" + kind + "' (none | impulse | spring | rolling | spring+rolling)");
 }
 
 void ContactHistory::detach(particles::ContactRecords& out) const {

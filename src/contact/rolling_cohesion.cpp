@@ -1,5 +1,6 @@
 // Rolling resistance and cohesion (include/granula/contact/rolling_cohesion.hpp): the pass over
-// the pair list and the wall candidates, its laws, and the JKR solution.
+// the pair list (in the lanes of surface_lanes.hpp) and the wall candidates. The models' choice
+// and JKR's closed forms: surface_laws.cpp.
 #include "granula/contact/rolling_cohesion.hpp"
 
 #include <algorithm>
@@ -8,184 +9,10 @@
 
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/core/error.hpp"
+#include "surface_lanes.hpp"
 #include "wall_contacts.hpp"
 
 namespace granula::contact {
-
-SurfaceModels surface_models(const std::vector<particles::Material>& m) {
-  SurfaceModels out;
-  bool sjkr = false, jkr = false;
-  for (const particles::Material& x : m) {
-    if (x.rolling_friction > 0) out.rolling = "constant";
-    sjkr |= x.cohesion_energy_density > 0;
-    jkr |= x.surface_energy > 0;
-  }
-  if (sjkr && jkr)
-    throw InputError(
-        "materials give both cohesion_energy_density (simplified JKR) and surface_energy (JKR): one cohesion "
-        "model a run");
-  if (sjkr) out.cohesion = "sjkr";
-  if (jkr) out.cohesion = "jkr";
-  return out;
-}
-
-Real jkr_neck(Real es, Real R, Real w) { return -0.75 * std::cbrt(kPi * kPi * w * w * R / (es * es)); }
-
-Real jkr_force(Real es, Real R, Real w, Real delta, Real* a_out) {
-  // delta = a^2 / R - c sqrt(a), c = sqrt(2 pi w / E*): with s = sqrt(a), g(s) = s^4 - R c s -
-  // R delta = 0. On the stable branch (s above s_n = (R c / 4)^(1/3), where g' = 4 s^3 - R c > 0)
-  // g is increasing and convex, so Newton's iterates from a point where g >= 0 fall monotonically
-  // onto the root: s0 = (R c)^(1/3) + (R max(delta, 0))^(1/4) is one ((a + b)^4 >= a^3 (a + b) + b^4).
-  if (a_out) *a_out = 0;
-  if (!(delta > jkr_neck(es, R, w))) return 0;
-  const Real c = std::sqrt(2 * kPi * w / es);
-  const Real rc = R * c;
-  Real s = std::cbrt(rc) + std::sqrt(std::sqrt(R * std::max<Real>(delta, 0)));
-  const Real sn = std::cbrt(0.25 * rc);
-  for (int it = 0; it < 100; ++it) {
-    const Real s3 = s * s * s;
-    const Real g = s3 * s - rc * s - R * delta;
-    const Real step = g / (4 * s3 - rc);
-    const Real next = std::max(s - step, sn);
-    if (!(next < s)) break;  // (monotone: no further progress is the root, to rounding)
-    s = next;
-  }
-  const Real a = s * s, a3 = a * a * a;
-  if (a_out) *a_out = a;
-  return 4 * es * a3 / (3 * R) - std::sqrt(8 * kPi * w * es * a3);
-}
-
-template <int D>
-struct SurfaceLanes {
-  static constexpr int kSize = 64;
-  static constexpr int A = kAngDim<D>;
-  // In: the pair (a, b) from the side it is listed under (d = x_b - x_a), radii, w_a - w_b,
-  // 1 / I_r, the pair's k (or kr of Hertz from E and nu), mu_r and k_c. Every formula below is
-  // symmetric in a and b (or negated exactly), so the pair's other side gives the same bits.
-  alignas(64) Real d[D][kSize];
-  alignas(64) Real r2[kSize];
-  alignas(64) Real ri[kSize];
-  alignas(64) Real rj[kSize];
-  alignas(64) Real wr[A][kSize];
-  alignas(64) Real iir[kSize];
-  alignas(64) Real k[kSize];
-  alignas(64) Real kr[kSize];
-  alignas(64) Real mu_r[kSize];
-  alignas(64) Real kc[kSize];
-  // Out: the unit normal, the overlap, R*, the elastic force, the cohesion along n (on a) and
-  // the couple on a.
-  alignas(64) Real n[D][kSize];
-  alignas(64) Real delta[kSize];
-  alignas(64) Real rs[kSize];
-  alignas(64) Real fe[kSize];
-  alignas(64) Real fn[kSize];
-  alignas(64) Real m[A][kSize];
-  /// The force on a (D) and the couple on a (A) in fixed-point units (FixedSum), and whether
-  /// they are in range.
-  alignas(64) std::uint64_t q[D + A][kSize];
-  alignas(64) Real ok[kSize];
-  std::uint32_t a[kSize], b[kSize];
-  int pair[kSize];  ///< the material pair's index (a n_mat + b)
-};
-
-namespace {
-
-/// The pair lanes' law (SurfacePass::wall_term's, for pairs), every value computed, then
-/// selected: the loop vectorises. t: the 2D disk thickness (0: the smaller disk's diameter); h:
-/// the capped couple's window. Without JKR (whose term flush adds lane by lane) the terms are
-/// rounded to fixed point here (fu, tu: 1 / the units; 0: not rounded).
-template <int D, class Normal, bool kRoll, bool kSjkr>
-struct LaneMath {
-  [[gnu::always_inline]] static void run(SurfaceLanes<D>& b, int m, Real h, Real t, Real fu, Real tu) {
-    constexpr int A = kAngDim<D>;
-    for (int q = 0; q < m; ++q) {
-      const Real R = std::sqrt(b.r2[q]);
-      const Real inv = 1 / R;
-      Real n[D];
-      for (int c = 0; c < D; ++c) n[c] = b.d[c][q] * inv;
-      for (int c = 0; c < D; ++c) b.n[c][q] = n[c];
-      const Real ri = b.ri[q], rj = b.rj[q];
-      const Real rsum = ri + rj;
-      const Real delta = rsum - R;
-      const Real rs = ri * rj / rsum;
-      const Real kk = b.kr[q] > 0 ? b.kr[q] * std::sqrt(rs) : b.k[q];
-      const Real fe_any = Normal::force(kk, delta);
-      const Real fe = delta > 0 ? fe_any : Real(0);
-      b.delta[q] = delta;
-      b.rs[q] = rs;
-      b.fe[q] = fe;
-      Real fn = 0;
-      if constexpr (kSjkr) {
-        // The lens' circle from the three sides: 4 R^2 a^2 = (rsum - R)(rsum + R)(R + dr)(R - dr),
-        // dr = r_a - r_b (from b's side -dr: the same two factors, swapped).
-        const Real dr = ri - rj;
-        const Real p1 = (rsum - R) * (rsum + R), p2 = (R + dr) * (R - dr);
-        const Real a2 = std::max<Real>(p1 * p2 * (0.25 * inv * inv), 0);
-        Real area;
-        if constexpr (D == 3) {
-          area = kPi * a2;
-        } else {
-          const Real tt = t > 0 ? t : 2 * std::min(ri, rj);
-          area = 2 * std::sqrt(a2) * tt;
-        }
-        fn = delta > 0 ? b.kc[q] * area : Real(0);
-      }
-      b.fn[q] = fn;
-      Real mo[A];
-      for (int c = 0; c < A; ++c) mo[c] = 0;
-      if constexpr (kRoll) {
-        Real wt[A];
-        if constexpr (D == 3) {
-          const Real wn_ = (b.wr[0][q] * n[0] + b.wr[1][q] * n[1]) + b.wr[2][q] * n[2];
-          for (int c = 0; c < 3; ++c) wt[c] = b.wr[c][q] - wn_ * n[c];
-        } else {
-          wt[0] = b.wr[0][q];
-        }
-        Real w2 = wt[0] * wt[0];
-        if constexpr (D == 3) w2 = (w2 + wt[1] * wt[1]) + wt[2] * wt[2];
-        const Real wn = std::sqrt(w2);
-        // |M| = min(mu_r R* F_e, I_r |w_t| / h) (h = 0: the first) as a factor on w_t, with one
-        // division: min(A, wn / B) / wn = min(A B, wn) / (wn B), A = mu_r R* F_e, B = h / I_r.
-        const Real Am = b.mu_r[q] * rs * fe, B = b.iir[q] * h;
-        const Real s_any = h > 0 ? std::min(Am * B, wn) / (wn * B) : Am / wn;
-        const bool on = (wn > 0) & (Am > 0);
-        const Real sc = on ? s_any : Real(0);
-        for (int c = 0; c < A; ++c) mo[c] = wt[c] * -sc;
-      }
-      for (int c = 0; c < A; ++c) b.m[c][q] = mo[c];
-      if (fu > 0) {  // (the terms rounded: FixedSum::round, in range |y| < kLimit)
-        bool ok = true;
-        for (int c = 0; c < D; ++c) {
-          const Real y = fn * n[c] * fu;
-          ok &= std::abs(y) < FixedSum::kLimit;
-          b.q[c][q] = FixedSum::round(y);
-        }
-        for (int c = 0; c < A; ++c) {
-          const Real y = mo[c] * tu;
-          ok &= std::abs(y) < FixedSum::kLimit;
-          b.q[D + c][q] = FixedSum::round(y);
-        }
-        b.ok[q] = ok ? Real(1) : Real(0);
-      }
-    }
-  }
-};
-
-template <int D>
-using LanesFn = void (*)(SurfaceLanes<D>&, int, Real, Real, Real, Real);
-
-template <int D, class Normal, bool kRoll, bool kSjkr>
-LanesFn<D> pick_lanes_of(simd::Isa isa) {
-  return simd::pick<LaneMath<D, Normal, kRoll, kSjkr>, SurfaceLanes<D>&, int, Real, Real, Real, Real>(isa);
-}
-
-template <int D, class Normal>
-LanesFn<D> pick_lanes(simd::Isa isa, bool roll, bool sjkr) {
-  if (roll) return sjkr ? pick_lanes_of<D, Normal, true, true>(isa) : pick_lanes_of<D, Normal, true, false>(isa);
-  return sjkr ? pick_lanes_of<D, Normal, false, true>(isa) : pick_lanes_of<D, Normal, false, false>(isa);
-}
-
-}  // namespace
 
 template <int D>
 SurfacePass<D>::~SurfacePass() = default;
@@ -197,6 +24,9 @@ SurfacePass<D>::SurfacePass(SurfaceModels models, const std::vector<particles::M
       rolling_(models_.rolling != "none"),
       sjkr_(models_.cohesion == "sjkr"),
       jkr_(models_.cohesion == "jkr"),
+      epsd_(models_.rolling == "epsd"),
+      col_(friction == "spring" ? 3 : 0),
+      marks_(epsd_ && friction != "spring"),
       law_(&law),
       thickness_(disk_thickness),
       n_mat_(static_cast<int>(m.size())) {
@@ -208,7 +38,8 @@ SurfacePass<D>::SurfacePass(SurfaceModels models, const std::vector<particles::M
       throw InputError("surface_energy (JKR cohesion) needs [contact] normal = \"hertz\" (JKR extends Hertz)");
   }
   for_each_law<NormalLaws>([&]<class N>() {
-    if (std::string(law.name) == N::name) lanes_fn_ = pick_lanes<D, N>(simd::supported(isa), rolling_, sjkr_);
+    if (std::string(law.name) == N::name)
+      lanes_fn_ = pick_lanes<D, N>(simd::supported(isa), epsd_ ? 2 : rolling_ ? 1 : 0, sjkr_);
   });
   lanes_ = std::make_unique<Lanes>();
   table_.resize(static_cast<std::size_t>(n_mat_) * n_mat_);
@@ -216,6 +47,7 @@ SurfacePass<D>::SurfacePass(SurfaceModels models, const std::vector<particles::M
     for (int b = 0; b < n_mat_; ++b) {
       SurfaceParams& p = table_[static_cast<std::size_t>(a) * n_mat_ + b];
       p.mu_r = 0.5 * (m[a].rolling_friction + m[b].rolling_friction);
+      p.eta_r = 0.5 * (m[a].rolling_damping + m[b].rolling_damping);
       p.k_coh = 0.5 * (m[a].cohesion_energy_density + m[b].cohesion_energy_density);
       p.gamma = std::sqrt(m[a].surface_energy * m[b].surface_energy);
     }
@@ -260,8 +92,8 @@ struct SurfacePass<D>::Term {
 template <int D>
 inline typename SurfacePass<D>::Term SurfacePass<D>::wall_term(const particles::PairParams& pp,
                                                                const SurfaceParams& sp, Real ri, Real delta,
-                                                               const Vec<D>& n, const Ang<D>& wr, Real inv_ir,
-                                                               Real h) const {
+                                                               const Vec<D>& n, const Ang<D>& wr, Real inv_ir, Real h,
+                                                               const Ang<D>& phi0, Real tau, Roll* rec) const {
   Term t;
   const Real R = ri;  // (R* of a grain on a wall)
   const Real k = pp.kr > 0 ? pp.kr * std::sqrt(R) : pp.k;  // (the contact loop's k: PairConstants)
@@ -276,10 +108,24 @@ inline typename SurfacePass<D>::Term SurfacePass<D>::wall_term(const particles::
   if (rolling_ && sp.mu_r > 0 && fe > 0) {
     Ang<D> wt = wr;
     if constexpr (D == 3) wt = wr - wr.dot(n) * n;  // (the twist about n is not rolling)
-    const Real wn = wt.norm();
-    const Real A = sp.mu_r * R * fe, B = inv_ir * h;  // (LaneMath's couple)
-    const Real s = h > 0 ? std::min(A * B, wn) / (wn * B) : A / wn;
-    if (wn > 0) t.m = wt * -s;
+    if (epsd_) {  // (LaneMath's EPSD)
+      const Real krr = 2.25 * law_->stiffness(k, delta) * (sp.mu_r * sp.mu_r) * (R * R);
+      const Real lim = sp.mu_r * R * fe;
+      Ang<D> ph = phi0;
+      if constexpr (D == 3) ph = phi0 - phi0.dot(n) * n;
+      ph = ph + tau * wt;
+      const Real mk = krr * ph.norm();
+      const bool plastic = mk > lim;
+      const Real cut = plastic ? lim / mk : Real(1);
+      const Real cd = plastic ? Real(0) : sp.eta_r * 2 * std::sqrt(krr / inv_ir);
+      t.m = -krr * cut * ph - cd * wt;
+      if (rec) *rec = Roll{wt, krr, lim};
+    } else {
+      const Real wn = wt.norm();
+      const Real A = sp.mu_r * R * fe, B = inv_ir * h;  // (LaneMath's couple)
+      const Real s = h > 0 ? std::min(A * B, wn) / (wn * B) : A / wn;
+      if (wn > 0) t.m = wt * -s;
+    }
   }
   return t;
 }
@@ -310,6 +156,8 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
     const std::uint32_t* toff = nl.wall_tri_offsets().data();
     const std::uint32_t* tris = nl.wall_tris().data();
     typename G::Hit hits[G::kMaxHits];
+    const ContactHistory* WR = epsd_ ? in.wall_history_read : nullptr;
+    ContactHistory* WH = epsd_ ? in.wall_history : nullptr;
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto w = wid[k];
@@ -319,9 +167,30 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
         if (st[w].pose.rotating) ww = st[w].pose.omega;
         for (int q = 0; q < nh; ++q) {
           const int mi = s.material[i];
+          // EPSD: the candidate's rolling angle, carried by its first (deepest) contact; the
+          // rolling inertia 1 / (J + m r^2) (a wall: infinite).
+          Ang<D> phi0 = Ang<D>::Zero();
+          Real inv_ir = s.inv_inertia[i];
+          const bool kept = epsd_ && q == 0;
+          if (epsd_) {
+            const Real ii = s.inv_inertia[i], im = s.inv_mass[i], den = im + s.radius[i] * s.radius[i] * ii;
+            inv_ir = den > 0 ? ii * im / den : Real(0);
+          }
+          if (kept && WR)
+            for (int c = 0; c < kAngDim<D>; ++c) phi0(c) = WR->committed()[k * WR->width() + col_ + c];
+          Roll rec;
           const Term t = wall_term((*in.pairs)(mi, wall.material),
                                    table_[static_cast<std::size_t>(mi) * n_mat_ + wall.material], s.radius[i],
-                                   hits[q].delta, hits[q].n, s.w[i] - ww, s.inv_inertia[i], h);
+                                   hits[q].delta, hits[q].n, s.w[i] - ww, inv_ir, h, phi0, in.history_offset,
+                                   kept ? &rec : nullptr);
+          if (kept && WH && hits[q].delta > 0 && rec.kr > 0) {
+            Real nq[3], wq[3];
+            for (int c = 0; c < D; ++c) nq[c] = hits[q].n(c);
+            for (int c = 0; c < kAngDim<D>; ++c) wq[c] = rec.wt(c);
+            record_roll(WH->proposal(), k * static_cast<std::size_t>(WH->width()) + col_, nq, wq, rec.kr, rec.limit,
+                        in.history_weight, in.history_last, 1);
+            if (marks_ && in.history_last) WH->acting()[k] = 1;
+          }
           const Vec<D> fv = t.fn * hits[q].n;
           put(i, 1, fv, t.m);
           if (in.wall_impulse) {  // the wall's load: -F at the contact point, and the couple -M
@@ -379,10 +248,16 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
       b.k[q] = pairs(0, 0).k;
       b.kr[q] = pairs(0, 0).kr;
       b.mu_r[q] = table_[0].mu_r;
+      b.eta[q] = table_[0].eta_r;
       b.kc[q] = table_[0].k_coh;
       b.pair[q] = 0;
     }
   }
+  // EPSD: the committed rolling angles (none outside a history: a fresh start) and the stage.
+  const ContactHistory* H = epsd_ ? in.history_read : nullptr;
+  const Real* committed = H ? H->committed() : nullptr;
+  const auto hw = static_cast<std::size_t>(H ? H->width() : 0);
+  b.tau = in.history_offset;
   int m = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const Vec<D> xi = s.x[i];
@@ -406,6 +281,18 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
         for (int k = 0; k < kAngDim<D>; ++k) b.wr[k][m] = wr(k);
         b.iir[m] = s.inv_inertia[i] + s.inv_inertia[j];
       }
+      if (epsd_) {
+        // 1 / (J + m r^2) = ii im / (im + r^2 ii) (0 for a fixed grain: ii = im = 0).
+        auto roll_inertia = [&](std::uint32_t g) {
+          const Real ii = s.inv_inertia[g], im = s.inv_mass[g], den = im + s.radius[g] * s.radius[g] * ii;
+          return den > 0 ? ii * im / den : Real(0);
+        };
+        b.iia[m] = roll_inertia(static_cast<std::uint32_t>(i)) + roll_inertia(j);
+        b.h[m] = e;
+        const Real sg = D == 2 && s.id[j] < s.id[i] ? Real(-1) : Real(1);  // (2D: kept from the lower id)
+        b.sg[m] = sg;
+        for (int k = 0; k < kAngDim<D>; ++k) b.phi[k][m] = committed ? sg * committed[e * hw + col_ + k] : Real(0);
+      }
       if (!one) {
         const int pi = s.material[i] * n_mat_ + s.material[j];
         const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
@@ -413,24 +300,44 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
         b.k[m] = pp.k;
         b.kr[m] = pp.kr;
         b.mu_r[m] = sp.mu_r;
+        b.eta[m] = sp.eta_r;
         b.kc[m] = sp.k_coh;
         b.pair[m] = pi;
       }
       if (++m == Lanes::kSize) {
-        flush(b, m, in.step, n);
+        flush(b, m, in);
         m = 0;
       }
     }
   }
-  if (m > 0) flush(b, m, in.step, n);
+  if (m > 0) flush(b, m, in);
 }
 
 template <int D>
-void SurfacePass<D>::flush(Lanes& b, int m, Real h, std::size_t n_owned) const {
+void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
   constexpr int A = kAngDim<D>;
+  const Real h = in.step;
+  const std::size_t n_owned = in.store->n_owned;
+  // EPSD: the stage's share of each acting lane's rolling angle (after the lanes, below).
+  auto record = [&]() {
+    if (!epsd_ || !in.history) return;
+    ContactHistory& H = *in.history;
+    Real* next = H.proposal();
+    char* seen = H.acting().data();
+    const auto w = static_cast<std::size_t>(H.width());
+    for (int q = 0; q < m; ++q) {
+      if (!(b.delta[q] > 0)) continue;  // (not acting: the entry opens, its proposal zero)
+      Real nq[3], wq[3];
+      for (int c = 0; c < D; ++c) nq[c] = b.n[c][q];
+      for (int c = 0; c < A; ++c) wq[c] = b.wt[c][q];
+      record_roll(next, b.h[q] * w + col_, nq, wq, b.krr[q], b.mm[q], in.history_weight, in.history_last, b.sg[q]);
+      if (marks_ && in.history_last) seen[b.h[q]] = 1;
+    }
+  };
   if (!jkr_) {
     // Rounded in the lanes: each lane's integers into both grains' sums.
     lanes_fn_(b, m, h, thickness_, 1 / funit_, 1 / tunit_);
+    record();
     std::uint64_t* const F = fsum_.data();
     std::uint64_t* const T = rolling_ ? tsum_.data() : nullptr;
     for (int q = 0; q < m; ++q) {
@@ -454,6 +361,7 @@ void SurfacePass<D>::flush(Lanes& b, int m, Real h, std::size_t n_owned) const {
     return;
   }
   lanes_fn_(b, m, h, thickness_, 0, 0);
+  record();
   for (int q = 0; q < m; ++q) {
     Vec<D> nv;
     for (int c = 0; c < D; ++c) nv(c) = b.n[c][q];
@@ -472,9 +380,30 @@ void SurfacePass<D>::flush(Lanes& b, int m, Real h, std::size_t n_owned) const {
 }
 
 template <int D>
+void SurfacePass<D>::record_roll(Real* next, std::size_t at, const Real* n, const Real* wt, Real kr, Real limit,
+                                 Real weight, bool last, Real sign) const {
+  constexpr int A = kAngDim<D>;
+  Real x[3] = {0, 0, 0};
+  for (int c = 0; c < A; ++c) x[c] = sign * next[at + c] + weight * wt[c];  // (2D: from the lane's side)
+  if (last) {
+    if constexpr (D == 3) {
+      const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
+      for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
+    }
+    Real x2 = x[0] * x[0];
+    if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
+    const Real mag = kr * std::sqrt(x2);
+    if (mag > limit)
+      for (int c = 0; c < A; ++c) x[c] = x[c] * (limit / mag);
+  }
+  for (int c = 0; c < A; ++c) next[at + c] = sign * x[c];
+}
+
+template <int D>
 std::string SurfacePass<D>::describe() const {
   std::string out;
-  if (models_.rolling != "none") out += "rolling resistance: constant torque (capped)";
+  if (models_.rolling == "constant") out += "rolling resistance: constant torque (capped)";
+  if (models_.rolling == "epsd") out += "rolling resistance: EPSD (spring in the history)";
   if (models_.cohesion != "none") out += std::string(out.empty() ? "" : ", ") + "cohesion: " + models_.cohesion;
   return out;
 }

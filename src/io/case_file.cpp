@@ -10,6 +10,7 @@
 #include "case_clumps.hpp"
 #include "case_tray.hpp"
 #include "granula/contact/law_registry.hpp"
+#include "granula/contact/rolling_cohesion.hpp"
 #include "granula/core/error.hpp"
 #include "toml_reader.hpp"
 
@@ -131,6 +132,9 @@ void read_contact(Reader& top, CaseConfig& c) {
     c.contact.resolve_onset = r.choice("onset", "resolve", {"resolve", "sample"}) == "resolve";
     c.contact.match_step = r.boolean("match_step", false);
     c.contact.history = r.choice("history", "none", {"none", "impulse"});
+    c.contact.rolling = r.choice("rolling", "constant", {"constant", "epsd"});
+    if (c.contact.rolling == "epsd" && c.contact.history != "none")
+      r.fail("history", "rolling = \"epsd\" keeps its rolling spring in the contact history; it takes no other");
     if (c.contact.friction == "spring") {
       // The tangential spring keeps its displacement in the contact history.
       if (c.contact.history != "none")
@@ -155,6 +159,10 @@ void read_contact(Reader& top, CaseConfig& c) {
 /// combinations the models cannot do refused at the key.
 void read_surface(Reader& r, const CaseConfig& c, particles::Material& m) {
   m.rolling_friction = r.nonneg("rolling_friction", 0);
+  m.rolling_damping = r.nonneg("rolling_damping", 0);
+  if (m.rolling_damping > 1) r.fail("rolling_damping", "is a fraction of the critical damping, at most 1");
+  if (m.rolling_damping > 0 && c.contact.rolling != "epsd")
+    r.fail("rolling_damping", "is the EPSD rolling dashpot: it needs [contact] rolling = \"epsd\"");
   if (m.rolling_friction > 0 && c.contact.friction == "none")
     r.fail("rolling_friction", "needs a friction law ([contact] friction): without one the grains do not turn");
   m.cohesion_energy_density = r.nonneg("cohesion_energy_density", 0);
@@ -510,6 +518,8 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   read_simulation(top, c);
   read_contact(top, c);
   read_materials(top, c);
+  // EPSD rolling keeps its spring in the contact history (with the tangential spring's).
+  c.contact.history = contact::history_kind(c.contact, c.materials);
   read_walls(top, c, grains);
   detail::read_clumps(top, c);
 

@@ -119,7 +119,7 @@ void Simulation<D>::initialize() {
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
   pairs_ = particles::PairTable(materials_);
-  if (const contact::SurfaceModels sm = contact::surface_models(materials_); sm.any())
+  if (const contact::SurfaceModels sm = contact::surface_models(materials_, opt_.contact.rolling); sm.any())
     surface_ = std::make_unique<contact::SurfacePass<D>>(sm, materials_, normal_law(), opt_.contact.friction,
                                                          opt_.disk_thickness, opt_.contact.isa);
   pairs_.set_tangential_ratio(opt_.contact.kt_ratio);
@@ -162,14 +162,18 @@ void Simulation<D>::initialize() {
   last_rebuild_step_ = -1;
   // The tangential spring keeps its state in the history (the case reader says so too).
   if (opt_.contact.friction == "spring" && opt_.contact.history == "none") opt_.contact.history = "spring";
-  if (opt_.contact.friction == "spring" && opt_.contact.history != "spring")
+  opt_.contact.history = contact::history_kind(opt_.contact, materials_);  // (EPSD rolling: its spring too)
+  const std::string& kind = opt_.contact.history;
+  if (opt_.contact.friction == "spring" && kind != "spring" && kind != "spring+rolling")
     throw InputError("friction = \"spring\" keeps the spring's state; it takes no other history");
-  if (const int w = contact::history_width(opt_.contact.history); w > 0 && !history_) {
+  if (const int w = contact::history_width(kind); w > 0 && !history_) {
     // A spring's displacement vector changes sign with the side (odd; in 2D it is a number
-    // along t, which changes sign with the side itself: the same from both); walls keep theirs too.
-    const bool spring = opt_.contact.history == "spring";
-    history_ = std::make_unique<contact::ContactHistory>(w, spring && D == 3);
-    if (spring) wall_history_ = std::make_unique<contact::ContactHistory>(w);
+    // along t, which changes sign with the side itself: the same from both), and so does the
+    // rolling spring's angle in 3D (in 2D it is kept from the lower id's side: the same from
+    // both, contact/rolling_cohesion.hpp); walls keep theirs too.
+    const bool springs = kind == "spring" || kind == "rolling" || kind == "spring+rolling";
+    history_ = std::make_unique<contact::ContactHistory>(w, springs && D == 3);
+    if (springs) wall_history_ = std::make_unique<contact::ContactHistory>(w);
   }
   initialized_ = true;
   apply_fixed(t_);  // (the lists are built on the fixed grains' places at t)
@@ -422,7 +426,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     in.wall_impulse_unit = wall_unit_;
     in.wall_impulse_weight = call.weight;
   }
-  const contact::ForceStats st = kernel_->compute(in, store_.f, store_.tq);
+  const contact::ForceStats st = kernel_->compute(law_input(in), store_.f, store_.tq);
   if (surface_) surface_->add(in, store_.f, store_.tq);
   if (staged) {
     history_->end_stage(call.last);

@@ -17,7 +17,7 @@ void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& o
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
   in.history_read = history_.get();
   in.wall_history_read = wall_history_.get();
-  kernel_->observe(in, out);
+  kernel_->observe(law_input(in), out);
 }
 
 template <int D>

@@ -40,6 +40,10 @@ struct ContactOptions {
   /// SpringFriction: k_t / (dF / d delta) ([contact] tangential_stiffness_ratio); 0: 2/7, or
   /// Mindlin's 4 G* / E* for materials given by E and nu (PairTable::set_tangential_ratio).
   Real kt_ratio = 0;
+  /// [contact] rolling: the rolling resistance of materials with rolling_friction > 0
+  /// (contact/rolling_cohesion.hpp): "constant" (type A) or "epsd" (the elastic-plastic spring-
+  /// dashpot of Ai et al. 2011, its spring kept in the contact history).
+  std::string rolling = "constant";
 };
 
 /// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =

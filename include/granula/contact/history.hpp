@@ -85,7 +85,9 @@ class ContactHistory {
 /// The state kinds a case can keep ([contact] history): "none", "impulse" (one double a
 /// contact: the elastic normal impulse, the time integral of the normal law's force, since the
 /// contact closed; a diagnostic and the test of the machinery) or "spring" (SpringFriction's
-/// tangential displacement, 3 doubles, 2D using the first; pairs and walls). Widths 0, 1, 3.
+/// tangential displacement, 3 doubles, 2D using the first; pairs and walls), "rolling" (the EPSD
+/// rolling spring of contact/rolling_cohesion.hpp, 3 doubles, 2D the first) or "spring+rolling"
+/// (both: the spring in 0-2, the rolling spring in 3-5). Widths 0, 1, 3, 3, 6.
 int history_width(const std::string& kind);
 
 }  // namespace granula::contact

@@ -9,6 +9,14 @@
 //   1 / J_i + 1 / J_j, h the integrator's window (ForceInput::step), so that the couple stops the
 //   relative rolling within the step and does not chatter; outside a step (h = 0) the sign law.
 //   Needs a friction law (the grains turn).
+// * Rolling resistance, elastic-plastic spring-dashpot (EPSD, Ai et al. 2011, [contact] rolling =
+//   "epsd"): a rolling spring M_k = -k_r phi, k_r = 2.25 k_n mu_r^2 R*^2 (k_n = dF/d delta of the
+//   normal law), phi the relative rolling angle kept in the contact history (as the tangential
+//   spring: phi_0 without its part along n, plus tau w_r at a stage tau into the step; the step's
+//   end proposes phi_0 + sum of the stages' weight x w_r, projected and truncated to |k_r phi| <=
+//   mu_r R* F_e), and a dashpot M_d = -eta_r 2 sqrt(I_r k_r) w_r while the spring is below its
+//   limit, 1 / I_r = sum over the two grains of 1 / (J + m r^2) (a wall: the grain's). In 2D phi
+//   is kept as the lower id's angle relative to the other's (the same number from both sides).
 // * Cohesion, simplified JKR (`sjkr`, LIGGGHTS' cohesion sjkr): an attraction k_c A along n while
 //   the grains overlap, k_c the cohesion energy density (J/m^3) and A the contact's area: pi a^2
 //   in 3D, a the radius of the overlap lens' circle; 2D: 2 a t, t the disk thickness (0: as thick
@@ -46,20 +54,28 @@ namespace granula::contact {
 /// (the mean) and the surface energy (the geometric mean).
 struct SurfaceParams {
   Real mu_r = 0;
+  Real eta_r = 0;  ///< EPSD's rolling dashpot ratio (the mean)
   Real k_coh = 0;
   Real gamma = 0;
 };
 
-/// What the materials ask for: "none" | "constant" (rolling), "none" | "sjkr" | "jkr" (cohesion).
+/// What the materials ask for: "none" | "constant" | "epsd" (rolling), "none" | "sjkr" | "jkr"
+/// (cohesion).
 struct SurfaceModels {
   std::string rolling = "none";
   std::string cohesion = "none";
   bool any() const { return rolling != "none" || cohesion != "none"; }
 };
 
-/// The models the materials imply: rolling_friction > 0 on any material: "constant";
-/// cohesion_energy_density > 0: "sjkr"; surface_energy > 0: "jkr" (both: an InputError).
-SurfaceModels surface_models(const std::vector<particles::Material>& m);
+/// The models the materials imply: rolling_friction > 0 on any material: `rolling` ("constant" or
+/// "epsd": [contact] rolling); cohesion_energy_density > 0: "sjkr"; surface_energy > 0: "jkr"
+/// (both: an InputError).
+SurfaceModels surface_models(const std::vector<particles::Material>& m, const std::string& rolling = "constant");
+
+/// The contact history a run keeps (ContactHistory's kinds): o.history, or with EPSD rolling
+/// (o.rolling = "epsd" and a material with rolling_friction > 0) "rolling", "spring+rolling"
+/// with the tangential spring.
+std::string history_kind(const ContactOptions& o, const std::vector<particles::Material>& m);
 
 /// JKR's normal force (repulsive > 0) at the overlap delta for the effective modulus es, radius
 /// R and work of adhesion w, on the stable branch (a above the neck's); 0 at or beyond the neck
@@ -103,14 +119,25 @@ class SurfacePass {
   using LanesFn = void (*)(Lanes&, int, Real, Real, Real, Real);
   /// The pairs in blocks: gathered (scalar), their law in lanes (lanes_fn_), scattered.
   void pairs_in_lanes(const ForceInput<D>& in) const;
-  void flush(Lanes& b, int m, Real h, std::size_t n_owned) const;
+  void flush(Lanes& b, int m, const ForceInput<D>& in) const;
   /// Adds sign x (force, couple) to owned grain g's sums.
   void put(std::size_t g, Real sign, const Vec<D>& fv, const Ang<D>& m) const;
   /// A wall contact of grain i (radius ri, overlap delta, unit normal n towards the wall, wr =
-  /// w_i - the wall's, inv_ir = 1 / J_i).
+  /// w_i - the wall's, inv_ir = 1 / J_i for the capped couple, 1 / (J_i + m_i r_i^2) for EPSD's).
+  /// EPSD: phi0, the committed rolling angle, and tau; rec (out, where given): what the stage
+  /// adds to the proposal, and the spring's stiffness and limit.
+  struct Roll {
+    Ang<D> wt = Ang<D>::Zero();
+    Real kr = 0, limit = 0;
+  };
   [[gnu::always_inline]] inline Term wall_term(const particles::PairParams& pp, const SurfaceParams& sp, Real ri,
-                                               Real delta, const Vec<D>& n, const Ang<D>& wr, Real inv_ir,
-                                               Real h) const;
+                                               Real delta, const Vec<D>& n, const Ang<D>& wr, Real inv_ir, Real h,
+                                               const Ang<D>& phi0, Real tau, Roll* rec) const;
+  /// EPSD's proposal for history entry `at` (its first component) of a stage: + weight x wt, and
+  /// at the last stage projected on n's plane (3D) and truncated to |k_r phi| <= limit; sign: 2D's
+  /// orientation of the stored angle.
+  void record_roll(Real* next, std::size_t at, const Real* n, const Real* wt, Real kr, Real limit, Real weight,
+                   bool last, Real sign) const;
   /// One contact, from i's side: rj = 0 for a wall; dist: the centres' distance (a pair's; R* and
   /// the lens from it); n: the unit normal i to j (to the wall); wr = w_i - w_j; inv_ir = 1 / I_r.
   [[gnu::always_inline]] inline Term evaluate(const particles::PairParams& pp, const SurfaceParams& sp, Real ri,
@@ -118,6 +145,9 @@ class SurfacePass {
                                               Real inv_ir, Real h) const;
   SurfaceModels models_;
   bool rolling_ = false, sjkr_ = false, jkr_ = false;  ///< models_, as flags for the loop
+  bool epsd_ = false;        ///< rolling is EPSD: its spring in the history's columns [col_, col_ + 3)
+  int col_ = 0;              ///< 3 after the tangential spring's (friction = "spring"), else 0
+  bool marks_ = false;       ///< the history holds only the rolling spring: this pass marks the acting entries
   const NormalLaw* law_;
   Real thickness_;
   int n_mat_;

@@ -23,7 +23,8 @@ struct Material {
   Real youngs_modulus = 0;  ///< E, Pa
   Real poisson_ratio = 0;   ///< nu
   // Rolling resistance and cohesion (contact/rolling_cohesion.hpp; 0: none).
-  Real rolling_friction = 0;         ///< mu_r: the constant rolling torque's lever over R*
+  Real rolling_friction = 0;         ///< mu_r: the rolling torque's limit's lever over R*
+  Real rolling_damping = 0;          ///< eta_r: the EPSD rolling dashpot over its critical value
   Real cohesion_energy_density = 0;  ///< k_c, J/m^3: the simplified JKR's attraction k_c x the contact area
   Real surface_energy = 0;           ///< gamma, J/m^2: JKR's (the work of adhesion w = 2 gamma)
 };

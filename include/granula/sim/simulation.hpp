@@ -267,6 +267,15 @@ class Simulation final : private integrate::Rhs<D> {
   particles::ContactRecords records_;                 ///< the history between detach and attach (a rebuild, a restart)
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
+  /// The contact law's view of an evaluation: without the history where it holds only the EPSD
+  /// rolling spring (kind "rolling": the law keeps nothing there; SurfacePass reads in itself).
+  contact::ForceInput<D> law_input(contact::ForceInput<D> in) const {
+    if (opt_.contact.history == "rolling") {
+      in.history = in.wall_history = nullptr;
+      in.history_read = in.wall_history_read = nullptr;
+    }
+    return in;
+  }
   std::unique_ptr<parallel::Domain<D>> domain_;
   std::unique_ptr<contact::ForceKernel<D>> kernel_;
   std::unique_ptr<contact::SurfacePass<D>> surface_;  ///< rolling resistance and cohesion, else null
