@@ -16,12 +16,27 @@
 
 #include "granula/core/error.hpp"
 #include "granula/io/h5_reader.hpp"
+#include "h5_util.hpp"
 #include "h5_writer_internal.hpp"
 
 namespace granula::io {
 
+using detail::all_true;
+using detail::bcast_string;
+using detail::check;
+using detail::collective_dxpl;
+using detail::fail;
 using detail::frame_name;
+using detail::h5_detail;
+using detail::Handle;
 using detail::kH5Name;
+using detail::link_exists;
+using detail::no_fill_dcpl;
+using detail::set_driver;
+using detail::write_attr;
+using detail::write_root_rows;
+using detail::write_rows;
+using detail::write_string_attr;
 
 namespace {
 
@@ -30,187 +45,6 @@ constexpr const char* kXdmfName = "granula.xdmf";
 /// flush: some 1 200 frames (a frame's metadata, 3.5 kB of 7 datasets and 11 attributes, does
 /// not grow with its grains; in memory it takes about 18 times as much: some 75 MB).
 constexpr std::size_t kMaxMetadataBytes = std::size_t{4} << 20;
-
-// ---- errors ------------------------------------------------------------------------------
-
-herr_t collect_error(unsigned /*n*/, const H5E_error2_t* e, void* data) {
-  auto* out = static_cast<std::vector<std::string>*>(data);
-  std::string s = e->func_name ? e->func_name : "?";
-  if (e->desc && *e->desc) s += ": " + std::string(e->desc);
-  out->push_back(std::move(s));
-  return 0;
-}
-
-/// The API-level and the innermost message of the current HDF5 error stack; clears it.
-std::string h5_detail() {
-  std::vector<std::string> msgs;
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, collect_error, &msgs);
-  H5Eclear2(H5E_DEFAULT);
-  if (msgs.empty()) return {};
-  std::string s = ": " + msgs.front();
-  if (msgs.size() > 1) s += " (" + msgs.back() + ")";
-  return s;
-}
-
-[[noreturn]] void fail(const std::string& file, const std::string& op) {
-  throw RunError("HDF5 output '" + file + "': " + op + " failed" + h5_detail());
-}
-
-/// Throws RunError naming file and op when an HDF5 call returned a negative value.
-template <class T>
-T check(T rc, const std::string& file, const std::string& op) {
-  if (rc < 0) fail(file, op);
-  return rc;
-}
-
-/// Owns one HDF5 identifier.
-class Handle {
- public:
-  using Closer = herr_t (*)(hid_t);
-  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
-  ~Handle() {
-    if (id_ >= 0) closer_(id_);
-  }
-  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-  Handle& operator=(Handle&&) = delete;
-  operator hid_t() const { return id_; }
-
- private:
-  hid_t id_;
-  Closer closer_;
-};
-
-// ---- MPI helpers -------------------------------------------------------------------------
-
-bool all_true(MPI_Comm comm, bool local) {
-  int in = local ? 1 : 0, out = 0;
-  MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_MIN, comm);
-  return out == 1;
-}
-
-/// Broadcasts rank 0's string (an error message, empty when fine).
-std::string bcast_string(MPI_Comm comm, std::string s) {
-  unsigned long long n = s.size();
-  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm);
-  s.resize(n);
-  if (n > 0) MPI_Bcast(s.data(), static_cast<int>(n), MPI_CHAR, 0, comm);
-  return s;
-}
-
-// ---- HDF5 helpers ------------------------------------------------------------------------
-
-/// Collective MPI-IO transfers; a one-rank run writes through the POSIX driver (serial).
-Handle collective_dxpl(const std::string& file, bool serial) {
-  Handle dxpl(check(H5Pcreate(H5P_DATASET_XFER), file, "H5Pcreate(xfer)"), H5Pclose);
-  if (!serial) check(H5Pset_dxpl_mpio(dxpl, H5FD_MPIO_COLLECTIVE), file, "H5Pset_dxpl_mpio");
-  return dxpl;
-}
-
-/// The file driver: MPI-IO on several ranks; on one rank the POSIX (sec2) driver, which
-/// skips the MPI-IO layer (measured: 56 % of dd through MPI-IO at 1 rank).
-herr_t set_driver(hid_t fapl, MPI_Comm comm) {
-  int size = 1;
-  MPI_Comm_size(comm, &size);
-  return size == 1 ? H5Pset_fapl_sec2(fapl) : H5Pset_fapl_mpio(fapl, comm, MPI_INFO_NULL);
-}
-
-Handle no_fill_dcpl(const std::string& file) {
-  Handle dcpl(check(H5Pcreate(H5P_DATASET_CREATE), file, "H5Pcreate(dcpl)"), H5Pclose);
-  check(H5Pset_fill_time(dcpl, H5D_FILL_TIME_NEVER), file, "H5Pset_fill_time");
-  return dcpl;
-}
-
-void write_attr(hid_t loc, const char* name, hid_t file_type, hid_t mem_type, const void* value,
-                const std::string& file) {
-  const std::string op = std::string("attribute '") + name + "'";
-  Handle space(check(H5Screate(H5S_SCALAR), file, op), H5Sclose);
-  Handle attr(check(H5Acreate2(loc, name, file_type, space, H5P_DEFAULT, H5P_DEFAULT), file, op), H5Aclose);
-  check(H5Awrite(attr, mem_type, value), file, op);
-}
-
-/// The attribute "sum64" of a dataset of 8-byte elements (io::sum64; io::H5In checks it):
-/// local is the sum of this rank's terms; the ranks' sums are added (collective).
-void write_sum64(hid_t dset, std::uint64_t local, MPI_Comm comm, const std::string& file) {
-  std::uint64_t total = 0;
-  MPI_Allreduce(&local, &total, 1, MPI_UINT64_T, MPI_SUM, comm);
-  write_attr(dset, "sum64", H5T_STD_U64LE, H5T_NATIVE_UINT64, &total, file);
-}
-
-void write_string_attr(hid_t loc, const char* name, const std::string& value, const std::string& file) {
-  Handle type(check(H5Tcopy(H5T_C_S1), file, "H5Tcopy"), H5Tclose);
-  check(H5Tset_size(type, std::max<std::size_t>(value.size(), 1)), file, "H5Tset_size");
-  check(H5Tset_strpad(type, H5T_STR_NULLPAD), file, "H5Tset_strpad");
-  const std::string padded = value.empty() ? std::string(1, '\0') : value;
-  write_attr(loc, name, type, type, padded.data(), file);
-}
-
-/// Creates a dataset of global shape [total] or [total, comps]; this rank writes rows
-/// [offset, offset + n_local) collectively (n_local == 0: empty selections).
-/// The dataset carries its checksum (attribute sum64; its elements are 8 bytes).
-void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_type, const void* data, hsize_t n_local,
-                hsize_t offset, hsize_t total, hsize_t comps, hid_t dcpl, hid_t dxpl, MPI_Comm comm,
-                const std::string& file) {
-  const std::string op = "dataset '" + name + "'";
-  const int rank = comps == 1 ? 1 : 2;
-  const std::array<hsize_t, 2> dims{total, comps};
-  Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
-  Handle dset(
-      check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
-      H5Dclose);
-  if (total == 0) return;  // no storage to write to (same on every rank)
-  const std::array<hsize_t, 2> mdims{std::max<hsize_t>(n_local, 1), comps};
-  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
-  if (n_local == 0) {
-    check(H5Sselect_none(mspace), file, op);
-    check(H5Sselect_none(fspace), file, op);
-  } else {
-    const std::array<hsize_t, 2> start{offset, 0}, count{n_local, comps};
-    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), file, op);
-  }
-  static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
-  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file, "write " + op);
-  write_sum64(dset, n_local ? sum64(data, n_local * comps, offset * comps) : 0, comm, file);
-}
-
-/// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
-/// It carries its checksum (attribute sum64, of rank 0's data).
-void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,
-                     hid_t lcpl, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
-  const std::string op = "dataset '" + name + "'";
-  const hsize_t rows = data.size() / cols;
-  const int rank = cols == 1 ? 1 : 2;
-  const std::array<hsize_t, 2> dims{rows, cols};
-  Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
-  Handle dset(
-      check(H5Dcreate2(loc, name.c_str(), H5T_IEEE_F64LE, fspace, lcpl, dcpl, H5P_DEFAULT), file, "create " + op),
-      H5Dclose);
-  if (rows == 0) return;  // no storage to write to (same on every rank)
-  const std::array<hsize_t, 2> mdims{rows, cols};
-  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
-  if (!root) {
-    check(H5Sselect_none(mspace), file, op);
-    check(H5Sselect_none(fspace), file, op);
-  }
-  check(H5Dwrite(dset, H5T_NATIVE_DOUBLE, mspace, fspace, dxpl, data.data()), file, "write " + op);
-  write_sum64(dset, root ? sum64(data.data(), data.size(), 0) : 0, comm, file);
-}
-
-/// True when every component of path exists (H5Lexists needs existing parents).
-bool link_exists(hid_t file, const std::string& path, const std::string& fname) {
-  std::size_t pos = path.front() == '/' ? 1 : 0;
-  while (pos <= path.size()) {
-    std::size_t next = path.find('/', pos);
-    if (next == std::string::npos) next = path.size();
-    if (next > pos) {
-      const std::string prefix = path.substr(0, next);
-      if (check(H5Lexists(file, prefix.c_str(), H5P_DEFAULT), fname, "H5Lexists '" + prefix + "'") <= 0) return false;
-    }
-    pos = next + 1;
-  }
-  return true;
-}
 
 /// One dataset of a frame.
 struct FrameDataset {
