@@ -177,6 +177,55 @@ std::string epsd_bed_case(const char* integrator, bool spring) {
   s.replace(s.find(z), z.size(), z + "rolling_friction = 0.2\nrolling_damping = 0.3\n");
   return s;
 }
+// JKR (3D, Hertz from E and nu): whether each contact has formed, in the history ("jkr"), with
+// the tangential spring's ("spring+jkr"); a 3D packed bed shaken on its floor.
+std::string jkr_bed_case() {
+  return R"([simulation]
+dimension = 3
+dt = 2.0e-5
+duration = 0.04
+integrator = "verlet"
+seed = 3
+gravity = [0.0, -9.81, 0.0]
+
+[contact]
+normal = "hertz"
+friction = "spring"
+
+[[material]]
+name = "grain"
+density = 1200.0
+youngs_modulus = 1.0e6
+poisson_ratio = 0.3
+surface_energy = 0.02
+friction = 0.5
+viscosity = 0.5
+restitution = 0.5
+
+[[wall]]
+type = "box"
+min = [0.0, 0.0, 0.0]
+max = [0.02, 0.2, 0.02]
+open = ["+y"]
+motion = { type = "harmonic", axis = [1.0, 0.0, 0.0], amplitude = 0.0005, frequency = 9.0 }
+
+[[particles]]
+generator = "lattice"
+count = 100
+radius = 0.002
+spacing = [0.004, 0.004, 0.004]
+region = { min = [0.0, 0.0, 0.0], max = [0.0201, 0.0401, 0.0201] }
+
+[output]
+every = 0.005
+
+[checkpoint]
+every = 0.01
+)";
+}
+TEST(Checkpoint, RestartWithJkrAndSpringsIsBitIdenticalAcrossRankCountsVerlet) {
+  check_restarts(jkr_bed_case(), "jkr_spring_verlet");
+}
 TEST(Checkpoint, RestartWithEpsdRollingIsBitIdenticalAcrossRankCountsRk2) {
   check_restarts(epsd_bed_case("rk2", false), "epsd_rk2");
 }

@@ -6,6 +6,7 @@
 //   radius) and JKR's 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3), for a pair and a wall;
 // * JKR's pull-off: a ball hangs under a ceiling by adhesion when its weight is 0.9 of
 //   3 pi gamma R and falls when it is 1.1 of it; at rest, at JKR's equilibrium overlap;
+// * JKR's hysteresis: an elastic impact loses the tensile branch's work, and a slow one is captured;
 // * a ball settled on a floor with the simplified JKR at the overlap of k delta - k_c pi a^2 = m g.
 #include <gtest/gtest.h>
 
@@ -264,23 +265,26 @@ TEST(Cohesion, JkrForceAgainstTheParametricClosedForm) {
   m.poisson_ratio = nu;
   m.stiffness = 0;
   m.surface_energy = gamma;
+  // (A contact that has not formed, the first evaluation's, acts only while touching: at
+  // delta(a) < 0, a at or below the pull-off point's, no force; JKR's hysteresis.)
   for (Real f : {0.8, 1.0, 2.5}) {
     const Real a = f * j.a_pulloff();
     const Real fw = contact_force<3>(m, r, 0, j.delta(a), "hertz", true);
-    EXPECT_NEAR(fw, -j.force(a), 1e-9 * 1.5 * kPi * j.w * r) << f;  // (+y: towards the ceiling)
+    const Real want = j.delta(a) > 0 ? -j.force(a) : 0;
+    EXPECT_NEAR(fw, want, 1e-9 * 1.5 * kPi * j.w * r) << f;  // (+y: towards the ceiling)
   }
   // A pair of equal balls: R* = r / 2.
   const Jkr jp{es, 0.5 * r, 2 * gamma};
   for (Real f : {0.8, 2.5}) {
     const Real a = f * jp.a_pulloff();
     const Real fp = contact_force<3>(m, r, r, jp.delta(a), "hertz", false);
-    EXPECT_NEAR(fp, -jp.force(a), 1e-9 * 1.5 * kPi * jp.w * jp.R) << f;
+    const Real want = jp.delta(a) > 0 ? -jp.force(a) : 0;
+    EXPECT_NEAR(fp, want, 1e-9 * 1.5 * kPi * jp.w * jp.R) << f;
   }
 }
 
 /// A ball hanging under a ceiling by JKR adhesion, its weight `load` x the pull-off force
-/// 3 pi gamma r, starting at rest at the equilibrium overlap (load < 1) or at the pull-off point;
-/// eta: the body viscosity.
+/// 3 pi gamma r, released touching; eta: the body viscosity.
 /// Returns the ball's height after t_end (its centre; 0 is the ceiling) and its equilibrium's.
 std::pair<Real, Real> hang(Real load, Real eta) {
   const Real E = 1e7, nu = 0.3, gamma = 0.05, r = 0.005, g = 9.81, t_end = 0.1;
@@ -299,12 +303,14 @@ std::pair<Real, Real> hang(Real load, Real eta) {
   Vec<3> gv(0, -g, 0);
   auto sim = make<3>(m, 1e-6, gv, "capped", "hertz");
   sim->add_wall(plane<3>(0, -1));
+  // The equilibrium under the load (none above the pull-off force); the ball starts touching
+  // (10 nm), so that the contact forms, and settles there (or falls).
   const Real a0 = load < 1 ? j.a_at_force(-load * f_c) : j.a_pulloff();
-  const Real y0 = -(r - j.delta(a0));
-  sim->add_particle(0, r, Vec<3>(0, y0, 0));
+  const Real y_eq = -(r - j.delta(a0));
+  sim->add_particle(0, r, Vec<3>(0, -(r - 1e-8), 0));
   sim->initialize();
   sim->run_steps(static_cast<long long>(t_end / 1e-6));
-  return {sim->store().x[0](1), y0};
+  return {sim->store().x[0](1), y_eq};
 }
 
 TEST(Cohesion, JkrBallHangsBelowThePullOffForceAndFallsAbove) {
@@ -315,9 +321,70 @@ TEST(Cohesion, JkrBallHangsBelowThePullOffForceAndFallsAbove) {
   EXPECT_NEAR(y_hold, y_eq, 1e-6 * r);
   EXPECT_LT(y_eq, -r);  // (the equilibrium lies beyond touching: the neck holds it)
   const auto [y_fall, y_start] = hang(1.1, 0);
-  std::printf("[ measured ] JKR hanging at 1.1 of the pull-off force: centre %.4e m after 0.1 s (start %.4e)\n", y_fall,
-              y_start);
+  std::printf("[ measured ] JKR hanging at 1.1 of the pull-off force: centre %.4e m after 0.1 s\n", y_fall);
+  (void)y_start;
   EXPECT_LT(y_fall, -2 * r);
+}
+
+/// JKR's hysteresis: an elastic impact (no dashpot) loses the work of the tensile branch from
+/// touching (delta = 0) to the neck, W = int_{a_neck}^{a_0} -F(a) delta'(a) da (the branch above
+/// delta = 0 is walked both ways), so the rebound speed is sqrt(v^2 - 2 W / m*) and an impact
+/// slower than sqrt(2 W / m*) is captured. wall: a ball on a plane (m* = m, R* = r), else two
+/// equal balls meeting head-on (m* = m / 2, R* = r / 2). Returns (rebound speed / closed form,
+/// or the final overlap / |neck| when captured).
+Real jkr_impact(Real v_over_vc, bool wall) {
+  const Real E = 1e7, nu = 0.3, gamma = 0.05, r = 0.005, rho = 2500, dt = 5e-7;
+  const Real es = E / (2 * (1 - nu * nu));
+  const Real R = wall ? r : 0.5 * r;
+  const Jkr j{es, R, 2 * gamma};
+  const Real mass = rho * grain_volume(3, r, 0), ms = wall ? mass : 0.5 * mass;
+  // W by Simpson's rule in a, from the neck's a (9^(-1/3) a_pulloff) to delta = 0's.
+  const Real a_n = j.a_pulloff() / std::cbrt(9.0), a_0 = std::cbrt(2 * kPi * j.w * R * R / es);
+  const int N = 20000;
+  auto integrand = [&](Real a) {
+    const Real h = 1e-7 * a;
+    return -j.force(a) * (j.delta(a + h) - j.delta(a - h)) / (2 * h);
+  };
+  Real W = integrand(a_n) + integrand(a_0);
+  for (int k = 1; k < N; ++k) W += (k % 2 ? 4 : 2) * integrand(a_n + (a_0 - a_n) * k / N);
+  W *= (a_0 - a_n) / (3 * N);
+  const Real vc = std::sqrt(2 * W / ms), v = v_over_vc * vc;
+  particles::Material m;
+  m.density = rho;
+  m.youngs_modulus = E;
+  m.poisson_ratio = nu;
+  m.stiffness = 0;
+  m.surface_energy = gamma;
+  m.friction = 0.5;
+  auto sim = make<3>(m, dt, Vec<3>::Zero(), "capped", "hertz");
+  const Real gap = 1e-6;  // (apart at the start: the contact forms as they touch)
+  if (wall) {
+    sim->add_wall(test::floor_plane<3>(0));
+    sim->add_particle(0, r, Vec<3>(0, r + gap, 0), Vec<3>(0, -v, 0));
+  } else {
+    sim->add_particle(0, r, Vec<3>(0, 0, 0), Vec<3>(0, 0.5 * v, 0));
+    sim->add_particle(0, r, Vec<3>(0, 2 * r + gap, 0), Vec<3>(0, -0.5 * v, 0));
+  }
+  sim->initialize();
+  const Real t_end = 20 * gap / v + 0.05;  // (an impact lasts some 10 ms)
+  sim->run_steps(static_cast<long long>(t_end / dt));
+  const auto& s = sim->store();
+  const Real sep = wall ? s.x[0](1) - r : (s.x[1](1) - s.x[0](1)) - 2 * r;  // (-delta)
+  const Real v_out = wall ? s.v[0](1) : s.v[1](1) - s.v[0](1);
+  if (v_over_vc < 1) return -sep / -contact::jkr_neck(es, R, j.w);
+  return v_out / std::sqrt(v * v - vc * vc);
+}
+
+TEST(Cohesion, JkrImpactLosesTheTensileBranchsWorkAndCapturesSlowGrains) {
+  for (bool wall : {true, false}) {
+    const Real fast = jkr_impact(1.5, wall), faster = jkr_impact(4, wall), slow = jkr_impact(0.7, wall);
+    std::printf("[ measured ] JKR impact, %s: rebound / closed form at 1.5 v_c %.5f, at 4 v_c %.5f; at 0.7 v_c "
+                "captured, final overlap / |neck| %.3f\n",
+                wall ? "ball on a wall" : "two balls", fast, faster, slow);
+    EXPECT_NEAR(fast, 1, 2e-3) << wall;
+    EXPECT_NEAR(faster, 1, 2e-3) << wall;
+    EXPECT_GT(slow, -1) << wall;  // (still within the neck: attached)
+  }
 }
 
 TEST(Cohesion, SimplifiedJkrBallSettlesAtTheBalanceOfSpringCohesionAndWeight) {

@@ -22,10 +22,34 @@ struct KeyHash {
 int history_width(const std::string& kind) {
   if (kind == "none") return 0;
   if (kind == "impulse") return 1;
-  if (kind == "spring") return 3;
-  if (kind == "rolling") return 3;
-  if (kind == "spring+rolling") return 6;
-  throw InputError("unknown contact history '" + kind + "' (none | impulse | spring | rolling | spring+rolling)");
+  // The others: parts joined by '+', in the order spring, rolling, jkr.
+  const char* parts[3] = {"spring", "rolling", "jkr"};
+  const int widths[3] = {3, 3, 1};
+  int w = 0, next = 0;
+  std::size_t at = 0;
+  while (at <= kind.size()) {
+    const std::size_t end = std::min(kind.find('+', at), kind.size());
+    const std::string part = kind.substr(at, end - at);
+    int k = next;
+    while (k < 3 && part != parts[k]) ++k;
+    if (k == 3)
+      throw InputError("unknown contact history '" + kind +
+                       "' (none | impulse | spring, rolling, jkr joined by '+' in that order)");
+    w += widths[k];
+    next = k + 1;
+    at = end + 1;
+  }
+  return w;
+}
+
+bool history_has(const std::string& kind, const std::string& part) {
+  std::size_t at = 0;
+  while (at <= kind.size()) {
+    const std::size_t end = std::min(kind.find('+', at), kind.size());
+    if (kind.compare(at, end - at, part) == 0 && end - at == part.size()) return true;
+    at = end + 1;
+  }
+  return false;
 }
 
 void ContactHistory::detach(particles::ContactRecords& out) const {

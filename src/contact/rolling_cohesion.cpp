@@ -27,6 +27,7 @@ SurfacePass<D>::SurfacePass(SurfaceModels models, const std::vector<particles::M
       epsd_(models_.rolling == "epsd"),
       col_(friction == "spring" ? 3 : 0),
       marks_(epsd_ && friction != "spring"),
+      jcol_((friction == "spring" ? 3 : 0) + (epsd_ ? 3 : 0)),
       law_(&law),
       thickness_(disk_thickness),
       n_mat_(static_cast<int>(m.size())) {
@@ -93,7 +94,8 @@ template <int D>
 inline typename SurfacePass<D>::Term SurfacePass<D>::wall_term(const particles::PairParams& pp,
                                                                const SurfaceParams& sp, Real ri, Real delta,
                                                                const Vec<D>& n, const Ang<D>& wr, Real inv_ir, Real h,
-                                                               const Ang<D>& phi0, Real tau, Roll* rec) const {
+                                                               const Ang<D>& phi0, Real tau, Roll* rec, bool before,
+                                                               bool* formed) const {
   Term t;
   const Real R = ri;  // (R* of a grain on a wall)
   const Real k = pp.kr > 0 ? pp.kr * std::sqrt(R) : pp.k;  // (the contact loop's k: PairConstants)
@@ -102,8 +104,11 @@ inline typename SurfacePass<D>::Term SurfacePass<D>::wall_term(const particles::
     const Real a2 = delta * (2 * ri - delta);  // (the circle where the wall cuts the grain)
     const Real area = D == 3 ? kPi * a2 : 2 * std::sqrt(a2) * (thickness_ > 0 ? thickness_ : 2 * ri);
     t.fn = sp.k_coh * area;
-  } else if (jkr_ && sp.gamma > 0) {
-    t.fn = -(jkr_force(effective_modulus(pp, R), R, 2 * sp.gamma, delta) - fe);
+  } else if (jkr_ && sp.gamma > 0) {  // (formed: touching, or formed before and short of the neck)
+    const Real f_jkr = jkr_force(effective_modulus(pp, R), R, 2 * sp.gamma, delta);
+    const bool on = delta > 0 || (before && f_jkr != 0);
+    t.fn = on ? -(f_jkr - fe) : Real(0);
+    if (formed) *formed = on;
   }
   if (rolling_ && sp.mu_r > 0 && fe > 0) {
     Ang<D> wt = wr;
@@ -158,6 +163,8 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
     typename G::Hit hits[G::kMaxHits];
     const ContactHistory* WR = epsd_ ? in.wall_history_read : nullptr;
     ContactHistory* WH = epsd_ ? in.wall_history : nullptr;
+    const ContactHistory* WJR = jkr_ ? in.wall_history_read : nullptr;
+    ContactHistory* WJ = jkr_ ? in.wall_history : nullptr;
     for (std::size_t i = 0; i < n; ++i)
       for (std::uint32_t k = woff[i]; k < woff[i + 1]; ++k) {
         const auto w = wid[k];
@@ -172,6 +179,9 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
           Ang<D> phi0 = Ang<D>::Zero();
           Real inv_ir = s.inv_inertia[i];
           const bool kept = epsd_ && q == 0;
+          const bool keeps_jkr = jkr_ && q == 0 && WJ;  // (JKR's flag: the first contact's)
+          const bool before = keeps_jkr && WJR && std::abs(WJR->committed()[k * WJR->width() + jcol_]) > 0.5;
+          bool formed = false;
           if (epsd_) {
             const Real ii = s.inv_inertia[i], im = s.inv_mass[i], den = im + s.radius[i] * s.radius[i] * ii;
             inv_ir = den > 0 ? ii * im / den : Real(0);
@@ -182,7 +192,8 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
           const Term t = wall_term((*in.pairs)(mi, wall.material),
                                    table_[static_cast<std::size_t>(mi) * n_mat_ + wall.material], s.radius[i],
                                    hits[q].delta, hits[q].n, s.w[i] - ww, inv_ir, h, phi0, in.history_offset,
-                                   kept ? &rec : nullptr);
+                                   kept ? &rec : nullptr, before, &formed);
+          if (keeps_jkr && formed) mark_formed(*WJ, k, hits[q].delta > 0, in.history_last, 1);
           if (kept && WH && hits[q].delta > 0 && rec.kr > 0) {
             Real nq[3], wq[3];
             for (int c = 0; c < D; ++c) nq[c] = hits[q].n(c);
@@ -272,6 +283,7 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
       if (!(r2 < lim * lim) || r2 == 0) continue;
       b.a[m] = static_cast<std::uint32_t>(i);
       b.b[m] = j;
+      b.h[m] = e;
       for (int k = 0; k < D; ++k) b.d[k][m] = d(k);
       b.r2[m] = r2;
       b.ri[m] = ri;
@@ -288,7 +300,6 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
           return den > 0 ? ii * im / den : Real(0);
         };
         b.iia[m] = roll_inertia(static_cast<std::uint32_t>(i)) + roll_inertia(j);
-        b.h[m] = e;
         const Real sg = D == 2 && s.id[j] < s.id[i] ? Real(-1) : Real(1);  // (2D: kept from the lower id)
         b.sg[m] = sg;
         for (int k = 0; k < kAngDim<D>; ++k) b.phi[k][m] = committed ? sg * committed[e * hw + col_ + k] : Real(0);
@@ -362,6 +373,10 @@ void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
   }
   lanes_fn_(b, m, h, thickness_, 0, 0);
   record();
+  // JKR's flag: a contact formed (touching now, or formed before and not yet past the neck).
+  const ContactHistory* HR = in.history_read;
+  ContactHistory* HW = in.history;
+  const auto hwr = static_cast<std::size_t>(HR ? HR->width() : 0);
   for (int q = 0; q < m; ++q) {
     Vec<D> nv;
     for (int c = 0; c < D; ++c) nv(c) = b.n[c][q];
@@ -369,7 +384,14 @@ void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
     const SurfaceParams& sp = table_[static_cast<std::size_t>(b.pair[q])];
     if (sp.gamma > 0) {  // JKR's term: its force less the Hertz law's (lane by lane: an iteration)
       const Real es = b.kr[q] > 0 ? 0.75 * b.kr[q] : 0.75 * b.k[q] / std::sqrt(b.rs[q]);
-      fn = -(jkr_force(es, b.rs[q], 2 * sp.gamma, b.delta[q]) - b.fe[q]);
+      const bool before = HR && std::abs(HR->committed()[b.h[q] * hwr + jcol_]) > 0.5;
+      const Real f_jkr = jkr_force(es, b.rs[q], 2 * sp.gamma, b.delta[q]);
+      const bool formed = b.delta[q] > 0 || (before && f_jkr != 0);  // (f_jkr = 0: at or past the neck)
+      fn = formed ? -(f_jkr - b.fe[q]) : Real(0);
+      // The flag as an odd state in 3D (-1 from the higher id's side: the records negate it under
+      // the partner), +1 in 2D (even); read by its magnitude.
+      const Real sign = D == 3 && in.store->id[b.b[q]] < in.store->id[b.a[q]] ? Real(-1) : Real(1);
+      if (HW && formed) mark_formed(*HW, b.h[q], b.delta[q] > 0, in.history_last, sign);
     }
     Ang<D> mo = Ang<D>::Zero();
     for (int c = 0; c < A; ++c) mo(c) = b.m[c][q];
@@ -377,6 +399,18 @@ void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
     put(b.a[q], 1, fv, mo);
     if (b.b[q] < n_owned) put(b.b[q], -1, fv, mo);
   }
+}
+
+template <int D>
+void SurfacePass<D>::mark_formed(ContactHistory& H, std::size_t h, bool touching, bool last, Real sign) const {
+  const auto w = static_cast<std::size_t>(H.width());
+  Real* next = H.proposal();
+  // Past touching (in the neck) the springs keep nothing: no tangential or rolling force acts
+  // there, and the contact that closes again starts them afresh.
+  if (!touching)
+    for (int c = 0; c < jcol_; ++c) next[h * w + static_cast<std::size_t>(c)] = 0;
+  next[h * w + static_cast<std::size_t>(jcol_)] = sign;
+  if (last) H.acting()[h] = 1;
 }
 
 template <int D>

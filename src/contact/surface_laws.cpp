@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "granula/contact/history.hpp"
 #include "granula/contact/rolling_cohesion.hpp"
 #include "granula/core/error.hpp"
 
@@ -27,13 +28,19 @@ SurfaceModels surface_models(const std::vector<particles::Material>& m, const st
 }
 
 std::string history_kind(const ContactOptions& o, const std::vector<particles::Material>& m) {
-  bool rolling = false;
-  for (const particles::Material& x : m) rolling |= x.rolling_friction > 0;
-  if (o.rolling != "epsd" || !rolling) return o.history;
-  if (o.history == "spring" || o.friction == "spring") return "spring+rolling";
-  if (o.history == "spring+rolling" || o.history == "rolling") return o.history;
-  if (o.history != "none") throw InputError("rolling = \"epsd\" keeps its rolling spring in the contact history; it takes no other");
-  return "rolling";
+  bool rolling = false, jkr = false;
+  for (const particles::Material& x : m) {
+    rolling |= x.rolling_friction > 0 && o.rolling == "epsd";
+    jkr |= x.surface_energy > 0;
+  }
+  const bool spring = o.friction == "spring" || history_has(o.history, "spring");
+  if (!rolling && !jkr) return o.history;
+  std::string kind = spring ? "spring" : "";
+  if (rolling) kind += std::string(kind.empty() ? "" : "+") + "rolling";
+  if (jkr) kind += std::string(kind.empty() ? "" : "+") + "jkr";
+  if (o.history != "none" && o.history != "spring" && o.history != kind)
+    throw InputError("rolling = \"epsd\" and JKR keep their state in the contact history; it takes no other");
+  return kind;
 }
 
 Real jkr_neck(Real es, Real R, Real w) { return -0.75 * std::cbrt(kPi * kPi * w * w * R / (es * es)); }

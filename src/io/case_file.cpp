@@ -171,6 +171,8 @@ void read_surface(Reader& r, const CaseConfig& c, particles::Material& m) {
     if (c.dimension != 3) r.fail("surface_energy", "JKR cohesion is a 3D model; in 2D give cohesion_energy_density");
     if (c.contact.normal != "hertz")
       r.fail("surface_energy", "JKR cohesion extends Hertz: it needs [contact] normal = \"hertz\"");
+    if (c.contact.history == "impulse")
+      r.fail("surface_energy", "JKR keeps in the contact history whether each contact has formed: no other history");
   }
   // One cohesion model a run (contact::surface_models).
   const bool sjkr = m.cohesion_energy_density > 0, jkr = m.surface_energy > 0;

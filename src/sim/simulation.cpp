@@ -164,16 +164,17 @@ void Simulation<D>::initialize() {
   if (opt_.contact.friction == "spring" && opt_.contact.history == "none") opt_.contact.history = "spring";
   opt_.contact.history = contact::history_kind(opt_.contact, materials_);  // (EPSD rolling: its spring too)
   const std::string& kind = opt_.contact.history;
-  if (opt_.contact.friction == "spring" && kind != "spring" && kind != "spring+rolling")
+  if (opt_.contact.friction == "spring" && !contact::history_has(kind, "spring"))
     throw InputError("friction = \"spring\" keeps the spring's state; it takes no other history");
   if (const int w = contact::history_width(kind); w > 0 && !history_) {
     // A spring's displacement vector changes sign with the side (odd; in 2D it is a number
     // along t, which changes sign with the side itself: the same from both), and so does the
     // rolling spring's angle in 3D (in 2D it is kept from the lower id's side: the same from
     // both, contact/rolling_cohesion.hpp); walls keep theirs too.
-    const bool springs = kind == "spring" || kind == "rolling" || kind == "spring+rolling";
+    // (JKR's flag is kept as +-1 and read by its magnitude: either parity.)
+    const bool springs = contact::history_has(kind, "spring") || contact::history_has(kind, "rolling");
     history_ = std::make_unique<contact::ContactHistory>(w, springs && D == 3);
-    if (springs) wall_history_ = std::make_unique<contact::ContactHistory>(w);
+    if (springs || contact::history_has(kind, "jkr")) wall_history_ = std::make_unique<contact::ContactHistory>(w);
   }
   initialized_ = true;
   apply_fixed(t_);  // (the lists are built on the fixed grains' places at t)

@@ -86,8 +86,11 @@ class ContactHistory {
 /// contact: the elastic normal impulse, the time integral of the normal law's force, since the
 /// contact closed; a diagnostic and the test of the machinery) or "spring" (SpringFriction's
 /// tangential displacement, 3 doubles, 2D using the first; pairs and walls), "rolling" (the EPSD
-/// rolling spring of contact/rolling_cohesion.hpp, 3 doubles, 2D the first) or "spring+rolling"
-/// (both: the spring in 0-2, the rolling spring in 3-5). Widths 0, 1, 3, 3, 6.
+/// rolling spring of contact/rolling_cohesion.hpp, 3 doubles, 2D the first), "jkr" (whether a JKR
+/// contact has formed: 1 double, kept as +-1) and their joins in that order ("spring+rolling":
+/// the spring in 0-2, the rolling spring in 3-5; "spring+rolling+jkr", "rolling+jkr", ...).
 int history_width(const std::string& kind);
+/// Whether a kind holds that part ("spring", "rolling", "jkr").
+bool history_has(const std::string& kind, const std::string& part);
 
 }  // namespace granula::contact

@@ -24,10 +24,13 @@
 // * Cohesion, JKR (Johnson, Kendall & Roberts 1971; 3D, with the Hertz normal law): the normal
 //   force is F = 4 E* a^3 / (3 R*) - sqrt(8 pi w E* a^3), delta = a^2 / R* - sqrt(2 pi w a / E*),
 //   w = 2 gamma the work of adhesion (gamma: `surface_energy`, J/m^2), E* = (3/4) k / sqrt(R*)
-//   from the Hertz stiffness. The pass adds F - k delta^1.5 (the Hertz law gives the rest). The
-//   contact acts down to the neck delta_c = -(3/4) (pi^2 w^2 R* / E*^2)^(1/3) < 0 (where the
-//   displacement-controlled separation ends), both on separation and on approach (no
-//   hysteresis: memoryless); the pull-off force is (3/2) pi w R* = 3 pi gamma R*.
+//   from the Hertz stiffness. The pass adds F - k delta^1.5 (the Hertz law gives the rest). A
+//   contact forms when the grains touch (delta > 0) and then acts down to the neck delta_c =
+//   -(3/4) (pi^2 w^2 R* / E*^2)^(1/3) < 0, where the displacement-controlled separation ends:
+//   its formation is kept in the contact history ("jkr": 1, in 3D -1 from the higher id's side,
+//   an odd state as the springs' are), so approach and separation
+//   differ (JKR's hysteresis: an impact loses the work of the tensile branch from 0 to delta_c);
+//   the pull-off force is (3/2) pi w R* = 3 pi gamma R*.
 // The friction's Coulomb limit stays mu F_e (cohesion does not raise it).
 //
 // Rank invariance: a pair is evaluated from the side it is listed under (a pair with a ghost on
@@ -125,19 +128,24 @@ class SurfacePass {
   /// A wall contact of grain i (radius ri, overlap delta, unit normal n towards the wall, wr =
   /// w_i - the wall's, inv_ir = 1 / J_i for the capped couple, 1 / (J_i + m_i r_i^2) for EPSD's).
   /// EPSD: phi0, the committed rolling angle, and tau; rec (out, where given): what the stage
-  /// adds to the proposal, and the spring's stiffness and limit.
+  /// adds to the proposal, and the spring's stiffness and limit. JKR: before, whether the contact
+  /// had formed (its flag); formed (out): whether it acts now (the memoryless walls' further
+  /// contacts with a mesh: only while touching).
   struct Roll {
     Ang<D> wt = Ang<D>::Zero();
     Real kr = 0, limit = 0;
   };
   [[gnu::always_inline]] inline Term wall_term(const particles::PairParams& pp, const SurfaceParams& sp, Real ri,
                                                Real delta, const Vec<D>& n, const Ang<D>& wr, Real inv_ir, Real h,
-                                               const Ang<D>& phi0, Real tau, Roll* rec) const;
+                                               const Ang<D>& phi0, Real tau, Roll* rec, bool before,
+                                               bool* formed) const;
   /// EPSD's proposal for history entry `at` (its first component) of a stage: + weight x wt, and
   /// at the last stage projected on n's plane (3D) and truncated to |k_r phi| <= limit; sign: 2D's
   /// orientation of the stored angle.
   void record_roll(Real* next, std::size_t at, const Real* n, const Real* wt, Real kr, Real limit, Real weight,
                    bool last, Real sign) const;
+  /// JKR: entry h's contact is formed at this stage (its flag in the proposal; the entry acting).
+  void mark_formed(ContactHistory& H, std::size_t h, bool touching, bool last, Real sign) const;
   /// One contact, from i's side: rj = 0 for a wall; dist: the centres' distance (a pair's; R* and
   /// the lens from it); n: the unit normal i to j (to the wall); wr = w_i - w_j; inv_ir = 1 / I_r.
   [[gnu::always_inline]] inline Term evaluate(const particles::PairParams& pp, const SurfaceParams& sp, Real ri,
@@ -148,6 +156,7 @@ class SurfacePass {
   bool epsd_ = false;        ///< rolling is EPSD: its spring in the history's columns [col_, col_ + 3)
   int col_ = 0;              ///< 3 after the tangential spring's (friction = "spring"), else 0
   bool marks_ = false;       ///< the history holds only the rolling spring: this pass marks the acting entries
+  int jcol_ = 0;             ///< JKR: its flag's column (after the springs')
   const NormalLaw* law_;
   Real thickness_;
   int n_mat_;

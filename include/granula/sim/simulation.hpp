@@ -267,10 +267,11 @@ class Simulation final : private integrate::Rhs<D> {
   particles::ContactRecords records_;                 ///< the history between detach and attach (a rebuild, a restart)
   void build_step_match();
   contact::ForceInput<D> build_input() const;  ///< for prepare_pairs / prepare_walls (with the match table)
-  /// The contact law's view of an evaluation: without the history where it holds only the EPSD
-  /// rolling spring (kind "rolling": the law keeps nothing there; SurfacePass reads in itself).
+  /// The contact law's view of an evaluation: without the history where it holds only
+  /// SurfacePass's state (EPSD's rolling spring, JKR's flag: the law keeps nothing there).
   contact::ForceInput<D> law_input(contact::ForceInput<D> in) const {
-    if (opt_.contact.history == "rolling") {
+    const std::string& kind = opt_.contact.history;
+    if (kind != "impulse" && !contact::history_has(kind, "spring")) {
       in.history = in.wall_history = nullptr;
       in.history_read = in.wall_history_read = nullptr;
     }
