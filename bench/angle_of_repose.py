@@ -2,7 +2,8 @@
 """The angle of repose of a heap on a floor (gravity -z), from granula's or LIGGGHTS' output.
 
     /usr/bin/python3 bench/angle_of_repose.py OUT/granula.h5 [more files] [--sectors 8]
-    /usr/bin/python3 bench/angle_of_repose.py DIR/heap_75000.dump        (LIGGGHTS custom dump)
+    /usr/bin/python3 bench/angle_of_repose.py OUT/granula.h5 --last 5   (its last 5 frames)
+    /usr/bin/python3 bench/angle_of_repose.py DIR/heap_150000.dump       (LIGGGHTS custom dump)
 
 Input: a granula.h5 (its last frame, or --frame K; grains with `fixed` = 1 left out) or a
 LIGGGHTS/LAMMPS text dump with columns id type x y z radius (its last snapshot; atoms of
@@ -16,14 +17,15 @@ Method (one stated recipe, the same for both codes):
   * surface profile: around that axis, --sectors azimuthal sectors (default 8) and radial bins
     one mean diameter wide; in each (sector, bin) the surface height h is the highest grain
     top (z + r) minus z0;
-  * heap radius R_h: the first radial bin, from the axis out, where the azimuthal mean of h
-    falls below one diameter;
+  * heap radius R_h: where the azimuthal mean of h, from the axis out, first falls below one
+    diameter (linear between the two bin centres around the crossing);
   * in each sector a least-squares line h(r) through the bins whose centres lie between 20 %
-    and 80 % of R_h; the sector's angle is atan(-slope).
+    and 80 % of R_h (--window); the sector's angle is atan(-slope).
 Prints, per file: the angle as the mean over sectors +- its standard error (the standard
 deviation over sectors / sqrt(sectors)), the standard deviation, the angle of the azimuthal
 mean profile fitted the same way, R_h, the heap height H and atan(H / R_h) (a cone's angle, for
-reference). --json writes these figures as one JSON object per file.
+reference); with several measurements (files, or --last K frames) their mean and standard
+deviation. --json writes each measurement's figures as one JSON object.
 """
 import argparse
 import json
@@ -84,9 +86,15 @@ def angle(pos, rad, fixed, sectors=8, lo=0.2, hi=0.8):
                 h[s, b] = np.max(top[sel]) - z0
     hz = np.where(np.isnan(h), 0.0, h)   # an empty cell: no grain above the floor
     mean = hz.mean(axis=0)
-    below = np.nonzero(mean < d)[0]
-    R = float(below[0] * d) if len(below) else float(nb * d)
     rc = (np.arange(nb) + 0.5) * d
+    below = np.nonzero(mean < d)[0]
+    if len(below) == 0:
+        R = float(nb * d)
+    elif below[0] == 0:
+        R = float(rc[0])
+    else:   # between the last bin centre above one diameter and the first below, linearly
+        b = below[0]
+        R = float(rc[b - 1] + (mean[b - 1] - d) / (mean[b - 1] - mean[b]) * d)
     win = (rc >= lo * R) & (rc <= hi * R)
     angles = []
     for s in range(sectors):
@@ -115,16 +123,28 @@ def main():
     ap.add_argument("files", nargs="+")
     ap.add_argument("--sectors", type=int, default=8)
     ap.add_argument("--frame", type=int, default=-1, help="granula.h5 frame index (default -1: the last)")
+    ap.add_argument("--last", type=int, default=1, help="granula.h5: measure each of its last K frames")
     ap.add_argument("--floor-type", type=int, default=2, help="dump atom type of the floor balls")
+    ap.add_argument("--window", type=float, nargs=2, default=(0.2, 0.8), metavar=("LO", "HI"),
+                    help="the fit's radial window, fractions of the heap radius (default 0.2 0.8)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
+    todo = []
     for path in a.files:
         if path.endswith(".h5"):
-            pos, rad, fixed, when = read_h5(path, a.frame)
+            frames = [a.frame] if a.last <= 1 else list(range(-a.last, 0))
+            todo += [(path, k) for k in frames]
+        else:
+            todo.append((path, None))
+    got = []
+    for path, k in todo:
+        if k is not None:
+            pos, rad, fixed, when = read_h5(path, k)
         else:
             pos, rad, fixed, when = read_dump(path, a.floor_type)
-        res = angle(pos, rad, fixed, a.sectors)
+        res = angle(pos, rad, fixed, a.sectors, *a.window)
         res["file"], res["when"] = path, when
+        got.append(res["angle"])
         if a.json:
             print(json.dumps(res))
             continue
@@ -135,6 +155,10 @@ def main():
         print("  sectors: " + " ".join("%.2f" % x for x in res["sector_angles"]))
         print("  angle of repose %.2f +- %.2f deg (std over %d sectors %.2f); mean profile %.2f; atan(H/R) %.2f"
               % (res["angle"], res["stderr"], res["sectors"], res["std"], res["angle_mean_profile"], res["cone_angle"]))
+    if len(got) > 1 and not a.json:
+        g = np.array(got)
+        print("mean of the %d measurements: %.2f deg, std %.2f, range %.2f .. %.2f"
+              % (len(g), g.mean(), g.std(ddof=1), g.min(), g.max()))
     sys.stdout.flush()
 
 
