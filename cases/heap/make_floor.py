@@ -5,8 +5,9 @@
 
 Random sequential addition (seed 27) of balls of radius R = 2.5 mm, centres at z = R, no two
 closer than 2 R, in the square |x|, |y| <= 0.15 - R (inside the box walls), 400 000 tries:
-about 2 200 balls, an area coverage near the jamming limit of RSA (0.547), so that no free
-ball of the same size passes between them. Writes cases/heap/floor.csv (granula's grain file,
+2 372 balls, an area coverage of 0.535, near the jamming limit of RSA (0.547). The floor's
+larger holes still take a ball: about 1 % of the poured balls end in one, on the plane z = 0
+(seed 1 of the heap: 52 of 5 000 in granula, 50 in LIGGGHTS), a part of the floor's roughness. Writes cases/heap/floor.csv (granula's grain file,
 columns x,y,z,radius) and bench/peers/liggghts_heap_floor.data (the same balls for LIGGGHTS'
 read_data, atom_style granular: id type diameter density x y z; type 2, the floor's type, in a
 box of 3 atom types).
@@ -28,7 +29,6 @@ def rsa(seed=27):
     rng = np.random.default_rng(seed)
     lo, hi = -HALF + R, HALF - R
     cell = 2 * R
-    n = int(math.ceil((hi - lo) / cell)) + 1
     grid = {}
     pts = []
     cand = rng.uniform(lo, hi, size=(TRIES, 2))
@@ -50,7 +50,6 @@ def rsa(seed=27):
         if ok:
             grid.setdefault((i, j), []).append(len(pts))
             pts.append((x, y))
-    assert n > 0
     return np.array(pts)
 
 
