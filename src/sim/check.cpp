@@ -95,9 +95,13 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
   }
   if (s.n_owned == 0)
     out << "grains:      0 at the start\n";
-  else
-    out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m, mass " << mmin << " .. "
-        << mmax << " kg\n";
+  else {
+    out << "grains:      " << s.n_owned << ", radius " << rmin << " .. " << rmax << " m";
+    if (mmin <= mmax)
+      out << ", mass " << mmin << " .. " << mmax << " kg\n";
+    else
+      out << ", all fixed (no finite mass)\n";
+  }
   if (!sim.fixed().empty())
     out << "fixed:       " << sim.fixed().size() << " of them in " << sim.fixed().groups().size()
         << " blocks (held, or moved by a law at up to " << sim.fixed().max_speed()
