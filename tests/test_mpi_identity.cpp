@@ -395,54 +395,55 @@ void moduli_identity(std::string text, long long steps) {
 }
 TEST(MpiIdentity, HertzFromModuliSettlingBed3dVerlet) { moduli_identity<3>(settling_bed_3d(), 400); }
 
-/// The scene with rolling resistance and cohesion (contact/rolling_cohesion.hpp: a pass of its
-/// own after the contact loop, order-free sums of its own), 1 rank against the slabs. jkr: Hertz
-/// from E and nu with JKR's adhesion (contacts beyond touching, down to the neck), else the
-/// simplified JKR on the scene's linear law.
+/// `after` (a scene with rolling resistance or cohesion) against `before` (the same without
+/// them): it must change the trajectory, and the slabs must reproduce its 1-rank run bit for bit.
 template <int D>
-void surface_identity(std::string text, long long steps, bool jkr) {
-  const std::string z = "damping_ratio = 0.3\n";
-  const auto plain = reference<D>(text, steps);  // (the pass must change the trajectory)
-  if (jkr) {
-    const std::string key = "[contact]\n", k = "stiffness = 1.0e4\n";
-    text.replace(text.find(key), key.size(), key + "normal = \"hertz\"\n");
-    text.replace(text.find(k), k.size(), "youngs_modulus = 1.0e7\npoisson_ratio = 0.3\n");
-    text.replace(text.find(z), z.size(), z + "rolling_friction = 0.05\nsurface_energy = 0.05\n");
-  } else {
-    text.replace(text.find(z), z.size(), z + "rolling_friction = 0.1\ncohesion_energy_density = 1.0e5\n");
-  }
-  const auto serial = reference<D>(text, steps);
+void changed_and_identical(const std::string& before, const std::string& after, long long steps) {
+  const auto plain = reference<D>(before, steps);
+  const auto serial = reference<D>(after, steps);
   if (world_rank() == 0) {
     ASSERT_EQ(serial.size(), plain.size());
     EXPECT_NE(std::memcmp(serial.data(), plain.data(), serial.size() * sizeof(Row)), 0);
   }
-  const SlabResult par = run_slab<D>(text, steps);
+  const SlabResult par = run_slab<D>(after, steps);
   expect_identical(serial, par);
   EXPECT_GT(par.migrated, 0);
+}
+
+/// The scene with rolling resistance and cohesion (contact/rolling_cohesion.hpp: a pass of its
+/// own after the contact loop, order-free sums of its own), 1 rank against the slabs. jkr: Hertz
+/// from E and nu with JKR's adhesion (contacts beyond touching, down to the neck, formed ones
+/// kept in the history), else the simplified JKR on the scene's linear law.
+template <int D>
+void surface_identity(std::string text, long long steps, bool jkr) {
+  const std::string z = "damping_ratio = 0.3\n";
+  if (jkr) {
+    const std::string key = "[contact]\n", k = "stiffness = 1.0e4\n";
+    text.replace(text.find(key), key.size(), key + "normal = \"hertz\"\n");
+    text.replace(text.find(k), k.size(), "youngs_modulus = 1.0e7\npoisson_ratio = 0.3\n");
+  }
+  std::string after = text;
+  after.replace(after.find(z), z.size(),
+                z + (jkr ? "rolling_friction = 0.05\nsurface_energy = 0.05\n"
+                         : "rolling_friction = 0.1\ncohesion_energy_density = 1.0e5\n"));
+  changed_and_identical<D>(text, after, steps);
 }
 TEST(MpiIdentity, RollingAndSimplifiedJkrVibratedBed2d) { surface_identity<2>(vibrated_bed_2d(), 2000, false); }
 TEST(MpiIdentity, RollingAndSimplifiedJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, false); }
 TEST(MpiIdentity, RollingAndJkrSettlingBed3dVerlet) { surface_identity<3>(settling_bed_3d(), 400, true); }
 /// The scene with EPSD rolling resistance (its spring in the contact history, migrating with the
-/// grains), with the regularized friction or with the tangential spring.
+/// grains), with the regularized friction or with the tangential spring (in both runs).
 template <int D>
 void epsd_identity(std::string text, long long steps, bool spring) {
   const std::string z = "damping_ratio = 0.3\n", key = "[contact]\n";
-  const auto plain = reference<D>(text, steps);
-  text.replace(text.find(z), z.size(), z + "rolling_friction = 0.1\nrolling_damping = 0.3\n");
-  text.replace(text.find(key), key.size(), key + "rolling = \"epsd\"\n");
   if (spring) {
     const std::string f = "friction = \"regularized\"";
     text.replace(text.find(f), f.size(), "friction = \"spring\"");
   }
-  const auto serial = reference<D>(text, steps);
-  if (world_rank() == 0) {
-    ASSERT_EQ(serial.size(), plain.size());
-    EXPECT_NE(std::memcmp(serial.data(), plain.data(), serial.size() * sizeof(Row)), 0);
-  }
-  const SlabResult par = run_slab<D>(text, steps);
-  expect_identical(serial, par);
-  EXPECT_GT(par.migrated, 0);
+  std::string after = text;
+  after.replace(after.find(z), z.size(), z + "rolling_friction = 0.1\nrolling_damping = 0.3\n");
+  after.replace(after.find(key), key.size(), key + "rolling = \"epsd\"\n");
+  changed_and_identical<D>(text, after, steps);
 }
 TEST(MpiIdentity, EpsdRollingVibratedBed2d) { epsd_identity<2>(vibrated_bed_2d(), 2000, false); }
 TEST(MpiIdentity, EpsdRollingAndSpringVibratedBed2d) { epsd_identity<2>(vibrated_bed_2d(), 2000, true); }
