@@ -578,37 +578,6 @@ integrate::Mode Simulation<D>::stiffest_mode() const {
   return diagnostics::stiffest_mode(in);
 }
 
-template <int D>
-void Simulation<D>::remove_owned(const std::vector<char>& keep) {
-  store_.compact_owned(keep);
-  rebuild();
-}
-
-template <int D>
-void Simulation<D>::set_exit_rules(const ExitRules<D>& r) {
-  exits_.set_rules(r, walls_);
-}
-
-template <int D>
-std::vector<long long> Simulation<D>::hole_counts() const {
-  std::vector<long long> c = exits_.local_counts();
-  domain_->sum_all(c);
-  return c;
-}
-
-template <int D>
-void Simulation<D>::process_exits() {
-  auto scan = exits_.scan(store_, walls_, clumps_.get(), t_, step_);
-  // One reduction: the removals, and whether some rank found a grain out of place.
-  const long long flags = domain_->sum_all(scan.removed + (scan.error.empty() ? 0 : (1LL << 40)));
-  if (flags >= (1LL << 40)) throw RunError(domain_->first_message(scan.error));
-  removed_local_ += scan.removed;
-  if (flags > 0) {
-    if (scan.keep.empty()) scan.keep.assign(store_.n_owned, 1);
-    remove_owned(scan.keep);
-  }
-}
-
 template class Simulation<2>;
 template class Simulation<3>;
 
