@@ -1,8 +1,8 @@
 #!/usr/bin/python3
 """The paper's claims on the seed tray, measured: outflow per hole over time, the outflow
 rate over the steady part, and the packing fraction of the bed, for the monodisperse
-(cases/seed_tray.toml) and the polydisperse (cases/seed_tray_polydisperse.toml) media, over
-several seeds.
+(cases/seed_tray_dashpot.toml) and the polydisperse (cases/seed_tray_polydisperse.toml) media,
+both with the normal dashpot, over several seeds.
 
 Each run is `granula run CASE --until T` on a temporary copy of the case whose
 [simulation] seed is replaced. It reads the hole counters at every frame and the frames'
@@ -45,7 +45,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "python"))
 import granula  # noqa: E402  (python/granula)
-CASES = {"mono": "cases/seed_tray.toml", "poly": "cases/seed_tray_polydisperse.toml"}
+CASES = {"mono": "cases/seed_tray_dashpot.toml", "poly": "cases/seed_tray_polydisperse.toml"}
 HOLES_X = [0.125, 0.25, 0.375]  # both cases
 TRAY_LEN = 0.5
 

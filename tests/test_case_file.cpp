@@ -422,6 +422,8 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"fixed_with_velocity.toml", "cannot go with fixed = true: a fixed grain's velocity is its law's"},
       {"fixed_and_motion.toml", "moved by [particles.motion], not both"},
       {"fixed_angular_velocities.toml", "cannot go with [particles.motion]: a fixed grain's velocity is its law's"},
+      {"departures_dashpot_without_one.toml", "declares a dashpot, but no material has one"},
+      {"departures_empty_evidence.toml", "expected the evidence for this departure"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

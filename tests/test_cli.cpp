@@ -567,4 +567,99 @@ TEST_F(Cli, CheckReportsTheFrictionRegimeWithoutGravity) {
   EXPECT_TRUE(contains(r.out, "chatter")) << r.out;
 }
 
+/// A 2D stack: a column of ten disks (r = 1 cm) on a floor, and three disks beside it.
+std::string stack_case(const std::string& extra) {
+  std::string pos;
+  for (int i = 0; i < 10; ++i) pos += "[0.05, " + std::to_string(0.01 + 0.02 * i) + "], ";
+  pos += "[0.2, 0.01], [0.25, 0.01], [0.3, 0.01]";
+  return "[simulation]\ndimension = 2\ndt = 1e-5\nduration = 0.05\n\n"
+         "[[material]]\ndensity = 1000.0\nstiffness = 1e4\ndamping_ratio = 0.3\n" +
+         extra +
+         "\n[[wall]]\ntype = \"line\"\npoint = [0.0, 0.0]\nnormal = [0.0, 1.0]\n\n"
+         "[[particles]]\nradius = 0.01\npositions = [" +
+         pos + "]\n\n[output]\nevery = 0.01\nprogress = false\n";
+}
+
+TEST_F(Cli, CheckTakesTheStaticLoadFromTheHeaviestColumn) {
+  // The column of ten disks rests on one contact: 10 m g / k, m = rho pi r^2 2r (a disk weighs
+  // as a cylinder as long as it is wide), against the shell 0.01 r.
+  const fs::path c = write("stack.toml", stack_case(""));
+  const Result r = granula("check " + quote(c.string()), tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  std::smatch m;
+  const std::regex re(R"(static \(the heaviest column, (\d+) grains [^)]*\) ([0-9.eE+-]+) m = ([0-9.eE+-]+) shells)");
+  ASSERT_TRUE(std::regex_search(r.out, m, re)) << r.out;
+  const double mass = 1000.0 * M_PI * 0.01 * 0.01 * 0.02;
+  EXPECT_EQ(std::stoi(m[1]), 10);
+  EXPECT_NEAR(std::stod(m[2]), 10 * mass * 9.81 / 1e4, 5e-3 * 10 * mass * 9.81 / 1e4);  // (3 digits)
+  EXPECT_NEAR(std::stod(m[3]), 10 * mass * 9.81 / 1e4 / 1e-4, 1e-3);
+  EXPECT_FALSE(contains(r.out, "static load alone")) << r.out;  // (0.62 shells)
+}
+
+TEST_F(Cli, CheckCountsTheStepsPerContactAndJudgesAccuracyByThem) {
+  // Two balls of 1 cm, 1000 kg/m^3, k = 1e4, apart: the stiffest mode is the binary contact,
+  // which lasts pi sqrt(m / (2 k)); at least 20 steps in it is accurate. (The eight of
+  // tiny_case touch: their network's highest mode is 1.33 x the pair's.)
+  const double mass = 1000.0 * 4.0 / 3.0 * M_PI * 1e-6;
+  const double tc = M_PI * std::sqrt(mass / 2 / 1e4);
+  const std::regex re(R"(; ([0-9.eE+-]+) steps per contact time of the stiffest mode, ([0-9.eE+-]+) per binary contact)");
+  std::string text = tiny_case("1e-5");
+  text.replace(text.find("generator = \"lattice\"\ncount = 8\n"), 32, "");
+  text.replace(text.find("region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }\n"), 58,
+               "positions = [[0.03, 0.05, 0.05], [0.07, 0.05, 0.05]]\n");
+  const fs::path c = write("acc.toml", text);
+  for (const double dt : {1e-5, 5e-5, 1e-4}) {
+    std::ostringstream a;
+    a << "check " << quote(c.string()) << " --dt " << dt;
+    const Result r = granula(a.str(), tmp_);
+    EXPECT_EQ(r.code, 0) << r.out;
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(r.out, m, re)) << r.out;
+    EXPECT_NEAR(std::stod(m[1]), tc / dt, 0.01 * tc / dt) << dt;
+    EXPECT_NEAR(std::stod(m[2]), tc / dt, 0.01 * tc / dt) << dt;
+    const bool accurate = tc / dt >= 20;  // 144, 29 and 14 steps
+    EXPECT_EQ(contains(r.out, "fewer than 20, inaccurate"), !accurate) << r.out;
+    EXPECT_EQ(contains(r.out, ": accurate"), accurate) << r.out;
+  }
+}
+
+TEST_F(Cli, OverlapsBeyondTheShellWarnUnlessTheCaseDeclaresTheSoftRegime) {
+  // k = 100 N/m: the column's weight overlaps the lowest disk by ~6 shells.
+  std::string soft = stack_case("");
+  soft.replace(soft.find("stiffness = 1e4"), 15, "stiffness = 1e2");
+  const fs::path plain = write("plain.toml", soft);
+  Result r = granula("run " + quote(plain.string()) + " --out a --no-progress", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "WARNING: grains overlapped more than their shell")) << r.out;
+  EXPECT_FALSE(contains(r.out, "departures")) << r.out;
+
+  const fs::path declared = write(
+      "declared.toml", soft + "\n[departures]\nsoft_contacts = \"bench/notes/soft.md\"\ndashpot = \"docs/x.md#y\"\n");
+  r = granula("run " + quote(declared.string()) + " --out b --no-progress", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(contains(r.out, "WARNING")) << r.out;
+  EXPECT_FALSE(contains(r.out, "warning")) << r.out;
+  EXPECT_TRUE(contains(r.out, "departures from the paper's model (the case's [departures]): a normal dashpot "
+                              "(damping_ratio up to 0.3; evidence: docs/x.md#y); soft contacts, overlaps beyond the "
+                              "shell (evidence: bench/notes/soft.md)"))
+      << r.out;
+  EXPECT_TRUE(contains(r.out, "(the soft-contact regime, the case's choice")) << r.out;
+  r = granula("check " + quote(declared.string()), tmp_);
+  EXPECT_TRUE(contains(r.out, "beyond the shell: the soft-contact regime, the case's choice")) << r.out;
+  EXPECT_FALSE(contains(r.out, "warning")) << r.out;
+}
+
+TEST_F(Cli, TheDefaultJobWarnsOfNothingAndNamesItsDepartures) {
+  const Result r = granula("run --until 0.1 --out d --no-progress", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(contains(r.out, "WARNING")) << r.out;
+  EXPECT_FALSE(contains(r.out, "warning")) << r.out;
+  EXPECT_TRUE(contains(r.out, "departures from the paper's model")) << r.out;
+  const Result c = granula("check " + quote(kSource + "/cases/seed_tray.toml"), tmp_);
+  EXPECT_EQ(c.code, 0) << c.out;
+  EXPECT_TRUE(contains(c.out, ": accurate")) << c.out;
+  EXPECT_FALSE(contains(c.out, "warning")) << c.out;
+  EXPECT_FALSE(contains(c.out, "inaccurate")) << c.out;
+}
+
 }  // namespace

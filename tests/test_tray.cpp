@@ -403,8 +403,9 @@ io::FeederCfg hopper_feeder(double rate, bool poly) {
   return f;
 }
 
+// The tray with its dashpot at 2e-5 s (the runs below keep the step the tests were sized for).
 io::CaseConfig seed_tray(std::uint64_t seed = 1) {
-  io::CaseConfig c = io::parse_case_file(kSource + "/cases/seed_tray.toml");
+  io::CaseConfig c = io::parse_case_file(kSource + "/cases/seed_tray_dashpot.toml");
   c.seed = seed;
   return c;
 }

@@ -286,6 +286,7 @@ integrate::Mode stiffest_mode(const ModeInput<D>& in) {
   m.omega = std::sqrt(kmax / (in.global_count > 1 || expected ? mmin / 2 : mmin));
   m.eta = eta_min;
   m.gd = 2 * zeta_at * m.omega;
+  m.pair_omega = m.omega;
   // Many contacts per grain raise the highest mode above one contact's: a 1D chain reaches
   // omega^2 = 4 k/m (2 x the pair's 2 k/m), a hexagonal 2D packing 6 k/m, an fcc one 8 k/m.
   // So the pair rule above is a floor; the scene's own contact network gives the highest

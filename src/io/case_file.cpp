@@ -521,6 +521,29 @@ void read_output(Reader& top, CaseConfig& c) {
   }
 }
 
+/// [departures]: the departures from the paper's model a case declares, each with its evidence.
+void read_departures(Reader& top, CaseConfig& c) {
+  const toml::table* dt = top.table("departures");
+  if (!dt) return;
+  Reader r(*dt, "departures", c.file);
+  auto evidence = [&](const char* k) {
+    if (!r.has(k)) return std::string();
+    std::string e = r.string(k, "");
+    if (e.find_first_not_of(" \t") == std::string::npos)
+      r.fail(k, "expected the evidence for this departure (a reference such as a document's section), not an empty "
+                "string");
+    return e;
+  };
+  c.departures.dashpot = evidence("dashpot");
+  c.departures.soft_contacts = evidence("soft_contacts");
+  if (!c.departures.dashpot.empty()) {
+    bool any = false;
+    for (const particles::Material& m : c.materials) any = any || m.damping_ratio > 0;
+    if (!any) r.fail("dashpot", "declares a dashpot, but no material has one (damping_ratio or restitution)");
+  }
+  r.finish();
+}
+
 /// The case text is held once (CaseConfig::text) while TOML parses it: a large listed bed's
 /// text is a good part of the set-up's peak memory.
 CaseConfig parse_case_text(std::string&& text, const std::string& file, bool grains) {
@@ -553,6 +576,7 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   if (c.blocks.empty() && c.feeders.empty()) top.missing("particles");
 
   read_output(top, c);
+  read_departures(top, c);
   top.finish();
   return c;
 }

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <map>
+#include <utility>
 #include <sstream>
 
 #include "granula/integrate/stability.hpp"
@@ -13,11 +15,13 @@
 namespace granula::sim {
 namespace {
 
-/// The grains at the start: the ranges of radius, mass and height.
+/// The grains at the start: the ranges of radius, mass and height, and the heaviest column.
 struct GrainRanges {
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = std::numeric_limits<Real>::max(), mmax = 0;
   Real ymin = std::numeric_limits<Real>::max(), ymax = -std::numeric_limits<Real>::max();
-  Real vmax = 0;  ///< the fastest initial grain
+  Real vmax = 0;         ///< the fastest initial grain
+  Real column_mass = 0;  ///< the heaviest vertical column of grains, one largest diameter wide (3D: square)
+  long long column_count = 0;  ///< its grains
 };
 
 template <int D>
@@ -33,6 +37,25 @@ GrainRanges grain_ranges(const particles::Store<D>& s) {
     g.ymin = std::min(g.ymin, s.x[i](1));
     g.ymax = std::max(g.ymax, s.x[i](1));
     g.vmax = std::max(g.vmax, s.v[i].norm());
+  }
+  // The static load: the grains binned into vertical columns one largest diameter wide (along
+  // x, and z in 3D; y is up); the heaviest column's weight rests, at worst, on one contact.
+  if (g.rmax > 0) {
+    std::map<std::pair<long long, long long>, std::pair<Real, long long>> cols;
+    const Real w = 2 * g.rmax;
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      if (!(s.inv_mass[i] > 0)) continue;
+      const auto bx = static_cast<long long>(std::floor(s.x[i](0) / w));
+      const auto bz = D == 3 ? static_cast<long long>(std::floor(s.x[i](D - 1) / w)) : 0LL;
+      auto& c = cols[{bx, bz}];
+      c.first += 1 / s.inv_mass[i];
+      c.second += 1;
+    }
+    for (const auto& [key, c] : cols)
+      if (c.first > g.column_mass) {
+        g.column_mass = c.first;
+        g.column_count = c.second;
+      }
   }
   return g;
 }
@@ -73,6 +96,11 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
     out << ", shell " << m.shell << " r, mu " << m.friction << ", eta " << m.viscosity << " 1/s, zeta "
         << m.damping_ratio << "\n";
   }
+  if (!c.departures.dashpot.empty())
+    out << "departure:   a normal dashpot, the case's choice ([departures] dashpot: " << c.departures.dashpot << ")\n";
+  if (!c.departures.soft_contacts.empty())
+    out << "departure:   soft contacts, overlaps beyond the shell accepted ([departures] soft_contacts: "
+        << c.departures.soft_contacts << ")\n";
   if (c.contact.match_step && !c.materials.empty() && mmin > 0) {
     // The factors of the first material's lightest pair (each pair gets its own).
     const Real k = c.materials[0].stiffness, sm = c.dt * std::sqrt(k / (0.5 * mmin));
@@ -171,8 +199,9 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   for (std::size_t a = 0; a < c.materials.size(); ++a)  // (Hertz from E and nu: at the largest radius)
     kmin = std::min(kmin, c.materials[a].youngs_modulus > 0 ? sim.pairs()(static_cast<int>(a), static_cast<int>(a)).k
                                                             : c.materials[a].stiffness);
-  const Real layers = std::max<Real>(1, (ymax - ymin) / (2 * rmin) + 1);
-  const Real d_static = layers * mmax * g / kmin;
+  // (in grain weights: the heaviest column over the heaviest grain)
+  const Real layers = std::max<Real>(1, mmax > 0 ? gr.column_mass / mmax : 1);
+  const Real d_static = gr.column_mass * g / kmin;
   // The impact speed: the fastest of the walls, the grains' initial velocities, the feeders'
   // and a free fall over the bed's height (or the domain's, where it is given).
   Real vfeed = 0;
@@ -190,10 +219,18 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   for (const auto& m : c.materials) smin = std::min(smin, m.shell);
   const Real shell = smin * rmin;
   if (s.n_owned > 0) {  // (of the grains there at the start)
-    out << "overlap estimate: static (weight of " << std::setprecision(3) << layers << " layers) " << d_static
-        << " m = " << d_static / shell << " shells; impact at " << v_char << " m/s " << d_dyn
-        << " m = " << d_dyn / shell << " shells (shell = " << shell << " m)\n";
-    if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+    out << "overlap estimate: static (the heaviest column, " << gr.column_count << " grains " << std::setprecision(3)
+        << 2 * gr.rmax << " m wide, on one contact) " << d_static << " m = " << d_static / shell
+        << " shells; impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell << " shells (shell = "
+        << shell << " m)\n";
+    if (!c.departures.soft_contacts.empty()) {
+      if (d_static > shell || d_dyn > shell)
+        out << "             beyond the shell: the soft-contact regime, the case's choice ([departures] "
+               "soft_contacts: "
+            << c.departures.soft_contacts << ")\n";
+    } else if (d_static > shell) {
+      out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+    }
   }
   // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
   // the slip moves the centre and spins the grain (1/m + r^2/J = (1 + 1/c)/m, J = c m r^2), and
@@ -264,8 +301,19 @@ bool print_verdict(const io::CaseConfig& c, const integrate::Mode& mode, const i
           << " a contact time and x " << run_growth << " over the run's " << c.duration
           << " s (exit 1 above 1 % a contact time or x 10 over the run)";
     }
-    if (c.dt > rep.contact_time / 20)
-      out << "; but fewer than 20 steps per contact: inaccurate, suggest dt = " << suggest << " s";
+    // Accuracy: at least 20 steps per contact time pi / omega of the stiffest mode (the
+    // network's highest where it is above a binary contact's). A looser rule on the binary
+    // contact alone is not borne out: the seed tray's packing fraction moves by 6 standard
+    // errors between 17 and 69 steps per contact time of that mode (24 and 98 per binary
+    // contact; docs/verification.md, "The seed tray's model: dashpot, stiffness and step").
+    const Real pair_time = mode.pair_omega > 0 ? kPi / mode.pair_omega : rep.contact_time;
+    const Real per_pair = pair_time / c.dt, per_mode = rep.contact_time / c.dt;
+    out << "; " << std::setprecision(3) << per_mode << " steps per contact time of the stiffest mode, " << per_pair
+        << " per binary contact" << std::setprecision(5);
+    if (per_mode < 20)
+      out << ": fewer than 20, inaccurate; suggest dt = " << suggest << " s";
+    else
+      out << ": accurate";
     out << "\n";
     return true;
   }

@@ -369,7 +369,10 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const parallel::DomainStats stats0 = mpi_dom ? mpi_dom->stats() : parallel::DomainStats{};
   const auto t0 = std::chrono::steady_clock::now();
   auto last_shown = t0;
-  bool warned = restart && sim->max_overlap_over_shell() > 1;  // (the run before the checkpoint warned)
+  // (a case that declares the soft-contact regime accepts overlaps beyond the shell; a restart:
+  // the run before the checkpoint warned)
+  const bool soft = !c.departures.soft_contacts.empty();
+  bool warned = soft || (restart && sim->max_overlap_over_shell() > 1);
   // rk2_adaptive: steps of varying size until t_end (or --steps), each frame at j * every
   // exactly: no step crosses the next frame time (Simulation::set_stop_time).
   const bool adaptive = sim->adaptive();
@@ -492,10 +495,22 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       }
       log << " (total " << total << "; inserted " << sum.inserted << ", in the domain " << sum.particles << ")\n";
     }
-    log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness"
-        << (sum.max_overlap_over_shell > 1 ? "  WARNING: grains overlapped more than their shell (the rigid cores met)"
-                                           : "")
-        << "\n";
+    if (!c.departures.dashpot.empty() || soft) {
+      log << "departures from the paper's model (the case's [departures]):";
+      if (!c.departures.dashpot.empty()) {
+        Real zmax = 0;
+        for (const auto& m : c.materials) zmax = std::max<Real>(zmax, m.damping_ratio);
+        log << " a normal dashpot (damping_ratio up to " << zmax << "; evidence: " << c.departures.dashpot << ")"
+            << (soft ? ";" : "");
+      }
+      if (soft) log << " soft contacts, overlaps beyond the shell (evidence: " << c.departures.soft_contacts << ")";
+      log << "\n";
+    }
+    log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness";
+    if (sum.max_overlap_over_shell > 1)
+      log << (soft ? " (the soft-contact regime, the case's choice: see the departures above)"
+                   : "  WARNING: grains overlapped more than their shell (the rigid cores met)");
+    log << "\n";
   }
   return sum;
 }

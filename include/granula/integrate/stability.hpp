@@ -14,6 +14,10 @@ struct Mode {
   Real omega = 0;  ///< sqrt(k / m_eff), rad/s
   Real eta = 0;    ///< viscosity, 1/s
   Real gd = 0;     ///< dashpot rate 2 zeta omega, 1/s
+  /// The binary contact alone: sqrt(k / m_eff) of the stiffest pair between the two lightest
+  /// grains, below omega where the contact network's highest mode is stiffer (granula check
+  /// judges accuracy by it: an impact's resolution). 0: not computed.
+  Real pair_omega = 0;
 };
 
 /// Spectral radius of one step of `scheme` on the mode with step dt.

@@ -187,6 +187,13 @@ struct FeederCfg {
   Origin region_origin;  ///< the 'region' table (placement errors name its line)
 };
 
+/// [departures]: where a case departs from the paper's model by choice, each with its evidence
+/// (a reference, printed in the run's summary and by `check`). Empty: not declared.
+struct DeparturesCfg {
+  std::string dashpot;        ///< a normal dashpot (damping_ratio > 0), which the paper's contacts lack
+  std::string soft_contacts;  ///< overlaps beyond the shell accepted: the soft-contact regime
+};
+
 struct OutputCfg {
   double every = 0.01;  ///< s of simulated time between frames (0: first and last only)
   bool progress = true;
@@ -240,6 +247,7 @@ struct CaseConfig {
   std::vector<HopperCfg> hoppers;
   std::vector<FeederCfg> feeders;
   OutputCfg output;
+  DeparturesCfg departures;
   CheckpointCfg checkpoint;
   double max_overlap = 0.5;  ///< blow-up guard: overlap / smaller radius that stops the run
   double max_speed = 0;      ///< blow-up guard: m/s (0: derived from the case)
