@@ -85,6 +85,8 @@ void read_hoppers(Reader& top, CaseConfig& c) {
     Reader r(*hs[i], indexed("hopper", i), c.file);
     HopperCfg h;
     h.origin = r.origin();
+    for (const char* k : {"outlet_y", "top_y", "top", "center"})
+      if (r.has(k)) h.key_lines.emplace_back(k, r.line_of_key(k));
     h.shape = D == 2 ? r.choice("shape", "wedge", {"wedge"}) : r.choice("shape", "pyramid", {"pyramid", "cone"});
     h.outlet_y = r.number("outlet_y");
     h.top_y = r.number("top_y");

@@ -304,7 +304,9 @@ void check_regions(const io::CaseConfig& c, const Placement<D>& place) {
     }
     if (const auto f = place.box(lo, hi); !f.why.empty()) {
       const std::string key = f.axis == 1 ? (f.side[1] == 'i' ? "outlet_y" : "top_y") : (D == 2 ? "top" : "center");
-      fail(h.origin, key, "the hopper " + f.why);
+      io::Origin at = h.origin;
+      at.line = h.line_of(key);
+      fail(at, key, "the hopper " + f.why);
     }
   }
 }

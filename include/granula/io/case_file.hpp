@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "granula/contact/force_loop.hpp"
@@ -170,6 +171,14 @@ struct HopperCfg {
   bool moves_with_tray = false;
   std::string material;
   Origin origin;
+  /// The lines of the keys that place it (outlet_y, top_y, top, center), for messages; a key
+  /// not listed: the table's line.
+  std::vector<std::pair<std::string, int>> key_lines;
+  int line_of(const std::string& key) const {
+    for (const auto& [k, l] : key_lines)
+      if (k == key) return l;
+    return origin.line;
+  }
 };
 
 /// Inserts grains at a rate into a region, without overlaps, deterministically from the seed.
