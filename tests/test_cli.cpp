@@ -513,7 +513,9 @@ TEST_F(Cli, ASignalEndsALongFeederBatch) {
   std::smatch m;
   ASSERT_TRUE(std::regex_search(out, m, std::regex(R"(rc=(\d+) took=([0-9.]+))"))) << out << slurp(tmp_ / "run.log");
   EXPECT_EQ(m[1], "0") << slurp(tmp_ / "run.log");
-  EXPECT_LT(std::stod(m[2]), 5.0) << slurp(tmp_ / "run.log");
+  // (issue 31 item 2: within 2 s of SIGTERM, with its checkpoint; 0.2 s measured, 2026-12-24)
+  std::printf("[ measured ] stopped %.3f s after SIGTERM, inside a feeder batch of rate 1e10\n", std::stod(m[2]));
+  EXPECT_LT(std::stod(m[2]), 2.0) << slurp(tmp_ / "run.log");
   EXPECT_TRUE(fs::exists(tmp_ / "o" / "checkpoint.h5")) << slurp(tmp_ / "run.log");
 }
 

@@ -31,31 +31,8 @@ namespace {
 
 using granula_test::world_rank;
 
-struct Row {
-  std::int64_t id;
-  double x[3], v[3], w[3], f[3], tq[3];
-};
-
-template <int D>
-std::vector<Row> local_rows(const granula::particles::Store<D>& s) {
-  constexpr int A = granula::kAngDim<D>;
-  std::vector<Row> rows(s.n_owned);
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    Row& r = rows[i];
-    std::memset(&r, 0, sizeof r);
-    r.id = s.id[i];
-    for (int d = 0; d < D; ++d) {
-      r.x[d] = s.x[i](d);
-      r.v[d] = s.v[i](d);
-      r.f[d] = s.f[i](d);
-    }
-    for (int a = 0; a < A; ++a) {
-      r.w[a] = s.w[i](a);
-      r.tq[a] = s.tq[i](a);
-    }
-  }
-  return rows;
-}
+using Row = granula_test::StateRow;
+using granula_test::state_rows;
 
 /// 4 held disks, 2 on a harmonic law along x, 2 turning about (0.1, 0.1) at 100 rad/s, and 250
 /// disks thrown down on them in a box.
@@ -122,7 +99,7 @@ std::vector<Row> run(const std::string& text, long long steps, std::unique_ptr<D
     MPI_Allreduce(&m, &out, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
     *migrated = out;
   }
-  return granula_test::gather_by_id(local_rows(sim->store()));
+  return granula_test::gather_by_id(state_rows(sim->store()));
 }
 
 std::vector<Row> serial(const std::string& text, long long steps) {
@@ -131,7 +108,7 @@ std::vector<Row> serial(const std::string& text, long long steps) {
   auto sim = granula::sim::build_simulation<2>(cfg);
   sim->initialize();
   sim->run_steps(steps);
-  auto rows = local_rows(sim->store());
+  auto rows = state_rows(sim->store());
   std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
   return rows;
 }

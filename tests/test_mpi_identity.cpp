@@ -37,32 +37,8 @@ using granula::parallel::SlabOptions;
 using granula_test::world_rank;
 using granula_test::world_size;
 
-/// One grain's state; unused components stay zero, so memcmp compares exactly the values.
-struct Row {
-  std::int64_t id;
-  double x[3], v[3], w[3], f[3], tq[3];
-};
-
-template <int D>
-std::vector<Row> local_rows(const granula::particles::Store<D>& s) {
-  constexpr int A = granula::kAngDim<D>;
-  std::vector<Row> rows(s.n_owned);
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    Row& r = rows[i];
-    std::memset(&r, 0, sizeof r);
-    r.id = s.id[i];
-    for (int d = 0; d < D; ++d) {
-      r.x[d] = s.x[i](d);
-      r.v[d] = s.v[i](d);
-      r.f[d] = s.f[i](d);
-    }
-    for (int a = 0; a < A; ++a) {
-      r.w[a] = s.w[i](a);
-      r.tq[a] = s.tq[i](a);
-    }
-  }
-  return rows;
-}
+using Row = granula_test::StateRow;
+using granula_test::state_rows;
 
 void sort_by_id(std::vector<Row>& rows) {
   std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) { return a.id < b.id; });
@@ -87,7 +63,7 @@ std::vector<Row> run_serial(const std::string& text, long long steps) {
   auto sim = granula::sim::build_simulation<D>(cfg);
   sim->initialize();
   sim->run_steps(steps);
-  auto rows = local_rows(sim->store());
+  auto rows = state_rows(sim->store());
   sort_by_id(rows);
   return rows;
 }
@@ -114,7 +90,7 @@ SlabResult run_domain(const std::string& text, long long steps, std::unique_ptr<
     min_owned = std::min(min_owned, static_cast<long long>(sim->store().n_owned));
   }
   SlabResult r;
-  r.rows = granula_test::gather_by_id(local_rows(sim->store()));
+  r.rows = granula_test::gather_by_id(state_rows(sim->store()));
   r.global_count = sim->global_count();
   r.migrated = sum_ll(d->stats().migrated);
   r.far_migrated = sum_ll(d->far_migrations());
@@ -660,7 +636,7 @@ std::pair<std::vector<Row>, std::vector<HRow>> run_history(const std::string& te
   sim->initialize();
   sim->run_steps(steps);
   EXPECT_NE(sim->history(), nullptr);
-  auto rows = local_rows(sim->store());
+  auto rows = state_rows(sim->store());
   auto hist = history_rows(sim->contact_records());
   if (sim->domain().size() > 1) {
     rows = granula_test::gather_by_id(rows);
