@@ -277,6 +277,37 @@ def timed_rate(exe, case, n, settle, steps, ranks=1):
             "builds_total": b["builds"], "rss_kb": max(a["rss_kb"] or 0, b["rss_kb"] or 0)}
 
 
+USER = re.compile(r"User time \(seconds\): ([0-9.]+)")
+
+
+def timed_wall_cpu(exe, case, n, settle, steps):
+    """timed_rate's difference of two runs, by wall-clock loop time and by user CPU time."""
+    a = run_granula(exe, case, settle)
+    b = run_granula(exe, case, settle + steps)
+    ua, ub = (float(USER.search(r["text"]).group(1)) for r in (a, b))
+    return {"rate": steps * n / (b["seconds"] - a["seconds"]), "cpu_rate": steps * n / (ub - ua)}
+
+
+def compare_rates(exe, cases, n, settle, steps, repeats, base, width=10):
+    """Times each case of {key: case file} `repeats` times, interleaved back to back (printing
+    each run), and returns {key: (rate, time vs base, cpu rate, cpu time vs base)} from the
+    medians, by wall-clock and by user CPU time."""
+    res = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, c in cases.items():
+            res[k].append(timed_wall_cpu(exe, c, n, settle, steps))
+            print("  %-*s %.4g grain-steps/s, %.4g by CPU time" % (width, k, res[k][-1]["rate"], res[k][-1]["cpu_rate"]),
+                  flush=True)
+    b = median([r["rate"] for r in res[base]])
+    cb = median([r["cpu_rate"] for r in res[base]])
+    out = {}
+    for k in cases:
+        rate = median([r["rate"] for r in res[k]])
+        crate = median([r["cpu_rate"] for r in res[k]])
+        out[k] = (rate, b / rate, crate, cb / crate)
+    return out
+
+
 def median(xs):
     s = sorted(xs)
     m = len(s) // 2

@@ -14,7 +14,6 @@ fine <= 1.5x. Writes bench/results/mesh_walls.csv.
 """
 import argparse
 import os
-import re
 import struct
 import sys
 import tempfile
@@ -58,17 +57,6 @@ def floor_tris(lo, hi, n):
     return out
 
 
-USER = re.compile(r"User time \(seconds\): ([0-9.]+)")
-
-
-def timed(exe, case, n, settle, steps):
-    """timed_rate's difference of two runs, by wall-clock loop time and by user CPU time."""
-    a = B.run_granula(exe, case, settle)
-    b = B.run_granula(exe, case, settle + steps)
-    ua, ub = (float(USER.search(r["text"]).group(1)) for r in (a, b))
-    return {"rate": steps * n / (b["seconds"] - a["seconds"]), "cpu_rate": steps * n / (ub - ua)}
-
-
 def variant(base_case, path, walls_text):
     text = open(base_case).read()
     start = text.index("[[wall]]")
@@ -104,22 +92,12 @@ def main():
     print("mesh_walls: %s; granula %s; N %d; settle %d + timed %d steps; median of %d; fine floor %d "
           "triangles; %s" % (B.stamp(), exe, a.n, a.settle, a.steps, a.repeats, len(fine_t), B.machine()),
           flush=True)
-    res = {k: [] for k in cases}
-    for _ in range(a.repeats):  # interleaved, back to back
-        for k, c in cases.items():
-            res[k].append(timed(exe, c, a.n, a.settle, a.steps))
-            print("  %-6s %.4g grain-steps/s, %.4g by CPU time" % (k, res[k][-1]["rate"], res[k][-1]["cpu_rate"]),
-                  flush=True)
-    base = B.median([r["rate"] for r in res["planes"]])
-    cbase = B.median([r["cpu_rate"] for r in res["planes"]])
+    res = B.compare_rates(exe, cases, a.n, a.settle, a.steps, a.repeats, "planes", width=6)
     rows = []
     for k in cases:
-        rate = B.median([r["rate"] for r in res[k]])
-        crate = B.median([r["cpu_rate"] for r in res[k]])
-        rows.append([k, a.n, len(fine_t) if k == "fine" else (12 if k == "stl12" else 0), rate, base / rate,
-                     crate, cbase / crate])
-        print("%-6s %.4g grain-steps/s, time %.3fx the planes'; by CPU time %.4g, %.3fx"
-              % (k, rate, base / rate, crate, cbase / crate))
+        rate, vs, crate, cvs = res[k]
+        rows.append([k, a.n, len(fine_t) if k == "fine" else (12 if k == "stl12" else 0), rate, vs, crate, cvs])
+        print("%-6s %.4g grain-steps/s, time %.3fx the planes'; by CPU time %.4g, %.3fx" % (k, rate, vs, crate, cvs))
     print("wrote", B.write_csv("mesh_walls.csv", ["walls", "N", "triangles", "grain_steps_per_s", "time_vs_planes",
                                                   "cpu_grain_steps_per_s", "cpu_time_vs_planes"], rows))
 

@@ -21,7 +21,6 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _bedlib as B  # noqa: E402
-from mesh_walls import timed  # noqa: E402
 
 
 def domain_of(bed):
@@ -79,21 +78,12 @@ def main():
     cases = {"box": box, "box_domain": boxd, "periodic": per}
     print("periodic_cost: %s; granula %s; N %d; settle %d + timed %d steps; median of %d; %s"
           % (B.stamp(), exe, a.n, a.settle, a.steps, a.repeats, B.machine()), flush=True)
-    res = {k: [] for k in cases}
-    for _ in range(a.repeats):
-        for k, c in cases.items():
-            res[k].append(timed(exe, c, a.n, a.settle, a.steps))
-            print("  %-10s %.4g grain-steps/s, %.4g by CPU time" % (k, res[k][-1]["rate"], res[k][-1]["cpu_rate"]),
-                  flush=True)
-    base = B.median([r["rate"] for r in res["box"]])
-    cbase = B.median([r["cpu_rate"] for r in res["box"]])
+    res = B.compare_rates(exe, cases, a.n, a.settle, a.steps, a.repeats, "box")
     rows = []
     for k in cases:
-        rate = B.median([r["rate"] for r in res[k]])
-        crate = B.median([r["cpu_rate"] for r in res[k]])
-        rows.append([k, a.n, rate, base / rate, crate, cbase / crate])
-        print("%-10s %.4g grain-steps/s, time %.3fx the box's; by CPU time %.4g, %.3fx" % (k, rate, base / rate, crate,
-                                                                                          cbase / crate))
+        rate, vs, crate, cvs = res[k]
+        rows.append([k, a.n, rate, vs, crate, cvs])
+        print("%-10s %.4g grain-steps/s, time %.3fx the box's; by CPU time %.4g, %.3fx" % (k, rate, vs, crate, cvs))
     print("wrote", B.write_csv("periodic_cost.csv", ["walls", "N", "grain_steps_per_s", "time_vs_box",
                                                      "cpu_grain_steps_per_s", "cpu_time_vs_box"], rows))
 
