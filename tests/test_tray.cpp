@@ -779,6 +779,10 @@ TEST(SeedTray, TheHopperHoldsItsLoadAtTheStart) {
   check_hopper_load<2>("seed_tray_5holes.toml");
   check_hopper_load<2>("seed_tray_polydisperse.toml");
   check_hopper_load<3>("seed_tray_3d.toml");
+  // the paper-claim media (bench/paper_claims.py)
+  check_hopper_load<2>("seed_tray_ratio3.toml");
+  check_hopper_load<3>("seed_tray_3d_polydisperse.toml");
+  check_hopper_load<3>("seed_tray_3d_ratio3.toml");
 }
 
 // A [[wall]] floor with `count = true` counts and removes the grains that fall through its
