@@ -411,6 +411,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"geom_tray_origin_huge.toml", "is lost in floating point"},
       {"value_tray_amplitude_huge.toml", "is 1e+10 m, larger than the tray (its largest side) (0.5 m)"},
       {"value_wall_amplitude_domain.toml", "is 5 m, larger than the domain box (2 m)"},
+      {"value_wall_amplitude_tray.toml", "is 1e+10 m, larger than the tray (its largest side) (0.8 m)"},
       {"value_dt_above_duration.toml", "longer than the duration (0.1 s): the run would take no step"},
       {"sim_steps_absurd.toml", "gives duration / dt = 1e+15 steps, 11574.1 days at 10^6 steps/s; at most 1e+12"},
       {"value_normal_sigma_huge.toml", "is 1e+300 m, not below the mean (0.005 m)"},

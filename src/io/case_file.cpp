@@ -264,6 +264,16 @@ void read_materials(Reader& top, CaseConfig& c) {
 /// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes, meshes.
 void read_walls(Reader& top, CaseConfig& c, bool files) {
   [[maybe_unused]] const int D = c.dimension;
+  // A wall shakes by less than the domain: the domain box, or without one a [tray]'s largest
+  // side (as the tray's own motion; read here from the table, which is parsed later).
+  double extent = detail::domain_extent(c);
+  std::string extent_what = "the domain box";
+  if (!(extent > 0) && top.has("tray")) {
+    if (const toml::table* t = top.table("tray"))
+      for (const char* k : {"length", "height", "depth"})
+        if (auto v = (*t)[k].value<double>()) extent = std::max(extent, *v);
+    extent_what = "the tray (its largest side)";
+  }
   // [[wall]]
   auto walls = top.tables("wall");
   for (std::size_t i = 0; i < walls.size(); ++i) {
@@ -350,7 +360,7 @@ void read_walls(Reader& top, CaseConfig& c, bool files) {
         if (files) r.fail("file", e.what());
       }
     }
-    w.motion = read_motion(r, "motion", D, c.file, detail::domain_extent(c), "the domain box", true);
+    w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true);
     if (w.type == "floor" && !w.holes.empty() && w.motion.rotation != "none")
       r.fail("motion", "a floor with holes cannot rotate (its holes are counted in its rest position)");
     r.finish();
