@@ -69,17 +69,22 @@ HOLES_X = [0.125, 0.25, 0.375]  # every case
 TRAY_LEN = 0.5
 
 
-def seeded_copy(case_path, seed, tmp, settled=False):
+def seeded_copy(case_path, seed, tmp, settled=False, dt=None):
     text = open(case_path).read()
     new, n = re.subn(r"(?m)^seed\s*=\s*\d+", "seed = %d" % seed, text)
     if n != 1:
         raise SystemExit("%s: expected one 'seed = N' line in [simulation]" % case_path)
     tag = ""
+    if dt is not None:
+        new, n = re.subn(r"(?m)^dt\s*=\s*[-+0-9.eE]+", "dt = %r" % dt, new)
+        if n != 1:
+            raise SystemExit("%s: expected one 'dt = ...' line in [simulation]" % case_path)
+        tag = "_dt%g" % dt
     if settled:
         new, n = re.subn(r"(?m)^motion\s*=\s*\{[^}]*\}", 'motion = { type = "static" }', new)
         if n != 1:
             raise SystemExit("%s: expected one 'motion = { ... }' line in [tray]" % case_path)
-        tag = "_settled"
+        tag += "_settled"
     out = os.path.join(tmp, "%s_seed%d%s.toml" % (os.path.splitext(os.path.basename(case_path))[0], seed, tag))
     with open(out, "w") as f:
         f.write(new)
@@ -230,6 +235,7 @@ def main():
     ap.add_argument("--settle", type=float, default=1.0, help="simulated seconds per settled run (default 1; 0: none)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--steady-from", type=float, default=0.5, help="start of the steady part, s (default 0.5)")
+    ap.add_argument("--dt", type=float, help="every case's step replaced by this one (its runs are kept apart)")
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2)")
     ap.add_argument("--results", default=os.path.join(HERE, "results"))
     ap.add_argument("--keep", help="keep the run directories under this folder")
@@ -243,13 +249,14 @@ def main():
 
     # ---- run ----
     jobs, cases = [], {}
+    sfx = "_dt%g" % a.dt if a.dt else ""
     for key in a.cases:
         for s in a.seeds:
-            cases[(key, s)] = seeded_copy(os.path.join(ROOT, CASES[key]), s, tmp)
-            jobs.append((key, s, cases[(key, s)], os.path.join(work, "%s_seed%d" % (key, s)), a.duration))
+            cases[(key, s)] = seeded_copy(os.path.join(ROOT, CASES[key]), s, tmp, dt=a.dt)
+            jobs.append((key, s, cases[(key, s)], os.path.join(work, "%s_seed%d%s" % (key, s, sfx)), a.duration))
             if a.settle > 0:
-                jobs.append((key + "@settled", s, seeded_copy(os.path.join(ROOT, CASES[key]), s, tmp, True),
-                             os.path.join(work, "%s_seed%d_settled" % (key, s)), a.settle))
+                jobs.append((key + "@settled", s, seeded_copy(os.path.join(ROOT, CASES[key]), s, tmp, True, a.dt),
+                             os.path.join(work, "%s_seed%d%s_settled" % (key, s, sfx)), a.settle))
     wall = {}
     todo = []
     for j in jobs:
@@ -265,7 +272,7 @@ def main():
     rows, series = [], {}
     for key in a.cases:
         for s in a.seeds:
-            d = os.path.join(work, "%s_seed%d" % (key, s))
+            d = os.path.join(work, "%s_seed%d%s" % (key, s, sfx))
             t, c = read_counters(d)
             steady = t >= a.steady_from
             tot = c.sum(axis=1)
@@ -277,7 +284,7 @@ def main():
             phis, surf = packing(d, a.steady_from, depth, y_cut)
             settled = float("nan")
             if a.settle > 0:
-                ps, _ = packing(os.path.join(work, "%s_seed%d_settled" % (key, s)), 0.8 * a.settle, depth, y_cut)
+                ps, _ = packing(os.path.join(work, "%s_seed%d%s_settled" % (key, s, sfx)), 0.8 * a.settle, depth, y_cut)
                 settled = float(np.mean(ps)) if ps else float("nan")
             rows.append({
                 "case": key, "seed": s, "dimension": dim, "duration_s": a.duration, "wall_s": round(wall[(key, s)], 1),

@@ -26,7 +26,8 @@
   wiggle in x (amplitude 0.01 m, period 1/9 s), one simulated second, against granula on
   bench/cases/tray_plain.toml (cases/seed_tray.toml stripped to a plain closed box of the
   same size and motion: no holes, no hopper, no hopper load) and, for reference, on
-  cases/seed_tray.toml itself (holes + hopper + 100 grains more: not like for like).
+  cases/seed_tray_dashpot.toml (the seed tray with its dashpot at 2e-5 s, as these figures were
+  first measured: holes + hopper + 100 grains more: not like for like).
   The tray uses viscosity 0.5 1/s in granula's case; LAMMPS has no such damping here
   (0 in the stripped case too, to match). granula uses rk2 as the seed tray does, and verlet.
 
@@ -233,7 +234,7 @@ def main():
     if not a.no_tray:
         steps = int(round(a.tray_time / TRAY_DT))
         plain = os.path.join(B.HERE, "cases", "tray_plain.toml")
-        seed = os.path.join(B.ROOT, "cases", "seed_tray.toml")
+        seed = os.path.join(B.ROOT, "cases", "seed_tray_dashpot.toml")
         for ranks in a.ranks:
             res = {"granula-rk2 tray_plain": [], "granula-verlet tray_plain": [], "granula-rk2 seed_tray": [],
                    "lammps tray": []}

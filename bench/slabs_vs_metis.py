@@ -9,7 +9,7 @@ not the point) with GRANULA_TIMERS=1 and prints, per run: the imbalance (max/mea
 grains at the last check, and the largest seen), the ghosts per rank (mean and max over
 the ranks), the ranks each rank sends ghosts to (max), the halo bytes sent per step (all
 ranks: x, v, w of every ghost, times the force evaluations per step) and the halo share.
-Default cases: cases/seed_tray.toml (the hopper over the tray) and bench/cases/bed200k.toml.
+Default cases: cases/seed_tray_dashpot.toml (the hopper over the tray, the dashpot tray) and bench/cases/bed200k.toml.
 CSV: bench/results/slabs_vs_metis.csv.
 """
 import argparse
@@ -23,7 +23,7 @@ import _mpilib as L  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("cases", nargs="*", default=[os.path.join(L.ROOT, "cases", "seed_tray.toml"),
+    ap.add_argument("cases", nargs="*", default=[os.path.join(L.ROOT, "cases", "seed_tray_dashpot.toml"),
                                                  os.path.join(L.HERE, "cases", "bed200k.toml")])
     ap.add_argument("--ranks", default="2,4,8")
     ap.add_argument("--steps", type=int, default=50)

@@ -26,7 +26,7 @@ import _mpilib as L  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("cases", nargs="*", default=[os.path.join(L.ROOT, "cases", "seed_tray.toml")])
+    ap.add_argument("cases", nargs="*", default=[os.path.join(L.ROOT, "cases", "seed_tray_dashpot.toml")])
     ap.add_argument("--ranks", default="1,2")
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=3)

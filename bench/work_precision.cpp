@@ -1,9 +1,9 @@
 // bench/work_precision: error against an analytic value (or a reference run) vs CPU time for
 // rk2, verlet, rk4 at a sweep of steps and rk2_adaptive at a sweep of tolerances.
 // Usage: work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1] [seeds=0] [t_seed=0.005]
-//                       [case=cases/seed_tray.toml]
+//                       [case=cases/seed_tray_dashpot.toml]
 // Writes bench/results/work_precision.csv (run from the repository root). beds: 0 none, 1 the
-// 2D tray bed, the 3D settling bed and seed_tray, 2 seed_tray only: cases/seed_tray.toml as it
+// 2D tray bed, the 3D settling bed and seed_tray, 2 seed_tray only: cases/seed_tray_dashpot.toml as it
 // is (2 500 disks: a lattice settling onto the shaken tray, impacts then rest, and the hopper
 // discharging 100 more) over t_seed, against rk2_adaptive at tolerance 1e-5 (converged: 1e-4
 // is 1.5e-9 r from it; fixed RK2 at 1e-7 s is a row of its own). case: another case file (2D or
@@ -543,7 +543,7 @@ int main(int argc, char** argv) {
   const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
   const int seeds = argc > 6 ? std::atoi(argv[6]) : 0;
   const Real t_seed = argc > 7 ? std::atof(argv[7]) : 0.005;
-  const std::string case_path = argc > 8 ? argv[8] : "cases/seed_tray.toml";
+  const std::string case_path = argc > 8 ? argv[8] : "cases/seed_tray_dashpot.toml";
   const int bed_mode = argc > 5 ? std::atoi(argv[5]) : 1;
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
