@@ -604,7 +604,8 @@ TEST_F(Cli, CheckCountsTheStepsPerContactAndJudgesAccuracyByThem) {
   // tiny_case touch: their network's highest mode is 1.33 x the pair's.)
   const double mass = 1000.0 * 4.0 / 3.0 * M_PI * 1e-6;
   const double tc = M_PI * std::sqrt(mass / 2 / 1e4);
-  const std::regex re(R"(; ([0-9.eE+-]+) steps per contact time of the stiffest mode, ([0-9.eE+-]+) per binary contact)");
+  const std::regex re(
+      R"(; ([0-9.eE+-]+) steps per contact time of the stiffest mode, ([0-9.eE+-]+) per binary contact)");
   std::string text = tiny_case("1e-5");
   text.replace(text.find("generator = \"lattice\"\ncount = 8\n"), 32, "");
   text.replace(text.find("region = { min = [0.0, 0.0, 0.0], max = [0.1, 0.1, 0.1] }\n"), 58,
@@ -641,9 +642,10 @@ TEST_F(Cli, OverlapsBeyondTheShellWarnUnlessTheCaseDeclaresTheSoftRegime) {
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_FALSE(contains(r.out, "WARNING")) << r.out;
   EXPECT_FALSE(contains(r.out, "warning")) << r.out;
-  EXPECT_TRUE(contains(r.out, "departures from the paper's model (the case's [departures]): a normal dashpot "
-                              "(damping_ratio up to 0.3; evidence: docs/x.md#y); soft contacts, overlaps beyond the "
-                              "shell (evidence: bench/notes/soft.md)"))
+  EXPECT_TRUE(contains(r.out,
+                       "departures from the paper's model (the case's [departures]): a normal dashpot "
+                       "(damping_ratio up to 0.3; evidence: docs/x.md#y); soft contacts, overlaps beyond the "
+                       "shell (evidence: bench/notes/soft.md)"))
       << r.out;
   EXPECT_TRUE(contains(r.out, "(the soft-contact regime, the case's choice")) << r.out;
   r = granula("check " + quote(declared.string()), tmp_);

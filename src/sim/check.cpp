@@ -4,8 +4,8 @@
 #include <iomanip>
 #include <limits>
 #include <map>
-#include <utility>
 #include <sstream>
+#include <utility>
 
 #include "granula/integrate/stability.hpp"
 #include "granula/sim/builder.hpp"
@@ -19,8 +19,8 @@ namespace {
 struct GrainRanges {
   Real rmin = std::numeric_limits<Real>::max(), rmax = 0, mmin = std::numeric_limits<Real>::max(), mmax = 0;
   Real ymin = std::numeric_limits<Real>::max(), ymax = -std::numeric_limits<Real>::max();
-  Real vmax = 0;         ///< the fastest initial grain
-  Real column_mass = 0;  ///< the heaviest vertical column of grains, one largest diameter wide (3D: square)
+  Real vmax = 0;               ///< the fastest initial grain
+  Real column_mass = 0;        ///< the heaviest vertical column of grains, one largest diameter wide (3D: square)
   long long column_count = 0;  ///< its grains
 };
 
@@ -221,8 +221,8 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   if (s.n_owned > 0) {  // (of the grains there at the start)
     out << "overlap estimate: static (the heaviest column, " << gr.column_count << " grains " << std::setprecision(3)
         << 2 * gr.rmax << " m wide, on one contact) " << d_static << " m = " << d_static / shell
-        << " shells; impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell << " shells (shell = "
-        << shell << " m)\n";
+        << " shells; impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell
+        << " shells (shell = " << shell << " m)\n";
     if (!c.departures.soft_contacts.empty()) {
       if (d_static > shell || d_dyn > shell)
         out << "             beyond the shell: the soft-contact regime, the case's choice ([departures] "
