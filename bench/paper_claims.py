@@ -203,6 +203,8 @@ def outflow_volume_mass(d, case_file, dim):
 
 
 def run_all(exe, jobs, n_jobs, wall):
+    """Runs (key, seed, case, out dir, until) jobs n_jobs at a time; records each run's wall
+    time in wall[(key, seed)] and in DIR/wall_s, and its output in DIR/run.log."""
     pending, running = list(jobs), []
     while pending or running:
         while pending and len(running) < n_jobs:
@@ -221,6 +223,8 @@ def run_all(exe, jobs, n_jobs, wall):
                 sys.stderr.write(out)
                 raise SystemExit("granula failed (%d) for %s seed %d" % (p.returncode, key, s))
             wall[(key, s)] = time.time() - t0
+            with open(os.path.join(d, "run.log"), "w") as f:
+                f.write(out)
             with open(os.path.join(d, "wall_s"), "w") as f:
                 f.write("%.3f\n" % wall[(key, s)])
             print("  %s seed %d done in %.0f s" % (key, s, wall[(key, s)]), flush=True)

@@ -43,16 +43,9 @@ def box_domain_variant(box_case, path, bed):
 
 
 def periodic_variant(box_case, path, bed):
-    la = bed.lattice
-    sx = la["spacing"][0]
-    nx, _, nz = B.SIZES[bed.n]
-    x0 = la["region_min"][0] + la["radius"]  # the first site
-    lo = (x0 - sx / 2, -0.01, x0 - sx / 2)
-    hi = (lo[0] + nx * sx, bed.hi[1] + 0.01, lo[2] + nz * sx)
     text = open(box_case).read()
     start, end = text.index("[[wall]]"), text.index("[[particles]]")
-    sim = ("domain_min = [%.17g, %.17g, %.17g]\ndomain_max = [%.17g, %.17g, %.17g]\nperiodic = [\"x\", \"z\"]\n"
-           % (lo + hi))
+    sim = domain_of(bed) + 'periodic = ["x", "z"]\n'
     text = text[:start] + '[[wall]]\ntype = "plane"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n' + text[end:]
     text = text.replace("seed = 1\n", "seed = 1\n" + sim, 1)
     with open(path, "w") as f:

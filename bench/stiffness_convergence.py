@@ -36,10 +36,8 @@ import math
 import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
-import time
 
 import numpy as np
 
@@ -48,7 +46,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "python"))
 sys.path.insert(0, HERE)
 import granula  # noqa: E402  (python/granula)
-from paper_claims import packing, read_counters, slope, TRAY_LEN  # noqa: E402
+from paper_claims import packing, read_counters, run_all, slope, TRAY_LEN  # noqa: E402
 
 CASE = "cases/seed_tray_dashpot.toml"
 DT_1E4 = 2.0e-5  # the case's step at k = 1e4 N/m: 24 steps per binary contact
@@ -205,36 +203,14 @@ def main():
         for s in a.seeds:
             case, dt = variant_case(name, s, tmp)
             jobs.append((name, s, case, dt, os.path.join(work, "%s_seed%d" % (name, s))))
-    wall, pending, running = {}, [], []
+    wall, pending = {}, []
     for j in jobs:
         done = os.path.exists(os.path.join(j[4], "counters.csv")) and os.path.exists(os.path.join(j[4], "wall_s"))
         if a.reuse and done:
             wall[(j[0], j[1])] = float(open(os.path.join(j[4], "wall_s")).read())
         else:
-            pending.append(j)
-    while pending or running:
-        while pending and len(running) < a.jobs:
-            name, s, case, dt, d = pending.pop(0)
-            cmd = [a.exe, "run", case, "--out", d, "--overwrite", "--until", repr(a.duration), "--no-progress"]
-            print("running %s seed %d (dt %.3g s) for %g s ..." % (name, s, dt, a.duration), flush=True)
-            running.append(((name, s, d), time.time(),
-                            subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)))
-        time.sleep(0.5)
-        for item in list(running):
-            (name, s, d), t0, p = item
-            if p.poll() is None:
-                continue
-            out = p.stdout.read()
-            if p.returncode != 0:
-                sys.stderr.write(out)
-                raise SystemExit("granula failed (%d) for %s seed %d" % (p.returncode, name, s))
-            wall[(name, s)] = time.time() - t0
-            with open(os.path.join(d, "run.log"), "w") as f:
-                f.write(out)
-            with open(os.path.join(d, "wall_s"), "w") as f:
-                f.write("%.3f\n" % wall[(name, s)])
-            print("  %s seed %d done in %.0f s" % (name, s, wall[(name, s)]), flush=True)
-            running.remove(item)
+            pending.append((j[0], j[1], j[2], j[4], a.duration))
+    run_all(a.exe, pending, a.jobs, wall)
 
     rows = [analyse(n, s, d, a.steady_from, wall[(n, s)], dt) for n, s, _, dt, d in jobs]
     fields = list(rows[0].keys())
