@@ -603,8 +603,10 @@ std::string check_xdmf(const fs::path& dir, std::vector<long long>& steps) {
 
 // granula.xdmf is brought up to date at every checkpoint (and granula.h5 flushed), not at every
 // frame: a run killed (SIGKILL) after a checkpoint leaves an XDMF that opens and lists, frame
-// by frame, the frames of granula.h5 up to that checkpoint at least. The restart from it drops
-// the later frames, and its XDMF ends equal to that of a run never killed.
+// by frame, the frames of granula.h5 up to that checkpoint at least, once `granula recover`
+// has undone a flush the kill cut short (a kill lands inside a flush in some 1 run in 15 here:
+// "frame_000336 is not in granula.h5" before the undo journal). The restart from it drops the
+// later frames, and its XDMF ends equal to that of a run never killed.
 TEST_F(Restart, AKillAfterACheckpointLeavesAnXdmfOfTheFramesUpToIt) {
   if (shell("python3 -c 'import xml.etree.ElementTree'").code != 0) GTEST_SKIP() << "no python3";
   // A frame every 10 steps, a checkpoint every 50 frames; 5 s (250 000 steps) to run.
@@ -637,8 +639,10 @@ TEST_F(Restart, AKillAfterACheckpointLeavesAnXdmfOfTheFramesUpToIt) {
     H5Fclose(f);
   }
   ASSERT_GE(ck_step, 1000);  // (the second checkpoint, at step 1000, or a later one)
+  const Result rec = granula("recover run", tmp_);
+  ASSERT_EQ(rec.code, 0) << rec.out;
   std::vector<long long> steps;
-  ASSERT_EQ(check_xdmf(tmp_ / "run", steps), "");
+  ASSERT_EQ(check_xdmf(tmp_ / "run", steps), "") << rec.out;
   ASSERT_FALSE(steps.empty());
   EXPECT_GE(steps.back(), ck_step) << "the XDMF lacks frames up to the checkpoint";
   for (std::size_t i = 0; i < steps.size(); ++i) ASSERT_EQ(steps[i], 10 * static_cast<long long>(i));
@@ -656,6 +660,94 @@ TEST_F(Restart, AKillAfterACheckpointLeavesAnXdmfOfTheFramesUpToIt) {
   EXPECT_EQ(granula_test::slurp_file(tmp_ / "run" / "granula.xdmf"),
             granula_test::slurp_file(tmp_ / "ref" / "granula.xdmf"));
   EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+}
+
+// A kill anywhere inside a flush (GRANULA_TEST_KILL_IN_FLUSH=C:S: SIGKILL when the S-th write
+// below the flushed end of granula.h5 is journaled, in the flush after the C-th) leaves a
+// granula.h5 that `granula recover` rolls back to the flush before: the frames up to the
+// checkpoint of that flush, as its XDMF lists them, and no journal left. Every kill point of
+// the flush's last journaled writes (where HDF5 rewrites the group's B-tree and the
+// superblock: "addr overflow" before the journal; 12 on 1 rank, 6 on 2) and some spread over
+// the rest. The restart from the last of them ends as a run never killed.
+TEST_F(Restart, AKillAnywhereInAFlushIsRolledBackToTheFlushBefore) {
+  if (shell("python3 -c 'import xml.etree.ElementTree'").code != 0) GTEST_SKIP() << "no python3";
+  std::string text = with_checkpoints("0.01");
+  text.replace(text.find("every = 0.005"), 13, "every = 0.0002");  // (a frame every 10 steps)
+  const fs::path c = write_case("tray.toml", text);
+  const Result ref = granula("run " + quote(c.string()) + " --out ref --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  for (const int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    const auto killed_at = [&](long s) {
+      fs::remove_all(tmp_ / "k");
+      return granula("run " + quote(c.string()) + " --out k --quiet", tmp_, ranks,
+                     "GRANULA_TEST_KILL_IN_FLUSH=3:" + std::to_string(s))
+                 .code != 0;
+    };
+    // The journaled writes of that flush (the checkpoint at t = 0.03 s), counted by a run.
+    fs::remove_all(tmp_ / "k");
+    const Result count =
+        granula("run " + quote(c.string()) + " --out k --quiet", tmp_, ranks, "GRANULA_TEST_KILL_IN_FLUSH=3:0");
+    ASSERT_EQ(count.code, 0) << count.out;
+    long writes = 0;
+    for (std::size_t at = 0; (at = count.out.find("KILL_IN_FLUSH: ", at)) != std::string::npos; at += 15)
+      writes = std::max(writes, std::strtol(count.out.c_str() + at + 15, nullptr, 10));
+    ASSERT_GE(writes, 2) << count.out;
+    // (2 ranks: a run costs 4 times as much; fewer kill points)
+    const long last = ranks == 1 ? 12 : 6;
+    std::vector<long> points =
+        ranks == 1 ? std::vector<long>{1, writes / 5, 2 * writes / 5, 3 * writes / 5} : std::vector<long>{1};
+    for (long s = std::max(2L, writes - last + 1); s <= writes; ++s) points.push_back(s);
+    int damaged = 0;
+    for (const long s : points) {
+      SCOPED_TRACE("killed at journaled write " + std::to_string(s) + " of " + std::to_string(writes));
+      ASSERT_TRUE(killed_at(s));
+      ASSERT_TRUE(fs::exists(tmp_ / "k" / "granula.h5.undo.0"));
+      std::vector<long long> steps;
+      if (!check_xdmf(tmp_ / "k", steps).empty()) ++damaged;
+      const Result rec = granula("recover k", tmp_);
+      ASSERT_EQ(rec.code, 0) << rec.out;
+      EXPECT_TRUE(contains(rec.out, "rolled back to its last completed flush")) << rec.out;
+      ASSERT_EQ(check_xdmf(tmp_ / "k", steps), "");
+      ASSERT_EQ(steps.size(), frame_count(tmp_ / "k" / "granula.h5")) << "granula.h5 holds frames the XDMF lacks";
+      EXPECT_EQ(steps.back(), 1000) << "not the frames up to the checkpoint at t = 0.02 s";
+      for (const auto& e : fs::directory_iterator(tmp_ / "k"))
+        EXPECT_EQ(e.path().filename().string().find(".undo."), std::string::npos) << e.path();
+    }
+    std::cout << "[ kill in a flush ] " << ranks << " ranks: " << writes << " journaled writes in the flush, "
+              << points.size() << " kill points, " << damaged << " left granula.h5 unreadable before the roll-back\n";
+    const Result r = granula("run --restart k/checkpoint.h5 --quiet", tmp_, ranks);
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_EQ(granula_test::compare_frames((tmp_ / "k/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+    EXPECT_EQ(granula_test::slurp_file(tmp_ / "k" / "granula.xdmf"),
+              granula_test::slurp_file(tmp_ / "ref" / "granula.xdmf"));
+  }
+}
+
+// `granula recover` refuses a directory a run is writing to (it would roll back a live file),
+// and says when there is nothing to undo.
+TEST_F(Restart, RecoverRefusesADirectoryInUseAndSaysWhenThereIsNothingToUndo) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.01"));
+  Result r = granula("run " + quote(c.string()) + " --out run --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "run" / "granula.h5.undo.0")) << "a run that ended leaves no journal";
+  r = granula("recover run", tmp_);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(contains(r.out, "nothing to roll back")) << r.out;
+  r = granula("recover nowhere", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "'nowhere' is not a directory")) << r.out;
+  std::string text = with_checkpoints("1.0");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 45.0");
+  const fs::path c2 = write_case("long.toml", text);
+  const pid_t pid = start_granula({"run", c2.string(), "--out", "live", "--no-progress"}, tmp_, tmp_ / "live.log");
+  ASSERT_GT(pid, 0);
+  ASSERT_TRUE(wait_for(tmp_ / "live" / "granula.xdmf"));
+  r = granula("recover live", tmp_);
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "is in use by")) << r.out;
 }
 
 TEST_F(Restart, ADirectoryInUseIsRefusedToASecondRun) {

@@ -359,6 +359,7 @@ class Result:
             self.h5_path = path
         if not os.path.exists(self.h5_path):
             raise FileNotFoundError("%s: no granula output (%s is missing)" % (path, self.h5_path))
+        _refuse_unfinished_flush(self.h5_path)
         try:
             f = h5py.File(self.h5_path, "r")
         except OSError as e:
@@ -497,6 +498,25 @@ class Result:
 
     def __repr__(self):
         return "<granula result %s: %sD, %d frames>" % (self.dir, self.dimension, len(self.frames))
+
+
+_JOURNAL_HEADER = 32  # the header of an undo journal (src/io/undo_journal.cpp); more: saved bytes
+
+
+def _refuse_unfinished_flush(h5_path):
+    """A run killed during a flush leaves granula.h5 half rewritten and its undo journals
+    (granula.h5.undo.RANK) holding the overwritten bytes: `granula recover DIR` (or a restart)
+    writes them back. Until then the file is refused, naming the command."""
+    d = os.path.dirname(h5_path) or "."
+    prefix = os.path.basename(h5_path) + ".undo."
+    for name in sorted(os.listdir(d)):
+        p = os.path.join(d, name)
+        if name.startswith(prefix) and os.path.isfile(p) and os.path.getsize(p) > _JOURNAL_HEADER:
+            raise OSError(
+                "%s: its run was killed during a flush (%s holds the bytes the flush overwrote): "
+                "`granula recover %s` rolls it back to its last completed flush (a restart does too)"
+                % (h5_path, p, d)
+            )
 
 
 def open(path):  # noqa: A001 (granula.open, like h5py.File / builtins.open)

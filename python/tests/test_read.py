@@ -3,6 +3,7 @@ from the file directly (sorted by id), the case equals the case file, the counte
 free-fall times of grains dropped through a hole."""
 import math
 import os
+import subprocess
 import tomllib
 
 import h5py
@@ -83,6 +84,21 @@ def test_open_refuses_what_is_not_a_run(tmp_path):
     bad.write_text("not hdf5")
     with pytest.raises(OSError, match="cannot open as HDF5"):
         granula.open(tmp_path)
+
+
+def test_open_refuses_a_file_whose_flush_a_kill_cut_short(exe, tmp_path, monkeypatch):
+    # A real kill inside a flush (the test hook of src/io/undo_journal.cpp), then the roll-back.
+    case = drop_case([0.05, 0.08], every=0.001, duration=0.02)
+    case["checkpoint"] = {"every": 0.005}
+    monkeypatch.setenv("GRANULA_TEST_KILL_IN_FLUSH", "2:1")
+    with pytest.raises(granula.RunError):
+        granula.run(case, out=tmp_path / "k", exe=exe)
+    monkeypatch.delenv("GRANULA_TEST_KILL_IN_FLUSH")
+    with pytest.raises(OSError, match="killed during a flush.*granula recover"):
+        granula.open(tmp_path / "k")
+    subprocess.run([exe, "recover", str(tmp_path / "k")], check=True, capture_output=True)
+    f = granula.open(tmp_path / "k")
+    assert [fr.step for fr in f.frames][-1] == 500  # (the frames up to the checkpoint at 0.005 s)
 
 
 def drop_case(heights, x_hole=0.05, x_rest=0.15, every=0.01, duration=0.1):

@@ -134,6 +134,13 @@ int main(int argc, char** argv) {
     check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")
         ->check(number_at_least_zero(true));
 
+    std::string recover_path;
+    auto* recover = app.add_subcommand(
+        "recover",
+        "roll DIR/granula.h5 of a run killed during a flush back to its last completed flush (with its undo journals "
+        "DIR/granula.h5.undo.N; a restart does this itself); refused while a run writes there");
+    recover->add_option("dir", recover_path, "output directory of a run (holding granula.h5)")->required();
+
 #if GRANULA_HAVE_RENDER
     std::string render_dir, render_size;
     granula::render::Options rdo;
@@ -193,6 +200,8 @@ int main(int argc, char** argv) {
         if (check_dt > 0) cfg.dt = check_dt;
         const bool stable = granula::sim::check_case(cfg, std::cout);
         code = stable ? 0 : 1;
+      } else if (*recover && rank0() == 0) {
+        granula::sim::recover_dir(recover_path, std::cout);
       }
 #if GRANULA_HAVE_RENDER
       else if (*render && rank0() == 0) {  // serial: the other ranks have nothing to do

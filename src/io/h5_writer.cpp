@@ -18,6 +18,7 @@
 #include "granula/io/h5_reader.hpp"
 #include "h5_util.hpp"
 #include "h5_writer_internal.hpp"
+#include "undo_journal.hpp"
 
 namespace granula::io {
 
@@ -118,7 +119,10 @@ void H5Writer::open_file(bool create) {
   std::string err;
   {
     Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-    if (fapl < 0 || set_driver(fapl, comm_) < 0 ||
+    // One rank: our POSIX driver, which journals every overwrite; several: MPI-IO, whose
+    // writes to this file the journal's MPI wrappers catch (undo_journal.hpp).
+    if (journal_ && size_ > 1) journal_->watch_mpi_open(h5_path_);
+    if (fapl < 0 || (journal_ && size_ == 1 ? journal_->set_driver(fapl) : set_driver(fapl, comm_)) < 0 ||
         (file = create ? H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)
                        : H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
       err = "HDF5 output '" + h5_path_ + "': cannot " + what + h5_detail();
@@ -140,6 +144,8 @@ void H5Writer::open_file(bool create) {
       mdc.decr_mode = H5C_decr__off;
       mdc.evictions_enabled = false;
       mdc.dirty_bytes_threshold = 2 * kMaxMetadataBytes;
+      // Rank 0 alone writes the metadata: the bytes a flush overwrites are in one journal.
+      mdc.metadata_write_strategy = H5AC_METADATA_WRITE_STRATEGY__PROCESS_0_ONLY;
       if (H5Fset_mdc_config(file, &mdc) < 0)
         err = "HDF5 output '" + h5_path_ + "': H5Fset_mdc_config failed" + h5_detail();
     }
@@ -181,6 +187,21 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const s
     throw RunError(err);
   }
 
+  // Journals of an earlier run here guard a file this one replaces: removed first.
+  err.clear();
+  if (rank_ == 0) {
+    try {
+      detail::remove_journals(h5_path_);
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) {
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+  open_journal(true);
   open_file(true);
   const hid_t file = file_;
 
@@ -228,8 +249,22 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
   const std::filesystem::path d(dir);
   h5_path_ = (d / kH5Name).string();
   xdmf_path_ = (d / kXdmfName).string();
-  open_file(false);
+  // A kill during a flush of the killed run left granula.h5 half rewritten: rolled back first.
   std::string err;
+  if (rank_ == 0) {
+    try {
+      detail::undo_journals(h5_path_);
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) {
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+  open_journal(false);
+  open_file(false);
   try {
     int total = 0;
     while (H5Lexists(file_, ("/frames/" + frame_name(total)).c_str(), H5P_DEFAULT) > 0) ++total;
@@ -282,6 +317,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
     if (H5Lexists(file_, "/counters", H5P_DEFAULT) > 0)
       check(H5Ldelete(file_, "/counters", H5P_DEFAULT), h5_path_, "delete /counters");
     check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+    commit_journal();
   } catch (...) {
     try {
       close();
@@ -446,6 +482,7 @@ void H5Writer::flush() {
     file_ = -1;
     open_file(false);
   }
+  commit_journal();
   std::string err;
   if (rank_ == 0 && !xdmf_failed_) {
     try {
@@ -479,9 +516,45 @@ void H5Writer::close() {
     }
     rc = H5Fclose(file_);
     file_ = -1;
+    if (rc >= 0 && journal_) journal_->finish();  // (closed whole: nothing to undo)
   }
+  if (journal_) journal_->unwatch_mpi();
   if (comm_ != MPI_COMM_NULL) MPI_Comm_free(&comm_);
   if (rc < 0) fail(h5_path_, "close");
+}
+
+void H5Writer::open_journal(bool fresh) {
+  journal_ = std::make_unique<detail::UndoJournal>();
+  std::string err;
+  try {
+    journal_->open(h5_path_, detail::journal_path(h5_path_, rank_), fresh);
+  } catch (const std::exception& e) {
+    err = e.what();
+  }
+  if (!all_true(comm_, err.empty())) {
+    if (err.empty()) err = "HDF5 output '" + h5_path_ + "': its undo journal failed on some rank";
+    journal_.reset();
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
+}
+
+void H5Writer::commit_journal() {
+  if (!journal_) return;
+  std::uint64_t end = journal_->data_size();
+  MPI_Allreduce(MPI_IN_PLACE, &end, 1, MPI_UINT64_T, MPI_MAX, comm_);
+  std::string err;
+  try {
+    journal_->commit(end);
+  } catch (const std::exception& e) {
+    err = e.what();
+  }
+  if (!all_true(comm_, err.empty()))
+    throw RunError(err.empty() ? "HDF5 output '" + h5_path_ + "': its undo journal failed on some rank" : err);
+}
+
+std::string recover_h5(const std::string& dir) {
+  return detail::undo_journals((std::filesystem::path(dir) / kH5Name).string());
 }
 
 }  // namespace granula::io

@@ -8,9 +8,12 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <ostream>
 #include <string>
 
 #include "granula/core/error.hpp"
+#include "granula/io/h5_writer.hpp"
+#include "granula/sim/runner.hpp"
 
 namespace granula::sim::detail {
 namespace {
@@ -26,6 +29,11 @@ void remove_earlier_outputs(const fs::path& dir, std::string& err) {
     const fs::path p = dir / name;
     if (fs::is_regular_file(p, ec) && !fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
   }
+  std::vector<fs::path> journals;  // granula.h5's undo journals (granula.h5.undo.RANK)
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec))
+    if (it->path().filename().string().rfind("granula.h5.undo.", 0) == 0) journals.push_back(it->path());
+  for (const auto& p : journals)
+    if (!fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
   const fs::path frames = dir / "frames";
   if (!fs::is_directory(frames, ec)) return;
   std::vector<fs::path> old;
@@ -157,3 +165,23 @@ void lock_restart_dir(const std::string& dir, int rank, MPI_Comm comm, DirLock& 
 }
 
 }  // namespace granula::sim::detail
+
+namespace granula::sim {
+
+void recover_dir(const std::string& dir, std::ostream& out) {
+  namespace fs = std::filesystem;
+  if (!fs::is_directory(dir)) throw InputError("recover: '" + dir + "' is not a directory");
+  detail::DirLock lock;
+  std::string holder, err;
+  const detail::DirLock::Outcome got = lock.acquire(dir, holder, err);
+  if (got == detail::DirLock::kInUse) throw InputError("recover: " + detail::in_use(dir, holder));
+  if (got == detail::DirLock::kFailed) throw RunError("recover: " + err);
+  const std::string done = io::recover_h5(dir);
+  out << (done.empty() ? (fs::path(dir) / "granula.h5").string() +
+                             ": nothing to roll back (no undo journal with saved bytes; the file is that of its "
+                             "run's last flush or close)"
+                       : done)
+      << "\n";
+}
+
+}  // namespace granula::sim

@@ -241,6 +241,22 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   } else {
     sum.out_dir = pick_out_dir(o, rank, comm, lock);
   }
+  // A run killed during a flush left granula.h5 half rewritten, and its undo journals: the
+  // file is rolled back to its last completed flush before anything reads it.
+  if (restart) {
+    std::string rolled, err;
+    if (rank == 0) {
+      try {
+        rolled = io::recover_h5(sum.out_dir);
+      } catch (const std::exception& e) {
+        err = std::string("--restart: ") + e.what();
+      }
+    }
+    int bad = err.empty() ? 0 : 1;
+    MPI_Bcast(&bad, 1, MPI_INT, 0, comm);
+    if (bad) throw RunError(rank == 0 ? err : "--restart: the roll-back of granula.h5 failed on rank 0");
+    if (rank == 0 && !o.quiet && !rolled.empty()) log << "restart: " << rolled << "\n";
+  }
   // A restart continues in the checkpoint's directory: granula.h5 keeps its frames up to the
   // checkpoint's step (later ones are deleted) and new frames follow.
   const bool append = restart && std::filesystem::exists(fs::path(o.restart).parent_path() / "granula.h5");

@@ -9,6 +9,7 @@
 #include <mpi.h>
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -60,6 +61,16 @@ struct Frame {
   std::vector<FrameGroup> groups;  ///< sub-groups (none in most runs)
 };
 
+namespace detail {
+class UndoJournal;
+}
+
+/// `granula recover DIR`: rolls DIR/granula.h5 back to its last completed flush with its undo
+/// journals (DIR/granula.h5.undo.RANK, left by a run killed during a flush), which it then
+/// removes. Returns what was done ("" when there was nothing to undo). Throws RunError. The
+/// caller holds the directory's lock: never while a run writes there.
+std::string recover_h5(const std::string& dir);
+
 class H5Writer {
  public:
   /// Creates DIR (if needed) and (truncates) DIR/granula.h5 collectively on comm; stores the
@@ -74,6 +85,8 @@ class H5Writer {
   /// step is <= keep_through_step (but not an off-grid end frame at that step), deletes the
   /// later ones and /counters (written again at the
   /// end), and appends new frames after the kept ones. Throws RunError on every rank.
+  /// Undo journals left by a run killed during a flush: granula.h5 is first rolled back with
+  /// them (as recover_h5).
   H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long long keep_through_step);
   ~H5Writer();
   H5Writer(const H5Writer&) = delete;
@@ -107,6 +120,11 @@ class H5Writer {
   void open_file(bool create);
   /// The bytes in HDF5's metadata cache of file_ (this rank).
   std::size_t metadata_bytes() const;
+  /// Collective, after a completed flush: the undo journals emptied (the file on disk is
+  /// whole); throws RunError on every rank if any failed.
+  void commit_journal();
+  /// Collective: this rank's undo journal started on h5_path_ (fresh: a new, empty file).
+  void open_journal(bool fresh);
 
  public:
   double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
@@ -140,6 +158,7 @@ class H5Writer {
   bool xdmf_failed_ = false;     ///< a write of granula.xdmf failed (rank 0): not tried again
   int xdmf_listed_ = 0;          ///< frames of info_ already in granula.xdmf (rank 0)
   long long xdmf_tail_at_ = -1;  ///< where granula.xdmf's closing tags start; -1: no file yet
+  std::unique_ptr<detail::UndoJournal> journal_;  ///< granula.h5's undo journal (this rank)
 };
 
 }  // namespace granula::io

@@ -46,4 +46,9 @@ RunSummary run_case(io::CaseConfig&& c, const RunOptions& o, MPI_Comm comm, std:
 /// Prints the resolved case and the stability verdict; returns true if the step is stable.
 bool check_case(const io::CaseConfig& c, std::ostream& out);
 
+/// `granula recover DIR`: rolls DIR/granula.h5 of a run killed during a flush back to its
+/// last completed flush (io::recover_h5), under DIR's lock (InputError while a run writes
+/// there; RunError when the roll-back fails). Prints what it did. Serial (rank 0).
+void recover_dir(const std::string& dir, std::ostream& out);
+
 }  // namespace granula::sim
