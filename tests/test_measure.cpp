@@ -158,6 +158,7 @@ Measured<D> measure_after(const std::string& text, long long steps,
   granula::diagnostics::MeasureRequest<D> req;
   req.grain_fields = true;
   req.contacts = true;
+  req.mesh_pressure = true;
   Measured<D> out;
   out.m = granula::diagnostics::measure<D>(obs, sim->store(), sim->walls(), sim->materials(), 0, sim->time(),
                                            sim->domain(), req);
@@ -227,10 +228,11 @@ void expect_same(const Measured<D>& a, const Measured<D>& b) {
   EXPECT_EQ(a.m.pair_contacts, b.m.pair_contacts);
   EXPECT_EQ(a.m.wall_contacts, b.m.wall_contacts);
   EXPECT_EQ(a.m.max_overlap_shells, b.m.max_overlap_shells);
+  EXPECT_EQ(a.m.mesh_pressure, b.m.mesh_pressure) << "the meshes' pressure maps";
 }
 
 template <int D>
-void rank_invariance(const std::string& text, long long steps, bool metis) {
+Measured<D> rank_invariance(const std::string& text, long long steps, bool metis) {
   Measured<D> serial;
   if (world_rank() == 0) serial = measure_after<D>(text, steps, nullptr);
   std::unique_ptr<granula::parallel::MpiDomain<D>> dom;
@@ -240,11 +242,39 @@ void rank_invariance(const std::string& text, long long steps, bool metis) {
     dom = std::make_unique<granula::parallel::SlabDomain<D>>(MPI_COMM_WORLD);
   const Measured<D> par = measure_after<D>(text, steps, std::move(dom));
   if (world_rank() == 0) expect_same(serial, par);
+  return serial;  // (rank 0's)
+}
+
+/// The 3D bed on a floor that is a mesh: a 4 x 4 grid of squares (32 triangles) over the
+/// box's footprint at y = 0, written as an OBJ file; the box's own floor open.
+std::string bed_3d_mesh_floor() {
+  const std::string obj = (std::filesystem::temp_directory_path() / "granula_test_mesh_floor.obj").string();
+  if (world_rank() == 0) {
+    std::ofstream f(obj);
+    for (int i = 0; i <= 4; ++i)
+      for (int k = 0; k <= 4; ++k) f << "v " << 0.0125 * i << " 0 " << 0.0125 * k << "\n";
+    for (int i = 0; i < 4; ++i)
+      for (int k = 0; k < 4; ++k) {
+        const int a = 1 + 5 * i + k, b = a + 5, c = b + 1, d = a + 1;  // (OBJ: 1-based)
+        f << "f " << a << " " << b << " " << c << "\nf " << a << " " << c << " " << d << "\n";
+      }
+  }
+  MPI_Barrier(MPI_COMM_WORLD);
+  std::string text = bed_3d(0.5);
+  text.replace(text.find("open = [\"+y\"]"), 13, "open = [\"+y\", \"-y\"]");
+  return text + "\n[[wall]]\ntype = \"mesh\"\nname = \"floor\"\nfile = \"" + obj + "\"\n";
 }
 
 TEST(Measure, ContactsAndLoadsAreRankInvariant2d) { rank_invariance<2>(bed_2d(0.5), 3000, false); }
 TEST(Measure, ContactsAndLoadsAreRankInvariant3d) { rank_invariance<3>(bed_3d(0.5), 2000, false); }
 TEST(Measure, ContactsAndLoadsAreRankInvariantMetis3d) { rank_invariance<3>(bed_3d(0.5), 2000, true); }
+TEST(Measure, ContactsLoadsAndMeshPressureAreRankInvariant3d) {
+  const auto serial = rank_invariance<3>(bed_3d_mesh_floor(), 2000, false);
+  if (world_rank() == 0) {
+    ASSERT_EQ(serial.m.mesh_pressure.back().size(), 32u);  // (the mesh: the last wall)
+    EXPECT_GT(*std::max_element(serial.m.mesh_pressure.back().begin(), serial.m.mesh_pressure.back().end()), 0.0);
+  }
+}
 
 /// Newton's third law over the whole scene.
 template <int D>
@@ -617,6 +647,63 @@ region = { min = [0.0001, 0.01], max = [0.2, 0.3] }
   for (std::size_t w = 0; w < m.floor_pressure.size(); ++w)
     if (w != floor) {
       EXPECT_TRUE(m.floor_pressure[w].empty()) << "only floors have a map";
+    }
+}
+
+// A mesh's pressure map: its triangles' loads times their areas sum to the mesh's normal load
+// (every contact counted on one triangle, whether at a face, an edge or a vertex), and each
+// triangle's load is that of the contacts whose contact point lies over it (binned here from
+// the floor's grid: square (i, k), then which side of its diagonal).
+TEST(Measure, MeshPressureMapSumsToTheMeshLoad) {
+  const auto cfg = granula::io::parse_case_string(bed_3d_mesh_floor(), "<mesh map>");
+  auto sim = granula::sim::build_simulation<3>(cfg, std::make_unique<granula::parallel::SlabDomain<3>>(MPI_COMM_WORLD));
+  sim->initialize();
+  sim->run_steps(20000);
+  std::vector<granula::contact::ObservedContact<3>> obs;
+  sim->observe_contacts(obs);
+  granula::diagnostics::MeasureRequest<3> req;
+  req.mesh_pressure = true;
+  const auto m = granula::diagnostics::measure<3>(obs, sim->store(), sim->walls(), sim->materials(), 0, sim->time(),
+                                                  sim->domain(), req);
+  std::size_t mesh = sim->walls().size();
+  for (std::size_t w = 0; w < sim->walls().size(); ++w)
+    if (sim->walls()[w].kind == granula::geometry::Wall<3>::Kind::Mesh) mesh = w;
+  ASSERT_LT(mesh, sim->walls().size());
+  double load = 0;
+  long long contacts = 0;
+  std::vector<double> binned(32, 0.0);
+  for (const auto& o : obs)
+    if (o.b == -1 - static_cast<std::int64_t>(mesh) && o.a < sim->store().n_owned) {
+      load -= o.force.dot(o.n);
+      ++contacts;
+      const granula::Vec<3> x = sim->store().x[o.a] + (sim->store().radius[o.a] - o.delta) * o.n;
+      const int i = std::clamp(static_cast<int>(x(0) / 0.0125), 0, 3),
+                k = std::clamp(static_cast<int>(x(2) / 0.0125), 0, 3);
+      const bool first = x(0) - 0.0125 * i > x(2) - 0.0125 * k;  // (a, b, c): below the diagonal a-c
+      binned[static_cast<std::size_t>(2 * (4 * i + k) + (first ? 0 : 1))] -= o.force.dot(o.n);
+    }
+  double all = 0;
+  long long all_contacts = 0;
+  MPI_Allreduce(&load, &all, 1, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  MPI_Allreduce(&contacts, &all_contacts, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+  MPI_Allreduce(MPI_IN_PLACE, binned.data(), 32, MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  const auto& p = m.mesh_pressure[mesh];
+  ASSERT_EQ(p.size(), 32u);
+  const double area = 0.5 * 0.0125 * 0.0125;
+  double sum = 0;
+  int loaded = 0;
+  for (std::size_t t = 0; t < 32; ++t) {
+    sum += p[t] * area;
+    loaded += p[t] > 0 ? 1 : 0;
+    EXPECT_NEAR(p[t] * area, binned[t], 1e-12 * all) << "triangle " << t;
+  }
+  ASSERT_GT(all_contacts, 30);
+  ASSERT_GT(loaded, 16);
+  EXPECT_NEAR(sum / all, 1.0, 1e-12);
+  EXPECT_NEAR(m.wall_force[mesh](1) / all, -1.0, 1e-9) << "the load on a flat floor is its normal push";
+  for (std::size_t w = 0; w < m.mesh_pressure.size(); ++w)
+    if (w != mesh) {
+      EXPECT_TRUE(m.mesh_pressure[w].empty()) << "only meshes have a map";
     }
 }
 

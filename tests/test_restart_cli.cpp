@@ -724,6 +724,30 @@ TEST_F(Restart, AKillAnywhereInAFlushIsRolledBackToTheFlushBefore) {
   }
 }
 
+// A mesh wall's frames (DIR/meshes.xdmf: the moving, rotating bin of all_options_mesh with its
+// pressure map): a run killed inside a flush and restarted ends with the meshes.xdmf and the
+// frames of a run never killed.
+TEST_F(Restart, AMeshRunKilledInAFlushRestartsToTheSameMeshes) {
+  std::ifstream in(std::string(GRANULA_SOURCE_DIR) + "/cases/all_options_mesh.toml");
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string t = text.str();
+  const std::string rel = "file = \"meshes/unit_cube.stl\"";
+  ASSERT_NE(t.find(rel), std::string::npos);
+  t.replace(t.find(rel), rel.size(), "file = \"" + std::string(GRANULA_SOURCE_DIR) + "/cases/meshes/unit_cube.stl\"");
+  const fs::path c = write_case("mesh.toml", t + "\n[checkpoint]\nevery = 0.02\n");
+  Result r = granula("run " + quote(c.string()) + " --out ref --until 0.1 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = granula("run " + quote(c.string()) + " --out k --until 0.1 --quiet", tmp_, 1, "GRANULA_TEST_KILL_IN_FLUSH=3:2");
+  ASSERT_EQ(r.code, 128 + SIGKILL) << r.out;
+  r = granula("run --restart k/checkpoint.h5 --until 0.1 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string meshes = granula_test::slurp_file(tmp_ / "k" / "meshes.xdmf");
+  EXPECT_NE(meshes.find("meshes_000010"), std::string::npos) << "the frames of 0 .. 0.1 s";
+  EXPECT_EQ(meshes, granula_test::slurp_file(tmp_ / "ref" / "meshes.xdmf"));
+  EXPECT_EQ(granula_test::compare_frames((tmp_ / "k/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
+}
+
 // `granula recover` refuses a directory a run is writing to (it would roll back a live file),
 // and says when there is nothing to undo.
 TEST_F(Restart, RecoverRefusesADirectoryInUseAndSaysWhenThereIsNothingToUndo) {

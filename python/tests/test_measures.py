@@ -7,6 +7,7 @@ the readers' sorting of grains by id and of contacts by (i, j).
 A build older than these outputs refuses the [output] keys that ask for them (an unknown
 key): the tests skip then, saying so."""
 import math
+import os
 
 import numpy as np
 import pytest
@@ -123,3 +124,30 @@ def test_walls_against_the_grains(measured):
         np.testing.assert_array_equal(w["step"], r.steps[1:])
         np.testing.assert_allclose(w.time, r.times[1:], rtol=1e-12)
         assert w.force.shape == (len(r.frames) - 1, 2) and w.torque.shape == (len(r.frames) - 1, 1)
+
+
+def test_a_mesh_walls_pressure_map(exe, tmp_path):
+    # 8 balls resting in a mesh bin (the 12-triangle cube of cases/meshes): each frame's
+    # mesh_K group (triangles, pressure) and mesh_K_vertices (position); pressure x area summed
+    # over the triangles is the frame's wall_force on the mesh (its y component, negated).
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    case = {
+        "simulation": {"dimension": 3, "dt": 1e-5, "duration": 0.02},
+        "material": [{"density": 1000.0, "stiffness": 1e4, "damping_ratio": 0.3}],
+        "wall": [{"type": "mesh", "name": "bin", "file": os.path.join(root, "cases", "meshes", "unit_cube.stl"),
+                  "scale": 0.1}],
+        "particles": [{"generator": "lattice", "count": 8, "radius": 0.01,
+                       "region": {"min": [0.0, 0.0, 0.0], "max": [0.1, 0.04, 0.1]}}],
+        "output": {"every": 0.01},
+    }
+    r = granula.run(case, out=tmp_path / "mesh", exe=exe)
+    assert os.path.isfile(tmp_path / "mesh" / "meshes.xdmf")
+    f = r.frames[-1]
+    tri, p = f.group("mesh_0")["triangles"], f.group("mesh_0")["pressure"]
+    x = f.group("mesh_0_vertices")["position"]
+    assert tri.shape == (12, 3) and x.shape == (8, 3) and p.shape == (12,)
+    area = 0.5 * np.linalg.norm(np.cross(x[tri[:, 1]] - x[tri[:, 0]], x[tri[:, 2]] - x[tri[:, 0]]), axis=1)
+    load = float((p * area).sum())
+    weight = 8 * 1000.0 * 4.0 / 3.0 * math.pi * 0.01**3 * 9.81
+    assert load == pytest.approx(-f["wall_force"][0][1], rel=1e-12)
+    assert load == pytest.approx(weight, rel=0.05)  # (at rest on the bottom, 0.02 s after the start)

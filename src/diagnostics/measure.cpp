@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <tuple>
 
 #include "granula/core/exact_sum.hpp"
@@ -197,6 +198,64 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
   m.pair_contacts = buf[at++];
   m.wall_contacts = buf[at++];
   m.region_grains = buf[at++];
+
+  // Meshes' pressure maps: each contact's normal load on the triangle nearest its contact
+  // point (in the mesh's rest frame), as rows (wall, triangle, grain id, load) gathered from
+  // every rank and summed in that order: the same bits on any rank count.
+  m.mesh_pressure.assign(nw, {});
+  if constexpr (D == 3) {
+    bool meshes = false;
+    for (const auto& wl : walls) meshes = meshes || wl.kind == geometry::Wall<D>::Kind::Mesh;
+    if (req.mesh_pressure && meshes) {
+      std::vector<double> rows;
+      std::vector<std::uint32_t> cand;
+      std::vector<geometry::Pose<D>> pose(nw);
+      for (std::size_t w = 0; w < nw; ++w)
+        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) pose[w] = walls[w].motion.pose(t);
+      for (const auto& o : obs) {
+        if (!owned(o.a) || o.b >= 0) continue;
+        const auto w = static_cast<std::size_t>(-1 - o.b);
+        if (walls[w].kind != geometry::Wall<D>::Kind::Mesh) continue;
+        const geometry::TriMesh& mesh = *walls[w].mesh;
+        const Vec<D> q = pose[w].to_rest(contact_point(o));
+        mesh.near(q, s.radius[o.a], cand);
+        Real best = std::numeric_limits<Real>::infinity();
+        std::uint32_t tri = 0;
+        for (const std::uint32_t k : cand) {  // (sorted: the lowest index wins a tie)
+          geometry::Feature f;
+          const Real d = (mesh.closest(k, q, f) - q).squaredNorm();
+          if (d < best) {
+            best = d;
+            tri = k;
+          }
+        }
+        if (cand.empty()) continue;
+        rows.insert(rows.end(), {static_cast<double>(w), static_cast<double>(tri), static_cast<double>(s.id[o.a]),
+                                 -o.force.dot(o.n)});
+      }
+      const std::vector<double> all = domain.gather_all(rows);
+      std::vector<std::size_t> order(all.size() / 4);
+      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+      std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+        return std::lexicographical_compare(all.begin() + 4 * x, all.begin() + 4 * x + 4, all.begin() + 4 * y,
+                                            all.begin() + 4 * y + 4);
+      });
+      for (std::size_t w = 0; w < nw; ++w)
+        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) m.mesh_pressure[w].assign(walls[w].mesh->size(), 0.0);
+      for (const std::size_t k : order)
+        m.mesh_pressure[static_cast<std::size_t>(all[4 * k])][static_cast<std::size_t>(all[4 * k + 1])] +=
+            all[4 * k + 3];
+      for (std::size_t w = 0; w < nw; ++w) {
+        if (m.mesh_pressure[w].empty()) continue;
+        const geometry::TriMesh& mesh = *walls[w].mesh;
+        for (std::size_t k = 0; k < mesh.size(); ++k) {
+          const auto& tr = mesh.triangles()[k];
+          const auto& v = mesh.vertices();
+          m.mesh_pressure[w][k] /= 0.5 * (v[tr[1]] - v[tr[0]]).cross(v[tr[2]] - v[tr[0]]).norm();
+        }
+      }
+    }
+  }
   m.max_overlap_shells = domain.max_all(max_shells);
 
   if (req.contacts) {

@@ -45,6 +45,7 @@ void read_output(Reader& top, CaseConfig& c) {
       if (cells < 0 || cells > 4096) r.fail("floor_cells", "expected 0 (none) to 4096 cells");
       c.output.floor_cells = static_cast<int>(cells);
     }
+    c.output.meshes = r.boolean("meshes", true);
     if (r.has("stress_region")) {
       const auto box = r.vec_list("stress_region", D);
       if (box.size() != 2) r.fail("stress_region", "expected two corners [[lo...], [hi...]]");

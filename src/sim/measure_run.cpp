@@ -38,6 +38,28 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
   req_.grain_fields = grain_fields_;
   req_.stress_region = o.stress_region;
   req_.floor_cells = o.floor_cells;
+  if constexpr (D == 3) {
+    for (std::size_t w = 0; o.meshes && w < sim.walls().size(); ++w) {
+      const auto& wl = sim.walls()[w];
+      if (wl.kind != geometry::Wall<D>::Kind::Mesh) continue;
+      MeshOut mo;
+      mo.wall = w;
+      for (const char ch : wl.name.empty() ? "mesh_" + std::to_string(w) : wl.name)  // (XML-escaped)
+        mo.name += ch == '&'   ? "&amp;"
+                   : ch == '<' ? "&lt;"
+                   : ch == '>' ? "&gt;"
+                   : ch == '"' ? "&quot;"
+                               : std::string(1, ch);
+      if (rank0) {
+        for (const auto& t : wl.mesh->triangles())
+          for (const std::uint32_t v : t) mo.triangles.push_back(static_cast<std::int64_t>(v));
+        mo.vertices.resize(3 * wl.mesh->vertices().size());
+      }
+      meshes_.push_back(std::move(mo));
+    }
+    req_.mesh_pressure = !meshes_.empty();
+  }
+  if (rank0_ && !meshes_.empty() && restart_step < 0) append_meshes_xdmf("", true);
   for (int k = 0; k < D && o.stress_region; ++k) {
     req_.lo(k) = o.region_lo[static_cast<std::size_t>(k)];
     req_.hi(k) = o.region_hi[static_cast<std::size_t>(k)];
@@ -299,6 +321,29 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       for (std::size_t w = 0; w < nw; ++w)
         if (!m.floor_pressure[w].empty()) f->globals.emplace_back("floor_pressure_" + std::to_string(w), m.floor_pressure[w]);
     }
+    if (!meshes_.empty()) {
+      for (MeshOut& mo : meshes_) {
+        const auto& wl = sim.walls()[mo.wall];
+        const std::string name = "mesh_" + std::to_string(mo.wall);
+        if constexpr (D == 3) {
+          if (rank0_) {
+            const geometry::Pose<D> pose = wl.motion.pose(sim.time());
+            const auto& v = wl.mesh->vertices();
+            for (std::size_t k = 0; k < v.size(); ++k) {
+              const Vec<D> x = pose.from_rest(v[k]);
+              for (int c = 0; c < 3; ++c) mo.vertices[3 * k + static_cast<std::size_t>(c)] = x(c);
+            }
+            mo.pressure = m.mesh_pressure[mo.wall];
+          }
+        }
+        const std::size_t nt = rank0_ ? mo.triangles.size() / 3 : 0, nv = rank0_ ? mo.vertices.size() / 3 : 0;
+        io::FrameGroup g{name, nt, {{"triangles", mo.triangles.data(), 3}}, {{"pressure", 1, mo.pressure.data()}}};
+        f->groups.push_back(std::move(g));
+        io::FrameGroup gv{name + "_vertices", nv, {}, {{"position", 3, mo.vertices.data()}}};
+        f->groups.push_back(std::move(gv));
+      }
+      if (rank0_) append_meshes_xdmf(mesh_grids(frame_index, sim.time()), false);
+    }
     if (walls_csv_) write_wall_loads(sim);
   }
   if (series_row) {
@@ -391,10 +436,76 @@ void RunMeasures<D>::write_contacts_xdmf(int frame, double t, long long rows) {
 }
 
 template <int D>
+std::string RunMeasures<D>::mesh_grids(int frame, double t) const {
+  // One spatial collection a frame: a triangle grid a mesh wall, its cell data the pressure.
+  char name[16];
+  std::snprintf(name, sizeof name, "%06d", frame);
+  const std::string ref = std::string("granula.h5:/frames/") + name + "/";
+  std::ostringstream g;
+  g << std::setprecision(17);
+  g << "      <Grid Name=\"meshes_" << name << "\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
+    << "        <Time Value=\"" << t << "\"/>\n";
+  for (const MeshOut& mo : meshes_) {
+    const std::string grp = ref + "mesh_" + std::to_string(mo.wall);
+    const std::string nt = std::to_string(mo.triangles.size() / 3), nv = std::to_string(mo.vertices.size() / 3);
+    g << "        <Grid Name=\"" << mo.name << "\" GridType=\"Uniform\">\n"
+      << "          <Topology TopologyType=\"Triangle\" NumberOfElements=\"" << nt << "\">\n"
+      << "            <DataItem Dimensions=\"" << nt << " 3\" NumberType=\"Int\" Precision=\"8\" Format=\"HDF\">" << grp
+      << "/triangles</DataItem>\n          </Topology>\n          <Geometry GeometryType=\"XYZ\">\n"
+      << "            <DataItem Dimensions=\"" << nv << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">"
+      << grp << "_vertices/position</DataItem>\n          </Geometry>\n"
+      << "          <Attribute Name=\"pressure\" AttributeType=\"Scalar\" Center=\"Cell\">\n"
+      << "            <DataItem Dimensions=\"" << nt << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << grp
+      << "/pressure</DataItem>\n          </Attribute>\n        </Grid>\n";
+  }
+  g << "      </Grid>\n";
+  return g.str();
+}
+
+template <int D>
+void RunMeasures<D>::append_meshes_xdmf(const std::string& grids, bool fresh) {
+  static const std::string tail = "    </Grid>\n  </Domain>\n</Xdmf>\n";
+  const std::string path = dir_ + "/meshes.xdmf";
+  if (fresh || meshes_tail_ < 0) {
+    // Written whole to meshes.xdmf.tmp, then renamed over it.
+    const std::string head =
+        "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"meshes\" "
+        "GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    const std::string tmp = path + ".tmp";
+    {
+      std::ofstream out(tmp, std::ios::trunc);
+      out << head << grids << tail;
+      if (!out) throw RunError("cannot write " + tmp);
+    }
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw RunError("cannot rename " + tmp + ": " + ec.message());
+    meshes_tail_ = static_cast<long long>(head.size() + grids.size());
+    return;
+  }
+  // In place: the new grids and the closing tags over the old closing tags.
+  std::fstream out(path, std::ios::in | std::ios::out | std::ios::binary);
+  out.seekp(meshes_tail_);
+  out << grids << tail;
+  out.close();
+  if (!out) throw RunError("cannot write " + path);
+  meshes_tail_ += static_cast<long long>(grids.size());
+}
+
+template <int D>
+void RunMeasures<D>::keep_frames(const std::vector<double>& times) {
+  if (!rank0_ || meshes_.empty()) return;
+  std::string grids;
+  for (std::size_t i = 0; i < times.size(); ++i) grids += mesh_grids(static_cast<int>(i), times[i]);
+  append_meshes_xdmf(grids, true);
+}
+
+template <int D>
 std::string RunMeasures<D>::describe() const {
   std::ostringstream o;
   if (series_stride_ != 0) o << "series.csv";
   if (walls_csv_) o << (o.tellp() > 0 ? ", " : "") << "walls.csv";
+  if (!meshes_.empty()) o << (o.tellp() > 0 ? ", " : "") << "meshes.xdmf";
   return o.str();
 }
 

@@ -43,6 +43,9 @@ class RunMeasures {
 
   long long series_stride() const { return series_stride_; }
   std::string describe() const;
+  /// A restart that keeps frames 0 .. times.size() - 1 of granula.h5: DIR/meshes.xdmf lists
+  /// their meshes again (rank 0). Call before the first sample.
+  void keep_frames(const std::vector<double>& times);
 
  private:
   struct Totals {  // the run's, every rank the same
@@ -54,6 +57,10 @@ class RunMeasures {
   void integrate_powers(Simulation<D>& sim);
   void write_wall_loads(Simulation<D>& sim);
   void write_contacts_xdmf(int frame, double t, long long rows);
+  /// DIR/meshes.xdmf: frames' mesh grids appended in place of the closing tags (rank 0);
+  /// fresh: the file written anew with only those.
+  void append_meshes_xdmf(const std::string& grids, bool fresh);
+  std::string mesh_grids(int frame, double t) const;
   void open_csv(std::ofstream& out, const std::string& path, const std::string& header, long long restart_step);
 
   const io::CaseConfig& c_;
@@ -62,6 +69,15 @@ class RunMeasures {
   MPI_Comm comm_;
   std::vector<std::int64_t> connectivity_;
   std::string contact_grids_;  ///< contacts.xdmf's grids so far
+  struct MeshOut {             // a mesh wall's datasets in a frame (rank 0's rows)
+    std::size_t wall = 0;
+    std::string name;                     ///< the wall's (XML-escaped; its grid in meshes.xdmf)
+    std::vector<std::int64_t> triangles;  ///< 3 vertex indices a triangle (fixed)
+    std::vector<double> vertices;         ///< 3 a vertex, where the wall is at the frame
+    std::vector<double> pressure;         ///< a triangle
+  };
+  std::vector<MeshOut> meshes_;  ///< [output] meshes: one a mesh wall (3D)
+  long long meshes_tail_ = -1;   ///< where meshes.xdmf's closing tags start (-1: not written)
   bool grain_fields_ = false;
   std::vector<std::string> fields_;
   long long contacts_every_ = 0;  ///< write the contacts every K-th frame (0: never)

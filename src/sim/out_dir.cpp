@@ -23,9 +23,10 @@ namespace {
 /// movie would pass for the new run's). Other files are left.
 void remove_earlier_outputs(const fs::path& dir, std::string& err) {
   std::error_code ec;
-  for (const char* name : {"granula.h5", "granula.xdmf", "granula.xdmf.tmp", "counters.csv", "counters.png",
-                           "granula.mp4", "checkpoint.h5", "checkpoint.h5.tmp", "checkpoint.prev.h5", "series.csv",
-                           "series.csv.tmp", "walls.csv", "walls.csv.tmp", "contacts.xdmf", "contacts.xdmf.tmp"}) {
+  for (const char* name :
+       {"granula.h5", "granula.xdmf", "granula.xdmf.tmp", "counters.csv", "counters.png", "granula.mp4",
+        "checkpoint.h5", "checkpoint.h5.tmp", "checkpoint.prev.h5", "series.csv", "series.csv.tmp", "walls.csv",
+        "walls.csv.tmp", "contacts.xdmf", "contacts.xdmf.tmp", "meshes.xdmf", "meshes.xdmf.tmp"}) {
     const fs::path p = dir / name;
     if (fs::is_regular_file(p, ec) && !fs::remove(p, ec) && err.empty()) err = p.string() + ": " + ec.message();
   }

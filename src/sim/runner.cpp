@@ -292,6 +292,11 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   }
   // What the run measures beyond the state: frame fields, contacts, walls.csv, series.csv.
   detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1, comm);
+  if (append) {  // (meshes.xdmf lists the kept frames' meshes again)
+    std::vector<double> kept;
+    for (int i = 0; i < writer.frames(); ++i) kept.push_back(writer.frame_time(i));
+    measures.keep_frames(kept);
+  }
   const long long n_run = std::max(0LL, o.steps >= 0 ? std::min(o.steps, n_total) : n_total);
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;

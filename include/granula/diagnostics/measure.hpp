@@ -27,6 +27,8 @@ struct MeasureRequest {
   /// > 0: each floor's pressure map, its sheet cut into this many cells along u (3D: along u
   /// and along v, cells^2 in all).
   int floor_cells = 0;
+  /// Each mesh wall's pressure map: the normal load on each triangle over its area (3D).
+  bool mesh_pressure = false;
 };
 
 /// The contact table's rows this rank writes (each contact once over the ranks).
@@ -63,6 +65,11 @@ struct Measures {
   /// of the sheet (cell k along u, 3D k_u cells + k_v... row-major, u first) over its size: Pa in
   /// 3D, N/m in 2D (a load per length). The contacts are binned by their contact point.
   std::vector<std::vector<double>> floor_pressure;
+  /// MeasureRequest::mesh_pressure: per wall (empty but for meshes), the normal load on each
+  /// triangle (the mesh's order) over its area, Pa. A contact counts on the triangle nearest its
+  /// contact point (the lowest index of equals: an edge's or a vertex's contact on one of them);
+  /// each triangle's loads summed in grain-id order over all ranks' contacts.
+  std::vector<std::vector<double>> mesh_pressure;
   long long region_grains = 0;
 };
 

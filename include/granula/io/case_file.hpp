@@ -217,6 +217,9 @@ struct OutputCfg {
   bool stress_region = false;    ///< series.csv: the bulk stress of the box [region_lo, region_hi]
   std::vector<double> region_lo, region_hi;
   int floor_cells = 40;  ///< each floor's pressure map in the frames: cells along u (3D: u and v); 0: none
+  /// 3D mesh walls in each frame (/frames/NNNNNN/mesh_K: triangles, per-triangle pressure;
+  /// mesh_K_vertices: the vertices where the wall is then) and DIR/meshes.xdmf for ParaView.
+  bool meshes = true;
   /// When granula.h5 is flushed and granula.xdmf brought up to date: "checkpoint" (at each
   /// checkpoint, after the first frame and at the end) or "frame" (after every frame).
   std::string flush = "checkpoint";
