@@ -17,6 +17,8 @@
 #include "granula/core/error.hpp"
 #include "granula/geometry/mesh.hpp"
 #include "granula/io/case_file.hpp"
+#include "granula/sim/builder.hpp"
+#include "granula/sim/feeder.hpp"
 #include "helpers.hpp"
 
 namespace granula {
@@ -349,6 +351,210 @@ TEST(RotatingWall, BallInADrumPicksUpTheWallsVelocity) {
   slip -= n * n.dot(slip);  // the tangential slip (the radial part is the ball's bounce on the facets)
   EXPECT_LT(slip.norm(), 0.01 * wall_v.norm()) << "slip " << slip.transpose() << " against " << wall_v.transpose();
   EXPECT_GT(wall_v.norm(), 0.09);
+}
+
+}  // namespace
+}  // namespace granula
+
+namespace granula {
+namespace {
+
+/// The box [0, 1]^3 with each face cut into n x n squares of two triangles (alternating
+/// diagonals): vertices where 4, 6 and 8 triangles meet, on edges and corners too.
+std::vector<Tri3> tessellated_cube(int n) {
+  std::vector<Tri3> out;
+  const Real h = 1.0 / n;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      auto at = [&](int i, int j) {
+        V3 p;
+        p(axis) = side;
+        p(u) = i * h;
+        p(v) = j * h;
+        return p;
+      };
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          if ((i + j) % 2 == 0) {
+            out.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+            out.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+          } else {
+            out.push_back({at(i, j), at(i + 1, j), at(i, j + 1)});
+            out.push_back({at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)});
+          }
+        }
+    }
+  return out;
+}
+
+// `inside` fills (geometry::InsideTest): a point is inside the tessellated cube exactly when
+// 0 < x, y, z < 1, also where the ray along +x runs through the triangles' shared edges and
+// vertices (y and z on the tessellation's grid lines: the top-left rule counts each crossing
+// once), on 9^3 points of the grid, their midpoints and points outside.
+TEST(InsideTest, TessellatedCubeIsTheBoxAtItsEdgesAndVertices) {
+  const std::string path = tmp_path("tessellated_cube.stl");
+  write_ascii(path, tessellated_cube(4));
+  const auto mesh = geometry::load_mesh(path, {});
+  ASSERT_TRUE(mesh->closed());
+  const geometry::InsideTest in(mesh);
+  int n_in = 0, checked = 0;
+  for (int i = -1; i <= 17; ++i)
+    for (int j = -1; j <= 17; ++j)
+      for (int k = -1; k <= 17; ++k) {
+        const V3 x(i / 16.0 + 0.01, j / 16.0, k / 16.0);  // (x off the faces; y, z on grid lines)
+        const bool want = x(0) > 0 && x(0) < 1 && x(1) > 0 && x(1) < 1 && x(2) > 0 && x(2) < 1;
+        if (x(1) == 0 || x(1) == 1 || x(2) == 0 || x(2) == 1) continue;  // (on the surface)
+        ASSERT_EQ(in.contains(x), want) << x.transpose();
+        n_in += want ? 1 : 0;
+        ++checked;
+      }
+  EXPECT_EQ(n_in, 16 * 15 * 15);
+  EXPECT_GT(checked, 5000);
+}
+
+// The unit cube turned 45 degrees about y and 30 about x (its faces no longer along the axes):
+// inside exactly where the point, turned back, is in [0, 1]^3, on 20 000 random points.
+TEST(InsideTest, RotatedCubeIsTheRotatedBox) {
+  const std::string path = tmp_path("cube12.stl");
+  write_ascii(path, box_tris(V3(0, 0, 0), V3(1, 1, 1)));
+  geometry::MeshPlacement place;
+  place.rotate_deg = V3(30, 45, 0);
+  const auto mesh = geometry::load_mesh(path, place);
+  const geometry::InsideTest in(mesh);
+  const auto R = [](int axis, Real deg) {
+    const Real a = deg * kPi / 180, c = std::cos(a), s = std::sin(a);
+    Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+    const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+    m(u, u) = c;
+    m(u, v) = -s;
+    m(v, u) = s;
+    m(v, v) = c;
+    return m;
+  };
+  const Eigen::Matrix3d Rt = (R(1, 45) * R(0, 30)).transpose();  // (about x, then y)
+  std::uint64_t state = 12345;
+  auto uniform = [&]() {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<Real>(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  int n_in = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const V3 x(-1.8 + 3.6 * uniform(), -1.8 + 3.6 * uniform(), -1.8 + 3.6 * uniform());
+    const V3 r = Rt * x;
+    const Real margin = std::min({r(0), r(1), r(2), 1 - r(0), 1 - r(1), 1 - r(2)});
+    if (std::abs(margin) < 1e-9) continue;
+    ASSERT_EQ(in.contains(x), margin > 0) << x.transpose();
+    n_in += margin > 0 ? 1 : 0;
+  }
+  EXPECT_NEAR(n_in / 20000.0, 1.0 / (3.6 * 3.6 * 3.6), 0.01);
+}
+
+/// The unit cube scaled to 0.1 m and turned 45 degrees about y as a mesh bin, and a block of
+/// KIND filling the region around it, with or without `inside = "bin"`.
+std::string bin_fill(const std::string& kind, bool inside, long long count) {
+  const std::string path = tmp_path("cube_fill.stl");
+  write_ascii(path, box_tris(V3(0, 0, 0), V3(1, 1, 1)));
+  return R"([simulation]
+dimension = 3
+dt = 1e-5
+duration = 0.001
+
+[[material]]
+density = 1000.0
+stiffness = 1e4
+
+[[wall]]
+type = "mesh"
+name = "bin"
+file = ")" +
+         path + R"("
+scale = 0.1
+rotate = [0.0, 45.0, 0.0]
+
+[[particles]]
+generator = ")" +
+         kind + R"("
+count = )" +
+         std::to_string(count) + R"(
+radius = 0.005
+region = { min = [-0.075, 0.0, -0.005], max = [0.075, 0.1, 0.145] }
+)" + (inside ? "inside = \"bin\"\n" : "");
+}
+
+/// How many of the grains lie inside the turned cube at their radius or more from its faces.
+int inside_the_bin(const sim::Simulation<3>& s) {
+  const Real c = std::cos(kPi / 4), sn = std::sin(kPi / 4);
+  int n = 0;
+  for (std::size_t i = 0; i < s.store().n_owned; ++i) {
+    const V3& x = s.store().x[i];
+    const Real r = s.store().radius[i];
+    const V3 q(c * x(0) - sn * x(2), x(1), sn * x(0) + c * x(2));  // (turned back)
+    n += q.minCoeff() >= r - 1e-12 && q.maxCoeff() <= 0.1 - r + 1e-12 ? 1 : 0;
+  }
+  return n;
+}
+
+// `inside`: the lattice fills only the sites inside the bin (at a radius from its faces) and
+// random insertion draws only there; without it the same lattice runs through the bin's faces
+// (refused: a grain overlaps the wall). A count the
+// bin cannot hold is an input error naming the sites it has.
+TEST(InsideFill, LatticeAndRandomFillOnlyTheInsideOfAClosedMesh) {
+  for (const char* kind : {"lattice", "random"}) {
+    SCOPED_TRACE(kind);
+    const auto with = sim::build_simulation<3>(io::parse_case_string(bin_fill(kind, true, 40), "<inside>"));
+    ASSERT_EQ(with->store().n_owned, 40u);
+    EXPECT_EQ(inside_the_bin(*with), 40);
+    if (std::string(kind) == "lattice") {  // (the plain lattice's sites run through the bin's faces)
+      try {
+        sim::build_simulation<3>(io::parse_case_string(bin_fill(kind, false, 40), "<no inside>"));
+        ADD_FAILURE() << "the plain lattice fitted the bin";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("overlaps wall 'bin'"), std::string::npos) << e.what();
+      }
+    }
+  }
+  try {
+    sim::build_simulation<3>(io::parse_case_string(bin_fill("lattice", true, 1000), "<too many>"));
+    ADD_FAILURE() << "1000 grains fitted in the bin";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("lattice sites inside bin"), std::string::npos) << e.what();
+    EXPECT_EQ(e.key(), "particles[0].count");
+  }
+}
+
+// A pour into a mesh: a feeder whose region is the turned bin's bounding box and `inside =
+// "bin"` inserts its grains only inside the bin, where they stay (it is closed): after 0.05 s
+// every grain is inside, a radius or more from its faces; without the key some start outside.
+TEST(InsideFill, AFeederPoursOnlyIntoTheMesh) {
+  for (const bool inside : {true, false}) {
+    SCOPED_TRACE(inside ? "inside" : "the region alone");
+    std::string text = bin_fill("random", true, 1);  // (one grain in the bin to start)
+    text += R"(
+[[feeder]]
+radius = 0.004
+rate = 4000.0
+interval = 0.005
+total = 60
+region = { min = [-0.075, 0.0, -0.005], max = [0.075, 0.1, 0.145] }
+)";
+    if (inside) text += "inside = \"bin\"\n";
+    const io::CaseConfig cfg = io::parse_case_string(text, "<pour>");
+    auto sim = sim::build_simulation<3>(cfg);
+    sim->initialize();
+    sim::Feeder<3> feeder(cfg.feeders[0], 0, cfg.seed, 0);
+    feeder.set_inside(sim::inside_walls<3>(cfg.feeders[0].inside, cfg.feeders[0].inside_origin, sim->walls()));
+    for (int k = 0; k < 5000; ++k) {
+      sim->run_steps(1);
+      feeder.after_step(*sim);
+    }
+    ASSERT_EQ(feeder.inserted(), 60);
+    const int in = inside_the_bin(*sim);
+    if (inside)
+      EXPECT_EQ(in, 61);
+    else
+      EXPECT_LT(in, 61);
+  }
 }
 
 }  // namespace

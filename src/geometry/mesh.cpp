@@ -372,6 +372,105 @@ void read_obj(const std::string& path, const std::string& bytes, Soup& s) {
 
 }  // namespace
 
+// ---- inside a closed mesh -----------------------------------------------------------------
+
+InsideTest::InsideTest(std::shared_ptr<const TriMesh> mesh) : mesh_(std::move(mesh)) {
+  const TriMesh& m = *mesh_;
+  y0_ = m.lo()(1);
+  z0_ = m.lo()(2);
+  const Real ly = std::max<Real>(m.hi()(1) - y0_, 1e-300), lz = std::max<Real>(m.hi()(2) - z0_, 1e-300);
+  // Some 2 triangles a cell on average, at most 1024 x 1024 cells.
+  const Real cells = std::clamp<Real>(static_cast<Real>(m.size()) / 2, 1, 1 << 20);
+  const Real h = std::sqrt(ly * lz / cells);
+  ny_ = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::ceil(ly / h)), 1, 1024);
+  nz_ = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::ceil(lz / h)), 1, 1024);
+  hy_ = ly / static_cast<Real>(ny_);
+  hz_ = lz / static_cast<Real>(nz_);
+  auto cell = [&](Real y, Real z, std::int64_t& iy, std::int64_t& iz) {
+    iy = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((y - y0_) / hy_)), 0, ny_ - 1);
+    iz = std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((z - z0_) / hz_)), 0, nz_ - 1);
+  };
+  std::vector<std::vector<std::uint32_t>> bins(static_cast<std::size_t>(ny_ * nz_));
+  for (std::uint32_t t = 0; t < m.size(); ++t) {
+    const auto& tr = m.triangles()[t];
+    Real ylo = m.vertices()[tr[0]](1), yhi = ylo, zlo = m.vertices()[tr[0]](2), zhi = zlo;
+    for (const std::uint32_t k : tr) {
+      ylo = std::min(ylo, m.vertices()[k](1));
+      yhi = std::max(yhi, m.vertices()[k](1));
+      zlo = std::min(zlo, m.vertices()[k](2));
+      zhi = std::max(zhi, m.vertices()[k](2));
+    }
+    std::int64_t a0 = 0, b0 = 0, a1 = 0, b1 = 0;
+    cell(ylo, zlo, a0, b0);
+    cell(yhi, zhi, a1, b1);
+    for (std::int64_t a = a0; a <= a1; ++a)
+      for (std::int64_t b = b0; b <= b1; ++b) bins[static_cast<std::size_t>(a * nz_ + b)].push_back(t);
+  }
+  start_.assign(bins.size() + 1, 0);
+  for (std::size_t k = 0; k < bins.size(); ++k) start_[k + 1] = start_[k] + static_cast<std::uint32_t>(bins[k].size());
+  items_.reserve(start_.back());
+  for (const auto& b : bins) items_.insert(items_.end(), b.begin(), b.end());
+}
+
+namespace {
+
+/// The edge function of the directed edge p -> q at point x in the y-z plane, computed from the
+/// edge's endpoints in a canonical order (so both triangles of a shared edge get the same bits,
+/// negated), and whether x on the edge counts as inside (the top-left rule).
+struct EdgeSide {
+  Real e;
+  bool own;  // e == 0: x on the line; counts as inside iff the edge owns it
+};
+EdgeSide edge_side(const Vec<3>& p, const Vec<3>& q, Real y, Real z) {
+  const bool swap = p(1) > q(1) || (p(1) == q(1) && p(2) > q(2));
+  const Vec<3>& a = swap ? q : p;
+  const Vec<3>& b = swap ? p : q;
+  Real e = (b(1) - a(1)) * (z - a(2)) - (b(2) - a(2)) * (y - a(1));
+  if (swap) e = -e;
+  // For the directed edge p -> q (d its direction), a point on it belongs to the triangle on
+  // the edge's left (e > 0 side) when d points up in z, or along +y when horizontal.
+  const Real dy = q(1) - p(1), dz = q(2) - p(2);
+  return {e, dz > 0 || (dz == 0 && dy < 0)};
+}
+
+}  // namespace
+
+bool InsideTest::contains(const Vec<3>& x) const {
+  const TriMesh& m = *mesh_;
+  if (!(x(0) >= m.lo()(0) && x(0) <= m.hi()(0) && x(1) >= m.lo()(1) && x(1) <= m.hi()(1) && x(2) >= m.lo()(2) &&
+        x(2) <= m.hi()(2)))
+    return false;
+  const std::int64_t iy =
+      std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((x(1) - y0_) / hy_)), 0, ny_ - 1);
+  const std::int64_t iz =
+      std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((x(2) - z0_) / hz_)), 0, nz_ - 1);
+  const std::size_t c = static_cast<std::size_t>(iy * nz_ + iz);
+  int crossings = 0;
+  for (std::uint32_t k = start_[c]; k < start_[c + 1]; ++k) {
+    const auto& tr = m.triangles()[items_[k]];
+    const Vec<3>& a = m.vertices()[tr[0]];
+    Vec<3> b = m.vertices()[tr[1]], cc = m.vertices()[tr[2]];
+    // The projection's orientation: edges taken counter-clockwise in (y, z).
+    const Real area = (b(1) - a(1)) * (cc(2) - a(2)) - (b(2) - a(2)) * (cc(1) - a(1));
+    if (area == 0) continue;  // (edge-on: its neighbours' projections cover the plane)
+    if (area < 0) std::swap(b, cc);
+    bool in = true;
+    for (const auto& [p, q] : {std::pair<const Vec<3>&, const Vec<3>&>{a, b}, {b, cc}, {cc, a}}) {
+      const EdgeSide s = edge_side(p, q, x(1), x(2));
+      if (s.e < 0 || (s.e == 0 && !s.own)) {
+        in = false;
+        break;
+      }
+    }
+    if (!in) continue;
+    // The plane's x at (y, z): crossings ahead of x only.
+    const Vec<3> n = (b - a).cross(cc - a);
+    const Real xt = a(0) - (n(1) * (x(1) - a(1)) + n(2) * (x(2) - a(2))) / n(0);
+    if (xt > x(0)) ++crossings;
+  }
+  return crossings % 2 == 1;
+}
+
 std::shared_ptr<const TriMesh> load_mesh(const std::string& path, const MeshPlacement& m) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path + ": cannot open the mesh file");

@@ -85,7 +85,7 @@ long long Feeder<D>::after_step(Simulation<D>& sim) {
     for (const auto& w : sim.walls()) {
       if (w.gap(x, t) < r) return false;
     }
-    return true;
+    return !inside_ || inside_(x, r, t);
   };
 
   typename Simulation<D>::NewGrainList batch;

@@ -84,7 +84,7 @@ class PlacedGrid {
 
 std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
                                       std::vector<GrainSpec>& placed, const Blocked& blocked,
-                                      const std::array<double, 3>& period) {
+                                      const std::array<double, 3>& period, const Blocked& outside) {
   std::vector<GrainSpec> out;
   const int adim = dim == 2 ? 1 : 3;
   const std::uint64_t stream = 1000003ULL * static_cast<std::uint64_t>(index + 1);
@@ -137,10 +137,10 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
                         std::to_string(b.count) + " grains of radius up to " + std::to_string(rmax) + " m");
     // count <= capacity (checked); capped so that an absurd count fails where it runs out, not here
     out.reserve(static_cast<std::size_t>(std::clamp<long long>(b.count, 0, 1LL << 26)));
-    long long k = 0;
+    long long k = 0, skipped = 0;
     for (long long iy = 0; iy < n[1] && k < b.count; ++iy)
       for (long long iz = 0; iz < n[2] && k < b.count; ++iz)
-        for (long long ix = 0; ix < n[0] && k < b.count; ++ix, ++k) {
+        for (long long ix = 0; ix < n[0] && k < b.count; ++ix) {
           GrainSpec g;
           g.radius = sample_radius(b.size, seed, stream, static_cast<std::uint64_t>(k));
           const long long idx[3] = {ix, iy, iz};
@@ -151,10 +151,20 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
             const double u = 2 * uniform01(seed, stream, static_cast<std::uint64_t>(k), 100 + d) - 1;
             g.x[d] = b.region_min[d] + rmax + idx[d] * s[d] + b.jitter * play * u;
           }
+          if (outside && outside(g.x, g.radius)) {  // (the next site takes grain k's numbers)
+            ++skipped;
+            continue;
+          }
           g.v = v0;
           g.w.assign(adim, 0.0);
           out.push_back(g);
+          ++k;
         }
+    if (k < b.count)
+      fail("count", "the region holds only " + std::to_string(k) + " lattice sites inside " + b.inside.front() +
+                        (b.inside.size() > 1 ? " and the other 'inside' walls" : "") + " (" + std::to_string(skipped) +
+                        " outside) for " + std::to_string(b.count) + " grains of radius up to " + std::to_string(rmax) +
+                        " m");
   } else {  // random sequential insertion
     double rmax = max_radius(b.size);
     for (const auto& p : placed) rmax = std::max(rmax, p.radius);
@@ -174,7 +184,8 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
           const std::uint64_t ctr = static_cast<std::uint64_t>(k) * 4096 + static_cast<std::uint64_t>(a);
           g.x[d] = lo + (hi - lo) * uniform01(seed, stream + 1, ctr, d);
         }
-        ok = !grid.overlaps(all, g.x, g.radius, rmax) && !(blocked && blocked(g.x, g.radius));
+        ok = !(outside && outside(g.x, g.radius)) && !grid.overlaps(all, g.x, g.radius, rmax) &&
+             !(blocked && blocked(g.x, g.radius));
         // Periodic axes: nor through a periodic face (the images one period away).
         for (int mask = 1; ok && mask < (1 << dim); ++mask) {
           Coords y = g.x;
@@ -189,7 +200,8 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
       }
       if (!ok)
         fail("count", "random insertion placed only " + std::to_string(k) + " of " + std::to_string(b.count) +
-                          " grains without overlap (the region is too small or too full)");
+                          " grains without overlap (the region" + (outside ? " inside its 'inside' walls" : "") +
+                          " is too small or too full)");
       g.v = v0;
       g.w.assign(adim, 0.0);
       grid.insert(g, all.size());

@@ -203,9 +203,11 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   expect_fed_grains(*sim, c);
   sim->initialize();
   std::vector<Feeder<D>> feeders;
-  for (std::size_t f = 0; f < c.feeders.size(); ++f)
+  for (std::size_t f = 0; f < c.feeders.size(); ++f) {
     feeders.emplace_back(c.feeders[f], c.material_index(c.feeders[f].material, c.feeders[f].origin, "material"), c.seed,
                          static_cast<int>(f), c.clump_index(c.feeders[f].clump));
+    feeders.back().set_inside(inside_walls<D>(c.feeders[f].inside, c.feeders[f].inside_origin, sim->walls()));
+  }
   if (restart) {
     if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
     for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);

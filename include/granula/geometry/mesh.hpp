@@ -68,6 +68,24 @@ class TriMesh {
   std::vector<std::uint32_t> start_, items_;
 };
 
+/// Whether points lie inside a closed mesh (the set-up's `inside` fills): the parity of a ray
+/// along +x crossing the triangles, in the triangles' projections on the y-z plane with a
+/// top-left rule (a point on a projected edge or vertex belongs to exactly one of the
+/// triangles that share it, the shared edge evaluated the same way from both), so the count is
+/// exact for closed meshes whatever their alignment. The triangles are binned by their
+/// projections in a y-z grid built here, so a query tests one cell's triangles.
+class InsideTest {
+ public:
+  explicit InsideTest(std::shared_ptr<const TriMesh> mesh);
+  bool contains(const Vec<3>& x) const;  ///< x in the mesh's frame
+
+ private:
+  std::shared_ptr<const TriMesh> mesh_;
+  Real y0_ = 0, z0_ = 0, hy_ = 1, hz_ = 1;
+  std::int64_t ny_ = 1, nz_ = 1;
+  std::vector<std::uint32_t> start_, items_;
+};
+
 /// How a mesh file is placed at load: x = R (scale x_file) + translate, R the rotation by
 /// rotate[0] degrees about x, then rotate[1] about y, then rotate[2] about z.
 struct MeshPlacement {

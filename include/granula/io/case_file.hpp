@@ -110,6 +110,10 @@ struct BlockCfg {
   MotionCfg motion;
   Origin origin;
   Origin region_origin;  ///< lattice / random: the 'region' table (placement errors name its line)
+  /// lattice / random: the grains only inside these walls (closed meshes; 3D), at a radius or
+  /// more from their surfaces: `inside = "bin"` or a list (inside every one).
+  std::vector<std::string> inside;
+  Origin inside_origin;  ///< the 'inside' key's line
 };
 
 /// A rigid clump template ([[clump]], clumps/clumps.hpp): members as offsets and radii
@@ -194,6 +198,8 @@ struct FeederCfg {
   Vector velocity;
   Origin origin;
   Origin region_origin;  ///< the 'region' table (placement errors name its line)
+  std::vector<std::string> inside;  ///< grains only inside these closed meshes (3D; see BlockCfg)
+  Origin inside_origin;
 };
 
 /// [departures]: where a case departs from the paper's model by choice, each with its evidence

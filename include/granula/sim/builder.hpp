@@ -39,6 +39,15 @@ void configure_exits(const io::CaseConfig& c, Simulation<D>& sim);
 template <int D>
 Blocked wall_blocker(const std::vector<geometry::Wall<D>>& walls, const io::CaseConfig* c = nullptr);
 
+/// The `inside` key of a block or feeder: where a grain of radius r centred at x at time t lies
+/// inside every named wall (a closed mesh, at its pose then) a radius or more from its surface.
+/// Throws InputError at origin for a name no wall has, or a wall without an inside.
+template <int D>
+using InsideWalls = std::function<bool(const Vec<D>& x, Real r, Real t)>;
+template <int D>
+InsideWalls<D> inside_walls(const std::vector<std::string>& names, const io::Origin& origin,
+                            const std::vector<geometry::Wall<D>>& walls);
+
 /// Rigid clumps (builder_clumps.cpp): the [[clump]] templates, added to sim in case order;
 /// the block whose sites are the clumps' bounding spheres (other blocks: unchanged); the
 /// clumps (random orientations) and single balls of a clump block at its sites.

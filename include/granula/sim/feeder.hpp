@@ -4,6 +4,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <functional>
 
 #include "granula/io/case_file.hpp"
 #include "granula/sim/simulation.hpp"
@@ -29,6 +30,9 @@ class Feeder {
   long long per_batch() const;
   /// Checkpoint / restart: inserted, drawn, deferred, next batch.
   std::array<long long, 4> state() const { return {inserted_, drawn_, deferred_, batch_}; }
+  /// The feeder's `inside` walls (sim::inside_walls): a grain is inserted only where this
+  /// says (x, r, t) is inside them; nullptr: anywhere in the region.
+  void set_inside(std::function<bool(const Vec<D>&, Real, Real)> in) { inside_ = std::move(in); }
   void set_state(const std::array<long long, 4>& s) {
     inserted_ = s[0];
     drawn_ = s[1];
@@ -45,6 +49,7 @@ class Feeder {
   long long drawn_ = 0;     ///< candidates drawn so far (counter of the random stream)
   long long deferred_ = 0;
   long long batch_ = 0;  ///< next batch index
+  std::function<bool(const Vec<D>&, Real, Real)> inside_;
 };
 
 }  // namespace granula::sim

@@ -58,8 +58,10 @@ using Blocked = std::function<bool(const Coords& x, double r)>;
 /// insertion avoids them, and the walls where `blocked` says so); the new grains are
 /// appended to it too. period: the periods of the periodic axes (0: not periodic), through
 /// which random insertion sees the images of the grains placed.
+/// outside: where a grain may not be placed by the block's `inside` walls (the lattice skips
+/// those sites and fills the next; random insertion draws again); nullptr: everywhere.
 std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
                                       std::vector<GrainSpec>& placed, const Blocked& blocked = nullptr,
-                                      const std::array<double, 3>& period = {});
+                                      const std::array<double, 3>& period = {}, const Blocked& outside = nullptr);
 
 }  // namespace granula::sim
