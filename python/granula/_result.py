@@ -336,6 +336,7 @@ class Result:
 
     frames      the frames in order (Frames of Frame), `times`, `steps` over them
     case        the resolved case (/case in granula.h5) as a dict (tomllib); `case_text` the text
+    output      the [output] keys as the run resolved them (defaults filled in), a dict
     dimension   2 or 3
     counters    the hole counters (Counters) or None without holes
     series      DIR/series.csv as a Table of columns, or None when absent
@@ -371,6 +372,8 @@ class Result:
             v = f.attrs.get("granula_version")
             self.version = _text(v) if v is not None else None
             self.case_text = _text(f["case"][()]) if "case" in f else None
+            ro = f["case"].attrs.get("resolved_output") if "case" in f else None
+            self._resolved_output = _text(ro) if ro is not None else None
             names = sorted(f["frames"].keys(), key=lambda s: (len(s), s))
             frames = []
             for k, name in enumerate(names):
@@ -406,6 +409,15 @@ class Result:
         if self._case is None:
             self._case = tomllib.loads(self.case_text) if self.case_text else {}
         return self._case
+
+    @property
+    def output(self):
+        """The run's [output] with every key resolved, defaults included (the attribute
+        resolved_output of /case, as a dict), e.g. `r.output["fields"]`; None for a file written
+        before granula stored it."""
+        if self._resolved_output is None:
+            return None
+        return tomllib.loads(self._resolved_output)["output"]
 
     @property
     def box(self):

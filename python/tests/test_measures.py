@@ -39,6 +39,17 @@ def measured(exe, tmp_path_factory):
         raise
 
 
+def test_the_resolved_output_keys(measured, tray_run):
+    # /case's resolved_output: the keys the case gave, and the defaults it did not.
+    o = measured.output
+    assert o["fields"] == ["force", "torque", "contact_count", "stress"]
+    assert o["contacts"] == 1 and o["energy"] is True and o["series_every"] == 0.005
+    assert o["stress_region"] == REGION
+    assert o["floor_cells"] == 40 and o["meshes"] is True and o["flush"] == "checkpoint"
+    d = tray_run.output  # (cases/seed_tray.toml: no fields, every frame a series row)
+    assert d["fields"] == [] and d["contacts"] == 0 and d["series_every"] == d["every"]
+
+
 def test_files_and_datasets(measured):
     r = measured
     f = r.frames[-1]

@@ -3,6 +3,8 @@
 #include "case_output.hpp"
 
 #include <algorithm>
+#include <iomanip>
+#include <sstream>
 
 #include "granula/core/error.hpp"
 
@@ -91,3 +93,28 @@ void read_departures(Reader& top, CaseConfig& c) {
 }
 
 }  // namespace granula::io::detail
+
+namespace granula::io {
+
+std::string resolved_output_toml(const CaseConfig& c) {
+  const OutputCfg& o = c.output;
+  std::ostringstream t;
+  t << std::setprecision(17);
+  auto quoted = [](const std::string& x) { return "\"" + x + "\""; };
+  t << "[output]\nevery = " << o.every << "\nprogress = " << (o.progress ? "true" : "false") << "\nfields = [";
+  for (std::size_t k = 0; k < o.fields.size(); ++k) t << (k ? ", " : "") << quoted(o.fields[k]);
+  t << "]\ncontacts = " << o.contacts_every << "\nseries_every = " << (o.series_every < 0 ? o.every : o.series_every)
+    << "\nwalls = " << (o.walls ? "true" : "false") << "\nenergy = " << (o.energy ? "true" : "false")
+    << "\nfloor_cells = " << o.floor_cells << "\nmeshes = " << (o.meshes ? "true" : "false");
+  if (o.stress_region) {
+    t << "\nstress_region = [[";
+    for (std::size_t k = 0; k < o.region_lo.size(); ++k) t << (k ? ", " : "") << o.region_lo[k];
+    t << "], [";
+    for (std::size_t k = 0; k < o.region_hi.size(); ++k) t << (k ? ", " : "") << o.region_hi[k];
+    t << "]]";
+  }
+  t << "\nflush = " << quoted(o.flush) << "\n";
+  return t.str();
+}
+
+}  // namespace granula::io

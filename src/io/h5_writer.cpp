@@ -464,6 +464,14 @@ void H5Writer::write_global(const std::string& path, const std::vector<double>& 
   write_root_rows(file_, path, data, static_cast<hsize_t>(columns), rank_ == 0, lcpl, dcpl, dxpl, comm_, h5_path_);
 }
 
+void H5Writer::set_case_attribute(const std::string& name, const std::string& value) {
+  if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': set_case_attribute after close");
+  Handle dset(check(H5Dopen2(file_, "/case", H5P_DEFAULT), h5_path_, "open dataset '/case'"), H5Dclose);
+  if (H5Aexists(dset, name.c_str()) > 0)
+    check(H5Adelete(dset, name.c_str()), h5_path_, "delete attribute '" + name + "' of '/case'");
+  write_string_attr(dset, name.c_str(), value, h5_path_);
+}
+
 std::size_t H5Writer::metadata_bytes() const {
   std::size_t max_size = 0, min_clean = 0, cur_size = 0;
   int entries = 0;

@@ -286,6 +286,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
              : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text, case_file_of(c));
   io::H5Writer& writer = *writer_own;
   writer.flush_every_frame(c.output.flush == "frame");
+  if (!append) writer.set_case_attribute("resolved_output", io::resolved_output_toml(c));
   const std::size_t n_holes = sim->exit_rules().floor >= 0 ? sim->walls()[sim->exit_rules().floor].holes.size() : 0;
   CounterLog counters(sum.out_dir, n_holes, rank == 0);
   for (int i = 0; append && n_holes && i < writer.frames(); ++i) {  // the kept frames' counters

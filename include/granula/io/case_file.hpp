@@ -289,6 +289,10 @@ CaseConfig parse_case_string(const std::string& text, const std::string& name, b
 /// line, or the block's key and the case file's line.
 void read_grain_file(const std::string& path, int dim, long long frame, BlockCfg& b);
 
+/// The case's [output] as TOML with every key resolved (the defaults filled in), for the
+/// attribute "resolved_output" of granula.h5's /case (src/io/case_output.cpp).
+std::string resolved_output_toml(const CaseConfig& c);
+
 /// The built-in default case (what `granula run` runs without a case file).
 const std::string& default_case_text();
 

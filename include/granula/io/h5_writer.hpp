@@ -100,6 +100,9 @@ class H5Writer {
   /// nothing between flushes, so the file on disk stays that of the last flush) and, with
   /// flush_every_frame(true), every frame.
   void write_frame(const Frame& f);
+  /// Collective: a string attribute of the dataset /case (e.g. "resolved_output"), the same
+  /// value on every rank; replaced if it exists.
+  void set_case_attribute(const std::string& name, const std::string& value);
   /// Collective: writes a dataset at an absolute path (e.g. "/counters/time"), same on all ranks.
   void write_global(const std::string& path, const std::vector<double>& data, int columns = 1);
   /// Collective: flushes granula.h5 (H5Fflush) and then adds the frames written since the
