@@ -121,8 +121,11 @@ void H5Writer::open_file(bool create) {
     Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
     // One rank: our POSIX driver, which journals every overwrite; several: MPI-IO, whose
     // writes to this file the journal's MPI wrappers catch (undo_journal.hpp).
+    // Several ranks: no small-data block either (its unused tail lies below the flushed end,
+    // and the ranks' small raw writes there would each need a journal): raw data at the end.
     if (journal_ && size_ > 1) journal_->watch_mpi_open(h5_path_);
     if (fapl < 0 || (journal_ && size_ == 1 ? journal_->set_driver(fapl) : set_driver(fapl, comm_)) < 0 ||
+        (size_ > 1 && H5Pset_small_data_block_size(fapl, 0) < 0) ||
         (file = create ? H5Fcreate(h5_path_.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl)
                        : H5Fopen(h5_path_.c_str(), H5F_ACC_RDWR, fapl)) < 0)
       err = "HDF5 output '" + h5_path_ + "': cannot " + what + h5_detail();
@@ -536,6 +539,7 @@ void H5Writer::open_journal(bool fresh) {
   std::string err;
   try {
     journal_->open(h5_path_, detail::journal_path(h5_path_, rank_), fresh);
+    journal_->keep_truncations(rank_ == 0);
   } catch (const std::exception& e) {
     err = e.what();
   }

@@ -110,23 +110,21 @@ UndoJournal::~UndoJournal() {
 
 void UndoJournal::open(const std::string& data, const std::string& journal, bool fresh) {
   jpath_ = journal;
-  jfd_ = ::open(journal.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (jfd_ < 0)
-    throw RunError(sys_error("HDF5 output '" + data + "': cannot create its undo journal '" + journal + "'"));
+  data_ = data;
   dfd_ = ::open(data.c_str(), O_RDONLY | O_CLOEXEC);
+  const int err = errno;
   committed_ = 0;
-  if (dfd_ >= 0 && !fresh) {
+  if (dfd_ >= 0) {
     struct stat st {};
-    if (::fstat(dfd_, &st) == 0) committed_ = static_cast<std::uint64_t>(st.st_size);
-  } else if (errno != ENOENT) {
+    if (!fresh && ::fstat(dfd_, &st) == 0) committed_ = static_cast<std::uint64_t>(st.st_size);
+  } else if (err != ENOENT) {
+    errno = err;
     throw RunError(sys_error("HDF5 output '" + data + "': cannot open it for its undo journal"));
   }
-  data_ = data;
-  unsigned char h[kHeader] = {};
-  std::memcpy(h, kMagic, sizeof kMagic);
-  put_u64(h + 8, committed_);
-  if (!pwrite_all(jfd_, h, kHeader, 0))
-    throw RunError(sys_error("HDF5 output '" + data + "': cannot write its undo journal '" + journal + "'"));
+  // The journal file itself is created at the first write it must guard (most ranks of a large
+  // run never write below the flushed end: they write no metadata).
+  active_ = true;
+  jfd_ = -1;
   jend_ = kHeader;
   commits_ = 0;
   saved_since_commit_ = 0;
@@ -137,6 +135,16 @@ void UndoJournal::open(const std::string& data, const std::string& journal, bool
   }
 }
 
+bool UndoJournal::create_file() noexcept {
+  jfd_ = ::open(jpath_.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (jfd_ < 0) return false;
+  unsigned char h[kHeader] = {};
+  std::memcpy(h, kMagic, sizeof kMagic);
+  put_u64(h + 8, committed_);
+  jend_ = kHeader;
+  return pwrite_all(jfd_, h, kHeader, 0);
+}
+
 std::uint64_t UndoJournal::data_size() const {
   struct stat st {};
   if (dfd_ >= 0 && ::fstat(dfd_, &st) == 0) return static_cast<std::uint64_t>(st.st_size);
@@ -145,15 +153,17 @@ std::uint64_t UndoJournal::data_size() const {
 }
 
 void UndoJournal::commit(std::uint64_t end) {
-  if (jfd_ < 0) return;
+  if (!active_) return;
   if (dfd_ < 0) dfd_ = ::open(data_.c_str(), O_RDONLY | O_CLOEXEC);
   if (dfd_ < 0) throw RunError(sys_error("HDF5 output '" + data_ + "': cannot open it for its undo journal"));
   // First the records go (the file on disk is the flushed one: nothing to undo), then the new
   // end is written in one 8-byte write.
-  unsigned char e[8];
-  put_u64(e, end);
-  if (::ftruncate(jfd_, static_cast<off_t>(kHeader)) != 0 || !pwrite_all(jfd_, e, 8, 8))
-    throw RunError(sys_error("HDF5 output '" + data_ + "': cannot empty its undo journal '" + jpath_ + "'"));
+  if (jfd_ >= 0) {
+    unsigned char e[8];
+    put_u64(e, end);
+    if (::ftruncate(jfd_, static_cast<off_t>(kHeader)) != 0 || !pwrite_all(jfd_, e, 8, 8))
+      throw RunError(sys_error("HDF5 output '" + data_ + "': cannot empty its undo journal '" + jpath_ + "'"));
+  }
   if (kill_at_save_ == 0 && commits_ == kill_at_commit_)  // (GRANULA_TEST_KILL_IN_FLUSH=C:0: a count)
     std::fprintf(stderr, "GRANULA_TEST_KILL_IN_FLUSH: %ld journaled writes\n", saved_since_commit_);
   committed_ = end;
@@ -163,8 +173,9 @@ void UndoJournal::commit(std::uint64_t end) {
 }
 
 void UndoJournal::finish() {
-  if (jfd_ < 0) return;
-  ::close(jfd_);
+  if (!active_) return;
+  active_ = false;
+  if (jfd_ >= 0) ::close(jfd_);
   jfd_ = -1;
   if (dfd_ >= 0) ::close(dfd_);
   dfd_ = -1;
@@ -173,12 +184,13 @@ void UndoJournal::finish() {
 }
 
 bool UndoJournal::save(std::uint64_t off, std::uint64_t len) noexcept {
-  if (jfd_ < 0 || off >= committed_ || len == 0) return true;
+  if (!active_ || off >= committed_ || len == 0) return true;
   len = std::min(len, committed_ - off);
   if (dfd_ < 0) {
     errno = EBADF;
     return false;
   }
+  if (jfd_ < 0 && !create_file()) return false;
   try {
     std::vector<unsigned char> rec(16 + len);
     put_u64(rec.data(), off);
@@ -558,7 +570,8 @@ int MPI_File_write_at_all(MPI_File fh, MPI_Offset offset, const void* buf, int c
 }
 
 int MPI_File_set_size(MPI_File fh, MPI_Offset size) {
-  if (auto* j = granula::io::detail::journal_of(fh); j && !j->before_truncate(static_cast<std::uint64_t>(size)))
+  if (auto* j = granula::io::detail::journal_of(fh);
+      j && j->keeps_truncations() && !j->before_truncate(static_cast<std::uint64_t>(size)))
     return MPI_ERR_IO;
   return PMPI_File_set_size(fh, size);
 }

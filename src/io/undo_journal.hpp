@@ -33,7 +33,7 @@ class UndoJournal {
   /// file's size now is its committed end (0 when fresh: a file about to be created or
   /// truncated, which has nothing to keep). Throws RunError.
   void open(const std::string& data, const std::string& journal, bool fresh);
-  bool is_open() const { return jfd_ >= 0; }
+  bool is_open() const { return active_; }
   /// The end of the data file on disk now (this process's view).
   std::uint64_t data_size() const;
   /// A flush completed (on every rank): the journal is emptied and `end` (the largest
@@ -47,6 +47,10 @@ class UndoJournal {
   bool before_write(std::uint64_t off, std::uint64_t len) noexcept;
   /// Before the data file is cut to `size`: the part cut below the committed end saved.
   bool before_truncate(std::uint64_t size) noexcept;
+  /// Several ranks: every rank cuts the file to the same size together (MPI_File_set_size),
+  /// so one journal keeps the cut bytes: rank 0's (the others' set false).
+  void keep_truncations(bool on) { keep_truncations_ = on; }
+  bool keeps_truncations() const { return keep_truncations_; }
 
   /// What HDF5 must open the data file with on one rank: our POSIX driver, journaling here.
   herr_t set_driver(hid_t fapl);
@@ -57,7 +61,10 @@ class UndoJournal {
 
  private:
   bool save(std::uint64_t off, std::uint64_t len) noexcept;
-  int jfd_ = -1;  // the journal
+  bool create_file() noexcept;  ///< the journal file, with its header (at its first record)
+  bool active_ = false;         // journaling (open() .. finish())
+  bool keep_truncations_ = true;
+  int jfd_ = -1;  // the journal file (-1 until its first record)
   int dfd_ = -1;  // the data file, read for the bytes about to be overwritten
   std::string jpath_;
   std::string data_;
