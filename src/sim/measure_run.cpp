@@ -59,7 +59,7 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
     }
     req_.mesh_pressure = !meshes_.empty();
   }
-  if (rank0_ && !meshes_.empty() && restart_step < 0) append_meshes_xdmf("", true);
+  if (!meshes_.empty() && restart_step < 0) agreed([&] { append_meshes_xdmf("", true); });
   for (int k = 0; k < D && o.stress_region; ++k) {
     req_.lo(k) = o.region_lo[static_cast<std::size_t>(k)];
     req_.hi(k) = o.region_hi[static_cast<std::size_t>(k)];
@@ -342,7 +342,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
         io::FrameGroup gv{name + "_vertices", nv, {}, {{"position", 3, mo.vertices.data()}}};
         f->groups.push_back(std::move(gv));
       }
-      if (rank0_) append_meshes_xdmf(mesh_grids(frame_index, sim.time()), false);
+      agreed([&] { append_meshes_xdmf(mesh_grids(frame_index, sim.time()), false); });
     }
     if (walls_csv_) write_wall_loads(sim);
   }
@@ -494,10 +494,30 @@ void RunMeasures<D>::append_meshes_xdmf(const std::string& grids, bool fresh) {
 
 template <int D>
 void RunMeasures<D>::keep_frames(const std::vector<double>& times) {
-  if (!rank0_ || meshes_.empty()) return;
-  std::string grids;
-  for (std::size_t i = 0; i < times.size(); ++i) grids += mesh_grids(static_cast<int>(i), times[i]);
-  append_meshes_xdmf(grids, true);
+  if (meshes_.empty()) return;
+  agreed([&] {
+    std::string grids;
+    for (std::size_t i = 0; i < times.size(); ++i) grids += mesh_grids(static_cast<int>(i), times[i]);
+    append_meshes_xdmf(grids, true);
+  });
+}
+
+template <int D>
+void RunMeasures<D>::agreed(const std::function<void()>& write) {
+  // Rank 0 writes; its error (a full disk) becomes every rank's, never a rank left waiting.
+  std::string err;
+  if (rank0_) {
+    try {
+      write();
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  }
+  unsigned long long n = err.size();
+  MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm_);
+  err.resize(n);
+  if (n) MPI_Bcast(err.data(), static_cast<int>(n), MPI_CHAR, 0, comm_);
+  if (n) throw RunError(err);
 }
 
 template <int D>

@@ -11,6 +11,7 @@
 #include <mpi.h>
 
 #include <fstream>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -61,6 +62,8 @@ class RunMeasures {
   /// fresh: the file written anew with only those.
   void append_meshes_xdmf(const std::string& grids, bool fresh);
   std::string mesh_grids(int frame, double t) const;
+  /// Collective: write() on rank 0, its exception rethrown as a RunError on every rank.
+  void agreed(const std::function<void()>& write);
   void open_csv(std::ofstream& out, const std::string& path, const std::string& header, long long restart_step);
 
   const io::CaseConfig& c_;
