@@ -191,19 +191,7 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, const s
   }
 
   // Journals of an earlier run here guard a file this one replaces: removed first.
-  err.clear();
-  if (rank_ == 0) {
-    try {
-      detail::remove_journals(h5_path_);
-    } catch (const std::exception& e) {
-      err = e.what();
-    }
-  }
-  err = bcast_string(comm_, err);
-  if (!err.empty()) {
-    MPI_Comm_free(&comm_);
-    throw RunError(err);
-  }
+  on_rank0([&] { detail::remove_journals(h5_path_); });
   open_journal(true);
   open_file(true);
   const hid_t file = file_;
@@ -253,20 +241,9 @@ H5Writer::H5Writer(MPI_Comm comm, const std::string& dir, int dimension, long lo
   h5_path_ = (d / kH5Name).string();
   xdmf_path_ = (d / kXdmfName).string();
   // A kill during a flush of the killed run left granula.h5 half rewritten: rolled back first.
-  std::string err;
-  if (rank_ == 0) {
-    try {
-      detail::undo_journals(h5_path_);
-    } catch (const std::exception& e) {
-      err = e.what();
-    }
-  }
-  err = bcast_string(comm_, err);
-  if (!err.empty()) {
-    MPI_Comm_free(&comm_);
-    throw RunError(err);
-  }
+  on_rank0([&] { detail::undo_journals(h5_path_); });
   open_journal(false);
+  std::string err;
   open_file(false);
   try {
     int total = 0;
@@ -532,6 +509,22 @@ void H5Writer::close() {
   if (journal_) journal_->unwatch_mpi();
   if (comm_ != MPI_COMM_NULL) MPI_Comm_free(&comm_);
   if (rc < 0) fail(h5_path_, "close");
+}
+
+void H5Writer::on_rank0(const std::function<void()>& step) {
+  std::string err;
+  if (rank_ == 0) {
+    try {
+      step();
+    } catch (const std::exception& e) {
+      err = e.what();
+    }
+  }
+  err = bcast_string(comm_, err);
+  if (!err.empty()) {
+    MPI_Comm_free(&comm_);
+    throw RunError(err);
+  }
 }
 
 void H5Writer::open_journal(bool fresh) {

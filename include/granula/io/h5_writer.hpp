@@ -9,6 +9,7 @@
 #include <mpi.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -128,6 +129,9 @@ class H5Writer {
   void commit_journal();
   /// Collective: this rank's undo journal started on h5_path_ (fresh: a new, empty file).
   void open_journal(bool fresh);
+  /// Collective, before the file is open: step() on rank 0, its error thrown on every rank
+  /// (comm_ freed: the constructor fails).
+  void on_rank0(const std::function<void()>& step);
 
  public:
   double frame_time(int i) const { return info_.at(static_cast<std::size_t>(i)).time; }
