@@ -370,10 +370,10 @@ Scene pair(const Material& m, Real e, Real mu, Real r, Real r1, Real v0, Real v1
 ///   within 2e-3 with RK2; at the end of every contact the overlap and with it mu |F_e| go to
 ///   zero faster than k_t |x|, so the spring slides over a last part of the contact whose
 ///   length grows with psi_1 (the theory's microslip, which the model has not, is of the same
-///   kind). With Verlet within 0.1: its spring is first order in the step (the force call sees
-///   the velocity predicted at the new time, v_{n+1/2} + (h/2) a_n, and the spring adds h times
-///   its slip, not the half-step slip that moved the grains: u' / u_0 off by about 9 / N at N
-///   steps a contact, -8.8e-2 at 100, -2.3e-2 at 400 on steel);
+///   kind). The same with Verlet (at most 7.6e-4 measured; 0.1 before 2026-12-24, when its
+///   spring added h times the slip of the velocity predicted at the new time, first order in the
+///   step: -8.8e-2 at 100 steps a contact, -2.3e-2 at 400 on steel; now it adds the half-step
+///   slip, contact::ForceInput::v_half);
 /// * always: Coulomb's bound |P_t| <= mu P_n (to 1e-6; pairs 1e-3), the spins' change is the
 ///   moment of the tangential impulse (plane: 1e-9, the normal fixed; pairs: 1e-2 about the
 ///   mid-contact normal, and the same moment on both grains to 1e-9), and for pairs the
@@ -401,7 +401,7 @@ void check(const Oblique& o, Real rigid_bound, bool is_pair, bool verlet, Worst&
   if (o.psi1 <= 0.1) {
     ++w.n_sticking;
     if (std::abs(o.slip_ratio - o.no_slip) > std::abs(w.sticking)) w.sticking = o.slip_ratio - o.no_slip;
-    EXPECT_NEAR(o.slip_ratio, o.no_slip, verlet ? 0.1 : 2e-3) << what << " (sticking, psi_1 " << o.psi1 << ")";
+    EXPECT_NEAR(o.slip_ratio, o.no_slip, 2e-3) << what << " (sticking, psi_1 " << o.psi1 << ")";
   }
   std::printf("  %-34s psi_1 %7.3f  e %.4f  u'/u %+.5f (sliding %+.5f, no-slip %+.5f)  |P_t|/(mu P_n) %.5f\n",
               what.c_str(), o.psi1, o.e, o.slip_ratio, o.sliding, o.no_slip, o.jt_over_mujn);
@@ -551,6 +551,122 @@ TEST(ChungOoi, SpringStartsAtTheContactsOnset) {
     }
   std::printf("[ measured ] sticking impacts, 8 onset phases, rk2, 100 steps a contact: |u'/u - no-slip| <= %.1e\n",
               worst);
+}
+
+TEST(ChungOoi, TheSpringConvergesAsTheStepSquared) {
+  // The tangential spring against the step, with RK2 and velocity Verlet: C&O test 4 (alumina on
+  // the plane) at 5, 10 and 20 deg, where the contact sticks, sticks and slides, and slides then
+  // sticks again; and test 7 (two aluminium spheres spinning at 0.5 and 2 rad/s: a pair). The
+  // slip after, u' / u_0, and the spin after (relative), at 50, 100 and 200 steps a contact,
+  // against RK4 at 800. Both schemes are second order: from 50 to 200 steps the error falls by 8
+  // or more (first order: 4; Verlet measured 10-55), or it is below 2e-4 (RK2: at most 1.5e-4 at
+  // 200 steps, at the level of the onset's sampling, which shifts with the step); at 100 steps
+  // within 5e-3 (spin: 2e-2; Verlet's 5 deg impact 6.2e-4 and 3.7e-3, its spin after being
+  // small, 16 rad/s against 204 at 10 deg). Before 2026-12-24 both were first order
+  // (each error halved from 50 to 100 to 200 steps): Verlet's spring added h times the slip of
+  // the predicted velocity (u'/u_0 2.7e-2 off at 10 deg and 100 steps), and with either scheme
+  // the truncation held the displacement of the step's end against the last stage's limit,
+  // which matters where a sliding contact sticks again (5 deg, RK2: u'/u_0 2.4e-2 and the spin
+  // 14 % off at 100 steps).
+  struct Impact {
+    const char* what;
+    Scene (*make)(const char*);
+  };
+  const Impact impacts[] = {
+      {"plane 5 deg",
+       [](const char* i) {
+         return on_plane(kAlumina, 0.98, 0.092, 0.0025, 3.9 * std::sin(5 * kPi / 180), 3.9 * std::cos(5 * kPi / 180), 0,
+                         i);
+       }},
+      {"plane 10 deg",
+       [](const char* i) {
+         return on_plane(kAlumina, 0.98, 0.092, 0.0025, 3.9 * std::sin(10 * kPi / 180), 3.9 * std::cos(10 * kPi / 180),
+                         0, i);
+       }},
+      {"plane 20 deg",
+       [](const char* i) {
+         return on_plane(kAlumina, 0.98, 0.092, 0.0025, 3.9 * std::sin(20 * kPi / 180), 3.9 * std::cos(20 * kPi / 180),
+                         0, i);
+       }},
+      {"pair, spins 0.5 / 2 rad/s",
+       [](const char* i) { return pair(kAlAlloy, 0.5, 0.4, 0.1, 0.1, 0.2, 0.2, 0.5, 2.0, i); }},
+  };
+  for (const Impact& im : impacts) {
+    Scene ref_sc = im.make("rk4");
+    ref_sc.dt *= 100.0 / 800;
+    const Oblique ref = oblique(ref_sc);
+    for (const char* integ : kIntegrators) {
+      Real err[3][2];
+      const Real steps[3] = {50, 100, 200};
+      for (int k = 0; k < 3; ++k) {
+        Scene sc = im.make(integ);
+        sc.dt *= 100 / steps[k];
+        const Oblique o = oblique(sc);
+        err[k][0] = std::abs(o.slip_ratio - ref.slip_ratio);
+        err[k][1] = sc.wall ? std::abs(o.spin_after - ref.spin_after) / std::abs(ref.spin_after) : Real(0);
+      }
+      std::printf(
+          "[ measured ] %s, %s: |u'/u_0 - RK4's| %.2e %.2e %.2e, spin (relative) %.2e %.2e %.2e at 50, 100, 200 "
+          "steps\n",
+          im.what, integ, err[0][0], err[1][0], err[2][0], err[0][1], err[1][1], err[2][1]);
+      for (int c = 0; c < 2; ++c) {
+        EXPECT_TRUE(err[2][c] < 2e-4 || err[0][c] >= 8 * err[2][c])
+            << im.what << " " << integ << (c ? " spin" : " slip") << ": " << err[0][c] << " then " << err[2][c];
+        EXPECT_LT(err[1][c], c ? 2e-2 : 5e-3) << im.what << " " << integ << (c ? " spin" : " slip");
+      }
+    }
+  }
+}
+
+TEST(ChungOoi, ARockingBallKeepsItsAmplitudeWithVerlet) {
+  // A ball (r 1 cm, linear k 1e5 N/m, mu 0.5) resting on a plane under gravity, set rocking on
+  // its tangential spring at 1e-4 m/s (the spring's force 1e-3 N, far below mu m g = 0.05 N: it
+  // sticks), at 50 steps a contact (omega h = 0.063), 10^5 steps without any damping. The
+  // oscillation is undamped: velocity Verlet, whose spring integrates the half-step velocities as
+  // its positions do, keeps its amplitude (largest |v_x| over the last 2 000 steps against the
+  // first) within 1e-3. Before 2026-12-24 its spring added the slip of the predicted velocity and
+  // damped the rocking, first order in h; a trapezoid of predicted slips (second order) made it
+  // grow as (omega h)^4 / 8 a step, 16 % in 2.5e5 steps.
+  const std::string text = R"([simulation]
+dimension = 3
+dt = 2.04e-5
+duration = 10.0
+integrator = "verlet"
+gravity = [0.0, -9.81, 0.0]
+[contact]
+normal = "linear"
+friction = "spring"
+[[material]]
+name = "glass"
+density = 2500.0
+stiffness = 1.0e5
+friction = 0.5
+[[wall]]
+type = "plane"
+material = "glass"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 1.0, 0.0]
+[[particles]]
+generator = "list"
+material = "glass"
+positions = [[0.0, 0.009999, 0.0]]
+radius = 0.01
+velocities = [[1.0e-4, 0.0, 0.0]]
+)";
+  auto sim = sim::build_simulation<3>(io::parse_case_string(text, "rocking"));
+  sim->initialize();
+  Real first = 0, last = 0;
+  const long n = 100000, window = 2000;
+  for (long k = 0; k < n; ++k) {
+    sim->step();
+    const Real vx = std::abs(sim->store().v[0](0));
+    if (k < window) first = std::max(first, vx);
+    if (k >= n - window) last = std::max(last, vx);
+  }
+  std::printf("[ measured ] a rocking ball, Verlet, 1e5 steps: amplitude %.6e then %.6e (ratio %.6f)\n", first, last,
+              last / first);
+  EXPECT_GT(first, 0.9e-4);
+  EXPECT_NEAR(last / first, 1, 1e-3);
 }
 
 TEST(ChungOoi, TheCasesRunThroughTheirImpact) {

@@ -62,8 +62,8 @@ class PairLoop {
            win.x0,
            hat,
            D == 3 && !win.x0 && !hat && !pc.two,
-           block_fn(isa, win.resolve, win.x0 != nullptr || hat),
-           block_round_fn(isa, win.resolve)};
+           block_fn(isa, win.resolve, win.x0 != nullptr || hat, in.v_half != nullptr),
+           block_round_fn(isa, win.resolve, in.v_half != nullptr)};
     fill_constant_lanes(p);
     const bool entry = !pc.c_pair.empty() || !pc.k_pair.empty() || in.history || in.history_read;
     int m;
@@ -179,7 +179,8 @@ class PairLoop {
     const Real r1 = p.pc.r_one;
     // Raw pointers: the block's stores may not alias the grains' arrays.
     const Vec<D>* __restrict V = s.v.data();
-    const Ang<D>* __restrict W = s.w.data();
+    const Ang<D>* __restrict W = kSpring && p.in.w_half ? p.in.w_half : s.w.data();
+    [[maybe_unused]] const Vec<D>* __restrict VH = kSpring ? p.in.v_half : nullptr;
     const Real* __restrict rad = s.radius.data();
     const int* __restrict mat = s.material.data();
     const Real* __restrict TU = p.pc.two ? p.pc.to_units_mat.data() : nullptr;
@@ -194,7 +195,10 @@ class PairLoop {
         b.rj[q] = rj;
       }
       for (int c = 0; c < D; ++c) b.dv[c][q] = V[i](c) - V[j](c);
-      if constexpr (kRot)  // the spins as the law uses them: r_i w_i + r_j w_j (laws.hpp: the same bits)
+      // The spins as the law uses them: r_i w_i + r_j w_j (laws.hpp: the same bits); a spring's
+      // slip is all they enter, so with Verlet's half-step velocities (ForceInput::v_half) its
+      // spins are those, and hv the centres' (the block's half).
+      if constexpr (kRot)
         for (int c = 0; c < kAngDim<D>; ++c) b.sp[c][q] = ri * W[i](c) + rj * W[j](c);
       if constexpr (Law::friction::capped)  // h / m_t, 1 / m_t = 1 / m_i + 1 / m_j + r_i^2 / J_i + r_j^2 / J_j
         b.st[q] = step * ((IM[i] + IM[j]) + (ri * ri * II[i] + rj * rj * II[j]));
@@ -209,6 +213,10 @@ class PairLoop {
         if constexpr (kSpring) b.ktr[q] = pp.kt_ratio;
       }
     }
+    if constexpr (kSpring)
+      if (VH)
+        for (int q = 0; q < m; ++q)
+          for (int c = 0; c < D; ++c) b.hv[c][q] = VH[b.i[q]](c) - VH[b.j[q]](c);
     if constexpr (kSpring) {  // the committed displacements (none: a fresh start)
       const ContactHistory* H = p.in.history_read;
       const Real* xs = H ? H->committed() : nullptr;
@@ -254,7 +262,7 @@ class PairLoop {
     }
     if (p.in.history) [[unlikely]] {
       if constexpr (kSpring)
-        record_spring(b, m, *p.in.history, p.in.history_weight, p.in.history_last, 2 * p.hw);
+        record_spring(b, m, *p.in.history, p.in.history_weight, p.in.history_last, 2 * p.hw, p.in.history_span);
       else
         record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
     }
@@ -438,7 +446,8 @@ class PairLoop {
   /// (its part in contact where the contact closed within the step h: spring_onset_share)
   /// added to its displacement's proposal; at the last stage the proposal is projected on the
   /// lane's tangent plane and truncated to |k_t xi| <= mu |F_e| (SpringFriction).
-  static void record_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h) {
+  static void record_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
+                            Real span) {
     Real* __restrict next = hist.proposal();
     char* __restrict seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());
@@ -458,7 +467,8 @@ class PairLoop {
         for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
         // (Not truncated in the step the contact closed in: spring_onset_share.)
         const Real kt = fresh & (share != 1) ? Real(0) : b.kt[q];
-        truncate_spring<D>(x, nn, kt, b.mu[q] * b.fe[q]);
+        const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1 % kXi][q] : Real(0), kXi > 2 ? b.ut[2 % kXi][q] : Real(0)};
+        truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q]);
       }
       for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
     }
@@ -543,40 +553,53 @@ class PairLoop {
   }
 
   // The vectorised kernels, each built for SSE2, AVX2 and AVX-512 by simd::pick.
-  template <bool R, bool P>
+  template <bool R, bool P, bool H>
   struct BlockKernel {
     [[gnu::always_inline]] static void run(const Law& law, PairBlock<D>& b, int n, Real hw) {
-      pair_block_math<D, Law, R, P>(law, b, n, hw);
+      pair_block_math<D, Law, R, P, false, H>(law, b, n, hw);
     }
   };
   /// The block with its terms rounded in one unit (pair_block_math's Round) and its lane
   /// statistics. False: some acting lane is out of range.
-  template <bool R>
+  template <bool R, bool H>
   struct BlockRoundKernel {
     [[gnu::always_inline]] static bool run(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units,
                                            std::size_t n_owned, ForceStats& st) {
-      const bool ok = pair_block_math<D, Law, R, false, true>(law, b, n, hw, to_units);
+      const bool ok = pair_block_math<D, Law, R, false, true, H>(law, b, n, hw, to_units);
       lane_stats(b, n, n_owned, st);
       return ok;
     }
   };
-  static BlockFn block_fn(simd::Isa isa, bool resolve, bool part) {
+  /// half: a spring law's slip from the half-step velocities (built only for those).
+  static BlockFn block_fn(simd::Isa isa, bool resolve, bool part, bool half) {
+    if constexpr (kSpring)
+      if (half) return block_fn_of<true>(isa, resolve, part);
+    return block_fn_of<false>(isa, resolve, part);
+  }
+  template <bool H>
+  static BlockFn block_fn_of(simd::Isa isa, bool resolve, bool part) {
     using A = const Law&;
     using B = PairBlock<D>&;
-    if (!resolve) return simd::pick<BlockKernel<false, false>, A, B, int, Real>(isa);
-    return part ? simd::pick<BlockKernel<true, true>, A, B, int, Real>(isa)
-                : simd::pick<BlockKernel<true, false>, A, B, int, Real>(isa);
+    if (!resolve) return simd::pick<BlockKernel<false, false, H>, A, B, int, Real>(isa);
+    return part ? simd::pick<BlockKernel<true, true, H>, A, B, int, Real>(isa)
+                : simd::pick<BlockKernel<true, false, H>, A, B, int, Real>(isa);
   }
   /// None in 2D (run's `fused`: not built there).
-  static BlockRoundFn block_round_fn(simd::Isa isa, bool resolve) {
+  static BlockRoundFn block_round_fn(simd::Isa isa, bool resolve, bool half) {
     if constexpr (D == 2) {
       return nullptr;
     } else {
-      using A = const Law&;
-      using B = PairBlock<D>&;
-      return resolve ? simd::pick<BlockRoundKernel<true>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa)
-                     : simd::pick<BlockRoundKernel<false>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa);
+      if constexpr (kSpring)
+        if (half) return block_round_fn_of<true>(isa, resolve);
+      return block_round_fn_of<false>(isa, resolve);
     }
+  }
+  template <bool H>
+  static BlockRoundFn block_round_fn_of(simd::Isa isa, bool resolve) {
+    using A = const Law&;
+    using B = PairBlock<D>&;
+    return resolve ? simd::pick<BlockRoundKernel<true, H>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa)
+                   : simd::pick<BlockRoundKernel<false, H>, A, B, int, Real, Real, std::size_t, ForceStats&>(isa);
   }
 
   mutable PairBlock<D> block_;  ///< the gathered candidates (capacity kept between evaluations)

@@ -154,6 +154,7 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
     std::vector<typename G::State, Eigen::aligned_allocator<typename G::State>> st(walls.size());
     for (std::size_t w = 0; w < walls.size(); ++w) {
       st[w].pose = walls[w].motion.pose(in.t);
+      if (epsd_ && in.w_half) st[w].pose_half = walls[w].motion.pose(in.t_half);
       st[w].reach = reach_;
       st[w].centre = G::wall_centre_at(walls[w], st[w].pose);
     }
@@ -171,7 +172,10 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
         const geometry::Wall<D>& wall = walls[w];
         const int nh = G::contacts(wall, st[w], toff, tris, k, s.x[i], s.radius[i], hits);
         Ang<D> ww = Ang<D>::Zero();
-        if (st[w].pose.rotating) ww = st[w].pose.omega;
+        const bool half = epsd_ && in.w_half;  // (EPSD with velocity Verlet: the half-step spins)
+        if (half && st[w].pose_half.rotating) ww = st[w].pose_half.omega;
+        if (!half && st[w].pose.rotating) ww = st[w].pose.omega;
+        const Ang<D>& wi = half ? in.w_half[i] : s.w[i];
         for (int q = 0; q < nh; ++q) {
           const int mi = s.material[i];
           // EPSD: the candidate's rolling angle, carried by its first (deepest) contact; the
@@ -189,17 +193,17 @@ void SurfacePass<D>::add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, Alig
           if (kept && WR)
             for (int c = 0; c < kAngDim<D>; ++c) phi0(c) = WR->committed()[k * WR->width() + col_ + c];
           Roll rec;
-          const Term t = wall_term((*in.pairs)(mi, wall.material),
-                                   table_[static_cast<std::size_t>(mi) * n_mat_ + wall.material], s.radius[i],
-                                   hits[q].delta, hits[q].n, s.w[i] - ww, inv_ir, h, phi0, in.history_offset,
-                                   kept ? &rec : nullptr, before, &formed);
+          const Term t =
+              wall_term((*in.pairs)(mi, wall.material), table_[static_cast<std::size_t>(mi) * n_mat_ + wall.material],
+                        s.radius[i], hits[q].delta, hits[q].n, wi - ww, inv_ir, h, phi0, in.history_offset,
+                        kept ? &rec : nullptr, before, &formed);
           if (keeps_jkr && formed) mark_formed(*WJ, k, hits[q].delta > 0, in.history_last, 1);
           if (kept && WH && hits[q].delta > 0 && rec.kr > 0) {
             Real nq[3], wq[3];
             for (int c = 0; c < D; ++c) nq[c] = hits[q].n(c);
             for (int c = 0; c < kAngDim<D>; ++c) wq[c] = rec.wt(c);
             record_roll(WH->proposal(), k * static_cast<std::size_t>(WH->width()) + col_, nq, wq, rec.kr, rec.limit,
-                        in.history_weight, in.history_last, 1);
+                        in.history_weight, in.history_last, 1, in.history_span - in.history_offset);
             if (marks_ && in.history_last) WH->acting()[k] = 1;
           }
           const Vec<D> fv = t.fn * hits[q].n;
@@ -289,7 +293,10 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
       b.ri[m] = ri;
       b.rj[m] = s.radius[j];
       if (rolling_) {
-        const Ang<D> wr = s.w[i] - s.w[j];
+        // (EPSD with velocity Verlet: the half-step spins, which its spring integrates, for the
+        // spring and its dashpot: ForceInput::w_half)
+        const Ang<D>* W = epsd_ && in.w_half ? in.w_half : s.w.data();
+        const Ang<D> wr = W[i] - W[j];
         for (int k = 0; k < kAngDim<D>; ++k) b.wr[k][m] = wr(k);
         b.iir[m] = s.inv_inertia[i] + s.inv_inertia[j];
       }
@@ -341,7 +348,8 @@ void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
       Real nq[3], wq[3];
       for (int c = 0; c < D; ++c) nq[c] = b.n[c][q];
       for (int c = 0; c < A; ++c) wq[c] = b.wt[c][q];
-      record_roll(next, b.h[q] * w + col_, nq, wq, b.krr[q], b.mm[q], in.history_weight, in.history_last, b.sg[q]);
+      record_roll(next, b.h[q] * w + col_, nq, wq, b.krr[q], b.mm[q], in.history_weight, in.history_last, b.sg[q],
+                  in.history_span - in.history_offset);
       if (marks_ && in.history_last) seen[b.h[q]] = 1;
     }
   };
@@ -415,20 +423,32 @@ void SurfacePass<D>::mark_formed(ContactHistory& H, std::size_t h, bool touching
 
 template <int D>
 void SurfacePass<D>::record_roll(Real* next, std::size_t at, const Real* n, const Real* wt, Real kr, Real limit,
-                                 Real weight, bool last, Real sign) const {
+                                 Real weight, bool last, Real sign, Real r) const {
   constexpr int A = kAngDim<D>;
   Real x[3] = {0, 0, 0};
   for (int c = 0; c < A; ++c) x[c] = sign * next[at + c] + weight * wt[c];  // (2D: from the lane's side)
   if (last) {
-    if constexpr (D == 3) {
-      const Real xn = (x[0] * n[0] + x[1] * n[1]) + x[2] * n[2];
-      for (int c = 0; c < 3; ++c) x[c] = x[c] - xn * n[c];
+    // Truncated at the time of the last stage's couple, r before the step's end (the spring's
+    // truncate_spring_at_stage): y = x - r wt there, then r wt added back.
+    Real y[3] = {0, 0, 0}, d[3] = {0, 0, 0};
+    for (int c = 0; c < A; ++c) {
+      d[c] = r * wt[c];
+      y[c] = x[c] - d[c];
     }
-    Real x2 = x[0] * x[0];
-    if constexpr (D == 3) x2 = (x2 + x[1] * x[1]) + x[2] * x[2];
-    const Real mag = kr * std::sqrt(x2);
+    if constexpr (D == 3) {
+      const Real yn = (y[0] * n[0] + y[1] * n[1]) + y[2] * n[2];
+      const Real dn = (d[0] * n[0] + d[1] * n[1]) + d[2] * n[2];
+      for (int c = 0; c < 3; ++c) {
+        y[c] = y[c] - yn * n[c];
+        d[c] = d[c] - dn * n[c];
+      }
+    }
+    Real y2 = y[0] * y[0];
+    if constexpr (D == 3) y2 = (y2 + y[1] * y[1]) + y[2] * y[2];
+    const Real mag = kr * std::sqrt(y2);
     if (mag > limit)
-      for (int c = 0; c < A; ++c) x[c] = x[c] * (limit / mag);
+      for (int c = 0; c < A; ++c) y[c] = y[c] * (limit / mag);
+    for (int c = 0; c < A; ++c) x[c] = y[c] + d[c];
   }
   for (int c = 0; c < A; ++c) next[at + c] = sign * x[c];
 }

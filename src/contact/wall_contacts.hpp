@@ -23,6 +23,7 @@ struct WallGeometry {
   struct State {
     geometry::Pose<D> pose;
     geometry::Pose<D> pose0, pose1;  ///< ForceInput::x0: the placements at the step's start and end
+    geometry::Pose<D> pose_half;     ///< ForceInput::v_half: the placement at t_half (the springs' velocity)
     Real reach;     ///< with onset resolution: how far a grain can close on this wall in half the window
     Vec<D> centre;  ///< the point its load's torque is taken about (wall_centre_at)
   };

@@ -41,6 +41,7 @@ class WallLoop {
         wstate_[w].pose0 = m.pose(in.t - hw);
         wstate_[w].pose1 = m.pose(in.t + hw);
       }
+      if (kSpring && in.v_half) wstate_[w].pose_half = m.pose(in.t_half);
     }
   }
 
@@ -129,6 +130,14 @@ class WallLoop {
             c.wi = s.w[i];
             c.wj.setZero();
           }
+          if constexpr (kSpring)
+            if (in.v_half) {
+              c.half = true;
+              c.hvi = in.v_half[i];
+              c.hvj = half_wall_velocity(ws, hit, xi, ri);
+              c.hwi = in.w_half[i];
+              c.hwj.setZero();
+            }
           if constexpr (kDamp) c.c_damp = pc.c_wall[k];
           if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);
           const particles::PairParams& pw = pairs(mi, wall.material);
@@ -153,6 +162,13 @@ class WallLoop {
     }
   }
 
+  /// The wall's velocity at a contact at ForceInput::t_half (its pose_half): a translating
+  /// wall's, or a rotating one's at the contact point x_i + (r_i - delta) n.
+  static Vec<D> half_wall_velocity(const WallState& ws, const WallHit& hit, const Vec<D>& xi, Real ri) {
+    const geometry::Pose<D>& P = ws.pose_half;
+    return P.rotating ? P.velocity_at(xi + (ri - hit.delta) * hit.n) : P.vel;
+  }
+
   /// Without the exact onset impulse or the hat: each contact's geometry (wall_contact) grain
   /// by grain, its law in lanes (wall_math), each grain's contacts added in its wall order as
   /// grain_by_grain adds them.
@@ -170,7 +186,8 @@ class WallLoop {
     const Real hw = win.hw;
     WallBlock& wb = wblock_;
     WallHit hits[kMaxHits];
-    const WallFn wall_eval = wall_fn(isa, win.resolve);
+    [[maybe_unused]] const Ang<D>* WI = kSpring && in.w_half ? in.w_half : s.w.data();
+    const WallFn wall_eval = wall_fn(isa, win.resolve, in.v_half != nullptr);
     // Locals, not loads through pc or this: the block's stores may alias those.
     const Real* const KW = pc.k_wall.empty() ? nullptr : pc.k_wall.data();
     [[maybe_unused]] const Real* const CW = pc.c_wall.data();
@@ -182,7 +199,8 @@ class WallLoop {
     auto add = [&] {
       wall_eval(law, wb, mw, hw);
       if constexpr (kSpring)
-        if (in.wall_history) record_spring(wb, mw, *in.wall_history, in.history_weight, in.history_last, 2 * hw);
+        if (in.wall_history)
+          record_spring(wb, mw, *in.wall_history, in.history_weight, in.history_last, 2 * hw, in.history_span);
       for (int q = 0; q < mw; ++q) {
         if (wb.act[q] == 0) continue;
         const std::uint32_t i = wb.i[q];
@@ -225,8 +243,15 @@ class WallLoop {
               wb.n[c][mw] = n(c);
               wb.rel[c][mw] = s.v[i](c) - hits[hq].vw(c);
             }
+            // (A spring's slip is all the spin enters: with Verlet's half-step velocities,
+            // ForceInput::v_half, the half-step spin, and hrel the half-step rel.)
             if constexpr (kRot)
-              for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = s.w[i](c);
+              for (int c = 0; c < kAngDim<D>; ++c) wb.wi[c][mw] = WI[i](c);
+            if constexpr (kSpring)
+              if (in.v_half) {
+                const Vec<D> vh = half_wall_velocity(ws, hits[hq], xi, ri);
+                for (int c = 0; c < D; ++c) wb.hrel[c][mw] = in.v_half[i](c) - vh(c);
+              }
             wb.delta[mw] = delta;
             wb.ri[mw] = ri;
             wb.k[mw] = KW ? KW[k] : pw.k;
@@ -289,6 +314,7 @@ class WallLoop {
     static constexpr int kSize = 64;
     alignas(64) Real n[D][kSize];    ///< unit normal from the grain towards the wall
     alignas(64) Real rel[D][kSize];  ///< v_i - v_wall
+    alignas(64) Real hrel[D][kSize];  ///< ForceInput::v_half (wall_math's H): rel of the half-step velocities
     alignas(64) Real wi[kAngDim<D>][kSize];
     alignas(64) Real delta[kSize];
     alignas(64) Real ri[kSize];
@@ -312,8 +338,9 @@ class WallLoop {
   };
 
   /// SpringFriction's share of this stage for the wall lanes (PairLoop::record_spring's; h the
-  /// step, for spring_onset_share).
-  static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last, Real h) {
+  /// window, for spring_onset_share; span the step, for truncate_spring_at_stage).
+  static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last, Real h,
+                            Real span) {
     Real* next = hist.proposal();
     char* seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());
@@ -337,7 +364,8 @@ class WallLoop {
         // (Not truncated in the step the contact closed in: spring_onset_share.)
         const bool closing = fresh & (share != 1);
         const Real kt = delta > 0 && !closing ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
-        truncate_spring<D>(x, nn, kt, wb.mu[q] * wb.fe[q]);
+        const Real u[3] = {wb.ut[0][q], kXi > 1 ? wb.ut[1 % kXi][q] : Real(0), kXi > 2 ? wb.ut[2 % kXi][q] : Real(0)};
+        truncate_spring_at_stage<D>(x, u, span - wb.tau, nn, kt, wb.mu[q] * wb.fe[q]);
       }
       for (int c = 0; c < kXi; ++c) xp[c] = x[c];
     }
@@ -346,11 +374,13 @@ class WallLoop {
   /// Lanes [0, m) of a wall block: acts_in_window and law_point on the wall's contact (its n
   /// and overlap given; r_j = 0, w_j = 0), without branches: the same operations in the same
   /// order as ContactLaw::evaluate, so the same bits as grain_by_grain. R: the onset window.
-  template <bool R>
+  /// H (SpringFriction): the slip from hrel (velocity Verlet's half-step velocities), not rel.
+  template <bool R, bool H = false>
   [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
     constexpr bool damp = Law::dashpot::enabled;
     constexpr bool fric = Law::friction::enabled;
     const Real v_eps = law.v_eps;
+    [[maybe_unused]] const auto& sv = H ? wb.hrel : wb.rel;  // (the spring's slip)
     for (int q = 0; q < m; ++q) {
       Real nn[D], rel[D];
       for (int c = 0; c < D; ++c) {
@@ -365,7 +395,17 @@ class WallLoop {
       const Real ri = wb.ri[q];
       // The spin terms as ContactLaw::evaluate forms them, r_i w_i + 0 * 0.
       Slip<D> slip;
-      if constexpr (fric && D == 2) {
+      if constexpr (Law::friction::spring) {  // (from sv: the half-step velocities with Verlet, else rel)
+        Real hr[D];
+        for (int c = 0; c < D; ++c) hr[c] = sv[c][q];
+        if constexpr (D == 2) {
+          slip = slip_2d<typename Law::friction>(hr, nn, wb.wi[0][q] * ri + Real(0) * Real(0));
+        } else {
+          Real sp[3];
+          for (int c = 0; c < 3; ++c) sp[c] = ri * wb.wi[c][q] + Real(0) * Real(0);
+          slip = slip_from_normal<typename Law::friction>(hr, sp, nn, v_eps);
+        }
+      } else if constexpr (fric && D == 2) {
         slip = slip_2d<typename Law::friction>(rel, nn, wb.wi[0][q] * ri + Real(0) * Real(0));
       } else if constexpr (fric) {
         Real sp[3];
@@ -396,16 +436,23 @@ class WallLoop {
     }
   }
   /// wall_math built for SSE2, AVX2 and AVX-512 (simd::pick).
-  template <bool R>
+  template <bool R, bool H>
   struct WallLaneKernel {
     [[gnu::always_inline]] static void run(const Law& law, WallBlock& wb, int m, Real hw) {
-      wall_math<R>(law, wb, m, hw);
+      wall_math<R, H>(law, wb, m, hw);
     }
   };
   using WallFn = void (*)(const Law&, WallBlock&, int, Real);
-  static WallFn wall_fn(simd::Isa isa, bool resolve) {
-    return resolve ? simd::pick<WallLaneKernel<true>, const Law&, WallBlock&, int, Real>(isa)
-                   : simd::pick<WallLaneKernel<false>, const Law&, WallBlock&, int, Real>(isa);
+  /// half: a spring law's slip from the half-step velocities (built only for those).
+  static WallFn wall_fn(simd::Isa isa, bool resolve, bool half) {
+    if constexpr (kSpring)
+      if (half) return wall_fn_of<true>(isa, resolve);
+    return wall_fn_of<false>(isa, resolve);
+  }
+  template <bool H>
+  static WallFn wall_fn_of(simd::Isa isa, bool resolve) {
+    return resolve ? simd::pick<WallLaneKernel<true, H>, const Law&, WallBlock&, int, Real>(isa)
+                   : simd::pick<WallLaneKernel<false, H>, const Law&, WallBlock&, int, Real>(isa);
   }
 
   // Per evaluation (capacity kept between steps).

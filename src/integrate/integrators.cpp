@@ -184,7 +184,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   // (members of rigid clumps follow their body: kClumps)
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
-  rhs.forces(t, ForceCall{}.staged(true, false, 0));
+  rhs.forces(t, ForceCall{}.staged(true, false, 0, h));
   Real v2 = 0;  // the largest |v_mid|^2 (ForceCall::v2_owned)
   // The AVX-512 passes (fixed step, without clumps), which also form the new state's maxima.
   FastStep<D> fs(s, b, !kEc && !kClumps, maxima);
@@ -213,7 +213,7 @@ Real rk2_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, 
   if constexpr (kClumps) b.bodies->rk2_half(s, b, h);
   for (std::size_t g = n; g < s.size(); ++g) s.x0[g] = s.x[g];  // the ghosts at t too, as their owners' x0
   // (with rigid bodies, their members' v are set after the loop: not known)
-  rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2}.staged(false, true, h));
+  rhs.forces(t + 0.5 * h, ForceCall{h, kClumps ? -1 : v2}.staged(false, true, h, h));
   const View<D, kVisc> d(s, b);
   Real err = 0;
   if (fs.blocks > 0) {
@@ -282,13 +282,18 @@ Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
 /// kick treats it implicitly (trapezoidal): the decay exp(-eta t) is then second order too.
 /// Velocity-dependent contact forces (dashpot, friction) see the velocity predicted at the
 /// new time, v_{n+1/2} + (h/2) a_n (second order; the half-step velocity alone, as most DEM
-/// codes use, lags by h/2 and makes the dashpot's restitution first order). Members of
-/// rigid clumps see their body's half-step velocity.
+/// codes use, lags by h/2 and makes the dashpot's restitution first order). The springs of
+/// the contact history (a tangential spring, EPSD's rolling spring) integrate the half-step
+/// velocities v0, w0 instead, as the positions do (contact::ForceInput::v_half): adding h times
+/// the predicted slip made them first order and damped a sticking contact. Members of rigid
+/// clumps see their body's half-step velocity.
 template <int D, bool kClumps, bool kVisc>
 void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, StepMaxima* maxima) {
   const std::size_t n = s.n_owned;
-  s.v0.resize(n);
-  if (b.rotation) s.w0.resize(n);
+  // Sized with the ghosts: the force call's ghost refresh may fill theirs (contact::
+  // ForceInput::v_half), and it must not move the arrays the passes below hold pointers into.
+  s.v0.resize(s.size());
+  if (b.rotation) s.w0.resize(s.size());
   const bool rot = b.rotation;
   const Real hh = 0.5 * h;
   Real v2 = 0;  // the largest |predicted v|^2 (ForceCall::v2_owned)
@@ -315,8 +320,17 @@ void verlet_of(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real 
       if (fs.on) fs.add_x(s, i);
     }
   }
-  if constexpr (kClumps) b.bodies->verlet_drift(s, b, h);
-  rhs.forces(t + h, ForceCall{h, kClumps ? -1 : v2}.staged(true, true, h));
+  if constexpr (kClumps) {
+    b.bodies->verlet_drift(s, b, h);
+    // The members move with their body's half-step velocities: v0, w0 (the springs' velocities,
+    // contact::ForceInput::v_half) are those.
+    for (std::size_t i = 0; i < n; ++i)
+      if (s.clump[i] >= 0) {
+        s.v0[i] = s.v[i];
+        if (rot) s.w0[i] = s.w[i];
+      }
+  }
+  rhs.forces(t + h, ForceCall{h, kClumps ? -1 : v2}.staged(true, true, h, h));
   if constexpr (kClumps) b.bodies->verlet_kick(s, b, h);
   // The implicit damping factor per material (the same bits as per grain, one division
   // each); the scratch keeps its capacity, so no step after the first allocates.
@@ -375,7 +389,7 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   const Real ts[4] = {t, t + 0.5 * h, t + 0.5 * h, t + h};
   const bool clumps = b.bodies != nullptr;
   for (int k = 0; k < 4; ++k) {
-    rhs.forces(ts[k], ForceCall{}.staged(k == 0, k == 3, wgt[k] * (h / 6)));
+    rhs.forces(ts[k], ForceCall{}.staged(k == 0, k == 3, wgt[k] * (h / 6), h));
     if (clumps) b.bodies->rk4_stage(s, b, k, h);
     const View<D> d(s, b);  // (after the evaluation: it may grow f and tq)
     for (std::size_t i = 0; i < n; ++i) {

@@ -237,24 +237,21 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
 }
 
 template <int D>
-void MpiDomain<D>::update_ghosts(Store& s) {
+void MpiDomain<D>::update_ghosts(Store& s, bool half) {
   const double t0 = MPI_Wtime();
-  constexpr std::size_t B = kStateBytes<D>;
+  const std::size_t B = kStateBytes<D> + (half ? sizeof(Vec<D>) + sizeof(Ang<D>) : 0);
   send_buf_.resize(send_idx_.size() * B);
   recv_buf_.resize(s.n_ghost() * B);
   char* p = send_buf_.data();
-  if (send_shift_.empty()) {
-    for (const std::uint32_t i : send_idx_) {
-      put(p, s.x[i]);
-      put(p, s.v[i]);
-      put(p, s.w[i]);
-    }
-  } else {  // periodic images: positions shifted as at the build
-    for (std::size_t k = 0; k < send_idx_.size(); ++k) {
-      const std::uint32_t i = send_idx_[k];
-      put(p, this->box_.shifted(s.x[i], send_shift_[k]));
-      put(p, s.v[i]);
-      put(p, s.w[i]);
+  for (std::size_t k = 0; k < send_idx_.size(); ++k) {
+    const std::uint32_t i = send_idx_[k];
+    // (Periodic images: their positions shifted as at the build.)
+    put(p, send_shift_.empty() ? s.x[i] : this->box_.shifted(s.x[i], send_shift_[k]));
+    put(p, s.v[i]);
+    put(p, s.w[i]);
+    if (half) {
+      put(p, s.v0[i]);
+      put(p, s.w0[i]);
     }
   }
   req_.clear();
@@ -280,6 +277,10 @@ void MpiDomain<D>::update_ghosts(Store& s) {
     get(q, s.x[g]);
     get(q, s.v[g]);
     get(q, s.w[g]);
+    if (half) {
+      get(q, s.v0[g]);
+      get(q, s.w0[g]);
+    }
   }
   ++stats_.updates;
   stats_.update_seconds += MPI_Wtime() - t0;

@@ -55,6 +55,21 @@ void FixedGrains<D>::apply(particles::Store<D>& s, Real t) const {
 }
 
 template <int D>
+void FixedGrains<D>::half_velocities(particles::Store<D>& s, Real t) const {
+  if (ids_.empty()) return;
+  std::vector<geometry::Pose<D>> pose(groups_.size());
+  for (std::size_t g = 0; g < groups_.size(); ++g) pose[g] = groups_[g].pose(t);
+  for (std::size_t i = 0; i < s.n_owned; ++i) {
+    if (!(s.flags[i] & particles::Store<D>::kFixed)) continue;
+    const std::size_t k = find(s.id[i]);
+    if (k == kNone) throw RunError("fixed grain " + std::to_string(s.id[i]) + " has no motion law");
+    const geometry::Pose<D>& p = pose[static_cast<std::size_t>(group_[k])];
+    s.v0[i] = p.velocity_at(p.from_rest(rest_[k]));
+    s.w0[i] = p.omega;
+  }
+}
+
+template <int D>
 Real FixedGrains<D>::max_speed() const {
   Real v = 0;
   if (ids_.empty()) return v;

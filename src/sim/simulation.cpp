@@ -182,6 +182,9 @@ void Simulation<D>::initialize() {
     history_ = std::make_unique<contact::ContactHistory>(w, springs && D == 3);
     if (springs || contact::history_has(kind, "jkr")) wall_history_ = std::make_unique<contact::ContactHistory>(w);
   }
+  // Velocity Verlet's springs integrate the half-step velocities (ForceInput::v_half).
+  half_springs_ = opt_.scheme == integrate::Scheme::Verlet &&
+                  (contact::history_has(kind, "spring") || contact::history_has(kind, "rolling"));
   initialized_ = true;
   apply_fixed(t_);  // (the lists are built on the fixed grains' places at t)
   rebuild();
@@ -393,7 +396,16 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   // integrators keep them there (BodyTerms::grid_step), the rebuilds' wrap puts a newcomer or a
   // restored grain there, and apply_fixed the fixed grains.)
   apply_fixed(t);  // the fixed grains at this stage's time, before their ghosts are sent
-  domain_->update_ghosts(store_);
+  // Velocity Verlet's springs integrate the half-step velocities (ForceInput::v_half): the
+  // integrator left the free grains' (and the clump members') in v0, w0; the fixed grains' are
+  // their law's at t - h / 2; the ghosts' are sent with them.
+  const bool half = half_springs_ && call.stage;
+  if (half) {
+    store_.v0.resize(store_.size());
+    store_.w0.resize(store_.size());
+    fixed_.half_velocities(store_, t - 0.5 * call.span);
+  }
+  domain_->update_ghosts(store_, half);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
   if (window > 0 && opt_.contact.resolve_onset) {
@@ -433,6 +445,12 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     in.history_weight = call.weight;
     in.history_last = call.last;
     in.history_offset = t - t_;  // (the step starts at t_)
+    in.history_span = call.span;
+    if (half) {
+      in.v_half = store_.v0.data();
+      in.w_half = store_.w0.data();
+      in.t_half = t - 0.5 * call.span;
+    }
     history_->begin_stage(call.first, call.last);
     if (wall_history_) wall_history_->begin_stage(call.first, call.last);
   }

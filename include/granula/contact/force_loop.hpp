@@ -120,6 +120,18 @@ struct ForceInput {
   ContactHistory* wall_history = nullptr;
   const ContactHistory* wall_history_read = nullptr;
   Real history_offset = 0;
+  /// The step's length (a stage of a step; truncate_spring_at_stage: the last stage's offset
+  /// from the step's end is history_span - history_offset).
+  Real history_span = 0;
+  /// The velocities the springs (SpringFriction, EPSD's rolling spring) integrate, of the owned
+  /// grains and the ghosts (null: v and w). Velocity Verlet's one force call at t sees the
+  /// velocities predicted at t (v_{n+1/2} + (h/2) a_n, for the dashpot); its springs add h times
+  /// the slip of the half-step ones v_{n+1/2}, w_{n+1/2} (Store::v0, w0), as the positions
+  /// did, and the walls' velocities at t_half = t - h/2: the spring is then Verlet's own
+  /// (second order, and no growth of a sticking contact's oscillation).
+  const Vec<D>* v_half = nullptr;
+  const Ang<D>* w_half = nullptr;
+  Real t_half = 0;
   /// The walls' loads (null: not kept): per wall, D + kAngDim<D> order-free sums (FixedSum,
   /// in units of wall_impulse_unit) of wall_impulse_weight x the force on the wall and its
   /// torque about geometry::wall_centre: this evaluation's share of the step's impulse (the

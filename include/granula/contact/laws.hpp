@@ -160,6 +160,32 @@ template <int D>
   for (int c = 0; c < (D == 3 ? 3 : 1); ++c) x[c] = cut ? x[c] * s_any : x[c];
 }
 
+/// SpringFriction at the step's last stage: the proposal x (the committed xi_0 plus the stages'
+/// weights times their slips: the displacement at the step's end) truncated at the time of the
+/// last stage's force, r before the end (r = the step less the stage's offset: RK2's midpoint and
+/// velocity Verlet h / 2, RK4 0). That force held y = x - r u against the limit mu |F_e| of the
+/// stage's overlap, so y is truncated (truncate_spring) and r u, projected on the tangent plane,
+/// is added back. (Truncating x itself held the displacement of the step's end against the
+/// limit of the stage: while a sliding contact unloads, that left the spring r |dF_e / dt| mu /
+/// k_t too long when it stuck again, a first-order error in the tangential impulse.) r = 0: the
+/// same bits as truncate_spring.
+template <int D>
+[[gnu::always_inline]] inline void truncate_spring_at_stage(Real (&x)[3], const Real (&u)[3], Real r,
+                                                            const Real (&n)[D], Real kt, Real lim) {
+  constexpr int K = D == 3 ? 3 : 1;
+  Real y[3] = {0, 0, 0}, d[3] = {0, 0, 0};
+  for (int c = 0; c < K; ++c) {
+    d[c] = r * u[c];
+    y[c] = x[c] - d[c];
+  }
+  if constexpr (D == 3) {
+    const Real dn = (d[0] * n[0] + d[1] * n[1]) + d[2] * n[2];
+    for (int c = 0; c < 3; ++c) d[c] = d[c] - dn * n[c];
+  }
+  truncate_spring<D>(y, n, kt, lim);
+  for (int c = 0; c < K; ++c) x[c] = y[c] + d[c];
+}
+
 /// SpringFriction at a stage tau after the start of a step h long (the integrator's window; 0:
 /// none) of a contact whose displacement is still zero (fresh: none counted yet): the share of
 /// the stage's weight over which it was closed. Its overlap, linear over the step at the
@@ -250,6 +276,11 @@ struct ContactState {
   /// the step's start and k_t / (dF / d delta).
   Real xi[3] = {0, 0, 0};
   Real tau = 0, ktr = 0;
+  /// SpringFriction, half: its slip is formed from these velocities instead of vi, vj, wi, wj
+  /// (velocity Verlet's half-step ones, ForceInput::v_half; hvj the wall's at that time).
+  bool half = false;
+  Vec<D> hvi = Vec<D>::Zero(), hvj = Vec<D>::Zero();
+  Ang<D> hwi = Ang<D>::Zero(), hwj = Ang<D>::Zero();
   /// 3D with friction, a pair (pair_frame): n is d * inv, and the slip is given as w (r2 v_t)
   /// with its factor fs (the regularised law: 1 / max(|w|, v_eps r2); the exact one: 1 / |w|,
   /// 0 at no slip) instead of being formed from n.
@@ -471,6 +502,17 @@ struct ContactLaw {
       }
     }
     if constexpr (Friction::spring) {
+      if (c.half) {  // (the spring's slip from the half-step velocities, the dashpot's rate as above)
+        Real hrel[D];
+        for (int q = 0; q < D; ++q) hrel[q] = c.hvi(q) - c.hvj(q);
+        if constexpr (D == 2) {
+          slip = slip_2d<Friction>(hrel, n, c.hwi(0) * c.ri + c.hwj(0) * c.rj);
+        } else {
+          Real sp[3];
+          for (int q = 0; q < 3; ++q) sp[q] = c.ri * c.hwi(q) + c.rj * c.hwj(q);
+          slip = slip_from_normal<Friction>(hrel, sp, n, v_eps);
+        }
+      }
       for (int q = 0; q < (D == 3 ? 3 : 1); ++q) slip.xi[q] = c.xi[q];
       slip.tau = c.tau;
       slip.ktr = c.ktr;

@@ -43,6 +43,10 @@ struct PairBlock {
   // stage's time since the step's start (one for the block); out, the slip and |F_e|.
   alignas(64) Real xi[3][kSize];
   alignas(64) Real ktr[kSize];
+  /// pair_block_math's Half (ForceInput::v_half: velocity Verlet's springs): v_i - v_j of the
+  /// half-step velocities, from which the slip is formed (sp is then of the half-step spins
+  /// too; dv gives the approach rate). Else the slip is formed from dv.
+  alignas(64) Real hv[D][kSize];
   alignas(64) Real ut[3][kSize];
   alignas(64) Real fe[kSize];
   alignas(64) Real nrm[3][kSize];  ///< out: the unit normal (the end of step's projection)
@@ -147,7 +151,8 @@ template <bool Resolve>
 /// same bits as round_block on the f and m this writes otherwise, which it then does not);
 /// false: some acting lane's term is out of FixedSum's range or not finite (then f and m
 /// are not written: the caller evaluates the block again without Round to find the lane).
-template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
+/// Half (SpringFriction): the slip from hv (velocity Verlet's half-step velocities), not dv.
+template <int D, class Law, bool Resolve, bool Part = false, bool Round = false, bool Half = false>
 [[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
@@ -157,6 +162,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
   constexpr int A = PairBlock<D>::A;
   const Real v_eps = law.v_eps;
   const Real two_hw = 2 * hw;
+  [[maybe_unused]] const auto& sv = Half ? b.hv : b.dv;  // (the spring's slip)
   std::int64_t bad = 0;
   for (int q = 0; q < n; ++q) {
     const Real R = std::sqrt(b.r2[q]);
@@ -182,12 +188,19 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false>
     }
     // The law (law_point: no branch) on the lane's slip: 2D the tangential one, 3D pair_frame's.
     Slip<D> slip;
-    if constexpr (fric && D == 2) {
+    if constexpr (spring && D == 2) {
+      const Real rel[2] = {sv[0][q], sv[1][q]};
+      slip = slip_2d<typename Law::friction>(rel, nn, b.sp[0][q]);
+    } else if constexpr (fric && D == 2) {
       const Real rel[2] = {b.dv[0][q], b.dv[1][q]};
       slip = slip_2d<typename Law::friction>(rel, nn, b.sp[0][q]);
     } else if constexpr (framed) {
       for (int c = 0; c < 3; ++c) slip.u[c] = w[c];
       slip.factor = fs;
+    } else if constexpr (spring) {  // (from sv: the half-step velocities with Verlet, else dv)
+      const Real rel[3] = {sv[0][q], sv[1][q], sv[2][q]};
+      const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};
+      slip = slip_from_normal<typename Law::friction>(rel, sp, nn, v_eps);
     } else if constexpr (fric) {
       const Real rel[3] = {b.dv[0][q], b.dv[1][q], b.dv[2][q]};
       const Real sp[3] = {b.sp[0][q], b.sp[1][q], b.sp[2][q]};

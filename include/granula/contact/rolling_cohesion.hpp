@@ -140,10 +140,11 @@ class SurfacePass {
                                                const Ang<D>& phi0, Real tau, Roll* rec, bool before,
                                                bool* formed) const;
   /// EPSD's proposal for history entry `at` (its first component) of a stage: + weight x wt, and
-  /// at the last stage projected on n's plane (3D) and truncated to |k_r phi| <= limit; sign: 2D's
+  /// at the last stage projected on n's plane (3D) and truncated to |k_r phi| <= limit at the last
+  /// stage's time, r before the step's end (contact::truncate_spring_at_stage); sign: 2D's
   /// orientation of the stored angle.
   void record_roll(Real* next, std::size_t at, const Real* n, const Real* wt, Real kr, Real limit, Real weight,
-                   bool last, Real sign) const;
+                   bool last, Real sign, Real r) const;
   /// JKR: entry h's contact is formed at this stage (its flag in the proposal; the entry acting).
   void mark_formed(ContactHistory& H, std::size_t h, bool touching, bool last, Real sign) const;
   /// One contact, from i's side: rj = 0 for a wall; dist: the centres' distance (a pair's; R* and

@@ -32,13 +32,15 @@ struct ForceCall {
   /// history is left as it is (the first forces, diagnostics).
   bool stage = false, first = false, last = false;
   Real weight = 0;
-  /// This call as stage (first, last, weight) of a step.
-  ForceCall staged(bool is_first, bool is_last, Real w) const {
+  Real span = 0;  ///< the step's length h
+  /// This call as stage (first, last, weight) of a step h long.
+  ForceCall staged(bool is_first, bool is_last, Real w, Real h) const {
     ForceCall c = *this;
     c.stage = true;
     c.first = is_first;
     c.last = is_last;
     c.weight = w;
+    c.span = h;
     return c;
   }
 };

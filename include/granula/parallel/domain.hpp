@@ -34,8 +34,10 @@ class Domain {
   virtual void migrate(particles::Store<D>& s, particles::ContactRecords* records = nullptr) = 0;
   /// Append ghosts: copies of the other ranks' particles within `width` of this subdomain.
   virtual void build_ghosts(particles::Store<D>& s, Real width) = 0;
-  /// Refresh x, v, w of the ghosts from their owners (same lists as the last build).
-  virtual void update_ghosts(particles::Store<D>& s) = 0;
+  /// Refresh x, v, w of the ghosts from their owners (same lists as the last build); half: and
+  /// v0, w0 (velocity Verlet's half-step velocities, which the springs integrate; the caller
+  /// has sized them to the store).
+  virtual void update_ghosts(particles::Store<D>& s, bool half = false) = 0;
   /// Called at every rebuild before migrate: optionally move subdomain boundaries to
   /// balance the work; returns true if they moved.
   virtual bool balance(const particles::Store<D>& /*s*/) { return false; }
@@ -100,13 +102,18 @@ class SerialDomain final : public Domain<D> {
     });
     for (std::size_t k = 0; k < src_.size(); ++k) s.x[n + k] = this->box_.shifted(s.x[src_[k]], code_[k]);
   }
-  void update_ghosts(particles::Store<D>& s) override {
+  void update_ghosts(particles::Store<D>& s, bool half = false) override {
     const std::size_t n = s.n_owned;
     for (std::size_t k = 0; k < src_.size(); ++k) {
       s.x[n + k] = this->box_.shifted(s.x[src_[k]], code_[k]);
       s.v[n + k] = s.v[src_[k]];
       s.w[n + k] = s.w[src_[k]];
     }
+    if (half)
+      for (std::size_t k = 0; k < src_.size(); ++k) {
+        s.v0[n + k] = s.v0[src_[k]];
+        s.w0[n + k] = s.w0[src_[k]];
+      }
   }
   Real max_all(Real v) const override { return v; }
   using Domain<D>::sum_all;

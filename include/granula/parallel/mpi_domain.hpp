@@ -52,7 +52,7 @@ class MpiDomain : public Domain<D> {
   bool owns(const Vec<D>& x) const override { return owner_rank(x) == rank_; }
   void migrate(Store& s, particles::ContactRecords* records = nullptr) override;
   void build_ghosts(Store& s, Real width) override;
-  void update_ghosts(Store& s) override;
+  void update_ghosts(Store& s, bool half = false) override;
   Real max_all(Real v) const override;
   long long sum_all(long long v) const override;
   void sum_all(std::vector<long long>& v) const override;

@@ -30,6 +30,9 @@ class FixedGrains {
   /// Sets every owned fixed grain's x, v, w to its law at time t: x = R (x_rest - c) + c +
   /// off, v = vel + omega x (x - c - off), w = omega (held grains: x_rest, 0, 0, bit for bit).
   void apply(particles::Store<D>& s, Real t) const;
+  /// The owned fixed grains' v0, w0: their law's velocities at t (velocity Verlet's half-step
+  /// velocities, which the springs integrate: contact::ForceInput::v_half).
+  void half_velocities(particles::Store<D>& s, Real t) const;
   /// The largest speed a fixed grain ever has (m/s; the blow-up guard's default, the
   /// adaptive step's bound).
   Real max_speed() const;

@@ -339,6 +339,9 @@ class Simulation final : private integrate::Rhs<D> {
   long long removed_local_ = 0;
   std::unique_ptr<clumps::System<D>> clumps_;
   FixedGrains<D> fixed_;  ///< empty: no fixed grain in this run
+  /// Velocity Verlet with springs in the history: they integrate the half-step velocities
+  /// (contact::ForceInput::v_half).
+  bool half_springs_ = false;
   /// The fixed grains' x, v, w at time t (FixedGrains::apply); nothing without fixed grains.
   void apply_fixed(Real t) {
     if (fixed_.empty()) return;
