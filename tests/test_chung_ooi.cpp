@@ -669,6 +669,51 @@ velocities = [[1.0e-4, 0.0, 0.0]]
   EXPECT_NEAR(last / first, 1, 1e-3);
 }
 
+TEST(ChungOoi, TheTangentialDashpotDampsTheRockingAtItsRate) {
+  // The rocking ball of ARockingBallKeepsItsAmplitudeWithVerlet with a normal dashpot of
+  // damping ratio zeta = 0.01 (c_n = 2 zeta sqrt(k m), against the plane m_eff = m) and
+  // tangential_damping = true: c_t = c_n. The contact point's slip u obeys m_t u' = -k_t xi - c_t u
+  // (1 / m_t = 1 / m + r^2 / J = 3.5 / m; k_t = 2/7 k, so omega_0 = sqrt(k / m)): it decays as
+  // exp(-gamma t), gamma = c_t / (2 m_t) = 3.5 zeta omega_0 (108 1/s). Measured: the largest
+  // |u| e^(gamma t) over the first period and over the 21st agree within 3 % (the slip fell
+  // by e^-4.4 between), with RK2 and Verlet. Without the key the same run keeps its slip
+  // (within 1e-3 with Verlet).
+  auto text = [](const char* integ, bool td) {
+    return std::string("[simulation]\ndimension = 3\ndt = 2.04e-5\nduration = 10.0\nintegrator = \"") + integ +
+           "\"\ngravity = [0.0, -9.81, 0.0]\n[contact]\nnormal = \"linear\"\nfriction = \"spring\"\n" +
+           (td ? "tangential_damping = true\n" : "") +
+           "[[material]]\nname = \"glass\"\ndensity = 2500.0\nstiffness = 1.0e5\nfriction = 0.5\n"
+           "damping_ratio = 0.01\n[[wall]]\ntype = \"plane\"\nmaterial = \"glass\"\npoint = [0.0, 0.0, 0.0]\n"
+           "normal = [0.0, 1.0, 0.0]\n[[particles]]\ngenerator = \"list\"\nmaterial = \"glass\"\n"
+           "positions = [[0.0, 0.009999, 0.0]]\nradius = 0.01\nvelocities = [[1.0e-4, 0.0, 0.0]]\n";
+  };
+  const Real r = 0.01, m = 2500.0 * 4.0 / 3.0 * kPi * r * r * r, k = 1e5;
+  const Real w0 = std::sqrt(k / m), gamma = 3.5 * 0.01 * w0, T = 2 * kPi / w0;
+  for (const char* integ : kIntegrators)
+    for (const bool td : {true, false}) {
+      auto sim = sim::build_simulation<3>(io::parse_case_string(text(integ, td), "tangential_dashpot"));
+      sim->initialize();
+      Real first = 0, later = 0;
+      while (sim->time() < 21 * T) {
+        sim->step();
+        const auto& s = sim->store();
+        const Real t = sim->time();
+        const Real u = std::abs(s.v[0](0) + r * s.w[0](2)) * (td ? std::exp(gamma * t) : Real(1));
+        if (t < T) first = std::max(first, u);
+        if (t >= 20 * T) later = std::max(later, u);
+      }
+      std::printf(
+          "[ measured ] rocking ball, %s, tangential_damping %s: max |u| e^(gamma t) %.4e over the first "
+          "period, %.4e over the 21st (ratio %.4f)\n",
+          integ, td ? "on" : "off", first, later, later / first);
+      if (td) {
+        EXPECT_NEAR(later / first, 1, 3e-2) << integ;
+      } else if (is_verlet(integ)) {
+        EXPECT_NEAR(later / first, 1, 1e-3) << integ;
+      }
+    }
+}
+
 TEST(ChungOoi, TheCasesRunThroughTheirImpact) {
   // cases/chung_ooi/: each parses, builds and runs to its end, where its grains have met and
   // parted again without gaining kinetic energy (translation and rotation; the plane is fixed,

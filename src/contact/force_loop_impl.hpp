@@ -101,6 +101,7 @@ std::unique_ptr<ForceKernel<D>> make_loop_for(const ContactOptions& o) {
       if (o.friction != F::name) return;
       ContactLaw<N, Dp, F> law;
       law.set_v_eps(o.v_eps);
+      law.t_damp = o.tangential_damping ? 1 : 0;
       out = std::make_unique<ForceLoop<D, ContactLaw<N, Dp, F>>>(law, simd::supported(o.isa));
     });
   });

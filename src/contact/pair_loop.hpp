@@ -468,7 +468,7 @@ class PairLoop {
         // (Not truncated in the step the contact closed in: spring_onset_share.)
         const Real kt = fresh & (share != 1) ? Real(0) : b.kt[q];
         const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1 % kXi][q] : Real(0), kXi > 2 ? b.ut[2 % kXi][q] : Real(0)};
-        truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q]);
+        truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], kDamp ? b.ct[q] : Real(0));
       }
       for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
     }

@@ -328,6 +328,7 @@ class WallLoop {
     alignas(64) Real ktr[kSize];
     alignas(64) Real ut[3][kSize];
     alignas(64) Real fe[kSize];
+    alignas(64) Real ct[kSize];  ///< with a dashpot: the tangential dashpot's c_t (0: none)
     std::uint32_t cand[kSize];
     Real tau = 0;
     alignas(64) Real f[D][kSize];           ///< out: the force on the grain
@@ -365,7 +366,7 @@ class WallLoop {
         const bool closing = fresh & (share != 1);
         const Real kt = delta > 0 && !closing ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
         const Real u[3] = {wb.ut[0][q], kXi > 1 ? wb.ut[1 % kXi][q] : Real(0), kXi > 2 ? wb.ut[2 % kXi][q] : Real(0)};
-        truncate_spring_at_stage<D>(x, u, span - wb.tau, nn, kt, wb.mu[q] * wb.fe[q]);
+        truncate_spring_at_stage<D>(x, u, span - wb.tau, nn, kt, wb.mu[q] * wb.fe[q], kDamp ? wb.ct[q] : Real(0));
       }
       for (int c = 0; c < kXi; ++c) xp[c] = x[c];
     }
@@ -417,6 +418,7 @@ class WallLoop {
         for (int c = 0; c < kXi; ++c) slip.xi[c] = wb.xi[c][q];
         slip.tau = wb.tau;
         slip.ktr = wb.ktr[q];
+        slip.td = law.t_damp;
       }
       Real f[D], mo[kAngDim<D>];
       const Real fe = law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi,
@@ -428,6 +430,7 @@ class WallLoop {
           for (int c = 0; c < 3; ++c) wb.ut[c][q] = slip.u[c];
         }
         wb.fe[q] = fe;
+        if constexpr (damp) wb.ct[q] = tangential_damping<typename Law::normal_law>(law.t_damp, wb.cd[q], delta);
       }
       if constexpr (fric)
         for (int c = 0; c < kAngDim<D>; ++c) wb.t[c][q] = ri * mo[c];

@@ -159,6 +159,9 @@ void read_contact(Reader& top, CaseConfig& c) {
         r.fail("history", "friction = \"spring\" keeps the spring's state; it takes no other history");
       c.contact.history = "spring";
       if (r.has("tangential_stiffness_ratio")) c.contact.kt_ratio = r.positive("tangential_stiffness_ratio");
+      c.contact.tangential_damping = r.boolean("tangential_damping", false);
+    } else if (r.has("tangential_damping")) {
+      r.fail("tangential_damping", "is the tangential spring's dashpot: it needs friction = \"spring\"");
     }
     if (c.contact.match_step && !contact::normal_law(c.contact.normal).constant_stiffness)
       r.fail("match_step", "needs a normal law of constant stiffness, normal = \"linear\" (a '" + c.contact.normal +

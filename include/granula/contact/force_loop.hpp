@@ -40,6 +40,9 @@ struct ContactOptions {
   /// SpringFriction: k_t / (dF / d delta) ([contact] tangential_stiffness_ratio); 0: 2/7, or
   /// Mindlin's 4 G* / E* for materials given by E and nu (PairTable::set_tangential_ratio).
   Real kt_ratio = 0;
+  /// SpringFriction: [contact] tangential_damping, the tangential dashpot -c_t u with the normal
+  /// dashpot's coefficient (no effect on pairs without a dashpot).
+  bool tangential_damping = false;
   /// [contact] rolling: the rolling resistance of materials with rolling_friction > 0
   /// (contact/rolling_cohesion.hpp): "constant" (type A) or "epsd" (the elastic-plastic spring-
   /// dashpot of Ai et al. 2011, its spring kept in the contact history).

@@ -169,9 +169,12 @@ template <int D>
 /// limit of the stage: while a sliding contact unloads, that left the spring r |dF_e / dt| mu /
 /// k_t too long when it stuck again, a first-order error in the tangential impulse.) r = 0: the
 /// same bits as truncate_spring.
+/// With the tangential dashpot (ct = c_t > 0) the force capped is k_t y + c_t u: where it exceeds
+/// the limit, y becomes (F lim / |F| - c_t u) / k_t (LIGGGHTS' rule), so the next force starts
+/// from the cap.
 template <int D>
 [[gnu::always_inline]] inline void truncate_spring_at_stage(Real (&x)[3], const Real (&u)[3], Real r,
-                                                            const Real (&n)[D], Real kt, Real lim) {
+                                                            const Real (&n)[D], Real kt, Real lim, Real ct = 0) {
   constexpr int K = D == 3 ? 3 : 1;
   Real y[3] = {0, 0, 0}, d[3] = {0, 0, 0};
   for (int c = 0; c < K; ++c) {
@@ -182,8 +185,24 @@ template <int D>
     const Real dn = (d[0] * n[0] + d[1] * n[1]) + d[2] * n[2];
     for (int c = 0; c < 3; ++c) d[c] = d[c] - dn * n[c];
   }
+  Real z[3] = {y[0], y[1], y[2]};
   truncate_spring<D>(y, n, kt, lim);
-  for (int c = 0; c < K; ++c) x[c] = y[c] + d[c];
+  // The dashpot's rule (computed, then selected: no branch).
+  if constexpr (D == 3) {
+    const Real zn = (z[0] * n[0] + z[1] * n[1]) + z[2] * n[2];
+    for (int c = 0; c < 3; ++c) z[c] = z[c] - zn * n[c];
+  }
+  Real F[3] = {0, 0, 0};
+  for (int c = 0; c < K; ++c) F[c] = kt * z[c] + ct * u[c];
+  Real F2 = F[0] * F[0];
+  if constexpr (D == 3) F2 = (F2 + F[1] * F[1]) + F[2] * F[2];
+  const Real mag = std::sqrt(F2);
+  const bool cut = (kt > 0) & (mag > lim);
+  const Real s_any = lim / mag, inv_kt = 1 / kt;
+  for (int c = 0; c < K; ++c) {
+    const Real zc = cut ? (F[c] * s_any - ct * u[c]) * inv_kt : z[c];
+    x[c] = (ct > 0 ? zc : y[c]) + d[c];
+  }
 }
 
 /// SpringFriction at a stage tau after the start of a step h long (the integrator's window; 0:
@@ -209,6 +228,15 @@ template <int D>
   const Real share = ((hs - tau) + delta / r) / hs;
   const Real clamped = std::min(std::max(share, Real(0)), 2 - tau / hs);
   return onset ? clamped : Real(1);
+}
+
+/// The tangential dashpot's coefficient c_t of a SpringFriction contact ([contact]
+/// tangential_damping, td = 1; else td = 0): the normal dashpot's coefficient at the overlap
+/// delta (0 out of contact).
+template <class Normal>
+[[gnu::always_inline]] inline Real tangential_damping(Real td, Real cd, Real delta) {
+  const Real c_any = td * Normal::damping(cd, delta);
+  return delta > 0 ? c_any : Real(0);
 }
 
 /// ExactFriction's floor on a slip formed from the velocity terms a (N of them): kFloor times
@@ -343,6 +371,7 @@ struct Slip<2> {
   // start, and k_t / (dF / d delta).
   Real xi[1] = {0};
   Real tau = 0, ktr = 0;
+  Real td = 0;  ///< SpringFriction: 1 with the tangential dashpot (ContactLaw::t_damp), else 0
 };
 template <>
 struct Slip<3> {
@@ -351,6 +380,7 @@ struct Slip<3> {
   Real norm = 0;           ///< |u| (slip_from_normal: CappedFriction's factor is formed in law_point)
   Real xi[3] = {0, 0, 0};  ///< SpringFriction: the committed displacement (Slip<2>)
   Real tau = 0, ktr = 0;
+  Real td = 0;  ///< (Slip<2>)
 };
 
 /// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
@@ -421,6 +451,17 @@ template <class Law, int D>
       const Real xn = (slip.xi[0] * n[0] + slip.xi[1] * n[1]) + slip.xi[2] * n[2];
       for (int c = 0; c < 3; ++c) ft[c] = -kt * ((slip.xi[c] - xn * n[c]) + slip.tau * slip.u[c]);
     }
+    if constexpr (Law::dashpot::enabled) {
+      // The tangential dashpot ([contact] tangential_damping): -c_t u, c_t the normal dashpot's
+      // coefficient at the overlap (LIGGGHTS' gamma_t = gamma_n), capped with the spring below.
+      // (Selected, not subtracted, where off: the spring's bits as without it.)
+      const Real ct = tangential_damping<Normal>(slip.td, cd, delta);
+      if constexpr (D == 2) {
+        ft[0] = slip.td != 0 ? ft[0] - ct * slip.s : ft[0];
+      } else {
+        for (int c = 0; c < 3; ++c) ft[c] = slip.td != 0 ? ft[c] - ct * slip.u[c] : ft[c];
+      }
+    }
     Real f2 = ft[0] * ft[0];
     if constexpr (D == 3) f2 = (f2 + ft[1] * ft[1]) + ft[2] * ft[2];
     const Real lim = mu * fe;
@@ -475,6 +516,9 @@ struct ContactLaw {
 
   Real v_eps = 1e-6;  ///< regularisation speed (RegularizedFriction)
   void set_v_eps(Real e) { v_eps = e; }
+  /// SpringFriction with a dashpot: 1 where its tangential dashpot acts ([contact]
+  /// tangential_damping), else 0.
+  Real t_damp = 0;
 
   /// law_point on one contact's ContactState (the kinematics formed here: slip_2d, pair_frame's
   /// slip where c.framed, else slip_from_normal).
@@ -516,6 +560,7 @@ struct ContactLaw {
       for (int q = 0; q < (D == 3 ? 3 : 1); ++q) slip.xi[q] = c.xi[q];
       slip.tau = c.tau;
       slip.ktr = c.ktr;
+      slip.td = t_damp;
     }
     Real f[D], mo[kAngDim<D>];
     ContactResult<D> r;

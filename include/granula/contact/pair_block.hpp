@@ -51,6 +51,7 @@ struct PairBlock {
   alignas(64) Real fe[kSize];
   alignas(64) Real nrm[3][kSize];  ///< out: the unit normal (the end of step's projection)
   alignas(64) Real kt[kSize];      ///< out: k_t (0 out of contact)
+  alignas(64) Real ct[kSize];      ///< out, with a dashpot: the tangential dashpot's c_t (0: none)
   Real tau = 0;
   std::uint32_t h[kSize];  ///< half-list entry (set only where a per-pair array is read)
   std::uint32_t i[kSize];  ///< its grains (hi_[h] and the list's partner)
@@ -211,6 +212,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
       for (int c = 0; c < (D == 3 ? 3 : 1); ++c) slip.xi[c] = b.xi[c][q];
       slip.tau = b.tau;
       slip.ktr = b.ktr[q];
+      slip.td = law.t_damp;
     }
     Real f[D], mo[A];
     const Real fe = law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d,
@@ -226,6 +228,7 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
       for (int c = 0; c < D; ++c) b.nrm[c][q] = nn[c];
       const Real kt_any = b.ktr[q] * Law::normal_law::stiffness(b.k[q], delta);
       b.kt[q] = delta > 0 ? kt_any : Real(0);
+      if constexpr (damp) b.ct[q] = tangential_damping<typename Law::normal_law>(law.t_damp, b.cd[q], delta);
     }
     if constexpr (Round) {
       for (int c = 0; c < D; ++c) b.qf[c][q] = round_term(f[c] * to_units, act, bad);
