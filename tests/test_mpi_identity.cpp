@@ -479,6 +479,19 @@ TEST(MpiIdentity, EpsdRollingAndSpringMeshBin3dVerlet) { epsd_identity<3>(mesh_b
 TEST(MpiIdentity, TangentialSpringVibratedBed2d) { spring_identity<2>(vibrated_bed_2d(), 2000); }
 TEST(MpiIdentity, TangentialSpringSettlingBed3dVerlet) { spring_identity<3>(settling_bed_3d(), 400); }
 TEST(MpiIdentity, CappedFrictionSettlingBed3dVerlet) { capped_identity<3>(settling_bed_3d(), 400); }
+/// The tangential spring with its dashpot ([contact] tangential_damping): it changes the run,
+/// and the slabs reproduce its 1-rank run bit for bit.
+template <int D>
+void damped_spring_identity(std::string text, long long steps) {
+  const std::string key = "friction = \"regularized\"";
+  text.replace(text.find(key), key.size(), "friction = \"spring\"");
+  std::string damped = text;
+  const std::string spring = "friction = \"spring\"";
+  damped.replace(damped.find(spring), spring.size(), spring + "\ntangential_damping = true");
+  changed_and_identical<D>(text, damped, steps);
+}
+TEST(MpiIdentity, DampedTangentialSpringSettlingBed3dVerlet) { damped_spring_identity<3>(settling_bed_3d(), 400); }
+TEST(MpiIdentity, DampedTangentialSpringVibratedBed2d) { damped_spring_identity<2>(vibrated_bed_2d(), 2000); }
 
 /// The scene with [contact] match_step = true, 1 rank against the slabs.
 template <int D>
