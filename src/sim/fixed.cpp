@@ -32,7 +32,8 @@ std::size_t FixedGrains<D>::find(Id id) const {
 }
 
 template <int D>
-void FixedGrains<D>::apply(particles::Store<D>& s, Real t) const {
+template <class F>
+void FixedGrains<D>::each_owned(const particles::Store<D>& s, Real t, F&& f) const {
   if (ids_.empty()) return;
   std::vector<geometry::Pose<D>> pose(groups_.size());
   for (std::size_t g = 0; g < groups_.size(); ++g) pose[g] = groups_[g].pose(t);
@@ -41,32 +42,31 @@ void FixedGrains<D>::apply(particles::Store<D>& s, Real t) const {
     const std::size_t k = find(s.id[i]);
     if (k == kNone) throw RunError("fixed grain " + std::to_string(s.id[i]) + " has no motion law");
     const std::size_t g = static_cast<std::size_t>(group_[k]);
-    if (!groups_[g].moving()) {  // held: the rest position itself (not x + 0, which turns -0 into +0)
-      s.x[i] = rest_[k];
-      s.v[i] = Vec<D>::Zero();
-      s.w[i] = Ang<D>::Zero();
-      continue;
-    }
-    const geometry::Pose<D>& p = pose[g];
-    s.x[i] = p.from_rest(rest_[k]);
-    s.v[i] = p.velocity_at(s.x[i]);
-    s.w[i] = p.omega;
+    f(i, k, g, pose[g]);
   }
 }
 
 template <int D>
+void FixedGrains<D>::apply(particles::Store<D>& s, Real t) const {
+  each_owned(s, t, [&](std::size_t i, std::size_t k, std::size_t g, const geometry::Pose<D>& p) {
+    if (!groups_[g].moving()) {  // held: the rest position itself (not x + 0, which turns -0 into +0)
+      s.x[i] = rest_[k];
+      s.v[i] = Vec<D>::Zero();
+      s.w[i] = Ang<D>::Zero();
+      return;
+    }
+    s.x[i] = p.from_rest(rest_[k]);
+    s.v[i] = p.velocity_at(s.x[i]);
+    s.w[i] = p.omega;
+  });
+}
+
+template <int D>
 void FixedGrains<D>::half_velocities(particles::Store<D>& s, Real t) const {
-  if (ids_.empty()) return;
-  std::vector<geometry::Pose<D>> pose(groups_.size());
-  for (std::size_t g = 0; g < groups_.size(); ++g) pose[g] = groups_[g].pose(t);
-  for (std::size_t i = 0; i < s.n_owned; ++i) {
-    if (!(s.flags[i] & particles::Store<D>::kFixed)) continue;
-    const std::size_t k = find(s.id[i]);
-    if (k == kNone) throw RunError("fixed grain " + std::to_string(s.id[i]) + " has no motion law");
-    const geometry::Pose<D>& p = pose[static_cast<std::size_t>(group_[k])];
+  each_owned(s, t, [&](std::size_t i, std::size_t k, std::size_t, const geometry::Pose<D>& p) {
     s.v0[i] = p.velocity_at(p.from_rest(rest_[k]));
     s.w0[i] = p.omega;
-  }
+  });
 }
 
 template <int D>

@@ -41,6 +41,9 @@ class FixedGrains {
  private:
   static constexpr std::size_t kNone = static_cast<std::size_t>(-1);
   std::size_t find(Id id) const;
+  /// f(i, k, group, its pose at t) for each owned fixed grain i (k: its table entry).
+  template <class F>
+  void each_owned(const particles::Store<D>& s, Real t, F&& f) const;
   std::vector<geometry::Motion<D>> groups_;  ///< (Motion::radius: the farthest rest position from the centre)
   std::vector<Id> ids_;                      ///< ascending
   std::vector<int> group_;
