@@ -31,6 +31,12 @@
   The tray uses viscosity 0.5 1/s in granula's case; LAMMPS has no such damping here
   (0 in the stripped case too, to match). granula uses rk2 as the seed tray does, and verlet.
 
+--history: the bed with the tangential spring instead, granula `friction = "spring"` (k_t =
+  2/7 k, no tangential dashpot) against `pair_style gran/hooke/history Kn Kt gamma_n 0 xmu 1`
+  and `fix wall/gran hooke/history` with Kt = 2/7 Kn and gamma_t = 0 (the same force law; LAMMPS
+  caps the spring at mu |F_n| with the dashpot, granula at mu |F_e|). Writes
+  bench/results/peer_lammps_history.csv.
+
 Per-core rate = grain-steps/s / ranks. Writes bench/results/peer_lammps.csv.
 If lmp is missing it says so and exits 0.
 """
@@ -61,13 +67,21 @@ def lmp_data(bed, path):
             f.write("%d 1 %.12g %.12g %.12g %.12g %.12g\n" % (i + 1, 2 * r, B.RHO, x, y, z))
 
 
-def lmp_bed_input(bed, data, dt, settle, steps, path):
+def lmp_bed_input(bed, data, dt, settle, steps, path, history=False):
+    """history: gran/hooke/history with Kt = 2/7 Kn (granula's default k_t) and gamma_t = 0
+    (granula's spring has no tangential dashpot by default), pairs and walls."""
     r = bed.rad[0]
     m = B.mass(r)
     gn_pair = 2 * B.ZETA * math.sqrt(B.K / (m / 2))
     gn_wall = 2 * B.ZETA * math.sqrt(B.K / m)
     skin = 0.3 * r
-    wall = "fix %%s all wall/gran hooke %g 0 %.8g NULL %g 1 %%s" % (B.K, gn_wall, B.MU)
+    if history:
+        kt = 2.0 / 7.0 * B.K
+        wall = "fix %%s all wall/gran hooke/history %g %.8g %.8g 0 %g 1 %%s" % (B.K, kt, gn_wall, B.MU)
+        pair = "gran/hooke/history %g %.8g %.8g 0 %g 1" % (B.K, kt, gn_pair, B.MU)
+    else:
+        wall = "fix %%s all wall/gran hooke %g 0 %.8g NULL %g 1 %%s" % (B.K, gn_wall, B.MU)
+        pair = "gran/hooke %g 0 %.8g NULL %g 1" % (B.K, gn_pair, B.MU)
     with open(path, "w") as f:
         f.write("""units si
 atom_style sphere
@@ -77,7 +91,7 @@ atom_modify map array
 newton off
 comm_modify vel yes
 read_data %s
-pair_style gran/hooke %g 0 %.8g NULL %g 1
+pair_style %s
 pair_coeff * *
 neighbor %.8g bin
 neigh_modify delay 0 every 1 check yes
@@ -90,7 +104,7 @@ fix i all nve/sphere
 thermo %d
 run %d
 run %d
-""" % (data, B.K, gn_pair, B.MU, skin, dt, B.G, wall % ("wx", "xplane %.12g %.12g" % (bed.lo[0], bed.hi[0])),
+""" % (data, pair, skin, dt, B.G, wall % ("wx", "xplane %.12g %.12g" % (bed.lo[0], bed.hi[0])),
             wall % ("wz", "zplane %.12g %.12g" % (bed.lo[2], bed.hi[2])), wall % ("wy", "yplane %.12g NULL" % bed.lo[1]),
             settle + steps, settle, steps))
     return path
@@ -188,6 +202,9 @@ def main():
     ap.add_argument("--tray-time", type=float, default=1.0, help="simulated seconds of the tray (default 1)")
     ap.add_argument("--tray-repeats", type=int, default=1, help="repeats of the tray (default 1: 50 000 steps each)")
     ap.add_argument("--granula", default=None)
+    ap.add_argument("--history", action="store_true",
+                    help="the bed with the tangential spring: granula friction = \"spring\" against LAMMPS "
+                         "gran/hooke/history (Kt = 2/7 Kn, gamma_t = 0)")
     ap.add_argument("--pin", type=int, default=-1,
                     help="CPU that the 1-rank runs of both codes are pinned to (taskset; default -1: "
                          "not pinned)")
@@ -204,9 +221,15 @@ def main():
     dt = B.dt_for(B.D / 2)
     case = B.granula_case(bed, os.path.join(tmp, "bed.toml"), integrator="verlet", dt=dt)
     case_rk2 = B.granula_case(bed, os.path.join(tmp, "bed_rk2.toml"), integrator="rk2", dt=dt)
+    if a.history:
+        for c in (case, case_rk2):
+            text = open(c).read().replace('friction = "regularized"', 'friction = "spring"')
+            open(c, "w").write(text)
     data = os.path.join(tmp, "bed.data")
     lmp_data(bed, data)
-    inp = lmp_bed_input(bed, data, dt, a.settle, a.steps, os.path.join(tmp, "bed.in"))
+    inp = lmp_bed_input(bed, data, dt, a.settle, a.steps, os.path.join(tmp, "bed.in"), history=a.history)
+    scene = "bed3d-history" if a.history else "bed3d"
+    lname = "lammps-gran/hooke/history" if a.history else "lammps-gran/hooke"
     header = ["scene", "N", "ranks", "code", "grain_steps_per_s_per_core", "spread_min", "spread_max",
               "nl_builds", "granula_over_lammps"]
     rows = []
@@ -221,13 +244,13 @@ def main():
         lr = [x["rate"] / ranks for x in l]
         # ratio: median of the per-repeat ratios (each measured back to back)
         ratio = B.median([x / y for x, y in zip(gr, lr)])
-        rows.append(["bed3d", a.n, ranks, "granula-verlet", B.median(gr), min(gr), max(gr),
+        rows.append([scene, a.n, ranks, "granula-verlet", B.median(gr), min(gr), max(gr),
                      int(B.median([x["builds"] for x in g])), ratio])
         if g2:  # RK2 (two force evaluations a step) against LAMMPS's one-evaluation Verlet step
             gr2 = [x["rate"] / ranks for x in g2]
-            rows.append(["bed3d", a.n, ranks, "granula-rk2", B.median(gr2), min(gr2), max(gr2),
+            rows.append([scene, a.n, ranks, "granula-rk2", B.median(gr2), min(gr2), max(gr2),
                          int(B.median([x["builds"] for x in g2])), B.median([x / y for x, y in zip(gr2, lr)])])
-        rows.append(["bed3d", a.n, ranks, "lammps-gran/hooke", B.median(lr), min(lr), max(lr),
+        rows.append([scene, a.n, ranks, lname, B.median(lr), min(lr), max(lr),
                      int(B.median([x["builds"] for x in l])), ""])
         print("  bed3d ranks = %d done" % ranks, file=sys.stderr)
 
@@ -259,7 +282,8 @@ def main():
     B.print_table(header, rows)
     print("granula_over_lammps: median over repeats of (granula / LAMMPS), each pair run back to back;"
           " per core = total / ranks")
-    print("wrote", B.write_csv("peer_lammps.csv", header + ["date"], [r + [B.stamp()] for r in rows]))
+    name = "peer_lammps_history.csv" if a.history else "peer_lammps.csv"
+    print("wrote", B.write_csv(name, header + ["date"], [r + [B.stamp()] for r in rows]))
     return 0
 
 
