@@ -262,7 +262,8 @@ class PairLoop {
     }
     if (p.in.history) [[unlikely]] {
       if constexpr (kSpring)
-        record_spring(b, m, *p.in.history, p.in.history_weight, p.in.history_last, 2 * p.hw, p.in.history_span);
+        record_pair_spring<D>(b, m, *p.in.history, p.in.history_weight, p.in.history_last, 2 * p.hw, p.in.history_span,
+                              kDamp);
       else
         record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
     }
@@ -439,44 +440,6 @@ class PairLoop {
       const Real delta = b.delta[q];
       next[h * w] += weight * (delta > 0 ? Law::normal_law::force(b.k[q], delta) : Real(0));
       if (last) seen[h] = 1;
-    }
-  }
-
-  /// SpringFriction's share of this stage: each acting lane's slip times the stage's weight
-  /// (its part in contact where the contact closed within the step h: spring_onset_share)
-  /// added to its displacement's proposal; at the last stage the proposal is projected on the
-  /// lane's tangent plane and truncated to |k_t xi| <= mu |F_e| (SpringFriction).
-  static void record_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
-                            Real span) {
-    Real* __restrict next = hist.proposal();
-    char* __restrict seen = hist.acting().data();
-    const auto w = static_cast<std::size_t>(hist.width());
-    // Every lane's new proposal first, without branches (the loop vectorises: the truncation
-    // is a select), then stored for the acting lanes only.
-    alignas(64) Real xs[kXi][PairBlock<D>::kSize];
-    for (int q = 0; q < m; ++q) {
-      const std::size_t at = b.h[q] * w;
-      Real x[3] = {0, 0, 0};
-      bool fresh = true;
-      for (int c = 0; c < kXi; ++c) fresh = fresh & (next[at + c] == 0);
-      const Real share = spring_onset_share(b.delta[q], b.rate[q], b.tau, h, fresh);
-      const Real wq = weight * share;
-      for (int c = 0; c < kXi; ++c) x[c] = next[at + c] + wq * b.ut[c][q];
-      if (last) {
-        Real nn[D];
-        for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
-        // (Not truncated in the step the contact closed in: spring_onset_share.)
-        const Real kt = fresh & (share != 1) ? Real(0) : b.kt[q];
-        const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1 % kXi][q] : Real(0), kXi > 2 ? b.ut[2 % kXi][q] : Real(0)};
-        truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], kDamp ? b.ct[q] : Real(0));
-      }
-      for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
-    }
-    for (int q = 0; q < m; ++q) {
-      if (b.act[q] == 0) continue;
-      const std::size_t at = b.h[q] * w;
-      for (int c = 0; c < kXi; ++c) next[at + c] = xs[c][q];
-      if (last) seen[b.h[q]] = 1;
     }
   }
 

@@ -427,28 +427,11 @@ void SurfacePass<D>::record_roll(Real* next, std::size_t at, const Real* n, cons
   constexpr int A = kAngDim<D>;
   Real x[3] = {0, 0, 0};
   for (int c = 0; c < A; ++c) x[c] = sign * next[at + c] + weight * wt[c];  // (2D: from the lane's side)
-  if (last) {
-    // Truncated at the time of the last stage's couple, r before the step's end (the spring's
-    // truncate_spring_at_stage): y = x - r wt there, then r wt added back.
-    Real y[3] = {0, 0, 0}, d[3] = {0, 0, 0};
-    for (int c = 0; c < A; ++c) {
-      d[c] = r * wt[c];
-      y[c] = x[c] - d[c];
-    }
-    if constexpr (D == 3) {
-      const Real yn = (y[0] * n[0] + y[1] * n[1]) + y[2] * n[2];
-      const Real dn = (d[0] * n[0] + d[1] * n[1]) + d[2] * n[2];
-      for (int c = 0; c < 3; ++c) {
-        y[c] = y[c] - yn * n[c];
-        d[c] = d[c] - dn * n[c];
-      }
-    }
-    Real y2 = y[0] * y[0];
-    if constexpr (D == 3) y2 = (y2 + y[1] * y[1]) + y[2] * y[2];
-    const Real mag = kr * std::sqrt(y2);
-    if (mag > limit)
-      for (int c = 0; c < A; ++c) y[c] = y[c] * (limit / mag);
-    for (int c = 0; c < A; ++c) x[c] = y[c] + d[c];
+  if (last) {  // truncated at the time of the last stage's couple, r before the step's end
+    Real u[3] = {0, 0, 0}, nn[D];
+    for (int c = 0; c < A; ++c) u[c] = wt[c];
+    for (int c = 0; c < D; ++c) nn[c] = n[c];
+    truncate_spring_at_stage<D>(x, u, r, nn, kr, limit);
   }
   for (int c = 0; c < A; ++c) next[at + c] = sign * x[c];
 }

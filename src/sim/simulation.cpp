@@ -397,14 +397,10 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   // restored grain there, and apply_fixed the fixed grains.)
   apply_fixed(t);  // the fixed grains at this stage's time, before their ghosts are sent
   // Velocity Verlet's springs integrate the half-step velocities (ForceInput::v_half): the
-  // integrator left the free grains' (and the clump members') in v0, w0; the fixed grains' are
-  // their law's at t - h / 2; the ghosts' are sent with them.
+  // integrator left the free grains' (and the clump members') in v0, w0, sized with the ghosts;
+  // the fixed grains' are their law's at t - h / 2; the ghosts' are sent with them.
   const bool half = half_springs_ && call.stage;
-  if (half) {
-    store_.v0.resize(store_.size());
-    store_.w0.resize(store_.size());
-    fixed_.half_velocities(store_, t - 0.5 * call.span);
-  }
+  if (half) fixed_.half_velocities(store_, t - 0.5 * call.span);
   domain_->update_ghosts(store_, half);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
@@ -466,23 +462,6 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     if (wall_history_) wall_history_->end_stage(call.last);
   }
   last_overlap_ratio_ = st.max_overlap_ratio;
-}
-
-template <int D>
-Real Simulation<D>::force_reference() const {
-  Real f = 0;
-  for (int a = 0; a < pairs_.size(); ++a) f = std::max(f, force_reference(a));
-  return f;
-}
-
-template <int D>
-Real Simulation<D>::force_reference(int a) const {
-  auto grain = [&](int m) { return grain_mat_.empty() || (m < static_cast<int>(grain_mat_.size()) && grain_mat_[m]); };
-  if (!grain(a)) return 0;
-  Real kmax = 0;
-  for (int b = 0; b < pairs_.size(); ++b)
-    if (grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
-  return normal_law().force(kmax, r_max_);
 }
 
 template <int D>

@@ -8,6 +8,25 @@
 
 namespace granula::sim {
 
+/// The elastic force of material a's stiffest pair at an overlap of r_max (the scale of the
+/// order-free force sums' units), and its maximum over the materials.
+template <int D>
+Real Simulation<D>::force_reference() const {
+  Real f = 0;
+  for (int a = 0; a < pairs_.size(); ++a) f = std::max(f, force_reference(a));
+  return f;
+}
+
+template <int D>
+Real Simulation<D>::force_reference(int a) const {
+  auto grain = [&](int m) { return grain_mat_.empty() || (m < static_cast<int>(grain_mat_.size()) && grain_mat_[m]); };
+  if (!grain(a)) return 0;
+  Real kmax = 0;
+  for (int b = 0; b < pairs_.size(); ++b)
+    if (grain(b)) kmax = std::max(kmax, pairs_(a, b).k);
+  return normal_law().force(kmax, r_max_);
+}
+
 template <int D>
 void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window) {
   if (!initialized_) initialize();
@@ -62,6 +81,10 @@ Real Simulation<D>::elastic_energy() const {
   return diagnostics::elastic_energy(mode_input());
 }
 
+template Real Simulation<2>::force_reference() const;
+template Real Simulation<3>::force_reference() const;
+template Real Simulation<2>::force_reference(int) const;
+template Real Simulation<3>::force_reference(int) const;
 template void Simulation<2>::observe_contacts(std::vector<contact::ObservedContact<2>>&, Real);
 template void Simulation<3>::observe_contacts(std::vector<contact::ObservedContact<3>>&, Real);
 template void Simulation<2>::enable_wall_loads();

@@ -19,6 +19,7 @@
 #include <cstdint>
 
 #include "granula/contact/fixed_sum.hpp"
+#include "granula/contact/history.hpp"
 #include "granula/contact/laws.hpp"
 #include "granula/core/types.hpp"
 
@@ -243,6 +244,48 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
     b.act[q] = act ? Real(1) : Real(0);
   }
   return bad == 0;
+}
+
+/// SpringFriction's share of a stage for lanes [0, m) of a pair block: each acting lane's slip
+/// times the stage's weight (its part in contact where the contact closed within the window h:
+/// spring_onset_share) added to its displacement's proposal; at the last stage the proposal is
+/// projected on the lane's tangent plane and truncated to |k_t xi + c_t u| <= mu |F_e| at the
+/// last stage's time (truncate_spring_at_stage; span: the step; damp: the law has a dashpot,
+/// so b.ct holds the tangential dashpot's c_t).
+template <int D>
+inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
+                               Real span, bool damp) {
+  constexpr int kXi = D == 3 ? 3 : 1;  // a spring's components (2D: along t)
+  Real* __restrict next = hist.proposal();
+  char* __restrict seen = hist.acting().data();
+  const auto w = static_cast<std::size_t>(hist.width());
+  // Every lane's new proposal first, without branches (the loop vectorises: the truncation is a
+  // select), then stored for the acting lanes only.
+  alignas(64) Real xs[kXi][PairBlock<D>::kSize];
+  for (int q = 0; q < m; ++q) {
+    const std::size_t at = b.h[q] * w;
+    Real x[3] = {0, 0, 0};
+    bool fresh = true;
+    for (int c = 0; c < kXi; ++c) fresh = fresh & (next[at + c] == 0);
+    const Real share = spring_onset_share(b.delta[q], b.rate[q], b.tau, h, fresh);
+    const Real wq = weight * share;
+    for (int c = 0; c < kXi; ++c) x[c] = next[at + c] + wq * b.ut[c][q];
+    if (last) {
+      Real nn[D];
+      for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
+      // (Not truncated in the step the contact closed in: spring_onset_share.)
+      const Real kt = fresh & (share != 1) ? Real(0) : b.kt[q];
+      const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1][q] : Real(0), kXi > 2 ? b.ut[2][q] : Real(0)};
+      truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], damp ? b.ct[q] : Real(0));
+    }
+    for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
+  }
+  for (int q = 0; q < m; ++q) {
+    if (b.act[q] == 0) continue;
+    const std::size_t at = b.h[q] * w;
+    for (int c = 0; c < kXi; ++c) next[at + c] = xs[c][q];
+    if (last) seen[b.h[q]] = 1;
+  }
 }
 
 }  // namespace granula::contact
