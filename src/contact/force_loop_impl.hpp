@@ -51,9 +51,10 @@ class ForceLoop final : public ForceKernel<D> {
     return st;
   }
 
-  void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const override {
-    observe_contacts<D, Law>(law_, consts_, in, out);
+  void observe(const ForceInput<D>& in, const ContactSink<D>& sink) const override {
+    observe_contacts<D, Law>(law_, consts_, in, sink);
   }
+  using ForceKernel<D>::observe;
 
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {

@@ -1,7 +1,8 @@
 // The contact loop's observation pass (private to the contact module): every contact of the
 // lists evaluated once more, grain by grain, by ContactLaw::evaluate (law_point, the law the
 // loop runs), at the sampled state, for what users measure: forces, contacts, wall loads and
-// energies (ForceKernel::observe). Not on the stepping path: a run pays for it only when its
+// energies (ForceKernel::observe), handed on in blocks of kObserveBlock (a measure holds no
+// table of a state's contacts). Not on the stepping path: a run pays for it only when its
 // output asks for it.
 #pragma once
 #include <cmath>
@@ -18,7 +19,7 @@ namespace {
 
 template <int D, class Law>
 void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const ForceInput<D>& in,
-                      std::vector<ObservedContact<D>>& out) {
+                      const ContactSink<D>& sink) {
   constexpr bool kRot = Law::friction::enabled;
   constexpr bool kDamp = Law::dashpot::enabled;
   constexpr bool kSpring = Law::friction::spring;
@@ -49,6 +50,16 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
     Real rot = ri * ri * s.inv_inertia[i];
     if (!wall) rot += s.radius[j] * s.radius[j] * s.inv_inertia[j];
     return in.step * (im + rot);
+  };
+  // The contacts go to the sink a block at a time (the last, partial one at the end).
+  std::vector<ObservedContact<D>> out;
+  out.reserve(kObserveBlock);
+  auto emit = [&](const ObservedContact<D>& o) {
+    out.push_back(o);
+    if (out.size() == kObserveBlock) {
+      sink(std::span<const ObservedContact<D>>(out));
+      out.clear();
+    }
   };
   // Pairs: from the half list's owner side, as the loop evaluates them; then oriented from the
   // lower id (a negation: law_point is antisymmetric bit for bit).
@@ -100,7 +111,7 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
     Ang<D> sp = Ang<D>::Zero();
     if constexpr (kRot) sp = c.ri * c.wi + c.rj * c.wj;
     o.slip = sg * ((c.vi - c.vj) + cross<D>(sp, c.n));
-    out.push_back(o);
+    emit(o);
   }
   // Walls: each owned grain's candidates.
   const auto& walls = *in.walls;
@@ -164,10 +175,11 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
         if constexpr (kRot) sp = c.ri * c.wi;
         o.slip = (c.vi - c.vj) + cross<D>(sp, c.n);
         o.wall_velocity = c.vj;
-        out.push_back(o);
+        emit(o);
       }
     }
   }
+  if (!out.empty()) sink(std::span<const ObservedContact<D>>(out));
 }
 
 }  // namespace

@@ -24,67 +24,162 @@ struct Side {
 }  // namespace
 
 template <int D>
-Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const particles::Store<D>& s,
-                    const std::vector<geometry::Wall<D>>& walls, const std::vector<particles::Material>& materials,
-                    Real disk_thickness, Real t, const parallel::Domain<D>& domain, const MeasureRequest<D>& req) {
-  Measures<D> m;
+Measurer<D>::Measurer(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls,
+                      const std::vector<particles::Material>& materials, Real disk_thickness, Real t,
+                      const MeasureRequest<D>& req)
+    : s_(s), walls_(walls), materials_(materials), disk_thickness_(disk_thickness), t_(t), req_(req) {
+  const std::size_t nw = walls.size();
+  per_grain_ = req.grain_fields || req.stress_region;
+  wf_.resize(nw * D);
+  wt_.resize(nw * kAngDim<D>);
+  woff_.resize(nw);
+  for (std::size_t w = 0; w < nw; ++w) woff_[w] = walls[w].motion.offset(t);
+  // Floors' pressure maps: each cut into floor_cells along u (3D: and along v).
+  const int nc = req.floor_cells;
+  fp_.resize(nw);
+  for (std::size_t w = 0; w < nw; ++w) {
+    if (nc <= 0 || walls[w].kind != geometry::Wall<D>::Kind::Floor) continue;
+    fp_[w].resize(D == 2 ? static_cast<std::size_t>(nc) : static_cast<std::size_t>(nc) * static_cast<std::size_t>(nc));
+  }
+  if constexpr (D == 3) {
+    for (const auto& wl : walls) meshes_ = meshes_ || wl.kind == geometry::Wall<D>::Kind::Mesh;
+    meshes_ = meshes_ && req.mesh_pressure;
+    if (meshes_) {
+      pose_.resize(nw);
+      for (std::size_t w = 0; w < nw; ++w)
+        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) pose_[w] = walls[w].motion.pose(t);
+    }
+  }
+}
+
+template <int D>
+template <class C>
+Vec<D> Measurer<D>::contact_point(const C& o) const {
+  // A pair: the middle of the overlap, x_a + (r_a - delta / 2) n; a wall: its surface.
+  const Real ra = s_.radius[o.a];
+  return s_.x[o.a] + (o.b >= 0 ? ra - 0.5 * o.delta : ra - o.delta) * o.n;
+}
+
+template <int D>
+Real Measurer<D>::shell(std::size_t i) const {
+  const auto mat = static_cast<std::size_t>(s_.material[i]);
+  return (mat < materials_.size() ? materials_[mat].shell : Real(0.01)) * s_.radius[i];
+}
+
+template <int D>
+void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
+  const auto& s = s_;
+  const std::size_t n = s.n_owned;
+  auto owned = [&](std::int64_t k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
+  // The run's totals: each contact once (a pair on the rank owning its lower id).
+  for (const auto& o : block) {
+    if (per_grain_ && (owned(o.a) || owned(o.b)))
+      grain_contacts_.push_back({o.a, o.b, o.n, o.delta, o.force, o.moment});
+    if (!owned(o.a)) continue;
+    el_.add(o.energy);
+    const Vec<D> nonelastic = o.force + o.elastic * o.n;
+    diss_.add(-nonelastic.dot(o.slip));
+    Real sh = shell(o.a);
+    if (o.b >= 0) {
+      ++npair_;
+      sh = std::min(sh, shell(static_cast<std::size_t>(o.b)));
+    } else {
+      ++nwall_;
+      const auto w = static_cast<std::size_t>(-1 - o.b);
+      wpow_.add(o.force.dot(o.wall_velocity));
+      const Vec<D> fw = -o.force;  // on the wall
+      const Ang<D> tw = cross<D>(Vec<D>(contact_point(o) - geometry::wall_centre(walls_[w], woff_[w])), fw);
+      for (int c = 0; c < D; ++c) wf_[w * D + c].add(fw(c));
+      for (int c = 0; c < kAngDim<D>; ++c) wt_[w * kAngDim<D> + c].add(tw(c));
+      // A floor's pressure map: the normal force on the wall, binned by where the contact
+      // point falls on the sheet (centre c, half-edges u, v).
+      if (!fp_[w].empty()) {
+        const int nc = req_.floor_cells;
+        const auto& wl = walls_[w];
+        const Vec<D> rel = contact_point(o) - (wl.p + woff_[w]);
+        auto cell = [&](const Vec<D>& half) {
+          const Real l2 = half.squaredNorm();
+          const Real frac = l2 > 0 ? rel.dot(half) / l2 : 0;  // -1 .. 1 across the sheet
+          return std::clamp(static_cast<int>(std::floor((frac + 1) * 0.5 * nc)), 0, nc - 1);
+        };
+        int k = cell(wl.u);
+        if constexpr (D == 3) k = k * nc + cell(wl.v);
+        fp_[w][static_cast<std::size_t>(k)].add(-o.force.dot(o.n));  // (the push on the wall along n)
+      }
+      // A mesh's pressure map: the row (wall, triangle nearest the contact point in the mesh's
+      // rest frame, grain id, normal load).
+      if constexpr (D == 3) {
+        if (meshes_ && walls_[w].kind == geometry::Wall<D>::Kind::Mesh) {
+          const geometry::TriMesh& mesh = *walls_[w].mesh;
+          const Vec<D> q = pose_[w].to_rest(contact_point(o));
+          mesh.near(q, s.radius[o.a], cand_);
+          Real best = std::numeric_limits<Real>::infinity();
+          std::uint32_t tri = 0;
+          for (const std::uint32_t k : cand_) {  // (sorted: the lowest index wins a tie)
+            geometry::Feature f;
+            const Real d = (mesh.closest(k, q, f) - q).squaredNorm();
+            if (d < best) {
+              best = d;
+              tri = k;
+            }
+          }
+          if (!cand_.empty())
+            mesh_rows_.insert(mesh_rows_.end(), {static_cast<double>(w), static_cast<double>(tri),
+                                                 static_cast<double>(s.id[o.a]), -o.force.dot(o.n)});
+        }
+      }
+    }
+    if (sh > 0) max_shells_ = std::max(max_shells_, o.delta / sh);
+    if (req_.contacts) {
+      auto& R = m_.rows;
+      R.i.push_back(s.id[o.a]);
+      R.j.push_back(o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b);
+      const Vec<D> p = contact_point(o);
+      const Vec<D> fn = o.force.dot(o.n) * o.n;
+      const Vec<D> ft = o.force - fn;
+      for (int c = 0; c < D; ++c) {
+        R.point.push_back(p(c));
+        R.normal.push_back(o.n(c));
+        R.force_normal.push_back(fn(c));
+        R.force_tangential.push_back(ft(c));
+      }
+      R.overlap.push_back(o.delta);
+      const Vec<D> e = o.b >= 0 ? s.x[static_cast<std::size_t>(o.b)] : p;
+      for (int c = 0; c < D; ++c) R.segment.push_back(s.x[o.a](c));
+      for (int c = 0; c < D; ++c) R.segment.push_back(e(c));
+      R.normal_force.push_back(fn.norm());
+      const Real lim = o.mu * o.elastic;
+      R.sliding.push_back(lim > 0 && ft.norm() >= lim * (1 - 1e-9) ? 1 : 0);
+    }
+  }
+}
+
+template <int D>
+Measures<D> Measurer<D>::finish(const parallel::Domain<D>& domain) {
+  Measures<D> m = std::move(m_);
+  const auto& s = s_;
+  const auto& walls = walls_;
+  const auto& req = req_;
   const std::size_t n = s.n_owned;
   const std::size_t nw = walls.size();
   auto owned = [&](std::int64_t k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
-  auto contact_point = [&](const contact::ObservedContact<D>& o) -> Vec<D> {
-    // A pair: the middle of the overlap, x_a + (r_a - delta / 2) n; a wall: its surface.
-    const Real ra = s.radius[o.a];
-    return s.x[o.a] + (o.b >= 0 ? ra - 0.5 * o.delta : ra - o.delta) * o.n;
-  };
-  auto shell = [&](std::size_t i) {
-    const auto mat = static_cast<std::size_t>(s.material[i]);
-    return (mat < materials.size() ? materials[mat].shell : Real(0.01)) * s.radius[i];
-  };
-
-  // The run's totals: each contact once (a pair on the rank owning its lower id).
-  std::vector<ExactSum> wf(nw * D), wt(nw * kAngDim<D>);
-  ExactSum el, diss, wpow;
-  long long npair = 0, nwall = 0;
-  Real max_shells = 0;
-  std::vector<Vec<D>> woff(nw);
-  for (std::size_t w = 0; w < nw; ++w) woff[w] = walls[w].motion.offset(t);
-  for (const auto& o : obs) {
-    if (!owned(o.a)) continue;
-    el.add(o.energy);
-    const Vec<D> nonelastic = o.force + o.elastic * o.n;
-    diss.add(-nonelastic.dot(o.slip));
-    Real sh = shell(o.a);
-    if (o.b >= 0) {
-      ++npair;
-      sh = std::min(sh, shell(static_cast<std::size_t>(o.b)));
-    } else {
-      ++nwall;
-      const auto w = static_cast<std::size_t>(-1 - o.b);
-      wpow.add(o.force.dot(o.wall_velocity));
-      const Vec<D> fw = -o.force;  // on the wall
-      const Ang<D> tw = cross<D>(Vec<D>(contact_point(o) - geometry::wall_centre(walls[w], woff[w])), fw);
-      for (int c = 0; c < D; ++c) wf[w * D + c].add(fw(c));
-      for (int c = 0; c < kAngDim<D>; ++c) wt[w * kAngDim<D> + c].add(tw(c));
-    }
-    if (sh > 0) max_shells = std::max(max_shells, o.delta / sh);
-  }
 
   // Per grain: its contacts sorted by partner (then by normal, for two contacts with one wall).
-  const bool per_grain = req.grain_fields || req.stress_region;
   std::vector<double> stress;
-  if (per_grain) {
+  if (per_grain_) {
+    const auto& gc = grain_contacts_;
     std::vector<Side> sides;
-    sides.reserve(2 * obs.size());
-    for (std::uint32_t c = 0; c < obs.size(); ++c) {
-      const auto& o = obs[c];
+    sides.reserve(2 * gc.size());
+    for (std::uint32_t c = 0; c < gc.size(); ++c) {
+      const auto& o = gc[c];
       if (owned(o.a)) sides.push_back({o.a, o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b, c, false});
       if (owned(o.b)) sides.push_back({static_cast<std::uint32_t>(o.b), s.id[o.a], c, true});
     }
     std::sort(sides.begin(), sides.end(), [&](const Side& x, const Side& y) {
       if (x.grain != y.grain) return x.grain < y.grain;
       if (x.key != y.key) return x.key < y.key;
-      const Vec<D>& nx = obs[x.c].n;
-      const Vec<D>& ny = obs[y.c].n;
+      const Vec<D>& nx = gc[x.c].n;
+      const Vec<D>& ny = gc[y.c].n;
       for (int k = 0; k < D; ++k)
         if (nx(k) != ny(k)) return nx(k) < ny(k);
       return false;
@@ -94,7 +189,7 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
     m.contact_count.assign(n, 0);
     stress.assign(n * D * D, 0.0);
     for (const Side& sd : sides) {
-      const auto& o = obs[sd.c];
+      const auto& o = gc[sd.c];
       const std::size_t g = sd.grain;
       const Vec<D> f = sd.b_side ? Vec<D>(-o.force) : o.force;
       m.force[g] += f;
@@ -104,13 +199,13 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
       for (int r = 0; r < D; ++r)
         for (int c = 0; c < D; ++c) stress[g * D * D + r * D + c] += arm(r) * f(c);
     }
+    grain_contacts_ = {};
     // Over the grain's volume (a disk's: its thickness, as its mass).
     for (std::size_t g = 0; g < n; ++g) {
-      const Real v = grain_volume(D, s.radius[g], disk_thickness);
+      const Real v = grain_volume(D, s.radius[g], disk_thickness_);
       for (int k = 0; k < D * D; ++k) stress[g * D * D + k] /= v;
     }
   }
-  if (req.grain_fields) m.stress = stress;
 
   // The bulk stress of a box: the grains' virials (centres inside it) over its volume.
   std::vector<ExactSum> rs(D * D);
@@ -123,51 +218,25 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
       for (int c = 0; c < D; ++c) in = in && s.x[g](c) >= req.lo(c) && s.x[g](c) < req.hi(c);
       if (!in) continue;
       ++rg;
-      const Real v = grain_volume(D, s.radius[g], disk_thickness);
+      const Real v = grain_volume(D, s.radius[g], disk_thickness_);
       for (int k = 0; k < D * D; ++k) rs[k].add(stress[g * D * D + k] * v);
     }
   }
-
-  // Floors' pressure maps: each wall contact's normal force on the wall, binned by where its
-  // contact point falls on the sheet (centre c, half-edges u, v).
-  const int nc = req.floor_cells;
-  std::vector<std::vector<ExactSum>> fp(nw);
-  auto cells_of = [&](std::size_t w) -> std::size_t {
-    if (nc <= 0 || walls[w].kind != geometry::Wall<D>::Kind::Floor) return 0;
-    return D == 2 ? static_cast<std::size_t>(nc) : static_cast<std::size_t>(nc) * static_cast<std::size_t>(nc);
-  };
-  for (std::size_t w = 0; w < nw; ++w) fp[w].resize(cells_of(w));
-  if (nc > 0) {
-    for (const auto& o : obs) {
-      if (!owned(o.a) || o.b >= 0) continue;
-      const auto w = static_cast<std::size_t>(-1 - o.b);
-      if (fp[w].empty()) continue;
-      const auto& wl = walls[w];
-      const Vec<D> rel = contact_point(o) - (wl.p + woff[w]);
-      auto cell = [&](const Vec<D>& half) {
-        const Real l2 = half.squaredNorm();
-        const Real frac = l2 > 0 ? rel.dot(half) / l2 : 0;  // -1 .. 1 across the sheet
-        return std::clamp(static_cast<int>(std::floor((frac + 1) * 0.5 * nc)), 0, nc - 1);
-      };
-      int k = cell(wl.u);
-      if constexpr (D == 3) k = k * nc + cell(wl.v);
-      fp[w][static_cast<std::size_t>(k)].add(-o.force.dot(o.n));  // (the push on the wall along n)
-    }
-  }
+  if (req.grain_fields) m.stress = std::move(stress);
 
   // One reduction: every ExactSum's bins and the counts.
   std::vector<long long> buf;
   auto pack = [&](const ExactSum& e) { e.append_to(buf); };
-  for (const auto& e : wf) pack(e);
-  for (const auto& e : wt) pack(e);
-  pack(el);
-  pack(diss);
-  pack(wpow);
+  for (const auto& e : wf_) pack(e);
+  for (const auto& e : wt_) pack(e);
+  pack(el_);
+  pack(diss_);
+  pack(wpow_);
   for (const auto& e : rs) pack(e);
-  for (const auto& f : fp)
+  for (const auto& f : fp_)
     for (const auto& e : f) pack(e);
-  buf.push_back(npair);
-  buf.push_back(nwall);
+  buf.push_back(npair_);
+  buf.push_back(nwall_);
   buf.push_back(rg);
   domain.sum_all(buf);
   std::size_t at = 0;
@@ -187,53 +256,25 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
   m.wall_power = unpack();
   for (int r = 0; r < D; ++r)
     for (int c = 0; c < D; ++c) m.region_stress(r, c) = unpack() / rvol;
+  const int nc = req.floor_cells;
   m.floor_pressure.assign(nw, {});
   for (std::size_t w = 0; w < nw; ++w) {
-    if (fp[w].empty()) continue;
+    if (fp_[w].empty()) continue;
     // A cell's size: 2D its length, 3D its area (the sheet's 2|u| x 2|v| over the cells).
     Real size = 2 * walls[w].u.norm() / nc;
     if constexpr (D == 3) size *= 2 * walls[w].v.norm() / nc;
-    for (std::size_t k = 0; k < fp[w].size(); ++k) m.floor_pressure[w].push_back(unpack() / size);
+    for (std::size_t k = 0; k < fp_[w].size(); ++k) m.floor_pressure[w].push_back(unpack() / size);
   }
   m.pair_contacts = buf[at++];
   m.wall_contacts = buf[at++];
   m.region_grains = buf[at++];
 
-  // Meshes' pressure maps: each contact's normal load on the triangle nearest its contact
-  // point (in the mesh's rest frame), as rows (wall, triangle, grain id, load) gathered from
-  // every rank and summed in that order: the same bits on any rank count.
+  // Meshes' pressure maps: the rows gathered from every rank and summed in their order (wall,
+  // triangle, grain id, load): the same bits on any rank count.
   m.mesh_pressure.assign(nw, {});
   if constexpr (D == 3) {
-    bool meshes = false;
-    for (const auto& wl : walls) meshes = meshes || wl.kind == geometry::Wall<D>::Kind::Mesh;
-    if (req.mesh_pressure && meshes) {
-      std::vector<double> rows;
-      std::vector<std::uint32_t> cand;
-      std::vector<geometry::Pose<D>> pose(nw);
-      for (std::size_t w = 0; w < nw; ++w)
-        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) pose[w] = walls[w].motion.pose(t);
-      for (const auto& o : obs) {
-        if (!owned(o.a) || o.b >= 0) continue;
-        const auto w = static_cast<std::size_t>(-1 - o.b);
-        if (walls[w].kind != geometry::Wall<D>::Kind::Mesh) continue;
-        const geometry::TriMesh& mesh = *walls[w].mesh;
-        const Vec<D> q = pose[w].to_rest(contact_point(o));
-        mesh.near(q, s.radius[o.a], cand);
-        Real best = std::numeric_limits<Real>::infinity();
-        std::uint32_t tri = 0;
-        for (const std::uint32_t k : cand) {  // (sorted: the lowest index wins a tie)
-          geometry::Feature f;
-          const Real d = (mesh.closest(k, q, f) - q).squaredNorm();
-          if (d < best) {
-            best = d;
-            tri = k;
-          }
-        }
-        if (cand.empty()) continue;
-        rows.insert(rows.end(), {static_cast<double>(w), static_cast<double>(tri), static_cast<double>(s.id[o.a]),
-                                 -o.force.dot(o.n)});
-      }
-      const std::vector<double> all = domain.gather_all(rows);
+    if (meshes_) {
+      const std::vector<double> all = domain.gather_all(mesh_rows_);
       std::vector<std::size_t> order(all.size() / 4);
       for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
       std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
@@ -256,35 +297,21 @@ Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const p
       }
     }
   }
-  m.max_overlap_shells = domain.max_all(max_shells);
-
-  if (req.contacts) {
-    auto& R = m.rows;
-    for (const auto& o : obs) {
-      if (!owned(o.a)) continue;
-      R.i.push_back(s.id[o.a]);
-      R.j.push_back(o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b);
-      const Vec<D> p = contact_point(o);
-      const Vec<D> fn = o.force.dot(o.n) * o.n;
-      const Vec<D> ft = o.force - fn;
-      for (int c = 0; c < D; ++c) {
-        R.point.push_back(p(c));
-        R.normal.push_back(o.n(c));
-        R.force_normal.push_back(fn(c));
-        R.force_tangential.push_back(ft(c));
-      }
-      R.overlap.push_back(o.delta);
-      const Vec<D> e = o.b >= 0 ? s.x[static_cast<std::size_t>(o.b)] : p;
-      for (int c = 0; c < D; ++c) R.segment.push_back(s.x[o.a](c));
-      for (int c = 0; c < D; ++c) R.segment.push_back(e(c));
-      R.normal_force.push_back(fn.norm());
-      const Real lim = o.mu * o.elastic;
-      R.sliding.push_back(lim > 0 && ft.norm() >= lim * (1 - 1e-9) ? 1 : 0);
-    }
-  }
+  m.max_overlap_shells = domain.max_all(max_shells_);
   return m;
 }
 
+template <int D>
+Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const particles::Store<D>& s,
+                    const std::vector<geometry::Wall<D>>& walls, const std::vector<particles::Material>& materials,
+                    Real disk_thickness, Real t, const parallel::Domain<D>& domain, const MeasureRequest<D>& req) {
+  Measurer<D> ms(s, walls, materials, disk_thickness, t, req);
+  ms.add(obs);
+  return ms.finish(domain);
+}
+
+template class Measurer<2>;
+template class Measurer<3>;
 template Measures<2> measure<2>(const std::vector<contact::ObservedContact<2>>&, const particles::Store<2>&,
                                 const std::vector<geometry::Wall<2>>&, const std::vector<particles::Material>&, Real,
                                 Real, const parallel::Domain<2>&, const MeasureRequest<2>&);

@@ -143,7 +143,7 @@ typename RunMeasures<D>::Totals RunMeasures<D>::totals(const Simulation<D>& sim)
   auto eta_of = [&](int m) { return m >= 0 && static_cast<std::size_t>(m) < mats.size() ? mats[m].viscosity : 0.0; };
   const auto* cl = sim.clumps();
   for (std::size_t i = 0; i < s.n_owned; ++i) {
-    if (cl && s.clump[i] >= 0) continue;  // with its body
+    if (cl && s.clump[i] >= 0) continue;                     // with its body
     if (s.flags[i] & particles::Store<D>::kFixed) continue;  // infinitely heavy: no energy, no mass
     const Real m = 1 / s.inv_mass[i];
     const Real v2 = s.v[i].squaredNorm();
@@ -194,31 +194,32 @@ void RunMeasures<D>::integrate_powers(Simulation<D>& sim) {
   // integrals are the trapezoidal rule on these windowed powers, sum_n h P_n less half of the
   // first and of the last state's.
   const Real h = sim.adaptive() ? sim.last_dt() : sim.dt();
-  obs_.clear();
-  sim.observe_contacts(obs_, h);
   const auto& s = sim.store();
   const std::size_t n = s.n_owned;
   ExactSum d, w;
   constexpr std::uint8_t kFixed = particles::Store<D>::kFixed;
-  for (const auto& o : obs_) {
-    if (o.a >= n) continue;
-    d.add(-h * (o.force + o.elastic * o.n).dot(o.slip));
-    if (o.b < 0) {
-      w.add(h * o.force.dot(o.wall_velocity));
-    } else if ((s.flags[o.a] | s.flags[static_cast<std::size_t>(o.b)]) & kFixed) {
-      // A fixed grain works as a wall does: the force on the free grain times the velocity of
-      // the fixed grain's contact point (a's at x_a + r_a n, b's at x_b - r_b n).
-      const bool a_fixed = s.flags[o.a] & kFixed;
-      const std::size_t k = a_fixed ? o.a : static_cast<std::size_t>(o.b);
-      const Vec<D> r = (a_fixed ? s.radius[k] : -s.radius[k]) * o.n;
-      Vec<D> vp = s.v[k];
-      if constexpr (D == 2)
-        vp += Vec<D>(-s.w[k](0) * r(1), s.w[k](0) * r(0));
-      else
-        vp += s.w[k].cross(r);
-      w.add(h * (a_fixed ? -o.force : o.force).dot(vp));
+  auto powers = [&](std::span<const contact::ObservedContact<D>> block) {
+    for (const auto& o : block) {
+      if (o.a >= n) continue;
+      d.add(-h * (o.force + o.elastic * o.n).dot(o.slip));
+      if (o.b < 0) {
+        w.add(h * o.force.dot(o.wall_velocity));
+      } else if ((s.flags[o.a] | s.flags[static_cast<std::size_t>(o.b)]) & kFixed) {
+        // A fixed grain works as a wall does: the force on the free grain times the velocity of
+        // the fixed grain's contact point (a's at x_a + r_a n, b's at x_b - r_b n).
+        const bool a_fixed = s.flags[o.a] & kFixed;
+        const std::size_t k = a_fixed ? o.a : static_cast<std::size_t>(o.b);
+        const Vec<D> r = (a_fixed ? s.radius[k] : -s.radius[k]) * o.n;
+        Vec<D> vp = s.v[k];
+        if constexpr (D == 2)
+          vp += Vec<D>(-s.w[k](0) * r(1), s.w[k](0) * r(0));
+        else
+          vp += s.w[k].cross(r);
+        w.add(h * (a_fixed ? -o.force : o.force).dot(vp));
+      }
     }
-  }
+  };
+  sim.observe_contacts(powers, h);
   // The viscosity's: eta (m v^2 + J w^2) (a clump's body with its own mass and momentum).
   const auto& mats = sim.materials();
   const auto* cl = sim.clumps();
@@ -271,10 +272,12 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
   req.contacts = contacts;
   req.stress_region = series_row && req_.stress_region;
   req.floor_cells = f ? req_.floor_cells : 0;
-  obs_.clear();
-  sim.observe_contacts(obs_);
-  last_ = diagnostics::measure<D>(obs_, sim.store(), sim.walls(), sim.materials(), sim.options().disk_thickness,
-                                  sim.time(), sim.domain(), req);
+  {
+    diagnostics::Measurer<D> ms(sim.store(), sim.walls(), sim.materials(), sim.options().disk_thickness, sim.time(),
+                                req);
+    sim.observe_contacts([&](std::span<const contact::ObservedContact<D>> block) { ms.add(block); });
+    last_ = ms.finish(sim.domain());
+  }
   const auto& m = last_;
   const std::size_t nw = sim.walls().size();
   if (f) {
@@ -287,8 +290,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
     }
     if (contacts) {
       const auto& R = m.rows;
-      io::FrameGroup g{"contacts", R.size(), {{"i", R.i.data()}, {"j", R.j.data()}, {"sliding", R.sliding.data()}},
-                       {}};
+      io::FrameGroup g{"contacts", R.size(), {{"i", R.i.data()}, {"j", R.j.data()}, {"sliding", R.sliding.data()}}, {}};
       g.fields.push_back({"point", D, R.point.data()});
       g.fields.push_back({"normal", D, R.normal.data()});
       g.fields.push_back({"overlap", 1, R.overlap.data()});
@@ -319,7 +321,8 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       f->globals.emplace_back("wall_force", std::move(wf));
       f->globals.emplace_back("wall_torque", std::move(wt));
       for (std::size_t w = 0; w < nw; ++w)
-        if (!m.floor_pressure[w].empty()) f->globals.emplace_back("floor_pressure_" + std::to_string(w), m.floor_pressure[w]);
+        if (!m.floor_pressure[w].empty())
+          f->globals.emplace_back("floor_pressure_" + std::to_string(w), m.floor_pressure[w]);
     }
     if (!meshes_.empty()) {
       for (MeshOut& mo : meshes_) {
@@ -390,7 +393,8 @@ void RunMeasures<D>::write_wall_loads(Simulation<D>& sim) {
   walls_ << std::setprecision(17);
   for (std::size_t w = 0; w < sim.walls().size(); ++w) {
     walls_ << sim.time() << "," << sim.step_count() << "," << w << "," << sim.walls()[w].name;
-    for (int k = 0; k < kw; ++k) walls_ << "," << ExactSum::from(buf.data() + (w * kw + k) * ExactSum::kSlots).value() / dt;
+    for (int k = 0; k < kw; ++k)
+      walls_ << "," << ExactSum::from(buf.data() + (w * kw + k) * ExactSum::kSlots).value() / dt;
     walls_ << "\n";
   }
   walls_.flush();
@@ -411,8 +415,7 @@ void RunMeasures<D>::write_contacts_xdmf(int frame, double t, long long rows) {
   std::ostringstream g;
   g << std::setprecision(17);
   g << "      <Grid Name=\"contacts_" << name << "\" GridType=\"Uniform\">\n        <Time Value=\"" << t
-    << "\"/>\n        <Topology TopologyType=\"Polyline\" NumberOfElements=\"" << m
-    << "\" NodesPerElement=\"2\">\n"
+    << "\"/>\n        <Topology TopologyType=\"Polyline\" NumberOfElements=\"" << m << "\" NodesPerElement=\"2\">\n"
     << item(m + " 2", "Int", "contacts/connectivity") << "        </Topology>\n        <Geometry GeometryType=\""
     << (D == 3 ? "XYZ" : "XY") << "\">\n"
     << item(m2 + " " + d, "Float", "contact_ends/position") << "        </Geometry>\n";

@@ -95,7 +95,6 @@ class RunMeasures {
   Real e0_ = 0;  ///< the energy at the first series row
   ExactSum d_sum_, d_first_, d_last_, w_sum_, w_first_, w_last_;
   std::pair<Real, Real> integrals(const Simulation<D>& sim) const;  ///< dissipated, wall work (collective)
-  std::vector<contact::ObservedContact<D>> obs_;
   diagnostics::Measures<D> last_;  ///< the frame's (its arrays back the frame's datasets)
   std::vector<std::int64_t> count_;
   std::ofstream series_, walls_;

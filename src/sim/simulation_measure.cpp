@@ -28,7 +28,7 @@ Real Simulation<D>::force_reference(int a) const {
 }
 
 template <int D>
-void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window) {
+void Simulation<D>::observe_contacts(const contact::ContactSink<D>& sink, Real window) {
   if (!initialized_) initialize();
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
@@ -36,7 +36,13 @@ void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& o
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
   in.history_read = history_.get();
   in.wall_history_read = wall_history_.get();
-  kernel_->observe(law_input(in), out);
+  kernel_->observe(law_input(in), sink);
+}
+
+template <int D>
+void Simulation<D>::observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window) {
+  observe_contacts([&](std::span<const contact::ObservedContact<D>> b) { out.insert(out.end(), b.begin(), b.end()); },
+                   window);
 }
 
 template <int D>
@@ -87,6 +93,8 @@ template Real Simulation<2>::force_reference(int) const;
 template Real Simulation<3>::force_reference(int) const;
 template void Simulation<2>::observe_contacts(std::vector<contact::ObservedContact<2>>&, Real);
 template void Simulation<3>::observe_contacts(std::vector<contact::ObservedContact<3>>&, Real);
+template void Simulation<2>::observe_contacts(const contact::ContactSink<2>&, Real);
+template void Simulation<3>::observe_contacts(const contact::ContactSink<3>&, Real);
 template void Simulation<2>::enable_wall_loads();
 template void Simulation<3>::enable_wall_loads();
 template void Simulation<2>::commit_wall_loads();

@@ -3,7 +3,9 @@
 // Depends on: neighbor, particles, geometry.
 #pragma once
 #include <algorithm>
+#include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -164,6 +166,12 @@ struct ObservedContact {
   Vec<D> wall_velocity = Vec<D>::Zero();  ///< a wall contact: the wall's velocity
 };
 
+/// Where ForceKernel::observe hands its contacts: in blocks of at most kObserveBlock, each
+/// valid only during the call, so that measuring a state holds no table of its contacts.
+template <int D>
+using ContactSink = std::function<void(std::span<const ObservedContact<D>>)>;
+inline constexpr std::size_t kObserveBlock = 1024;
+
 template <int D>
 class ForceKernel {
  public:
@@ -176,13 +184,18 @@ class ForceKernel {
   /// store's size if smaller: the loop sums in them, ghosts included, whose entries end zero).
   virtual ForceStats compute(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const = 0;
   /// Every contact of this rank's lists that acts at the sampled state (pairs of two owned
-  /// grains, of an owned grain and a ghost, and owned grains' walls), appended to out, each
+  /// grains, of an owned grain and a ghost, and owned grains' walls), handed to sink in
+  /// blocks (pairs in the half list's order, then walls in the owned grains' order), each
   /// pair oriented from its lower id (exactly the negated evaluation from the other side, so
   /// the same bits on every rank). in: as for compute; the ghosts current. in.window > 0 (a law
   /// with a dashpot): the dashpot over the part of [t - window/2, t + window/2] in contact (the
   /// onset policy's lane_window), the contacts acting over part of it included (delta <= 0);
   /// else sampled at t, the contacts with delta > 0.
-  virtual void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const = 0;
+  virtual void observe(const ForceInput<D>& in, const ContactSink<D>& sink) const = 0;
+  /// The same contacts appended to out (tests; a run streams them).
+  void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const {
+    observe(in, [&](std::span<const ObservedContact<D>> b) { out.insert(out.end(), b.begin(), b.end()); });
+  }
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;
 };

@@ -8,10 +8,12 @@
 // grain), reduced over the ranks. Depends on: contact, parallel.
 #pragma once
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "granula/contact/force_loop.hpp"
+#include "granula/core/exact_sum.hpp"
 #include "granula/parallel/domain.hpp"
 #include "granula/particles/material.hpp"
 
@@ -73,8 +75,58 @@ struct Measures {
   long long region_grains = 0;
 };
 
+/// The measures of a state's contacts taken as ForceKernel::observe hands them on, a block at
+/// a time: what is summed over the contacts is summed as they pass; only the per-grain sums
+/// (MeasureRequest::grain_fields or stress_region, whose order per grain is fixed by sorting)
+/// and the requested contact rows keep a record of each contact.
+template <int D>
+class Measurer {
+ public:
+  /// The store s at time t (walls at their position then); the references must outlive this.
+  Measurer(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls,
+           const std::vector<particles::Material>& materials, Real disk_thickness, Real t,
+           const MeasureRequest<D>& req);
+  /// A block of this rank's observed contacts (ForceKernel::observe's order).
+  void add(std::span<const contact::ObservedContact<D>> block);
+  /// The measures of every contact added. Collective (one reduction, and a gather with mesh
+  /// pressure). Call once.
+  Measures<D> finish(const parallel::Domain<D>& domain);
+
+ private:
+  /// What a grain's sums read of a contact.
+  struct GrainContact {
+    std::uint32_t a;
+    std::int64_t b;
+    Vec<D> n;
+    Real delta;
+    Vec<D> force;
+    Ang<D> moment;
+  };
+  template <class C>
+  Vec<D> contact_point(const C& o) const;
+  Real shell(std::size_t i) const;
+
+  const particles::Store<D>& s_;
+  const std::vector<geometry::Wall<D>>& walls_;
+  const std::vector<particles::Material>& materials_;
+  Real disk_thickness_, t_;
+  MeasureRequest<D> req_;
+  bool per_grain_, meshes_ = false;
+  Measures<D> m_;
+  std::vector<ExactSum> wf_, wt_;
+  ExactSum el_, diss_, wpow_;
+  long long npair_ = 0, nwall_ = 0;
+  Real max_shells_ = 0;
+  std::vector<Vec<D>> woff_;
+  std::vector<geometry::Pose<D>> pose_;
+  std::vector<std::vector<ExactSum>> fp_;
+  std::vector<GrainContact> grain_contacts_;
+  std::vector<double> mesh_rows_;
+  std::vector<std::uint32_t> cand_;
+};
+
 /// The measures of the observed contacts obs (this rank's, from ForceKernel::observe) of the
-/// store s at time t (walls at their position then). Collective.
+/// store s at time t (walls at their position then): a Measurer given them all. Collective.
 template <int D>
 Measures<D> measure(const std::vector<contact::ObservedContact<D>>& obs, const particles::Store<D>& s,
                     const std::vector<geometry::Wall<D>>& walls, const std::vector<particles::Material>& materials,
