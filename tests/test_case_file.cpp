@@ -592,6 +592,19 @@ TEST(CaseFile, GrainFileCsv) {
   expect_vec(b.file_v, {0.5, 0, 0, -1e-3, 0.125, 2}, "velocities");
   expect_vec(b.file_w, {-3, 0, 7.5}, "spins");
   EXPECT_EQ(build(c).grains, 3);
+  // The built grains move as the table says (in its order: ids 0, 1, 2).
+  {
+    const auto sim = granula::sim::build_simulation<2>(c);
+    const auto& s = sim->store();
+    ASSERT_EQ(s.n_owned, 3u);
+    const double vx[3] = {0.5, 0, 0.125}, vy[3] = {0, -1e-3, 2}, w[3] = {-3, 0, 7.5};
+    for (std::size_t i = 0; i < 3; ++i) {
+      const auto k = static_cast<std::size_t>(s.id[i]);
+      EXPECT_EQ(s.v[i](0), vx[k]) << "grain " << k;
+      EXPECT_EQ(s.v[i](1), vy[k]) << "grain " << k;
+      EXPECT_EQ(s.w[i](0), w[k]) << "grain " << k;
+    }
+  }
   // Without radius and velocity columns: the block's radius and velocity for all.
   t.write("bed.csv", "x,y\n0.1,0.02\n0.2,0.02\n");
   const fs::path cf2 = t.write("case2.toml", std::string(kGrainFileCase2d) + "radius = 0.015\nvelocity = [1.0, 0.0]\n");
@@ -599,6 +612,15 @@ TEST(CaseFile, GrainFileCsv) {
   EXPECT_TRUE(c2.blocks[0].radii.empty());
   EXPECT_TRUE(c2.blocks[0].file_v.empty());
   EXPECT_EQ(build(c2).grains, 2);
+  {
+    const auto sim = granula::sim::build_simulation<2>(c2);
+    const auto& s = sim->store();
+    for (std::size_t i = 0; i < s.n_owned; ++i) {
+      EXPECT_EQ(s.v[i](0), 1.0);
+      EXPECT_EQ(s.v[i](1), 0.0);
+      EXPECT_EQ(s.w[i](0), 0.0);
+    }
+  }
   // Blank-separated (no comma in the header), CRLF line ends and a byte order mark.
   t.write("bed.csv", "\xEF\xBB\xBFx   y\tradius\r\n0.1 0.02\t0.01\r\n\r\n  0.2  0.02 0.01\r\n");
   const CaseConfig c3 = granula::io::parse_case_file(cf.string());

@@ -31,7 +31,7 @@ Real allowed_overlap(const io::CaseConfig& c, const io::BlockCfg& b) {
 /// overlap / (shell * smaller radius)): lattice blocks do not see each other, and a list is
 /// taken as given (the allowance: allowed_overlap). A hash grid of cells one largest diameter
 /// wide finds the candidates.
-void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector<GrainSpec>>& blocks) {
+void check_grain_overlaps(const io::CaseConfig& c, const std::vector<BlockGrains>& blocks) {
   struct Tag {
     std::size_t block, index;
     Real shell;  ///< the overlap allowed, as a fraction of the smaller radius
@@ -42,9 +42,9 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<std::vector
   for (std::size_t b = 0; b < blocks.size(); ++b) {
     const Real shell = allowed_overlap(c, c.blocks[b]);
     for (std::size_t k = 0; k < blocks[b].size(); ++k) {
-      g.push_back(&blocks[b][k]);
+      g.push_back(&blocks[b].grains[k]);
       tag.push_back(Tag{b, k, shell});
-      rmax = std::max<Real>(rmax, blocks[b][k].radius);
+      rmax = std::max<Real>(rmax, blocks[b].grains[k].radius);
     }
   }
   const Real h = 2 * rmax;
@@ -462,7 +462,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   for (int a = 0; a < D; ++a) period[static_cast<std::size_t>(a)] = o.periodic.len(a);
   // Every rank generates every grain (counter-based random numbers), then keeps its own.
   std::vector<GrainSpec> placed;
-  std::vector<std::vector<GrainSpec>> blocks;
+  std::vector<BlockGrains> blocks;
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const Real shell = c.materials[c.material_index(blk.material, blk.origin, "material")].shell;
@@ -485,7 +485,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
     for (const auto& blk : blocks) n += blk.size();
     all.reserve(n);
     for (const auto& blk : blocks)
-      for (const auto& g : blk) all.push_back(to_vec<D>(g.x));
+      for (const auto& g : blk.grains) all.push_back(to_vec<D>(g.x));
     sim->domain().decompose(all);
     for (const auto& x : all) mine += sim->domain().owns(x) ? 1 : 0;
   }
@@ -494,7 +494,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   if (!c.periodic.empty()) {  // (Simulation::fit_skin_to_period's rule, with the case's line)
     Real rmax = 0, rmin = std::numeric_limits<Real>::max();
     for (const auto& blk : blocks)
-      for (const auto& g : blk) {
+      for (const auto& g : blk.grains) {
         rmax = std::max(rmax, g.radius);
         rmin = std::min(rmin, g.radius);
       }
@@ -527,9 +527,10 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const int mat = c.material_index(blk.material, blk.origin, "material");
-    const auto& grains = blocks[b];
+    const auto& grains = blocks[b].grains;
     if (!blk.clump.empty()) {
-      place_clump_block<D>(c, b, grains, walls, *sim);
+      place_clump_block<D>(c, b, blocks[b], walls, *sim);
+      blocks[b] = {};
       continue;
     }
     const Real shell = allowed_overlap(c, blk);
@@ -554,13 +555,15 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
                            grain + " overlaps wall '" + w.name + "' by " + format_number(delta) +
                                " m, more than its shell (" + format_number(shell * g.radius) + " m)");
       }
+      const Coords& spin = blocks[b].spin(k);
       Ang<D> w0 = Ang<D>::Zero();
-      for (int a = 0; a < kAngDim<D> && a < static_cast<int>(g.w.size()); ++a) w0(a) = g.w[a];
+      for (int a = 0; a < kAngDim<D> && a < static_cast<int>(spin.size()); ++a) w0(a) = spin[a];
       if (blk.fixed)
         sim->add_fixed_particle(group, mat, g.radius, x);
       else
-        sim->add_particle(mat, g.radius, x, to_vec<D>(g.v), w0);
+        sim->add_particle(mat, g.radius, x, to_vec<D>(blocks[b].velocity(k)), w0);
     }
+    blocks[b] = {};  // (placed: its specs are freed before the next block's grains are added)
   }
   configure_exits<D>(c, *sim);
   return sim;

@@ -53,7 +53,7 @@ io::BlockCfg clump_sites(const io::CaseConfig& c, const io::BlockCfg& b) {
 }
 
 template <int D>
-void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::vector<GrainSpec>& sites,
+void place_clump_block(const io::CaseConfig& c, std::size_t block, const BlockGrains& sites,
                        const std::vector<geometry::Wall<D>>& walls, Simulation<D>& sim) {
   const io::BlockCfg& blk = c.blocks[block];
   int ti = -1;
@@ -67,8 +67,8 @@ void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::ve
   // infinitely heavy rigid body needs no body: the law moves every member rigidly).
   const int group = blk.fixed ? sim.add_fixed_group(to_motion<D>(blk.motion)) : -1;
   for (std::size_t k = 0; k < sites.size(); ++k) {
-    const GrainSpec& g = sites[k];
-    const Vec<D> x = to_vec<D>(g.x), v = to_vec<D>(g.v);
+    const GrainSpec& g = sites.grains[k];
+    const Vec<D> x = to_vec<D>(g.x), v = to_vec<D>(sites.velocity(k));
     const bool clump = blk.clump_fraction >= 1 || uniform01(c.seed, stream, k, 0) < blk.clump_fraction;
     if (!clump) {
       const Real r = sample_radius(blk.size, c.seed, stream + 0x100000, k);
@@ -112,9 +112,9 @@ void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::ve
 
 template void add_clump_templates<2>(const io::CaseConfig&, Simulation<2>&);
 template void add_clump_templates<3>(const io::CaseConfig&, Simulation<3>&);
-template void place_clump_block<2>(const io::CaseConfig&, std::size_t, const std::vector<GrainSpec>&,
+template void place_clump_block<2>(const io::CaseConfig&, std::size_t, const BlockGrains&,
                                    const std::vector<geometry::Wall<2>>&, Simulation<2>&);
-template void place_clump_block<3>(const io::CaseConfig&, std::size_t, const std::vector<GrainSpec>&,
+template void place_clump_block<3>(const io::CaseConfig&, std::size_t, const BlockGrains&,
                                    const std::vector<geometry::Wall<3>>&, Simulation<3>&);
 
 }  // namespace granula::sim

@@ -82,13 +82,16 @@ class PlacedGrid {
 
 }  // namespace
 
-std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
-                                      std::vector<GrainSpec>& placed, const Blocked& blocked,
-                                      const std::array<double, 3>& period, const Blocked& outside) {
-  std::vector<GrainSpec> out;
+BlockGrains generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
+                           std::vector<GrainSpec>& placed, const Blocked& blocked, const std::array<double, 3>& period,
+                           const Blocked& outside) {
+  BlockGrains res;
+  std::vector<GrainSpec>& out = res.grains;
   const int adim = dim == 2 ? 1 : 3;
   const std::uint64_t stream = 1000003ULL * static_cast<std::uint64_t>(index + 1);
   const std::vector<double> v0 = b.velocity.empty() ? std::vector<double>(dim, 0.0) : b.velocity;
+  res.v0 = v0;
+  res.w0.assign(static_cast<std::size_t>(adim), 0.0);
   auto fail = [&](const std::string& key, const std::string& what) {
     throw InputError(b.origin.file, b.origin.line, b.origin.key + "." + key, what);
   };
@@ -96,16 +99,16 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
   if (b.generator == "file") {
     const std::size_t n = b.file_x.size() / static_cast<std::size_t>(dim);
     out.reserve(n);
+    if (!b.file_v.empty()) res.v.assign(n, res.v0);
+    if (!b.file_w.empty()) res.w.assign(n, res.w0);
     for (std::size_t k = 0; k < n; ++k) {
       GrainSpec g;
       g.x.n = static_cast<std::size_t>(dim);
       for (int d = 0; d < dim; ++d) g.x[d] = b.file_x[k * dim + d];
-      g.v = v0;
       if (!b.file_v.empty())
-        for (int d = 0; d < dim; ++d) g.v[d] = b.file_v[k * dim + d];
-      g.w.assign(static_cast<std::size_t>(adim), 0.0);
+        for (int d = 0; d < dim; ++d) res.v[k][d] = b.file_v[k * dim + d];
       if (!b.file_w.empty())
-        for (int d = 0; d < adim; ++d) g.w[d] = b.file_w[k * adim + d];
+        for (int d = 0; d < adim; ++d) res.w[k][d] = b.file_w[k * adim + d];
       g.radius = b.radii.empty() ? b.size.radius : b.radii[k];
       out.push_back(g);
     }
@@ -114,8 +117,8 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
     for (std::size_t k = 0; k < b.positions.size(); ++k) {
       GrainSpec g;
       g.x = b.positions[k];
-      g.v = b.velocities.empty() ? v0 : b.velocities[k];
-      g.w = b.angular_velocities.empty() ? std::vector<double>(adim, 0.0) : b.angular_velocities[k];
+      if (!b.velocities.empty()) res.v.emplace_back(b.velocities[k]);
+      if (!b.angular_velocities.empty()) res.w.emplace_back(b.angular_velocities[k]);
       g.radius = b.radii.empty() ? b.size.radius : b.radii[k];
       out.push_back(g);
     }
@@ -155,8 +158,6 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
             ++skipped;
             continue;
           }
-          g.v = v0;
-          g.w.assign(adim, 0.0);
           out.push_back(g);
           ++k;
         }
@@ -202,8 +203,6 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
         fail("count", "random insertion placed only " + std::to_string(k) + " of " + std::to_string(b.count) +
                           " grains without overlap (the region" + (outside ? " inside its 'inside' walls" : "") +
                           " is too small or too full)");
-      g.v = v0;
-      g.w.assign(adim, 0.0);
       grid.insert(g, all.size());
       all.push_back(g);
       out.push_back(g);
@@ -211,7 +210,7 @@ std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint6
   }
   placed.reserve(placed.size() + out.size());
   placed.insert(placed.end(), out.begin(), out.end());
-  return out;
+  return res;
 }
 
 }  // namespace granula::sim

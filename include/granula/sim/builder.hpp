@@ -55,7 +55,7 @@ template <int D>
 void add_clump_templates(const io::CaseConfig& c, Simulation<D>& sim);
 io::BlockCfg clump_sites(const io::CaseConfig& c, const io::BlockCfg& b);
 template <int D>
-void place_clump_block(const io::CaseConfig& c, std::size_t block, const std::vector<GrainSpec>& sites,
+void place_clump_block(const io::CaseConfig& c, std::size_t block, const BlockGrains& sites,
                        const std::vector<geometry::Wall<D>>& walls, Simulation<D>& sim);
 
 template <int D, class V>

@@ -40,9 +40,23 @@ struct Coords {
   double operator[](std::size_t i) const { return c[i]; }
 };
 
+/// Where a grain goes: its centre (D components) and radius. The random insertion and the
+/// overlap checks read only these; the velocities are the block's (BlockGrains).
 struct GrainSpec {
-  Coords x, v, w;  ///< D, D and 1 or 3 components
+  Coords x;
   double radius = 0;
+};
+
+/// A block's grains and their velocities: each grain's, where the block gives them grain by
+/// grain (a list's velocities, a file's columns), else the block's velocity and no spin for
+/// every grain (a set-up of a million grains then holds 40 bytes a grain, not 104).
+struct BlockGrains {
+  std::vector<GrainSpec> grains;
+  std::vector<Coords> v, w;  ///< per grain (D and 1 or 3 components), or empty
+  Coords v0, w0;             ///< every grain's, where v / w are empty
+  std::size_t size() const { return grains.size(); }
+  const Coords& velocity(std::size_t k) const { return v.empty() ? v0 : v[k]; }
+  const Coords& spin(std::size_t k) const { return w.empty() ? w0 : w[k]; }
 };
 
 /// Draw one radius of a size distribution for grain `k` of stream `stream`.
@@ -60,8 +74,8 @@ using Blocked = std::function<bool(const Coords& x, double r)>;
 /// which random insertion sees the images of the grains placed.
 /// outside: where a grain may not be placed by the block's `inside` walls (the lattice skips
 /// those sites and fills the next; random insertion draws again); nullptr: everywhere.
-std::vector<GrainSpec> generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
-                                      std::vector<GrainSpec>& placed, const Blocked& blocked = nullptr,
-                                      const std::array<double, 3>& period = {}, const Blocked& outside = nullptr);
+BlockGrains generate_block(const io::BlockCfg& b, int dim, std::uint64_t seed, int index,
+                           std::vector<GrainSpec>& placed, const Blocked& blocked = nullptr,
+                           const std::array<double, 3>& period = {}, const Blocked& outside = nullptr);
 
 }  // namespace granula::sim
