@@ -36,6 +36,13 @@
   and `fix wall/gran hooke/history` with Kt = 2/7 Kn and gamma_t = 0 (the same force law; LAMMPS
   caps the spring at mu |F_n| with the dashpot, granula at mu |F_e|). Writes
   bench/results/peer_lammps_history.csv.
+--history hertz: the same bed with Hertz-Mindlin, granula `normal = "hertz"` from E and nu
+  (nu 0.3, E* such that 2 E* sqrt(R* delta) = k at delta = 1e-6 m: E = 5.76e8 Pa), Mindlin's k_t,
+  the damping ratio 0.3 (Tsuji's form), against `gran/hertz/history Kn Kt gamma_n 0 xmu 1` with
+  Kn = 4/3 E*, Kt = 8 G* (the same elastic law: LAMMPS multiplies both by sqrt(R* delta)),
+  gamma_n the linear bed's at delta = 1e-6 m (LAMMPS's dashpot grows as sqrt(delta), granula's
+  as delta^(1/4): not the same damping, the same cost). Writes
+  bench/results/peer_lammps_hertz_history.csv.
 
 Per-core rate = grain-steps/s / ranks. Writes bench/results/peer_lammps.csv.
 If lmp is missing it says so and exits 0.
@@ -67,15 +74,40 @@ def lmp_data(bed, path):
             f.write("%d 1 %.12g %.12g %.12g %.12g %.12g\n" % (i + 1, 2 * r, B.RHO, x, y, z))
 
 
-def lmp_bed_input(bed, data, dt, settle, steps, path, history=False):
-    """history: gran/hooke/history with Kt = 2/7 Kn (granula's default k_t) and gamma_t = 0
-    (granula's spring has no tangential dashpot by default), pairs and walls."""
+# The Hertz bed (--history hertz): E* = E / (2 (1 - nu^2)) chosen so that Hertz's dF/d delta of a
+# pair, 2 E* sqrt(R* delta), is the linear bed's k at delta = 1e-6 m (the lattice's overlap).
+HERTZ_NU = 0.3
+HERTZ_DELTA = 1.0e-6
+
+
+def hertz_material():
+    """(E, E*, G*) of the Hertz bed's material (a pair of it)."""
+    r_star = B.D / 4
+    e_star = B.K / (2 * math.sqrt(r_star * HERTZ_DELTA))
+    e = 2 * (1 - HERTZ_NU ** 2) * e_star
+    g_star = e / (4 * (2 - HERTZ_NU) * (1 + HERTZ_NU))
+    return e, e_star, g_star
+
+
+def lmp_bed_input(bed, data, dt, settle, steps, path, history=None):
+    """history "hooke": gran/hooke/history with Kt = 2/7 Kn (granula's default k_t) and gamma_t = 0
+    (granula's spring has no tangential dashpot by default), pairs and walls. "hertz":
+    gran/hertz/history, F = sqrt(R* delta) (Kn delta - m* gamma_n v_n) with Kn = (4/3) E* and
+    Kt = 8 G* (Mindlin's k_t = 8 G* sqrt(R* delta), granula's for a material given by E and nu),
+    gamma_n the linear bed's dashpot at delta = 1e-6 m, gamma_t = 0."""
     r = bed.rad[0]
     m = B.mass(r)
     gn_pair = 2 * B.ZETA * math.sqrt(B.K / (m / 2))
     gn_wall = 2 * B.ZETA * math.sqrt(B.K / m)
     skin = 0.3 * r
-    if history:
+    if history == "hertz":
+        _, e_star, g_star = hertz_material()
+        kn, kt = 4.0 / 3.0 * e_star, 8 * g_star
+        gh_pair = gn_pair / math.sqrt(r / 2 * HERTZ_DELTA)
+        gh_wall = gn_wall / math.sqrt(r * HERTZ_DELTA)
+        wall = "fix %%s all wall/gran hertz/history %.8g %.8g %.8g 0 %g 1 %%s" % (kn, kt, gh_wall, B.MU)
+        pair = "gran/hertz/history %.8g %.8g %.8g 0 %g 1" % (kn, kt, gh_pair, B.MU)
+    elif history:
         kt = 2.0 / 7.0 * B.K
         wall = "fix %%s all wall/gran hooke/history %g %.8g %.8g 0 %g 1 %%s" % (B.K, kt, gn_wall, B.MU)
         pair = "gran/hooke/history %g %.8g %.8g 0 %g 1" % (B.K, kt, gn_pair, B.MU)
@@ -202,9 +234,10 @@ def main():
     ap.add_argument("--tray-time", type=float, default=1.0, help="simulated seconds of the tray (default 1)")
     ap.add_argument("--tray-repeats", type=int, default=1, help="repeats of the tray (default 1: 50 000 steps each)")
     ap.add_argument("--granula", default=None)
-    ap.add_argument("--history", action="store_true",
+    ap.add_argument("--history", nargs="?", const="hooke", choices=["hooke", "hertz"], default=None,
                     help="the bed with the tangential spring: granula friction = \"spring\" against LAMMPS "
-                         "gran/hooke/history (Kt = 2/7 Kn, gamma_t = 0)")
+                         "gran/hooke/history (Kt = 2/7 Kn, gamma_t = 0); hertz: granula's Hertz-Mindlin "
+                         "(normal = \"hertz\" from E and nu) against gran/hertz/history")
     ap.add_argument("--pin", type=int, default=-1,
                     help="CPU that the 1-rank runs of both codes are pinned to (taskset; default -1: "
                          "not pinned)")
@@ -224,12 +257,19 @@ def main():
     if a.history:
         for c in (case, case_rk2):
             text = open(c).read().replace('friction = "regularized"', 'friction = "spring"')
+            if a.history == "hertz":
+                e, _, _ = hertz_material()
+                text = text.replace('normal = "linear"', 'normal = "hertz"')
+                text = text.replace("stiffness = %g\n" % B.K,
+                                    "youngs_modulus = %.9g\npoisson_ratio = %g\n" % (e, HERTZ_NU))
+                assert "youngs_modulus" in text and 'normal = "hertz"' in text
             open(c, "w").write(text)
     data = os.path.join(tmp, "bed.data")
     lmp_data(bed, data)
     inp = lmp_bed_input(bed, data, dt, a.settle, a.steps, os.path.join(tmp, "bed.in"), history=a.history)
-    scene = "bed3d-history" if a.history else "bed3d"
-    lname = "lammps-gran/hooke/history" if a.history else "lammps-gran/hooke"
+    scene = {"hooke": "bed3d-history", "hertz": "bed3d-hertz-history"}.get(a.history, "bed3d")
+    lname = {"hooke": "lammps-gran/hooke/history", "hertz": "lammps-gran/hertz/history"}.get(a.history,
+                                                                                              "lammps-gran/hooke")
     header = ["scene", "N", "ranks", "code", "grain_steps_per_s_per_core", "spread_min", "spread_max",
               "nl_builds", "granula_over_lammps"]
     rows = []
@@ -282,7 +322,8 @@ def main():
     B.print_table(header, rows)
     print("granula_over_lammps: median over repeats of (granula / LAMMPS), each pair run back to back;"
           " per core = total / ranks")
-    name = "peer_lammps_history.csv" if a.history else "peer_lammps.csv"
+    name = {"hooke": "peer_lammps_history.csv", "hertz": "peer_lammps_hertz_history.csv"}.get(a.history,
+                                                                                            "peer_lammps.csv")
     print("wrote", B.write_csv(name, header + ["date"], [r + [B.stamp()] for r in rows]))
     return 0
 
