@@ -11,7 +11,9 @@
 //    viscosity (no gravity): kinetic + elastic + dissipated stays the initial energy within
 //    1e-6 of it over 10^5 steps of 2e-7 s (about 1600 steps a contact; 4.0e-7 RK2, 5.4e-7
 //    Verlet, 78 % of it dissipated), and doubling dt multiplies the residual by more than 2.5
-//    (its own truncation error, second order: 3.8x RK2, 4.2x Verlet, measured 2026-12-24).
+//    (its own truncation error, second order: 3.8x RK2, 4.2x Verlet, measured 2026-12-24);
+//  - the measures of a state's contacts handed on in blocks of any size are the bits of all of
+//    them at once (diagnostics::Measurer).
 // Runs under mpiexec (mpi_main.cpp) at 2, 3 and 4 ranks.
 #include <gtest/gtest.h>
 #include <mpi.h>
@@ -22,6 +24,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -299,6 +302,85 @@ void newton_and_loop(const std::string& text, long long steps) {
   for (const auto& f : m.wall_force) total += f;
   ASSERT_GT(scale, 0);
   EXPECT_LT(total.norm(), 1e-12 * scale) << "sum of all contact forces and wall loads";
+}
+
+/// The same bits, byte for byte, of two arrays.
+template <class V>
+bool same_bits(const V& a, const V& b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(typename V::value_type)) == 0);
+}
+
+/// diagnostics::Measurer fed a state's contacts in blocks of any size gives the bits of all of
+/// them at once (its sums are order-free or sorted per grain, its rows kept in order): the 3D
+/// bed on a mesh floor, every measure asked for, blocks of 1, 3, 97, 5 and 64 in turn.
+TEST(Measure, BlocksOfAnySizeGiveTheSameBits) {
+  const std::string text = bed_3d_mesh_floor();  // (collective: rank 0 writes the mesh, all wait)
+  if (world_rank() != 0) return;
+  const auto cfg = granula::io::parse_case_string(text, "<blocks>");
+  auto sim = granula::sim::build_simulation<3>(cfg);
+  sim->initialize();
+  sim->run_steps(2000);
+  std::vector<granula::contact::ObservedContact<3>> obs;
+  sim->observe_contacts(obs);
+  ASSERT_GT(obs.size(), 200u);
+  granula::diagnostics::MeasureRequest<3> req;
+  req.grain_fields = req.contacts = req.mesh_pressure = req.stress_region = true;
+  req.lo = granula::Vec<3>(0.0, 0.0, 0.0);
+  req.hi = granula::Vec<3>(0.05, 0.03, 0.05);
+  req.floor_cells = 8;
+  const auto& s = sim->store();
+  const auto all =
+      granula::diagnostics::measure<3>(obs, s, sim->walls(), sim->materials(), 0, sim->time(), sim->domain(), req);
+  granula::diagnostics::Measurer<3> ms(s, sim->walls(), sim->materials(), 0, sim->time(), req);
+  const std::size_t sizes[] = {1, 3, 97, 5, 64};
+  std::size_t blocks = 0;
+  for (std::size_t at = 0; at < obs.size(); ++blocks) {
+    const std::size_t n = std::min(sizes[blocks % 5], obs.size() - at);
+    ms.add(std::span<const granula::contact::ObservedContact<3>>(obs.data() + at, n));
+    at += n;
+  }
+  const auto m = ms.finish(sim->domain());
+  EXPECT_GT(blocks, 5u);
+  EXPECT_TRUE(same_bits(all.force, m.force));
+  EXPECT_TRUE(same_bits(all.torque, m.torque));
+  EXPECT_TRUE(same_bits(all.contact_count, m.contact_count));
+  EXPECT_TRUE(same_bits(all.stress, m.stress));
+  EXPECT_TRUE(same_bits(all.rows.i, m.rows.i) && same_bits(all.rows.j, m.rows.j));
+  EXPECT_TRUE(same_bits(all.rows.point, m.rows.point) && same_bits(all.rows.normal, m.rows.normal));
+  EXPECT_TRUE(same_bits(all.rows.force_normal, m.rows.force_normal));
+  EXPECT_TRUE(same_bits(all.rows.force_tangential, m.rows.force_tangential));
+  EXPECT_TRUE(same_bits(all.rows.overlap, m.rows.overlap) && same_bits(all.rows.sliding, m.rows.sliding));
+  EXPECT_TRUE(same_bits(all.rows.segment, m.rows.segment) && same_bits(all.rows.normal_force, m.rows.normal_force));
+  EXPECT_TRUE(same_bits(all.wall_force, m.wall_force));
+  EXPECT_TRUE(same_bits(all.wall_torque, m.wall_torque));
+  EXPECT_EQ(all.pair_contacts, m.pair_contacts);
+  EXPECT_EQ(all.wall_contacts, m.wall_contacts);
+  EXPECT_GT(m.wall_contacts, 0);
+  EXPECT_EQ(0, std::memcmp(&all.elastic, &m.elastic, sizeof(Real)));
+  EXPECT_EQ(0, std::memcmp(&all.dissipation, &m.dissipation, sizeof(Real)));
+  EXPECT_EQ(0, std::memcmp(&all.wall_power, &m.wall_power, sizeof(Real)));
+  EXPECT_EQ(all.max_overlap_shells, m.max_overlap_shells);
+  EXPECT_EQ(0, std::memcmp(all.region_stress.data(), m.region_stress.data(), 9 * sizeof(Real)));
+  EXPECT_GT(m.region_grains, 0);
+  EXPECT_EQ(all.region_grains, m.region_grains);
+  ASSERT_EQ(all.mesh_pressure.size(), m.mesh_pressure.size());
+  for (std::size_t w = 0; w < m.mesh_pressure.size(); ++w)
+    EXPECT_TRUE(same_bits(all.mesh_pressure[w], m.mesh_pressure[w]));
+  ASSERT_FALSE(m.mesh_pressure.back().empty());
+  EXPECT_GT(*std::max_element(m.mesh_pressure.back().begin(), m.mesh_pressure.back().end()), 0.0);
+  // And the run's own path, the observation's blocks straight into a Measurer.
+  granula::diagnostics::Measurer<3> streamed(s, sim->walls(), sim->materials(), 0, sim->time(), req);
+  std::size_t largest = 0;
+  sim->observe_contacts([&](std::span<const granula::contact::ObservedContact<3>> b) {
+    largest = std::max(largest, b.size());
+    streamed.add(b);
+  });
+  const auto m2 = streamed.finish(sim->domain());
+  EXPECT_LE(largest, granula::contact::kObserveBlock);
+  EXPECT_TRUE(same_bits(all.force, m2.force) && same_bits(all.stress, m2.stress));
+  EXPECT_TRUE(same_bits(all.rows.force_tangential, m2.rows.force_tangential));
+  EXPECT_EQ(0, std::memcmp(&all.dissipation, &m2.dissipation, sizeof(Real)));
 }
 
 TEST(Measure, NewtonsThirdLaw2d) { newton_and_loop<2>(bed_2d(0.5), 3000); }

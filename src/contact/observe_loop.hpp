@@ -1,9 +1,9 @@
 // The contact loop's observation pass (private to the contact module): every contact of the
 // lists evaluated once more, grain by grain, by ContactLaw::evaluate (law_point, the law the
 // loop runs), at the sampled state, for what users measure: forces, contacts, wall loads and
-// energies (ForceKernel::observe), handed on in blocks of kObserveBlock (a measure holds no
-// table of a state's contacts). Not on the stepping path: a run pays for it only when its
-// output asks for it.
+// energies (ForceKernel::observe), handed on in blocks of kObserveBlock (the pass holds no
+// table of a state's contacts; diagnostics::Measurer keeps only what its request needs). Not
+// on the stepping path: a run pays for it only when its output asks for it.
 #pragma once
 #include <cmath>
 #include <cstdint>

@@ -139,7 +139,8 @@ void MetisDomain<D>::partition(const std::vector<long long>& counts) {
   std::vector<int> part(nc, 0);
   if (rank_ == 0) {
     bool ok = false;
-    if (static_cast<long long>(nc) >= size_) {
+    // (One part: METIS 5's k-way divides by zero there; every cell is rank 0's.)
+    if (static_cast<long long>(nc) >= size_ && size_ > 1) {
       // The grid graph: face neighbours (across periodic faces too), edge weight 1 + the smaller count.
       std::vector<idx_t> xadj(nc + 1, 0), adj, adjw, vw(nc);
       adj.reserve(nc * 2 * D);

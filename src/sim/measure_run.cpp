@@ -195,12 +195,11 @@ void RunMeasures<D>::integrate_powers(Simulation<D>& sim) {
   // first and of the last state's.
   const Real h = sim.adaptive() ? sim.last_dt() : sim.dt();
   const auto& s = sim.store();
-  const std::size_t n = s.n_owned;
   ExactSum d, w;
   constexpr std::uint8_t kFixed = particles::Store<D>::kFixed;
   auto powers = [&](std::span<const contact::ObservedContact<D>> block) {
     for (const auto& o : block) {
-      if (o.a >= n) continue;
+      if (o.a >= s.n_owned) continue;  // (read here: the observation may initialize the run)
       d.add(-h * (o.force + o.elastic * o.n).dot(o.slip));
       if (o.b < 0) {
         w.add(h * o.force.dot(o.wall_velocity));
@@ -220,6 +219,7 @@ void RunMeasures<D>::integrate_powers(Simulation<D>& sim) {
     }
   };
   sim.observe_contacts(powers, h);
+  const std::size_t n = s.n_owned;
   // The viscosity's: eta (m v^2 + J w^2) (a clump's body with its own mass and momentum).
   const auto& mats = sim.materials();
   const auto* cl = sim.clumps();

@@ -6,7 +6,7 @@
 // [output] energy = true, the energy balance: the work of the walls and the energy dissipated,
 // integrated over every step (the trapezoidal rule on the powers at each step's end), so that
 // kinetic + elastic + potential + dissipated - wall work stays the initial energy. Every figure
-// is the same bits on any rank count (diagnostics::measure).
+// is the same bits on any rank count (diagnostics::Measurer).
 #pragma once
 #include <mpi.h>
 

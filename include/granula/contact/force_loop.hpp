@@ -167,7 +167,8 @@ struct ObservedContact {
 };
 
 /// Where ForceKernel::observe hands its contacts: in blocks of at most kObserveBlock, each
-/// valid only during the call, so that measuring a state holds no table of its contacts.
+/// valid only during the call, so that the observation itself holds no table of a state's
+/// contacts (a consumer keeps what it needs: diagnostics::Measurer).
 template <int D>
 using ContactSink = std::function<void(std::span<const ObservedContact<D>>)>;
 inline constexpr std::size_t kObserveBlock = 1024;

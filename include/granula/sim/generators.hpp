@@ -13,7 +13,7 @@
 namespace granula::sim {
 
 /// Up to 3 components held inline: a grain spec costs no heap (a set-up of a million grains
-/// holds several lists of them at once, and three small vectors each doubled its peak).
+/// holds several lists of them at once; small vectors there once doubled its peak).
 struct Coords {
   std::array<double, 3> c{};
   std::size_t n = 0;

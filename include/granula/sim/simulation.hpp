@@ -205,8 +205,8 @@ class Simulation final : private integrate::Rhs<D> {
   /// Every contact acting at the current state, evaluated by the run's law without a window
   /// (ForceKernel::observe: pairs oriented from the lower id, this rank's owned grains' walls),
   /// after refreshing the ghosts (which changes no value the next step computes); window > 0:
-  /// the dashpot over that window (ForceKernel::observe). Handed to sink in blocks (no table
-  /// of them is held). Collective (the ghost exchange).
+  /// the dashpot over that window (ForceKernel::observe). Handed to sink in blocks (this
+  /// holds no table of them). Collective (the ghost exchange).
   void observe_contacts(const contact::ContactSink<D>& sink, Real window = 0);
   /// The same contacts appended to out (tests and small scenes).
   void observe_contacts(std::vector<contact::ObservedContact<D>>& out, Real window = 0);
