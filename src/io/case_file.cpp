@@ -460,15 +460,7 @@ void read_particles(Reader& top, CaseConfig& c, bool grains) {
       for (int d = 0; d < D; ++d)
         if (b.region_max[d] <= b.region_min[d]) rr.fail("max", "must exceed 'min' in every component");
       rr.finish();
-      if (const toml::node* in = r.node("inside")) {
-        b.inside_origin = Origin{c.file, line_of(*in), r.key("inside")};
-        if (auto str = in->as_string())
-          b.inside.push_back(str->get());
-        else
-          b.inside = r.strings("inside");
-        if (b.inside.empty()) r.fail("inside", "names no wall (a wall's name, or a list of them)");
-        if (D != 3) r.fail("inside", "needs a 3D case (its walls: closed meshes)");
-      }
+      r.inside_walls(D, b.inside, b.inside_origin);
       if (b.generator == "random" && r.has("jitter")) r.fail("jitter", "only applies to the lattice generator");
       b.jitter = r.nonneg("jitter", 0);
       if (b.jitter > 1) r.fail("jitter", "is a fraction of the lattice gap and must be <= 1");

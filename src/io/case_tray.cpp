@@ -183,15 +183,7 @@ void read_feeders(Reader& top, CaseConfig& c) {
     f.total = r.integer("total", -1);
     if (r.has("total") && f.total <= 0) r.fail("total", "must be > 0");
     f.velocity = r.vec("velocity", D);
-    if (const toml::node* in = r.node("inside")) {
-      f.inside_origin = Origin{c.file, line_of(*in), r.key("inside")};
-      if (auto str = in->as_string())
-        f.inside.push_back(str->get());
-      else
-        f.inside = r.strings("inside");
-      if (f.inside.empty()) r.fail("inside", "names no wall (a wall's name, or a list of them)");
-      if (D != 3) r.fail("inside", "needs a 3D case (its walls: closed meshes)");
-    }
+    r.inside_walls(D, f.inside, f.inside_origin);
     const toml::table* reg = r.table("region");
     if (!reg) r.missing("region");
     Reader rr(*reg, r.key("region"), c.file);

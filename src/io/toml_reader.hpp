@@ -153,6 +153,20 @@ class Reader {
     return out;
   }
 
+  /// A block's or a feeder's `inside`: one wall's name or a list of names (closed meshes, so
+  /// 3D only), with the key's origin; nothing when the key is absent.
+  void inside_walls(int dim, std::vector<std::string>& names, Origin& origin) {
+    const toml::node* n = node("inside");
+    if (!n) return;
+    origin = Origin{file_, line_of(*n), key("inside")};
+    if (auto s = n->as_string())
+      names.push_back(s->get());
+    else
+      names = strings("inside");
+    if (names.empty()) fail("inside", "names no wall (a wall's name, or a list of them)");
+    if (dim != 3) fail("inside", "needs a 3D case (its walls: closed meshes)");
+  }
+
   const toml::table* table(const std::string& k) {
     const toml::node* n = node(k);
     if (!n) return nullptr;
