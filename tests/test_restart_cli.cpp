@@ -8,7 +8,7 @@
 //    from which the restart works.
 //  - An injected NaN (GRANULA_TEST_INJECT_NAN) and a too-large step stop the run at once
 //    with exit code 1, naming the grain, the step and the stable step.
-//  - Unwritable output paths and a full disk (/dev/full) are clear errors.
+//  - Unwritable output paths and a full disk (/dev/full) are clear errors, on every rank.
 //  - A byte flipped inside a grain's velocity in a checkpoint (or in its case text) fails the
 //    dataset's Fletcher32 checksum, one inside a frame of granula.h5 read back as a grain file
 //    its sum64 checksum: refused (exit 2) naming the file, the dataset and (checkpoints) the
@@ -450,6 +450,22 @@ TEST_F(Restart, AFullDiskIsAClearError) {
   r = granula("run " + quote(c.string()) + " --out full2 --overwrite --quiet", tmp_);
   EXPECT_EQ(r.code, 1) << r.out;
   EXPECT_TRUE(contains(r.out, "granula: run failed: checkpoint 'full2/checkpoint.h5.tmp'")) << r.out;
+}
+
+// contacts.xdmf on a full disk: rank 0's error is every rank's (at 2 ranks the others waited
+// in the next collective for ever, until 2026-12-24), a clear message and exit code 1.
+TEST_F(Restart, AFullDiskForTheContactsXdmfStopsEveryRank) {
+  const fs::path c = write_case("tray.toml", granula_test::small_tray_case("contacts = true\n"));
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " ranks");
+    const std::string out = "fullc" + std::to_string(ranks);
+    fs::create_directories(tmp_ / out);
+    fs::create_symlink("/dev/full", tmp_ / out / "contacts.xdmf.tmp");
+    const Result r = granula("run " + quote(c.string()) + " --out " + out + " --overwrite --quiet", tmp_, ranks, "",
+                             "timeout 120 env ");
+    EXPECT_EQ(r.code, 1) << r.out;  // (124: a rank left waiting)
+    EXPECT_TRUE(contains(r.out, "granula: run failed: cannot write " + out + "/contacts.xdmf.tmp")) << r.out;
+  }
 }
 
 TEST_F(Restart, AByteFlippedInACheckpointIsRefusedNamingTheDataset) {

@@ -1,10 +1,14 @@
 #include "measure_run.hpp"
 
+#include <fcntl.h>
 #include <mpi.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iomanip>
 #include <sstream>
@@ -59,7 +63,7 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
     }
     req_.mesh_pressure = !meshes_.empty();
   }
-  if (!meshes_.empty() && restart_step < 0) agreed([&] { append_meshes_xdmf("", true); });
+  if (!meshes_.empty() && restart_step < 0) agreed([&] { append_xdmf("meshes", "", true, meshes_tail_); });
   for (int k = 0; k < D && o.stress_region; ++k) {
     req_.lo(k) = o.region_lo[static_cast<std::size_t>(k)];
     req_.hi(k) = o.region_hi[static_cast<std::size_t>(k)];
@@ -310,7 +314,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       io::FrameGroup ends{"contact_ends", 2 * R.size(), {}, {}};  // (the segments' ends, 2 a contact)
       ends.fields.push_back({"position", D, R.segment.data()});
       f->groups.push_back(std::move(ends));
-      if (rank0_) write_contacts_xdmf(frame_index, sim.time(), total);
+      agreed([&] { write_contacts_xdmf(frame_index, sim.time(), total); });
     }
     if (nw > 0) {
       std::vector<double> wf, wt;
@@ -345,7 +349,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
         io::FrameGroup gv{name + "_vertices", nv, {}, {{"position", 3, mo.vertices.data()}}};
         f->groups.push_back(std::move(gv));
       }
-      agreed([&] { append_meshes_xdmf(mesh_grids(frame_index, sim.time()), false); });
+      agreed([&] { append_xdmf("meshes", mesh_grids(frame_index, sim.time()), false, meshes_tail_); });
     }
     if (walls_csv_) write_wall_loads(sim);
   }
@@ -403,7 +407,8 @@ void RunMeasures<D>::write_wall_loads(Simulation<D>& sim) {
 template <int D>
 void RunMeasures<D>::write_contacts_xdmf(int frame, double t, long long rows) {
   // One grid a frame with contacts, in a file of its own (granula.xdmf's grids are the
-  // grains): written whole to contacts.xdmf.tmp, then renamed over it.
+  // grains): appended in place of the closing tags (the first written whole through
+  // contacts.xdmf.tmp), so a frame's cost does not grow with the frames before.
   char name[16];
   std::snprintf(name, sizeof name, "%06d", frame);
   const std::string ref = std::string("granula.h5:/frames/") + name + "/";
@@ -424,18 +429,8 @@ void RunMeasures<D>::write_contacts_xdmf(int frame, double t, long long rows) {
       << item(m, "Float", std::string("contacts/") + a) << "        </Attribute>\n";
   g << "        <Attribute Name=\"force_tangential\" AttributeType=\"Vector\" Center=\"Cell\">\n"
     << item(m + " " + d, "Float", "contacts/force_tangential") << "        </Attribute>\n      </Grid>\n";
-  if (rows > 0) contact_grids_ += g.str();  // (ParaView's reader refuses an empty grid)
-  const std::string path = dir_ + "/contacts.xdmf", tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::trunc);
-    out << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"contacts\" "
-           "GridType=\"Collection\" CollectionType=\"Temporal\">\n"
-        << contact_grids_ << "    </Grid>\n  </Domain>\n</Xdmf>\n";
-    if (!out) throw RunError("cannot write " + tmp);
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw RunError("cannot rename " + tmp + ": " + ec.message());
+  // (ParaView's reader refuses an empty grid: a frame without contacts adds none.)
+  append_xdmf("contacts", rows > 0 ? g.str() : std::string(), false, contacts_tail_);
 }
 
 template <int D>
@@ -466,33 +461,54 @@ std::string RunMeasures<D>::mesh_grids(int frame, double t) const {
 }
 
 template <int D>
-void RunMeasures<D>::append_meshes_xdmf(const std::string& grids, bool fresh) {
+void RunMeasures<D>::append_xdmf(const std::string& name, const std::string& grids, bool fresh, long long& tail_at) {
   static const std::string tail = "    </Grid>\n  </Domain>\n</Xdmf>\n";
-  const std::string path = dir_ + "/meshes.xdmf";
-  if (fresh || meshes_tail_ < 0) {
-    // Written whole to meshes.xdmf.tmp, then renamed over it.
-    const std::string head =
-        "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"meshes\" "
-        "GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+  const std::string path = dir_ + "/" + name + ".xdmf";
+  if (fresh || tail_at < 0) {
+    // Written whole to NAME.xdmf.tmp, then renamed over it.
+    const std::string head = "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n  <Domain>\n    <Grid Name=\"" + name +
+                             "\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
     const std::string tmp = path + ".tmp";
+    std::error_code ec;
     {
       std::ofstream out(tmp, std::ios::trunc);
       out << head << grids << tail;
-      if (!out) throw RunError("cannot write " + tmp);
+      out.close();  // (a full disk shows at the flush: checked after it)
+      if (!out) {
+        std::filesystem::remove(tmp, ec);
+        throw RunError("cannot write " + tmp);
+      }
     }
-    std::error_code ec;
     std::filesystem::rename(tmp, path, ec);
     if (ec) throw RunError("cannot rename " + tmp + ": " + ec.message());
-    meshes_tail_ = static_cast<long long>(head.size() + grids.size());
+    tail_at = static_cast<long long>(head.size() + grids.size());
     return;
   }
+  if (grids.empty()) return;
   // In place: the new grids and the closing tags over the old closing tags.
-  std::fstream out(path, std::ios::in | std::ios::out | std::ios::binary);
-  out.seekp(meshes_tail_);
-  out << grids << tail;
-  out.close();
-  if (!out) throw RunError("cannot write " + path);
-  meshes_tail_ += static_cast<long long>(grids.size());
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw RunError("cannot open " + path + " for writing: " + std::strerror(errno));
+  auto pwrite_all = [fd](const std::string& s, long long at) {
+    for (std::size_t done = 0; done < s.size();) {
+      const ssize_t n =
+          ::pwrite(fd, s.data() + done, s.size() - done, static_cast<off_t>(at) + static_cast<off_t>(done));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return false;
+      done += static_cast<std::size_t>(n);
+    }
+    return true;
+  };
+  if (!pwrite_all(grids + tail, tail_at)) {
+    // (a full disk) The closing tags back where they were and the file cut after them: it
+    // lists the grids it listed before.
+    const int err = errno;
+    const bool kept = pwrite_all(tail, tail_at) && ::ftruncate(fd, static_cast<off_t>(tail_at + tail.size())) == 0;
+    ::close(fd);
+    throw RunError("cannot write " + path + ": " + std::strerror(err) +
+                   (kept ? " (kept as it was)" : " (it could not be restored)"));
+  }
+  if (::close(fd) != 0) throw RunError("cannot write " + path + ": " + std::strerror(errno));
+  tail_at += static_cast<long long>(grids.size());
 }
 
 template <int D>
@@ -501,7 +517,7 @@ void RunMeasures<D>::keep_frames(const std::vector<double>& times) {
   agreed([&] {
     std::string grids;
     for (std::size_t i = 0; i < times.size(); ++i) grids += mesh_grids(static_cast<int>(i), times[i]);
-    append_meshes_xdmf(grids, true);
+    append_xdmf("meshes", grids, true, meshes_tail_);
   });
 }
 

@@ -57,10 +57,12 @@ class RunMeasures {
   Totals totals(const Simulation<D>& sim) const;
   void integrate_powers(Simulation<D>& sim);
   void write_wall_loads(Simulation<D>& sim);
+  /// DIR/contacts.xdmf: the frame's contact grid appended (rank 0; none for an empty table).
   void write_contacts_xdmf(int frame, double t, long long rows);
-  /// DIR/meshes.xdmf: frames' mesh grids appended in place of the closing tags (rank 0);
-  /// fresh: the file written anew with only those.
-  void append_meshes_xdmf(const std::string& grids, bool fresh);
+  /// DIR/NAME.xdmf, a temporal collection: grids appended in place of its closing tags, whose
+  /// offset is tail (-1: not written yet; rank 0). fresh (or not yet written): the file
+  /// written anew, through NAME.xdmf.tmp, with only those grids. O(1) in the grids before.
+  void append_xdmf(const std::string& name, const std::string& grids, bool fresh, long long& tail);
   std::string mesh_grids(int frame, double t) const;
   /// Collective: write() on rank 0, its exception rethrown as a RunError on every rank.
   void agreed(const std::function<void()>& write);
@@ -71,8 +73,8 @@ class RunMeasures {
   std::string dir_;
   MPI_Comm comm_;
   std::vector<std::int64_t> connectivity_;
-  std::string contact_grids_;  ///< contacts.xdmf's grids so far
-  struct MeshOut {             // a mesh wall's datasets in a frame (rank 0's rows)
+  long long contacts_tail_ = -1;  ///< where contacts.xdmf's closing tags start (-1: not written)
+  struct MeshOut {                // a mesh wall's datasets in a frame (rank 0's rows)
     std::size_t wall = 0;
     std::string name;                     ///< the wall's (XML-escaped; its grid in meshes.xdmf)
     std::vector<std::int64_t> triangles;  ///< 3 vertex indices a triangle (fixed)
