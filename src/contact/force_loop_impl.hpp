@@ -54,7 +54,6 @@ class ForceLoop final : public ForceKernel<D> {
   void observe(const ForceInput<D>& in, const ContactSink<D>& sink) const override {
     observe_contacts<D, Law>(law_, consts_, in, sink);
   }
-  using ForceKernel<D>::observe;
 
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {

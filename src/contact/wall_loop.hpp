@@ -136,7 +136,6 @@ class WallLoop {
               c.hvi = in.v_half[i];
               c.hvj = half_wall_velocity(ws, hit, xi, ri);
               c.hwi = in.w_half[i];
-              c.hwj.setZero();
             }
           if constexpr (kDamp) c.c_damp = pc.c_wall[k];
           if constexpr (Law::friction::capped) c.stick = wall_stick(in, i);

@@ -27,7 +27,7 @@ template <int D>
 Measurer<D>::Measurer(const particles::Store<D>& s, const std::vector<geometry::Wall<D>>& walls,
                       const std::vector<particles::Material>& materials, Real disk_thickness, Real t,
                       const MeasureRequest<D>& req)
-    : s_(s), walls_(walls), materials_(materials), disk_thickness_(disk_thickness), t_(t), req_(req) {
+    : s_(s), walls_(walls), materials_(materials), disk_thickness_(disk_thickness), req_(req) {
   const std::size_t nw = walls.size();
   per_grain_ = req.grain_fields || req.stress_region;
   wf_.resize(nw * D);
@@ -76,6 +76,7 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
     if (per_grain_ && (owned(o.a) || owned(o.b)))
       grain_contacts_.push_back({o.a, o.b, o.n, o.delta, o.force, o.moment});
     if (!owned(o.a)) continue;
+    const Vec<D> p = contact_point(o);
     el_.add(o.energy);
     const Vec<D> nonelastic = o.force + o.elastic * o.n;
     diss_.add(-nonelastic.dot(o.slip));
@@ -88,7 +89,7 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
       const auto w = static_cast<std::size_t>(-1 - o.b);
       wpow_.add(o.force.dot(o.wall_velocity));
       const Vec<D> fw = -o.force;  // on the wall
-      const Ang<D> tw = cross<D>(Vec<D>(contact_point(o) - geometry::wall_centre(walls_[w], woff_[w])), fw);
+      const Ang<D> tw = cross<D>(Vec<D>(p - geometry::wall_centre(walls_[w], woff_[w])), fw);
       for (int c = 0; c < D; ++c) wf_[w * D + c].add(fw(c));
       for (int c = 0; c < kAngDim<D>; ++c) wt_[w * kAngDim<D> + c].add(tw(c));
       // A floor's pressure map: the normal force on the wall, binned by where the contact
@@ -96,7 +97,7 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
       if (!fp_[w].empty()) {
         const int nc = req_.floor_cells;
         const auto& wl = walls_[w];
-        const Vec<D> rel = contact_point(o) - (wl.p + woff_[w]);
+        const Vec<D> rel = p - (wl.p + woff_[w]);
         auto cell = [&](const Vec<D>& half) {
           const Real l2 = half.squaredNorm();
           const Real frac = l2 > 0 ? rel.dot(half) / l2 : 0;  // -1 .. 1 across the sheet
@@ -111,7 +112,7 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
       if constexpr (D == 3) {
         if (meshes_ && walls_[w].kind == geometry::Wall<D>::Kind::Mesh) {
           const geometry::TriMesh& mesh = *walls_[w].mesh;
-          const Vec<D> q = pose_[w].to_rest(contact_point(o));
+          const Vec<D> q = pose_[w].to_rest(p);
           mesh.near(q, s.radius[o.a], cand_);
           Real best = std::numeric_limits<Real>::infinity();
           std::uint32_t tri = 0;
@@ -134,7 +135,6 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
       auto& R = m_.rows;
       R.i.push_back(s.id[o.a]);
       R.j.push_back(o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b);
-      const Vec<D> p = contact_point(o);
       const Vec<D> fn = o.force.dot(o.n) * o.n;
       const Vec<D> ft = o.force - fn;
       for (int c = 0; c < D; ++c) {

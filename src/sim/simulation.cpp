@@ -400,7 +400,8 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   // integrator left the free grains' (and the clump members') in v0, w0, sized with the ghosts;
   // the fixed grains' are their law's at t - h / 2; the ghosts' are sent with them.
   const bool half = half_springs_ && call.stage;
-  if (half) fixed_.half_velocities(store_, t - 0.5 * call.span);
+  const Real t_half = t - 0.5 * call.span;  // (the half-step velocities' time)
+  if (half) fixed_.half_velocities(store_, t_half);
   domain_->update_ghosts(store_, half);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
   in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
@@ -445,7 +446,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
     if (half) {
       in.v_half = store_.v0.data();
       in.w_half = store_.w0.data();
-      in.t_half = t - 0.5 * call.span;
+      in.t_half = t_half;
     }
     history_->begin_stage(call.first, call.last);
     if (wall_history_) wall_history_->begin_stage(call.first, call.last);

@@ -193,10 +193,6 @@ class ForceKernel {
   /// onset policy's lane_window), the contacts acting over part of it included (delta <= 0);
   /// else sampled at t, the contacts with delta > 0.
   virtual void observe(const ForceInput<D>& in, const ContactSink<D>& sink) const = 0;
-  /// The same contacts appended to out (tests; a run streams them).
-  void observe(const ForceInput<D>& in, std::vector<ObservedContact<D>>& out) const {
-    observe(in, [&](std::span<const ObservedContact<D>> b) { out.insert(out.end(), b.begin(), b.end()); });
-  }
   virtual bool rotation() const = 0;  ///< does this law produce torques?
   virtual std::string describe() const = 0;
 };

@@ -109,7 +109,7 @@ class Measurer {
   const particles::Store<D>& s_;
   const std::vector<geometry::Wall<D>>& walls_;
   const std::vector<particles::Material>& materials_;
-  Real disk_thickness_, t_;
+  Real disk_thickness_;
   MeasureRequest<D> req_;
   bool per_grain_, meshes_ = false;
   Measures<D> m_;
