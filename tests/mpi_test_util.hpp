@@ -62,7 +62,7 @@ std::vector<StateRow> state_rows(const granula::particles::Store<D>& s) {
       r.x[d] = s.x[i](d);
       r.v[d] = s.v[i](d);
       r.f[d] = s.f[i](d);
-      r.image[d] = s.image[i](d);
+      r.image[d] = s.with_images ? s.image[i](d) : 0;
     }
     for (int a = 0; a < A; ++a) {
       r.w[a] = s.w[i](a);

@@ -262,3 +262,28 @@ TEST(ClumpDynamics, Dipole2DOnFloorRests) {
   EXPECT_LT(std::abs(std::remainder(angle, kPi)), 1e-3);
   EXPECT_LT(c.bodies.v[0].norm(), 1e-2);
 }
+
+// The store keeps clump ids only in a scene with clumps (particles::Store::with_clumps: 8 bytes
+// a ball): a scene of single balls has none; the first template gives every ball, those
+// already there included, the id -1, and the clump's members their body.
+TEST(ClumpStore, ClumpIdsOnlyWithClumps) {
+  const Real r = 0.01;
+  auto sim = test::make_sim<3>(test::material(kRho, 1e5, 0.5, 0, 0.3), 1e-5, integrate::Scheme::RK2, "regularized");
+  sim->add_particle(0, r, Vec<3>(0, 0, 0));
+  sim->add_particle(0, r, Vec<3>(0.1, 0, 0));
+  EXPECT_FALSE(sim->store().with_clumps);
+  EXPECT_TRUE(sim->store().clump.empty());
+  const int t = sim->add_clump_template(dipole<3>(r, 2 * r));
+  EXPECT_TRUE(sim->store().with_clumps);
+  ASSERT_EQ(sim->store().clump.size(), 2u);
+  EXPECT_EQ(sim->store().clump[0], -1);
+  EXPECT_EQ(sim->store().clump[1], -1);
+  const Id body = sim->add_clump(t, Vec<3>(0, 0.1, 0), clumps::Ori<3>(1, 0, 0, 0));
+  sim->initialize();
+  const auto& s = sim->store();
+  ASSERT_EQ(s.clump.size(), s.size());
+  int members = 0;
+  for (std::size_t i = 0; i < s.n_owned; ++i) members += s.clump[i] == body;
+  EXPECT_EQ(members, 2);
+  EXPECT_TRUE(s.image.empty()) << "no periodic axes: no image counters";
+}

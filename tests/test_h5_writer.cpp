@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "granula/core/error.hpp"
+#include "granula/io/h5_reader.hpp"
 #include "granula/io/h5_writer.hpp"
 #include "mpi_test_util.hpp"
 
@@ -273,6 +274,53 @@ TEST(H5Writer, FrameRoundTripIsBitExact) {
   }
   expect_all_ranks_passed();
   remove_shared(std::filesystem::path(dir).parent_path().parent_path().string());
+}
+
+// A filled field (IntFieldRef::filled: no data, every row of a rank one value, as the owning
+// rank of `granula run`'s frames) is written piece by piece from a 64 Ki-row buffer: rows
+// beyond one piece, a rank with none and a rank with fewer pieces than another all read back
+// as the value, and the checksum that H5In verifies on every read holds.
+TEST(H5Writer, AFilledFieldReadsBackAsItsValueBeyondOnePiece) {
+  const int rank = comm_rank(), size = comm_size();
+  const std::string dir = shared_temp_dir("filled");
+  // 150 000 rows on rank 0 (3 pieces), none on rank 1, 70 000 (2 pieces) on the others.
+  const std::size_t n = rank == 0 ? 150000 : (rank == 1 ? 0 : 70000);
+  std::vector<std::int64_t> id(n);
+  for (std::size_t i = 0; i < n; ++i) id[i] = static_cast<std::int64_t>(1000000 * rank + i);
+  std::vector<double> radius(n, 0.5);
+  std::string path;
+  {
+    H5Writer w(MPI_COMM_WORLD, dir, 3, "# filled\n");
+    path = w.path();
+    Frame f;
+    f.n_local = n;
+    f.int_fields.push_back({"id", id.data()});
+    f.int_fields.push_back({"rank", nullptr, 1, true, 40 + rank});
+    f.fields.push_back({"radius", 1, radius.data()});
+    w.write_frame(f);
+    w.close();
+  }
+  auto check = [&] {
+    granula::io::H5In in(path);
+    const std::vector<std::int64_t> ids = in.ints("/frames/000000/id");
+    const std::vector<std::int64_t> ranks = in.ints("/frames/000000/rank");  // (its sum64 verified)
+    ASSERT_EQ(ranks.size(), ids.size());
+    std::size_t total = 0;
+    for (int r = 0; r < size; ++r) total += r == 0 ? 150000 : (r == 1 ? 0 : 70000);
+    ASSERT_EQ(ranks.size(), total);
+    std::size_t wrong = 0;
+    for (std::size_t k = 0; k < ranks.size(); ++k) wrong += ranks[k] != 40 + ids[k] / 1000000;
+    EXPECT_EQ(wrong, 0u);
+  };
+  if (rank == 0) {
+    try {  // (a failed checksum throws: a failure, not a hang of the other ranks)
+      check();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << e.what();
+    }
+  }
+  expect_all_ranks_passed();
+  remove_shared(dir);
 }
 
 TEST(H5Writer, XdmfListsEveryNonEmptyFrameWithValidPaths) {

@@ -326,6 +326,18 @@ motion = { type = "linear", velocity = [1.0, 0.0] }
   EXPECT_EQ(sim->store().image[0](0), 3);  // 0.09 + 0.3 = 0.39
 }
 
+// The store keeps image counters only with periodic axes (particles::Store::with_images: 12
+// bytes a ball in 3D, 8 in 2D).
+TEST(Periodic, OnlyAPeriodicSceneKeepsImageCounters) {
+  const auto a = build<2>(two_disks(0.02, 0.08, 0, 0, true));
+  EXPECT_TRUE(a->store().with_images);
+  EXPECT_EQ(a->store().image.size(), a->store().size());
+  const auto b = build<2>(two_disks(0.02, 0.08, 0, 0, false));
+  EXPECT_FALSE(b->store().with_images);
+  EXPECT_TRUE(b->store().image.empty());
+  EXPECT_TRUE(b->store().clump.empty());
+}
+
 TEST(Periodic, BadInputNamesTheKey) {
   auto fails = [](const std::string& text, const std::string& what) {
     try {

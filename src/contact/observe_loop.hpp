@@ -63,56 +63,59 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
   };
   // Pairs: from the half list's owner side, as the loop evaluates them; then oriented from the
   // lower id (a negation: law_point is antisymmetric bit for bit).
-  for (std::size_t h = 0; h < pc.hi.size(); ++h) {
-    const std::uint32_t i = pc.hi[h], j = part[h];
-    const Vec<D> d = s.x[j] - s.x[i];
-    const Real rs = s.radius[i] + s.radius[j];
-    const Real R2 = d.squaredNorm();
-    if ((!(R2 < rs * rs) && !windowed) || R2 == 0) continue;
-    const Real R = std::sqrt(R2);
-    const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
-    ContactState<D> c;
-    c.n = d / R;
-    c.delta = rs - R;
-    c.delta_d = c.delta;
-    if (!window(c, s.v[i] - s.v[j])) continue;
-    c.ri = s.radius[i];
-    c.rj = s.radius[j];
-    c.vi = s.v[i];
-    c.vj = s.v[j];
-    c.wi.setZero();
-    c.wj.setZero();
-    if constexpr (kRot) {
-      c.wi = s.w[i];
-      c.wj = s.w[j];
+  const auto& off = nl.offsets();
+  const std::uint32_t n_own = pc.entries > 0 ? static_cast<std::uint32_t>(s.n_owned) : 0;
+  for (std::uint32_t i = 0; i < n_own; ++i)
+    for (std::size_t h = off[i]; h < off[i + 1]; ++h) {
+      const std::uint32_t j = part[h];
+      const Vec<D> d = s.x[j] - s.x[i];
+      const Real rs = s.radius[i] + s.radius[j];
+      const Real R2 = d.squaredNorm();
+      if ((!(R2 < rs * rs) && !windowed) || R2 == 0) continue;
+      const Real R = std::sqrt(R2);
+      const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
+      ContactState<D> c;
+      c.n = d / R;
+      c.delta = rs - R;
+      c.delta_d = c.delta;
+      if (!window(c, s.v[i] - s.v[j])) continue;
+      c.ri = s.radius[i];
+      c.rj = s.radius[j];
+      c.vi = s.v[i];
+      c.vj = s.v[j];
+      c.wi.setZero();
+      c.wj.setZero();
+      if constexpr (kRot) {
+        c.wi = s.w[i];
+        c.wj = s.w[j];
+      }
+      if constexpr (kDamp) c.c_damp = pc.c_pair.empty() ? pc.c_one : pc.c_pair[h];
+      if constexpr (Law::friction::capped) c.stick = stick_of(i, j, false);
+      if constexpr (kSpring) {
+        for (int q = 0; q < kXi; ++q) c.xi[q] = xs ? xs[h * xw + q] : Real(0);
+        c.ktr = pp.kt_ratio;
+      }
+      particles::PairParams p = pp;
+      if (!pc.k_pair.empty()) p.k = pc.k_pair[h];
+      const ContactResult<D> r = law.template evaluate<D>(p, c);
+      ObservedContact<D> o;
+      const bool flip = s.id[j] < s.id[i];
+      const Real sg = flip ? Real(-1) : Real(1);
+      o.a = flip ? j : i;
+      o.b = flip ? i : j;
+      o.n = sg * c.n;
+      o.delta = c.delta;
+      o.force = sg * r.force;
+      o.moment = r.moment;
+      o.elastic = r.elastic;
+      o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
+      o.mu = p.mu;
+      // v_r = (v_i - v_j) + (r_i w_i + r_j w_j) x n: i's contact point relative to j's.
+      Ang<D> sp = Ang<D>::Zero();
+      if constexpr (kRot) sp = c.ri * c.wi + c.rj * c.wj;
+      o.slip = sg * ((c.vi - c.vj) + cross<D>(sp, c.n));
+      emit(o);
     }
-    if constexpr (kDamp) c.c_damp = pc.c_pair.empty() ? pc.c_one : pc.c_pair[h];
-    if constexpr (Law::friction::capped) c.stick = stick_of(i, j, false);
-    if constexpr (kSpring) {
-      for (int q = 0; q < kXi; ++q) c.xi[q] = xs ? xs[h * xw + q] : Real(0);
-      c.ktr = pp.kt_ratio;
-    }
-    particles::PairParams p = pp;
-    if (!pc.k_pair.empty()) p.k = pc.k_pair[h];
-    const ContactResult<D> r = law.template evaluate<D>(p, c);
-    ObservedContact<D> o;
-    const bool flip = s.id[j] < s.id[i];
-    const Real sg = flip ? Real(-1) : Real(1);
-    o.a = flip ? j : i;
-    o.b = flip ? i : j;
-    o.n = sg * c.n;
-    o.delta = c.delta;
-    o.force = sg * r.force;
-    o.moment = r.moment;
-    o.elastic = r.elastic;
-    o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
-    o.mu = p.mu;
-    // v_r = (v_i - v_j) + (r_i w_i + r_j w_j) x n: i's contact point relative to j's.
-    Ang<D> sp = Ang<D>::Zero();
-    if constexpr (kRot) sp = c.ri * c.wi + c.rj * c.wj;
-    o.slip = sg * ((c.vi - c.vj) + cross<D>(sp, c.n));
-    emit(o);
-  }
   // Walls: each owned grain's candidates.
   const auto& walls = *in.walls;
   const auto& woff = nl.wall_offsets();

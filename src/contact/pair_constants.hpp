@@ -1,7 +1,7 @@
 // The contact loop's per-list constants (private to the contact module): what the pair loop
 // (pair_loop.hpp) and the wall loop (wall_loop.hpp) share, resolved at each build of the pair
-// list or of the wall candidates — each half entry's owner, the dashpot coefficients, the step
-// matching's stiffnesses and the fixed-point units of the order-free sums (fixed_sum.hpp).
+// list or of the wall candidates — the dashpot coefficients, the step matching's stiffnesses
+// and the fixed-point units of the order-free sums (fixed_sum.hpp).
 #pragma once
 #include <algorithm>
 #include <cmath>
@@ -16,8 +16,10 @@ namespace {
 
 template <int D, class Law>
 struct PairConstants {
-  /// The half list's owner of entry h: the pair (hi[h], partners[h]), evaluated from hi's side.
-  std::vector<std::uint32_t> hi;
+  /// The half list's entries (offsets()[n_owned]); entry h in [offsets[i], offsets[i + 1]) is
+  /// the pair (i, partners[h]), evaluated from i's side. (No array of the owners: 4 bytes an
+  /// entry, some 12 a ball in a bed, that the loops get from the offsets as they go.)
+  std::size_t entries = 0;
   std::vector<Real> c_pair, c_wall;  ///< dashpot coefficients per half entry / wall candidate
   Real c_one = 0;                    ///< c_pair empty: the one coefficient of every pair
   Real r_one = 0;                    ///< > 0: every grain's radius (prepare_pairs), else 0
@@ -36,14 +38,13 @@ struct PairConstants {
     const auto& nl = *in.list;
     const auto& off = nl.offsets();
     const std::size_t n = s.n_owned;
-    // The list is the half list (neighbor_list.hpp): entry h is the pair (hi[h], partners[h]).
-    if (hi.size() != off[n]) {
-      // An exact size: a doubling vector's spare capacity would be a large bed's peak.
-      std::vector<std::uint32_t>().swap(hi);
-      hi.resize(off[n]);
-    }
-    for (std::size_t i = 0; i < n; ++i)
-      std::fill(hi.begin() + off[i], hi.begin() + off[i + 1], static_cast<std::uint32_t>(i));
+    // The list is the half list (neighbor_list.hpp).
+    entries = off[n];
+    // Per-entry arrays of an exact size: a doubling vector's spare capacity would be a large
+    // bed's peak.
+    auto size_exactly = [&](std::vector<Real>& a) {
+      if (a.size() != entries) std::vector<Real>(entries).swap(a);
+    };
     resolve_units(in);
     // One radius (owned and ghosts): the pair loop reads none (the same bits: r + r,
     // r w_i + r w_j; the wall loop still reads each grain's for its torque and walls).
@@ -53,12 +54,13 @@ struct PairConstants {
     // Hertz from E and nu (PairTable::from_moduli): each entry's k = kr sqrt(R*).
     const bool moduli = in.pairs->from_moduli();
     if (moduli) {
-      k_pair.resize(hi.size());
-      for (std::size_t h = 0; h < hi.size(); ++h) {
-        const std::uint32_t i = hi[h], j = nl.partners()[h];
-        const Real ri = s.radius[i], rj = s.radius[j];
-        k_pair[h] = (*in.pairs)(s.material[i], s.material[j]).kr * std::sqrt(ri * rj / (ri + rj));
-      }
+      size_exactly(k_pair);
+      for (std::size_t i = 0; i < n; ++i)
+        for (std::uint32_t h = off[i]; h < off[i + 1]; ++h) {
+          const std::uint32_t j = nl.partners()[h];
+          const Real ri = s.radius[i], rj = s.radius[j];
+          k_pair[h] = (*in.pairs)(s.material[i], s.material[j]).kr * std::sqrt(ri * rj / (ri + rj));
+        }
     } else if (!in.match) {
       std::vector<Real>().swap(k_pair);
     }
@@ -76,18 +78,19 @@ struct PairConstants {
         std::vector<Real>().swap(c_pair);
         return;
       }
-      c_pair.resize(hi.size());
-      if (in.match) k_pair.resize(hi.size());
-      for (std::size_t h = 0; h < hi.size(); ++h) {
-        const std::uint32_t i = hi[h], j = nl.partners()[h];
-        const auto& p = (*in.pairs)(s.material[i], s.material[j]);
-        const Real im = s.inv_mass[i] + s.inv_mass[j];
-        if (in.match) {
-          matched(*in.match, s.material[i], s.material[j], p.k, im, k_pair[h], c_pair[h]);
-        } else {
-          c_pair[h] = p.two_zeta * std::sqrt(kscale * (moduli ? k_pair[h] : p.k) / im);
+      size_exactly(c_pair);
+      if (in.match) size_exactly(k_pair);
+      for (std::size_t i = 0; i < n; ++i)
+        for (std::uint32_t h = off[i]; h < off[i + 1]; ++h) {
+          const std::uint32_t j = nl.partners()[h];
+          const auto& p = (*in.pairs)(s.material[i], s.material[j]);
+          const Real im = s.inv_mass[i] + s.inv_mass[j];
+          if (in.match) {
+            matched(*in.match, s.material[i], s.material[j], p.k, im, k_pair[h], c_pair[h]);
+          } else {
+            c_pair[h] = p.two_zeta * std::sqrt(kscale * (moduli ? k_pair[h] : p.k) / im);
+          }
         }
-      }
     }
   }
 

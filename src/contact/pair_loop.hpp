@@ -138,31 +138,35 @@ class PairLoop {
     const Real rs1 = r1 + r1;
     const Real reach = p.reach;
     // Locals that flush does not see: the loop keeps them (and the lane count) in registers.
-    const std::uint32_t* const __restrict hi = p.pc.hi.data();
+    const std::uint32_t* const __restrict off = p.in.list->offsets().data();
     const std::uint32_t* const __restrict hj = p.in.list->partners().data();
     const Vec<D>* const __restrict x = s.x.data();
     const Real* const __restrict rr = s.radius.data();
-    const std::size_t nh = p.pc.hi.size();
+    const std::uint32_t n = p.pc.entries > 0 ? static_cast<std::uint32_t>(s.n_owned) : 0;
     std::ptrdiff_t mm = 0;
-    for (std::size_t h = 0; h < nh; ++h) {
-      const std::uint32_t i = hi[h], j = hj[h];
-      const Vec<D> d = x[j] - x[i];
-      const Real rs = kOne ? rs1 : rr[i] + rr[j];
-      const Real R2 = d.squaredNorm();
-      // Closed (R2 < rs^2), or within the onset reach (R2 < lim^2): since reach >= 0
-      // (0 without the window), lim >= rs and lim^2 >= rs^2 (rounding is monotonic), so the
-      // one test R2 < lim^2 is both (and a NaN is kept, as by both).
-      const Real lim = rs + reach;
-      const bool skip = R2 >= lim * lim;
-      if constexpr (kEntry) b.h[mm] = static_cast<std::uint32_t>(h);
-      b.i[mm] = i;
-      b.j[mm] = j;
-      b.r2[mm] = R2;
-      for (int c = 0; c < D; ++c) b.d[c][mm] = d(c);
-      mm += !skip;
-      if (mm == PairBlock<D>::kSize) [[unlikely]] {
-        flush(p, static_cast<int>(mm));
-        mm = 0;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const Vec<D> xi = x[i];
+      const Real ri = kOne ? r1 : rr[i];
+      for (std::uint32_t h = off[i], e = off[i + 1]; h < e; ++h) {
+        const std::uint32_t j = hj[h];
+        const Vec<D> d = x[j] - xi;
+        const Real rs = kOne ? rs1 : ri + rr[j];
+        const Real R2 = d.squaredNorm();
+        // Closed (R2 < rs^2), or within the onset reach (R2 < lim^2): since reach >= 0
+        // (0 without the window), lim >= rs and lim^2 >= rs^2 (rounding is monotonic), so the
+        // one test R2 < lim^2 is both (and a NaN is kept, as by both).
+        const Real lim = rs + reach;
+        const bool skip = R2 >= lim * lim;
+        if constexpr (kEntry) b.h[mm] = static_cast<std::uint32_t>(h);
+        b.i[mm] = i;
+        b.j[mm] = j;
+        b.r2[mm] = R2;
+        for (int c = 0; c < D; ++c) b.d[c][mm] = d(c);
+        mm += !skip;
+        if (mm == PairBlock<D>::kSize) [[unlikely]] {
+          flush(p, static_cast<int>(mm));
+          mm = 0;
+        }
       }
     }
     return static_cast<int>(mm);
@@ -396,7 +400,7 @@ class PairLoop {
   void hat_onset(const Pass& p, int m) const {
     PairBlock<D>& b = block_;
     const Real* IM = p.in.store->inv_mass.data();
-    const Id* CL = p.in.store->clump.data();
+    const Id* CL = p.in.store->with_clumps ? p.in.store->clump.data() : nullptr;  // (no clumps: none)
     // The lanes (PairBlock::fix, set by the block without branches), gathered without them.
     int idx[PairBlock<D>::kSize];
     int nfix = 0;
@@ -408,8 +412,8 @@ class PairLoop {
       const int q = idx[k];
       const std::uint32_t i = b.i[q], j = b.j[q];
       const Vec<D> n = lane_normal(p.law, b, q);
-      const Real fn =
-          onset::hat_dfn(b.cd[q], IM[i] + IM[j], b.delta[q], b.rate[q], p.hw, b.phi[q], CL[i] < 0 && CL[j] < 0);
+      const Real fn = onset::hat_dfn(b.cd[q], IM[i] + IM[j], b.delta[q], b.rate[q], p.hw, b.phi[q],
+                                     !CL || (CL[i] < 0 && CL[j] < 0));
       for (int c = 0; c < D; ++c) b.f[c][q] += fn * n(c);
     }
   }

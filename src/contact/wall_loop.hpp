@@ -145,9 +145,9 @@ class WallLoop {
           if constexpr (kDamp) {
             if (onset) r.force += onset::onset_dfn(c.c_damp, da, db, 2 * hw, c.phi * approach) * c.n;
             if constexpr (kHat)
-              r.force +=
-                  onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi, s.clump[i] < 0) *
-                  c.n;
+              r.force += onset::hat_dfn(c.c_damp, s.inv_mass[i], c.delta, (c.vi - c.vj).dot(c.n), hw, c.phi,
+                                        !s.with_clumps || s.clump[i] < 0) *
+                         c.n;
           }
           fi += r.force;
           if constexpr (kRot) ti += r.torque;

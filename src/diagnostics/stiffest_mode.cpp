@@ -154,9 +154,9 @@ class Lanczos {
     pass(k, &ritz, &u);
     return true;
   }
-  Real dot(const VV& p, const VV& q) const {
+  static Real dot(const VV& p, const VV& q) {
     Real s = 0;
-    for (std::size_t i = 0; i < n_; ++i) s += p[i].template cast<Real>().dot(q[i].template cast<Real>());
+    for (std::size_t i = 0; i < p.size(); ++i) s += p[i].template cast<Real>().dot(q[i].template cast<Real>());
     return s;
   }
 
@@ -233,19 +233,23 @@ NetworkMode network_mode(const ModeInput<D>& in) {
   NetworkMode out;
   if (in.store->n_owned == 0 || !in.law) return out;
   const Network<D> net(in);
-  Lanczos<D> lz(net);
+  using L = Lanczos<D>;
   // (An empty network: the first Lanczos product is zero, lambda 0, and the estimate stays out.)
-  typename Lanczos<D>::VV u, w(net.size());
-  if (!lz.top_vector(u)) return out;
+  typename L::VV u;
+  {  // (its three vectors go before w comes: at the set-up of a large bed this is the peak)
+    L lz(net);
+    if (!lz.top_vector(u)) return out;
+  }
+  typename L::VV w(net.size());
   // The Rayleigh quotient of the Ritz vector, not the Ritz value: in single precision a
   // Lanczos run past an invariant subspace (a single contact) overshoots the top eigenvalue
   // by ~1e-6, the quotient of an actual vector cannot.
-  const Real uu = lz.dot(u, u);
+  const Real uu = L::dot(u, u);
   net.apply(u, w, false);
-  const Real lambda = lz.dot(u, w) / uu;
+  const Real lambda = L::dot(u, w) / uu;
   if (!(lambda > 0)) return out;
   net.apply(u, w, true);
-  const Real uc = lz.dot(u, w);
+  const Real uc = L::dot(u, w);
   out.omega = std::sqrt(lambda);
   out.gd = uc / uu;
   return out;

@@ -422,7 +422,7 @@ void write_checkpoint(MPI_Comm comm, const std::string& dir, CheckpointState st,
     if (nh) attr_write(sg, "hole_counts", H5T_NATIVE_LLONG, st.hole_counts.data(), static_cast<hsize_t>(nh));
     if (nf) attr_write(sg, "feeder_state", H5T_NATIVE_LLONG, st.feeders.data(), static_cast<hsize_t>(4 * nf));
 
-    write_table(file, "/grains", s.n_owned, comm, dxpl, [&](auto&& fn) { s.for_each_migrating_field(fn); });
+    write_table(file, "/grains", s.n_owned, comm, dxpl, [&](auto&& fn) { s.for_each_stored_field(fn); });
     if (bodies)
       write_table(file, "/bodies", bodies->size(), comm, dxpl, [&](auto&& fn) { bodies->for_each_field(fn); });
     if (contacts) {  // the contact history (particles::ContactRecords), one column per component
@@ -530,7 +530,7 @@ void read_checkpoint_grains(MPI_Comm comm, const std::string& path, particles::S
   all = particles::Store<D>{};
   try {
     Handle f(ok(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "cannot open"), H5Fclose);
-    read_table(f, "/grains", [&](auto&& fn) { all.for_each_migrating_field(fn); });
+    read_table(f, "/grains", [&](auto&& fn) { all.for_each_stored_field(fn); });
     all.n_owned = all.size();
   } catch (const H5Fail& e) {
     err = "checkpoint '" + path + "' is damaged or does not fit this build: " + e.what + prev_hint(path);

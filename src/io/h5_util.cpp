@@ -132,6 +132,40 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
   write_sum64(dset, n_local ? sum64(data, n_local * comps, offset * comps) : 0, comm, file);
 }
 
+/// write_rows of n_local int64 rows that all hold `value` (one column), from a buffer of at most
+/// 64 Ki rows written piece by piece (as many collective writes on every rank: the most pieces
+/// a rank needs), not from n_local values made for it.
+void write_filled_rows(hid_t loc, const std::string& name, std::int64_t value, hsize_t n_local, hsize_t offset,
+                       hsize_t total, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
+  constexpr hsize_t kPiece = hsize_t{1} << 16;
+  const std::string op = "dataset '" + name + "'";
+  const hsize_t dims = total;
+  Handle fspace(check(H5Screate_simple(1, &dims, nullptr), file, op), H5Sclose);
+  Handle dset(
+      check(H5Dcreate2(loc, name.c_str(), H5T_STD_I64LE, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
+      H5Dclose);
+  if (total == 0) return;  // (the same on every rank)
+  unsigned long long mine = (n_local + kPiece - 1) / kPiece, pieces = 0;
+  MPI_Allreduce(&mine, &pieces, 1, MPI_UNSIGNED_LONG_LONG, MPI_MAX, comm);
+  const std::vector<std::int64_t> buf(static_cast<std::size_t>(std::min(n_local, kPiece)) + 1, value);
+  std::uint64_t sum = 0;
+  for (hsize_t p = 0; p < pieces; ++p) {
+    const hsize_t at = std::min(n_local, p * kPiece), rows = std::min(n_local, at + kPiece) - at;
+    const hsize_t mdims = std::max<hsize_t>(rows, 1);
+    Handle mspace(check(H5Screate_simple(1, &mdims, nullptr), file, op), H5Sclose);
+    if (rows == 0) {
+      check(H5Sselect_none(mspace), file, op);
+      check(H5Sselect_none(fspace), file, op);
+    } else {
+      const hsize_t start = offset + at;
+      check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, &start, nullptr, &rows, nullptr), file, op);
+      sum += sum64(buf.data(), rows, offset + at);
+    }
+    check(H5Dwrite(dset, H5T_NATIVE_INT64, mspace, fspace, dxpl, buf.data()), file, "write " + op);
+  }
+  write_sum64(dset, sum, comm, file);
+}
+
 /// Dataset [rows] or [rows, cols] of doubles whose data only rank 0 writes (collectively).
 /// It carries its checksum (attribute sum64, of rank 0's data).
 void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,

@@ -69,6 +69,9 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
                 hsize_t offset, hsize_t total, hsize_t comps, hid_t dcpl, hid_t dxpl, MPI_Comm comm,
                 const std::string& file);
 
+void write_filled_rows(hid_t loc, const std::string& name, std::int64_t value, hsize_t n_local, hsize_t offset,
+                       hsize_t total, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file);
+
 void write_root_rows(hid_t loc, const std::string& name, const std::vector<double>& data, hsize_t cols, bool root,
                      hid_t lcpl, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file);
 

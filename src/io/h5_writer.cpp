@@ -57,6 +57,7 @@ struct FrameDataset {
   int components = 1;
   const void* data = nullptr;                   ///< 'i', 'd': this rank's rows
   const std::vector<double>* values = nullptr;  ///< 'g'
+  const IntFieldRef* filled = nullptr;          ///< 'i' without data: rows of one value
 };
 
 /// Every dataset of a frame, in the order they are written: the one list that the frame's
@@ -65,12 +66,14 @@ struct FrameDataset {
 /// or a group), listed here once.
 std::vector<FrameDataset> frame_datasets(const Frame& f) {
   std::vector<FrameDataset> out;
-  for (const auto& fi : f.int_fields) out.push_back({nullptr, 'i', &fi.name, fi.components, fi.data, nullptr});
+  for (const auto& fi : f.int_fields)
+    out.push_back({nullptr, 'i', &fi.name, fi.components, fi.data, nullptr, fi.filled ? &fi : nullptr});
   for (const auto& fd : f.fields) out.push_back({nullptr, 'd', &fd.name, fd.components, fd.data, nullptr});
   for (const auto& g : f.globals) out.push_back({nullptr, 'g', &g.first, 1, nullptr, &g.second});
   for (const auto& sub : f.groups) {
     out.push_back({&sub, 'G', &sub.name, 1, nullptr, nullptr});
-    for (const auto& fi : sub.int_fields) out.push_back({&sub, 'i', &fi.name, fi.components, fi.data, nullptr});
+    for (const auto& fi : sub.int_fields)
+      out.push_back({&sub, 'i', &fi.name, fi.components, fi.data, nullptr, fi.filled ? &fi : nullptr});
     for (const auto& fd : sub.fields) out.push_back({&sub, 'd', &fd.name, fd.components, fd.data, nullptr});
   }
   return out;
@@ -96,7 +99,7 @@ std::string frame_layout(const Frame& f, const std::vector<FrameDataset>& sets, 
     sig += std::string(d.group ? "G" : "") + d.kind + ":" + *d.name;
     if (d.kind == 'd' || (d.kind == 'i' && d.components > 1)) sig += ":" + std::to_string(d.components);
     sig += ";";
-    ok &= d.components >= 1 && (n == 0 || d.data != nullptr);
+    ok &= d.components >= 1 && (n == 0 || d.data != nullptr || (d.filled && d.components == 1));
   }
   return sig;
 }
@@ -404,8 +407,11 @@ void H5Writer::write_frame(const Frame& f) {
       if (d.kind == 'g') {
         write_root_rows(loc, *d.name, *d.values, 1, rank_ == 0, H5P_DEFAULT, dcpl, dxpl, comm_, h5_path_);
       } else if (d.kind == 'i') {
-        write_rows(loc, *d.name, H5T_STD_I64LE, H5T_NATIVE_INT64, d.data, r.n, r.offset, r.total,
-                   static_cast<hsize_t>(d.components), dcpl, dxpl, comm_, h5_path_);
+        if (d.filled)
+          detail::write_filled_rows(loc, *d.name, d.filled->fill, r.n, r.offset, r.total, dcpl, dxpl, comm_, h5_path_);
+        else
+          write_rows(loc, *d.name, H5T_STD_I64LE, H5T_NATIVE_INT64, d.data, r.n, r.offset, r.total,
+                     static_cast<hsize_t>(d.components), dcpl, dxpl, comm_, h5_path_);
         if (!sub) info.int_fields.emplace_back(*d.name, d.components);
       } else {
         write_rows(loc, *d.name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, d.data, r.n, r.offset, r.total,

@@ -113,7 +113,7 @@ void NeighborList<D>::build(const particles::Store<D>& s, Real /*t*/, Real skin)
   auto scan = [&](std::size_t i, auto&& take) {
     const Vec<D> xi = s.x[i];
     const Real ri = s.radius[i];
-    const Id ci = s.clump[i];  // balls of one rigid clump never interact
+    const Id ci = s.with_clumps ? s.clump[i] : Id(-1);  // balls of one rigid clump never interact
     // nor do two fixed grains (both infinitely heavy: no effective mass)
     const bool fi = (s.flags[i] & particles::Store<D>::kFixed) != 0;
     for_each_neighbor_cell<D>(grid, grid.coords(xi), [&](std::int64_t c) {
@@ -191,7 +191,7 @@ std::vector<std::vector<std::uint32_t>> brute_force_pairs(const particles::Store
   std::vector<std::vector<std::uint32_t>> out(s.n_owned);
   for (std::size_t i = 0; i < s.n_owned; ++i) {
     for (std::size_t j = 0; j < s.size(); ++j) {
-      if (j == i || (s.clump[i] >= 0 && s.clump[j] == s.clump[i])) continue;
+      if (j == i || (s.with_clumps && s.clump[i] >= 0 && s.clump[j] == s.clump[i])) continue;
       if ((s.flags[i] & s.flags[j]) & particles::Store<D>::kFixed) continue;
       const Real cut = s.radius[i] + s.radius[j] + skin;
       if ((s.x[j] - s.x[i]).squaredNorm() < cut * cut) out[i].push_back(static_cast<std::uint32_t>(j));

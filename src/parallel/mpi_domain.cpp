@@ -29,12 +29,12 @@ void get(const char*& p, T& v) {
   p += sizeof(T);
 }
 
-/// Bytes of one particle record: every migrating field, in the store's field order.
+/// Bytes of one particle record: every migrating field of s, in the store's field order (the
+/// optional ones as s keeps them: the same on every rank).
 template <int D>
-std::size_t record_bytes() {
-  particles::Store<D> probe;
+std::size_t record_bytes(particles::Store<D>& s) {
   std::size_t n = 0;
-  probe.for_each_migrating_field([&](auto& vec) { n += sizeof(value_of<decltype(vec)>); });
+  s.for_each_migrating_field([&](auto& vec) { n += sizeof(value_of<decltype(vec)>); });
   return n;
 }
 
@@ -45,7 +45,7 @@ std::vector<char> pack_records(particles::Store<D>& s, const std::vector<std::ve
                                std::vector<int>& bytes_to,
                                const std::vector<std::vector<std::uint8_t>>* shift_of = nullptr,
                                const PeriodicBox<D>* box = nullptr) {
-  const std::size_t rec = record_bytes<D>();
+  const std::size_t rec = record_bytes(s);
   std::size_t total = 0;
   for (const auto& l : idx_of) total += l.size();
   std::vector<char> buf(total * rec);
@@ -73,7 +73,7 @@ std::vector<char> pack_records(particles::Store<D>& s, const std::vector<std::ve
 /// Appends the records of buf at the end of the store (as they come: source-rank order).
 template <int D>
 void append_records(particles::Store<D>& s, const std::vector<char>& buf) {
-  const std::size_t n = buf.size() / record_bytes<D>(), old = s.size();
+  const std::size_t n = buf.size() / record_bytes(s), old = s.size();
   s.for_each_migrating_field([&](auto& vec) { vec.resize(old + n); });
   const char* p = buf.data();
   for (std::size_t k = old; k < old + n; ++k) s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });

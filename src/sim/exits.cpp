@@ -126,7 +126,8 @@ typename Exits<D>::Scan Exits<D>::scan(particles::Store<D>& s, const std::vector
   for (std::size_t i = 0; i < n && out.error.empty() && any; ++i) {
     const Vec<D>& x = s.x[i];
     // (members of clumps: their body is counted below, once; fixed grains are never counted)
-    if (fl && !(s.flags[i] & (particles::Store<D>::kCounted | particles::Store<D>::kFixed)) && s.clump[i] < 0) {
+    if (fl && !(s.flags[i] & (particles::Store<D>::kCounted | particles::Store<D>::kFixed)) &&
+        (!s.with_clumps || s.clump[i] < 0)) {
       const Vec<D> rel = x - ff.o;
       if (rel.dot(ff.nrm) < 0) {  // the centre passed below the floor's plane
         const int hole = ff.hole_of(rel, s.radius[i]);

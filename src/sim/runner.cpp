@@ -3,6 +3,9 @@
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
+#if __has_include(<malloc.h>)
+#include <malloc.h>  // (glibc: malloc_trim)
+#endif
 
 #include <cerrno>
 #include <chrono>
@@ -45,6 +48,18 @@ std::string case_file_of(const io::CaseConfig& c) {
   return ec ? std::string() : p.lexically_normal().string();
 }
 
+/// The set-up's freed temporaries (the grain specs, the stiffest-mode estimate's vectors) go
+/// back to the system. glibc keeps blocks freed inside its heap resident until they are reused,
+/// and the arrays that come next (the list, the estimate's vectors, Verlet's half-step
+/// velocities) are not always placed in them: 1 000 000 balls, Verlet, 250.9 bytes a ball at
+/// peak without (bench/notes/bed3d.md). (Not a lower mmap threshold instead: page-aligned arrays
+/// made the stepping 4 % slower.)
+void release_freed_memory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
 template <int D>
 io::Frame make_frame(const Simulation<D>& sim) {
   const auto& s = sim.store();
@@ -53,8 +68,8 @@ io::Frame make_frame(const Simulation<D>& sim) {
   f.step = sim.step_count();
   f.n_local = s.n_owned;
   f.int_fields.push_back({"id", s.id.data()});
-  f.int_storage.emplace_back(s.n_owned, sim.domain().rank());  // for `granula render --color-by rank`
-  f.int_fields.push_back({"rank", f.int_storage.back().data()});
+  // (for `granula render --color-by rank`)
+  f.int_fields.push_back({"rank", nullptr, 1, true, static_cast<std::int64_t>(sim.domain().rank())});
   f.fields.push_back({"radius", 1, s.radius.data()});
   const auto& box = sim.options().periodic;
   if (box.any()) {
@@ -201,6 +216,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     restore_simulation<D>(*sim, ck, o.restart, comm);
   }
   expect_fed_grains(*sim, c);
+  release_freed_memory();  // (the grain specs)
   sim->initialize();
   std::vector<Feeder<D>> feeders;
   for (std::size_t f = 0; f < c.feeders.size(); ++f) {
@@ -212,8 +228,9 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
     for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
   }
-  BlowupGuard<D> guard(c, *sim);
+  BlowupGuard<D> guard(c, *sim);  // (the stiffest-mode estimate: the set-up's last temporaries)
   if (restart) guard.set_max_speed(ck.guard_max_speed);
+  release_freed_memory();
   StopSignals signals;
 
   RunSummary sum;

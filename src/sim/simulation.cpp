@@ -22,6 +22,8 @@ Simulation<D>::Simulation(SimOptions<D> opt, std::vector<particles::Material> ma
   if (materials_.empty()) throw InputError("a simulation needs at least one material");
   if (!(opt_.dt > 0)) throw InputError("the time step must be > 0");
   if (opt_.periodic.any()) domain_->set_periodic(opt_.periodic);
+  // The clump ids from the first clump template on, the image counters with periodic axes.
+  store_.use_optional(false, opt_.periodic.any());
 }
 
 template <int D>
@@ -63,6 +65,7 @@ int Simulation<D>::add_clump_template(clumps::Template<D> t) {
   if (opt_.periodic.any())
     throw InputError("clump '" + t.name + "': periodic boundaries do not take rigid clumps yet");
   if (!clumps_) clumps_ = std::make_unique<clumps::System<D>>();
+  store_.use_optional(true, store_.with_images);  // (every rank adds the same templates)
   if (initialized_) body_.bodies = clumps_.get();
   return clumps_->add_template(std::move(t));
 }

@@ -34,6 +34,7 @@ void Simulation<D>::restore(const RunState& s, particles::Store<D> owned, clumps
   if (s.hole_counts.size() != counts.size())
     throw InputError("the checkpoint has " + std::to_string(s.hole_counts.size()) + " hole counters, the case " +
                      std::to_string(counts.size()));
+  owned.use_optional(store_.with_clumps, store_.with_images);  // (a checkpoint holds both)
   store_ = std::move(owned);
   store_.n_owned = store_.size();
   maxima_.valid = false;

@@ -31,6 +31,10 @@ struct IntFieldRef {
   std::string name;
   const std::int64_t* data = nullptr;
   int components = 1;  ///< > 1: rows of that many (a connectivity; the periodic image counters)
+  /// filled: no data, every one of this rank's rows is `fill` (one component), written from a
+  /// small buffer (e.g. the owning rank: no 8 bytes a grain made for the frame).
+  bool filled = false;
+  std::int64_t fill = 0;
 };
 
 /// Per-item datasets of another kind of item in a frame, with its own count, written as the

@@ -31,11 +31,15 @@ struct Store {
   AlignedVector<A> w;               ///< angular velocity
   std::vector<std::uint8_t> flags;  ///< kCounted: fell through a hole and was counted; kFixed
   /// Rigid clumps (clumps/clumps.hpp): the body id of a member ball (the id of its first
-  /// member; member k has id body + k), -1 for a single ball.
+  /// member; member k has id body + k), -1 for a single ball. Empty unless with_clumps.
   std::vector<Id> clump;
   /// Periodic boundaries (parallel/periodic.hpp): the periods the grain crossed along each axis
-  /// (unwrapped position x + image L); zero without periodic axes.
+  /// (unwrapped position x + image L). Empty unless with_images.
   std::vector<Eigen::Matrix<std::int32_t, D, 1>> image;
+  /// Whether clump and image are kept (one grain each) or empty: a scene pays for them only
+  /// where it has clumps or periodic axes (20 bytes a ball in 3D). On in a Store made by hand;
+  /// the simulation turns them off (use_optional). Every rank has the same.
+  bool with_clumps = true, with_images = true;
 
   // Forces and torques of the last evaluation. They travel with the particle because velocity
   // Verlet starts each step from them; on ghosts they are never read.
@@ -56,22 +60,42 @@ struct Store {
   std::size_t size() const { return id.size(); }
   std::size_t n_ghost() const { return id.size() - n_owned; }
 
-  /// Calls f(vec) for every field that travels with a particle (migration, ghosts, removal).
+  /// Calls f(vec) for every field that travels with a particle (migration, ghosts, removal):
+  /// the optional ones (clump, image) where the store keeps them.
   template <class F>
   void for_each_migrating_field(F&& fn) {
-    fn(id);
-    fn(material);
-    fn(radius);
-    fn(inv_mass);
-    fn(inv_inertia);
-    fn(x);
-    fn(v);
-    fn(w);
-    fn(flags);
-    fn(clump);
-    fn(image);
-    fn(f);
-    fn(tq);
+    each_field(fn, [&](auto& vec, bool on, const auto&) {
+      if (on) fn(vec);
+    });
+  }
+
+  /// Every field a checkpoint stores, in its column order: the migrating fields, the optional
+  /// ones always (an absent one as a temporary of its default: -1, zero). fn may resize them
+  /// (a read): the optional fields are then on (use_optional turns them off again).
+  template <class F>
+  void for_each_stored_field(F&& fn) {
+    each_field(fn, [&](auto& vec, bool& on, const auto& dflt) {
+      if (on) {
+        fn(vec);
+        return;
+      }
+      std::decay_t<decltype(vec)> tmp(n_owned, dflt);
+      fn(tmp);
+      if (tmp.size() != n_owned) {  // (read into: keep what was read, and the field is on)
+        vec.swap(tmp);
+        on = true;
+      }
+    });
+  }
+
+  /// Keeps (filled with the defaults where they were off) or frees the optional fields.
+  void use_optional(bool clumps, bool images) {
+    if (clumps && !with_clumps) clump.assign(size(), -1);
+    if (!clumps) std::vector<Id>().swap(clump);
+    if (images && !with_images) image.assign(size(), Eigen::Matrix<std::int32_t, D, 1>::Zero());
+    if (!images) std::vector<Eigen::Matrix<std::int32_t, D, 1>>().swap(image);
+    with_clumps = clumps;
+    with_images = images;
   }
 
   /// Room for n particles in every field (a set-up that knows its count avoids the
@@ -90,8 +114,8 @@ struct Store {
     v.push_back(vv);
     w.push_back(ww);
     flags.push_back(0);
-    clump.push_back(-1);
-    image.push_back(Eigen::Matrix<std::int32_t, D, 1>::Zero());
+    if (with_clumps) clump.push_back(-1);
+    if (with_images) image.push_back(Eigen::Matrix<std::int32_t, D, 1>::Zero());
     f.push_back(V::Zero());
     tq.push_back(A::Zero());
   }
@@ -122,6 +146,26 @@ struct Store {
       for (std::size_t j = 0; j < perm.size(); ++j) tmp[j] = vec[perm[j]];
       vec.swap(tmp);
     });
+  }
+
+ private:
+  /// The one list of the per-grain fields, in their order: fn(vec) for each, opt(vec, on,
+  /// default) for the optional ones.
+  template <class F, class Opt>
+  void each_field(F& fn, Opt&& opt) {
+    fn(id);
+    fn(material);
+    fn(radius);
+    fn(inv_mass);
+    fn(inv_inertia);
+    fn(x);
+    fn(v);
+    fn(w);
+    fn(flags);
+    opt(clump, with_clumps, Id(-1));
+    opt(image, with_images, Eigen::Matrix<std::int32_t, D, 1>::Zero().eval());
+    fn(f);
+    fn(tq);
   }
 };
 
