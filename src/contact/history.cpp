@@ -111,7 +111,7 @@ void ContactHistory::attach_walls(const particles::Store<D>& s, const neighbor::
 void ContactHistory::restore_from(particles::ContactRecords& in, bool consume) {
   const std::size_t n = key_i_.size(), w = static_cast<std::size_t>(width_);
   state_.assign(n * w, 0);
-  next_.assign(n * w, 0);
+  if (!in_place_) next_.assign(n * w, 0);
   seen_.assign(n, 0);
   if (!in.empty()) {
     std::unordered_map<std::pair<Id, Id>, std::size_t, KeyHash> at;
@@ -127,7 +127,7 @@ void ContactHistory::restore_from(particles::ContactRecords& in, bool consume) {
 }
 
 void ContactHistory::begin_stage(bool first, bool last) {
-  if (first) next_ = state_;
+  if (first && !in_place_) next_ = state_;
   if (last) std::fill(seen_.begin(), seen_.end(), 0);
 }
 
@@ -135,7 +135,7 @@ void ContactHistory::end_stage(bool last) {
   if (!last) return;
   const auto w = static_cast<std::size_t>(width_);
   for (std::size_t h = 0; h < seen_.size(); ++h)
-    if (!seen_[h]) std::fill_n(next_.data() + h * w, w, Real(0));
+    if (!seen_[h]) std::fill_n(proposal() + h * w, w, Real(0));
 }
 
 template void ContactHistory::attach<2>(const particles::Store<2>&, const neighbor::NeighborList<2>&,

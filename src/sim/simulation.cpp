@@ -184,6 +184,11 @@ void Simulation<D>::initialize() {
     const bool springs = contact::history_has(kind, "spring") || contact::history_has(kind, "rolling");
     history_ = std::make_unique<contact::ContactHistory>(w, springs && D == 3);
     if (springs || contact::history_has(kind, "jkr")) wall_history_ = std::make_unique<contact::ContactHistory>(w);
+    // Velocity Verlet evaluates the forces once a step and rejects none: the proposal can be
+    // the committed state (ContactHistory::set_in_place; 24 bytes a 3D spring's entry).
+    const bool one_stage = opt_.scheme == integrate::Scheme::Verlet;
+    history_->set_in_place(one_stage);
+    if (wall_history_) wall_history_->set_in_place(one_stage);
   }
   // Velocity Verlet's springs integrate the half-step velocities (ForceInput::v_half).
   half_springs_ = opt_.scheme == integrate::Scheme::Verlet &&

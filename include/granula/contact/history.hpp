@@ -15,6 +15,10 @@
 //   contact that is not acting at the step's last stage has opened: its proposal is zero. The
 //   step commits the proposal (commit); a rejected adaptive step simply starts again from the
 //   committed state. Force evaluations outside a step (the first forces, diagnostics) leave it.
+//   In place (set_in_place: a scheme of one force evaluation a step that never rejects one,
+//   velocity Verlet) the proposal is the committed state itself: each entry is read, then
+//   written, once in the step's one evaluation (the law's columns by the law, the surface
+//   pass's by it), so the bits are those of the two arrays, less 8 bytes a double of state.
 // * Rank invariance: a pair with a ghost is evaluated on both ranks, each from its owned side,
 //   with the same operations on the same bits, so both copies are equal; ids, not indices, key
 //   the records, so the rank count and the store's order do not matter.
@@ -62,10 +66,18 @@ class ContactHistory {
   /// last: the entries the stage did not mark acting have opened; their proposal is zero.
   void end_stage(bool last);
   /// The step is taken: its proposal becomes the committed state.
-  void commit() { state_.swap(next_); }
+  void commit() {
+    if (!in_place_) state_.swap(next_);
+  }
+  /// One array for the committed state and the proposal (the header's comment). Set before the
+  /// first attach.
+  void set_in_place(bool on) {
+    in_place_ = on;
+    if (on) std::vector<Real>().swap(next_);
+  }
 
   const Real* committed() const { return state_.data(); }
-  Real* proposal() { return next_.data(); }
+  Real* proposal() { return in_place_ ? state_.data() : next_.data(); }
   std::vector<char>& acting() { return seen_; }  ///< per entry, set by the force loop at the last stage
 
   /// The ids of entry h's grains (listed under key_i).
@@ -76,6 +88,7 @@ class ContactHistory {
   void restore_from(particles::ContactRecords& in, bool consume);
   int width_;
   bool odd_;
+  bool in_place_ = false;
   std::vector<Id> key_i_, key_j_;
   std::vector<char> j_owned_;
   std::vector<Real> state_, next_;
