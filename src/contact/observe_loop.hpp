@@ -97,6 +97,7 @@ void observe_contacts(const Law& law, const PairConstants<D, Law>& pc, const For
       }
       particles::PairParams p = pp;
       if (!pc.k_pair.empty()) p.k = pc.k_pair[h];
+      if (pc.k_one > 0) p.k = pc.k_one;
       const ContactResult<D> r = law.template evaluate<D>(p, c);
       ObservedContact<D> o;
       const bool flip = s.id[j] < s.id[i];

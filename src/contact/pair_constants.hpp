@@ -24,6 +24,9 @@ struct PairConstants {
   Real c_one = 0;                    ///< c_pair empty: the one coefficient of every pair
   Real r_one = 0;                    ///< > 0: every grain's radius (prepare_pairs), else 0
   std::vector<Real> k_pair, k_wall;  ///< step matching: the stiffness per half entry / wall candidate (else empty)
+  /// > 0 (k_pair empty): Hertz from E and nu with one material and one radius, every pair's
+  /// kr sqrt(R*) (the same bits as per entry; no array, 8 bytes a half entry).
+  Real k_one = 0;
   Real unit = 1;                     ///< resolve_units: the largest reference's unit
   bool two = false;                  ///< some material's unit differs from unit
   std::vector<Real> unit_mat, to_units_mat;
@@ -53,7 +56,11 @@ struct PairConstants {
       if (s.radius[i] != r_one) r_one = 0;
     // Hertz from E and nu (PairTable::from_moduli): each entry's k = kr sqrt(R*).
     const bool moduli = in.pairs->from_moduli();
-    if (moduli) {
+    k_one = 0;
+    if (moduli && r_one > 0 && in.pairs->size() == 1 && !in.match) {
+      std::vector<Real>().swap(k_pair);
+      k_one = (*in.pairs)(0, 0).kr * std::sqrt(r_one * r_one / (r_one + r_one));
+    } else if (moduli) {
       size_exactly(k_pair);
       for (std::size_t i = 0; i < n; ++i)
         for (std::uint32_t h = off[i]; h < off[i + 1]; ++h) {
@@ -70,11 +77,11 @@ struct PairConstants {
       const Real kscale = Law::normal_law::stiffness(1, 1);
       // One material and one mass (a monodisperse bed, owned and ghosts alike): every pair has
       // the same coefficient, the same bits as per pair; no array (8 bytes a half entry).
-      bool uniform = in.pairs->size() == 1 && !in.match && !moduli && s.size() > 0;
+      bool uniform = in.pairs->size() == 1 && !in.match && (!moduli || k_one > 0) && s.size() > 0;
       for (std::size_t i = 1; i < s.size() && uniform; ++i) uniform = s.inv_mass[i] == s.inv_mass[0];
       if (uniform) {
         const auto& p = (*in.pairs)(0, 0);
-        c_one = p.two_zeta * std::sqrt(kscale * p.k / (s.inv_mass[0] + s.inv_mass[0]));
+        c_one = p.two_zeta * std::sqrt(kscale * (moduli ? k_one : p.k) / (s.inv_mass[0] + s.inv_mass[0]));
         std::vector<Real>().swap(c_pair);
         return;
       }

@@ -114,8 +114,9 @@ class PairLoop {
     }
     if (p.in.pairs->size() == 1) {
       const particles::PairParams p0 = (*p.in.pairs)(0, 0);
+      const Real k = pc.k_one > 0 ? pc.k_one : p0.k;  // (Hertz from E and nu: kr sqrt(R*))
       for (int q = 0; q < PairBlock<D>::kSize; ++q) {
-        b.k[q] = p0.k;
+        b.k[q] = k;
         b.mu[q] = p0.mu;
         if constexpr (kSpring) b.ktr[q] = p0.kt_ratio;
       }
