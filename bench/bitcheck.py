@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Bit-identity check of a change that must keep the trajectory: the 12 cases.
+"""Bit-identity check of a change that must keep the trajectory: the 15 cases.
 
 Runs each case for a fixed number of steps with the given executable, then writes a digest
 of every frame (ids, x, v, w, the counters) sorted by grain id into OUT/digests.txt. Two
@@ -9,7 +9,9 @@ builds agree bit for bit when their digest files are equal:
     /usr/bin/python3 bench/bitcheck.py --exe build/granula --out /tmp/bc-new --against /tmp/bc-base
 
 The cases: the 2D tray (RK2 and Verlet), the polydisperse, 3D, dipole and 5-hole trays, the
-clump bed, both all-options decks, the 10 000-ball bed (Verlet and RK2) and the silo.
+clump bed, both all-options decks, the 10 000-ball bed (Verlet and RK2) and the silo; and the
+contact history: the 10 000-ball bed with the tangential spring (Verlet with the tangential
+dashpot, RK2) and the shear cell (Verlet, spring, periodic in x and z, moving plates).
 """
 import argparse
 import hashlib
@@ -58,6 +60,12 @@ def cases(tmp):
         path = os.path.join(tmp, f"bed10k_{integ}.toml")
         _bedlib.granula_case(bed, path, integrator=integ)
         out.append((f"bed10k_{integ}", path, 200))
+    for integ, extra in (("verlet", "\ntangential_damping = true"), ("rk2", "")):
+        path = os.path.join(tmp, f"bed10k_spring_{integ}.toml")
+        _bedlib.granula_case(bed, path, integrator=integ)
+        variant(path, path, [('friction = "regularized"', 'friction = "spring"' + extra)])
+        out.append((f"bed10k_spring_{integ}", path, 300))
+    out.append(("shear_cell", os.path.join(c, "shear_cell", "shear_cell.toml"), 3000))
     return out
 
 
