@@ -420,3 +420,49 @@ positions = [[0.05, 0.05, 0.05]]
 }
 
 }  // namespace
+
+namespace {
+
+/// The overlap of a ball of radius r settled on a fixed ball of radius R_fixed below it (Hertz
+/// from E and nu, a dashpot, gravity), and Hertz's static overlap (m g / (kr sqrt(R*)))^(2/3).
+std::pair<Real, Real> settled_on_fixed(Real R_fixed) {
+  const Real r = 0.005, rho = 2500, g = 9.81;
+  particles::Material mat = test::material(rho, 1, 0.4, 0, 0.5);
+  mat.youngs_modulus = 1e7;
+  mat.poisson_ratio = 0.3;
+  sim::SimOptions<3> o;
+  o.dt = 1e-5;
+  o.scheme = integrate::Scheme::RK2;
+  o.gravity = Vec<3>(0, -g, 0);
+  o.contact.normal = "hertz";
+  o.contact.friction = "capped";
+  o.contact.dashpot = true;
+  auto sim = std::make_unique<sim::Simulation<3>>(o, std::vector<particles::Material>{mat});
+  const int grp = sim->add_fixed_group(geometry::Motion<3>());
+  sim->add_fixed_particle(grp, 0, R_fixed, Vec<3>::Zero());
+  const Id ball = sim->add_particle(0, r, Vec<3>(0, R_fixed + r, 0));  // touching, at rest
+  sim->initialize();
+  for (int n = 0; n < 20000; ++n) sim->step();  // 0.2 s: some 37 periods of the contact
+  const auto& s = sim->store();
+  const std::size_t b = index_of(s, ball);
+  const Real delta = R_fixed + r - s.x[b].norm();
+  const Real m = rho * grain_volume(3, r, 0), Rs = r * R_fixed / (r + R_fixed);
+  const Real kr = particles::PairTable(std::vector<particles::Material>{mat})(0, 0).kr;
+  return {delta, std::pow(m * g / (kr * std::sqrt(Rs)), 2.0 / 3.0)};
+}
+
+}  // namespace
+
+// A fixed grain (inverse mass 0) in a Hertz bed of one material and one radius: the pairs share
+// one stiffness (PairConstants::k_one) while the fixed grain's pair has its own dashpot
+// coefficient. The settled overlap is Hertz's static one, as where the fixed ball is 1e-9 larger
+// and each pair keeps its own stiffness.
+TEST(FixedGrains, ABallSettlesOnAFixedBallOfItsSizeAtHertzsOverlap) {
+  const Real r = 0.005;
+  for (Real R : {r, r * (1 + 1e-9)}) {
+    const auto [delta, expected] = settled_on_fixed(R);
+    std::printf("[ measured ] R_fixed / r - 1 = %.0e: overlap %.9e m, Hertz %.9e m (relative %.1e)\n", R / r - 1, delta,
+                expected, delta / expected - 1);
+    EXPECT_NEAR(delta / expected, 1, 1e-6);
+  }
+}

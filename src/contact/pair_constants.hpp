@@ -95,7 +95,8 @@ struct PairConstants {
           if (in.match) {
             matched(*in.match, s.material[i], s.material[j], p.k, im, k_pair[h], c_pair[h]);
           } else {
-            c_pair[h] = p.two_zeta * std::sqrt(kscale * (moduli ? k_pair[h] : p.k) / im);
+            const Real k = !moduli ? p.k : (k_one > 0 ? k_one : k_pair[h]);
+            c_pair[h] = p.two_zeta * std::sqrt(kscale * k / im);
           }
         }
     }
