@@ -104,6 +104,28 @@ void write_string_attr(hid_t loc, const char* name, const std::string& value, co
   write_attr(loc, name, type, type, padded.data(), file);
 }
 
+namespace {
+
+/// Rows [start, start + rows) of dset (file space fspace, comps columns) from buf, collectively
+/// (rows == 0: empty selections).
+void write_row_range(hid_t dset, hid_t fspace, hid_t mem_type, const void* buf, hsize_t start, hsize_t rows,
+                     hsize_t comps, hid_t dxpl, const std::string& file, const std::string& op) {
+  const int rank = comps == 1 ? 1 : 2;
+  const std::array<hsize_t, 2> mdims{std::max<hsize_t>(rows, 1), comps};
+  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
+  if (rows == 0) {
+    check(H5Sselect_none(mspace), file, op);
+    check(H5Sselect_none(fspace), file, op);
+  } else {
+    const std::array<hsize_t, 2> at{start, 0}, count{rows, comps};
+    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, at.data(), nullptr, count.data(), nullptr), file, op);
+  }
+  static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
+  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, buf ? buf : &dummy), file, "write " + op);
+}
+
+}  // namespace
+
 /// Creates a dataset of global shape [total] or [total, comps]; this rank writes rows
 /// [offset, offset + n_local) collectively (n_local == 0: empty selections).
 /// The dataset carries its checksum (attribute sum64; its elements are 8 bytes).
@@ -111,24 +133,13 @@ void write_rows(hid_t loc, const std::string& name, hid_t file_type, hid_t mem_t
                 hsize_t offset, hsize_t total, hsize_t comps, hid_t dcpl, hid_t dxpl, MPI_Comm comm,
                 const std::string& file) {
   const std::string op = "dataset '" + name + "'";
-  const int rank = comps == 1 ? 1 : 2;
   const std::array<hsize_t, 2> dims{total, comps};
-  Handle fspace(check(H5Screate_simple(rank, dims.data(), nullptr), file, op), H5Sclose);
+  Handle fspace(check(H5Screate_simple(comps == 1 ? 1 : 2, dims.data(), nullptr), file, op), H5Sclose);
   Handle dset(
       check(H5Dcreate2(loc, name.c_str(), file_type, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
       H5Dclose);
   if (total == 0) return;  // no storage to write to (same on every rank)
-  const std::array<hsize_t, 2> mdims{std::max<hsize_t>(n_local, 1), comps};
-  Handle mspace(check(H5Screate_simple(rank, mdims.data(), nullptr), file, op), H5Sclose);
-  if (n_local == 0) {
-    check(H5Sselect_none(mspace), file, op);
-    check(H5Sselect_none(fspace), file, op);
-  } else {
-    const std::array<hsize_t, 2> start{offset, 0}, count{n_local, comps};
-    check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, start.data(), nullptr, count.data(), nullptr), file, op);
-  }
-  static const double dummy = 0;  // H5Dwrite rejects a null buffer even for empty selections
-  check(H5Dwrite(dset, mem_type, mspace, fspace, dxpl, data ? data : &dummy), file, "write " + op);
+  write_row_range(dset, fspace, mem_type, data, offset, n_local, comps, dxpl, file, op);
   write_sum64(dset, n_local ? sum64(data, n_local * comps, offset * comps) : 0, comm, file);
 }
 
@@ -139,8 +150,7 @@ void write_filled_rows(hid_t loc, const std::string& name, std::int64_t value, h
                        hsize_t total, hid_t dcpl, hid_t dxpl, MPI_Comm comm, const std::string& file) {
   constexpr hsize_t kPiece = hsize_t{1} << 16;
   const std::string op = "dataset '" + name + "'";
-  const hsize_t dims = total;
-  Handle fspace(check(H5Screate_simple(1, &dims, nullptr), file, op), H5Sclose);
+  Handle fspace(check(H5Screate_simple(1, &total, nullptr), file, op), H5Sclose);
   Handle dset(
       check(H5Dcreate2(loc, name.c_str(), H5T_STD_I64LE, fspace, H5P_DEFAULT, dcpl, H5P_DEFAULT), file, "create " + op),
       H5Dclose);
@@ -151,17 +161,8 @@ void write_filled_rows(hid_t loc, const std::string& name, std::int64_t value, h
   std::uint64_t sum = 0;
   for (hsize_t p = 0; p < pieces; ++p) {
     const hsize_t at = std::min(n_local, p * kPiece), rows = std::min(n_local, at + kPiece) - at;
-    const hsize_t mdims = std::max<hsize_t>(rows, 1);
-    Handle mspace(check(H5Screate_simple(1, &mdims, nullptr), file, op), H5Sclose);
-    if (rows == 0) {
-      check(H5Sselect_none(mspace), file, op);
-      check(H5Sselect_none(fspace), file, op);
-    } else {
-      const hsize_t start = offset + at;
-      check(H5Sselect_hyperslab(fspace, H5S_SELECT_SET, &start, nullptr, &rows, nullptr), file, op);
-      sum += sum64(buf.data(), rows, offset + at);
-    }
-    check(H5Dwrite(dset, H5T_NATIVE_INT64, mspace, fspace, dxpl, buf.data()), file, "write " + op);
+    write_row_range(dset, fspace, H5T_NATIVE_INT64, buf.data(), offset + at, rows, 1, dxpl, file, op);
+    if (rows > 0) sum += sum64(buf.data(), rows, offset + at);
   }
   write_sum64(dset, sum, comm, file);
 }

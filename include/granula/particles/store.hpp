@@ -70,20 +70,16 @@ struct Store {
   }
 
   /// Every field a checkpoint stores, in its column order: the migrating fields, the optional
-  /// ones always (an absent one as a temporary of its default: -1, zero). fn may resize them
-  /// (a read): the optional fields are then on (use_optional turns them off again).
+  /// ones always (an absent one as a temporary of its default: -1, zero, for a write). A read
+  /// goes into a fresh Store, whose optional fields are on (use_optional then drops them).
   template <class F>
   void for_each_stored_field(F&& fn) {
-    each_field(fn, [&](auto& vec, bool& on, const auto& dflt) {
+    each_field(fn, [&](auto& vec, bool on, const auto& dflt) {
       if (on) {
         fn(vec);
-        return;
-      }
-      std::decay_t<decltype(vec)> tmp(n_owned, dflt);
-      fn(tmp);
-      if (tmp.size() != n_owned) {  // (read into: keep what was read, and the field is on)
-        vec.swap(tmp);
-        on = true;
+      } else {
+        std::decay_t<decltype(vec)> tmp(n_owned, dflt);
+        fn(tmp);
       }
     });
   }
