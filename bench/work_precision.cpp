@@ -60,7 +60,7 @@ template <int D>
 std::unique_ptr<sim::Simulation<D>> make(const particles::Material& m, const Run& r, Real g, const std::string& fr,
                                          Real v_eps) {
   sim::SimOptions<D> o;
-  o.dt = r.scheme == Scheme::RK2Adaptive ? r.dt0 : r.param;
+  o.dt = integrate::integrator(r.scheme).adaptive() ? r.dt0 : r.param;
   o.scheme = r.scheme;
   o.gravity = Vec<D>::Zero();
   o.gravity(1) = -g;
@@ -308,7 +308,7 @@ template <int D>
 std::unique_ptr<sim::Simulation<D>> bed_sim(const std::string& text, const Run& run) {
   io::CaseConfig c = io::parse_case_string(text, "bench");
   c.integrator = integrate::scheme_name(run.scheme);
-  c.dt = run.scheme == Scheme::RK2Adaptive ? run.dt0 : run.param;
+  c.dt = integrate::integrator(run.scheme).adaptive() ? run.dt0 : run.param;
   c.tolerance = run.param;
   auto sim = sim::build_simulation<D>(c);
   sim->initialize();

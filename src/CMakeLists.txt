@@ -33,7 +33,7 @@ set_source_files_properties(contact/force_loop_2d_nodashpot.cpp contact/force_lo
                             PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 
 granula_module(integrate
-  SOURCES integrate/integrators.cpp integrate/stability.cpp
+  SOURCES integrate/integrators.cpp integrate/schemes.cpp integrate/stability.cpp
   DEPS particles)
 
 granula_module(parallel

@@ -111,8 +111,8 @@ void check_head_on(integrate::Scheme scheme) {
       std::printf(
           "[ measured ] %dD %s %s %s, 16 onset phases: |e - e_frictionless| <= %.1e; "
           "tangential velocity and spin after: %.1e, %.1e (capped: %.1e)\n",
-          D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair",
-          rotated ? "rotated" : "axis-aligned", worst, worst_t, worst_w, capped_t);
+          D, integrate::scheme_name(scheme), wall ? "ball-wall" : "ball pair", rotated ? "rotated" : "axis-aligned",
+          worst, worst_t, worst_w, capped_t);
       // The capped law is stable where the slip is of rounding size (the regularised and the
       // exact law chatter there: up to 1e-2 of v, issue 27 item 2).
       EXPECT_LT(capped_t, 1e-9);
@@ -190,7 +190,7 @@ void check_oblique(const char* friction, integrate::Scheme scheme, Real tol_vt, 
   std::printf(
       "[ measured ] %dD %-6s %-11s oblique impacts 5-85 deg x 4 phases, 50 steps a contact: tangential "
       "restitution %+.2e, spin %+.2e, residual slip (sticking, u0 <= 0.9 of the bound) %.1e (all sticking: %.1e)\n",
-      D, scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", friction, worst_vt, worst_spin, worst_slip, near_slip);
+      D, integrate::scheme_name(scheme), friction, worst_vt, worst_spin, worst_slip, near_slip);
 }
 
 /// Two equal balls meeting head-on, spinning oppositely about a common axis a (w and -w): the
@@ -228,8 +228,8 @@ TEST(Friction, OppositeSpinsAboutAnyAxisStayAsTheyAre) {
       std::printf(
           "[ measured ] opposite spins about (%.1f, %.1f, %.1f), %s: capped %.1e, regularized %.1e, exact %.1e "
           "(largest change / (|w| r))\n",
-          a(0), a(1), a(2), scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", capped,
-          opposite_spins("regularized", a, scheme), opposite_spins("exact", a, scheme));
+          a(0), a(1), a(2), integrate::scheme_name(scheme), capped, opposite_spins("regularized", a, scheme),
+          opposite_spins("exact", a, scheme));
       EXPECT_LT(capped, 1e-12) << "axis " << a.transpose();
     }
 }
@@ -293,8 +293,7 @@ void check_incline(const char* friction, integrate::Scheme scheme) {
     const Real expect = rolls ? g * std::sin(th) / (1 + kappa) : g * (std::sin(th) - mu * std::cos(th));
     const Real a = incline_acceleration<D>(friction, deg, mu, scheme);
     std::printf("[ measured ] %dD %-6s %-7s incline %2.0f deg (%s): acceleration %.5f vs %.5f (%+.2e)\n", D,
-                scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", friction, deg, rolls ? "rolls" : "slides", a,
-                expect, a / expect - 1);
+                integrate::scheme_name(scheme), friction, deg, rolls ? "rolls" : "slides", a, expect, a / expect - 1);
     EXPECT_NEAR(a / expect, 1, 1e-2) << D << "D " << friction << " " << deg << " deg";
   }
 }
@@ -333,7 +332,7 @@ TEST(Friction, SpringObliqueImpactsObeyCoulombAndAngularMomentum) {
     std::printf(
         "[ measured ] spring, %s: |spin - lost tangential momentum / kappa| <= %.1e; impulse / Coulomb's "
         "bound - 1 <= %+.1e\n",
-        scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", worst_l, worst_c);
+        integrate::scheme_name(scheme), worst_l, worst_c);
     EXPECT_LT(worst_l, 1e-9);
     EXPECT_LT(worst_c, 1e-3);
   }

@@ -130,8 +130,8 @@ TEST(Impact, DampedRestitutionOverAllOnsetPhases) {
         std::printf(
             "[ measured ] %-6s %-9s zeta %.1f, 16 onset phases: restitution error resolved worst %+.2e spread "
             "%.1e | sampled worst %+.2e spread %.1e\n",
-            scheme == integrate::Scheme::RK2 ? "rk2" : "verlet", wall ? "ball-wall" : "ball pair", zeta, res.worst,
-            res.spread, smp.worst, smp.spread);
+            integrate::scheme_name(scheme), wall ? "ball-wall" : "ball pair", zeta, res.worst, res.spread, smp.worst,
+            smp.spread);
         const bool rk2 = scheme == integrate::Scheme::RK2;
         EXPECT_LT(res.spread, 5e-4) << "zeta " << zeta << (wall ? " wall" : " pair");
         EXPECT_LT(std::abs(res.worst), rk2 ? 2e-3 : 5e-3) << "zeta " << zeta;

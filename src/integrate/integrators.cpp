@@ -9,32 +9,9 @@
 #include "avx512_passes.hpp"
 #include "granula/core/error.hpp"
 #include "granula/core/simd.hpp"
+#include "passes.hpp"
 
 namespace granula::integrate {
-
-Scheme parse_scheme(const std::string& n) {
-  if (n == "rk2" || n == "rk2_midpoint" || n == "midpoint") return Scheme::RK2;
-  if (n == "verlet" || n == "velocity_verlet") return Scheme::Verlet;
-  if (n == "rk4") return Scheme::RK4;
-  if (n == "rk2_adaptive") return Scheme::RK2Adaptive;
-  throw InputError("unknown integrator '" + n + "' (rk2 | verlet | rk4 | rk2_adaptive)");
-}
-const char* scheme_name(Scheme s) {
-  switch (s) {
-    case Scheme::RK2:
-      return "rk2";
-    case Scheme::Verlet:
-      return "verlet";
-    case Scheme::RK4:
-      return "rk4";
-    case Scheme::RK2Adaptive:
-      return "rk2_adaptive";
-  }
-  return "?";
-}
-int force_evaluations(Scheme s) { return s == Scheme::RK4 ? 4 : (s == Scheme::Verlet ? 1 : 2); }
-
-Real capped_friction_window(Scheme s, Real h) { return s == Scheme::Verlet ? 2 * h : h; }
 
 namespace {
 
@@ -265,9 +242,13 @@ bool viscous(const BodyTerms<D>& b) {
   return std::any_of(b.eta.begin(), b.eta.end(), [](Real e) { return e != 0; });
 }
 
+}  // namespace
+
+namespace passes {
+
 template <int D>
-Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec = nullptr,
-         StepMaxima* maxima = nullptr) {
+Real rk2(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real h, const ErrorControl* ec,
+         StepMaxima* maxima) {
   if (b.bodies)
     return ec ? rk2_of<D, true, true, true>(s, rhs, b, t, h, ec, maxima)
               : rk2_of<D, false, true, true>(s, rhs, b, t, h, ec, maxima);
@@ -424,38 +405,6 @@ void rk4(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Rea
   }
 }
 
-}  // namespace
-
-template <int D>
-void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt,
-          StepMaxima* maxima) {
-  if (maxima) *maxima = StepMaxima{};
-  switch (scheme) {
-    case Scheme::RK2:
-      rk2(s, rhs, b, t, dt, nullptr, maxima);
-      break;
-    case Scheme::RK2Adaptive:
-      rk2(s, rhs, b, t, dt);
-      break;
-    case Scheme::Verlet:
-      verlet(s, rhs, b, t, dt, maxima);
-      break;
-    case Scheme::RK4:
-      rk4(s, rhs, b, t, dt);
-      break;
-  }
-}
-
-template <int D>
-void prime(Scheme scheme, Rhs<D>& rhs, Real t) {
-  if (scheme == Scheme::Verlet) rhs.forces(t);
-}
-
-template <int D>
-Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& b, Real t, Real dt, const ErrorControl& ec) {
-  return rk2(s, rhs, b, t, dt, &ec);
-}
-
 template <int D>
 void restore(particles::Store<D>& s, const BodyTerms<D>& b) {
   for (std::size_t i = 0; i < s.n_owned; ++i) {
@@ -467,13 +416,14 @@ void restore(particles::Store<D>& s, const BodyTerms<D>& b) {
   if (b.bodies) b.bodies->restore(s);
 }
 
-template Real rk2_embedded<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, const ErrorControl&);
-template Real rk2_embedded<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, const ErrorControl&);
+template Real rk2<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, const ErrorControl*, StepMaxima*);
+template Real rk2<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, const ErrorControl*, StepMaxima*);
+template void verlet<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, StepMaxima*);
+template void verlet<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, StepMaxima*);
+template void rk4<2>(particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real);
+template void rk4<3>(particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real);
 template void restore<2>(particles::Store<2>&, const BodyTerms<2>&);
 template void restore<3>(particles::Store<3>&, const BodyTerms<3>&);
-template void step<2>(Scheme, particles::Store<2>&, Rhs<2>&, const BodyTerms<2>&, Real, Real, StepMaxima*);
-template void step<3>(Scheme, particles::Store<3>&, Rhs<3>&, const BodyTerms<3>&, Real, Real, StepMaxima*);
-template void prime<2>(Scheme, Rhs<2>&, Real);
-template void prime<3>(Scheme, Rhs<3>&, Real);
 
+}  // namespace passes
 }  // namespace granula::integrate

@@ -1,7 +1,5 @@
 #include "granula/integrate/stability.hpp"
 
-#include "granula/core/ode.hpp"
-
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -9,40 +7,21 @@
 namespace granula::integrate {
 namespace {
 
-// The one-step map of each scheme on the test mode, unscaled. Verlet carries the force of its
-// last evaluation, so its state is (x, v, f); its dashpot sees the velocity predicted at the
-// new time, v_{n+1/2} + (h/2) f_n, as integrators.cpp gives it.
+// The one-step map of each scheme on the test mode, unscaled, from the scheme's own test-system
+// step (Integrator::oscillator_step). A scheme whose force is part of its state (Verlet) has
+// the state (x, v, f); the others (x, v).
 Eigen::Matrix3d raw_map(Scheme s, const Mode& m, Real h) {
-  const Real w2 = m.omega * m.omega, eta = m.eta, gd = m.gd;
-  auto acc = [&](Real x, Real v) { return -w2 * x - (gd + eta) * v; };
+  const Integrator& sc = integrator(s);
+  const Real w2 = m.omega * m.omega;
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
   for (int c = 0; c < 3; ++c) {
     Real x = c == 0 ? 1 : 0, v = c == 1 ? 1 : 0, f = c == 2 ? 1 : 0;
-    switch (s) {
-      case Scheme::RK2:
-      case Scheme::RK2Adaptive: {  // the same step; the controller is not part of the map
-        const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x, v);
-        const Real xn = x + h * vm, vn = v + h * acc(xm, vm);
-        x = xn;
-        v = vn;
-        break;
-      }
-      case Scheme::Verlet: {
-        const Real vh = v + 0.5 * h * (f - eta * v);
-        x = x + h * vh;
-        f = -w2 * x - gd * (vh + 0.5 * h * f);
-        v = (vh + 0.5 * h * f) / (1 + 0.5 * h * eta);
-        break;
-      }
-      case Scheme::RK4:
-        rk4_step_1d(acc, x, v, h);
-        break;
-    }
+    sc.oscillator_step(x, v, f, h, w2, m.eta, m.gd);
     M(0, c) = x;
     M(1, c) = v;
     M(2, c) = f;
   }
-  if (s != Scheme::Verlet) M(2, 2) = 0;  // f is not part of their state
+  if (!sc.forces_in_state()) M(2, 2) = 0;  // f is not part of their state
   return M;
 }
 
@@ -107,31 +86,14 @@ Real impact_rebound_energy(Scheme s, Real w_dt, int phases) {
   // Below 1e-3 the gain is under 2.4e-7 and falls with the step: reported as at 1e-3, so that
   // the contact's pi / h steps stay few.
   const Real h = std::max<Real>(w_dt, 1e-3);
-  auto acc = [](Real x) { return x > 0 ? -x : Real(0); };  // omega = 1, overlap x
+  const Integrator& sc = integrator(s);
   Real worst = 0;
   for (int p = 0; p < phases; ++p) {
-    Real x = -(1 + static_cast<Real>(p) / phases) * h, v = 1, f = acc(x);
+    Real x = -(1 + static_cast<Real>(p) / phases) * h, v = 1, f = Integrator::impact_force(x);  // omega = 1
     bool touched = false;
     int after = -1;
     for (long long k = 0; k < 10000 && after < 3; ++k) {  // pi / h + a few steps
-      switch (s) {
-        case Scheme::Verlet: {
-          const Real vh = v + 0.5 * h * f;
-          x += h * vh;
-          f = acc(x);
-          v = vh + 0.5 * h * f;
-          break;
-        }
-        case Scheme::RK4:
-          rk4_step_1d([&](Real xx, Real) { return acc(xx); }, x, v, h);
-          break;
-        default: {  // the midpoint rule (rk2, and rk2_adaptive's step)
-          const Real xm = x + 0.5 * h * v, vm = v + 0.5 * h * acc(x);
-          v += h * acc(xm);
-          x += h * vm;
-          break;
-        }
-      }
+      sc.impact_step(x, v, f, h);
       if (x > 0) touched = true;
       if (touched && x <= 0 && v < 0) ++after;  // out of contact and receding: 3 more steps
     }

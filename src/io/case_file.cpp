@@ -13,6 +13,7 @@
 #include "granula/contact/law_registry.hpp"
 #include "granula/contact/rolling_cohesion.hpp"
 #include "granula/core/error.hpp"
+#include "granula/integrate/integrators.hpp"
 #include "toml_reader.hpp"
 
 namespace granula::io {
@@ -73,19 +74,22 @@ void read_simulation(Reader& top, CaseConfig& c) {
   c.dt = sim.positive("dt");
   c.dt_line = sim.line_of_key("dt");
   c.duration = sim.positive("duration");
-  c.integrator = sim.choice("integrator", "rk2", {"rk2", "verlet", "rk4", "rk2_adaptive"});
+  std::vector<std::string> schemes;  // (the integrate module's registry)
+  for (const integrate::Scheme sc : integrate::schemes()) schemes.emplace_back(integrate::scheme_name(sc));
+  c.integrator = sim.choice("integrator", "rk2", schemes);
+  const bool adaptive = integrate::integrator(integrate::parse_scheme(c.integrator)).adaptive();
   c.decomposition = sim.choice("decomposition", "slabs", {"slabs", "metis"});
   // A fixed step longer than the run would make it run no step at all (duration / dt rounds to 0).
-  if (c.integrator != "rk2_adaptive" && c.dt > c.duration)
+  if (!adaptive && c.dt > c.duration)
     sim.fail("dt", "is " + format_number(c.dt) + " s, longer than the duration (" + format_number(c.duration) +
                        " s): the run would take no step");
   // A run of more steps than kMaxSteps would not end (a mistyped dt): 1e15 steps are 32 years
   // at 10^6 steps/s.
-  if (c.integrator != "rk2_adaptive" && !(c.duration / c.dt <= kMaxSteps))
+  if (!adaptive && !(c.duration / c.dt <= kMaxSteps))
     sim.fail("dt", "gives duration / dt = " + format_number(c.duration / c.dt) + " steps, " +
                        format_number(c.duration / c.dt / 1e6 / 86400) + " days at 10^6 steps/s; at most " +
                        format_number(kMaxSteps));
-  if (c.integrator == "rk2_adaptive") {  // dt is then the first step
+  if (adaptive) {  // dt is then the first step
     c.tolerance = sim.positive("tolerance", 1e-4);
     c.dt_min = sim.nonneg("dt_min", 0);
     c.dt_max = sim.nonneg("dt_max", 0);
@@ -132,7 +136,7 @@ void read_simulation(Reader& top, CaseConfig& c) {
   if (!c.periodic.empty() && c.domain_min.empty())
     sim.fail("periodic", "needs the domain box: give domain_min and domain_max (the period is its extent)");
   c.periodic_line = sim.line_of_key("periodic");
-  if (!c.periodic.empty() && c.integrator == "rk2_adaptive")
+  if (!c.periodic.empty() && adaptive)
     sim.fail("periodic", "does not take integrator = \"rk2_adaptive\": its error norm scales with the positions, "
                          "so a grain's step would change when it is wrapped (take rk2, verlet or rk4)");
   sim.finish();
@@ -168,7 +172,8 @@ void read_contact(Reader& top, CaseConfig& c) {
                                "' contact has no fixed frequency)");
     if (c.contact.match_step && c.contact.friction == "spring")
       r.fail("match_step", "is for the memoryless friction laws, not friction = \"spring\"");
-    if (c.contact.match_step && c.integrator != "rk2" && c.integrator != "verlet")
+    if (c.contact.match_step &&
+        integrate::integrator(integrate::parse_scheme(c.integrator)).matched_onset() == integrate::MatchedOnset::None)
       r.fail("match_step", "needs integrator = \"rk2\" or \"verlet\" (a fixed step the contact is matched to)");
     r.finish();
   } else {

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "granula/integrate/integrators.hpp"
+
 namespace granula::io::detail {
 
 namespace {
@@ -173,7 +175,7 @@ void read_feeders(Reader& top, CaseConfig& c) {
     f.interval = r.positive("interval", 0.01);
     // One batch a step at most: batches due faster than the step would fall behind the time
     // (the grains fed at rate x dt / interval of the rate asked for).
-    if (c.integrator != "rk2_adaptive" && f.interval < c.dt)
+    if (!integrate::integrator(integrate::parse_scheme(c.integrator)).adaptive() && f.interval < c.dt)
       r.fail("interval", "is " + format_number(f.interval) + " s" + (r.has("interval") ? "" : " (the default)") +
                              ", shorter than the step dt = " + format_number(c.dt) +
                              " s: the feeder inserts one batch a step at most (give interval >= dt)");

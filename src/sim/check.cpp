@@ -160,16 +160,19 @@ integrate::StabilityReport print_stability(const io::CaseConfig& c, const Simula
       << mode.eta << " 1/s, dashpot 2 zeta omega = " << mode.gd << " 1/s, contact time pi/omega = " << rep.contact_time
       << " s\n";
   out << "critical step:";
-  for (auto sc : {integrate::Scheme::RK2, integrate::Scheme::Verlet, integrate::Scheme::RK4})
-    out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, mode) << " s";
+  for (auto sc : integrate::schemes())
+    if (!integrate::integrator(sc).adaptive())  // (rk2_adaptive's is rk2's)
+      out << "  " << integrate::scheme_name(sc) << " " << integrate::critical_step(sc, mode) << " s";
   out << "\n";
-  if (scheme == integrate::Scheme::RK2) {
-    const Real y = mode.omega * c.dt;
-    out << "RK2 energy growth without damping: (w dt)^4/4 = " << y * y * y * y / 4 << " per step\n";
+  if (mode.omega > 0 && !integrate::integrator(scheme).adaptive()) {  // a map that grows undamped (RK2: (w dt)^4 / 4)
+    const integrate::Mode bare{mode.omega, 0, 0, 0};
+    const Real a = integrate::amplification(scheme, bare, c.dt);
+    if (a > 1 + 1e-14)
+      out << integrate::scheme_name(scheme) << " energy growth without damping: " << a * a - 1 << " per step\n";
   }
   out << "this step:   dt = " << c.dt << " s = " << c.dt / rep.contact_time << " contact times; amplification "
       << 1 + rep.growth_per_step << " per step, " << 1 + rep.growth_per_contact << " per contact time\n";
-  if (scheme != integrate::Scheme::RK2Adaptive && mode.omega > 0) {
+  if (!integrate::integrator(scheme).adaptive() && mode.omega > 0) {
     // Stability is not accuracy: a brief impact at a few steps per contact gains energy at any
     // stable step (bench/stability's 10 m/s impact).
     const Real gain = integrate::impact_rebound_energy(scheme, mode.omega * c.dt);
@@ -244,7 +247,7 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
         << " m/s a sticking contact's slip decays at mu F_n (1 + m r^2 / J) / (m v_eps) ~ " << rate
         << " 1/s at the bottom (the weight of " << layers << " layers): steps above ~2 / rate = " << 2 / rate
         << " s let sticking contacts chatter (bounded by mu F_n; stable)";
-    if (scheme == integrate::Scheme::RK2Adaptive)
+    if (integrate::integrator(scheme).adaptive())
       out << "; rk2_adaptive resolves it and takes steps of about that size or less (a larger friction_v_eps allows "
              "larger ones)";
     out << "; friction = \"capped\" sticks at any step\n";
@@ -256,10 +259,14 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
     out << "friction:    below friction_v_eps = " << c.contact.v_eps
         << " m/s a sticking contact's slip decays at mu F_n (1 + m r^2 / J) / (m v_eps), which exceeds 2 / dt at "
            "ordinary steps for impacts too: sticking contacts chatter; friction = \"capped\" sticks at any step\n";
-  if (mu > 0 && c.contact.friction == "capped")
+  if (mu > 0 && c.contact.friction == "capped") {
+    const Real window = integrate::integrator(scheme).friction_window(1);  // in steps
     out << "friction:    capped: a sticking contact's slip is stopped within "
-        << (scheme == integrate::Scheme::Verlet ? "two steps" : "the step")
+        << (window == 1   ? std::string("the step")
+            : window == 2 ? std::string("two steps")
+                          : std::to_string(window) + " steps")
         << " (F_t <= m_t |u| / h); sliding, it is the exact Coulomb law\n";
+  }
 }
 
 /// The verdict. Exit 1 ("UNSTABLE") means the step blows the run up: the stiffest mode grows by

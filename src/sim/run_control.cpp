@@ -62,8 +62,7 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
   max_overlap_ = c.max_overlap;
   const auto scheme = integrate::parse_scheme(c.integrator);
   const auto mode = sim.stiffest_mode();  // collective
-  critical_ =
-      integrate::critical_step(scheme == integrate::Scheme::RK2Adaptive ? integrate::Scheme::RK2 : scheme, mode);
+  critical_ = integrate::critical_step(scheme, mode);  // (rk2_adaptive: the midpoint rule's map)
   scheme_ = integrate::scheme_name(scheme);
   if (const char* e = std::getenv("GRANULA_TEST_INJECT_NAN")) inject_nan_at_ = std::atoll(e);
 

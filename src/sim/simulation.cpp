@@ -20,10 +20,9 @@ void Simulation<D>::initialize() {
     if (!normal_law().constant_stiffness)
       throw InputError("match_step needs a normal law of constant stiffness (linear): a '" + opt_.contact.normal +
                        "' contact has no fixed frequency");
-    if (opt_.scheme != integrate::Scheme::RK2 && opt_.scheme != integrate::Scheme::Verlet)
-      throw InputError(
-          "match_step needs a fixed step with rk2 or verlet (rk4 would need a negative dashpot, "
-          "rk2_adaptive changes its step)");
+    if (scheme().matched_onset() == integrate::MatchedOnset::None)
+      throw InputError(std::string("match_step needs a fixed step with rk2 or verlet (") + scheme().name() +
+                       " has no matched map: rk4 would need a negative dashpot, rk2_adaptive changes its step)");
     opt_.contact.dashpot = true;  // the matched dashpot is > 0 even for zeta = 0 (RK2)
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
@@ -90,17 +89,17 @@ void Simulation<D>::initialize() {
     if (springs || contact::history_has(kind, "jkr")) wall_history_ = std::make_unique<contact::ContactHistory>(w);
     // Velocity Verlet evaluates the forces once a step and rejects none: the proposal can be
     // the committed state (ContactHistory::set_in_place; 24 bytes a 3D spring's entry).
-    const bool one_stage = opt_.scheme == integrate::Scheme::Verlet;
+    const bool one_stage = scheme().single_stage();
     history_->set_in_place(one_stage);
     if (wall_history_) wall_history_->set_in_place(one_stage);
   }
   // Velocity Verlet's springs integrate the half-step velocities (ForceInput::v_half).
-  half_springs_ = opt_.scheme == integrate::Scheme::Verlet &&
-                  (contact::history_has(kind, "spring") || contact::history_has(kind, "rolling"));
+  half_springs_ =
+      scheme().half_step_springs() && (contact::history_has(kind, "spring") || contact::history_has(kind, "rolling"));
   initialized_ = true;
   apply_fixed(t_);  // (the lists are built on the fixed grains' places at t)
   rebuild();
-  if (!restored_) integrate::prime<D>(opt_.scheme, *this, t_);  // restored: f, tq as stored
+  if (!restored_) scheme().prime(*this, t_);  // restored: f, tq as stored
 }
 
 template <int D>
@@ -242,7 +241,7 @@ void Simulation<D>::rebuild_walls(Real dp, particles::ContactRecords* records) {
 template <int D>
 void Simulation<D>::tune_skin() {
   if (!auto_skin_ || last_rebuild_step_ < 0) return;
-  const long long evals = (step_ - last_rebuild_step_) * integrate::force_evaluations(opt_.scheme);
+  const long long evals = (step_ - last_rebuild_step_) * scheme().force_evaluations();
   if (evals < kSkinGrowBelow)
     skin_ = std::min(kSkinStep * skin_, skin_hi_);
   else if (evals > kSkinShrinkAbove)
@@ -316,14 +315,16 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
   if (half) fixed_.half_velocities(store_, t_half);
   domain_->update_ghosts(store_, half);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t};
-  in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
+  in.step = scheme().friction_window(opt_.dt);
   if (window > 0 && opt_.contact.resolve_onset) {
     // The largest speed of this rank's owned and ghost grains bounds every relative speed it
     // evaluates: it only selects the pairs whose exact test runs (no reduction needed).
-    // Step matching with RK2: its midpoint stage (the one with a window) starts from x0, and
-    // the same pass bounds the grains' moves since then.
-    const bool from_x0 =
-        opt_.contact.match_step && opt_.scheme == integrate::Scheme::RK2 && store_.x0.size() >= store_.size();
+    // Step matching, the scheme's onset policy (integrate::MatchedOnset): from the step's start
+    // (RK2: its midpoint stage, the one with a window, starts from x0, and the same pass bounds
+    // the grains' moves since then) or the Stormer hat (velocity Verlet).
+    const integrate::MatchedOnset onset =
+        opt_.contact.match_step ? scheme().matched_onset() : integrate::MatchedOnset::None;
+    const bool from_x0 = onset == integrate::MatchedOnset::FromStepStart && store_.x0.size() >= store_.size();
     // The integrator's bound of the owned grains (ForceCall::v2_owned: the same maximum) leaves
     // only the ghosts to this pass.
     Real v2 = 0, d2 = 0;
@@ -336,8 +337,7 @@ void Simulation<D>::forces(Real t, const integrate::ForceCall& call) {
       v2 = std::max(v2, store_.v[i].squaredNorm());
       if (from_x0) d2 = std::max(d2, (store_.x[i] - store_.x0[i]).squaredNorm());
     }
-    // Step matching with Verlet: the Stormer hat over [t - h, t + h] (ForceInput::hat).
-    in.hat = opt_.contact.match_step && opt_.scheme == integrate::Scheme::Verlet;
+    in.hat = onset == integrate::MatchedOnset::StormerHat;  // over [t - h, t + h] (ForceInput::hat)
     in.window = in.hat ? 2 * window : window;
     in.vmax = std::sqrt(v2);
     if (from_x0) {
@@ -395,8 +395,7 @@ void Simulation<D>::step() {
       case Rebuild::None:
         break;
     }
-    integrate::step<D>(opt_.scheme, store_, *this, body_, t_, opt_.dt, &maxima_);
-    commit_histories();
+    scheme().step(store_, *this, body_, t_, opt_.dt, &maxima_);  // (and commit())
     ++step_;
     maxima_step_ = step_;
     maxima_n_ = store_.n_owned;
@@ -413,7 +412,7 @@ void Simulation<D>::step() {
 }
 
 /// Adaptive RK2: the midpoint step with the Euler step it contains as the error estimate
-/// (integrate::rk2_embedded), the global max norm over all ranks (max is exact, so every
+/// (integrate::Integrator::propose), the global max norm over all ranks (max is exact, so every
 /// rank takes the same step for any rank count), the standard controller
 /// h_new = h min(fmax, max(fmin, safety err^-1/2)) (the estimate is O(h^2)), rejected steps
 /// redone from the saved state with the smaller step. Time is the sum of the steps taken.
@@ -458,15 +457,15 @@ void Simulation<D>::step_adaptive() {
   }
   Real err = 0;
   for (;;) {
-    err = domain_->max_all(integrate::rk2_embedded<D>(store_, *this, body_, t_, h, opt_.error));
+    err = domain_->max_all(scheme().propose(store_, *this, body_, t_, h, opt_.error));
     if (err <= 1 || h <= opt_.dt_min) break;  // NaN is never <= 1
-    integrate::restore<D>(store_, body_);
+    scheme().restore(store_, body_);
     std::fill(wall_pending_.begin(), wall_pending_.end(), 0);  // (the retry's impulses replace them)
     ++rejected_;
     h = std::max(opt_.dt_min, h * (std::isfinite(err) ? std::max(kFmin, kSafety / std::sqrt(err)) : kFmin));
     to_stop = false;
   }
-  commit_histories();  // (a rejected step's proposal is dropped: the retry starts anew)
+  commit();  // (a rejected step's proposal is dropped: the retry starts anew)
   ++step_;
   last_dt_ = h;
   t_ = to_stop ? t_stop_ : t_ + h;

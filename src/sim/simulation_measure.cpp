@@ -33,7 +33,7 @@ void Simulation<D>::observe_contacts(const contact::ContactSink<D>& sink, Real w
   domain_->update_ghosts(store_);
   contact::ForceInput<D> in{&store_, &list_, &walls_, &pairs_, t_};
   in.window = window;
-  in.step = integrate::capped_friction_window(opt_.scheme, opt_.dt);
+  in.step = scheme().friction_window(opt_.dt);
   in.history_read = history_.get();
   in.wall_history_read = wall_history_.get();
   kernel_->observe(law_input(in), sink);

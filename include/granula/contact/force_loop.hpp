@@ -144,7 +144,7 @@ struct ForceInput {
   std::uint64_t* wall_impulse = nullptr;
   Real wall_impulse_unit = 1;
   Real wall_impulse_weight = 0;
-  /// CappedFriction: the window its slip is stopped in (integrate::capped_friction_window: the
+  /// CappedFriction: the window its slip is stopped in (integrate::Integrator::friction_window: the
   /// step h, or 2 h for Verlet); 0 outside a step (the law is then the sign law).
   Real step = 0;
 };

@@ -1,8 +1,10 @@
 // granula::integrate — explicit integrators of the equations of motion
 //   dx/dt = u,  du/dt = F/m + g - eta u,  dw/dt = M/J - eta w
-// RK2 midpoint (the paper's), velocity Verlet, classical RK4 (accuracy reference). They reach
-// the forces only through Rhs::forces(t), which fills store.f and store.tq of the owned
-// particles from the current state (after refreshing the ghosts). Depends on: particles, core.
+// RK2 midpoint (the paper's), velocity Verlet, classical RK4 (accuracy reference) and the
+// adaptive RK2, each an Integrator (one class a scheme, src/integrate/schemes.cpp, found through
+// integrator()). They reach the forces only through Rhs::forces(t), which fills store.f and
+// store.tq of the owned particles from the current state (after refreshing the ghosts), and
+// commit a step through Rhs::commit. Depends on: particles, core.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -62,6 +64,9 @@ class Rhs {
   /// Forces and torques on the owned particles at time t from the store's current state.
   virtual void forces(Real t, const ForceCall& call) = 0;
   void forces(Real t) { forces(t, ForceCall{}); }
+  /// The step is taken: what its stages proposed (the contact history's state) becomes the
+  /// state (Integrator::step ends with it; an adaptive step's caller calls it on acceptance).
+  virtual void commit() {}
 };
 
 template <int D>
@@ -113,30 +118,9 @@ struct BodyTerms {
   }
 };
 
-/// RK2Adaptive: the RK2 midpoint step with an embedded error estimate and a step-size
-/// controller (sim::Simulation chooses the step; see rk2_embedded).
+/// The schemes (the registry's keys; a case's `integrator` names one). RK2Adaptive: the RK2
+/// midpoint step with an embedded error estimate, under sim::Simulation's step-size controller.
 enum class Scheme { RK2, Verlet, RK4, RK2Adaptive };
-
-Scheme parse_scheme(const std::string& name);  ///< "rk2" | "verlet" | "rk4" | "rk2_adaptive"
-const char* scheme_name(Scheme s);
-int force_evaluations(Scheme s);  ///< per step
-/// The window H over which the capped friction (contact::CappedFriction, ForceInput::step)
-/// stops a contact's slip, for steps of h. Its linear regime F_t = -m_t u / H relaxes the slip
-/// at the rate z / h, z = h / H, and each scheme's one-step map of that decay has its own best z:
-/// RK2 and RK4 H = h (RK2's factor 1 - z + z^2 / 2 is smallest, 1/2, at z = 1); velocity
-/// Verlet H = 2 h (its forces see the predicted velocity v_n + h a_n, and its two-step map has
-/// the eigenvalues of l^2 - (1 - 3z/2) l - z/2: at z = 1 one is -1, no decay; at z = 1/2,
-/// 0.64 and -0.39).
-Real capped_friction_window(Scheme s, Real h);
-
-/// Advance the owned particles of s from t to t + dt.
-/// For Verlet, s.f / s.tq must hold the forces at the current state (call prime first).
-/// maxima (may be null): the state's maxima after the step, where the scheme forms them in
-/// its passes (StepMaxima::valid; now RK2 with a fixed step and velocity Verlet without
-/// clumps, on AVX-512).
-template <int D>
-void step(Scheme scheme, particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t, Real dt,
-          StepMaxima* maxima = nullptr);
 
 /// Error control of the adaptive RK2: per component |y_rk2 - y_euler| / (atol + rtol |y|) over
 /// positions, velocities and the contact-point speeds r |w| (max norm).
@@ -145,19 +129,86 @@ struct ErrorControl {
   Real rtol = 1e-6;
 };
 
-/// One RK2 midpoint step (as step(Scheme::RK2, ...)) that also returns this rank's scaled
-/// error norm of the Euler step it contains: the RK2 result is kept (local extrapolation).
-/// s.x0, s.v0, s.w0 keep the state at t, so a rejected step is undone by restore().
-template <int D>
-Real rk2_embedded(particles::Store<D>& s, Rhs<D>& rhs, const BodyTerms<D>& body, Real t, Real dt,
-                  const ErrorControl& ec);
+/// How a scheme's stages meet a contact that starts or ends inside them under [contact]
+/// match_step (the contact module's onset policies, contact/onset.hpp; sim::Simulation::forces
+/// hands the one named here to the force loop). None: the scheme cannot be step-matched.
+enum class MatchedOnset {
+  None,
+  /// The exact onset impulse from the step's two ends (ForceInput::x0): RK2's midpoint stage.
+  FromStepStart,
+  /// The Stormer hat over [t - h, t + h] (ForceInput::hat): velocity Verlet.
+  StormerHat,
+};
 
-/// Back to the state saved by the last rk2_embedded (a rejected step).
-template <int D>
-void restore(particles::Store<D>& s, const BodyTerms<D>& body);
+/// One time-stepping scheme: how it advances the state set (the grains of a Store, the rigid
+/// clump bodies of BodyTerms::bodies, and the contact history behind the Rhs, which its stages
+/// read and propose through ForceCall::staged and its step commits through Rhs::commit), and
+/// what the rest of the program asks of it (the number of force evaluations, the capped
+/// friction's window, the onset policy, the one-step maps the stability analysis reads). One
+/// class a scheme, in src/integrate/schemes.cpp, and one line in its registry (integrator()).
+class Integrator {
+ public:
+  virtual ~Integrator() = default;
+  virtual Scheme id() const = 0;
+  virtual const char* name() const = 0;
+  /// Force evaluations a step.
+  virtual int force_evaluations() const = 0;
+  /// The window H over which the capped friction (contact::CappedFriction, ForceInput::step)
+  /// stops a contact's slip, for steps of h. Its linear regime F_t = -m_t u / H relaxes the
+  /// slip at the rate z / h, z = h / H, and each scheme's one-step map of that decay has its
+  /// own best z (RK2 and RK4: H = h; velocity Verlet: H = 2 h, schemes.cpp).
+  virtual Real friction_window(Real h) const { return h; }
+  /// One evaluation a step and none rejected: the contact history's proposal can be its
+  /// committed state (contact::ContactHistory::set_in_place).
+  virtual bool single_stage() const { return false; }
+  /// Its stages hand the springs of the contact history the half-step velocities in Store::v0,
+  /// w0 (ForceInput::v_half), as its positions take them (velocity Verlet).
+  virtual bool half_step_springs() const { return false; }
+  /// The step is chosen by an error estimate (propose, restore).
+  virtual bool adaptive() const { return false; }
+  virtual MatchedOnset matched_onset() const { return MatchedOnset::None; }
+  /// The force of the last evaluation is part of the state between steps (velocity Verlet):
+  /// prime() forms it before the first step, and the one-step map carries it.
+  virtual bool forces_in_state() const { return false; }
 
-/// Verlet needs the forces of the initial state before its first step.
-template <int D>
-void prime(Scheme scheme, Rhs<D>& rhs, Real t);
+  // ---- the one-dimensional test systems of the stability analysis (stability.cpp) ----
+  /// One step h of x'' = -w2 x - (gd + eta) x', where gd is a contact's dashpot (a force) and
+  /// eta the artificial viscosity (a body term); f is the last evaluation's contact force
+  /// where forces_in_state().
+  virtual void oscillator_step(Real& x, Real& v, Real& f, Real h, Real w2, Real eta, Real gd) const = 0;
+  /// One step h of x'' = impact_force(x), with f as above.
+  virtual void impact_step(Real& x, Real& v, Real& f, Real h) const = 0;
+  /// A compression-only linear contact of unit frequency: overlap x > 0 pushes back.
+  static Real impact_force(Real x) { return x > 0 ? -x : Real(0); }
+
+  // ---- stepping ----
+  /// Before the first step (forces_in_state: the forces of the initial state).
+  virtual void prime(Rhs<2>& rhs, Real t) const;
+  virtual void prime(Rhs<3>& rhs, Real t) const;
+  /// Advance the owned particles of s (and the bodies of b) from t to t + dt, and commit the
+  /// step (Rhs::commit). With forces_in_state, s.f / s.tq hold the forces at the current state.
+  /// maxima (may be null): the state's maxima after the step, where the scheme forms them in
+  /// its passes (StepMaxima::valid; RK2 with a fixed step and velocity Verlet without clumps,
+  /// on AVX-512).
+  virtual void step(particles::Store<2>& s, Rhs<2>& rhs, const BodyTerms<2>& b, Real t, Real dt,
+                    StepMaxima* maxima) const = 0;
+  virtual void step(particles::Store<3>& s, Rhs<3>& rhs, const BodyTerms<3>& b, Real t, Real dt,
+                    StepMaxima* maxima) const = 0;
+  /// adaptive: a step of dt proposed and not committed, with this rank's scaled error norm;
+  /// the caller commits it (Rhs::commit) or undoes it (restore). Other schemes throw.
+  virtual Real propose(particles::Store<2>& s, Rhs<2>& rhs, const BodyTerms<2>& b, Real t, Real dt,
+                       const ErrorControl& ec) const;
+  virtual Real propose(particles::Store<3>& s, Rhs<3>& rhs, const BodyTerms<3>& b, Real t, Real dt,
+                       const ErrorControl& ec) const;
+  /// Back to the state of the last propose (a rejected step).
+  virtual void restore(particles::Store<2>& s, const BodyTerms<2>& b) const;
+  virtual void restore(particles::Store<3>& s, const BodyTerms<3>& b) const;
+};
+
+/// The registry: the scheme of a key, of a case file's name, every key.
+const Integrator& integrator(Scheme s);
+Scheme parse_scheme(const std::string& name);  ///< a scheme's name or alias; unknown: InputError
+const char* scheme_name(Scheme s);
+const std::vector<Scheme>& schemes();
 
 }  // namespace granula::integrate

@@ -120,7 +120,9 @@ class Simulation final : private integrate::Rhs<D> {
     }
   }
   // ---- adaptive step (RK2Adaptive; time is then the sum of the steps taken) ----
-  bool adaptive() const { return opt_.scheme == integrate::Scheme::RK2Adaptive; }
+  bool adaptive() const { return scheme().adaptive(); }
+  /// The scheme that steps the run (integrate::integrator of SimOptions::scheme).
+  const integrate::Integrator& scheme() const { return integrate::integrator(opt_.scheme); }
   /// No step crosses t_stop: the last one before it is shortened to end on it exactly.
   void set_stop_time(Real t_stop) { t_stop_ = t_stop; }
   Real last_dt() const { return last_dt_; }  ///< the step the last step() took
@@ -253,8 +255,9 @@ class Simulation final : private integrate::Rhs<D> {
   /// The normal law in use (the registry's view of it: contact/law_registry.hpp).
   const contact::NormalLaw& normal_law() const { return contact::normal_law(opt_.contact.normal); }
   void rebuild_walls(Real dp, particles::ContactRecords* records = nullptr);
-  /// The step is taken: the pairs' and the walls' contact histories commit their proposals.
-  void commit_histories() {
+  /// (integrate::Rhs) The step is taken: the pairs' and the walls' contact histories commit
+  /// their proposals, and the wall loads their impulses.
+  void commit() override {
     if (history_) history_->commit();
     if (wall_history_) wall_history_->commit();
     if (wall_loads_) commit_wall_loads();
