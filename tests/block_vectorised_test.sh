@@ -3,7 +3,9 @@
 # clones in src/contact/pair_loop.hpp) is vectorised: its disassembly holds a packed square root (every law
 # takes R = sqrt(|d|^2)) on ymm (AVX2) or zmm (AVX-512) registers; and so is every build of
 # the wall lanes (WallLoop::wall_math): a packed multiplication (every law forms its
-# normal force times the normal; a law without friction has no square root there). The compiler's if-conversion
+# normal force times the normal; a law without friction has no square root there), and of the
+# tangential spring's stage share (SpringRecordKernel, pair_block.hpp: a packed multiplication,
+# its weight times the slip). The compiler's if-conversion
 # decides this, not the source: from 2026-12-21 to 2026-12-22 (ab1b89b to 094e2a8) one law
 # (no friction, no dashpot, 3D) ran scalar, its results bit for bit the same, unnoticed.
 # Usage: block_vectorised_test.sh GRANULA_EXE BUILD_TYPE SANITIZE
@@ -47,4 +49,5 @@ check() {
 }
 check pair-block '(Avx2Clone|Avx512Clone)3run.*PairLoop.*(BlockKernel|BlockRoundKernel)' vsqrtpd
 check wall-lane '(Avx2Clone|Avx512Clone)3run.*WallLoop.*WallLaneKernel' vmulpd
+check spring-record '(Avx2Clone|Avx512Clone)3run.*SpringRecordKernel' vmulpd
 [ "$bad" -eq 0 ]

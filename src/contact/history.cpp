@@ -128,10 +128,12 @@ void ContactHistory::restore_from(particles::ContactRecords& in, bool consume) {
 
 void ContactHistory::begin_stage(bool first, bool last) {
   if (first && !in_place_) next_ = state_;
+  first_stage_ = first;
   if (last) std::fill(seen_.begin(), seen_.end(), 0);
 }
 
 void ContactHistory::end_stage(bool last) {
+  first_stage_ = false;
   if (!last) return;
   const auto w = static_cast<std::size_t>(width_);
   for (std::size_t h = 0; h < seen_.size(); ++h)

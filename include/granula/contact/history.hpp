@@ -78,6 +78,10 @@ class ContactHistory {
 
   const Real* committed() const { return state_.data(); }
   Real* proposal() { return in_place_ ? state_.data() : next_.data(); }
+  /// In this stage an entry's proposal holds its committed state until the stage writes it (in
+  /// place, or the step's first stage, which starts the proposal from it): a law that read the
+  /// committed state may take that instead of reading the proposal again.
+  bool proposal_is_committed() const { return in_place_ || first_stage_; }
   std::vector<char>& acting() { return seen_; }  ///< per entry, set by the force loop at the last stage
 
   /// The ids of entry h's grains (listed under key_i).
@@ -89,6 +93,7 @@ class ContactHistory {
   int width_;
   bool odd_;
   bool in_place_ = false;
+  bool first_stage_ = false;  ///< between begin_stage(first) and its end_stage
   std::vector<Id> key_i_, key_j_;
   std::vector<char> j_owned_;
   std::vector<Real> state_, next_;

@@ -21,6 +21,7 @@
 #include "granula/contact/fixed_sum.hpp"
 #include "granula/contact/history.hpp"
 #include "granula/contact/laws.hpp"
+#include "granula/core/simd.hpp"
 #include "granula/core/types.hpp"
 
 namespace granula::contact {
@@ -246,44 +247,90 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
   return bad == 0;
 }
 
+/// record_pair_spring's arithmetic on lanes [0, m) of a pair block, without a branch (a
+/// simd::call kernel: its AVX-512 and AVX2 builds take 8 and 4 lanes an instruction, the same
+/// IEEE operations in the same order, so the same bits). xs (kXi rows of kSize): each lane's
+/// proposal as it stands, then its new one; fresh: 1 where it was still zero, else 0 (doubles,
+/// as the lanes: a byte array made GCC size the loop for bytes and vectorise nothing). Last: the step's
+/// last stage (the proposal is truncated); Damp: the law has a dashpot (b.ct holds c_t).
+template <int D, bool Last, bool Damp>
+struct SpringRecordKernel {
+  static constexpr int kXi = D == 3 ? 3 : 1;  // a spring's components (2D: along t)
+  [[gnu::always_inline]] static void run(const PairBlock<D>& b, int m, Real* __restrict xs,
+                                         const Real* __restrict fresh_of, Real weight, Real h, Real span) {
+    constexpr int S = PairBlock<D>::kSize;
+    for (int q = 0; q < m; ++q) {
+      const bool fresh = fresh_of[q] != 0;
+      Real x[3] = {0, 0, 0};
+      const Real share = spring_onset_share(b.delta[q], b.rate[q], b.tau, h, fresh);
+      const Real wq = weight * share;
+      for (int c = 0; c < kXi; ++c) x[c] = xs[c * S + q] + wq * b.ut[c][q];
+      if constexpr (Last) {
+        Real nn[D];
+        for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
+        // (Not truncated in the step the contact closed in: spring_onset_share.)
+        // (kt times 0 where fresh & (share != 1), else 1: the same value for the k_t >= 0 of a
+        // finite state; a select there became a select of masks, which GCC 12 does not vectorise)
+        const Real hold = share != 1 ? fresh_of[q] : Real(0);
+        const Real kt = b.kt[q] * (1 - hold);
+        const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1][q] : Real(0), kXi > 2 ? b.ut[2][q] : Real(0)};
+        truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], Damp ? b.ct[q] : Real(0));
+      }
+      for (int c = 0; c < kXi; ++c) xs[c * S + q] = x[c];
+    }
+  }
+};
+
 /// SpringFriction's share of a stage for lanes [0, m) of a pair block: each acting lane's slip
 /// times the stage's weight (its part in contact where the contact closed within the window h:
 /// spring_onset_share) added to its displacement's proposal; at the last stage the proposal is
 /// projected on the lane's tangent plane and truncated to |k_t xi + c_t u| <= mu |F_e| at the
 /// last stage's time (truncate_spring_at_stage; span: the step; damp: the law has a dashpot,
-/// so b.ct holds the tangential dashpot's c_t).
+/// so b.ct holds the tangential dashpot's c_t). The proposals are gathered, every lane's new one
+/// formed by SpringRecordKernel in isa's build, and stored back for the acting lanes only.
 template <int D>
 inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
-                               Real span, bool damp) {
-  constexpr int kXi = D == 3 ? 3 : 1;  // a spring's components (2D: along t)
+                               Real span, bool damp, simd::Isa isa) {
+  constexpr int kXi = SpringRecordKernel<D, true, true>::kXi;
+  constexpr int S = PairBlock<D>::kSize;
   Real* __restrict next = hist.proposal();
   char* __restrict seen = hist.acting().data();
   const auto w = static_cast<std::size_t>(hist.width());
-  // Every lane's new proposal first, without branches (the loop vectorises: the truncation is a
-  // select), then stored for the acting lanes only.
-  alignas(64) Real xs[kXi][PairBlock<D>::kSize];
-  for (int q = 0; q < m; ++q) {
-    const std::size_t at = b.h[q] * w;
-    Real x[3] = {0, 0, 0};
-    bool fresh = true;
-    for (int c = 0; c < kXi; ++c) fresh = fresh & (next[at + c] == 0);
-    const Real share = spring_onset_share(b.delta[q], b.rate[q], b.tau, h, fresh);
-    const Real wq = weight * share;
-    for (int c = 0; c < kXi; ++c) x[c] = next[at + c] + wq * b.ut[c][q];
-    if (last) {
-      Real nn[D];
-      for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
-      // (Not truncated in the step the contact closed in: spring_onset_share.)
-      const Real kt = fresh & (share != 1) ? Real(0) : b.kt[q];
-      const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1][q] : Real(0), kXi > 2 ? b.ut[2][q] : Real(0)};
-      truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], damp ? b.ct[q] : Real(0));
+  alignas(64) Real xs[kXi * S];
+  alignas(64) Real fresh[S];
+  if (hist.proposal_is_committed()) {  // the block's xi, which the gather read from the committed state
+    for (int q = 0; q < m; ++q) {      // (vectorises)
+      bool f = true;
+      for (int c = 0; c < kXi; ++c) {
+        const Real v = b.xi[c][q];
+        xs[c * S + q] = v;
+        f = f & (v == 0);
+      }
+      fresh[q] = f ? Real(1) : Real(0);
     }
-    for (int c = 0; c < kXi; ++c) xs[c][q] = x[c];
+  } else {
+    for (int q = 0; q < m; ++q) {
+      const std::size_t at = b.h[q] * w;
+      bool f = true;
+      for (int c = 0; c < kXi; ++c) {
+        const Real v = next[at + c];
+        xs[c * S + q] = v;
+        f = f & (v == 0);
+      }
+      fresh[q] = f ? Real(1) : Real(0);
+    }
   }
+  const Real* fr = &fresh[0];
+  if (!last)  // (no truncation: no dashpot's term)
+    simd::call<SpringRecordKernel<D, false, false>>(isa, b, m, &xs[0], fr, weight, h, span);
+  else if (damp)
+    simd::call<SpringRecordKernel<D, true, true>>(isa, b, m, &xs[0], fr, weight, h, span);
+  else
+    simd::call<SpringRecordKernel<D, true, false>>(isa, b, m, &xs[0], fr, weight, h, span);
   for (int q = 0; q < m; ++q) {
     if (b.act[q] == 0) continue;
     const std::size_t at = b.h[q] * w;
-    for (int c = 0; c < kXi; ++c) next[at + c] = xs[c][q];
+    for (int c = 0; c < kXi; ++c) next[at + c] = xs[c * S + q];
     if (last) seen[b.h[q]] = 1;
   }
 }
