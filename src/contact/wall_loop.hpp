@@ -341,6 +341,7 @@ class WallLoop {
   /// window, for spring_onset_share; span the step, for truncate_spring_at_stage).
   static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last, Real h,
                             Real span) {
+    if (weight == 0 && !last) return;  // (adds nothing: record_pair_spring)
     Real* next = hist.proposal();
     char* seen = hist.acting().data();
     const auto w = static_cast<std::size_t>(hist.width());

@@ -291,6 +291,10 @@ struct SpringRecordKernel {
 template <int D>
 inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
                                Real span, bool damp, simd::Isa isa) {
+  // A stage of weight 0 that is not the last (RK2's first, at the step's start) adds 0 times
+  // each slip: the proposal keeps its value (its bits but for the sign of a zero: -0 + 0 is
+  // +0, a sign nothing reads), so the stage is skipped.
+  if (weight == 0 && !last) return;
   constexpr int kXi = SpringRecordKernel<D, true, true>::kXi;
   constexpr int S = PairBlock<D>::kSize;
   Real* __restrict next = hist.proposal();
