@@ -186,74 +186,25 @@ class CounterLog {
   std::vector<double> times_, table_;
 };
 
-template <int D>
-RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log,
-                   io::CaseConfig* consumed = nullptr) {
-  int rank = 0, size = 1;
-  MPI_Comm_rank(comm, &rank);
-  MPI_Comm_size(comm, &size);
-  std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs or METIS on several
-  if (size > 1 && c.decomposition == "metis")
-    domain = std::make_unique<parallel::MetisDomain<D>>(comm);
-  else if (size > 1)
-    domain = std::make_unique<parallel::SlabDomain<D>>(comm);
-  auto sim = build_simulation<D>(c, std::move(domain));
-  if (consumed)  // the same object as c: its grains are in the store now
-    for (auto& b : consumed->blocks) {
-      std::vector<io::Vector>().swap(b.positions);
-      std::vector<io::Vector>().swap(b.velocities);
-      std::vector<io::Vector>().swap(b.angular_velocities);
-      io::Vector().swap(b.radii);
-      std::vector<double>().swap(b.file_x);
-      std::vector<double>().swap(b.file_v);
-      std::vector<double>().swap(b.file_w);
-    }
-  // --restart: the grains and the run state of the checkpoint (its case built the walls).
-  const bool restart = !o.restart.empty();
-  io::CheckpointState ck;
-  if (restart) {
-    ck = io::read_checkpoint_state(comm, o.restart);
-    restore_simulation<D>(*sim, ck, o.restart, comm);
+/// The case's grain specs, once its grains are in the store (run_case's consumed copy).
+void drop_grain_specs(io::CaseConfig& c) {
+  for (auto& b : c.blocks) {
+    std::vector<io::Vector>().swap(b.positions);
+    std::vector<io::Vector>().swap(b.velocities);
+    std::vector<io::Vector>().swap(b.angular_velocities);
+    io::Vector().swap(b.radii);
+    std::vector<double>().swap(b.file_x);
+    std::vector<double>().swap(b.file_v);
+    std::vector<double>().swap(b.file_w);
   }
-  expect_fed_grains(*sim, c);
-  release_freed_memory();  // (the grain specs)
-  sim->initialize();
-  std::vector<Feeder<D>> feeders;
-  for (std::size_t f = 0; f < c.feeders.size(); ++f) {
-    feeders.emplace_back(c.feeders[f], c.material_index(c.feeders[f].material, c.feeders[f].origin, "material"), c.seed,
-                         static_cast<int>(f), c.clump_index(c.feeders[f].clump));
-    feeders.back().set_inside(inside_walls<D>(c.feeders[f].inside, c.feeders[f].inside_origin, sim->walls()));
-  }
-  if (restart) {
-    if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
-    for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
-  }
-  BlowupGuard<D> guard(c, *sim);  // (the stiffest-mode estimate: the set-up's last temporaries)
-  if (restart) guard.set_max_speed(ck.guard_max_speed);
-  release_freed_memory();
-  StopSignals signals;
+}
 
-  RunSummary sum;
-  const double t_end = o.until >= 0 ? o.until : c.duration;
-  // (the case's duration / dt is bounded where the case is read)
-  if (o.until >= 0 && !sim->adaptive() && !(t_end / c.dt <= io::kMaxSteps))
-    throw InputError("", 0, "--until",
-                     "gives " + format_number(t_end / c.dt) + " steps of dt; at most " + format_number(io::kMaxSteps));
-  // (rk2_adaptive: dt is only the first step, and the count only a figure for the header)
-  const long long n_total =
-      static_cast<long long>(std::llround(std::min(t_end / c.dt, io::kMaxSteps))) - sim->step_count();
-  // A restart that has nothing left to run stops here, before its directory's files are touched.
-  if (restart && o.steps == 0)
-    throw InputError("", 0, "--steps",
-                     "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
-  if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
-    throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
-                     "the checkpoint '" + o.restart + "' is at t = " + format_number(sim->time()) +
-                         " s, already at or past the end t = " + format_number(t_end) +
-                         " s: nothing to run (give a later --until)");
-  // The output directory, locked (a restart's: before its granula.h5 is read, which another
-  // run may be writing).
-  DirLock lock;  // (rank 0; held until the run returns)
+/// The output directory, locked (lock; rank 0 holds it until the run returns); a restart's:
+/// before its granula.h5 is read, which another run may be writing. Returns whether the
+/// frames go on in the restart's granula.h5 (append).
+bool open_out_dir(const io::CaseConfig& c, const RunOptions& o, int rank, MPI_Comm comm, std::ostream& log,
+                  RunSummary& sum, DirLock& lock) {
+  const bool restart = !o.restart.empty();
   if (restart) {
     sum.out_dir = fs::path(o.restart).parent_path().empty() ? "." : fs::path(o.restart).parent_path().string();
     lock_restart_dir(sum.out_dir, rank, comm, lock);
@@ -298,6 +249,159 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
                            "' (its /case differs or cannot be read); the frames would continue in another run's "
                            "file: move it away (a restart without it starts a new granula.h5)");
   }
+  return append;
+}
+
+/// The run's header (rank 0): the scene, the output, the guard and checkpoints, and the feeders'
+/// warnings.
+template <int D>
+void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D>& sim, const RunSummary& sum,
+                  std::size_t n_holes, const std::vector<Feeder<D>>& feeders, const detail::RunMeasures<D>& measures,
+                  const BlowupGuard<D>& guard, long long n_run, long long frame_stride) {
+  log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
+      << sim.walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
+      << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim.time() + n_run * c.dt << " s, contact "
+      << sim.kernel().describe() << (sim.surface() ? ", " + sim.surface()->describe() : "") << ", "
+      << sim.domain().describe() << (sim.options().periodic.any() ? ", " + sim.options().periodic.describe() : "")
+      << "\n"
+      << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
+      << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), a frame every " << frame_stride
+      << " steps\n"
+      << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
+      << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
+      << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
+      << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
+      << sum.out_dir << "/checkpoint.h5\n";
+  for (std::size_t f = 0; f < feeders.size(); ++f)
+    if (feeders[f].per_batch() > feeders[f].capacity())
+      log << "warning: feeder[" << f << "] is due " << feeders[f].per_batch() << " grains a batch (rate "
+          << format_number(c.feeders[f].rate) << "/s x interval " << format_number(c.feeders[f].interval)
+          << " s), its region holds at most " << feeders[f].capacity() << ": each batch inserts at most "
+          << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
+          << " a batch (the rest is inserted as the region empties)\n";
+}
+
+/// Several ranks (collective): the loop's halo share, balance and ghost counters since stats0.
+template <int D>
+std::string domain_report(const Simulation<D>& sim, const parallel::MpiDomain<D>& mpi_dom,
+                          const parallel::DomainStats& stats0, const RunSummary& sum, int size) {
+  const parallel::DomainStats& st = mpi_dom.stats();
+  const double halo = st.update_seconds + st.build_seconds - stats0.update_seconds - stats0.build_seconds;
+  const double per_update = static_cast<double>(st.updates - stats0.updates) / std::max<long long>(sum.steps, 1);
+  const std::vector<double> all = sim.domain().gather_all(
+      {halo, static_cast<double>(st.ghosts), static_cast<double>(st.update_bytes), st.last_imbalance});
+  double hmax = 0, gsum = 0, gmax = 0, bytes = 0;
+  for (std::size_t r = 0; r < all.size(); r += 4) {
+    hmax = std::max(hmax, all[r]);
+    gsum += all[r + 1];
+    gmax = std::max(gmax, all[r + 1]);
+    bytes += all[r + 2];
+  }
+  std::ostringstream line;
+  line << std::setprecision(4) << "domain: " << sim.domain().describe() << "; "
+       << sum.wall_seconds / std::max<long long>(sum.steps, 1) << " s/step, halo exchange "
+       << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance " << st.last_imbalance
+       << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank " << gsum / size << " (max "
+       << gmax << "), halo " << bytes * per_update << " bytes/step\n";
+  return line.str();
+}
+
+/// The run's summary (rank 0): the steps and speed, the domain's report, the counts, the
+/// case's departures from the paper's model and the largest overlap.
+template <int D>
+void print_summary(std::ostream& log, const io::CaseConfig& c, const Simulation<D>& sim, const RunSummary& sum,
+                   std::size_t n_holes, bool soft, const std::string& domain_line) {
+  log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " (" << std::setprecision(4)
+      << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
+      << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
+      << sim.rebuilds() << " neighbour-list builds, skin " << sim.skin() << " m"
+      << (sim.auto_skin() ? " (automatic)" : "") << "\n";
+  log << domain_line;
+  if (n_holes) {
+    long long total = 0;
+    log << "counted through the holes:";
+    for (std::size_t h = 0; h < n_holes; ++h) {
+      log << " hole_" << h + 1 << "=" << sum.hole_counts[h];
+      total += sum.hole_counts[h];
+    }
+    log << " (total " << total << "; inserted " << sum.inserted << ", in the domain " << sum.particles << ")\n";
+  }
+  if (!c.departures.dashpot.empty() || soft) {
+    log << "departures from the paper's model (the case's [departures]):";
+    if (!c.departures.dashpot.empty()) {
+      Real zmax = 0;
+      for (const auto& m : c.materials) zmax = std::max<Real>(zmax, m.damping_ratio);
+      log << " a normal dashpot (damping_ratio up to " << zmax << "; evidence: " << c.departures.dashpot << ")"
+          << (soft ? ";" : "");
+    }
+    if (soft) log << " soft contacts, overlaps beyond the shell (evidence: " << c.departures.soft_contacts << ")";
+    log << "\n";
+  }
+  log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness";
+  if (sum.max_overlap_over_shell > 1)
+    log << (soft ? " (the soft-contact regime, the case's choice: see the departures above)"
+                 : "  WARNING: grains overlapped more than their shell (the rigid cores met)");
+  log << "\n";
+}
+
+template <int D>
+RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, std::ostream& log,
+                   io::CaseConfig* consumed = nullptr) {
+  int rank = 0, size = 1;
+  MPI_Comm_rank(comm, &rank);
+  MPI_Comm_size(comm, &size);
+  std::unique_ptr<parallel::Domain<D>> domain;  // serial on one rank, slabs or METIS on several
+  if (size > 1 && c.decomposition == "metis")
+    domain = std::make_unique<parallel::MetisDomain<D>>(comm);
+  else if (size > 1)
+    domain = std::make_unique<parallel::SlabDomain<D>>(comm);
+  auto sim = build_simulation<D>(c, std::move(domain));
+  if (consumed) drop_grain_specs(*consumed);  // the same object as c: its grains are in the store now
+  // --restart: the grains and the run state of the checkpoint (its case built the walls).
+  const bool restart = !o.restart.empty();
+  io::CheckpointState ck;
+  if (restart) {
+    ck = io::read_checkpoint_state(comm, o.restart);
+    restore_simulation<D>(*sim, ck, o.restart, comm);
+  }
+  expect_fed_grains(*sim, c);
+  release_freed_memory();  // (the grain specs)
+  sim->initialize();
+  std::vector<Feeder<D>> feeders;
+  for (std::size_t f = 0; f < c.feeders.size(); ++f) {
+    feeders.emplace_back(c.feeders[f], c.material_index(c.feeders[f].material, c.feeders[f].origin, "material"), c.seed,
+                         static_cast<int>(f), c.clump_index(c.feeders[f].clump));
+    feeders.back().set_inside(inside_walls<D>(c.feeders[f].inside, c.feeders[f].inside_origin, sim->walls()));
+  }
+  if (restart) {
+    if (ck.feeders.size() != feeders.size()) throw InputError("checkpoint '" + o.restart + "': feeder count differs");
+    for (std::size_t f = 0; f < feeders.size(); ++f) feeders[f].set_state(ck.feeders[f]);
+  }
+  BlowupGuard<D> guard(c, *sim);  // (the stiffest-mode estimate: the set-up's last temporaries)
+  if (restart) guard.set_max_speed(ck.guard_max_speed);
+  release_freed_memory();
+  StopSignals signals;
+
+  RunSummary sum;
+  const double t_end = o.until >= 0 ? o.until : c.duration;
+  // (the case's duration / dt is bounded where the case is read)
+  if (o.until >= 0 && !sim->adaptive() && !(t_end / c.dt <= io::kMaxSteps))
+    throw InputError("", 0, "--until",
+                     "gives " + format_number(t_end / c.dt) + " steps of dt; at most " + format_number(io::kMaxSteps));
+  // (rk2_adaptive: dt is only the first step, and the count only a figure for the header)
+  const long long n_total =
+      static_cast<long long>(std::llround(std::min(t_end / c.dt, io::kMaxSteps))) - sim->step_count();
+  // A restart that has nothing left to run stops here, before its directory's files are touched.
+  if (restart && o.steps == 0)
+    throw InputError("", 0, "--steps",
+                     "0 on a restart: nothing to run (the checkpoint and granula.h5 are left as they are)");
+  if (restart && (sim->adaptive() ? !(sim->time() < t_end) : n_total <= 0))
+    throw InputError("", 0, o.until >= 0 ? "--until" : "duration",
+                     "the checkpoint '" + o.restart + "' is at t = " + format_number(sim->time()) +
+                         " s, already at or past the end t = " + format_number(t_end) +
+                         " s: nothing to run (give a later --until)");
+  DirLock lock;  // (rank 0; held until the run returns)
+  const bool append = open_out_dir(c, o, rank, comm, log, sum, lock);
   std::unique_ptr<io::H5Writer> writer_own =
       append ? std::make_unique<io::H5Writer>(comm, sum.out_dir, D, sim->step_count())
              : std::make_unique<io::H5Writer>(comm, sum.out_dir, D, c.text, case_file_of(c));
@@ -321,29 +425,7 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
-  if (rank == 0 && !o.quiet) {
-    log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
-        << sim->walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
-        << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim->time() + n_run * c.dt << " s, contact "
-        << sim->kernel().describe() << (sim->surface() ? ", " + sim->surface()->describe() : "") << ", "
-        << sim->domain().describe()
-        << (sim->options().periodic.any() ? ", " + sim->options().periodic.describe() : "") << "\n"
-        << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
-        << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), a frame every " << frame_stride
-        << " steps\n"
-        << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
-        << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
-        << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
-        << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
-        << sum.out_dir << "/checkpoint.h5\n";
-    for (std::size_t f = 0; f < feeders.size(); ++f)
-      if (feeders[f].per_batch() > feeders[f].capacity())
-        log << "warning: feeder[" << f << "] is due " << feeders[f].per_batch() << " grains a batch (rate "
-            << format_number(c.feeders[f].rate) << "/s x interval " << format_number(c.feeders[f].interval)
-            << " s), its region holds at most " << feeders[f].capacity() << ": each batch inserts at most "
-            << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
-            << " a batch (the rest is inserted as the region empties)\n";
-  }
+  if (rank == 0 && !o.quiet) print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride);
   auto series_due = [&](bool at_frame) {
     return measures.series_stride() > 0 ? measures.series_due(*sim) : measures.series_stride() < 0 && at_frame;
   };
@@ -498,61 +580,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   if (!sum.interrupted && c.checkpoint.enabled() && ck_last_step != sim->step_count()) checkpoint();
   counters.write(writer);
   writer.close();
-  std::string domain_line;  // several ranks: the loop's halo share, balance and ghost counters
-  if (mpi_dom) {
-    const parallel::DomainStats& st = mpi_dom->stats();
-    const double halo = st.update_seconds + st.build_seconds - stats0.update_seconds - stats0.build_seconds;
-    const double per_update = static_cast<double>(st.updates - stats0.updates) / std::max<long long>(sum.steps, 1);
-    const std::vector<double> all = sim->domain().gather_all(
-        {halo, static_cast<double>(st.ghosts), static_cast<double>(st.update_bytes), st.last_imbalance});
-    double hmax = 0, gsum = 0, gmax = 0, bytes = 0;
-    for (std::size_t r = 0; r < all.size(); r += 4) {
-      hmax = std::max(hmax, all[r]);
-      gsum += all[r + 1];
-      gmax = std::max(gmax, all[r + 1]);
-      bytes += all[r + 2];
-    }
-    std::ostringstream line;
-    line << std::setprecision(4) << "domain: " << sim->domain().describe() << "; "
-         << sum.wall_seconds / std::max<long long>(sum.steps, 1) << " s/step, halo exchange "
-         << 100 * hmax / std::max(sum.wall_seconds, 1e-9) << "% (max over ranks), imbalance " << st.last_imbalance
-         << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank " << gsum / size
-         << " (max " << gmax << "), halo " << bytes * per_update << " bytes/step\n";
-    domain_line = line.str();
-  }
-  if (rank == 0 && !o.quiet) {
-    log << "done: " << sum.steps << " steps in " << fmt_time(sum.wall_seconds) << " (" << std::setprecision(4)
-        << sum.steps / std::max(sum.wall_seconds, 1e-9) << " steps/s, "
-        << sum.steps * static_cast<double>(sum.particles) / std::max(sum.wall_seconds, 1e-9) << " grain-steps/s), "
-        << sim->rebuilds() << " neighbour-list builds, skin " << sim->skin() << " m"
-        << (sim->auto_skin() ? " (automatic)" : "") << "\n";
-    log << domain_line;
-    if (n_holes) {
-      long long total = 0;
-      log << "counted through the holes:";
-      for (std::size_t h = 0; h < n_holes; ++h) {
-        log << " hole_" << h + 1 << "=" << sum.hole_counts[h];
-        total += sum.hole_counts[h];
-      }
-      log << " (total " << total << "; inserted " << sum.inserted << ", in the domain " << sum.particles << ")\n";
-    }
-    if (!c.departures.dashpot.empty() || soft) {
-      log << "departures from the paper's model (the case's [departures]):";
-      if (!c.departures.dashpot.empty()) {
-        Real zmax = 0;
-        for (const auto& m : c.materials) zmax = std::max<Real>(zmax, m.damping_ratio);
-        log << " a normal dashpot (damping_ratio up to " << zmax << "; evidence: " << c.departures.dashpot << ")"
-            << (soft ? ";" : "");
-      }
-      if (soft) log << " soft contacts, overlaps beyond the shell (evidence: " << c.departures.soft_contacts << ")";
-      log << "\n";
-    }
-    log << "largest overlap: " << sum.max_overlap_over_shell << " x the shell thickness";
-    if (sum.max_overlap_over_shell > 1)
-      log << (soft ? " (the soft-contact regime, the case's choice: see the departures above)"
-                   : "  WARNING: grains overlapped more than their shell (the rigid cores met)");
-    log << "\n";
-  }
+  const std::string domain_line = mpi_dom ? domain_report(*sim, *mpi_dom, stats0, sum, size) : std::string();
+  if (rank == 0 && !o.quiet) print_summary(log, c, *sim, sum, n_holes, soft, domain_line);
   return sum;
 }
 
