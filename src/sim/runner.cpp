@@ -30,14 +30,20 @@
 #include "granula/sim/run_control.hpp"
 #include "measure_run.hpp"
 #include "out_dir.hpp"
+#include "run_loop.hpp"
 
 namespace granula::sim {
 namespace {
 
 namespace fs = std::filesystem;
+using detail::check_finite;
+using detail::CounterLog;
 using detail::DirLock;
+using detail::fmt_time;
 using detail::lock_restart_dir;
+using detail::make_frame;
 using detail::pick_out_dir;
+using detail::RunLoop;
 
 /// The case file's absolute path for the output's root attribute "case_file" ("" for a case
 /// not read from a file, e.g. the built-in default).
@@ -59,132 +65,6 @@ void release_freed_memory() {
   malloc_trim(0);
 #endif
 }
-
-template <int D>
-io::Frame make_frame(const Simulation<D>& sim) {
-  const auto& s = sim.store();
-  io::Frame f;
-  f.time = sim.time();
-  f.step = sim.step_count();
-  f.n_local = s.n_owned;
-  f.int_fields.push_back({"id", s.id.data()});
-  // (for `granula render --color-by rank`)
-  f.int_fields.push_back({"rank", nullptr, 1, true, static_cast<std::int64_t>(sim.domain().rank())});
-  f.fields.push_back({"radius", 1, s.radius.data()});
-  const auto& box = sim.options().periodic;
-  if (box.any()) {
-    // Periodic axes: the positions wrapped into the box with their image counters, whatever
-    // the grains' state since the last rebuild (which wraps them), so that a frame is the same
-    // on any rank count and after a restart.
-    std::vector<double> pos(s.n_owned * D);
-    std::vector<std::int64_t> im(s.n_owned * D);
-    for (std::size_t i = 0; i < s.n_owned; ++i) {
-      Vec<D> x = s.x[i];
-      Eigen::Matrix<std::int32_t, D, 1> k = s.image[i];
-      box.wrap_point(x, k);
-      for (int a = 0; a < D; ++a) {
-        pos[i * D + a] = x(a);
-        im[i * D + a] = k(a);
-      }
-    }
-    f.real_storage.push_back(std::move(pos));
-    f.fields.push_back({"position", D, f.real_storage.back().data()});
-    f.int_storage.push_back(std::move(im));
-    f.int_fields.push_back({"image", f.int_storage.back().data(), D});  // (unwrapped: position + image L)
-  } else {
-    f.fields.push_back({"position", D, reinterpret_cast<const double*>(s.x.data())});
-  }
-  f.fields.push_back({"velocity", D, reinterpret_cast<const double*>(s.v.data())});
-  f.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(s.w.data())});
-  if (!sim.fixed().empty()) {  // 1: a fixed grain (held or moved by a law), 0: a free one
-    std::vector<std::int64_t> fx(s.n_owned);
-    for (std::size_t i = 0; i < s.n_owned; ++i) fx[i] = (s.flags[i] & particles::Store<D>::kFixed) ? 1 : 0;
-    f.int_storage.push_back(std::move(fx));
-    f.int_fields.push_back({"fixed", f.int_storage.back().data()});
-  }
-  if (const auto* c = sim.clumps()) {  // rigid clumps: the body of each ball, and the bodies
-    f.int_fields.push_back({"clump", s.clump.data()});
-    const auto& b = c->bodies;
-    io::FrameGroup g{"bodies", b.size(), {{"id", b.id.data()}}, {}};
-    g.fields.push_back({"position", D, reinterpret_cast<const double*>(b.x.data())});
-    g.fields.push_back({"orientation", D == 2 ? 1 : 4, reinterpret_cast<const double*>(b.q.data())});
-    g.fields.push_back({"velocity", D, reinterpret_cast<const double*>(b.v.data())});
-    g.fields.push_back({"angular_velocity", kAngDim<D>, reinterpret_cast<const double*>(b.w.data())});
-    f.groups.push_back(std::move(g));
-  }
-  std::vector<double> wall_offsets;
-  for (const auto& w : sim.walls()) {
-    const Vec<D> off = w.motion.offset(sim.time());
-    for (int d = 0; d < D; ++d) wall_offsets.push_back(off(d));
-  }
-  f.globals.emplace_back("wall_offset", wall_offsets);
-  return f;
-}
-
-std::string fmt_time(double s) {
-  std::ostringstream o;
-  if (s >= 3600)
-    o << static_cast<int>(s / 3600) << "h" << std::setw(2) << std::setfill('0')
-      << static_cast<int>(std::fmod(s, 3600) / 60) << "m";
-  else if (s >= 60)
-    o << static_cast<int>(s / 60) << "m" << std::setw(2) << std::setfill('0') << static_cast<int>(std::fmod(s, 60))
-      << "s";
-  else
-    o << std::fixed << std::setprecision(1) << s << "s";
-  return o.str();
-}
-
-template <int D>
-void check_finite(const Simulation<D>& sim) {
-  const auto& s = sim.store();
-  long long bad = -1;
-  for (std::size_t i = 0; i < s.n_owned; ++i)
-    if (!s.x[i].allFinite() || !s.v[i].allFinite()) {
-      bad = s.id[i];
-      break;
-    }
-  const long long any = sim.domain().sum_all(bad >= 0 ? 1 : 0);
-  if (any) {
-    std::ostringstream o;
-    o << "the integration blew up at step " << sim.step_count() << " (t = " << sim.time() << " s)";
-    if (bad >= 0) o << ": grain " << bad << " has a non-finite position or velocity";
-    o << "; run 'granula check' on the case for a stable step";
-    throw RunError(o.str());
-  }
-}
-
-/// Hole counters over time: DIR/counters.csv (rank 0) and the HDF5 file at the end.
-class CounterLog {
- public:
-  CounterLog(const std::string& dir, std::size_t holes, bool root) : holes_(holes), root_(root) {
-    if (!root_ || holes_ == 0) return;
-    csv_.open(dir + "/counters.csv");
-    if (!csv_) throw RunError("cannot write " + dir + "/counters.csv");
-    csv_ << "time";
-    for (std::size_t h = 0; h < holes_; ++h) csv_ << ",hole_" << h + 1;
-    csv_ << "\n";
-  }
-  void add(double t, const std::vector<long long>& counts) {
-    if (holes_ == 0) return;
-    times_.push_back(t);
-    for (long long c : counts) table_.push_back(static_cast<double>(c));
-    if (!root_) return;
-    csv_ << std::setprecision(9) << t;
-    for (long long c : counts) csv_ << "," << c;
-    csv_ << "\n" << std::flush;
-  }
-  void write(io::H5Writer& w) const {
-    if (holes_ == 0) return;
-    w.write_global("/counters/time", times_, 1);
-    w.write_global("/counters/counts", table_, static_cast<int>(holes_));
-  }
-
- private:
-  std::size_t holes_;
-  bool root_;
-  std::ofstream csv_;
-  std::vector<double> times_, table_;
-};
 
 /// The case's grain specs, once its grains are in the store (run_case's consumed copy).
 void drop_grain_specs(io::CaseConfig& c) {
@@ -426,160 +306,13 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
   if (rank == 0 && !o.quiet) print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride);
-  auto series_due = [&](bool at_frame) {
-    return measures.series_stride() > 0 ? measures.series_due(*sim) : measures.series_stride() < 0 && at_frame;
-  };
-  auto frame = [&](bool on_grid) {
-    check_finite(*sim);
-    io::Frame f = make_frame(*sim);
-    f.off_grid = !on_grid;
-    measures.sample(*sim, &f, series_due(true), writer.frames());
-    const auto counts = sim->hole_counts();
-    counters.add(sim->time(), counts);
-    if (n_holes) f.globals.emplace_back("hole_counts", std::vector<double>(counts.begin(), counts.end()));
-    writer.write_frame(f);
-  };
   measures.after_step(*sim);  // (the energy balance's start)
-  if (!append) frame(true);
-  const long long step0 = sim->step_count();
-  // Checkpoints: every c.checkpoint.every s of simulated time (fixed steps: a step stride),
-  // every wall_every s of wall-clock time (rank 0's clock, agreed in the step's reduction),
-  // at the end when either is set, and after a stop signal.
-  const double ck_every = c.checkpoint.every;
-  const long long ck_stride = ck_every > 0 ? std::max(1LL, static_cast<long long>(std::llround(ck_every / c.dt))) : 0;
-  double ck_next_t = ck_every > 0 ? (std::floor(sim->time() / ck_every) + 1) * ck_every : 0;
-  auto ck_wall = std::chrono::steady_clock::now();
-  long long ck_last_step = -1;
-  auto checkpoint = [&]() {
-    ck_last_step = sim->step_count();
-    // First granula.h5 and granula.xdmf: every frame up to here is on disk before the
-    // checkpoint that a restart would continue from.
-    writer.flush();
-    io::CheckpointState st = checkpoint_state<D>(c, *sim, feeders);
-    st.guard_max_speed = guard.max_speed();
-    const particles::ContactRecords contacts = sim->contact_records();  // (empty without a history)
-    if (const auto& box = sim->options().periodic; box.any()) {
-      // Periodic axes: the grains wrapped into the box (as the frames), so that the checkpoint
-      // is the same on any rank count and after a restart; a restart's rebuild wraps them too.
-      particles::Store<D> canon = sim->store();
-      canon.truncate_to_owned();
-      for (std::size_t i = 0; i < canon.n_owned; ++i) box.wrap_point(canon.x[i], canon.image[i]);
-      io::write_checkpoint<D>(comm, sum.out_dir, st, canon, sim->clump_bodies(), sim->history() ? &contacts : nullptr);
-    } else {
-      io::write_checkpoint<D>(comm, sum.out_dir, st, sim->store(), sim->clump_bodies(),
-                              sim->history() ? &contacts : nullptr);
-    }
-    sum.checkpoint = (fs::path(sum.out_dir) / io::kCheckpointName).string();
-    ++sum.checkpoints;
-    ck_wall = std::chrono::steady_clock::now();
-  };
-  // A blow-up (collective): the diagnosis, a last frame for inspection, exit code 1.
-  auto blow_up = [&](const std::string& extra) {
-    std::string msg = guard.diagnose(*sim) + extra;
-    try {
-      io::Frame f = make_frame(*sim);
-      writer.write_frame(f);
-      writer.flush();
-      msg += "; the last frame (" + std::to_string(writer.frames() - 1) + ") is in " + writer.path();
-    } catch (const std::exception& e) {
-      msg += std::string("; the last frame could not be written: ") + e.what();
-    }
-    throw RunError(msg);
-  };
-  const bool tty = isatty(STDERR_FILENO);
-  const bool show = o.progress && c.output.progress && rank == 0 && !o.quiet;
+  const bool soft = !c.departures.soft_contacts.empty();
+  RunLoop<D> loop(c, o, comm, log, *sim, writer, counters, measures, feeders, guard, sum, t_end, n_run, frame_stride);
+  if (!append) loop.frame(true);
   const auto* mpi_dom = dynamic_cast<const parallel::MpiDomain<D>*>(&sim->domain());
   const parallel::DomainStats stats0 = mpi_dom ? mpi_dom->stats() : parallel::DomainStats{};
-  const auto t0 = std::chrono::steady_clock::now();
-  auto last_shown = t0;
-  // (a case that declares the soft-contact regime accepts overlaps beyond the shell; a restart:
-  // the run before the checkpoint warned)
-  const bool soft = !c.departures.soft_contacts.empty();
-  bool warned = soft || (restart && sim->max_overlap_over_shell() > 1);
-  // rk2_adaptive: steps of varying size until t_end (or --steps), each frame at j * every
-  // exactly: no step crosses the next frame time (Simulation::set_stop_time).
-  const bool adaptive = sim->adaptive();
-  long long next_frame = 1;
-  while (restart && every > 0 && static_cast<double>(next_frame) * every <= sim->time()) ++next_frame;
-  auto frame_time = [&](long long j) { return every > 0 ? std::min(t_end, static_cast<double>(j) * every) : t_end; };
-  auto more = [&](long long k) {
-    if (!adaptive) return k < n_run;
-    return sim->time() < t_end && (o.steps < 0 || k < o.steps);
-  };
-  for (long long k = 0; more(k); ++k) {
-    if (adaptive) sim->set_stop_time(frame_time(next_frame));
-    try {
-      sim->step();
-    } catch (const RunError& e) {
-      // Thrown on every rank (the exit rules agree first): a grain through the floor or out
-      // of the box is most often a blow-up; say so when the guard sees one.
-      if (guard.check(*sim, comm, 0) & kBlowup) blow_up(std::string(" (then: ") + e.what() + ")");
-      throw;
-    }
-    for (auto& f : feeders) f.after_step(*sim);
-    measures.after_step(*sim);
-    int request = StopSignals::raised() ? kStopRequested : 0;
-    if (rank == 0 && c.checkpoint.wall_every > 0 &&
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - ck_wall).count() >= c.checkpoint.wall_every)
-      request |= kWallCheckpoint;
-    request = guard.check(*sim, comm, request);  // one reduction per step
-    if (request & kBlowup) blow_up("");
-    if (request & kStopRequested) {
-      checkpoint();
-      sum.interrupted = true;
-      if (rank == 0 && !o.quiet)
-        log << (tty ? "\n" : "") << "stopped by a signal at step " << sim->step_count() << " (t = " << sim->time()
-            << " s); continue with: granula run --restart " << sum.checkpoint << "\n";
-      break;
-    }
-    const bool ck_due = (request & kWallCheckpoint) ||
-                        (ck_stride > 0 && !adaptive && sim->step_count() % ck_stride == 0) ||
-                        (ck_every > 0 && adaptive && sim->time() >= ck_next_t);
-    bool at_frame = frame_stride > 0 && sim->step_count() % frame_stride == 0, last = k + 1 == n_run;
-    if (adaptive) {
-      at_frame = sim->time() >= frame_time(next_frame);
-      if (at_frame) ++next_frame;
-      last = !more(k + 1);
-    }
-    if (!(at_frame || last) && series_due(false)) measures.sample(*sim, nullptr, true);
-    if (at_frame || last) {
-      frame(at_frame);
-      const Real ov = sim->max_overlap_over_shell();
-      if (!warned && ov > 1 && rank == 0 && !o.quiet) {
-        std::cerr << (tty ? "\n" : "") << "granula: warning: at t = " << sim->time() << " s grains overlap by " << ov
-                  << " shell thicknesses: the rigid cores meet (raise the stiffness or lower the load)\n";
-        warned = true;
-      }
-    }
-    if (ck_due) {
-      checkpoint();
-      if (ck_every > 0) ck_next_t = (std::floor(sim->time() / ck_every) + 1) * ck_every;
-    }
-    if (show) {
-      const auto now = std::chrono::steady_clock::now();
-      const double since = std::chrono::duration<double>(now - last_shown).count();
-      if (since > (tty ? 0.5 : 10.0) || k + 1 == n_run) {
-        last_shown = now;
-        const double el = std::chrono::duration<double>(now - t0).count();
-        const double rate = (k + 1) / std::max(el, 1e-9);
-        std::cerr << (tty ? "\r" : "") << "t = " << std::fixed << std::setprecision(4) << sim->time() << " s  step "
-                  << (k + 1) << "/" << n_run << "  " << std::setprecision(0) << rate << " steps/s  ETA "
-                  << fmt_time((n_run - k - 1) / rate) << "   " << (tty ? "" : "\n") << std::flush;
-        std::cerr.unsetf(std::ios::fixed);
-      }
-    }
-  }
-  if (show && tty) std::cerr << "\n";
-  sum.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  sum.steps = sim->step_count() - step0;
-  sum.sim_time = sim->time();
-  sum.max_overlap_over_shell = sim->max_overlap_over_shell();
-  sum.particles = sim->global_count();
-  sum.hole_counts = sim->hole_counts();
-  sum.inserted = sim->inserted();
-  if (!sum.interrupted && c.checkpoint.enabled() && ck_last_step != sim->step_count()) checkpoint();
-  counters.write(writer);
-  writer.close();
+  loop.run();
   const std::string domain_line = mpi_dom ? domain_report(*sim, *mpi_dom, stats0, sum, size) : std::string();
   if (rank == 0 && !o.quiet) print_summary(log, c, *sim, sum, n_holes, soft, domain_line);
   return sum;
