@@ -154,6 +154,90 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
   }
 }
 
+/// Per owned grain: the sums of its contacts, sorted by partner (then by normal, for two
+/// contacts with one wall): its force, torque and contact count into m, and its stress (the
+/// returned D x D rows, over its volume; a disk's: its thickness, as its mass).
+template <int D>
+std::vector<double> Measurer<D>::grain_sums(Measures<D>& m) {
+  const auto& s = s_;
+  const std::size_t n = s.n_owned;
+  auto owned = [&](std::int64_t k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
+  std::vector<double> stress;
+  const auto& gc = grain_contacts_;
+  std::vector<Side> sides;
+  sides.reserve(2 * gc.size());
+  for (std::uint32_t c = 0; c < gc.size(); ++c) {
+    const auto& o = gc[c];
+    if (owned(o.a)) sides.push_back({o.a, o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b, c, false});
+    if (owned(o.b)) sides.push_back({static_cast<std::uint32_t>(o.b), s.id[o.a], c, true});
+  }
+  std::sort(sides.begin(), sides.end(), [&](const Side& x, const Side& y) {
+    if (x.grain != y.grain) return x.grain < y.grain;
+    if (x.key != y.key) return x.key < y.key;
+    const Vec<D>& nx = gc[x.c].n;
+    const Vec<D>& ny = gc[y.c].n;
+    for (int k = 0; k < D; ++k)
+      if (nx(k) != ny(k)) return nx(k) < ny(k);
+    return false;
+  });
+  m.force.assign(n, Vec<D>::Zero());
+  m.torque.assign(n, Ang<D>::Zero());
+  m.contact_count.assign(n, 0);
+  stress.assign(n * D * D, 0.0);
+  for (const Side& sd : sides) {
+    const auto& o = gc[sd.c];
+    const std::size_t g = sd.grain;
+    const Vec<D> f = sd.b_side ? Vec<D>(-o.force) : o.force;
+    m.force[g] += f;
+    m.torque[g] += s.radius[g] * o.moment;
+    ++m.contact_count[g];
+    const Vec<D> arm = contact_point(o) - s.x[g];
+    for (int r = 0; r < D; ++r)
+      for (int c = 0; c < D; ++c) stress[g * D * D + r * D + c] += arm(r) * f(c);
+  }
+  grain_contacts_ = {};
+  // Over the grain's volume (a disk's: its thickness, as its mass).
+  for (std::size_t g = 0; g < n; ++g) {
+    const Real v = grain_volume(D, s.radius[g], disk_thickness_);
+    for (int k = 0; k < D * D; ++k) stress[g * D * D + k] /= v;
+  }
+  return stress;
+}
+
+/// Meshes' pressure maps: the rows gathered from every rank and summed in their order (wall,
+/// triangle, grain id, load): the same bits on any rank count.
+template <int D>
+void Measurer<D>::mesh_pressure_maps(Measures<D>& m, const parallel::Domain<D>& domain) {
+  const auto& walls = walls_;
+  const std::size_t nw = walls.size();
+  m.mesh_pressure.assign(nw, {});
+  if constexpr (D == 3) {
+    if (meshes_) {
+      const std::vector<double> all = domain.gather_all(mesh_rows_);
+      std::vector<std::size_t> order(all.size() / 4);
+      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+      std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+        return std::lexicographical_compare(all.begin() + 4 * x, all.begin() + 4 * x + 4, all.begin() + 4 * y,
+                                            all.begin() + 4 * y + 4);
+      });
+      for (std::size_t w = 0; w < nw; ++w)
+        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) m.mesh_pressure[w].assign(walls[w].mesh->size(), 0.0);
+      for (const std::size_t k : order)
+        m.mesh_pressure[static_cast<std::size_t>(all[4 * k])][static_cast<std::size_t>(all[4 * k + 1])] +=
+            all[4 * k + 3];
+      for (std::size_t w = 0; w < nw; ++w) {
+        if (m.mesh_pressure[w].empty()) continue;
+        const geometry::TriMesh& mesh = *walls[w].mesh;
+        for (std::size_t k = 0; k < mesh.size(); ++k) {
+          const auto& tr = mesh.triangles()[k];
+          const auto& v = mesh.vertices();
+          m.mesh_pressure[w][k] /= 0.5 * (v[tr[1]] - v[tr[0]]).cross(v[tr[2]] - v[tr[0]]).norm();
+        }
+      }
+    }
+  }
+}
+
 template <int D>
 Measures<D> Measurer<D>::finish(const parallel::Domain<D>& domain) {
   Measures<D> m = std::move(m_);
@@ -162,50 +246,8 @@ Measures<D> Measurer<D>::finish(const parallel::Domain<D>& domain) {
   const auto& req = req_;
   const std::size_t n = s.n_owned;
   const std::size_t nw = walls.size();
-  auto owned = [&](std::int64_t k) { return k >= 0 && static_cast<std::size_t>(k) < n; };
 
-  // Per grain: its contacts sorted by partner (then by normal, for two contacts with one wall).
-  std::vector<double> stress;
-  if (per_grain_) {
-    const auto& gc = grain_contacts_;
-    std::vector<Side> sides;
-    sides.reserve(2 * gc.size());
-    for (std::uint32_t c = 0; c < gc.size(); ++c) {
-      const auto& o = gc[c];
-      if (owned(o.a)) sides.push_back({o.a, o.b >= 0 ? s.id[static_cast<std::size_t>(o.b)] : o.b, c, false});
-      if (owned(o.b)) sides.push_back({static_cast<std::uint32_t>(o.b), s.id[o.a], c, true});
-    }
-    std::sort(sides.begin(), sides.end(), [&](const Side& x, const Side& y) {
-      if (x.grain != y.grain) return x.grain < y.grain;
-      if (x.key != y.key) return x.key < y.key;
-      const Vec<D>& nx = gc[x.c].n;
-      const Vec<D>& ny = gc[y.c].n;
-      for (int k = 0; k < D; ++k)
-        if (nx(k) != ny(k)) return nx(k) < ny(k);
-      return false;
-    });
-    m.force.assign(n, Vec<D>::Zero());
-    m.torque.assign(n, Ang<D>::Zero());
-    m.contact_count.assign(n, 0);
-    stress.assign(n * D * D, 0.0);
-    for (const Side& sd : sides) {
-      const auto& o = gc[sd.c];
-      const std::size_t g = sd.grain;
-      const Vec<D> f = sd.b_side ? Vec<D>(-o.force) : o.force;
-      m.force[g] += f;
-      m.torque[g] += s.radius[g] * o.moment;
-      ++m.contact_count[g];
-      const Vec<D> arm = contact_point(o) - s.x[g];
-      for (int r = 0; r < D; ++r)
-        for (int c = 0; c < D; ++c) stress[g * D * D + r * D + c] += arm(r) * f(c);
-    }
-    grain_contacts_ = {};
-    // Over the grain's volume (a disk's: its thickness, as its mass).
-    for (std::size_t g = 0; g < n; ++g) {
-      const Real v = grain_volume(D, s.radius[g], disk_thickness_);
-      for (int k = 0; k < D * D; ++k) stress[g * D * D + k] /= v;
-    }
-  }
+  std::vector<double> stress = per_grain_ ? grain_sums(m) : std::vector<double>();
 
   // The bulk stress of a box: the grains' virials (centres inside it) over its volume.
   std::vector<ExactSum> rs(D * D);
@@ -269,34 +311,7 @@ Measures<D> Measurer<D>::finish(const parallel::Domain<D>& domain) {
   m.wall_contacts = buf[at++];
   m.region_grains = buf[at++];
 
-  // Meshes' pressure maps: the rows gathered from every rank and summed in their order (wall,
-  // triangle, grain id, load): the same bits on any rank count.
-  m.mesh_pressure.assign(nw, {});
-  if constexpr (D == 3) {
-    if (meshes_) {
-      const std::vector<double> all = domain.gather_all(mesh_rows_);
-      std::vector<std::size_t> order(all.size() / 4);
-      for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-      std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
-        return std::lexicographical_compare(all.begin() + 4 * x, all.begin() + 4 * x + 4, all.begin() + 4 * y,
-                                            all.begin() + 4 * y + 4);
-      });
-      for (std::size_t w = 0; w < nw; ++w)
-        if (walls[w].kind == geometry::Wall<D>::Kind::Mesh) m.mesh_pressure[w].assign(walls[w].mesh->size(), 0.0);
-      for (const std::size_t k : order)
-        m.mesh_pressure[static_cast<std::size_t>(all[4 * k])][static_cast<std::size_t>(all[4 * k + 1])] +=
-            all[4 * k + 3];
-      for (std::size_t w = 0; w < nw; ++w) {
-        if (m.mesh_pressure[w].empty()) continue;
-        const geometry::TriMesh& mesh = *walls[w].mesh;
-        for (std::size_t k = 0; k < mesh.size(); ++k) {
-          const auto& tr = mesh.triangles()[k];
-          const auto& v = mesh.vertices();
-          m.mesh_pressure[w][k] /= 0.5 * (v[tr[1]] - v[tr[0]]).cross(v[tr[2]] - v[tr[0]]).norm();
-        }
-      }
-    }
-  }
+  mesh_pressure_maps(m, domain);  // (collective)
   m.max_overlap_shells = domain.max_all(max_shells_);
   return m;
 }

@@ -93,6 +93,8 @@ class Measurer {
   Measures<D> finish(const parallel::Domain<D>& domain);
 
  private:
+  std::vector<double> grain_sums(Measures<D>& m);                              ///< (finish's parts)
+  void mesh_pressure_maps(Measures<D>& m, const parallel::Domain<D>& domain);  ///< collective
   /// What a grain's sums read of a contact.
   struct GrainContact {
     std::uint32_t a;
