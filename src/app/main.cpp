@@ -91,23 +91,30 @@ void singleton_mpi_settings() {
   ::setenv("OMPI_MCA_pml", "ob1", 0);
 }
 
-}  // namespace
+/// The command line: the subcommands, their options and what each runs.
+struct Commands {
+  CLI::App* run = nullptr;
+  CLI::Option* out_opt = nullptr;
+  std::string run_case;
+  granula::sim::RunOptions ro;
+  bool no_progress = false;
+  CLI::App* check = nullptr;
+  std::string check_path;
+  double check_dt = 0;
+  CLI::App* recover = nullptr;
+  std::string recover_path;
+#if GRANULA_HAVE_RENDER
+  CLI::App* render = nullptr;
+  std::string render_dir, render_size;
+  granula::render::Options rdo;
+  CLI::App* plot = nullptr;
+  std::string plot_dir;
+#endif
 
-int main(int argc, char** argv) {
-  singleton_mpi_settings();
-  MPI_Init(&argc, &argv);
-  int code = 0;
-  {
-    CLI::App app{"granula: discrete-element simulation of granular media (disks and balls with a thin elastic shell)"};
-    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION +
-                                          " (vector kernels: " + granula::simd::name(granula::simd::detected()) + ")");
-    app.require_subcommand(1);
-
-    std::string run_case;
-    granula::sim::RunOptions ro;
-    auto* run = app.add_subcommand("run", "run a case (without CASE: the built-in default)");
+  void add_run(CLI::App& app) {
+    run = app.add_subcommand("run", "run a case (without CASE: the built-in default)");
     run->add_option("case", run_case, "case file (TOML)");
-    auto* out_opt =
+    out_opt =
         run->add_option("--out", ro.out_dir,
                         "output directory (default granula-out/; if it holds files, granula-out-2/, ...)")
             ->check([](const std::string& d) { return d.empty() ? std::string("must not be empty") : std::string(); });
@@ -123,28 +130,25 @@ int main(int argc, char** argv) {
                     "are replaced); with --until T: run to T")
         ->excludes(out_opt);
     run->add_flag("--quiet", ro.quiet, "print nothing but errors");
-    bool no_progress = false;
     run->add_flag("--no-progress", no_progress, "no progress line");
+  }
 
-    std::string check_path;
-    auto* check = app.add_subcommand(
+  void add_check_and_recover(CLI::App& app) {
+    check = app.add_subcommand(
         "check", "validate a case, print the resolved parameters and whether its step is stable (exit 0 if stable)");
     check->add_option("case", check_path, "case file (TOML)")->required();
-    double check_dt = 0;
     check->add_option("--dt", check_dt, "judge this time step instead of the case's (s)")
         ->check(number_at_least_zero(true));
-
-    std::string recover_path;
-    auto* recover = app.add_subcommand(
+    recover = app.add_subcommand(
         "recover",
         "roll DIR/granula.h5 of a run killed during a flush back to its last completed flush (with its undo journals "
         "DIR/granula.h5.undo.N; a restart does this itself); refused while a run writes there");
     recover->add_option("dir", recover_path, "output directory of a run (holding granula.h5)")->required();
+  }
 
 #if GRANULA_HAVE_RENDER
-    std::string render_dir, render_size;
-    granula::render::Options rdo;
-    auto* render = app.add_subcommand(
+  void add_render(CLI::App& app) {
+    render = app.add_subcommand(
         "render",
         "draw the frames of an output directory to DIR/frames/frame_NNNNNN.png (--movie: also DIR/granula.mp4 through "
         "ffmpeg; without ffmpeg on PATH the frames are still written and the exit code is 0)");
@@ -156,37 +160,15 @@ int main(int argc, char** argv) {
     render->add_flag("--movie", rdo.movie, "also make DIR/granula.mp4 with ffmpeg (libx264)");
     render->add_flag("--contacts", rdo.contacts,
                      "draw each frame's contacts (a run with [output] contacts = true) over the grains");
-
-    std::string plot_dir;
-    auto* plot = app.add_subcommand(
+    plot = app.add_subcommand(
         "plot", "plot the hole counters (and the outflow rate) to DIR/counters.png; without holes, the kinetic energy");
     plot->add_option("dir", plot_dir, "output directory of a run (holding granula.h5)")->required();
+  }
 #endif
 
-    // An unknown command word: name it (CLI11 would only say that a subcommand is required).
-    const bool known =
-        argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
-    if (argc > 1 && argv[1][0] != '-' && !known) {
-      if (rank0() == 0) {
-        std::string names;
-        for (const CLI::App* a : app.get_subcommands([](const CLI::App*) { return true; }))
-          names += (names.empty() ? "" : ", ") + a->get_name();
-        std::cerr << "granula: unknown command '" << argv[1] << "' (the commands: " << names << "; see --help)\n";
-      }
-      MPI_Finalize();
-      return 2;
-    }
-    try {
-      app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-      if (rank0() == 0)
-        code = app.exit(e);
-      else
-        code = e.get_exit_code();
-      if (code != 0) code = 2;
-      MPI_Finalize();
-      return code;
-    }
+  /// The parsed command, run; its exit code (errors: 2 for input, 1 for a failed run).
+  int dispatch() {
+    int code = 0;
     try {
       if (*run) {
         ro.out_given = out_opt->count() > 0;
@@ -221,6 +203,53 @@ int main(int argc, char** argv) {
       std::cerr << "granula: failed: " << e.what() << "\n";
       code = 1;
     }
+    return code;
+  }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  singleton_mpi_settings();
+  MPI_Init(&argc, &argv);
+  int code = 0;
+  {
+    CLI::App app{"granula: discrete-element simulation of granular media (disks and balls with a thin elastic shell)"};
+    app.set_version_flag("--version", std::string("granula ") + GRANULA_VERSION +
+                                          " (vector kernels: " + granula::simd::name(granula::simd::detected()) + ")");
+    app.require_subcommand(1);
+    Commands cmd;
+    cmd.add_run(app);
+    cmd.add_check_and_recover(app);
+#if GRANULA_HAVE_RENDER
+    cmd.add_render(app);
+#endif
+
+    // An unknown command word: name it (CLI11 would only say that a subcommand is required).
+    const bool known =
+        argc > 1 && !app.get_subcommands([&](const CLI::App* a) { return a->check_name(argv[1]); }).empty();
+    if (argc > 1 && argv[1][0] != '-' && !known) {
+      if (rank0() == 0) {
+        std::string names;
+        for (const CLI::App* a : app.get_subcommands([](const CLI::App*) { return true; }))
+          names += (names.empty() ? "" : ", ") + a->get_name();
+        std::cerr << "granula: unknown command '" << argv[1] << "' (the commands: " << names << "; see --help)\n";
+      }
+      MPI_Finalize();
+      return 2;
+    }
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      if (rank0() == 0)
+        code = app.exit(e);
+      else
+        code = e.get_exit_code();
+      if (code != 0) code = 2;
+      MPI_Finalize();
+      return code;
+    }
+    code = cmd.dispatch();
   }
   // A file whose close failed (a full disk) is still open inside HDF5, whose clean-up at
   // MPI_Finalize would then crash: leave without it (every rank got the same error).
