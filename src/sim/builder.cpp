@@ -320,6 +320,73 @@ void check_regions(const io::CaseConfig& c, const Placement<D>& place) {
   }
 }
 
+/// Periodic axes: each period longer than twice the neighbour lists' reach (as
+/// Simulation::fit_skin_to_period's rule), with the case's line.
+template <int D>
+void check_periodic_reach(const io::CaseConfig& c, const std::vector<BlockGrains>& blocks) {
+  if (c.periodic.empty()) return;
+  Real rmax = 0, rmin = std::numeric_limits<Real>::max();
+  for (const auto& blk : blocks)
+    for (const auto& g : blk.grains) {
+      rmax = std::max(rmax, g.radius);
+      rmin = std::min(rmin, g.radius);
+    }
+  for (const auto& f : c.feeders) {
+    rmax = std::max(rmax, max_radius(f.size));
+    rmin = std::min(rmin, min_radius(f.size));
+  }
+  const bool fixed_skin = c.skin > 0;
+  const Real skin = fixed_skin ? c.skin : Simulation<D>::kSkinMin * rmin;
+  const Real need = 2 * (2 * rmax + (fixed_skin ? skin : skin / 0.9));
+  for (const int a : c.periodic) {
+    const Real L = c.domain_max[static_cast<std::size_t>(a)] - c.domain_min[static_cast<std::size_t>(a)];
+    if (rmax > 0 && !(L > need))
+      throw InputError(c.file, c.periodic_line, "simulation.periodic",
+                       "the period along " + parallel::PeriodicBox<D>::axis_name(a) + ", " + format_number(L) +
+                           " m, must exceed twice the neighbour lists' reach, 2 (2 r_max + skin) = " +
+                           format_number(need) + " m (largest radius " + format_number(rmax) + " m, skin " +
+                           format_number(skin) + " m): make the domain box longer along it");
+  }
+}
+
+/// A block's grains into sim, each checked against the domain box, the placement rules and the
+/// walls (a fixed block: one group of fixed grains, which meet no wall).
+template <int D>
+void add_block_grains(const io::CaseConfig& c, const io::BlockCfg& blk, int mat, const BlockGrains& bg,
+                      const Placement<D>& place, const std::vector<geometry::Wall<D>>& walls, Simulation<D>& sim) {
+  const auto& grains = bg.grains;
+  const Real shell = allowed_overlap(c, blk);
+  // A fixed block (held or moved by its law): one group; its grains meet no wall.
+  const int group = blk.fixed ? sim.add_fixed_group(to_motion<D>(blk.motion)) : -1;
+  for (std::size_t k = 0; k < grains.size(); ++k) {
+    const GrainSpec& g = grains[k];
+    const Vec<D> x = to_vec<D>(g.x);
+    const std::string grain = "grain " + std::to_string(k) + " at " + position(g.x);
+    for (int d = 0; d < D && !c.domain_min.empty(); ++d)
+      if (g.x[d] < c.domain_min[d] || g.x[d] > c.domain_max[d])
+        throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
+                         grain + " lies outside the domain (simulation.domain_min .. domain_max)");
+    if (const auto f = place.grain(x, g.radius); !f.why.empty())
+      throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + (blk.generator == "file" ? ".file" : ""),
+                       grain + " " + f.why);
+    for (const auto& w : walls) {
+      if (blk.fixed) break;
+      const Real delta = g.radius - w.gap(x, 0);
+      if (delta > shell * g.radius * (1 + 1e-9))
+        throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
+                         grain + " overlaps wall '" + w.name + "' by " + format_number(delta) +
+                             " m, more than its shell (" + format_number(shell * g.radius) + " m)");
+    }
+    const Coords& spin = bg.spin(k);
+    Ang<D> w0 = Ang<D>::Zero();
+    for (int a = 0; a < kAngDim<D> && a < static_cast<int>(spin.size()); ++a) w0(a) = spin[a];
+    if (blk.fixed)
+      sim.add_fixed_particle(group, mat, g.radius, x);
+    else
+      sim.add_particle(mat, g.radius, x, to_vec<D>(bg.velocity(k)), w0);
+  }
+}
+
 }  // namespace
 
 template <int D>
@@ -491,30 +558,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   }
   // Validate the placement first: its hash grid is freed before the particles are added.
   check_grain_overlaps(c, blocks);
-  if (!c.periodic.empty()) {  // (Simulation::fit_skin_to_period's rule, with the case's line)
-    Real rmax = 0, rmin = std::numeric_limits<Real>::max();
-    for (const auto& blk : blocks)
-      for (const auto& g : blk.grains) {
-        rmax = std::max(rmax, g.radius);
-        rmin = std::min(rmin, g.radius);
-      }
-    for (const auto& f : c.feeders) {
-      rmax = std::max(rmax, max_radius(f.size));
-      rmin = std::min(rmin, min_radius(f.size));
-    }
-    const bool fixed_skin = c.skin > 0;
-    const Real skin = fixed_skin ? c.skin : Simulation<D>::kSkinMin * rmin;
-    const Real need = 2 * (2 * rmax + (fixed_skin ? skin : skin / 0.9));
-    for (const int a : c.periodic) {
-      const Real L = c.domain_max[static_cast<std::size_t>(a)] - c.domain_min[static_cast<std::size_t>(a)];
-      if (rmax > 0 && !(L > need))
-        throw InputError(c.file, c.periodic_line, "simulation.periodic",
-                         "the period along " + parallel::PeriodicBox<D>::axis_name(a) + ", " + format_number(L) +
-                             " m, must exceed twice the neighbour lists' reach, 2 (2 r_max + skin) = " +
-                             format_number(need) + " m (largest radius " + format_number(rmax) + " m, skin " +
-                             format_number(skin) + " m): make the domain box longer along it");
-    }
-  }
+  check_periodic_reach<D>(c, blocks);
   sim->store().reserve(mine);
 
   // The materials grains can have (the fixed-point unit comes from their pairs, not a wall's).
@@ -527,66 +571,18 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   for (std::size_t b = 0; b < c.blocks.size(); ++b) {
     const io::BlockCfg& blk = c.blocks[b];
     const int mat = c.material_index(blk.material, blk.origin, "material");
-    const auto& grains = blocks[b].grains;
     if (!blk.clump.empty()) {
       place_clump_block<D>(c, b, blocks[b], walls, *sim);
       blocks[b] = {};
       continue;
     }
-    const Real shell = allowed_overlap(c, blk);
-    // A fixed block (held or moved by its law): one group; its grains meet no wall.
-    const int group = blk.fixed ? sim->add_fixed_group(to_motion<D>(blk.motion)) : -1;
-    for (std::size_t k = 0; k < grains.size(); ++k) {
-      const GrainSpec& g = grains[k];
-      const Vec<D> x = to_vec<D>(g.x);
-      const std::string grain = "grain " + std::to_string(k) + " at " + position(g.x);
-      for (int d = 0; d < D && !c.domain_min.empty(); ++d)
-        if (g.x[d] < c.domain_min[d] || g.x[d] > c.domain_max[d])
-          throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
-                           grain + " lies outside the domain (simulation.domain_min .. domain_max)");
-      if (const auto f = place.grain(x, g.radius); !f.why.empty())
-        throw InputError(blk.origin.file, blk.origin.line, blk.origin.key + (blk.generator == "file" ? ".file" : ""),
-                         grain + " " + f.why);
-      for (const auto& w : walls) {
-        if (blk.fixed) break;
-        const Real delta = g.radius - w.gap(x, 0);
-        if (delta > shell * g.radius * (1 + 1e-9))
-          throw InputError(blk.origin.file, blk.origin.line, blk.origin.key,
-                           grain + " overlaps wall '" + w.name + "' by " + format_number(delta) +
-                               " m, more than its shell (" + format_number(shell * g.radius) + " m)");
-      }
-      const Coords& spin = blocks[b].spin(k);
-      Ang<D> w0 = Ang<D>::Zero();
-      for (int a = 0; a < kAngDim<D> && a < static_cast<int>(spin.size()); ++a) w0(a) = spin[a];
-      if (blk.fixed)
-        sim->add_fixed_particle(group, mat, g.radius, x);
-      else
-        sim->add_particle(mat, g.radius, x, to_vec<D>(blocks[b].velocity(k)), w0);
-    }
+    add_block_grains<D>(c, blk, mat, blocks[b], place, walls, *sim);
     blocks[b] = {};  // (placed: its specs are freed before the next block's grains are added)
   }
   configure_exits<D>(c, *sim);
   return sim;
 }
 
-template <int D>
-void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
-  for (const auto& f : c.feeders) {
-    if (!f.clump.empty()) {
-      const int ti = c.clump_index(f.clump);
-      if (sim.clumps() && ti >= 0 && ti < static_cast<int>(sim.clumps()->templates.size())) {
-        const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
-        for (const Real r : t.radius) sim.expect_grains(t.material, r);
-      }
-      continue;
-    }
-    const Real r = min_radius(f.size);
-    if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
-  }
-}
-
-template void expect_fed_grains<2>(Simulation<2>&, const io::CaseConfig&);
-template void expect_fed_grains<3>(Simulation<3>&, const io::CaseConfig&);
 template std::vector<geometry::Wall<2>> build_walls<2>(const io::CaseConfig&);
 template std::vector<geometry::Wall<3>> build_walls<3>(const io::CaseConfig&);
 template std::unique_ptr<Simulation<2>> build_simulation<2>(const io::CaseConfig&,

@@ -8,6 +8,7 @@
 
 #include "granula/core/error.hpp"
 #include "granula/sim/builder.hpp"
+#include "granula/sim/generators.hpp"
 #include "granula/sim/random.hpp"
 
 namespace granula::sim {
@@ -110,6 +111,24 @@ void place_clump_block(const io::CaseConfig& c, std::size_t block, const BlockGr
   }
 }
 
+template <int D>
+void expect_fed_grains(Simulation<D>& sim, const io::CaseConfig& c) {
+  for (const auto& f : c.feeders) {
+    if (!f.clump.empty()) {
+      const int ti = c.clump_index(f.clump);
+      if (sim.clumps() && ti >= 0 && ti < static_cast<int>(sim.clumps()->templates.size())) {
+        const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
+        for (const Real r : t.radius) sim.expect_grains(t.material, r);
+      }
+      continue;
+    }
+    const Real r = min_radius(f.size);
+    if (r > 0) sim.expect_grains(c.material_index(f.material, f.origin, "material"), r);
+  }
+}
+
+template void expect_fed_grains<2>(Simulation<2>&, const io::CaseConfig&);
+template void expect_fed_grains<3>(Simulation<3>&, const io::CaseConfig&);
 template void add_clump_templates<2>(const io::CaseConfig&, Simulation<2>&);
 template void add_clump_templates<3>(const io::CaseConfig&, Simulation<3>&);
 template void place_clump_block<2>(const io::CaseConfig&, std::size_t, const BlockGrains&,
