@@ -82,13 +82,18 @@ CLI::Validator step_count() {
 /// every network transport, among them PSM2, whose library calibrates a timer with 0.2 s of
 /// sleeps: an empty MPI_Init/MPI_Finalize program takes 0.50 s, 0.05 s with the settings below
 /// (Open MPI 4.1.4, 2 vCPUs; bench/notes/output.md). Such a run gets Open MPI's settings for one isolated process (no
-/// daemon, the ob1 layer only); a setting already in the environment is kept, and a launched
-/// run (its rank in the environment) is left alone. Other MPI libraries ignore these names.
+/// daemon, the ob1 layer only), and no session directory: every isolated singleton's is the same
+/// /tmp/ompi.HOST.UID/jf.0, and one run's clean-up removed it while another created it
+/// ("A call to mkdir was unable to create the desired directory ... jf.0", MPI_Init aborts):
+/// 5 and 3 of 40 `granula --version` started together failed so, none of 3 x 40 without it. A
+/// setting already in the environment is kept, and a launched run (its rank in the
+/// environment) is left alone. Other MPI libraries ignore these names.
 void singleton_mpi_settings() {
   for (const char* launched : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "PMI_FD"})
     if (std::getenv(launched)) return;
   ::setenv("OMPI_MCA_ess_singleton_isolated", "1", 0);
   ::setenv("OMPI_MCA_pml", "ob1", 0);
+  ::setenv("OMPI_MCA_orte_create_session_dirs", "0", 0);
 }
 
 /// The command line: the subcommands, their options and what each runs.

@@ -268,7 +268,7 @@ class PairLoop {
     if (p.in.history) [[unlikely]] {
       if constexpr (kSpring)
         record_pair_spring<D>(b, m, *p.in.history, p.in.history_weight, p.in.history_last, 2 * p.hw, p.in.history_span,
-                              kDamp, p.isa);
+                              kDamp, p.isa, p.in.history_read == p.in.history);
       else
         record_history(b, m, *p.in.history, p.in.history_weight, p.in.history_last);
     }

@@ -290,7 +290,7 @@ struct SpringRecordKernel {
 /// formed by SpringRecordKernel in isa's build, and stored back for the acting lanes only.
 template <int D>
 inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
-                               Real span, bool damp, simd::Isa isa) {
+                               Real span, bool damp, simd::Isa isa, bool xi_of_hist) {
   // A stage of weight 0 that is not the last (RK2's first, at the step's start) adds 0 times
   // each slip: the proposal keeps its value (its bits but for the sign of a zero: -0 + 0 is
   // +0, a sign nothing reads), so the stage is skipped.
@@ -302,7 +302,9 @@ inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& his
   const auto w = static_cast<std::size_t>(hist.width());
   alignas(64) Real xs[kXi * S];
   alignas(64) Real fresh[S];
-  if (hist.proposal_is_committed()) {  // the block's xi, which the gather read from the committed state
+  // xi_of_hist: the block's xi was gathered from hist's committed state (ForceInput::
+  // history_read is hist); where the proposal still holds it, xi is taken instead.
+  if (xi_of_hist && hist.proposal_is_committed()) {
     for (int q = 0; q < m; ++q) {      // (vectorises)
       bool f = true;
       for (int c = 0; c < kXi; ++c) {
