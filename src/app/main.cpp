@@ -82,7 +82,7 @@ CLI::Validator step_count() {
 /// every network transport, among them PSM2, whose library calibrates a timer with 0.2 s of
 /// sleeps: an empty MPI_Init/MPI_Finalize program takes 0.50 s, 0.05 s with the settings below
 /// (Open MPI 4.1.4, 2 vCPUs; bench/notes/output.md). Such a run gets Open MPI's settings for one isolated process (no
-/// daemon, the ob1 layer only), and no session directory: every isolated singleton's is the same
+/// daemon, the ob1 layer only), and no temporary job directory: every isolated singleton's is the same
 /// /tmp/ompi.HOST.UID/jf.0, and one run's clean-up removed it while another created it
 /// ("A call to mkdir was unable to create the desired directory ... jf.0", MPI_Init aborts):
 /// 5 and 3 of 40 `granula --version` started together failed so, none of 3 x 40 without it. A
