@@ -17,3 +17,7 @@ granula_warnings(checkpoint_bench)
 add_executable(roofline roofline.cpp)
 target_link_libraries(roofline PRIVATE granula::sim)
 granula_warnings(roofline)
+# The network's latency, bandwidth and allreduce time (bench/scaling_model.py).
+add_executable(net_probe net_probe.cpp)
+target_link_libraries(net_probe PRIVATE MPI::MPI_CXX)
+granula_warnings(net_probe)

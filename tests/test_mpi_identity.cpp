@@ -765,3 +765,44 @@ TEST(MpiIdentityMetis, ContactPairs3d) { straddling_metis<3>(); }
 }  // namespace
 
 TEST(MpiIdentityMetis, ContactHistoryVibratedBed2dRk2) { history_identity<2>(vibrated_bed_2d(), 8000, true); }
+
+namespace {
+
+/// Simulation::reduce_flags between steps, as the run loop's blow-up guard calls it: the flags
+/// come back ORed over the ranks, and the next step's list test takes the bound it carried, so
+/// a step without a rebuild makes exactly one reduction (counted by parallel::comm_counts);
+/// the trajectory is the serial run's (without reduce_flags) bit for bit, rebuilds included.
+template <int D>
+void one_reduction_a_step(const std::string& text, long long steps) {
+  const auto serial = reference<D>(text, steps);
+  const auto cfg = granula::io::parse_case_string(text, "<parallel>");
+  auto sim = granula::sim::build_simulation<D>(cfg, std::make_unique<SlabDomain<D>>(MPI_COMM_WORLD, SlabOptions{}));
+  sim->initialize();
+  const int mine = 1 << (world_rank() % 3), all = world_size() >= 3 ? 7 : world_size() == 2 ? 3 : 1;
+  long long quiet = 0, quiet_reductions = 0, bad_flags = 0;
+  for (long long k = 0; k < steps; ++k) {
+    const granula::parallel::CommCounts before = granula::parallel::comm_counts();
+    const long long builds = sim->rebuilds() + sim->wall_rebuilds();
+    sim->step();
+    (void)sim->scan_state();  // (as the guard: its pass, which the bound then reads)
+    if (sim->reduce_flags(mine) != all) ++bad_flags;
+    const granula::parallel::CommCounts c = granula::parallel::comm_counts() - before;
+    if (k > 0 && sim->rebuilds() + sim->wall_rebuilds() == builds) {
+      ++quiet;
+      quiet_reductions += c.reductions;
+    }
+  }
+  SlabResult par;
+  par.rows = granula_test::gather_by_id(state_rows(sim->store()));
+  par.global_count = sim->global_count();
+  expect_identical(serial, par);
+  EXPECT_EQ(bad_flags, 0);
+  EXPECT_GE(sim->rebuilds(), 2);
+  EXPECT_GT(quiet, steps / 2);
+  EXPECT_EQ(quiet_reductions, quiet) << "reductions in " << quiet << " steps without a rebuild";
+}
+
+}  // namespace
+
+TEST(MpiIdentity, OneReductionAStepSettlingBed3dVerlet) { one_reduction_a_step<3>(settling_bed_3d(), 400); }
+TEST(MpiIdentity, OneReductionAStepVibratedBed2dRk2) { one_reduction_a_step<2>(vibrated_bed_2d(), 2000); }

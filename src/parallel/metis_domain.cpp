@@ -207,6 +207,7 @@ void MetisDomain<D>::partition(const std::vector<long long>& counts) {
     }
   }
   MPI_Bcast(part.data(), static_cast<int>(nc), MPI_INT, 0, comm_);
+  count_reduction(rank_ == 0 ? nc * sizeof(int) : 0);
   owner_ = std::move(part);
 }
 
@@ -244,6 +245,8 @@ void MetisDomain<D>::repartition(const Store& s) {
   Vec<D> neg = -lo;
   MPI_Allreduce(MPI_IN_PLACE, neg.data(), D, MPI_DOUBLE, MPI_MAX, comm_);
   MPI_Allreduce(MPI_IN_PLACE, hi.data(), D, MPI_DOUBLE, MPI_MAX, comm_);
+  count_reduction(D * sizeof(double));
+  count_reduction(D * sizeof(double));
   lo = -neg;
   if (!lo.allFinite() || !hi.allFinite()) return;
   const Real edge = opt_.cell_edge > 0 ? opt_.cell_edge : width_ > 0 ? width_ : h_;
@@ -265,6 +268,7 @@ void MetisDomain<D>::repartition(const Store& s) {
   std::vector<long long> counts(cell_total<D>(n_), 0);
   for (std::size_t i = 0; i < s.n_owned; ++i) ++counts[cell_index(cell_coords(s.x[i]))];
   MPI_Allreduce(MPI_IN_PLACE, counts.data(), static_cast<int>(counts.size()), MPI_LONG_LONG, MPI_SUM, comm_);
+  count_reduction(counts.size() * sizeof(long long));
   provisional_ = false;
   partition(counts);
 }

@@ -84,6 +84,7 @@ std::vector<char> alltoallv_bytes(MPI_Comm comm, const std::vector<char>& send, 
   const int P = static_cast<int>(send_bytes.size());
   std::vector<int> recv_bytes(P), sdisp(P, 0), rdisp(P, 0);
   MPI_Alltoall(send_bytes.data(), 1, MPI_INT, recv_bytes.data(), 1, MPI_INT, comm);
+  count_all_to_all(static_cast<std::size_t>(P) * sizeof(int));
   for (int r = 1; r < P; ++r) {
     sdisp[r] = sdisp[r - 1] + send_bytes[r - 1];
     rdisp[r] = rdisp[r - 1] + recv_bytes[r - 1];
@@ -91,6 +92,9 @@ std::vector<char> alltoallv_bytes(MPI_Comm comm, const std::vector<char>& send, 
   std::vector<char> recv(static_cast<std::size_t>(rdisp[P - 1]) + recv_bytes[P - 1]);
   MPI_Alltoallv(send.data(), send_bytes.data(), sdisp.data(), MPI_BYTE, recv.data(), recv_bytes.data(), rdisp.data(),
                 MPI_BYTE, comm);
+  int me = 0;
+  MPI_Comm_rank(comm, &me);
+  count_all_to_all(send.size() - static_cast<std::size_t>(send_bytes[me]));
   return recv;
 }
 
@@ -231,6 +235,7 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
     if (send_count_[r]) ++stats_.ghost_partners;
   }
   MPI_Alltoall(send_count_.data(), 1, MPI_INT, recv_count_.data(), 1, MPI_INT, comm_);
+  count_all_to_all(static_cast<std::size_t>(size_) * sizeof(int));
   stats_.ghosts = s.n_ghost();
   stats_.update_bytes = send_idx_.size() * kStateBytes<D>;
   stats_.build_seconds += MPI_Wtime() - t0;
@@ -268,6 +273,7 @@ void MpiDomain<D>::update_ghosts(Store& s, bool half) {
     req_.emplace_back();
     MPI_Isend(send_buf_.data() + soff, static_cast<int>(send_count_[r] * B), MPI_BYTE, r, kGhostTag, comm_,
               &req_.back());
+    count_message(send_count_[r] * B);
     soff += send_count_[r] * B;
   }
   MPI_Waitall(static_cast<int>(req_.size()), req_.data(), MPI_STATUSES_IGNORE);
@@ -290,6 +296,7 @@ template <int D>
 Real MpiDomain<D>::measure_imbalance(const Store& s, long long* total_out) {
   long long n = static_cast<long long>(s.n_owned), nmax = 0;
   MPI_Allreduce(&n, &nmax, 1, MPI_LONG_LONG, MPI_MAX, comm_);
+  count_reduction(sizeof n);
   const long long total = sum_all(n);
   if (total_out) *total_out = total;
   if (total == 0) return 0;
@@ -303,6 +310,7 @@ template <int D>
 Real MpiDomain<D>::max_all(Real v) const {
   Real out = v;
   MPI_Allreduce(&v, &out, 1, MPI_DOUBLE, MPI_MAX, comm_);
+  count_reduction(sizeof v);
   return out;
 }
 
@@ -310,12 +318,22 @@ template <int D>
 long long MpiDomain<D>::sum_all(long long v) const {
   long long out = v;
   MPI_Allreduce(&v, &out, 1, MPI_LONG_LONG, MPI_SUM, comm_);
+  count_reduction(sizeof v);
   return out;
 }
 
 template <int D>
 void MpiDomain<D>::sum_all(std::vector<long long>& v) const {
-  if (!v.empty()) MPI_Allreduce(MPI_IN_PLACE, v.data(), static_cast<int>(v.size()), MPI_LONG_LONG, MPI_SUM, comm_);
+  if (v.empty()) return;
+  MPI_Allreduce(MPI_IN_PLACE, v.data(), static_cast<int>(v.size()), MPI_LONG_LONG, MPI_SUM, comm_);
+  count_reduction(v.size() * sizeof(long long));
+}
+
+template <int D>
+void MpiDomain<D>::max_all(std::vector<Real>& v) const {
+  if (v.empty()) return;
+  MPI_Allreduce(MPI_IN_PLACE, v.data(), static_cast<int>(v.size()), MPI_DOUBLE, MPI_MAX, comm_);
+  count_reduction(v.size() * sizeof(Real));
 }
 
 template <int D>
@@ -323,9 +341,11 @@ std::vector<double> MpiDomain<D>::gather_all(const std::vector<double>& local) c
   const int n = static_cast<int>(local.size());
   std::vector<int> counts(size_), displs(size_, 0);
   MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, comm_);
+  count_reduction(sizeof n);
   for (int r = 1; r < size_; ++r) displs[r] = displs[r - 1] + counts[r - 1];
   std::vector<double> all(static_cast<std::size_t>(displs[size_ - 1]) + counts[size_ - 1]);
   MPI_Allgatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, comm_);
+  count_reduction(local.size() * sizeof(double));
   return all;
 }
 
@@ -333,11 +353,14 @@ template <int D>
 std::string MpiDomain<D>::first_message(const std::string& local) const {
   int mine = local.empty() ? size_ : rank_, first = size_;
   MPI_Allreduce(&mine, &first, 1, MPI_INT, MPI_MIN, comm_);
+  count_reduction(sizeof mine);
   if (first == size_) return "";
   int len = static_cast<int>(local.size());
   MPI_Bcast(&len, 1, MPI_INT, first, comm_);
   std::string msg = rank_ == first ? local : std::string(static_cast<std::size_t>(len), ' ');
   MPI_Bcast(msg.data(), len, MPI_CHAR, first, comm_);
+  count_reduction(sizeof len);
+  count_reduction(rank_ == first ? msg.size() : 0);
   return msg;
 }
 

@@ -103,6 +103,7 @@ std::vector<Real> SlabDomain<D>::balanced_boundaries(const Store& s, long long t
   std::vector<long long> count(bins, 0);
   for (std::size_t i = 0; i < s.n_owned; ++i) ++count[bin_of(s.x[i](0), lo, hi, bins)];
   MPI_Allreduce(MPI_IN_PLACE, count.data(), bins, MPI_LONG_LONG, MPI_SUM, comm_);
+  count_reduction(count.size() * sizeof(long long));
   // prefix[k] = grains in bins [0, k); boundary r sits on the bin edge closest to r N / P.
   std::vector<long long> prefix(bins + 1, 0);
   for (int k = 0; k < bins; ++k) prefix[k + 1] = prefix[k] + count[k];

@@ -18,6 +18,7 @@
 
 #include "granula/core/error.hpp"
 #include "granula/core/exact_sum.hpp"
+#include "granula/parallel/comm_counts.hpp"
 
 namespace granula::sim::detail {
 
@@ -306,6 +307,8 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       MPI_Exscan(&rows, &offset, 1, MPI_LONG_LONG, MPI_SUM, comm_);
       if (sim.domain().rank() == 0) offset = 0;
       MPI_Allreduce(&rows, &total, 1, MPI_LONG_LONG, MPI_SUM, comm_);
+      parallel::count_reduction(sizeof rows);
+      parallel::count_reduction(sizeof rows);
       connectivity_.resize(2 * R.size());
       for (std::size_t k = 0; k < 2 * R.size(); ++k) connectivity_[k] = 2 * offset + static_cast<long long>(k);
       g.int_fields.push_back({"connectivity", connectivity_.data(), 2});
@@ -536,6 +539,8 @@ void RunMeasures<D>::agreed(const std::function<void()>& write) {
   MPI_Bcast(&n, 1, MPI_UNSIGNED_LONG_LONG, 0, comm_);
   err.resize(n);
   if (n) MPI_Bcast(err.data(), static_cast<int>(n), MPI_CHAR, 0, comm_);
+  parallel::count_reduction(sizeof n);
+  if (n) parallel::count_reduction(n);
   if (n) throw RunError(err);
 }
 

@@ -113,7 +113,7 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
 }
 
 template <int D>
-int BlowupGuard<D>::check(Simulation<D>& sim, MPI_Comm comm, int local_flags) {
+int BlowupGuard<D>::check(Simulation<D>& sim, int local_flags) {
   if (inject_nan_at_ >= 0 && sim.step_count() == inject_nan_at_) {  // test hook
     auto& m = sim.store();  // (the mutable store: the step's maxima are dropped)
     for (std::size_t i = 0; i < m.n_owned; ++i)
@@ -142,9 +142,8 @@ int BlowupGuard<D>::check(Simulation<D>& sim, MPI_Comm comm, int local_flags) {
   }
   const Real ov = sim.local_overlap_ratio();
   if (!why_ && (ov > max_overlap_ || std::isnan(ov))) why_ = 3;
-  int in = local_flags | (why_ ? kBlowup : 0), out = 0;
-  MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_BOR, comm);
-  return out;
+  // One reduction, which also carries the next step's list test (Simulation::reduce_flags).
+  return sim.reduce_flags(local_flags | (why_ ? kBlowup : 0));
 }
 
 template <int D>

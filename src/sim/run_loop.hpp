@@ -248,7 +248,7 @@ class RunLoop {
     } catch (const RunError& e) {
       // Thrown on every rank (the exit rules agree first): a grain through the floor or out
       // of the box is most often a blow-up; say so when the guard sees one.
-      if (guard_.check(sim_, comm_, 0) & kBlowup) blow_up(std::string(" (then: ") + e.what() + ")");
+      if (guard_.check(sim_, 0) & kBlowup) blow_up(std::string(" (then: ") + e.what() + ")");
       throw;
     }
     for (auto& f : feeders_) f.after_step(sim_);
@@ -257,7 +257,7 @@ class RunLoop {
     if (rank_ == 0 && c_.checkpoint.wall_every > 0 &&
         std::chrono::duration<double>(std::chrono::steady_clock::now() - ck_wall_).count() >= c_.checkpoint.wall_every)
       request |= kWallCheckpoint;
-    request = guard_.check(sim_, comm_, request);  // one reduction per step
+    request = guard_.check(sim_, request);  // one reduction per step (and the list test)
     if (request & kBlowup) blow_up("");
     if (request & kStopRequested) {
       checkpoint();

@@ -142,7 +142,7 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
 }
 
 template <int D>
-typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h) const {
+Real Simulation<D>::local_displacement_bound(Real h) const {
   Real dmax = 0, vmax = 0;
   if (scan_.step == step_ && scan_.builds == rebuilds_ && scan_.n == store_.n_owned && scan_.x == store_.x.data()) {
     dmax = scan_.d2;  // scan_state's pass over this same state (the same maxima)
@@ -155,7 +155,33 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
   }
   // Look ahead over the coming step (the midpoint and later stages reuse the lists); plus
   // x_build's rounding to single precision.
-  const Real dp = domain_->max_all(std::sqrt(dmax) + x_build_err_ + 2 * h * std::sqrt(vmax));
+  return std::sqrt(dmax) + x_build_err_ + 2 * h * std::sqrt(vmax);
+}
+
+template <int D>
+int Simulation<D>::reduce_flags(int flags) {
+  constexpr int kBits = 8;
+  if (flags < 0 || flags >= (1 << kBits)) throw std::logic_error("Simulation::reduce_flags: flags beyond 8 bits");
+  // (The bound is of the next fixed step; an adaptive step's size is not known yet.)
+  const bool bound = initialized_ && !adaptive();
+  std::vector<Real> v(1 + kBits, 0);
+  v[0] = bound ? local_displacement_bound(opt_.dt) : 0;
+  for (int b = 0; b < kBits; ++b) v[1 + b] = (flags >> b) & 1;
+  domain_->max_all(v);
+  reduced_ = bound ? ReducedBound{step_, rebuilds_, opt_.dt, v[0]} : ReducedBound{};
+  int out = 0;
+  for (int b = 0; b < kBits; ++b)
+    if (v[1 + b] > 0) out |= 1 << b;
+  return out;
+}
+
+template <int D>
+typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h) {
+  // reduce_flags' bound where it is of this state (the same step, lists and h on every rank);
+  // else this rank's figure and a reduction.
+  const bool reduced = reduced_.step == step_ && reduced_.builds == rebuilds_ && reduced_.h == h;
+  const Real dp = reduced ? reduced_.dp : domain_->max_all(local_displacement_bound(h));
+  reduced_ = ReducedBound{};
   dp_out = dp;
   // Contacts that act across a gap (JKR's neck: SurfacePass::reach) narrow the skin's margin.
   const Real reach = surface_ ? surface_->acting_reach() : Real(0);

@@ -45,6 +45,8 @@ class Domain {
   virtual long long sum_all(long long v) const = 0;
   /// Element-wise integer sums (hole counters).
   virtual void sum_all(std::vector<long long>& v) const { require_serial("sum_all"); }
+  /// Element-wise maxima, in one reduction (Simulation::reduce_flags).
+  virtual void max_all(std::vector<Real>& v) const { require_serial("max_all"); }
   /// Concatenation of every rank's values in rank order (identical result on all ranks).
   virtual std::vector<double> gather_all(const std::vector<double>& local) const {
     require_serial("gather_all");
@@ -116,6 +118,7 @@ class SerialDomain final : public Domain<D> {
       }
   }
   Real max_all(Real v) const override { return v; }
+  using Domain<D>::max_all;
   using Domain<D>::sum_all;
   long long sum_all(long long v) const override { return v; }
   std::string describe() const override { return "serial"; }

@@ -16,6 +16,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "granula/parallel/comm_counts.hpp"
 #include "granula/parallel/domain.hpp"
 
 namespace granula::parallel {
@@ -34,6 +35,7 @@ struct DomainStats {
   double update_seconds = 0;     ///< wall time in update_ghosts()
   double build_seconds = 0;      ///< wall time in build_ghosts()
   double migrate_seconds = 0;    ///< wall time in migrate() and balance()
+  CommCounts comm;               ///< this process's MPI calls and bytes (parallel/comm_counts.hpp)
 };
 
 template <int D>
@@ -56,6 +58,7 @@ class MpiDomain : public Domain<D> {
   Real max_all(Real v) const override;
   long long sum_all(long long v) const override;
   void sum_all(std::vector<long long>& v) const override;
+  void max_all(std::vector<Real>& v) const override;
   std::vector<double> gather_all(const std::vector<double>& local) const override;
   std::string first_message(const std::string& local) const override;
 
@@ -63,7 +66,12 @@ class MpiDomain : public Domain<D> {
   long long far_migrations() const { return stats_.far_migrated; }
   std::size_t ghost_count() const { return stats_.ghosts; }
   std::size_t ghost_bytes_per_update() const { return stats_.update_bytes; }
-  const DomainStats& stats() const { return stats_; }
+  /// The counters, with this process's MPI traffic so far.
+  DomainStats stats() const {
+    DomainStats s = stats_;
+    s.comm = comm_counts();
+    return s;
+  }
   MPI_Comm comm() const { return comm_; }
 
   /// The rank owning a grain centred at x (identical on every rank).

@@ -40,8 +40,9 @@ template <int D>
 class BlowupGuard {
  public:
   BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim);  ///< collective
-  /// Collective: local checks, then one MPI_Allreduce(MAX) of the flags; returns the agreed bits.
-  int check(Simulation<D>& sim, MPI_Comm comm, int local_flags);
+  /// Collective: local checks, then one reduction of the flags (Simulation::reduce_flags, which
+  /// also carries the next step's list test); returns the agreed bits.
+  int check(Simulation<D>& sim, int local_flags);
   /// Collective after kBlowup: the diagnosis (the lowest failing rank's grain: id, position,
   /// velocity, contacts; step, time; the stable step).
   std::string diagnose(const Simulation<D>& sim) const;

@@ -241,6 +241,15 @@ class Simulation final : private integrate::Rhs<D> {
   };
   StateScan scan_state();
 
+  /// The step's closing reduction (collective; the run loop's blow-up guard makes it once a
+  /// step, after everything that moves or adds grains). `flags`: bits below 1 << 8 that any rank
+  /// may raise; they come back ORed over the ranks. The same reduction (one element-wise max)
+  /// carries the next fixed step's list test, the global displacement bound of rebuild_due,
+  /// which that test then takes instead of a reduction of its own: one reduction a step where
+  /// there were two. The bound is the same value either way (the same local figure, the same
+  /// max), so the run is the same bit for bit.
+  int reduce_flags(int flags);
+
  private:
   void forces(Real t, const integrate::ForceCall& call) override;
   void rebuild();
@@ -248,7 +257,10 @@ class Simulation final : private integrate::Rhs<D> {
   /// (deterministic, from a global step count: the same on every rank).
   void tune_skin();
   enum class Rebuild { None, Walls, All };
-  Rebuild rebuild_due(Real& dp, Real h) const;  ///< h: the step about to be taken
+  Rebuild rebuild_due(Real& dp, Real h);  ///< h: the step about to be taken
+  /// rebuild_due's local figure: the largest displacement since the build, bounded over the
+  /// coming step of h (before the max over the ranks).
+  Real local_displacement_bound(Real h) const;
   void step_adaptive();
   /// What the diagnostics read (diagnostics::ModeInput; global_count left 0: not collective).
   diagnostics::ModeInput<D> mode_input() const;
@@ -324,6 +336,11 @@ class Simulation final : private integrate::Rhs<D> {
     Real d2 = 0, v2 = 0;
   };
   ScanCache scan_;
+  struct ReducedBound {                ///< reduce_flags' global bound for rebuild_due, and the state it is of
+    long long step = -1, builds = -1;  // (global counters: every rank agrees whether it applies)
+    Real h = 0, dp = 0;
+  };
+  ReducedBound reduced_;
   /// The last step's state maxima as its integrator formed them (integrate::StepMaxima), for
   /// scan_state instead of its pass: taken once, and only of the state as the step left it
   /// (the same step, grains and arrays; insert, rebuild, restore and the mutable store() drop
