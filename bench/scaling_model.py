@@ -4,36 +4,39 @@
   /usr/bin/python3 bench/scaling_model.py [--n 100000] [--ranks 2,4,8,16,32,64]
       [--decompositions slabs,metis] [--integrator verlet] [--steps 40,200]
       [--latency 1.5e-6] [--bandwidth 12.5e9] [--ghost-cost 0.5] [--reductions R]
-      [--all-to-alls A] [--predict-ranks 16,64,256,1000] [--predict-n 1e6,1e7,1e8] [--no-check]
+      [--rebuild-every K] [--protocol sparse|alltoall]
+      [--predict-ranks 16,64,256,1000] [--predict-n 1e6,1e7,1e8] [--no-check]
       [--from-counts bench/results/scaling_counts.json]
 
 1. Counts (not times). The bed of bench/bed3d.py (N balls in a box, `_bedlib.mono_bed`) runs at
    each rank count, oversubscribed on this machine, for two step counts S1 < S2; the run
    summary's 'domain:' and 'comm per step' lines give, per step and as the maximum over the
-   ranks: the ghosts, the point-to-point messages of the ghost refresh and their bytes, the
-   reductions (allreduce, broadcast, allgather: latency-bound), the all-to-alls of the
-   rebuilds (migration and ghost building) and their bytes, and the imbalance. Each per-step
-   figure is the difference of the two runs, (c(S2) - c(S1)) / (S2 - S1), so the loop's start
-   cancels.
+   ranks: the ghosts, the point-to-point messages and their bytes, the reductions (allreduce,
+   broadcast, allgather, barriers: latency-bound), the sparse exchanges of the rebuilds
+   (migration and ghost building) and the imbalance. Each per-step figure is the difference
+   of the two runs, (c(S2) - c(S1)) / (S2 - S1), so the loop's start cancels.
 2. Compute. t_c, the time of one grain-step on one core, from two 1-rank runs of the same bed
    (the difference of their loop times). A ghost costs ghost_cost * t_c of compute (its share
    of the pairs that cross the boundary, evaluated on both sides, and its packing; 0.5 by
    default, a stated assumption that the 2-rank check below tests).
 3. Network. A message costs latency + bytes / bandwidth; the ghost refresh's messages of one
    rank go out together, so a refresh costs m latencies + its bytes / bandwidth; a reduction
-   2 ceil(log2 P) latencies (recursive doubling, down and up); an all-to-all (P - 1) latencies
-   + its bytes / bandwidth. The defaults (1.5 us, 12.5 GB/s) are a 100 Gb/s InfiniBand-class
-   network; give yours.
+   2 ceil(log2 P) latencies (recursive doubling, down and up). The defaults (1.5 us,
+   12.5 GB/s) are a 100 Gb/s InfiniBand-class network; give yours.
 4. The model of a step at P ranks:
-     T(P) = t_c N/P I + ghost_cost t_c G + u (m lat + b / bw) + R 2 ceil(log2 P) lat
-            + A ((P - 1) lat + a / bw)
+     T(P) = t_c N/P I + ghost_cost t_c G + u (m lat + b / bw) + R 2 ceil(log2 P) lat + rebuild / K
    (I the imbalance, G the ghosts a rank, u refreshes a step (Verlet 1, RK2 2) of m messages
-   and b bytes, R reductions and A all-to-alls of a bytes a step), and the efficiency
-   E = t_c N / (P T(P)). Larger beds are the same bed scaled in every direction (N^(1/3) a side):
-   slab ghosts grow as the slab's face (N^(2/3)) and do not shrink with P, and a slab must stay
-   at least one column of balls thick (P <= columns along x); METIS ghosts follow the part's
-   surface, c (N/P)^(2/3), with c fitted to the measured counts, and its message count is
-   the largest measured one.
+   and b bytes, R reductions a step), and the efficiency E = t_c N / (P T(P)). The settled bed
+   rebuilds rarely (the counts say how often: 'exchanges'); a flowing scene every K steps
+   (--rebuild-every: the seed tray rebuilds every ~180 steps, a fast flow every ~20-50). A
+   rebuild's cost: with the sparse exchanges granula makes (--protocol sparse), 2 exchanges of
+   a barrier and m messages each, and the ghosts' records (2 b); with MPI_Alltoall(v), as
+   granula did before 2026-12-25 (--protocol alltoall), 5 all-to-alls of P - 1 latencies.
+   Larger beds are the same bed scaled in every direction (N^(1/3) a side): slab ghosts grow as
+   the slab's face (N^(2/3)) and do not shrink with P, and a slab must stay at least one column
+   of balls thick (P <= columns along x); METIS ghosts follow the part's surface,
+   c (N/P)^(2/3), with c fitted to the counts at the most ranks measured, and its message count
+   is the largest measured one.
 5. Check (unless --no-check): the model at 2 ranks with this machine's network (bench/net_probe:
    latency, bandwidth and allreduce time, measured in the same invocation) against 2-rank runs
    here, not oversubscribed: s/step and the halo exchange's share.
@@ -42,7 +45,7 @@ It prints the measured counts, the fitted constants, the check, and the predicte
 with the share of each term at every (N, P, decomposition), and names the first limiter: the
 largest term after compute. CSV: bench/results/scaling_model.csv; the counts and t_c go to
 bench/results/scaling_counts.json, from which --from-counts predicts again (another network,
---ghost-cost, --reductions) without running anything.
+--ghost-cost, --reductions, --rebuild-every, --protocol) without running anything.
 """
 import argparse
 import json
@@ -57,7 +60,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _bedlib as B  # noqa: E402
 import _mpilib as L  # noqa: E402
 
-COMM = re.compile(r"comm per step \(max over ranks\): " + L.NUM + r" reductions, " + L.NUM + r" all-to-alls \("
+COMM = re.compile(r"comm per step \(max over ranks\): " + L.NUM + r" reductions, " + L.NUM + r" sparse exchanges \("
                   + L.NUM + r" bytes sent\), " + L.NUM + r" messages \(" + L.NUM + r" bytes sent\)")
 PROBE = re.compile(r"latency_s=(\S+) bandwidth_Bps=(\S+) allreduce_s=(\S+)")
 
@@ -71,14 +74,15 @@ def counts(exe, case, ranks, steps, mpirun):
                          "bench/scaling_model.py?\n%s" % (ranks, r["text"][-2000:]))
     n = r["steps"]
     tot = [float(c.group(k)) * n for k in range(1, 6)]
-    return dict(steps=n, reductions=tot[0], a2a=tot[1], a2a_bytes=tot[2], messages=tot[3], message_bytes=tot[4],
+    return dict(steps=n, reductions=tot[0], exchanges=tot[1], exchange_bytes=tot[2], messages=tot[3],
+                message_bytes=tot[4],
                 ghosts=r["ghosts_max"], ghosts_mean=r["ghosts_mean"], imbalance=r["max_imbalance"],
                 s_per_step=r["s_per_step"], halo_share=r["halo_share"], wall=r["s_per_step"] * n)
 
 
 def per_step(c1, c2):
     d = c2["steps"] - c1["steps"]
-    out = {k: (c2[k] - c1[k]) / d for k in ("reductions", "a2a", "a2a_bytes", "messages", "message_bytes")}
+    out = {k: (c2[k] - c1[k]) / d for k in ("reductions", "exchanges", "exchange_bytes", "messages", "message_bytes")}
     out.update(ghosts=c2["ghosts"], ghosts_mean=c2["ghosts_mean"], imbalance=max(c2["imbalance"], 1.0))
     out["s_per_step"] = (c2["wall"] - c1["wall"]) / d
     out["halo_share"] = c2["halo_share"]
@@ -94,13 +98,21 @@ def probe(mpirun, exe):
     return float(m.group(1)), float(m.group(2)), float(m.group(3))
 
 
-def step_time(t_c, gcost, n, P, imb, ghosts, upd, msgs, mbytes, red, a2a, a2a_bytes, lat, bw, allreduce=None):
+def step_time(t_c, gcost, n, P, imb, ghosts, upd, msgs, mbytes, red, lat, bw, allreduce=None, rebuild_every=0,
+              protocol="sparse"):
     """The model's terms of one step at P ranks (seconds): compute, ghosts, halo, reductions,
-    all-to-alls. msgs / mbytes: of one refresh; allreduce: a measured reduction time (else
-    2 ceil(log2 P) latencies)."""
+    rebuilds. msgs / mbytes: of one refresh; allreduce: a measured reduction time (else
+    2 ceil(log2 P) latencies); rebuild_every: K (0: none beyond the counts)."""
     red_t = allreduce if allreduce is not None else 2 * math.ceil(math.log2(max(P, 2))) * lat
+    rebuild = 0.0
+    if rebuild_every > 0:
+        if protocol == "sparse":
+            rebuild = 2 * (red_t + msgs * lat) + 2 * mbytes / bw
+        else:
+            rebuild = 5 * (P - 1) * lat + 2 * mbytes / bw
+        rebuild /= rebuild_every
     return dict(compute=t_c * n / P * imb, ghosts=gcost * t_c * ghosts, halo=upd * (msgs * lat + mbytes / bw),
-                reductions=red * red_t, all_to_all=a2a * ((P - 1) * lat + a2a_bytes / bw))
+                reductions=red * red_t, rebuilds=rebuild)
 
 
 def main():
@@ -115,12 +127,10 @@ def main():
     ap.add_argument("--ghost-cost", type=float, default=0.5)
     ap.add_argument("--reductions", type=float, default=None,
                     help="reductions a step in the predictions instead of the measured count (what if)")
-    ap.add_argument("--all-to-alls", type=float, default=None,
-                    help="all-to-alls a step in the predictions instead of the measured count (what if: a "
-                         "rebuild makes about 4, migration and the ghost build)")
-    ap.add_argument("--all-to-all-bytes", type=float, default=None,
-                    help="with --all-to-alls: their bytes a ghost a step (default: the ghost build's record, "
-                         "bytes a ghost a refresh x 2 x all-to-alls / 4)")
+    ap.add_argument("--rebuild-every", type=float, default=0,
+                    help="a rebuild every K steps in the predictions (what if; default 0: the counts' own)")
+    ap.add_argument("--protocol", choices=("sparse", "alltoall"), default="sparse",
+                    help="a rebuild's exchanges: sparse (granula now) or MPI_Alltoall(v) (before 2026-12-25)")
     ap.add_argument("--predict-ranks", default="16,64,256,1000")
     ap.add_argument("--predict-n", default="1e6,1e7,1e8")
     ap.add_argument("--mpirun", default="mpirun --oversubscribe")
@@ -172,8 +182,9 @@ def main():
                 m = per_step(c1, c2)
                 m.update(decomposition=dec, ranks=P, msgs=m["messages"] / upd, mbytes=m["message_bytes"] / upd)
                 meas[(dec, P)] = m
-                print("  measured %-5s P=%-3d ghosts %-7.0f messages %.2f  bytes %.4g  reductions %.3f  all-to-alls "
-                      "%.4f" % (dec, P, m["ghosts"], m["msgs"], m["mbytes"], m["reductions"], m["a2a"]), flush=True)
+                print("  measured %-5s P=%-3d ghosts %-7.0f messages %.2f  bytes %.4g  reductions %.3f  exchanges "
+                      "%.4f" % (dec, P, m["ghosts"], m["msgs"], m["mbytes"], m["reductions"], m["exchanges"]),
+                      flush=True)
         os.makedirs(L.RESULTS, exist_ok=True)
         saved_path = os.path.join(L.RESULTS, a.save_counts)
         with open(saved_path, "w") as f:
@@ -181,9 +192,9 @@ def main():
                       indent=1)
         print("counts saved: %s (--from-counts reads them)" % saved_path)
     hdr = ["decomposition", "ranks", "owned/rank", "ghosts (max)", "imbalance", "messages/refresh", "bytes/refresh",
-           "reductions/step", "all-to-alls/step", "a2a bytes/step"]
-    rows = [[dec, P, bed.n // P, m["ghosts"], m["imbalance"], m["msgs"], m["mbytes"], m["reductions"], m["a2a"],
-             m["a2a_bytes"]] for (dec, P), m in sorted(meas.items())]
+           "reductions/step", "exchanges/step", "exchange bytes/step"]
+    rows = [[dec, P, bed.n // P, m["ghosts"], m["imbalance"], m["msgs"], m["mbytes"], m["reductions"],
+             m["exchanges"], m["exchange_bytes"]] for (dec, P), m in sorted(meas.items())]
     print()
     L.print_table(hdr, rows)
 
@@ -195,15 +206,7 @@ def main():
     bpg = L.median(bytes_per_ghost) if bytes_per_ghost else 72.0
     red = max(m["reductions"] for m in meas.values())
     red_model = a.reductions if a.reductions is not None else red
-    a2a = max(m["a2a"] for m in meas.values())
-    a2a_model = a.all_to_alls if a.all_to_alls is not None else a2a
-    # all-to-all bytes a step grow with the ghosts (the ghost build sends every ghost's record)
-    a2a_per_ghost = {dec: L.median([m["a2a_bytes"] / max(m["ghosts"], 1) for (d, P), m in meas.items() if d == dec])
-                     for dec in decs}
-    if a.all_to_alls is not None:
-        b = a.all_to_all_bytes
-        for dec in decs:
-            a2a_per_ghost[dec] = b if b is not None else bpg * 2 * a.all_to_alls / 4
+    exch = max(m["exchanges"] for m in meas.values())
     fit = {}
     if "slabs" in decs:
         # slab ghosts: layers of the face (ny nz balls a layer), both sides
@@ -219,8 +222,8 @@ def main():
     if "slabs" in decs:
         fit["slab_imb"] = max(m["imbalance"] for (d, P), m in meas.items() if d == "slabs" and 2 * P <= nx) \
             if any(d == "slabs" and 2 * P <= nx for (d, P) in meas) else 1.0
-    print("\nfitted: %.1f bytes a ghost a refresh; %.3f reductions and %.4g all-to-alls a step (%s bytes a ghost); %s"
-          % (bpg, red, a2a, ", ".join("%s %.3g" % kv for kv in a2a_per_ghost.items()),
+    print("\nfitted: %.1f bytes a ghost a refresh; %.3f reductions and %.4g sparse exchanges a step (%s); %s"
+          % (bpg, red, exch, "a rebuild every %.0f steps" % (2 / exch) if exch > 0 else "no rebuild in the steps counted",
              ", ".join("%s %.4g" % kv for kv in fit.items())))
     if "metis_c" in fit:
         print("  METIS ghosts / (N/P)^(2/3) at each P: %s" % ", ".join(
@@ -238,24 +241,28 @@ def main():
             c2 = counts(exe, case, 2, s2, "mpirun")
             m = per_step(c1, c2)
             t = step_time(t_c, a.ghost_cost, bed.n, 2, m["imbalance"], m["ghosts"], upd, m["messages"] / upd,
-                          m["message_bytes"] / upd, m["reductions"], m["a2a"], m["a2a_bytes"], lat, bw, ar)
+                          m["message_bytes"] / upd, m["reductions"], lat, bw, ar)
             T = sum(t.values())
-            comm = t["halo"] + t["reductions"] + t["all_to_all"]
+            comm = t["halo"] + t["reductions"] + t["rebuilds"]
+            # The ghost cost the run implies: what its step spends beyond the owned grains' compute
+            # and the halo exchange's measured time, a ghost.
+            implied = (m["s_per_step"] * (1 - m["halo_share"]) - t["compute"]) / (t_c * max(m["ghosts"], 1))
             print("  %-5s predicted %.4g s/step (compute %.4g, ghosts %.4g, halo + reductions %.4g); measured %.4g "
                   "s/step (%.3gx the prediction), halo exchange %.1f%% of it measured (packing, waiting for the "
-                  "slower rank included), %.1f%% predicted" % (dec, T, t["compute"], t["ghosts"], comm,
-                                                              m["s_per_step"], m["s_per_step"] / T,
-                                                              100 * m["halo_share"], 100 * comm / T))
+                  "slower rank included), %.1f%% predicted; the ghost cost it implies: %.2f t_c"
+                  % (dec, T, t["compute"], t["ghosts"], comm, m["s_per_step"], m["s_per_step"] / T,
+                     100 * m["halo_share"], 100 * comm / T, implied))
 
     # 4. predictions
     preds = sorted(set(int(float(x)) for x in a.predict_n.split(",")))
     pranks = sorted(set(int(x) for x in a.predict_ranks.split(",")))
-    print("\npredicted efficiency (network: latency %.3g s, bandwidth %.3g B/s; %s; %.3g reductions%s and %.3g "
-          "all-to-alls%s a step; ghost cost %.3g t_c):" % (
+    print("\npredicted efficiency (network: latency %.3g s, bandwidth %.3g B/s; %s; %.3g reductions a step%s; %s; "
+          "ghost cost %.3g t_c):" % (
               a.latency, a.bandwidth, a.integrator, red_model, " (--reductions)" if a.reductions is not None else "",
-              a2a_model, " (--all-to-alls)" if a.all_to_alls is not None else "", a.ghost_cost))
+              "a rebuild every %g steps, %s exchanges" % (a.rebuild_every, a.protocol) if a.rebuild_every > 0
+              else "the counts' rebuilds", a.ghost_cost))
     hdr = ["N", "decomposition", "ranks", "balls/rank", "ghosts/rank", "efficiency", "compute", "ghosts", "halo",
-           "reductions", "all-to-all", "first limiter"]
+           "reductions", "rebuilds", "first limiter"]
     rows = []
     for n in preds:
         scale = (n / bed.n) ** (1.0 / 3)
@@ -276,16 +283,15 @@ def main():
                     G = fit["metis_c"] * (n / P) ** (2.0 / 3)
                     msgs = fit["metis_msgs"]
                     imb = fit["metis_imb"]
-                t = step_time(t_c, a.ghost_cost, n, P, imb, G, upd, msgs, G * bpg, red_model, a2a_model,
-                              a2a_per_ghost[dec] * G,
-                              a.latency, a.bandwidth)
+                t = step_time(t_c, a.ghost_cost, n, P, imb, G, upd, msgs, G * bpg, red_model, a.latency, a.bandwidth,
+                              rebuild_every=a.rebuild_every, protocol=a.protocol)
                 T = sum(t.values())
                 E = t_c * n / (P * T)
                 rest = {k: v for k, v in t.items() if k != "compute"}
                 first = max(rest, key=rest.get)
                 rows.append([n, dec, P, n // P, round(G), E] + [t[k] / T for k in
                                                                 ("compute", "ghosts", "halo", "reductions",
-                                                                 "all_to_all")] + [first])
+                                                                 "rebuilds")] + [first])
     L.print_table(hdr, rows)
     path = L.write_csv(a.csv, hdr, rows)
     print("\nshares: each term's part of the predicted step; CSV: %s" % path)

@@ -6,6 +6,7 @@
 #include <iomanip>
 #include <iostream>
 #include <sstream>
+#include <thread>
 #include <type_traits>
 #include <unordered_map>
 
@@ -79,30 +80,70 @@ void append_records(particles::Store<D>& s, const std::vector<char>& buf) {
   for (std::size_t k = old; k < old + n; ++k) s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });
 }
 
-/// MPI_Alltoallv of bytes; the counts are exchanged first.
-std::vector<char> alltoallv_bytes(MPI_Comm comm, const std::vector<char>& send, const std::vector<int>& send_bytes) {
-  const int P = static_cast<int>(send_bytes.size());
-  std::vector<int> recv_bytes(P), sdisp(P, 0), rdisp(P, 0);
-  MPI_Alltoall(send_bytes.data(), 1, MPI_INT, recv_bytes.data(), 1, MPI_INT, comm);
-  count_all_to_all(static_cast<std::size_t>(P) * sizeof(int));
-  for (int r = 1; r < P; ++r) {
-    sdisp[r] = sdisp[r - 1] + send_bytes[r - 1];
-    rdisp[r] = rdisp[r - 1] + recv_bytes[r - 1];
-  }
-  std::vector<char> recv(static_cast<std::size_t>(rdisp[P - 1]) + recv_bytes[P - 1]);
-  MPI_Alltoallv(send.data(), send_bytes.data(), sdisp.data(), MPI_BYTE, recv.data(), recv_bytes.data(), rdisp.data(),
-                MPI_BYTE, comm);
-  int me = 0;
-  MPI_Comm_rank(comm, &me);
-  count_all_to_all(send.size() - static_cast<std::size_t>(send_bytes[me]));
-  return recv;
-}
+constexpr int kExchangeTag = 7102;  // and 7103 (ExchangeBytes alternates)
 
 /// Bytes of the x, v, w of one ghost.
 template <int D>
 constexpr std::size_t kStateBytes = 2 * sizeof(Vec<D>) + sizeof(Ang<D>);
 
 }  // namespace
+
+template <int D>
+std::vector<char> MpiDomain<D>::exchange_bytes(const std::vector<char>& send, const std::vector<int>& send_bytes,
+                                               std::vector<int>& recv_bytes) {
+  const int P = size_;
+  const int tag = kExchangeTag + (exchange_round_++ & 1);
+  std::vector<std::size_t> soff(static_cast<std::size_t>(P) + 1, 0);
+  for (int r = 0; r < P; ++r) soff[r + 1] = soff[r] + static_cast<std::size_t>(send_bytes[r]);
+  std::vector<MPI_Request> sends;
+  count_exchange(send.size() - static_cast<std::size_t>(send_bytes[rank_]));
+  for (int r = 0; r < P; ++r)
+    if (r != rank_ && send_bytes[r] > 0) {
+      sends.emplace_back();
+      MPI_Issend(send.data() + soff[r], send_bytes[r], MPI_BYTE, r, tag, comm_, &sends.back());
+      count_message(static_cast<std::size_t>(send_bytes[r]));
+    }
+  std::vector<std::vector<char>> got(static_cast<std::size_t>(P));
+  recv_bytes.assign(P, 0);
+  got[rank_].assign(send.begin() + static_cast<std::ptrdiff_t>(soff[rank_]),
+                    send.begin() + static_cast<std::ptrdiff_t>(soff[rank_ + 1]));
+  recv_bytes[rank_] = send_bytes[rank_];
+  MPI_Request barrier = MPI_REQUEST_NULL;
+  bool in_barrier = false;
+  for (;;) {
+    int flag = 0;
+    MPI_Status st;
+    MPI_Iprobe(MPI_ANY_SOURCE, tag, comm_, &flag, &st);
+    if (flag) {
+      int n = 0;
+      MPI_Get_count(&st, MPI_BYTE, &n);
+      auto& g = got[static_cast<std::size_t>(st.MPI_SOURCE)];
+      g.resize(static_cast<std::size_t>(n));
+      MPI_Recv(g.data(), n, MPI_BYTE, st.MPI_SOURCE, tag, comm_, MPI_STATUS_IGNORE);
+      recv_bytes[st.MPI_SOURCE] = n;
+      continue;
+    }
+    int done = 0;
+    if (!in_barrier) {
+      MPI_Testall(static_cast<int>(sends.size()), sends.data(), &done, MPI_STATUSES_IGNORE);
+      if (done) {
+        MPI_Ibarrier(comm_, &barrier);  // (this rank's messages are all received)
+        in_barrier = true;
+        count_reduction(0);
+      }
+    } else {
+      MPI_Test(&barrier, &done, MPI_STATUS_IGNORE);
+      if (done) break;  // (everyone's are: nothing more comes)
+    }
+    std::this_thread::yield();  // (oversubscribed ranks: let the others run)
+  }
+  std::vector<char> recv;
+  std::size_t total = 0;
+  for (const auto& g : got) total += g.size();
+  recv.reserve(total);
+  for (const auto& g : got) recv.insert(recv.end(), g.begin(), g.end());
+  return recv;
+}
 
 template <int D>
 MpiDomain<D>::MpiDomain(MPI_Comm comm) {
@@ -138,10 +179,10 @@ void MpiDomain<D>::migrate(Store& s, particles::ContactRecords* records) {
     ++stats_.migrated;
     if (far_move(rank_, dest)) ++stats_.far_migrated;
   }
-  std::vector<int> bytes_to;
+  std::vector<int> bytes_to, bytes_from;
   const std::vector<char> out = pack_records(s, idx_of, bytes_to);
   s.compact_owned(keep);
-  append_records(s, alltoallv_bytes(comm_, out, bytes_to));
+  append_records(s, exchange_bytes(out, bytes_to, bytes_from));
   s.n_owned = s.size();
   if (records) migrate_contact_records(*records, leaving);
   stats_.migrate_seconds += MPI_Wtime() - t0;
@@ -174,7 +215,8 @@ void MpiDomain<D>::migrate_contact_records(particles::ContactRecords& rec, const
     bytes_to[q] = static_cast<int>(of[q].size() * bytes);
   }
   rec.compact(keep);
-  const std::vector<char> in = alltoallv_bytes(comm_, out, bytes_to);
+  std::vector<int> bytes_from;
+  const std::vector<char> in = exchange_bytes(out, bytes_to, bytes_from);
   const char* g = in.data();
   std::vector<Real> st(w);
   for (std::size_t k = 0; k < in.size() / bytes; ++k) {
@@ -219,10 +261,10 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
       }
     });
   }
-  std::vector<int> bytes_to;
+  std::vector<int> bytes_to, bytes_from;
   const std::vector<char> out =
       images ? pack_records(s, idx_of, bytes_to, &shift_of, &this->box_) : pack_records(s, idx_of, bytes_to);
-  append_records(s, alltoallv_bytes(comm_, out, bytes_to));
+  append_records(s, exchange_bytes(out, bytes_to, bytes_from));
 
   // Keep the lists for update_ghosts.
   send_idx_.clear();
@@ -234,8 +276,9 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
     send_count_[r] = static_cast<int>(idx_of[r].size());
     if (send_count_[r]) ++stats_.ghost_partners;
   }
-  MPI_Alltoall(send_count_.data(), 1, MPI_INT, recv_count_.data(), 1, MPI_INT, comm_);
-  count_all_to_all(static_cast<std::size_t>(size_) * sizeof(int));
+  // (what each rank sends this one at every refresh: the records it sent now)
+  const std::size_t rec = record_bytes(s);
+  for (int r = 0; r < size_; ++r) recv_count_[r] = static_cast<int>(static_cast<std::size_t>(bytes_from[r]) / rec);
   stats_.ghosts = s.n_ghost();
   stats_.update_bytes = send_idx_.size() * kStateBytes<D>;
   stats_.build_seconds += MPI_Wtime() - t0;

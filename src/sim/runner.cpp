@@ -170,14 +170,13 @@ std::string domain_report(const Simulation<D>& sim, const parallel::MpiDomain<D>
   const double halo = st.update_seconds + st.build_seconds - stats0.update_seconds - stats0.build_seconds;
   const double per_update = static_cast<double>(st.updates - stats0.updates) / std::max<long long>(sum.steps, 1);
   const parallel::CommCounts cc = st.comm - stats0.comm;
-  const std::vector<double> all =
-      sim.domain().gather_all({halo, static_cast<double>(st.ghosts), static_cast<double>(st.update_bytes),
-                               st.last_imbalance, static_cast<double>(cc.reductions),
-                               static_cast<double>(cc.all_to_alls), static_cast<double>(cc.all_to_all_bytes),
-                               static_cast<double>(cc.messages), static_cast<double>(cc.message_bytes)});
+  const std::vector<double> all = sim.domain().gather_all(
+      {halo, static_cast<double>(st.ghosts), static_cast<double>(st.update_bytes), st.last_imbalance,
+       static_cast<double>(cc.reductions), static_cast<double>(cc.exchanges), static_cast<double>(cc.exchange_bytes),
+       static_cast<double>(cc.messages), static_cast<double>(cc.message_bytes)});
   constexpr std::size_t kw = 9;
   double hmax = 0, gsum = 0, gmax = 0, bytes = 0;
-  std::array<double, 5> cmax{};  // reductions, all-to-alls, their bytes, messages, their bytes
+  std::array<double, 5> cmax{};  // reductions, sparse exchanges, their bytes, messages, their bytes
   for (std::size_t r = 0; r < all.size(); r += kw) {
     hmax = std::max(hmax, all[r]);
     gsum += all[r + 1];
@@ -193,7 +192,7 @@ std::string domain_report(const Simulation<D>& sim, const parallel::MpiDomain<D>
        << " (max " << st.max_imbalance << "), " << st.balances << " rebalances, ghosts/rank " << gsum / size << " (max "
        << gmax << "), halo " << bytes * per_update << " bytes/step\n"
        << "comm per step (max over ranks): " << cmax[0] * per_step << " reductions, " << cmax[1] * per_step
-       << " all-to-alls (" << cmax[2] * per_step << " bytes sent), " << cmax[3] * per_step << " messages ("
+       << " sparse exchanges (" << cmax[2] * per_step << " bytes sent), " << cmax[3] * per_step << " messages ("
        << cmax[4] * per_step << " bytes sent)\n";
   return line.str();
 }

@@ -1,7 +1,8 @@
 // granula::parallel — what every MPI domain shares: the communicator and the reductions,
-// migration (one MPI_Alltoallv: a grain goes straight to its owner), ghost building (each
-// owner sends a grain directly to every rank that needs it, so no forwarding) and the ghost
-// refresh (non-blocking point-to-point x, v, w of the same grains to the same places).
+// migration (one sparse exchange: a grain goes straight to its owner), ghost building (each
+// owner sends a grain directly to every rank that needs it, so no forwarding; one sparse
+// exchange) and the ghost refresh (non-blocking point-to-point x, v, w of the same grains to
+// the same places). A sparse exchange (exchange_bytes) messages only the ranks with data.
 // A concrete domain only says who owns a point and which other ranks need a grain as a
 // ghost: SlabDomain (slabs along x) and MetisDomain (a METIS partition of a cell grid) are
 // two such maps. Ghosts are bit copies and are stored in source-rank order, and forces are
@@ -94,6 +95,18 @@ class MpiDomain : public Domain<D> {
 
  private:
   void migrate_contact_records(particles::ContactRecords& rec, const std::unordered_map<Id, int>& leaving);
+  /// Collective: send[r] (send_bytes[r] bytes, grouped by rank) to every rank r, as
+  /// MPI_Alltoallv would; returns what every rank sent this one, concatenated in source-rank
+  /// order (this rank's own part in its place), and recv_bytes[r] the sizes. A sparse
+  /// protocol, the nonblocking consensus ("NBX", Hoefler, Siebert and Lumsdaine 2010): a
+  /// synchronous send to each rank that has data, receives of what arrives, and a
+  /// nonblocking barrier that a rank enters once its own sends are received; when it completes,
+  /// every message has arrived. It costs the partners' messages and a barrier (log P
+  /// latencies) where MPI_Alltoall(v) costs P. Consecutive calls alternate two tags, so that a
+  /// rank already in the next exchange never sends into this one's receives.
+  std::vector<char> exchange_bytes(const std::vector<char>& send, const std::vector<int>& send_bytes,
+                                   std::vector<int>& recv_bytes);
+  unsigned exchange_round_ = 0;
   // Ghost lists of the last build: owned indices sent to each rank (grouped by rank), and
   // the ghost counts received from each rank (ghosts are stored in source-rank order).
   std::vector<std::uint32_t> send_idx_;
