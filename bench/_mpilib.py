@@ -3,7 +3,8 @@
 Standard library only. `granula run` prints, on several ranks, a summary line
   domain: <describe>; S s/step, halo exchange H% (max over ranks), imbalance I (max M),
           B rebalances, ghosts/rank G (max GM), halo X bytes/step
-and, with GRANULA_TIMERS=1, one 'granula timers (...)' line per rank on stderr.
+  comm per step (max over ranks): R reductions, E sparse exchanges (Y bytes sent), M messages (Z bytes sent)
+(the second read by scaling_model.py)and, with GRANULA_TIMERS=1, one 'granula timers (...)' line per rank on stderr.
 """
 import os
 import re

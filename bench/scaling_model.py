@@ -33,8 +33,9 @@
    a barrier and m messages each, and the ghosts' records (2 b); with MPI_Alltoall(v), as
    granula did before 2026-12-25 (--protocol alltoall), 5 all-to-alls of P - 1 latencies.
    Larger beds are the same bed scaled in every direction (N^(1/3) a side): slab ghosts grow as
-   the slab's face (N^(2/3)) and do not shrink with P, and a slab must stay at least one column
-   of balls thick (P <= columns along x); METIS ghosts follow the part's surface,
+   the slab's face (N^(2/3)) and do not shrink with P, a slab must stay at least one column
+   of balls thick (P <= columns along x) and holds whole planes of the lattice (imbalance
+   ceil(c/P) / (c/P) for c planes, as measured); METIS ghosts follow the part's surface,
    c (N/P)^(2/3), with c fitted to the counts at the most ranks measured, and its message count
    is the largest measured one.
 5. Check (unless --no-check): the model at 2 ranks with this machine's network (bench/net_probe:
@@ -136,6 +137,7 @@ def main():
     ap.add_argument("--mpirun", default="mpirun --oversubscribe")
     ap.add_argument("--granula", default=None)
     ap.add_argument("--no-check", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3, help="t_c and the 2-rank check: medians of this many runs")
     ap.add_argument("--csv", default="scaling_model.csv")
     ap.add_argument("--save-counts", default="scaling_counts.json", help="under bench/results/")
     ap.add_argument("--from-counts", default=None,
@@ -168,11 +170,14 @@ def main():
         print("t_c = %.4g s a grain-step, and the counts, from %s" % (t_c, a.from_counts))
     else:
         # 2. compute: one core
-        r1 = B.run_granula(exe, base, s1)
-        r2 = B.run_granula(exe, base, s2)
-        t_c = (r2["seconds"] - r1["seconds"]) / (s2 - s1) / bed.n
-        print("t_c = %.4g s a grain-step (1 rank, %d - %d steps: %.4g s - %.4g s)" % (t_c, s2, s1, r2["seconds"],
-                                                                                   r1["seconds"]))
+        tcs = []
+        for _ in range(a.repeat):
+            r1 = B.run_granula(exe, base, s1)
+            r2 = B.run_granula(exe, base, s2)
+            tcs.append((r2["seconds"] - r1["seconds"]) / (s2 - s1) / bed.n)
+        t_c = L.median(tcs)
+        print("t_c = %.4g s a grain-step (1 rank, %d - %d steps, the median of %s)" % (
+            t_c, s2, s1, ", ".join("%.4g" % x for x in tcs)))
         # 1. counts, oversubscribed
         for dec in decs:
             case = L.variant(base, ["decomposition=%s" % dec], tmp)
@@ -219,9 +224,6 @@ def main():
         fit["metis_c"] = meas[("metis", pm)]["ghosts"] / (bed.n / pm) ** (2.0 / 3)
         fit["metis_msgs"] = max(m["msgs"] for (d, P), m in meas.items() if d == "metis")
         fit["metis_imb"] = max(m["imbalance"] for (d, P), m in meas.items() if d == "metis")
-    if "slabs" in decs:
-        fit["slab_imb"] = max(m["imbalance"] for (d, P), m in meas.items() if d == "slabs" and 2 * P <= nx) \
-            if any(d == "slabs" and 2 * P <= nx for (d, P) in meas) else 1.0
     print("\nfitted: %.1f bytes a ghost a refresh; %.3f reductions and %.4g sparse exchanges a step (%s); %s"
           % (bpg, red, exch, "a rebuild every %.0f steps" % (2 / exch) if exch > 0 else "no rebuild in the steps counted",
              ", ".join("%s %.4g" % kv for kv in fit.items())))
@@ -237,9 +239,11 @@ def main():
               "bench/net_probe):" % (lat, bw, ar))
         for dec in decs:
             case = L.variant(base, ["decomposition=%s" % dec], tmp)
-            c1 = counts(exe, case, 2, s1, "mpirun")
-            c2 = counts(exe, case, 2, s2, "mpirun")
-            m = per_step(c1, c2)
+            reps = [per_step(counts(exe, case, 2, s1, "mpirun"), counts(exe, case, 2, s2, "mpirun"))
+                    for _ in range(a.repeat)]
+            m = dict(reps[0])
+            m["s_per_step"] = L.median([r["s_per_step"] for r in reps])
+            m["halo_share"] = L.median([r["halo_share"] for r in reps])
             t = step_time(t_c, a.ghost_cost, bed.n, 2, m["imbalance"], m["ghosts"], upd, m["messages"] / upd,
                           m["message_bytes"] / upd, m["reductions"], lat, bw, ar)
             T = sum(t.values())
@@ -248,9 +252,9 @@ def main():
             # and the halo exchange's measured time, a ghost.
             implied = (m["s_per_step"] * (1 - m["halo_share"]) - t["compute"]) / (t_c * max(m["ghosts"], 1))
             print("  %-5s predicted %.4g s/step (compute %.4g, ghosts %.4g, halo + reductions %.4g); measured %.4g "
-                  "s/step (%.3gx the prediction), halo exchange %.1f%% of it measured (packing, waiting for the "
+                  "s/step (median of %d; %.3gx the prediction), halo exchange %.1f%% of it measured (packing, waiting for the "
                   "slower rank included), %.1f%% predicted; the ghost cost it implies: %.2f t_c"
-                  % (dec, T, t["compute"], t["ghosts"], comm, m["s_per_step"], m["s_per_step"] / T,
+                  % (dec, T, t["compute"], t["ghosts"], comm, m["s_per_step"], a.repeat, m["s_per_step"] / T,
                      100 * m["halo_share"], 100 * comm / T, implied))
 
     # 4. predictions
@@ -278,7 +282,9 @@ def main():
                     G = fit["slab_layers"] * face
                     thick = cols / P
                     msgs = 2 * math.ceil(fit["slab_layers"] / 2 / thick) if P > 2 else 1
-                    imb = fit["slab_imb"]
+                    # a slab holds whole planes of the lattice (the measured imbalance is this:
+                    # 1.04, 1.12, 1.28 at 4, 8, 16 slabs of 50 planes)
+                    imb = math.ceil(thick) / thick
                 else:
                     G = fit["metis_c"] * (n / P) ** (2.0 / 3)
                     msgs = fit["metis_msgs"]
