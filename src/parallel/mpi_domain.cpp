@@ -80,7 +80,7 @@ void append_records(particles::Store<D>& s, const std::vector<char>& buf) {
   for (std::size_t k = old; k < old + n; ++k) s.for_each_migrating_field([&](auto& vec) { get(p, vec[k]); });
 }
 
-constexpr int kExchangeTag = 7102;  // and 7103 (ExchangeBytes alternates)
+constexpr int kExchangeTag = 7102;  // and 7103 (SparseExchange alternates)
 
 /// Bytes of the x, v, w of one ghost.
 template <int D>
@@ -88,11 +88,15 @@ constexpr std::size_t kStateBytes = 2 * sizeof(Vec<D>) + sizeof(Ang<D>);
 
 }  // namespace
 
-template <int D>
-std::vector<char> MpiDomain<D>::exchange_bytes(const std::vector<char>& send, const std::vector<int>& send_bytes,
-                                               std::vector<int>& recv_bytes) {
+SparseExchange::SparseExchange(MPI_Comm comm, int tag) : comm_(comm), tag_(tag) {
+  MPI_Comm_rank(comm_, &rank_);
+  MPI_Comm_size(comm_, &size_);
+}
+
+std::vector<char> SparseExchange::operator()(const std::vector<char>& send, const std::vector<int>& send_bytes,
+                                             std::vector<int>& recv_bytes) {
   const int P = size_;
-  const int tag = kExchangeTag + (exchange_round_++ & 1);
+  const int tag = tag_ + static_cast<int>(round_++ & 1u);
   std::vector<std::size_t> soff(static_cast<std::size_t>(P) + 1, 0);
   for (int r = 0; r < P; ++r) soff[r + 1] = soff[r] + static_cast<std::size_t>(send_bytes[r]);
   std::vector<MPI_Request> sends;
@@ -150,6 +154,7 @@ MpiDomain<D>::MpiDomain(MPI_Comm comm) {
   MPI_Comm_dup(comm, &comm_);
   MPI_Comm_rank(comm_, &rank_);
   MPI_Comm_size(comm_, &size_);
+  exchange_ = SparseExchange(comm_, kExchangeTag);
   send_count_.assign(size_, 0);
   recv_count_.assign(size_, 0);
   created_ = MPI_Wtime();
@@ -182,7 +187,7 @@ void MpiDomain<D>::migrate(Store& s, particles::ContactRecords* records) {
   std::vector<int> bytes_to, bytes_from;
   const std::vector<char> out = pack_records(s, idx_of, bytes_to);
   s.compact_owned(keep);
-  append_records(s, exchange_bytes(out, bytes_to, bytes_from));
+  append_records(s, exchange_(out, bytes_to, bytes_from));
   s.n_owned = s.size();
   if (records) migrate_contact_records(*records, leaving);
   stats_.migrate_seconds += MPI_Wtime() - t0;
@@ -216,7 +221,7 @@ void MpiDomain<D>::migrate_contact_records(particles::ContactRecords& rec, const
   }
   rec.compact(keep);
   std::vector<int> bytes_from;
-  const std::vector<char> in = exchange_bytes(out, bytes_to, bytes_from);
+  const std::vector<char> in = exchange_(out, bytes_to, bytes_from);
   const char* g = in.data();
   std::vector<Real> st(w);
   for (std::size_t k = 0; k < in.size() / bytes; ++k) {
@@ -264,7 +269,7 @@ void MpiDomain<D>::build_ghosts(Store& s, Real width) {
   std::vector<int> bytes_to, bytes_from;
   const std::vector<char> out =
       images ? pack_records(s, idx_of, bytes_to, &shift_of, &this->box_) : pack_records(s, idx_of, bytes_to);
-  append_records(s, exchange_bytes(out, bytes_to, bytes_from));
+  append_records(s, exchange_(out, bytes_to, bytes_from));
 
   // Keep the lists for update_ghosts.
   send_idx_.clear();

@@ -22,6 +22,28 @@
 
 namespace granula::parallel {
 
+/// Collective on comm: send[r] (send_bytes[r] bytes, grouped by rank) to every rank r, as
+/// MPI_Alltoallv would; returns what every rank sent this one, concatenated in source-rank
+/// order (this rank's own part in its place), and recv_bytes[r] the sizes. A sparse protocol,
+/// the nonblocking consensus ("NBX", Hoefler, Siebert and Lumsdaine 2010): a synchronous send
+/// to each rank that has data, receives of what arrives, and a nonblocking barrier that a rank
+/// enters once its own sends are received; when the barrier completes, every message has
+/// arrived. It costs the partners' messages and a barrier (log P latencies) where
+/// MPI_Alltoall(v) costs P. Consecutive calls alternate two tags (tag and tag + 1), so that a
+/// rank already in the next exchange never sends into this one's receives.
+class SparseExchange {
+ public:
+  SparseExchange() = default;
+  explicit SparseExchange(MPI_Comm comm, int tag = 7102);
+  std::vector<char> operator()(const std::vector<char>& send, const std::vector<int>& send_bytes,
+                               std::vector<int>& recv_bytes);
+
+ private:
+  MPI_Comm comm_ = MPI_COMM_NULL;
+  int rank_ = 0, size_ = 1, tag_ = 7102;
+  unsigned round_ = 0;
+};
+
 /// Counters of one rank (the tests, the run summary and the benchmarks read them).
 struct DomainStats {
   long long migrated = 0;        ///< grains this rank sent away in migrate()
@@ -95,18 +117,7 @@ class MpiDomain : public Domain<D> {
 
  private:
   void migrate_contact_records(particles::ContactRecords& rec, const std::unordered_map<Id, int>& leaving);
-  /// Collective: send[r] (send_bytes[r] bytes, grouped by rank) to every rank r, as
-  /// MPI_Alltoallv would; returns what every rank sent this one, concatenated in source-rank
-  /// order (this rank's own part in its place), and recv_bytes[r] the sizes. A sparse
-  /// protocol, the nonblocking consensus ("NBX", Hoefler, Siebert and Lumsdaine 2010): a
-  /// synchronous send to each rank that has data, receives of what arrives, and a
-  /// nonblocking barrier that a rank enters once its own sends are received; when it completes,
-  /// every message has arrived. It costs the partners' messages and a barrier (log P
-  /// latencies) where MPI_Alltoall(v) costs P. Consecutive calls alternate two tags, so that a
-  /// rank already in the next exchange never sends into this one's receives.
-  std::vector<char> exchange_bytes(const std::vector<char>& send, const std::vector<int>& send_bytes,
-                                   std::vector<int>& recv_bytes);
-  unsigned exchange_round_ = 0;
+  SparseExchange exchange_;
   // Ghost lists of the last build: owned indices sent to each rank (grouped by rank), and
   // the ghost counts received from each rank (ghosts are stored in source-rank order).
   std::vector<std::uint32_t> send_idx_;
