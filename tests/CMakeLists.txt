@@ -85,6 +85,11 @@ foreach(part read layouts analysis run measures)
                        ENVIRONMENT "${python_env}")
 endforeach()
 set_tests_properties(python_module_run PROPERTIES PROCESSORS 2)
+# The run loop's MPI reductions a step at 2 ranks (the summary's comm line): 1 on a bed, 2 on the tray.
+add_test(NAME comm_counts COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/comm_counts_test.sh $<TARGET_FILE:granula>
+                                  ${PROJECT_SOURCE_DIR} ${MPIEXEC_EXECUTABLE})
+set_tests_properties(comm_counts PROPERTIES LABELS mpi PROCESSORS 2 TIMEOUT 300
+                     ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_btl=self,vader")
 # Every AVX2 / AVX-512 build of the pair block is vectorised (a packed square root in its code):
 # the compiler's if-conversion decides it, and one law once ran scalar unnoticed.
 add_test(NAME block_vectorised COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/block_vectorised_test.sh $<TARGET_FILE:granula>
