@@ -22,6 +22,8 @@ DONE = re.compile(r"done: (\d+) steps in \S+ \(" + NUM + r" steps/s")
 DOMAIN = re.compile(r"domain: (.*?); " + NUM + r" s/step, halo exchange " + NUM + r"% \(max over ranks\), imbalance "
                     + NUM + r" \(max " + NUM + r"\), (\d+) rebalances, ghosts/rank " + NUM + r" \(max " + NUM
                     + r"\), halo " + NUM + r" bytes/step")
+COMM = re.compile(r"comm per step \(max over ranks\): " + NUM + r" reductions, " + NUM + r" sparse exchanges \("
+                  + NUM + r" bytes sent\), " + NUM + r" messages \(" + NUM + r" bytes sent\)")
 TIMER = re.compile(r"granula timers \((\w+)\), rank (\d+)/(\d+):.*?; (\d+) ghosts, sends to (\d+) ranks, (\d+) bytes sent")
 
 
@@ -101,6 +103,8 @@ def run_case(exe, case, ranks, steps, mpirun="mpirun", extra="", timers=False, t
         r.update(describe=d.group(1), s_per_step=float(d.group(2)), halo_share=float(d.group(3)) / 100,
                  imbalance=float(d.group(4)), max_imbalance=float(d.group(5)), rebalances=int(d.group(6)),
                  ghosts_mean=float(d.group(7)), ghosts_max=float(d.group(8)), halo_bytes=float(d.group(9)))
+    c = COMM.search(text)
+    r.update(reductions=float(c.group(1)) if c else float("nan"), messages=float(c.group(4)) if c else float("nan"))
     r["timers"] = [dict(kind=t.group(1), rank=int(t.group(2)), ghosts=int(t.group(4)), partners=int(t.group(5)),
                         bytes=int(t.group(6))) for t in TIMER.finditer(text)]
     return r

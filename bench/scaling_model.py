@@ -61,8 +61,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _bedlib as B  # noqa: E402
 import _mpilib as L  # noqa: E402
 
-COMM = re.compile(r"comm per step \(max over ranks\): " + L.NUM + r" reductions, " + L.NUM + r" sparse exchanges \("
-                  + L.NUM + r" bytes sent\), " + L.NUM + r" messages \(" + L.NUM + r" bytes sent\)")
+COMM = L.COMM
 PROBE = re.compile(r"latency_s=(\S+) bandwidth_Bps=(\S+) allreduce_s=(\S+)")
 
 

@@ -12,7 +12,8 @@ step (the run loop's wall time / steps, including the last frame), speedup and p
 efficiency against 1 rank of the same variant, imbalance (max/mean owned grains at the
 last rebalance check) and the share of the loop spent in halo exchange (update_ghosts +
 build_ghosts, max over ranks; it includes waiting for a slower rank) from the run summary's
-'domain:' line. The same command works on a cluster (give --mpirun your launcher).
+'domain:' line, and the reductions and point-to-point messages a step of the busiest rank from
+its 'comm per step' line. The same command works on a cluster (give --mpirun your launcher).
 CSV: bench/results/strong_scaling.csv.
 """
 import argparse
@@ -43,7 +44,7 @@ def main():
     tmp = tempfile.mkdtemp(prefix="granula-scaling-")
     print("# strong scaling: %s; load average before %s; %d cores visible" % (exe, " ".join(L.load()), os.cpu_count()))
     header = ["case", "mpi_args", "ranks", "s_per_step", "speedup", "efficiency", "imbalance", "halo_share",
-              "ghosts_per_rank", "halo_bytes_per_step", "runs"]
+              "ghosts_per_rank", "halo_bytes_per_step", "reductions_per_step", "messages_per_step", "runs"]
     rows = []
     for case in a.cases:
         path = L.variant(case, a.set, tmp)
@@ -63,7 +64,9 @@ def main():
                              L.median([r["imbalance"] for r in res[p]]),
                              L.median([r["halo_share"] for r in res[p]]),
                              L.median([r["ghosts_mean"] for r in res[p]]),
-                             L.median([r["halo_bytes"] for r in res[p]]), len(res[p])])
+                             L.median([r["halo_bytes"] for r in res[p]]),
+                             L.median([r["reductions"] for r in res[p]]),
+                             L.median([r["messages"] for r in res[p]]), len(res[p])])
     print("# load average after %s" % " ".join(L.load()))
     L.print_table(header, rows)
     print("csv:", L.write_csv(a.csv, header, rows))
