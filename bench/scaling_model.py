@@ -37,7 +37,8 @@
    of balls thick (P <= columns along x) and holds whole planes of the lattice (imbalance
    ceil(c/P) / (c/P) for c planes, as measured); METIS ghosts follow the part's surface,
    c (N/P)^(2/3), with c fitted to the counts at the most ranks measured, and its message count
-   is the largest measured one.
+   is the largest measured one. Where (N, P) is one measured (--n, --ranks), the counts
+   themselves are used.
 5. Check (unless --no-check): the model at 2 ranks with this machine's network (bench/net_probe:
    latency, bandwidth and allreduce time, measured in the same invocation) against 2-rank runs
    here, not oversubscribed: s/step and the halo exchange's share.
@@ -288,7 +289,11 @@ def main():
                     G = fit["metis_c"] * (n / P) ** (2.0 / 3)
                     msgs = fit["metis_msgs"]
                     imb = fit["metis_imb"]
-                t = step_time(t_c, a.ghost_cost, n, P, imb, G, upd, msgs, G * bpg, red_model, a.latency, a.bandwidth,
+                mbytes = G * bpg
+                if n == bed.n and (dec, P) in meas:  # (measured at this size: the counts themselves)
+                    m = meas[(dec, P)]
+                    G, msgs, imb, mbytes = m["ghosts"], m["msgs"], m["imbalance"], m["mbytes"]
+                t = step_time(t_c, a.ghost_cost, n, P, imb, G, upd, msgs, mbytes, red_model, a.latency, a.bandwidth,
                               rebuild_every=a.rebuild_every, protocol=a.protocol)
                 T = sum(t.values())
                 E = t_c * n / (P * T)
