@@ -3,6 +3,7 @@
 #include <metis.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -242,12 +243,18 @@ void MetisDomain<D>::repartition(const Store& s) {
       lo = lo.cwiseMin(s.x[i]);
       hi = hi.cwiseMax(s.x[i]);
     }
-  Vec<D> neg = -lo;
-  MPI_Allreduce(MPI_IN_PLACE, neg.data(), D, MPI_DOUBLE, MPI_MAX, comm_);
-  MPI_Allreduce(MPI_IN_PLACE, hi.data(), D, MPI_DOUBLE, MPI_MAX, comm_);
-  count_reduction(D * sizeof(double));
-  count_reduction(D * sizeof(double));
-  lo = -neg;
+  // The box of all ranks' grains in one max: -lo and hi side by side.
+  std::array<Real, 2 * D> box{};
+  for (int d = 0; d < D; ++d) {
+    box[d] = -lo(d);
+    box[D + d] = hi(d);
+  }
+  MPI_Allreduce(MPI_IN_PLACE, box.data(), 2 * D, MPI_DOUBLE, MPI_MAX, comm_);
+  count_reduction(box.size() * sizeof(Real));
+  for (int d = 0; d < D; ++d) {
+    lo(d) = -box[d];
+    hi(d) = box[D + d];
+  }
   if (!lo.allFinite() || !hi.allFinite()) return;
   const Real edge = opt_.cell_edge > 0 ? opt_.cell_edge : width_ > 0 ? width_ : h_;
   // The old owner of every new cell's centre, for the renumbering.
