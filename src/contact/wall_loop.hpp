@@ -199,7 +199,7 @@ class WallLoop {
       wall_eval(law, wb, mw, hw);
       if constexpr (kSpring)
         if (in.wall_history)
-          record_spring(wb, mw, *in.wall_history, in.history_weight, in.history_last, 2 * hw, in.history_span);
+          record_spring(wb, mw, *in.wall_history, in.history_weight, in.history_last, 2 * hw, in.history_span, isa);
       for (int q = 0; q < mw; ++q) {
         if (wb.act[q] == 0) continue;
         const std::uint32_t i = wb.i[q];
@@ -299,7 +299,7 @@ class WallLoop {
     return p;
   }
 
-  static constexpr std::uint32_t kNoSlot = 0xffffffffu;
+  static constexpr std::uint32_t kNoSlot = kNoHistorySlot;
 
  private:
   /// Largest overlap / radius, without a division per contact.
@@ -328,7 +328,10 @@ class WallLoop {
     alignas(64) Real ut[3][kSize];
     alignas(64) Real fe[kSize];
     alignas(64) Real ct[kSize];  ///< with a dashpot: the tangential dashpot's c_t (0: none)
-    std::uint32_t cand[kSize];
+    alignas(64) Real rate[kSize];                  ///< out: the approach rate (v_i - v_wall) . n (spring_onset_share)
+    alignas(64) Real kt[kSize];                    ///< out: k_t (0 out of contact)
+    std::uint32_t cand[kSize];                     ///< the lane's history entry (kNoSlot: none)
+    const auto& normal_rows() const { return n; }  ///< (SpringRecordKernel)
     Real tau = 0;
     alignas(64) Real f[D][kSize];           ///< out: the force on the grain
     alignas(64) Real t[kAngDim<D>][kSize];  ///< out: the torque (with friction)
@@ -337,39 +340,13 @@ class WallLoop {
     std::uint32_t w[kSize];  ///< the lane's wall
   };
 
-  /// SpringFriction's share of this stage for the wall lanes (PairLoop::record_spring's; h the
-  /// window, for spring_onset_share; span the step, for truncate_spring_at_stage).
-  static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last, Real h,
-                            Real span) {
-    if (weight == 0 && !last) return;  // (adds nothing: record_pair_spring)
-    Real* next = hist.proposal();
-    char* seen = hist.acting().data();
-    const auto w = static_cast<std::size_t>(hist.width());
-    for (int q = 0; q < m; ++q) {
-      if (wb.act[q] == 0 || wb.cand[q] == kNoSlot) continue;
-      Real* xp = next + wb.cand[q] * w;
-      Real x[3] = {0, 0, 0};
-      // The approach rate as wall_math forms it.
-      Real rate = wb.rel[0][q] * wb.n[0][q] + wb.rel[1][q] * wb.n[1][q];
-      if constexpr (D == 3) rate = rate + wb.rel[2][q] * wb.n[2][q];
-      bool fresh = true;
-      for (int c = 0; c < kXi; ++c) fresh = fresh & (xp[c] == 0);
-      const Real share = spring_onset_share(wb.delta[q], rate, wb.tau, h, fresh);
-      const Real wq = weight * share;
-      for (int c = 0; c < kXi; ++c) x[c] = xp[c] + wq * wb.ut[c][q];
-      if (last) {
-        seen[wb.cand[q]] = 1;
-        Real nn[D];
-        for (int c = 0; c < D; ++c) nn[c] = wb.n[c][q];
-        const Real delta = wb.delta[q];
-        // (Not truncated in the step the contact closed in: spring_onset_share.)
-        const bool closing = fresh & (share != 1);
-        const Real kt = delta > 0 && !closing ? wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta) : Real(0);
-        const Real u[3] = {wb.ut[0][q], kXi > 1 ? wb.ut[1 % kXi][q] : Real(0), kXi > 2 ? wb.ut[2 % kXi][q] : Real(0)};
-        truncate_spring_at_stage<D>(x, u, span - wb.tau, nn, kt, wb.mu[q] * wb.fe[q], kDamp ? wb.ct[q] : Real(0));
-      }
-      for (int c = 0; c < kXi; ++c) xp[c] = x[c];
-    }
+  /// SpringFriction's share of this stage for the wall lanes (record_spring_lanes, the pair
+  /// lanes' own: h the window, for spring_onset_share; span the step, for
+  /// truncate_spring_at_stage); each lane's entry its wall candidate (wb.cand), the proposal
+  /// read from hist.
+  static void record_spring(const WallBlock& wb, int m, ContactHistory& hist, Real weight, bool last, Real h, Real span,
+                            simd::Isa isa) {
+    record_spring_lanes<D>(wb, m, wb.cand, hist, weight, last, h, span, kDamp, isa, false);
   }
 
   /// Lanes [0, m) of a wall block: acts_in_window and law_point on the wall's contact (its n
@@ -430,6 +407,9 @@ class WallLoop {
           for (int c = 0; c < 3; ++c) wb.ut[c][q] = slip.u[c];
         }
         wb.fe[q] = fe;
+        wb.rate[q] = rate;
+        const Real kt_any = wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta);
+        wb.kt[q] = delta > 0 ? kt_any : Real(0);
         if constexpr (damp) wb.ct[q] = tangential_damping<typename Law::normal_law>(law.t_damp, wb.cd[q], delta);
       }
       if constexpr (fric)

@@ -52,6 +52,7 @@ struct PairBlock {
   alignas(64) Real ut[3][kSize];
   alignas(64) Real fe[kSize];
   alignas(64) Real nrm[3][kSize];  ///< out: the unit normal (the end of step's projection)
+  const auto& normal_rows() const { return nrm; }  ///< (SpringRecordKernel)
   alignas(64) Real kt[kSize];      ///< out: k_t (0 out of contact)
   alignas(64) Real ct[kSize];      ///< out, with a dashpot: the tangential dashpot's c_t (0: none)
   Real tau = 0;
@@ -247,18 +248,24 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
   return bad == 0;
 }
 
-/// record_pair_spring's arithmetic on lanes [0, m) of a pair block, without a branch (a
+/// A lane without a history entry (a mesh's further contacts of one grain: wall_loop.hpp).
+inline constexpr std::uint32_t kNoHistorySlot = 0xffffffffu;
+
+/// record_spring_lanes' arithmetic on lanes [0, m) of a pair or wall block, without a branch (a
 /// simd::call kernel: its AVX-512 and AVX2 builds take 8 and 4 lanes an instruction, the same
 /// IEEE operations in the same order, so the same bits). xs (kXi rows of kSize): each lane's
 /// proposal as it stands, then its new one; fresh: 1 where it was still zero, else 0 (doubles,
 /// as the lanes: a byte array made GCC size the loop for bytes and vectorise nothing). Last: the step's
-/// last stage (the proposal is truncated); Damp: the law has a dashpot (b.ct holds c_t).
-template <int D, bool Last, bool Damp>
+/// last stage (the proposal is truncated); Damp: the law has a dashpot (b.ct holds c_t). Block:
+/// PairBlock<D> or the wall loop's block (the same rows: delta, rate, ut, kt, mu, fe, ct, tau
+/// and normal_rows()).
+template <int D, bool Last, bool Damp, class Block = PairBlock<D>>
 struct SpringRecordKernel {
   static constexpr int kXi = D == 3 ? 3 : 1;  // a spring's components (2D: along t)
-  [[gnu::always_inline]] static void run(const PairBlock<D>& b, int m, Real* __restrict xs,
-                                         const Real* __restrict fresh_of, Real weight, Real h, Real span) {
-    constexpr int S = PairBlock<D>::kSize;
+  [[gnu::always_inline]] static void run(const Block& b, int m, Real* __restrict xs, const Real* __restrict fresh_of,
+                                         Real weight, Real h, Real span) {
+    constexpr int S = Block::kSize;
+    const auto& nrm = b.normal_rows();
     for (int q = 0; q < m; ++q) {
       const bool fresh = fresh_of[q] != 0;
       Real x[3] = {0, 0, 0};
@@ -267,13 +274,13 @@ struct SpringRecordKernel {
       for (int c = 0; c < kXi; ++c) x[c] = xs[c * S + q] + wq * b.ut[c][q];
       if constexpr (Last) {
         Real nn[D];
-        for (int c = 0; c < D; ++c) nn[c] = b.nrm[c][q];
+        for (int c = 0; c < D; ++c) nn[c] = nrm[c][q];
         // (Not truncated in the step the contact closed in: spring_onset_share.)
         // (kt times 0 where fresh & (share != 1), else 1: the same value for the k_t >= 0 of a
         // finite state; a select there became a select of masks, which GCC 12 does not vectorise)
         const Real hold = share != 1 ? fresh_of[q] : Real(0);
         const Real kt = b.kt[q] * (1 - hold);
-        const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1][q] : Real(0), kXi > 2 ? b.ut[2][q] : Real(0)};
+        const Real u[3] = {b.ut[0][q], kXi > 1 ? b.ut[1 % kXi][q] : Real(0), kXi > 2 ? b.ut[2 % kXi][q] : Real(0)};
         truncate_spring_at_stage<D>(x, u, span - b.tau, nn, kt, b.mu[q] * b.fe[q], Damp ? b.ct[q] : Real(0));
       }
       for (int c = 0; c < kXi; ++c) xs[c * S + q] = x[c];
@@ -281,30 +288,31 @@ struct SpringRecordKernel {
   }
 };
 
-/// SpringFriction's share of a stage for lanes [0, m) of a pair block: each acting lane's slip
-/// times the stage's weight (its part in contact where the contact closed within the window h:
-/// spring_onset_share) added to its displacement's proposal; at the last stage the proposal is
-/// projected on the lane's tangent plane and truncated to |k_t xi + c_t u| <= mu |F_e| at the
-/// last stage's time (truncate_spring_at_stage; span: the step; damp: the law has a dashpot,
-/// so b.ct holds the tangential dashpot's c_t). The proposals are gathered, every lane's new one
+/// SpringFriction's share of a stage for lanes [0, m) of a pair or wall block: each acting
+/// lane's slip times the stage's weight (its part in contact where the contact closed within
+/// the window h: spring_onset_share) added to its displacement's proposal; at the last stage
+/// the proposal is projected on the lane's tangent plane and truncated to |k_t xi + c_t u| <=
+/// mu |F_e| at the last stage's time (truncate_spring_at_stage; span: the step; damp: the law
+/// has a dashpot, so b.ct holds the tangential dashpot's c_t). slot: each lane's history entry
+/// (kNoHistorySlot: none, the lane is left). The proposals are gathered, every lane's new one
 /// formed by SpringRecordKernel in isa's build, and stored back for the acting lanes only.
-template <int D>
-inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
-                               Real span, bool damp, simd::Isa isa, bool xi_of_hist) {
+/// xi_of_block: the block's xi was gathered from hist's committed state (ForceInput::
+/// history_read is hist); where the proposal still holds it, xi is taken instead.
+template <int D, class Block>
+inline void record_spring_lanes(const Block& b, int m, const std::uint32_t* slot, ContactHistory& hist, Real weight,
+                                bool last, Real h, Real span, bool damp, simd::Isa isa, bool xi_of_block) {
   // A stage of weight 0 that is not the last (RK2's first, at the step's start) adds 0 times
   // each slip: the proposal keeps its value (its bits but for the sign of a zero: -0 + 0 is
   // +0, a sign nothing reads), so the stage is skipped.
   if (weight == 0 && !last) return;
-  constexpr int kXi = SpringRecordKernel<D, true, true>::kXi;
-  constexpr int S = PairBlock<D>::kSize;
+  constexpr int kXi = SpringRecordKernel<D, true, true, Block>::kXi;
+  constexpr int S = Block::kSize;
   Real* __restrict next = hist.proposal();
   char* __restrict seen = hist.acting().data();
   const auto w = static_cast<std::size_t>(hist.width());
   alignas(64) Real xs[kXi * S];
   alignas(64) Real fresh[S];
-  // xi_of_hist: the block's xi was gathered from hist's committed state (ForceInput::
-  // history_read is hist); where the proposal still holds it, xi is taken instead.
-  if (xi_of_hist && hist.proposal_is_committed()) {
+  if (xi_of_block && hist.proposal_is_committed()) {
     for (int q = 0; q < m; ++q) {      // (vectorises)
       bool f = true;
       for (int c = 0; c < kXi; ++c) {
@@ -316,10 +324,11 @@ inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& his
     }
   } else {
     for (int q = 0; q < m; ++q) {
-      const std::size_t at = b.h[q] * w;
+      const bool has = slot[q] != kNoHistorySlot;
+      const std::size_t at = has ? slot[q] * w : 0;
       bool f = true;
       for (int c = 0; c < kXi; ++c) {
-        const Real v = next[at + c];
+        const Real v = has ? next[at + c] : Real(0);
         xs[c * S + q] = v;
         f = f & (v == 0);
       }
@@ -328,17 +337,24 @@ inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& his
   }
   const Real* fr = &fresh[0];
   if (!last)  // (no truncation: no dashpot's term)
-    simd::call<SpringRecordKernel<D, false, false>>(isa, b, m, &xs[0], fr, weight, h, span);
+    simd::call<SpringRecordKernel<D, false, false, Block>>(isa, b, m, &xs[0], fr, weight, h, span);
   else if (damp)
-    simd::call<SpringRecordKernel<D, true, true>>(isa, b, m, &xs[0], fr, weight, h, span);
+    simd::call<SpringRecordKernel<D, true, true, Block>>(isa, b, m, &xs[0], fr, weight, h, span);
   else
-    simd::call<SpringRecordKernel<D, true, false>>(isa, b, m, &xs[0], fr, weight, h, span);
+    simd::call<SpringRecordKernel<D, true, false, Block>>(isa, b, m, &xs[0], fr, weight, h, span);
   for (int q = 0; q < m; ++q) {
-    if (b.act[q] == 0) continue;
-    const std::size_t at = b.h[q] * w;
+    if (b.act[q] == 0 || slot[q] == kNoHistorySlot) continue;
+    const std::size_t at = slot[q] * w;
     for (int c = 0; c < kXi; ++c) next[at + c] = xs[c * S + q];
-    if (last) seen[b.h[q]] = 1;
+    if (last) seen[slot[q]] = 1;
   }
+}
+
+/// record_spring_lanes for a pair block (each lane's entry: its half-list entry b.h).
+template <int D>
+inline void record_pair_spring(const PairBlock<D>& b, int m, ContactHistory& hist, Real weight, bool last, Real h,
+                               Real span, bool damp, simd::Isa isa, bool xi_of_hist) {
+  record_spring_lanes<D>(b, m, b.h, hist, weight, last, h, span, damp, isa, xi_of_hist);
 }
 
 }  // namespace granula::contact
