@@ -69,6 +69,8 @@ VARIANTS = {
     "paper_k1e5_dt1.6e-6": V(1.0e5, zeta=0.0, dt=1.6e-6),
     # the paper's model near the stiff limit (check: RK2 with eta stable below 3.08e-7 s)
     "paper_k1e6_dt2.5e-7": V(1.0e6, zeta=0.0, dt=2.5e-7),
+    # impacts within about a shell (check: 1.07 shells at 3.9 m/s; RK2 stable below 1.94e-7 s)
+    "paper_k2e6_dt1.6e-7": V(2.0e6, zeta=0.0, dt=1.6e-7),
     # Coulomb's law capped at the force that stops the slip within the step (friction = "capped")
     "capped_k1e4": V(1.0e4, friction="capped"),
     "capped_k1e4_dt5e-6": V(1.0e4, dt=5.0e-6, friction="capped"),
