@@ -22,6 +22,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -169,6 +170,32 @@ TEST_F(Restart, KillDuringACheckpointWriteRestartsFromThePreviousOne) {
       "");
   EXPECT_EQ(granula_test::compare_frames((tmp_ / "run/granula.h5").string(), (tmp_ / "ref/granula.h5").string()), "");
   EXPECT_EQ(granula_test::slurp_file(tmp_ / "run/counters.csv"), granula_test::slurp_file(tmp_ / "ref/counters.csv"));
+}
+
+// walls.csv (each wall's mean load between frames) and series.csv's energy balance integrate
+// over the steps between their rows; a checkpoint carries those sums (/state/measures). A run
+// that ends off the frame grid (its last checkpoint between frames, with an end frame there
+// that the restart drops with its rows), restarted at 2 ranks and then at 1, writes the
+// uninterrupted run's rows byte for byte.
+TEST_F(Restart, WallLoadsAndTheEnergyBalanceContinueAcrossARestartOffTheFrameGrid) {
+  std::string text = with_checkpoints("0.003");
+  text.replace(text.find("[output]\n"), 9, "[output]\nenergy = true\n");
+  const fs::path c = write_case("tray.toml", text);
+  Result ref = granula("run " + quote(c.string()) + " --out ref --quiet", tmp_);
+  ASSERT_EQ(ref.code, 0) << ref.out;
+  // Steps of 2e-5 s: frames every 250, checkpoints every 150; 675 and 1 375 are on neither.
+  Result a = granula("run " + quote(c.string()) + " --out run --quiet --until 0.0135", tmp_);
+  ASSERT_EQ(a.code, 0) << a.out;
+  Result b = granula("run --restart run/checkpoint.h5 --quiet --until 0.0275", tmp_, 2);
+  ASSERT_EQ(b.code, 0) << b.out;
+  Result d = granula("run --restart run/checkpoint.h5 --quiet", tmp_);
+  ASSERT_EQ(d.code, 0) << d.out;
+  for (const char* f : {"walls.csv", "series.csv", "counters.csv"})
+    EXPECT_EQ(granula_test::slurp_file(tmp_ / "run" / f), granula_test::slurp_file(tmp_ / "ref" / f)) << f;
+  // 9 frames (0 .. 0.04 s), 3 walls (floor, left, right): a header and 8 rows of 3 (none at t = 0)
+  const std::string walls = granula_test::slurp_file(tmp_ / "ref/walls.csv");
+  EXPECT_EQ(std::count(walls.begin(), walls.end(), '\n'), 1 + 8 * 3) << walls;
+  EXPECT_NE(granula_test::slurp_file(tmp_ / "ref/series.csv").find("wall_work,dissipated,balance"), std::string::npos);
 }
 
 // Fixed grains (a held disk, one on a harmonic law) in the tray: killed inside the third

@@ -26,11 +26,27 @@ namespace {
 
 const char* axis(int k) { return k == 0 ? "x" : k == 1 ? "y" : "z"; }
 
+long long bits_of(double v) {
+  long long b;
+  std::memcpy(&b, &v, sizeof b);
+  return b;
+}
+double double_of(long long b) {
+  double v;
+  std::memcpy(&v, &b, sizeof v);
+  return v;
+}
+/// checkpoint_state's layout: version, wall sums, energy sums, flags (1 started_, 2 have_e0_),
+/// row_t_, e0_ (their bits), then the sums' slots.
+constexpr long long kStateVersion = 1;
+constexpr std::size_t kStateHead = 6;
+constexpr long long kEnergySums = 6;
+
 }  // namespace
 
 template <int D>
 RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const std::string& dir, bool rank0,
-                            long long restart_step, MPI_Comm comm)
+                            long long restart_step, bool frame_at_restart, MPI_Comm comm)
     : c_(c), rank0_(rank0), dir_(dir), comm_(comm) {
   const auto& o = c.output;
   fields_ = o.fields;
@@ -85,7 +101,8 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
         for (int r = 0; r < D; ++r)
           for (int k = 0; k < D; ++k) h << ",stress_" << axis(r) << axis(k);
       }
-      open_csv(series_, dir + "/series.csv", h.str(), restart_step);
+      // (fixed steps: rows on their own grid, kept at the checkpoint's step; adaptive: at frames)
+      open_csv(series_, dir + "/series.csv", h.str(), restart_step, !sim.adaptive() || frame_at_restart);
     }
     if (walls_csv_) {
       std::ostringstream h;
@@ -95,14 +112,14 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
         h << ",tz";
       else
         h << ",tx,ty,tz";
-      open_csv(walls_, dir + "/walls.csv", h.str(), restart_step);
+      open_csv(walls_, dir + "/walls.csv", h.str(), restart_step, frame_at_restart);
     }
   }
 }
 
 template <int D>
 void RunMeasures<D>::open_csv(std::ofstream& out, const std::string& path, const std::string& header,
-                              long long restart_step) {
+                              long long restart_step, bool keep_at) {
   // A restart keeps the rows up to its checkpoint's step (a later one was written by the run it
   // continues after the checkpoint, and is written again).
   std::vector<std::string> kept;
@@ -125,7 +142,7 @@ void RunMeasures<D>::open_csv(std::ofstream& out, const std::string& path, const
       } catch (const std::exception&) {
         continue;  // (a row cut short by a kill: dropped, and written again)
       }
-      if (step <= restart_step) kept.push_back(line);
+      if (step < restart_step || (keep_at && step == restart_step)) kept.push_back(line);
     }
   }
   const std::string tmp = path + ".tmp";
@@ -354,7 +371,7 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
       }
       agreed([&] { append_xdmf("meshes", mesh_grids(frame_index, sim.time()), false, meshes_tail_); });
     }
-    if (walls_csv_) write_wall_loads(sim);
+    if (walls_csv_) write_wall_loads(sim, f->off_grid);
   }
   if (series_row) {
     const Totals t = totals(sim);
@@ -386,15 +403,17 @@ void RunMeasures<D>::sample(Simulation<D>& sim, io::Frame* f, bool series_row, i
 }
 
 template <int D>
-void RunMeasures<D>::write_wall_loads(Simulation<D>& sim) {
+void RunMeasures<D>::write_wall_loads(Simulation<D>& sim, bool off_grid) {
   // The impulses since the last row (every rank's ExactSums, reduced: exact), over the time.
   auto& imp = sim.wall_impulses();
   std::vector<long long> buf;
   for (const auto& e : imp) e.append_to(buf);
   sim.domain().sum_all(buf);
-  for (auto& e : imp) e.clear();
   const Real dt = sim.time() - row_t_;
-  row_t_ = sim.time();
+  if (!off_grid) {
+    for (auto& e : imp) e.clear();
+    row_t_ = sim.time();
+  }
   if (!(dt > 0) || !rank0_) return;
   constexpr int kw = D + kAngDim<D>;
   walls_ << std::setprecision(17);
@@ -405,6 +424,45 @@ void RunMeasures<D>::write_wall_loads(Simulation<D>& sim) {
     walls_ << "\n";
   }
   walls_.flush();
+}
+
+template <int D>
+std::vector<long long> RunMeasures<D>::checkpoint_state(Simulation<D>& sim) const {
+  std::vector<long long> sums;
+  const long long nw = walls_csv_ ? static_cast<long long>(sim.wall_impulses().size()) : 0;
+  if (walls_csv_)
+    for (const auto& e : sim.wall_impulses()) e.append_to(sums);
+  if (energy_)
+    for (const ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) e->append_to(sums);
+  sim.domain().sum_all(sums);  // (the same size on every rank)
+  std::vector<long long> out{
+      kStateVersion,   nw,          energy_ ? kEnergySums : 0, (started_ ? 1 : 0) | (have_e0_ ? 2 : 0),
+      bits_of(row_t_), bits_of(e0_)};
+  out.insert(out.end(), sums.begin(), sums.end());
+  return out;
+}
+
+template <int D>
+bool RunMeasures<D>::restore(const std::vector<long long>& st, Simulation<D>& sim) {
+  if (st.size() < kStateHead || st[0] != kStateVersion) return false;
+  const long long nw = walls_csv_ ? static_cast<long long>(sim.wall_impulses().size()) : 0;
+  const long long ne = energy_ ? kEnergySums : 0;
+  if (st[1] != nw || st[2] != ne || st.size() != kStateHead + static_cast<std::size_t>(nw + ne) * ExactSum::kSlots)
+    return false;
+  const long long* p = st.data() + kStateHead;
+  auto next = [&] {
+    const ExactSum e = rank0_ ? ExactSum::from(p) : ExactSum();
+    p += ExactSum::kSlots;
+    return e;
+  };
+  for (long long k = 0; k < nw; ++k) sim.wall_impulses()[static_cast<std::size_t>(k)] = next();
+  if (energy_)
+    for (ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) *e = next();
+  started_ = (st[3] & 1) != 0;
+  have_e0_ = (st[3] & 2) != 0;
+  row_t_ = double_of(st[4]);
+  e0_ = double_of(st[5]);
+  return true;
 }
 
 template <int D>

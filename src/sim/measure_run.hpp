@@ -26,9 +26,11 @@ namespace granula::sim::detail {
 template <int D>
 class RunMeasures {
  public:
-  /// restart_step >= 0: a restart from that step (the CSV rows after it are dropped).
+  /// restart_step >= 0: a restart from that step (the CSV rows after it are dropped, and the
+  /// rows of a frame at it unless frame_at_restart: granula.h5 kept that frame, it was on the
+  /// frame grid; an off-grid frame, the end of the run before, is dropped with its rows).
   RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const std::string& dir, bool rank0, long long restart_step,
-              MPI_Comm comm);
+              bool frame_at_restart, MPI_Comm comm);
 
   /// After every step (the energy balance's integrals; nothing without [output] energy).
   void after_step(Simulation<D>& sim) {
@@ -43,6 +45,15 @@ class RunMeasures {
   void sample(Simulation<D>& sim, io::Frame* f, bool series_row, int frame_index = -1);
 
   long long series_stride() const { return series_stride_; }
+  /// What a checkpoint carries of the measures (collective: every rank's sums reduced, so the
+  /// same on every rank): walls.csv's impulses since its last row and that row's time, the
+  /// energy balance's integrals, its first state's terms and its initial energy.
+  std::vector<long long> checkpoint_state(Simulation<D>& sim) const;
+  /// A restart's: the measures continue from a checkpoint_state (rank 0 takes the sums, the
+  /// others none), so the rows after the restart are the uninterrupted run's on any rank
+  /// count. false: the checkpoint has none (or of other outputs): they start afresh, the
+  /// energy balance from this state (take its first terms: after_step).
+  bool restore(const std::vector<long long>& st, Simulation<D>& sim);
   std::string describe() const;
   /// A restart that keeps frames 0 .. times.size() - 1 of granula.h5: DIR/meshes.xdmf lists
   /// their meshes again (rank 0). Call before the first sample.
@@ -56,7 +67,10 @@ class RunMeasures {
   };
   Totals totals(const Simulation<D>& sim) const;
   void integrate_powers(Simulation<D>& sim);
-  void write_wall_loads(Simulation<D>& sim);
+  /// A walls.csv row (collective); off_grid (a frame off the frame grid: the run's end): the
+  /// mean since the last row, which it does not end (the sums go on, for the next row of a
+  /// restart from here).
+  void write_wall_loads(Simulation<D>& sim, bool off_grid);
   /// DIR/contacts.xdmf: the frame's contact grid appended (rank 0; none for an empty table).
   void write_contacts_xdmf(int frame, double t, long long rows);
   /// DIR/NAME.xdmf, a temporal collection: grids appended in place of its closing tags, whose
@@ -66,7 +80,9 @@ class RunMeasures {
   std::string mesh_grids(int frame, double t) const;
   /// Collective: write() on rank 0, its exception rethrown as a RunError on every rank.
   void agreed(const std::function<void()>& write);
-  void open_csv(std::ofstream& out, const std::string& path, const std::string& header, long long restart_step);
+  /// keep_at: the rows at restart_step are kept (else only the earlier ones).
+  void open_csv(std::ofstream& out, const std::string& path, const std::string& header, long long restart_step,
+                bool keep_at);
 
   const io::CaseConfig& c_;
   bool rank0_;

@@ -314,6 +314,7 @@ class RunLoop {
     writer_.flush();
     io::CheckpointState st = checkpoint_state<D>(c_, sim_, feeders_);
     st.guard_max_speed = guard_.max_speed();
+    st.measures = measures_.checkpoint_state(sim_);                     // (collective)
     const particles::ContactRecords contacts = sim_.contact_records();  // (empty without a history)
     if (const auto& box = sim_.options().periodic; box.any()) {
       // Periodic axes: the grains wrapped into the box (as the frames), so that the checkpoint

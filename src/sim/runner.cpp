@@ -306,7 +306,10 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
     counters.add(writer.frame_time(i), std::vector<long long>(h.begin(), h.end()));
   }
   // What the run measures beyond the state: frame fields, contacts, walls.csv, series.csv.
-  detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1, comm);
+  // (a frame at the checkpoint's step that granula.h5 kept was on the frame grid: its rows stay)
+  const bool frame_at_restart = append && writer.frames() > 0 && writer.frame_time(writer.frames() - 1) == sim->time();
+  detail::RunMeasures<D> measures(c, *sim, sum.out_dir, rank == 0, append ? sim->step_count() : -1, frame_at_restart,
+                                  comm);
   if (append) {  // (meshes.xdmf lists the kept frames' meshes again)
     std::vector<double> kept;
     for (int i = 0; i < writer.frames(); ++i) kept.push_back(writer.frame_time(i));
@@ -317,7 +320,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
   if (rank == 0 && !o.quiet) print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride);
-  measures.after_step(*sim);  // (the energy balance's start)
+  // The energy balance's start, or the checkpoint's measures (its state's terms are in them).
+  if (!(restart && measures.restore(ck.measures, *sim))) measures.after_step(*sim);
   const bool soft = !c.departures.soft_contacts.empty();
   RunLoop<D> loop(c, o, comm, log, *sim, writer, counters, measures, feeders, guard, sum, t_end, n_run, frame_stride);
   if (!append) loop.frame(true);

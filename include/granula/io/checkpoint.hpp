@@ -1,6 +1,7 @@
 // granula::io — checkpoints: every migrating field of every grain (particles::Store's
 // for_each_migrating_field, so a new field is checkpointed without touching this file), the
-// run state (time, step, ids, counters, feeders), the clump bodies when there are any (every
+// run state (time, step, ids, counters, feeders, the measures between their rows: dataset
+// /state/measures), the clump bodies when there are any (every
 // field of clumps::Bodies::for_each_field, group /bodies), the case text and the rank count
 // that wrote it, in one HDF5 file.
 //
@@ -44,6 +45,10 @@ struct CheckpointState {
   long long grains = 0;                           ///< global grain count (set by the writer)
   std::vector<long long> hole_counts;             ///< global, per hole of the exit floor
   std::vector<std::array<long long, 4>> feeders;  ///< inserted, drawn, deferred, batch
+  /// The run's measures between their rows (walls.csv's impulses, the energy balance's
+  /// integrals: sim::detail::RunMeasures::checkpoint_state; dataset /state/measures, rank 0's;
+  /// empty: none, an older checkpoint's)
+  std::vector<long long> measures;
 };
 
 constexpr const char* kCheckpointName = "checkpoint.h5";
