@@ -544,15 +544,113 @@ TEST_F(Cli, CheckRefusesANonFiniteStepOrStiffness) {
   const fs::path c = write("case.toml", tiny_case("2e-5"));
   const Result r = granula("check " + quote(c.string()) + " --dt 1e150", tmp_);
   EXPECT_EQ(r.code, 2) << r.out;
-  EXPECT_TRUE(contains(r.out, "simulation.dt")) << r.out;
+  EXPECT_TRUE(contains(r.out, "option '--dt'")) << r.out;
   EXPECT_FALSE(contains(r.out, "STABLE")) << r.out;
   std::string text = tiny_case("2e-5");
   text.replace(text.find("stiffness = 1e4"), 15, "stiffness = 1e300");
   const fs::path s = write("stiff.toml", text);
   const Result rs = granula("check " + quote(s.string()), tmp_);
   EXPECT_EQ(rs.code, 2) << rs.out;
-  EXPECT_TRUE(contains(rs.out, "stiffness")) << rs.out;
+  EXPECT_TRUE(contains(rs.out, "stiff.toml:8: key 'material[0].stiffness'")) << rs.out;
   EXPECT_FALSE(contains(rs.out, "STABLE")) << rs.out;
+  // run refuses what check refuses, before it writes anything
+  const Result rr = granula("run " + quote(s.string()) + " --out stiff_out", tmp_);
+  EXPECT_EQ(rr.code, 2) << rr.out;
+  EXPECT_TRUE(contains(rr.out, "stiff.toml:8: key 'material[0].stiffness'")) << rr.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "stiff_out" / "granula.h5"));
+  // a density far too small is named as the density, at its own line
+  std::string light = tiny_case("2e-5");
+  light.replace(light.find("density = 1000.0"), 16, "density = 1e-30");
+  const fs::path l = write("light.toml", light);
+  for (const std::string& args : {"check " + quote(l.string()), "run " + quote(l.string()) + " --out light_out"}) {
+    const Result rl = granula(args, tmp_);
+    EXPECT_EQ(rl.code, 2) << rl.out;
+    EXPECT_TRUE(contains(rl.out, "light.toml:7: key 'material[0].density'")) << rl.out;
+  }
+  // --dt longer than the run is refused as the case's dt is
+  const Result rd = granula("check " + quote(c.string()) + " --dt 1", tmp_);
+  EXPECT_EQ(rd.code, 2) << rd.out;
+  EXPECT_TRUE(contains(rd.out, "--dt")) << rd.out;
+  EXPECT_TRUE(contains(rd.out, "longer than the duration")) << rd.out;
+}
+
+// The impact estimate: from the initial velocities; one that overlaps the grains by their
+// whole radius fails the check (exit 1, the run would stop at its blow-up guard), one beyond
+// the shell is said; a scene of fed grains only (a feeder, no free grain at the start) has it.
+TEST_F(Cli, CheckJudgesTheImpactOverlap) {
+  const std::string two =
+      "[simulation]\ndimension = 2\ndt = 1.0e-5\nduration = 0.01\n\n"
+      "[[material]]\nname = \"m\"\ndensity = 1000.0\nstiffness = 1.0e4\n\n"
+      "[[wall]]\ntype = \"box\"\nmin = [0.0, 0.0]\nmax = [0.1, 0.1]\n\n"
+      "[[particles]]\ngenerator = \"list\"\npositions = [[0.05, 0.05], [0.02, 0.02]]\n"
+      "radii = [0.005, 0.005]\n";
+  // m = 1000 pi 0.005^2 0.01 kg... (2D: a disk of the case's thickness); impact at 100 m/s:
+  // v sqrt(m / 2 / k) = 0.0198 m = 3.96 radii.
+  const fs::path fast = write("fast.toml", two + "velocities = [[100.0, 0.0], [0.0, 0.0]]\n");
+  const Result rf = granula("check " + quote(fast.string()), tmp_);
+  EXPECT_EQ(rf.code, 1) << rf.out;
+  EXPECT_TRUE(contains(rf.out, "impact at 100 m/s 0.0198 m = 396 shells")) << rf.out;
+  EXPECT_TRUE(
+      contains(rf.out, "verdict:     UNSTABLE: an impact at 100 m/s overlaps grains by about 3.96 x their radius"))
+      << rf.out;
+  const fs::path slow = write("slow.toml", two + "velocities = [[5.0, 0.0], [0.0, 0.0]]\n");
+  const Result rs = granula("check " + quote(slow.string()), tmp_);
+  EXPECT_EQ(rs.code, 0) << rs.out;
+  EXPECT_TRUE(contains(rs.out, "impact at 5 m/s 0.000991 m = 19.8 shells")) << rs.out;
+  EXPECT_TRUE(contains(rs.out, "would overlap beyond the shell")) << rs.out;
+  // Only a feeder: its grains' estimate (0.005 m disks poured from 0.08 m: sqrt(2 g h) at most)
+  std::string fed = two.substr(0, two.find("[[particles]]"));
+  fed +=
+      "[[feeder]]\nmaterial = \"m\"\nradius = 0.005\nrate = 100.0\ntotal = 10\n"
+      "region = { min = [0.01, 0.07], max = [0.09, 0.09] }\n";
+  const fs::path f = write("fed.toml", fed);
+  const Result rr = granula("check " + quote(f.string()), tmp_);
+  EXPECT_EQ(rr.code, 0) << rr.out;
+  EXPECT_TRUE(contains(rr.out, "overlap estimate: static: no free grain at the start; impact at")) << rr.out;
+  EXPECT_FALSE(contains(rr.out, " 0 m = 0 shells")) << rr.out;
+}
+
+// Paths that name the wrong thing are said plainly (exit 2): --out naming a file, --restart
+// naming a directory or a missing file, a mesh wall's file that is a directory, recover on a
+// directory that holds no output.
+TEST_F(Cli, PathsThatNameTheWrongThingAreSaidPlainly) {
+  const fs::path c = write("case.toml", tiny_case("2e-5"));
+  std::ofstream(tmp_ / "afile") << "x";
+  Result r = granula("run " + quote(c.string()) + " --out afile", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--out: 'afile' is a file, not a directory")) << r.out;
+  r = granula("run " + quote(c.string()) + " --out done --until 0.0002", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = granula("run --restart done", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "is a directory: give its checkpoint file")) << r.out;
+  r = granula("run --restart done/nothere.h5", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "--restart: no such file 'done/nothere.h5'")) << r.out;
+  EXPECT_FALSE(contains(r.out, "damaged")) << r.out;
+  fs::create_directories(tmp_ / "meshdir");
+  std::string mesh = tiny_case("2e-5");
+  mesh.replace(mesh.find("[[particles]]"), 13, "[[wall]]\ntype = \"mesh\"\nfile = \"meshdir\"\n\n[[particles]]");
+  const fs::path m = write("mesh.toml", mesh);
+  r = granula("check " + quote(m.string()), tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "key 'wall[1].file'")) << r.out;
+  EXPECT_TRUE(contains(r.out, "is a directory, not a mesh file")) << r.out;
+  fs::create_directories(tmp_ / "empty");
+  r = granula("recover empty", tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "holds no granula.h5")) << r.out;
+}
+
+// A required key spelt wrong: the message names the missing key and the near miss's line.
+TEST_F(Cli, AMisspeltRequiredKeyIsNamedWithItsNearMiss) {
+  std::string text = tiny_case("2e-5");
+  text.replace(text.find("stiffness = 1e4"), 15, "stifness = 1e4");
+  const fs::path c = write("typo.toml", text);
+  const Result r = granula("check " + quote(c.string()), tmp_);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(contains(r.out, "key 'material[0].stiffness': required key is missing")) << r.out;
+  EXPECT_TRUE(contains(r.out, "(line 8 has 'stifness': a typo of 'stiffness'?)")) << r.out;
 }
 
 TEST_F(Cli, CheckReportsTheFrictionRegimeWithoutGravity) {

@@ -14,6 +14,7 @@
 
 #include "granula/core/error.hpp"
 #include "granula/core/simd.hpp"
+#include "granula/integrate/integrators.hpp"
 #include "granula/io/case_file.hpp"
 #include "granula/io/checkpoint.hpp"
 #if GRANULA_HAVE_RENDER
@@ -184,7 +185,15 @@ struct Commands {
         granula::sim::run_case(std::move(cfg), ro, MPI_COMM_WORLD, std::cout);
       } else if (*check) {
         auto cfg = load(check_path);
-        if (check_dt > 0) cfg.dt = check_dt;
+        if (check_dt > 0) {  // (the same bounds as the case's dt)
+          const bool adaptive =
+              granula::integrate::integrator(granula::integrate::parse_scheme(cfg.integrator)).adaptive();
+          if (!adaptive && check_dt > cfg.duration)
+            throw granula::InputError("", 0, "--dt",
+                                      "is " + granula::format_number(check_dt) + " s, longer than the duration (" +
+                                          granula::format_number(cfg.duration) + " s): the run would take no step");
+          cfg.dt = check_dt;
+        }
         const bool stable = granula::sim::check_case(cfg, std::cout);
         code = stable ? 0 : 1;
       } else if (*recover && rank0() == 0) {

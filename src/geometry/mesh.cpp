@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -472,9 +473,18 @@ bool InsideTest::contains(const Vec<3>& x) const {
 }
 
 std::shared_ptr<const TriMesh> load_mesh(const std::string& path, const MeshPlacement& m) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw InputError(path + ": is a directory, not a mesh file");
+  if (!std::filesystem::exists(path, ec)) throw InputError(path + ": no such mesh file");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path + ": cannot open the mesh file");
-  std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::string bytes;
+  try {
+    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  } catch (const std::exception& e) {  // (a read error: a device, a file removed under us)
+    throw InputError(path + ": cannot read the mesh file (" + e.what() + ")");
+  }
+  if (f.bad()) throw InputError(path + ": cannot read the mesh file");
   Soup s;
   const bool obj = path.size() >= 4 &&
                    (path.compare(path.size() - 4, 4, ".obj") == 0 || path.compare(path.size() - 4, 4, ".OBJ") == 0);

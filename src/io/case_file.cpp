@@ -266,6 +266,7 @@ void read_materials(Reader& top, CaseConfig& c) {
     r.finish();
     c.materials.push_back(m);
     c.material_origin.push_back(r.origin());
+    c.material_lines.push_back({r.line_of_key("density"), r.line_of_key(moduli ? "youngs_modulus" : "stiffness")});
     if (m.damping_ratio > 0) c.contact.dashpot = true;
   }
 }
@@ -446,6 +447,7 @@ void read_particles(Reader& top, CaseConfig& c, bool grains) {
       const std::string f = r.string("file", "", true);
       if (f.empty()) r.fail("file", "must name a grain file (.csv, or .h5 / .hdf5)");
       b.frame = r.integer("frame", -1);
+      b.frame_line = r.line_of_key("frame");
       const std::filesystem::path fp(f);
       b.file = fp.is_absolute() ? f : (std::filesystem::path(c.file).parent_path() / fp).lexically_normal().string();
       if (b.size.distribution != "mono") r.fail("size", "a grain file takes 'radius' (for a file without radii)");

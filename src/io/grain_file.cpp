@@ -151,12 +151,12 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
     const long long n = static_cast<long long>(frames.size());
     const long long k = frame < 0 ? n + frame : frame;
     if (k < 0 || k >= n)
-      throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame",
+      throw InputError(b.origin.file, b.frame_line > 0 ? b.frame_line : b.origin.line, b.origin.key + ".frame",
                        "'" + path + "' has " + std::to_string(n) + " frames (0 .. " + std::to_string(n - 1) +
                            ", or -1 for the last)");
     g = "/frames/" + frames[static_cast<std::size_t>(k)] + "/";
   } else if (frame != -1) {
-    throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame",
+    throw InputError(b.origin.file, b.frame_line > 0 ? b.frame_line : b.origin.line, b.origin.key + ".frame",
                      "only applies to a granula output (with /frames)");
   }
   int cols = 0;
@@ -198,7 +198,8 @@ void read_grain_file(const std::string& path, int dim, long long frame, BlockCfg
   for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   const bool h5 = ext == ".h5" || ext == ".hdf5";
   if (!h5 && frame != -1)
-    throw InputError(b.origin.file, b.origin.line, b.origin.key + ".frame", "only applies to an HDF5 file");
+    throw InputError(b.origin.file, b.frame_line > 0 ? b.frame_line : b.origin.line, b.origin.key + ".frame",
+                     "only applies to an HDF5 file");
   if (std::filesystem::is_directory(path))
     throw InputError(b.origin.file, b.origin.line, key, "'" + path + "' is a directory, not a grain file");
   if (!std::filesystem::is_regular_file(path))

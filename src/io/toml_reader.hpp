@@ -201,9 +201,32 @@ class Reader {
     }
   }
 
+  /// A required key absent; a key of the table not read yet within two edits of it (a typo:
+  /// `stifness`) is named with its line.
   [[noreturn]] void missing(const std::string& k) const {
+    std::string hint;
+    for (auto&& [kk, v] : t_) {
+      const std::string name(kk.str());
+      if (hint.empty() && !used_.count(name) && name != k && near_miss(name, k))
+        hint = " (line " + std::to_string(line_of(v)) + " has '" + name + "': a typo of '" + k + "'?)";
+    }
     throw InputError(file_, line(), key(k),
-                     "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]"));
+                     "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]") + hint);
+  }
+  /// Within two single-character edits (insert, delete, substitute, or swap two neighbours).
+  static bool near_miss(const std::string& a, const std::string& b) {
+    const std::size_t n = a.size(), m = b.size();
+    if ((n > m ? n - m : m - n) > 2) return false;
+    std::vector<std::vector<std::size_t>> d(n + 1, std::vector<std::size_t>(m + 1));
+    for (std::size_t i = 0; i <= n; ++i) d[i][0] = i;
+    for (std::size_t j = 0; j <= m; ++j) d[0][j] = j;
+    for (std::size_t i = 1; i <= n; ++i)
+      for (std::size_t j = 1; j <= m; ++j) {
+        d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] != b[j - 1] ? 1u : 0u)});
+        if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+          d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      }
+    return d[n][m] <= 2;
   }
 
  private:

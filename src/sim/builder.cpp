@@ -89,15 +89,19 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<BlockGrains
               double d2 = 0;
               for (int d = 0; d < dim; ++d) d2 += (xi[d] - gj.x[d]) * (xi[d] - gj.x[d]);
               const Real delta = gi.radius + gj.radius - std::sqrt(d2);
-              const Real allowed = std::min(tag[i].shell, tag[j].shell) * std::min(gi.radius, gj.radius);
+              const Real allowed_ratio = std::min(tag[i].shell, tag[j].shell);
+              const Real allowed = allowed_ratio * std::min(gi.radius, gj.radius);
               if (delta > allowed * (1 + 1e-9)) {
                 const io::Origin& o = c.blocks[tag[i].block].origin;
                 throw InputError(o.file, o.line, o.key,
                                  "grain " + std::to_string(tag[i].index) + " at " + position(gi.x) +
                                      " overlaps grain " + std::to_string(tag[j].index) + " of " +
                                      c.blocks[tag[j].block].origin.key + " at " + position(gj.x) + " by " +
-                                     format_number(delta) + " m, more than the shell (" + format_number(allowed) +
-                                     " m)" + (shift == 13 ? "" : " (through a periodic face)"));
+                                     format_number(delta) + " m, more than allowed (" + format_number(allowed) +
+                                     " m: " + format_number(allowed_ratio) +
+                                     " x the smaller radius, the shell, or for a grain file's grains the blow-up "
+                                     "guard's max_overlap where larger)" +
+                                     (shift == 13 ? "" : " (through a periodic face)"));
               }
             }
           }

@@ -1,5 +1,6 @@
 // granula check: a case's resolved parameters, its stiffest contact mode and what the step does
 // to it (src/sim/runner.cpp runs cases; this file judges them).
+#include <algorithm>
 #include <cmath>
 #include <iomanip>
 #include <limits>
@@ -10,6 +11,7 @@
 #include "granula/integrate/stability.hpp"
 #include "granula/sim/builder.hpp"
 #include "granula/sim/generators.hpp"
+#include "granula/sim/run_control.hpp"
 #include "granula/sim/runner.hpp"
 
 namespace granula::sim {
@@ -58,6 +60,42 @@ GrainRanges grain_ranges(const particles::Store<D>& s) {
       }
   }
   return g;
+}
+
+/// The grains the feeders will insert, folded into g (their radii and masses; a clump feeder's
+/// body counts with its template's mass and its members' radii): a scene of fed grains (a heap
+/// poured on a fixed floor) has its estimates from them.
+template <int D>
+void add_fed_grains(const io::CaseConfig& c, const Simulation<D>& sim, GrainRanges& g) {
+  for (const auto& f : c.feeders) {
+    Real rlo = 0, rhi = 0, mlo = 0, mhi = 0;
+    if (!f.clump.empty()) {
+      const int ti = c.clump_index(f.clump);
+      if (!sim.clumps() || ti < 0 || ti >= static_cast<int>(sim.clumps()->templates.size())) continue;
+      const auto& t = sim.clumps()->templates[static_cast<std::size_t>(ti)];
+      if (t.radius.empty()) continue;
+      rlo = *std::min_element(t.radius.begin(), t.radius.end());
+      rhi = *std::max_element(t.radius.begin(), t.radius.end());
+      mlo = mhi = t.mass;
+    } else {
+      rlo = min_radius(f.size);
+      rhi = max_radius(f.size);
+      const int mat = c.material_index(f.material, f.origin, "material");
+      const Real rho = c.materials[static_cast<std::size_t>(mat)].density;
+      mlo = rho * grain_volume(D, rlo, c.disk_thickness);
+      mhi = rho * grain_volume(D, rhi, c.disk_thickness);
+    }
+    if (!(rlo > 0) || !(mhi > 0)) continue;
+    g.rmin = std::min(g.rmin, rlo);
+    g.rmax = std::max(g.rmax, rhi);
+    g.mmin = std::min(g.mmin, mlo);
+    g.mmax = std::max(g.mmax, mhi);
+    for (int k = 0; k < static_cast<int>(f.region_min.size()) && k < D; ++k)
+      if (k == 1) {
+        g.ymin = std::min<Real>(g.ymin, f.region_min[1]);
+        g.ymax = std::max<Real>(g.ymax, f.region_max[1]);
+      }
+  }
 }
 
 /// The case as resolved: integrator, contact law, materials, step matching, walls, grains,
@@ -184,10 +222,12 @@ integrate::StabilityReport print_stability(const io::CaseConfig& c, const Simula
   return rep;
 }
 
-/// Overlap estimates against the shell and the regularised friction's sticking rate.
+/// Overlap estimates against the shell and the regularised friction's sticking rate. Returns
+/// "" or why the run cannot go through: an impact that overlaps the grains beyond the blow-up
+/// guard's limit (max_overlap x the radius), which stops the run at the first such impact.
 template <int D>
-void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const GrainRanges& gr, std::ostream& out) {
-  const auto& s = sim.store();
+std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const GrainRanges& gr,
+                            std::ostream& out) {
   const auto scheme = integrate::parse_scheme(c.integrator);
   const Real rmin = gr.rmin, mmax = gr.mmax, ymin = gr.ymin, ymax = gr.ymax;
   // Overlap estimates against the shell: the weight of the column above the lowest grain,
@@ -221,18 +261,43 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
   Real smin = 1;
   for (const auto& m : c.materials) smin = std::min(smin, m.shell);
   const Real shell = smin * rmin;
-  if (s.n_owned > 0) {  // (of the grains there at the start)
-    out << "overlap estimate: static (the heaviest column, " << gr.column_count << " grains " << std::setprecision(3)
-        << 2 * gr.rmax << " m wide, on one contact) " << d_static << " m = " << d_static / shell
-        << " shells; impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell
-        << " shells (shell = " << shell << " m)\n";
+  std::string fatal;
+  if (gr.mmax > 0) {  // (of the free grains there at the start, and the feeders')
+    out << "overlap estimate: " << std::setprecision(3);
+    if (gr.column_count > 0)
+      out << "static (the heaviest column, " << gr.column_count << " grains " << 2 * gr.rmax
+          << " m wide, on one contact) " << d_static << " m = " << d_static / shell << " shells; ";
+    else
+      out << "static: no free grain at the start; ";
+    out << "impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell << " shells (shell = " << shell
+        << " m)\n";
+    // The stiffness that keeps such an impact within the shell: 0.5 m v^2 = 0.5 k d^2.
+    const Real k_shell = 0.5 * mmax * v_char * v_char / (shell * shell);
     if (!c.departures.soft_contacts.empty()) {
       if (d_static > shell || d_dyn > shell)
         out << "             beyond the shell: the soft-contact regime, the case's choice ([departures] "
                "soft_contacts: "
             << c.departures.soft_contacts << ")\n";
-    } else if (d_static > shell) {
-      out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+    } else {
+      if (d_static > shell) out << "warning: the static load alone overlaps grains by more than the shell; raise k\n";
+      if (d_dyn > shell && d_dyn <= c.max_overlap * gr.rmax)
+        out << "             an impact at that speed (the fastest wall, initial grain or feeder, or a fall over the "
+               "height) would overlap beyond the shell: the rigid cores would meet (k >= "
+            << k_shell << " N/m keeps it within the shell, or declare [departures] soft_contacts)\n";
+    }
+    // (The estimate is of the heaviest grain at the fastest speed on the softest material: an
+    // upper bound, so an overlap of the whole radius is what fails the check, and one past the
+    // guard's limit is a warning.)
+    if (d_dyn > gr.rmax) {
+      std::ostringstream m;
+      m << std::setprecision(3) << "an impact at " << v_char << " m/s overlaps grains by about " << d_dyn / gr.rmax
+        << " x their radius (the blow-up guard stops a run at max_overlap = " << c.max_overlap
+        << "): raise k (>= " << k_shell << " N/m keeps it within the shell) or lower the speed";
+      fatal = m.str();
+    } else if (d_dyn > c.max_overlap * gr.rmax) {
+      out << "warning: an impact at " << v_char << " m/s may overlap grains by " << std::setprecision(3)
+          << d_dyn / gr.rmax << " x their radius, past the blow-up guard's max_overlap = " << c.max_overlap
+          << ", which stops the run there; raise k (>= " << k_shell << " N/m keeps it within the shell)\n";
     }
   }
   // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
@@ -267,6 +332,7 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
                           : std::to_string(window) + " steps")
         << " (F_t <= m_t |u| / h); sliding, it is the exact Coulomb law\n";
   }
+  return fatal;
 }
 
 /// The verdict. Exit 1 ("UNSTABLE") means the step blows the run up: the stiffest mode grows by
@@ -275,16 +341,10 @@ void print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, const Gr
 /// growth over the run stays small, and the verdict says by how much. Non-finite figures (a
 /// step or a stiffness out of floating point's range) are an input error naming the key.
 bool print_verdict(const io::CaseConfig& c, const integrate::Mode& mode, const integrate::StabilityReport& rep,
-                   std::ostream& out) {
+                   const std::string& fatal, std::ostream& out) {
   const auto scheme = integrate::parse_scheme(c.integrator);
   const Real wdt = mode.omega * c.dt;
-  if (!(mode.omega < 1e15)) {  // (10^15 rad/s: no grain's contact; an overflowing stiffness)
-    std::ostringstream m;
-    m << std::setprecision(6) << "the stiffest contact's frequency sqrt(k / m_eff) = " << mode.omega
-      << " rad/s is out of range: so is a stiffness (the stiffest pair's)";
-    throw InputError(c.file, c.material_origin.empty() ? 0 : c.material_origin[0].line, "material[0].stiffness",
-                     m.str());
-  }
+  require_resolvable_contacts(c, mode);  // (an InputError naming the key)
   if (!std::isfinite(wdt) || !std::isfinite(rep.growth_per_step) || !(wdt < 1e6)) {
     std::ostringstream m;
     m << std::setprecision(6) << "dt = " << c.dt << " s is out of range for the stiffest contact (omega dt = " << wdt
@@ -299,6 +359,10 @@ bool print_verdict(const io::CaseConfig& c, const integrate::Mode& mode, const i
   const Real run_growth = log_run < 700 ? std::exp(log_run) : std::numeric_limits<Real>::infinity();
   const bool blows_up = !rep.stable && (rep.growth_per_contact > 0.01 || run_growth > 10);
   out << std::setprecision(5);
+  if (!fatal.empty() && (rep.stable || !blows_up)) {
+    out << "verdict:     UNSTABLE: " << fatal << "\n";
+    return false;
+  }
   if (rep.stable || !blows_up) {
     if (rep.stable) {
       out << "verdict:     STABLE (dt = " << c.dt << " s <= critical " << rep.dt_critical << " s)";
@@ -341,11 +405,12 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   auto sim = build_simulation<D>(c);
   expect_fed_grains(*sim, c);
   sim->initialize();
-  const GrainRanges gr = grain_ranges(sim->store());
+  GrainRanges gr = grain_ranges(sim->store());
   print_scene(c, *sim, gr, out);
   const integrate::StabilityReport rep = print_stability(c, *sim, out);
-  print_estimates(c, *sim, gr, out);
-  return print_verdict(c, sim->stiffest_mode(), rep, out);
+  add_fed_grains(c, *sim, gr);
+  const std::string fatal = print_estimates(c, *sim, gr, out);
+  return print_verdict(c, sim->stiffest_mode(), rep, fatal, out);
 }
 
 }  // namespace

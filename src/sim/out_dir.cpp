@@ -88,6 +88,16 @@ std::string pick_out_dir(const RunOptions& o, int rank, MPI_Comm comm, DirLock& 
       const bool next_if_taken = !o.out_given && !o.overwrite;
       for (int k = 2;; ++k) {
         std::string holder;
+        std::error_code fe;
+        if (fs::exists(dir, fe) && !fs::is_directory(dir, fe)) {  // (a file of that name)
+          if (next_if_taken) {
+            dir = o.out_dir + "-" + std::to_string(k);
+            continue;
+          }
+          status = 1;
+          msg = "--out: '" + dir + "' is a file, not a directory; choose another --out";
+          break;
+        }
         const bool was_busy = busy(dir);
         if (was_busy && !o.overwrite) {
           if (next_if_taken) {
@@ -172,6 +182,8 @@ namespace granula::sim {
 void recover_dir(const std::string& dir, std::ostream& out) {
   namespace fs = std::filesystem;
   if (!fs::is_directory(dir)) throw InputError("recover: '" + dir + "' is not a directory");
+  if (!fs::exists(fs::path(dir) / "granula.h5") && !fs::exists(fs::path(dir) / "granula.h5.undo.0"))
+    throw InputError("recover: '" + dir + "' holds no granula.h5 (not the output directory of a run)");
   detail::DirLock lock;
   std::string holder, err;
   const detail::DirLock::Outcome got = lock.acquire(dir, holder, err);

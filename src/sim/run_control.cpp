@@ -62,6 +62,7 @@ BlowupGuard<D>::BlowupGuard(const io::CaseConfig& c, const Simulation<D>& sim) {
   max_overlap_ = c.max_overlap;
   const auto scheme = integrate::parse_scheme(c.integrator);
   const auto mode = sim.stiffest_mode();  // collective
+  require_resolvable_contacts(c, mode);
   critical_ = integrate::critical_step(scheme, mode);  // (rk2_adaptive: the midpoint rule's map)
   scheme_ = integrate::scheme_name(scheme);
   if (const char* e = std::getenv("GRANULA_TEST_INJECT_NAN")) inject_nan_at_ = std::atoll(e);
@@ -232,6 +233,51 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
   else
     m << "Run `granula check` on the case for a stable step";
   return m.str();
+}
+
+void require_resolvable_contacts(const io::CaseConfig& c, const integrate::Mode& mode) {
+  if (mode.omega < 1e15) return;  // (and not NaN)
+  // The material whose figures are farthest out of the range DEM uses: a stiffness or
+  // modulus above 1e13 (N/m, N/m^1.5, Pa), else a density below 1 kg/m^3, else the stiffest.
+  std::size_t who = 0;
+  bool density = false;
+  Real worst = -1;
+  for (std::size_t a = 0; a < c.materials.size(); ++a) {
+    const auto& m = c.materials[a];
+    const Real k = m.youngs_modulus > 0 ? m.youngs_modulus : m.stiffness;
+    const Real k_out = std::isfinite(k) ? std::log10(std::max<Real>(k, 1) / 1e13) : 1e300;
+    const Real d_out = m.density > 0 ? std::log10(1 / m.density) : 1e300;
+    if (k_out > worst) {
+      worst = k_out;
+      who = a;
+      density = false;
+    }
+    if (d_out > worst) {
+      worst = d_out;
+      who = a;
+      density = true;
+    }
+  }
+  const auto& m = c.materials.at(who);
+  const bool moduli = m.youngs_modulus > 0;
+  const std::string key = "material[" + std::to_string(who) + "]." +
+                          (density  ? "density"
+                           : moduli ? "youngs_modulus"
+                                    : "stiffness");
+  const int line = who < c.material_lines.size()
+                       ? (density ? c.material_lines[who].density : c.material_lines[who].stiffness)
+                       : (who < c.material_origin.size() ? c.material_origin[who].line : 0);
+  std::ostringstream msg;
+  msg << std::setprecision(6) << "material '" << m.name << "' (density " << m.density << " kg/m^3, "
+      << (moduli ? "youngs_modulus " : "stiffness ") << (moduli ? m.youngs_modulus : m.stiffness)
+      << (moduli                        ? " Pa"
+          : c.contact.normal == "hertz" ? " N/m^1.5"
+          : c.contact.normal == "cone"  ? " N/m^2"
+                                        : " N/m")
+      << ") gives its lightest grains a contact frequency sqrt(k / m_eff) = " << mode.omega
+      << " rad/s, beyond the 1e15 rad/s any step resolves: the " << (density ? "density" : "stiffness")
+      << " is out of range";
+  throw InputError(c.file, line, key, msg.str());
 }
 
 // ---- checkpoints -----------------------------------------------------------------------------

@@ -100,6 +100,7 @@ struct BlockCfg {
   std::string file;
   std::vector<double> file_x, file_v, file_w;
   long long frame = -1;       ///< file: the frame of a granula output (-1: the last)
+  int frame_line = 0;         ///< its line (the block's where it is not given)
   Vector radii;               ///< list: one per position (or size.radius for all)
   Vector velocity;            ///< initial velocity for all (default zero)
   std::string clump;          ///< lattice / random: place clumps of this [[clump]] template
@@ -258,6 +259,11 @@ struct CaseConfig {
   contact::ContactOptions contact;
   std::vector<particles::Material> materials;
   std::vector<Origin> material_origin;
+  /// Each material's lines of density and of stiffness (or youngs_modulus): messages on them.
+  struct MaterialLines {
+    int density = 0, stiffness = 0;
+  };
+  std::vector<MaterialLines> material_lines;
   std::vector<WallCfg> walls;
   std::vector<ClumpCfg> clumps;
   std::vector<BlockCfg> blocks;

@@ -27,6 +27,11 @@ class StopSignals {
   static int which();    ///< the last signal number (0: none)
 };
 
+/// The stiffest contact's frequency must be one a step can resolve (below 1e15 rad/s, finite):
+/// else an InputError on the material key that puts it there (a stiffness, a Young's modulus
+/// or a density far out of range), naming both figures. `granula run` and `granula check` both.
+void require_resolvable_contacts(const io::CaseConfig& c, const integrate::Mode& mode);
+
 /// Request bits agreed across ranks once per step (max reduction).
 enum StepFlag : int { kStopRequested = 1, kBlowup = 2, kWallCheckpoint = 4 };
 
