@@ -642,6 +642,30 @@ TEST_F(Cli, PathsThatNameTheWrongThingAreSaidPlainly) {
   EXPECT_TRUE(contains(r.out, "holds no granula.h5")) << r.out;
 }
 
+// [tray] keep_counted keeps counted grains below the floor: check warns for each hole that no
+// wall catches below (the run would stop when a grain leaves the domain box), and not once a
+// catch line lies below the floor.
+TEST_F(Cli, CheckWarnsOfKeptGrainsNothingCatches) {
+  const std::string tray =
+      "[simulation]\ndimension = 2\ndt = 2.0e-5\nduration = 0.04\n\n"
+      "[[material]]\nname = \"seed\"\ndensity = 1200.0\nstiffness = 1.0e4\ndamping_ratio = 0.3\n\n"
+      "[tray]\norigin = [0.0, 0.0]\nlength = 0.06\nheight = 0.1\nmaterial = \"seed\"\nkeep_counted = true\n"
+      "[[tray.hole]]\nx = 0.015\nwidth = 0.012\n[[tray.hole]]\nx = 0.045\nwidth = 0.012\n\n"
+      "[[particles]]\ngenerator = \"lattice\"\nmaterial = \"seed\"\ncount = 20\nradius = 0.002\n"
+      "region = { min = [0.0005, 0.0005], max = [0.0595, 0.03] }\n";
+  const fs::path bare = write("bare.toml", tray);
+  const Result rb = granula("check " + quote(bare.string()), tmp_);
+  EXPECT_EQ(rb.code, 0) << rb.out;
+  EXPECT_TRUE(contains(rb.out, "nothing below hole 1 catches a counted grain")) << rb.out;
+  EXPECT_TRUE(contains(rb.out, "nothing below hole 2 catches a counted grain")) << rb.out;
+  const fs::path caught = write("caught.toml", tray +
+                                                   "\n[[wall]]\ntype = \"line\"\nname = \"catch\"\n"
+                                                   "point = [0.0, -0.02]\nnormal = [0.0, 1.0]\n");
+  const Result rc = granula("check " + quote(caught.string()), tmp_);
+  EXPECT_EQ(rc.code, 0) << rc.out;
+  EXPECT_FALSE(contains(rc.out, "catches a counted grain")) << rc.out;
+}
+
 // A required key spelt wrong: the message names the missing key and the near miss's line.
 TEST_F(Cli, AMisspeltRequiredKeyIsNamedWithItsNearMiss) {
   std::string text = tiny_case("2e-5");

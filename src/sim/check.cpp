@@ -335,6 +335,35 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
   return fatal;
 }
 
+/// [tray] keep_counted: a counted grain stays below the floor, so something must catch it
+/// before it leaves the domain box (or, without one, falls for ever): a wall within the largest
+/// radius of the line down from each hole's centre (in steps of the smallest radius, to the
+/// box's bottom or 100 largest radii down). A warning names each hole nothing catches.
+template <int D>
+void print_exit_catch(const Simulation<D>& sim, const GrainRanges& gr, std::ostream& out) {
+  const auto& rules = sim.exit_rules();
+  if (!rules.keep_counted || rules.floor < 0 || !(gr.rmax > 0) || !(gr.rmin > 0)) return;
+  const auto& walls = sim.walls();
+  const auto& fl = walls[static_cast<std::size_t>(rules.floor)];
+  Vec<D> down = Vec<D>::Zero();
+  down(1) = -1;
+  for (std::size_t h = 0; h < fl.holes.size(); ++h) {
+    const Vec<D> c = fl.holes[h].center + fl.motion.offset(0);
+    const Real depth = rules.box ? c(1) - rules.lo(1) : 100 * gr.rmax;
+    bool caught = false;
+    for (Real z = gr.rmax; z <= depth && !caught; z += gr.rmin) {
+      const Vec<D> p = c + z * down;
+      for (std::size_t w = 0; w < walls.size() && !caught; ++w)
+        caught = static_cast<int>(w) != rules.floor && walls[w].gap(p, 0) < gr.rmax;
+    }
+    if (!caught)
+      out << "warning: [tray] keep_counted = true, but nothing below hole " << h + 1
+          << " catches a counted grain before it "
+          << (rules.box ? "leaves the domain box (the run stops there)" : "falls for ever (no domain box)")
+          << ": add a catch wall below the floor, or keep_counted = false\n";
+  }
+}
+
 /// The verdict. Exit 1 ("UNSTABLE") means the step blows the run up: the stiffest mode grows by
 /// more than 1 % a contact time, or by more than 10 x over the run's duration. A scheme whose
 /// map amplifies slowly (RK2 without damping: (w dt)^4 / 8 a step) is stable enough where the
@@ -410,6 +439,7 @@ bool check_dim(const io::CaseConfig& c, std::ostream& out) {
   const integrate::StabilityReport rep = print_stability(c, *sim, out);
   add_fed_grains(c, *sim, gr);
   const std::string fatal = print_estimates(c, *sim, gr, out);
+  print_exit_catch(*sim, gr, out);
   return print_verdict(c, sim->stiffest_mode(), rep, fatal, out);
 }
 

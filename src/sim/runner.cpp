@@ -138,16 +138,23 @@ bool open_out_dir(const io::CaseConfig& c, const RunOptions& o, int rank, MPI_Co
 template <int D>
 void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D>& sim, const RunSummary& sum,
                   std::size_t n_holes, const std::vector<Feeder<D>>& feeders, const detail::RunMeasures<D>& measures,
-                  const BlowupGuard<D>& guard, long long n_run, long long frame_stride) {
+                  const BlowupGuard<D>& guard, long long n_run, long long frame_stride, double t_end,
+                  long long step_limit) {
   log << "granula " << GRANULA_VERSION << ": " << c.file << " — " << D << "D, " << sum.particles << " grains, "
       << sim.walls().size() << " walls, " << n_holes << " holes, " << feeders.size() << " feeders, " << c.integrator
-      << " dt=" << c.dt << " s, " << n_run << " steps to t=" << sim.time() + n_run * c.dt << " s, contact "
-      << sim.kernel().describe() << (sim.surface() ? ", " + sim.surface()->describe() : "") << ", "
+      << (sim.adaptive() ? " dt0=" : " dt=") << c.dt << " s, "
+      << (!sim.adaptive()   ? std::to_string(n_run) + " steps to t=" + format_number(sim.time() + n_run * c.dt)
+          : step_limit >= 0 ? "at most " + std::to_string(step_limit) + " steps to t=" + format_number(t_end)
+                            : "steps to t=" + format_number(t_end))
+      << " s, contact " << sim.kernel().describe() << (sim.surface() ? ", " + sim.surface()->describe() : "") << ", "
       << sim.domain().describe() << (sim.options().periodic.any() ? ", " + sim.options().periodic.describe() : "")
       << "\n"
       << "output: " << sum.out_dir << "/granula.h5 (+ granula.xdmf" << (n_holes ? ", counters.csv" : "")
-      << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), a frame every " << frame_stride
-      << " steps\n"
+      << (measures.describe().empty() ? "" : ", " + measures.describe()) << "), "
+      << (c.output.every <= 0 ? std::string("the first and the last frame")
+          : sim.adaptive()    ? "a frame every " + format_number(c.output.every) + " s"
+                              : "a frame every " + std::to_string(frame_stride) + " steps")
+      << "\n"
       << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
       << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
       << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
@@ -319,7 +326,8 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
-  if (rank == 0 && !o.quiet) print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride);
+  if (rank == 0 && !o.quiet)
+    print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride, t_end, o.steps);
   // The energy balance's start, or the checkpoint's measures (its state's terms are in them).
   if (!(restart && measures.restore(ck.measures, *sim))) measures.after_step(*sim);
   const bool soft = !c.departures.soft_contacts.empty();
