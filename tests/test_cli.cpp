@@ -666,6 +666,36 @@ TEST_F(Cli, CheckWarnsOfKeptGrainsNothingCatches) {
   EXPECT_FALSE(contains(rc.out, "catches a counted grain")) << rc.out;
 }
 
+// Frames (and series rows) every `every` of simulated time land on the step nearest each
+// multiple of it, however every / dt falls: 0.02 s at dt = 1.5e-5 s (1 333.3 steps) gives
+// frames within half a step of 0.02 k, not a stride of 1 333 steps drifting 5e-6 s a frame.
+TEST_F(Cli, FramesStayOnTheirTimeGridWhateverTheStep) {
+  std::string text = tiny_case("1.5e-5");
+  text.replace(text.find("duration = 0.01"), 15, "duration = 0.2");
+  text.replace(text.find("every = 0.0001"), 14, "every = 0.02");
+  const fs::path c = write("grid.toml", text);
+  const Result r = granula("run " + quote(c.string()) + " --out o --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const granula::io::H5In h((tmp_ / "o" / "granula.h5").string());
+  const auto frames = h.frames();
+  ASSERT_EQ(frames.size(), 11u);  // t = 0, 0.02, ..., 0.2
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    const double t = h.attr("/frames/" + frames[k], "time");
+    EXPECT_LE(std::abs(t - 0.02 * static_cast<double>(k)), 0.5 * 1.5e-5 + 1e-12) << "frame " << k << " at " << t;
+  }
+  // series.csv (a row at each frame by default): the same grid, a header and 11 rows
+  std::istringstream series(slurp(tmp_ / "o" / "series.csv"));
+  std::string line;
+  std::getline(series, line);
+  int rows = 0;
+  while (std::getline(series, line)) {
+    const double t = std::stod(line.substr(0, line.find(',')));
+    EXPECT_LE(std::abs(t - 0.02 * rows), 0.5 * 1.5e-5 + 1e-12) << line;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 11);
+}
+
 // A required key spelt wrong: the message names the missing key and the near miss's line.
 TEST_F(Cli, AMisspeltRequiredKeyIsNamedWithItsNearMiss) {
   std::string text = tiny_case("2e-5");

@@ -89,6 +89,7 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
   // by default at every frame; rk2_adaptive: at the frames.
   const double every = o.series_every < 0 ? o.every : o.series_every;
   if (every > 0 && !sim.adaptive()) series_stride_ = std::max(1LL, static_cast<long long>(std::llround(every / c.dt)));
+  series_every_ = every;
   if (every > 0 && sim.adaptive()) series_stride_ = -1;  // (runner: at the frames)
   if (rank0_) {
     if (every > 0) {

@@ -10,6 +10,7 @@
 #pragma once
 #include <mpi.h>
 
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <string>
@@ -22,6 +23,18 @@
 #include "granula/sim/simulation.hpp"
 
 namespace granula::sim::detail {
+
+/// A fixed-step run's grid of period `every` (its frames, its series rows): the steps nearest
+/// the multiples k every, k >= 0 (llround(k every / dt); every step where every <= dt). Its
+/// times stay within half a step of k every whatever every / dt; a stride of
+/// llround(every / dt) steps, the same steps where every / dt is whole, drifted by the
+/// remainder each period (every = 0.02 s at dt = 1.5e-5 s: 0.019995 s a frame).
+inline bool on_step_grid(long long step, double every, double dt) {
+  if (!(every > 0) || step < 0) return false;
+  if (step == 0 || every <= dt) return true;
+  const long long k = std::llround(static_cast<double>(step) * dt / every);
+  return std::llround(static_cast<double>(k) * every / dt) == step;
+}
 
 template <int D>
 class RunMeasures {
@@ -38,7 +51,7 @@ class RunMeasures {
   }
   /// A series row due at this step (fixed steps: every series_every; adaptive: at frames)?
   bool series_due(const Simulation<D>& sim) const {
-    return series_stride_ > 0 && sim.step_count() % series_stride_ == 0;
+    return series_stride_ > 0 && on_step_grid(sim.step_count(), series_every_, sim.dt());
   }
   /// At a frame (f: its datasets gain the requested fields, contacts and wall loads; their
   /// storage lives until the next call) and/or a series row. Collective.
@@ -103,7 +116,8 @@ class RunMeasures {
   std::vector<std::string> fields_;
   long long contacts_every_ = 0;  ///< write the contacts every K-th frame (0: never)
   long long frames_ = 0;
-  long long series_stride_ = 0;
+  long long series_stride_ = 0;  ///< about every / dt (on_step_grid decides); -1: at the frames; 0: none
+  double series_every_ = 0;
   bool walls_csv_ = false;
   Real row_t_ = 0;  ///< the time of the last walls.csv row (the loads are the mean since)
   bool energy_ = false;

@@ -270,7 +270,7 @@ class RunLoop {
     const bool ck_due = (request & kWallCheckpoint) ||
                         (ck_stride_ > 0 && !adaptive_ && sim_.step_count() % ck_stride_ == 0) ||
                         (ck_every_ > 0 && adaptive_ && sim_.time() >= ck_next_t_);
-    bool at_frame = frame_stride_ > 0 && sim_.step_count() % frame_stride_ == 0, last = k + 1 == n_run_;
+    bool at_frame = frame_stride_ > 0 && on_step_grid(sim_.step_count(), every_, c_.dt), last = k + 1 == n_run_;
     if (adaptive_) {
       at_frame = sim_.time() >= frame_time(next_frame_);
       if (at_frame) ++next_frame_;
