@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -694,6 +695,25 @@ TEST_F(Cli, FramesStayOnTheirTimeGridWhateverTheStep) {
     ++rows;
   }
   EXPECT_EQ(rows, 11);
+}
+
+// series.csv has a row at every frame by default: with every = 0 the first and the last, and
+// at an end off the frame grid, where walls.csv and the frames have one too.
+TEST_F(Cli, SeriesRowsFollowTheFramesByDefault) {
+  std::string text = tiny_case("2e-5");
+  text.replace(text.find("every = 0.0001"), 14, "every = 0.0");
+  const fs::path c0 = write("every0.toml", text);
+  Result r = granula("run " + quote(c0.string()) + " --out e0 --quiet", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string s0 = slurp(tmp_ / "e0" / "series.csv");
+  EXPECT_EQ(std::count(s0.begin(), s0.end(), '\n'), 3) << s0;  // a header, t = 0 and t = 0.01
+  text.replace(text.find("every = 0.0"), 11, "every = 0.004");
+  const fs::path c1 = write("every4.toml", text);
+  r = granula("run " + quote(c1.string()) + " --out e4 --quiet", tmp_);  // frames at 0, 0.004, 0.008, 0.01
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string s4 = slurp(tmp_ / "e4" / "series.csv");
+  EXPECT_EQ(std::count(s4.begin(), s4.end(), '\n'), 5) << s4;
+  EXPECT_NE(s4.find("\n0.01"), std::string::npos) << s4;
 }
 
 // A required key spelt wrong: the message names the missing key and the near miss's line.

@@ -80,7 +80,22 @@ def dumps(case):
         raise ImportError(
             "granula.run with a case dict needs tomli_w (Debian: apt-get install python3-tomli-w)"
         ) from None
-    return tomli_w.dumps(case)
+    return tomli_w.dumps(_plain(case))
+
+
+def _plain(v, key="case"):
+    """numpy arrays and scalars in a case dict as the lists and numbers TOML takes (positions
+    made with numpy); any other value tomli_w cannot write is a TypeError naming its key."""
+    if isinstance(v, dict):
+        return {k: _plain(x, "%s.%s" % (key, k)) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x, "%s[%d]" % (key, i)) for i, x in enumerate(v)]
+    if hasattr(v, "tolist") and type(v).__module__ == "numpy":
+        return _plain(v.tolist(), key)
+    if v is None or not isinstance(v, (str, bool, int, float)):
+        raise TypeError("granula.run: the case's key '%s' holds %r (%s), which a case file cannot hold"
+                        % (key, v, type(v).__name__))
+    return v
 
 
 def mpirun_prefix(ranks, mpirun=None):

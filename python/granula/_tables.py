@@ -8,9 +8,11 @@ import numpy as np
 class Table(dict):
     """Columns of a CSV file as numpy arrays, keyed by the header's names, in file order.
 
-    A column whose every entry is an integer is int64, one whose every entry is a number is
-    float64, any other (a wall's name) an array of str. `len(t)` is the number of columns;
-    `t.rows` the number of rows.
+    granula's counts (the columns `step`, `grains`, `contacts`, `wall_contacts`,
+    `region_grains`, `wall`, `total` and `hole_K`) are int64 where every entry is a whole
+    number; every other numeric column is float64 (a real quantity stays float64 in a run where
+    it happens to be 0 throughout); any other (a wall's name) an array of str. `len(t)` is the
+    number of columns; `t.rows` the number of rows.
     """
 
     def __init__(self, columns, path=None):
@@ -44,11 +46,19 @@ class Table(dict):
         return "<%s: %d rows, columns %s>" % (name, self.rows, ", ".join(self.keys()))
 
 
-def _column(values):
-    try:
-        return np.array([int(v) for v in values], dtype=np.int64)
-    except ValueError:
-        pass
+_COUNTS = {"step", "grains", "contacts", "wall_contacts", "region_grains", "wall", "total"}
+
+
+def _is_count(name):
+    return name in _COUNTS or (name.startswith("hole_") and name[5:].isdigit())
+
+
+def _column(values, name=None):
+    if name is None or _is_count(name):
+        try:
+            return np.array([int(v) for v in values], dtype=np.int64)
+        except ValueError:
+            pass
     try:
         return np.array([float(v) for v in values], dtype=np.float64)
     except ValueError:
@@ -75,7 +85,7 @@ def read_table(path):
             )
     cols = {}
     for c, name in enumerate(head):
-        cols[name] = _column([r[c].strip() for r in body]) if body else np.zeros(0)
+        cols[name] = _column([r[c].strip() for r in body], name) if body else np.zeros(0)
     return Table(cols, path)
 
 

@@ -167,3 +167,17 @@ def test_clump_bodies_of_a_real_run(exe, tmp_path):
     members = f.clump[f.clump >= 0]
     assert set(members.tolist()) == set(b.id.tolist())
     assert np.all(np.isin(b.id, f.id))  # a body's id is its member 0's
+
+
+def test_table_columns_keep_their_kind_whatever_the_values(tmp_path):
+    """A real quantity that is 0 throughout a run (2D ke_rot without spin) stays float64; the
+    counts are int64; a name stays str."""
+    from granula._tables import read_table
+
+    p = tmp_path / "series.csv"
+    p.write_text("time,step,grains,ke_rot,contacts,name\n0,0,4,0,0,floor\n0.5,10,4,0,2,floor\n")
+    t = read_table(str(p))
+    assert t["ke_rot"].dtype == np.float64 and t["time"].dtype == np.float64
+    assert t["step"].dtype == np.int64 and t["grains"].dtype == np.int64 and t["contacts"].dtype == np.int64
+    assert t["name"].dtype.kind == "U"
+    assert list(t["step"]) == [0, 10]

@@ -173,3 +173,27 @@ def test_periodic_run_unwraps_to_the_straight_line(exe, tmp_path):
         ids, d = granula.analysis.displacement(r.frames[0], last)
         # (each of the 2e4 steps' moves rounded to the grid, q = 2^-53 m here: at most 1.1e-12 m)
         np.testing.assert_allclose(d, np.asarray(v)[ids] * last.time, rtol=0, atol=1.2e-12)
+
+
+def test_a_case_dict_with_numpy_values_runs_and_a_bad_value_names_its_key(tmp_path):
+    """numpy arrays and scalars (positions made with numpy) are written as TOML lists and
+    numbers; a value no case file can hold is a TypeError naming its key."""
+    from granula._run import dumps
+
+    case = small_bed(3)
+    case["particles"] = [
+        {
+            "generator": "list",
+            "material": "m",
+            "positions": np.array([[0.03, 0.02], [0.07, 0.02]]),
+            "radius": np.float64(0.004),
+        }
+    ]
+    case["simulation"]["seed"] = np.int64(7)
+    text = dumps(case)
+    assert "positions = [" in text and "0.03" in text and "radius = 0.004" in text
+    r = granula.run(case, out=str(tmp_path / "np"), steps=20)
+    assert r.frames[-1].position.shape == (2, 2)
+    case["particles"][0]["radius"] = object()
+    with pytest.raises(TypeError, match=r"case\.particles\[0\]\.radius"):
+        dumps(case)

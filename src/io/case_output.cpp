@@ -103,8 +103,13 @@ std::string resolved_output_toml(const CaseConfig& c) {
   auto quoted = [](const std::string& x) { return "\"" + x + "\""; };
   t << "[output]\nevery = " << o.every << "\nprogress = " << (o.progress ? "true" : "false") << "\nfields = [";
   for (std::size_t k = 0; k < o.fields.size(); ++k) t << (k ? ", " : "") << quoted(o.fields[k]);
-  t << "]\ncontacts = " << o.contacts_every << "\nseries_every = " << (o.series_every < 0 ? o.every : o.series_every)
-    << "\nwalls = " << (o.walls ? "true" : "false") << "\nenergy = " << (o.energy ? "true" : "false")
+  t << "]\ncontacts = " << o.contacts_every << "\nseries_every = ";
+  // (by default a row at every frame: every, or, with every = 0, the first and the last: "frames")
+  if (o.series_every < 0 && !(o.every > 0))
+    t << "\"frames\"";
+  else
+    t << (o.series_every < 0 ? o.every : o.series_every);
+  t << "\nwalls = " << (o.walls ? "true" : "false") << "\nenergy = " << (o.energy ? "true" : "false")
     << "\nfloor_cells = " << o.floor_cells << "\nmeshes = " << (o.meshes ? "true" : "false");
   if (o.stress_region) {
     t << "\nstress_region = [[";

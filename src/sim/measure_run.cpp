@@ -85,14 +85,19 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
     req_.lo(k) = o.region_lo[static_cast<std::size_t>(k)];
     req_.hi(k) = o.region_hi[static_cast<std::size_t>(k)];
   }
-  // Series rows: every series_every of simulated time (fixed steps: a whole number of steps),
-  // by default at every frame; rk2_adaptive: at the frames.
-  const double every = o.series_every < 0 ? o.every : o.series_every;
-  if (every > 0 && !sim.adaptive()) series_stride_ = std::max(1LL, static_cast<long long>(std::llround(every / c.dt)));
-  series_every_ = every;
-  if (every > 0 && sim.adaptive()) series_stride_ = -1;  // (runner: at the frames)
+  // Series rows: by default at every frame (the first, the last, and those between: also with
+  // every = 0, and at an end off the frame grid, so that walls.csv's rows pair with them);
+  // series_every > 0: at the steps nearest its multiples (on_step_grid; rk2_adaptive: at the
+  // frames); 0: none.
+  const double every = o.series_every;
+  if (every < 0 || (every > 0 && sim.adaptive())) {
+    series_stride_ = -1;  // (runner: at the frames)
+  } else if (every > 0) {
+    series_stride_ = std::max(1LL, static_cast<long long>(std::llround(every / c.dt)));
+    series_every_ = every;
+  }
   if (rank0_) {
-    if (every > 0) {
+    if (series_stride_ != 0) {
       std::ostringstream h;
       h << "time,step,grains,mass,ke_trans,ke_rot,elastic,potential";
       if (energy_) h << ",wall_work,dissipated,balance";
@@ -102,8 +107,8 @@ RunMeasures<D>::RunMeasures(const io::CaseConfig& c, Simulation<D>& sim, const s
         for (int r = 0; r < D; ++r)
           for (int k = 0; k < D; ++k) h << ",stress_" << axis(r) << axis(k);
       }
-      // (fixed steps: rows on their own grid, kept at the checkpoint's step; adaptive: at frames)
-      open_csv(series_, dir + "/series.csv", h.str(), restart_step, !sim.adaptive() || frame_at_restart);
+      // (rows on their own grid: kept at the checkpoint's step; at the frames: with its frame)
+      open_csv(series_, dir + "/series.csv", h.str(), restart_step, series_stride_ > 0 || frame_at_restart);
     }
     if (walls_csv_) {
       std::ostringstream h;
