@@ -4,6 +4,7 @@
 // one 8-byte MPI_Allreduce over all ranks. Medians of several repetitions.
 //   mpirun -np 2 build/bench/net_probe            # prints one line of key=value
 #include <mpi.h>
+#include "bench_args.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -40,6 +41,10 @@ double half_round_trip(int rank, std::size_t bytes, int iters, int reps) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  granula::bench::help_exit(argc, argv,
+                            "usage: mpirun -np 2 net_probe\n"
+                            "  this machine's MPI latency, bandwidth and allreduce time (bench/scaling_model.py "
+                            "reads them)\n");
   MPI_Init(&argc, &argv);
   int rank = 0, size = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);

@@ -39,6 +39,7 @@
 // for bench/plot_roofline.py.
 // Usage (from the repo root): roofline [N balls = 20000] [evaluations per block = 20]
 #include <immintrin.h>
+#include "bench_args.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -203,8 +204,13 @@ region = { min = [0.0, 0.0, 0.0], max = [%.9g, 1.0, %.9g] }
 }  // namespace
 
 int main(int argc, char** argv) {
-  const int n = argc > 1 ? std::atoi(argv[1]) : 20000;
-  const int per_block = argc > 2 ? std::atoi(argv[2]) : 20;
+  const char* usage =
+      "usage (from the repository root): roofline [balls=20000] [evaluations_per_block=20]\n"
+      "  the STREAM triad, the mul+add peaks and the contact loop on a bed of that many balls,\n"
+      "  into bench/results/roofline.csv\n";
+  granula::bench::help_exit(argc, argv, usage);
+  const int n = static_cast<int>(granula::bench::int_arg(argc, argv, 1, 20000, 8, "balls", usage));
+  const int per_block = static_cast<int>(granula::bench::int_arg(argc, argv, 2, 20, 1, "evaluations_per_block", usage));
 
   const double bw = triad_gbs();
   const double peak_sse2 = flops_probe(chains_baseline, kSse2Chains);

@@ -8,6 +8,7 @@
 #include <ctime>
 #include <string>
 
+#include "bench_args.hpp"
 #include "stability_probe.hpp"
 
 using namespace granula;
@@ -45,9 +46,19 @@ void row(const bench::Scene<D>& sc) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const long long long_steps = argc > 1 ? std::atoll(argv[1]) : 100000;
+  const char* usage =
+      "usage (from the repository root): stability [long_steps=100000] [only]\n"
+      "  every scene's largest stable step by bisection against the linear theory, into\n"
+      "  bench/results/stability.csv; only: the scenes whose name contains it (no CSV, no long run)\n";
+  bench::help_exit(argc, argv, usage);
+  const long long long_steps = bench::int_arg(argc, argv, 1, 100000, 1, "long_steps", usage);
   if (argc > 2) g_only = argv[2];
-  if (std::FILE* f = g_only ? nullptr : std::fopen("bench/results/stability.csv", "w")) {
+  if (!g_only) {
+    std::FILE* f = std::fopen("bench/results/stability.csv", "w");
+    if (!f) {
+      std::perror("bench/results/stability.csv (run from the repository root)");
+      return 1;
+    }
     std::fprintf(f, "scene,integrator,omega,gd,theory_dt,bisection_dt\n");
     std::fclose(f);
   }

@@ -38,6 +38,7 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "bench_args.hpp"
 
 #include "granula/io/case_file.hpp"
 #include "granula/sim/builder.hpp"
@@ -536,15 +537,24 @@ void sweep_bed(const char* name, Go&& go, const Run& ref_run, const std::vector<
 }  // namespace
 
 int main(int argc, char** argv) {
-  const int n2d = argc > 1 ? std::atoi(argv[1]) : 500;
-  const Real t2d = argc > 2 ? std::atof(argv[2]) : 0.2;
-  const int n3d = argc > 3 ? std::atoi(argv[3]) : 2000;
-  const Real t3d = argc > 4 ? std::atof(argv[4]) : 0.1;
-  const bool beds = argc > 5 ? std::atoi(argv[5]) != 0 : true;
-  const int seeds = argc > 6 ? std::atoi(argv[6]) : 0;
-  const Real t_seed = argc > 7 ? std::atof(argv[7]) : 0.005;
+  const char* usage =
+      "usage (from the repository root): work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1]\n"
+      "                                  [seeds=0] [t_seed=0.005] [case=cases/seed_tray_dashpot.toml]\n"
+      "  error against an analytic value or a reference run vs CPU time, into\n"
+      "  bench/results/work_precision.csv (seeds > 0: the 2D bed's statistics only, into\n"
+      "  bench/results/work_precision_stats.csv); beds: 0 none, 1 the beds and the case, 2 the case only\n";
+  namespace b = granula::bench;
+  b::help_exit(argc, argv, usage);
+  const int n2d = static_cast<int>(b::int_arg(argc, argv, 1, 500, 1, "n2d", usage));
+  const Real t2d = b::real_arg(argc, argv, 2, 0.2, "t2d", usage);
+  const int n3d = static_cast<int>(b::int_arg(argc, argv, 3, 2000, 1, "n3d", usage));
+  const Real t3d = b::real_arg(argc, argv, 4, 0.1, "t3d", usage);
+  const int bed_mode = static_cast<int>(b::int_arg(argc, argv, 5, 1, 0, "beds", usage));
+  if (bed_mode > 2) b::bad_arg("beds", argv[5], usage);
+  const bool beds = bed_mode != 0;
+  const int seeds = static_cast<int>(b::int_arg(argc, argv, 6, 0, 0, "seeds", usage));
+  const Real t_seed = b::real_arg(argc, argv, 7, 0.005, "t_seed", usage);
   const std::string case_path = argc > 8 ? argv[8] : "cases/seed_tray_dashpot.toml";
-  const int bed_mode = argc > 5 ? std::atoi(argv[5]) : 1;
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
     return 0;
