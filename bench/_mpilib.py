@@ -28,8 +28,7 @@ TIMER = re.compile(r"granula timers \((\w+)\), rank (\d+)/(\d+):.*?; (\d+) ghost
 
 
 def find_exe(name, env):
-    for p in (os.environ.get(env), "/tmp/metisbuild/" + name, "/tmp/metisbuild/bench/" + name,
-              os.path.join(ROOT, "build", name), os.path.join(ROOT, "build", "bench", name)):
+    for p in (os.environ.get(env), os.path.join(ROOT, "build", name), os.path.join(ROOT, "build", "bench", name)):
         if p and os.path.isfile(p) and os.access(p, os.X_OK):
             return p
     raise SystemExit("%s not found: build it (cmake --build BUILD --target %s) or set %s" % (name, name, env))

@@ -25,7 +25,8 @@ import _bedlib as B  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--big", action="store_true", help="also N = 1 000 000")
-    ap.add_argument("--sizes", type=int, nargs="*", help="override the N list (10000 100000 1000000)")
+    ap.add_argument("--sizes", type=int, nargs="*", choices=sorted(k for k in B.SIZES if k > 8), metavar="N",
+                    help="override the N list: 10000, 100000 and 1000000 (the beds' lattices; no other N)")
     ap.add_argument("--settle", type=int, default=200)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=3)

@@ -27,7 +27,8 @@ BEDS = [("mono", None), ("poly3", (0.5e-3, 1.5e-3)), ("poly10", (0.25e-3, 2.5e-3
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, nargs="*", default=[10_000, 100_000])
+    ap.add_argument("--n", type=int, nargs="*", default=[10_000, 100_000], choices=sorted(k for k in B.SIZES if k > 8),
+                    metavar="N", help="10000, 100000 or 1000000 (the beds' lattices; no other N; default 10000 100000)")
     ap.add_argument("--integrator", default="verlet", choices=["verlet", "rk2"])
     ap.add_argument("--settle", type=int, default=200)
     ap.add_argument("--steps", type=int, default=1000)

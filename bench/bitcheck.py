@@ -8,6 +8,11 @@ builds agree bit for bit when their digest files are equal:
     /usr/bin/python3 bench/bitcheck.py --exe /tmp/base/granula --out /tmp/bc-base
     /usr/bin/python3 bench/bitcheck.py --exe build/granula --out /tmp/bc-new --against /tmp/bc-base
 
+--against fails (exit 1) where a digest differs, where a digest of the reference is missing from
+the new run (a frame or a counter not written), where the new run has one the reference lacks,
+and where a case of the reference was not run; with --only, only the cases named are compared.
+--exe defaults to $GRANULA, else build/granula.
+
 The cases: the 2D tray (RK2 and Verlet), the polydisperse, 3D, dipole and 5-hole trays, the
 clump bed, both all-options decks, the 10 000-ball bed (Verlet and RK2) and the silo; and the
 contact history: the 10 000-ball bed with the tangential spring (Verlet with the tangential
@@ -95,16 +100,28 @@ def digest(h5path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--exe", default=os.path.join(ROOT, "build", "granula"))
+    ap.add_argument("--exe", default=os.environ.get("GRANULA") or os.path.join(ROOT, "build", "granula"))
     ap.add_argument("--out", required=True)
     ap.add_argument("--against", help="a digest folder to compare with")
     ap.add_argument("--only", nargs="*", help="case names to run")
     a = ap.parse_args()
+    if not os.access(a.exe, os.X_OK):
+        raise SystemExit(f"bitcheck: no granula executable at {a.exe} (build it, or pass --exe or set GRANULA)")
+    ref_path = os.path.join(a.against, "digests.txt") if a.against else None
+    if ref_path and not os.path.isfile(ref_path):
+        raise SystemExit(f"bitcheck: no {ref_path} (--against: a folder written by bitcheck.py --out)")
     os.makedirs(a.out, exist_ok=True)
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    report = []
+    report, ran = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, case, steps in cases(tmp):
+        all_cases = cases(tmp)
+        known = [name for name, _, _ in all_cases]
+        unknown = [name for name in a.only or [] if name not in known]
+        if unknown:
+            print(f"bitcheck: unknown case{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+                  f"the cases: {' '.join(known)}", file=sys.stderr)
+            sys.exit(1)
+        for name, case, steps in all_cases:
             if a.only and name not in a.only:
                 continue
             run = os.path.join(a.out, name)
@@ -114,18 +131,31 @@ def main():
                 raise SystemExit(f"bitcheck: {name} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
             lines = digest(os.path.join(run, "granula.h5"))
             report += [f"{name} {l}" for l in lines]
+            ran.append(name)
             print(f"{name}: {len(lines)} digests", flush=True)
     with open(os.path.join(a.out, "digests.txt"), "w") as f:
         f.write("\n".join(report) + "\n")
     if a.against:
-        ref = open(os.path.join(a.against, "digests.txt")).read().splitlines()
-        ref_map = {l.rsplit(" ", 1)[0]: l for l in ref}
-        bad = [l for l in report if ref_map.get(l.rsplit(" ", 1)[0]) != l]
-        names = sorted({l.split()[0] for l in report})
-        if bad:
-            print(f"DIFFERENT: {len(bad)} of {len(report)} digests, first: {bad[0]}")
+        ref = [l for l in open(ref_path).read().splitlines() if l.strip()]
+        not_run = sorted({l.split()[0] for l in ref} - set(ran)) if not a.only else []
+        ref = [l for l in ref if l.split()[0] in ran]  # (with --only: the cases run)
+        key = lambda l: l.rsplit(" ", 1)[0]  # noqa: E731  (case, frame and count, or case and counter)
+        ref_map, new_map = {key(l): l for l in ref}, {key(l): l for l in report}
+        missing = [l for l in ref if key(l) not in new_map]
+        extra = [l for l in report if key(l) not in ref_map]
+        bad = [l for l in report if key(l) in ref_map and ref_map[key(l)] != l]
+        failed = False
+        for what, ls in (("differ", bad), ("of the reference missing from this run", missing),
+                         ("of this run not in the reference", extra)):
+            if ls:
+                print(f"DIFFERENT: {len(ls)} digests {what}, first: {ls[0]}")
+                failed = True
+        if not_run:
+            print(f"DIFFERENT: cases of the reference not run: {' '.join(not_run)}")
+            failed = True
+        if failed:
             sys.exit(1)
-        print(f"bit-identical: {len(report)} digests in {len(names)} cases")
+        print(f"bit-identical: {len(report)} digests in {len(ran)} cases")
 
 
 if __name__ == "__main__":

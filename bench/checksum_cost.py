@@ -12,6 +12,7 @@ import os
 import re
 import statistics
 import subprocess
+import sys
 
 
 def run(cmd, env):
@@ -26,7 +27,15 @@ def main():
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--dir", default="/tmp/checksum_cost")
     a = ap.parse_args()
-    base, new = os.environ["BASE"], os.environ.get("NEW", "build/bench")
+    base, new = os.environ.get("BASE"), os.environ.get("NEW", "build/bench")
+    for tag, d in (("BASE", base), ("NEW", new)):
+        if not d or not all(os.access(os.path.join(d, x), os.X_OK) for x in ("checkpoint_bench", "output_bench")):
+            print("checksum_cost: %s. BASE must be a directory with a build's bench binaries without the "
+                  "checksums (its build/bench: checkpoint_bench, output_bench), NEW this build's (default "
+                  "build/bench), e.g.\n    BASE=/tmp/base/build/bench python3 bench/checksum_cost.py [--balls 200000]"
+                  % ("%s=%s holds no checkpoint_bench and output_bench" % (tag, d) if d else tag + " is not set"),
+                  file=sys.stderr)
+            sys.exit(2)
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
                OMPI_MCA_btl="self,vader")
     print("ranks,balls,what,base_s,new_s,new/base")

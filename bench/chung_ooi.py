@@ -142,7 +142,7 @@ def main():
     ap.add_argument("--material", help="default: the test's first")
     ap.add_argument("--integrator", default="rk2", choices=["rk2", "verlet", "rk4"])
     ap.add_argument("--steps", type=float, default=100, help="steps a contact (Hertz's duration), default 100")
-    ap.add_argument("--exe", default=os.path.join(ROOT, "build", "granula"))
+    ap.add_argument("--exe", default=os.environ.get("GRANULA") or os.path.join(ROOT, "build", "granula"))
     a = ap.parse_args()
     case, mats, R, e_set, mu, sweep, what = TESTS[a.test]
     mat = a.material or mats[0]

@@ -53,7 +53,7 @@ def at(body, t):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--until", type=float, default=None, help="simulated seconds (default: the case's duration)")
-    ap.add_argument("--granula", default=os.path.join(ROOT, "build", "granula"))
+    ap.add_argument("--granula", default=os.environ.get("GRANULA") or os.path.join(ROOT, "build", "granula"))
     a = ap.parse_args()
     src = os.path.join(ROOT, "cases", "seed_tray_dipoles.toml")
     text = open(src).read()

@@ -233,7 +233,7 @@ def run_all(exe, jobs, n_jobs, wall):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--exe", default=os.path.join(ROOT, "build", "granula"))
+    ap.add_argument("--exe", default=os.environ.get("GRANULA") or os.path.join(ROOT, "build", "granula"))
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--duration", type=float, default=2.0, help="simulated seconds per shaken run (default 2)")
     ap.add_argument("--settle", type=float, default=1.0, help="simulated seconds per settled run (default 1; 0: none)")
@@ -331,18 +331,24 @@ def main():
                 w.writerow([key, "%.4f" % t0[i]] + ["%.2f" % v for v in mean[i]] + ["%.2f" % mean[i].sum()])
 
     # ---- print ----
-    print("\n%g s shaken and %g s settled per run, seeds %s, steady part t >= %g s; mean +- standard error over seeds"
-          % (a.duration, a.settle, a.seeds, a.steady_from))
+    one = len(a.seeds) == 1  # (one seed: no standard error)
+    print("\n%g s shaken and %g s settled per run, seeds %s, steady part t >= %g s; %s"
+          % (a.duration, a.settle, a.seeds, a.steady_from,
+             "1 seed: its values, no error" if one else "mean +- standard error over seeds"))
     print("| medium | case | grains/s | volume/s | mass/s | phi settled | phi shaken |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for key in a.cases:
         m = next(r for r in summary if r["case"] == key and r["seed"] == "mean")
         se = next(r for r in summary if r["case"] == key and r["seed"] == "se")
         unit = "m^2" if m["dimension"] == 2 else "m^3"
-        print("| %s | %s | %.1f +- %.1f | %.3e +- %.1e %s | %.3e +- %.1e kg | %.4f +- %.4f | %.4f +- %.4f |" % (
-            key, CASES[key], m["rate_grains_per_s"], se["rate_grains_per_s"], m["rate_volume_per_s"],
-            se["rate_volume_per_s"], unit, m["rate_mass_per_s"], se["rate_mass_per_s"], m["phi_settled"],
-            se["phi_settled"], m["phi_shaken"], se["phi_shaken"]))
+
+        def pm(f, fm, fs, u=""):  # mean +- standard error (and the unit); one seed has none
+            return (fm % m[f]) + ("" if one else " +- " + (fs % se[f])) + u
+
+        print("| %s | %s | %s | %s | %s | %s | %s |" % (
+            key, CASES[key], pm("rate_grains_per_s", "%.1f", "%.1f"),
+            pm("rate_volume_per_s", "%.3e", "%.1e", " " + unit), pm("rate_mass_per_s", "%.3e", "%.1e", " kg"),
+            pm("phi_settled", "%.4f", "%.4f"), pm("phi_shaken", "%.4f", "%.4f")))
 
     # ---- plot ----
     import matplotlib

@@ -44,7 +44,9 @@
   as delta^(1/4): not the same damping, the same cost). Writes
   bench/results/peer_lammps_hertz_history.csv.
 
-Per-core rate = grain-steps/s / ranks. Writes bench/results/peer_lammps.csv.
+Per-core rate = grain-steps/s / ranks. Writes bench/results/peer_lammps.csv (N = 10 000),
+peer_lammps_100k.csv (100 000), peer_lammps_1m.csv (1 000 000), or with --history the names
+above whatever N; --csv PATH writes there instead.
 If lmp is missing it says so and exits 0.
 """
 import argparse
@@ -222,6 +224,15 @@ run %d
     return run_lmp(inp, ranks, tmp)
 
 
+def csv_name(n, history):
+    """The default CSV under bench/results/ (bench/README.md): the history beds' names whatever N
+    (measured at 100 000), the plain bed's by N."""
+    if history:
+        return {"hooke": "peer_lammps_history.csv", "hertz": "peer_lammps_hertz_history.csv"}[history]
+    return {10_000: "peer_lammps.csv", 100_000: "peer_lammps_100k.csv",
+            1_000_000: "peer_lammps_1m.csv"}.get(n, "peer_lammps_%d.csv" % n)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=10_000, choices=sorted(k for k in B.SIZES if k > 8))
@@ -238,6 +249,10 @@ def main():
                     help="the bed with the tangential spring: granula friction = \"spring\" against LAMMPS "
                          "gran/hooke/history (Kt = 2/7 Kn, gamma_t = 0); hertz: granula's Hertz-Mindlin "
                          "(normal = \"hertz\" from E and nu) against gran/hertz/history")
+    ap.add_argument("--csv", default=None,
+                    help="the CSV to write (default: bench/results/peer_lammps.csv at N = 10 000, "
+                         "peer_lammps_100k.csv, peer_lammps_1m.csv; with --history peer_lammps_history.csv, "
+                         "peer_lammps_hertz_history.csv)")
     ap.add_argument("--pin", type=int, default=-1,
                     help="CPU that the 1-rank runs of both codes are pinned to (taskset; default -1: "
                          "not pinned)")
@@ -322,8 +337,10 @@ def main():
     B.print_table(header, rows)
     print("granula_over_lammps: median over repeats of (granula / LAMMPS), each pair run back to back;"
           " per core = total / ranks")
-    name = {"hooke": "peer_lammps_history.csv", "hertz": "peer_lammps_hertz_history.csv"}.get(a.history,
-                                                                                            "peer_lammps.csv")
+    name = csv_name(a.n, a.history)
+    if a.csv:  # (an absolute path: write_csv's join under bench/results/ keeps it)
+        name = os.path.abspath(a.csv)
+        os.makedirs(os.path.dirname(name), exist_ok=True)
     print("wrote", B.write_csv(name, header + ["date"], [r + [B.stamp()] for r in rows]))
     return 0
 

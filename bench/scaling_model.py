@@ -45,9 +45,10 @@
 
 It prints the measured counts, the fitted constants, the check, and the predicted efficiency
 with the share of each term at every (N, P, decomposition), and names the first limiter: the
-largest term after compute. CSV: bench/results/scaling_model.csv; the counts and t_c go to
+largest term after compute. CSV: bench/results/scaling_model.csv (--csv); the counts and t_c go to
 bench/results/scaling_counts.json, from which --from-counts predicts again (another network,
---ghost-cost, --reductions, --rebuild-every, --protocol) without running anything.
+--ghost-cost, --reductions, --rebuild-every, --protocol) without running anything; a what-if
+writes a CSV only where --csv names one.
 """
 import argparse
 import json
@@ -138,7 +139,8 @@ def main():
     ap.add_argument("--granula", default=None)
     ap.add_argument("--no-check", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="t_c and the 2-rank check: medians of this many runs")
-    ap.add_argument("--csv", default="scaling_model.csv")
+    ap.add_argument("--csv", default=None,
+                    help="under bench/results/ (default scaling_model.csv; with --from-counts: none unless given)")
     ap.add_argument("--save-counts", default="scaling_counts.json", help="under bench/results/")
     ap.add_argument("--from-counts", default=None,
                     help="predict from counts saved by an earlier run (no runs, no check)")
@@ -251,9 +253,11 @@ def main():
             # The ghost cost the run implies: what its step spends beyond the owned grains' compute
             # and the halo exchange's measured time, a ghost.
             implied = (m["s_per_step"] * (1 - m["halo_share"]) - t["compute"]) / (t_c * max(m["ghosts"], 1))
+            # (below 0: the step is within the owned grains' compute, the ghost term within the noise)
+            implied = "%.2f t_c" % implied if implied >= 0 else "not resolved (the ghost term is within the noise)"
             print("  %-5s predicted %.4g s/step (compute %.4g, ghosts %.4g, halo + reductions %.4g); measured %.4g "
                   "s/step (median of %d; %.3gx the prediction), halo exchange %.1f%% of it measured (packing, waiting for the "
-                  "slower rank included), %.1f%% predicted; the ghost cost it implies: %.2f t_c"
+                  "slower rank included), %.1f%% predicted; the ghost cost it implies: %s"
                   % (dec, T, t["compute"], t["ghosts"], comm, m["s_per_step"], a.repeat, m["s_per_step"] / T,
                      100 * m["halo_share"], 100 * comm / T, implied))
 
@@ -303,7 +307,8 @@ def main():
                                                                 ("compute", "ghosts", "halo", "reductions",
                                                                  "rebuilds")] + [first])
     L.print_table(hdr, rows)
-    path = L.write_csv(a.csv, hdr, rows)
+    csv_name = a.csv or (None if a.from_counts else "scaling_model.csv")
+    path = L.write_csv(csv_name, hdr, rows) if csv_name else "none (--from-counts: give --csv to write one)"
     print("\nshares: each term's part of the predicted step; CSV: %s" % path)
 
 

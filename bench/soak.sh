@@ -31,7 +31,8 @@
 #   simulated time between the checkpoint restarted from (/state/time) and the killed state,
 #   extrapolated from the killed run's last progress line (one every 10 s, time-stamped by
 #   this script) at that line's steps/s (a run killed before its first line: from its launch
-#   at the last steps/s seen, an upper bound).
+#   at the last steps/s seen, an upper bound; before any progress line at all: unknown, left
+#   out of the simulated time lost).
 # * The summary: kills survived, restarts by rank count, lost work per kill (mean, max), the
 #   durations, PASS or FAIL; exit 1 on a mismatch (or a run that fails), 0 on PASS.
 #
@@ -170,16 +171,22 @@ while :; do
   t_state=$(awk -v w="$w_p" -v t="$t_p" -v s="$sps_seen" -v d="$dt" -v tk="$tk" -v c="$t_ck" \
     -v l="$t_launch" 'BEGIN { print w == "" ? c + (tk - l) * s * d : t + (tk - w) * s * d }')
   lost_s=$(awk -v a="$t_state" -v b="$t_ck" 'BEGIN { x = a - b; printf "%.4f", x < 0 ? 0 : x }')
+  # (no progress line in any run yet: no steps/s to extrapolate from)
+  [ -z "$w_p" ] && [ "$sps_seen" = 0 ] && lost_s=-
   # The wall time lost: this run's time since its last checkpoint, or since its launch.
   lost_w=$(awk -v a="$tk" -v b="$w_ck" -v l="$t_launch" \
     'BEGIN { printf "%.1f", a - (b > l ? b : l) }')
   ranks=${cycle[$(((k - 1) % 3))]}
   by_ranks[$ranks]=$((by_ranks[$ranks] + 1))
   echo "$k $lost_w $lost_s $t_ck $t_state $ranks" >> "$events"
-  printf 'soak: kill %d at %.0f s (run %d, +%s s): checkpoint t = %.4f s, killed at t ~ %.4f s;' \
-    "$k" "$(awk -v a="$tk" -v b="$t_start" 'BEGIN { print a - b }')" "$i" "$interval" \
-    "$t_ck" "$t_state"
-  printf ' lost %s s wall, %s s simulated; restart on %d rank(s)\n' "$lost_w" "$lost_s" "$ranks"
+  printf 'soak: kill %d at %.0f s (run %d, +%s s): checkpoint t = %.4f s, ' \
+    "$k" "$(awk -v a="$tk" -v b="$t_start" 'BEGIN { print a - b }')" "$i" "$interval" "$t_ck"
+  if [ "$lost_s" = - ]; then
+    printf 'killed at t unknown; lost %s s wall, simulated: unknown (no progress line yet)' "$lost_w"
+  else
+    printf 'killed at t ~ %.4f s; lost %s s wall, %s s simulated' "$t_state" "$lost_w" "$lost_s"
+  fi
+  printf '; restart on %d rank(s)\n' "$ranks"
   i=$((i + 1))
   log=$run.$i.log
   if [ $final = 1 ]; then
@@ -286,8 +293,12 @@ echo "  wall: budget $wall s; soak $t_soak s (the last restart $(awk -v a="$t_f1
 echo "  kills survived: $k (seed $seed, every $kmin-$kmax s; checkpoints every $ckpt s wall)"
 echo "  restarts by rank count (the last one included): 1 rank ${by_ranks[1]}," \
   "2 ranks ${by_ranks[2]}, 3 ranks ${by_ranks[3]}"
-awk '{ w += $2; s += $3; if ($2 > mw) mw = $2; if ($3 > ms) ms = $3; n++ }
-  END { printf "  lost per kill: wall mean %.1f s, max %.1f s; simulated mean %.4f s, max %.4f s" \
-        " (total %.1f s wall, %.3f s simulated)\n", w / n, mw, s / n, ms, w, s }' "$events"
+awk '{ w += $2; if ($2 > mw) mw = $2; n++ }
+  $3 != "-" { s += $3; if ($3 > ms) ms = $3; ns++ }
+  END { printf "  lost per kill: wall mean %.1f s, max %.1f s; ", w / n, mw
+        if (!ns) { printf "simulated unknown (no progress line yet at any kill; total %.1f s wall)\n", w; exit }
+        printf "simulated mean %.4f s, max %.4f s (total %.1f s wall, %.3f s simulated", s / ns, ms, w, s
+        if (ns < n) printf "; simulated over the %d of %d kills after a progress line", ns, n
+        printf ")\n" }' "$events"
 echo "  $verdict"
 [ "$verdict" = PASS ]

@@ -26,8 +26,9 @@ bench/paper_claims.py, whose estimators this reuses):
 
 The spread quoted for each variant is the standard error of the mean over the seeds.
 
-Writes bench/results/stiffness_convergence.csv (a row per run) and prints one table of
-means +- standard errors per variant. The variants are named on the command line
+Writes bench/results/stiffness_convergence.csv (a row per run; --append adds the rows to the
+file there instead of replacing it) and prints one table of means +- standard errors per
+variant (one seed: no error). The variants are named on the command line
 (--variants), or all of VARIANTS below.
 """
 import argparse
@@ -187,7 +188,7 @@ def analyse(name, seed, d, steady_from, wall, dt):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--exe", default=os.path.join(ROOT, "build", "granula"))
+    ap.add_argument("--exe", default=os.environ.get("GRANULA") or os.path.join(ROOT, "build", "granula"))
     ap.add_argument("--duration", type=float, default=3.0, help="simulated seconds per run (default 3)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
@@ -196,10 +197,21 @@ def main():
     ap.add_argument("--results", default=os.path.join(HERE, "results"))
     ap.add_argument("--keep", help="keep the run directories under this folder")
     ap.add_argument("--reuse", action="store_true", help="with --keep: analyse the runs already there")
+    ap.add_argument("--append", action="store_true",
+                    help="add the rows to RESULTS/stiffness_convergence.csv (its header must be this script's) "
+                         "instead of replacing the file")
     a = ap.parse_args()
     if not os.access(a.exe, os.X_OK):
         raise SystemExit("no granula executable at %s (build it, or pass --exe)" % a.exe)
     os.makedirs(a.results, exist_ok=True)
+    out_csv = os.path.join(a.results, "stiffness_convergence.csv")
+    old_header = None
+    if a.append and os.path.exists(out_csv) and os.path.getsize(out_csv) > 0:
+        with open(out_csv, newline="") as f:
+            old_header = next(csv.reader(f), None)
+        if not old_header or old_header[:2] != ["variant", "seed"]:  # (checked in full before writing)
+            raise SystemExit("stiffness_convergence: --append: %s is not a stiffness_convergence CSV (header %s); "
+                             "give another --results" % (out_csv, ",".join(old_header or [])))
     tmp = tempfile.mkdtemp(prefix="stiffness_")
     work = a.keep or tmp
     jobs = []
@@ -218,9 +230,20 @@ def main():
 
     rows = [analyse(n, s, d, a.steady_from, wall[(n, s)], dt) for n, s, _, dt, d in jobs]
     fields = list(rows[0].keys())
-    with open(os.path.join(a.results, "stiffness_convergence.csv"), "w", newline="") as f:
+    if old_header is not None and old_header != fields:
+        raise SystemExit("stiffness_convergence: --append: the header of %s differs from these rows':\n  %s\n  %s\n"
+                         "nothing written (with --keep, --reuse analyses the runs again into another --results)"
+                         % (out_csv, ",".join(old_header), ",".join(fields)))
+    if old_header is not None:
+        with open(out_csv, "rb") as f:
+            f.seek(-1, os.SEEK_END)
+            newline = f.read(1) == b"\n"
+    with open(out_csv, "a" if a.append else "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
+        if old_header is None:
+            w.writeheader()
+        elif not newline:
+            f.write("\r\n")
         for r in rows:
             w.writerow({k: (("%.6g" % v) if isinstance(v, float) else v) for k, v in r.items()})
 
@@ -229,8 +252,10 @@ def main():
         se = np.std(v, ddof=1) / math.sqrt(len(v)) if len(v) > 1 else float("nan")
         return float(np.mean(v)), float(se)
 
-    print("\nseed tray, %g s simulated per run, seeds %s, steady part t >= %g s; mean +- standard error over seeds"
-          % (a.duration, a.seeds, a.steady_from))
+    one = len(a.seeds) == 1  # (one seed: no standard error)
+    print("\nseed tray, %g s simulated per run, seeds %s, steady part t >= %g s; %s"
+          % (a.duration, a.seeds, a.steady_from,
+             "1 seed: its values, no error" if one else "mean +- standard error over seeds"))
     cols = [("rate_total", "rate [1/s]", "%.1f"), ("rate_hole_1", "hole 1", "%.1f"), ("rate_hole_2", "hole 2", "%.1f"),
             ("rate_hole_3", "hole 3", "%.1f"), ("phi", "phi", "%.4f"), ("com_amp_mm", "com amp [mm]", "%.2f"),
             ("com_y_mm", "com y [mm]", "%.1f"), ("temp_J_per_kg", "temp [J/kg]", "%.2e"),
@@ -243,10 +268,10 @@ def main():
         cells = []
         for key, _, fmt in cols:
             m, se = ms(name, key)
-            cells.append((fmt % m) + " +- " + (fmt % se))
+            cells.append((fmt % m) + ("" if one else " +- " + (fmt % se)))
         print("| %s | %.0e | %g | %.3g | %s | %s |" % (name, r0["k"], r0["zeta"], r0["dt"], r0["friction"],
                                                   " | ".join(cells)))
-    print("\nwrote %s" % os.path.join(a.results, "stiffness_convergence.csv"))
+    print("\n%s %s" % ("appended %d row%s to" % (len(rows), "s" * (len(rows) != 1)) if a.append else "wrote", out_csv))
     if not a.keep:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -13,10 +13,12 @@ efficiency against 1 rank of the same variant, imbalance (max/mean owned grains 
 last rebalance check) and the share of the loop spent in halo exchange (update_ghosts +
 build_ghosts, max over ranks; it includes waiting for a slower rank) from the run summary's
 'domain:' line, and the reductions and point-to-point messages a step of the busiest rank from
-its 'comm per step' line. The same command works on a cluster (give --mpirun your launcher).
+its 'comm per step' line (a 1-rank run has none: "-", an empty CSV cell). The same command
+works on a cluster (give --mpirun your launcher).
 CSV: bench/results/strong_scaling.csv.
 """
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -60,16 +62,17 @@ def main():
             base = L.median([r["s_per_step"] for r in res[ranks[0]]]) * ranks[0]
             for p in ranks:
                 t = L.median([r["s_per_step"] for r in res[p]])
+                comm = [L.median([r[k] for r in res[p]]) for k in ("reductions", "messages")]
+                comm = ["-" if math.isnan(v) else v for v in comm]  # (no 'comm per step' line: 1 rank)
                 rows.append([name, var or "-", p, t, base / t, base / t / p,
                              L.median([r["imbalance"] for r in res[p]]),
                              L.median([r["halo_share"] for r in res[p]]),
                              L.median([r["ghosts_mean"] for r in res[p]]),
-                             L.median([r["halo_bytes"] for r in res[p]]),
-                             L.median([r["reductions"] for r in res[p]]),
-                             L.median([r["messages"] for r in res[p]]), len(res[p])])
+                             L.median([r["halo_bytes"] for r in res[p]])] + comm + [len(res[p])])
     print("# load average after %s" % " ".join(L.load()))
     L.print_table(header, rows)
-    print("csv:", L.write_csv(a.csv, header, rows))
+    print("csv:", L.write_csv(a.csv, header, [r[:10] + ["" if v == "-" else v for v in r[10:12]] + r[12:]
+                                              for r in rows]))
 
 
 if __name__ == "__main__":
