@@ -309,7 +309,7 @@ def main():
         rs = [r for r in rows if r["case"] == key]
         n = len(rs)
         for stat, fn in (("mean", np.mean),
-                         ("se", lambda v: np.std(v, ddof=1) / math.sqrt(len(v)) if len(v) > 1 else 0.0)):
+                         ("se", lambda v: np.std(v, ddof=1) / math.sqrt(len(v)) if len(v) > 1 else math.nan)):
             row = {"case": key, "seed": stat}
             for f in fields[2:]:
                 row[f] = float(fn([r[f] for r in rs]))
@@ -319,7 +319,8 @@ def main():
         w = csv.DictWriter(f, fieldnames=fields + ["seeds"])
         w.writeheader()
         for r in rows + summary:
-            w.writerow({k: (("%.6g" % v) if isinstance(v, float) else v) for k, v in r.items()})
+            # (one seed: no standard error, an empty cell)
+            w.writerow({k: (("" if math.isnan(v) else "%.6g" % v) if isinstance(v, float) else v) for k, v in r.items()})
     with open(os.path.join(a.results, "paper_claims_outflow.csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["case", "time", "hole_1", "hole_2", "hole_3", "total"])
