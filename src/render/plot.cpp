@@ -27,7 +27,23 @@ struct Series {
   Rgb color;
   std::vector<double> x, y;
   double width = 2;
+  std::vector<double> dash = {};  ///< cairo's dash pattern (empty: solid)
 };
+
+/// Series k's dash pattern: solid, dashed, dotted, dash-dot, ... (lines that coincide, such as
+/// two holes' equal counts, stay both visible).
+std::vector<double> dash_of(std::size_t k) {
+  switch (k % 4) {
+    case 1:
+      return {9, 5};
+    case 2:
+      return {2, 4};
+    case 3:
+      return {9, 4, 2, 4};
+    default:
+      return {};
+  }
+}
 
 /// About five round tick values covering [lo, hi].
 std::vector<double> ticks(double lo, double hi) {
@@ -82,14 +98,18 @@ void panel(cairo_t* cr, double x, double y, double w, double h, const std::strin
     for (std::size_t k = 0; k < s.x.size(); ++k) cairo_line_to(cr, px(s.x[k]), py(s.y[k]));
     set_rgb(cr, s.color);
     cairo_set_line_width(cr, s.width);
+    cairo_set_dash(cr, s.dash.data(), static_cast<int>(s.dash.size()), 0);
     cairo_stroke(cr);
   }
+  cairo_set_dash(cr, nullptr, 0, 0);
   cairo_restore(cr);
   for (std::size_t k = 0; k < ss.size(); ++k) {  // legend, upper left
     const double ly = y + 16 + 18 * k;
     set_rgb(cr, ss[k].color);
     cairo_set_line_width(cr, ss[k].width);
+    cairo_set_dash(cr, ss[k].dash.data(), static_cast<int>(ss[k].dash.size()), 0);
     cairo_move_to(cr, x + 10, ly - 4), cairo_line_to(cr, x + 34, ly - 4), cairo_stroke(cr);
+    cairo_set_dash(cr, nullptr, 0, 0);
     set_rgb(cr, kBlack);
     text(cr, x + 40, ly, ss[k].name, 12);
   }
@@ -141,7 +161,7 @@ void plot_counters(cairo_t* cr, const Output& out, std::size_t holes, int w, int
   if (t.empty()) throw InputError("'" + out.dir + "/granula.h5' holds no hole counters");
   std::vector<Series> per_hole;
   for (std::size_t k = 0; k < holes; ++k)
-    per_hole.push_back({"hole " + std::to_string(k + 1), category(k), t, counts[k]});
+    per_hole.push_back({"hole " + std::to_string(k + 1), category(k), t, counts[k], 2, dash_of(k)});
   const double pw = w - 110, ph = (h - 150) / 2.0;
   panel(cr, 80, 40, pw, ph, "grains counted per hole", "time (s)", per_hole);
   panel(cr, 80, 40 + ph + 70, pw, ph, "outflow rate (grains/s)", "time (s)", {outflow(t, counts)});
