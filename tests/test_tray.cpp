@@ -776,6 +776,8 @@ TEST(SeedTray, TheHopperHoldsItsLoadAtTheStart) {
   // Issue 29 item 4: the hopper's grains start inside it (before 2026-12-24 they were drawn in
   // its bounding box, and 30 of the seed tray's 100 started beside its sloping walls).
   check_hopper_load<2>("seed_tray.toml");
+  check_hopper_load<2>("seed_tray_stiff.toml");
+  check_hopper_load<2>("seed_tray_dashpot.toml");
   check_hopper_load<2>("seed_tray_5holes.toml");
   check_hopper_load<2>("seed_tray_polydisperse.toml");
   check_hopper_load<3>("seed_tray_3d.toml");
