@@ -271,7 +271,8 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
       out << "static: no free grain at the start; ";
     out << "impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell << " shells (shell = " << shell
         << " m)\n";
-    // The stiffness that keeps such an impact within the shell: 0.5 m v^2 = 0.5 k d^2.
+    // The stiffness that keeps such an impact within the shell: 0.5 m_eff v^2 = 0.5 k d^2 with
+    // m_eff = m / 2, as d_dyn takes it (two of the heaviest grains).
     const Real k_shell = 0.5 * mmax * v_char * v_char / (shell * shell);
     if (!c.departures.soft_contacts.empty()) {
       if (d_static > shell || d_dyn > shell)
