@@ -26,22 +26,6 @@ namespace {
 
 const char* axis(int k) { return k == 0 ? "x" : k == 1 ? "y" : "z"; }
 
-long long bits_of(double v) {
-  long long b;
-  std::memcpy(&b, &v, sizeof b);
-  return b;
-}
-double double_of(long long b) {
-  double v;
-  std::memcpy(&v, &b, sizeof v);
-  return v;
-}
-/// checkpoint_state's layout: version, wall sums, energy sums, flags (1 started_, 2 have_e0_),
-/// row_t_, e0_ (their bits), then the sums' slots.
-constexpr long long kStateVersion = 1;
-constexpr std::size_t kStateHead = 6;
-constexpr long long kEnergySums = 6;
-
 }  // namespace
 
 template <int D>
@@ -430,45 +414,6 @@ void RunMeasures<D>::write_wall_loads(Simulation<D>& sim, bool off_grid) {
     walls_ << "\n";
   }
   walls_.flush();
-}
-
-template <int D>
-std::vector<long long> RunMeasures<D>::checkpoint_state(Simulation<D>& sim) const {
-  std::vector<long long> sums;
-  const long long nw = walls_csv_ ? static_cast<long long>(sim.wall_impulses().size()) : 0;
-  if (walls_csv_)
-    for (const auto& e : sim.wall_impulses()) e.append_to(sums);
-  if (energy_)
-    for (const ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) e->append_to(sums);
-  sim.domain().sum_all(sums);  // (the same size on every rank)
-  std::vector<long long> out{
-      kStateVersion,   nw,          energy_ ? kEnergySums : 0, (started_ ? 1 : 0) | (have_e0_ ? 2 : 0),
-      bits_of(row_t_), bits_of(e0_)};
-  out.insert(out.end(), sums.begin(), sums.end());
-  return out;
-}
-
-template <int D>
-bool RunMeasures<D>::restore(const std::vector<long long>& st, Simulation<D>& sim) {
-  if (st.size() < kStateHead || st[0] != kStateVersion) return false;
-  const long long nw = walls_csv_ ? static_cast<long long>(sim.wall_impulses().size()) : 0;
-  const long long ne = energy_ ? kEnergySums : 0;
-  if (st[1] != nw || st[2] != ne || st.size() != kStateHead + static_cast<std::size_t>(nw + ne) * ExactSum::kSlots)
-    return false;
-  const long long* p = st.data() + kStateHead;
-  auto next = [&] {
-    const ExactSum e = rank0_ ? ExactSum::from(p) : ExactSum();
-    p += ExactSum::kSlots;
-    return e;
-  };
-  for (long long k = 0; k < nw; ++k) sim.wall_impulses()[static_cast<std::size_t>(k)] = next();
-  if (energy_)
-    for (ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) *e = next();
-  started_ = (st[3] & 1) != 0;
-  have_e0_ = (st[3] & 2) != 0;
-  row_t_ = double_of(st[4]);
-  e0_ = double_of(st[5]);
-  return true;
 }
 
 template <int D>
