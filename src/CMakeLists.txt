@@ -58,13 +58,13 @@ configure_file(io/default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.c
 granula_module(io
   SOURCES ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
           io/case_file.cpp io/case_output.cpp io/case_tray.cpp io/case_clumps.cpp io/grain_file.cpp
-          io/h5_writer.cpp io/h5_util.cpp io/undo_journal.cpp io/xdmf.cpp io/checkpoint.cpp
+          io/h5_writer.cpp io/h5_util.cpp io/undo_journal.cpp io/xdmf.cpp io/checkpoint.cpp io/checkpoint_read.cpp
   DEPS contact clumps
   EXTERNAL PkgConfig::GRANULA_HDF5 MPI::MPI_CXX)
 target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
 
 granula_module(sim
-  SOURCES sim/out_dir.cpp sim/fixed.cpp sim/measure_run.cpp sim/simulation.cpp sim/simulation_setup.cpp sim/simulation_measure.cpp sim/simulation_state.cpp sim/simulation_fixed.cpp sim/simulation_periodic.cpp sim/simulation_exits.cpp sim/exits.cpp sim/builder.cpp sim/builder_inside.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
+  SOURCES sim/out_dir.cpp sim/fixed.cpp sim/measure_run.cpp sim/measure_state.cpp sim/simulation.cpp sim/simulation_setup.cpp sim/simulation_measure.cpp sim/simulation_state.cpp sim/simulation_fixed.cpp sim/simulation_periodic.cpp sim/simulation_exits.cpp sim/exits.cpp sim/builder.cpp sim/builder_inside.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
           sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp sim/check.cpp
   DEPS io diagnostics)
 
