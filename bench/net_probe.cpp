@@ -4,7 +4,7 @@
 // one 8-byte MPI_Allreduce over all ranks. Medians of several repetitions.
 //   mpirun -np 2 build/bench/net_probe            # prints one line of key=value
 #include <mpi.h>
-#include "bench_args.hpp"
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <cstdio>
@@ -41,10 +41,10 @@ double half_round_trip(int rank, std::size_t bytes, int iters, int reps) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  granula::bench::help_exit(argc, argv,
-                            "usage: mpirun -np 2 net_probe\n"
-                            "  this machine's MPI latency, bandwidth and allreduce time (bench/scaling_model.py "
-                            "reads them)\n");
+  CLI::App app{
+      "this machine's MPI latency, bandwidth and allreduce time (bench/scaling_model.py reads them); "
+      "run it as mpirun -np 2 net_probe"};
+  CLI11_PARSE(app, argc, argv);
   MPI_Init(&argc, &argv);
   int rank = 0, size = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);

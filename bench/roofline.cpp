@@ -39,7 +39,7 @@
 // for bench/plot_roofline.py.
 // Usage (from the repo root): roofline [N balls = 20000] [evaluations per block = 20]
 #include <immintrin.h>
-#include "bench_args.hpp"
+#include <CLI/CLI.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -204,13 +204,14 @@ region = { min = [0.0, 0.0, 0.0], max = [%.9g, 1.0, %.9g] }
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* usage =
-      "usage (from the repository root): roofline [balls=20000] [evaluations_per_block=20]\n"
-      "  the STREAM triad, the mul+add peaks and the contact loop on a bed of that many balls,\n"
-      "  into bench/results/roofline.csv\n";
-  granula::bench::help_exit(argc, argv, usage);
-  const int n = static_cast<int>(granula::bench::int_arg(argc, argv, 1, 20000, 8, "balls", usage));
-  const int per_block = static_cast<int>(granula::bench::int_arg(argc, argv, 2, 20, 1, "evaluations_per_block", usage));
+  CLI::App app{
+      "the STREAM triad, the mul+add peaks and the contact loop on a bed, into bench/results/roofline.csv "
+      "(run from the repository root)"};
+  int n = 20000, per_block = 20;
+  app.add_option("balls", n, "balls in the bed")->check(CLI::Range(8, 100000000));
+  app.add_option("evaluations_per_block", per_block, "contact-loop evaluations a timed block")
+      ->check(CLI::PositiveNumber);
+  CLI11_PARSE(app, argc, argv);
 
   const double bw = triad_gbs();
   const double peak_sse2 = flops_probe(chains_baseline, kSse2Chains);

@@ -8,7 +8,7 @@
 #include <ctime>
 #include <string>
 
-#include "bench_args.hpp"
+#include <CLI/CLI.hpp>
 #include "stability_probe.hpp"
 
 using namespace granula;
@@ -46,13 +46,15 @@ void row(const bench::Scene<D>& sc) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* usage =
-      "usage (from the repository root): stability [long_steps=100000] [only]\n"
-      "  every scene's largest stable step by bisection against the linear theory, into\n"
-      "  bench/results/stability.csv; only: the scenes whose name contains it (no CSV, no long run)\n";
-  bench::help_exit(argc, argv, usage);
-  const long long long_steps = bench::int_arg(argc, argv, 1, 100000, 1, "long_steps", usage);
-  if (argc > 2) g_only = argv[2];
+  CLI::App app{
+      "every scene's largest stable step by bisection against the linear theory, into "
+      "bench/results/stability.csv (run from the repository root)"};
+  long long long_steps = 100000;
+  std::string only;
+  app.add_option("long_steps", long_steps, "steps of the long damped-bed run")->check(CLI::PositiveNumber);
+  app.add_option("only", only, "only the scenes whose name contains this (no CSV, no long run)");
+  CLI11_PARSE(app, argc, argv);
+  if (!only.empty()) g_only = only.c_str();
   if (!g_only) {
     std::FILE* f = std::fopen("bench/results/stability.csv", "w");
     if (!f) {

@@ -28,6 +28,7 @@
 //    sticking regime (slip reaches zero inside the contact, then stays zero: without a
 //      tangential spring nothing drives it again): vt' = vt/(1+kappa) = 5/7 vt (ball),
 //      r w' = vt', vn' = vn.
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -38,7 +39,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-#include "bench_args.hpp"
 
 #include "granula/io/case_file.hpp"
 #include "granula/sim/builder.hpp"
@@ -537,24 +537,24 @@ void sweep_bed(const char* name, Go&& go, const Run& ref_run, const std::vector<
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* usage =
-      "usage (from the repository root): work_precision [n2d=500] [t2d=0.2] [n3d=2000] [t3d=0.1] [beds=1]\n"
-      "                                  [seeds=0] [t_seed=0.005] [case=cases/seed_tray_dashpot.toml]\n"
-      "  error against an analytic value or a reference run vs CPU time, into\n"
-      "  bench/results/work_precision.csv (seeds > 0: the 2D bed's statistics only, into\n"
-      "  bench/results/work_precision_stats.csv); beds: 0 none, 1 the beds and the case, 2 the case only\n";
-  namespace b = granula::bench;
-  b::help_exit(argc, argv, usage);
-  const int n2d = static_cast<int>(b::int_arg(argc, argv, 1, 500, 1, "n2d", usage));
-  const Real t2d = b::real_arg(argc, argv, 2, 0.2, "t2d", usage);
-  const int n3d = static_cast<int>(b::int_arg(argc, argv, 3, 2000, 1, "n3d", usage));
-  const Real t3d = b::real_arg(argc, argv, 4, 0.1, "t3d", usage);
-  const int bed_mode = static_cast<int>(b::int_arg(argc, argv, 5, 1, 0, "beds", usage));
-  if (bed_mode > 2) b::bad_arg("beds", argv[5], usage);
+  CLI::App app{
+      "error against an analytic value or a reference run vs CPU time, into bench/results/work_precision.csv "
+      "(seeds > 0: the 2D bed's statistics only, into bench/results/work_precision_stats.csv); run from the "
+      "repository root"};
+  int n2d = 500, n3d = 2000, bed_mode = 1, seeds = 0;
+  Real t2d = 0.2, t3d = 0.1, t_seed = 0.005;
+  std::string case_path = "cases/seed_tray_dashpot.toml";
+  app.add_option("n2d", n2d, "disks of the 2D bed")->check(CLI::PositiveNumber);
+  app.add_option("t2d", t2d, "its simulated time (s)")->check(CLI::PositiveNumber);
+  app.add_option("n3d", n3d, "balls of the 3D bed")->check(CLI::PositiveNumber);
+  app.add_option("t3d", t3d, "its simulated time (s)")->check(CLI::PositiveNumber);
+  app.add_option("beds", bed_mode, "0 none, 1 the beds and the case, 2 the case only")->check(CLI::Range(0, 2));
+  app.add_option("seeds", seeds, "> 0: only the 2D bed's statistics over that many seeds")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("t_seed", t_seed, "the case's simulated time (s)")->check(CLI::PositiveNumber);
+  app.add_option("case", case_path, "the case file");
+  CLI11_PARSE(app, argc, argv);
   const bool beds = bed_mode != 0;
-  const int seeds = static_cast<int>(b::int_arg(argc, argv, 6, 0, 0, "seeds", usage));
-  const Real t_seed = b::real_arg(argc, argv, 7, 0.005, "t_seed", usage);
-  const std::string case_path = argc > 8 ? argv[8] : "cases/seed_tray_dashpot.toml";
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
     return 0;
