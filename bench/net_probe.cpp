@@ -44,7 +44,11 @@ int main(int argc, char** argv) {
   CLI::App app{
       "this machine's MPI latency, bandwidth and allreduce time (bench/scaling_model.py reads them); "
       "run it as mpirun -np 2 net_probe"};
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {  // (--help: 0; a bad argument: 2, as granula)
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   MPI_Init(&argc, &argv);
   int rank = 0, size = 1;
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);

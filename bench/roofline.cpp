@@ -211,7 +211,11 @@ int main(int argc, char** argv) {
   app.add_option("balls", n, "balls in the bed")->check(CLI::Range(8, 100000000));
   app.add_option("evaluations_per_block", per_block, "contact-loop evaluations a timed block")
       ->check(CLI::PositiveNumber);
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {  // (--help: 0; a bad argument: 2, as granula)
+    return app.exit(e) == 0 ? 0 : 2;
+  }
 
   const double bw = triad_gbs();
   const double peak_sse2 = flops_probe(chains_baseline, kSse2Chains);

@@ -53,7 +53,11 @@ int main(int argc, char** argv) {
   std::string only;
   app.add_option("long_steps", long_steps, "steps of the long damped-bed run")->check(CLI::PositiveNumber);
   app.add_option("only", only, "only the scenes whose name contains this (no CSV, no long run)");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {  // (--help: 0; a bad argument: 2, as granula)
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   if (!only.empty()) g_only = only.c_str();
   if (!g_only) {
     std::FILE* f = std::fopen("bench/results/stability.csv", "w");

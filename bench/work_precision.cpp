@@ -553,7 +553,11 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("t_seed", t_seed, "the case's simulated time (s)")->check(CLI::PositiveNumber);
   app.add_option("case", case_path, "the case file");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {  // (--help: 0; a bad argument: 2, as granula)
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   const bool beds = bed_mode != 0;
   if (seeds > 0) {
     statistics(n2d, t2d, seeds);
