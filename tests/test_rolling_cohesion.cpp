@@ -7,7 +7,10 @@
 // * JKR's pull-off: a ball hangs under a ceiling by adhesion when its weight is 0.9 of
 //   3 pi gamma R and falls when it is 1.1 of it; at rest, at JKR's equilibrium overlap;
 // * JKR's hysteresis: an elastic impact loses the tensile branch's work, and a slow one is captured;
-// * a ball settled on a floor with the simplified JKR at the overlap of k delta - k_c pi a^2 = m g.
+// * a ball settled on a floor with the simplified JKR at the overlap of k delta - k_c pi a^2 = m g;
+// * what users measure (ForceKernel::observe, diagnostics::measure) carries these terms: a ball
+//   hanging by JKR adhesion (in the neck, across a gap) under a ceiling or a fixed ball loads it
+//   with its weight, and a ball held on an incline by rolling resistance has no net torque.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -15,6 +18,7 @@
 #include <vector>
 
 #include "granula/contact/rolling_cohesion.hpp"
+#include "granula/diagnostics/measure.hpp"
 #include "helpers.hpp"
 
 using namespace granula;
@@ -403,6 +407,90 @@ TEST(Cohesion, SimplifiedJkrBallSettlesAtTheBalanceOfSpringCohesionAndWeight) {
   const Real got = r - sim->store().x[0](1);
   std::printf("[ measured ] simplified JKR settled overlap %.9e m, closed form %.9e m\n", got, delta);
   EXPECT_NEAR(got / delta, 1, 1e-9);
+}
+
+/// The frame's measures of sim's state: the grains' force and torque fields, the walls' loads.
+template <int D>
+diagnostics::Measures<D> measured(sim::Simulation<D>& sim) {
+  std::vector<contact::ObservedContact<D>> obs;
+  sim.observe_contacts(obs);
+  diagnostics::MeasureRequest<D> req;
+  req.grain_fields = true;
+  req.contacts = true;
+  return diagnostics::measure<D>(obs, sim.store(), sim.walls(), sim.materials(), 0, sim.time(), sim.domain(), req);
+}
+
+TEST(Cohesion, WhatUsersMeasureCarriesTheAdhesionAcrossTheNeck) {
+  // hang()'s ball at 0.9 of the pull-off force, settled: its centre beyond touching (a gap).
+  const Real E = 1e7, nu = 0.3, gamma = 0.05, r = 0.005, g = 9.81;
+  particles::Material m;
+  m.youngs_modulus = E;
+  m.poisson_ratio = nu;
+  m.stiffness = 0;
+  m.surface_energy = gamma;
+  m.viscosity = 200;
+  m.friction = 0.5;
+  for (bool wall : {true, false}) {
+    const Real R = wall ? r : 0.5 * r;  // (R*: 0.9 of its pull-off force 3 pi gamma R*)
+    const Real mass = 0.9 * 3 * kPi * gamma * R / g;
+    m.density = mass / grain_volume(3, r, 0);
+    auto sim = make<3>(m, 1e-6, Vec<3>(0, -g, 0), "capped", "hertz");
+    std::size_t ball = 0;
+    if (wall) {
+      sim->add_wall(plane<3>(0, -1));
+      sim->add_particle(0, r, Vec<3>(0, -(r - 1e-8), 0));
+    } else {  // under a fixed ball of the same size
+      const int grp = sim->add_fixed_group(geometry::Motion<3>{});
+      sim->add_fixed_particle(grp, 0, r, Vec<3>(0, r, 0));
+      sim->add_particle(0, r, Vec<3>(0, -(r - 1e-8), 0));
+    }
+    sim->initialize();
+    sim->run_steps(100000);
+    const auto& s = sim->store();
+    for (std::size_t q = 0; q < s.n_owned; ++q)
+      if (s.inv_mass[q] > 0) ball = q;
+    const Real gap = -r - s.x[ball](1);  // (the ceiling, or the fixed ball's bottom, at 0)
+    const auto ms = measured(*sim);
+    const Real held = ms.force[ball](1), load = wall ? ms.wall_force[0](1) : 0;
+    std::printf(
+        "[ measured ] JKR, %s: gap %.3e m, the ball's contact force %.9e N, the weight %.9e N, the "
+        "wall's load %.9e N\n",
+        wall ? "under a ceiling" : "under a fixed ball", gap, held, mass * g, load);
+    EXPECT_GT(gap, 0) << wall;  // (across a gap: a contact the observation once missed)
+    EXPECT_NEAR(held / (mass * g), 1, 1e-6) << wall;
+    if (wall) {
+      EXPECT_NEAR(load / (mass * g), -1, 1e-6);
+    }
+    ASSERT_EQ(ms.rows.size(), 1u) << wall;
+    EXPECT_LT(ms.rows.overlap[0], 0) << wall;
+  }
+}
+
+TEST(RollingResistance, WhatUsersMeasureCarriesTheRollingCouple) {
+  // A ball held on an incline (tan theta = 0.05 < mu_r = 0.1) by EPSD's rolling spring: the
+  // friction's torque r F_t is balanced by the couple, so its torque field is zero and its
+  // force field holds the weight; the wall takes the opposite torque.
+  const Real r = 0.01, k = 1e6, rho = 2500, g = 9.81, mu_r = 0.1, th = std::atan(0.05);
+  particles::Material m = test::material(rho, k, 0.5);
+  m.rolling_friction = mu_r;
+  m.rolling_damping = 0.3;
+  const Vec<3> gv(g * std::sin(th), -g * std::cos(th), 0);
+  auto sim = make<3>(m, 1e-5, gv, "capped", "linear", integrate::Scheme::RK2, "epsd");
+  sim->add_wall(test::floor_plane<3>(0));
+  const Real mass = rho * grain_volume(3, r, 0);
+  sim->add_particle(0, r, Vec<3>(0, r - mass * g * std::cos(th) / k, 0));
+  sim->initialize();
+  sim->run_steps(40000);
+  const auto ms = measured(*sim);
+  const Real friction_torque = r * mass * g * std::sin(th);
+  std::printf(
+      "[ measured ] EPSD-held ball: torque field %.3e N m (the friction's alone %.6e), force %.9e %.9e N "
+      "(weight's components %.9e %.9e), the wall's torque %.3e N m\n",
+      ms.torque[0](2), friction_torque, ms.force[0](0), ms.force[0](1), -mass * gv(0), -mass * gv(1),
+      ms.wall_torque[0](2));
+  EXPECT_LT(std::abs(ms.torque[0](2)), 1e-6 * friction_torque);
+  EXPECT_NEAR(ms.force[0](0) / (-mass * gv(0)), 1, 1e-6);
+  EXPECT_NEAR(ms.force[0](1) / (-mass * gv(1)), 1, 1e-6);
 }
 
 }  // namespace

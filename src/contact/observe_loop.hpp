@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "granula/contact/rolling_cohesion.hpp"
 #include "pair_constants.hpp"
 #include "pair_loop.hpp"  // (wall_loop.hpp needs its lane window)
 #include "wall_contacts.hpp"
@@ -43,6 +44,18 @@ struct Observer {
   const bool windowed = kDamp && in.window > 0;
   const Real hw = 0.5 * in.window;
   std::vector<ObservedContact<D>> out;  ///< the block for the sink (kObserveBlock)
+  /// Rolling resistance and cohesion (ForceInput::surface): their terms added to each contact,
+  /// and the contacts that only they make (JKR's, across a gap down to the neck: sreach).
+  const SurfacePass<D>* surf = in.surface;
+  const Real sreach = surf ? surf->acting_reach() : Real(0);
+  static ContactResult<D> none() {
+    ContactResult<D> r;
+    r.force.setZero();
+    r.torque.setZero();
+    r.moment.setZero();
+    r.elastic = 0;
+    return r;
+  }
 
   bool window(ContactState<D>& c, const Vec<D>& rel) const {
     if (!windowed) return c.delta > 0;
@@ -83,14 +96,19 @@ struct Observer {
         const Vec<D> d = s.x[j] - s.x[i];
         const Real rs = s.radius[i] + s.radius[j];
         const Real R2 = d.squaredNorm();
-        if ((!(R2 < rs * rs) && !windowed) || R2 == 0) continue;
+        const bool near = R2 < rs * rs || windowed;
+        const bool reach = surf && R2 < (rs + sreach) * (rs + sreach);  // (JKR's neck: across a gap)
+        if ((!near && !reach) || R2 == 0) continue;
         const Real R = std::sqrt(R2);
         const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
         ContactState<D> c;
         c.n = d / R;
         c.delta = rs - R;
         c.delta_d = c.delta;
-        if (!window(c, s.v[i] - s.v[j])) continue;
+        const bool acts = near && window(c, s.v[i] - s.v[j]);
+        typename SurfacePass<D>::Observed sf;
+        if (surf) sf = surf->observe_pair(in, i, j, static_cast<std::uint32_t>(h));
+        if (!acts && !sf.acts) continue;
         c.ri = s.radius[i];
         c.rj = s.radius[j];
         c.vi = s.v[i];
@@ -110,7 +128,7 @@ struct Observer {
         particles::PairParams p = pp;
         if (!pc.k_pair.empty()) p.k = pc.k_pair[h];
         if (pc.k_one > 0) p.k = pc.k_one;
-        const ContactResult<D> r = law.template evaluate<D>(p, c);
+        const ContactResult<D> r = acts ? law.template evaluate<D>(p, c) : none();
         ObservedContact<D> o;
         const bool flip = s.id[j] < s.id[i];
         const Real sg = flip ? Real(-1) : Real(1);
@@ -118,8 +136,9 @@ struct Observer {
         o.b = flip ? i : j;
         o.n = sg * c.n;
         o.delta = c.delta;
-        o.force = sg * r.force;
+        o.force = sg * (r.force + sf.force);
         o.moment = r.moment;
+        o.couple = sg * sf.couple;
         o.elastic = r.elastic;
         o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
         o.mu = p.mu;
@@ -156,13 +175,21 @@ struct Observer {
         // (With a window: the reach of a grain closing on the wall in half of it.)
         typename WL::State wsl = wst[w];
         if (windowed) wsl.reach = (s.v[i] - wsl.pose.vel).norm() * hw * (1 + 1e-6);
+        wsl.reach = std::max(wsl.reach, sreach);  // (JKR's neck)
         const int nh = WL::contacts(wall, wsl, toff, tris, k, s.x[i], s.radius[i], hits);
         for (int hq = 0; hq < nh; ++hq) {
           ContactState<D> c;
           c.n = hits[hq].n;
           c.delta = hits[hq].delta;
           c.delta_d = c.delta;
-          if (!window(c, s.v[i] - hits[hq].vw)) continue;
+          const bool acts = window(c, s.v[i] - hits[hq].vw);
+          typename SurfacePass<D>::Observed sf;
+          if (surf) {
+            Ang<D> spin = Ang<D>::Zero();  // (the wall's, as SurfacePass::add takes it)
+            if (wsl.pose.rotating) spin = wsl.pose.omega;
+            sf = surf->observe_wall(in, i, k, hq, c.n, c.delta, spin);
+          }
+          if (!acts && !sf.acts) continue;
           const particles::PairParams& pw = pairs(s.material[i], wall.material);
           c.ri = s.radius[i];
           c.rj = 0;
@@ -179,14 +206,15 @@ struct Observer {
           }
           particles::PairParams p = pw;
           if (!pc.k_wall.empty()) p.k = pc.k_wall[k];
-          const ContactResult<D> r = law.template evaluate<D>(p, c);
+          const ContactResult<D> r = acts ? law.template evaluate<D>(p, c) : none();
           ObservedContact<D> o;
           o.a = static_cast<std::uint32_t>(i);
           o.b = -1 - static_cast<std::int64_t>(w);
           o.n = c.n;
           o.delta = c.delta;
-          o.force = r.force;
+          o.force = r.force + sf.force;
           o.moment = r.moment;
+          o.couple = sf.couple;
           o.elastic = r.elastic;
           o.energy = c.delta > 0 ? Normal::energy(p.k, c.delta) : Real(0);
           o.mu = p.mu;

@@ -274,61 +274,68 @@ void SurfacePass<D>::pairs_in_lanes(const ForceInput<D>& in) const {
   const auto hw = static_cast<std::size_t>(H ? H->width() : 0);
   b.tau = in.history_offset;
   int m = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const Vec<D> xi = s.x[i];
-    const Real ri = s.radius[i];
+  for (std::size_t i = 0; i < n; ++i)
     for (std::uint32_t e = off[i]; e < off[i + 1]; ++e) {
-      // From the side the pair is listed under: LaneMath's formulas are symmetric, so a pair with
-      // a ghost, evaluated on both ranks from each one's own grain, gives the same bits negated.
-      const std::uint32_t j = nbr[e];
-      const Vec<D> d = s.x[j] - xi;
-      const Real lim = (ri + s.radius[j]) + reach_;
-      const Real r2 = d.squaredNorm();
-      if (!(r2 < lim * lim) || r2 == 0) continue;
-      b.a[m] = static_cast<std::uint32_t>(i);
-      b.b[m] = j;
-      b.h[m] = e;
-      for (int k = 0; k < D; ++k) b.d[k][m] = d(k);
-      b.r2[m] = r2;
-      b.ri[m] = ri;
-      b.rj[m] = s.radius[j];
-      if (rolling_) {
-        // (EPSD with velocity Verlet: the half-step spins, which its spring integrates, for the
-        // spring and its dashpot: ForceInput::w_half)
-        const Ang<D>* W = epsd_ && in.w_half ? in.w_half : s.w.data();
-        const Ang<D> wr = W[i] - W[j];
-        for (int k = 0; k < kAngDim<D>; ++k) b.wr[k][m] = wr(k);
-        b.iir[m] = s.inv_inertia[i] + s.inv_inertia[j];
-      }
-      if (epsd_) {
-        // 1 / (J + m r^2) = ii im / (im + r^2 ii) (0 for a fixed grain: ii = im = 0).
-        auto roll_inertia = [&](std::uint32_t g) {
-          const Real ii = s.inv_inertia[g], im = s.inv_mass[g], den = im + s.radius[g] * s.radius[g] * ii;
-          return den > 0 ? ii * im / den : Real(0);
-        };
-        b.iia[m] = roll_inertia(static_cast<std::uint32_t>(i)) + roll_inertia(j);
-        const Real sg = D == 2 && s.id[j] < s.id[i] ? Real(-1) : Real(1);  // (2D: kept from the lower id)
-        b.sg[m] = sg;
-        for (int k = 0; k < kAngDim<D>; ++k) b.phi[k][m] = committed ? sg * committed[e * hw + col_ + k] : Real(0);
-      }
-      if (!one) {
-        const int pi = s.material[i] * n_mat_ + s.material[j];
-        const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
-        const SurfaceParams& sp = table_[static_cast<std::size_t>(pi)];
-        b.k[m] = pp.k;
-        b.kr[m] = pp.kr;
-        b.mu_r[m] = sp.mu_r;
-        b.eta[m] = sp.eta_r;
-        b.kc[m] = sp.k_coh;
-        b.pair[m] = pi;
-      }
+      if (!fill_lane(b, m, in, i, nbr[e], e, one, committed, hw)) continue;
       if (++m == Lanes::kSize) {
         flush(b, m, in);
         m = 0;
       }
     }
-  }
   if (m > 0) flush(b, m, in);
+}
+
+template <int D>
+inline bool SurfacePass<D>::fill_lane(Lanes& b, int m, const ForceInput<D>& in, std::size_t i, std::uint32_t j,
+                                      std::uint32_t e, bool one, const Real* committed, std::size_t hw) const {
+  const auto& s = *in.store;
+  const auto& pairs = *in.pairs;
+  const Vec<D> xi = s.x[i];
+  const Real ri = s.radius[i];
+  // From the side the pair is listed under: LaneMath's formulas are symmetric, so a pair with
+  // a ghost, evaluated on both ranks from each one's own grain, gives the same bits negated.
+  const Vec<D> d = s.x[j] - xi;
+  const Real lim = (ri + s.radius[j]) + reach_;
+  const Real r2 = d.squaredNorm();
+  if (!(r2 < lim * lim) || r2 == 0) return false;
+  b.a[m] = static_cast<std::uint32_t>(i);
+  b.b[m] = j;
+  b.h[m] = e;
+  for (int k = 0; k < D; ++k) b.d[k][m] = d(k);
+  b.r2[m] = r2;
+  b.ri[m] = ri;
+  b.rj[m] = s.radius[j];
+  if (rolling_) {
+    // (EPSD with velocity Verlet: the half-step spins, which its spring integrates, for the
+    // spring and its dashpot: ForceInput::w_half)
+    const Ang<D>* W = epsd_ && in.w_half ? in.w_half : s.w.data();
+    const Ang<D> wr = W[i] - W[j];
+    for (int k = 0; k < kAngDim<D>; ++k) b.wr[k][m] = wr(k);
+    b.iir[m] = s.inv_inertia[i] + s.inv_inertia[j];
+  }
+  if (epsd_) {
+    // 1 / (J + m r^2) = ii im / (im + r^2 ii) (0 for a fixed grain: ii = im = 0).
+    auto roll_inertia = [&](std::uint32_t g) {
+      const Real ii = s.inv_inertia[g], im = s.inv_mass[g], den = im + s.radius[g] * s.radius[g] * ii;
+      return den > 0 ? ii * im / den : Real(0);
+    };
+    b.iia[m] = roll_inertia(static_cast<std::uint32_t>(i)) + roll_inertia(j);
+    const Real sg = D == 2 && s.id[j] < s.id[i] ? Real(-1) : Real(1);  // (2D: kept from the lower id)
+    b.sg[m] = sg;
+    for (int k = 0; k < kAngDim<D>; ++k) b.phi[k][m] = committed ? sg * committed[e * hw + col_ + k] : Real(0);
+  }
+  if (!one) {
+    const int pi = s.material[i] * n_mat_ + s.material[j];
+    const particles::PairParams& pp = pairs(s.material[i], s.material[j]);
+    const SurfaceParams& sp = table_[static_cast<std::size_t>(pi)];
+    b.k[m] = pp.k;
+    b.kr[m] = pp.kr;
+    b.mu_r[m] = sp.mu_r;
+    b.eta[m] = sp.eta_r;
+    b.kc[m] = sp.k_coh;
+    b.pair[m] = pi;
+  }
+  return true;
 }
 
 template <int D>
@@ -382,31 +389,88 @@ void SurfacePass<D>::flush(Lanes& b, int m, const ForceInput<D>& in) const {
   lanes_fn_(b, m, h, thickness_, 0, 0);
   record();
   // JKR's flag: a contact formed (touching now, or formed before and not yet past the neck).
-  const ContactHistory* HR = in.history_read;
   ContactHistory* HW = in.history;
-  const auto hwr = static_cast<std::size_t>(HR ? HR->width() : 0);
   for (int q = 0; q < m; ++q) {
     Vec<D> nv;
     for (int c = 0; c < D; ++c) nv(c) = b.n[c][q];
-    Real fn = b.fn[q];
-    const SurfaceParams& sp = table_[static_cast<std::size_t>(b.pair[q])];
-    if (sp.gamma > 0) {  // JKR's term: its force less the Hertz law's (lane by lane: an iteration)
-      const Real es = b.kr[q] > 0 ? 0.75 * b.kr[q] : 0.75 * b.k[q] / std::sqrt(b.rs[q]);
-      const bool before = HR && std::abs(HR->committed()[b.h[q] * hwr + jcol_]) > 0.5;
-      const Real f_jkr = jkr_force(es, b.rs[q], 2 * sp.gamma, b.delta[q]);
-      const bool formed = b.delta[q] > 0 || (before && f_jkr != 0);  // (f_jkr = 0: at or past the neck)
-      fn = formed ? -(f_jkr - b.fe[q]) : Real(0);
+    bool formed = false;
+    const Term t = lane_term(b, q, in.history_read, &formed);
+    if (HW && formed) {
       // The flag as an odd state in 3D (-1 from the higher id's side: the records negate it under
       // the partner), +1 in 2D (even); read by its magnitude.
       const Real sign = D == 3 && in.store->id[b.b[q]] < in.store->id[b.a[q]] ? Real(-1) : Real(1);
-      if (HW && formed) mark_formed(*HW, b.h[q], b.delta[q] > 0, in.history_last, sign);
+      mark_formed(*HW, b.h[q], b.delta[q] > 0, in.history_last, sign);
     }
-    Ang<D> mo = Ang<D>::Zero();
-    for (int c = 0; c < A; ++c) mo(c) = b.m[c][q];
-    const Vec<D> fv = fn * nv;
-    put(b.a[q], 1, fv, mo);
-    if (b.b[q] < n_owned) put(b.b[q], -1, fv, mo);
+    const Vec<D> fv = t.fn * nv;
+    put(b.a[q], 1, fv, t.m);
+    if (b.b[q] < n_owned) put(b.b[q], -1, fv, t.m);
   }
+}
+
+template <int D>
+typename SurfacePass<D>::Term SurfacePass<D>::lane_term(const Lanes& b, int q, const ContactHistory* HR,
+                                                        bool* formed) const {
+  Term t;
+  t.fn = b.fn[q];
+  for (int c = 0; c < kAngDim<D>; ++c) t.m(c) = b.m[c][q];
+  const SurfaceParams& sp = table_[static_cast<std::size_t>(b.pair[q])];
+  if (jkr_ && sp.gamma > 0) {  // JKR's term: its force less the Hertz law's (lane by lane: an iteration)
+    const auto hwr = static_cast<std::size_t>(HR ? HR->width() : 0);
+    const Real es = b.kr[q] > 0 ? 0.75 * b.kr[q] : 0.75 * b.k[q] / std::sqrt(b.rs[q]);
+    const bool before = HR && std::abs(HR->committed()[b.h[q] * hwr + jcol_]) > 0.5;
+    const Real f_jkr = jkr_force(es, b.rs[q], 2 * sp.gamma, b.delta[q]);
+    const bool on = b.delta[q] > 0 || (before && f_jkr != 0);  // (f_jkr = 0: at or past the neck)
+    t.fn = on ? -(f_jkr - b.fe[q]) : Real(0);
+    if (formed) *formed = on;
+  }
+  return t;
+}
+
+template <int D>
+typename SurfacePass<D>::Observed SurfacePass<D>::observe_pair(const ForceInput<D>& in, std::uint32_t i,
+                                                               std::uint32_t j, std::uint32_t e) const {
+  Observed out;
+  Lanes& b = *lanes_;  // (outside add: the block is free)
+  const ContactHistory* H = epsd_ ? in.surface_history : nullptr;
+  b.tau = in.history_offset;
+  if (!fill_lane(b, 0, in, i, j, e, false, H ? H->committed() : nullptr, static_cast<std::size_t>(H ? H->width() : 0)))
+    return out;
+  lanes_fn_(b, 1, in.step, thickness_, 0, 0);
+  const Term t = lane_term(b, 0, in.surface_history, nullptr);
+  for (int c = 0; c < D; ++c) out.force(c) = t.fn * b.n[c][0];
+  out.couple = t.m;
+  out.acts = t.fn != 0 || !t.m.isZero(0);
+  return out;
+}
+
+template <int D>
+typename SurfacePass<D>::Observed SurfacePass<D>::observe_wall(const ForceInput<D>& in, std::size_t i, std::uint32_t k,
+                                                               int q, const Vec<D>& n, Real delta,
+                                                               const Ang<D>& ww) const {
+  Observed out;
+  const auto& s = *in.store;
+  const geometry::Wall<D>& wall = (*in.walls)[in.list->wall_ids()[k]];
+  const int mi = s.material[i];
+  // As add(): EPSD's rolling angle and JKR's flag are the candidate's first contact's.
+  const ContactHistory* WR = in.surface_wall_history;
+  const auto ww_ = static_cast<std::size_t>(WR ? WR->width() : 0);
+  Ang<D> phi0 = Ang<D>::Zero();
+  Real inv_ir = s.inv_inertia[i];
+  if (epsd_) {
+    const Real ii = s.inv_inertia[i], im = s.inv_mass[i], den = im + s.radius[i] * s.radius[i] * ii;
+    inv_ir = den > 0 ? ii * im / den : Real(0);
+    if (q == 0 && WR)
+      for (int c = 0; c < kAngDim<D>; ++c) phi0(c) = WR->committed()[k * ww_ + col_ + c];
+  }
+  const bool before = jkr_ && q == 0 && WR && std::abs(WR->committed()[k * ww_ + jcol_]) > 0.5;
+  bool formed = false;
+  const Term t =
+      wall_term((*in.pairs)(mi, wall.material), table_[static_cast<std::size_t>(mi) * n_mat_ + wall.material],
+                s.radius[i], delta, n, s.w[i] - ww, inv_ir, in.step, phi0, in.history_offset, nullptr, before, &formed);
+  out.force = t.fn * n;
+  out.couple = t.m;
+  out.acts = t.fn != 0 || !t.m.isZero(0);
+  return out;
 }
 
 template <int D>

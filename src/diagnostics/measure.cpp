@@ -74,7 +74,7 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
   // The run's totals: each contact once (a pair on the rank owning its lower id).
   for (const auto& o : block) {
     if (per_grain_ && (owned(o.a) || owned(o.b)))
-      grain_contacts_.push_back({o.a, o.b, o.n, o.delta, o.force, o.moment});
+      grain_contacts_.push_back({o.a, o.b, o.n, o.delta, o.force, o.moment, o.couple});
     if (!owned(o.a)) continue;
     const Vec<D> p = contact_point(o);
     el_.add(o.energy);
@@ -89,7 +89,8 @@ void Measurer<D>::add(std::span<const contact::ObservedContact<D>> block) {
       const auto w = static_cast<std::size_t>(-1 - o.b);
       wpow_.add(o.force.dot(o.wall_velocity));
       const Vec<D> fw = -o.force;  // on the wall
-      const Ang<D> tw = cross<D>(Vec<D>(p - geometry::wall_centre(walls_[w], woff_[w])), fw);
+      // (and the rolling resistance's couple: -couple on the wall)
+      const Ang<D> tw = cross<D>(Vec<D>(p - geometry::wall_centre(walls_[w], woff_[w])), fw) - o.couple;
       for (int c = 0; c < D; ++c) wf_[w * D + c].add(fw(c));
       for (int c = 0; c < kAngDim<D>; ++c) wt_[w * kAngDim<D> + c].add(tw(c));
       // A floor's pressure map: the normal force on the wall, binned by where the contact
@@ -189,7 +190,7 @@ std::vector<double> Measurer<D>::grain_sums(Measures<D>& m) {
     const std::size_t g = sd.grain;
     const Vec<D> f = sd.b_side ? Vec<D>(-o.force) : o.force;
     m.force[g] += f;
-    m.torque[g] += s.radius[g] * o.moment;
+    m.torque[g] += s.radius[g] * o.moment + (sd.b_side ? Ang<D>(-o.couple) : o.couple);
     ++m.contact_count[g];
     const Vec<D> arm = contact_point(o) - s.x[g];
     for (int r = 0; r < D; ++r)

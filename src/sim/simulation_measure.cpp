@@ -36,6 +36,9 @@ void Simulation<D>::observe_contacts(const contact::ContactSink<D>& sink, Real w
   in.step = scheme().friction_window(opt_.dt);
   in.history_read = history_.get();
   in.wall_history_read = wall_history_.get();
+  in.surface = surface_.get();  // (rolling resistance and cohesion in each contact)
+  in.surface_history = history_.get();
+  in.surface_wall_history = wall_history_.get();
   kernel_->observe(law_input(in), sink);
 }
 

@@ -19,6 +19,9 @@
 
 namespace granula::contact {
 
+template <int D>
+class SurfacePass;  // (rolling_cohesion.hpp)
+
 /// What the run asks of the contact model (chosen in the case file).
 struct ContactOptions {
   std::string normal = "linear";    ///< linear | hertz
@@ -147,6 +150,12 @@ struct ForceInput {
   /// CappedFriction: the window its slip is stopped in (integrate::Integrator::friction_window: the
   /// step h, or 2 h for Verlet); 0 outside a step (the law is then the sign law).
   Real step = 0;
+  /// ForceKernel::observe: the rolling resistance and cohesion terms to add to each observed
+  /// contact (the run's SurfacePass; null: none), and the histories that pass reads (EPSD's
+  /// rolling angles, JKR's flags: the law's view may leave them out). Not read by compute.
+  const SurfacePass<D>* surface = nullptr;
+  const ContactHistory* surface_history = nullptr;
+  const ContactHistory* surface_wall_history = nullptr;
 };
 
 /// One contact as ForceKernel::observe sees it: the law evaluated at the sampled state (no
@@ -164,6 +173,9 @@ struct ObservedContact {
   Real mu = 0;          ///< the pair's friction coefficient
   Vec<D> slip;          ///< velocity of a's contact point relative to b's (v_r; a wall's: its velocity)
   Vec<D> wall_velocity = Vec<D>::Zero();  ///< a wall contact: the wall's velocity
+  /// A pure couple on a (on b: -couple; a wall takes -couple): rolling resistance
+  /// (ForceInput::surface), zero without it. force includes the cohesion along n.
+  Ang<D> couple = Ang<D>::Zero();
 };
 
 /// Where ForceKernel::observe hands its contacts: in blocks of at most kObserveBlock, each

@@ -114,6 +114,23 @@ class SurfacePass {
   /// Adds the pass's forces and torques to the owned grains' f and tq (the contact loop's, as
   /// doubles), and their loads to in.wall_impulse where kept. in: the contact loop's input.
   void add(const ForceInput<D>& in, AlignedVector<Vec<D>>& f, AlignedVector<Ang<D>>& tq) const;
+  /// What the pass adds to one contact at a sampled state (ForceKernel::observe, which takes it
+  /// through ForceInput::surface): the force on grain i (cohesion, along the normal) and the
+  /// couple on i (rolling resistance); acts: whether a term acts (a JKR contact acts across a
+  /// gap down to its neck). The state as add() reads it at a stage's start (the committed
+  /// histories in.surface_history, in.surface_wall_history; tau = in.history_offset), nothing
+  /// recorded.
+  struct Observed {
+    Vec<D> force = Vec<D>::Zero();
+    Ang<D> couple = Ang<D>::Zero();
+    bool acts = false;
+  };
+  /// A pair (i, j) from the side of its half-list entry e.
+  Observed observe_pair(const ForceInput<D>& in, std::uint32_t i, std::uint32_t j, std::uint32_t e) const;
+  /// Grain i's q-th contact with its wall candidate k: the unit normal n towards the wall, the
+  /// overlap delta, the wall's spin ww.
+  Observed observe_wall(const ForceInput<D>& in, std::size_t i, std::uint32_t k, int q, const Vec<D>& n, Real delta,
+                        const Ang<D>& ww) const;
   std::string describe() const;
 
  private:
@@ -122,6 +139,14 @@ class SurfacePass {
   using LanesFn = void (*)(Lanes&, int, Real, Real, Real, Real);
   /// The pairs in blocks: gathered (scalar), their law in lanes (lanes_fn_), scattered.
   void pairs_in_lanes(const ForceInput<D>& in) const;
+  /// Entry e (grains i, j) into lane m when within the pass's reach (else false); one: the
+  /// pair's constants are the block's (pairs_in_lanes), else written; committed, hw: EPSD's
+  /// committed rolling angles and their row width (null: none).
+  [[gnu::always_inline]] inline bool fill_lane(Lanes& b, int m, const ForceInput<D>& in, std::size_t i, std::uint32_t j,
+                                               std::uint32_t e, bool one, const Real* committed, std::size_t hw) const;
+  /// Lane q's term after the lanes' law: JKR's from its flag in the committed history HR
+  /// (formed, out: whether it acts), else the lanes' cohesion and couple.
+  Term lane_term(const Lanes& b, int q, const ContactHistory* HR, bool* formed) const;
   void flush(Lanes& b, int m, const ForceInput<D>& in) const;
   /// Adds sign x (force, couple) to owned grain g's sums.
   void put(std::size_t g, Real sign, const Vec<D>& fv, const Ang<D>& m) const;

@@ -103,6 +103,7 @@ class Measurer {
     Real delta;
     Vec<D> force;
     Ang<D> moment;
+    Ang<D> couple;  ///< ObservedContact::couple
   };
   template <class C>
   Vec<D> contact_point(const C& o) const;
