@@ -142,7 +142,7 @@ typename Simulation<D>::StateScan Simulation<D>::scan_state() {
 }
 
 template <int D>
-Real Simulation<D>::local_displacement_bound(Real h) const {
+std::array<Real, 2> Simulation<D>::local_motion() const {
   Real dmax = 0, vmax = 0;
   if (scan_.step == step_ && scan_.builds == rebuilds_ && scan_.n == store_.n_owned && scan_.x == store_.x.data()) {
     dmax = scan_.d2;  // scan_state's pass over this same state (the same maxima)
@@ -153,9 +153,9 @@ Real Simulation<D>::local_displacement_bound(Real h) const {
       vmax = std::max(vmax, store_.v[i].squaredNorm());
     }
   }
-  // Look ahead over the coming step (the midpoint and later stages reuse the lists); plus
-  // x_build's rounding to single precision.
-  return std::sqrt(dmax) + x_build_err_ + 2 * h * std::sqrt(vmax);
+  // (displacement_bound looks ahead over the coming step: the midpoint and later stages reuse
+  // the lists; plus x_build's rounding to single precision.)
+  return {std::sqrt(dmax), std::sqrt(vmax)};
 }
 
 template <int D>
@@ -164,14 +164,18 @@ int Simulation<D>::reduce_flags(int flags) {
   if (flags < 0 || flags >= (1 << kBits)) throw std::logic_error("Simulation::reduce_flags: flags beyond 8 bits");
   // (The bound is of the next fixed step; an adaptive step's size is not known yet.)
   const bool bound = initialized_ && !adaptive();
-  std::vector<Real> v(1 + kBits, 0);
-  v[0] = bound ? local_displacement_bound(opt_.dt) : 0;
-  for (int b = 0; b < kBits; ++b) v[1 + b] = (flags >> b) & 1;
+  std::vector<Real> v(2 + kBits, 0);
+  if (bound) {
+    const auto m = local_motion();
+    v[0] = m[0];
+    v[1] = m[1];
+  }
+  for (int b = 0; b < kBits; ++b) v[2 + b] = (flags >> b) & 1;
   domain_->max_all(v);
-  reduced_ = bound ? ReducedBound{step_, rebuilds_, opt_.dt, v[0]} : ReducedBound{};
+  reduced_ = bound ? ReducedBound{step_, rebuilds_, opt_.dt, displacement_bound({v[0], v[1]}, opt_.dt)} : ReducedBound{};
   int out = 0;
   for (int b = 0; b < kBits; ++b)
-    if (v[1 + b] > 0) out |= 1 << b;
+    if (v[2 + b] > 0) out |= 1 << b;
   return out;
 }
 
@@ -180,7 +184,13 @@ typename Simulation<D>::Rebuild Simulation<D>::rebuild_due(Real& dp_out, Real h)
   // reduce_flags' bound where it is of this state (the same step, lists and h on every rank);
   // else this rank's figure and a reduction.
   const bool reduced = reduced_.step == step_ && reduced_.builds == rebuilds_ && reduced_.h == h;
-  const Real dp = reduced ? reduced_.dp : domain_->max_all(local_displacement_bound(h));
+  Real dp = reduced_.dp;
+  if (!reduced) {
+    const auto m = local_motion();
+    std::vector<Real> v{m[0], m[1]};
+    domain_->max_all(v);
+    dp = displacement_bound({v[0], v[1]}, h);
+  }
   reduced_ = ReducedBound{};
   dp_out = dp;
   // Contacts that act across a gap (JKR's neck: SurfacePass::reach) narrow the skin's margin.

@@ -2,6 +2,7 @@
 // and the domain, advanced step by step. Building it from a case file is sim/builder; the
 // time loop with output is sim/runner. Depends on: every module below app.
 #pragma once
+#include <array>
 #include <limits>
 #include <memory>
 #include <string>
@@ -258,9 +259,14 @@ class Simulation final : private integrate::Rhs<D> {
   void tune_skin();
   enum class Rebuild { None, Walls, All };
   Rebuild rebuild_due(Real& dp, Real h);  ///< h: the step about to be taken
-  /// rebuild_due's local figure: the largest displacement since the build, bounded over the
-  /// coming step of h (before the max over the ranks).
-  Real local_displacement_bound(Real h) const;
+  /// rebuild_due's local figures: the largest displacement since the build and the largest
+  /// speed of this rank's grains (before the max over the ranks, each apart: a bound formed
+  /// of the two before the reduction would take them from one rank's grains, and the rebuilds
+  /// would come at steps that depend on how the grains are split).
+  std::array<Real, 2> local_motion() const;
+  /// The global bound on a grain's displacement since the build over the coming step of h,
+  /// from the global maxima m of local_motion.
+  Real displacement_bound(const std::array<Real, 2>& m, Real h) const { return m[0] + x_build_err_ + 2 * h * m[1]; }
   void step_adaptive();
   /// What the diagnostics read (diagnostics::ModeInput; global_count left 0: not collective).
   diagnostics::ModeInput<D> mode_input() const;
