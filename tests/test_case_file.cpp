@@ -425,6 +425,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"fixed_angular_velocities.toml", "cannot go with [particles.motion]: a fixed grain's velocity is its law's"},
       {"departures_dashpot_without_one.toml", "declares a dashpot, but no material has one"},
       {"departures_empty_evidence.toml", "expected the evidence for this departure"},
+      {"memory_too_many_grains.toml", "grains need about"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

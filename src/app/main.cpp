@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
+#include <new>
 #include <string>
 #include <tuple>
 
@@ -212,6 +213,10 @@ struct Commands {
       code = 2;
     } catch (const granula::RunError& e) {
       if (rank0() == 0) std::cerr << "granula: run failed: " << e.what() << "\n";
+      code = 1;
+    } catch (const std::bad_alloc&) {
+      std::cerr << "granula: failed: out of memory (std::bad_alloc): the case needs more memory than this machine "
+                   "gives its ranks\n";
       code = 1;
     } catch (const std::exception& e) {
       std::cerr << "granula: failed: " << e.what() << "\n";

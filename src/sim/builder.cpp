@@ -1,6 +1,9 @@
 #include "granula/sim/builder.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <cmath>
 #include <limits>
 #include <unordered_map>
@@ -503,6 +506,78 @@ std::vector<geometry::Wall<D>> build_walls(const io::CaseConfig& c) {
   return out;
 }
 
+namespace {
+
+/// A number to three significant digits, for the memory message.
+std::string three(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3g", v);
+  return b;
+}
+
+/// The bytes a grain takes at the set-up's peak on the rank that keeps it (bench/setup_memory:
+/// 264-303 a grain of lattice and file blocks at 10^5-10^6 balls, 1 rank), and those every rank
+/// holds for every grain of the case while it generates them (the placements twice and the
+/// positions: builder's `placed`, `blocks` and `all`).
+constexpr double kKeptBytes = 270, kGeneratedBytes = 2 * sizeof(GrainSpec) + 3 * sizeof(double);
+
+/// The memory available to each rank: MemAvailable of /proc/meminfo shared by the ranks on this
+/// machine (OMPI_COMM_WORLD_LOCAL_SIZE, else 1); 0 where unknown.
+double available_bytes_per_rank() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  double kb = 0;
+  while (in >> key) {
+    if (key == "MemAvailable:") {
+      in >> kb;
+      break;
+    }
+    in.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+  }
+  int local = 1;
+  if (const char* e = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE")) local = std::max(1, std::atoi(e));
+  return kb * 1024 / local;
+}
+
+/// A case whose grains cannot fit in memory (10^8 balls on a workstation) stops before it is
+/// generated, naming the largest block's count, instead of growing until the system kills the
+/// run. The estimate (kGeneratedBytes a grain on every rank, kKeptBytes on the rank that keeps
+/// it) is of the set-up's peak; the check refuses only what exceeds the available memory.
+/// Collective (the ranks agree: a machine short of memory stops all).
+template <int D>
+void require_memory(const io::CaseConfig& c, const parallel::Domain<D>& dom) {
+  double n = 0;
+  const io::BlockCfg* largest = nullptr;
+  double most = -1;
+  for (const auto& b : c.blocks) {
+    double k = 0;
+    if (b.generator == "lattice" || b.generator == "random") k = static_cast<double>(b.count);
+    if (b.generator == "list") k = static_cast<double>(b.positions.size());
+    if (b.generator == "file") k = static_cast<double>(b.file_x.size()) / D;
+    if (!b.clump.empty()) k *= 4;  // (members: a clump of up to four balls, a typical template)
+    n += k;
+    if (k > most) {
+      most = k;
+      largest = &b;
+    }
+  }
+  const double need = n * kGeneratedBytes + n / dom.size() * kKeptBytes;
+  const double avail = available_bytes_per_rank();
+  const bool short_of = avail > 0 && need > avail;
+  if (dom.max_all(short_of ? Real(1) : Real(0)) == 0 || largest == nullptr) return;
+  auto gb = [](double b) { return three(b / 1e9) + " GB"; };
+  const std::string key = largest->generator == "list" ? "positions" : largest->generator == "file" ? "file" : "count";
+  throw InputError(largest->origin.file, largest->origin.line, largest->origin.key + "." + key,
+                   "the case's " + format_number(n) + " grains need about " + gb(need) +
+                       " of memory on each rank at the set-up (" + three(kGeneratedBytes) +
+                       " bytes a grain on every rank while they are generated, " + three(kKeptBytes) +
+                       " on the rank that keeps it), more than the " + gb(avail) +
+                       " available to each of this machine's ranks (MemAvailable): run on more machines, or "
+                       "with fewer grains");
+}
+
+}  // namespace
+
 template <int D>
 std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::unique_ptr<parallel::Domain<D>> domain) {
   SimOptions<D> o;
@@ -529,6 +604,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   check_regions<D>(c, place);
   for (const auto& fd : c.feeders) (void)inside_walls<D>(fd.inside, fd.inside_origin, walls);  // (its names, now)
 
+  require_memory<D>(c, sim->domain());
   std::array<double, 3> period{};  // (random insertion sees the images through periodic faces)
   for (int a = 0; a < D; ++a) period[static_cast<std::size_t>(a)] = o.periodic.len(a);
   // Every rank generates every grain (counter-based random numbers), then keeps its own.
