@@ -5,9 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
 
+#include "granula/io/case_file.hpp"
+#include "granula/sim/builder.hpp"
 #include "helpers.hpp"
 
 using namespace granula;
@@ -335,5 +338,73 @@ TEST(Friction, SpringObliqueImpactsObeyCoulombAndAngularMomentum) {
         integrate::scheme_name(scheme), worst_l, worst_c);
     EXPECT_LT(worst_l, 1e-9);
     EXPECT_LT(worst_c, 1e-3);
+  }
+}
+
+namespace {
+
+/// Two balls (r 5 mm, 2500 kg/m^3, k 1e5 N/m, zeta, mu 0.3, the tangential spring) meeting at
+/// 1 m/s with an offset of 2 r sin(30 deg), velocity Verlet at 2e-6 s; ball 1's velocity and
+/// spin after the contact. limit: [contact] friction_limit.
+struct PairAfter {
+  Vec<3> v, w;
+};
+PairAfter oblique_pair(const std::string& limit, Real zeta) {
+  const Real r = 0.005, b = 2 * r * std::sin(30 * kPi / 180);
+  char text[2048];
+  std::snprintf(text, sizeof text, R"([simulation]
+dimension = 3
+dt = 2e-6
+duration = 0.03
+integrator = "verlet"
+gravity = [0.0, 0.0, 0.0]
+domain_min = [-0.05, -0.05, -0.05]
+domain_max = [0.08, 0.05, 0.05]
+[contact]
+normal = "linear"
+friction = "spring"
+friction_limit = "%s"
+[[material]]
+density = 2500.0
+stiffness = 1e5
+shell = 0.05
+friction = 0.3
+damping_ratio = %.17g
+[[particles]]
+generator = "list"
+positions = [[0.0, 0.0, 0.0], [0.03, %.17g, 0.0]]
+radius = %.17g
+velocities = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+)",
+                limit.c_str(), zeta, b, r);
+  auto sim = sim::build_simulation<3>(io::parse_case_string(text, "<oblique>"));
+  sim->initialize();
+  sim->run_steps(15000);
+  const auto& s = sim->store();
+  const std::size_t k = s.id[0] == 0 ? 0 : 1;
+  return {s.v[k], s.w[k]};
+}
+
+}  // namespace
+
+// The Coulomb limit of the whole normal force (friction_limit = "total") against LAMMPS 2021's
+// gran/hooke/history on the same pair (Kt = 2/7 Kn, gamma_n = 2 zeta sqrt(k / m_eff), gamma_t =
+// 0, xmu 0.3, fix nve/sphere), converged in its step: ball 1 leaves at (0.436272, -0.209076) m/s
+// spinning at 51.411 rad/s at 2.5e-7 s (51.726, 51.502, 51.377 at 2e-6, 1e-6, 5e-7 s). The
+// elastic limit (the default) differs there (71.5 rad/s), and is the same without a dashpot.
+TEST(Friction, TheTotalNormalForceLimitIsLammpsHookeHistory) {
+  const PairAfter tot = oblique_pair("total", 0.3), el = oblique_pair("elastic", 0.3);
+  std::printf("[ measured ] zeta 0.3: total v (%.6f, %.6f) w_z %.3f; elastic v (%.6f, %.6f) w_z %.3f; LAMMPS "
+              "(0.436272, -0.209076) 51.411\n",
+              tot.v(0), tot.v(1), tot.w(2), el.v(0), el.v(1), el.w(2));
+  // (granula at 2e-6 s against LAMMPS converged: within LAMMPS' own error at that step, 0.31)
+  EXPECT_NEAR(tot.v(0), 0.436272, 3e-4);
+  EXPECT_NEAR(tot.v(1), -0.209076, 3e-4);
+  EXPECT_NEAR(tot.w(2), 51.411, 0.15);
+  EXPECT_GT(el.w(2), 70);  // (the elastic limit: the contact sticks to its end)
+  const PairAfter t0 = oblique_pair("total", 0), e0 = oblique_pair("elastic", 0);
+  for (int c = 0; c < 3; ++c) {  // without a dashpot the two limits are one: the same bits
+    EXPECT_EQ(t0.v(c), e0.v(c)) << c;
+    EXPECT_EQ(t0.w(c), e0.w(c)) << c;
   }
 }

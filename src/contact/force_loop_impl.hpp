@@ -58,7 +58,8 @@ class ForceLoop final : public ForceKernel<D> {
   bool rotation() const override { return Law::friction::enabled; }
   std::string describe() const override {
     return std::string(Law::normal_law::name) + (Law::dashpot::enabled ? "+dashpot" : "") + ", friction " +
-           Law::friction::name + " (pair block: " + simd::name(isa_) + ")";
+           Law::friction::name + (law_.total_limit != 0 ? " (limit mu |F_n|, the dashpot's part included)" : "") +
+           " (pair block: " + simd::name(isa_) + ")";
   }
 
  private:
@@ -102,6 +103,7 @@ std::unique_ptr<ForceKernel<D>> make_loop_for(const ContactOptions& o) {
       ContactLaw<N, Dp, F> law;
       law.set_v_eps(o.v_eps);
       law.t_damp = o.tangential_damping ? 1 : 0;
+      law.total_limit = o.total_limit ? 1 : 0;
       out = std::make_unique<ForceLoop<D, ContactLaw<N, Dp, F>>>(law, simd::supported(o.isa));
     });
   });

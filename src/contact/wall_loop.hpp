@@ -397,16 +397,17 @@ class WallLoop {
         slip.ktr = wb.ktr[q];
         slip.td = law.t_damp;
       }
-      Real f[D], mo[kAngDim<D>];
-      const Real fe = law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi,
-                                        win.delta_d, rate, nn, slip, stick, f, mo);
+      slip.lt = law.total_limit;
+      Real f[D], mo[kAngDim<D>], fl;
+      (void)law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d, rate,
+                              nn, slip, stick, f, mo, &fl);
       if constexpr (Law::friction::spring) {
         if constexpr (D == 2) {
           wb.ut[0][q] = slip.s;
         } else {
           for (int c = 0; c < 3; ++c) wb.ut[c][q] = slip.u[c];
         }
-        wb.fe[q] = fe;
+        wb.fe[q] = fl;  // (the record's Coulomb limit: law_point's)
         wb.rate[q] = rate;
         const Real kt_any = wb.ktr[q] * Law::normal_law::stiffness(wb.k[q], delta);
         wb.kt[q] = delta > 0 ? kt_any : Real(0);

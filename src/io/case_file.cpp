@@ -155,6 +155,7 @@ void read_contact(Reader& top, CaseConfig& c) {
     c.contact.match_step = r.boolean("match_step", false);
     c.contact.history = r.choice("history", "none", {"none", "impulse"});
     c.contact.rolling = r.choice("rolling", "constant", {"constant", "epsd"});
+    c.contact.total_limit = r.choice("friction_limit", "elastic", {"elastic", "total"}) == "total";
     if (c.contact.rolling == "epsd" && c.contact.history != "none")
       r.fail("history", "rolling = \"epsd\" keeps its rolling spring in the contact history; it takes no other");
     if (c.contact.friction == "spring") {
@@ -503,6 +504,15 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   read_simulation(top, c);
   read_contact(top, c);
   read_materials(top, c);
+  if (c.contact.tangential_damping) {  // (its coefficient is the normal dashpot's: none, no dashpot)
+    bool any = false;
+    for (const particles::Material& m : c.materials) any = any || m.damping_ratio > 0;
+    if (!any)
+      Reader(*top.table("contact"), "contact", c.file)
+          .fail("tangential_damping",
+                "is the tangential dashpot with the normal dashpot's coefficient, but no material has a normal "
+                "dashpot (damping_ratio or restitution): it would do nothing");
+  }
   // EPSD rolling keeps its spring in the contact history (with the tangential spring's).
   c.contact.history = contact::history_kind(c.contact, c.materials);
   read_walls(top, c, grains);

@@ -52,6 +52,10 @@ struct ContactOptions {
   /// (contact/rolling_cohesion.hpp): "constant" (type A) or "epsd" (the elastic-plastic spring-
   /// dashpot of Ai et al. 2011, its spring kept in the contact history).
   std::string rolling = "constant";
+  /// [contact] friction_limit = "total": the Coulomb limit mu |F_n| of the whole normal force,
+  /// the dashpot's part included (LAMMPS' and LIGGGHTS' granular styles); false ("elastic", the
+  /// default): mu |F_e| of the elastic force alone. The same without a dashpot.
+  bool total_limit = false;
 };
 
 /// Step matching: per material pair, the factors (kf, g) over s = dt omega, omega =

@@ -372,6 +372,9 @@ struct Slip<2> {
   Real xi[1] = {0};
   Real tau = 0, ktr = 0;
   Real td = 0;  ///< SpringFriction: 1 with the tangential dashpot (ContactLaw::t_damp), else 0
+  /// 1: the Coulomb limit is mu |F_n| of the whole normal force, the dashpot's included
+  /// (ContactLaw::total_limit: LAMMPS' and LIGGGHTS'), else mu |F_e| of the elastic force
+  Real lt = 0;
 };
 template <>
 struct Slip<3> {
@@ -381,6 +384,7 @@ struct Slip<3> {
   Real xi[3] = {0, 0, 0};  ///< SpringFriction: the committed displacement (Slip<2>)
   Real tau = 0, ktr = 0;
   Real td = 0;  ///< (Slip<2>)
+  Real lt = 0;  ///< (Slip<2>)
 };
 
 /// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
@@ -429,7 +433,7 @@ template <class Friction>
 template <class Law, int D>
 [[gnu::always_inline]] inline Real law_point(Real k, Real cd, Real mu, Real v_eps, Real delta, Real phi, Real delta_d,
                                              Real rate, const Real (&n)[D], const Slip<D>& slip, Real stick,
-                                             Real (&f)[D], Real (&mo)[kAngDim<D>]) {
+                                             Real (&f)[D], Real (&mo)[kAngDim<D>], Real* limit = nullptr) {
   using Normal = typename Law::normal_law;
   using Friction = typename Law::friction;
   const Real fe_any = Normal::force(k, delta);
@@ -437,6 +441,10 @@ template <class Law, int D>
   Real fn = -fe;  // along n, on i (repulsive: towards -n)
   if constexpr (Law::dashpot::enabled) fn -= phi * Normal::damping(cd, delta_d) * rate;
   for (int c = 0; c < D; ++c) f[c] = fn * n[c];
+  // The normal force of the Coulomb limit (Slip::lt): |F_e|, or |F_n| with the dashpot's part
+  // (selected: the elastic one's bits where off). limit (out): it, for the spring's record.
+  const Real fl = slip.lt != 0 ? std::abs(fn) : fe;
+  if (limit) *limit = fl;
   if constexpr (Friction::spring) {
     // The spring: xi = (xi_0 without its normal part) + tau u, F_t = -k_t xi, at most mu |F_e|.
     // Seen from j, n, u and xi_0 are negated in 3D (the history's records of a pair hold each
@@ -464,7 +472,7 @@ template <class Law, int D>
     }
     Real f2 = ft[0] * ft[0];
     if constexpr (D == 3) f2 = (f2 + ft[1] * ft[1]) + ft[2] * ft[2];
-    const Real lim = mu * fe;
+    const Real lim = mu * fl;
     const Real fmag = std::sqrt(f2);
     const Real cut = fmag > lim ? lim / fmag : Real(1);  // (0 / 0 never: fmag > lim >= 0)
     if constexpr (D == 2) {
@@ -482,15 +490,15 @@ template <class Law, int D>
     }
   } else if constexpr (Friction::enabled && D == 2) {
     // Seen from j (n -> -n, t -> -t) the slip is the same bits, so the force is exactly -f.
-    const Real ve = Friction::capped ? mu * fe * stick : v_eps;  // (CappedFriction: the contact's own speed)
-    const Real ft = -mu * fe * slip.s * Friction::scale(std::abs(slip.s), ve, slip.floor);
+    const Real ve = Friction::capped ? mu * fl * stick : v_eps;  // (CappedFriction: the contact's own speed)
+    const Real ft = -mu * fl * slip.s * Friction::scale(std::abs(slip.s), ve, slip.floor);
     f[0] = f[0] + ft * -n[1];
     f[1] = f[1] + ft * n[0];
     mo[0] = ft;
   } else if constexpr (Friction::enabled) {
     Real factor = slip.factor;
-    if constexpr (Friction::capped) factor = Friction::scale(slip.norm, mu * fe * stick, 0);
-    const Real s = -mu * fe * factor;
+    if constexpr (Friction::capped) factor = Friction::scale(slip.norm, mu * fl * stick, 0);
+    const Real s = -mu * fl * factor;
     Real ff[3];
     for (int c = 0; c < 3; ++c) ff[c] = slip.u[c] * s;
     if constexpr (Friction::project) {  // (ExactFriction: the tangential part only; from j the same bits, negated)
@@ -519,6 +527,10 @@ struct ContactLaw {
   /// SpringFriction with a dashpot: 1 where its tangential dashpot acts ([contact]
   /// tangential_damping), else 0.
   Real t_damp = 0;
+  /// 1: the Coulomb limit mu |F_n| of the whole normal force, the dashpot's part included
+  /// ([contact] friction_limit = "total": LAMMPS' and LIGGGHTS' granular pair styles), else
+  /// mu |F_e| of the elastic force (Slip::lt).
+  Real total_limit = 0;
 
   /// law_point on one contact's ContactState (the kinematics formed here: slip_2d, pair_frame's
   /// slip where c.framed, else slip_from_normal).
@@ -562,6 +574,7 @@ struct ContactLaw {
       slip.ktr = c.ktr;
       slip.td = t_damp;
     }
+    slip.lt = total_limit;
     Real f[D], mo[kAngDim<D>];
     ContactResult<D> r;
     r.elastic =

@@ -217,16 +217,17 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
       slip.ktr = b.ktr[q];
       slip.td = law.t_damp;
     }
-    Real f[D], mo[A];
-    const Real fe = law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d,
-                                      rate, nn, slip, stick, f, mo);
+    slip.lt = law.total_limit;
+    Real f[D], mo[A], fl;
+    (void)law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn,
+                            slip, stick, f, mo, &fl);
     if constexpr (spring) {
       if constexpr (D == 2) {
         b.ut[0][q] = slip.s;
       } else {
         for (int c = 0; c < 3; ++c) b.ut[c][q] = slip.u[c];
       }
-      b.fe[q] = fe;
+      b.fe[q] = fl;      // (the record's Coulomb limit: law_point's)
       b.rate[q] = rate;  // (spring_onset_share)
       for (int c = 0; c < D; ++c) b.nrm[c][q] = nn[c];
       const Real kt_any = b.ktr[q] * Law::normal_law::stiffness(b.k[q], delta);
