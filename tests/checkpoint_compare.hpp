@@ -1,5 +1,5 @@
 // Test helpers: compare two runs' output bit for bit with plain (serial) HDF5 — checkpoints
-// (every /grains field, rows sorted by id = field_00; the /state attributes) and granula.h5
+// (every /grains field, rows sorted by id = field_00; the /state attributes and measures) and granula.h5
 // frames (time, step; id-sorted position and velocity). Returns "" when equal, else the first
 // difference.
 #pragma once
@@ -106,6 +106,12 @@ inline std::string compare_checkpoints(const std::string& pa, const std::string&
     for (const char* k : {"time", "dt", "last_dt", "max_overlap_shell", "r_max", "step", "rejected", "removed",
                           "next_id", "grains", "hole_counts", "feeder_state"})
       if (diff.empty() && attr_bytes(sa, k) != attr_bytes(sb, k)) diff = std::string("state '") + k + "' differs";
+    // The run's measures between rows (walls.csv's impulses, the energy balance's integrals):
+    // reduced over the ranks and normalised, the same slots at any rank count.
+    if (diff.empty()) {
+      const Table ma = read_table(fa, "/state/measures"), mb = read_table(fb, "/state/measures");
+      if (ma.bytes != mb.bytes) diff = "state 'measures' differs";
+    }
     H5Gclose(sa);
     H5Gclose(sb);
   }

@@ -426,6 +426,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"departures_dashpot_without_one.toml", "declares a dashpot, but no material has one"},
       {"departures_empty_evidence.toml", "expected the evidence for this departure"},
       {"memory_too_many_grains.toml", "grains need about"},
+      {"fixed_motion_phase_overlap.toml", "overlaps grain 0 of particles[0] at (0, 0.00285, 0) by 0.00115 m"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

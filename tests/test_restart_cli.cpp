@@ -196,6 +196,13 @@ TEST_F(Restart, WallLoadsAndTheEnergyBalanceContinueAcrossARestartOffTheFrameGri
   const std::string walls = granula_test::slurp_file(tmp_ / "ref/walls.csv");
   EXPECT_EQ(std::count(walls.begin(), walls.end(), '\n'), 1 + 8 * 3) << walls;
   EXPECT_NE(granula_test::slurp_file(tmp_ / "ref/series.csv").find("wall_work,dissipated,balance"), std::string::npos);
+  // The same run at 2 ranks ends with the same checkpoint, its measures included (the ranks'
+  // sums normalised after their reduction: the same slots as one rank's).
+  Result two = granula("run " + quote(c.string()) + " --out ref2 --quiet", tmp_, 2);
+  ASSERT_EQ(two.code, 0) << two.out;
+  EXPECT_EQ(
+      granula_test::compare_checkpoints((tmp_ / "ref2/checkpoint.h5").string(), (tmp_ / "ref/checkpoint.h5").string()),
+      "");
 }
 
 // Fixed grains (a held disk, one on a harmonic law) in the tray: killed inside the third

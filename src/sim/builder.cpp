@@ -94,14 +94,17 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<BlockGrains
               const Real delta = gi.radius + gj.radius - std::sqrt(d2);
               const Real allowed_ratio = std::min(tag[i].shell, tag[j].shell);
               const Real allowed = allowed_ratio * std::min(gi.radius, gj.radius);
-              if (delta > allowed * (1 + 1e-9)) {
+              // (At the guard's max_overlap, a grain file's allowance, the first step would stop
+              // the run: refused with a margin below it; the shell's allowance is inclusive.)
+              const Real slack = allowed_ratio >= c.max_overlap ? 1 - 1e-6 : 1 + 1e-9;
+              if (delta > allowed * slack) {
                 const io::Origin& o = c.blocks[tag[i].block].origin;
                 throw InputError(o.file, o.line, o.key,
                                  "grain " + std::to_string(tag[i].index) + " at " + position(gi.x) +
                                      " overlaps grain " + std::to_string(tag[j].index) + " of " +
                                      c.blocks[tag[j].block].origin.key + " at " + position(gj.x) + " by " +
-                                     format_number(delta) + " m, more than allowed (" + format_number(allowed) +
-                                     " m: " + format_number(allowed_ratio) +
+                                     format_number(delta) + " m, " + (slack < 1 ? "not less than" : "more than") +
+                                     " allowed (" + format_number(allowed) + " m: " + format_number(allowed_ratio) +
                                      " x the smaller radius, the shell, or for a grain file's grains the blow-up "
                                      "guard's max_overlap where larger)" +
                                      (shift == 13 ? "" : " (through a periodic face)"));
@@ -636,8 +639,22 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
     sim->domain().decompose(all);
     for (const auto& x : all) mine += sim->domain().owns(x) ? 1 : 0;
   }
-  // Validate the placement first: its hash grid is freed before the particles are added.
-  check_grain_overlaps(c, blocks);
+  // Validate the placement first: its hash grid is freed before the particles are added. A
+  // moving fixed block's grains start where its law puts them at t = 0 (FixedGrains::apply, a
+  // harmonic law's phase): the check sees them there.
+  std::vector<BlockGrains> at_start;
+  for (std::size_t b = 0; b < c.blocks.size(); ++b) {
+    const geometry::Motion<D> law = to_motion<D>(c.blocks[b].motion);
+    if (!c.blocks[b].fixed || !law.moving()) continue;
+    if (at_start.empty()) at_start = blocks;
+    const geometry::Pose<D> pose = law.pose(0);
+    for (GrainSpec& g : at_start[b].grains) {
+      const Vec<D> x = pose.from_rest(to_vec<D>(g.x));
+      for (int d = 0; d < D; ++d) g.x[static_cast<std::size_t>(d)] = x(d);
+    }
+  }
+  check_grain_overlaps(c, at_start.empty() ? blocks : at_start);
+  std::vector<BlockGrains>().swap(at_start);
   check_periodic_reach<D>(c, blocks);
   sim->store().reserve(mine);
 

@@ -1,6 +1,7 @@
 // RunMeasures' state between its rows, as a checkpoint carries it (measure_run.hpp): the walls'
 // impulses since the last walls.csv row and that row's time, the energy balance's integrals,
 // first terms and initial energy, reduced over the ranks; a restart hands the sums to rank 0.
+#include <algorithm>
 #include <bit>
 #include <vector>
 
@@ -28,6 +29,13 @@ std::vector<long long> RunMeasures<D>::checkpoint_state(Simulation<D>& sim) cons
   if (energy_)
     for (const ExactSum* e : {&d_sum_, &d_first_, &d_last_, &w_sum_, &w_first_, &w_last_}) e->append_to(sums);
   sim.domain().sum_all(sums);  // (the same size on every rank)
+  // The ranks' sums normalised again (each bin below 2^32 but the top one): the same slots
+  // whatever the rank count (a sum of normalised bins is not, its carries unpropagated).
+  for (std::size_t at = 0; at + ExactSum::kSlots <= sums.size(); at += ExactSum::kSlots) {
+    std::vector<long long> one;
+    ExactSum::from(sums.data() + at).append_to(one);
+    std::copy(one.begin(), one.end(), sums.begin() + static_cast<long>(at));
+  }
   std::vector<long long> out{kStateVersion,
                              nw,
                              energy_ ? kEnergySums : 0,

@@ -115,20 +115,27 @@ bool open_out_dir(const io::CaseConfig& c, const RunOptions& o, int rank, MPI_Co
     // The frames go on in that granula.h5 only if it is this run's: the same case as the
     // checkpoint's (else two runs would be spliced into one file).
     const std::string h5 = (fs::path(o.restart).parent_path() / "granula.h5").string();
-    int same = 1;
+    int same = 1;  // 1: the same case; 0: another; -1: the file cannot be read (damaged)
+    std::string why;
     if (rank == 0) {
       try {
         same = io::H5In(h5).case_text() == c.text;
-      } catch (...) {  // (rank 0 alone: it must reach the broadcast)
-        same = 0;
+      } catch (const std::exception& e) {  // (rank 0 alone: it must reach the broadcast)
+        same = -1;
+        why = e.what();
       }
     }
     MPI_Bcast(&same, 1, MPI_INT, 0, comm);
+    if (same == -1)
+      throw InputError("", 0, "--restart",
+                       "'" + h5 + "', where the frames would continue, cannot be read (damaged or truncated: " + why +
+                           "); move it away (a restart without it starts a new granula.h5), or try `granula "
+                           "recover` on its directory if its run was killed during a flush");
     if (!same)
       throw InputError("", 0, "--restart",
                        "'" + h5 + "' is not the output of the run that wrote the checkpoint '" + o.restart +
-                           "' (its /case differs or cannot be read); the frames would continue in another run's "
-                           "file: move it away (a restart without it starts a new granula.h5)");
+                           "' (its /case differs); the frames would continue in another run's file: move it away "
+                           "(a restart without it starts a new granula.h5)");
   }
   return append;
 }
@@ -326,8 +333,12 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
   const double every = c.output.every;
   const long long frame_stride = every > 0 ? std::max(1LL, static_cast<long long>(std::llround(every / c.dt))) : 0;
   sum.particles = sim->global_count();
-  if (rank == 0 && !o.quiet)
+  if (rank == 0 && !o.quiet) {
     print_header(log, c, *sim, sum, n_holes, feeders, measures, guard, n_run, frame_stride, t_end, o.steps);
+    if (restart)  // (the case's path is the first run's: an edit of that file since changes nothing)
+      log << "restart: from '" << o.restart << "' at t = " << sim->time() << " s, step " << sim->step_count()
+          << ", with the case as the checkpoint holds it (" << c.file << " as it was then)\n";
+  }
   // The energy balance's start, or the checkpoint's measures (its state's terms are in them).
   if (!(restart && measures.restore(ck.measures, *sim))) measures.after_step(*sim);
   const bool soft = !c.departures.soft_contacts.empty();
