@@ -355,6 +355,13 @@ class WallLoop {
   /// H (SpringFriction): the slip from hrel (velocity Verlet's half-step velocities), not rel.
   template <bool R, bool H = false>
   [[gnu::always_inline]] static void wall_math(const Law& law, WallBlock& wb, int m, Real hw) {
+    // (law_point's kTotal lanes only for a law with a dashpot: the only one where it differs)
+    if constexpr (Law::dashpot::enabled)
+      if (law.total_limit != 0) return wall_lanes<R, H, true>(law, wb, m, hw);
+    wall_lanes<R, H, false>(law, wb, m, hw);
+  }
+  template <bool R, bool H, bool kTotal>
+  [[gnu::always_inline]] static void wall_lanes(const Law& law, WallBlock& wb, int m, Real hw) {
     constexpr bool damp = Law::dashpot::enabled;
     constexpr bool fric = Law::friction::enabled;
     const Real v_eps = law.v_eps;
@@ -397,10 +404,9 @@ class WallLoop {
         slip.ktr = wb.ktr[q];
         slip.td = law.t_damp;
       }
-      slip.lt = law.total_limit;
       Real f[D], mo[kAngDim<D>], fl;
-      (void)law_point<Law, D>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d, rate,
-                              nn, slip, stick, f, mo, &fl);
+      (void)law_point<Law, D, kTotal>(wb.k[q], damp ? wb.cd[q] : Real(0), wb.mu[q], v_eps, delta, win.phi, win.delta_d,
+                                      rate, nn, slip, stick, f, mo, &fl);
       if constexpr (Law::friction::spring) {
         if constexpr (D == 2) {
           wb.ut[0][q] = slip.s;

@@ -372,9 +372,6 @@ struct Slip<2> {
   Real xi[1] = {0};
   Real tau = 0, ktr = 0;
   Real td = 0;  ///< SpringFriction: 1 with the tangential dashpot (ContactLaw::t_damp), else 0
-  /// 1: the Coulomb limit is mu |F_n| of the whole normal force, the dashpot's included
-  /// (ContactLaw::total_limit: LAMMPS' and LIGGGHTS'), else mu |F_e| of the elastic force
-  Real lt = 0;
 };
 template <>
 struct Slip<3> {
@@ -384,7 +381,6 @@ struct Slip<3> {
   Real xi[3] = {0, 0, 0};  ///< SpringFriction: the committed displacement (Slip<2>)
   Real tau = 0, ktr = 0;
   Real td = 0;  ///< (Slip<2>)
-  Real lt = 0;  ///< (Slip<2>)
 };
 
 /// 2D: the slip of the contact points along t = (-n_y, n_x), from the velocity difference rel
@@ -430,7 +426,9 @@ template <class Friction>
 /// the other laws). Out: the force on i (on j: exactly -f), the moment n x F_t per unit lever arm
 /// (2D: F_t; the torque on a grain is its own radius times it) and, returned, |F_e|. No branch:
 /// every value is computed, then selected (the lanes vectorise it).
-template <class Law, int D>
+/// kTotal (ContactLaw::total_limit, with a dashpot): the Coulomb limit mu |F_n| of the whole
+/// normal force, else mu |F_e|; a template argument, so that the default's lanes are as they were.
+template <class Law, int D, bool kTotal = false>
 [[gnu::always_inline]] inline Real law_point(Real k, Real cd, Real mu, Real v_eps, Real delta, Real phi, Real delta_d,
                                              Real rate, const Real (&n)[D], const Slip<D>& slip, Real stick,
                                              Real (&f)[D], Real (&mo)[kAngDim<D>], Real* limit = nullptr) {
@@ -441,9 +439,9 @@ template <class Law, int D>
   Real fn = -fe;  // along n, on i (repulsive: towards -n)
   if constexpr (Law::dashpot::enabled) fn -= phi * Normal::damping(cd, delta_d) * rate;
   for (int c = 0; c < D; ++c) f[c] = fn * n[c];
-  // The normal force of the Coulomb limit (Slip::lt): |F_e|, or |F_n| with the dashpot's part
-  // (selected: the elastic one's bits where off). limit (out): it, for the spring's record.
-  const Real fl = slip.lt != 0 ? std::abs(fn) : fe;
+  // The normal force of the Coulomb limit: |F_e|, or (kTotal) |F_n| with the dashpot's part.
+  // limit (out): it, for the spring's record.
+  const Real fl = kTotal ? std::abs(fn) : fe;
   if (limit) *limit = fl;
   if constexpr (Friction::spring) {
     // The spring: xi = (xi_0 without its normal part) + tau u, F_t = -k_t xi, at most mu |F_e|.
@@ -529,7 +527,7 @@ struct ContactLaw {
   Real t_damp = 0;
   /// 1: the Coulomb limit mu |F_n| of the whole normal force, the dashpot's part included
   /// ([contact] friction_limit = "total": LAMMPS' and LIGGGHTS' granular pair styles), else
-  /// mu |F_e| of the elastic force (Slip::lt).
+  /// mu |F_e| of the elastic force (law_point's kTotal; the same without a dashpot).
   Real total_limit = 0;
 
   /// law_point on one contact's ContactState (the kinematics formed here: slip_2d, pair_frame's
@@ -574,11 +572,13 @@ struct ContactLaw {
       slip.ktr = c.ktr;
       slip.td = t_damp;
     }
-    slip.lt = total_limit;
     Real f[D], mo[kAngDim<D>];
     ContactResult<D> r;
-    r.elastic =
-        law_point<ContactLaw, D>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d, rate, n, slip, c.stick, f, mo);
+    r.elastic = Dashpot::enabled && total_limit != 0
+                    ? law_point<ContactLaw, D, Dashpot::enabled>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d,
+                                                                 rate, n, slip, c.stick, f, mo)
+                    : law_point<ContactLaw, D>(p.k, c.c_damp, p.mu, v_eps, c.delta, c.phi, c.delta_d, rate, n, slip,
+                                               c.stick, f, mo);
     for (int q = 0; q < D; ++q) r.force(q) = f[q];
     for (int q = 0; q < kAngDim<D>; ++q) {
       r.moment(q) = mo[q];

@@ -156,8 +156,9 @@ template <bool Resolve>
 /// false: some acting lane's term is out of FixedSum's range or not finite (then f and m
 /// are not written: the caller evaluates the block again without Round to find the lane).
 /// Half (SpringFriction): the slip from hv (velocity Verlet's half-step velocities), not dv.
-template <int D, class Law, bool Resolve, bool Part = false, bool Round = false, bool Half = false>
-[[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
+/// (pair_block_math's lanes; kTotal: law_point's.)
+template <int D, class Law, bool Resolve, bool Part, bool Round, bool Half, bool kTotal>
+[[gnu::always_inline]] inline bool pair_block_lanes(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units) {
   constexpr bool damp = Law::dashpot::enabled;
   constexpr bool fric = Law::friction::enabled;
   // (CappedFriction, SpringFriction: slip_from_normal)
@@ -217,10 +218,9 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
       slip.ktr = b.ktr[q];
       slip.td = law.t_damp;
     }
-    slip.lt = law.total_limit;
     Real f[D], mo[A], fl;
-    (void)law_point<Law, D>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate, nn,
-                            slip, stick, f, mo, &fl);
+    (void)law_point<Law, D, kTotal>(b.k[q], damp ? b.cd[q] : Real(0), b.mu[q], v_eps, delta, win.phi, win.delta_d, rate,
+                                    nn, slip, stick, f, mo, &fl);
     if constexpr (spring) {
       if constexpr (D == 2) {
         b.ut[0][q] = slip.s;
@@ -247,6 +247,16 @@ template <int D, class Law, bool Resolve, bool Part = false, bool Round = false,
     b.act[q] = act ? Real(1) : Real(0);
   }
   return bad == 0;
+}
+
+/// The block's lanes, with the Coulomb limit of the law (ContactLaw::total_limit: its lanes are
+/// built only for a law with a dashpot, the only one where it differs).
+template <int D, class Law, bool Resolve, bool Part = false, bool Round = false, bool Half = false>
+[[gnu::always_inline]] inline bool pair_block_math(const Law& law, PairBlock<D>& b, int n, Real hw, Real to_units = 1) {
+  if constexpr (Law::dashpot::enabled)
+    if (law.total_limit != 0)
+      return pair_block_lanes<D, Law, Resolve, Part, Round, Half, true>(law, b, n, hw, to_units);
+  return pair_block_lanes<D, Law, Resolve, Part, Round, Half, false>(law, b, n, hw, to_units);
 }
 
 /// A lane without a history entry (a mesh's further contacts of one grain: wall_loop.hpp).
