@@ -427,6 +427,8 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"departures_empty_evidence.toml", "expected the evidence for this departure"},
       {"memory_too_many_grains.toml", "grains need about"},
       {"fixed_motion_phase_overlap.toml", "overlaps grain 0 of particles[0] at (0, 0.00285, 0) by 0.00115 m"},
+      {"material_lammps_kn.toml", "(line 10 has 'kn', another code's name: granula's is 'stiffness'"},
+      {"material_lammps_xmu.toml", "unknown key: another code's name? granula's is 'friction'"},
   };
   for (const auto& [name, says] : cases) {
     SCOPED_TRACE(name);

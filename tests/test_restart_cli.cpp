@@ -154,6 +154,24 @@ std::string with_checkpoints(const std::string& every) {
   return granula_test::small_tray_case("\n[checkpoint]\nevery = " + every + "\n");
 }
 
+// A checkpoint later than its directory's frames (here one copied in from a longer run of the
+// same case): the restart runs, and says that the frames between are missing.
+TEST_F(Restart, ACheckpointLaterThanTheFramesSaysTheyAreMissing) {
+  const fs::path c = write_case("tray.toml", with_checkpoints("0.005"));
+  Result a = granula("run " + quote(c.string()) + " --out short --quiet --until 0.01", tmp_);
+  ASSERT_EQ(a.code, 0) << a.out;
+  Result b = granula("run " + quote(c.string()) + " --out long --quiet --until 0.03", tmp_);
+  ASSERT_EQ(b.code, 0) << b.out;
+  fs::copy_file(tmp_ / "long/checkpoint.h5", tmp_ / "short/checkpoint.h5", fs::copy_options::overwrite_existing);
+  Result r = granula("run --restart short/checkpoint.h5 --quiet --until 0.035", tmp_);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("the frames between are missing"), std::string::npos) << r.out;
+  // An ordinary restart says nothing of the kind.
+  Result s2 = granula("run --restart long/checkpoint.h5 --quiet --until 0.035", tmp_);
+  ASSERT_EQ(s2.code, 0) << s2.out;
+  EXPECT_EQ(s2.out.find("missing"), std::string::npos) << s2.out;
+}
+
 TEST_F(Restart, KillDuringACheckpointWriteRestartsFromThePreviousOne) {
   const fs::path c = write_case("tray.toml", with_checkpoints("0.005"));
   Result ref = granula("run " + quote(c.string()) + " --out ref --quiet", tmp_);

@@ -7,6 +7,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #define TOML_EXCEPTIONS 1
@@ -196,9 +197,47 @@ class Reader {
   void finish() const {
     for (auto&& [k, v] : t_) {
       const std::string name(k.str());
-      if (!used_.count(name))
-        throw InputError(file_, line_of(v), key(name), "unknown key (see cases/all_options.toml for every key)");
+      if (!used_.count(name)) {
+        const std::string ours = peer_name(name);
+        throw InputError(file_, line_of(v), key(name),
+                         ours.empty() ? "unknown key (see cases/all_options.toml for every key)"
+                                      : "unknown key: another code's name? granula's is '" + ours +
+                                            "' (docs/from_lammps.md maps a LAMMPS or LIGGGHTS deck's keys)");
+      }
     }
+  }
+
+  /// A key of LAMMPS, LIGGGHTS or Yade decks that a user may write for one of granula's (its
+  /// granula name: docs/from_lammps.md), or "".
+  static std::string peer_name(const std::string& name) {
+    static const std::pair<const char*, const char*> kNames[] = {
+        {"kn", "stiffness"},
+        {"k_n", "stiffness"},
+        {"Kn", "stiffness"},
+        {"kt", "tangential_stiffness_ratio (k_t / k_n, in [contact])"},
+        {"Kt", "tangential_stiffness_ratio (k_t / k_n, in [contact])"},
+        {"xmu", "friction"},
+        {"mu", "friction"},
+        {"coefficientFriction", "friction"},
+        {"frictionAngle", "friction (mu = tan of the angle)"},
+        {"gamma_n", "damping_ratio (or restitution)"},
+        {"gamman", "damping_ratio (or restitution)"},
+        {"coefficientRestitution", "restitution"},
+        {"youngsModulus", "youngs_modulus"},
+        {"young", "youngs_modulus"},
+        {"E", "youngs_modulus"},
+        {"poissonsRatio", "poisson_ratio"},
+        {"poisson", "poisson_ratio"},
+        {"nu", "poisson_ratio"},
+        {"rho", "density"},
+        {"coefficientRollingFriction", "rolling_friction"},
+        {"cohesionEnergyDensity", "cohesion_energy_density"},
+        {"timestep", "dt"},
+        {"diameter", "radius (half the diameter)"},
+    };
+    for (const auto& [peer, ours] : kNames)
+      if (name == peer) return ours;
+    return {};
   }
 
   /// A required key absent; a key of the table not read yet within two edits of it (a typo:
@@ -209,6 +248,10 @@ class Reader {
       const std::string name(kk.str());
       if (hint.empty() && !used_.count(name) && name != k && near_miss(name, k))
         hint = " (line " + std::to_string(line_of(v)) + " has '" + name + "': a typo of '" + k + "'?)";
+      // (another code's name for it: `kn = ` for stiffness)
+      if (hint.empty() && !used_.count(name) && peer_name(name).rfind(k, 0) == 0)
+        hint = " (line " + std::to_string(line_of(v)) + " has '" + name + "', another code's name: granula's is '" + k +
+               "', docs/from_lammps.md)";
     }
     throw InputError(file_, line(), key(k),
                      "required key is missing" + (path_.empty() ? std::string() : " in [" + path_ + "]") + hint);

@@ -339,6 +339,16 @@ RunSummary run_dim(const io::CaseConfig& c, const RunOptions& o, MPI_Comm comm, 
       log << "restart: from '" << o.restart << "' at t = " << sim->time() << " s, step " << sim->step_count()
           << ", with the case as the checkpoint holds it (" << c.file << " as it was then)\n";
   }
+  // A checkpoint later than the file's frames (copied from another run's directory, or the
+  // frames rolled back): the frames between are not there, and nothing else would say so.
+  if (rank == 0 && append && every > 0 && writer.frames() > 0) {
+    const double last = writer.frame_time(writer.frames() - 1);
+    if (sim->time() - last > 1.5 * every)
+      std::cerr << "granula: warning: " << (fs::path(o.restart).parent_path() / "granula.h5").string()
+                << "'s last frame is at t = " << last << " s, " << format_number(sim->time() - last)
+                << " s before the checkpoint: the frames between are missing (this run's follow from t = "
+                << sim->time() << " s)\n";
+  }
   // The energy balance's start, or the checkpoint's measures (its state's terms are in them).
   if (!(restart && measures.restore(ck.measures, *sim))) measures.after_step(*sim);
   const bool soft = !c.departures.soft_contacts.empty();
