@@ -5,6 +5,36 @@ import tomllib
 import h5py
 import numpy as np
 
+_SUM_MUL = np.uint64(0x9E3779B97F4A7C15)
+_SUM_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_SUM_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _sum64(raw):
+    """io::sum64 of 8-byte elements (include/granula/io/h5_reader.hpp): each element's bits
+    mixed with its index by splitmix64's finaliser, summed modulo 2^64."""
+    z = np.ascontiguousarray(raw).reshape(-1).view(np.uint64)
+    with np.errstate(over="ignore"):
+        z = z ^ (np.arange(z.size, dtype=np.uint64) * _SUM_MUL)
+        z = (z ^ (z >> np.uint64(30))) * _SUM_M1
+        z = (z ^ (z >> np.uint64(27))) * _SUM_M2
+        z = z ^ (z >> np.uint64(31))
+        return int(np.sum(z, dtype=np.uint64))
+
+
+def _checked(dset):
+    """A dataset's values, checked against its "sum64" attribute where it has one (granula writes
+    it for the frames' 8-byte datasets): a damaged file raises ValueError naming the dataset."""
+    a = np.asarray(dset[()])
+    if "sum64" in dset.attrs and a.dtype.itemsize == 8 and a.size:
+        want = int(np.asarray(dset.attrs["sum64"]).reshape(-1)[0])
+        if _sum64(a) != want:
+            raise ValueError(
+                "%s:%s fails its checksum (sum64): the file is damaged" % (dset.file.filename, dset.name)
+            )
+    return a
+
+
 from ._tables import Counters, Walls, read_table
 
 H5_NAME = "granula.h5"
@@ -34,10 +64,10 @@ def _sort_order(g):
     """The order that sorts a group's rows: by `id` when it has one, by (i, j) for contacts,
     else the file's order (None)."""
     if "id" in g:
-        return np.argsort(np.asarray(g["id"][()]).reshape(-1), kind="stable")
+        return np.argsort(_checked(g["id"]).reshape(-1), kind="stable")
     if "i" in g and "j" in g:
-        i = np.asarray(g["i"][()]).reshape(-1)
-        j = np.asarray(g["j"][()]).reshape(-1)
+        i = _checked(g["i"]).reshape(-1)
+        j = _checked(g["j"]).reshape(-1)
         return np.lexsort((j, i))
     return None
 
@@ -164,7 +194,7 @@ class Frame:
             self._globals = [k for k in datasets if k not in self._grain]
             self._groups = groups
             if "id" in g and g["id"].shape[0] == self.count:
-                self._order = np.argsort(np.asarray(g["id"][()]).reshape(-1), kind="stable")
+                self._order = np.argsort(_checked(g["id"]).reshape(-1), kind="stable")
         self._scanned = True
 
     def _finish(self, key, a):
@@ -180,7 +210,7 @@ class Frame:
 
     def _read(self, key):
         with self._h5() as f:
-            a = np.asarray(f["frames"][self.name][key][()])
+            a = _checked(f["frames"][self.name][key])
         return self._finish(key, a)
 
     # ---- datasets ----
@@ -250,7 +280,7 @@ class Frame:
             for k in g.keys():
                 if not isinstance(g[k], h5py.Dataset):
                     continue
-                a = np.asarray(g[k][()])
+                a = _checked(g[k])
                 if order is not None and a.ndim >= 1 and a.shape[0] == len(order):
                     a = a[order]
                 data[k] = a
@@ -288,7 +318,7 @@ class Frame:
         if missing:
             with self._h5() as f:
                 g = f["frames"][self.name]
-                raw = {k: np.asarray(g[k][()]) for k in missing}
+                raw = {k: _checked(g[k]) for k in missing}
             for k in missing:
                 self._cache[k] = self._finish(k, raw[k])
         return self

@@ -181,3 +181,26 @@ def test_table_columns_keep_their_kind_whatever_the_values(tmp_path):
     assert t["step"].dtype == np.int64 and t["grains"].dtype == np.int64 and t["contacts"].dtype == np.int64
     assert t["name"].dtype.kind == "U"
     assert list(t["step"]) == [0, 10]
+
+
+def test_a_damaged_frame_fails_its_checksum(tray_run, tmp_path):
+    """A frame dataset whose bytes changed on disk (one bit) raises ValueError naming it, as the
+    executable's reader does (its sum64 attribute); the undamaged ones still read."""
+    import shutil
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(tray_run.dir, damaged)
+    h5 = damaged / "granula.h5"
+    with h5py.File(h5, "r") as f:
+        name = sorted(f["frames"].keys())[-1]
+        offset = f["frames"][name]["velocity"].id.get_offset()
+    with open(h5, "r+b") as out:
+        out.seek(offset + 8 * 101)
+        byte = out.read(1)
+        out.seek(offset + 8 * 101)
+        out.write(bytes([byte[0] ^ 0x04]))
+    r = granula.open(str(damaged))
+    with pytest.raises(ValueError, match="velocity fails its checksum"):
+        r.frames[-1].velocity
+    assert np.array_equal(r.frames[-1].position, tray_run.frames[-1].position)
+    assert np.array_equal(r.frames[0].velocity, tray_run.frames[0].velocity)
