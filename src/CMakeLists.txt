@@ -64,7 +64,7 @@ granula_module(io
 target_link_libraries(granula_io PRIVATE tomlplusplus::tomlplusplus)
 
 granula_module(sim
-  SOURCES sim/out_dir.cpp sim/fixed.cpp sim/measure_run.cpp sim/measure_state.cpp sim/simulation.cpp sim/simulation_setup.cpp sim/simulation_measure.cpp sim/simulation_state.cpp sim/simulation_fixed.cpp sim/simulation_periodic.cpp sim/simulation_exits.cpp sim/exits.cpp sim/builder.cpp sim/builder_inside.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
+  SOURCES sim/out_dir.cpp sim/fixed.cpp sim/measure_run.cpp sim/measure_state.cpp sim/simulation.cpp sim/simulation_setup.cpp sim/simulation_measure.cpp sim/simulation_state.cpp sim/simulation_fixed.cpp sim/simulation_periodic.cpp sim/simulation_exits.cpp sim/exits.cpp sim/builder.cpp sim/builder_checks.cpp sim/builder_inside.cpp sim/builder_tray.cpp sim/builder_clumps.cpp
           sim/generators.cpp sim/feeder.cpp sim/run_control.cpp sim/runner.cpp sim/check.cpp
   DEPS io diagnostics)
 
