@@ -251,7 +251,9 @@ Measured<D> rank_invariance(const std::string& text, long long steps, bool metis
 /// The 3D bed on a floor that is a mesh: a 4 x 4 grid of squares (32 triangles) over the
 /// box's footprint at y = 0, written as an OBJ file; the box's own floor open.
 std::string bed_3d_mesh_floor() {
-  const std::string obj = (std::filesystem::temp_directory_path() / "granula_test_mesh_floor.obj").string();
+  const std::string obj =
+      (std::filesystem::temp_directory_path() / ("granula_test_mesh_floor_np" + std::to_string(world_size()) + ".obj"))
+          .string();
   if (world_rank() == 0) {
     std::ofstream f(obj);
     for (int i = 0; i <= 4; ++i)
@@ -548,7 +550,8 @@ double balance_residual(const char* integrator, double dt, double duration, cons
 }
 
 void energy_balance(const char* integrator) {
-  const fs::path base = fs::temp_directory_path() / ("granula_energy_" + std::string(integrator));
+  const fs::path base =
+      fs::temp_directory_path() / ("granula_energy_np" + std::to_string(world_size()) + "_" + integrator);
   const double fine = balance_residual(integrator, 2e-7, 0.02, (base / "fine").string());      // 10^5 steps
   const double coarse = balance_residual(integrator, 4e-7, 0.02, (base / "coarse").string());  // 5 10^4
   if (world_rank() != 0) return;

@@ -5,6 +5,7 @@
 // plate's friction against a translating plate moving at the contact point's velocity; a ball in
 // a rotating drum picking up the drum's speed.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cstdint>
 #include <cstdio>
@@ -30,9 +31,20 @@ struct Tri3 {
 };
 
 std::string tmp_path(const std::string& name) {
-  const auto dir = std::filesystem::temp_directory_path() / "granula_test_mesh";
-  std::filesystem::create_directories(dir);
-  return (dir / name).string();
+  // One directory a process, removed at its exit: ctest runs each test case as a process of
+  // its own, two at a time, and two cases write files of the same name (cube_fill.stl once
+  // raced).
+  struct Dir {
+    std::filesystem::path path =
+        std::filesystem::temp_directory_path() / ("granula_test_mesh_" + std::to_string(::getpid()));
+    Dir() { std::filesystem::create_directories(path); }
+    ~Dir() {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+  };
+  static const Dir dir;
+  return (dir.path / name).string();
 }
 
 void write_ascii(const std::string& path, const std::vector<Tri3>& t) {

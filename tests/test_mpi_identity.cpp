@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -440,7 +441,9 @@ void spring_identity(std::string text, long long steps) {
 /// settling_bed_3d with its open box as a mesh (10 triangles of an STL: the box without its
 /// top), turning slowly about the vertical axis through its centre (0.5 rad/s).
 std::string mesh_bin_3d() {
-  const std::string path = "/tmp/granula_mpi_identity_bin.stl";
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("granula_mpi_identity_bin_np" + std::to_string(world_size()) + ".stl"))
+          .string();
   if (world_rank() == 0) {
     std::ofstream f(path);
     auto c = [](int i) {
