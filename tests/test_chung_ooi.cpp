@@ -714,6 +714,50 @@ TEST(ChungOoi, TheTangentialDashpotDampsTheRockingAtItsRate) {
     }
 }
 
+TEST(ChungOoi, TheTangentialDashpotNeverPushesAlongTheSlip) {
+  // A ball (r 5 mm, 2500 kg/m^3, E 1e9 Pa, nu 0.3, restitution 0.5, mu 0.3) strikes a plane of
+  // its own material at 1 m/s, 80 and 60 degrees from the normal, under Hertz-Mindlin with the
+  // tangential dashpot, each Coulomb limit. The contact slides from its onset (tan 80 = 5.7 >
+  // 3.5 mu): friction opposes the slip throughout, so the tangential velocity never rises above
+  // its value at the impact and the spin never turns against the roll it is driven towards
+  // (the ball moves along +x on a floor of normal +z: w_y >= 0). Where the dashpot alone
+  // exceeded the cap, the truncation once stretched the spring backwards by c_t |u| / k_t while
+  // k_t ~ sqrt(delta) was small; as k_t grew the spring drove the ball: vx 0.98481 -> 0.98822,
+  // w_y -1.7 rad/s at 80 degrees (LIGGGHTS 3.8: vx only falls).
+  for (const char* integ : kIntegrators)
+    for (const char* limit : {"total", "elastic"})
+      for (const Real deg : {80.0, 60.0}) {
+        const Real a = deg * kPi / 180, vx0 = std::sin(a), vz0 = -std::cos(a);
+        const std::string text = std::string("[simulation]\ndimension = 3\ndt = 2.0e-7\nduration = 4.0e-4\n") +
+                                 "integrator = \"" + integ + "\"\ngravity = [0.0, 0.0, 0.0]\n" +
+                                 "[contact]\nnormal = \"hertz\"\nfriction = \"spring\"\ntangential_damping = true\n" +
+                                 "friction_limit = \"" + limit + "\"\n" +
+                                 "[[material]]\ndensity = 2500.0\nyoungs_modulus = 1.0e9\npoisson_ratio = 0.3\n" +
+                                 "restitution = 0.5\nfriction = 0.3\nshell = 0.05\n" +
+                                 "[[wall]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n" +
+                                 "[[particles]]\ngenerator = \"list\"\npositions = [[0.0, 0.0, 0.005002]]\n" +
+                                 "radius = 0.005\nvelocities = [[" + num(vx0) + ", 0.0, " + num(vz0) + "]]\n";
+        auto sim = sim::build_simulation<3>(io::parse_case_string(text, "oblique_td"));
+        sim->initialize();
+        Real vx_max = vx0, wy_min = 0, vx_end = vx0, wy_end = 0;
+        const auto& s = sim->store();
+        while (sim->time() < 4.0e-4) {
+          sim->step();
+          vx_max = std::max(vx_max, s.v[0](0));
+          wy_min = std::min(wy_min, s.w[0](1));
+          vx_end = s.v[0](0);
+          wy_end = s.w[0](1);
+        }
+        std::printf(
+            "[ measured ] %s, limit %s, %g degrees: vx %.6f -> %.6f (largest %.6f), w_y %.3f rad/s "
+            "(least %.3e)\n",
+            integ, limit, deg, vx0, vx_end, vx_max, wy_end, wy_min);
+        EXPECT_LE(vx_max, vx0 * (1 + 1e-12)) << integ << " " << limit << " " << deg;
+        EXPECT_GE(wy_min, -1e-9) << integ << " " << limit << " " << deg;
+        EXPECT_LT(vx_end, vx0 - 1e-3) << integ << " " << limit << " " << deg;  // (friction acted)
+      }
+}
+
 TEST(ChungOoi, TheCasesRunThroughTheirImpact) {
   // cases/chung_ooi/: each parses, builds and runs to its end, where its grains have met and
   // parted again without gaining kinetic energy (translation and rotation; the plane is fixed,

@@ -169,9 +169,14 @@ template <int D>
 /// limit of the stage: while a sliding contact unloads, that left the spring r |dF_e / dt| mu /
 /// k_t too long when it stuck again, a first-order error in the tangential impulse.) r = 0: the
 /// same bits as truncate_spring.
-/// With the tangential dashpot (ct = c_t > 0) the force capped is k_t y + c_t u: where it exceeds
-/// the limit, y becomes (F lim / |F| - c_t u) / k_t (LIGGGHTS' rule), so the next force starts
-/// from the cap.
+/// With the tangential dashpot (ct = c_t > 0) the force capped is F = k_t y + c_t u: where it
+/// exceeds the limit, F is scaled to it and the spring with it, y lim / |F|, so the spring never
+/// points against the force it caps. (LAMMPS' rule, y = (F lim / |F| - c_t u) / k_t, stretches the
+/// spring backwards wherever the dashpot alone exceeds the cap: at an oblique impact's onset
+/// under Hertz-Mindlin, where k_t ~ sqrt(delta) starts at zero, by c_t |u| / k_t. As k_t grew
+/// with the overlap that spring then pushed the grain along its slip: a ball striking a plane
+/// at 80 degrees gained 0.35 % of its tangential speed and spun backwards. LIGGGHTS caps the
+/// spring alone and adds the dashpot only while the contact sticks.)
 template <int D>
 [[gnu::always_inline]] inline void truncate_spring_at_stage(Real (&x)[3], const Real (&u)[3], Real r,
                                                             const Real (&n)[D], Real kt, Real lim, Real ct = 0) {
@@ -198,9 +203,9 @@ template <int D>
   if constexpr (D == 3) F2 = (F2 + F[1] * F[1]) + F[2] * F[2];
   const Real mag = std::sqrt(F2);
   const bool cut = (kt > 0) & (mag > lim);
-  const Real s_any = lim / mag, inv_kt = 1 / kt;
+  const Real s_any = lim / mag;
   for (int c = 0; c < K; ++c) {
-    const Real zc = cut ? (F[c] * s_any - ct * u[c]) * inv_kt : z[c];
+    const Real zc = cut ? z[c] * s_any : z[c];
     x[c] = (ct > 0 ? zc : y[c]) + d[c];
   }
 }
