@@ -178,6 +178,10 @@ Template<D> make_template(const std::string& name, int material, const AlignedVe
   }
   if (mass > 0) {
     T.inertia *= mass / T.mass;
+    // The members' masses too (each contact's dashpot and the stability check take them): a
+    // clump of 1e-12 kg whose members kept their density's masses was called stable at a step
+    // 5 000 times its critical one.
+    for (Real& mm : T.member_mass) mm *= mass / T.mass;
     T.mass = mass;
   }
   if (!inertia.empty()) {

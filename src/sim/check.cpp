@@ -244,7 +244,10 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
                                                             : c.materials[a].stiffness);
   // (in grain weights: the heaviest column over the heaviest grain)
   const Real layers = std::max<Real>(1, mmax > 0 ? gr.column_mass / mmax : 1);
-  const Real d_static = gr.column_mass * g / kmin;
+  // The normal law's exponent: F = k delta^p (linear 1, Hertz 3/2, the cone 2), so a load F
+  // overlaps by (F / k)^(1/p), and an impact at v stores 0.5 m_eff v^2 = k delta^(p+1) / (p + 1).
+  const Real p = c.contact.normal == "hertz" ? 1.5 : c.contact.normal == "cone" ? 2.0 : 1.0;
+  const Real d_static = std::pow(gr.column_mass * g / kmin, 1 / p);
   // The impact speed: the fastest of the walls, the grains' initial velocities, the feeders'
   // and a free fall over the bed's height (or the domain's, where it is given).
   Real vfeed = 0;
@@ -257,7 +260,8 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
   if (c.domain_min.size() > 1 && c.domain_max.size() > 1)
     height = std::max<Real>(height, c.domain_max[1] - c.domain_min[1]);
   const Real v_char = std::max({vwall, gr.vmax, vfeed, std::sqrt(2 * g * height)});
-  const Real d_dyn = v_char * std::sqrt(0.5 * mmax / kmin);
+  // (m_eff = m / 2: two of the heaviest grains; linear: v sqrt(m_eff / k))
+  const Real d_dyn = std::pow((p + 1) / 2 * 0.5 * mmax * v_char * v_char / kmin, 1 / (p + 1));
   Real smin = 1;
   for (const auto& m : c.materials) smin = std::min(smin, m.shell);
   const Real shell = smin * rmin;
@@ -271,9 +275,11 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
       out << "static: no free grain at the start; ";
     out << "impact at " << v_char << " m/s " << d_dyn << " m = " << d_dyn / shell << " shells (shell = " << shell
         << " m)\n";
-    // The stiffness that keeps such an impact within the shell: 0.5 m_eff v^2 = 0.5 k d^2 with
-    // m_eff = m / 2, as d_dyn takes it (two of the heaviest grains).
-    const Real k_shell = 0.5 * mmax * v_char * v_char / (shell * shell);
+    // The stiffness that keeps such an impact within the shell: 0.5 m_eff v^2 = k d^(p+1) / (p + 1)
+    // with m_eff = m / 2, as d_dyn takes it (two of the heaviest grains).
+    const Real k_shell = (p + 1) / 2 * 0.5 * mmax * v_char * v_char / std::pow(shell, p + 1);
+    // (k's unit: of F = k delta^p; from E and nu, k = (4/3) E* sqrt(R*) at the largest radius)
+    const std::string ku = p == 1 ? " N/m" : p == 2 ? " N/m^2" : " N/m^1.5";
     if (!c.departures.soft_contacts.empty()) {
       if (d_static > shell || d_dyn > shell)
         out << "             beyond the shell: the soft-contact regime, the case's choice ([departures] "
@@ -284,7 +290,7 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
       if (d_dyn > shell && d_dyn <= c.max_overlap * gr.rmax)
         out << "             an impact at that speed (the fastest wall, initial grain or feeder, or a fall over the "
                "height) would overlap beyond the shell: the rigid cores would meet (k >= "
-            << k_shell << " N/m keeps it within the shell, or declare [departures] soft_contacts)\n";
+            << k_shell << ku << " keeps it within the shell, or declare [departures] soft_contacts)\n";
     }
     // (The estimate is of the heaviest grain at the fastest speed on the softest material: an
     // upper bound, so an overlap of the whole radius is what fails the check, and one past the
@@ -293,12 +299,12 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
       std::ostringstream m;
       m << std::setprecision(3) << "an impact at " << v_char << " m/s overlaps grains by about " << d_dyn / gr.rmax
         << " x their radius (the blow-up guard stops a run at max_overlap = " << c.max_overlap
-        << "): raise k (>= " << k_shell << " N/m keeps it within the shell) or lower the speed";
+        << "): raise k (>= " << k_shell << ku << " keeps it within the shell) or lower the speed";
       fatal = m.str();
     } else if (d_dyn > c.max_overlap * gr.rmax) {
       out << "warning: an impact at " << v_char << " m/s may overlap grains by " << std::setprecision(3)
           << d_dyn / gr.rmax << " x their radius, past the blow-up guard's max_overlap = " << c.max_overlap
-          << ", which stops the run there; raise k (>= " << k_shell << " N/m keeps it within the shell)\n";
+          << ", which stops the run there; raise k (>= " << k_shell << ku << " keeps it within the shell)\n";
     }
   }
   // The regularised friction below v_eps is a viscous coupling of a sticking contact's slip;
@@ -422,6 +428,12 @@ bool print_verdict(const io::CaseConfig& c, const integrate::Mode& mode, const i
   if (rep.dt_critical > 0)
     out << "dt = " << c.dt << " s exceeds the critical step " << rep.dt_critical << " s; suggested dt = " << suggest
         << " s\n";
+  else if (mode.eta * c.dt > 1 && std::string(integrate::scheme_name(scheme)) != "verlet")
+    // (the viscosity itself beyond what the explicit stages follow: Verlet's kick takes it implicitly)
+    out << "the viscosity eta = " << mode.eta << " 1/s is too strong for " << integrate::scheme_name(scheme)
+        << "'s explicit stages at dt = " << c.dt << " s (eta dt = " << mode.eta * c.dt
+        << "): lower the material's viscosity, take a step of " << 1 / mode.eta
+        << " s or less, or integrator = \"verlet\" (its kick takes the viscosity implicitly)\n";
   else  // (no step is stable: a smaller one only slows the growth)
     out << integrate::scheme_name(scheme) << " amplifies this undamped contact by " << rep.growth_per_contact
         << " a contact time, x " << run_growth

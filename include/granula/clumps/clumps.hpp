@@ -77,7 +77,8 @@ struct Template {
   Real extent = 0;                   ///< largest |offset| + radius (bounding sphere)
   Mat<D> axes = Mat<D>::Identity();  ///< principal axes in the input frame (columns, det +1)
   Vec<D> com = Vec<D>::Zero();       ///< centre of mass in the input frame
-  std::vector<Real> member_mass;     ///< each member's mass as a single ball (dashpots, stability)
+  std::vector<Real>
+      member_mass;  ///< each member's mass as a single ball (dashpots, stability), scaled with a given mass
   int grid = 0;                      ///< columns per axis of the converged integral (0: exact sums)
   Real volume = 0;                   ///< of the union (2D: the mass / density)
   std::size_t size() const { return radius.size(); }
