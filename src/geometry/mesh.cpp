@@ -308,30 +308,60 @@ void read_binary_stl(const std::string& path, const std::string& bytes, Soup& s)
 }
 
 void read_ascii_stl(const std::string& path, const std::string& bytes, Soup& s) {
+  // solid (facet normal .. / outer loop / vertex x3 / endloop / endfacet)* endsolid, possibly
+  // several solids: a keyword out of its place, or a file that ends before its 'endsolid'
+  // (cut short: a copy or a download that stopped), is an error with its line.
   std::istringstream in(bytes);
   std::string line;
   int lineno = 0, corners = 0;
+  enum class At { Outside, Solid, Facet, Loop, FacetEnd } at = At::Outside;
   Vec<3> p[3];
   auto fail = [&](const std::string& why) { throw InputError(path, lineno, "", why); };
+  auto expect = [&](bool ok, const std::string& word, const char* where) {
+    if (!ok) fail("'" + word + "' " + where);
+  };
   while (std::getline(in, line)) {
     ++lineno;
     std::istringstream ls(line);
     std::string word;
     if (!(ls >> word)) continue;
-    if (word == "vertex") {
+    if (word == "solid") {
+      expect(at == At::Outside, word, "inside a solid (its 'endsolid' is missing)");
+      at = At::Solid;
+    } else if (word == "facet") {
+      expect(at == At::Solid, word,
+             at == At::Outside ? "before 'solid'" : "inside a facet (its 'endfacet' is missing)");
+      at = At::Facet;
+    } else if (word == "outer") {
+      expect(at == At::Facet, word, "outside a facet, or a second loop in one");
+      at = At::Loop;
+    } else if (word == "vertex") {
+      expect(at == At::Loop, word, "outside an 'outer loop'");
       if (corners == 3) fail("a facet with more than three vertices (STL facets are triangles)");
       double a, b, c;
       if (!(ls >> a >> b >> c)) fail("'vertex' needs three numbers");
       p[corners++] = Vec<3>(a, b, c);
     } else if (word == "endloop") {
+      expect(at == At::Loop, word, "without its 'outer loop'");
       if (corners != 3) fail("a facet with " + std::to_string(corners) + " vertices (STL facets are triangles)");
       s.add(p[0], p[1], p[2]);
       corners = 0;
-    } else if (word != "solid" && word != "facet" && word != "outer" && word != "endfacet" && word != "endsolid") {
+      at = At::FacetEnd;
+    } else if (word == "endfacet") {
+      expect(
+          at == At::FacetEnd, word,
+          at == At::Facet || at == At::Loop ? "before its loop's three vertices and 'endloop'" : "without its 'facet'");
+      at = At::Solid;
+    } else if (word == "endsolid") {
+      if (at == At::Facet || at == At::Loop || at == At::FacetEnd) fail("'endsolid' inside a facet");
+      expect(at == At::Solid, word, "without its 'solid'");
+      at = At::Outside;
+    } else {
       fail("'" + word + "' is not an ASCII STL keyword");
     }
   }
-  if (corners != 0) fail("the file ends inside a facet");
+  if (at == At::Facet || at == At::Loop || at == At::FacetEnd) fail("the file ends inside a facet");
+  if (at == At::Solid) fail("the file ends without 'endsolid' (cut short?)");
 }
 
 void read_obj(const std::string& path, const std::string& bytes, Soup& s) {

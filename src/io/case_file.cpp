@@ -371,7 +371,7 @@ void read_walls(Reader& top, CaseConfig& c, bool files) {
         if (files) r.fail("file", e.what());
       }
     }
-    w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true);
+    w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true, c.dt);
     if (w.type == "floor" && !w.holes.empty() && w.motion.rotation != "none")
       r.fail("motion", "a floor with holes cannot rotate (its holes are counted in its rest position)");
     r.finish();
@@ -386,7 +386,8 @@ void read_fixed(Reader& r, BlockCfg& b, const CaseConfig& c) {
   const bool moved = r.has("motion");
   if (held && moved)
     r.fail("motion", "a block is held (fixed = true) or moved by [particles.motion], not both: drop 'fixed'");
-  if (moved) b.motion = read_motion(r, "motion", c.dimension, c.file, detail::domain_extent(c), "the domain box", true);
+  if (moved)
+    b.motion = read_motion(r, "motion", c.dimension, c.file, detail::domain_extent(c), "the domain box", true, c.dt);
   b.fixed = held || moved;
   if (!b.fixed) return;
   const std::string what = held ? "fixed = true" : "[particles.motion]";

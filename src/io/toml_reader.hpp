@@ -386,8 +386,20 @@ inline double domain_extent(const CaseConfig& c) {
 /// A harmonic amplitude above max_amplitude (> 0: the extent of the domain, described by
 /// limit_what) is an input error: the wall would leave the set-up (and far enough out, its
 /// positions would lose the grains' size in rounding).
+/// dt > 0 (the case's step): a period shorter than kMinStepsPerPeriod steps is an input error
+/// (the step would sample the motion between its nodes: a wall at 1e9 Hz and 5e-6 s sat still at
+/// its nodes while its velocity, 6e8 m/s, entered the contacts and turned the blow-up guard off).
+inline constexpr double kMinStepsPerPeriod = 10;
 inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file,
-                             double max_amplitude = 0, const std::string& limit_what = "", bool rotation = false) {
+                             double max_amplitude = 0, const std::string& limit_what = "", bool rotation = false,
+                             double dt = 0) {
+  auto sampled = [dt](Reader& rd, const char* k, double period) {
+    if (dt > 0 && period < kMinStepsPerPeriod * dt)
+      rd.fail(k, "gives a period of " + format_number(period) + " s, fewer than " + format_number(kMinStepsPerPeriod) +
+                     " steps of dt = " + format_number(dt) +
+                     " s: the step cannot follow the motion (lower it, or dt to at most " +
+                     format_number(period / kMinStepsPerPeriod) + " s)");
+  };
   MotionCfg m;
   const toml::table* t = parent.table(key);
   if (!t) return m;
@@ -404,6 +416,7 @@ inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, co
       r.fail("amplitude", "is " + format_number(m.amplitude) + " m, larger than " + limit_what + " (" +
                               format_number(max_amplitude) + " m)");
     m.frequency = r.positive("frequency");
+    sampled(r, "frequency", 1 / m.frequency);
     m.phase = r.number("phase", 0);
   } else if (m.type == "linear") {
     m.velocity = r.vec("velocity", dim, true);
@@ -422,10 +435,12 @@ inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, co
       if (m.rotation == "constant") {
         if (!rr.has("omega")) rr.missing("omega");
         m.omega = rr.number("omega");
+        if (m.omega != 0) sampled(rr, "omega", 2 * 3.14159265358979323846 / std::abs(m.omega));
       } else {
         if (!rr.has("amplitude")) rr.missing("amplitude");
         m.rot_amplitude = rr.nonneg("amplitude", 0);
         m.rot_frequency = rr.positive("frequency");
+        sampled(rr, "frequency", 1 / m.rot_frequency);
       }
       m.rot_phase = rr.number("phase", 0);
       rr.finish();

@@ -13,6 +13,7 @@
 namespace granula::sim {
 
 using detail::allowed_overlap;
+using detail::check_grain_masses;
 using detail::check_grain_overlaps;
 using detail::position;
 using detail::require_memory;
@@ -480,6 +481,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
       for (int d = 0; d < D; ++d) g.x[static_cast<std::size_t>(d)] = x(d);
     }
   }
+  check_grain_masses(c, blocks);
   check_grain_overlaps(c, at_start.empty() ? blocks : at_start);
   std::vector<BlockGrains>().swap(at_start);
   check_periodic_reach<D>(c, blocks);

@@ -162,6 +162,39 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<BlockGrains
 /// run. The estimate (kGeneratedBytes a grain on every rank, kKeptBytes on the rank that keeps
 /// it) is of the set-up's peak; the check refuses only what exceeds the available memory.
 /// Collective (the ranks agree: a machine short of memory stops all).
+void check_grain_masses(const io::CaseConfig& c, const std::vector<BlockGrains>& blocks) {
+  const int dim = c.dimension;
+  for (std::size_t b = 0; b < blocks.size() && b < c.blocks.size(); ++b) {
+    const io::BlockCfg& blk = c.blocks[b];
+    const int mat = c.material_index(blk.material, blk.origin, "material");
+    const Real rho = c.materials[static_cast<std::size_t>(mat)].density;
+    const BlockGrains& g = blocks[b];
+    for (std::size_t k = 0; k < g.size(); ++k) {
+      const Real r = g.grains[k].radius;
+      const Real m = rho * grain_volume(dim, r, c.disk_thickness);
+      const Real J = inertia_factor(dim) * m * r * r;
+      Real v2 = 0, w2 = 0;
+      const Coords &vk = g.velocity(k), &wk = g.spin(k);
+      for (std::size_t d = 0; d < vk.size(); ++d) v2 += vk[d] * vk[d];
+      for (std::size_t d = 0; d < wk.size(); ++d) w2 += wk[d] * wk[d];
+      const Real e = 0.5 * m * v2 + 0.5 * J * w2;
+      if (std::isfinite(m) && m > 0 && std::isfinite(1 / m) && std::isfinite(J) && J > 0 && std::isfinite(e)) continue;
+      const bool mass = !(std::isfinite(m) && m > 0 && std::isfinite(1 / m) && std::isfinite(J) && J > 0);
+      const std::string what =
+          "grain " + std::to_string(k) + " (radius " + format_number(r) + " m) " +
+          (mass
+               ? "gets a mass of " + format_number(m) + " kg and a moment of inertia of " + format_number(J) + " kg m^2"
+               : "gets a kinetic energy of " + format_number(e) + " J (mass " + format_number(m) + " kg)") +
+          ": not a finite positive number";
+      if (mass && mat < static_cast<int>(c.material_lines.size()))
+        throw InputError(c.file, c.material_lines[static_cast<std::size_t>(mat)].density,
+                         "material[" + std::to_string(mat) + "].density",
+                         "is " + format_number(rho) + " kg/m^3: " + blk.origin.key + "'s " + what);
+      throw InputError(blk.origin.file, blk.origin.line, blk.origin.key, what + (mass ? "" : "; lower its speed"));
+    }
+  }
+}
+
 template <int D>
 void require_memory(const io::CaseConfig& c, const parallel::Domain<D>& dom) {
   double n = 0;
