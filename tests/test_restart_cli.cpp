@@ -35,6 +35,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "checkpoint_compare.hpp"
@@ -313,6 +314,44 @@ TEST_F(Restart, KillAtARandomMomentLeavesARestartableCheckpoint) {
   EXPECT_EQ(r.code, 0) << r.out;
 }
 
+TEST_F(Restart, AHangupOrABatchSystemsSignalWritesACheckpointToo) {
+  // A closed terminal or dropped ssh session (SIGHUP), the signals batch systems send ahead of a
+  // time limit (Slurm's --signal: SIGUSR1 by default) and the CPU-time limit end the run as
+  // SIGTERM does: a checkpoint after the step, exit 0. (SIGHUP once killed it, rc 129, its
+  // last flush's undo journal left behind.)
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  const fs::path c = write_case("tray.toml", text);
+  for (const auto& [sig, name] :
+       {std::pair{SIGHUP, "SIGHUP"}, std::pair{SIGUSR1, "SIGUSR1"}, std::pair{SIGXCPU, "SIGXCPU"}}) {
+    const std::string dir = std::string("run_") + name;
+    const fs::path log = tmp_ / (dir + ".log");
+    const pid_t pid = fork();
+    if (pid == 0) {
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+      ::chdir(tmp_.c_str());
+      std::freopen(log.c_str(), "w", stdout);
+      execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", dir.c_str(), "--no-progress",
+            static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    ASSERT_GT(pid, 0);
+    for (int i = 0; i < 400 && !fs::exists(tmp_ / dir / "granula.xdmf"); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(25));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    kill(pid, sig);
+    int st = 0;
+    waitpid(pid, &st, 0);
+    ASSERT_TRUE(WIFEXITED(st)) << name << ": killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+    EXPECT_EQ(WEXITSTATUS(st), 0) << name;
+    const std::string out = granula_test::slurp_file(log);
+    EXPECT_TRUE(contains(out, std::string("stopped by ") + name + " at step")) << out;
+    EXPECT_TRUE(fs::exists(tmp_ / dir / "checkpoint.h5")) << name << "\n" << out;
+    EXPECT_FALSE(fs::exists(tmp_ / dir / "granula.h5.undo.0")) << name;
+  }
+}
+
 TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {
   std::string text = granula_test::small_tray_case();
   text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
@@ -338,7 +377,7 @@ TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {
   ASSERT_TRUE(WIFEXITED(st)) << "killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
   EXPECT_EQ(WEXITSTATUS(st), 0);
   const std::string out = granula_test::slurp_file(log);
-  EXPECT_TRUE(contains(out, "stopped by a signal at step")) << out;
+  EXPECT_TRUE(contains(out, "stopped by SIGTERM at step")) << out;
   ASSERT_TRUE(fs::exists(tmp_ / "run" / "checkpoint.h5")) << out;
   // Continue to t = 0.1 (2 ranks), and compare with a straight run to 0.1.
   const std::smatch m = [&] {
@@ -402,7 +441,8 @@ TEST_F(Restart, ATooLargeStepStopsTheRunWithTheStableStep) {
     Result r = granula("run " + quote(c.string()) + " --out big" + std::to_string(ranks) + " --quiet", tmp_, ranks);
     EXPECT_EQ(r.code, 1) << r.out;
     EXPECT_TRUE(contains(r.out, "blew up at step")) << r.out;
-    EXPECT_TRUE(contains(r.out, "The stable step for rk2 is")) << r.out;
+    EXPECT_TRUE(contains(r.out, "The step is above the stable one for rk2, ")) << r.out;
+    EXPECT_FALSE(contains(r.out, "free flight")) << r.out;  // (the contacts threw it, not a fall)
   }
 }
 

@@ -467,7 +467,13 @@ std::size_t H5Writer::metadata_bytes() const {
 
 void H5Writer::flush() {
   if (file_ < 0) throw RunError("HDF5 output '" + h5_path_ + "': flush after close");
-  check(H5Fflush(file_, H5F_SCOPE_GLOBAL), h5_path_, "H5Fflush");
+  if (H5Fflush(file_, H5F_SCOPE_GLOBAL) < 0) {
+    // (A full disk: the flush stopped part way, and the undo journal holds what it overwrote.)
+    const std::string dir = std::filesystem::path(h5_path_).parent_path().string();
+    throw RunError("HDF5 output '" + h5_path_ + "': H5Fflush failed" + h5_detail() +
+                   "; the file may be left half flushed: `granula recover " + (dir.empty() ? "." : dir) +
+                   "` rolls it back to its last complete flush (a --restart from its checkpoint does so itself)");
+  }
   // The cache evicts nothing (open_file): past half its bound, the file is closed and opened
   // again, which empties it (every entry is clean now).
   const bool alone = H5Fget_obj_count(file_, H5F_OBJ_ALL | H5F_OBJ_LOCAL) == 1;  // (no open object)

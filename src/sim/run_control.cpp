@@ -25,7 +25,12 @@ volatile std::sig_atomic_t g_signal = 0;
 
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 
-struct sigaction g_old_term, g_old_int;
+/// The signals that end a run after its step, with a checkpoint: an interrupt and a
+/// termination, a closed terminal or dropped ssh session (SIGHUP), the user signals batch
+/// systems send ahead of a time limit (Slurm's --signal, PBS), and the CPU-time limit.
+constexpr int kStopSignals[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2, SIGXCPU};
+constexpr std::size_t kNStop = sizeof kStopSignals / sizeof kStopSignals[0];
+struct sigaction g_old[kNStop];
 
 template <int D>
 std::string vec_str(const Vec<D>& v) {
@@ -43,17 +48,33 @@ StopSignals::StopSignals() {
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = SA_RESTART;
-  sigaction(SIGTERM, &sa, &g_old_term);
-  sigaction(SIGINT, &sa, &g_old_int);
+  for (std::size_t k = 0; k < kNStop; ++k) sigaction(kStopSignals[k], &sa, &g_old[k]);
 }
 
 StopSignals::~StopSignals() {
-  sigaction(SIGTERM, &g_old_term, nullptr);
-  sigaction(SIGINT, &g_old_int, nullptr);
+  for (std::size_t k = 0; k < kNStop; ++k) sigaction(kStopSignals[k], &g_old[k], nullptr);
 }
 
 bool StopSignals::raised() { return g_signal != 0; }
 int StopSignals::which() { return g_signal; }
+const char* StopSignals::name(int sig) {
+  switch (sig) {
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGINT:
+      return "SIGINT";
+    case SIGHUP:
+      return "SIGHUP";
+    case SIGUSR1:
+      return "SIGUSR1";
+    case SIGUSR2:
+      return "SIGUSR2";
+    case SIGXCPU:
+      return "SIGXCPU";
+    default:
+      return "a signal";
+  }
+}
 
 // ---- the blow-up guard -------------------------------------------------------------------
 
@@ -213,9 +234,14 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
         o << " wall '" << w.name << "' (overlap " << delta / s.radius[g] << " r)";
         ++shown;
       }
-      if (shown == 0) {
+      const Real dt = sim.adaptive() ? sim.last_dt() : sim.dt();
+      if (shown == 0 && !s.x[g].allFinite()) {
+        o << " unknown (its position is not finite)";
+      } else if (shown == 0) {
         o << " none";
-        if (why_ == 2)  // too fast with nothing touching it: a free fall (or flight), not the contacts
+        if (critical_ > 0 && dt > critical_)  // (the contacts threw it: the step is unstable)
+          o << " (it left them at a step above the stable one, below)";
+        else if (why_ == 2)  // too fast with nothing touching it: a free fall (or flight), not the contacts
           o << " (nothing touches it: a grain in free flight, e.g. falling with nothing below it, is not a blow-up of "
                "the contacts; give it a wall to land on, or raise simulation.max_speed above the speed it reaches)";
       }
@@ -228,7 +254,11 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
   std::ostringstream m;
   m << std::setprecision(6) << "the integration blew up at step " << sim.step_count() << " (t = " << t
     << " s, dt = " << (sim.adaptive() ? sim.last_dt() : sim.dt()) << " s): " << first << ". ";
-  if (critical_ > 0)
+  const Real dt_now = sim.adaptive() ? sim.last_dt() : sim.dt();
+  if (critical_ > 0 && dt_now > critical_)
+    m << "The step is above the stable one for " << scheme_ << ", " << critical_
+      << " s, of the stiffest contact (`granula check` on the case)";
+  else if (critical_ > 0)
     m << "The stable step for " << scheme_ << " is " << critical_ << " s (`granula check` on the case)";
   else
     m << "Run `granula check` on the case for a stable step";

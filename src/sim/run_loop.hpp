@@ -263,7 +263,9 @@ class RunLoop {
       checkpoint();
       sum_.interrupted = true;
       if (rank_ == 0 && !o_.quiet)
-        log_ << (tty_ ? "\n" : "") << "stopped by a signal at step " << sim_.step_count() << " (t = " << sim_.time()
+        log_ << (tty_ ? "\n" : "") << "stopped by "
+             << (StopSignals::which() ? StopSignals::name(StopSignals::which()) : "a signal on another rank")
+             << " at step " << sim_.step_count() << " (t = " << sim_.time()
              << " s); continue with: granula run --restart " << sum_.checkpoint << "\n";
       return false;
     }

@@ -163,7 +163,7 @@ void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D
                               : "a frame every " + std::to_string(frame_stride) + " steps")
       << "\n"
       << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
-      << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT only")
+      << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT/SIGHUP/SIGUSR1 only")
       << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
       << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
       << sum.out_dir << "/checkpoint.h5\n";

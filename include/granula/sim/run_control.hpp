@@ -1,5 +1,5 @@
-// granula::sim — run control for the runner: stop signals (SIGTERM / SIGINT end the run
-// after the current step, with a checkpoint), the per-step blow-up guard (non-finite state,
+// granula::sim — run control for the runner: stop signals (SIGTERM, SIGINT, SIGHUP, SIGUSR1/2,
+// SIGXCPU end the run after the current step, with a checkpoint), the per-step blow-up guard (non-finite state,
 // overlaps, speeds), and the glue between a Simulation and a checkpoint file.
 // Depends on: io, sim.
 #pragma once
@@ -15,8 +15,8 @@
 
 namespace granula::sim {
 
-/// Installs handlers for SIGTERM and SIGINT that only set a flag (a sig_atomic_t); the
-/// previous handlers come back when the object goes. One at a time.
+/// Installs handlers for SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2 and SIGXCPU that only set a
+/// flag (a sig_atomic_t); the previous handlers come back when the object goes. One at a time.
 class StopSignals {
  public:
   StopSignals();
@@ -25,6 +25,7 @@ class StopSignals {
   StopSignals& operator=(const StopSignals&) = delete;
   static bool raised();  ///< a signal arrived on this rank
   static int which();    ///< the last signal number (0: none)
+  static const char* name(int sig);  ///< "SIGTERM", ... ("a signal" for another)
 };
 
 /// The stiffest contact's frequency must be one a step can resolve (below 1e15 rad/s, finite):
