@@ -258,12 +258,18 @@ TEST_F(Cli, TheOutputRecordsTheCaseFileForItsRelativePaths) {
 }
 
 // generator = "file" on a granula output: the next run starts from the last frame's grains
-// (positions, radii, velocities, spins bit for bit, in the frame's row order; the new run
-// numbers them 0..N-1 in that order), here also on two ranks.
+// (positions, radii, velocities, spins bit for bit; the new run numbers them 0..N-1 in the
+// order of their old ids, so here, where the earlier run kept all 8, each keeps its id),
+// here also on two ranks; the frame is one that two ranks wrote (its rows in their order).
 TEST_F(Cli, ARunStartsFromTheLastFrameOfAnother) {
   const fs::path c = write("tiny.toml", tiny_case("1e-5"));
-  Result r = granula("run " + quote(c.string()) + " --steps 30 --quiet --out o", tmp_);
-  ASSERT_EQ(r.code, 0) << r.out;
+  {  // (two ranks write the frame: its rows in their slabs' order)
+    const std::string cmd = "cd " + quote(tmp_.string()) +
+                            " && OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun --allow-run-as-root "
+                            "--oversubscribe -np 2 " +
+                            quote(kExe) + " run " + quote(c.string()) + " --steps 30 --quiet --out o 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  }
   std::string next = tiny_case("1e-5");
   const std::size_t a = next.find("[[particles]]"), b = next.find("[output]");
   next.replace(a, b - a, "[[particles]]\ngenerator = \"file\"\nfile = \"o/granula.h5\"\n\n");
@@ -282,16 +288,22 @@ TEST_F(Cli, ARunStartsFromTheLastFrameOfAnother) {
     ASSERT_EQ(pclose(pipe), 0) << out;
     const granula::io::H5In was((tmp_ / "o" / "granula.h5").string()), now((tmp_ / "p" / "granula.h5").string());
     const std::string last = "/frames/" + was.frames().back() + "/", first = "/frames/" + now.frames().front() + "/";
-    const auto id = now.ints(first + "id");
+    const auto id = now.ints(first + "id"), old_id = was.ints(last + "id");
     ASSERT_EQ(id.size(), 8u);
+    ASSERT_EQ(old_id.size(), 8u);
+    auto row_of = [&](std::int64_t g) {  // the old frame's row of the grain of id g
+      return static_cast<std::size_t>(std::find(old_id.begin(), old_id.end(), g) - old_id.begin());
+    };
     for (const char* f : {"position", "velocity", "angular_velocity", "radius"}) {
       int cw = 0, cn = 0;
       const auto vw = was.doubles(last + f, &cw), vn = now.doubles(first + f, &cn);
       ASSERT_EQ(cw, cn) << f;
       ASSERT_EQ(vw.size(), vn.size()) << f;
-      for (std::size_t k = 0; k < id.size(); ++k)  // grain id[k] is row id[k] of the old frame
-        for (int d = 0; d < cn; ++d)
-          EXPECT_EQ(vn[k * cn + d], vw[static_cast<std::size_t>(id[k]) * cw + d]) << f << " of grain " << id[k];
+      for (std::size_t k = 0; k < id.size(); ++k) {  // grain id[k] is the old grain id[k]
+        const std::size_t row = row_of(id[k]);
+        ASSERT_LT(row, old_id.size()) << "no grain " << id[k] << " in the old frame";
+        for (int d = 0; d < cn; ++d) EXPECT_EQ(vn[k * cn + d], vw[row * cw + d]) << f << " of grain " << id[k];
+      }
     }
   }
 }

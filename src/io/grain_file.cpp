@@ -12,10 +12,13 @@
 // continued from the grains of another, e.g. a settled bed) or a file with the datasets
 // position (N x D), radius (N), and optionally velocity (N x D), angular_velocity (N x 1 or 3)
 // at its root.
+#include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <fstream>
+#include <numeric>
 #include <string>
 #include <vector>
 
@@ -187,6 +190,30 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
         h.bad("'" + g + "radius' row " + std::to_string(i) + ": must be > 0");
   } else if (b.size.radius <= 0) {
     h.bad("no dataset '" + g + "radius', and the block gives no 'radius'");
+  }
+  // A granula frame's rows in the order of their ids (the frame's own order is its writers':
+  // it depends on the rank count of the run that wrote it): the grains take their new ids in
+  // the old ones' order, the same ids where that run kept every grain and this block is the
+  // case's first.
+  if (h.exists(g + "id")) {
+    const std::vector<std::int64_t> id = h.ints(g + "id");
+    if (id.size() != n)
+      h.bad("'" + g + "id' has " + std::to_string(id.size()) + " values for " + std::to_string(n) + " positions");
+    std::vector<std::size_t> order(n);
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t c) { return id[a] < id[c]; });
+    auto permute = [&](std::vector<double>& v) {
+      if (v.empty()) return;
+      const std::size_t w = v.size() / n;
+      std::vector<double> out(v.size());
+      for (std::size_t r = 0; r < n; ++r)
+        for (std::size_t k = 0; k < w; ++k) out[r * w + k] = v[order[r] * w + k];
+      v.swap(out);
+    };
+    permute(b.file_x);
+    permute(b.file_v);
+    permute(b.file_w);
+    if (b.radii.size() == n) permute(b.radii);
   }
 }
 
