@@ -3,6 +3,7 @@
 Each helper takes a Frame of granula.open(...) or plain arrays. Lengths in metres, as the
 output. The definitions, and how edges are handled, are in python/README.md.
 """
+import warnings
 from collections import namedtuple
 
 import numpy as np
@@ -260,7 +261,7 @@ def coordination_number(frame, walls=False, rattlers=True, min_contacts=None, mi
     fewest that hold a frictional grain in place) are removed, then again those that fall
     below it after their neighbours' removal, until none is left (as in Silbert et al. 2002);
     Z is the mean over the grains that remain, counting only contacts among them.
-    Returns a float (nan when no grain is left)."""
+    Returns a float (nan, with a RuntimeWarning, when no grain is left)."""
     c = _contacts(frame)
     ids = np.asarray(frame.id, dtype=np.int64)
     if rattlers:
@@ -283,6 +284,14 @@ def coordination_number(frame, walls=False, rattlers=True, min_contacts=None, mi
         alive = alive[n >= need]
         inside = np.isin(i, alive) & ((j < 0) | np.isin(j, alive))
         i, j = i[inside], j[inside]
+    if not len(n):
+        warnings.warn(
+            "coordination_number: removing the rattlers (grains with fewer than %d contacts, again and again "
+            "as their neighbours go) left no grain, so Z is nan; a loose or frictional bed may hold no such "
+            "core: give min_contacts (e.g. %d) or rattlers=True" % (need, max(need - 1, 1)),
+            RuntimeWarning,
+            stacklevel=2,
+        )
     return float(np.mean(n)) if len(n) else float("nan")
 
 

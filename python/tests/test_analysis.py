@@ -234,7 +234,8 @@ def test_coordination_without_rattlers():
     # D + 1 = 3 by default: the walled lattice's corners have 2 + 2 = 4, so it stays whole.
     assert granula.coordination_number(f, walls=True, rattlers=False) == 4.0
     # Without the walls the lattice itself unravels from its corners (k-core of 3 is empty).
-    assert math.isnan(granula.coordination_number(f, walls=False, rattlers=False))
+    with pytest.warns(RuntimeWarning, match="left no grain"):
+        assert math.isnan(granula.coordination_number(f, walls=False, rattlers=False))
 
 
 def test_coordination_min_force():
