@@ -368,7 +368,46 @@ void read_walls(Reader& top, CaseConfig& c, bool files) {
       } catch (const InputError& e) {
         // A stored case read back without its files (render: grains = false) keeps the wall
         // without its triangles where the file is not beside the output.
-        if (files) r.fail("file", e.what());
+        if (files) {
+          // A mesh that is sound as given but not once placed (a scale of 1e-300 makes every
+          // triangle degenerate): the placement's key is at fault, not the file.
+          const bool placed = w.scale != 1 || !w.translate.empty() || !w.rotate.empty();
+          bool sound = false;
+          if (placed) try {
+              sound = geometry::load_mesh(w.file, {}) != nullptr;
+            } catch (const InputError&) {
+            }
+          if (sound)
+            r.fail(w.scale != 1        ? "scale"
+                   : !w.rotate.empty() ? "rotate"
+                                       : "translate",
+                   "the mesh '" + w.file + "' is sound as given, but not once placed: " + e.what());
+          r.fail("file", e.what());
+        }
+      }
+    }
+    // An unbounded wall across a periodic axis: its grains' images, one period away, would meet
+    // them through it (a box whose faces lay on the periodic boundaries ran, each grain seeing
+    // the wall and its neighbours' images behind it). Finite walls may cross the boundary.
+    for (int k : c.periodic) {
+      const char axis = static_cast<char>('x' + k);
+      if (w.type == "box") {
+        for (const char* sign : {"-", "+"}) {
+          const std::string face = sign + std::string(1, axis);
+          if (std::find(w.open.begin(), w.open.end(), face) == w.open.end())
+            r.fail(w.open.empty() ? "type" : "open",
+                   "the box closes its face '" + face + "' across the periodic axis " + std::string(1, axis) +
+                       " (simulation.periodic): open both (open = [\"-" + std::string(1, axis) + "\", \"+" +
+                       std::string(1, axis) + "\"]) or drop the axis from periodic");
+        }
+      } else if (w.type == "plane" || w.type == "line") {
+        double n2 = 0;
+        for (double a : w.normal) n2 += a * a;
+        if (std::abs(w.normal[static_cast<std::size_t>(k)]) > 1e-12 * std::sqrt(n2))
+          r.fail("normal", "has a component along the periodic axis " + std::string(1, axis) + ": an unbounded " +
+                               w.type +
+                               " across a periodic axis would part each grain from its "
+                               "own images; give it a normal across the periodic axes, or use a finite wall");
       }
     }
     w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true, c.dt);

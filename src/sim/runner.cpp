@@ -174,6 +174,10 @@ void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D
           << " s), its region holds at most " << feeders[f].capacity() << ": each batch inserts at most "
           << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
           << " a batch (the rest is inserted as the region empties)\n";
+  for (std::size_t f = 0; f < c.feeders.size(); ++f)
+    if (c.feeders[f].start >= t_end)
+      log << "warning: feeder[" << f << "] starts at t = " << format_number(c.feeders[f].start)
+          << " s, at or after this run's end (t = " << format_number(t_end) << " s): it inserts nothing\n";
 }
 
 /// Several ranks (collective): the loop's halo share, balance and ghost counters since stats0.
