@@ -413,6 +413,39 @@ TEST_F(Cli, CheckCountsAClumpFeedersMembers) {
   EXPECT_LT(c_fed, 0.1 * c_big);
 }
 
+TEST_F(Cli, CheckPrintsAClumpsMassAndMoments) {
+  // Two touching balls (r 0.002 m, 1000 kg/m^3: members of m = 4/3 pi r^3 rho each) as a rigid
+  // dipole: mass 2 m, principal moments 2 (2/5) m r^2 about its axis and 2 ((2/5) m r^2 + m r^2)
+  // across it; with mass = 1e-5 kg given, the moments scale with it (as the members' masses).
+  const double r = 0.002, m = 4.0 / 3.0 * 3.14159265358979323846 * r * r * r * 1000.0;
+  for (const bool given : {false, true}) {
+    SCOPED_TRACE(given ? "mass given" : "from the density");
+    const std::string text = tiny_case("1e-5") +
+                             "\n[[clump]]\nname = \"dip\"\ndipole = { radii = [0.002, 0.002], distance = 0.004 }\n" +
+                             (given ? "mass = 1.0e-5\n" : "") +
+                             "\n[[particles]]\ngenerator = \"random\"\ncount = 1\nclump = \"dip\"\n"
+                             "region = { min = [0.01, 0.06, 0.01], max = [0.09, 0.09, 0.09] }\n";
+    const Result res = granula("check " + quote(write("dip.toml", text).string()), tmp_);
+    ASSERT_EQ(res.code, 0) << res.out;
+    const std::smatch mt = [&] {
+      std::smatch mm;
+      static const std::regex re(
+          "clump:       dip: 2 members, mass ([0-9.e+-]+) kg, principal moments ([0-9.e+-]+), "
+          "([0-9.e+-]+), ([0-9.e+-]+) kg m\\^2");
+      std::regex_search(res.out, mm, re);
+      return mm;
+    }();
+    ASSERT_FALSE(mt.empty()) << res.out;
+    const double scale = given ? 1.0e-5 / (2 * m) : 1;
+    const double mass = std::stod(mt[1]), axial = std::stod(mt[2]), across = std::stod(mt[3]),
+                 across2 = std::stod(mt[4]);
+    EXPECT_NEAR(mass, 2 * m * scale, 1e-4 * mass);  // (five digits printed)
+    EXPECT_NEAR(axial, 2 * 0.4 * m * r * r * scale, 1e-4 * axial);
+    EXPECT_NEAR(across, 2 * (0.4 * m * r * r + m * r * r) * scale, 1e-4 * across);
+    EXPECT_NEAR(across2, across, 1e-4 * across);
+  }
+}
+
 TEST_F(Cli, AFeederOnlyCaseKeepsAnAutomaticSkin) {
   // No grains at the start: the skin comes from the fed grains (0.3 r), not a degenerate one
   // that would rebuild the lists at every step.

@@ -173,6 +173,12 @@ void print_scene(const io::CaseConfig& c, Simulation<D>& sim, const GrainRanges&
     out << "fixed:       " << sim.fixed().size() << " of them in " << sim.fixed().groups().size()
         << " blocks (held, or moved by a law at up to " << sim.fixed().max_speed()
         << " m/s; infinitely heavy, their mass left out above)\n";
+  if (sim.clumps())  // each template's rigid-body figures (the grains' masses above are its members')
+    for (const auto& t : sim.clumps()->templates) {
+      out << "clump:       " << t.name << ": " << t.size() << " members, mass " << t.mass << " kg, principal moments";
+      for (int a = 0; a < kAngDim<D>; ++a) out << (a ? ", " : " ") << t.inertia(a);
+      out << " kg m^2, bounding radius " << t.extent << " m\n";
+    }
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
     if (c.feeders[f].clump.empty())
       out << "feeder " << f << ":    radius " << min_radius(c.feeders[f].size) << " .. "
