@@ -105,6 +105,20 @@ class Restart : public ::testing::Test {
     std::ofstream(p) << text;
     return p;
   }
+  /// `granula run CASE --out OUT --no-progress` started in tmp_, its stdout into log; its pid.
+  pid_t start_run(const fs::path& c, const std::string& out, const fs::path& log) const {
+    const pid_t pid = fork();
+    if (pid == 0) {
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
+      ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
+      ::chdir(tmp_.c_str());
+      std::freopen(log.c_str(), "w", stdout);
+      execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", out.c_str(), "--no-progress",
+            static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    return pid;
+  }
   fs::path tmp_;
 };
 
@@ -326,16 +340,7 @@ TEST_F(Restart, AHangupOrABatchSystemsSignalWritesACheckpointToo) {
        {std::pair{SIGHUP, "SIGHUP"}, std::pair{SIGUSR1, "SIGUSR1"}, std::pair{SIGXCPU, "SIGXCPU"}}) {
     const std::string dir = std::string("run_") + name;
     const fs::path log = tmp_ / (dir + ".log");
-    const pid_t pid = fork();
-    if (pid == 0) {
-      ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
-      ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-      ::chdir(tmp_.c_str());
-      std::freopen(log.c_str(), "w", stdout);
-      execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", dir.c_str(), "--no-progress",
-            static_cast<char*>(nullptr));
-      _exit(127);
-    }
+    const pid_t pid = start_run(c, dir, log);
     ASSERT_GT(pid, 0);
     for (int i = 0; i < 400 && !fs::exists(tmp_ / dir / "granula.xdmf"); ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(25));
@@ -357,15 +362,7 @@ TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {
   text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
   const fs::path c = write_case("tray.toml", text);
   const fs::path log = tmp_ / "run.log";
-  const pid_t pid = fork();
-  if (pid == 0) {
-    ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
-    ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
-    ::chdir(tmp_.c_str());
-    std::freopen(log.c_str(), "w", stdout);
-    execl(kExe.c_str(), kExe.c_str(), "run", c.c_str(), "--out", "run", "--no-progress", static_cast<char*>(nullptr));
-    _exit(127);
-  }
+  const pid_t pid = start_run(c, "run", log);
   ASSERT_GT(pid, 0);
   // Wait for a few frames, then ask it to stop.
   for (int i = 0; i < 400 && !fs::exists(tmp_ / "run" / "granula.xdmf"); ++i)
