@@ -423,7 +423,7 @@ TEST(BadCases, PlacementAndSmallFaultsSayWhatIsWrong) {
       {"fixed_with_velocity.toml", "cannot go with fixed = true: a fixed grain's velocity is its law's"},
       {"fixed_and_motion.toml", "moved by [particles.motion], not both"},
       {"fixed_angular_velocities.toml", "cannot go with [particles.motion]: a fixed grain's velocity is its law's"},
-      {"departures_dashpot_without_one.toml", "declares a dashpot, but no material has one"},
+      {"departures_dashpot_without_one.toml", "declares a dashpot, but no material or [[pair]] has one"},
       {"departures_empty_evidence.toml", "expected the evidence for this departure"},
       {"memory_too_many_grains.toml", "grains need about"},
       {"fixed_motion_phase_overlap.toml", "overlaps grain 0 of particles[0] at (0, 0.00285, 0) by 0.00115 m"},

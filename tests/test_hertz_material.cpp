@@ -164,3 +164,76 @@ TEST(HertzMaterial, RestitutionIsTheOneGivenAtEverySpeed) {
         EXPECT_NEAR(im.restitution, e, 2e-3) << (wall ? "wall" : "pair") << " v " << v;
       }
 }
+
+namespace {
+/// Two balls of materials a (restitution 0.9, mu 0.2) and b (0.5, mu 0.6) meeting head-on at
+/// 1 m/s under LAW, with PAIR appended to the case; the restitution of their impact and the
+/// pair table's friction and damping ratio.
+struct PairImpact {
+  Real e, mu, zeta;
+};
+PairImpact pair_impact(const std::string& law, const std::string& pair) {
+  const bool hertz = law == "hertz";
+  const std::string mat = hertz ? "youngs_modulus = 1.0e8\npoisson_ratio = 0.3\n" : "stiffness = 1.0e4\n";
+  const std::string text = "[simulation]\ndimension = 3\ndt = " + std::string(hertz ? "2.0e-7" : "1.0e-6") +
+                           "\nduration = 0.01\nintegrator = \"verlet\"\ngravity = [0.0, 0.0, 0.0]\n"
+                           "[contact]\nnormal = \"" +
+                           law +
+                           "\"\nfriction = \"regularized\"\n"
+                           "[[material]]\nname = \"a\"\ndensity = 2500.0\n" +
+                           mat +
+                           "restitution = 0.9\nfriction = 0.2\n"
+                           "[[material]]\nname = \"b\"\ndensity = 2500.0\n" +
+                           mat + "restitution = 0.5\nfriction = 0.6\n" + pair +
+                           "[[particles]]\ngenerator = \"list\"\nmaterial = \"a\"\nradius = 0.005\n"
+                           "positions = [[0.0, 0.0, 0.0]]\nvelocities = [[0.5, 0.0, 0.0]]\n"
+                           "[[particles]]\ngenerator = \"list\"\nmaterial = \"b\"\nradius = 0.005\n"
+                           "positions = [[0.0101, 0.0, 0.0]]\nvelocities = [[-0.5, 0.0, 0.0]]\n";
+  auto sim = sim::build_simulation<3>(io::parse_case_string(text, "pair_impact"));
+  sim->initialize();
+  const auto& s = sim->store();
+  auto rel = [&] {
+    const std::size_t a = s.id[0] == 0 ? 0 : 1, b = 1 - a;
+    return s.v[b](0) - s.v[a](0);
+  };
+  const Real before = rel();
+  for (int k = 0; k < 10000; ++k) sim->step();
+  const auto& p = sim->pairs()(0, 1);
+  return {-rel() / before, p.mu, p.zeta};
+}
+}  // namespace
+
+TEST(HertzMaterial, APairsOwnRestitutionAndFrictionReplaceTheMeans) {
+  // [[pair]] (LIGGGHTS' peratomtypepair values): a pair of materials meets with its own
+  // restitution and friction. Without it the pair takes the means: mu 0.4, and the mean of the
+  // materials' damping ratios (e 0.9 and 0.5 meet at about 0.674 under the linear law).
+  for (const std::string law : {"linear", "hertz"}) {
+    SCOPED_TRACE(law);
+    const PairImpact mean = pair_impact(law, "");
+    const PairImpact own =
+        pair_impact(law, "[[pair]]\nmaterials = [\"b\", \"a\"]\nrestitution = 0.7\nfriction = 0.35\n");
+    std::printf("[ measured ] %s: e %.5f from the means (mu %.3f), %.5f with [[pair]] restitution 0.7 (mu %.3f)\n",
+                law.c_str(), mean.e, mean.mu, own.e, own.mu);
+    EXPECT_NEAR(mean.mu, 0.4, 1e-15);
+    EXPECT_NEAR(own.mu, 0.35, 1e-15);
+    EXPECT_GT(std::abs(mean.e - 0.7), 0.02);  // (the means differ from the pair's value)
+    EXPECT_NEAR(own.e, 0.7, 2e-3);            // (the step's error in the dashpot)
+    EXPECT_NEAR(own.zeta, contact::zeta_for_restitution(contact::normal_law(law), 0.7), 1e-15);
+  }
+  // Refused: an unknown material, a pair given twice, a pair that sets nothing.
+  auto error_of = [](const std::string& pair) {
+    try {
+      (void)pair_impact("linear", pair);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error_of("[[pair]]\nmaterials = [\"a\", \"c\"]\nfriction = 0.3\n").find("no material named 'c'"),
+            std::string::npos);
+  EXPECT_NE(error_of("[[pair]]\nmaterials = [\"a\", \"b\"]\nfriction = 0.3\n[[pair]]\nmaterials = [\"b\", \"a\"]\n"
+                     "friction = 0.3\n")
+                .find("given twice"),
+            std::string::npos);
+  EXPECT_NE(error_of("[[pair]]\nmaterials = [\"a\", \"b\"]\n").find("changes nothing"), std::string::npos);
+}

@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -106,9 +107,13 @@ class Restart : public ::testing::Test {
     return p;
   }
   /// `granula run CASE --out OUT --no-progress` started in tmp_, its stdout into log; its pid.
-  pid_t start_run(const fs::path& c, const std::string& out, const fs::path& log) const {
+  /// The stop signals start at their defaults (ctest itself may run under nohup), SIGHUP
+  /// ignored where ignore_hup (as nohup starts a run).
+  pid_t start_run(const fs::path& c, const std::string& out, const fs::path& log, bool ignore_hup = false) const {
     const pid_t pid = fork();
     if (pid == 0) {
+      for (int sig : {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2, SIGXCPU}) std::signal(sig, SIG_DFL);
+      if (ignore_hup) std::signal(SIGHUP, SIG_IGN);
       ::setenv("OMPI_ALLOW_RUN_AS_ROOT", "1", 1);
       ::setenv("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1", 1);
       ::chdir(tmp_.c_str());
@@ -334,7 +339,7 @@ TEST_F(Restart, AHangupOrABatchSystemsSignalWritesACheckpointToo) {
   // SIGTERM does: a checkpoint after the step, exit 0. (SIGHUP once killed it, rc 129, its
   // last flush's undo journal left behind.)
   std::string text = granula_test::small_tray_case();
-  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 500.0");  // (it cannot end before the signal)
   const fs::path c = write_case("tray.toml", text);
   for (const auto& [sig, name] :
        {std::pair{SIGHUP, "SIGHUP"}, std::pair{SIGUSR1, "SIGUSR1"}, std::pair{SIGXCPU, "SIGXCPU"}}) {
@@ -355,6 +360,31 @@ TEST_F(Restart, AHangupOrABatchSystemsSignalWritesACheckpointToo) {
     EXPECT_TRUE(fs::exists(tmp_ / dir / "checkpoint.h5")) << name << "\n" << out;
     EXPECT_FALSE(fs::exists(tmp_ / dir / "granula.h5.undo.0")) << name;
   }
+}
+
+TEST_F(Restart, ARunUnderNohupOutlivesAHangup) {
+  // nohup starts a run with SIGHUP ignored so that it outlives its terminal: the run leaves it
+  // ignored (a hangup does nothing) and still stops, with a checkpoint, on SIGTERM.
+  std::string text = granula_test::small_tray_case();
+  text.replace(text.find("duration = 0.04"), 15, "duration = 500.0");  // (it cannot end before the signal)
+  const fs::path c = write_case("tray.toml", text);
+  const fs::path log = tmp_ / "nohup.log";
+  const pid_t pid = start_run(c, "run", log, true);
+  ASSERT_GT(pid, 0);
+  for (int i = 0; i < 400 && !fs::exists(tmp_ / "run" / "granula.xdmf"); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  kill(pid, SIGHUP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  int st = 0;
+  EXPECT_EQ(waitpid(pid, &st, WNOHANG), 0) << "the run ended on a hangup it was started to ignore";
+  kill(pid, SIGTERM);
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFEXITED(st)) << "killed by signal " << (WIFSIGNALED(st) ? WTERMSIG(st) : 0);
+  EXPECT_EQ(WEXITSTATUS(st), 0);
+  const std::string out = granula_test::slurp_file(log);
+  EXPECT_TRUE(contains(out, "stopped by SIGTERM at step")) << out;
+  EXPECT_FALSE(contains(out, "SIGHUP at step")) << out;
 }
 
 TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {

@@ -284,7 +284,7 @@ def coordination_number(frame, walls=False, rattlers=True, min_contacts=None, mi
         alive = alive[n >= need]
         inside = np.isin(i, alive) & ((j < 0) | np.isin(j, alive))
         i, j = i[inside], j[inside]
-    if not len(n):
+    if not len(n) and len(ids):
         warnings.warn(
             "coordination_number: removing the rattlers (grains with fewer than %d contacts, again and again "
             "as their neighbours go) left no grain, so Z is nan; a loose or frictional bed may hold no such "

@@ -272,6 +272,48 @@ void read_materials(Reader& top, CaseConfig& c) {
   }
 }
 
+/// [[pair]]: one pair of materials' own friction and restitution (or damping ratio), in place
+/// of the means of the two materials' (LIGGGHTS' peratomtypepair coefficientFriction and
+/// coefficientRestitution).
+void read_pairs(Reader& top, CaseConfig& c) {
+  auto pairs = top.tables("pair");
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    Reader r(*pairs[i], indexed("pair", i), c.file);
+    CaseConfig::PairCfg p;
+    p.origin = r.origin();
+    if (!r.has("materials")) r.missing("materials");
+    const std::vector<std::string> names = r.strings("materials");
+    if (names.size() != 2) r.fail("materials", "names two materials (the same one twice for its own pairs)");
+    int idx[2] = {0, 0};
+    for (int k = 0; k < 2; ++k) {
+      idx[k] = -1;
+      for (std::size_t m = 0; m < c.materials.size(); ++m)
+        if (c.materials[m].name == names[static_cast<std::size_t>(k)]) idx[k] = static_cast<int>(m);
+      if (idx[k] < 0) r.fail("materials", "no material named '" + names[static_cast<std::size_t>(k)] + "'");
+    }
+    p.a = idx[0];
+    p.b = idx[1];
+    for (const CaseConfig::PairCfg& q : c.pairs)
+      if ((q.a == p.a && q.b == p.b) || (q.a == p.b && q.b == p.a))
+        r.fail("materials", "the pair '" + names[0] + "', '" + names[1] + "' is given twice");
+    if (r.has("friction")) p.friction = r.nonneg("friction", 0);
+    if (r.has("restitution")) {
+      if (r.has("damping_ratio")) r.fail("restitution", "give restitution or damping_ratio, not both");
+      const Real e = r.positive("restitution");
+      if (e > 1) r.fail("restitution", "must be in (0, 1]");
+      p.damping_ratio = contact::zeta_for_restitution(contact::normal_law(c.contact.normal), e);
+    } else if (r.has("damping_ratio")) {
+      p.damping_ratio = r.nonneg("damping_ratio", 0);
+      if (p.damping_ratio >= 1) r.fail("damping_ratio", "must be < 1 (underdamped contact)");
+    }
+    if (p.friction < 0 && p.damping_ratio < 0)
+      r.fail("materials", "a [[pair]] gives friction, restitution or damping_ratio (else it changes nothing)");
+    r.finish();
+    if (p.damping_ratio > 0) c.contact.dashpot = true;
+    c.pairs.push_back(p);
+  }
+}
+
 /// [[wall]]: planes, lines, segments, rectangles, boxes, floors with holes, meshes.
 void read_walls(Reader& top, CaseConfig& c, bool files) {
   [[maybe_unused]] const int D = c.dimension;
@@ -410,7 +452,7 @@ void read_walls(Reader& top, CaseConfig& c, bool files) {
                                "own images; give it a normal across the periodic axes, or use a finite wall");
       }
     }
-    w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true, c.dt);
+    w.motion = read_motion(r, "motion", D, c.file, extent, extent_what, true, detail::motion_step(c));
     if (w.type == "floor" && !w.holes.empty() && w.motion.rotation != "none")
       r.fail("motion", "a floor with holes cannot rotate (its holes are counted in its rest position)");
     r.finish();
@@ -426,7 +468,8 @@ void read_fixed(Reader& r, BlockCfg& b, const CaseConfig& c) {
   if (held && moved)
     r.fail("motion", "a block is held (fixed = true) or moved by [particles.motion], not both: drop 'fixed'");
   if (moved)
-    b.motion = read_motion(r, "motion", c.dimension, c.file, detail::domain_extent(c), "the domain box", true, c.dt);
+    b.motion = read_motion(r, "motion", c.dimension, c.file, detail::domain_extent(c), "the domain box", true,
+                           detail::motion_step(c));
   b.fixed = held || moved;
   if (!b.fixed) return;
   const std::string what = held ? "fixed = true" : "[particles.motion]";
@@ -544,9 +587,11 @@ CaseConfig parse_case_text(std::string&& text, const std::string& file, bool gra
   read_simulation(top, c);
   read_contact(top, c);
   read_materials(top, c);
+  read_pairs(top, c);
   if (c.contact.tangential_damping) {  // (its coefficient is the normal dashpot's: none, no dashpot)
     bool any = false;
     for (const particles::Material& m : c.materials) any = any || m.damping_ratio > 0;
+    for (const CaseConfig::PairCfg& p : c.pairs) any = any || p.damping_ratio > 0;
     if (!any)
       Reader(*top.table("contact"), "contact", c.file)
           .fail("tangential_damping",

@@ -87,7 +87,9 @@ void read_departures(Reader& top, CaseConfig& c) {
   if (!c.departures.dashpot.empty()) {
     bool any = false;
     for (const particles::Material& m : c.materials) any = any || m.damping_ratio > 0;
-    if (!any) r.fail("dashpot", "declares a dashpot, but no material has one (damping_ratio or restitution)");
+    for (const CaseConfig::PairCfg& p : c.pairs) any = any || p.damping_ratio > 0;
+    if (!any)
+      r.fail("dashpot", "declares a dashpot, but no material or [[pair]] has one (damping_ratio or restitution)");
   }
   r.finish();
 }

@@ -43,8 +43,9 @@ void read_tray(Reader& top, CaseConfig& c) {
   tr.keep_counted = r.boolean("keep_counted", false);
   // The tray shakes by less than the domain: the domain box, or without one the tray itself.
   const double extent = domain_extent(c) > 0 ? domain_extent(c) : std::max({tr.length, tr.height, tr.depth});
-  tr.motion = read_motion(r, "motion", D, c.file, extent,
-                          domain_extent(c) > 0 ? "the domain box" : "the tray (its largest side)", false, c.dt);
+  tr.motion =
+      read_motion(r, "motion", D, c.file, extent,
+                  domain_extent(c) > 0 ? "the domain box" : "the tray (its largest side)", false, motion_step(c));
   auto holes = r.tables("hole");
   for (std::size_t h = 0; h < holes.size(); ++h) {
     Reader hr(*holes[h], r.key(indexed("hole", h)), c.file);

@@ -195,7 +195,7 @@ void read_h5(const std::string& path, int dim, long long frame, BlockCfg& b, con
   // it depends on the rank count of the run that wrote it): the grains take their new ids in
   // the old ones' order, the same ids where that run kept every grain and this block is the
   // case's first.
-  if (h.exists(g + "id")) {
+  if (g != "/" && h.exists(g + "id")) {  // (a granula frame's int64 ids; another file's are its own)
     const std::vector<std::int64_t> id = h.ints(g + "id");
     if (id.size() != n)
       h.bad("'" + g + "id' has " + std::to_string(id.size()) + " values for " + std::to_string(n) + " positions");

@@ -14,6 +14,7 @@
 #include <toml++/toml.h>
 
 #include "granula/core/error.hpp"
+#include "granula/integrate/integrators.hpp"
 #include "granula/io/case_file.hpp"
 
 namespace granula::io::detail {
@@ -390,6 +391,11 @@ inline double domain_extent(const CaseConfig& c) {
 /// (the step would sample the motion between its nodes: a wall at 1e9 Hz and 5e-6 s sat still at
 /// its nodes while its velocity, 6e8 m/s, entered the contacts and turned the blow-up guard off).
 inline constexpr double kMinStepsPerPeriod = 10;
+/// The largest step a case takes, against which a motion's period is judged: dt, or with an
+/// adaptive integrator its dt_max (0: none given, nothing judged; dt is only its first step).
+inline double motion_step(const CaseConfig& c) {
+  return integrate::integrator(integrate::parse_scheme(c.integrator)).adaptive() ? c.dt_max : c.dt;
+}
 inline MotionCfg read_motion(Reader& parent, const std::string& key, int dim, const std::string& file,
                              double max_amplitude = 0, const std::string& limit_what = "", bool rotation = false,
                              double dt = 0) {

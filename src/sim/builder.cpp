@@ -421,6 +421,7 @@ std::unique_ptr<Simulation<D>> build_simulation(const io::CaseConfig& c, std::un
   o.skin = c.skin;
   o.disk_thickness = c.disk_thickness;
   o.contact = c.contact;
+  for (const auto& p : c.pairs) o.pair_values.push_back({p.a, p.b, p.friction, p.damping_ratio});
   if (!c.periodic.empty()) {
     std::array<bool, D> axes{};
     for (const int a : c.periodic)

@@ -152,16 +152,7 @@ void check_grain_overlaps(const io::CaseConfig& c, const std::vector<BlockGrains
   }
 }
 
-/// Where grains may be at the start: inside the domain box (when given), on the normal's side
-/// of every plane (line), above every floor (over its extent: below it is the outside of the
-/// set-up) and, with a tray, inside its column (x, and z in 3D, within the tray). A grain's
-/// centre, or the box of centres a region, feeder or hopper spans, is judged.
-
-/// A case whose grains cannot fit in memory (10^8 balls on a workstation) stops before it is
-/// generated, naming the largest block's count, instead of growing until the system kills the
-/// run. The estimate (kGeneratedBytes a grain on every rank, kKeptBytes on the rank that keeps
-/// it) is of the set-up's peak; the check refuses only what exceeds the available memory.
-/// Collective (the ranks agree: a machine short of memory stops all).
+/// Every grain's mass, inertia and kinetic energy finite and positive (builder_checks.hpp).
 void check_grain_masses(const io::CaseConfig& c, const std::vector<BlockGrains>& blocks) {
   const int dim = c.dimension;
   for (std::size_t b = 0; b < blocks.size() && b < c.blocks.size(); ++b) {
@@ -195,6 +186,16 @@ void check_grain_masses(const io::CaseConfig& c, const std::vector<BlockGrains>&
   }
 }
 
+/// Where grains may be at the start: inside the domain box (when given), on the normal's side
+/// of every plane (line), above every floor (over its extent: below it is the outside of the
+/// set-up) and, with a tray, inside its column (x, and z in 3D, within the tray). A grain's
+/// centre, or the box of centres a region, feeder or hopper spans, is judged.
+
+/// A case whose grains cannot fit in memory (10^8 balls on a workstation) stops before it is
+/// generated, naming the largest block's count, instead of growing until the system kills the
+/// run. The estimate (kGeneratedBytes a grain on every rank, kKeptBytes on the rank that keeps
+/// it) is of the set-up's peak; the check refuses only what exceeds the available memory.
+/// Collective (the ranks agree: a machine short of memory stops all).
 template <int D>
 void require_memory(const io::CaseConfig& c, const parallel::Domain<D>& dom) {
   double n = 0;

@@ -319,6 +319,7 @@ std::string print_estimates(const io::CaseConfig& c, const Simulation<D>& sim, c
   // rk2_adaptive on the tray; the fixed steps are far above it there).
   Real mu = 0;
   for (const auto& m : c.materials) mu = std::max<Real>(mu, m.friction);
+  for (const auto& pc : c.pairs) mu = std::max<Real>(mu, pc.friction);
   if (c.contact.friction == "regularized" && mu > 0 && g > 0 && c.contact.v_eps > 0) {
     const Real rate = mu * layers * g * (1 + 1 / inertia_factor(D)) / c.contact.v_eps;
     out << "friction:    below friction_v_eps = " << c.contact.v_eps

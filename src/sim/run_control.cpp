@@ -31,6 +31,7 @@ extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 constexpr int kStopSignals[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2, SIGXCPU};
 constexpr std::size_t kNStop = sizeof kStopSignals / sizeof kStopSignals[0];
 struct sigaction g_old[kNStop];
+bool g_installed[kNStop];
 
 template <int D>
 std::string vec_str(const Vec<D>& v) {
@@ -48,11 +49,17 @@ StopSignals::StopSignals() {
   sa.sa_handler = on_stop_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = SA_RESTART;
-  for (std::size_t k = 0; k < kNStop; ++k) sigaction(kStopSignals[k], &sa, &g_old[k]);
+  // A signal the run was started to ignore stays ignored: `nohup` ignores SIGHUP so that the run
+  // outlives its terminal, and a shell's background job ignores SIGINT.
+  for (std::size_t k = 0; k < kNStop; ++k) {
+    g_installed[k] = sigaction(kStopSignals[k], nullptr, &g_old[k]) == 0 && g_old[k].sa_handler != SIG_IGN;
+    if (g_installed[k]) sigaction(kStopSignals[k], &sa, nullptr);
+  }
 }
 
 StopSignals::~StopSignals() {
-  for (std::size_t k = 0; k < kNStop; ++k) sigaction(kStopSignals[k], &g_old[k], nullptr);
+  for (std::size_t k = 0; k < kNStop; ++k)
+    if (g_installed[k]) sigaction(kStopSignals[k], &g_old[k], nullptr);
 }
 
 bool StopSignals::raised() { return g_signal != 0; }

@@ -163,7 +163,8 @@ void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D
                               : "a frame every " + std::to_string(frame_stride) + " steps")
       << "\n"
       << "blow-up guard: max speed " << guard.max_speed() << " m/s, max overlap " << guard.max_overlap()
-      << " r; checkpoints " << (c.checkpoint.enabled() ? "every " : "on SIGTERM/SIGINT/SIGHUP/SIGUSR1 only")
+      << " r; checkpoints "
+      << (c.checkpoint.enabled() ? "every " : "on a stop signal only (SIGTERM, SIGINT, SIGHUP, SIGUSR1/2, SIGXCPU)")
       << (c.checkpoint.every > 0 ? format_number(c.checkpoint.every) + " s" : "")
       << (c.checkpoint.wall_every > 0 ? " " + format_number(c.checkpoint.wall_every) + " s wall-clock" : "") << " to "
       << sum.out_dir << "/checkpoint.h5\n";
@@ -174,10 +175,12 @@ void print_header(std::ostream& log, const io::CaseConfig& c, const Simulation<D
           << " s), its region holds at most " << feeders[f].capacity() << ": each batch inserts at most "
           << feeders[f].capacity() << ", a shortfall of " << feeders[f].per_batch() - feeders[f].capacity()
           << " a batch (the rest is inserted as the region empties)\n";
+  // (Feeder::after_step inserts a batch due within 1e-12 of its interval at a step's end.)
+  const double t_run_end = sim.adaptive() ? t_end : sim.time() + static_cast<double>(n_run) * c.dt;
   for (std::size_t f = 0; f < c.feeders.size(); ++f)
-    if (c.feeders[f].start >= t_end)
+    if (c.feeders[f].start > t_run_end + 1e-12 * c.feeders[f].interval)
       log << "warning: feeder[" << f << "] starts at t = " << format_number(c.feeders[f].start)
-          << " s, at or after this run's end (t = " << format_number(t_end) << " s): it inserts nothing\n";
+          << " s, after this run's end (t = " << format_number(t_run_end) << " s): it inserts nothing\n";
 }
 
 /// Several ranks (collective): the loop's halo share, balance and ghost counters since stats0.
@@ -240,6 +243,7 @@ void print_summary(std::ostream& log, const io::CaseConfig& c, const Simulation<
     if (!c.departures.dashpot.empty()) {
       Real zmax = 0;
       for (const auto& m : c.materials) zmax = std::max<Real>(zmax, m.damping_ratio);
+      for (const auto& p : c.pairs) zmax = std::max<Real>(zmax, p.damping_ratio);
       log << " a normal dashpot (damping_ratio up to " << zmax << "; evidence: " << c.departures.dashpot << ")"
           << (soft ? ";" : "");
     }

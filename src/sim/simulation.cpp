@@ -27,6 +27,7 @@ void Simulation<D>::initialize() {
   }
   kernel_ = contact::make_force_kernel<D>(opt_.contact);
   pairs_ = particles::PairTable(materials_);
+  for (const auto& pv : opt_.pair_values) pairs_.set_pair(pv.a, pv.b, pv.mu, pv.zeta);
   if (const contact::SurfaceModels sm = contact::surface_models(materials_, opt_.contact.rolling); sm.any())
     surface_ = std::make_unique<contact::SurfacePass<D>>(sm, materials_, normal_law(), opt_.contact.friction,
                                                          opt_.disk_thickness, opt_.contact.isa);

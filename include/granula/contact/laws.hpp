@@ -170,8 +170,8 @@ template <int D>
 /// k_t too long when it stuck again, a first-order error in the tangential impulse.) r = 0: the
 /// same bits as truncate_spring.
 /// With the tangential dashpot (ct = c_t > 0) the force capped is F = k_t y + c_t u: where it
-/// exceeds the limit, F is scaled to it and the spring with it, y lim / |F|, so the spring never
-/// points against the force it caps. (LAMMPS' rule, y = (F lim / |F| - c_t u) / k_t, stretches the
+/// exceeds the limit, F is scaled to it and the spring with it, y lim / |F|: the spring keeps its
+/// own direction, never stretched backwards to offset the dashpot. (LAMMPS' rule, y = (F lim / |F| - c_t u) / k_t, stretches the
 /// spring backwards wherever the dashpot alone exceeds the cap: at an oblique impact's onset
 /// under Hertz-Mindlin, where k_t ~ sqrt(delta) starts at zero, by c_t |u| / k_t. As k_t grew
 /// with the overlap that spring then pushed the grain along its slip: a ball striking a plane

@@ -259,6 +259,14 @@ struct CaseConfig {
   contact::ContactOptions contact;
   std::vector<particles::Material> materials;
   std::vector<Origin> material_origin;
+  /// [[pair]]: a pair of materials' own friction and damping ratio (negative: the materials'
+  /// means), by material index.
+  struct PairCfg {
+    int a = 0, b = 0;
+    double friction = -1, damping_ratio = -1;
+    Origin origin;
+  };
+  std::vector<PairCfg> pairs;
   /// Each material's lines of density and of stiffness (or youngs_modulus): messages on them.
   struct MaterialLines {
     int density = 0, stiffness = 0;

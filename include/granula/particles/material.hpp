@@ -3,6 +3,7 @@
 #pragma once
 #include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "granula/core/types.hpp"
@@ -76,6 +77,18 @@ class PairTable {
   /// Hooke contact) for the others.
   void set_tangential_ratio(Real r) {
     for (PairParams& p : t_) p.kt_ratio = r > 0 ? r : (p.kr > 0 ? p.mindlin : 2.0 / 7.0);
+  }
+  /// A pair's own friction and damping ratio in place of the materials' means ([[pair]]: what
+  /// LIGGGHTS' peratomtypepair values set); a negative value keeps the mean. Both orders.
+  void set_pair(int a, int b, Real mu, Real zeta) {
+    for (const auto& [p, q] : {std::pair{a, b}, std::pair{b, a}}) {
+      PairParams& pp = t_[static_cast<std::size_t>(p) * n_ + q];
+      if (mu >= 0) pp.mu = mu;
+      if (zeta >= 0) {
+        pp.zeta = zeta;
+        pp.two_zeta = 2 * zeta;
+      }
+    }
   }
   /// Whether some pair's stiffness comes from E and nu (then each contact's is kr sqrt(R*)).
   bool from_moduli() const { return any_kr_; }

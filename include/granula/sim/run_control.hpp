@@ -16,7 +16,8 @@
 namespace granula::sim {
 
 /// Installs handlers for SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2 and SIGXCPU that only set a
-/// flag (a sig_atomic_t); the previous handlers come back when the object goes. One at a time.
+/// flag (a sig_atomic_t), except where the signal is ignored (nohup's SIGHUP stays ignored); the
+/// previous handlers come back when the object goes. One at a time.
 class StopSignals {
  public:
   StopSignals();

@@ -37,6 +37,12 @@ struct SimOptions {
   Real skin = -1;
   Real disk_thickness = 0;  ///< 2D mass: see grain_volume
   contact::ContactOptions contact;
+  /// [[pair]] values in place of the materials' means (PairTable::set_pair): {a, b, mu, zeta}.
+  struct PairValues {
+    int a, b;
+    Real mu, zeta;
+  };
+  std::vector<PairValues> pair_values;
   bool reorder = true;  ///< sort particles along the cell grid at rebuilds
   // Adaptive step (scheme RK2Adaptive): dt above is the first step.
   integrate::ErrorControl error;  ///< tolerances of the embedded estimate
