@@ -389,7 +389,7 @@ TEST_F(Restart, ARunUnderNohupOutlivesAHangup) {
 
 TEST_F(Restart, SigtermWritesACheckpointAndExitsZero) {
   std::string text = granula_test::small_tray_case();
-  text.replace(text.find("duration = 0.04"), 15, "duration = 5.0");
+  text.replace(text.find("duration = 0.04"), 15, "duration = 500.0");  // (it cannot end before the signal)
   const fs::path c = write_case("tray.toml", text);
   const fs::path log = tmp_ / "run.log";
   const pid_t pid = start_run(c, "run", log);
