@@ -57,7 +57,7 @@ configure_file(io/default_case.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_case.c
 
 granula_module(io
   SOURCES ${CMAKE_CURRENT_BINARY_DIR}/default_case.cpp
-          io/case_file.cpp io/case_output.cpp io/case_tray.cpp io/case_clumps.cpp io/grain_file.cpp
+          io/case_file.cpp io/case_output.cpp io/case_tray.cpp io/case_clumps.cpp io/case_walls.cpp io/grain_file.cpp
           io/h5_writer.cpp io/h5_util.cpp io/undo_journal.cpp io/xdmf.cpp io/checkpoint.cpp io/checkpoint_read.cpp
   DEPS contact clumps
   EXTERNAL PkgConfig::GRANULA_HDF5 MPI::MPI_CXX)

@@ -334,7 +334,7 @@ TEST_F(Restart, KillAtARandomMomentLeavesARestartableCheckpoint) {
 }
 
 TEST_F(Restart, AHangupOrABatchSystemsSignalWritesACheckpointToo) {
-  // A closed terminal or dropped ssh session (SIGHUP), the signals batch systems send ahead of a
+  // A closed terminal or a dropped ssh connection (SIGHUP), the signals batch systems send ahead of a
   // time limit (Slurm's --signal: SIGUSR1 by default) and the CPU-time limit end the run as
   // SIGTERM does: a checkpoint after the step, exit 0. (SIGHUP once killed it, rc 129, its
   // last flush's undo journal left behind.)

@@ -383,6 +383,15 @@ inline double domain_extent(const CaseConfig& c) {
   return e;
 }
 
+/// The optional 'material' key: a name defined in [[material]] (default: the first).
+inline std::string read_material(Reader& r, const CaseConfig& c) {
+  const std::string name = r.string("material", "");
+  if (name.empty()) return name;
+  for (const auto& m : c.materials)
+    if (m.name == name) return name;
+  r.fail("material", "no material named '" + name + "'");
+}
+
 /// A [motion] sub-table: static (default), harmonic or linear.
 /// A harmonic amplitude above max_amplitude (> 0: the extent of the domain, described by
 /// limit_what) is an input error: the wall would leave the set-up (and far enough out, its

@@ -169,8 +169,8 @@ void check_grain_masses(const io::CaseConfig& c, const std::vector<BlockGrains>&
       for (std::size_t d = 0; d < vk.size(); ++d) v2 += vk[d] * vk[d];
       for (std::size_t d = 0; d < wk.size(); ++d) w2 += wk[d] * wk[d];
       const Real e = 0.5 * m * v2 + 0.5 * J * w2;
-      if (std::isfinite(m) && m > 0 && std::isfinite(1 / m) && std::isfinite(J) && J > 0 && std::isfinite(e)) continue;
       const bool mass = !(std::isfinite(m) && m > 0 && std::isfinite(1 / m) && std::isfinite(J) && J > 0);
+      if (!mass && std::isfinite(e)) continue;
       const std::string what =
           "grain " + std::to_string(k) + " (radius " + format_number(r) + " m) " +
           (mass

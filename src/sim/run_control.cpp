@@ -26,7 +26,7 @@ volatile std::sig_atomic_t g_signal = 0;
 extern "C" void on_stop_signal(int sig) { g_signal = sig; }
 
 /// The signals that end a run after its step, with a checkpoint: an interrupt and a
-/// termination, a closed terminal or dropped ssh session (SIGHUP), the user signals batch
+/// termination, a closed terminal or a dropped ssh connection (SIGHUP), the user signals batch
 /// systems send ahead of a time limit (Slurm's --signal, PBS), and the CPU-time limit.
 constexpr int kStopSignals[] = {SIGTERM, SIGINT, SIGHUP, SIGUSR1, SIGUSR2, SIGXCPU};
 constexpr std::size_t kNStop = sizeof kStopSignals / sizeof kStopSignals[0];
@@ -179,6 +179,7 @@ template <int D>
 std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
   const auto& s = sim.store();
   const Real t = sim.time();
+  const Real dt_now = sim.adaptive() ? sim.last_dt() : sim.dt();  // (the step that blew up)
   std::string local;
   long long i = bad_;
   std::string what;
@@ -241,12 +242,11 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
         o << " wall '" << w.name << "' (overlap " << delta / s.radius[g] << " r)";
         ++shown;
       }
-      const Real dt = sim.adaptive() ? sim.last_dt() : sim.dt();
       if (shown == 0 && !s.x[g].allFinite()) {
         o << " unknown (its position is not finite)";
       } else if (shown == 0) {
         o << " none";
-        if (critical_ > 0 && dt > critical_)  // (the contacts threw it: the step is unstable)
+        if (critical_ > 0 && dt_now > critical_)  // (the contacts threw it: the step is unstable)
           o << " (it left them at a step above the stable one, below)";
         else if (why_ == 2)  // too fast with nothing touching it: a free fall (or flight), not the contacts
           o << " (nothing touches it: a grain in free flight, e.g. falling with nothing below it, is not a blow-up of "
@@ -260,8 +260,7 @@ std::string BlowupGuard<D>::diagnose(const Simulation<D>& sim) const {
   const std::string first = sim.domain().first_message(local);
   std::ostringstream m;
   m << std::setprecision(6) << "the integration blew up at step " << sim.step_count() << " (t = " << t
-    << " s, dt = " << (sim.adaptive() ? sim.last_dt() : sim.dt()) << " s): " << first << ". ";
-  const Real dt_now = sim.adaptive() ? sim.last_dt() : sim.dt();
+    << " s, dt = " << dt_now << " s): " << first << ". ";
   if (critical_ > 0 && dt_now > critical_)
     m << "The step is above the stable one for " << scheme_ << ", " << critical_
       << " s, of the stiffest contact (`granula check` on the case)";
